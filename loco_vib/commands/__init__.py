@@ -1,0 +1,1 @@
+"""Subcommands of `loco-vib`: each module has register(parser) and run(args) -> exit code."""

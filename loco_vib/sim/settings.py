@@ -1,0 +1,129 @@
+"""Run-time settings of the simulator: one table of names, units and limits.
+
+This is the single source of truth for what can be steered at run time. The ROS simulator node
+turns each ``SettingSpec`` into a declared parameter (descriptor, range, read-only flag); the CLI
+turns them into options; the integrator reads the validated ``SimulationSettings``.
+"""
+from dataclasses import dataclass, field, replace
+
+TRACK_IRREGULARITY_LEVELS = ('none', 'german_low', 'german_high')
+
+
+@dataclass(frozen=True)
+class SettingSpec:
+    name: str            # parameter name (ROS style, dots for groups)
+    default: object
+    description: str
+    unit: str = ''
+    min: float = None
+    max: float = None
+    choices: tuple = None
+    read_only: bool = False
+
+
+# Fault parameters: fault.<point>.<kind>; severity in physical units, 0 = no fault.
+FAULT_SPECS = (
+    SettingSpec('fault.bearing_left.outer_race_depth_mm', 0.0,
+                'Outer-race spall depth on the left axle-box bearing (0 = healthy)', 'mm', 0.0, 0.5),
+    SettingSpec('fault.bearing_left.inner_race_depth_mm', 0.0,
+                'Inner-race spall depth on the left axle-box bearing (0 = healthy)', 'mm', 0.0, 0.5),
+    SettingSpec('fault.bearing_left.roller_depth_mm', 0.0,
+                'Roller spall depth on one roller of the left axle-box bearing (0 = healthy)', 'mm', 0.0, 0.5),
+    SettingSpec('fault.bearing_right.outer_race_depth_mm', 0.0,
+                'Outer-race spall depth on the right axle-box bearing (0 = healthy)', 'mm', 0.0, 0.5),
+    SettingSpec('fault.bearing_right.inner_race_depth_mm', 0.0,
+                'Inner-race spall depth on the right axle-box bearing (0 = healthy)', 'mm', 0.0, 0.5),
+    SettingSpec('fault.bearing_right.roller_depth_mm', 0.0,
+                'Roller spall depth on one roller of the right axle-box bearing (0 = healthy)', 'mm', 0.0, 0.5),
+    SettingSpec('fault.bearing_left.defect_width_mm', 4.0,
+                'Circumferential width of left-bearing defects', 'mm', 0.1, 30.0),
+    SettingSpec('fault.bearing_right.defect_width_mm', 4.0,
+                'Circumferential width of right-bearing defects', 'mm', 0.1, 30.0),
+    SettingSpec('fault.gear.tooth_crack_loss', 0.0,
+                'Mesh-stiffness loss of one cracked pinion tooth, fraction of that tooth\'s stiffness', '1',
+                0.0, 0.9),
+    SettingSpec('fault.wheel_left.flat_length_mm', 0.0, 'Length of a flat on the left wheel tread (0 = none)',
+                'mm', 0.0, 100.0),
+    SettingSpec('fault.wheel_right.flat_length_mm', 0.0, 'Length of a flat on the right wheel tread (0 = none)',
+                'mm', 0.0, 100.0),
+)
+
+SETTING_SPECS = (
+    SettingSpec('speed_rpm', 3200.0, 'Motor (pinion) shaft speed set-point', 'rpm', 0.0, 4500.0),
+    SettingSpec('speed_ramp_rpm_per_s', 500.0, 'Rate at which the motor speed follows a new set-point',
+                'rpm/s', 1.0, 20000.0),
+    SettingSpec('torque_nm', 2000.0, 'Motor (input) torque; the axle carries torque x z2/z1', 'N*m', 0.0, 10000.0),
+    SettingSpec('excitation.random_force_n', 500.0,
+                'Amplitude F of the random vertical wheel-rail force F*rand (paper sec. 4.2); 0 = off', 'N',
+                0.0, 20000.0),
+    SettingSpec('excitation.track_irregularity', 'none',
+                'Vertical track irregularity PSD entering the wheel-rail deformation', '',
+                choices=TRACK_IRREGULARITY_LEVELS),
+    SettingSpec('excitation.mesh_stiffness_variation', True,
+                'Time-varying mesh stiffness k_m(t) on (False = mean stiffness only)', ''),
+) + FAULT_SPECS
+
+SPECS_BY_NAME = {s.name: s for s in SETTING_SPECS}
+
+
+class SettingError(ValueError):
+    """A setting value outside its limits or of the wrong type; the message names both."""
+
+
+def validate_setting(name, value):
+    """Return the value converted to the spec's type, or raise SettingError naming the limit."""
+    spec = SPECS_BY_NAME.get(name)
+    if spec is None:
+        raise SettingError(f'{name}: unknown setting')
+    default = spec.default
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise SettingError(f'{name}: must be true or false, got {value!r}')
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SettingError(f'{name}: must be a number in {spec.unit or "1"}, got {value!r}')
+        value = float(value)
+        if value != value:
+            raise SettingError(f'{name}: must be a number, got NaN')
+        if spec.min is not None and value < spec.min:
+            raise SettingError(f'{name}: {value:g} {spec.unit} is below the minimum {spec.min:g} {spec.unit}')
+        if spec.max is not None and value > spec.max:
+            raise SettingError(f'{name}: {value:g} {spec.unit} is above the maximum {spec.max:g} {spec.unit}')
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise SettingError(f'{name}: must be a string, got {value!r}')
+        if spec.choices and value not in spec.choices:
+            raise SettingError(f'{name}: must be one of {"|".join(spec.choices)}, got {value!r}')
+        return value
+    raise SettingError(f'{name}: unsupported type')
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """Validated run-time settings (all SI except the rpm/mm user-facing names, which keep their unit)."""
+
+    values: dict = field(default_factory=lambda: {s.name: s.default for s in SETTING_SPECS})
+
+    def __getitem__(self, name):
+        return self.values[name]
+
+    def updated(self, **changes):
+        """A copy with ``changes`` (names with dots written as in SETTING_SPECS, passed via **{...})."""
+        new = dict(self.values)
+        for k, v in changes.items():
+            new[k] = validate_setting(k, v)
+        return replace(self, values=new)
+
+    def active_faults(self):
+        """Faults with non-zero severity: list of dicts {point, kind, parameter, value, unit}."""
+        out = []
+        for spec in FAULT_SPECS:
+            if spec.name.endswith('defect_width_mm'):
+                continue
+            v = self.values[spec.name]
+            if v:
+                _, point, kind = spec.name.split('.', 2)
+                out.append({'point': point, 'kind': kind, 'parameter': spec.name, 'value': v, 'unit': spec.unit})
+        return out

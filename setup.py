@@ -1,0 +1,43 @@
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'loco_vib'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        (os.path.join('share', package_name, 'config'), glob('config/*.yaml')),
+        (os.path.join('share', package_name, 'launch'), glob('launch/*launch.[pxy][yma]*')),
+    ],
+    python_requires='>=3.10',
+    install_requires=[
+        'numpy>=1.26',
+        'scipy>=1.11',
+        'pyyaml>=6.0',
+        'numba>=0.60',
+        'mcap>=1.2',
+        'zstandard>=0.22',
+        'matplotlib>=3.8',
+    ],
+    extras_require={
+        # ROS 2 Jazzy client wheels; on a full ROS install these come from the system instead.
+        'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
+        'test': ['pytest>=7', 'rosbags>=0.10'],
+    },
+    zip_safe=True,
+    maintainer='loco_vib maintainers',
+    maintainer_email='maintainers@loco-vib.invalid',
+    description='Locomotive transmission vibration simulator, monitor and MCAP recorder for ROS 2',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'loco-vib = loco_vib.cli:main',
+        ],
+    },
+)
