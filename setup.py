@@ -38,6 +38,10 @@ setup(
     entry_points={
         'console_scripts': [
             'loco-vib = loco_vib.cli:main',
+            'simulator = loco_vib.ros.simulator_node:main',
+            'monitor = loco_vib.ros.monitor_node:main',
+            'recorder = loco_vib.ros.recorder_node:main',
+            'replay = loco_vib.ros.replay_node:main',
         ],
     },
 )

@@ -1,0 +1,97 @@
+"""rosbag2 ``metadata.yaml`` (version 9, as rosbag2 Jazzy writes it) and the bag errors.
+
+Times are integer nanoseconds (since the Unix epoch for starting_time).
+"""
+import os
+
+import yaml
+
+METADATA_FILE = 'metadata.yaml'
+METADATA_VERSION = 9
+ROS_DISTRO = 'jazzy'
+
+
+class BagError(Exception):
+    """A bag that cannot be opened or written (one-line message naming the path and the reason)."""
+
+
+class BagWarning(UserWarning):
+    """Damage that was skipped while reading (truncated file, corrupt chunk, missing summary)."""
+
+
+class TopicStats:
+    """Per-topic facts a metadata.yaml records."""
+
+    def __init__(self, name, msg_type, qos_yaml='', type_hash='', serialization_format='cdr', message_count=0):
+        self.name = name
+        self.msg_type = msg_type
+        self.qos_yaml = qos_yaml
+        self.type_hash = type_hash
+        self.serialization_format = serialization_format
+        self.message_count = message_count
+
+
+class FileStats:
+    """Per-file facts: relative path, first log time (ns), duration (ns), message count."""
+
+    def __init__(self, path, starting_time_ns=0, duration_ns=0, message_count=0):
+        self.path = path
+        self.starting_time_ns = starting_time_ns
+        self.duration_ns = duration_ns
+        self.message_count = message_count
+
+
+def bag_info_dict(topics, files, custom_data=None, storage_identifier='mcap'):
+    """The ``rosbag2_bagfile_information`` mapping (inner dict) for topics [TopicStats], files [FileStats]."""
+    starts = [f.starting_time_ns for f in files if f.message_count]
+    ends = [f.starting_time_ns + f.duration_ns for f in files if f.message_count]
+    start = min(starts) if starts else 0
+    duration = (max(ends) - start) if ends else 0
+    return {
+        'version': METADATA_VERSION,
+        'storage_identifier': storage_identifier,
+        'duration': {'nanoseconds': int(duration)},
+        'starting_time': {'nanoseconds_since_epoch': int(start)},
+        'message_count': int(sum(f.message_count for f in files)),
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': t.name, 'type': t.msg_type, 'serialization_format': t.serialization_format,
+                                'offered_qos_profiles': t.qos_yaml, 'type_description_hash': t.type_hash},
+             'message_count': int(t.message_count)}
+            for t in topics],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [f.path for f in files],
+        'files': [{'path': f.path, 'starting_time': {'nanoseconds_since_epoch': int(f.starting_time_ns)},
+                   'duration': {'nanoseconds': int(f.duration_ns)}, 'message_count': int(f.message_count)}
+                  for f in files],
+        'custom_data': dict(custom_data) if custom_data else None,
+        'ros_distro': ROS_DISTRO,
+    }
+
+
+def dump_yaml(data):
+    return yaml.safe_dump(data, default_flow_style=False, sort_keys=False, allow_unicode=True, width=1 << 20)
+
+
+def write_metadata_yaml(bag_dir, info):
+    """Atomically write ``<bag_dir>/metadata.yaml`` from the inner info dict."""
+    path = os.path.join(bag_dir, METADATA_FILE)
+    tmp = path + '.tmp'
+    with open(tmp, 'w', encoding='utf-8') as f:
+        f.write(dump_yaml({'rosbag2_bagfile_information': info}))
+    os.replace(tmp, path)
+    return path
+
+
+def read_metadata_yaml(path):
+    """The inner ``rosbag2_bagfile_information`` dict of a metadata.yaml; raises BagError."""
+    try:
+        with open(path, encoding='utf-8') as f:
+            data = yaml.safe_load(f)
+    except OSError as exc:
+        raise BagError(f'{path}: cannot read ({exc.strerror})') from None
+    except yaml.YAMLError as exc:
+        raise BagError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
+    if not isinstance(data, dict) or not isinstance(data.get('rosbag2_bagfile_information'), dict):
+        raise BagError(f'{path}: no rosbag2_bagfile_information mapping')
+    return data['rosbag2_bagfile_information']

@@ -1,0 +1,391 @@
+"""Load and validate the YAML machine description; errors name the field path and the limit."""
+import math
+import os
+import re
+
+import yaml
+
+from . import schema as S
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads 2.1e11 as a float (YAML 1.1 would need 2.1e+11)."""
+
+
+_Loader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(r'''^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$''', re.X),
+    list('-+0123456789.'))
+
+
+def yaml_load(text_or_stream):
+    """yaml.safe_load with scientific notation without a dot/sign read as float."""
+    return yaml.load(text_or_stream, Loader=_Loader)
+
+
+class ConfigError(ValueError):
+    """A broken config file: the message is ``<field path>: <what is wrong>``."""
+
+
+class _Node:
+    """A mapping in the YAML tree together with its path, for error messages."""
+
+    def __init__(self, data, path):
+        if not isinstance(data, dict):
+            raise ConfigError(f'{path or "<top>"}: must be a mapping, got {type(data).__name__}')
+        self.data = data
+        self.path = path
+        self.used = set()
+
+    def _p(self, key):
+        return f'{self.path}.{key}' if self.path else key
+
+    def has(self, key):
+        return key in self.data and self.data[key] is not None
+
+    def get(self, key, kind=float, default=None, required=False, positive=False, nonneg=False,
+            minimum=None, maximum=None, choices=None):
+        self.used.add(key)
+        path = self._p(key)
+        if key not in self.data or self.data[key] is None:
+            if required:
+                raise ConfigError(f'{path}: required field is missing')
+            return default
+        v = self.data[key]
+        if kind is float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ConfigError(f'{path}: must be a number, got {v!r}')
+            v = float(v)
+            if not math.isfinite(v):
+                raise ConfigError(f'{path}: must be finite, got {v!r}')
+        elif kind is int:
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ConfigError(f'{path}: must be an integer, got {v!r}')
+        elif kind is bool:
+            if not isinstance(v, bool):
+                raise ConfigError(f'{path}: must be true or false, got {v!r}')
+        elif kind is str:
+            if not isinstance(v, str) or not v:
+                raise ConfigError(f'{path}: must be a non-empty string, got {v!r}')
+        elif kind is list:
+            if not isinstance(v, list):
+                raise ConfigError(f'{path}: must be a list, got {type(v).__name__}')
+        elif kind is dict:
+            if not isinstance(v, dict):
+                raise ConfigError(f'{path}: must be a mapping, got {type(v).__name__}')
+        if positive and not v > 0:
+            raise ConfigError(f'{path}: must be > 0, got {v!r}')
+        if nonneg and v < 0:
+            raise ConfigError(f'{path}: must be >= 0, got {v!r}')
+        if minimum is not None and v < minimum:
+            raise ConfigError(f'{path}: must be >= {minimum}, got {v!r}')
+        if maximum is not None and v > maximum:
+            raise ConfigError(f'{path}: must be <= {maximum}, got {v!r}')
+        if choices is not None and v not in choices:
+            raise ConfigError(f'{path}: must be one of {"|".join(choices)}, got {v!r}')
+        return v
+
+    def vector3(self, key, default=(0.0, 0.0, 0.0), nonneg=True):
+        self.used.add(key)
+        path = self._p(key)
+        v = self.data.get(key)
+        if v is None:
+            return tuple(default)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            v = [v, v, v]
+        if not isinstance(v, list) or len(v) != 3 or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            raise ConfigError(f'{path}: must be a number or a list of 3 numbers [x, y, z], got {v!r}')
+        if nonneg and any(x < 0 for x in v):
+            raise ConfigError(f'{path}: entries must be >= 0, got {v!r}')
+        return tuple(float(x) for x in v)
+
+    def child(self, key, required=False):
+        self.used.add(key)
+        if key not in self.data or self.data[key] is None:
+            if required:
+                raise ConfigError(f'{self._p(key)}: required section is missing')
+            return None
+        return _Node(self.data[key], self._p(key))
+
+    def items(self, key, required=False):
+        """List of _Node for a list-of-mappings field."""
+        self.used.add(key)
+        v = self.data.get(key)
+        if v is None:
+            if required:
+                raise ConfigError(f'{self._p(key)}: required list is missing')
+            return []
+        if not isinstance(v, list):
+            raise ConfigError(f'{self._p(key)}: must be a list, got {type(v).__name__}')
+        return [_Node(x, f'{self._p(key)}[{i}]') for i, x in enumerate(v)]
+
+    def check_unknown(self):
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise ConfigError(f'{self._p(unknown[0])}: unknown field (known: {", ".join(sorted(self.used))})')
+
+
+def _material(name, n):
+    m = S.Material(name=name,
+                   youngs_modulus=n.get('youngs_modulus', required=True, positive=True),
+                   shear_modulus=n.get('shear_modulus', required=True, positive=True),
+                   density=n.get('density', required=True, positive=True))
+    n.check_unknown()
+    return m
+
+
+def _segment(n):
+    seg = S.Segment(length=n.get('length', required=True, positive=True),
+                    outer_diameter=n.get('outer_diameter', required=True, positive=True),
+                    inner_diameter=n.get('inner_diameter', default=0.0, nonneg=True),
+                    elements=n.get('elements', kind=int, default=4, minimum=1),
+                    material=n.get('material', kind=str))
+    if seg.inner_diameter >= seg.outer_diameter:
+        raise ConfigError(f'{n.path}.inner_diameter: must be < outer_diameter ({seg.outer_diameter}), '
+                          f'got {seg.inner_diameter}')
+    n.check_unknown()
+    return seg
+
+
+_COMMON = dict(mass=dict(nonneg=True, default=0.0), polar_inertia=dict(nonneg=True, default=0.0),
+               diametral_inertia=dict(nonneg=True, default=0.0))
+
+
+def _common(n):
+    kw = dict(name=n.get('name', kind=str, required=True), position=n.get('position', required=True, nonneg=True))
+    for k, opts in _COMMON.items():
+        kw[k] = n.get(k, **opts)
+    return kw
+
+
+def _component(n, shaft_name, shaft_length):
+    kind = n.get('type', kind=str, required=True,
+                 choices=('wheel', 'gear', 'bearing', 'disk', 'point_mass'))
+    kw = _common(n)
+    if kw['position'] > shaft_length + 1e-12:
+        raise ConfigError(f'{n.path}.position: must be within the shaft length {shaft_length:g} m of '
+                          f'{shaft_name}, got {kw["position"]:g}')
+    if kind == 'wheel':
+        c = S.WheelSpec(kind=kind, radius=n.get('radius', required=True, positive=True), **kw)
+        if c.mass <= 0:
+            raise ConfigError(f'{n.path}.mass: must be > 0 for a wheel, got {c.mass}')
+    elif kind == 'gear':
+        c = S.GearSpec(kind=kind, teeth=n.get('teeth', kind=int, required=True, minimum=6),
+                       module=n.get('module', required=True, positive=True),
+                       face_width=n.get('face_width', required=True, positive=True),
+                       helix_angle_deg=n.get('helix_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
+                       pressure_angle_deg=n.get('pressure_angle_deg', default=20.0, minimum=10.0, maximum=35.0),
+                       eccentricity=n.get('eccentricity', default=0.0, nonneg=True), **kw)
+    elif kind == 'bearing':
+        c = S.BearingSpec(
+            kind=kind,
+            rollers=n.get('rollers', kind=int, required=True, minimum=3),
+            roller_diameter=n.get('roller_diameter', required=True, positive=True),
+            pitch_diameter=n.get('pitch_diameter', required=True, positive=True),
+            contact_angle_deg=n.get('contact_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
+            rows=n.get('rows', kind=int, default=1, choices=(1, 2)),
+            row_spacing=n.get('row_spacing', default=0.0, nonneg=True),
+            clearance=n.get('clearance', default=0.0),
+            contact_stiffness=n.get('contact_stiffness', required=True, positive=True),
+            contact_damping=n.get('contact_damping', default=0.0, nonneg=True),
+            housing_mass=n.get('housing_mass', default=0.0, nonneg=True),
+            housing_inertia=n.get('housing_inertia', default=0.0, nonneg=True),
+            support_stiffness=n.vector3('support_stiffness'),
+            support_damping=n.vector3('support_damping'),
+            support_rotational_stiffness=n.get('support_rotational_stiffness', default=0.0, nonneg=True),
+            **kw)
+        if c.roller_diameter >= c.pitch_diameter:
+            raise ConfigError(f'{n.path}.roller_diameter: must be < pitch_diameter ({c.pitch_diameter}), '
+                              f'got {c.roller_diameter}')
+        if abs(c.clearance) > 0.1 * c.roller_diameter:
+            raise ConfigError(f'{n.path}.clearance: |clearance| must be < 10 % of the roller diameter, '
+                              f'got {c.clearance}')
+        if c.housing_mass > 0 and min(c.support_stiffness) <= 0:
+            raise ConfigError(f'{n.path}.support_stiffness: a housing with mass needs a support stiffness > 0 '
+                              f'in x, y and z, got {list(c.support_stiffness)}')
+        if c.rows == 2 and c.row_spacing <= 0:
+            raise ConfigError(f'{n.path}.row_spacing: must be > 0 for a two-row bearing')
+    else:
+        c = S.Component(kind=kind, **kw)
+        if c.mass <= 0:
+            raise ConfigError(f'{n.path}.mass: must be > 0 for a {kind}, got {c.mass}')
+    n.check_unknown()
+    return c
+
+
+def _shaft(n, materials):
+    name = n.get('name', kind=str, required=True)
+    mat = n.get('material', kind=str, required=True)
+    if mat not in materials:
+        raise ConfigError(f'{n.path}.material: unknown material {mat!r} (defined: {", ".join(materials)})')
+    segs = [_segment(s) for s in n.items('segments', required=True)]
+    if not segs:
+        raise ConfigError(f'{n.path}.segments: must hold at least one segment')
+    for i, s in enumerate(segs):
+        if s.material is not None and s.material not in materials:
+            raise ConfigError(f'{n.path}.segments[{i}].material: unknown material {s.material!r}')
+    shaft = S.Shaft(name=name, material=mat, segments=segs,
+                    speed_ratio=n.get('speed_ratio', default=1.0),
+                    y=n.get('y', default=0.0), z=n.get('z', default=0.0),
+                    x_offset=n.get('x_offset', default=0.0))
+    shaft.components = [_component(c, name, shaft.length) for c in n.items('components')]
+    n.check_unknown()
+    return shaft
+
+
+def parse_config(data, source=''):
+    """Validate a YAML-loaded dict and return a MachineConfig. Raises ConfigError."""
+    top = _Node(data, '')
+    mats = top.child('materials', required=True)
+    materials = {}
+    for key in list(mats.data):
+        mats.used.add(key)
+        materials[key] = _material(key, _Node(mats.data[key], f'materials.{key}'))
+    if not materials:
+        raise ConfigError('materials: define at least one material')
+    shafts = [_shaft(s, materials) for s in top.items('shafts', required=True)]
+    if not shafts:
+        raise ConfigError('shafts: define at least one shaft')
+    names = {}
+    for i, s in enumerate(shafts):
+        if s.name in names:
+            raise ConfigError(f'shafts[{i}].name: duplicate shaft name {s.name!r}')
+        names[s.name] = s
+    comp_names = {}
+    for i, s in enumerate(shafts):
+        for j, c in enumerate(s.components):
+            if c.name in comp_names:
+                raise ConfigError(f'shafts[{i}].components[{j}].name: duplicate component name {c.name!r}')
+            comp_names[c.name] = (s, c)
+
+    meshes = []
+    for m in top.items('meshes'):
+        shape_n = m.child('shape')
+        shape = S.MeshStiffnessShape()
+        if shape_n is not None:
+            shape = S.MeshStiffnessShape(
+                kind=shape_n.get('kind', kind=str, default='rectangular', choices=('rectangular', 'fourier', 'constant')),
+                contact_ratio=shape_n.get('contact_ratio', default=1.6, minimum=1.0, maximum=5.0),
+                amplitude=shape_n.get('amplitude', default=0.1, minimum=0.0, maximum=0.9),
+                harmonics=tuple(float(h) for h in shape_n.get('harmonics', kind=list, default=[1.0, 0.3, 0.1])),
+                smoothing_harmonics=shape_n.get('smoothing_harmonics', kind=int, default=15, minimum=1))
+            shape_n.check_unknown()
+        mesh = S.GearMesh(name=m.get('name', kind=str, default=f'mesh{len(meshes)}'),
+                          pinion=m.get('pinion', kind=str, required=True),
+                          gear=m.get('gear', kind=str, required=True),
+                          mean_stiffness=m.get('mean_stiffness', required=True, positive=True),
+                          damping_ratio=m.get('damping_ratio', default=0.05, nonneg=True, maximum=1.0),
+                          damping=m.get('damping', nonneg=True),
+                          shape=shape,
+                          backlash=m.get('backlash', default=0.0, nonneg=True),
+                          transmission_error=m.get('transmission_error', default=0.0, nonneg=True))
+        for role in ('pinion', 'gear'):
+            cname = getattr(mesh, role)
+            if cname not in comp_names or comp_names[cname][1].kind != 'gear':
+                raise ConfigError(f'{m.path}.{role}: {cname!r} is not a gear component')
+        sp, p = comp_names[mesh.pinion]
+        sg, g = comp_names[mesh.gear]
+        if sp is sg:
+            raise ConfigError(f'{m.path}.gear: pinion and gear must sit on different shafts')
+        if abs(p.module - g.module) > 1e-12 or abs(p.helix_angle_deg - g.helix_angle_deg) > 1e-9 \
+                or abs(p.pressure_angle_deg - g.pressure_angle_deg) > 1e-9:
+            raise ConfigError(f'{m.path}: pinion and gear must share module, helix and pressure angle')
+        expected = -sp.speed_ratio * p.teeth / g.teeth
+        if abs(sg.speed_ratio - expected) > 1e-9 * max(1.0, abs(expected)):
+            raise ConfigError(f'shafts[{shafts.index(sg)}].speed_ratio: must be {expected:.10g} '
+                              f'(= -{sp.speed_ratio:g}·{p.teeth}/{g.teeth} through {mesh.name}), got {sg.speed_ratio}')
+        meshes.append(mesh)
+        m.check_unknown()
+
+    wheel_rail = None
+    wr = top.child('wheel_rail')
+    if wr is not None:
+        wheel_rail = S.WheelRail(wheels=wr.get('wheels', kind=list, required=True),
+                                 axle_load=wr.get('axle_load', required=True, positive=True),
+                                 hertz_G=wr.get('hertz_G', positive=True),
+                                 creep_longitudinal=wr.get('creep_longitudinal', default=0.0, nonneg=True),
+                                 creep_lateral=wr.get('creep_lateral', default=0.0, nonneg=True),
+                                 contact_damping=wr.get('contact_damping', default=0.0, nonneg=True))
+        for i, w in enumerate(wheel_rail.wheels):
+            if w not in comp_names or comp_names[w][1].kind != 'wheel':
+                raise ConfigError(f'wheel_rail.wheels[{i}]: {w!r} is not a wheel component')
+        wr.check_unknown()
+
+    damping = S.Damping()
+    d = top.child('damping')
+    if d is not None:
+        damping = S.Damping(ratio=d.get('ratio', default=0.02, nonneg=True, maximum=0.5),
+                            f_low=d.get('f_low', default=50.0, positive=True),
+                            f_high=d.get('f_high', default=3000.0, positive=True))
+        if damping.f_high <= damping.f_low:
+            raise ConfigError(f'damping.f_high: must be > f_low ({damping.f_low}), got {damping.f_high}')
+        d.check_unknown()
+
+    excitation = S.Excitation()
+    e = top.child('excitation')
+    if e is not None:
+        excitation = S.Excitation(
+            random_force=e.get('random_force', default=500.0, nonneg=True),
+            random_force_bandwidth=e.get('random_force_bandwidth', default=2000.0, positive=True),
+            track_irregularity=e.get('track_irregularity', kind=str, default='none',
+                                     choices=('none', 'german_low', 'german_high')),
+            mesh_stiffness_variation=e.get('mesh_stiffness_variation', kind=bool, default=True))
+        e.check_unknown()
+
+    operating = S.Operating()
+    o = top.child('operating')
+    if o is not None:
+        operating = S.Operating(motor_speed_rpm=o.get('motor_speed_rpm', default=3200.0, nonneg=True, maximum=4500.0),
+                                torque=o.get('torque', default=2000.0, nonneg=True),
+                                gravity=o.get('gravity', default=9.81, nonneg=True))
+        o.check_unknown()
+
+    points = []
+    for p in top.items('measurement_points'):
+        mp = S.MeasurementPoint(name=p.get('name', kind=str, required=True),
+                                component=p.get('component', kind=str, required=True))
+        if mp.component not in comp_names or comp_names[mp.component][1].kind not in ('wheel', 'bearing'):
+            raise ConfigError(f'{p.path}.component: {mp.component!r} is not a wheel or bearing component')
+        points.append(mp)
+        p.check_unknown()
+    top.check_unknown()
+    return S.MachineConfig(materials=materials, shafts=shafts, meshes=meshes, wheel_rail=wheel_rail,
+                           damping=damping, excitation=excitation, operating=operating,
+                           measurement_points=points, source=source)
+
+
+def load_config(path):
+    """Read and validate a YAML machine file. Raises ConfigError with the field path on any problem."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding='utf-8') as f:
+            data = yaml_load(f)
+    except FileNotFoundError:
+        raise ConfigError(f'{path}: file not found') from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
+        raise ConfigError(f'{path}: not valid YAML{where}: {getattr(exc, "problem", exc)}') from None
+    if data is None:
+        raise ConfigError(f'{path}: file is empty')
+    return parse_config(data, source=path)
+
+
+def default_config_path():
+    """Path of config/crh_default.yaml: the source tree's, else the installed share directory."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidates = [os.path.join(here, '..', '..', 'config', 'crh_default.yaml')]
+    import sys
+    candidates.append(os.path.join(sys.prefix, 'share', 'loco_vib', 'config', 'crh_default.yaml'))
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix:
+            candidates.append(os.path.join(prefix, 'share', 'loco_vib', 'config', 'crh_default.yaml'))
+    for c in candidates:
+        if os.path.exists(c):
+            return os.path.normpath(c)
+    raise ConfigError('config/crh_default.yaml: not found in the source tree or the installed share directory')

@@ -1,0 +1,94 @@
+"""Helical gear mesh: line-of-action vector and time-varying mesh stiffness k_m(t).
+
+The mesh deflection along the tooth normal is δ = A·q − e(t) with A (12 entries over the pinion
+and gear nodes) built from the normal direction n = cos β_b·t + sin β_b·e_x (t the transverse line
+of action, tangent to both base circles; β_b the base helix angle) and the moment arms of the
+pitch point: A_p = [n, r_p × n], A_g = −[n, r_g × n]. The torsional entries equal ±r_b·cos β_b
+(base radius), so A is dimensionally consistent (Kahraman 1994; Kubur et al. 2004).
+K_c = k_m(t)·AᵀA, C_c = c_m·AᵀA.
+"""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def mesh_vector(pinion_center, gear_center, pinion_base_radius, gear_base_radius, pinion_pitch_radius,
+                transverse_pressure_angle, base_helix_angle, hand=1.0):
+    """(A_p, A_g): two 6-vectors so that δ = A_p·q_p + A_g·q_g (m per m or per rad).
+
+    Centres are (y, z) of the shaft axes. The line of action is chosen so that a positive pinion
+    rotation (about +x) closes the mesh (the loaded flank of a pinion driving at positive speed).
+    """
+    pc, gc = np.asarray(pinion_center, float), np.asarray(gear_center, float)
+    c = gc - pc
+    a = np.linalg.norm(c)
+    e_c = c / a                                   # from pinion to gear centre
+    e_p = np.array([-e_c[1], e_c[0]])             # +90° from e_c in the y-z plane
+    at = transverse_pressure_angle
+    # transverse line of action: tilted by the pressure angle from the common tangent at the pitch point
+    t = math.cos(at) * (-e_p) + math.sin(at) * e_c
+    pitch_point = pc + pinion_pitch_radius * e_c
+    bb = base_helix_angle
+    n = np.array([hand * math.sin(bb), math.cos(bb) * t[0], math.cos(bb) * t[1]])
+    r_p = np.array([0.0, *(pitch_point - pc)])
+    r_g = np.array([0.0, *(pitch_point - gc)])
+    A_p = np.concatenate([n, np.cross(r_p, n)])
+    A_g = -np.concatenate([n, np.cross(r_g, n)])
+    if A_p[3] < 0:                                # orient so +pinion rotation compresses
+        A_p, A_g = -A_p, -A_g
+    return A_p, A_g
+
+
+@dataclass
+class MeshStiffness:
+    """k_m(φ) = k_mean·(1 + Σ_h a_h cos hφ + b_h sin hφ), φ = z_pinion·θ_pinion the mesh phase (rad)."""
+    mean: float                       # N/m
+    cos_coeffs: np.ndarray            # a_h, h = 1..H
+    sin_coeffs: np.ndarray            # b_h
+
+    def __call__(self, mesh_phase):
+        phase = np.asarray(mesh_phase, float)
+        h = np.arange(1, len(self.cos_coeffs) + 1)
+        ph = np.multiply.outer(phase, h)
+        return self.mean * (1.0 + np.cos(ph) @ self.cos_coeffs + np.sin(ph) @ self.sin_coeffs)
+
+    @property
+    def harmonics(self):
+        return len(self.cos_coeffs)
+
+
+def mesh_stiffness_model(mean, shape):
+    """MeshStiffness from a config MeshStiffnessShape.
+
+    rectangular: n = ⌊ε⌋ or n+1 tooth pairs in contact (ε the total contact ratio), the stiffness in
+    proportion to the pairs, n+1 pairs over the fraction ε − n of the mesh period; represented by its
+    Fourier series truncated at ``smoothing_harmonics`` (a smooth k_m keeps the integrator accurate).
+    fourier: relative amplitude ``amplitude`` spread over ``harmonics`` weights. constant: k_mean.
+    """
+    if shape.kind == 'constant':
+        return MeshStiffness(mean, np.zeros(1), np.zeros(1))
+    if shape.kind == 'fourier':
+        w = np.asarray(shape.harmonics, float)
+        w = w / np.linalg.norm(w) if np.linalg.norm(w) > 0 else w
+        return MeshStiffness(mean, shape.amplitude * w, np.zeros_like(w))
+    eps = shape.contact_ratio
+    n = math.floor(eps)
+    duty = eps - n
+    if duty < 1e-9:
+        return MeshStiffness(mean, np.zeros(1), np.zeros(1))
+    # level per pair count, normalised to the mean: k = k_mean·pairs/ε
+    hi, lo = (n + 1) / eps, n / eps
+    H = shape.smoothing_harmonics
+    h = np.arange(1, H + 1)
+    # Fourier coefficients of a pulse of height (hi − lo) over [0, 2π·duty)
+    a = (hi - lo) / (math.pi * h) * np.sin(2 * math.pi * h * duty)
+    b = (hi - lo) / (math.pi * h) * (1 - np.cos(2 * math.pi * h * duty))
+    # Lanczos sigma factors suppress Gibbs overshoot of the truncated series
+    sigma = np.sinc(h / (H + 1))
+    return MeshStiffness(mean, a * sigma, b * sigma)
+
+
+def iso6336_mean_stiffness(face_width, c_gamma=20.0e9):
+    """Mean mesh stiffness (N/m) from ISO 6336-1's c_γ ≈ 20 N/(mm·µm) per mm of face width."""
+    return c_gamma * face_width

@@ -1,0 +1,115 @@
+"""Static equilibrium of the nonlinear contacts under gravity, axle load and torque (Newton)."""
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class StaticConvergenceError(RuntimeError):
+    """Newton did not converge; the message says how far it got."""
+
+
+@dataclass
+class OperatingPoint:
+    q: np.ndarray                     # static displacement (m, rad)
+    K_tangent: np.ndarray             # K + mesh + linearised contacts at q (N/m)
+    bearing_loads: dict               # bearing name -> per-contact roller loads Q (N)
+    bearing_stiffness: dict           # bearing name -> 6×6 tangent stiffness block (inner − outer)
+    wheel_loads: dict                 # wheel name -> normal force (N)
+    wheel_stiffness: dict             # wheel name -> tangent stiffness (N/m)
+    mesh_force: dict                  # mesh name -> static mesh force along the line of action (N)
+    torque: float
+    iterations: int
+
+
+def _relative(q, contact):
+    d = q[contact.inner_dofs].copy()
+    if contact.outer_dofs is not None:
+        d -= q[contact.outer_dofs]
+    return d
+
+
+def contact_forces(model, q, stiffness_floor=0.0):
+    """Nonlinear contact forces f_c(q) (N) and their tangent K_c = −∂f_c/∂q, at cage angle 0."""
+    n = model.ndof
+    f = np.zeros(n)
+    Kc = np.zeros((n, n))
+    info = {'bearing_loads': {}, 'bearing_stiffness': {}, 'wheel_loads': {}, 'wheel_stiffness': {}}
+    for bc in model.bearings:
+        d = _relative(q, bc)
+        fb, kb, Q = bc.force_and_tangent(d, 0.0, stiffness_floor=stiffness_floor)
+        i = bc.inner_dofs
+        f[i] += fb
+        Kc[np.ix_(i, i)] += kb
+        if bc.outer_dofs is not None:
+            o = bc.outer_dofs
+            f[o] -= fb
+            Kc[np.ix_(o, o)] += kb
+            Kc[np.ix_(i, o)] -= kb
+            Kc[np.ix_(o, i)] -= kb
+        info['bearing_loads'][bc.name] = Q
+        info['bearing_stiffness'][bc.name] = kb
+    for wr in model.wheel_rail:
+        dz = wr.wheel_dofs[2]
+        fw, kw = wr.force_and_tangent(q[dz], stiffness_floor=stiffness_floor)
+        f[dz] += fw
+        Kc[dz, dz] += kw
+        info['wheel_loads'][wr.name] = fw
+        info['wheel_stiffness'][wr.name] = kw
+    return f, Kc, info
+
+
+def solve_static(model, torque=None, tol=1e-9, max_iter=100):
+    """Newton–Raphson for K q + K_mesh q − f_c(q) = f_ext, with backtracking line search.
+
+    The torsional rigid-body motion of the drive line is free (torque balanced between motor and
+    wheels), so a tiny grounded torsional spring at the wheels removes the null space; with balanced
+    torques it carries no load. Raises StaticConvergenceError with the residual reached.
+    """
+    if torque is None:
+        torque = model.config.operating.torque
+    Kmesh, _ = model.mesh_matrices()
+    K_lin = model.K + Kmesh
+    f_ext = model.external_static_force(torque)
+    K_reg = np.zeros_like(K_lin)
+    scale = max(np.abs(np.diag(K_lin)).max(), 1.0)
+    for d in model.torque_output_dofs or [model.shafts[s].first_dof + 3 for s in model.shafts]:
+        K_reg[d, d] = 1e-9 * scale
+    # also regularise every shaft's torsion when there is no torque path (e.g. a lone shaft)
+    if not model.torque_output_dofs:
+        for sn in model.shafts.values():
+            K_reg[sn.first_dof + 3, sn.first_dof + 3] = 1e-9 * scale
+    K_lin_r = K_lin + K_reg
+    ref = max(np.linalg.norm(f_ext), 1.0)
+
+    q = np.zeros(model.ndof)
+    # first guess: contacts as springs at a typical approach, so every roller/wheel is loaded
+    for it in range(max_iter):
+        fc, Kc, info = contact_forces(model, q, stiffness_floor=1e-6 if it == 0 else 1e-9)
+        r = K_lin_r @ q - fc - f_ext
+        rn = np.linalg.norm(r)
+        if rn < tol * ref and it > 0:
+            break
+        try:
+            dq = np.linalg.solve(K_lin_r + Kc, -r)
+        except np.linalg.LinAlgError:
+            raise StaticConvergenceError(f'static equilibrium: singular tangent at iteration {it} '
+                                         f'(a component without support?)') from None
+        step = 1.0
+        for _ in range(30):
+            qn = q + step * dq
+            fcn, _, _ = contact_forces(model, qn)
+            rnn = np.linalg.norm(K_lin_r @ qn - fcn - f_ext)
+            if rnn < rn or it == 0:
+                break
+            step *= 0.5
+        q = qn
+    else:
+        raise StaticConvergenceError(f'static equilibrium: no convergence in {max_iter} Newton iterations '
+                                     f'(relative residual {rn / ref:.2e} > {tol:.0e}); check contact stiffness, '
+                                     f'clearance and loads')
+    fc, Kc, info = contact_forces(model, q)
+    mesh_force = {m.name: m.stiffness.mean * float(m.A @ q) for m in model.meshes}
+    return OperatingPoint(q=q, K_tangent=K_lin + Kc, bearing_loads=info['bearing_loads'],
+                          bearing_stiffness=info['bearing_stiffness'], wheel_loads=info['wheel_loads'],
+                          wheel_stiffness=info['wheel_stiffness'], mesh_force=mesh_force, torque=torque,
+                          iterations=it)

@@ -1,0 +1,44 @@
+"""Wheel-rail normal contact: Hertz F_N = (δ/G)^(3/2), G = 4.57e-8·R^(-0.149) m/N^(2/3).
+
+The constant G is the conical-tread formula used in vehicle-track dynamics (Zhai, Vehicle-Track
+Coupled Dynamics, 2020, eq. 2.18; model.md eq 20-24), R the wheel rolling radius in m. The
+compression is δ = z_rail − u_z,wheel − flat(θ) (z up), so δ = 0 with the wheel just touching
+the undeformed rail at q = 0. Tangential forces use Kalker's linear creep theory as viscous
+terms (see assembly): F_long = −f11/V·(u̇_y + R θ̇_x), F_lat = −f22/V·u̇_x.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+HERTZ_EXPONENT = 1.5
+
+
+def hertz_constant(radius):
+    """G in m/N^(2/3) for a conical tread of rolling radius ``radius`` (m)."""
+    return 4.57e-8 * radius ** (-0.149)
+
+
+@dataclass
+class WheelRailContact:
+    name: str
+    wheel_dofs: np.ndarray            # 6 global DOF indices of the wheel node
+    radius: float                     # m
+    hertz_G: float                    # m/N^(2/3)
+    contact_damping: float            # N·s/m, vertical
+
+    def force_and_tangent(self, uz, rail_z=0.0, flat_depth=0.0, stiffness_floor=0.0):
+        """Vertical force on the wheel (N, up positive) and tangent stiffness −∂F/∂u_z (N/m)."""
+        delta = rail_z - uz - flat_depth
+        dpos = max(delta, 0.0)
+        force = (dpos / self.hertz_G) ** HERTZ_EXPONENT
+        ref = max(delta, stiffness_floor)
+        k = HERTZ_EXPONENT / self.hertz_G ** HERTZ_EXPONENT * ref ** 0.5 if ref > 0 else 0.0
+        return force, k
+
+    def static_compression(self, load):
+        """Compression δ (m) under a normal load (N): δ = G·F^(2/3)."""
+        return self.hertz_G * load ** (2.0 / 3.0)
+
+    def stiffness_at_load(self, load):
+        """Tangent stiffness dF/dδ (N/m) at a normal load: 1.5·F^(1/3)/G."""
+        return 1.5 * np.cbrt(load) / self.hertz_G

@@ -1,0 +1,140 @@
+"""Declare ``SettingSpec`` tables as ROS 2 parameters with descriptors and validation.
+
+Usable by any loco_vib node::
+
+    from loco_vib.sim.settings import SETTING_SPECS, SettingSpec
+    values = declare_specs(node, SETTING_SPECS + (SettingSpec('real_time_factor', 1.0, '...', '1', 0.0, 100.0),),
+                           on_change=lambda changed: ...)
+
+The validation callback is registered *before* the parameters are declared, so start-up overrides
+(``--ros-args -p``, ``--params-file``) are checked by the same rules as later ``set`` requests. A
+refused value comes back with a reason naming the parameter and the violated limit.
+"""
+import math
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+
+from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, validate_setting
+
+_TYPE_OF = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+            float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+
+
+def _python_type(spec):
+    for t in (bool, int, float, str):  # bool before int: bool is an int subclass
+        if isinstance(spec.default, t):
+            return t
+    raise TypeError(f'{spec.name}: unsupported default type {type(spec.default).__name__}')
+
+
+def describe_spec(spec):
+    """Human description with unit, limits and choices, as shown by `param describe`."""
+    text = spec.description
+    if spec.unit and spec.unit != '1':
+        text += f' [{spec.unit}]'
+    elif spec.unit == '1':
+        text += ' [dimensionless]'
+    return text
+
+
+def descriptor_for(spec):
+    """ParameterDescriptor for one SettingSpec (type, description with unit, range, choices, read-only)."""
+    ptype = _python_type(spec)
+    d = ParameterDescriptor(name=spec.name, type=_TYPE_OF[ptype], description=describe_spec(spec),
+                            read_only=bool(spec.read_only))
+    constraints = []
+    if ptype is float and spec.min is not None and spec.max is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.min), to_value=float(spec.max), step=0.0)]
+    if ptype is int and spec.min is not None and spec.max is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.min), to_value=int(spec.max), step=1)]
+    if spec.min is not None and spec.max is None:
+        constraints.append(f'>= {spec.min:g} {spec.unit}'.strip())
+    if spec.max is not None and spec.min is None:
+        constraints.append(f'<= {spec.max:g} {spec.unit}'.strip())
+    if spec.min is not None and spec.max is not None:
+        constraints.append(f'{spec.min:g} to {spec.max:g} {spec.unit}'.strip())
+    if spec.choices:
+        constraints.append('one of: ' + '|'.join(spec.choices))
+    d.additional_constraints = '; '.join(constraints)
+    return d
+
+
+def check_spec_value(spec, value):
+    """Return ``value`` converted to the spec's type, or raise SettingError naming the limit.
+
+    Names in the simulator's SETTING_SPECS table go through ``validate_setting`` (the single source of
+    truth); other specs (node-only parameters) follow the same rules here.
+    """
+    if SPECS_BY_NAME.get(spec.name) is spec:
+        return validate_setting(spec.name, value)
+    name, ptype = spec.name, _python_type(spec)
+    if ptype is bool:
+        if not isinstance(value, bool):
+            raise SettingError(f'{name}: must be true or false, got {value!r}')
+        return value
+    if ptype is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SettingError(f'{name}: must be an integer, got {value!r}')
+    elif ptype is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SettingError(f'{name}: must be a number in {spec.unit or "1"}, got {value!r}')
+        value = float(value)
+        if math.isnan(value):
+            raise SettingError(f'{name}: must be a number, got NaN')
+    elif ptype is str:
+        if not isinstance(value, str):
+            raise SettingError(f'{name}: must be a string, got {value!r}')
+        if spec.choices and value not in spec.choices:
+            raise SettingError(f'{name}: must be one of {"|".join(spec.choices)}, got {value!r}')
+        return value
+    if spec.min is not None and value < spec.min:
+        raise SettingError(f'{name}: {value:g} {spec.unit} is below the minimum {spec.min:g} {spec.unit}'.rstrip())
+    if spec.max is not None and value > spec.max:
+        raise SettingError(f'{name}: {value:g} {spec.unit} is above the maximum {spec.max:g} {spec.unit}'.rstrip())
+    return value
+
+
+def declare_specs(node, specs, on_change=None):
+    """Declare ``specs`` on ``node``; returns {name: value} after start-up overrides.
+
+    A validation callback covering exactly these names is registered first. ``on_change`` (optional)
+    is called with {name: new value} after a successful set of any of these names (post-set callback,
+    so refused requests never reach it). Raises rclpy's InvalidParameterValueException /
+    InvalidParameterTypeException when a start-up override is refused (see ``startup_error_message``).
+    """
+    by_name = {s.name: s for s in specs}
+
+    def validate(parameters):
+        for p in parameters:
+            spec = by_name.get(p.name)
+            if spec is None:
+                continue  # not ours: other callbacks decide
+            try:
+                check_spec_value(spec, p.value)
+            except SettingError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(validate)
+    for spec in specs:
+        node.declare_parameter(spec.name, spec.default, descriptor_for(spec))
+    if on_change is not None:
+        def changed(parameters):
+            mine = {p.name: p.value for p in parameters if p.name in by_name}
+            if mine:
+                on_change(mine)
+        node.add_post_set_parameters_callback(changed)
+    return {name: node.get_parameter(name).value for name in by_name}
+
+
+def settings_from_values(values, base=None):
+    """SimulationSettings from {name: value}, ignoring names that are not simulator settings."""
+    base = base or SimulationSettings()
+    return base.updated(**{k: v for k, v in values.items() if k in SPECS_BY_NAME})
+
+
+def startup_error_message(exc):
+    """One line for a refused start-up override (rclpy's exception text is multi-part)."""
+    text = ' '.join(str(exc).split())
+    return text

@@ -1,0 +1,484 @@
+"""ROS 2 simulator node ``loco_vib_simulator``: streams simulated accelerations in real time.
+
+Topics (relative; with no namespace they resolve to ``/loco_vib/...``):
+  loco_vib/accel/<point>   sensor_msgs/PointCloud2, one message per block (see loco_vib.ros.messages)
+  loco_vib/shaft_speeds    sensor_msgs/JointState per block (angle rad, speed rad/s, torque N·m at header.stamp)
+  /clock                   rosgraph_msgs/Clock, simulation time at the end of each published block
+                           (only when ``publish_clock`` is true)
+  /diagnostics             diagnostic_msgs/DiagnosticArray at 1 Hz: '<node>: realtime', '<node>: faults'
+Services: ~/pause (std_srvs/SetBool), ~/reset (std_srvs/Trigger).
+Parameters: every entry of loco_vib.sim.settings.SETTING_SPECS plus NODE_SPECS below.
+
+Threads: a compute worker steps the simulator into a bounded queue (QUEUE_BLOCKS blocks ahead); a
+publisher thread takes blocks off the queue and publishes each at the wall time at which the
+simulation time reaches the block's end (scaled by ``real_time_factor``); the executor thread serves
+parameters, services and the diagnostics timer. Stamps are derived from the block index alone
+(start + k * block_size / sample_rate, integer ns), so they are contiguous whatever happens: when
+computation falls behind, the schedule is re-anchored (simulation time slows, nothing is skipped)
+and the overrun is counted and reported.
+"""
+import collections
+import importlib.util
+import os
+import queue
+import sys
+import threading
+import time
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import rclpy.exceptions
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, PointCloud2
+from std_srvs.srv import SetBool, Trigger
+
+from loco_vib.ros import messages
+from loco_vib.ros.params import declare_specs, settings_from_values, startup_error_message
+from loco_vib.sim.block import IntegratorDiverged
+from loco_vib.sim.settings import FAULT_SPECS, SETTING_SPECS, SettingSpec
+
+NODE_NAME = 'loco_vib_simulator'
+QUEUE_BLOCKS = 2
+OVERRUN_FRACTION = 0.5      # a block later than this fraction of its period counts as an overrun
+DIAGNOSTICS_PERIOD_S = 1.0
+ERROR_HOLD_S = 5.0          # how long a divergence keeps the realtime status at ERROR
+RELIABLE_DEPTH = 50
+NS_PER_S = 1_000_000_000
+
+
+class StartupError(Exception):
+    """Bad configuration at start-up: reported as one line, exit code 2."""
+
+
+def default_config_path():
+    """The package's config/crh_default.yaml (source tree first, then the installed share directory)."""
+    candidates = [Path(__file__).resolve().parents[2] / 'config' / 'crh_default.yaml']
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(Path(get_package_share_directory('loco_vib')) / 'config' / 'crh_default.yaml')
+    except Exception:  # noqa: BLE001 - no ament index (AMENT_PREFIX_PATH unset) or package not installed
+        pass
+    for c in candidates:
+        if c.exists():
+            return str(c)
+    return str(candidates[0])
+
+
+def node_specs(config_default):
+    """Parameters of the node itself (not simulation settings)."""
+    return (
+        SettingSpec('real_time_factor', 1.0,
+                    'Simulation time per wall-clock time; 0 = as fast as possible', '1', 0.0, 1000.0),
+        SettingSpec('sample_rate_hz', 20000.0, 'Output sample rate (start-up only)', 'Hz', 100.0, 1.0e6,
+                    read_only=True),
+        SettingSpec('block_size', 1000, 'Samples per published block (start-up only)', 'samples', 1, 1_000_000,
+                    read_only=True),
+        SettingSpec('seed', 0, 'Seed of the random excitation, used at start-up and by ~/reset', '',
+                    0, 2**31 - 1),
+        SettingSpec('publish_clock', False, 'Publish the simulation time on /clock', ''),
+        SettingSpec('reliable_streams', False,
+                    'Stream QoS: false = sensor data (best effort, depth 5), true = reliable depth '
+                    f'{RELIABLE_DEPTH} (start-up only)', '', read_only=True),
+        SettingSpec('config', config_default, 'Model configuration file (YAML), start-up only', '',
+                    read_only=True),
+    )
+
+
+def load_simulator_class():
+    """TransmissionSimulator from loco_vib.sim.integrator, or the test double when LOCO_VIB_FAKE_SIM is set.
+
+    LOCO_VIB_FAKE_SIM=1 loads test/fake_sim.py from the source tree; any other value is taken as the
+    path of a module defining TransmissionSimulator. The package itself never ships a fake.
+    """
+    fake = os.environ.get('LOCO_VIB_FAKE_SIM', '')
+    if fake and fake != '0':
+        path = Path(fake) if fake != '1' else Path(__file__).resolve().parents[2] / 'test' / 'fake_sim.py'
+        spec = importlib.util.spec_from_file_location('loco_vib_fake_sim', path)
+        if spec is None or not path.exists():
+            raise StartupError(f'LOCO_VIB_FAKE_SIM: no simulator module at {path}')
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module.TransmissionSimulator
+    try:
+        from loco_vib.sim.integrator import TransmissionSimulator
+    except ImportError as exc:
+        raise StartupError(f'simulation core not available: {exc}') from exc
+    return TransmissionSimulator
+
+
+class _Stats:
+    """Counters shared between the publisher thread and the diagnostics timer (guarded by a lock)."""
+
+    def __init__(self):
+        self.blocks_published = 0
+        self.overruns = 0
+        self.divergences = 0
+        self.last_divergence_wall = None
+        self.last_divergence_msg = ''
+        self.lateness_s = collections.deque(maxlen=400)   # publish time - due time, s (paced mode)
+        self.compute_s = collections.deque(maxlen=400)    # wall time per step_block, s
+        self.window_blocks = 0
+        self.window_overruns = 0
+        self.sim_end_ns = None
+        self.last_block = None
+
+
+class SimulatorNode(Node):
+    """The simulator node; call start() after construction and stop() before destroy_node()."""
+
+    def __init__(self, simulator_class=None, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        self._lock = threading.Lock()
+        self._settings_values = declare_specs(self, SETTING_SPECS, on_change=self._on_settings_changed)
+        node_values = declare_specs(self, node_specs(default_config_path()), on_change=self._on_node_changed)
+        self.sample_rate_hz = float(node_values['sample_rate_hz'])
+        self.block_size = int(node_values['block_size'])
+        self.block_period_s = self.block_size / self.sample_rate_hz
+        self._block_ns = Fraction(self.block_size * NS_PER_S) / Fraction(self.sample_rate_hz)
+        self._rtf = float(node_values['real_time_factor'])
+        self._seed = int(node_values['seed'])
+        self._publish_clock = bool(node_values['publish_clock'])
+        self.config_path = str(node_values['config'])
+
+        cls = simulator_class or load_simulator_class()
+        try:
+            self.sim = cls.from_config_file(self.config_path, sample_rate_hz=self.sample_rate_hz, seed=self._seed)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise StartupError(f'config {self.config_path}: {type(exc).__name__}: {exc}') from exc
+        self._settings = settings_from_values(self._settings_values, self.sim.settings)
+        self.sim.apply_settings(self._settings)
+        self.sim.reset(seed=self._seed)   # start at the configured operating point, not ramping towards it
+        self.points = list(self.sim.points)
+        self.shaft_names = list(self.sim.shaft_names)
+
+        if node_values['reliable_streams']:
+            stream_qos = QoSProfile(depth=RELIABLE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                                    history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+        else:
+            stream_qos = qos_profile_sensor_data
+        self._accel_pubs = {p: self.create_publisher(PointCloud2, f'loco_vib/accel/{p}', stream_qos)
+                            for p in self.points}
+        self._speed_pub = self.create_publisher(JointState, 'loco_vib/shaft_speeds', stream_qos)
+        self._clock_pub = None
+        if self._publish_clock:
+            self._make_clock_publisher()
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_service(SetBool, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+
+        self._queue = queue.Queue(maxsize=QUEUE_BLOCKS)
+        self._stop = threading.Event()
+        self._resume = threading.Event()
+        self._resume.set()
+        self._wake = threading.Event()
+        self._pending_settings = None
+        self._pending_reset = False
+        self._stats = _Stats()
+        self.start_ns = None
+        self._threads = []
+        self._diag_window_start = (time.monotonic(), time.process_time())
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+
+    # --- parameters and services (executor thread) ------------------------------------------
+    def _on_settings_changed(self, changed):
+        with self._lock:
+            self._settings = settings_from_values(changed, self._settings)
+            self._pending_settings = self._settings
+
+    def _on_node_changed(self, changed):
+        with self._lock:
+            if 'real_time_factor' in changed:
+                self._rtf = float(changed['real_time_factor'])
+                self._wake.set()
+            if 'seed' in changed:
+                self._seed = int(changed['seed'])
+            if 'publish_clock' in changed:
+                self._publish_clock = bool(changed['publish_clock'])
+                if self._publish_clock and self._clock_pub is None:
+                    self._make_clock_publisher()
+
+    def _make_clock_publisher(self):
+        # Reliable + transient local (as gazebo_ros): late joiners get the current time; matches
+        # rclpy's best-effort TimeSource subscription too.
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._clock_pub = self.create_publisher(Clock, '/clock', qos)
+
+    def _on_pause(self, request, response):
+        if request.data:
+            was = not self._resume.is_set()
+            self._resume.clear()
+            response.message = 'already paused' if was else 'paused'
+        else:
+            was = self._resume.is_set()
+            self._resume.set()
+            response.message = 'already running' if was else 'resumed'
+        self._wake.set()
+        response.success = True
+        return response
+
+    def _on_reset(self, request, response):
+        with self._lock:
+            self._pending_reset = True
+        response.success = True
+        response.message = 'reset to the static state at the next computed block; stamps continue'
+        return response
+
+    @property
+    def paused(self):
+        return not self._resume.is_set()
+
+    # --- threads ----------------------------------------------------------------------------
+    def start(self):
+        for target, name in ((self._compute_loop, 'loco_vib_compute'), (self._publish_loop, 'loco_vib_publish')):
+            t = threading.Thread(target=target, name=name, daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def stop(self):
+        self._stop.set()
+        self._resume.set()
+        self._wake.set()
+        for t in self._threads:
+            t.join(5.0)
+
+    def stamp_ns(self, k):
+        """Stamp of block k's first sample, integer ns (exact, no accumulated rounding)."""
+        return self.start_ns + int(k * self._block_ns)
+
+    def _compute_loop(self):
+        k = 0
+        while not self._stop.is_set():
+            with self._lock:
+                pending, self._pending_settings = self._pending_settings, None
+                reset, self._pending_reset = self._pending_reset, False
+                seed = self._seed
+            if pending is not None:
+                self.sim.apply_settings(pending)
+            if reset:
+                self.sim.reset(seed=seed)
+            t0 = time.perf_counter()
+            try:
+                blk = self.sim.step_block(self.block_size)
+            except IntegratorDiverged as exc:
+                self.sim.reset(seed=seed)
+                with self._lock:
+                    self._stats.divergences += 1
+                    self._stats.last_divergence_wall = time.monotonic()
+                    self._stats.last_divergence_msg = str(exc)
+                self.get_logger().error(f'integrator diverged before block {k}: {exc}; reset to the static state')
+                continue
+            compute_s = time.perf_counter() - t0
+            with self._lock:
+                self._stats.compute_s.append(compute_s)
+            item = (k, blk)
+            while not self._stop.is_set():
+                try:
+                    self._queue.put(item, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+            k += 1
+
+    def _next_block(self):
+        while not self._stop.is_set():
+            try:
+                return self._queue.get(timeout=0.1)
+            except queue.Empty:
+                continue
+        return None
+
+    def _publish_loop(self):
+        anchor_wall = anchor_k = None   # wall time (monotonic) at which sim time = start of block anchor_k
+        anchor_rtf = None
+        last_pub_wall = None
+        while not self._stop.is_set():
+            item = self._next_block()
+            if item is None:
+                return
+            k, blk = item
+            if self.start_ns is None:
+                self.start_ns = self.get_clock().now().nanoseconds
+                anchor_wall, anchor_k, anchor_rtf = time.monotonic(), 0, self._rtf
+            while not self._stop.is_set():
+                if self.paused:
+                    self._resume.wait()
+                    anchor_wall, anchor_k, anchor_rtf = time.monotonic(), k, self._rtf
+                    continue
+                rtf = self._rtf
+                if rtf <= 0:
+                    late = None
+                    break
+                if rtf != anchor_rtf:
+                    if last_pub_wall is None:
+                        anchor_wall, anchor_k = time.monotonic(), k
+                    else:
+                        anchor_wall, anchor_k = last_pub_wall, k
+                    anchor_rtf = rtf
+                period = self.block_period_s / rtf
+                due = anchor_wall + (k - anchor_k + 1) * period
+                delay = due - time.monotonic()
+                if delay > 0:
+                    self._wake.clear()
+                    if self._wake.wait(delay):
+                        continue   # pause or real-time factor changed while waiting: re-evaluate
+                    now = time.monotonic()
+                else:
+                    now = time.monotonic()
+                late = now - due
+                if late > OVERRUN_FRACTION * period:
+                    # Behind schedule: let simulation time slip (re-anchor on now) instead of skipping.
+                    anchor_wall, anchor_k = now - period, k
+                    with self._lock:
+                        self._stats.overruns += 1
+                        self._stats.window_overruns += 1
+                break
+            if self._stop.is_set():
+                return
+            self._publish_block(k, blk)
+            last_pub_wall = time.monotonic()
+            with self._lock:
+                self._stats.blocks_published += 1
+                self._stats.window_blocks += 1
+                if late is not None:
+                    self._stats.lateness_s.append(late)
+                self._stats.last_block = blk
+
+    def _publish_block(self, k, blk):
+        stamp = self.stamp_ns(k)
+        for p in self.points:
+            self._accel_pubs[p].publish(
+                messages.accel_block_to_pointcloud2(p, stamp, self.sample_rate_hz, blk.accel[p]))
+        names = self.shaft_names
+        self._speed_pub.publish(messages.shaft_state_to_jointstate(
+            stamp, names,
+            [blk.shaft_angle_rad[n][0] for n in names],
+            [blk.shaft_speed_rad_s[n][0] for n in names],
+            [blk.shaft_torque_nm[n][0] for n in names]))
+        end = self.stamp_ns(k + 1)
+        self._stats.sim_end_ns = end
+        if self._publish_clock and self._clock_pub is not None:
+            self._clock_pub.publish(Clock(clock=messages.time_from_ns(end)))
+
+    # --- diagnostics (executor thread) ------------------------------------------------------
+    def _publish_diagnostics(self):
+        now_wall, now_cpu = time.monotonic(), time.process_time()
+        start_wall, start_cpu = self._diag_window_start
+        self._diag_window_start = (now_wall, now_cpu)
+        window = max(now_wall - start_wall, 1e-9)
+        with self._lock:
+            st = self._stats
+            blocks, overruns_w = st.window_blocks, st.window_overruns
+            st.window_blocks = st.window_overruns = 0
+            lateness = np.array(st.lateness_s) if st.lateness_s else np.zeros(1)
+            compute = np.array(st.compute_s) if st.compute_s else np.zeros(1)
+            last_div, div_msg, divergences = st.last_divergence_wall, st.last_divergence_msg, st.divergences
+            overruns, published, sim_end = st.overruns, st.blocks_published, st.sim_end_ns
+            last_block = st.last_block
+            settings = self._settings
+        rtf = self._rtf
+        achieved = blocks * self.block_period_s / window
+        cpu_percent = 100.0 * (now_cpu - start_cpu) / window
+        values = {
+            'target_real_time_factor': rtf,
+            'achieved_real_time_factor': achieved,
+            'overruns': overruns,
+            'overruns_in_window': overruns_w,
+            'blocks_published': published,
+            'sim_time_s': f'{sim_end / NS_PER_S:.6f}' if sim_end is not None else '',
+            'paused': self.paused,
+            'cpu_percent_one_core': cpu_percent,
+            'publish_jitter_mean_ms': 1e3 * float(np.mean(np.abs(lateness))),
+            'publish_jitter_p95_ms': 1e3 * float(np.percentile(np.abs(lateness), 95)),
+            'publish_late_max_ms': 1e3 * float(np.max(lateness)),
+            'compute_ms_per_block_mean': 1e3 * float(np.mean(compute)),
+            'compute_ms_per_block_max': 1e3 * float(np.max(compute)),
+            'block_period_ms': 1e3 * self.block_period_s,
+            'sample_rate_hz': self.sample_rate_hz,
+            'block_size': self.block_size,
+            'queue_blocks': self._queue.qsize(),
+            'divergences': divergences,
+        }
+        name = self.get_name()
+        if last_div is not None and now_wall - last_div < ERROR_HOLD_S:
+            level = messages.ERROR
+            message = f'integrator diverged ({divergences} total), reset to the static state: {div_msg}'
+        elif self.paused:
+            level, message = messages.OK, 'paused'
+        elif overruns_w > 0:
+            level = messages.WARN
+            message = (f'cannot keep real-time factor {rtf:g}: achieved {achieved:.3g}, '
+                       f'{overruns_w} overruns in the last {window:.1f} s')
+        else:
+            level = messages.OK
+            message = 'as fast as possible' if rtf <= 0 else f'real-time factor {achieved:.3g} (target {rtf:g})'
+        realtime = messages.diagnostic_status(f'{name}: realtime', level, message,
+                                              self.get_fully_qualified_name(), values)
+        self._diag_pub.publish(messages.diagnostic_array(
+            self.get_clock().now().nanoseconds, [realtime, self._faults_status(settings, last_block)]))
+
+    def _faults_status(self, settings, blk):
+        """Ground truth: the injected faults and excitation of the last published block."""
+        faults = blk.faults if blk is not None and blk.faults else settings.active_faults()
+        values = {spec.name: settings[spec.name] for spec in FAULT_SPECS}
+        for name in ('excitation.random_force_n', 'excitation.track_irregularity',
+                     'excitation.mesh_stiffness_variation', 'speed_rpm', 'torque_nm'):
+            values[name] = settings[name]
+        if blk is not None:
+            for k, v in (blk.excitation or {}).items():
+                values[f'block.excitation.{k}'] = v
+        parts = []
+        for f in faults:
+            label = f"{f.get('point', '?')}.{f.get('kind', '?')}"
+            sev = f.get('value', f.get('severity', ''))
+            parts.append(f"{label}={sev:g} {f.get('unit', '')}".strip() if isinstance(sev, (int, float))
+                         else f'{label}={sev}')
+            if 'onset_s' in f:
+                values[f'{label}.onset_s'] = f['onset_s']
+        message = ('active: ' + ', '.join(parts)) if parts else 'no faults'
+        return messages.diagnostic_status(f'{self.get_name()}: faults', messages.OK, message,
+                                          self.get_fully_qualified_name(), values)
+
+
+def main(argv=None):
+    """Console script `simulator` (and `loco-vib sim`): passes argv (with --ros-args) to rclpy."""
+    argv = list(sys.argv if argv is None else argv)
+    prog = 'simulator'
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        try:
+            node = SimulatorNode()
+        except StartupError as exc:
+            print(f'{prog}: {exc}', file=sys.stderr)
+            return 2
+        except (rclpy.exceptions.InvalidParameterValueException,
+                rclpy.exceptions.InvalidParameterTypeException,
+                rclpy.exceptions.ParameterException) as exc:
+            print(f'{prog}: refused parameter: {startup_error_message(exc)}', file=sys.stderr)
+            return 2
+        node.start()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
