@@ -18,7 +18,7 @@ shafts:
     y: 0.24586                          # centre distance m_n(z1+z2)/(2 cos β) = 0.006·77/(2 cos 20°), horizontal layout (assumed)
     z: 0.0
     segments:                           # assumed: pinion shaft 0.45 m long between coupling and outer bearing
-      - {length: 0.45, outer_diameter: 0.110, inner_diameter: 0.0, elements: 9}
+      - {length: 0.45, outer_diameter: 0.075, inner_diameter: 0.0, elements: 9}   # assumed: journal ≈ pinion root circle (74 mm)
     components:
       - type: disk                      # motor rotor + coupling half seen by the pinion shaft
         name: motor_rotor
@@ -30,8 +30,8 @@ shafts:
         name: gearbox_bearing_motor_side
         position: 0.15
         rollers: 18                     # assumed: tapered roller pair of a 65–75 mm pinion journal
-        roller_diameter: 0.018
-        pitch_diameter: 0.115
+        roller_diameter: 0.016
+        pitch_diameter: 0.105
         contact_angle_deg: 15.0
         rows: 2
         row_spacing: 0.04
@@ -51,8 +51,8 @@ shafts:
         name: gearbox_bearing_gear_side
         position: 0.42
         rollers: 18
-        roller_diameter: 0.018
-        pitch_diameter: 0.115
+        roller_diameter: 0.016
+        pitch_diameter: 0.105
         contact_angle_deg: 15.0
         rows: 2
         row_spacing: 0.04

@@ -76,4 +76,7 @@ def main(argv=None):
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    # run through the imported module, so CommandError raised by the subcommands (which import
+    # loco_vib.cli) is the class caught in main(), not a second copy living in __main__
+    from loco_vib.cli import main as _main
+    sys.exit(_main())

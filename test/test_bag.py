@@ -168,7 +168,9 @@ def test_joint_state_clock_diagnostics_against_rosbags():
     d = cdr.decode_joint_state(bytes(ref))
     assert d['stamp_ns'] == 3_000_000_004 and d['frame_id'] == 'f' and d['name'] == ['a']
     assert list(d['position']) == [7.0] and list(d['velocity']) == [] and list(d['effort']) == [8.0]
-    assert cdr.encode_joint_state(3_000_000_004, ['a'], [7.0], [], [8.0])[4:] != b''
+    ours = TS.deserialize_cdr(cdr.encode_joint_state(3_000_000_004, ['a'], [7.0], [], [8.0], frame_id='f'),
+                              'sensor_msgs/msg/JointState')
+    assert TS.serialize_cdr(ours, 'sensor_msgs/msg/JointState') == ref
     with pytest.raises(ValueError, match='JointState.position'):
         cdr.encode_joint_state(T0, ['a', 'b'], [1.0], [], [])
 
@@ -510,3 +512,33 @@ def test_cli_info_and_repair(tmp_path):
     res = subprocess.run(cmd + ['info', str(tmp_path / 'nope')], capture_output=True, text=True, env=env, timeout=60)
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and 'no such bag' in res.stderr
     shutil.rmtree(tmp_path / 'k')
+
+
+@pytest.mark.filterwarnings('ignore::loco_vib.bag.BagWarning')
+@pytest.mark.parametrize('chunked', [True, False])
+def test_reads_mcap_library_files_finished_or_not(tmp_path, chunked):
+    """Files by the mcap library: its schemas/channels sit inside chunks, or there are no chunks at all."""
+    from mcap.writer import Writer
+    stream = _stream(n_blocks=12)
+    ordered = [(tp, t, raw) for tp, _, raw, t in sorted(stream, key=lambda m: m[3])]
+    for finish in (True, False):
+        path = tmp_path / f'lib_{finish}.mcap'
+        with open(path, 'wb') as f:
+            w = Writer(f, chunk_size=50_000, use_chunking=chunked)
+            w.start(profile='ros2', library='test')
+            ids = {}
+            for topic, msg_type, raw, t in stream:
+                if topic not in ids:
+                    sid = w.register_schema(msg_type, 'ros2msg', msgdef.message_definition(msg_type)[1].encode())
+                    ids[topic] = w.register_channel(topic, 'cdr', sid)
+                w.add_message(ids[topic], log_time=t, data=raw, publish_time=t)
+            if finish:
+                w.finish()
+            else:
+                w.flush()  # a writer killed after its last flush: no summary
+        with open_bag(path) as bag:
+            assert bag.complete == finish
+            got = [(tp, t, raw) for tp, _, t, raw in bag.messages()]
+            assert got == ordered
+            assert bag.topics['/clock'].msg_type == 'rosgraph_msgs/msg/Clock'
+            assert bag.message_count == len(stream)

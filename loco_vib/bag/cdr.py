@@ -301,14 +301,15 @@ def decode_accel_block(raw):
     if pc['row_step'] != ACCEL_POINT_STEP * n:
         raise ValueError(f'PointCloud2.row_step: expected {ACCEL_POINT_STEP * n} for width {n}, got {pc["row_step"]}')
     if len(pc['data']) != ACCEL_POINT_STEP * n:
-        raise ValueError(f'PointCloud2.data: expected {ACCEL_POINT_STEP * n} bytes for width {n}, got {len(pc["data"])}')
+        raise ValueError(f'PointCloud2.data: expected {ACCEL_POINT_STEP * n} bytes for width {n}, '
+                         f'got {len(pc["data"])}')
     block = np.frombuffer(pc['data'], dtype='<f4').reshape(n, 4).astype(np.float64)
     return pc['stamp_ns'], pc['frame_id'], block[:, 0].copy(), block[:, 1:].copy()
 
 
 # --- sensor_msgs/JointState ---------------------------------------------------------------------
 
-def encode_joint_state(stamp_ns, names, position, velocity=(), effort=()):
+def encode_joint_state(stamp_ns, names, position, velocity=(), effort=(), frame_id=''):
     """sensor_msgs/msg/JointState: names (strings), position (rad or m), velocity (rad/s or m/s),
     effort (N·m or N); each array either empty or as long as names."""
     names = list(names)
@@ -317,7 +318,7 @@ def encode_joint_state(stamp_ns, names, position, velocity=(), effort=()):
         if size not in (0, len(names)):
             raise ValueError(f'JointState.{label}: {size} values for {len(names)} names')
     w = CdrWriter()
-    w.header(stamp_ns, '')
+    w.header(stamp_ns, frame_id)
     w.string_sequence(names)
     w.f64_sequence(position)
     w.f64_sequence(velocity)

@@ -248,7 +248,8 @@ class McapFileWriter:
         offset = self._pos
         rec = metadata_record(name, metadata)
         self._write(rec)
-        self._metadata_indexes.append(record(OP_METADATA_INDEX, _U64.pack(offset) + _U64.pack(len(rec)) + _string(name)))
+        self._metadata_indexes.append(
+            record(OP_METADATA_INDEX, _U64.pack(offset) + _U64.pack(len(rec)) + _string(name)))
 
     def finish(self):
         """Write the last chunk, DataEnd, summary, summary offsets and footer; close the file."""
@@ -344,7 +345,8 @@ def parse_chunk_header(body_prefix):
 
 
 def parse_chunk_index(body):
-    """ChunkIndex body -> dict(start, end, offset, length, channels, compression, compressed_size, uncompressed_size)."""
+    """ChunkIndex body -> dict(start, end, offset, length, channels, message_index_length, compression,
+    compressed_size, uncompressed_size)."""
     start, end, offset, length = struct.unpack_from('<QQQQ', body, 0)
     n = _U32.unpack_from(body, 32)[0]
     pos = 36

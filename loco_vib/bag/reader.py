@@ -158,7 +158,8 @@ class _File:
             self.channels.clear()
             return False
         if not chunks and self.statistics and self.statistics['message_count']:
-            return False  # unchunked file: messages only found by scanning
+            self.complete = True  # an unchunked but finished file: its messages are found by scanning
+            return False
         for c, ci in chunks:
             try:
                 self._fill_chunk_header(c)
@@ -263,7 +264,8 @@ class _File:
             self.warn(f'{self.path}: no summary (recording was not closed cleanly); read sequentially. '
                       "Run 'loco-vib bag repair' to rewrite it with a summary")
         # channels written inside chunks (other writers) are only found by opening the chunks
-        unknown = [c for c in self.chunks if c.loose is None and (c.channels is None or c.channels - set(self.channels))]
+        unknown = [c for c in self.chunks
+                   if c.loose is None and (c.channels is None or c.channels - set(self.channels))]
         for c in unknown:
             try:
                 records = self.chunk_records(c)
@@ -320,7 +322,14 @@ class _File:
         return records
 
     def chunk_messages(self, c):
-        """List of (log_time, channel_id, publish_time, data bytes) of a chunk (file order)."""
+        """List of (log_time, channel_id, publish_time, data bytes) of a chunk (file order);
+        ValueError if the chunk is damaged."""
+        try:
+            return self._chunk_messages(c)
+        except (struct.error, UnicodeDecodeError) as exc:
+            raise ValueError(f'unparsable record ({exc})') from None
+
+    def _chunk_messages(self, c):
         out = []
         if c.loose is not None:
             for off, length in c.loose:

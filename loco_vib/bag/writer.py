@@ -147,8 +147,10 @@ class BagWriter:
         f = self._file
         if self._file_start_ns is None:
             self._file_start_ns = log_time_ns
-        elif ((self.split_max_duration_ns is not None and log_time_ns - self._file_start_ns >= self.split_max_duration_ns)
-              or (self.split_max_bytes is not None and f.bytes_written + f.pending_bytes // 2 >= self.split_max_bytes)):
+        elif ((self.split_max_duration_ns is not None
+               and log_time_ns - self._file_start_ns >= self.split_max_duration_ns)
+              or (self.split_max_bytes is not None
+                  and f.bytes_written + f.pending_bytes // 2 >= self.split_max_bytes)):
             self.split()
             f = self._file
             self._file_start_ns = log_time_ns

@@ -199,7 +199,8 @@ def build_model(cfg):
             if isinstance(c, GearSpec) and mass == 0.0:
                 seg = shaft.segments[seg_of[min(node, len(seg_of) - 1)]]
                 mat = cfg.materials[seg.material or shaft.material]
-                mass, ip, idia = gear_blank_properties(c.pitch_radius, c.face_width, seg.outer_diameter, mat.density)
+                mass, ip, idia = gear_blank_properties(c.pitch_radius, c.face_width, seg.outer_diameter, mat.density,
+                                                       c.module)
             if isinstance(c, BearingSpec):
                 mass = ip = idia = 0.0
             if mass or ip or idia:

@@ -25,10 +25,14 @@ def mesh_vector(pinion_center, gear_center, pinion_base_radius, gear_base_radius
     a = np.linalg.norm(c)
     e_c = c / a                                   # from pinion to gear centre
     e_p = np.array([-e_c[1], e_c[0]])             # +90° from e_c in the y-z plane
-    at = transverse_pressure_angle
+    # operating transverse pressure angle: the line of action is tangent to both base circles, so
+    # cos α_wt = (r_bp + r_bg)/a; it equals the reference angle when a = r_p + r_g exactly, and keeps
+    # the torsional arms at r_b·cos β_b (torque ratio = speed ratio) for any centre distance
+    rb_sum = pinion_base_radius + gear_base_radius
+    at = math.acos(rb_sum / a) if a > rb_sum else transverse_pressure_angle
     # transverse line of action: tilted by the pressure angle from the common tangent at the pitch point
     t = math.cos(at) * (-e_p) + math.sin(at) * e_c
-    pitch_point = pc + pinion_pitch_radius * e_c
+    pitch_point = pc + a * pinion_base_radius / rb_sum * e_c   # operating pitch point
     bb = base_helix_angle
     n = np.array([hand * math.sin(bb), math.cos(bb) * t[0], math.cos(bb) * t[1]])
     r_p = np.array([0.0, *(pitch_point - pc)])

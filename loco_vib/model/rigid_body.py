@@ -15,15 +15,23 @@ def rigid_body_matrices(mass, polar_inertia, diametral_inertia):
     return M, G
 
 
-def gear_blank_properties(pitch_radius, face_width, bore_diameter, density):
-    """Mass (kg), polar and diametral inertia (kg·m²) of a gear blank as a solid annulus.
+def gear_blank_properties(pitch_radius, face_width, bore_diameter, density, module=None):
+    """Mass (kg), polar and diametral inertia (kg·m²) of the gear material outside the shaft.
 
-    Used when a gear's mass is not given: the blank is taken as a ring from the bore to the
-    pitch circle with the face width (the teeth roughly fill half their height, which the pitch
-    circle averages).
+    A gear on a shaft is a ring from the bore to the pitch circle (the teeth fill about half the
+    space between root and tip circles, which the pitch circle averages). A pinion cut integral
+    with its shaft (pitch circle inside the shaft diameter) adds only its teeth: half the ring
+    between the pitch and the tip circle (tip = pitch radius + module).
     """
-    ro, ri, b = pitch_radius, bore_diameter / 2.0, face_width
-    mass = density * np.pi * (ro ** 2 - ri ** 2) * b
+    b = face_width
+    ri = bore_diameter / 2.0
+    if ri < pitch_radius:
+        ro = pitch_radius
+        mass = density * np.pi * (ro ** 2 - ri ** 2) * b
+    else:
+        m = module if module is not None else 0.1 * pitch_radius
+        ri, ro = pitch_radius, pitch_radius + m
+        mass = 0.5 * density * np.pi * (ro ** 2 - ri ** 2) * b
     polar = 0.5 * mass * (ro ** 2 + ri ** 2)
     diametral = 0.25 * mass * (ro ** 2 + ri ** 2) + mass * b ** 2 / 12.0
     return mass, polar, diametral

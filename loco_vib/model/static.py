@@ -81,10 +81,21 @@ def solve_static(model, torque=None, tol=1e-9, max_iter=100):
     K_lin_r = K_lin + K_reg
     ref = max(np.linalg.norm(f_ext), 1.0)
 
+    if not model.bearings and not model.wheel_rail:
+        # no contacts: the problem is linear and the tangent does not depend on q. A body without
+        # supports (the free-free shaft) has no equilibrium under gravity; take the minimum-norm
+        # least-squares displacement so modal analysis still runs.
+        q = np.linalg.lstsq(K_lin_r, f_ext, rcond=None)[0]
+        mesh_force = {m.name: m.stiffness.mean * float(m.A @ q) for m in model.meshes}
+        return OperatingPoint(q=q, K_tangent=K_lin.copy(), bearing_loads={}, bearing_stiffness={}, wheel_loads={},
+                              wheel_stiffness={}, mesh_force=mesh_force, torque=torque, iterations=0)
+
     q = np.zeros(model.ndof)
     # first guess: contacts as springs at a typical approach, so every roller/wheel is loaded
     for it in range(max_iter):
-        fc, Kc, info = contact_forces(model, q, stiffness_floor=1e-6 if it == 0 else 1e-9)
+        # the floor regularises only the first step (all rollers unloaded at q = 0); afterwards the
+        # exact tangent keeps Newton quadratic (a floored δ^(1/9) tangent is far from exact)
+        fc, Kc, info = contact_forces(model, q, stiffness_floor=1e-6 if it == 0 else 0.0)
         r = K_lin_r @ q - fc - f_ext
         rn = np.linalg.norm(r)
         if rn < tol * ref and it > 0:
@@ -92,8 +103,12 @@ def solve_static(model, torque=None, tol=1e-9, max_iter=100):
         try:
             dq = np.linalg.solve(K_lin_r + Kc, -r)
         except np.linalg.LinAlgError:
-            raise StaticConvergenceError(f'static equilibrium: singular tangent at iteration {it} '
-                                         f'(a component without support?)') from None
+            try:
+                _, Kc, _ = contact_forces(model, q, stiffness_floor=1e-6)
+                dq = np.linalg.solve(K_lin_r + Kc, -r)
+            except np.linalg.LinAlgError:
+                raise StaticConvergenceError(f'static equilibrium: singular tangent at iteration {it} '
+                                             f'(a component without support?)') from None
         step = 1.0
         for _ in range(30):
             qn = q + step * dq

@@ -136,46 +136,66 @@ class CatalogueInputs:
 
 @dataclass(frozen=True)
 class Term:
-    """One spectral line searched for a band: centre in axle orders and the slip tolerance that applies."""
+    """One spectral line searched for a band, at h × (band order) + shift (axle orders).
 
-    order: float
-    slips: bool = True      # bearing kinematics slip (search ±tolerance); shaft-locked lines do not
+    slips: bearing kinematics slip (the h × order part is searched within ±tolerance); shaft-locked
+    lines (gears, wheel, sideband spacings at shaft rate) do not slip.
+    """
+
+    h: float
+    shift: float = 0.0
+    slips: bool = True
+
+    def order(self, fundamental):
+        return self.h * fundamental + self.shift
 
 
 @dataclass(frozen=True)
 class BandSpec:
     name: str
-    domain: str             # 'spectrum' (order spectrum), 'envelope' (squared-envelope spectrum), 'band'
+    domain: str             # 'spectrum' (order spectrum), 'envelope' (squared-envelope spectrum), 'band', 'comb'
     order: float            # characteristic order (axle orders) reported as freq_hz
     terms: tuple = ()       # lines combined for detection
 
 
 def band_specs(inputs: CatalogueInputs, harmonics=3):
-    """The catalogue in axle orders: name -> BandSpec (speed independent)."""
+    """The catalogue in axle orders: name -> BandSpec (speed independent).
+
+    gear_sidebands is given for the pinion family (spacing = pinion order); the monitor also tests
+    the gear (axle) family with spacing 1 (see ``sideband_families``).
+    """
     b, g = inputs.bearing, inputs.gear
     gmf, fp = g.mesh_order, g.pinion_order
     ftf, bpfo, bpfi, bsf = b.ftf_order, b.bpfo_order, b.bpfi_order, b.bsf_order
-    specs = {
-        'gear_mesh': BandSpec('gear_mesh', 'spectrum', gmf, (Term(gmf, False),)),
-        'gear_mesh_2x': BandSpec('gear_mesh_2x', 'spectrum', 2 * gmf, (Term(2 * gmf, False),)),
-        'gear_mesh_3x': BandSpec('gear_mesh_3x', 'spectrum', 3 * gmf, (Term(3 * gmf, False),)),
-        # sidebands: the pinion family (m·GMF ± k·fp) and the gear family (m·GMF ± k·1), k = 1..3
-        'gear_sidebands': BandSpec('gear_sidebands', 'spectrum', fp, tuple(
-            Term(m * gmf + s * k * fam, False) for fam in (fp, 1.0) for m in (1, 2, 3)
-            for k in (1, 2, 3) for s in (-1, 1))),
+    return {
+        'gear_mesh': BandSpec('gear_mesh', 'spectrum', gmf, (Term(1, 0, False),)),
+        'gear_mesh_2x': BandSpec('gear_mesh_2x', 'spectrum', 2 * gmf, (Term(1, 0, False),)),
+        'gear_mesh_3x': BandSpec('gear_mesh_3x', 'spectrum', 3 * gmf, (Term(1, 0, False),)),
+        'gear_sidebands': BandSpec('gear_sidebands', 'spectrum', fp, sideband_terms(gmf)),
         'bearing_outer_race': BandSpec('bearing_outer_race', 'envelope', bpfo, tuple(
-            Term(h * bpfo) for h in range(1, harmonics + 1))),
+            Term(h) for h in range(1, harmonics + 1))),
+        # inner race: harmonics and the ± shaft-rate sidebands of the load-zone modulation
         'bearing_inner_race': BandSpec('bearing_inner_race', 'envelope', bpfi, tuple(
-            Term(h * bpfi) for h in range(1, harmonics + 1)) + tuple(
-            Term(h * bpfi + s) for h in (1, 2) for s in (-1.0, 1.0))),
+            Term(h) for h in range(1, harmonics + 1)) + tuple(
+            Term(h, s, True) for h in (1, 2) for s in (-1.0, 1.0))),
+        # roller: 2×BSF (both races), BSF, 4×BSF and the ± FTF sidebands (load zone at cage rate)
         'bearing_roller': BandSpec('bearing_roller', 'envelope', 2 * bsf, (
-            Term(bsf), Term(2 * bsf), Term(4 * bsf), Term(2 * bsf - ftf), Term(2 * bsf + ftf))),
+            Term(0.5), Term(1), Term(2), Term(1, -ftf), Term(1, ftf))),
         'bearing_cage': BandSpec('bearing_cage', 'envelope', ftf, tuple(
-            Term(h * ftf) for h in range(1, harmonics + 1))),
+            Term(h) for h in range(1, harmonics + 1))),
         'bearing_resonance': BandSpec('bearing_resonance', 'band', 0.0),
-        'wheel_flat': BandSpec('wheel_flat', 'spectrum', float(inputs.wheel_impacts_per_rev)),
+        'wheel_flat': BandSpec('wheel_flat', 'comb', float(inputs.wheel_impacts_per_rev)),
     }
-    return specs
+
+
+def sideband_terms(gmf, mesh_harmonics=(1, 2, 3), ks=(1, 2, 3)):
+    """Sideband lines m·GMF ± k·spacing as Terms of a band whose fundamental is the spacing."""
+    return tuple(Term(s * k, m * gmf, False) for m in mesh_harmonics for k in ks for s in (-1, 1))
+
+
+def sideband_families(inputs: CatalogueInputs):
+    """(family name, spacing order): pinion family (pinion faults) and gear family (gear faults)."""
+    return (('pinion', inputs.gear.pinion_order), ('gear', 1.0))
 
 
 def band_frequencies(inputs: CatalogueInputs, axle_hz: float):
@@ -186,15 +206,72 @@ def band_frequencies(inputs: CatalogueInputs, axle_hz: float):
     return out
 
 
-def catalogue_inputs_from_config(machine_config, bearing='axle_box', **overrides):
-    """Build CatalogueInputs from the project's machine configuration.
+def _get(obj, name, default=None):
+    if isinstance(obj, dict):
+        return obj.get(name, default)
+    return getattr(obj, name, default)
 
-    Accepts the config dataclass of ``loco_vib.config.schema`` or a plain nested dict (e.g. the YAML
-    mapping). Reads the axle-box bearing geometry (rollers, roller_diameter, pitch_diameter,
-    contact_angle_deg, rows), the gear teeth and, when the config gives them, the bearing resonance.
-    ``overrides`` are passed to CatalogueInputs (e.g. resonance_bandwidth_hz).
+
+def catalogue_inputs_from_config(machine_config, bearing=None, **overrides):
+    """CatalogueInputs from the machine configuration (``loco_vib.config.schema.MachineConfig``, or
+    the equivalent nested dict).
+
+    bearing: the bearing component to monitor (name); default: the first bearing on the axle (the
+    shaft carrying the wheels, else the one carrying the mesh's gear). Reads rollers,
+    roller_diameter, pitch_diameter, contact_angle_deg, rows; the teeth of the first mesh's pinion
+    and gear; and the speed ratio axle/motor from the shafts' speed_ratio (sign ignored).
+    ``overrides``: further CatalogueInputs fields (bearing_resonance_hz, resonance_bandwidth_hz, ...).
+    A measurement point name is accepted for ``bearing`` when its component is a bearing.
     """
-    from loco_vib.monitor.config_adapter import read_catalogue_fields
-    fields = read_catalogue_fields(machine_config, bearing=bearing)
+    shafts = list(_get(machine_config, 'shafts', []) or [])
+    if not shafts:
+        raise ValueError('machine config has no shafts')
+
+    def comps(shaft):
+        return list(_get(shaft, 'components', []) or [])
+
+    def find(name):
+        for sh in shafts:
+            for c in comps(sh):
+                if _get(c, 'name') == name:
+                    return sh, c
+        return None, None
+
+    meshes = list(_get(machine_config, 'meshes', []) or [])
+    pinion = gear = None
+    if meshes:
+        _, pinion = find(_get(meshes[0], 'pinion'))
+        gear_shaft, gear = find(_get(meshes[0], 'gear'))
+    else:
+        gear_shaft = None
+    axle = next((sh for sh in shafts if any(_get(c, 'kind') == 'wheel' for c in comps(sh))), gear_shaft)
+    if axle is None:
+        raise ValueError('machine config: no shaft carries a wheel or the mesh gear (cannot tell the axle)')
+    name = bearing
+    if name is not None:
+        for mp in _get(machine_config, 'measurement_points', []) or []:
+            if _get(mp, 'name') == name:
+                name = _get(mp, 'component')
+                break
+        _, comp = find(name)
+        if comp is None or _get(comp, 'kind') != 'bearing':
+            raise ValueError(f'machine config: no bearing component named {bearing!r}')
+    else:
+        comp = next((c for c in comps(axle) if _get(c, 'kind') == 'bearing'), None)
+        if comp is None:
+            raise ValueError('machine config: the axle carries no bearing component')
+    geom = BearingGeometry(rollers=int(_get(comp, 'rollers')), roller_diameter_m=float(_get(comp, 'roller_diameter')),
+                           pitch_diameter_m=float(_get(comp, 'pitch_diameter')),
+                           contact_angle_deg=float(_get(comp, 'contact_angle_deg', 0.0) or 0.0),
+                           rows=int(_get(comp, 'rows', 1) or 1))
+    if pinion is not None and gear is not None:
+        gg = GearGeometry(pinion_teeth=int(_get(pinion, 'teeth')), gear_teeth=int(_get(gear, 'teeth')))
+    else:
+        gg = GearGeometry()
+    motor = next((sh for sh in shafts if abs(float(_get(sh, 'speed_ratio', 1.0))) == 1.0), shafts[0])
+    ratio = abs(float(_get(axle, 'speed_ratio', 1.0))) / abs(float(_get(motor, 'speed_ratio', 1.0)))
+    fields = {'bearing': geom, 'gear': gg}
+    if abs(ratio - gg.ratio) > 1e-9 * gg.ratio:
+        fields['motor_to_axle_ratio'] = ratio
     fields.update(overrides)
     return CatalogueInputs(**fields)

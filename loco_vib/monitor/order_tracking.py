@@ -3,7 +3,7 @@
 The axle angle θ(t) is built at every acceleration sample time, either from measured angle samples
 (cubic Hermite through angle and speed when both are given) or by integrating the speed
 (trapezoid on the linearly interpolated speed). The window is then resampled at a fixed number of
-samples per axle revolution (``samples_per_rev``) with 4-tap cubic (Keys) interpolation, over a
+samples per axle revolution (``samples_per_rev``) with windowed-sinc interpolation, over a
 whole number of revolutions ending at the newest sample, so shaft-synchronous lines fall exactly on
 DFT bins (Fyfe & Munck 1997; Randall & Antoni 2011 step 1).
 """
@@ -84,6 +84,40 @@ def choose_samples_per_rev(sample_rate_hz, axle_hz_max, n_revs, multiple=1):
     return s
 
 
+_LANCZOS_A = 6
+_PHASES = 1024
+_TABLE = None
+
+
+def _lanczos_table():
+    global _TABLE
+    if _TABLE is None:
+        u = np.arange(_PHASES + 1) / _PHASES
+        pos = np.arange(-_LANCZOS_A + 1, _LANCZOS_A + 1)[None, :] - u[:, None]
+        w = np.sinc(pos) * np.sinc(pos / _LANCZOS_A)
+        _TABLE = np.ascontiguousarray((w / w.sum(axis=1, keepdims=True)).T)     # (2a, phases+1)
+    return _TABLE
+
+
+def _lanczos(x, idx):
+    """Windowed-sinc (Lanczos, a = 6, 12 taps, 1024-phase table) interpolation of uniformly sampled
+    x (n,) at fractional indices idx. Flat to 0.4·fs: the interpolation-induced modulation of the
+    noise variance (which would show up in envelope spectra) stays below 3 % there, against 24 % at
+    0.3·fs for cubic convolution."""
+    n = x.shape[0]
+    table = _lanczos_table()
+    i = np.floor(idx).astype(np.intp)
+    ph = np.rint((idx - i) * _PHASES).astype(np.intp)
+    a = _LANCZOS_A
+    # pad so every tap index is valid (edge samples repeated)
+    xp = np.concatenate((np.full(a, x[0]), x, np.full(a + 1, x[-1])))
+    i = np.clip(i, -a, n) + a
+    out = np.zeros(idx.shape[0])
+    for k in range(2 * a):
+        out += table[k][ph] * xp[i + (k - a + 1)]
+    return out
+
+
 def _keys_cubic(x, idx):
     """Cubic convolution (Keys, a = -0.5) interpolation of uniformly sampled x (n,) or (n, c) at
     fractional indices idx."""
@@ -121,7 +155,8 @@ def resample_to_angle(x, sample_rate_hz, theta, n_revs, samples_per_rev):
         raise ValueError('window holds fewer shaft revolutions than requested')
     # theta is sampled at uniform time: fractional sample index of each angle
     idx = np.interp(th, theta, np.arange(theta.size, dtype=float))
-    xr = _keys_cubic(np.asarray(x, dtype=float), idx)
+    x = np.asarray(x, dtype=float)
+    xr = _lanczos(x, idx) if x.ndim == 1 else _keys_cubic(x, idx)
     return xr, idx / sample_rate_hz
 
 

@@ -123,6 +123,7 @@ class _Stats:
         self.last_divergence_msg = ''
         self.lateness_s = collections.deque(maxlen=400)   # publish time - due time, s (paced mode)
         self.compute_s = collections.deque(maxlen=400)    # wall time per step_block, s
+        self.compute_cpu_s = collections.deque(maxlen=400)  # CPU time of the compute thread per step_block, s
         self.window_blocks = 0
         self.window_overruns = 0
         self.sim_end_ns = None
@@ -182,6 +183,7 @@ class SimulatorNode(Node):
         self._stats = _Stats()
         self.start_ns = None
         self._threads = []
+        self.fatal_error = None
         self._diag_window_start = (time.monotonic(), time.process_time())
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
@@ -237,9 +239,22 @@ class SimulatorNode(Node):
     # --- threads ----------------------------------------------------------------------------
     def start(self):
         for target, name in ((self._compute_loop, 'loco_vib_compute'), (self._publish_loop, 'loco_vib_publish')):
-            t = threading.Thread(target=target, name=name, daemon=True)
+            t = threading.Thread(target=self._guarded, args=(target,), name=name, daemon=True)
             t.start()
             self._threads.append(t)
+
+    def _guarded(self, loop):
+        # A bug in a worker must not leave a silent node behind: record it and shut the node down.
+        try:
+            loop()
+        except Exception as exc:  # noqa: BLE001
+            if self._stop.is_set() or not self.context.ok():
+                return   # shutting down (SIGINT invalidates the context under a running publish)
+            import traceback
+            self.fatal_error = f'{threading.current_thread().name}: {type(exc).__name__}: {exc}'
+            self.get_logger().fatal(traceback.format_exc())
+            self._stop.set()
+            self.context.try_shutdown()
 
     def stop(self):
         self._stop.set()
@@ -254,6 +269,7 @@ class SimulatorNode(Node):
 
     def _compute_loop(self):
         k = 0
+        consecutive_divergences = 0
         while not self._stop.is_set():
             with self._lock:
                 pending, self._pending_settings = self._pending_settings, None
@@ -263,7 +279,7 @@ class SimulatorNode(Node):
                 self.sim.apply_settings(pending)
             if reset:
                 self.sim.reset(seed=seed)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             try:
                 blk = self.sim.step_block(self.block_size)
             except IntegratorDiverged as exc:
@@ -272,11 +288,17 @@ class SimulatorNode(Node):
                     self._stats.divergences += 1
                     self._stats.last_divergence_wall = time.monotonic()
                     self._stats.last_divergence_msg = str(exc)
-                self.get_logger().error(f'integrator diverged before block {k}: {exc}; reset to the static state')
+                self.get_logger().error(f'integrator diverged before block {k}: {exc}; reset to the static state',
+                                        throttle_duration_sec=1.0)
+                consecutive_divergences += 1
+                if consecutive_divergences > 1:   # diverges again straight after a reset: don't spin hot
+                    self._stop.wait(self.block_period_s)
                 continue
-            compute_s = time.perf_counter() - t0
+            consecutive_divergences = 0
+            compute_s, compute_cpu_s = time.perf_counter() - t0, time.thread_time() - c0
             with self._lock:
                 self._stats.compute_s.append(compute_s)
+                self._stats.compute_cpu_s.append(compute_cpu_s)
             item = (k, blk)
             while not self._stop.is_set():
                 try:
@@ -307,13 +329,14 @@ class SimulatorNode(Node):
                 self.start_ns = self.get_clock().now().nanoseconds
                 anchor_wall, anchor_k, anchor_rtf = time.monotonic(), 0, self._rtf
             while not self._stop.is_set():
+                self._wake.clear()   # before reading the state it announces, so no change is missed
                 if self.paused:
                     self._resume.wait()
                     anchor_wall, anchor_k, anchor_rtf = time.monotonic(), k, self._rtf
                     continue
                 rtf = self._rtf
                 if rtf <= 0:
-                    late = None
+                    late, anchor_rtf = None, rtf
                     break
                 if rtf != anchor_rtf:
                     if last_pub_wall is None:
@@ -325,7 +348,6 @@ class SimulatorNode(Node):
                 due = anchor_wall + (k - anchor_k + 1) * period
                 delay = due - time.monotonic()
                 if delay > 0:
-                    self._wake.clear()
                     if self._wake.wait(delay):
                         continue   # pause or real-time factor changed while waiting: re-evaluate
                     now = time.monotonic()
@@ -376,8 +398,10 @@ class SimulatorNode(Node):
             st = self._stats
             blocks, overruns_w = st.window_blocks, st.window_overruns
             st.window_blocks = st.window_overruns = 0
-            lateness = np.array(st.lateness_s) if st.lateness_s else np.zeros(1)
+            n_late = len(st.lateness_s)
+            lateness = np.array(st.lateness_s) if n_late else np.zeros(1)
             compute = np.array(st.compute_s) if st.compute_s else np.zeros(1)
+            compute_cpu = np.array(st.compute_cpu_s) if st.compute_cpu_s else np.zeros(1)
             last_div, div_msg, divergences = st.last_divergence_wall, st.last_divergence_msg, st.divergences
             overruns, published, sim_end = st.overruns, st.blocks_published, st.sim_end_ns
             last_block = st.last_block
@@ -399,6 +423,9 @@ class SimulatorNode(Node):
             'publish_late_max_ms': 1e3 * float(np.max(lateness)),
             'compute_ms_per_block_mean': 1e3 * float(np.mean(compute)),
             'compute_ms_per_block_max': 1e3 * float(np.max(compute)),
+            'compute_cpu_ms_per_block_mean': 1e3 * float(np.mean(compute_cpu)),
+            'compute_load_percent': 100.0 * float(np.mean(compute_cpu)) / self.block_period_s,
+            'jitter_window_blocks': n_late,
             'block_period_ms': 1e3 * self.block_period_s,
             'sample_rate_hz': self.sample_rate_hz,
             'block_size': self.block_size,
@@ -471,6 +498,9 @@ def main(argv=None):
             executor.spin()
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
+        if node.fatal_error:
+            print(f'{prog}: stopped after an internal error in {node.fatal_error}', file=sys.stderr)
+            code = 1
     finally:
         if node is not None:
             node.stop()

@@ -1,0 +1,85 @@
+"""Squared-envelope spectrum (SES) of a band of an order spectrum, and its random-phase noise floor.
+
+Band selection by one-sided DFT bins (an ideal band-pass, shifted to DC; Randall 2015): for the
+band bins X_j (j = 0..M-1) the squared-envelope spectrum is
+
+    SES(k) = Σ_j X_{j+k} · conj(X_j)          k = 0..M-1   (α = k bins of the order spectrum)
+
+computed with one zero-padded inverse FFT (analytic band signal y, e = |y|²) and one FFT of e.
+SES(0) = Σ|X_j|² is the band power.
+
+Noise floor. For stationary Gaussian noise the bins are independent with uniformly random
+phases; conditional on the magnitudes, SES(k) is a sum of M-k terms with random phases, so
+E|SES(k)|² = F(k) = Σ_j |X_{j+k}|²|X_j|² (the autocorrelation of the band's power spectrum) and
+|SES(k)|²/F(k) is close to exponential with unit mean: z(k) = |SES(k)|²/F(k) is the per-bin
+statistic, rescaled only where the data show a clear excess over the whole α range (a single
+shock raises the whole SES; see ``normalized_ses``).
+"""
+import math
+
+import numpy as np
+from scipy import fft as sfft
+
+LN2 = math.log(2.0)
+
+
+def ses(band_bins):
+    """(SES(k) complex for k = 0..M-1, F(k) for k = 0..M-1, analytic envelope e on the padded grid)."""
+    X = np.asarray(band_bins)
+    M = X.size
+    n2 = sfft.next_fast_len(2 * M)
+    y = sfft.ifft(X, n=n2)
+    e = (y.real * y.real + y.imag * y.imag)
+    S = sfft.rfft(e)[:M] * n2
+    p = X.real * X.real + X.imag * X.imag
+    Pp = sfft.rfft(p, n=n2)
+    F = sfft.irfft(Pp.real * Pp.real + Pp.imag * Pp.imag, n=n2)[:M]
+    return S, F, e
+
+
+def median_scale(r):
+    """Robust scale of an ~Exp(1) sample (median / ln 2) and its relative standard error."""
+    r = np.asarray(r, dtype=float)
+    r = r[np.isfinite(r)]
+    if r.size < 8:
+        return 1.0, float('inf')
+    return float(np.median(r)) / LN2, 1.443 / math.sqrt(r.size)
+
+
+def normalized_ses(S, F, k_lo, k_hi, local_block=128, n_sigma=4.0):
+    """z(k) = |SES(k)|² / (c(k)·F(k)) for k in [k_lo, k_hi] (others NaN), and the global scale c.
+
+    Under H0, |SES(k)|²/F(k) is Exp(1) exactly in expectation, so c = 1 and the test needs no
+    estimated floor (an estimated floor would inflate the false-alarm rate in the far tail). Only
+    when the robust (median) scale of the ratio, globally or over a block of ``local_block`` bins,
+    exceeds 1 by more than ``n_sigma`` standard errors — a shock, strong non-stationarity — is the
+    ratio rescaled by that estimate there (conservative).
+    """
+    M = S.size
+    k_hi = min(k_hi, M - 1)
+    z = np.full(M, np.nan)
+    if k_hi <= k_lo:
+        return z, 1.0
+    ks = np.arange(k_lo, k_hi + 1)
+    Fk = np.maximum(F[ks], 1e-300)
+    r = (S[ks].real ** 2 + S[ks].imag ** 2) / Fk
+    cg, se = median_scale(r)
+    c = cg if cg > 1.0 + n_sigma * se else 1.0
+    cl = np.full(r.size, c)
+    if r.size >= 2 * local_block:
+        nb = r.size // local_block
+        lm = np.median(r[:nb * local_block].reshape(nb, local_block), axis=1) / LN2
+        se_l = 1.443 / math.sqrt(local_block)
+        centres = (np.arange(nb) + 0.5) * local_block
+        lv = np.interp(np.arange(r.size), centres, lm)
+        cl = np.where(lv > max(c, 1.0) * (1.0 + n_sigma * se_l), lv, c)
+    z[ks] = r / cl
+    return z, c
+
+
+def modulation_index(S, F, k, c):
+    """Squared-envelope modulation index at bin k after removing the expected noise contribution."""
+    if S[0].real <= 0:
+        return 0.0
+    excess = max(float(S[k].real ** 2 + S[k].imag ** 2) - c * float(F[k]), 0.0)
+    return 2.0 * math.sqrt(excess) / float(S[0].real)

@@ -1,0 +1,336 @@
+"""ROS 2 recorder node ``loco_vib_recorder``: records topics as serialized bytes into a rosbag2 MCAP bag.
+
+Parameters:
+  output (string, required)       bag directory to create (must not exist or be empty)
+  topics (string[])               topics to record; empty = every topic with a ``loco_vib`` name
+                                  segment plus /diagnostics, /clock and /parameter_events
+  duration_s (double, 0 = until stopped)   stop by itself after this wall time, s
+  split_max_bytes (int, 0 = off), split_max_duration_s (double, 0 = off)   file splitting
+  discovery_period_s (double 0.5) how often the graph is polled for new topics, s
+  queue_depth (int 2000)          subscription history depth and the writer queue length, messages
+
+How: the graph is polled; each wanted topic is subscribed once it has a publisher, with ``raw=True``
+(bytes, never deserialized) and a QoS matched to the publishers' offers (RELIABLE only if every
+publisher offers it, TRANSIENT_LOCAL only if every publisher offers it; KEEP_LAST(queue_depth)).
+Callbacks only enqueue; a writer thread owns the BagWriter, so the executor never blocks on disk.
+Messages that do not fit in the full queue are counted as dropped and reported. SIGINT/SIGTERM
+finish the bag (summary, metadata.yaml) before exit. log_time = receive time, publish_time = the
+publisher's source timestamp (both ns, system clock).
+"""
+import importlib
+import queue
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+import rclpy.exceptions
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from loco_vib.bag import BagError, BagWriter
+from loco_vib.bag.qos import qos_profile
+
+NODE_NAME = 'loco_vib_recorder'
+DEFAULT_EXTRA_TOPICS = ('/diagnostics', '/clock', '/parameter_events')
+FLUSH_PERIOD_S = 1.0
+NS_PER_S = 1_000_000_000
+
+
+def _string_array(node, name):
+    """A STRING_ARRAY parameter declared without default: [] when not set."""
+    try:
+        return list(node.get_parameter(name).value or [])
+    except rclpy.exceptions.ParameterUninitializedException:
+        return []
+
+
+class StartupError(Exception):
+    """Bad configuration at start-up: reported as one line, exit code 2."""
+
+
+def is_default_topic(name):
+    """Topics recorded when no list is given: any with a 'loco_vib' name segment, plus the extras."""
+    return name in DEFAULT_EXTRA_TOPICS or 'loco_vib' in name.strip('/').split('/')
+
+
+def import_message_type(msg_type):
+    """'pkg/msg/Type' -> the rclpy message class; raises ImportError/AttributeError."""
+    pkg, kind, name = msg_type.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+def _duration_dict(d):
+    try:
+        ns = d.nanoseconds
+    except AttributeError:
+        return None
+    if ns >= 0x7FFFFFFFFFFFFFFF or ns < 0:
+        return None  # infinite
+    return {'sec': ns // NS_PER_S, 'nsec': ns % NS_PER_S}
+
+
+def qos_to_dict(q):
+    """rclpy QoSProfile -> loco_vib.bag.qos profile dict (v9 strings)."""
+    def policy(value, default):
+        try:
+            return value.name.lower()
+        except AttributeError:
+            return default
+    return qos_profile(reliability=policy(q.reliability, 'unknown'), durability=policy(q.durability, 'unknown'),
+                       history=policy(q.history, 'unknown'), depth=q.depth,
+                       liveliness=policy(q.liveliness, 'unknown'),
+                       deadline=_duration_dict(q.deadline), lifespan=_duration_dict(q.lifespan),
+                       liveliness_lease_duration=_duration_dict(q.liveliness_lease_duration),
+                       avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions)
+
+
+def adapted_subscription_qos(offers, depth):
+    """The subscription QoS matching every offer (rosbag2's rule) with a KEEP_LAST(depth) history.
+
+    Returns (QoSProfile, warning text or None).
+    """
+    reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    latched = bool(offers) and all(o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    warning = None
+    if offers and not reliable and any(o.reliability == ReliabilityPolicy.RELIABLE for o in offers):
+        warning = 'publishers offer mixed reliability; subscribing best effort'
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                     reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+                     liveliness=LivelinessPolicy.AUTOMATIC)
+    return qos, warning
+
+
+class RecorderNode(Node):
+    """See the module docstring. Call ``stop()`` (idempotent) to finish the bag."""
+
+    def __init__(self, parameter_overrides=None, **kwargs):
+        super().__init__(NODE_NAME, parameter_overrides=parameter_overrides, **kwargs)
+        self.declare_parameter('output', '')
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
+        self.declare_parameter('duration_s', 0.0)
+        self.declare_parameter('split_max_bytes', 0)
+        self.declare_parameter('split_max_duration_s', 0.0)
+        self.declare_parameter('discovery_period_s', 0.5)
+        self.declare_parameter('queue_depth', 2000)
+        p = self.get_parameter
+        output = p('output').value
+        topics = _string_array(self, 'topics')
+        self.topics_wanted = [t if t.startswith('/') else '/' + t for t in (topics or []) if t]
+        self.duration_s = float(p('duration_s').value)
+        split_bytes = int(p('split_max_bytes').value)
+        split_s = float(p('split_max_duration_s').value)
+        period = float(p('discovery_period_s').value)
+        self.queue_depth = int(p('queue_depth').value)
+        if not output:
+            raise StartupError('output: the bag directory is required (-p output:=DIR)')
+        for name, value, unit in (('duration_s', self.duration_s, 's'), ('split_max_bytes', split_bytes, 'bytes'),
+                                  ('split_max_duration_s', split_s, 's')):
+            if value < 0:
+                raise StartupError(f'{name}: must be >= 0 {unit} (0 = off), got {value}')
+        if not 0.01 <= period <= 60.0:
+            raise StartupError(f'discovery_period_s: must be in [0.01, 60] s, got {period}')
+        if not 1 <= self.queue_depth <= 1_000_000:
+            raise StartupError(f'queue_depth: must be in [1, 1000000] messages, got {self.queue_depth}')
+        try:
+            self.writer = BagWriter(output, split_max_bytes=split_bytes or None,
+                                    split_max_duration_s=split_s or None)
+        except (BagError, ValueError) as exc:
+            raise StartupError(str(exc)) from None
+        self.output = self.writer.out_dir
+        self._queue = queue.Queue(maxsize=self.queue_depth)
+        self._subs = {}
+        self.received = {}
+        self.dropped = {}
+        self.written = 0
+        self.write_error = None
+        self._stopped = False
+        self._start_wall = time.monotonic()
+        self.done = threading.Event()
+        self._writer_thread = threading.Thread(target=self._writer_loop, name='bag_writer', daemon=True)
+        self._writer_thread.start()
+        self._discovery_timer = self.create_timer(period, self._discover)
+        self._status_timer = self.create_timer(10.0, self._report_drops)
+        self._last_dropped = 0
+        self.get_logger().info(
+            f'recording to {self.output} ('
+            + (', '.join(self.topics_wanted) if self.topics_wanted else 'loco_vib topics, ' + ', '.join(
+                DEFAULT_EXTRA_TOPICS)) + ')')
+        self._discover()
+
+    # -- discovery ---------------------------------------------------------------------------------
+
+    def _wanted(self, name):
+        return name in self.topics_wanted if self.topics_wanted else is_default_topic(name)
+
+    def _discover(self):
+        if self.duration_s and time.monotonic() - self._start_wall >= self.duration_s:
+            self.done.set()
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self._subs or not self._wanted(name) or not types:
+                continue
+            infos = [i for i in self.get_publishers_info_by_topic(name)
+                     if not (i.node_name == self.get_name() and i.node_namespace == self.get_namespace())]
+            if not infos:
+                continue
+            msg_type = types[0]
+            try:
+                cls = import_message_type(msg_type)
+            except (ImportError, AttributeError, ValueError):
+                self.get_logger().warning(f'{name}: type {msg_type} is not installed; not recorded')
+                self._subs[name] = None
+                continue
+            offers = [i.qos_profile for i in infos]
+            qos, warning = adapted_subscription_qos(offers, self.queue_depth)
+            if warning:
+                self.get_logger().warning(f'{name}: {warning}')
+            self.received[name] = 0
+            self.dropped[name] = 0
+            if not self._put(('topic', name, msg_type, [qos_to_dict(o) for o in offers])):
+                return
+            self._subs[name] = self.create_subscription(
+                cls, name, self._make_callback(name), qos, raw=True)
+            self.get_logger().info(f'recording {name} [{msg_type}] {qos.reliability.name.lower()}/'
+                                   f'{qos.durability.name.lower()} from {len(infos)} publisher(s)')
+
+    def _make_callback(self, name):
+        put = self._queue.put_nowait
+        clock = time.time_ns
+
+        def callback(raw, info):
+            t = clock()
+            self.received[name] += 1
+            pub = info.get('source_timestamp', t) if isinstance(info, dict) else t
+            try:
+                put(('msg', name, raw, t, pub))
+            except queue.Full:
+                self.dropped[name] += 1
+        return callback
+
+    def _put(self, item):
+        """Blocking put for control items, giving up if the writer thread has died."""
+        while self._writer_thread.is_alive():
+            try:
+                self._queue.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    # -- writer thread -----------------------------------------------------------------------------
+
+    def _writer_loop(self):
+        w = self.writer
+        last_flush = time.monotonic()
+        get = self._queue.get
+        while True:
+            try:
+                item = get(timeout=0.2)
+            except queue.Empty:
+                item = None
+            try:
+                if item is None:
+                    pass
+                elif item[0] == 'msg':
+                    w.write(item[1], item[2], item[3], item[4])
+                    self.written += 1
+                elif item[0] == 'topic':
+                    w.add_topic(item[1], item[2], item[3])
+                elif item[0] == 'stop':
+                    return
+                now = time.monotonic()
+                if now - last_flush >= FLUSH_PERIOD_S:
+                    w.flush()
+                    last_flush = now
+            except Exception as exc:  # noqa: BLE001 - disk full etc.: stop recording, keep the node alive to report
+                self.write_error = f'{type(exc).__name__}: {exc}'
+                self.done.set()
+                return
+
+    def _report_drops(self):
+        total = sum(self.dropped.values())
+        if total > self._last_dropped:
+            self.get_logger().warning(f'dropped {total - self._last_dropped} messages in the last 10 s '
+                                      f'(writer queue full): {self.dropped}')
+            self._last_dropped = total
+
+    def stop(self):
+        """Stop subscribing, write everything queued, close the bag. Returns a summary dict."""
+        if not self._stopped:
+            self._stopped = True
+            for sub in self._subs.values():
+                if sub is not None:
+                    self.destroy_subscription(sub)
+            self._put(('stop',))
+            self._writer_thread.join()
+            try:
+                self.writer.close()
+            except Exception as exc:  # noqa: BLE001
+                self.write_error = self.write_error or f'{type(exc).__name__}: {exc}'
+        return self.summary()
+
+    def summary(self):
+        return {'output': self.output, 'received': dict(self.received), 'dropped': dict(self.dropped),
+                'written': self.written, 'files': self.writer.files, 'error': self.write_error}
+
+
+def run(argv, parameter_overrides=None, prog=NODE_NAME):
+    """Run the recorder until SIGINT/SIGTERM or duration_s; returns the exit code (2 = bad input)."""
+    stop = threading.Event()
+    context = rclpy.Context()
+    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        try:
+            node = RecorderNode(parameter_overrides=parameter_overrides, context=context)
+        except StartupError as exc:
+            print(f'{prog}: {exc}', file=sys.stderr)
+            return 2
+        except (rclpy.exceptions.InvalidParameterValueException, rclpy.exceptions.InvalidParameterTypeException,
+                rclpy.exceptions.ParameterException) as exc:
+            print(f'{prog}: refused parameter: {str(exc).splitlines()[0]}', file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        crash = None
+        try:
+            while not stop.is_set() and not node.done.is_set() and context.ok():
+                executor.spin_once(timeout_sec=0.1)
+        except Exception as exc:  # noqa: BLE001 - whatever happens, finish the bag first
+            crash = f'{type(exc).__name__}: {exc}'
+        summary = node.stop()
+        if crash:
+            summary['error'] = summary['error'] or crash
+        total_dropped = sum(summary['dropped'].values())
+        print(f'{prog}: wrote {summary["written"]} messages to {summary["output"]} '
+              f'({len(summary["files"])} file(s)); dropped {total_dropped}', file=sys.stderr)
+        for name in sorted(summary['received']):
+            print(f'  {name}: received {summary["received"][name]}, dropped {summary["dropped"][name]}',
+                  file=sys.stderr)
+        if summary['error']:
+            print(f'{prog}: recording stopped by an error: {summary["error"]}', file=sys.stderr)
+            return 1
+        return 0
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        if node is not None:
+            node.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+def main(argv=None):
+    """Console script `recorder`: ``recorder --ros-args -p output:=bags/run1``."""
+    return run(list(sys.argv if argv is None else argv), prog='recorder')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

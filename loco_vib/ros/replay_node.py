@@ -1,0 +1,402 @@
+"""ROS 2 replay node ``loco_vib_replay``: publishes the serialized messages of a bag with their timing.
+
+Parameters:
+  bag (string, required)        bag directory (with or without metadata.yaml) or a bare .mcap file
+  rate (double 1.0)             playback speed factor (2.0 = twice as fast), > 0
+  loop (bool false)             start again at the end
+  start_offset_s (double 0.0)   skip this much bag time from the first message, s
+  topics (string[])             topics to play (empty = all)
+  publish_clock (bool false)    publish rosgraph_msgs/Clock on /clock with the bag's time (a recorded
+                                /clock is then not replayed), at clock_rate_hz
+  clock_rate_hz (double 100.0)
+  wait_for_subscribers_s (double 0.0)  before starting, wait up to this long until every publisher
+                                has a matched subscription (useful for tests and pipelines)
+  queue_depth (int 100)         minimum publisher history depth
+  report_file (string '')       write the timing report (JSON) here at the end
+Services: ~/pause, ~/resume (std_srvs/Trigger).
+
+Message k (bag log time T_k) is sent at wall time W_0 + (T_k - T_0) / rate (+ time spent paused),
+where T_0 is the first played log time and W_0 the start. The send error is measured per message
+(actual send time minus scheduled time) and reported (mean, p50, p99, max). Topic names go through
+ROS remapping (``--ros-args -r /old:=/new``). Each topic is published with the recorded QoS: RELIABLE
+if every recorded offer was, TRANSIENT_LOCAL if every one was, else BEST_EFFORT/VOLATILE; topics
+with no recorded QoS use RELIABLE/VOLATILE (rosbag2's default).
+"""
+import json
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+import rclpy.exceptions
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from std_srvs.srv import Trigger
+
+from loco_vib.bag import BagError, open_bag
+from loco_vib.bag.cdr import encode_clock
+from loco_vib.ros.recorder_node import import_message_type
+
+NODE_NAME = 'loco_vib_replay'
+NS_PER_S = 1_000_000_000
+MAX_SLEEP_S = 0.05  # the player wakes at least this often to notice pause/stop
+READ_AHEAD = 1000  # messages read ahead of the schedule
+SCHEDULE_LOG_MAX = 10000  # per-message schedule entries kept for the report
+
+
+def _string_array(node, name):
+    """A STRING_ARRAY parameter declared without default: [] when not set."""
+    try:
+        return list(node.get_parameter(name).value or [])
+    except rclpy.exceptions.ParameterUninitializedException:
+        return []
+
+
+class StartupError(Exception):
+    """Bad configuration at start-up: reported as one line, exit code 2."""
+
+
+def playback_qos(profiles, min_depth):
+    """Publisher QoS for a topic from its recorded offers (list of loco_vib.bag.qos dicts)."""
+    if not profiles:
+        return QoSProfile(depth=max(10, min_depth), history=HistoryPolicy.KEEP_LAST,
+                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    reliable = all(p['reliability'] == 'reliable' for p in profiles)
+    latched = all(p['durability'] == 'transient_local' for p in profiles)
+    depth = max([p['depth'] for p in profiles] + [min_depth])
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class TimingStats:
+    """Send-time error (actual - scheduled), s."""
+
+    def __init__(self):
+        self.errors = []
+
+    def add(self, err_s):
+        self.errors.append(err_s)
+
+    def report(self):
+        if not self.errors:
+            return {'messages': 0}
+        e = np.asarray(self.errors)
+        return {'messages': int(e.size), 'mean_s': float(e.mean()), 'p50_s': float(np.percentile(e, 50)),
+                'p99_s': float(np.percentile(e, 99)), 'max_s': float(e.max()), 'min_s': float(e.min())}
+
+
+class ReplayNode(Node):
+    """See the module docstring. ``start()`` launches the player thread; ``finished`` is set at the end."""
+
+    def __init__(self, parameter_overrides=None, **kwargs):
+        super().__init__(NODE_NAME, parameter_overrides=parameter_overrides, **kwargs)
+        self.declare_parameter('bag', '')
+        self.declare_parameter('rate', 1.0)
+        self.declare_parameter('loop', False)
+        self.declare_parameter('start_offset_s', 0.0)
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
+        self.declare_parameter('publish_clock', False)
+        self.declare_parameter('clock_rate_hz', 100.0)
+        self.declare_parameter('wait_for_subscribers_s', 0.0)
+        self.declare_parameter('queue_depth', 100)
+        self.declare_parameter('report_file', '')
+        p = self.get_parameter
+        path = p('bag').value
+        self.rate = float(p('rate').value)
+        self.loop = bool(p('loop').value)
+        self.start_offset_ns = int(float(p('start_offset_s').value) * NS_PER_S)
+        topics = [t if t.startswith('/') else '/' + t for t in _string_array(self, 'topics') if t]
+        self.publish_clock = bool(p('publish_clock').value)
+        clock_rate = float(p('clock_rate_hz').value)
+        self.wait_for_subscribers_s = float(p('wait_for_subscribers_s').value)
+        depth = int(p('queue_depth').value)
+        self.report_file = p('report_file').value
+        if not path:
+            raise StartupError('bag: the bag to play is required (-p bag:=PATH)')
+        if not 0.001 <= self.rate <= 1000.0:
+            raise StartupError(f'rate: must be in [0.001, 1000], got {self.rate}')
+        if self.start_offset_ns < 0:
+            raise StartupError(f'start_offset_s: must be >= 0 s, got {self.start_offset_ns / NS_PER_S}')
+        if self.publish_clock and not 0.1 <= clock_rate <= 10000.0:
+            raise StartupError(f'clock_rate_hz: must be in [0.1, 10000] Hz, got {clock_rate}')
+        if not 1 <= depth <= 100000:
+            raise StartupError(f'queue_depth: must be in [1, 100000], got {depth}')
+        self.bag_warnings = []
+        try:
+            self.bag = open_bag(path, warn=self._bag_warning)
+        except BagError as exc:
+            raise StartupError(str(exc)) from None
+        if not self.bag.topics:
+            raise StartupError(f'{path}: the bag has no topics')
+        if topics:
+            missing = [t for t in topics if t not in self.bag.topics]
+            if missing:
+                raise StartupError(f'topics: {", ".join(missing)} not in the bag (it has '
+                                   f'{", ".join(sorted(self.bag.topics))})')
+        selected = topics or sorted(self.bag.topics)
+        if self.publish_clock:
+            selected = [t for t in selected if t != '/clock']
+        self._pubs = {}
+        for name in selected:
+            info = self.bag.topics[name]
+            try:
+                cls = import_message_type(info.msg_type)
+            except (ImportError, AttributeError, ValueError):
+                self.get_logger().warning(f'{name}: type {info.msg_type!r} is not installed; not played')
+                continue
+            self._pubs[name] = self.create_publisher(cls, name, playback_qos(info.qos_profiles, depth))
+        if not self._pubs:
+            raise StartupError(f'{path}: none of the selected topics has an installed message type')
+        self._clock_pub = None
+        if self.publish_clock:
+            from rosgraph_msgs.msg import Clock
+            self._clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
+            self._clock_period_s = 1.0 / clock_rate
+        self.create_service(Trigger, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/resume', self._on_resume)
+        self._lock = threading.Lock()
+        self._paused = False
+        self._pause_started = None
+        self._paused_total_s = 0.0
+        self._stop = threading.Event()
+        self.finished = threading.Event()
+        self.timing = TimingStats()
+        self.published = {name: 0 for name in self._pubs}
+        self.schedule = []  # (loop, topic, log_time_ns, scheduled_s, sent_s) since the start of each loop
+        self.loops = 0
+        self.error = None
+        self._thread = threading.Thread(target=self._play, name='player', daemon=True)
+        self.get_logger().info(f'playing {self.bag.path}: {len(self._pubs)} topics, {self.bag.message_count} '
+                               f'messages, {self.bag.duration_ns / NS_PER_S:.3f} s at rate {self.rate:g}'
+                               + (' (loop)' if self.loop else ''))
+
+    def _bag_warning(self, text):
+        self.bag_warnings.append(text)
+        self.get_logger().warning(text)
+
+    # -- services ----------------------------------------------------------------------------------
+
+    def _on_pause(self, request, response):
+        with self._lock:
+            if self._paused:
+                response.success, response.message = False, 'already paused'
+            else:
+                self._paused = True
+                self._pause_started = time.monotonic()
+                response.success, response.message = True, 'paused'
+        return response
+
+    def _on_resume(self, request, response):
+        with self._lock:
+            if not self._paused:
+                response.success, response.message = False, 'not paused'
+            else:
+                self._paused = False
+                self._paused_total_s += time.monotonic() - self._pause_started
+                self._pause_started = None
+                response.success, response.message = True, 'resumed'
+        return response
+
+    @property
+    def paused(self):
+        return self._paused
+
+    # -- player ------------------------------------------------------------------------------------
+
+    def start(self):
+        self._thread.start()
+
+    def stop(self):
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(5.0)
+
+    def _wait_for_subscribers(self):
+        deadline = time.monotonic() + self.wait_for_subscribers_s
+        pubs = list(self._pubs.values()) + ([self._clock_pub] if self._clock_pub else [])
+        while time.monotonic() < deadline and not self._stop.is_set():
+            if all(p.get_subscription_count() > 0 for p in pubs):
+                return
+            time.sleep(0.02)
+        missing = [p.topic_name for p in pubs if p.get_subscription_count() == 0]
+        if missing:
+            self.get_logger().warning(f'starting without subscribers on {", ".join(missing)}')
+
+    def _play(self):
+        try:
+            if self.wait_for_subscribers_s > 0:
+                self._wait_for_subscribers()
+            while not self._stop.is_set():
+                self._play_once()
+                self.loops += 1
+                if not self.loop or self._stop.is_set():
+                    break
+            for pub in self._pubs.values():
+                if pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE:
+                    pub.wait_for_all_acked(Duration(seconds=2.0))
+        except Exception as exc:  # noqa: BLE001 - reported by the main loop
+            self.error = f'{type(exc).__name__}: {exc}'
+        finally:
+            self.finished.set()
+
+    def _sleep_until(self, target_fn):
+        """Sleep until monotonic time target_fn() (re-evaluated: pausing moves it); False if stopped."""
+        while not self._stop.is_set():
+            if self._paused:
+                time.sleep(0.01)
+                continue
+            left = target_fn() - time.monotonic()
+            if left <= 0:
+                return True
+            time.sleep(min(left, MAX_SLEEP_S))
+        return False
+
+    def _prefetched(self, t0):
+        """The bag's messages from log time t0, read ahead by a thread (chunk decompression happens
+        off the publishing thread's schedule; zstd releases the GIL)."""
+        import queue
+        q = queue.Queue(maxsize=READ_AHEAD)
+        done = object()
+        failure = []
+
+        def reader():
+            try:
+                for topic, _, log_time, raw in self.bag.messages(topics=list(self._pubs), start_time_ns=t0):
+                    while not self._stop.is_set():
+                        try:
+                            q.put((topic, log_time, raw), timeout=0.1)
+                            break
+                        except queue.Full:
+                            continue
+                    if self._stop.is_set():
+                        return
+            except Exception as exc:  # noqa: BLE001 - re-raised in the player thread
+                failure.append(exc)
+            finally:
+                while True:
+                    try:
+                        q.put(done, timeout=0.1)
+                        return
+                    except queue.Full:
+                        if self._stop.is_set():
+                            return
+
+        thread = threading.Thread(target=reader, name='bag_reader', daemon=True)
+        thread.start()
+        try:
+            while True:
+                try:
+                    item = q.get(timeout=0.1)
+                except queue.Empty:
+                    if self._stop.is_set():
+                        return
+                    continue
+                if item is done:
+                    break
+                yield item
+            if failure:
+                raise failure[0]
+        finally:
+            thread.join(1.0)
+
+    def _play_once(self):
+        t0 = self.bag.start_time_ns + self.start_offset_ns
+        wall0 = time.monotonic()
+        with self._lock:
+            pause_base = self._paused_total_s
+        rate = self.rate
+
+        def scheduled(log_time):
+            return wall0 + (log_time - t0) / NS_PER_S / rate + (self._paused_total_s - pause_base)
+
+        # /clock ticks are virtual messages every clock_period_s of wall time (= rate x that of bag time)
+        clock_step_ns = int(self._clock_period_s * rate * NS_PER_S) if self._clock_pub is not None else 0
+        next_clock = t0
+        for topic, log_time, raw in self._prefetched(t0):
+            while clock_step_ns and next_clock <= log_time:
+                tick = next_clock
+                if not self._sleep_until(lambda: scheduled(tick)):
+                    return
+                self._clock_pub.publish(encode_clock(max(tick, 0)))
+                next_clock += clock_step_ns
+            if not self._sleep_until(lambda: scheduled(log_time)):
+                return
+            self._pubs[topic].publish(raw)
+            sent = time.monotonic()
+            due = scheduled(log_time)
+            self.timing.add(sent - due)
+            if len(self.schedule) < SCHEDULE_LOG_MAX:
+                self.schedule.append((self.loops, topic, log_time, due - wall0, sent - wall0))
+            self.published[topic] += 1
+
+    def report(self):
+        rep = {'bag': self.bag.path, 'rate': self.rate, 'loops': self.loops, 'published': dict(self.published),
+               'timing_error': self.timing.report(), 'bag_warnings': list(self.bag_warnings), 'error': self.error,
+               'schedule': [{'loop': lp, 'topic': tp, 'log_time_ns': lt, 'scheduled_s': due, 'sent_s': sent}
+                            for lp, tp, lt, due, sent in self.schedule]}
+        return rep
+
+
+def run(argv, parameter_overrides=None, prog=NODE_NAME):
+    """Run the player until the bag ends (unless loop), SIGINT or SIGTERM; returns the exit code."""
+    stop = threading.Event()
+    context = rclpy.Context()
+    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        try:
+            node = ReplayNode(parameter_overrides=parameter_overrides, context=context)
+        except StartupError as exc:
+            print(f'{prog}: {exc}', file=sys.stderr)
+            return 2
+        except (rclpy.exceptions.InvalidParameterValueException, rclpy.exceptions.InvalidParameterTypeException,
+                rclpy.exceptions.ParameterException) as exc:
+            print(f'{prog}: refused parameter: {str(exc).splitlines()[0]}', file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        node.start()
+        while not stop.is_set() and not node.finished.is_set() and context.ok():
+            executor.spin_once(timeout_sec=0.05)
+        node.stop()
+        rep = node.report()
+        t = rep['timing_error']
+        n_pub = sum(rep['published'].values())
+        line = f'{prog}: published {n_pub} messages'
+        if t.get('messages'):
+            line += (f'; send time error vs schedule: mean {t["mean_s"] * 1e3:.3f} ms, p50 {t["p50_s"] * 1e3:.3f} ms, '
+                     f'p99 {t["p99_s"] * 1e3:.3f} ms, max {t["max_s"] * 1e3:.3f} ms')
+        print(line, file=sys.stderr)
+        if node.report_file:
+            with open(node.report_file, 'w', encoding='utf-8') as f:
+                json.dump(rep, f, indent=1)
+        if rep['error']:
+            print(f'{prog}: playback stopped by an error: {rep["error"]}', file=sys.stderr)
+            return 1
+        return 0
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        if node is not None:
+            node.bag.close()
+            node.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+
+
+def main(argv=None):
+    """Console script `replay`: ``replay --ros-args -p bag:=bags/run1 -p rate:=2.0``."""
+    return run(list(sys.argv if argv is None else argv), prog='replay')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,80 @@
+"""Known excitation inputs, sampled on the integrator's time grid (SI units).
+
+- Random wheel-rail force: the paper's F = F0·rand N (rand uniform on [0, 1], §4.2), drawn at knots
+  spaced 1/(2·bandwidth) and joined by a cubic spline, so the force is smooth and the equations
+  stay well posed for a reference solver.
+- Vertical track irregularity: the German high-speed spectra (low / high interference), as used in
+  Chinese and European high-speed vehicle-track studies (e.g. Zhai 2020, Table 2.6):
+      S_v(Ω) = A_v Ω_c² / ((Ω² + Ω_r²)(Ω² + Ω_c²))   [m²/(rad/m)]
+  with Ω_c = 0.8246 rad/m, Ω_r = 0.0206 rad/m, A_v = 2.119e-7 m·rad (low) / 1.080e-6 m·rad (high).
+  A realisation is a sum of cosines with random phases over wavelengths 0.5–100 m (one per rail).
+"""
+import math
+
+import numpy as np
+
+GERMAN_TRACK = {
+    'german_low': dict(A_v=2.119e-7, omega_c=0.8246, omega_r=0.0206),
+    'german_high': dict(A_v=1.080e-6, omega_c=0.8246, omega_r=0.0206),
+}
+
+
+class RandomWheelForce:
+    """Band-limited random force F0·rand(t) (N), reproducible from a seed, continuous across blocks."""
+
+    def __init__(self, amplitude, bandwidth_hz, rng, count):
+        self.amplitude = amplitude
+        self.dt = 1.0 / (2.0 * bandwidth_hz)
+        self.rng = rng
+        self.count = count
+        self._knots = rng.random((4, count))       # values at knot indices k0-1 .. k0+2
+        self._k0 = 0                               # knot index of _knots[1]
+
+    def sample(self, t):
+        """Forces (len(t), count) at increasing times t (s), t ≥ the previous call's times."""
+        t = np.asarray(t, float)
+        kmax = int(math.floor(t[-1] / self.dt)) + 2
+        need = kmax - (self._k0 + 2)
+        if need > 0:
+            self._knots = np.vstack([self._knots, self.rng.random((need, self.count))])
+        k = np.floor(t / self.dt).astype(int)
+        u = (t / self.dt - k)[:, None]
+        i = k - self._k0 + 1
+        p0, p1, p2, p3 = (self._knots[i - 1], self._knots[i], self._knots[i + 1], self._knots[i + 2])
+        # Catmull-Rom cubic: C1-continuous, passes through the knots
+        val = 0.5 * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u ** 2
+                     + (-p0 + 3 * p1 - 3 * p2 + p3) * u ** 3)
+        # drop knots no longer needed
+        drop = (k.min() - 1) - self._k0 - 1
+        if drop > 0:
+            self._knots = self._knots[drop:]
+            self._k0 += drop
+        return self.amplitude * val
+
+
+class TrackIrregularity:
+    """Vertical rail profile z(s) (m) along the track position s (m), one independent profile per rail."""
+
+    def __init__(self, level, rng, rails=2, components=400, wavelength_range=(0.5, 100.0)):
+        self.level = level
+        if level == 'none':
+            self.amp = None
+            return
+        p = GERMAN_TRACK[level]
+        om = np.geomspace(2 * math.pi / wavelength_range[1], 2 * math.pi / wavelength_range[0], components + 1)
+        d_om = np.diff(om)
+        om_mid = 0.5 * (om[1:] + om[:-1])
+        S = p['A_v'] * p['omega_c'] ** 2 / ((om_mid ** 2 + p['omega_r'] ** 2) * (om_mid ** 2 + p['omega_c'] ** 2))
+        self.omega = om_mid
+        self.amp = np.sqrt(2.0 * S * d_om)          # one-sided PSD → cosine amplitudes
+        self.phase = rng.uniform(0, 2 * math.pi, size=(rails, components))
+
+    def profile(self, s):
+        """z (len(s), rails) in m at track positions s (m)."""
+        s = np.asarray(s, float)
+        if self.amp is None:
+            return np.zeros((len(s), 2))
+        return np.stack([np.cos(np.multiply.outer(s, self.omega) + ph) @ self.amp for ph in self.phase], axis=1)
+
+    def rms(self):
+        return 0.0 if self.amp is None else float(np.sqrt(0.5 * np.sum(self.amp ** 2)))

@@ -1,0 +1,443 @@
+"""Block-stepping nonlinear time integration of the transmission model (issue 3).
+
+Method (see kernel.py): the model is linearised at its static equilibrium (contacts' tangent
+stiffness, mean mesh stiffness, all damping, gyroscopic terms at a reference speed) and
+diagonalised in complex modal coordinates; modes above ``cutoff_hz`` are dropped with a static
+(residual-flexibility) correction of the contact channels. The exact exponential step carries
+the linear part; everything else enters as residual forces on a few contact channels, interpolated
+linearly across each internal step with one predictor-corrector pass. A change of motor speed by
+more than ``rebasis_fraction`` rebuilds the basis, carrying the physical state over.
+"""
+import math
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..config import load_config
+from ..model.assembly import build_model
+from ..model.static import solve_static
+from .block import IntegratorDiverged, SampleBlock
+from .excitation import RandomWheelForce, TrackIrregularity
+from .kernel import advance_block, residual
+from .settings import SimulationSettings
+
+BEARING_CHANNEL_DOFS = (0, 1, 2, 4, 5)          # u_x, u_y, u_z, θ_y, θ_z of the relative ring motion
+GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor speed control seen as a torsional damper (assumed)
+MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
+
+
+def _phi(x):
+    """φ1(x) = (eˣ−1)/x and φ2(x) = (eˣ−1−x)/x², with series for small |x|."""
+    small = np.abs(x) < 1e-4
+    xs = np.where(small, 1.0, x)
+    e = np.exp(xs)
+    p1 = np.where(small, 1 + x / 2 + x ** 2 / 6, (e - 1) / xs)
+    p2 = np.where(small, 0.5 + x / 6 + x ** 2 / 24, (e - 1 - xs) / xs ** 2)
+    return p1, p2
+
+
+class TransmissionSimulator:
+    """Time signals of the nonlinear transmission model, in blocks of output samples.
+
+    sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
+    kept in the modal basis. Public API (used by the ROS node and `loco-vib simulate`):
+    ``points``, ``shaft_names``, ``settings``, ``apply_settings``, ``step_block``, ``reset``, ``time_s``.
+    """
+
+    shaft_names = ['motor_shaft', 'axle']
+
+    def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=3, cutoff_hz=None,
+                 static_correction=True, rebasis_fraction=0.05, settings=None):
+        self.config = config
+        self.model = build_model(config)
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.substeps = int(substeps)
+        self.cutoff_hz = cutoff_hz if cutoff_hz is not None else 0.5 * self.sample_rate_hz * self.substeps
+        self.static_correction = static_correction
+        self.rebasis_fraction = rebasis_fraction
+        self.points = list(self.model.measurement_points)
+        if settings is None:
+            ex, op = config.excitation, config.operating
+            settings = SimulationSettings().updated(**{
+                'speed_rpm': op.motor_speed_rpm, 'torque_nm': op.torque,
+                'excitation.random_force_n': ex.random_force,
+                'excitation.track_irregularity': ex.track_irregularity,
+                'excitation.mesh_stiffness_variation': ex.mesh_stiffness_variation})
+        self.settings = settings
+        self._pending = None
+        self._seed = seed
+        self._drive = [s for s in config.shafts if abs(s.speed_ratio - 1.0) < 1e-12]
+        self._axle = [s for s in config.shafts if s.speed_ratio < 0] or config.shafts[-1:]
+        self._channels()
+        self.reset(seed)
+
+    @classmethod
+    def from_config_file(cls, path, **kw):
+        return cls(load_config(path), **kw)
+
+    # ---------------------------------------------------------------- set-up
+    def _channels(self):
+        """Residual channels: 5 per bearing, 1 per wheel, 1 per mesh, 2 per eccentric gear."""
+        m = self.model
+        cols, self._bearing_ch, self._wheel_ch = [], [], []
+        for bc in m.bearings:
+            self._bearing_ch.append(len(cols))
+            for k in BEARING_CHANNEL_DOFS:
+                v = np.zeros(m.ndof)
+                v[bc.inner_dofs[k]] = 1.0
+                if bc.outer_dofs is not None:
+                    v[bc.outer_dofs[k]] = -1.0
+                cols.append(v)
+        for w in m.wheel_rail:
+            self._wheel_ch.append(len(cols))
+            v = np.zeros(m.ndof)
+            v[w.wheel_dofs[2]] = 1.0
+            cols.append(v)
+        self._mesh_ch = len(cols)
+        mesh = m.meshes[0]
+        cols.append(mesh.A.copy())
+        self._ecc = []
+        for gear, dofs in ((mesh.pinion, mesh.pinion_dofs), (mesh.gear, mesh.gear_dofs)):
+            shaft, _ = self.config.component(gear.name)
+            if gear.eccentricity > 0:
+                ch = len(cols)
+                for k in (1, 2):
+                    v = np.zeros(m.ndof)
+                    v[dofs[k]] = 1.0
+                    cols.append(v)
+                mass = m.M[dofs[1], dofs[1]]
+                self._ecc.append([ch, ch + 1, mass * gear.eccentricity, 0 if shaft.speed_ratio > 0 else 1, 0.0])
+        self.B = np.array(cols).T
+        out = []
+        for p in self.points:
+            out.extend(self.model.measurement_points[p][:3])
+        self._out_dofs = np.array(out)
+
+    def _linearise(self, torque, speed):
+        m = self.model
+        op = solve_static(m, torque=torque)
+        K = op.K_tangent.copy()
+        _, C_mesh = m.mesh_matrices()
+        alpha, beta = m.rayleigh_coefficients(K)
+        C = alpha * m.M + beta * K + m.C_fixed + C_mesh + m.creep_damping(speed)
+        if m.torque_input_dof is not None:
+            C[m.torque_input_dof, m.torque_input_dof] += GOVERNOR_DAMPING
+        return op, K, C
+
+    def _build_basis(self, speed):
+        """Complex modal basis of the linear part at motor speed ``speed`` (rad/s)."""
+        m = self.model
+        n = m.ndof
+        Minv = np.linalg.inv(m.M)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -Minv @ self._K
+        A[n:, n:] = -Minv @ (self._C + speed * m.G)
+        lam, Psi = sla.eig(A)
+        Psi_inv = np.linalg.inv(Psi)
+        keep = (lam.imag >= -1e-9) & (np.abs(lam) < 2 * math.pi * self.cutoff_hz)
+        # real eigenvalues count once, complex pairs twice (the conjugate is implied)
+        w = np.where(np.abs(lam.imag) > 1e-9, 2.0, 1.0)[keep]
+        lam_k, Psi_k, Li = lam[keep], Psi[:, keep], Psi_inv[keep, :]
+        Bin = np.zeros((2 * n, self.B.shape[1]))
+        Bin[n:, :] = Minv @ self.B
+        L = Li @ Bin                                     # (nm, nc)
+        Cy = (self.B.T @ Psi_k[:n, :]) * w               # (nc, nm)
+        S = self._out_dofs
+        Ca = (Psi_k[n + S, :] * lam_k) * w               # (no, nm)
+        Da = np.real((Psi_k[n + S, :] * w) @ L)          # (no, nc)
+        Dy = np.zeros((self.B.shape[1], self.B.shape[1]))
+        if self.static_correction:
+            Kreg = self._K.copy()
+            for d in (m.torque_output_dofs or []):
+                Kreg[d, d] += 1e-9 * np.abs(np.diag(self._K)).max()
+            full = self.B.T @ np.linalg.solve(Kreg, self.B)
+            nz = np.abs(lam_k) > 1e-6
+            kept = np.real((Cy[:, nz] / (-lam_k[nz])) @ L[nz, :])
+            Dy = full - kept
+        h = 1.0 / (self.sample_rate_hz * self.substeps)
+        p1, p2 = _phi(lam_k * h)
+        self._basis = dict(speed=speed, lam=lam_k, E=np.exp(lam_k * h), P1=h * p1, P2=h * p2, L=np.ascontiguousarray(L),
+                           Cy=np.ascontiguousarray(Cy), Dy=Dy, Ca=np.ascontiguousarray(Ca),
+                           Da=np.ascontiguousarray(Da), Psi=Psi_k, w=w, Li=Li)
+
+    def _kernel_params(self):
+        """Contact, mesh and fault parameter arrays for the kernel from the current settings."""
+        m, op, st = self.model, self._op, self.settings
+        q_s = op.q
+        nb = len(m.bearings)
+        bp = np.zeros((nb, 21))
+        bdef = np.zeros((nb, 10))
+        Kt = np.zeros((nb, 5, 5))
+        for b, bc in enumerate(m.bearings):
+            d = q_s[bc.inner_dofs] - (q_s[bc.outer_dofs] if bc.outer_dofs is not None else 0.0)
+            f, _, Q = bc.force_and_tangent(d, 0.0)
+            idx = list(BEARING_CHANNEL_DOFS)
+            shaft, spec = self.config.component(bc.name)
+            bp[b, :8] = [bc.rollers, bc.rows, bc.contact_angle, bc.row_spacing, bc.pitch_radius,
+                         bc.contact_stiffness, bc.clearance, self._bearing_ch[b]]
+            bp[b, 8:13] = d[idx]
+            bp[b, 13:18] = f[idx]
+            bp[b, 18] = bc.roller_diameter
+            bp[b, 19] = 0 if shaft.speed_ratio > 0 else 1
+            bp[b, 20] = bc.cage_ratio()
+            Kt[b] = op.bearing_stiffness[bc.name][np.ix_(idx, idx)]
+            # faults of this bearing (named by measurement point = component name)
+            key = f'fault.{bc.name}.'
+            width = st.values.get(key + 'defect_width_mm', 4.0) * 1e-3
+            r_roll = bc.roller_diameter / 2
+            drop_max = r_roll - math.sqrt(max(r_roll ** 2 - (width / 2) ** 2, 0.0)) if width < bc.roller_diameter \
+                else r_roll
+            # the load zone centre: direction of the largest roller load at the static point
+            b_geo, _, phis = bc.geometry(0.0)
+            load_angle = float(phis[np.argmax(Q)]) if Q.max() > 0 else math.pi / 2
+            r_out = bc.pitch_radius + r_roll * math.cos(bc.contact_angle)
+            r_in = bc.pitch_radius - r_roll * math.cos(bc.contact_angle)
+            od = min(st.values.get(key + 'outer_race_depth_mm', 0.0) * 1e-3, drop_max)
+            idp = min(st.values.get(key + 'inner_race_depth_mm', 0.0) * 1e-3, drop_max)
+            rd = min(st.values.get(key + 'roller_depth_mm', 0.0) * 1e-3, drop_max)
+            spin = bc.pitch_radius / r_roll * (1 - (bc.roller_diameter / (2 * bc.pitch_radius)
+                                                   * math.cos(bc.contact_angle)) ** 2)
+            bdef[b] = [od, load_angle, width / (2 * r_out), idp, load_angle, width / (2 * r_in),
+                       rd, 0, width / bc.roller_diameter, spin]
+        wp = np.zeros((len(m.wheel_rail), 9))
+        for w, wr in enumerate(m.wheel_rail):
+            uz = q_s[wr.wheel_dofs[2]]
+            F, k = wr.force_and_tangent(uz)
+            flat_len = st.values.get(f'fault.{wr.name}.flat_length_mm', 0.0) * 1e-3
+            wp[w] = [self._wheel_ch[w], wr.hertz_G, uz, F, k, wr.radius, flat_len ** 2 / (16 * wr.radius), flat_len,
+                     0.0]
+        mesh = m.meshes[0]
+        H = mesh.stiffness.harmonics
+        mp = np.zeros(9 + 2 * H)
+        crack = st['fault.gear.tooth_crack_loss']
+        eps = self.config.meshes[0].shape.contact_ratio
+        mp[:9] = [self._mesh_ch, mesh.stiffness.mean, float(mesh.A @ q_s), mesh.pinion_teeth, crack / eps, 0.0,
+                  eps * math.pi / mesh.pinion_teeth, mesh.transmission_error, H]
+        if st['excitation.mesh_stiffness_variation']:
+            mp[9:9 + H] = mesh.stiffness.cos_coeffs
+            mp[9 + H:] = mesh.stiffness.sin_coeffs
+        else:
+            mp[7] = 0.0
+        ep = np.array(self._ecc, float).reshape(-1, 5)
+        return bp, bdef, Kt, wp, mp, ep
+
+    # ---------------------------------------------------------------- state
+    def reset(self, seed=None):
+        """Back to the static equilibrium at the current settings (time keeps running)."""
+        if seed is not None:
+            self._seed = seed
+        if self._pending is not None:
+            self.settings, self._pending = self._pending, None
+        rng = np.random.default_rng(self._seed)
+        self._rng_force, self._rng_track = np.random.default_rng(rng.integers(2 ** 63)), \
+            np.random.default_rng(rng.integers(2 ** 63))
+        if not hasattr(self, 'time_s'):
+            self.time_s = 0.0
+            self._theta = np.zeros(2)
+            self._track_pos = 0.0
+        self._speed = self.settings['speed_rpm'] * math.pi / 30
+        self._torque = self.settings['torque_nm']
+        self._op, self._K, self._C = self._linearise(self._torque, self._speed)
+        self._build_basis(self._speed)
+        self._params = self._kernel_params()
+        self._random = RandomWheelForce(self.settings['excitation.random_force_n'],
+                                        self.config.excitation.random_force_bandwidth, self._rng_force,
+                                        max(len(self.model.wheel_rail), 1))
+        self._random_t0 = self.time_s
+        self._track = TrackIrregularity(self.settings['excitation.track_irregularity'], self._rng_track)
+        nm, nc = len(self._basis['lam']), self.B.shape[1]
+        self._z = np.zeros(nm, complex)
+        theta, omega, rail, frand = self._grid(1, 0)
+        r = np.zeros(nc)
+        fo = np.zeros(len(self.model.bearings) + len(self.model.wheel_rail) + 1)
+        residual(np.zeros(nc), 0, theta, omega, rail, frand, *self._params, r, fo)
+        self._r0, self._r1 = r.copy(), r.copy()
+        g = self._basis['L'] @ r
+        self._g0, self._g1 = g.copy(), g.copy()
+
+    def apply_settings(self, settings):
+        """New settings (SimulationSettings), taking effect at the next block."""
+        self._pending = settings
+
+    def _apply_pending(self):
+        if self._pending is None:
+            return
+        old, new = self.settings, self._pending
+        self.settings, self._pending = new, None
+        if new['torque_nm'] != old['torque_nm']:
+            self._relinearise(new['torque_nm'])
+        if new['excitation.random_force_n'] != old['excitation.random_force_n']:
+            self._random.amplitude = new['excitation.random_force_n']
+        if new['excitation.track_irregularity'] != old['excitation.track_irregularity']:
+            self._track = TrackIrregularity(new['excitation.track_irregularity'], self._rng_track)
+        self._params = self._kernel_params()
+
+    def _physical_state(self):
+        b = self._basis
+        X = np.real((b['Psi'] * b['w']) @ self._z)
+        return X
+
+    def _project(self, X):
+        return self._basis['Li'] @ X
+
+    def _relinearise(self, torque):
+        """New static point (torque change): keep the absolute displacement and velocity."""
+        X = self._physical_state()
+        n = self.model.ndof
+        q_old = self._op.q
+        self._torque = torque
+        self._op, self._K, self._C = self._linearise(torque, self._speed)
+        X[:n] += q_old - self._op.q
+        self._build_basis(self._speed)
+        self._z = self._project(X)
+
+    def _rebasis(self, speed):
+        X = self._physical_state()
+        self._speed = speed
+        self._op, self._K, self._C = self._linearise(self._torque, speed)
+        self._build_basis(speed)
+        self._z = self._project(X)
+        self._g0 = self._basis['L'] @ self._r0
+        self._g1 = self._basis['L'] @ self._r1
+
+    def _grid(self, nout, start_speed_change=True):
+        """Shaft angles/speeds, rail heights and random forces on the internal grid of the next block."""
+        fs, ns = self.sample_rate_hz, self.substeps
+        npts = nout * ns + 1
+        tau = np.arange(npts) / (fs * ns)
+        target = self.settings['speed_rpm'] * math.pi / 30
+        ramp = self.settings['speed_ramp_rpm_per_s'] * math.pi / 30
+        w0 = self._speed_now if hasattr(self, '_speed_now') else self._speed
+        dw = np.clip(target - w0, -ramp * tau, ramp * tau)
+        w_motor = w0 + dw
+        # angle = ∫ω dt, trapezoid on the fine grid (exact for the piecewise-linear ramp)
+        inc = np.concatenate([[0.0], np.cumsum(0.5 * (w_motor[1:] + w_motor[:-1]) * np.diff(tau))])
+        ratio_axle = self._axle[0].speed_ratio if self._axle else 0.0
+        theta = np.stack([self._theta[0] + inc, self._theta[1] + ratio_axle * inc])
+        omega = np.stack([w_motor, ratio_axle * w_motor])
+        nw = max(len(self.model.wheel_rail), 1)
+        radius = self.model.wheel_rail[0].radius if self.model.wheel_rail else 0.0
+        s = self._track_pos + abs(ratio_axle) * radius * inc
+        rail = self._track.profile(s).T[:nw] if self._track.amp is not None else np.zeros((nw, npts))
+        t_abs = self.time_s - self._random_t0 + tau
+        frand = self._random.sample(t_abs).T if self._random.amplitude > 0 else np.zeros((nw, npts))
+        return (np.ascontiguousarray(theta), np.ascontiguousarray(omega), np.ascontiguousarray(rail),
+                np.ascontiguousarray(frand))
+
+    # ---------------------------------------------------------------- stepping
+    def step_block(self, n):
+        """Advance ``n`` output samples; returns a SampleBlock. Raises IntegratorDiverged."""
+        self._apply_pending()
+        w_now = getattr(self, '_speed_now', self._speed)
+        target = self.settings['speed_rpm'] * math.pi / 30
+        ref = self._basis['speed']
+        if abs(w_now - ref) > self.rebasis_fraction * max(abs(ref), 20.0) or \
+                (w_now == target and abs(target - ref) > 1e-9 and abs(target - ref) > 0.01 * max(abs(ref), 20.0)):
+            self._rebasis(w_now)
+        theta, omega, rail, frand = self._grid(n)
+        b = self._basis
+        saved = (self._z.copy(), self._g0.copy(), self._g1.copy(), self._r0.copy(), self._r1.copy())
+        acc = np.zeros((n, len(self._out_dofs)))
+        forces = np.zeros((n, len(self.model.bearings) + len(self.model.wheel_rail) + 1))
+        ok = advance_block(self._z, self._g0, self._g1, self._r0, self._r1, b['E'], b['P1'], b['P2'], b['L'],
+                           b['Cy'], b['Dy'], b['Ca'], b['Da'], self.substeps, n, theta, omega, rail, frand,
+                           *self._params, acc, forces)
+        if not ok or not np.all(np.isfinite(acc)) or np.abs(acc).max() > MAX_ACCELERATION:
+            self._z, self._g0, self._g1, self._r0, self._r1 = saved
+            raise IntegratorDiverged(
+                f'integrator diverged in the block starting at t = {self.time_s:.4f} s '
+                f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')
+        ns = self.substeps
+        out = slice(0, n * ns, ns)
+        blk = SampleBlock(
+            t0_s=self.time_s, sample_rate_hz=self.sample_rate_hz,
+            accel={p: acc[:, 3 * i:3 * i + 3].copy() for i, p in enumerate(self.points)},
+            shaft_angle_rad={'motor_shaft': theta[0, out].copy(), 'axle': theta[1, out].copy()},
+            shaft_speed_rad_s={'motor_shaft': omega[0, out].copy(), 'axle': omega[1, out].copy()},
+            shaft_torque_nm={'motor_shaft': np.full(n, self._torque),
+                             'axle': np.full(n, self._torque * self.model.torque_ratio)},
+            contact_forces=self._force_dict(forces),
+            faults=self.settings.active_faults(),
+            excitation={'random_force_n': self.settings['excitation.random_force_n'],
+                        'track_irregularity': self.settings['excitation.track_irregularity'],
+                        'mesh_stiffness_variation': self.settings['excitation.mesh_stiffness_variation']})
+        self._theta = theta[:, -1].copy()
+        self._speed_now = float(omega[0, -1])
+        ratio_axle = self._axle[0].speed_ratio if self._axle else 0.0
+        radius = self.model.wheel_rail[0].radius if self.model.wheel_rail else 0.0
+        self._track_pos += abs(ratio_axle) * radius * (theta[0, -1] - theta[0, 0])
+        self.time_s += n / self.sample_rate_hz
+        return blk
+
+    def _force_dict(self, forces):
+        m = self.model
+        d = {}
+        for i, bc in enumerate(m.bearings):
+            d[f'{bc.name}.vertical'] = forces[:, i]
+        for j, w in enumerate(m.wheel_rail):
+            d[f'{w.name}.normal'] = forces[:, len(m.bearings) + j]
+        d['mesh'] = forces[:, -1]
+        return d
+
+    # ---------------------------------------------------------------- reference
+    def reference_rhs(self):
+        """f(t, X) of the full (untruncated) equations at constant speed, for scipy.integrate.solve_ivp.
+
+        Same physics as the kernel: the linear part in physical coordinates plus the same residual
+        function, with inputs evaluated at t (the random force from the same spline knots).
+        """
+        m = self.model
+        n = m.ndof
+        Minv = np.linalg.inv(m.M)
+        Keff, Ceff = self._K, self._C + self._speed * m.G
+        B = self.B
+        params = self._params
+        w = self._speed
+        ratio = self._axle[0].speed_ratio if self._axle else 0.0
+        nc = B.shape[1]
+        nw = max(len(m.wheel_rail), 1)
+        r = np.zeros(nc)
+        fo = np.zeros(len(m.bearings) + len(m.wheel_rail) + 1)
+        th0 = self._theta.copy()
+        rand = _FrozenRandom(self._random) if self._random.amplitude > 0 else None
+
+        def rhs(t, X):
+            x, v = X[:n], X[n:]
+            y = B.T @ x
+            theta = np.array([[th0[0] + w * t], [th0[1] + ratio * w * t]])
+            omega = np.array([[w], [ratio * w]])
+            rail = np.zeros((nw, 1))
+            frand = rand(t).reshape(nw, 1) if rand is not None else np.zeros((nw, 1))
+            residual(y, 0, theta, omega, rail, frand, *params, r, fo)
+            a = Minv @ (B @ r - Keff @ x - Ceff @ v)
+            return np.concatenate([v, a])
+        return rhs
+
+    def output_from_state(self, X, rhs, t):
+        """Accelerations at the measurement points (flattened like the kernel's) from a full state."""
+        n = self.model.ndof
+        dX = rhs(t, X)
+        return dX[n + self._out_dofs]
+
+
+class _FrozenRandom:
+    """Evaluate a RandomWheelForce's spline at arbitrary times (for the reference solver)."""
+
+    def __init__(self, rf, horizon_s=5.0):
+        import copy
+        self.rf = copy.deepcopy(rf)                 # same generator state → the same knots as the simulator
+        need = int(math.floor(horizon_s / rf.dt)) + 2 - (self.rf._k0 + 2)
+        if need > 0:
+            self.rf._knots = np.vstack([self.rf._knots, self.rf.rng.random((need, self.rf.count))])
+        self.k0 = self.rf._k0
+
+    def __call__(self, t):
+        rf = self.rf
+        k = int(math.floor(t / rf.dt))
+        u = t / rf.dt - k
+        i = k - self.k0 + 1
+        p0, p1, p2, p3 = rf._knots[i - 1], rf._knots[i], rf._knots[i + 1], rf._knots[i + 2]
+        val = 0.5 * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u ** 2
+                     + (-p0 + 3 * p1 - 3 * p2 + p3) * u ** 3)
+        return rf.amplitude * val

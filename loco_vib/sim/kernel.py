@@ -1,0 +1,236 @@
+"""The integrator's inner loop, compiled with numba (no Python objects inside).
+
+State: complex modal coordinates z of the first-order system linearised at the static point.
+Each internal step of length h is the exact solution of ż = λ z + g(t) with g interpolated linearly
+across the step (first-order hold):
+    z⁺ = e^{λh} z + h·φ1(λh)·g_n + h·φ2(λh)·(g_{n+1} − g_n),  φ1(x) = (eˣ−1)/x, φ2(x) = (eˣ−1−x)/x²,
+with a predictor (g_{n+1} extrapolated) and one corrector after evaluating the nonlinear residual
+at the predicted state (PEC). g = L·r is the modal projection of the residual channel forces r:
+everything the linear part does not already hold — roller contacts beyond their linearisation,
+the wheel-rail Hertz law, the mesh-stiffness variation, defects, random force, eccentricity.
+"""
+import math
+
+import numba
+import numpy as np
+
+TWO_PI = 2.0 * math.pi
+
+
+@numba.njit(cache=True, fastmath=False)
+def _wrap(a):
+    """Angle to [−π, π)."""
+    return (a + math.pi) % TWO_PI - math.pi
+
+
+@numba.njit(cache=True)
+def bearing_residual(b, y, cage, theta_inner, bp, bdef, r, forces_out):
+    """Residual force (5 channels: u_x, u_y, u_z, θ_y, θ_z on the inner ring) of bearing b into r.
+
+    bp row layout: [N, rows, alpha, row_spacing, pitch_radius, K_b, clearance, ch0,
+                    ds_x, ds_y, ds_z, ds_ry, ds_rz, fs_x, fs_y, fs_z, fs_ry, fs_rz, roller_diameter]
+    bdef row: [outer_depth, outer_angle, outer_halfwidth, inner_depth, inner_angle0, inner_halfwidth,
+               roller_depth, roller_index, roller_halfwidth, roller_spin_ratio]
+    Kt (5×5 linear tangent) is applied by the caller.
+    """
+    N = int(bp[b, 0])
+    rows = int(bp[b, 1])
+    alpha = bp[b, 2]
+    spacing = bp[b, 3]
+    R = bp[b, 4]
+    Kb = bp[b, 5]
+    clr = bp[b, 6]
+    ch = int(bp[b, 7])
+    ux = bp[b, 8] + y[ch]
+    uy = bp[b, 9] + y[ch + 1]
+    uz = bp[b, 10] + y[ch + 2]
+    ry = bp[b, 11] + y[ch + 3]
+    rz = bp[b, 12] + y[ch + 4]
+    ca = math.cos(alpha)
+    sa = math.sin(alpha)
+    dphi = TWO_PI / N
+    cd = math.cos(dphi)
+    sd = math.sin(dphi)
+    od, oa, ohw = bdef[b, 0], bdef[b, 1], bdef[b, 2]
+    idp, ia0, ihw = bdef[b, 3], bdef[b, 4], bdef[b, 5]
+    rd, rj, rhw, rspin = bdef[b, 6], int(bdef[b, 7]), bdef[b, 8], bdef[b, 9]
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    my = 0.0
+    mz = 0.0
+    qsum_z = 0.0
+    for i in range(rows):
+        sigma = 1.0 if i == 0 else -1.0
+        a = 0.0
+        if rows == 2:
+            a = 0.5 * spacing if i == 0 else -0.5 * spacing
+        e = a * ca - R * sigma * sa
+        base = sigma * sa * ux - clr * ca
+        c = math.cos(cage)
+        s = math.sin(cage)
+        for j in range(N):
+            delta = base + ca * (c * uy + s * uz) - s * e * ry + c * e * rz
+            if od > 0.0 or idp > 0.0 or rd > 0.0:
+                phi = cage + j * dphi
+                if od > 0.0:
+                    dd = _wrap(phi - oa)
+                    if abs(dd) < ohw:
+                        delta -= od * 0.5 * (1.0 + math.cos(math.pi * dd / ohw))
+                if idp > 0.0:
+                    dd = _wrap(phi - ia0 - theta_inner)
+                    if abs(dd) < ihw:
+                        delta -= idp * 0.5 * (1.0 + math.cos(math.pi * dd / ihw))
+                if rd > 0.0 and j == rj and i == 0:
+                    # the defect on the roller faces the outer race at spin angle 0 and the inner at π
+                    spin = rspin * (theta_inner - cage)
+                    for face in range(2):
+                        dd = _wrap(spin - face * math.pi)
+                        if abs(dd) < rhw:
+                            delta -= rd * 0.5 * (1.0 + math.cos(math.pi * dd / rhw))
+            if delta > 0.0:
+                q = Kb * delta * math.exp(math.log(delta) / 9.0)
+                fx -= q * sigma * sa
+                fy -= q * ca * c
+                fz -= q * ca * s
+                my += q * s * e
+                mz -= q * c * e
+                qsum_z += q * ca * s
+            c, s = c * cd - s * sd, s * cd + c * sd
+    r[ch] += fx - bp[b, 13]
+    r[ch + 1] += fy - bp[b, 14]
+    r[ch + 2] += fz - bp[b, 15]
+    r[ch + 3] += my - bp[b, 16]
+    r[ch + 4] += mz - bp[b, 17]
+    forces_out[b] = qsum_z
+
+
+@numba.njit(cache=True)
+def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, forces_out):
+    """All residual channel forces r at internal grid index k, from channel displacements y.
+
+    theta/omega: (2, n) angles/speeds of (motor shaft, axle); rail/frand: (2, n) per wheel.
+    wp rows: [ch, G, u_s, F_s, k_t, radius, flat_depth, flat_length, flat_angle]
+    mp: [ch, k_mean, Aq_s, z1, crack_loss, crack_angle, crack_halfwidth, te_amp, n_harm, a_1..a_H, b_1..b_H]
+    ep rows: [ch_y, ch_z, m·e, shaft, phase]
+    """
+    nb = bp.shape[0]
+    for i in range(r.shape[0]):
+        r[i] = 0.0
+    for b in range(nb):
+        sh = int(bp[b, 19])
+        cage = bp[b, 20] * theta[sh, k]
+        bearing_residual(b, y, cage, theta[sh, k], bp, bdef, r, forces_out)
+        ch = int(bp[b, 7])
+        for i in range(5):
+            acc = 0.0
+            for j in range(5):
+                acc += Kt[b, i, j] * y[ch + j]
+            r[ch + i] += acc
+    for w in range(wp.shape[0]):
+        ch = int(wp[w, 0])
+        G = wp[w, 1]
+        uz = wp[w, 2] + y[ch]
+        flat = 0.0
+        if wp[w, 6] > 0.0:
+            s = wp[w, 5] * _wrap(theta[1, k] - wp[w, 8])
+            half = 0.5 * wp[w, 7]
+            if abs(s) < half:
+                flat = 0.5 * wp[w, 6] * (1.0 + math.cos(math.pi * s / half))
+        delta = rail[w, k] - uz - flat
+        F = 0.0
+        if delta > 0.0:
+            x = delta / G
+            F = x * math.sqrt(x)
+        r[ch] += F - wp[w, 3] + wp[w, 4] * y[ch] + frand[w, k]
+        forces_out[nb + w] = F + frand[w, k]
+    # mesh: −(k_m(t) − k_mean)(A q) + k_m(t) e(t)
+    ch = int(mp[0])
+    kmean = mp[1]
+    Aq = mp[2] + y[ch]
+    z1 = mp[3]
+    phase = z1 * theta[0, k]
+    H = int(mp[8])
+    rel = 1.0
+    for h in range(H):
+        rel += mp[9 + h] * math.cos((h + 1) * phase) + mp[9 + H + h] * math.sin((h + 1) * phase)
+    if mp[4] > 0.0:
+        dd = _wrap(theta[0, k] - mp[5])
+        if abs(dd) < mp[6]:
+            rel *= 1.0 - mp[4] * 0.5 * (1.0 + math.cos(math.pi * dd / mp[6]))
+    km = kmean * rel
+    te = mp[7] * math.sin(phase)
+    r[ch] += -(km - kmean) * Aq + km * te
+    forces_out[nb + wp.shape[0]] = -(km * (Aq - te))
+    for i in range(ep.shape[0]):
+        sh = int(ep[i, 3])
+        ang = theta[sh, k] + ep[i, 4]
+        f = ep[i, 2] * omega[sh, k] * omega[sh, k]
+        r[int(ep[i, 0])] += f * math.cos(ang)
+        r[int(ep[i, 1])] += f * math.sin(ang)
+
+
+@numba.njit(cache=True)
+def advance_block(z, g0, g1, r0, r1, E, P1, P2, L, Cy, Dy, Ca, Da, nsub, nout,
+                  theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, out_acc, out_forces):
+    """Advance nout output samples of nsub internal steps each. Returns False on divergence.
+
+    z: modal state (complex, updated in place); g0/g1: projected residual at the previous/current
+    grid point; r0/r1: channel residuals at the previous/current grid point (updated in place).
+    out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps).
+    """
+    nm = z.shape[0]
+    nc = r1.shape[0]
+    no = out_acc.shape[1]
+    y = np.empty(nc)
+    rp = np.empty(nc)
+    rn = np.empty(nc)
+    gp = np.empty(nm, dtype=np.complex128)
+    zp = np.empty(nm, dtype=np.complex128)
+    fo = np.empty(out_forces.shape[1])
+    k = 0
+    for n in range(nout):
+        for i in range(no):
+            acc = 0.0
+            for m in range(nm):
+                acc += (Ca[i, m] * z[m]).real
+            for j in range(nc):
+                acc += Da[i, j] * r1[j]
+            out_acc[n, i] = acc
+        for s in range(nsub):
+            # predictor: extrapolate the projected input, step, read the channels
+            for m in range(nm):
+                gp[m] = 2.0 * g1[m] - g0[m]
+                zp[m] = E[m] * z[m] + P1[m] * g1[m] + P2[m] * (gp[m] - g1[m])
+            for j in range(nc):
+                rp[j] = 2.0 * r1[j] - r0[j]
+            for i in range(nc):
+                acc = 0.0
+                for m in range(nm):
+                    acc += (Cy[i, m] * zp[m]).real
+                for j in range(nc):
+                    acc += Dy[i, j] * rp[j]
+                y[i] = acc
+            residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, rn, fo)
+            # corrector with the evaluated residual
+            for m in range(nm):
+                acc = 0.0j
+                for j in range(nc):
+                    acc += L[m, j] * rn[j]
+                g0[m] = g1[m]
+                g1[m] = acc
+                z[m] = E[m] * z[m] + P1[m] * g0[m] + P2[m] * (g1[m] - g0[m])
+            for j in range(nc):
+                r0[j] = r1[j]
+                r1[j] = rn[j]
+            k += 1
+        for i in range(fo.shape[0]):
+            out_forces[n, i] = fo[i]
+        # divergence: NaN/inf anywhere in the state
+        bad = False
+        for m in range(nm):
+            if not (abs(z[m].real) < 1e30 and abs(z[m].imag) < 1e30):
+                bad = True
+        if bad:
+            return False
+    return True
