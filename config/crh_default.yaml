@@ -20,12 +20,16 @@ shafts:
     segments:                           # assumed: pinion shaft 0.45 m long between coupling and outer bearing
       - {length: 0.45, outer_diameter: 0.075, inner_diameter: 0.0, elements: 9}   # assumed: journal ≈ pinion root circle (74 mm)
     components:
-      - type: disk                      # motor rotor + coupling half seen by the pinion shaft
+      - type: disk                      # coupling half on the pinion shaft end
+        name: coupling_hub
+        position: 0.0
+        mass: 40.0                      # assumed: gear-type coupling hub and sleeve
+        polar_inertia: 0.3              # assumed: hub ≈ 40 kg at r ≈ 0.12 m
+        diametral_inertia: 0.2
+      - type: torsional_inertia         # the traction motor rotor, carried by its own bearings: torque only
         name: motor_rotor
         position: 0.0
-        mass: 40.0                      # assumed: coupling hub; the rotor's weight stays in the motor bearings
         polar_inertia: 8.0              # assumed: 300–400 kW traction motor rotor (typ. 5–10 kg·m²)
-        diametral_inertia: 0.5          # assumed: coupling hub only
       - type: bearing
         name: gearbox_bearing_motor_side
         position: 0.15
@@ -80,7 +84,7 @@ shafts:
         clearance: 0.0                  # assumed: mounted tapered units run with ~zero clearance
         contact_stiffness: 2.6e9        # assumed: Palmgren line contact, 50 mm rollers, inner+outer in series
         contact_damping: 5.0e3          # assumed
-        housing_mass: 100.0             # calibrated: axle box 60–150 kg
+        housing_mass: 135.0             # calibrated: axle box 60–150 kg; √(mean vertical k of both boxes / m_b) = 7717 rad/s (paper §4.2)
         housing_inertia: 2.0            # assumed: cast axle box
         support_stiffness: [5.0e6, 1.5e7, 1.0e6]    # assumed: primary suspension (lateral, longitudinal, vertical) per box
         support_damping: [1.0e4, 1.0e4, 2.0e4]      # assumed: primary damper ~20 kN·s/m vertical
@@ -123,7 +127,7 @@ shafts:
         clearance: 0.0
         contact_stiffness: 2.6e9
         contact_damping: 5.0e3
-        housing_mass: 100.0
+        housing_mass: 135.0
         housing_inertia: 2.0
         support_stiffness: [5.0e6, 1.5e7, 1.0e6]
         support_damping: [1.0e4, 1.0e4, 2.0e4]
@@ -138,7 +142,7 @@ meshes:
     shape:
       kind: rectangular                 # pairs in contact alternate n ↔ n+1
       contact_ratio: 3.2                # assumed: helical ε_α ≈ 1.6 + ε_β ≈ 1.6
-      smoothing_harmonics: 12
+      smoothing_harmonics: 5            # assumed: with overlap ratio ε_β ≥ 1 a helical k_m(t) is smooth; 5 harmonics (Lanczos-smoothed) keep the shape, drop the unphysical sharp steps
     backlash: 0.0                       # assumed: loaded flank stays in contact under traction torque
     transmission_error: 2.0e-6          # assumed: ISO quality 6
 

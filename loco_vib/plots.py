@@ -24,7 +24,7 @@ _WHIRL_STYLE = {'forward': '-', 'backward': '--', 'none': ':', '': ':'}
 
 def campbell_figure(cd, title='Campbell diagram'):
     """Tracked natural frequencies (Hz) vs motor speed (rad/s), 1x and mesh lines, crossings marked."""
-    fig = _figure(figsize=(9, 6), layout='constrained')
+    fig = _figure(figsize=(10.5, 6), layout='constrained')
     ax = fig.add_subplot()
     s = cd.speeds_rad_s
     fmax = 0.0
@@ -41,8 +41,8 @@ def campbell_figure(cd, title='Campbell diagram'):
         end = len(s) - 1
         if top is not None and ex.frequencies_hz[-1] > top:
             end = int(np.argmax(ex.frequencies_hz > top))
-        ax.annotate(ex.name, (s[end], min(ex.frequencies_hz[end], top or np.inf)), fontsize=8, alpha=0.8,
-                    ha='right', va='bottom')
+        y = min(ex.frequencies_hz[end], 0.97 * top) if top is not None else ex.frequencies_hz[end]
+        ax.annotate(ex.name, (s[end], y), fontsize=8, alpha=0.8, ha='right', va='top' if y < ex.frequencies_hz[end] else 'bottom')
     if cd.crossings:
         ax.plot([c.speed_rad_s for c in cd.crossings], [c.frequency_hz for c in cd.crossings], 'o', mfc='none',
                 mec='r', ms=7, label='critical speeds')
@@ -53,7 +53,7 @@ def campbell_figure(cd, title='Campbell diagram'):
     ax.set_ylabel('natural frequency (Hz)')
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2, loc='upper left')
+    ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
     return fig
 
 

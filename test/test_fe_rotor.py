@@ -324,8 +324,7 @@ def test_static_default_config_force_balance(default_model):
     # torque balance through the mesh: motor torque = mesh force × pinion torsional arm
     assert mesh_force * m.A[m.pinion_dofs[3]] == pytest.approx(torque, rel=1e-6)
     # and the Newton residual is small everywhere
-    from loco_vib.model.static import contact_forces as cf
-    fc, _, _ = cf(model, op.q)
+    fc, _, _ = contact_forces(model, op.q)
     Kmesh, _ = model.mesh_matrices()
     r = (model.K + Kmesh) @ op.q - fc - f_ext
     assert np.abs(r).max() < 1e-6 * abs(W)

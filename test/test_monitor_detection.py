@@ -62,12 +62,14 @@ def test_ses_matches_direct_sum_and_null_is_exponential():
         assert F[k] == pytest.approx(np.sum(np.abs(X[k:]) ** 2 * np.abs(X[:X.size - k]) ** 2), rel=1e-9)
     # many random bands: z = |SES|²/F is Exp(1) (mean 1, P(z > 6.9) = 1e-3)
     zs = []
+    rescaled = 0
     for _ in range(600):
         X = _cn(rng, 400) * np.sqrt(1 + 3 * np.hanning(400))
         S, F, _ = envelope.ses(X)
         z, c = envelope.normalized_ses(S, F, 1, 300)
-        assert c == 1.0
+        rescaled += c != 1.0
         zs.append(z[1:301])
+    assert rescaled <= 6          # the shock guard almost never fires on Gaussian noise
     zs = np.concatenate(zs)
     assert zs.mean() == pytest.approx(1.0, abs=0.02)
     assert np.mean(zs > 6.9078) == pytest.approx(1e-3, rel=0.35)

@@ -165,7 +165,7 @@ def _common(n):
 
 def _component(n, shaft_name, shaft_length):
     kind = n.get('type', kind=str, required=True,
-                 choices=('wheel', 'gear', 'bearing', 'disk', 'point_mass'))
+                 choices=('wheel', 'gear', 'bearing', 'disk', 'point_mass', 'torsional_inertia'))
     kw = _common(n)
     if kw['position'] > shaft_length + 1e-12:
         raise ConfigError(f'{n.path}.position: must be within the shaft length {shaft_length:g} m of '
@@ -210,10 +210,21 @@ def _component(n, shaft_name, shaft_length):
                               f'in x, y and z, got {list(c.support_stiffness)}')
         if c.rows == 2 and c.row_spacing <= 0:
             raise ConfigError(f'{n.path}.row_spacing: must be > 0 for a two-row bearing')
+    elif kind == 'torsional_inertia':
+        c = S.Component(kind=kind, **kw)
+        if c.polar_inertia <= 0:
+            raise ConfigError(f'{n.path}.polar_inertia: must be > 0 for a torsional_inertia, got {c.polar_inertia}')
+        if c.mass or c.diametral_inertia:
+            raise ConfigError(f'{n.path}: a torsional_inertia carries only polar_inertia (it hangs on a '
+                              f'torque-only coupling); put mass on a disk component')
     else:
         c = S.Component(kind=kind, **kw)
         if c.mass <= 0:
             raise ConfigError(f'{n.path}.mass: must be > 0 for a {kind}, got {c.mass}')
+    if kind in ('wheel', 'gear', 'disk') and c.polar_inertia > 2.0 * c.diametral_inertia * (1 + 1e-6) \
+            and c.diametral_inertia > 0:
+        raise ConfigError(f'{n.path}.polar_inertia: a rigid body has I_p <= 2·I_d ({2 * c.diametral_inertia:g} '
+                          f'kg·m²), got {c.polar_inertia:g}; use a torsional_inertia for a coupled rotor')
     n.check_unknown()
     return c
 

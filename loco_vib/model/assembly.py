@@ -203,6 +203,9 @@ def build_model(cfg):
                                                        c.module)
             if isinstance(c, BearingSpec):
                 mass = ip = idia = 0.0
+            if c.kind == 'torsional_inertia':        # torque-only coupling: no mass, no gyroscopic couple
+                M[dofs[3], dofs[3]] += ip
+                continue
             if mass or ip or idia:
                 Mr, Gr = rigid_body_matrices(mass, ip, idia)
                 ix = np.ix_(dofs, dofs)

@@ -37,13 +37,18 @@ def ses(band_bins):
     return S, F, e
 
 
+# standard error of median(r)/ln 2 over n bins of one SES: 1.443/√n for independent bins; the bins
+# of one SES share the band's magnitudes, which widens it (Monte Carlo: ×1.25)
+_SE_FACTOR = 1.443 * 1.25
+
+
 def median_scale(r):
     """Robust scale of an ~Exp(1) sample (median / ln 2) and its relative standard error."""
     r = np.asarray(r, dtype=float)
     r = r[np.isfinite(r)]
     if r.size < 8:
         return 1.0, float('inf')
-    return float(np.median(r)) / LN2, 1.443 / math.sqrt(r.size)
+    return float(np.median(r)) / LN2, _SE_FACTOR / math.sqrt(r.size)
 
 
 def normalized_ses(S, F, k_lo, k_hi, local_block=128, n_sigma=4.0):
@@ -63,13 +68,15 @@ def normalized_ses(S, F, k_lo, k_hi, local_block=128, n_sigma=4.0):
     ks = np.arange(k_lo, k_hi + 1)
     Fk = np.maximum(F[ks], 1e-300)
     r = (S[ks].real ** 2 + S[ks].imag ** 2) / Fk
-    cg, se = median_scale(r)
+    # the median of r is ln 2 only where many terms make SES(k) Gaussian: estimate the scale there
+    cg, se = median_scale(r[ks <= M // 2])
     c = cg if cg > 1.0 + n_sigma * se else 1.0
     cl = np.full(r.size, c)
-    if r.size >= 2 * local_block:
-        nb = r.size // local_block
+    n_loc = int(np.sum(ks <= M // 2))
+    if n_loc >= 2 * local_block:
+        nb = n_loc // local_block
         lm = np.median(r[:nb * local_block].reshape(nb, local_block), axis=1) / LN2
-        se_l = 1.443 / math.sqrt(local_block)
+        se_l = _SE_FACTOR / math.sqrt(local_block)
         centres = (np.arange(nb) + 0.5) * local_block
         lv = np.interp(np.arange(r.size), centres, lm)
         cl = np.where(lv > max(c, 1.0) * (1.0 + n_sigma * se_l), lv, c)

@@ -138,6 +138,21 @@ class PointReport:
     def flagged(self):
         return {n: b.state for n, b in self.bands.items() if b.state != 'ok'}
 
+    def diagnostic_values(self):
+        """The key/value list of the /diagnostics status (values as Python numbers/bools/strings):
+        speed_rpm, rms, peak, crest_factor, kurtosis, then B.freq_hz, B.level, B.snr_db, B.detected,
+        B.state for every band B."""
+        v = {'speed_rpm': self.speed_rpm, 'rms': self.rms, 'peak': self.peak, 'crest_factor': self.crest_factor,
+             'kurtosis': self.kurtosis}
+        for name in BAND_NAMES:
+            b = self.bands[name]
+            v[f'{name}.freq_hz'] = b.freq_hz
+            v[f'{name}.level'] = b.level
+            v[f'{name}.snr_db'] = b.snr_db
+            v[f'{name}.detected'] = bool(b.detected)
+            v[f'{name}.state'] = b.state
+        return v
+
     def summary(self):
         """JSON-friendly dict without the arrays."""
         d = {k: getattr(self, k) for k in ('point', 't_s', 'window_s', 'evaluated', 'note', 'speed_rpm', 'axle_hz',
@@ -264,7 +279,8 @@ class WindowAnalyzer:
             n_rev = nd
         S = order_tracking.choose_samples_per_rev(fs, float(inst_hz.max()), n_rev)
         xr, tr = order_tracking.resample_to_angle(x, fs, theta, n_rev, S)
-        span = (tr[-1] - tr[0]) * S / (S - 1) if S > 1 else dur
+        L_r = tr.size
+        span = (tr[-1] - tr[0]) * L_r / (L_r - 1)
         axle_hz = n_rev / span
         res['axle_hz'] = axle_hz
         for name, b in res['bands'].items():
@@ -765,6 +781,13 @@ class PointMonitor:
             ax = m * ratio
         if m is None:
             m = ax / ratio
+        # the sense of rotation is irrelevant to the spectra (e.g. the axle turns opposite to the
+        # pinion, with a negative speed ratio): work with the forward angle
+        sgn = -1.0 if float(np.mean(ax)) < 0 else 1.0
+        ax = sgn * ax
+        if ang is not None:
+            ang = sgn * ang
+        m = np.abs(m)
         for i in range(t.size):
             self._sp_t.append(t[i])
             self._sp_motor.append(m[i])

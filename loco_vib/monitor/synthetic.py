@@ -39,8 +39,9 @@ FAULT_BANDS = {
 
 @dataclass
 class Fault:
-    """One injected fault. severity: impact amplitude in m/s² (bearing, flat; scaled to the SNR when
-    snr_db is given) or the crack's amplitude modulation α (gear_crack; β = phase_mod_rad)."""
+    """One injected fault. severity: RMS of the fault's vibration in m/s² while active (bearing
+    faults, wheel flat; the noise is scaled to it when snr_db is given), or the crack's amplitude
+    modulation α (gear_crack; phase modulation β = phase_mod_rad, default α)."""
 
     kind: str
     severity: float = 1.0
@@ -120,8 +121,8 @@ def synthesize(duration_s, sample_rate_hz=20000.0, speed_rpm=3200.0, faults=(), 
     """Generate a test signal. speed_rpm: motor speed, a constant, a callable rpm(t) or (t, rpm) arrays.
 
     Returns a SyntheticSignal whose ``truth`` holds, per fault: kind, band, order (axle orders),
-    freq_hz at the mean speed, severity (impact amplitude after SNR scaling), onset_s; plus the
-    noise rms, the realised snr_db and the mean speeds.
+    freq_hz at the mean speed, severity, onset_s and, for impact faults, impact_times (s) and
+    impact_amplitudes (relative); plus the noise rms, the realised snr_db and the mean speeds.
     """
     rng = np.random.default_rng(seed)
     inputs = inputs or CatalogueInputs()
@@ -219,7 +220,9 @@ def synthesize(duration_s, sample_rate_hz=20000.0, speed_rpm=3200.0, faults=(), 
             comp *= f.severity / rms     # severity = rms of the fault component while active
         components.append(comp)
         truth_faults.append({'kind': f.kind, 'band': band, 'order': order, 'severity': f.severity,
-                             'slip': f.slip, 'mean_slip': f.mean_slip, 'onset_s': f.onset_s})
+                             'slip': f.slip if f.kind != 'wheel_flat' else 0.0,
+                             'mean_slip': f.mean_slip if f.kind != 'wheel_flat' else 0.0, 'onset_s': f.onset_s,
+                             'impact_times': times[times >= f.onset_s], 'impact_amplitudes': amps[times >= f.onset_s]})
 
     fault_sig = np.sum(components, axis=0) if components else np.zeros(n)
     p_fault = float(np.mean(fault_sig ** 2))

@@ -41,7 +41,7 @@ from std_srvs.srv import SetBool, Trigger
 from loco_vib.ros import messages
 from loco_vib.ros.params import declare_specs, settings_from_values, startup_error_message
 from loco_vib.sim.block import IntegratorDiverged
-from loco_vib.sim.settings import FAULT_SPECS, SETTING_SPECS, SettingSpec
+from loco_vib.sim.settings import SETTING_SPECS, SettingSpec, ground_truth
 
 NODE_NAME = 'loco_vib_simulator'
 QUEUE_BLOCKS = 2
@@ -58,16 +58,11 @@ class StartupError(Exception):
 
 def default_config_path():
     """The package's config/crh_default.yaml (source tree first, then the installed share directory)."""
-    candidates = [Path(__file__).resolve().parents[2] / 'config' / 'crh_default.yaml']
+    from loco_vib.config import ConfigError, default_config_path as core_default
     try:
-        from ament_index_python.packages import get_package_share_directory
-        candidates.append(Path(get_package_share_directory('loco_vib')) / 'config' / 'crh_default.yaml')
-    except Exception:  # noqa: BLE001 - no ament index (AMENT_PREFIX_PATH unset) or package not installed
-        pass
-    for c in candidates:
-        if c.exists():
-            return str(c)
-    return str(candidates[0])
+        return core_default()
+    except ConfigError:
+        return str(Path(__file__).resolve().parents[2] / 'config' / 'crh_default.yaml')
 
 
 def node_specs(config_default):
@@ -452,23 +447,7 @@ class SimulatorNode(Node):
 
     def _faults_status(self, settings, blk):
         """Ground truth: the injected faults and excitation of the last published block."""
-        faults = blk.faults if blk is not None and blk.faults else settings.active_faults()
-        values = {spec.name: settings[spec.name] for spec in FAULT_SPECS}
-        for name in ('excitation.random_force_n', 'excitation.track_irregularity',
-                     'excitation.mesh_stiffness_variation', 'speed_rpm', 'torque_nm'):
-            values[name] = settings[name]
-        if blk is not None:
-            for k, v in (blk.excitation or {}).items():
-                values[f'block.excitation.{k}'] = v
-        parts = []
-        for f in faults:
-            label = f"{f.get('point', '?')}.{f.get('kind', '?')}"
-            sev = f.get('value', f.get('severity', ''))
-            parts.append(f"{label}={sev:g} {f.get('unit', '')}".strip() if isinstance(sev, (int, float))
-                         else f'{label}={sev}')
-            if 'onset_s' in f:
-                values[f'{label}.onset_s'] = f['onset_s']
-        message = ('active: ' + ', '.join(parts)) if parts else 'no faults'
+        message, values = ground_truth(settings, blk)
         return messages.diagnostic_status(f'{self.get_name()}: faults', messages.OK, message,
                                           self.get_fully_qualified_name(), values)
 

@@ -26,14 +26,31 @@ GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor s
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
 
 
-def _phi(x):
-    """φ1(x) = (eˣ−1)/x and φ2(x) = (eˣ−1−x)/x², with series for small |x|."""
-    small = np.abs(x) < 1e-4
-    xs = np.where(small, 1.0, x)
-    e = np.exp(xs)
-    p1 = np.where(small, 1 + x / 2 + x ** 2 / 6, (e - 1) / xs)
-    p2 = np.where(small, 0.5 + x / 6 + x ** 2 / 24, (e - 1 - xs) / xs ** 2)
-    return p1, p2
+def exponential_adams_weights(lam, h, order):
+    """Weights (Wp, Wc) of the exponential Adams predictor/corrector of the given order.
+
+    W_j = ∫_0^h e^{λ(h−s)} ℓ_j(s) ds with ℓ_j the Lagrange polynomials through the input nodes:
+    predictor nodes s = 0, −h, …, −(q−1)h (extrapolation), corrector nodes s = h, 0, …, −(q−2)h.
+    Integrated by 24-point Gauss-Legendre (|λh| ≤ π here, far inside its exactness range).
+    """
+    xg, wg = np.polynomial.legendre.leggauss(24)
+    sq = 0.5 * h * (xg + 1.0)
+    wq = 0.5 * h * wg
+    kern = np.exp(np.multiply.outer(lam, h - sq)) * wq          # (nm, nq)
+
+    def lagrange(nodes):
+        out = np.ones((len(nodes), len(sq)))
+        for j, sj in enumerate(nodes):
+            for m, sm in enumerate(nodes):
+                if m != j:
+                    out[j] *= (sq - sm) / (sj - sm)
+        return out
+
+    pred = [-j * h for j in range(order)]
+    corr = [h] + [-j * h for j in range(order - 1)]
+    Wp = kern @ lagrange(pred).T
+    Wc = kern @ lagrange(corr).T
+    return np.ascontiguousarray(Wp), np.ascontiguousarray(Wc)
 
 
 class TransmissionSimulator:
@@ -46,13 +63,14 @@ class TransmissionSimulator:
 
     shaft_names = ['motor_shaft', 'axle']
 
-    def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=3, cutoff_hz=None,
+    def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
         self.substeps = int(substeps)
-        self.cutoff_hz = cutoff_hz if cutoff_hz is not None else 0.5 * self.sample_rate_hz * self.substeps
+        self.order = int(order)
+        self.cutoff_hz = cutoff_hz if cutoff_hz is not None else 0.5 * self.sample_rate_hz
         self.static_correction = static_correction
         self.rebasis_fraction = rebasis_fraction
         self.points = list(self.model.measurement_points)
@@ -65,6 +83,7 @@ class TransmissionSimulator:
                 'excitation.mesh_stiffness_variation': ex.mesh_stiffness_variation})
         self.settings = settings
         self._pending = None
+        self._fault_onsets = {}
         self._seed = seed
         self._drive = [s for s in config.shafts if abs(s.speed_ratio - 1.0) < 1e-12]
         self._axle = [s for s in config.shafts if s.speed_ratio < 0] or config.shafts[-1:]
@@ -156,10 +175,13 @@ class TransmissionSimulator:
             kept = np.real((Cy[:, nz] / (-lam_k[nz])) @ L[nz, :])
             Dy = full - kept
         h = 1.0 / (self.sample_rate_hz * self.substeps)
-        p1, p2 = _phi(lam_k * h)
-        self._basis = dict(speed=speed, lam=lam_k, E=np.exp(lam_k * h), P1=h * p1, P2=h * p2, L=np.ascontiguousarray(L),
-                           Cy=np.ascontiguousarray(Cy), Dy=Dy, Ca=np.ascontiguousarray(Ca),
-                           Da=np.ascontiguousarray(Da), Psi=Psi_k, w=w, Li=Li)
+        Wp, Wc = exponential_adams_weights(lam_k, h, self.order)
+        c = np.ascontiguousarray
+        E = np.exp(lam_k * h)
+        self._basis = dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
+                           kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
+                                   c(L.real), c(L.imag), c(Cy.real), c(Cy.imag), c(Dy), c(Ca.real), c(Ca.imag),
+                                   c(Da)))
 
     def _kernel_params(self):
         """Contact, mesh and fault parameter arrays for the kernel from the current settings."""
@@ -252,9 +274,21 @@ class TransmissionSimulator:
         r = np.zeros(nc)
         fo = np.zeros(len(self.model.bearings) + len(self.model.wheel_rail) + 1)
         residual(np.zeros(nc), 0, theta, omega, rail, frand, *self._params, r, fo)
-        self._r0, self._r1 = r.copy(), r.copy()
-        g = self._basis['L'] @ r
-        self._g0, self._g1 = g.copy(), g.copy()
+        self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
+        self._set_history()
+
+    def _set_history(self):
+        g = self._rh @ self._basis['L'].T                     # (q, nm) projected residual history
+        self._ghr, self._ghi = np.ascontiguousarray(g.real), np.ascontiguousarray(g.imag)
+
+    @property
+    def _z(self):
+        return self._zr + 1j * self._zi
+
+    @_z.setter
+    def _z(self, value):
+        value = np.asarray(value, complex)
+        self._zr, self._zi = np.ascontiguousarray(value.real), np.ascontiguousarray(value.imag)
 
     def apply_settings(self, settings):
         """New settings (SimulationSettings), taking effect at the next block."""
@@ -265,6 +299,9 @@ class TransmissionSimulator:
             return
         old, new = self.settings, self._pending
         self.settings, self._pending = new, None
+        for f in new.active_faults():
+            if old[f['parameter']] == 0.0:
+                self._fault_onsets[f['parameter']] = self.time_s
         if new['torque_nm'] != old['torque_nm']:
             self._relinearise(new['torque_nm'])
         if new['excitation.random_force_n'] != old['excitation.random_force_n']:
@@ -298,8 +335,7 @@ class TransmissionSimulator:
         self._op, self._K, self._C = self._linearise(self._torque, speed)
         self._build_basis(speed)
         self._z = self._project(X)
-        self._g0 = self._basis['L'] @ self._r0
-        self._g1 = self._basis['L'] @ self._r1
+        self._set_history()
 
     def _grid(self, nout, start_speed_change=True):
         """Shaft angles/speeds, rail heights and random forces on the internal grid of the next block."""
@@ -337,14 +373,13 @@ class TransmissionSimulator:
             self._rebasis(w_now)
         theta, omega, rail, frand = self._grid(n)
         b = self._basis
-        saved = (self._z.copy(), self._g0.copy(), self._g1.copy(), self._r0.copy(), self._r1.copy())
+        saved = (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy())
         acc = np.zeros((n, len(self._out_dofs)))
         forces = np.zeros((n, len(self.model.bearings) + len(self.model.wheel_rail) + 1))
-        ok = advance_block(self._z, self._g0, self._g1, self._r0, self._r1, b['E'], b['P1'], b['P2'], b['L'],
-                           b['Cy'], b['Dy'], b['Ca'], b['Da'], self.substeps, n, theta, omega, rail, frand,
-                           *self._params, acc, forces)
+        ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *b['kernel'],
+                           self.substeps, n, theta, omega, rail, frand, *self._params, acc, forces)
         if not ok or not np.all(np.isfinite(acc)) or np.abs(acc).max() > MAX_ACCELERATION:
-            self._z, self._g0, self._g1, self._r0, self._r1 = saved
+            self._zr, self._zi, self._ghr, self._ghi, self._rh = saved
             raise IntegratorDiverged(
                 f'integrator diverged in the block starting at t = {self.time_s:.4f} s '
                 f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')
@@ -358,7 +393,8 @@ class TransmissionSimulator:
             shaft_torque_nm={'motor_shaft': np.full(n, self._torque),
                              'axle': np.full(n, self._torque * self.model.torque_ratio)},
             contact_forces=self._force_dict(forces),
-            faults=self.settings.active_faults(),
+            faults=[dict(f, onset_s=self._fault_onsets.get(f['parameter'], 0.0))
+                    for f in self.settings.active_faults()],
             excitation={'random_force_n': self.settings['excitation.random_force_n'],
                         'track_irregularity': self.settings['excitation.track_irregularity'],
                         'mesh_stiffness_variation': self.settings['excitation.mesh_stiffness_variation']})
@@ -402,16 +438,36 @@ class TransmissionSimulator:
         th0 = self._theta.copy()
         rand = _FrozenRandom(self._random) if self._random.amplitude > 0 else None
 
-        def rhs(t, X):
-            x, v = X[:n], X[n:]
-            y = B.T @ x
+        MK, MC, MB = Minv @ Keff, Minv @ Ceff, Minv @ B
+
+        def channel_residual(t, y):
             theta = np.array([[th0[0] + w * t], [th0[1] + ratio * w * t]])
             omega = np.array([[w], [ratio * w]])
             rail = np.zeros((nw, 1))
             frand = rand(t).reshape(nw, 1) if rand is not None else np.zeros((nw, 1))
-            residual(y, 0, theta, omega, rail, frand, *params, r, fo)
-            a = Minv @ (B @ r - Keff @ x - Ceff @ v)
-            return np.concatenate([v, a])
+            out = np.zeros(nc)
+            residual(y, 0, theta, omega, rail, frand, *params, out, fo)
+            return out
+
+        def rhs(t, X):
+            x, v = X[:n], X[n:]
+            r = channel_residual(t, B.T @ x)
+            return np.concatenate([v, MB @ r - MK @ x - MC @ v])
+
+        def jac(t, X):
+            # linear part exactly, the residual's channel tangent by central differences
+            y = B.T @ X[:n]
+            Jr = np.zeros((nc, nc))
+            for j in range(nc):
+                dy = np.zeros(nc)
+                dy[j] = 1e-9
+                Jr[:, j] = (channel_residual(t, y + dy) - channel_residual(t, y - dy)) / 2e-9
+            J = np.zeros((2 * n, 2 * n))
+            J[:n, n:] = np.eye(n)
+            J[n:, :n] = -MK + MB @ Jr @ B.T
+            J[n:, n:] = -MC
+            return J
+        rhs.jac = jac
         return rhs
 
     def output_from_state(self, X, rhs, t):

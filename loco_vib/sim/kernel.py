@@ -17,13 +17,13 @@ import numpy as np
 TWO_PI = 2.0 * math.pi
 
 
-@numba.njit(cache=True, fastmath=False)
+@numba.njit(cache=True, nogil=True)
 def _wrap(a):
     """Angle to [−π, π)."""
     return (a + math.pi) % TWO_PI - math.pi
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def bearing_residual(b, y, cage, theta_inner, bp, bdef, r, forces_out):
     """Residual force (5 channels: u_x, u_y, u_z, θ_y, θ_z on the inner ring) of bearing b into r.
 
@@ -105,7 +105,7 @@ def bearing_residual(b, y, cage, theta_inner, bp, bdef, r, forces_out):
     forces_out[b] = qsum_z
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, forces_out):
     """All residual channel forces r at internal grid index k, from channel displacements y.
 
@@ -170,67 +170,127 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, force
         r[int(ep[i, 1])] += f * math.sin(ang)
 
 
-@numba.njit(cache=True)
-def advance_block(z, g0, g1, r0, r1, E, P1, P2, L, Cy, Dy, Ca, Da, nsub, nout,
-                  theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, out_acc, out_forces):
+_FAST = {'reassoc', 'contract'}   # lets LLVM vectorise the reductions; keeps NaN/inf semantics
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _project_out(Cr, Ci, zr, zi, D, rv, y):
+    """y = Re(C z) + D r, with C = Cr + i·Ci."""
+    for i in range(y.shape[0]):
+        acc = 0.0
+        for m in range(zr.shape[0]):
+            acc += Cr[i, m] * zr[m] - Ci[i, m] * zi[m]
+        for j in range(rv.shape[0]):
+            acc += D[i, j] * rv[j]
+        y[i] = acc
+
+
+@numba.njit(cache=True, nogil=True)
+def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Lr, Li, Cyr, Cyi, Dy, Car, Cai, Da,
+                  nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, out_acc, out_forces):
     """Advance nout output samples of nsub internal steps each. Returns False on divergence.
 
-    z: modal state (complex, updated in place); g0/g1: projected residual at the previous/current
-    grid point; r0/r1: channel residuals at the previous/current grid point (updated in place).
+    Exponential Adams predictor-corrector of order q (q input nodes), complex modal state z = zr + i·zi:
+        predictor  z⁺ = E z + Σ_j Wp[j]·g_{n−j}             (j = 0..q−1, extrapolated input)
+        corrector  z⁺ = E z + Wc[0]·g_{n+1} + Σ_j Wc[j+1]·g_{n−j}
+    gh (q, nm): projected residual history, row 0 = g_n; rh (q, nc): channel residual history
+    (extrapolated for the static correction Dy). All updated in place. Weights are stored (q, nm).
     out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps).
     """
-    nm = z.shape[0]
-    nc = r1.shape[0]
-    no = out_acc.shape[1]
+    nm = zr.shape[0]
+    nc = rh.shape[1]
+    q = ghr.shape[0]
     y = np.empty(nc)
     rp = np.empty(nc)
     rn = np.empty(nc)
-    gp = np.empty(nm, dtype=np.complex128)
-    zp = np.empty(nm, dtype=np.complex128)
+    zpr = np.empty(nm)
+    zpi = np.empty(nm)
+    gnr = np.empty(nm)
+    gni = np.empty(nm)
+    accv = np.empty(out_acc.shape[1])
     fo = np.empty(out_forces.shape[1])
+    ex = np.empty(q)
+    for j in range(q):
+        v = 1.0
+        for m in range(q):
+            if m != j:
+                v *= (1.0 + m) / (m - j)
+        ex[j] = v
     k = 0
     for n in range(nout):
-        for i in range(no):
-            acc = 0.0
-            for m in range(nm):
-                acc += (Ca[i, m] * z[m]).real
-            for j in range(nc):
-                acc += Da[i, j] * r1[j]
-            out_acc[n, i] = acc
+        _project_out(Car, Cai, zr, zi, Da, rh[0], accv)
+        for i in range(accv.shape[0]):
+            out_acc[n, i] = accv[i]
         for s in range(nsub):
-            # predictor: extrapolate the projected input, step, read the channels
-            for m in range(nm):
-                gp[m] = 2.0 * g1[m] - g0[m]
-                zp[m] = E[m] * z[m] + P1[m] * g1[m] + P2[m] * (gp[m] - g1[m])
-            for j in range(nc):
-                rp[j] = 2.0 * r1[j] - r0[j]
+            _predict(zr, zi, Er, Ei, Wpr, Wpi, ghr, ghi, zpr, zpi)
             for i in range(nc):
                 acc = 0.0
-                for m in range(nm):
-                    acc += (Cy[i, m] * zp[m]).real
-                for j in range(nc):
-                    acc += Dy[i, j] * rp[j]
-                y[i] = acc
+                for j in range(q):
+                    acc += ex[j] * rh[j, i]
+                rp[i] = acc
+            _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y)
             residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, rn, fo)
-            # corrector with the evaluated residual
-            for m in range(nm):
-                acc = 0.0j
-                for j in range(nc):
-                    acc += L[m, j] * rn[j]
-                g0[m] = g1[m]
-                g1[m] = acc
-                z[m] = E[m] * z[m] + P1[m] * g0[m] + P2[m] * (g1[m] - g0[m])
-            for j in range(nc):
-                r0[j] = r1[j]
-                r1[j] = rn[j]
+            _project_in(Lr, Li, rn, gnr, gni)
+            _correct(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, gnr, gni)
+            for j in range(q - 1, 0, -1):
+                for i in range(nc):
+                    rh[j, i] = rh[j - 1, i]
+            for i in range(nc):
+                rh[0, i] = rn[i]
             k += 1
         for i in range(fo.shape[0]):
             out_forces[n, i] = fo[i]
-        # divergence: NaN/inf anywhere in the state
         bad = False
         for m in range(nm):
-            if not (abs(z[m].real) < 1e30 and abs(z[m].imag) < 1e30):
+            if not (abs(zr[m]) < 1e30 and abs(zi[m]) < 1e30):
                 bad = True
         if bad:
             return False
     return True
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _predict(zr, zi, Er, Ei, Wr, Wi, ghr, ghi, zpr, zpi):
+    nm = zr.shape[0]
+    for m in range(nm):
+        zpr[m] = Er[m] * zr[m] - Ei[m] * zi[m]
+        zpi[m] = Er[m] * zi[m] + Ei[m] * zr[m]
+    for j in range(ghr.shape[0]):
+        for m in range(nm):
+            zpr[m] += Wr[j, m] * ghr[j, m] - Wi[j, m] * ghi[j, m]
+            zpi[m] += Wr[j, m] * ghi[j, m] + Wi[j, m] * ghr[j, m]
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _project_in(Lr, Li, rv, gr, gi):
+    """g = L r for real r, L (nm, nc) = Lr + i·Li."""
+    for m in range(Lr.shape[0]):
+        ar = 0.0
+        ai = 0.0
+        for j in range(rv.shape[0]):
+            ar += Lr[m, j] * rv[j]
+            ai += Li[m, j] * rv[j]
+        gr[m] = ar
+        gi[m] = ai
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _correct(zr, zi, Er, Ei, Wr, Wi, ghr, ghi, gnr, gni):
+    nm = zr.shape[0]
+    q = ghr.shape[0]
+    for m in range(nm):
+        ar = Er[m] * zr[m] - Ei[m] * zi[m] + Wr[0, m] * gnr[m] - Wi[0, m] * gni[m]
+        ai = Er[m] * zi[m] + Ei[m] * zr[m] + Wr[0, m] * gni[m] + Wi[0, m] * gnr[m]
+        zr[m] = ar
+        zi[m] = ai
+    for j in range(q - 1):
+        for m in range(nm):
+            zr[m] += Wr[j + 1, m] * ghr[j, m] - Wi[j + 1, m] * ghi[j, m]
+            zi[m] += Wr[j + 1, m] * ghi[j, m] + Wi[j + 1, m] * ghr[j, m]
+    for j in range(q - 1, 0, -1):
+        for m in range(nm):
+            ghr[j, m] = ghr[j - 1, m]
+            ghi[j, m] = ghi[j - 1, m]
+    for m in range(nm):
+        ghr[0, m] = gnr[m]
+        ghi[0, m] = gni[m]

@@ -16,7 +16,8 @@ def reference_accelerations(sim, duration_s, method='LSODA', rtol=1e-9, atol_dis
     t_eval = np.arange(int(round(duration_s * fs))) / fs
     atol = np.concatenate([np.full(n, atol_disp), np.full(n, atol_vel)])
     t0 = time.perf_counter()
-    sol = solve_ivp(rhs, (0.0, t_eval[-1]), np.zeros(2 * n), method=method, t_eval=t_eval, rtol=rtol, atol=atol)
+    sol = solve_ivp(rhs, (0.0, t_eval[-1]), np.zeros(2 * n), method=method, t_eval=t_eval, rtol=rtol, atol=atol,
+                    jac=rhs.jac)
     wall = time.perf_counter() - t0
     if not sol.success:
         raise RuntimeError(f'reference solver failed: {sol.message}')

@@ -127,3 +127,32 @@ class SimulationSettings:
                 _, point, kind = spec.name.split('.', 2)
                 out.append({'point': point, 'kind': kind, 'parameter': spec.name, 'value': v, 'unit': spec.unit})
         return out
+
+
+GROUND_TRUTH_SETTINGS = ('excitation.random_force_n', 'excitation.track_irregularity',
+                         'excitation.mesh_stiffness_variation', 'speed_rpm', 'torque_nm')
+
+
+def ground_truth(settings, block=None):
+    """(message, values) describing the injected faults and excitation: the published ground truth.
+
+    ``block`` (a SampleBlock) supplies the faults and excitation actually simulated in it; without one
+    the settings are used. Values are plain scalars keyed by setting name (plus ``<point>.<kind>.onset_s``).
+    """
+    faults = block.faults if block is not None and block.faults else settings.active_faults()
+    values = {spec.name: settings[spec.name] for spec in FAULT_SPECS}
+    for name in GROUND_TRUTH_SETTINGS:
+        values[name] = settings[name]
+    if block is not None:
+        for k, v in (block.excitation or {}).items():
+            values[f'block.excitation.{k}'] = v
+    parts = []
+    for f in faults:
+        label = f"{f.get('point', '?')}.{f.get('kind', '?')}"
+        sev = f.get('value', f.get('severity', ''))
+        parts.append(f"{label}={sev:g} {f.get('unit', '')}".strip() if isinstance(sev, (int, float))
+                     else f'{label}={sev}')
+        if 'onset_s' in f:
+            values[f'{label}.onset_s'] = f['onset_s']
+    message = ('active: ' + ', '.join(parts)) if parts else 'no faults'
+    return message, values

@@ -1,0 +1,264 @@
+"""`loco-vib analyze BAG [--json] [--plot DIR]`: the monitor's core over a recorded bag (no ROS needed).
+
+Reads the acceleration blocks (``.../loco_vib/accel/<point>``, PointCloud2) and the shaft speeds
+(``.../loco_vib/shaft_speeds``, JointState) with loco_vib.bag, runs one PointMonitor per point in
+log-time order with the node's defaults, and prints per point and band: the characteristic
+frequency, median level and SNR over the windows, the fraction of windows with a detection, the
+final and the worst state.
+"""
+import json
+import math
+import os
+import sys
+
+import numpy as np
+
+HELP = 'Run the condition monitor over a recorded bag and print a per-point, per-band table'
+
+ACCEL_MARK = 'loco_vib/accel/'
+SPEED_SUFFIX = 'loco_vib/shaft_speeds'
+_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
+
+
+def register(parser):
+    parser.add_argument('bag', help='bag directory or .mcap file')
+    parser.add_argument('--json', action='store_true', help='print JSON instead of the table')
+    parser.add_argument('--plot', metavar='DIR', help='write <point>_spectrum/_envelope/_spectrogram.png here')
+    parser.add_argument('--points', help='comma-separated points (default: every accel topic in the bag)')
+    parser.add_argument('--config', help='machine config YAML for the bearing/gear geometry (default: the package '
+                                         'default config)')
+    parser.add_argument('--speed-rpm', type=float, default=0.0,
+                        help='motor speed to assume when the bag has no shaft speeds')
+    parser.add_argument('--window', type=float, default=1.0, help='analysis window, s (default 1.0)')
+    parser.add_argument('--update-period', type=float, default=0.5, help='update period, s (default 0.5)')
+    parser.add_argument('--pfa', type=float, default=1e-3,
+                        help='false-alarm probability per band and window (default 1e-3)')
+    parser.add_argument('--axis', type=int, default=2, choices=(0, 1, 2), help='0 axial, 1 lateral, 2 vertical')
+    parser.add_argument('--demod-band', default='kurtogram', help="'kurtogram', 'resonance' or 'lo,hi' in Hz")
+    parser.add_argument('--baseline-windows', type=int, default=0,
+                        help='learn a healthy baseline over the first N windows of each point')
+
+
+def _catalogue(config, point):
+    from loco_vib.monitor.bands import CatalogueInputs, catalogue_inputs_from_config
+    from loco_vib.config.loader import default_config_path, load_config
+    path = config or default_config_path()
+    try:
+        cfg = load_config(path)
+    except (OSError, ValueError) as exc:
+        if config:
+            from loco_vib.cli import CommandError
+            raise CommandError(f'--config {path}: {exc}') from exc
+        return CatalogueInputs()
+    try:
+        return catalogue_inputs_from_config(cfg, point)
+    except ValueError:
+        return catalogue_inputs_from_config(cfg)
+
+
+def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, keep_reports=False, warn=None):
+    """Run the monitor over a bag. Returns {point: {'reports': [PointReport...] (if keep_reports),
+    'summaries': [report.summary()], 'malformed': n, 'inputs': CatalogueInputs}}."""
+    from loco_vib.bag import cdr, open_bag
+    from loco_vib.monitor import MonitorSettings, PointMonitor
+    settings = settings or MonitorSettings()
+    out = {}
+    monitors = {}
+    with open_bag(path, warn=warn) as bag:
+        accel_topics = {}
+        speed_topics = {}
+        for name, info in bag.topics.items():
+            if ACCEL_MARK in name and info.msg_type == 'sensor_msgs/msg/PointCloud2':
+                prefix, point = name.split(ACCEL_MARK, 1)
+                if points is None or point in points:
+                    accel_topics[name] = (prefix, point)
+            elif name.endswith(SPEED_SUFFIX) and info.msg_type == 'sensor_msgs/msg/JointState':
+                speed_topics[name] = name[:-len(SPEED_SUFFIX)]
+        if not accel_topics:
+            raise ValueError(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)'
+                             + (f' for points {sorted(points)}' if points else ''))
+        t_ref = None
+        speed_hist = {}
+        for topic, _type, log_ns, raw in bag.messages(topics=list(accel_topics) + list(speed_topics)):
+            if topic in speed_topics:
+                try:
+                    js = cdr.decode_joint_state(raw)
+                except ValueError:
+                    continue
+                sp = dict(zip(js['name'], js['velocity'])) if len(js['velocity']) == len(js['name']) else {}
+                pos = dict(zip(js['name'], js['position'])) if len(js['position']) == len(js['name']) else {}
+                if not sp:
+                    continue
+                if t_ref is None:
+                    t_ref = (js['stamp_ns'] // 1_000_000_000) * 1_000_000_000
+                t = (js['stamp_ns'] - t_ref) * 1e-9
+                sample = (t, sp.get('motor_shaft'), sp.get('axle'), pos.get('axle') if 'axle' in sp else None)
+                if sample[1] is None and sample[2] is None:
+                    continue
+                prefix = speed_topics[topic]
+                speed_hist.setdefault(prefix, []).append(sample)
+                for (pfx, point), mon in monitors.items():
+                    if pfx == prefix:
+                        _push_speed(mon, sample)
+                continue
+            prefix, point = accel_topics[topic]
+            key = (prefix, point)
+            entry = out.setdefault(point if prefix in ('', '/') else f'{prefix}{point}',
+                                   {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None})
+            try:
+                stamp_ns, frame_id, t_rel, accel = cdr.decode_accel_block(raw)
+                if t_rel.size < 2:
+                    raise ValueError('block of fewer than 2 samples')
+                fs = float(round(1.0 / float(np.median(np.diff(t_rel))), 3))
+                if t_ref is None:
+                    t_ref = (stamp_ns // 1_000_000_000) * 1_000_000_000
+                mon = monitors.get(key)
+                if mon is None:
+                    inputs = _catalogue(config, point)
+                    mon = PointMonitor(inputs, fs, point=point, settings=settings,
+                                       fixed_speed_rpm=speed_rpm if speed_rpm > 0 else None)
+                    for sample in speed_hist.get(prefix, []):
+                        _push_speed(mon, sample)
+                    monitors[key] = mon
+                    entry['inputs'] = inputs
+                mon.push((stamp_ns - t_ref) * 1e-9 + float(t_rel[0]), accel, sample_rate_hz=fs)
+            except ValueError:
+                entry['malformed'] += 1
+                continue
+            while mon.ready:
+                r = mon.update(want_spectra=keep_reports)
+                if r is None:
+                    break
+                entry['summaries'].append(r.summary())
+                if keep_reports:
+                    entry['reports'].append(r)
+    return out
+
+
+def _push_speed(mon, sample):
+    t, m, a, ang = sample
+    try:
+        mon.push_speed([t], None if m is None else [m], None if a is None else [a], None if ang is None else [ang])
+    except ValueError:
+        pass
+
+
+def summarize(entry):
+    """Per-band aggregate over the evaluated windows of one point."""
+    from loco_vib.monitor import BAND_NAMES
+    rows = [s for s in entry['summaries'] if s['evaluated']]
+    res = {'windows': len(entry['summaries']), 'evaluated': len(rows), 'malformed_blocks': entry['malformed']}
+    if not rows:
+        res['note'] = entry['summaries'][-1]['note'] if entry['summaries'] else 'no full window'
+        return res
+    med = lambda key: float(np.median([s[key] for s in rows]))  # noqa: E731
+    res.update({'speed_rpm': med('speed_rpm'), 'rms': med('rms'), 'peak': med('peak'),
+                'crest_factor': med('crest_factor'), 'kurtosis': med('kurtosis'),
+                'level_final': rows[-1]['level'], 'level_worst': max((s['level'] for s in rows), key=_RANK.get),
+                'message_final': rows[-1]['message']})
+    bands = {}
+    for name in BAND_NAMES:
+        bs = [s['bands'][name] for s in rows if s['bands'][name]['evaluated']]
+        if not bs:
+            bands[name] = {'evaluated': False}
+            continue
+        bands[name] = {
+            'freq_hz': float(np.median([b['freq_hz'] for b in bs])),
+            'level': float(np.median([b['level'] for b in bs])),
+            'snr_db': float(np.median([b['snr_db'] for b in bs])),
+            'detected_fraction': float(np.mean([b['detected'] for b in bs])),
+            'state_final': bs[-1]['state'],
+            'state_worst': max((b['state'] for b in bs), key=_RANK.get),
+            'evaluated': True,
+        }
+    res['bands'] = bands
+    return res
+
+
+def format_table(path, summary):
+    lines = [f'bag {path}']
+    for point, s in summary.items():
+        if not s.get('evaluated'):
+            lines.append(f'\n{point}: {s["windows"]} windows, none evaluated ({s.get("note", "")})')
+            continue
+        lines.append(f'\n{point}: {s["evaluated"]} windows, motor {s["speed_rpm"]:.0f} rpm, rms {s["rms"]:.3g} m/s², '
+                     f'peak {s["peak"]:.3g} m/s², crest {s["crest_factor"]:.2f}, kurtosis {s["kurtosis"]:.2f}; '
+                     f'final {s["level_final"].upper()}, worst {s["level_worst"].upper()}'
+                     + (f', {s["malformed_blocks"]} malformed blocks' if s['malformed_blocks'] else ''))
+        lines.append(f'  {"band":<20} {"freq Hz":>9} {"level m/s²":>11} {"SNR dB":>7} {"detected":>9} '
+                     f'{"state":>6} {"worst":>6}')
+        for name, b in s['bands'].items():
+            if not b.get('evaluated'):
+                lines.append(f'  {name:<20} {"-":>9} {"-":>11} {"-":>7} {"-":>9} {"-":>6} {"-":>6}')
+                continue
+            lines.append(f'  {name:<20} {b["freq_hz"]:9.2f} {b["level"]:11.4g} {b["snr_db"]:7.1f} '
+                         f'{100 * b["detected_fraction"]:8.0f}% {b["state_final"]:>6} {b["state_worst"]:>6}')
+    return '\n'.join(lines)
+
+
+def _json_safe(o):
+    if isinstance(o, dict):
+        return {k: _json_safe(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_json_safe(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    if isinstance(o, (np.floating, np.integer)):
+        return _json_safe(o.item())
+    return o
+
+
+def run(args):
+    from loco_vib.bag import BagError
+    from loco_vib.cli import CommandError
+    from loco_vib.monitor import MonitorSettings
+    if not os.path.exists(args.bag):
+        raise CommandError(f'{args.bag}: no such bag')
+    demod = args.demod_band
+    if demod not in ('kurtogram', 'resonance'):
+        try:
+            demod = tuple(float(v) for v in demod.split(','))
+        except ValueError:
+            raise CommandError(f"--demod-band must be 'kurtogram', 'resonance' or 'lo,hi', got {args.demod_band!r}") \
+                from None
+    try:
+        settings = MonitorSettings(window_s=args.window, update_period_s=args.update_period,
+                                   false_alarm_probability=args.pfa, axis=args.axis, demod_band=demod,
+                                   baseline_windows=args.baseline_windows)
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    points = set(p.strip() for p in args.points.split(',')) if args.points else None
+    warnings = []
+    try:
+        result = analyze_bag(args.bag, points=points, config=args.config, speed_rpm=args.speed_rpm, settings=settings,
+                             keep_reports=bool(args.plot), warn=warnings.append)
+    except (BagError, ValueError) as exc:
+        raise CommandError(str(exc)) from None
+    summary = {p: summarize(e) for p, e in result.items()}
+    if args.json:
+        doc = {'bag': os.path.abspath(args.bag), 'false_alarm_probability': args.pfa, 'window_s': args.window,
+               'update_period_s': args.update_period, 'points': summary,
+               'windows': {p: [{'t_s': s['t_s'], 'level': s['level'], 'message': s['message']}
+                               for s in e['summaries']] for p, e in result.items()},
+               'warnings': warnings}
+        print(json.dumps(_json_safe(doc), indent=1))
+    else:
+        print(format_table(args.bag, summary))
+        for w in warnings:
+            print(f'warning: {w}', file=sys.stderr)
+    if args.plot:
+        from loco_vib import plots_monitor as pm
+        os.makedirs(args.plot, exist_ok=True)
+        written = []
+        for point, e in result.items():
+            reps = [r for r in e['reports'] if r.evaluated]
+            if not reps:
+                continue
+            safe = point.strip('/').replace('/', '_')
+            for kind, fig in (('spectrum', pm.spectrum_figure(point, reps, e['inputs'], fmax_hz=3000.0)),
+                              ('envelope', pm.envelope_figure(point, reps, e['inputs'])),
+                              ('spectrogram', pm.spectrogram_figure(point, reps, fmax_hz=3000.0))):
+                written.append(pm.save_figure(fig, os.path.join(args.plot, f'{safe}_{kind}.png')))
+        if not args.json:
+            print('\nplots: ' + ', '.join(written))
+    return 0

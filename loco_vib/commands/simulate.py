@@ -1,0 +1,115 @@
+"""`loco-vib simulate`: run the nonlinear model offline as fast as it can and write a rosbag2 MCAP bag."""
+import os
+import sys
+import time
+
+from ..cli import CommandError
+
+HELP = 'simulate offline and write a rosbag2 MCAP bag with the live node\'s topics'
+
+FAULT_KINDS = {
+    'outer_race': 'outer_race_depth_mm',
+    'inner_race': 'inner_race_depth_mm',
+    'roller': 'roller_depth_mm',
+    'tooth_crack': 'tooth_crack_loss',
+    'flat': 'flat_length_mm',
+}
+
+
+def register(p):
+    p.add_argument('--config', help='machine YAML (default: config/crh_default.yaml)')
+    p.add_argument('--duration', type=float, required=True, help='simulated time, s')
+    p.add_argument('--speed-rpm', type=float, help='motor speed, rpm (default: the config\'s)')
+    p.add_argument('--torque', type=float, help='motor torque, N·m')
+    p.add_argument('--random-force', type=float, help='random wheel-rail force amplitude F in F·rand, N')
+    p.add_argument('--track', choices=('none', 'german_low', 'german_high'), help='vertical track irregularity')
+    p.add_argument('--fault', action='append', default=[], metavar='KIND@POINT:SEVERITY[@ONSET_S]',
+                   help='inject a fault, e.g. outer_race@bearing_left:0.1 (mm), tooth_crack@gear:0.5, '
+                        'flat@wheel_left:40 (mm); optional onset time in s. Kinds: ' + ', '.join(FAULT_KINDS))
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--block-size', type=int, default=1000)
+    p.add_argument('--sample-rate', type=float, default=20000.0, help='output sample rate, Hz')
+    p.add_argument('--out', required=True, help='bag directory to create (e.g. bags/run1)')
+    p.add_argument('--start-time-ns', type=int, default=None,
+                   help='stamp of the first sample (default: now, like a live recording)')
+    p.add_argument('--quiet', action='store_true', help='no progress bar')
+
+
+def parse_fault(text):
+    """'KIND@POINT:SEVERITY[@ONSET]' → (setting name, value, onset_s)."""
+    try:
+        kind, rest = text.split('@', 1)
+        point, rest = rest.split(':', 1)
+        sev, _, onset = rest.partition('@')
+        value = float(sev)
+        onset_s = float(onset) if onset else 0.0
+    except ValueError:
+        raise CommandError(f'--fault {text!r}: expected KIND@POINT:SEVERITY[@ONSET_S], '
+                           f'e.g. outer_race@bearing_left:0.1') from None
+    if kind not in FAULT_KINDS:
+        raise CommandError(f'--fault {text!r}: unknown kind {kind!r} (one of {", ".join(FAULT_KINDS)})')
+    return f'fault.{point}.{FAULT_KINDS[kind]}', value, onset_s
+
+
+def _progress(done, total, wall):
+    width = 30
+    frac = done / total if total else 1.0
+    bar = '#' * int(width * frac)
+    sys.stderr.write(f'\r[{bar:<{width}}] {100 * frac:5.1f}%  {done:6.2f}/{total:.2f} s  '
+                     f'{done / max(wall, 1e-9):5.2f}x real time')
+    sys.stderr.flush()
+
+
+def run(args):
+    from ..bag.sim_bag import write_simulation_bag
+    from ..config import ConfigError, default_config_path, load_config
+    from ..model.static import StaticConvergenceError
+    from ..sim.integrator import TransmissionSimulator
+    from ..sim.settings import SettingError
+
+    if args.duration <= 0:
+        raise CommandError(f'--duration: must be > 0 s, got {args.duration}')
+    if args.block_size < 1:
+        raise CommandError(f'--block-size: must be >= 1, got {args.block_size}')
+    if os.path.exists(args.out) and os.listdir(args.out):
+        raise CommandError(f'--out {args.out}: exists and is not empty')
+    try:
+        cfg = load_config(args.config or default_config_path())
+    except ConfigError as exc:
+        raise CommandError(str(exc)) from None
+    changes = {}
+    for name, value in (('speed_rpm', args.speed_rpm), ('torque_nm', args.torque),
+                        ('excitation.random_force_n', args.random_force),
+                        ('excitation.track_irregularity', args.track)):
+        if value is not None:
+            changes[name] = value
+    faults = [parse_fault(f) for f in args.fault]
+    try:
+        sim = TransmissionSimulator(cfg, sample_rate_hz=args.sample_rate, seed=args.seed)
+        base = sim.settings.updated(**changes)
+        schedule_points = sorted({0.0} | {onset for _, _, onset in faults})
+        schedule = []
+        for t in schedule_points:
+            active = {name: value for name, value, onset in faults if onset <= t}
+            for name in active:
+                if not any(name.startswith(f'fault.{m.name}.') for m in sim.model.bearings) and \
+                        not name.startswith('fault.gear.') and \
+                        not any(name.startswith(f'fault.{w.name}.') for w in sim.model.wheel_rail):
+                    raise CommandError(f'--fault: no component {name.split(".")[1]!r} for {name}')
+            schedule.append((t, base.updated(**active)))
+    except SettingError as exc:
+        raise CommandError(str(exc)) from None
+    except (ConfigError, StaticConvergenceError) as exc:
+        raise CommandError(str(exc)) from None
+    sim.apply_settings(schedule[0][1])
+    sim.reset()
+    start = args.start_time_ns if args.start_time_ns is not None else time.time_ns()
+    summary = write_simulation_bag(sim, args.out, args.duration, block_size=args.block_size, start_time_ns=start,
+                                   schedule=schedule[1:], progress=None if args.quiet else _progress)
+    if not args.quiet:
+        sys.stderr.write('\n')
+    print(f'wrote {args.out}: {summary["duration_s"]:.2f} s simulated, {summary["messages"]} messages, '
+          f'{summary["wall_s"]:.1f} s wall ({summary["real_time_factor"]:.2f}x real time)')
+    for f in summary['files']:
+        print(f'  {f}')
+    return 0

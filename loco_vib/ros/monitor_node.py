@@ -1,0 +1,338 @@
+"""ROS 2 node ``loco_vib_monitor``: the condition-monitoring core on live (or replayed) streams.
+
+Subscribes (sensor-data QoS) to ``loco_vib/accel/<point>`` (sensor_msgs/PointCloud2 blocks, the
+loco_vib block layout) for every point of the ``points`` parameter, and to
+``loco_vib/shaft_speeds`` (sensor_msgs/JointState, names motor_shaft / axle, velocity rad/s,
+position = angle rad if given). Without speed messages the ``speed_rpm`` parameter (motor rpm) is
+used. Every point gets its own ``loco_vib.monitor.PointMonitor``.
+
+Publishes on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) one status per point:
+name ``loco_vib_monitor: <point>``, hardware_id = the point, level OK / WARN / ERROR = the worst band
+state (ok / warn / alarm), STALE when the point's stream stopped (no block for ``stale_timeout_s``)
+or never started; message = the flagged bands ("bearing_outer_race alarm, ...") or "ok"; values
+(strings): speed_rpm, rms, peak, crest_factor, kurtosis and B.freq_hz, B.level, B.snr_db,
+B.detected, B.state for each band B, plus malformed_blocks, gaps, window_end_s, demod_band_hz.
+A malformed block is counted, skipped and reported with (at least) WARN on the next status.
+
+Spectra for plotting (``publish_spectra``): ``loco_vib/monitor/<point>/spectrum`` and
+``loco_vib/monitor/<point>/envelope_spectrum``, std_msgs/Float32MultiArray with two rows of n
+values: layout.dim[0] = ('freq_hz|amplitude', size 2, stride 2n), dim[1] = ('bin', size n, stride n);
+data = [frequencies (Hz) ..., values ...]. The spectrum is the Welch amplitude spectrum (m/s²) of
+the analysed axis, the envelope spectrum the squared-envelope spectrum ((m/s²)²) of the
+demodulation band (α axis in Hz).
+"""
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import Float32MultiArray, MultiArrayDimension
+
+from loco_vib.monitor import BAND_NAMES, CatalogueInputs, MonitorSettings, PointMonitor
+from loco_vib.monitor.bands import BearingGeometry, GearGeometry, catalogue_inputs_from_config
+from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
+                                   pointcloud2_to_accel)
+
+NODE_NAME = 'loco_vib_monitor'
+DEFAULT_POINTS = ['bearing_left', 'bearing_right', 'wheel_left', 'wheel_right']
+LEVEL_OF_STATE = {'ok': OK, 'warn': WARN, 'alarm': ERROR}
+
+
+class StartupError(Exception):
+    pass
+
+
+def _float_array_msg(freq, values):
+    msg = Float32MultiArray()
+    n = int(freq.size)
+    msg.layout.dim = [MultiArrayDimension(label='freq_hz|amplitude', size=2, stride=2 * n),
+                      MultiArrayDimension(label='bin', size=n, stride=n)]
+    msg.data = np.concatenate((freq, values)).astype(np.float32).tolist()
+    return msg
+
+
+class MonitorNode(Node):
+    def __init__(self):
+        super().__init__(NODE_NAME)
+        d = self.declare_parameter
+        self.points = list(d('points', DEFAULT_POINTS).value)
+        window_s = float(d('window_s', 1.0).value)
+        update_period_s = float(d('update_period_s', 0.5).value)
+        pfa = float(d('false_alarm_probability', 1e-3).value)
+        self.speed_rpm = float(d('speed_rpm', 0.0).value)
+        axis = int(d('axis', 2).value)
+        config = str(d('config', '').value)
+        demod = str(d('demod_band', 'kurtogram').value)
+        slip = float(d('slip_tolerance', 0.02).value)
+        pk = int(d('persistence_k', 3).value)
+        pn = int(d('persistence_n', 5).value)
+        baseline_windows = int(d('baseline_windows', 0).value)
+        self.stale_timeout_s = float(d('stale_timeout_s', 2.0).value)
+        self.publish_spectra = bool(d('publish_spectra', True).value)
+        res_hz = float(d('bearing_resonance_hz', 7717.0 / (2 * math.pi)).value)
+        res_bw = float(d('resonance_bandwidth_hz', 800.0).value)
+        geo = {k: d(f'bearing.{k}', 0.0 if k != 'rollers' else 0).value
+               for k in ('rollers', 'roller_diameter', 'pitch_diameter', 'contact_angle_deg')}
+        z1 = int(d('gear.pinion_teeth', 0).value)
+        z2 = int(d('gear.gear_teeth', 0).value)
+        thresholds = {}
+        for band in BAND_NAMES:
+            w = float(d(f'thresholds.{band}.warn', 0.0).value)
+            a = float(d(f'thresholds.{band}.alarm', 0.0).value)
+            if w > 0 or a > 0:
+                thresholds[band] = (w if w > 0 else a, a if a > 0 else float('inf'))
+        if not self.points or any(not p or '/' in p for p in self.points):
+            raise StartupError(f'points must be non-empty names without "/", got {self.points!r}')
+        if demod in ('kurtogram', 'resonance'):
+            demod_band = demod
+        else:
+            try:
+                demod_band = tuple(float(v) for v in demod.split(','))
+            except ValueError:
+                raise StartupError(f"demod_band must be 'kurtogram', 'resonance' or 'lo_hz,hi_hz', got {demod!r}") \
+                    from None
+        try:
+            self.settings = MonitorSettings(window_s=window_s, update_period_s=update_period_s,
+                                            false_alarm_probability=pfa, axis=axis, demod_band=demod_band,
+                                            slip_tolerance=slip, persistence_k=pk, persistence_n=pn,
+                                            thresholds=thresholds, baseline_windows=baseline_windows)
+            self.inputs = {p: self._catalogue(config, p, geo, z1, z2, res_hz, res_bw) for p in self.points}
+        except (ValueError, OSError, KeyError, TypeError) as exc:
+            raise StartupError(str(exc)) from exc
+        if self.speed_rpm < 0:
+            raise StartupError(f'speed_rpm must be >= 0, got {self.speed_rpm}')
+        self.monitors = {}
+        self.malformed = {p: 0 for p in self.points}
+        self.malformed_reported = {p: 0 for p in self.points}
+        self.last_rx_wall = {p: None for p in self.points}
+        self.last_status = {}
+        self.t_ref_ns = None
+        self._speed_hist = []          # (t_s, motor, axle, angle) before the monitors exist
+        self._speed_msgs = 0
+        self._subs = [self.create_subscription(PointCloud2, f'loco_vib/accel/{p}',
+                                               lambda msg, p=p: self._on_accel(p, msg), qos_profile_sensor_data)
+                      for p in self.points]
+        self._speed_sub = self.create_subscription(JointState, 'loco_vib/shaft_speeds', self._on_speeds,
+                                                   qos_profile_sensor_data)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._spec_pubs = {}
+        if self.publish_spectra:
+            for p in self.points:
+                self._spec_pubs[p] = (
+                    self.create_publisher(Float32MultiArray, f'loco_vib/monitor/{p}/spectrum', 5),
+                    self.create_publisher(Float32MultiArray, f'loco_vib/monitor/{p}/envelope_spectrum', 5))
+        self._last_publish = 0.0
+        self._timer = self.create_timer(max(0.02, update_period_s / 5.0), self._on_timer)
+        self.get_logger().info(f'monitoring {", ".join(self.points)}: window {window_s:g} s, update '
+                               f'{update_period_s:g} s, P_fa {pfa:g} per band and window')
+
+    # -- configuration -----------------------------------------------------------------------
+    def _catalogue(self, config, point, geo, z1, z2, res_hz, res_bw):
+        from loco_vib.config.loader import default_config_path, load_config
+        path = config or default_config_path()
+        base = None
+        try:
+            cfg = load_config(path)
+            try:
+                base = catalogue_inputs_from_config(cfg, point)
+            except ValueError:
+                base = catalogue_inputs_from_config(cfg)       # a wheel point: the axle's bearing
+        except (OSError, ValueError) as exc:
+            if config:
+                raise ValueError(f'config {path}: {exc}') from exc
+            base = CatalogueInputs()
+        bearing = base.bearing
+        if any(geo[k] for k in geo):
+            bearing = BearingGeometry(rollers=int(geo['rollers'] or bearing.rollers),
+                                      roller_diameter_m=float(geo['roller_diameter'] or bearing.roller_diameter_m),
+                                      pitch_diameter_m=float(geo['pitch_diameter'] or bearing.pitch_diameter_m),
+                                      contact_angle_deg=float(geo['contact_angle_deg'] or bearing.contact_angle_deg),
+                                      rows=bearing.rows)
+        gear = base.gear
+        if z1 or z2:
+            gear = GearGeometry(z1 or gear.pinion_teeth, z2 or gear.gear_teeth)
+        ratio = base.motor_to_axle_ratio if not (z1 or z2) else None
+        return CatalogueInputs(bearing=bearing, gear=gear, bearing_resonance_hz=res_hz,
+                               resonance_bandwidth_hz=res_bw, motor_to_axle_ratio=ratio)
+
+    # -- input -------------------------------------------------------------------------------
+    def _t(self, stamp_ns):
+        if self.t_ref_ns is None:
+            self.t_ref_ns = (int(stamp_ns) // 1_000_000_000) * 1_000_000_000
+        return (int(stamp_ns) - self.t_ref_ns) * 1e-9
+
+    def _bad_block(self, point, why):
+        self.malformed[point] += 1
+        self.get_logger().warning(f'{point}: malformed block skipped ({why}); {self.malformed[point]} so far',
+                                  throttle_duration_sec=5.0)
+
+    def _on_accel(self, point, msg):
+        self.last_rx_wall[point] = time.monotonic()
+        try:
+            if msg.header.frame_id and msg.header.frame_id != point:
+                raise ValueError(f'frame_id {msg.header.frame_id!r} on the topic of {point!r}')
+            stamp_ns, t_rel, accel = pointcloud2_to_accel(msg)
+            if t_rel.size == 0:
+                raise ValueError('empty block')
+            mon = self.monitors.get(point)
+            fs = None
+            if t_rel.size >= 2:
+                dt = float(np.median(np.diff(t_rel)))
+                if not dt > 0:
+                    raise ValueError('time field t is not increasing')
+                fs = 1.0 / dt
+            if mon is None:
+                if fs is None:
+                    raise ValueError('cannot tell the sample rate from a 1-sample first block')
+                fs = float(round(fs, 3))
+                mon = self._make_monitor(point, fs)
+            elif fs is not None and abs(fs - mon.fs) > 1e-3 * mon.fs:
+                raise ValueError(f'sample rate {fs:.3f} Hz differs from {mon.fs:.3f} Hz of the earlier blocks')
+            mon.push(self._t(stamp_ns) + float(t_rel[0]), accel)
+        except ValueError as exc:
+            self._bad_block(point, exc)
+
+    def _make_monitor(self, point, fs):
+        mon = PointMonitor(self.inputs[point], fs, point=point, settings=self.settings,
+                           fixed_speed_rpm=self.speed_rpm if self.speed_rpm > 0 else None)
+        for t, m, a, ang in self._speed_hist:
+            mon.push_speed([t], None if m is None else [m], None if a is None else [a],
+                           None if ang is None else [ang])
+        self.monitors[point] = mon
+        return mon
+
+    def _on_speeds(self, msg):
+        names = list(msg.name)
+        vel = list(msg.velocity)
+        pos = list(msg.position)
+        if len(vel) != len(names):
+            self.get_logger().warning('JointState without one velocity per name: skipped', throttle_duration_sec=5.0)
+            return
+        sp = dict(zip(names, vel))
+        ang = dict(zip(names, pos)) if len(pos) == len(names) else {}
+        motor, axle = sp.get('motor_shaft'), sp.get('axle')
+        if motor is None and axle is None:
+            return
+        vals = [v for v in (motor, axle, ang.get('axle')) if v is not None]
+        if not all(math.isfinite(v) for v in vals):
+            return
+        t = self._t(ns_from_time(msg.header.stamp))
+        self._speed_msgs += 1
+        a_ang = ang.get('axle') if axle is not None else None
+        self._speed_hist.append((t, motor, axle, a_ang))
+        if len(self._speed_hist) > 2000:
+            del self._speed_hist[:1000]
+        for mon in self.monitors.values():
+            try:
+                mon.push_speed([t], None if motor is None else [motor], None if axle is None else [axle],
+                               None if a_ang is None else [a_ang])
+            except ValueError as exc:
+                self.get_logger().warning(f'speed sample skipped: {exc}', throttle_duration_sec=5.0)
+
+    # -- output ------------------------------------------------------------------------------
+    def _on_timer(self):
+        now = time.monotonic()
+        changed = False
+        for p in self.points:
+            mon = self.monitors.get(p)
+            rx = self.last_rx_wall[p]
+            if rx is None or now - rx > self.stale_timeout_s:
+                msg = 'no data received' if rx is None else f'no data for {now - rx:.1f} s'
+                st = diagnostic_status(f'{NODE_NAME}: {p}', STALE, msg, hardware_id=p,
+                                       values={'malformed_blocks': self.malformed[p]})
+                prev = self.last_status.get(p)
+                if prev is None or prev.level != st.level or prev.message != st.message:
+                    changed = True
+                self.last_status[p] = st
+                continue
+            if mon is not None and mon.ready:
+                try:
+                    report = mon.update(want_spectra=self.publish_spectra)
+                except ValueError as exc:
+                    self._bad_block(p, exc)
+                    continue
+                if report is None:
+                    continue
+                self.last_status[p] = self._status(p, report)
+                changed = True
+                if self.publish_spectra and report.spectrum is not None:
+                    pub_s, pub_e = self._spec_pubs[p]
+                    pub_s.publish(_float_array_msg(report.spectrum_hz, report.spectrum))
+                    if report.envelope is not None:
+                        pub_e.publish(_float_array_msg(report.envelope_hz, report.envelope))
+            elif p not in self.last_status or self.malformed[p] != self.malformed_reported[p]:
+                n = self.malformed[p]
+                level = WARN if n != self.malformed_reported[p] else OK
+                text = f'{n} malformed block(s) skipped' if n else 'waiting for a full window'
+                self.last_status[p] = diagnostic_status(f'{NODE_NAME}: {p}', level, text, hardware_id=p,
+                                                        values={'malformed_blocks': n})
+                self.malformed_reported[p] = n
+                changed = True
+        if changed or now - self._last_publish >= self.settings.update_period_s:
+            self._publish()
+            self._last_publish = now
+
+    def _status(self, point, report):
+        level = LEVEL_OF_STATE[report.level]
+        message = report.message
+        n_bad = self.malformed[point]
+        new_bad = n_bad - self.malformed_reported[point]
+        if new_bad > 0:
+            level = max(level, WARN)
+            message += f'; {new_bad} malformed block(s) skipped'
+        self.malformed_reported[point] = n_bad
+        values = report.diagnostic_values()
+        mon = self.monitors[point]
+        values['malformed_blocks'] = n_bad
+        values['gaps'] = mon.counters['gaps']
+        values['window_end_s'] = report.t_s + (self.t_ref_ns or 0) * 1e-9
+        if report.demod_band_hz:
+            values['demod_band_hz'] = f'{report.demod_band_hz[0]:.0f}-{report.demod_band_hz[1]:.0f}'
+        if report.learning:
+            values['learning_baseline'] = True
+        return diagnostic_status(f'{NODE_NAME}: {point}', level, message, hardware_id=point, values=values)
+
+    def _publish(self):
+        statuses = [self.last_status[p] for p in self.points if p in self.last_status]
+        if statuses:
+            self._diag_pub.publish(diagnostic_array(self.get_clock().now().nanoseconds, statuses))
+
+
+def main(argv=None):
+    """Console script `monitor` (and `loco-vib monitor`): argv with --ros-args goes to rclpy."""
+    argv = list(sys.argv if argv is None else argv)
+    prog = 'monitor'
+    rclpy.init(args=argv)
+    node = None
+    try:
+        try:
+            node = MonitorNode()
+        except StartupError as exc:
+            print(f'{prog}: {exc}', file=sys.stderr)
+            return 2
+        except (rclpy.exceptions.InvalidParameterValueException, rclpy.exceptions.InvalidParameterTypeException,
+                rclpy.exceptions.ParameterException) as exc:
+            print(f'{prog}: refused parameter: {exc}', file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

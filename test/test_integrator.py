@@ -1,0 +1,169 @@
+"""Nonlinear time integration: accuracy against solve_ivp, the paper's spectral results, robustness."""
+import copy
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import hilbert, butter, sosfiltfilt
+
+from loco_vib.config import default_config_path, load_config
+from loco_vib.sim.block import IntegratorDiverged
+from loco_vib.sim.integrator import TransmissionSimulator
+from loco_vib.sim.reference import reference_accelerations, relative_rms_error
+
+FS = 20000.0
+
+
+@pytest.fixture(scope='module')
+def cfg():
+    return load_config(default_config_path())
+
+
+def _run(cfg, seconds, **changes):
+    sim = TransmissionSimulator(cfg, seed=3)
+    sim.apply_settings(sim.settings.updated(**changes))
+    sim.reset()
+    blocks = [sim.step_block(1000) for _ in range(int(round(seconds * FS / 1000)))]
+    acc = {p: np.vstack([b.accel[p] for b in blocks]) for p in sim.points}
+    return sim, blocks, acc
+
+
+def _spectrum(x, fs=FS):
+    x = x - x.mean()
+    w = np.hanning(len(x))
+    X = np.abs(np.fft.rfft(x * w)) * 2 / w.sum()
+    return np.fft.rfftfreq(len(x), 1 / fs), X
+
+
+@pytest.fixture(scope='module')
+def run_3200(cfg):
+    return _run(cfg, 1.0, speed_rpm=3200.0, **{'excitation.random_force_n': 0.0})
+
+
+def test_mesh_frequency_peak_and_harmonics_at_3200_rpm(run_3200):
+    sim, _, acc = run_3200
+    f, X = _spectrum(acc['bearing_left'][2000:, 2])           # vertical, start-up transient dropped
+    df = f[1] - f[0]
+    fm = 14 * 3200 / 60                                       # z1·n1/60 = 746.7 Hz (paper §4)
+    assert abs(f[np.argmax(X)] - fm) <= df
+    for h in (2, 3):                                          # harmonics stand out of the floor
+        band = (f > h * fm - 3 * df) & (f < h * fm + 3 * df)
+        floor = np.median(X[(f > h * fm - 100) & (f < h * fm + 100)])
+        assert X[band].max() > 10 * floor
+
+
+def test_mesh_peak_moves_with_speed(cfg):
+    _, _, acc = _run(cfg, 1.0, speed_rpm=1600.0, **{'excitation.random_force_n': 0.0})
+    f, X = _spectrum(acc['bearing_left'][2000:, 2])
+    harmonics = [h * 14 * 1600 / 60 for h in (1, 2, 3)]       # 373.3 Hz and multiples
+    peak = f[np.argmax(X)]
+    assert min(abs(peak - h) for h in harmonics) <= f[1] - f[0]
+    i = np.argmin(np.abs(f - harmonics[0]))
+    assert X[i - 1:i + 2].max() > 20 * np.median(X[(f > 300) & (f < 450)])
+
+
+def test_wheel_vibrates_more_than_bearing(run_3200):
+    _, _, acc = run_3200
+    rms = {p: np.sqrt(np.mean(a[2000:, 2] ** 2)) for p, a in acc.items()}
+    assert rms['wheel_left'] > rms['bearing_left']            # paper §4.1
+    assert rms['wheel_right'] > rms['bearing_right']
+
+
+def test_random_force_raises_bearing_resonance_band(cfg, run_3200):
+    sim, _, quiet = run_3200
+    _, _, noisy = _run(cfg, 1.0, speed_rpm=3200.0, **{'excitation.random_force_n': 500.0})
+    # the bearing (axle box) natural frequency from the modal model: the rotor mode where the box moves most
+    from loco_vib.analysis.modal import modal_analysis
+    modes = modal_analysis(sim.model, 3200 * math.pi / 30, count=80)
+    dof = sim.model.dof('bearing_left', 'z')
+    box = max((m for m in modes if 500 < m.frequency_hz < 3000), key=lambda m: abs(m.shape[dof]))
+    fb = box.frequency_hz
+    f, Xq = _spectrum(quiet['bearing_left'][2000:, 2])
+    _, Xn = _spectrum(noisy['bearing_left'][2000:, 2])
+    mesh = [h * 14 * 3200 / 60 for h in range(1, 8)]
+    band = (np.abs(f - fb) < 0.1 * fb) & np.all([np.abs(f - m) > 15 for m in mesh], axis=0)
+    gain_bearing = np.sqrt(np.mean(Xn[band] ** 2) / np.mean(Xq[band] ** 2))
+    _, Wq = _spectrum(quiet['wheel_left'][2000:, 2])
+    _, Wn = _spectrum(noisy['wheel_left'][2000:, 2])
+    gain_wheel = np.sqrt(np.mean(Wn[2000:] ** 2 + 0) / np.mean(Wq[2000:] ** 2)) if False else \
+        np.sqrt(np.mean(noisy['wheel_left'][2000:, 2] ** 2) / np.mean(quiet['wheel_left'][2000:, 2] ** 2))
+    assert gain_bearing > 3.0                                 # a band appears around the box resonance
+    rms_gain_bearing = np.sqrt(np.mean(noisy['bearing_left'][2000:, 2] ** 2)
+                               / np.mean(quiet['bearing_left'][2000:, 2] ** 2))
+    assert rms_gain_bearing > gain_wheel                      # the wheel changes less (paper §4.2)
+
+
+def test_outer_race_defect_gives_bpfo_in_envelope(cfg):
+    sim, blocks, acc = _run(cfg, 1.0, speed_rpm=3200.0,
+                            **{'excitation.random_force_n': 0.0, 'fault.bearing_left.outer_race_depth_mm': 0.1})
+    bc = next(b for b in sim.model.bearings if b.name == 'bearing_left')
+    f_axle = 3200 / 60 * 14 / 63
+    bpfo = bc.rollers * bc.cage_ratio() * f_axle              # N·FTF (outer race stationary)
+    x = acc['bearing_left'][2000:, 2]
+    sos = butter(4, [800, 4000], btype='band', fs=FS, output='sos')
+    env = np.abs(hilbert(sosfiltfilt(sos, x))) ** 2
+    f, E = _spectrum(env)
+    i = np.argmin(np.abs(f - bpfo))
+    floor = np.median(E[(f > 20) & (f < 400)])
+    assert E[i - 1:i + 2].max() > 10 * floor
+    assert any(fl['kind'] == 'outer_race_depth_mm' and fl['point'] == 'bearing_left' for fl in blocks[-1].faults)
+
+
+def test_same_seed_same_samples_and_blocks_join_without_jump(cfg):
+    a = TransmissionSimulator(cfg, seed=11)
+    b = TransmissionSimulator(cfg, seed=11)
+    xa = np.vstack([a.step_block(500).accel['bearing_left'] for _ in range(4)])
+    xb = np.vstack([b.step_block(500).accel['bearing_left'] for _ in range(4)])
+    np.testing.assert_array_equal(xa, xb)                     # same seed, same settings: the same samples
+    d = TransmissionSimulator(cfg, seed=11)
+    xd = d.step_block(2000).accel['bearing_left']             # another block partition: rounding only
+    np.testing.assert_allclose(xd, xb, rtol=1e-6, atol=1e-9 * np.abs(xb).max())
+    c = TransmissionSimulator(cfg, seed=12)
+    xc = c.step_block(2000).accel['bearing_left']
+    assert not np.allclose(xc, xb)
+
+
+def test_setting_change_takes_effect_next_block_without_jump(cfg):
+    sim = TransmissionSimulator(cfg, seed=1)
+    b0 = sim.step_block(1000)
+    sim.apply_settings(sim.settings.updated(speed_rpm=2800.0, speed_ramp_rpm_per_s=2000.0))
+    b1 = sim.step_block(1000)
+    w = b1.shaft_speed_rad_s['motor_shaft']
+    assert w[0] == pytest.approx(3200 * math.pi / 30)         # ramps from where it was
+    assert w[-1] == pytest.approx((3200 - 2000 * 999 / 20000) * math.pi / 30, rel=1e-6)
+    x = np.concatenate([b0.accel['wheel_left'][:, 2], b1.accel['wheel_left'][:, 2]])
+    step = np.abs(np.diff(x))
+    assert step[999] < 5 * np.percentile(step, 99)            # no discontinuity at the block boundary
+    assert b1.t0_s == pytest.approx(0.05)
+
+
+def test_divergence_is_detected_and_reset_recovers(cfg):
+    sim = TransmissionSimulator(cfg, seed=0)
+    sim.step_block(200)
+    sim._zr[:] = 1e40                                         # corrupt the state: a runaway amplitude
+    with pytest.raises(IntegratorDiverged, match='reset'):
+        sim.step_block(200)
+    sim.reset()
+    blk = sim.step_block(200)
+    assert all(np.all(np.isfinite(a)) for a in blk.accel.values())
+
+
+def _small_config(cfg):
+    small = copy.deepcopy(cfg)
+    small.shafts[0].segments[0].elements = 3
+    small.shafts[1].segments[0].elements = 6
+    small.excitation.random_force = 500.0
+    return small
+
+
+def test_accuracy_against_solve_ivp_on_a_reduced_model(cfg):
+    """Relative RMS error of all 12 accelerations ≤ 1 % against LSODA rtol 1e-9 (same equations)."""
+    small = _small_config(cfg)
+    duration = 0.01
+    sim = TransmissionSimulator(small, seed=5)
+    ref, _ = reference_accelerations(sim, duration, method='LSODA', rtol=1e-9)
+    test = TransmissionSimulator(small, seed=5)
+    blk = test.step_block(int(duration * FS))
+    acc = np.hstack([blk.accel[p] for p in test.points])
+    err = relative_rms_error(acc, ref, skip=20)
+    assert err.max() <= 0.01, f'relative RMS errors {np.round(100 * err, 2)} %'

@@ -1,0 +1,78 @@
+"""`loco-vib analyze` over a bag written with loco_vib.bag from independent synthetic signals."""
+import json
+
+import numpy as np
+import pytest
+
+from loco_vib import cli
+from loco_vib.bag import BagWriter, cdr
+from loco_vib.monitor import BAND_NAMES
+from loco_vib.monitor.synthetic import Fault, synthesize
+
+FS = 20000.0
+BLOCK = 1000
+T0 = 1_765_000_000_000_000_000
+
+
+@pytest.fixture(scope='module')
+def bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp('bags') / 'run1'
+    faulty = synthesize(5.0, FS, 3200, faults=[Fault('inner_race', 0.3)], snr_db=-8, seed=11)
+    healthy = synthesize(5.0, FS, 3200, seed=12)
+    with BagWriter(str(path)) as w:
+        w.add_topic('/loco_vib/accel/bearing_left', 'sensor_msgs/msg/PointCloud2')
+        w.add_topic('/loco_vib/accel/bearing_right', 'sensor_msgs/msg/PointCloud2')
+        w.add_topic('/loco_vib/shaft_speeds', 'sensor_msgs/msg/JointState')
+        wm, wa = faulty.speeds['motor_shaft'][0], faulty.speeds['axle'][0]
+        for k in range(faulty.t.size // BLOCK):
+            st = T0 + int(round(k * BLOCK / FS * 1e9))
+            sl = slice(k * BLOCK, (k + 1) * BLOCK)
+            w.write('/loco_vib/shaft_speeds', cdr.encode_joint_state(
+                st, ['motor_shaft', 'axle'], [wm * k * BLOCK / FS, -wa * k * BLOCK / FS], [wm, -wa], [0, 0]), st)
+            w.write('/loco_vib/accel/bearing_left', cdr.encode_accel_block('bearing_left', st, FS, faulty.accel[sl]), st)
+            raw = cdr.encode_accel_block('bearing_right', st, FS, healthy.accel[sl])
+            if k == 40:
+                raw = raw[:len(raw) // 2]                    # a truncated (malformed) record
+            w.write('/loco_vib/accel/bearing_right', raw, st)
+    return str(path)
+
+
+def test_json_report(bag, capsys):
+    assert cli.main(['analyze', bag, '--json']) == 0
+    doc = json.loads(capsys.readouterr().out)
+    left, right = doc['points']['bearing_left'], doc['points']['bearing_right']
+    assert left['evaluated'] >= 7
+    assert left['bands']['bearing_inner_race']['state_final'] in ('warn', 'alarm')
+    assert left['bands']['bearing_inner_race']['detected_fraction'] >= 0.8
+    assert left['bands']['bearing_inner_race']['freq_hz'] == pytest.approx(115.9, rel=0.02)
+    assert left['speed_rpm'] == pytest.approx(3200, rel=2e-4)
+    assert left['level_final'] in ('warn', 'alarm')
+    assert right['level_worst'] == 'ok'
+    assert right['malformed_blocks'] == 1
+    assert all(right['bands'][b]['state_worst'] == 'ok' for b in BAND_NAMES)
+    assert right['bands']['gear_mesh']['level'] == pytest.approx(2.0, rel=0.02)
+
+
+def test_table_and_plots(bag, tmp_path, capsys):
+    out = tmp_path / 'plots'
+    assert cli.main(['analyze', bag, '--plot', str(out), '--points', 'bearing_left']) == 0
+    text = capsys.readouterr().out
+    assert 'bearing_left' in text and 'bearing_right' not in text.split('plots:')[0]
+    row = next(line for line in text.splitlines() if line.strip().startswith('bearing_inner_race'))
+    assert row.split()[-2] in ('warn', 'alarm')
+    for kind in ('spectrum', 'envelope', 'spectrogram'):
+        png = out / f'bearing_left_{kind}.png'
+        assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_user_errors(tmp_path, capsys):
+    assert cli.main(['analyze', str(tmp_path / 'nope')]) == 2
+    assert 'no such bag' in capsys.readouterr().err
+    empty = tmp_path / 'empty'
+    with BagWriter(str(empty)) as w:
+        w.add_topic('/other', 'sensor_msgs/msg/JointState')
+        w.write('/other', cdr.encode_joint_state(T0, ['a'], [0.0], [1.0], [0.0]), T0)
+    assert cli.main(['analyze', str(empty)]) == 2
+    assert 'no acceleration topics' in capsys.readouterr().err
+    assert cli.main(['analyze', str(empty), '--pfa', '0.9']) == 2
+    _ = np
