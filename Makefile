@@ -7,7 +7,7 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export NUMBA_CACHE_DIR ?= $(abspath .numba_cache)
 export MPLBACKEND := Agg
 
-.PHONY: venv test bench demo clean
+.PHONY: venv test bench demo colcon-check sample-bag clean
 
 venv: $(STAMP)
 
@@ -18,7 +18,25 @@ $(STAMP): setup.py package.xml
 	touch $(STAMP)
 
 test: venv
-	$(VPY) -m pytest -q test
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(VPY) -m pytest -q test
+
+# Build the package the way a ROS 2 workspace does (colcon, ament_python) and run an installed entry point.
+COLCON_WS := build/colcon_ws
+colcon-check: venv
+	$(VPY) -m pip install --quiet colcon-common-extensions
+	rm -rf $(COLCON_WS) && mkdir -p $(COLCON_WS)/src && ln -s $(abspath .) $(COLCON_WS)/src/loco_vib
+	cd $(COLCON_WS) && PATH=$(abspath $(VENV))/bin:$$PATH colcon build --packages-select loco_vib \
+	  --event-handlers console_direct- >colcon_build.log 2>&1 || (cat colcon_build.log; exit 1)
+	cd $(COLCON_WS) && bash -c 'source install/setup.bash && ls install/loco_vib/lib/loco_vib && \
+	  install/loco_vib/lib/loco_vib/loco-vib modal --speed 374 --count 3 && \
+	  test -f install/loco_vib/share/loco_vib/config/crh_default.yaml && \
+	  test -f install/loco_vib/share/loco_vib/launch/loco_vib.launch.py && echo "colcon-check: ok"'
+
+# The small committed sample bag (healthy 2 s, then an outer-race fault on the left axle box).
+sample-bag: venv
+	rm -rf bags/sample
+	$(VENV)/bin/loco-vib simulate --duration 4 --fault outer_race@bearing_left:0.1@2 --seed 7 \
+	  --start-time-ns 1700000000000000000 --quiet --out bags/sample
 
 bench: venv
 	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 $(VPY) -m bench

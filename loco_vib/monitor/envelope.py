@@ -23,17 +23,30 @@ from scipy import fft as sfft
 LN2 = math.log(2.0)
 
 
-def ses(band_bins):
-    """(SES(k) complex for k = 0..M-1, F(k) for k = 0..M-1, analytic envelope e on the padded grid)."""
+def ses(band_bins, floor=None, oversample=1):
+    """(SES(k) complex for k = 0..M-1, F(k) for k = 0..M-1, analytic envelope e on the padded grid).
+
+    floor: expected noise power per bin (optional). F is then Σ_j floor_{j+k}·floor_j, the noise-only
+    expectation of |SES(k)|², instead of the random-phase value from the observed magnitudes: the
+    latter also "explains" the products of strong discrete lines (a slip-free impact comb), so it
+    cannot detect a fault that shows as a handful of sharp lines.
+    oversample=2: SES and F at half-bin steps of α (index i ↔ α = i/2 bins; the DTFT of the
+    de-meaned squared envelope), so a line between two bins is not lost to scalloping."""
     X = np.asarray(band_bins)
     M = X.size
     n2 = sfft.next_fast_len(2 * M)
     y = sfft.ifft(X, n=n2)
     e = (y.real * y.real + y.imag * y.imag)
     S = sfft.rfft(e)[:M] * n2
-    p = X.real * X.real + X.imag * X.imag
+    p = X.real * X.real + X.imag * X.imag if floor is None else np.where(np.abs(X) > 0, floor, 0.0)
     Pp = sfft.rfft(p, n=n2)
     F = sfft.irfft(Pp.real * Pp.real + Pp.imag * Pp.imag, n=n2)[:M]
+    if oversample == 2:
+        S2 = sfft.rfft(e - e.mean(), n=2 * n2)[:2 * M] * n2
+        S2[0] = S[0]
+        S2[::2] = S
+        F2 = np.interp(np.arange(2 * M) / 2.0, np.arange(M), F)
+        return S2, F2, e
     return S, F, e
 
 

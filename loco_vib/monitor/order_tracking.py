@@ -31,27 +31,49 @@ def _as_sorted_samples(t, *arrays):
     return (t[keep],) + tuple(None if a is None else a[keep] for a in arrays)
 
 
-def axle_angle_at(t, speed_t, axle_rad_s, axle_angle_rad=None):
+def axle_angle_at(t, speed_t, axle_rad_s, axle_angle_rad=None, smooth=True, margin_s=0.5):
     """Axle angle (rad, unwrapped, arbitrary origin) at the sample times ``t``.
 
     speed_t: times of the speed samples (same clock as ``t``); axle_rad_s: axle speed samples;
-    axle_angle_rad: optional measured (unwrapped or wrapped) angle samples. Outside the span of the
-    speed samples the speed is held constant.
+    axle_angle_rad: optional measured (unwrapped or wrapped) angle samples.
+
+    smooth=True (default): the angle over the window is a least-squares cubic in time through the
+    angle samples within ``margin_s`` of the window (or the integral of a quadratic fitted to the
+    speed samples). Shaft speed and angle samples taken from a vibrating drivetrain carry torsional
+    vibration far above their sampling rate; interpolating them literally puts that aliased jitter
+    into the resampling (a 3 kHz line is phase-modulated by 275× the angle error). A train's speed
+    changes smoothly over a window, so the low-order fit is the better angle. With fewer samples than
+    the fit needs: cubic Hermite through angle and speed, else the trapezoid integral of the linearly
+    interpolated speed (speed held constant outside the samples).
     """
     t = np.asarray(t, dtype=float)
     ts, w, ang = _as_sorted_samples(speed_t, axle_rad_s, axle_angle_rad)
     if not np.all(np.isfinite(w)):
         raise ValueError('speed samples: non-finite axle speed')
-    if ang is not None and ts.size >= 2 and np.all(np.isfinite(ang)):
+    have_ang = ang is not None and ts.size >= 2 and np.all(np.isfinite(ang))
+    if have_ang:
         ang = np.unwrap(ang)
-        # keep only the angle samples that bracket the window; outside them extrapolate with the speed
-        if ts[0] <= t[0] and ts[-1] >= t[-1]:
-            from scipy.interpolate import CubicHermiteSpline
-            # consistency check: the angle must advance like the speed says (else trust the speed)
-            dang = np.diff(ang)
-            dpred = 0.5 * (w[1:] + w[:-1]) * np.diff(ts)
-            if np.allclose(dang, dpred, rtol=0.05, atol=1e-3 + 0.05 * np.abs(dpred).max()):
-                return CubicHermiteSpline(ts, ang, w)(t)
+        dang = np.diff(ang)
+        dpred = 0.5 * (w[1:] + w[:-1]) * np.diff(ts)
+        if not np.allclose(dang, dpred, rtol=0.05, atol=1e-3 + 0.05 * np.abs(dpred).max()):
+            have_ang = False            # the angle does not advance like the speed says: trust the speed
+    if smooth:
+        sel = (ts >= t[0] - margin_s) & (ts <= t[-1] + margin_s)
+        tc = 0.5 * (t[0] + t[-1])
+        scale = max(0.5 * (t[-1] - t[0]) + margin_s, 1e-6)
+        if have_ang and np.count_nonzero(sel) >= 8:
+            u = (ts[sel] - tc) / scale
+            deg = 3 if np.count_nonzero(sel) >= 12 else 2
+            c = np.polynomial.polynomial.polyfit(u, ang[sel], deg)
+            return np.polynomial.polynomial.polyval((t - tc) / scale, c)
+        if np.count_nonzero(sel) >= 6:
+            u = (ts[sel] - tc) / scale
+            c = np.polynomial.polynomial.polyfit(u, w[sel], 2)
+            ci = np.polynomial.polynomial.polyint(c) * scale
+            return np.polynomial.polynomial.polyval((t - tc) / scale, ci)
+    if have_ang and ts[0] <= t[0] and ts[-1] >= t[-1]:
+        from scipy.interpolate import CubicHermiteSpline
+        return CubicHermiteSpline(ts, ang, w)(t)
     wt = np.interp(t, ts, w)
     theta = np.empty_like(wt)
     theta[0] = 0.0

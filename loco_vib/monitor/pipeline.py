@@ -382,10 +382,18 @@ class WindowAnalyzer:
             Xr[sync] = 0.0
         else:
             Xr[sync & (z > st.removal_threshold)] = 0.0
-        near = sync_dil.copy()
-        near[2:] |= sync[:-2]
-        near[:-2] |= sync[2:]
-        Xr[near & (z > st.removal_threshold)] = 0.0
+        # leakage of strong synchronous lines (imperfect speed signal): neighbours within
+        # ±min(2, (spacing-1)/2) bins of a significant synchronous line, themselves significant and
+        # weaker than that line. Lines of other origin (a slip-free bearing comb) are kept.
+        reach = int(min(2, (step - 1) // 2))
+        strong = np.flatnonzero(sync & (z > st.removal_threshold))
+        for d in range(1, reach + 1):
+            for sgn in (-1, 1):
+                nbr = strong + sgn * d
+                ok = (nbr > 0) & (nbr < nb)
+                nbr, src = nbr[ok], strong[ok]
+                leak = (z[nbr] > st.removal_threshold) & (P[nbr] < P[src]) & ~sync[nbr]
+                Xr[nbr[leak]] = 0.0
         Xr[0] = 0.0
 
         # 6. bearing resonance band: impulsiveness
@@ -449,13 +457,17 @@ class WindowAnalyzer:
         # 8. squared-envelope spectrum and bearing bands
         env_lines = {}
         band = Xr[d0:d0 + dw]
-        S_, F_, _e = envelope.ses(band)
-        k_max = int(0.75 * dw)
+        pb = band.real ** 2 + band.imag ** 2
+        band_floor = spectra.robust_floor(pb, exclude=pb == 0, block=32)
+        # α on half-bin steps: SES index i ↔ i / (2·n_rev) orders
+        S_, F_, _e = envelope.ses(band, floor=band_floor, oversample=2)
+        n_ses = 2 * n_rev
+        k_max = int(0.75 * dw) * 2
         zs, c = envelope.normalized_ses(S_, F_, 1, k_max)
         band_ms = 2.0 * float(S_[0].real) / (L * L)
         for name in ENVELOPE_BANDS:
             spec = self.specs[name]
-            wins = _term_windows(spec.terms, spec.order, n_rev, st.slip_tolerance, 1, k_max)
+            wins = _term_windows(spec.terms, spec.order, n_ses, st.slip_tolerance, 1, k_max)
             br = bands[name]
             if not wins:
                 continue
@@ -479,14 +491,14 @@ class WindowAnalyzer:
                     if seg[i] > best_z and term.h > 0:
                         best_k, best_z, best_t = a + i, float(seg[i]), term
                 if best_t is not None:
-                    o = (best_k / n_rev - best_t.shift) / best_t.h
+                    o = (best_k / n_ses - best_t.shift) / best_t.h
                     br.freq_hz = float(o * axle_hz)
-        self._explain_away(bands, env_lines, zs, n_rev, k_max, pfa)
+        self._explain_away(bands, env_lines, zs, n_ses, k_max, pfa)
         res['evaluated'] = True
         if want_spectra:
             kk = np.arange(1, k_max + 1)
             env = band_ms * np.abs(S_[kk]) / max(float(S_[0].real), 1e-300)
-            eh, ev = spectra.max_hold(kk * hz_per_bin, env, st.max_plot_points)
+            eh, ev = spectra.max_hold(kk * hz_per_bin / 2, env, st.max_plot_points)
             res['envelope_hz'], res['envelope'] = eh, ev
             oo, aa = spectra.max_hold(np.arange(nb) / n_rev, amp, 4 * st.max_plot_points)
             res['order_spectrum'] = {'order': oo, 'amplitude': aa}

@@ -54,7 +54,17 @@ def robust_floor(power, exclude=None, block=256):
     good = med > 0
     if not np.any(good):
         return np.full(n, 1.0)
-    return np.interp(np.arange(n), centres[good], med[good] / LN2)
+    return np.interp(np.arange(n), centres[good], med[good] / _exp_median(block))
+
+
+def _exp_median(n):
+    """Expected sample median of n iid Exp(1) (order statistics: E X_(k) = H_n − H_{n−k}); → ln 2."""
+    h = np.concatenate(([0.0], np.cumsum(1.0 / np.arange(1, n + 1))))
+    if n % 2:
+        k = (n + 1) // 2
+        return float(h[n] - h[n - k])
+    k = n // 2
+    return float(h[n] - 0.5 * (h[n - k] + h[n - k - 1]))
 
 
 _HANN = {}
