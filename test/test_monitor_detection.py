@@ -148,11 +148,22 @@ def test_angle_from_speed_and_resampling_of_a_chirp():
     w = 2 * np.pi * (8.0 + 3.0 * t)                          # axle speed ramps 8 → 14 Hz
     theta_true = 2 * np.pi * (8.0 * t + 1.5 * t ** 2)
     ts = np.arange(0, 2.0001, 0.01)
-    theta = order_tracking.axle_angle_at(t, ts, 2 * np.pi * (8.0 + 3.0 * ts))
-    assert np.max(np.abs(theta - theta_true)) < 1e-6
-    # with angle samples given, the Hermite interpolation is used
-    theta2 = order_tracking.axle_angle_at(t, ts, 2 * np.pi * (8.0 + 3.0 * ts), 2 * np.pi * (8.0 * ts + 1.5 * ts ** 2))
-    assert np.max(np.abs(theta2 - theta_true)) < 1e-6
+    # the origin of the angle is arbitrary: compare increments
+    for smooth in (True, False):
+        theta = order_tracking.axle_angle_at(t, ts, 2 * np.pi * (8.0 + 3.0 * ts), smooth=smooth)
+        assert np.max(np.abs((theta - theta[0]) - theta_true)) < 1e-6
+        # with angle samples (cubic fit or Hermite through angle and speed)
+        theta2 = order_tracking.axle_angle_at(t, ts, 2 * np.pi * (8.0 + 3.0 * ts),
+                                              2 * np.pi * (8.0 * ts + 1.5 * ts ** 2), smooth=smooth)
+        assert np.max(np.abs((theta2 - theta2[0]) - theta_true)) < 1e-6
+    # torsional jitter on the speed and angle samples (aliased far above their rate) is smoothed out
+    rng = np.random.default_rng(1)
+    noisy_w = 2 * np.pi * (8.0 + 3.0 * ts) * (1 + 0.01 * rng.standard_normal(ts.size))
+    noisy_a = 2 * np.pi * (8.0 * ts + 1.5 * ts ** 2) + 1e-3 * rng.standard_normal(ts.size)
+    th_s = order_tracking.axle_angle_at(t, ts, noisy_w, noisy_a, smooth=True)
+    th_h = order_tracking.axle_angle_at(t, ts, noisy_w, noisy_a, smooth=False)
+    err = lambda th: np.std(np.diff(th - theta_true))  # noqa: E731
+    assert err(th_s) < 0.1 * err(th_h)
     _ = w
     # order 63 line in time (a chirp) becomes one bin in the angle domain
     x = np.cos(63 * theta_true)

@@ -23,13 +23,13 @@ from scipy import fft as sfft
 LN2 = math.log(2.0)
 
 
-def ses(band_bins, floor=None, oversample=1):
+def ses(band_bins, floor=None, oversample=1, clip=10.0):
     """(SES(k) complex for k = 0..M-1, F(k) for k = 0..M-1, analytic envelope e on the padded grid).
 
-    floor: expected noise power per bin (optional). F is then Σ_j floor_{j+k}·floor_j, the noise-only
-    expectation of |SES(k)|², instead of the random-phase value from the observed magnitudes: the
-    latter also "explains" the products of strong discrete lines (a slip-free impact comb), so it
-    cannot detect a fault that shows as a handful of sharp lines.
+    floor: local noise power per bin (optional). The bin powers entering F are then clipped at
+    ``clip`` × floor: for Gaussian noise this almost never acts (P(Exp(1) > 10) = 5e-5), so F stays
+    the exact random-phase value; but strong discrete lines (a slip-free impact comb, which makes
+    a handful of sharp lines) no longer "explain" their own SES line.
     oversample=2: SES and F at half-bin steps of α (index i ↔ α = i/2 bins; the DTFT of the
     de-meaned squared envelope), so a line between two bins is not lost to scalloping."""
     X = np.asarray(band_bins)
@@ -38,7 +38,9 @@ def ses(band_bins, floor=None, oversample=1):
     y = sfft.ifft(X, n=n2)
     e = (y.real * y.real + y.imag * y.imag)
     S = sfft.rfft(e)[:M] * n2
-    p = X.real * X.real + X.imag * X.imag if floor is None else np.where(np.abs(X) > 0, floor, 0.0)
+    p = X.real * X.real + X.imag * X.imag
+    if floor is not None:
+        p = np.minimum(p, clip * np.asarray(floor, dtype=float))
     Pp = sfft.rfft(p, n=n2)
     F = sfft.irfft(Pp.real * Pp.real + Pp.imag * Pp.imag, n=n2)[:M]
     if oversample == 2:

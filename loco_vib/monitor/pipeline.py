@@ -457,12 +457,9 @@ class WindowAnalyzer:
         # 8. squared-envelope spectrum and bearing bands
         env_lines = {}
         band = Xr[d0:d0 + dw]
-        pb = band.real ** 2 + band.imag ** 2
-        band_floor = spectra.robust_floor(pb, exclude=pb == 0, block=32)
-        # α on half-bin steps: SES index i ↔ i / (2·n_rev) orders
-        S_, F_, _e = envelope.ses(band, floor=band_floor, oversample=2)
-        n_ses = 2 * n_rev
-        k_max = int(0.75 * dw) * 2
+        S_, F_, _e = envelope.ses(band)
+        n_ses = n_rev
+        k_max = int(0.75 * dw)
         zs, c = envelope.normalized_ses(S_, F_, 1, k_max)
         band_ms = 2.0 * float(S_[0].real) / (L * L)
         for name in ENVELOPE_BANDS:
@@ -498,7 +495,7 @@ class WindowAnalyzer:
         if want_spectra:
             kk = np.arange(1, k_max + 1)
             env = band_ms * np.abs(S_[kk]) / max(float(S_[0].real), 1e-300)
-            eh, ev = spectra.max_hold(kk * hz_per_bin / 2, env, st.max_plot_points)
+            eh, ev = spectra.max_hold(kk * hz_per_bin, env, st.max_plot_points)
             res['envelope_hz'], res['envelope'] = eh, ev
             oo, aa = spectra.max_hold(np.arange(nb) / n_rev, amp, 4 * st.max_plot_points)
             res['order_spectrum'] = {'order': oo, 'amplitude': aa}

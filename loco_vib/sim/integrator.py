@@ -115,6 +115,7 @@ class TransmissionSimulator:
         self._mesh_ch = len(cols)
         mesh = m.meshes[0]
         cols.append(mesh.A.copy())
+        self._state_channels = len(cols)          # eccentricity channels below are input-only
         self._ecc = []
         for gear, dofs in ((mesh.pinion, mesh.pinion_dofs), (mesh.gear, mesh.gear_dofs)):
             shaft, _ = self.config.component(gear.name)
@@ -132,9 +133,10 @@ class TransmissionSimulator:
             out.extend(self.model.measurement_points[p][:3])
         self._out_dofs = np.array(out)
 
-    def _linearise(self, torque, speed):
+    def _linearise(self, torque, speed, operating_point=None):
+        """Static point (reused when given: it does not depend on speed), tangent K and damping C at a speed."""
         m = self.model
-        op = solve_static(m, torque=torque)
+        op = operating_point if operating_point is not None else solve_static(m, torque=torque)
         K = op.K_tangent.copy()
         _, C_mesh = m.mesh_matrices()
         alpha, beta = m.rayleigh_coefficients(K)
@@ -177,11 +179,12 @@ class TransmissionSimulator:
         h = 1.0 / (self.sample_rate_hz * self.substeps)
         Wp, Wc = exponential_adams_weights(lam_k, h, self.order)
         c = np.ascontiguousarray
+        ny = self._state_channels
         E = np.exp(lam_k * h)
         self._basis = dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
                            kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
-                                   c(L.real), c(L.imag), c(Cy.real), c(Cy.imag), c(Dy), c(Ca.real), c(Ca.imag),
-                                   c(Da)))
+                                   c(L.real), c(L.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
+                                   c(Ca.real), c(Ca.imag), c(Da)))
 
     def _kernel_params(self):
         """Contact, mesh and fault parameter arrays for the kernel from the current settings."""
@@ -332,7 +335,7 @@ class TransmissionSimulator:
     def _rebasis(self, speed):
         X = self._physical_state()
         self._speed = speed
-        self._op, self._K, self._C = self._linearise(self._torque, speed)
+        self._op, self._K, self._C = self._linearise(self._torque, speed, self._op)
         self._build_basis(speed)
         self._z = self._project(X)
         self._set_history()

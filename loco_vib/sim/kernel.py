@@ -199,8 +199,9 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Lr, Li, Cyr,
     """
     nm = zr.shape[0]
     nc = rh.shape[1]
+    ny = Cyr.shape[0]            # channels whose residual depends on the state (input-only ones last)
     q = ghr.shape[0]
-    y = np.empty(nc)
+    y = np.zeros(nc)
     rp = np.empty(nc)
     rn = np.empty(nc)
     zpr = np.empty(nm)
@@ -228,7 +229,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Lr, Li, Cyr,
                 for j in range(q):
                     acc += ex[j] * rh[j, i]
                 rp[i] = acc
-            _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y)
+            _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
             residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, rn, fo)
             _project_in(Lr, Li, rn, gnr, gni)
             _correct(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, gnr, gni)
