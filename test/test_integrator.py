@@ -167,3 +167,65 @@ def test_accuracy_against_solve_ivp_on_a_reduced_model(cfg):
     acc = np.hstack([blk.accel[p] for p in test.points])
     err = relative_rms_error(acc, ref, skip=20)
     assert err.max() <= 0.01, f'relative RMS errors {np.round(100 * err, 2)} %'
+
+
+def _envelope_spectrum(x, lo=800.0, hi=4000.0):
+    sos = butter(4, [lo, hi], btype='band', fs=FS, output='sos')
+    return _spectrum(np.abs(hilbert(sosfiltfilt(sos, x))) ** 2)
+
+
+def _line_over_floor(f, X, freq, span=(20, 400)):
+    i = np.argmin(np.abs(f - freq))
+    return X[i - 1:i + 2].max() / np.median(X[(f > span[0]) & (f < span[1])])
+
+
+def test_inner_race_defect_gives_bpfi_in_envelope(cfg):
+    sim, _, acc = _run(cfg, 1.0, **{'excitation.random_force_n': 0.0, 'fault.bearing_left.inner_race_depth_mm': 0.1})
+    bc = next(b for b in sim.model.bearings if b.name == 'bearing_left')
+    f_axle = 3200 / 60 * 14 / 63
+    bpfi = bc.rollers * (1 - bc.cage_ratio()) * f_axle        # rollers over a point of the rotating inner ring
+    f, E = _envelope_spectrum(acc['bearing_left'][2000:, 2])
+    assert _line_over_floor(f, E, bpfi) > 10
+
+
+def test_tooth_crack_raises_pinion_sidebands_around_mesh(cfg, run_3200):
+    _, _, healthy = run_3200
+    _, _, cracked = _run(cfg, 1.0, **{'excitation.random_force_n': 0.0, 'fault.gear.tooth_crack_loss': 0.6})
+    fm, fp = 14 * 3200 / 60, 3200 / 60
+
+    def sidebands(x):
+        f, X = _spectrum(x[2000:, 2])
+        return sum(X[np.argmin(np.abs(f - (fm + k * fp)))] for k in (-2, -1, 1, 2))
+    assert sidebands(cracked['wheel_left']) > 3 * sidebands(healthy['wheel_left'])
+
+
+def test_wheel_flat_gives_once_per_revolution_impacts(cfg, run_3200):
+    _, _, healthy = run_3200
+    _, _, flat = _run(cfg, 1.0, **{'excitation.random_force_n': 0.0, 'fault.wheel_left.flat_length_mm': 50.0})
+    f_axle = 3200 / 60 * 14 / 63
+    f, E = _envelope_spectrum(flat['wheel_left'][2000:, 2], lo=200.0, hi=4000.0)
+    assert _line_over_floor(f, E, f_axle, span=(5, 200)) > 5
+    assert np.abs(flat['wheel_left'][2000:, 2]).max() > 2 * np.abs(healthy['wheel_left'][2000:, 2]).max()
+
+
+def test_track_irregularity_variance_matches_the_german_psd():
+    from scipy.integrate import quad
+    from loco_vib.sim.excitation import GERMAN_TRACK, TrackIrregularity
+    rng = np.random.default_rng(0)
+    s = np.arange(0, 20000.0, 0.05)
+    rms = {}
+    for level in ('german_low', 'german_high'):
+        p = GERMAN_TRACK[level]
+        S = lambda om: p['A_v'] * p['omega_c'] ** 2 / ((om ** 2 + p['omega_r'] ** 2) * (om ** 2 + p['omega_c'] ** 2))
+        var_psd, _ = quad(S, 2 * np.pi / 100.0, 2 * np.pi / 0.5, limit=200)
+        z = TrackIrregularity(level, rng).profile(s)[:, 0]
+        assert np.var(z) == pytest.approx(var_psd, rel=0.15)
+        rms[level] = np.std(z)
+    assert rms['german_high'] > 2 * rms['german_low']
+
+
+def test_track_irregularity_excites_the_wheels(cfg, run_3200):
+    _, _, smooth = run_3200
+    _, _, rough = _run(cfg, 1.0, **{'excitation.random_force_n': 0.0, 'excitation.track_irregularity': 'german_high'})
+    r = lambda a: np.sqrt(np.mean(a[2000:, 2] ** 2))
+    assert r(rough['wheel_left']) > 1.2 * r(smooth['wheel_left'])

@@ -178,12 +178,15 @@ class TransmissionSimulator:
             Dy = full - kept
         h = 1.0 / (self.sample_rate_hz * self.substeps)
         Wp, Wc = exponential_adams_weights(lam_k, h, self.order)
+        low = min(2, self.order)
+        Wp2, Wc2 = (np.zeros_like(Wp), np.zeros_like(Wc))
+        Wp2[:, :low], Wc2[:, :low] = exponential_adams_weights(lam_k, h, low)
         c = np.ascontiguousarray
         ny = self._state_channels
         E = np.exp(lam_k * h)
         self._basis = dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
                            kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
-                                   c(L.real), c(L.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
+                                   c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.real), c(L.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
                                    c(Ca.real), c(Ca.imag), c(Da)))
 
     def _kernel_params(self):
@@ -278,6 +281,7 @@ class TransmissionSimulator:
         fo = np.zeros(len(self.model.bearings) + len(self.model.wheel_rail) + 1)
         residual(np.zeros(nc), 0, theta, omega, rail, frand, *self._params, r, fo)
         self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
+        self._order_state = np.zeros(2, dtype=np.int64)   # low-order steps left, contact-loss steps seen
         self._set_history()
 
     def _set_history(self):
@@ -376,13 +380,15 @@ class TransmissionSimulator:
             self._rebasis(w_now)
         theta, omega, rail, frand = self._grid(n)
         b = self._basis
-        saved = (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy())
+        saved = (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
+                 self._order_state.copy())
         acc = np.zeros((n, len(self._out_dofs)))
         forces = np.zeros((n, len(self.model.bearings) + len(self.model.wheel_rail) + 1))
         ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *b['kernel'],
-                           self.substeps, n, theta, omega, rail, frand, *self._params, acc, forces)
+                           self.substeps, n, theta, omega, rail, frand, *self._params, acc, forces,
+                           self._order_state)
         if not ok or not np.all(np.isfinite(acc)) or np.abs(acc).max() > MAX_ACCELERATION:
-            self._zr, self._zi, self._ghr, self._ghi, self._rh = saved
+            self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state = saved
             raise IntegratorDiverged(
                 f'integrator diverged in the block starting at t = {self.time_s:.4f} s '
                 f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')

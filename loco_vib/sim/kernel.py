@@ -103,11 +103,18 @@ def bearing_residual(b, y, cage, theta_inner, bp, bdef, r, forces_out):
     r[ch + 3] += my - bp[b, 16]
     r[ch + 4] += mz - bp[b, 17]
     forces_out[b] = qsum_z
+    # far from the linearisation (impacts): the radial force moved by more than 30 % of the static load
+    fs = math.sqrt(bp[b, 14] ** 2 + bp[b, 15] ** 2)
+    return 1 if math.sqrt((fy - bp[b, 14]) ** 2 + (fz - bp[b, 15]) ** 2) > 0.3 * fs else 0
 
 
 @numba.njit(cache=True, nogil=True)
 def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, forces_out):
     """All residual channel forces r at internal grid index k, from channel displacements y.
+
+    Returns 1 when a contact force is more than 30 % away from its static value (a wheel off the rail,
+    an impact): the residual then carries a stiff part of the contact law explicitly and the
+    integrator lowers its order while that lasts. Else 0.
 
     theta/omega: (2, n) angles/speeds of (motor shaft, axle); rail/frand: (2, n) per wheel.
     wp rows: [ch, G, u_s, F_s, k_t, radius, flat_depth, flat_length, flat_angle]
@@ -115,12 +122,13 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, force
     ep rows: [ch_y, ch_z, m·e, shaft, phase]
     """
     nb = bp.shape[0]
+    lost = 0
     for i in range(r.shape[0]):
         r[i] = 0.0
     for b in range(nb):
         sh = int(bp[b, 19])
         cage = bp[b, 20] * theta[sh, k]
-        bearing_residual(b, y, cage, theta[sh, k], bp, bdef, r, forces_out)
+        lost |= bearing_residual(b, y, cage, theta[sh, k], bp, bdef, r, forces_out)
         ch = int(bp[b, 7])
         for i in range(5):
             acc = 0.0
@@ -142,6 +150,8 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, force
         if delta > 0.0:
             x = delta / G
             F = x * math.sqrt(x)
+        if F < 0.7 * wp[w, 3] or F > 1.3 * wp[w, 3]:
+            lost = 1                    # far from the linearisation: contact lost or a hard impact
         r[ch] += F - wp[w, 3] + wp[w, 4] * y[ch] + frand[w, k]
         forces_out[nb + w] = F + frand[w, k]
     # mesh: −(k_m(t) − k_mean)(A q) + k_m(t) e(t)
@@ -168,6 +178,7 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, force
         f = ep[i, 2] * omega[sh, k] * omega[sh, k]
         r[int(ep[i, 0])] += f * math.cos(ang)
         r[int(ep[i, 1])] += f * math.sin(ang)
+    return lost
 
 
 _FAST = {'reassoc', 'contract'}   # lets LLVM vectorise the reductions; keeps NaN/inf semantics
@@ -186,8 +197,9 @@ def _project_out(Cr, Ci, zr, zi, D, rv, y):
 
 
 @numba.njit(cache=True, nogil=True)
-def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Lr, Li, Cyr, Cyi, Dy, Car, Cai, Da,
-                  nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, out_acc, out_forces):
+def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy,
+                  Car, Cai, Da, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, out_acc,
+                  out_forces, state):
     """Advance nout output samples of nsub internal steps each. Returns False on divergence.
 
     Exponential Adams predictor-corrector of order q (q input nodes), complex modal state z = zr + i·zi:
@@ -195,6 +207,8 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Lr, Li, Cyr,
         corrector  z⁺ = E z + Wc[0]·g_{n+1} + Σ_j Wc[j+1]·g_{n−j}
     gh (q, nm): projected residual history, row 0 = g_n; rh (q, nc): channel residual history
     (extrapolated for the static correction Dy). All updated in place. Weights are stored (q, nm).
+    W*2: second-order weights (padded with zeros to q rows), used while a contact is lost and for
+    q steps after (a non-smooth residual defeats high-order extrapolation); state[0] counts them down.
     out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps).
     """
     nm = zr.shape[0]
@@ -217,22 +231,37 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Lr, Li, Cyr,
             if m != j:
                 v *= (1.0 + m) / (m - j)
         ex[j] = v
+    ex2 = np.zeros(q)                  # linear extrapolation for the low-order steps
+    ex2[0] = 2.0
+    if q > 1:
+        ex2[1] = -1.0
     k = 0
     for n in range(nout):
         _project_out(Car, Cai, zr, zi, Da, rh[0], accv)
         for i in range(accv.shape[0]):
             out_acc[n, i] = accv[i]
         for s in range(nsub):
-            _predict(zr, zi, Er, Ei, Wpr, Wpi, ghr, ghi, zpr, zpi)
+            low = state[0] > 0
+            if low:
+                _predict(zr, zi, Er, Ei, Wpr2, Wpi2, ghr, ghi, zpr, zpi)
+            else:
+                _predict(zr, zi, Er, Ei, Wpr, Wpi, ghr, ghi, zpr, zpi)
             for i in range(nc):
                 acc = 0.0
                 for j in range(q):
-                    acc += ex[j] * rh[j, i]
+                    acc += (ex2[j] if low else ex[j]) * rh[j, i]
                 rp[i] = acc
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
-            residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, rn, fo)
+            lost = residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, rn, fo)
             _project_in(Lr, Li, rn, gnr, gni)
-            _correct(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, gnr, gni)
+            if lost:
+                state[0] = q + 1
+                state[1] += 1
+            if state[0] > 0:
+                _correct(zr, zi, Er, Ei, Wcr2, Wci2, ghr, ghi, gnr, gni)
+                state[0] -= 1
+            else:
+                _correct(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, gnr, gni)
             for j in range(q - 1, 0, -1):
                 for i in range(nc):
                     rh[j, i] = rh[j - 1, i]
