@@ -32,6 +32,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from loco_vib.ros.node_main import StartupError, construct_node
 from loco_vib.bag import BagError, BagWriter
 from loco_vib.bag.qos import qos_profile
 
@@ -47,10 +48,6 @@ def _string_array(node, name):
         return list(node.get_parameter(name).value or [])
     except rclpy.exceptions.ParameterUninitializedException:
         return []
-
-
-class StartupError(Exception):
-    """Bad configuration at start-up: reported as one line, exit code 2."""
 
 
 def is_default_topic(name):
@@ -288,14 +285,8 @@ def run(argv, parameter_overrides=None, prog=NODE_NAME):
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
-        try:
-            node = RecorderNode(parameter_overrides=parameter_overrides, context=context)
-        except StartupError as exc:
-            print(f'{prog}: {exc}', file=sys.stderr)
-            return 2
-        except (rclpy.exceptions.InvalidParameterValueException, rclpy.exceptions.InvalidParameterTypeException,
-                rclpy.exceptions.ParameterException) as exc:
-            print(f'{prog}: refused parameter: {str(exc).splitlines()[0]}', file=sys.stderr)
+        node = construct_node(prog, lambda: RecorderNode(parameter_overrides=parameter_overrides, context=context))
+        if node is None:
             return 2
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)

@@ -39,6 +39,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
+from loco_vib.ros.node_main import StartupError, construct_node
 from loco_vib.bag import BagError, open_bag
 from loco_vib.bag.cdr import encode_clock
 from loco_vib.ros.recorder_node import import_message_type
@@ -56,10 +57,6 @@ def _string_array(node, name):
         return list(node.get_parameter(name).value or [])
     except rclpy.exceptions.ParameterUninitializedException:
         return []
-
-
-class StartupError(Exception):
-    """Bad configuration at start-up: reported as one line, exit code 2."""
 
 
 def playback_qos(profiles, min_depth):
@@ -353,14 +350,8 @@ def run(argv, parameter_overrides=None, prog=NODE_NAME):
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
-        try:
-            node = ReplayNode(parameter_overrides=parameter_overrides, context=context)
-        except StartupError as exc:
-            print(f'{prog}: {exc}', file=sys.stderr)
-            return 2
-        except (rclpy.exceptions.InvalidParameterValueException, rclpy.exceptions.InvalidParameterTypeException,
-                rclpy.exceptions.ParameterException) as exc:
-            print(f'{prog}: refused parameter: {str(exc).splitlines()[0]}', file=sys.stderr)
+        node = construct_node(prog, lambda: ReplayNode(parameter_overrides=parameter_overrides, context=context))
+        if node is None:
             return 2
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)

@@ -39,7 +39,8 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import SetBool, Trigger
 
 from loco_vib.ros import messages
-from loco_vib.ros.params import declare_specs, settings_from_values, startup_error_message
+from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
 from loco_vib.sim.settings import SETTING_SPECS, SettingSpec, ground_truth
 
@@ -50,10 +51,6 @@ DIAGNOSTICS_PERIOD_S = 1.0
 ERROR_HOLD_S = 5.0          # how long a divergence keeps the realtime status at ERROR
 RELIABLE_DEPTH = 50
 NS_PER_S = 1_000_000_000
-
-
-class StartupError(Exception):
-    """Bad configuration at start-up: reported as one line, exit code 2."""
 
 
 def default_config_path():
@@ -460,15 +457,8 @@ def main(argv=None):
     node = None
     code = 0
     try:
-        try:
-            node = SimulatorNode()
-        except StartupError as exc:
-            print(f'{prog}: {exc}', file=sys.stderr)
-            return 2
-        except (rclpy.exceptions.InvalidParameterValueException,
-                rclpy.exceptions.InvalidParameterTypeException,
-                rclpy.exceptions.ParameterException) as exc:
-            print(f'{prog}: refused parameter: {startup_error_message(exc)}', file=sys.stderr)
+        node = construct_node(prog, SimulatorNode)
+        if node is None:
             return 2
         node.start()
         executor = SingleThreadedExecutor()

@@ -66,6 +66,11 @@ class TransmissionSimulator:
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None):
         self.config = config
+        for i, mesh in enumerate(config.meshes):
+            if mesh.backlash > 0:
+                from ..config import ConfigError
+                raise ConfigError(f'meshes[{i}].backlash: the time integrator keeps the loaded flank in contact '
+                                  f'and does not model backlash; set 0 (got {mesh.backlash} m)')
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
         self.substeps = int(substeps)
@@ -442,7 +447,6 @@ class TransmissionSimulator:
         ratio = self._axle[0].speed_ratio if self._axle else 0.0
         nc = B.shape[1]
         nw = max(len(m.wheel_rail), 1)
-        r = np.zeros(nc)
         fo = np.zeros(len(m.bearings) + len(m.wheel_rail) + 1)
         th0 = self._theta.copy()
         rand = _FrozenRandom(self._random) if self._random.amplitude > 0 else None
