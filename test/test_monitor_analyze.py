@@ -76,3 +76,51 @@ def test_user_errors(tmp_path, capsys):
     assert 'no acceleration topics' in capsys.readouterr().err
     assert cli.main(['analyze', str(empty), '--pfa', '0.9']) == 2
     _ = np
+
+
+def _sim_bag(out, depth, seconds, seed):
+    from loco_vib.config.loader import default_config_path
+    from loco_vib.sim.integrator import TransmissionSimulator
+    sim = TransmissionSimulator.from_config_file(default_config_path(), sample_rate_hz=FS, seed=seed)
+    sim.apply_settings(sim.settings.updated(**{'fault.bearing_left.outer_race_depth_mm': depth}))
+    sim.reset(seed=seed)
+    names = list(sim.shaft_names)
+    with BagWriter(str(out)) as w:
+        for p in sim.points:
+            w.add_topic(f'/loco_vib/accel/{p}', 'sensor_msgs/msg/PointCloud2')
+        w.add_topic('/loco_vib/shaft_speeds', 'sensor_msgs/msg/JointState')
+        for _ in range(int(seconds * FS / BLOCK)):
+            b = sim.step_block(BLOCK)
+            st = T0 + int(round(b.t0_s * 1e9))
+            w.write('/loco_vib/shaft_speeds', cdr.encode_joint_state(
+                st, names, [b.shaft_angle_rad[n][0] for n in names], [b.shaft_speed_rad_s[n][0] for n in names],
+                [0.0] * len(names)), st)
+            for p in sim.points:
+                w.write(f'/loco_vib/accel/{p}', cdr.encode_accel_block(p, st, FS, b.accel[p]), st)
+    return str(out)
+
+
+@pytest.mark.slow
+def test_simulator_fault_against_its_healthy_twin(tmp_path, capsys):
+    """End to end on the finite-element simulator: the healthy twin gives the baseline (its bearings
+    show the varying-compliance BPFO comb of any clearance-loaded roller bearing), a second healthy
+    run stays OK against it, the run with a 0.05 mm outer-race spall on the left bearing is flagged
+    at bearing_outer_race."""
+    pytest.importorskip('loco_vib.sim.integrator')
+    healthy = _sim_bag(tmp_path / 'healthy', 0.0, 5.0, seed=1)
+    twin = _sim_bag(tmp_path / 'healthy2', 0.0, 5.0, seed=2)
+    faulty = _sim_bag(tmp_path / 'faulty', 0.05, 5.0, seed=1)
+    base = tmp_path / 'baseline.json'
+    common = ['--demod-band', 'resonance', '--json']
+    assert cli.main(['analyze', healthy, *common, '--save-baseline', str(base)]) == 0
+    capsys.readouterr()
+    assert cli.main(['analyze', twin, *common, '--baseline', str(base)]) == 0
+    ok = json.loads(capsys.readouterr().out)['points']
+    assert cli.main(['analyze', faulty, *common, '--baseline', str(base)]) == 0
+    bad = json.loads(capsys.readouterr().out)['points']
+    for b in ('bearing_outer_race', 'bearing_inner_race', 'bearing_roller', 'bearing_cage'):
+        assert ok['bearing_left']['bands'][b]['state_final'] == 'ok', b
+    left = bad['bearing_left']['bands']
+    assert left['bearing_outer_race']['state_final'] == 'alarm'
+    assert left['bearing_outer_race']['freq_hz'] == pytest.approx(85.75, rel=0.01)
+    assert left['bearing_outer_race']['level'] > 4 * ok['bearing_left']['bands']['bearing_outer_race']['level']

@@ -136,3 +136,29 @@ def test_spectra_published(run):
     assert data.size == 2 * n
     freq, amp = data[:n], data[n:]
     assert freq[np.argmax(amp)] == pytest.approx(14 * 3200 / 60, abs=10)      # the mesh line dominates
+
+
+def test_with_the_simulator_node():
+    """Plumbing with the real simulator node (closed-form test double of the FE core, mesh tone of
+    5.0·(1 + 0.1·i) m/s² at 23 × the motor rate on point i): the monitor reads its streams and speeds."""
+    with ros_harness.RosGraph(domain_id=64) as g:
+        sim = g.start(['simulator'], env={'LOCO_VIB_FAKE_SIM': '1'}, name='sim')
+        mon = g.start(['monitor', '--ros-args', '-p', 'gear.pinion_teeth:=23', '-p', 'gear.gear_teeth:=107'],
+                      name='mon')
+        g.wait_for_node('/loco_vib_monitor', timeout=30, process=mon)
+        diag = g.subscribe('/diagnostics', DiagnosticArray)
+
+        def all_reported():
+            return all(_last(diag.messages, p) is not None and 'gear_mesh.level' in diagnostic_values(
+                _last(diag.messages, p)) for p in POINTS)
+        g.wait_until(all_reported, 40, 'monitor statuses for every point', process=mon)
+        sim.check_alive()
+        for i, p in enumerate(POINTS):
+            s = _last(diag.messages, p)
+            v = diagnostic_values(s)
+            assert s.name == f'loco_vib_monitor: {p}'
+            assert float(v['speed_rpm']) == pytest.approx(3200, rel=1e-3)
+            assert float(v['gear_mesh.freq_hz']) == pytest.approx(23 * 3200 / 60, rel=1e-3)
+            assert float(v['gear_mesh.level']) == pytest.approx(5.0 * (1 + 0.1 * i), rel=0.03)
+            assert v['gear_mesh.state'] == 'ok'
+        assert mon.alive

@@ -56,8 +56,11 @@ def test_each_fault_is_detected_at_its_band(kind, severity, snr_db, rpm):
 
 
 def test_cage_comb_is_attributed_to_the_cage():
-    sig = synthesize(4.0, FS, 3200, faults=[Fault('cage', 0.3)], snr_db=-10, seed=5)
-    _, reports = run_stream(sig)
+    # one impact per cage revolution (5 Hz): a 1 s window holds 5 impacts, too few to tell from
+    # random shocks; a 4 s window holds 20. The cage comb (BPFO = N·FTF is one of its harmonics)
+    # falls into every other bearing window: those detections are explained by the cage.
+    sig = synthesize(10.0, FS, 3200, faults=[Fault('cage', 0.3)], snr_db=-10, seed=5)
+    _, reports = run_stream(sig, window_s=4.0, update_period_s=1.0)
     last = reports[-1]
     assert last.bands['bearing_cage'].state != 'ok'
     for n in ('bearing_outer_race', 'bearing_inner_race', 'bearing_roller'):

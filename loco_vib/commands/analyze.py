@@ -37,6 +37,10 @@ def register(parser):
     parser.add_argument('--demod-band', default='kurtogram', help="'kurtogram', 'resonance' or 'lo,hi' in Hz")
     parser.add_argument('--baseline-windows', type=int, default=0,
                         help='learn a healthy baseline over the first N windows of each point')
+    parser.add_argument('--baseline', metavar='FILE',
+                        help='healthy baseline (JSON from --save-baseline): band states relative to it')
+    parser.add_argument('--save-baseline', metavar='FILE',
+                        help='write the band levels of this (healthy) bag as a baseline JSON per point')
 
 
 def _catalogue(config, point):
@@ -56,9 +60,12 @@ def _catalogue(config, point):
         return catalogue_inputs_from_config(cfg)
 
 
-def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, keep_reports=False, warn=None):
+def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, keep_reports=False, warn=None,
+                baselines=None):
     """Run the monitor over a bag. Returns {point: {'reports': [PointReport...] (if keep_reports),
-    'summaries': [report.summary()], 'malformed': n, 'inputs': CatalogueInputs}}."""
+    'summaries': [report.summary()], 'malformed': n, 'inputs': CatalogueInputs, 'baseline': Baseline of
+    all evaluated windows}}. baselines: {point: Baseline dict} to judge the band states against."""
+    from loco_vib.monitor.pipeline import Baseline
     from loco_vib.bag import cdr, open_bag
     from loco_vib.monitor import MonitorSettings, PointMonitor
     settings = settings or MonitorSettings()
@@ -103,8 +110,9 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                 continue
             prefix, point = accel_topics[topic]
             key = (prefix, point)
-            entry = out.setdefault(point if prefix in ('', '/') else f'{prefix}{point}',
-                                   {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None})
+            name = point if prefix in ('', '/') else f'{prefix}{point}'
+            entry = out.setdefault(name, {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None,
+                                          'baseline': Baseline(settings.baseline_speed_step)})
             try:
                 stamp_ns, frame_id, t_rel, accel = cdr.decode_accel_block(raw)
                 if t_rel.size < 2:
@@ -119,6 +127,8 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                                        fixed_speed_rpm=speed_rpm if speed_rpm > 0 else None)
                     for sample in speed_hist.get(prefix, []):
                         _push_speed(mon, sample)
+                    if baselines and name in baselines:
+                        mon.set_baseline(baselines[name])
                     monitors[key] = mon
                     entry['inputs'] = inputs
                 mon.push((stamp_ns - t_ref) * 1e-9 + float(t_rel[0]), accel, sample_rate_hz=fs)
@@ -130,6 +140,8 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                 if r is None:
                     break
                 entry['summaries'].append(r.summary())
+                if r.evaluated:
+                    entry['baseline'].add(r.speed_rpm, r.bands)
                 if keep_reports:
                     entry['reports'].append(r)
     return out
@@ -229,11 +241,25 @@ def run(args):
         raise CommandError(str(exc)) from None
     points = set(p.strip() for p in args.points.split(',')) if args.points else None
     warnings = []
+    baselines = None
+    if args.baseline:
+        try:
+            with open(args.baseline) as f:
+                baselines = json.load(f)['points']
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise CommandError(f'--baseline {args.baseline}: {exc}') from None
     try:
         result = analyze_bag(args.bag, points=points, config=args.config, speed_rpm=args.speed_rpm, settings=settings,
-                             keep_reports=bool(args.plot), warn=warnings.append)
+                             keep_reports=bool(args.plot), warn=warnings.append, baselines=baselines)
     except (BagError, ValueError) as exc:
         raise CommandError(str(exc)) from None
+    if args.save_baseline:
+        doc = {'bag': os.path.abspath(args.bag), 'points': {}}
+        for p, e in result.items():
+            e['baseline'].freeze()
+            doc['points'][p] = e['baseline'].to_dict()
+        with open(args.save_baseline, 'w') as f:
+            json.dump(_json_safe(doc), f, indent=1)
     summary = {p: summarize(e) for p, e in result.items()}
     if args.json:
         doc = {'bag': os.path.abspath(args.bag), 'false_alarm_probability': args.pfa, 'window_s': args.window,

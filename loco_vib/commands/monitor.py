@@ -7,7 +7,7 @@ def register(parser):
                      "points:='[bearing_left, wheel_left]' -p false_alarm_probability:=1e-4 -p speed_rpm:=3200.0`. "
                      'Parameters: points, window_s, update_period_s, false_alarm_probability, speed_rpm, axis, config, '
                      'demod_band, slip_tolerance, persistence_k, persistence_n, baseline_windows, stale_timeout_s, '
-                     'publish_spectra, bearing_resonance_hz, resonance_bandwidth_hz, bearing.*, gear.*, '
+                     'publish_spectra, baseline_file, bearing_resonance_hz, resonance_bandwidth_hz, bearing.*, gear.*, '
                      'thresholds.<band>.warn|alarm.')
 
 

@@ -16,3 +16,7 @@ from loco_vib.monitor.bands import (BAND_NAMES, BearingGeometry, CatalogueInputs
                                     band_frequencies, catalogue_inputs_from_config)
 from loco_vib.monitor.pipeline import (BandResult, MonitorSettings, PointMonitor, PointReport,  # noqa: F401
                                        WindowAnalyzer)
+
+__all__ = ['BAND_NAMES', 'BearingGeometry', 'CatalogueInputs', 'GearGeometry', 'band_frequencies',
+           'catalogue_inputs_from_config', 'BandResult', 'MonitorSettings', 'PointMonitor', 'PointReport',
+           'WindowAnalyzer']

@@ -52,18 +52,22 @@ def ses(band_bins, floor=None, oversample=1, clip=10.0):
     return S, F, e
 
 
-# standard error of median(r)/ln 2 over n bins of one SES: 1.443/√n for independent bins; the bins
-# of one SES share the band's magnitudes, which widens it (Monte Carlo: ×1.25)
-_SE_FACTOR = 1.443 * 1.25
+# The shock guard estimates the scale of r from its lower quartile: for Exp(1) the 25 % quantile is
+# ln(4/3); a single shock lifts every bin, whereas a dense fault comb (cage-rate harmonics can
+# occupy half of the bins) leaves the lower quartile alone. Relative standard error 2.0/√n for
+# independent bins, widened ×1.25 because the bins of one SES share the band's magnitudes (Monte Carlo).
+_GUARD_Q = 0.25
+_GUARD_X = math.log(4.0 / 3.0)
+_SE_FACTOR = 2.0 * 1.25
 
 
 def median_scale(r):
-    """Robust scale of an ~Exp(1) sample (median / ln 2) and its relative standard error."""
+    """Robust scale of an ~Exp(1) sample (lower quartile / ln(4/3)) and its relative standard error."""
     r = np.asarray(r, dtype=float)
     r = r[np.isfinite(r)]
     if r.size < 8:
         return 1.0, float('inf')
-    return float(np.median(r)) / LN2, _SE_FACTOR / math.sqrt(r.size)
+    return float(np.quantile(r, _GUARD_Q)) / _GUARD_X, _SE_FACTOR / math.sqrt(r.size)
 
 
 def normalized_ses(S, F, k_lo, k_hi, local_block=128, n_sigma=4.0):
@@ -90,7 +94,7 @@ def normalized_ses(S, F, k_lo, k_hi, local_block=128, n_sigma=4.0):
     n_loc = int(np.sum(ks <= M // 2))
     if n_loc >= 2 * local_block:
         nb = n_loc // local_block
-        lm = np.median(r[:nb * local_block].reshape(nb, local_block), axis=1) / LN2
+        lm = np.quantile(r[:nb * local_block].reshape(nb, local_block), _GUARD_Q, axis=1) / _GUARD_X
         se_l = _SE_FACTOR / math.sqrt(local_block)
         centres = (np.arange(nb) + 0.5) * local_block
         lv = np.interp(np.arange(r.size), centres, lm)

@@ -93,14 +93,15 @@ def _is_smooth(n):
 
 def choose_samples_per_rev(sample_rate_hz, axle_hz_max, n_revs, multiple=1):
     """Samples per revolution so the resampled rate is >= the sample rate at the fastest speed in the
-    window (no aliasing), a multiple of ``multiple`` and with n_revs·S a fast FFT length (5-smooth)."""
+    window (no aliasing), a multiple of ``multiple`` and 5-smooth, so the FFT length n_revs·S has no
+    prime factors beyond those of n_revs."""
     s_min = int(math.ceil(sample_rate_hz / axle_hz_max))
     s_min += (-s_min) % multiple
-    key = (s_min, n_revs, multiple)
+    key = (s_min, multiple)
     s = _SMOOTH_CACHE.get(key)
     if s is None:
         s = s_min
-        while not _is_smooth(s * n_revs):
+        while not _is_smooth(s):        # 5-smooth numbers are dense: a few % above s_min at most
             s += multiple
         _SMOOTH_CACHE[key] = s
     return s

@@ -14,10 +14,16 @@ Per window (Randall & Antoni 2011, with calibrated decisions):
    DFT form of subtracting the time-synchronous average of both shafts), plus their neighbours
    where significantly above the floor (leakage of imperfectly tracked lines);
 6. bearing resonance band: impulsiveness (spectral kurtosis) test of the residual there;
-7. demodulation band: constrained kurtogram on the residual (or the configured band);
+7. demodulation band: the best band of the spectral-kurtosis map averaged over earlier,
+   non-overlapping windows (constrained search range and minimum bandwidth), or the configured
+   band / the resonance band;
 8. squared-envelope spectrum of that band, random-phase noise floor, and for every bearing band
    the sum over its lines (harmonics, sidebands) of the maximum normalised power within the slip
-   tolerance, with the threshold giving the set false-alarm probability.
+   tolerance, with the threshold giving the set false-alarm probability; detections whose lines
+   all belong to the signal model of a more strongly detected band are "explained away"
+   (cage comb, roller FTF modulation);
+9. slip-free impact combs (deterministic simulations): the lines h × fault order across the
+   demodulation band in the order spectrum, at 1/4 of the band's P_fa (3/4 for the SES test).
 
 Streaming: ``PointMonitor`` buffers blocks and speed samples and turns window results into states
 with k-of-n persistence, thresholds or a learned healthy baseline.
@@ -34,6 +40,8 @@ from loco_vib.monitor.bands import (BAND_NAMES, DETERMINISTIC_BANDS, ENVELOPE_BA
                                     sideband_families, sideband_terms)
 
 STATE_LEVEL = {'ok': 0, 'warn': 1, 'alarm': 2}
+COMB_BANDS = ('bearing_outer_race', 'bearing_inner_race', 'bearing_roller')
+COMB_SHARE = 0.25
 
 
 @dataclass
@@ -468,7 +476,7 @@ class WindowAnalyzer:
             br = bands[name]
             if not wins:
                 continue
-            r = _sum_of_maxima(zs, wins, pfa)
+            r = _sum_of_maxima(zs, wins, pfa * (1 - COMB_SHARE) if name in COMB_BANDS else pfa)
             if r is None:
                 continue
             stat, thr, null_mean, arg = r
@@ -491,6 +499,76 @@ class WindowAnalyzer:
                     o = (best_k / n_ses - best_t.shift) / best_t.h
                     br.freq_hz = float(o * axle_hz)
         self._explain_away(bands, env_lines, zs, n_ses, k_max, pfa)
+        # 8b. slip-free impact combs. Impacts at a strictly periodic angle (no slip, as in a
+        # deterministic simulation) make a handful of sharp lines at h × (fault order) across the
+        # demodulation band; the random-phase SES floor is built from those same lines and cannot
+        # see them. Test the lines themselves in the order spectrum (before the removal of the
+        # synchronous content, synchronous bins excluded). The band's P_fa is split: 3/4 for the
+        # SES test, 1/4 for the comb test (Bonferroni).
+        zc = np.where(sync_dil, 0.0, z)
+        comb_hits = {}
+        for name in COMB_BANDS:
+            br = bands[name]
+            o = self.specs[name].order
+            h0 = int(math.ceil(d0 / (o * n_rev)))
+            h1 = int(math.floor((d0 + dw) / (o * n_rev)))
+            wins = []
+            for h in range(max(h0, 1), h1 + 1):
+                a_ = int(math.floor(h * o * n_rev * (1 - st.slip_tolerance)))
+                b_ = int(math.ceil(h * o * n_rev * (1 + st.slip_tolerance)))
+                if a_ >= d0 and b_ < d0 + dw:
+                    wins.append((a_, b_, None))
+            if len(wins) < 2:
+                continue
+            merged = detection.merge_windows([(a_, b_) for a_, b_, _t in wins])
+            stat_c, ns, arg_c, null_c = 0.0, [], [], 0.0
+            for a_, b_ in merged:
+                seg = zc[a_:b_ + 1]
+                nv = int(np.count_nonzero(~sync_dil[a_:b_ + 1]))   # only the bins actually searched
+                if nv == 0:
+                    continue
+                i = int(np.argmax(seg))
+                stat_c += float(seg[i])
+                arg_c.append(a_ + i)
+                ns.append(nv)
+                null_c += sum(1.0 / j for j in range(1, nv + 1))
+            if len(ns) < 2:
+                continue
+            thr_c = detection.max_sum_threshold(ns, pfa * COMB_SHARE)
+            if stat_c > thr_c:
+                t1 = detection.max_sum_threshold([1], pfa)
+                comb_hits[name] = (stat_c / thr_c, [j for j in arg_c if zc[j] > t1] or
+                                   [arg_c[int(np.argmax(zc[arg_c]))]])
+            if stat_c > thr_c and not br.detected:
+                br.detected = True
+                br.evaluated = True
+                br.statistic, br.threshold = stat_c, thr_c
+                br.snr_db = _snr_db(stat_c, null_c)
+                excess = sum(max(P[j] - floor[j], 0.0) for j in arg_c)
+                br.level = float(math.sqrt(2.0 * excess) / L)
+                br.explained_by = ''
+                br.freq_hz = float(o * axle_hz)
+                br.severity = -1                 # marks a comb-only detection for the step below
+        # a comb-only detection whose significant lines all belong to the line family (harmonics and
+        # modulation sidebands) of a band detected by the envelope test, or of a stronger comb, is
+        # explained by that band
+        for nb_, (m_b, lines_b) in sorted(comb_hits.items(), key=lambda kv: kv[1][0]):
+            if bands[nb_].severity != -1:
+                continue
+            for na in ENVELOPE_BANDS:
+                if na == nb_ or not bands[na].detected:
+                    continue
+                if bands[na].severity == -1 and comb_hits.get(na, (0,))[0] < m_b:
+                    continue
+                fam = self._line_family(na, 0, n_rev, o_max=(d0 + dw) / n_rev)
+                if fam.size and all(np.min(np.abs(fam - j / n_rev)) <= max(1.5 / n_rev, st.slip_tolerance * j / n_rev)
+                                    for j in lines_b):
+                    bands[nb_].detected = False
+                    bands[nb_].explained_by = na
+                    break
+        for name in COMB_BANDS:
+            if bands[name].severity == -1:
+                bands[name].severity = 0
         res['evaluated'] = True
         if want_spectra:
             kk = np.arange(1, k_max + 1)
@@ -501,10 +579,11 @@ class WindowAnalyzer:
             res['order_spectrum'] = {'order': oo, 'amplitude': aa}
         return res
 
-    def _line_family(self, name, k_max, n_rev):
-        """Orders of all SES lines the signal model of bearing band ``name`` predicts up to k_max."""
+    def _line_family(self, name, k_max, n_rev, o_max=None):
+        """Orders of all lines the signal model of bearing band ``name`` predicts up to k_max bins
+        (or up to the order o_max): carrier harmonics and their modulation sidebands."""
         b = self.inputs.bearing
-        o_max = k_max / n_rev
+        o_max = k_max / n_rev if o_max is None else o_max
         if name == 'bearing_outer_race':
             carrier, mod = b.bpfo_order, None
         elif name == 'bearing_inner_race':

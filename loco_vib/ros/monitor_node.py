@@ -75,6 +75,7 @@ class MonitorNode(Node):
         baseline_windows = int(d('baseline_windows', 0).value)
         self.stale_timeout_s = float(d('stale_timeout_s', 2.0).value)
         self.publish_spectra = bool(d('publish_spectra', True).value)
+        baseline_file = str(d('baseline_file', '').value)
         res_hz = float(d('bearing_resonance_hz', 7717.0 / (2 * math.pi)).value)
         res_bw = float(d('resonance_bandwidth_hz', 800.0).value)
         geo = {k: d(f'bearing.{k}', 0.0 if k != 'rollers' else 0).value
@@ -107,8 +108,17 @@ class MonitorNode(Node):
             raise StartupError(str(exc)) from exc
         if self.speed_rpm < 0:
             raise StartupError(f'speed_rpm must be >= 0, got {self.speed_rpm}')
+        self.baselines = {}
+        if baseline_file:
+            import json
+            try:
+                with open(baseline_file) as f:
+                    self.baselines = json.load(f)['points']
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                raise StartupError(f'baseline_file {baseline_file}: {exc}') from exc
         self.monitors = {}
         self.malformed = {p: 0 for p in self.points}
+        self.errors = {p: 0 for p in self.points}
         self.malformed_reported = {p: 0 for p in self.points}
         self.last_rx_wall = {p: None for p in self.points}
         self.last_status = {}
@@ -197,10 +207,14 @@ class MonitorNode(Node):
             mon.push(self._t(stamp_ns) + float(t_rel[0]), accel)
         except ValueError as exc:
             self._bad_block(point, exc)
+        except Exception as exc:  # noqa: BLE001 - a bad block must never stop the node
+            self._bad_block(point, f'{type(exc).__name__}: {exc}')
 
     def _make_monitor(self, point, fs):
         mon = PointMonitor(self.inputs[point], fs, point=point, settings=self.settings,
                            fixed_speed_rpm=self.speed_rpm if self.speed_rpm > 0 else None)
+        if point in self.baselines:
+            mon.set_baseline(self.baselines[point])
         for t, m, a, ang in self._speed_hist:
             mon.push_speed([t], None if m is None else [m], None if a is None else [a],
                            None if ang is None else [ang])
@@ -254,8 +268,10 @@ class MonitorNode(Node):
             if mon is not None and mon.ready:
                 try:
                     report = mon.update(want_spectra=self.publish_spectra)
-                except ValueError as exc:
-                    self._bad_block(p, exc)
+                except Exception as exc:  # noqa: BLE001 - report it, keep monitoring the other points
+                    self.errors[p] += 1
+                    self.get_logger().error(f'{p}: analysis failed ({type(exc).__name__}: {exc}); window skipped',
+                                            throttle_duration_sec=5.0)
                     continue
                 if report is None:
                     continue
@@ -291,6 +307,8 @@ class MonitorNode(Node):
         mon = self.monitors[point]
         values['malformed_blocks'] = n_bad
         values['gaps'] = mon.counters['gaps']
+        if self.errors[point]:
+            values['analysis_errors'] = self.errors[point]
         values['window_end_s'] = report.t_s + (self.t_ref_ns or 0) * 1e-9
         if report.demod_band_hz:
             values['demod_band_hz'] = f'{report.demod_band_hz[0]:.0f}-{report.demod_band_hz[1]:.0f}'
