@@ -150,15 +150,21 @@ def test_speed_from_setting_and_without_speed():
     mon = PointMonitor(CatalogueInputs(), FS, fixed_speed_rpm=3200.0)
     for t0, blk, _sp in sig.blocks(1000):
         mon.push(t0, blk)                     # no speed samples: the speed_rpm setting is used
-    r = mon.update()
+    while mon.ready:                           # windows end on the 0.5 s data-time grid, oldest first
+        r = mon.update()
     assert r.evaluated and r.speed_rpm == pytest.approx(3200.0, rel=1e-3)
     assert r.bands['bearing_outer_race'].detected
     mon2 = PointMonitor(CatalogueInputs(), FS)
+    ends = []
     for t0, blk, _sp in sig.blocks(1000):
         mon2.push(t0, blk)
-    r2 = mon2.update()
+        while mon2.ready:
+            r2 = mon2.update()
+            ends.append(r2.t_s)
+    assert ends == pytest.approx([1.0, 1.5, 2.0])    # every grid point with a full window, in order
     assert not r2.evaluated and 'speed' in r2.message and r2.level == 'ok'
-    assert r2.rms == pytest.approx(float(np.std(sig.accel[-20000:, 2])), rel=1e-9)
+    end = int(2.0 * FS)                              # the last window holds samples (1.0 s, 2.0 s]
+    assert r2.rms == pytest.approx(float(np.std(sig.accel[end - 19999:end + 1, 2])), rel=1e-9)
 
 
 def test_report_contents():
@@ -169,9 +175,9 @@ def test_report_contents():
     assert r.spectrum_hz.size == r.spectrum.size <= 2048
     assert r.envelope_hz.size == r.envelope.size > 10
     assert r.speed_rpm == pytest.approx(3200, rel=1e-3)
-    assert r.kurtosis == pytest.approx(
-        float(np.mean((sig.accel[-20000:, 2] - sig.accel[-20000:, 2].mean()) ** 4) / np.var(sig.accel[-20000:, 2]) ** 2),
-        rel=1e-9)
+    end = int(round(r.t_s * FS))                     # the window ends on the data-time grid
+    x = sig.accel[end - 19999:end + 1, 2]
+    assert r.kurtosis == pytest.approx(float(np.mean((x - x.mean()) ** 4) / np.var(x) ** 2), rel=1e-9)
     d = r.summary()
     assert set(d['bands']['gear_mesh']) >= {'freq_hz', 'level', 'snr_db', 'detected', 'state'}
 

@@ -737,6 +737,9 @@ def _level_severity(value, warn, alarm):
     return 0
 
 
+SPEED_STALL_S = 0.25     # s: accelerations this far ahead of the newest speed sample → go on without it
+
+
 class PointMonitor:
     """Streaming monitor of one measurement point.
 
@@ -745,7 +748,10 @@ class PointMonitor:
     {'t': times s, 'motor_shaft': rad/s, 'axle': rad/s, 'axle_angle': rad} (any subset of the speed
     keys), or a (motor_rad_s, axle_rad_s) tuple valid over the block (either may be None).
     push_speed(...) adds speed samples on their own (e.g. from a separate topic).
-    update() → PointReport for the window ending at the newest sample, or None if not enough data.
+    update() → PointReport for the next window, or None if not enough data. Windows end on a fixed
+    grid of data time (multiples of update_period_s), and every grid point with a buffered window is
+    analysed in turn, so the sequence of windows depends only on the samples and their stamps: a live
+    stream, its replay at any rate and an offline run over the bag give the same decisions.
     Malformed input raises ValueError.
     """
 
@@ -772,6 +778,8 @@ class PointMonitor:
         self._next_t = None
         self._t_newest = None
         self._last_update_t = None
+        self._last_k = None                    # grid index of the last analysed window end
+        self.n_period = int(round(settings.update_period_s * self.fs))
         self._sp_t = deque()
         self._sp_motor = deque()
         self._sp_axle = deque()
@@ -825,12 +833,15 @@ class PointMonitor:
         self._t_newest = self._next_t - dt
         self.counters['blocks'] += 1
         self.counters['samples'] += a.shape[0]
-        while self._blocks and self._buffered - self._blocks[0][1].shape[1] >= self.n_window:
+        # keep a window plus one update period, so each grid point's window is still buffered
+        keep = self.n_window + self.n_period
+        while self._blocks and self._buffered - self._blocks[0][1].shape[1] >= keep:
             self._buffered -= self._blocks.popleft()[1].shape[1]
 
     def _clear_samples(self):
         self._blocks.clear()
         self._buffered = 0
+        self._last_k = None
 
     def _push_speeds(self, speeds, t0, t1):
         if isinstance(speeds, dict):
@@ -895,22 +906,43 @@ class PointMonitor:
     def window_full(self):
         return self._buffered >= self.n_window
 
+    def _next_grid_index(self):
+        """Grid index k of the next window end T = k·update_period (s), or None if none is buffered."""
+        if not self.window_full:
+            return None
+        P, dt = self.settings.update_period_s, 1.0 / self.fs
+        t_oldest = self._blocks[0][0]
+        k_first = math.ceil((t_oldest + (self.n_window - 1) * dt) / P - 1e-6)   # first window inside the buffer
+        k_last = math.floor((self._t_newest + 0.5 * dt) / P)
+        k = k_first if self._last_k is None else max(self._last_k + 1, k_first)
+        if k > k_last:
+            return None
+        # speeds arrive on their own topic: wait until they cover the window end (the order tracking
+        # must not depend on which message came first), unless the speed stream has stalled
+        if self._sp_t and self._sp_t[-1] < k * P - 0.5 * dt and self._t_newest - self._sp_t[-1] < SPEED_STALL_S:
+            return None
+        return k
+
     @property
     def ready(self):
-        """A full window is buffered and at least one update period of new data since the last update."""
-        if not self.window_full:
-            return False
-        if self._last_update_t is None:
-            return True
-        return self._t_newest - self._last_update_t >= self.settings.update_period_s - 0.5 / self.fs
+        """A full window ending on a not yet analysed grid point is buffered."""
+        return self._next_grid_index() is not None
 
     @property
     def newest_t(self):
         return self._t_newest
 
-    def _window(self):
-        a = np.concatenate([b for _, b in self._blocks], axis=1)[:, -self.n_window:]
-        t_end = self._t_newest
+    def _window(self, k=None):
+        """Samples (3, n_window) and their times for the window ending at grid point k (newest if None)."""
+        allv = np.concatenate([b for _, b in self._blocks], axis=1)
+        if k is None:
+            t_end = self._t_newest
+            end = allv.shape[1] - 1
+        else:
+            t_end = k * self.settings.update_period_s
+            end = int(round((t_end - self._blocks[0][0]) * self.fs))
+            t_end = self._blocks[0][0] + end / self.fs
+        a = allv[:, end - self.n_window + 1:end + 1]
         t = t_end - (self.n_window - 1 - np.arange(self.n_window)) / self.fs
         return t, a
 
@@ -931,11 +963,13 @@ class PointMonitor:
 
     def update(self, want_spectra=True):
         """Analyse the newest window; None if the window is not full yet."""
-        if not self.window_full:
+        k = self._next_grid_index()
+        if k is None:
             return None
         st = self.settings
-        t, a = self._window()
-        self._last_update_t = self._t_newest
+        t, a = self._window(k)
+        self._last_k = k
+        self._last_update_t = t[-1]
         self.counters['updates'] += 1
         x = np.ascontiguousarray(a[st.axis])
         axes_rms = tuple(float(np.std(a[i])) for i in range(3))

@@ -266,8 +266,10 @@ class MonitorNode(Node):
                 self.last_status[p] = st
                 continue
             if mon is not None and mon.ready:
+                report = None
                 try:
-                    report = mon.update(want_spectra=self.publish_spectra)
+                    while mon.ready:         # every grid window, in order (a replay may deliver faster)
+                        report = mon.update(want_spectra=self.publish_spectra)
                 except Exception as exc:  # noqa: BLE001 - report it, keep monitoring the other points
                     self.errors[p] += 1
                     self.get_logger().error(f'{p}: analysis failed ({type(exc).__name__}: {exc}); window skipped',
@@ -309,7 +311,8 @@ class MonitorNode(Node):
         values['gaps'] = mon.counters['gaps']
         if self.errors[point]:
             values['analysis_errors'] = self.errors[point]
-        values['window_end_s'] = report.t_s + (self.t_ref_ns or 0) * 1e-9
+        # stamp time of the window's last sample, exact to the µs (a float would print with 6 digits)
+        values['window_end_s'] = f'{report.t_s + (self.t_ref_ns or 0) * 1e-9:.6f}'
         if report.demod_band_hz:
             values['demod_band_hz'] = f'{report.demod_band_hz[0]:.0f}-{report.demod_band_hz[1]:.0f}'
         if report.learning:
