@@ -77,7 +77,10 @@ def run(args):
     print('legend: per point  LEVEL  ' + ' '.join(SHORT.values()) + '   (. ok  w warn  A alarm)')
     commands = {
         'simulator': [_bin('simulator'), '--ros-args', '-p', 'publish_clock:=true'],
-        'monitor': [_bin('monitor')],
+        # simulator-facing monitor settings: the resonance band (the kurtogram locks on a healthy
+        # high-frequency band of the model) and a per-axle baseline learned over the healthy start
+        'monitor': [_bin('monitor'), '--ros-args', '-p', 'demod_band:=resonance', '-p',
+                    f'baseline_windows:={max(2, int(args.fault_at * 2) - 6)}'],
         'recorder': [_bin('recorder'), '--ros-args', '-p', f'output:={args.out}'],
     }
     rclpy.init()

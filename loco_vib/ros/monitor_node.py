@@ -38,14 +38,14 @@ from loco_vib.monitor import BAND_NAMES, CatalogueInputs, MonitorSettings, Point
 from loco_vib.monitor.bands import BearingGeometry, GearGeometry, catalogue_inputs_from_config
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
                                    pointcloud2_to_accel)
+from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.ros.params import declare_specs
+from loco_vib.sim.settings import SettingSpec
+from rcl_interfaces.msg import ParameterDescriptor
 
 NODE_NAME = 'loco_vib_monitor'
 DEFAULT_POINTS = ['bearing_left', 'bearing_right', 'wheel_left', 'wheel_right']
 LEVEL_OF_STATE = {'ok': OK, 'warn': WARN, 'alarm': ERROR}
-
-
-class StartupError(Exception):
-    pass
 
 
 def _float_array_msg(freq, values):
@@ -57,35 +57,57 @@ def _float_array_msg(freq, values):
     return msg
 
 
+def _spec(name, default, description, unit='', lo=None, hi=None, choices=None):
+    return SettingSpec(name, default, description + ' (start-up only)', unit, lo, hi, choices, read_only=True)
+
+
+MONITOR_SPECS = (
+    _spec('window_s', 1.0, 'analysis window length', 's', 0.1, 60.0),
+    _spec('update_period_s', 0.5, 'time between analyses (windows end on this data-time grid)', 's', 0.05, 60.0),
+    _spec('false_alarm_probability', 1e-3, 'false-alarm probability per band and window', '1', 1e-9, 0.5),
+    _spec('speed_rpm', 0.0, 'motor speed to assume when no shaft speeds arrive (0 = none)', 'rpm', 0.0, 10000.0),
+    _spec('axis', 2, 'analysed axis: 0 axial, 1 lateral, 2 vertical', '', 0, 2),
+    _spec('config', '', 'machine config YAML for the bearing/gear geometry (empty = the package default)'),
+    _spec('demod_band', 'kurtogram', "demodulation band: 'kurtogram', 'resonance' or 'lo_hz,hi_hz'"),
+    _spec('slip_tolerance', 0.02, 'search tolerance around each fault frequency (slip)', '1', 0.0, 0.1),
+    _spec('persistence_k', 3, 'detections needed among the last persistence_n windows', '', 1, 100),
+    _spec('persistence_n', 5, 'persistence window count', '', 1, 100),
+    _spec('baseline_windows', 0, 'learn a healthy baseline over the first N windows (0 = off)', '', 0, 100000),
+    _spec('stale_timeout_s', 2.0, 'a point without data for this long is reported STALE', 's', 0.1, 3600.0),
+    _spec('publish_spectra', True, 'publish spectrum and envelope spectrum per point'),
+    _spec('baseline_file', '', 'JSON baseline saved by `loco-vib analyze --save-baseline` (empty = none)'),
+    _spec('bearing_resonance_hz', 7717.0 / (2 * math.pi), 'axle-box resonance (paper: 7717 rad/s)', 'Hz', 10.0, 1e5),
+    _spec('resonance_bandwidth_hz', 800.0, 'demodulation bandwidth around the resonance', 'Hz', 10.0, 1e5),
+    _spec('bearing.rollers', 0, 'rollers per row (0 = from the config)', '', 0, 1000),
+    _spec('bearing.roller_diameter', 0.0, 'roller diameter (0 = from the config)', 'm', 0.0, 1.0),
+    _spec('bearing.pitch_diameter', 0.0, 'pitch diameter (0 = from the config)', 'm', 0.0, 5.0),
+    _spec('bearing.contact_angle_deg', 0.0, 'contact angle (0 = from the config)', 'deg', 0.0, 60.0),
+    _spec('gear.pinion_teeth', 0, 'pinion teeth (0 = from the config)', '', 0, 1000),
+    _spec('gear.gear_teeth', 0, 'gear teeth (0 = from the config)', '', 0, 1000),
+) + tuple(_spec(f'thresholds.{band}.{lvl}', 0.0, f'{lvl} threshold of {band} level (0 = statistical decision only)',
+                'm/s^2', 0.0, 1e6) for band in BAND_NAMES for lvl in ('warn', 'alarm'))
+
+
 class MonitorNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
-        d = self.declare_parameter
-        self.points = list(d('points', DEFAULT_POINTS).value)
-        window_s = float(d('window_s', 1.0).value)
-        update_period_s = float(d('update_period_s', 0.5).value)
-        pfa = float(d('false_alarm_probability', 1e-3).value)
-        self.speed_rpm = float(d('speed_rpm', 0.0).value)
-        axis = int(d('axis', 2).value)
-        config = str(d('config', '').value)
-        demod = str(d('demod_band', 'kurtogram').value)
-        slip = float(d('slip_tolerance', 0.02).value)
-        pk = int(d('persistence_k', 3).value)
-        pn = int(d('persistence_n', 5).value)
-        baseline_windows = int(d('baseline_windows', 0).value)
-        self.stale_timeout_s = float(d('stale_timeout_s', 2.0).value)
-        self.publish_spectra = bool(d('publish_spectra', True).value)
-        baseline_file = str(d('baseline_file', '').value)
-        res_hz = float(d('bearing_resonance_hz', 7717.0 / (2 * math.pi)).value)
-        res_bw = float(d('resonance_bandwidth_hz', 800.0).value)
-        geo = {k: d(f'bearing.{k}', 0.0 if k != 'rollers' else 0).value
-               for k in ('rollers', 'roller_diameter', 'pitch_diameter', 'contact_angle_deg')}
-        z1 = int(d('gear.pinion_teeth', 0).value)
-        z2 = int(d('gear.gear_teeth', 0).value)
+        points_desc = ParameterDescriptor(description='measurement points to monitor (topic loco_vib/accel/<point>), '
+                                          'start-up only', read_only=True)
+        self.points = list(self.declare_parameter('points', DEFAULT_POINTS, points_desc).value)
+        v = declare_specs(self, MONITOR_SPECS)
+        window_s, update_period_s = v['window_s'], v['update_period_s']
+        pfa, self.speed_rpm, axis = v['false_alarm_probability'], v['speed_rpm'], v['axis']
+        config, demod, slip = v['config'], v['demod_band'], v['slip_tolerance']
+        pk, pn, baseline_windows = v['persistence_k'], v['persistence_n'], v['baseline_windows']
+        self.stale_timeout_s, self.publish_spectra = v['stale_timeout_s'], v['publish_spectra']
+        baseline_file, res_hz, res_bw = v['baseline_file'], v['bearing_resonance_hz'], v['resonance_bandwidth_hz']
+        geo = {k: v[f'bearing.{k}'] for k in ('rollers', 'roller_diameter', 'pitch_diameter', 'contact_angle_deg')}
+        z1, z2 = v['gear.pinion_teeth'], v['gear.gear_teeth']
+        d = v.__getitem__
         thresholds = {}
         for band in BAND_NAMES:
-            w = float(d(f'thresholds.{band}.warn', 0.0).value)
-            a = float(d(f'thresholds.{band}.alarm', 0.0).value)
+            w = d(f'thresholds.{band}.warn')
+            a = d(f'thresholds.{band}.alarm')
             if w > 0 or a > 0:
                 thresholds[band] = (w if w > 0 else a, a if a > 0 else float('inf'))
         if not self.points or any(not p or '/' in p for p in self.points):
@@ -332,14 +354,8 @@ def main(argv=None):
     rclpy.init(args=argv)
     node = None
     try:
-        try:
-            node = MonitorNode()
-        except StartupError as exc:
-            print(f'{prog}: {exc}', file=sys.stderr)
-            return 2
-        except (rclpy.exceptions.InvalidParameterValueException, rclpy.exceptions.InvalidParameterTypeException,
-                rclpy.exceptions.ParameterException) as exc:
-            print(f'{prog}: refused parameter: {exc}', file=sys.stderr)
+        node = construct_node(prog, MonitorNode)
+        if node is None:
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)

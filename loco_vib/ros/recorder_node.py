@@ -33,6 +33,9 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProf
 from rclpy.signals import SignalHandlerOptions
 
 from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.ros.params import declare_specs
+from loco_vib.sim.settings import SettingSpec
+from rcl_interfaces.msg import ParameterDescriptor
 from loco_vib.bag import BagError, BagWriter
 from loco_vib.bag.qos import qos_profile
 
@@ -103,37 +106,39 @@ def adapted_subscription_qos(offers, depth):
     return qos, warning
 
 
+RECORDER_SPECS = (
+    SettingSpec('output', '', 'bag directory to create (must not exist or be empty), start-up only', read_only=True),
+    SettingSpec('duration_s', 0.0, 'stop after this wall time (0 = until stopped), start-up only', 's', 0.0, 1e7,
+                read_only=True),
+    SettingSpec('split_max_bytes', 0, 'start a new file beyond this size (0 = off), start-up only', 'bytes', 0,
+                2 ** 62, read_only=True),
+    SettingSpec('split_max_duration_s', 0.0, 'start a new file after this duration (0 = off), start-up only', 's',
+                0.0, 1e7, read_only=True),
+    SettingSpec('discovery_period_s', 0.5, 'how often the graph is polled for new topics, start-up only', 's',
+                0.01, 60.0, read_only=True),
+    SettingSpec('queue_depth', 2000, 'subscription depth and writer queue length, start-up only', 'messages', 1,
+                1_000_000, read_only=True),
+)
+
+
 class RecorderNode(Node):
     """See the module docstring. Call ``stop()`` (idempotent) to finish the bag."""
 
     def __init__(self, parameter_overrides=None, **kwargs):
         super().__init__(NODE_NAME, parameter_overrides=parameter_overrides, **kwargs)
-        self.declare_parameter('output', '')
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
-        self.declare_parameter('duration_s', 0.0)
-        self.declare_parameter('split_max_bytes', 0)
-        self.declare_parameter('split_max_duration_s', 0.0)
-        self.declare_parameter('discovery_period_s', 0.5)
-        self.declare_parameter('queue_depth', 2000)
-        p = self.get_parameter
-        output = p('output').value
+        v = declare_specs(self, RECORDER_SPECS)
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='topics to record (empty = every loco_vib topic plus /diagnostics, /clock, '
+                        '/parameter_events), start-up only', read_only=True))
+        output = v['output']
         topics = _string_array(self, 'topics')
         self.topics_wanted = [t if t.startswith('/') else '/' + t for t in (topics or []) if t]
-        self.duration_s = float(p('duration_s').value)
-        split_bytes = int(p('split_max_bytes').value)
-        split_s = float(p('split_max_duration_s').value)
-        period = float(p('discovery_period_s').value)
-        self.queue_depth = int(p('queue_depth').value)
+        self.duration_s = v['duration_s']
+        split_bytes, split_s = v['split_max_bytes'], v['split_max_duration_s']
+        period = v['discovery_period_s']
+        self.queue_depth = v['queue_depth']
         if not output:
             raise StartupError('output: the bag directory is required (-p output:=DIR)')
-        for name, value, unit in (('duration_s', self.duration_s, 's'), ('split_max_bytes', split_bytes, 'bytes'),
-                                  ('split_max_duration_s', split_s, 's')):
-            if value < 0:
-                raise StartupError(f'{name}: must be >= 0 {unit} (0 = off), got {value}')
-        if not 0.01 <= period <= 60.0:
-            raise StartupError(f'discovery_period_s: must be in [0.01, 60] s, got {period}')
-        if not 1 <= self.queue_depth <= 1_000_000:
-            raise StartupError(f'queue_depth: must be in [1, 1000000] messages, got {self.queue_depth}')
         try:
             self.writer = BagWriter(output, split_max_bytes=split_bytes or None,
                                     split_max_duration_s=split_s or None)

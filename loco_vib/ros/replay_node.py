@@ -40,6 +40,9 @@ from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.ros.params import declare_specs
+from loco_vib.sim.settings import SettingSpec
+from rcl_interfaces.msg import ParameterDescriptor
 from loco_vib.bag import BagError, open_bag
 from loco_vib.bag.cdr import encode_clock
 from loco_vib.ros.recorder_node import import_message_type
@@ -89,42 +92,41 @@ class TimingStats:
                 'p99_s': float(np.percentile(e, 99)), 'max_s': float(e.max()), 'min_s': float(e.min())}
 
 
+REPLAY_SPECS = (
+    SettingSpec('bag', '', 'bag directory or .mcap file to play, start-up only', read_only=True),
+    SettingSpec('rate', 1.0, 'playback rate (1 = original timing), start-up only', '1', 0.001, 1000.0, read_only=True),
+    SettingSpec('loop', False, 'play the bag again and again, start-up only', read_only=True),
+    SettingSpec('start_offset_s', 0.0, 'skip this much of the bag, start-up only', 's', 0.0, 1e9, read_only=True),
+    SettingSpec('publish_clock', False, 'publish /clock from the bag time, start-up only', read_only=True),
+    SettingSpec('clock_rate_hz', 100.0, '/clock publishing rate, start-up only', 'Hz', 0.1, 10000.0, read_only=True),
+    SettingSpec('wait_for_subscribers_s', 0.0, 'wait this long for subscribers before playing, start-up only', 's',
+                0.0, 3600.0, read_only=True),
+    SettingSpec('queue_depth', 100, 'publisher history depth, start-up only', 'messages', 1, 100000, read_only=True),
+    SettingSpec('report_file', '', 'write a JSON timing report here at the end (empty = none), start-up only',
+                read_only=True),
+)
+
+
 class ReplayNode(Node):
     """See the module docstring. ``start()`` launches the player thread; ``finished`` is set at the end."""
 
     def __init__(self, parameter_overrides=None, **kwargs):
         super().__init__(NODE_NAME, parameter_overrides=parameter_overrides, **kwargs)
-        self.declare_parameter('bag', '')
-        self.declare_parameter('rate', 1.0)
-        self.declare_parameter('loop', False)
-        self.declare_parameter('start_offset_s', 0.0)
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
-        self.declare_parameter('publish_clock', False)
-        self.declare_parameter('clock_rate_hz', 100.0)
-        self.declare_parameter('wait_for_subscribers_s', 0.0)
-        self.declare_parameter('queue_depth', 100)
-        self.declare_parameter('report_file', '')
-        p = self.get_parameter
-        path = p('bag').value
-        self.rate = float(p('rate').value)
-        self.loop = bool(p('loop').value)
-        self.start_offset_ns = int(float(p('start_offset_s').value) * NS_PER_S)
+        v = declare_specs(self, REPLAY_SPECS)
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description='topics to play (empty = all), start-up only', read_only=True))
+        path = v['bag']
+        self.rate = v['rate']
+        self.loop = v['loop']
+        self.start_offset_ns = int(v['start_offset_s'] * NS_PER_S)
         topics = [t if t.startswith('/') else '/' + t for t in _string_array(self, 'topics') if t]
-        self.publish_clock = bool(p('publish_clock').value)
-        clock_rate = float(p('clock_rate_hz').value)
-        self.wait_for_subscribers_s = float(p('wait_for_subscribers_s').value)
-        depth = int(p('queue_depth').value)
-        self.report_file = p('report_file').value
+        self.publish_clock = v['publish_clock']
+        clock_rate = v['clock_rate_hz']
+        self.wait_for_subscribers_s = v['wait_for_subscribers_s']
+        depth = v['queue_depth']
+        self.report_file = v['report_file']
         if not path:
             raise StartupError('bag: the bag to play is required (-p bag:=PATH)')
-        if not 0.001 <= self.rate <= 1000.0:
-            raise StartupError(f'rate: must be in [0.001, 1000], got {self.rate}')
-        if self.start_offset_ns < 0:
-            raise StartupError(f'start_offset_s: must be >= 0 s, got {self.start_offset_ns / NS_PER_S}')
-        if self.publish_clock and not 0.1 <= clock_rate <= 10000.0:
-            raise StartupError(f'clock_rate_hz: must be in [0.1, 10000] Hz, got {clock_rate}')
-        if not 1 <= depth <= 100000:
-            raise StartupError(f'queue_depth: must be in [1, 100000], got {depth}')
         self.bag_warnings = []
         try:
             self.bag = open_bag(path, warn=self._bag_warning)
