@@ -1,0 +1,64 @@
+"""Bags written by `loco-vib simulate` are rosbag2 bags an independent reader (rosbags) decodes fully."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+ROOT = Path(__file__).resolve().parents[1]
+TOPICS = {'/loco_vib/accel/bearing_left', '/loco_vib/accel/bearing_right', '/loco_vib/accel/wheel_left',
+          '/loco_vib/accel/wheel_right', '/loco_vib/shaft_speeds', '/clock', '/diagnostics'}
+
+
+def _decode_all(path):
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    out = {}
+    with Reader(path) as reader:
+        for conn, t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t, ts.deserialize_cdr(raw, conn.msgtype), conn))
+    return out
+
+
+@pytest.fixture(scope='module')
+def simulated(tmp_path_factory):
+    out = tmp_path_factory.mktemp('sim') / 'run'
+    cmd = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))',
+           'simulate', '--duration', '1.5', '--seed', '1', '--fault', 'inner_race@bearing_right:0.05@0.25',
+           '--start-time-ns', '1700000000000000000', '--quiet', '--out', str(out)]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+def test_simulated_bag_decodes_with_rosbags(simulated):
+    msgs = _decode_all(simulated)
+    assert set(msgs) == TOPICS
+    accel = msgs['/loco_vib/accel/bearing_left']
+    assert len(accel) == 30                                    # 1.5 s of 50 ms blocks
+    stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for _, m, _ in accel]
+    assert np.all(np.diff(stamps) == 50_000_000) and stamps[0] == 1700000000000000000
+    m = accel[0][1]
+    assert (m.height, m.width, m.point_step, m.is_bigendian) == (1, 1000, 16, False)
+    assert [f.name for f in m.fields] == ['t', 'ax', 'ay', 'az']
+    data = np.frombuffer(m.data.tobytes(), dtype='<f4').reshape(1000, 4)
+    assert np.allclose(data[:, 0], np.arange(1000) / 20000.0)
+    assert np.all(np.isfinite(data)) and np.abs(data[:, 1:]).max() > 0
+    js = msgs['/loco_vib/shaft_speeds'][0][1]
+    assert list(js.name) == ['motor_shaft', 'axle']
+    assert js.velocity[0] == pytest.approx(3200 * np.pi / 30) and js.velocity[1] == pytest.approx(-3200 * np.pi / 30 * 14 / 63)
+    faults = [s for _, d, _ in msgs['/diagnostics'] for s in d.status if s.name.endswith(': faults')]
+    assert 'no faults' in faults[0].message
+    assert 'bearing_right.inner_race_depth_mm=0.05' in faults[-1].message
+    conn = accel[0][2]
+    assert 'best_effort' in str(conn.ext.offered_qos_profiles) or conn.ext.offered_qos_profiles
+
+
+def test_committed_sample_bag_decodes_with_rosbags():
+    msgs = _decode_all(ROOT / 'bags' / 'sample')
+    assert set(msgs) == TOPICS
+    assert len(msgs['/loco_vib/accel/bearing_left']) == 80    # 4 s
+    truth = [s.message for _, d, _ in msgs['/diagnostics'] for s in d.status if s.name.endswith(': faults')]
+    assert truth[0] == 'no faults' and 'bearing_left.outer_race_depth_mm=0.1' in truth[-1]
