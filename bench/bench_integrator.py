@@ -47,7 +47,8 @@ def run():
     results = []
     variants = [('exp-Adams order 4, 2 substeps (default)', {}),
                 ('exp-Adams order 2 (first-order hold), 2 substeps', {'order': 2}),
-                ('exp-Adams order 4, 1 substep', {'substeps': 1})]
+                ('exp-Adams order 4, 1 substep', {'substeps': 1}),
+                ('exp-Adams order 4, 2 substeps, modes <= 8 kHz', {'cutoff_hz': 8000.0})]
     for label, kw in variants:
         err, points = _accuracy(cfg, ref, **kw)
         rtf_wall, rtf_cpu, modes = _speed(cfg, **kw)

@@ -8,16 +8,7 @@ from loco_vib.monitor.bands import band_specs
 _STATE_COLOUR = {'ok': '0.55', 'warn': 'tab:orange', 'alarm': 'tab:red'}
 
 
-def _figure(**kw):
-    from matplotlib.figure import Figure
-    return Figure(**kw)
-
-
-def save_figure(fig, path, dpi=110):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=dpi)
-    return path
+from loco_vib.plots import _figure, save_figure  # noqa: F401 - one figure/PNG path for every plot
 
 
 def _common_grid(reports, fkey, vkey, fmax=None):

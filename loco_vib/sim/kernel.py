@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 TWO_PI = 2.0 * math.pi
+_APPROX = {'afn', 'contract'}     # faster log/exp/trig in the contact laws (~1 ulp); keeps NaN/inf semantics
 
 
 @numba.njit(cache=True, nogil=True)
@@ -23,7 +24,7 @@ def _wrap(a):
     return (a + math.pi) % TWO_PI - math.pi
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
 def bearing_residual(b, y, cage, theta_inner, bp, bdef, r, forces_out):
     """Residual force (5 channels: u_x, u_y, u_z, θ_y, θ_z on the inner ring) of bearing b into r.
 
@@ -108,7 +109,7 @@ def bearing_residual(b, y, cage, theta_inner, bp, bdef, r, forces_out):
     return 1 if math.sqrt((fy - bp[b, 14]) ** 2 + (fz - bp[b, 15]) ** 2) > 0.3 * fs else 0
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
 def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, forces_out):
     """All residual channel forces r at internal grid index k, from channel displacements y.
 
