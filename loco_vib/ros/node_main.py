@@ -1,7 +1,12 @@
 """Start-up shared by the loco_vib nodes: one-line errors for bad start-up input, exit code 2."""
+import contextlib
+import signal
 import sys
+import threading
 
+import rclpy
 import rclpy.exceptions
+from rclpy.signals import SignalHandlerOptions
 
 PARAMETER_EXCEPTIONS = (rclpy.exceptions.InvalidParameterValueException,
                         rclpy.exceptions.InvalidParameterTypeException,
@@ -24,3 +29,23 @@ def construct_node(prog, factory):
     except PARAMETER_EXCEPTIONS as exc:
         print(f'{prog}: refused parameter: {" ".join(str(exc).split())}', file=sys.stderr)
     return None
+
+
+@contextlib.contextmanager
+def signal_stopped_context(argv):
+    """An rclpy Context initialised from ``argv`` whose SIGINT/SIGTERM only set an Event.
+
+    Yields (context, stop_event): the caller finishes its work first (e.g. closes its bag) when the
+    event is set. On exit the previous signal handlers come back and the context is shut down.
+    """
+    stop = threading.Event()
+    context = rclpy.Context()
+    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield context, stop
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        if context.ok():
+            rclpy.shutdown(context=context)

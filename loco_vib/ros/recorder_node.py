@@ -19,7 +19,6 @@ publisher's source timestamp (both ns, system clock).
 """
 import importlib
 import queue
-import signal
 import sys
 import threading
 import time
@@ -30,9 +29,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
-from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_context
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
@@ -284,43 +282,34 @@ class RecorderNode(Node):
 
 def run(argv, parameter_overrides=None, prog=NODE_NAME):
     """Run the recorder until SIGINT/SIGTERM or duration_s; returns the exit code (2 = bad input)."""
-    stop = threading.Event()
-    context = rclpy.Context()
-    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    try:
+    with signal_stopped_context(argv) as (context, stop):
         node = construct_node(prog, lambda: RecorderNode(parameter_overrides=parameter_overrides, context=context))
         if node is None:
             return 2
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        crash = None
         try:
-            while not stop.is_set() and not node.done.is_set() and context.ok():
-                executor.spin_once(timeout_sec=0.1)
-        except Exception as exc:  # noqa: BLE001 - whatever happens, finish the bag first
-            crash = f'{type(exc).__name__}: {exc}'
-        summary = node.stop()
-        if crash:
-            summary['error'] = summary['error'] or crash
-        total_dropped = sum(summary['dropped'].values())
-        print(f'{prog}: wrote {summary["written"]} messages to {summary["output"]} '
-              f'({len(summary["files"])} file(s)); dropped {total_dropped}', file=sys.stderr)
-        for name in sorted(summary['received']):
-            print(f'  {name}: received {summary["received"][name]}, dropped {summary["dropped"][name]}',
-                  file=sys.stderr)
-        if summary['error']:
-            print(f'{prog}: recording stopped by an error: {summary["error"]}', file=sys.stderr)
-            return 1
-        return 0
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
-        if node is not None:
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            crash = None
+            try:
+                while not stop.is_set() and not node.done.is_set() and context.ok():
+                    executor.spin_once(timeout_sec=0.1)
+            except Exception as exc:  # noqa: BLE001 - whatever happens, finish the bag first
+                crash = f'{type(exc).__name__}: {exc}'
+            summary = node.stop()
+            if crash:
+                summary['error'] = summary['error'] or crash
+            total_dropped = sum(summary['dropped'].values())
+            print(f'{prog}: wrote {summary["written"]} messages to {summary["output"]} '
+                  f'({len(summary["files"])} file(s)); dropped {total_dropped}', file=sys.stderr)
+            for name in sorted(summary['received']):
+                print(f'  {name}: received {summary["received"][name]}, dropped {summary["dropped"][name]}',
+                      file=sys.stderr)
+            if summary['error']:
+                print(f'{prog}: recording stopped by an error: {summary["error"]}', file=sys.stderr)
+                return 1
+            return 0
+        finally:
             node.destroy_node()
-        if context.ok():
-            rclpy.shutdown(context=context)
 
 
 def main(argv=None):

@@ -23,7 +23,6 @@ if every recorded offer was, TRANSIENT_LOCAL if every one was, else BEST_EFFORT/
 with no recorded QoS use RELIABLE/VOLATILE (rosbag2's default).
 """
 import json
-import signal
 import sys
 import threading
 import time
@@ -36,10 +35,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
-from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_context
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
@@ -346,44 +344,35 @@ class ReplayNode(Node):
 
 def run(argv, parameter_overrides=None, prog=NODE_NAME):
     """Run the player until the bag ends (unless loop), SIGINT or SIGTERM; returns the exit code."""
-    stop = threading.Event()
-    context = rclpy.Context()
-    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    try:
+    with signal_stopped_context(argv) as (context, stop):
         node = construct_node(prog, lambda: ReplayNode(parameter_overrides=parameter_overrides, context=context))
         if node is None:
             return 2
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        node.start()
-        while not stop.is_set() and not node.finished.is_set() and context.ok():
-            executor.spin_once(timeout_sec=0.05)
-        node.stop()
-        rep = node.report()
-        t = rep['timing_error']
-        n_pub = sum(rep['published'].values())
-        line = f'{prog}: published {n_pub} messages'
-        if t.get('messages'):
-            line += (f'; send time error vs schedule: mean {t["mean_s"] * 1e3:.3f} ms, p50 {t["p50_s"] * 1e3:.3f} ms, '
-                     f'p99 {t["p99_s"] * 1e3:.3f} ms, max {t["max_s"] * 1e3:.3f} ms')
-        print(line, file=sys.stderr)
-        if node.report_file:
-            with open(node.report_file, 'w', encoding='utf-8') as f:
-                json.dump(rep, f, indent=1)
-        if rep['error']:
-            print(f'{prog}: playback stopped by an error: {rep["error"]}', file=sys.stderr)
-            return 1
-        return 0
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
-        if node is not None:
+        try:
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            node.start()
+            while not stop.is_set() and not node.finished.is_set() and context.ok():
+                executor.spin_once(timeout_sec=0.05)
+            node.stop()
+            rep = node.report()
+            t = rep['timing_error']
+            n_pub = sum(rep['published'].values())
+            line = f'{prog}: published {n_pub} messages'
+            if t.get('messages'):
+                line += (f'; send time error vs schedule: mean {t["mean_s"] * 1e3:.3f} ms, '
+                         f'p50 {t["p50_s"] * 1e3:.3f} ms, p99 {t["p99_s"] * 1e3:.3f} ms, max {t["max_s"] * 1e3:.3f} ms')
+            print(line, file=sys.stderr)
+            if node.report_file:
+                with open(node.report_file, 'w', encoding='utf-8') as f:
+                    json.dump(rep, f, indent=1)
+            if rep['error']:
+                print(f'{prog}: playback stopped by an error: {rep["error"]}', file=sys.stderr)
+                return 1
+            return 0
+        finally:
             node.bag.close()
             node.destroy_node()
-        if context.ok():
-            rclpy.shutdown(context=context)
 
 
 def main(argv=None):
