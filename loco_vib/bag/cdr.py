@@ -261,13 +261,11 @@ def decode_point_cloud(raw):
     return out
 
 
-def encode_accel_block(point, stamp_ns, sample_rate_hz, accel_n3):
-    """One block of accelerations as sensor_msgs/msg/PointCloud2 (height 1, width n).
+def pack_accel_points(accel_n3, sample_rate_hz):
+    """The loco_vib accel point layout: (n, 4) little-endian float32 rows (t, ax, ay, az).
 
-    point: measurement point name (header.frame_id); stamp_ns: time of the first sample, integer ns;
-    sample_rate_hz: sampling rate, Hz; accel_n3: (n, 3) accelerations (axial, lateral, vertical), m/s².
-    Fields t, ax, ay, az are FLOAT32 at offsets 0/4/8/12; t = k / sample_rate_hz is the time of
-    sample k in seconds since header.stamp.
+    t = k / sample_rate_hz (s since the block stamp); accel_n3 (n, 3) in m/s². The one definition of
+    the layout, used by the bag encoder and by the ROS message conversion.
     """
     accel = np.asarray(accel_n3)
     if accel.ndim != 2 or accel.shape[1] != 3:
@@ -278,6 +276,43 @@ def encode_accel_block(point, stamp_ns, sample_rate_hz, accel_n3):
     block = np.empty((n, 4), dtype='<f4')
     block[:, 0] = np.arange(n) / float(sample_rate_hz)
     block[:, 1:] = accel
+    return block
+
+
+def unpack_accel_points(fields, height, is_bigendian, point_step, row_step, width, data):
+    """Validate a PointCloud2's layout against pack_accel_points and return (t (n,) s, accel (n, 3) m/s²).
+
+    fields: [(name, offset, datatype, count)]. Raises ValueError naming the offending field.
+    """
+    expected = [(name, 4 * i, POINTFIELD_FLOAT32, 1) for i, name in enumerate(ACCEL_FIELDS)]
+    if list(fields) != expected:
+        raise ValueError(f'PointCloud2.fields: expected {expected} (t, ax, ay, az FLOAT32), got {list(fields)}')
+    if height != 1:
+        raise ValueError(f'PointCloud2.height: expected 1, got {height}')
+    if is_bigendian:
+        raise ValueError('PointCloud2.is_bigendian: big-endian point data is not supported')
+    if point_step != ACCEL_POINT_STEP:
+        raise ValueError(f'PointCloud2.point_step: expected {ACCEL_POINT_STEP}, got {point_step}')
+    n = int(width)
+    if row_step != ACCEL_POINT_STEP * n:
+        raise ValueError(f'PointCloud2.row_step: expected {ACCEL_POINT_STEP * n} for width {n}, got {row_step}')
+    raw = np.frombuffer(data, dtype=np.uint8)
+    if raw.size != ACCEL_POINT_STEP * n:
+        raise ValueError(f'PointCloud2.data: expected {ACCEL_POINT_STEP * n} bytes for width {n}, got {raw.size}')
+    block = raw.view('<f4').reshape(n, 4).astype(np.float64)
+    return block[:, 0].copy(), block[:, 1:].copy()
+
+
+def encode_accel_block(point, stamp_ns, sample_rate_hz, accel_n3):
+    """One block of accelerations as sensor_msgs/msg/PointCloud2 (height 1, width n).
+
+    point: measurement point name (header.frame_id); stamp_ns: time of the first sample, integer ns;
+    sample_rate_hz: sampling rate, Hz; accel_n3: (n, 3) accelerations (axial, lateral, vertical), m/s².
+    Fields t, ax, ay, az are FLOAT32 at offsets 0/4/8/12; t = k / sample_rate_hz is the time of
+    sample k in seconds since header.stamp.
+    """
+    block = pack_accel_points(accel_n3, sample_rate_hz)
+    n = block.shape[0]
     fields = [(name, 4 * i, POINTFIELD_FLOAT32, 1) for i, name in enumerate(ACCEL_FIELDS)]
     return encode_point_cloud(stamp_ns, point, fields, block.tobytes(), width=n, point_step=ACCEL_POINT_STEP)
 
@@ -288,23 +323,9 @@ def decode_accel_block(raw):
     Raises ValueError naming the field when the layout is not the loco_vib accel layout.
     """
     pc = decode_point_cloud(raw)
-    expected = [(name, 4 * i, POINTFIELD_FLOAT32, 1) for i, name in enumerate(ACCEL_FIELDS)]
-    if pc['fields'] != expected:
-        raise ValueError(f'PointCloud2.fields: expected {expected} (t, ax, ay, az FLOAT32), got {pc["fields"]}')
-    if pc['height'] != 1:
-        raise ValueError(f'PointCloud2.height: expected 1, got {pc["height"]}')
-    if pc['is_bigendian']:
-        raise ValueError('PointCloud2.is_bigendian: big-endian point data is not supported')
-    if pc['point_step'] != ACCEL_POINT_STEP:
-        raise ValueError(f'PointCloud2.point_step: expected {ACCEL_POINT_STEP}, got {pc["point_step"]}')
-    n = pc['width']
-    if pc['row_step'] != ACCEL_POINT_STEP * n:
-        raise ValueError(f'PointCloud2.row_step: expected {ACCEL_POINT_STEP * n} for width {n}, got {pc["row_step"]}')
-    if len(pc['data']) != ACCEL_POINT_STEP * n:
-        raise ValueError(f'PointCloud2.data: expected {ACCEL_POINT_STEP * n} bytes for width {n}, '
-                         f'got {len(pc["data"])}')
-    block = np.frombuffer(pc['data'], dtype='<f4').reshape(n, 4).astype(np.float64)
-    return pc['stamp_ns'], pc['frame_id'], block[:, 0].copy(), block[:, 1:].copy()
+    t, accel = unpack_accel_points(pc['fields'], pc['height'], pc['is_bigendian'], pc['point_step'],
+                                   pc['row_step'], pc['width'], pc['data'])
+    return pc['stamp_ns'], pc['frame_id'], t, accel
 
 
 # --- sensor_msgs/JointState ---------------------------------------------------------------------

@@ -15,12 +15,12 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
+from loco_vib.bag.cdr import ACCEL_FIELDS, ACCEL_POINT_STEP, pack_accel_points, unpack_accel_points
+
 NS_PER_S = 1_000_000_000
 
-ACCEL_FIELD_NAMES = ('t', 'ax', 'ay', 'az')
-ACCEL_POINT_STEP = 16
+ACCEL_FIELD_NAMES = ACCEL_FIELDS        # the layout is defined once, in loco_vib.bag.cdr
 _FLOAT32 = PointField.FLOAT32
-_LE_F4 = np.dtype('<f4')
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
@@ -44,20 +44,6 @@ def _accel_fields():
             for i, name in enumerate(ACCEL_FIELD_NAMES)]
 
 
-_T_CACHE = {}
-
-
-def _relative_times(n, sample_rate_hz):
-    key = (n, float(sample_rate_hz))
-    t = _T_CACHE.get(key)
-    if t is None:
-        if len(_T_CACHE) > 16:
-            _T_CACHE.clear()
-        t = (np.arange(n, dtype=np.float64) / float(sample_rate_hz)).astype(_LE_F4)
-        _T_CACHE[key] = t
-    return t
-
-
 def accel_block_to_pointcloud2(point, stamp_ns, sample_rate_hz, accel_n3):
     """One block of accelerations at one point as a PointCloud2.
 
@@ -65,15 +51,8 @@ def accel_block_to_pointcloud2(point, stamp_ns, sample_rate_hz, accel_n3):
     sample_rate_hz: sample rate, Hz (t of sample k = k / sample_rate_hz, s). accel_n3: (n, 3) array of
     (axial, lateral, vertical) acceleration, m/s².
     """
-    accel = np.asarray(accel_n3)
-    if accel.ndim != 2 or accel.shape[1] != 3:
-        raise ValueError(f'accel for {point!r} must have shape (n, 3), got {accel.shape}')
-    if not sample_rate_hz > 0:
-        raise ValueError(f'sample_rate_hz must be > 0, got {sample_rate_hz!r}')
-    n = accel.shape[0]
-    buf = np.empty((n, 4), dtype=_LE_F4)
-    buf[:, 0] = _relative_times(n, sample_rate_hz)
-    buf[:, 1:] = accel
+    buf = pack_accel_points(accel_n3, sample_rate_hz)
+    n = buf.shape[0]
     data = array.array('B')
     data.frombytes(buf.tobytes())
     msg = PointCloud2()
@@ -95,26 +74,13 @@ def pointcloud2_to_accel(msg):
 
     Raises ValueError naming the offending field when the layout is not the loco_vib block layout.
     """
-    where = f'PointCloud2 (frame_id {msg.header.frame_id!r})'
     fields = [(f.name, f.offset, f.datatype, f.count) for f in msg.fields]
-    expected = [(name, 4 * i, _FLOAT32, 1) for i, name in enumerate(ACCEL_FIELD_NAMES)]
-    if fields != expected:
-        raise ValueError(f'{where}: fields must be {expected} (name, offset, FLOAT32={_FLOAT32}, count), '
-                         f'got {fields}')
-    if msg.is_bigendian:
-        raise ValueError(f'{where}: is_bigendian must be false')
-    if msg.point_step != ACCEL_POINT_STEP:
-        raise ValueError(f'{where}: point_step must be {ACCEL_POINT_STEP}, got {msg.point_step}')
-    if msg.height != 1:
-        raise ValueError(f'{where}: height must be 1, got {msg.height}')
-    n = int(msg.width)
-    if msg.row_step != ACCEL_POINT_STEP * n:
-        raise ValueError(f'{where}: row_step must be point_step*width = {ACCEL_POINT_STEP * n}, got {msg.row_step}')
-    raw = np.frombuffer(msg.data, dtype=np.uint8)
-    if raw.size != ACCEL_POINT_STEP * n:
-        raise ValueError(f'{where}: data has {raw.size} bytes, expected row_step*height = {ACCEL_POINT_STEP * n}')
-    values = raw.view(_LE_F4).reshape(n, 4).astype(np.float64)
-    return ns_from_time(msg.header.stamp), values[:, 0].copy(), values[:, 1:].copy()
+    try:
+        t, accel = unpack_accel_points(fields, msg.height, msg.is_bigendian, msg.point_step, msg.row_step,
+                                       msg.width, msg.data)
+    except ValueError as exc:
+        raise ValueError(f'frame_id {msg.header.frame_id!r}: {exc}') from None
+    return ns_from_time(msg.header.stamp), t, accel
 
 
 def _float64_array(values):
