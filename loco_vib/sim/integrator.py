@@ -191,7 +191,7 @@ class TransmissionSimulator:
         E = np.exp(lam_k * h)
         self._basis = dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
                            kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
-                                   c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.real), c(L.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
+                                   c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
                                    c(Ca.real), c(Ca.imag), c(Da)))
 
     def _kernel_params(self):
@@ -199,7 +199,7 @@ class TransmissionSimulator:
         m, op, st = self.model, self._op, self.settings
         q_s = op.q
         nb = len(m.bearings)
-        bp = np.zeros((nb, 21))
+        bp = np.zeros((nb, 23))
         bdef = np.zeros((nb, 10))
         Kt = np.zeros((nb, 5, 5))
         for b, bc in enumerate(m.bearings):
@@ -214,6 +214,7 @@ class TransmissionSimulator:
             bp[b, 18] = bc.roller_diameter
             bp[b, 19] = 0 if shaft.speed_ratio > 0 else 1
             bp[b, 20] = bc.cage_ratio()
+            bp[b, 21:23] = math.cos(bc.contact_angle), math.sin(bc.contact_angle)
             Kt[b] = op.bearing_stiffness[bc.name][np.ix_(idx, idx)]
             # faults of this bearing (named by measurement point = component name)
             key = f'fault.{bc.name}.'
@@ -253,7 +254,12 @@ class TransmissionSimulator:
         else:
             mp[7] = 0.0
         ep = np.array(self._ecc, float).reshape(-1, 5)
-        return bp, bdef, Kt, wp, mp, ep
+        n_max = max((bc.rollers for bc in m.bearings), default=1)
+        btab = np.zeros((nb, 2, n_max))
+        for b, bc in enumerate(m.bearings):
+            phi = np.arange(bc.rollers) * (2 * math.pi / bc.rollers)
+            btab[b, 0, :bc.rollers], btab[b, 1, :bc.rollers] = np.cos(phi), np.sin(phi)
+        return bp, bdef, Kt, wp, mp, ep, btab
 
     # ---------------------------------------------------------------- state
     def reset(self, seed=None):

@@ -25,36 +25,45 @@ def _wrap(a):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
-def bearing_residual(b, y, cage, theta_inner, bp, bdef, r, forces_out):
+def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, forces_out):
     """Residual force (5 channels: u_x, u_y, u_z, θ_y, θ_z on the inner ring) of bearing b into r.
 
     bp row layout: [N, rows, alpha, row_spacing, pitch_radius, K_b, clearance, ch0,
-                    ds_x, ds_y, ds_z, ds_ry, ds_rz, fs_x, fs_y, fs_z, fs_ry, fs_rz, roller_diameter]
+                    ds_x, ds_y, ds_z, ds_ry, ds_rz, fs_x, fs_y, fs_z, fs_ry, fs_rz, roller_diameter,
+                    shaft, cage_ratio, cos(alpha), sin(alpha)]
     bdef row: [outer_depth, outer_angle, outer_halfwidth, inner_depth, inner_angle0, inner_halfwidth,
                roller_depth, roller_index, roller_halfwidth, roller_spin_ratio]
+    btab (nb, 2, N_max): cos and sin of the roller positions j·2π/N relative to the cage.
+    C, S: cos and sin of the cage angle. delta: scratch of at least N entries.
     Kt (5×5 linear tangent) is applied by the caller.
+
+    Roller j at φ_j = cage + j·2π/N of row σ deflects
+        δ_j = σ sinα u_x − c cosα + cosα (cosφ_j u_y + sinφ_j u_z) + e (cosφ_j θ_z − sinφ_j θ_y)
+            = base + P cos(j·2π/N) + Q sin(j·2π/N)
+    (P, Q: the radial/tilt terms rotated into the cage frame), so the roller loop needs no trigonometry
+    and its sums Σq, Σq cos, Σq sin rotate back with the cage angle.
     """
     N = int(bp[b, 0])
     rows = int(bp[b, 1])
-    alpha = bp[b, 2]
     spacing = bp[b, 3]
     R = bp[b, 4]
     Kb = bp[b, 5]
     clr = bp[b, 6]
     ch = int(bp[b, 7])
+    ca = bp[b, 21]
+    sa = bp[b, 22]
     ux = bp[b, 8] + y[ch]
     uy = bp[b, 9] + y[ch + 1]
     uz = bp[b, 10] + y[ch + 2]
     ry = bp[b, 11] + y[ch + 3]
     rz = bp[b, 12] + y[ch + 4]
-    ca = math.cos(alpha)
-    sa = math.sin(alpha)
-    dphi = TWO_PI / N
-    cd = math.cos(dphi)
-    sd = math.sin(dphi)
+    tc = btab[b, 0]
+    ts = btab[b, 1]
     od, oa, ohw = bdef[b, 0], bdef[b, 1], bdef[b, 2]
     idp, ia0, ihw = bdef[b, 3], bdef[b, 4], bdef[b, 5]
     rd, rj, rhw, rspin = bdef[b, 6], int(bdef[b, 7]), bdef[b, 8], bdef[b, 9]
+    defects = od > 0.0 or idp > 0.0 or rd > 0.0
+    dphi = TWO_PI / N
     fx = 0.0
     fy = 0.0
     fz = 0.0
@@ -68,36 +77,48 @@ def bearing_residual(b, y, cage, theta_inner, bp, bdef, r, forces_out):
             a = 0.5 * spacing if i == 0 else -0.5 * spacing
         e = a * ca - R * sigma * sa
         base = sigma * sa * ux - clr * ca
-        c = math.cos(cage)
-        s = math.sin(cage)
+        A = ca * uy + e * rz
+        B = ca * uz - e * ry
+        P = A * C + B * S
+        Q = B * C - A * S
         for j in range(N):
-            delta = base + ca * (c * uy + s * uz) - s * e * ry + c * e * rz
-            if od > 0.0 or idp > 0.0 or rd > 0.0:
+            delta[j] = base + P * tc[j] + Q * ts[j]
+        if defects:
+            for j in range(N):
                 phi = cage + j * dphi
                 if od > 0.0:
                     dd = _wrap(phi - oa)
                     if abs(dd) < ohw:
-                        delta -= od * 0.5 * (1.0 + math.cos(math.pi * dd / ohw))
+                        delta[j] -= od * 0.5 * (1.0 + math.cos(math.pi * dd / ohw))
                 if idp > 0.0:
                     dd = _wrap(phi - ia0 - theta_inner)
                     if abs(dd) < ihw:
-                        delta -= idp * 0.5 * (1.0 + math.cos(math.pi * dd / ihw))
+                        delta[j] -= idp * 0.5 * (1.0 + math.cos(math.pi * dd / ihw))
                 if rd > 0.0 and j == rj and i == 0:
                     # the defect on the roller faces the outer race at spin angle 0 and the inner at π
                     spin = rspin * (theta_inner - cage)
                     for face in range(2):
                         dd = _wrap(spin - face * math.pi)
                         if abs(dd) < rhw:
-                            delta -= rd * 0.5 * (1.0 + math.cos(math.pi * dd / rhw))
-            if delta > 0.0:
-                q = Kb * delta * math.exp(math.log(delta) / 9.0)
-                fx -= q * sigma * sa
-                fy -= q * ca * c
-                fz -= q * ca * s
-                my += q * s * e
-                mz -= q * c * e
-                qsum_z += q * ca * s
-            c, s = c * cd - s * sd, s * cd + c * sd
+                            delta[j] -= rd * 0.5 * (1.0 + math.cos(math.pi * dd / rhw))
+        sq = 0.0
+        sc = 0.0
+        ss = 0.0
+        for j in range(N):
+            d = delta[j]
+            if d > 0.0:
+                q = d * math.exp(math.log(d) / 9.0)          # Q = K_b δ^(10/9)
+                sq += q
+                sc += q * tc[j]
+                ss += q * ts[j]
+        qc = Kb * (C * sc - S * ss)                        # Σ q cos φ_j
+        qs = Kb * (S * sc + C * ss)                        # Σ q sin φ_j
+        fx -= Kb * sq * sigma * sa
+        fy -= ca * qc
+        fz -= ca * qs
+        my += e * qs
+        mz -= e * qc
+        qsum_z += ca * qs
     r[ch] += fx - bp[b, 13]
     r[ch + 1] += fy - bp[b, 14]
     r[ch + 2] += fz - bp[b, 15]
@@ -110,7 +131,7 @@ def bearing_residual(b, y, cage, theta_inner, bp, bdef, r, forces_out):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
-def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, forces_out):
+def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, r, forces_out):
     """All residual channel forces r at internal grid index k, from channel displacements y.
 
     Returns 1 when a contact force is more than 30 % away from its static value (a wheel off the rail,
@@ -126,10 +147,16 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, force
     lost = 0
     for i in range(r.shape[0]):
         r[i] = 0.0
+    delta = np.empty(btab.shape[2])
+    cage_prev = math.nan
+    C = S = 0.0
     for b in range(nb):
         sh = int(bp[b, 19])
         cage = bp[b, 20] * theta[sh, k]
-        lost |= bearing_residual(b, y, cage, theta[sh, k], bp, bdef, r, forces_out)
+        if cage != cage_prev:              # bearings of one shaft share the cage angle
+            C, S = math.cos(cage), math.sin(cage)
+            cage_prev = cage
+        lost |= bearing_residual(b, y, cage, C, S, theta[sh, k], bp, bdef, btab, delta, r, forces_out)
         ch = int(bp[b, 7])
         for i in range(5):
             acc = 0.0
@@ -163,14 +190,17 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, r, force
     phase = z1 * theta[0, k]
     H = int(mp[8])
     rel = 1.0
+    c1, s1 = math.cos(phase), math.sin(phase)
+    ch_, sh_ = c1, s1                     # cos, sin of (h+1)·phase by rotation
     for h in range(H):
-        rel += mp[9 + h] * math.cos((h + 1) * phase) + mp[9 + H + h] * math.sin((h + 1) * phase)
+        rel += mp[9 + h] * ch_ + mp[9 + H + h] * sh_
+        ch_, sh_ = ch_ * c1 - sh_ * s1, sh_ * c1 + ch_ * s1
     if mp[4] > 0.0:
         dd = _wrap(theta[0, k] - mp[5])
         if abs(dd) < mp[6]:
             rel *= 1.0 - mp[4] * 0.5 * (1.0 + math.cos(math.pi * dd / mp[6]))
     km = kmean * rel
-    te = mp[7] * math.sin(phase)
+    te = mp[7] * s1
     r[ch] += -(km - kmean) * Aq + km * te
     forces_out[nb + wp.shape[0]] = -(km * (Aq - te))
     for i in range(ep.shape[0]):
@@ -199,7 +229,7 @@ def _project_out(Cr, Ci, zr, zi, D, rv, y):
 
 @numba.njit(cache=True, nogil=True)
 def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy,
-                  Car, Cai, Da, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, out_acc,
+                  Car, Cai, Da, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, out_acc,
                   out_forces, state):
     """Advance nout output samples of nsub internal steps each. Returns False on divergence.
 
@@ -221,6 +251,8 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     rn = np.empty(nc)
     zpr = np.empty(nm)
     zpi = np.empty(nm)
+    zcr = np.empty(nm)
+    zci = np.empty(nm)
     gnr = np.empty(nm)
     gni = np.empty(nm)
     accv = np.empty(out_acc.shape[1])
@@ -244,25 +276,27 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
         for s in range(nsub):
             low = state[0] > 0
             if low:
-                _predict(zr, zi, Er, Ei, Wpr2, Wpi2, ghr, ghi, zpr, zpi)
+                _predict(zr, zi, Er, Ei, Wpr2, Wpi2, Wcr2, Wci2, ghr, ghi, zpr, zpi, zcr, zci)
             else:
-                _predict(zr, zi, Er, Ei, Wpr, Wpi, ghr, ghi, zpr, zpi)
+                _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci)
             for i in range(nc):
                 acc = 0.0
                 for j in range(q):
                     acc += (ex2[j] if low else ex[j]) * rh[j, i]
                 rp[i] = acc
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
-            lost = residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, rn, fo)
+            lost = residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, rn, fo)
             _project_in(Lr, Li, rn, gnr, gni)
             if lost:
                 state[0] = q + 1
                 state[1] += 1
             if state[0] > 0:
-                _correct(zr, zi, Er, Ei, Wcr2, Wci2, ghr, ghi, gnr, gni)
+                if not low:               # the corrector's history sum was prepared with the high order
+                    _history_sum(zr, zi, Er, Ei, Wcr2, Wci2, ghr, ghi, zcr, zci)
+                _correct(zr, zi, Wcr2, Wci2, ghr, ghi, gnr, gni, zcr, zci)
                 state[0] -= 1
             else:
-                _correct(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, gnr, gni)
+                _correct(zr, zi, Wcr, Wci, ghr, ghi, gnr, gni, zcr, zci)
             for j in range(q - 1, 0, -1):
                 for i in range(nc):
                     rh[j, i] = rh[j - 1, i]
@@ -281,43 +315,62 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
-def _predict(zr, zi, Er, Ei, Wr, Wi, ghr, ghi, zpr, zpi):
-    nm = zr.shape[0]
-    for m in range(nm):
-        zpr[m] = Er[m] * zr[m] - Ei[m] * zi[m]
-        zpi[m] = Er[m] * zi[m] + Ei[m] * zr[m]
-    for j in range(ghr.shape[0]):
-        for m in range(nm):
-            zpr[m] += Wr[j, m] * ghr[j, m] - Wi[j, m] * ghi[j, m]
-            zpi[m] += Wr[j, m] * ghi[j, m] + Wi[j, m] * ghr[j, m]
-
-
-@numba.njit(cache=True, nogil=True, fastmath=_FAST)
-def _project_in(Lr, Li, rv, gr, gi):
-    """g = L r for real r, L (nm, nc) = Lr + i·Li."""
-    for m in range(Lr.shape[0]):
-        ar = 0.0
-        ai = 0.0
-        for j in range(rv.shape[0]):
-            ar += Lr[m, j] * rv[j]
-            ai += Li[m, j] * rv[j]
-        gr[m] = ar
-        gi[m] = ai
-
-
-@numba.njit(cache=True, nogil=True, fastmath=_FAST)
-def _correct(zr, zi, Er, Ei, Wr, Wi, ghr, ghi, gnr, gni):
+def _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci):
+    """Predicted state zp = E z + Σ_j Wp[j] g_{n−j}, and the corrector's known part zc = E z + Σ_j Wc[j+1] g_{n−j}."""
     nm = zr.shape[0]
     q = ghr.shape[0]
     for m in range(nm):
-        ar = Er[m] * zr[m] - Ei[m] * zi[m] + Wr[0, m] * gnr[m] - Wi[0, m] * gni[m]
-        ai = Er[m] * zi[m] + Ei[m] * zr[m] + Wr[0, m] * gni[m] + Wi[0, m] * gnr[m]
-        zr[m] = ar
-        zi[m] = ai
+        ar = Er[m] * zr[m] - Ei[m] * zi[m]
+        ai = Er[m] * zi[m] + Ei[m] * zr[m]
+        zpr[m] = ar
+        zpi[m] = ai
+        zcr[m] = ar
+        zci[m] = ai
+    for j in range(q):
+        for m in range(nm):
+            zpr[m] += Wpr[j, m] * ghr[j, m] - Wpi[j, m] * ghi[j, m]
+            zpi[m] += Wpr[j, m] * ghi[j, m] + Wpi[j, m] * ghr[j, m]
     for j in range(q - 1):
         for m in range(nm):
-            zr[m] += Wr[j + 1, m] * ghr[j, m] - Wi[j + 1, m] * ghi[j, m]
-            zi[m] += Wr[j + 1, m] * ghi[j, m] + Wi[j + 1, m] * ghr[j, m]
+            zcr[m] += Wcr[j + 1, m] * ghr[j, m] - Wci[j + 1, m] * ghi[j, m]
+            zci[m] += Wcr[j + 1, m] * ghi[j, m] + Wci[j + 1, m] * ghr[j, m]
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _history_sum(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, zcr, zci):
+    """zc = E z + Σ_j Wc[j+1] g_{n−j} (the corrector's known part, for other weights than predicted with)."""
+    nm = zr.shape[0]
+    for m in range(nm):
+        zcr[m] = Er[m] * zr[m] - Ei[m] * zi[m]
+        zci[m] = Er[m] * zi[m] + Ei[m] * zr[m]
+    for j in range(ghr.shape[0] - 1):
+        for m in range(nm):
+            zcr[m] += Wcr[j + 1, m] * ghr[j, m] - Wci[j + 1, m] * ghi[j, m]
+            zci[m] += Wcr[j + 1, m] * ghi[j, m] + Wci[j + 1, m] * ghr[j, m]
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _project_in(LTr, LTi, rv, gr, gi):
+    """g = L r for real r, stored transposed: L^T (nc, nm) = LTr + i·LTi (axpy over the modes vectorises)."""
+    nm = gr.shape[0]
+    for m in range(nm):
+        gr[m] = 0.0
+        gi[m] = 0.0
+    for j in range(rv.shape[0]):
+        rj = rv[j]
+        for m in range(nm):
+            gr[m] += LTr[j, m] * rj
+            gi[m] += LTi[j, m] * rj
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _correct(zr, zi, Wr, Wi, ghr, ghi, gnr, gni, zcr, zci):
+    """z⁺ = zc + Wc[0] g_{n+1}; the history moves down one row and g_{n+1} becomes row 0."""
+    nm = zr.shape[0]
+    q = ghr.shape[0]
+    for m in range(nm):
+        zr[m] = zcr[m] + Wr[0, m] * gnr[m] - Wi[0, m] * gni[m]
+        zi[m] = zci[m] + Wr[0, m] * gni[m] + Wi[0, m] * gnr[m]
     for j in range(q - 1, 0, -1):
         for m in range(nm):
             ghr[j, m] = ghr[j - 1, m]
