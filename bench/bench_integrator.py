@@ -4,7 +4,11 @@ Measured in one run, on one core (BLAS and numba threads at 1):
 - the real-time factor of TransmissionSimulator at 20 kHz output (wall and CPU time);
 - the relative RMS error of all bearing and wheel accelerations against scipy solve_ivp
   (LSODA, rtol 1e-9) on the same equations over 0.2 s, and the speed ratio against that solve;
-- the same for the second-order (first-order-hold) variant as an in-run baseline.
+- the same for the second-order (first-order-hold) variant as an in-run baseline;
+- a speed ramp (3200 -> 2000 rpm at 500 rpm/s) stepped like the ROS node does at real-time factor 1
+  (blocks computed up to two block periods ahead of their publish time): the worst lateness of a
+  block against its publish time and the overruns, with the bases prepared ahead in a worker thread
+  (default) against re-basing synchronously (basis_lead_s=0) as the in-run baseline.
 """
 import os
 import time
@@ -37,6 +41,46 @@ def _accuracy(cfg, ref, **kw):
     return relative_rms_error(acc, ref, skip=int(0.01 * sim.sample_rate_hz)), sim.points
 
 
+def _paced_ramp(cfg, lead, seconds=4.0, block=1000, queue_blocks=2):
+    """Step like the node's compute thread at real-time factor 1: block k may start once block k - queue_blocks
+    is due; it is due (published) at t0 + (k + 1) * period. Returns (worst lateness s, overruns, CPU %)."""
+    sim = TransmissionSimulator(cfg, seed=1, basis_lead_s=lead)
+    sim.step_block(block)
+    sim.apply_settings(sim.settings.updated(speed_rpm=2000.0, speed_ramp_rpm_per_s=500.0))
+    period = block / sim.sample_rate_hz
+    n = int(seconds / period)
+    t0, c0 = time.monotonic(), time.process_time()
+    worst, overruns = -1.0, 0
+    for k in range(n):
+        start_at = t0 + (k - queue_blocks + 1) * period
+        now = time.monotonic()
+        if now < start_at:
+            time.sleep(start_at - now)
+        sim.step_block(block)
+        late = time.monotonic() - (t0 + (k + 1) * period)
+        worst = max(worst, late)
+        if late > 0.5 * period:
+            overruns += 1
+            t0 += late                       # the node re-anchors its schedule (simulation time slips)
+    cpu = 100 * (time.process_time() - c0) / (time.monotonic() - t0 + 1e-9)
+    return worst, overruns, cpu
+
+
+def run_ramp(cfg=None):
+    cfg = cfg or load_config(default_config_path())
+    rows = []
+    for label, lead in (('bases prepared 0.4 s ahead (default)', 0.4), ('synchronous re-basing (baseline)', 0.0)):
+        worst, overruns, cpu = _paced_ramp(cfg, lead)
+        rows.append({'variant': label, 'worst_lateness_ms': 1e3 * worst, 'overruns': overruns, 'cpu_percent': cpu})
+    base = rows[1]['worst_lateness_ms']
+    for r in rows:
+        print(f"   ramp 3200->2000 rpm at 500 rpm/s, paced at real-time factor 1, {r['variant']}: worst block "
+              f"{r['worst_lateness_ms']:.0f} ms after its publish time (ratio {r['worst_lateness_ms'] / base:.2f} of "
+              f"baseline; > 25 ms counts as an overrun), {r['overruns']} overruns, CPU {r['cpu_percent']:.0f} % "
+              f"of one core incl. the basis thread")
+    return rows
+
+
 def run():
     cfg = load_config(default_config_path())
     ref_sim = TransmissionSimulator(cfg, seed=5)
@@ -60,6 +104,7 @@ def run():
         print(f'   {label}: {modes} modes, real-time factor {rtf_wall:.2f} (wall) / {rtf_cpu:.2f} (CPU), '
               f'max error {100 * err.max():.2f} % [' + ', '.join(f'{p} {v:.2f}' for p, v in per_point.items())
               + f'], {rtf_wall / ref_rtf:.0f}x faster than solve_ivp')
+    results.append({'ramp': run_ramp(cfg)})
     return results
 
 

@@ -137,6 +137,38 @@ def test_setting_change_takes_effect_next_block_without_jump(cfg):
     assert b1.t0_s == pytest.approx(0.05)
 
 
+def _ramp_run(cfg, lead):
+    """1 s with a 3200 → 2900 rpm ramp at 500 rpm/s: (bearing_left vertical, per-block (t0, true, basis speed))."""
+    sim = TransmissionSimulator(cfg, seed=4, basis_lead_s=lead)
+    sim.apply_settings(sim.settings.updated(speed_rpm=2900.0, speed_ramp_rpm_per_s=500.0))
+    x, track = [], []
+    for _ in range(20):
+        blk = sim.step_block(1000)
+        x.append(blk.accel['bearing_left'][:, 2])
+        track.append((blk.t0_s, blk.shaft_speed_rad_s['motor_shaft'][0], sim._basis['speed']))
+    return np.concatenate(x), np.array(track)
+
+
+def test_ramp_bases_are_prepared_ahead_installed_on_time_and_reproducible(cfg):
+    rpm = math.pi / 30
+    x1, tr1 = _ramp_run(cfg, 0.4)
+    x2, _ = _ramp_run(cfg, 0.4)
+    np.testing.assert_array_equal(x1, x2)                     # install time and speed never depend on threads
+    t0, w_true, w_basis = tr1.T
+    installs = np.flatnonzero(np.diff(w_basis)) + 1
+    assert list(np.round(t0[installs], 6)) == [0.4, 0.8]      # requested at 0 s and 0.4 s, due a lead later
+    # each basis is built for the speed the ramp has reached when it is installed (within one block of ramp)
+    assert np.all(np.abs(w_basis[installs] - w_true[installs]) <= 500 * rpm * 0.05 + 1e-9)
+    assert w_basis[-1] == pytest.approx(2900 * rpm, rel=1e-12)   # settled at the set-point exactly
+    assert np.max(np.abs(w_basis - w_true)) <= 500 * rpm * (0.4 + 0.05)   # lag ≤ ramp · (lead + block)
+    # the same physics as re-basing synchronously whenever the speed is 5 % off: no jump at an install
+    x0, _ = _ramp_run(cfg, 0.0)
+    assert np.sqrt(np.mean((x1 - x0) ** 2)) < 0.05 * np.sqrt(np.mean(x0 ** 2))
+    step = np.abs(np.diff(x1))
+    for i in installs:
+        assert step[1000 * i - 1] < 5 * np.percentile(step, 99)
+
+
 def test_divergence_is_detected_and_reset_recovers(cfg):
     sim = TransmissionSimulator(cfg, seed=0)
     sim.step_block(200)

@@ -7,11 +7,21 @@ diagonalised in complex modal coordinates; modes above ``cutoff_hz`` are dropped
 the linear part; everything else enters as residual forces on a few contact channels, interpolated
 linearly across each internal step with one predictor-corrector pass. A change of motor speed by
 more than ``rebasis_fraction`` rebuilds the basis, carrying the physical state over.
+
+Re-basing during a ramp: the eigen-decomposition (about 0.2 s of CPU for the default model) is
+started ``basis_lead_s`` of simulation time ahead, in a worker thread, for the speed the ramp will
+have reached by then, and installed at the first block that starts at or after that time. Stepping
+continues meanwhile, so a paced caller (the ROS node) does not stall; when and for which speed a
+basis is installed depends only on the settings and the block partition, never on thread timing,
+so runs stay bit-reproducible. While ramping, the basis speed (which sets the gyroscopic and creep
+damping terms only; shaft angles, mesh phase and cage follow the true speed) lags the true speed
+by at most max(rebasis_fraction, ramp · basis_lead_s); a faster change (beyond
+MAX_BASIS_LAG_FRACTION) re-bases synchronously, as with ``basis_lead_s=0``.
 """
+import concurrent.futures
 import math
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..config import load_config
 from ..model.assembly import build_model
@@ -23,6 +33,7 @@ from .settings import SimulationSettings
 
 BEARING_CHANNEL_DOFS = (0, 1, 2, 4, 5)          # u_x, u_y, u_z, θ_y, θ_z of the relative ring motion
 GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor speed control seen as a torsional damper (assumed)
+MAX_BASIS_LAG_FRACTION = 0.25                   # basis speed this far off (a fast ramp, a step): re-base at once
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
 
 
@@ -64,7 +75,7 @@ class TransmissionSimulator:
     shaft_names = ['motor_shaft', 'axle']
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
-                 static_correction=True, rebasis_fraction=0.05, settings=None):
+                 static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4):
         self.config = config
         for i, mesh in enumerate(config.meshes):
             if mesh.backlash > 0:
@@ -78,6 +89,9 @@ class TransmissionSimulator:
         self.cutoff_hz = cutoff_hz if cutoff_hz is not None else 0.5 * self.sample_rate_hz
         self.static_correction = static_correction
         self.rebasis_fraction = rebasis_fraction
+        self.basis_lead_s = float(basis_lead_s)
+        self._basis_job = None            # (install at time_s, speed, Future) of a basis being prepared
+        self._basis_pool = None
         self.points = list(self.model.measurement_points)
         if settings is None:
             ex, op = config.excitation, config.operating
@@ -151,15 +165,20 @@ class TransmissionSimulator:
         return op, K, C
 
     def _build_basis(self, speed):
-        """Complex modal basis of the linear part at motor speed ``speed`` (rad/s)."""
+        """Install the complex modal basis of the linear part at motor speed ``speed`` (rad/s)."""
+        self._basis = self._compute_basis(self._K, self._C, speed)
+
+    def _compute_basis(self, K, C, speed):
+        """Basis dict for tangent stiffness K and damping C at motor speed ``speed`` (rad/s); reads no
+        other mutable state, so it may run in a worker thread."""
         m = self.model
         n = m.ndof
         Minv = np.linalg.inv(m.M)
         A = np.zeros((2 * n, 2 * n))
         A[:n, n:] = np.eye(n)
-        A[n:, :n] = -Minv @ self._K
-        A[n:, n:] = -Minv @ (self._C + speed * m.G)
-        lam, Psi = sla.eig(A)
+        A[n:, :n] = -Minv @ K
+        A[n:, n:] = -Minv @ (C + speed * m.G)
+        lam, Psi = np.linalg.eig(A)          # numpy releases the GIL in LAPACK (scipy.linalg.eig holds it ~0.16 s)
         Psi_inv = np.linalg.inv(Psi)
         keep = (lam.imag >= -1e-9) & (np.abs(lam) < 2 * math.pi * self.cutoff_hz)
         # real eigenvalues count once, complex pairs twice (the conjugate is implied)
@@ -174,9 +193,9 @@ class TransmissionSimulator:
         Da = np.real((Psi_k[n + S, :] * w) @ L)          # (no, nc)
         Dy = np.zeros((self.B.shape[1], self.B.shape[1]))
         if self.static_correction:
-            Kreg = self._K.copy()
+            Kreg = K.copy()
             for d in (m.torque_output_dofs or []):
-                Kreg[d, d] += 1e-9 * np.abs(np.diag(self._K)).max()
+                Kreg[d, d] += 1e-9 * np.abs(np.diag(K)).max()
             full = self.B.T @ np.linalg.solve(Kreg, self.B)
             nz = np.abs(lam_k) > 1e-6
             kept = np.real((Cy[:, nz] / (-lam_k[nz])) @ L[nz, :])
@@ -189,7 +208,7 @@ class TransmissionSimulator:
         c = np.ascontiguousarray
         ny = self._state_channels
         E = np.exp(lam_k * h)
-        self._basis = dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
+        return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
                            kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
                                    c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
                                    c(Ca.real), c(Ca.imag), c(Da)))
@@ -266,6 +285,7 @@ class TransmissionSimulator:
         """Back to the static equilibrium at the current settings (time keeps running)."""
         if seed is not None:
             self._seed = seed
+        self._basis_job = None
         if self._pending is not None:
             self.settings, self._pending = self._pending, None
         rng = np.random.default_rng(self._seed)
@@ -341,6 +361,7 @@ class TransmissionSimulator:
         X = self._physical_state()
         n = self.model.ndof
         q_old = self._op.q
+        self._basis_job = None            # prepared for the old static point
         self._torque = torque
         self._op, self._K, self._C = self._linearise(torque, self._speed)
         X[:n] += q_old - self._op.q
@@ -348,12 +369,55 @@ class TransmissionSimulator:
         self._z = self._project(X)
 
     def _rebasis(self, speed):
+        self._install_basis(*self._prepare_basis(speed, self._op))
+
+    def _prepare_basis(self, speed, op):
+        _, K, C = self._linearise(self._torque, speed, op)
+        return speed, K, C, self._compute_basis(K, C, speed)
+
+    def _install_basis(self, speed, K, C, basis):
+        """Switch to a new basis, carrying the physical state (displacements and velocities) over."""
         X = self._physical_state()
-        self._speed = speed
-        self._op, self._K, self._C = self._linearise(self._torque, speed, self._op)
-        self._build_basis(speed)
+        self._speed, self._K, self._C, self._basis = speed, K, C, basis
         self._z = self._project(X)
         self._set_history()
+
+    def _speed_after(self, w_now, dt):
+        """Motor speed (rad/s) the ramp reaches ``dt`` seconds after speed ``w_now``, at the current settings."""
+        target = self.settings['speed_rpm'] * math.pi / 30
+        ramp = self.settings['speed_ramp_rpm_per_s'] * math.pi / 30
+        return w_now + float(np.clip(target - w_now, -ramp * dt, ramp * dt))
+
+    def _needs_basis(self, w, ref):
+        """Whether speed ``w`` is too far from the basis speed ``ref`` (or settles near it, not at it)."""
+        target = self.settings['speed_rpm'] * math.pi / 30
+        scale = max(abs(ref), 20.0)
+        return abs(w - ref) > self.rebasis_fraction * scale or \
+            (w == target and abs(target - ref) > 1e-9 and abs(target - ref) > 0.01 * scale)
+
+    def _update_basis(self):
+        """At a block start: install a prepared basis that is due, start preparing one that will be needed."""
+        w_now = getattr(self, '_speed_now', self._speed)
+        job = self._basis_job
+        if job is not None and self.time_s >= job[0] - 1e-12:
+            self._basis_job = None
+            self._install_basis(*job[2].result())
+            job = None
+        ref = self._basis['speed']
+        if self.basis_lead_s <= 0 or abs(w_now - ref) > MAX_BASIS_LAG_FRACTION * max(abs(ref), 20.0):
+            # no look-ahead wanted, or a speed change faster than the look-ahead follows: re-base now
+            if self._needs_basis(w_now, ref):
+                self._basis_job = None
+                self._rebasis(w_now)
+            return
+        if job is not None:
+            return
+        w_ahead = self._speed_after(w_now, self.basis_lead_s)
+        if self._needs_basis(w_ahead, self._basis['speed']):
+            if self._basis_pool is None:
+                self._basis_pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix='loco_vib_basis')
+            self._basis_job = (self.time_s + self.basis_lead_s, w_ahead,
+                               self._basis_pool.submit(self._prepare_basis, w_ahead, self._op))
 
     def _grid(self, nout, start_speed_change=True):
         """Shaft angles/speeds, rail heights and random forces on the internal grid of the next block."""
@@ -383,12 +447,7 @@ class TransmissionSimulator:
     def step_block(self, n):
         """Advance ``n`` output samples; returns a SampleBlock. Raises IntegratorDiverged."""
         self._apply_pending()
-        w_now = getattr(self, '_speed_now', self._speed)
-        target = self.settings['speed_rpm'] * math.pi / 30
-        ref = self._basis['speed']
-        if abs(w_now - ref) > self.rebasis_fraction * max(abs(ref), 20.0) or \
-                (w_now == target and abs(target - ref) > 1e-9 and abs(target - ref) > 0.01 * max(abs(ref), 20.0)):
-            self._rebasis(w_now)
+        self._update_basis()
         theta, omega, rail, frand = self._grid(n)
         b = self._basis
         saved = (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
