@@ -72,12 +72,12 @@ def run_ramp(cfg=None):
     for label, lead in (('bases prepared 0.4 s ahead (default)', 0.4), ('synchronous re-basing (baseline)', 0.0)):
         worst, overruns, cpu = _paced_ramp(cfg, lead)
         rows.append({'variant': label, 'worst_lateness_ms': 1e3 * worst, 'overruns': overruns, 'cpu_percent': cpu})
-    base = rows[1]['worst_lateness_ms']
     for r in rows:
-        print(f"   ramp 3200->2000 rpm at 500 rpm/s, paced at real-time factor 1, {r['variant']}: worst block "
-              f"{r['worst_lateness_ms']:.0f} ms after its publish time (ratio {r['worst_lateness_ms'] / base:.2f} of "
-              f"baseline; > 25 ms counts as an overrun), {r['overruns']} overruns, CPU {r['cpu_percent']:.0f} % "
-              f"of one core incl. the basis thread")
+        w = r['worst_lateness_ms']
+        when = f'{w:.0f} ms after' if w > 0 else f'{-w:.0f} ms before'
+        print(f"   ramp 3200->2000 rpm at 500 rpm/s, paced at real-time factor 1, {r['variant']}: the latest block "
+              f"was ready {when} its publish time (> 25 ms after counts as an overrun), {r['overruns']} overruns "
+              f"(baseline {rows[1]['overruns']}), CPU {r['cpu_percent']:.0f} % of one core incl. the basis thread")
     return rows
 
 
