@@ -8,8 +8,9 @@ Measured in one run:
   physics), against the issue's target of 35 %;
 - the node's own /diagnostics figures: achieved real-time factor, overruns, publish lateness
   against the schedule (mean, p95, max);
-- a speed change to 2000 rpm and back (ramps at 500 rpm/s) through the parameter service: overruns
-  and worst lateness while the modal bases are rebuilt.
+- a speed change to 2000 rpm and back (ramps at 500 rpm/s), then a torque change to 2600 N·m and
+  back, through the parameter service: overruns and worst lateness while the static point and the
+  modal bases are rebuilt.
 Run: python -m bench.bench_simulator_node   (ROS domain 78, localhost only)
 """
 import os
@@ -95,6 +96,14 @@ def run():
             spin_for(wait)
         ramp_overruns = int(history[-1]['overruns']) - before
         ramp_late = max(float(h['publish_late_max_ms']) for h in history[n1:])
+        n2, before = len(history), int(history[-1]['overruns'])
+        for torque in (2600.0, 2000.0):
+            (name, ok, reason), = client.set({'torque_nm': torque})
+            if not ok:
+                raise RuntimeError(f'{name} refused: {reason}')
+            spin_for(3.0)
+        torque_overruns = int(history[-1]['overruns']) - before
+        torque_late = max(float(h['publish_late_max_ms']) for h in history[n2:])
     finally:
         proc.send_signal(signal.SIGINT)
         try:
@@ -107,15 +116,18 @@ def run():
            'ratio_vs_baseline': cpu / baseline, 'achieved_real_time_factor': float(steady['achieved_real_time_factor']),
            'overruns_steady': steady_overruns, 'jitter_mean_ms': float(steady['publish_jitter_mean_ms']),
            'jitter_p95_ms': float(steady['publish_jitter_p95_ms']), 'late_max_ms': float(steady['publish_late_max_ms']),
-           'ramp_overruns': ramp_overruns, 'ramp_late_max_ms': ramp_late}
+           'ramp_overruns': ramp_overruns, 'ramp_late_max_ms': ramp_late,
+           'torque_change_overruns': torque_overruns, 'torque_change_late_max_ms': torque_late}
     print(f"   baseline: step_block alone {baseline:.1f} % of one core per real-time second")
     print(f"   simulator node, real-time factor 1, default config: CPU {cpu:.1f} % of one core over {MEASURE_S:.0f} s "
           f"(target <= 35 %; ratio {cpu / baseline:.2f} of the baseline), achieved factor "
           f"{row['achieved_real_time_factor']:.4f}, {steady_overruns} overruns, publish lateness mean "
           f"{row['jitter_mean_ms']:.2f} ms, p95 {row['jitter_p95_ms']:.2f} ms, max {row['late_max_ms']:.1f} ms "
-          f"(last {len(history) - n0} s window of the node's own figures)")
+          f"(the node's own figures over its last 400 blocks)")
     print(f"   speed 3200 -> 2000 -> 3200 rpm through the parameter service (500 rpm/s ramps): {ramp_overruns} overruns, "
           f"worst publish lateness {ramp_late:.1f} ms (one block period = 50 ms)")
+    print(f"   torque 2000 -> 2600 -> 2000 N·m through the parameter service: {torque_overruns} overruns, "
+          f"worst publish lateness {torque_late:.1f} ms")
     return row
 
 

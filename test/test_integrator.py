@@ -169,6 +169,34 @@ def test_ramp_bases_are_prepared_ahead_installed_on_time_and_reproducible(cfg):
         assert step[1000 * i - 1] < 5 * np.percentile(step, 99)
 
 
+def _torque_run(cfg, lead):
+    """0.8 s; the torque set-point goes 2000 → 2600 N·m before block 2: (bearing_left z, mesh force, simulator)."""
+    sim = TransmissionSimulator(cfg, seed=4, basis_lead_s=lead)
+    x, mesh = [], []
+    for k in range(16):
+        if k == 2:
+            sim.apply_settings(sim.settings.updated(torque_nm=2600.0))
+        blk = sim.step_block(1000)
+        x.append(blk.accel['bearing_left'][:, 2])
+        mesh.append(blk.contact_forces['mesh'])
+    return np.concatenate(x), np.concatenate(mesh), sim
+
+
+def test_torque_change_acts_at_the_next_block_and_the_new_static_point_follows(cfg):
+    x1, m1, s1 = _torque_run(cfg, 0.4)
+    x0, m0, s0 = _torque_run(cfg, 0.0)            # second method: re-linearised at once, synchronously
+    np.testing.assert_array_equal(x1, _torque_run(cfg, 0.4)[0])
+    assert s1._op.torque == s0._op.torque == 2600.0
+    # the mesh carries the new torque from the block after the change on: static mesh force ∝ torque
+    ratio = np.mean(m1[3000:4000]) / np.mean(m1[:2000])
+    assert ratio == pytest.approx(2600 / 2000, rel=0.03)
+    after = slice(2000, None)
+    for a, b in ((x1, x0), (m1, m0)):          # the torque step on the old linearisation = the same physics
+        assert np.sqrt(np.mean((a[after] - b[after]) ** 2)) < 0.02 * np.sqrt(np.mean(b[after] ** 2))
+    step = np.abs(np.diff(x1))
+    assert step[10000 - 1] < 5 * np.percentile(step, 99)   # no jump where the new static point is installed
+
+
 def test_divergence_is_detected_and_reset_recovers(cfg):
     sim = TransmissionSimulator(cfg, seed=0)
     sim.step_block(200)

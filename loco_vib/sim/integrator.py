@@ -115,7 +115,7 @@ class TransmissionSimulator:
 
     # ---------------------------------------------------------------- set-up
     def _channels(self):
-        """Residual channels: 5 per bearing, 1 per wheel, 1 per mesh, 2 per eccentric gear."""
+        """Residual channels: 5 per bearing, 1 per wheel, 1 per mesh, 2 per eccentric gear, 1 drive torque."""
         m = self.model
         cols, self._bearing_ch, self._wheel_ch = [], [], []
         for bc in m.bearings:
@@ -146,6 +146,11 @@ class TransmissionSimulator:
                     cols.append(v)
                 mass = m.M[dofs[1], dofs[1]]
                 self._ecc.append([ch, ch + 1, mass * gear.eccentricity, 0 if shaft.speed_ratio > 0 else 1, 0.0])
+        # drive torque beyond the linearisation's (a set-point change until the new static point is in)
+        self._torque_ch = None
+        if m.torque_input_dof is not None:
+            self._torque_ch = len(cols)
+            cols.append(m.external_static_force(1.0) - m.external_static_force(0.0))
         self.B = np.array(cols).T
         out = []
         for p in self.points:
@@ -278,7 +283,10 @@ class TransmissionSimulator:
         for b, bc in enumerate(m.bearings):
             phi = np.arange(bc.rollers) * (2 * math.pi / bc.rollers)
             btab[b, 0, :bc.rollers], btab[b, 1, :bc.rollers] = np.cos(phi), np.sin(phi)
-        return bp, bdef, Kt, wp, mp, ep, btab
+        cin = np.zeros((0, 2))
+        if self._torque_ch is not None:
+            cin = np.array([[self._torque_ch, self._torque - op.torque]])
+        return bp, bdef, Kt, wp, mp, ep, btab, cin
 
     # ---------------------------------------------------------------- state
     def reset(self, seed=None):
@@ -341,7 +349,11 @@ class TransmissionSimulator:
             if old[f['parameter']] == 0.0:
                 self._fault_onsets[f['parameter']] = self.time_s
         if new['torque_nm'] != old['torque_nm']:
-            self._relinearise(new['torque_nm'])
+            # Applied at once as a torque step on the old linearisation (the contact laws stay exact);
+            # the new static point and basis follow from _update_basis, prepared ahead like a ramp's.
+            self._torque = new['torque_nm']
+            if self._basis_job is not None:
+                self._basis_job = None     # prepared for the old torque
         if new['excitation.random_force_n'] != old['excitation.random_force_n']:
             self._random.amplitude = new['excitation.random_force_n']
         if new['excitation.track_irregularity'] != old['excitation.track_irregularity']:
@@ -356,30 +368,61 @@ class TransmissionSimulator:
     def _project(self, X):
         return self._basis['Li'] @ X
 
-    def _relinearise(self, torque):
-        """New static point (torque change): keep the absolute displacement and velocity."""
-        X = self._physical_state()
-        n = self.model.ndof
-        q_old = self._op.q
-        self._basis_job = None            # prepared for the old static point
-        self._torque = torque
-        self._op, self._K, self._C = self._linearise(torque, self._speed)
-        X[:n] += q_old - self._op.q
-        self._build_basis(self._speed)
-        self._z = self._project(X)
-
     def _rebasis(self, speed):
-        self._install_basis(*self._prepare_basis(speed, self._op))
+        """Synchronous re-linearisation: a new basis at ``speed`` (and a new static point if the torque moved)."""
+        self._basis_job = None
+        self._install_basis(*self._prepare_basis(speed, self._torque, self._op_for(self._torque)))
 
-    def _prepare_basis(self, speed, op):
-        _, K, C = self._linearise(self._torque, speed, op)
-        return speed, K, C, self._compute_basis(K, C, speed)
+    def _op_for(self, torque):
+        """The current static point if it was solved for ``torque``, else None (solve it again)."""
+        return self._op if self._op.torque == torque else None
 
-    def _install_basis(self, speed, K, C, basis):
-        """Switch to a new basis, carrying the physical state (displacements and velocities) over."""
+    def _prepare_basis(self, speed, torque, op):
+        """(op, K, C, basis) at ``speed`` and ``torque``; solves the statics when ``op`` is None. Thread-safe."""
+        op, K, C = self._linearise(torque, speed, op)
+        return op, K, C, self._compute_basis(K, C, speed)
+
+    def _start_job(self, speed, torque, op):
+        if self._basis_pool is None:
+            self._basis_pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix='loco_vib_basis')
+        self._basis_job = (self.time_s + self.basis_lead_s,
+                           self._basis_pool.submit(self._prepare_basis, speed, torque, op))
+
+    def _install_basis(self, op, K, C, basis):
+        """Switch to a new basis (and static point), carrying the physical state over.
+
+        The modal state carries the displacements and velocities. A new static point (torque change)
+        shifts the deviation by q_old − q_new and restarts the input history in the new linearisation.
+        """
         X = self._physical_state()
-        self._speed, self._K, self._C, self._basis = speed, K, C, basis
+        new_point = op is not self._op
+        if new_point:
+            X[:self.model.ndof] += self._op.q - op.q
+        self._op, self._K, self._C, self._basis, self._speed = op, K, C, basis, basis['speed']
         self._z = self._project(X)
+        if new_point:
+            self._params = self._kernel_params()
+            self._restart_history()
+        else:
+            self._set_history()
+
+    def _restart_history(self):
+        """Input history after a new linearisation: the residual at the current state, held constant,
+        with the low-order steps that follow a contact loss (a clean multistep restart)."""
+        b = self._basis
+        Cy = b['kernel'][12] + 1j * b['kernel'][13]
+        Dy = b['kernel'][14]
+        ny = Cy.shape[0]
+        theta, omega, rail, frand = self._grid(1)
+        nc = self.B.shape[1]
+        r = np.zeros(nc)
+        fo = np.zeros(len(self.model.bearings) + len(self.model.wheel_rail) + 1)
+        y = np.zeros(nc)
+        for _ in range(3):                    # y = Re(Cy z) + Dy r(y): the static correction's fixed point
+            y[:ny] = np.real(Cy @ self._z) + Dy @ r
+            residual(y, 0, theta, omega, rail, frand, *self._params, r, fo)
+        self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
+        self._order_state[0] = self.order + 1
         self._set_history()
 
     def _speed_after(self, w_now, dt):
@@ -401,23 +444,20 @@ class TransmissionSimulator:
         job = self._basis_job
         if job is not None and self.time_s >= job[0] - 1e-12:
             self._basis_job = None
-            self._install_basis(*job[2].result())
+            self._install_basis(*job[1].result())
             job = None
         ref = self._basis['speed']
         if self.basis_lead_s <= 0 or abs(w_now - ref) > MAX_BASIS_LAG_FRACTION * max(abs(ref), 20.0):
             # no look-ahead wanted, or a speed change faster than the look-ahead follows: re-base now
-            if self._needs_basis(w_now, ref):
-                self._basis_job = None
+            if self._needs_basis(w_now, ref) or self._op.torque != self._torque:
                 self._rebasis(w_now)
             return
         if job is not None:
             return
         w_ahead = self._speed_after(w_now, self.basis_lead_s)
-        if self._needs_basis(w_ahead, self._basis['speed']):
-            if self._basis_pool is None:
-                self._basis_pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix='loco_vib_basis')
-            self._basis_job = (self.time_s + self.basis_lead_s, w_ahead,
-                               self._basis_pool.submit(self._prepare_basis, w_ahead, self._op))
+        if self._needs_basis(w_ahead, ref) or self._op.torque != self._torque:
+            self._start_job(w_ahead if self._needs_basis(w_ahead, ref) else ref, self._torque,
+                            self._op_for(self._torque))
 
     def _grid(self, nout, start_speed_change=True):
         """Shaft angles/speeds, rail heights and random forces on the internal grid of the next block."""

@@ -131,7 +131,7 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
-def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, r, forces_out):
+def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, r, forces_out):
     """All residual channel forces r at internal grid index k, from channel displacements y.
 
     Returns 1 when a contact force is more than 30 % away from its static value (a wheel off the rail,
@@ -142,6 +142,8 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, r,
     wp rows: [ch, G, u_s, F_s, k_t, radius, flat_depth, flat_length, flat_angle]
     mp: [ch, k_mean, Aq_s, z1, crack_loss, crack_angle, crack_halfwidth, te_amp, n_harm, a_1..a_H, b_1..b_H]
     ep rows: [ch_y, ch_z, m·e, shaft, phase]
+    btab: roller angle table (see bearing_residual); cin rows: [ch, force], constant inputs (the drive
+    torque beyond the linearisation's while a new static point is being prepared)
     """
     nb = bp.shape[0]
     lost = 0
@@ -209,6 +211,8 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, r,
         f = ep[i, 2] * omega[sh, k] * omega[sh, k]
         r[int(ep[i, 0])] += f * math.cos(ang)
         r[int(ep[i, 1])] += f * math.sin(ang)
+    for i in range(cin.shape[0]):
+        r[int(cin[i, 0])] += cin[i, 1]
     return lost
 
 
@@ -229,7 +233,7 @@ def _project_out(Cr, Ci, zr, zi, D, rv, y):
 
 @numba.njit(cache=True, nogil=True)
 def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy,
-                  Car, Cai, Da, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, out_acc,
+                  Car, Cai, Da, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, out_acc,
                   out_forces, state):
     """Advance nout output samples of nsub internal steps each. Returns False on divergence.
 
@@ -285,7 +289,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
                     acc += (ex2[j] if low else ex[j]) * rh[j, i]
                 rp[i] = acc
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
-            lost = residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, rn, fo)
+            lost = residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo)
             _project_in(Lr, Li, rn, gnr, gni)
             if lost:
                 state[0] = q + 1
