@@ -143,7 +143,7 @@ meshes:
       kind: rectangular                 # pairs in contact alternate n ↔ n+1
       contact_ratio: 3.2                # assumed: helical ε_α ≈ 1.6 + ε_β ≈ 1.6
       smoothing_harmonics: 5            # assumed: with overlap ratio ε_β ≥ 1 a helical k_m(t) is smooth; 5 harmonics (Lanczos-smoothed) keep the shape, drop the unphysical sharp steps
-    backlash: 0.0                       # assumed: loaded flank stays in contact under traction torque (the integrator requires 0)
+    backlash: 0.0                       # m; assumed 0: the paper gives none (> 0 lets the teeth separate at light load)
     transmission_error: 2.0e-6          # assumed: ISO quality 6
 
 wheel_rail:

@@ -61,6 +61,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -73,7 +74,8 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
 
-VENV = Path(os.environ.get('LOCO_VIB_VENV', '/work/main/.venv'))
+# the nodes under test come from the environment running the tests (the clone's own .venv)
+VENV = Path(os.environ.get('LOCO_VIB_VENV', sys.prefix))
 VENV_BIN = VENV / 'bin'
 VENV_PYTHON = VENV_BIN / 'python'
 

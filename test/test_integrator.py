@@ -9,9 +9,11 @@ from scipy.signal import hilbert, butter, sosfiltfilt
 from loco_vib.config import default_config_path, load_config
 from loco_vib.sim.block import IntegratorDiverged
 from loco_vib.sim.integrator import TransmissionSimulator
+from loco_vib.sim.kernel import residual
 from loco_vib.sim.reference import reference_accelerations, relative_rms_error
 
 FS = 20000.0
+ACCURACY_WITH_RATTLE = 0.03      # order 2 while the teeth are apart (non-smooth force): 3 % bound
 
 
 @pytest.fixture(scope='module')
@@ -227,6 +229,66 @@ def test_accuracy_against_solve_ivp_on_a_reduced_model(cfg):
     acc = np.hstack([blk.accel[p] for p in test.points])
     err = relative_rms_error(acc, ref, skip=20)
     assert err.max() <= 0.01, f'relative RMS errors {np.round(100 * err, 2)} %'
+
+
+def _with_backlash(cfg, backlash):
+    c = copy.deepcopy(cfg)
+    c.meshes[0].backlash = backlash
+    return c
+
+
+def test_backlash_mesh_law_front_flank_gap_and_back_flank(cfg):
+    """The mesh force −k_m·g(δ) from the kernel against the piecewise law written out by hand."""
+    b = 1.0e-4
+    sim = TransmissionSimulator(_with_backlash(cfg, b), seed=0)
+    bp, bdef, Kt, wp, mp, ep, btab, cin = sim._params
+    nc = sim.B.shape[1]
+    ch, kmean, Aq_s, H = int(mp[0]), mp[1], mp[2], int(mp[8])
+    km = kmean * (1.0 + mp[9:9 + H].sum())            # phase 0: every cosine 1, every sine 0, no TE
+    theta = np.zeros((2, 1))
+    omega = np.zeros((2, 1))
+    zero = np.zeros((2, 1))
+    fo = np.zeros(len(sim.model.bearings) + len(sim.model.wheel_rail) + 1)
+    for delta, g in ((3e-5, 3e-5), (-4e-5, 0.0), (-1.6e-4, -6e-5)):
+        y = np.zeros(nc)
+        y[ch] = delta - Aq_s                          # channel = deviation of A·q from the static point
+        r = np.zeros(nc)
+        lost = residual(y, 0, theta, omega, zero, zero, *sim._params, r, fo)
+        assert fo[-1] == pytest.approx(-km * g, rel=1e-12, abs=1e-9)
+        assert r[ch] == pytest.approx(-km * g + kmean * delta, rel=1e-12, abs=1e-9)
+        assert lost == (delta < 0)                     # apart or on the back flank: far from the linearisation
+
+
+def test_backlash_lets_the_teeth_separate_at_light_load(cfg):
+    forces = {}
+    for b in (0.0, 2e-4):
+        sim = TransmissionSimulator(_with_backlash(cfg, b), seed=1)
+        sim.apply_settings(sim.settings.updated(torque_nm=20.0))
+        sim.reset()
+        forces[b] = np.concatenate([sim.step_block(1000).contact_forces['mesh'] for _ in range(6)])
+    tight, loose = forces[0.0], forces[2e-4]
+    assert tight.max() > 0.0                           # no backlash: the back flank engages at once (pulls)
+    assert loose.max() <= 0.0                          # 0.2 mm: the teeth only push or let go
+    apart = np.mean(loose == 0.0)
+    assert 0.05 < apart < 0.8                          # rattle: apart for part of each mesh period
+
+
+def test_accuracy_against_solve_ivp_with_backlash_and_rattle(cfg):
+    """With teeth separating (20 N·m, 0.1 mm backlash) the integrator still matches LSODA rtol 1e-9."""
+    small = _with_backlash(_small_config(cfg), 1e-4)
+    duration = 0.01
+    sims = []
+    for _ in range(2):
+        s = TransmissionSimulator(small, seed=5)
+        s.apply_settings(s.settings.updated(torque_nm=20.0))
+        s.reset()
+        sims.append(s)
+    ref, _ = reference_accelerations(sims[0], duration, method='LSODA', rtol=1e-9)
+    blk = sims[1].step_block(int(duration * FS))
+    assert np.mean(blk.contact_forces['mesh'] == 0.0) > 0.05       # the teeth did separate
+    acc = np.hstack([blk.accel[p] for p in sims[1].points])
+    err = relative_rms_error(acc, ref, skip=20)
+    assert err.max() <= ACCURACY_WITH_RATTLE, f'relative RMS errors {np.round(100 * err, 2)} %'
 
 
 def _envelope_spectrum(x, lo=800.0, hi=4000.0):

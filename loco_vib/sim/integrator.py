@@ -77,11 +77,6 @@ class TransmissionSimulator:
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4):
         self.config = config
-        for i, mesh in enumerate(config.meshes):
-            if mesh.backlash > 0:
-                from ..config import ConfigError
-                raise ConfigError(f'meshes[{i}].backlash: the time integrator keeps the loaded flank in contact '
-                                  f'and does not model backlash; set 0 (got {mesh.backlash} m)')
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
         self.substeps = int(substeps)
@@ -267,16 +262,17 @@ class TransmissionSimulator:
                      0.0]
         mesh = m.meshes[0]
         H = mesh.stiffness.harmonics
-        mp = np.zeros(9 + 2 * H)
+        mp = np.zeros(10 + 2 * H)
         crack = st['fault.gear.tooth_crack_loss']
         eps = self.config.meshes[0].shape.contact_ratio
         mp[:9] = [self._mesh_ch, mesh.stiffness.mean, float(mesh.A @ q_s), mesh.pinion_teeth, crack / eps, 0.0,
                   eps * math.pi / mesh.pinion_teeth, mesh.transmission_error, H]
         if st['excitation.mesh_stiffness_variation']:
             mp[9:9 + H] = mesh.stiffness.cos_coeffs
-            mp[9 + H:] = mesh.stiffness.sin_coeffs
+            mp[9 + H:9 + 2 * H] = mesh.stiffness.sin_coeffs
         else:
             mp[7] = 0.0
+        mp[9 + 2 * H] = mesh.backlash
         ep = np.array(self._ecc, float).reshape(-1, 5)
         n_max = max((bc.rollers for bc in m.bearings), default=1)
         btab = np.zeros((nb, 2, n_max))

@@ -140,7 +140,8 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
 
     theta/omega: (2, n) angles/speeds of (motor shaft, axle); rail/frand: (2, n) per wheel.
     wp rows: [ch, G, u_s, F_s, k_t, radius, flat_depth, flat_length, flat_angle]
-    mp: [ch, k_mean, Aq_s, z1, crack_loss, crack_angle, crack_halfwidth, te_amp, n_harm, a_1..a_H, b_1..b_H]
+    mp: [ch, k_mean, Aq_s, z1, crack_loss, crack_angle, crack_halfwidth, te_amp, n_harm, a_1..a_H, b_1..b_H,
+        backlash]  (mesh force −k_m(t)·g(δ), δ = A q − e(t); g(δ) = δ, 0 in the backlash, δ + b on the back flank)
     ep rows: [ch_y, ch_z, m·e, shaft, phase]
     btab: roller angle table (see bearing_residual); cin rows: [ch, force], constant inputs (the drive
     torque beyond the linearisation's while a new static point is being prepared)
@@ -203,8 +204,15 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
             rel *= 1.0 - mp[4] * 0.5 * (1.0 + math.cos(math.pi * dd / mp[6]))
     km = kmean * rel
     te = mp[7] * s1
-    r[ch] += -(km - kmean) * Aq + km * te
-    forces_out[nb + wp.shape[0]] = -(km * (Aq - te))
+    d = Aq - te                            # mesh deflection along the line of action
+    g = d
+    backlash = mp[9 + 2 * H]
+    if backlash > 0.0 and d < 0.0:
+        lost = 1                           # teeth apart or on the back flank: a contact far from its linearisation
+        g = d + backlash if d < -backlash else 0.0
+    F = -km * g
+    r[ch] += F + kmean * Aq                # beyond the linear part −k_mean·(A q)
+    forces_out[nb + wp.shape[0]] = F
     for i in range(ep.shape[0]):
         sh = int(ep[i, 3])
         ang = theta[sh, k] + ep[i, 4]
