@@ -19,6 +19,7 @@ COMMANDS = {
     'replay': 'loco_vib.commands.replay',
     'bag': 'loco_vib.commands.bag',
     'param': 'loco_vib.commands.param',
+    'diag': 'loco_vib.commands.diag',
     'demo': 'loco_vib.commands.demo',
 }
 

@@ -382,9 +382,23 @@ def test_two_namespaced_instances_params_file_and_param_cli(graph, sim, tmp_path
         assert r.returncode == 1 and '4500' in r.stderr and 'Traceback' not in r.stderr
         r = graph.run(['loco-vib', 'param', 'describe', '/axle1/loco_vib_simulator', 'fault.gear.tooth_crack_loss'])
         assert r.returncode == 0 and 'Range: 0 to 0.9' in r.stdout and 'double' in r.stdout
+        # loco-vib diag: the statuses of one namespaced instance, told apart by the hardware id
+        r = graph.run(['loco-vib', 'diag', '--name', '/axle1/', '--count', '2', '--timeout', '20'], timeout=60)
+        lines = r.stdout.strip().splitlines()
+        assert r.returncode == 0 and len(lines) == 2, r.stderr
+        assert all(line.endswith('[/axle1/loco_vib_simulator]') for line in lines), lines
+        assert {line.split(': ')[1] for line in lines} <= {'realtime', 'faults'}
+        assert any(line.startswith('OK    loco_vib_simulator: realtime') and 'achieved_real_time_factor=' in line
+                   for line in lines) or any('faults: no faults' in line for line in lines), lines
     finally:
         assert a1.stop() == 0, a1.stderr
         assert a2.stop() == 0, a2.stderr
+
+
+def test_diag_without_any_node_says_so_in_one_line(graph):
+    r = graph.run(['loco-vib', 'diag', '--timeout', '1'], env={'ROS_DOMAIN_ID': '98'}, timeout=60)
+    assert r.returncode == 2 and 'no /diagnostics within 1 s' in r.stderr and 'ROS_DOMAIN_ID=98' in r.stderr, r.stderr
+    assert 'Traceback' not in r.stderr
 
 
 @pytest.mark.parametrize('override, needle', [('speed_rpm:=9000.0', '4500'),

@@ -1,0 +1,93 @@
+"""`loco-vib diag [--name SUBSTR] [--keys K,K] [--count N] [--duration S]`: watch /diagnostics.
+
+What `ros2 topic echo /diagnostics` shows on a full install, one line per status: level, name,
+message, and the chosen key values (all of them with --all-keys).
+"""
+import os
+import time
+
+from loco_vib.cli import CommandError
+
+HELP = 'Print the /diagnostics statuses of the running nodes (level, name, message, key values)'
+
+LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+DEFAULT_KEYS = ('achieved_real_time_factor', 'overruns', 'cpu_percent_one_core', 'publish_jitter_p95_ms',
+                'sim_time_s', 'window_end_s', 'speed_rpm', 'torque_nm')
+
+
+def register(parser):
+    parser.add_argument('--name', default='',
+                        help='only statuses whose name or hardware id (the node\'s full name, e.g. '
+                             '/axle1/loco_vib_simulator) contains this text')
+    parser.add_argument('--keys', default=','.join(DEFAULT_KEYS),
+                        help='comma-separated value keys to show when present (default: a few of the '
+                             'simulator and monitor figures)')
+    parser.add_argument('--all-keys', action='store_true', help='show every key/value of each status')
+    parser.add_argument('--count', type=int, default=0, help='stop after this many statuses (0 = no limit)')
+    parser.add_argument('--duration', type=float, default=0.0, help='stop after this many seconds (0 = no limit)')
+    parser.add_argument('--timeout', type=float, default=10.0,
+                        help='give up when no /diagnostics message arrives within this many seconds (default 10)')
+
+
+def format_status(status, keys, all_keys=False):
+    """One line: LEVEL name: message [k=v ...] [hardware id, when it is not just /name]."""
+    level = LEVELS.get(int.from_bytes(status.level, 'little') if isinstance(status.level, bytes) else int(status.level),
+                       str(status.level))
+    values = {kv.key: kv.value for kv in status.values}
+    shown = values if all_keys else {k: values[k] for k in keys if k in values}
+    tail = '  ' + ' '.join(f'{k}={v}' for k, v in shown.items()) if shown else ''
+    hw = status.hardware_id
+    if hw and hw != '/' + status.name.split(':')[0]:
+        tail += f'  [{hw}]'
+    return f'{level:5s} {status.name}: {status.message}{tail}'
+
+
+def run(args):
+    for name in ('count', 'duration', 'timeout'):
+        if getattr(args, name) < 0:
+            raise CommandError(f'--{name} must be >= 0, got {getattr(args, name):g}')
+    keys = [k for k in args.keys.split(',') if k]
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    rclpy.init(args=['loco-vib', *args.ros_args])
+    printed = 0
+    try:
+        node = rclpy.create_node(f'loco_vib_diag_{os.getpid()}')
+        last = [time.monotonic()]
+
+        def on_diag(msg):
+            nonlocal printed
+            last[0] = time.monotonic()
+            for st in msg.status:
+                if (args.name in st.name or args.name in st.hardware_id) and \
+                        (not args.count or printed < args.count):
+                    print(format_status(st, keys, args.all_keys), flush=True)
+                    printed += 1
+
+        # reliable, as the nodes publish it; a best-effort publisher would not match, none here does
+        node.create_subscription(DiagnosticArray, '/diagnostics', on_diag,
+                                 QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        start = time.monotonic()
+        try:
+            while rclpy.ok():
+                rclpy.spin_once(node, timeout_sec=0.1)
+                now = time.monotonic()
+                if args.count and printed >= args.count:
+                    break
+                if args.duration and now - start >= args.duration:
+                    break
+                if args.timeout and now - last[0] > args.timeout:
+                    if printed == 0:
+                        raise CommandError(f'no /diagnostics within {args.timeout:g} s (is a node running, on '
+                                           f'ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "0")}?)')
+                    break
+        except KeyboardInterrupt:
+            pass
+        node.destroy_node()
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
