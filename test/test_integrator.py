@@ -330,6 +330,21 @@ def test_wheel_flat_gives_once_per_revolution_impacts(cfg, run_3200):
     assert np.abs(flat['wheel_left'][2000:, 2]).max() > 2 * np.abs(healthy['wheel_left'][2000:, 2]).max()
 
 
+def test_random_force_in_blocks_equals_one_call_and_memory_stays_bounded():
+    """The band-limited random force sampled block by block (as a node does for days) gives the same
+    values as one long call from the same seed, and keeps only the knots it still needs."""
+    from loco_vib.sim.excitation import RandomWheelForce
+    t = np.arange(200_001) / 40_000.0                     # 5 s on the 40 kHz internal grid
+    whole = RandomWheelForce(500.0, 2000.0, np.random.default_rng(3), 2).sample(t)
+    rf = RandomWheelForce(500.0, 2000.0, np.random.default_rng(3), 2)
+    parts, sizes = [whole[:1] * 0], []
+    for i in range(0, 200_000, 2000):                     # blocks share their end point, as in _grid
+        parts.append(rf.sample(t[i:i + 2001])[1:])
+        sizes.append(len(rf._knots))
+    np.testing.assert_array_equal(np.vstack(parts)[1:], whole[1:])
+    assert max(sizes) <= 2000 / 40_000 / rf.dt + 8         # one block's knots plus the spline's margin
+
+
 def test_track_irregularity_variance_matches_the_german_psd():
     from scipy.integrate import quad
     from loco_vib.sim.excitation import GERMAN_TRACK, TrackIrregularity

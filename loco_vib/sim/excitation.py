@@ -30,11 +30,19 @@ class RandomWheelForce:
         self._knots = rng.random((4, count))       # values at knot indices k0-1 .. k0+2
         self._k0 = 0                               # knot index of _knots[1]
 
+    @property
+    def last_knot(self):
+        """Index of the last knot drawn so far (_knots row j holds knot k0 − 1 + j)."""
+        return self._k0 - 2 + len(self._knots)
+
     def sample(self, t):
-        """Forces (len(t), count) at increasing times t (s), t ≥ the previous call's times."""
+        """Forces (len(t), count) at increasing times t (s), t ≥ the previous call's times.
+
+        Only the knots the next call can still need are kept, so memory stays bounded in a node
+        that runs for days."""
         t = np.asarray(t, float)
         kmax = int(math.floor(t[-1] / self.dt)) + 2
-        need = kmax - (self._k0 + 2)
+        need = kmax - self.last_knot                  # knots drawn in index order: reproducible per seed
         if need > 0:
             self._knots = np.vstack([self._knots, self.rng.random((need, self.count))])
         k = np.floor(t / self.dt).astype(int)

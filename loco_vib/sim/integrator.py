@@ -597,7 +597,7 @@ class _FrozenRandom:
     def __init__(self, rf, horizon_s=5.0):
         import copy
         self.rf = copy.deepcopy(rf)                 # same generator state → the same knots as the simulator
-        need = int(math.floor(horizon_s / rf.dt)) + 2 - (self.rf._k0 + 2)
+        need = int(math.floor(horizon_s / rf.dt)) + 2 - self.rf.last_knot
         if need > 0:
             self.rf._knots = np.vstack([self.rf._knots, self.rf.rng.random((need, self.rf.count))])
         self.k0 = self.rf._k0
