@@ -356,3 +356,24 @@ def test_cli_record_duration_and_split(graph, tmp_path):
     assert sorted(blocks) == list(range(min(blocks), min(blocks) + len(blocks)))
     res = graph.run(['loco-vib', 'record', '--out', str(out)], timeout=60)
     assert res.returncode == 2 and 'not empty' in res.stderr and res.stderr.count('\n') == 1
+
+
+def test_replay_timing_stats_are_exact_and_bounded_in_memory():
+    """Count, mean, min and max over every message; percentiles over the recent window (numpy as reference)."""
+    from loco_vib.ros.replay_node import TimingStats
+    rng = np.random.default_rng(0)
+    e = rng.normal(1e-4, 5e-5, 2500)
+    st = TimingStats(window=1000)
+    for v in e:
+        st.add(float(v))
+    r = st.report()
+    assert r['messages'] == 2500 and r['percentiles_over_messages'] == 1000
+    assert r['mean_s'] == pytest.approx(e.mean(), rel=1e-12)
+    assert (r['min_s'], r['max_s']) == (e.min(), e.max())
+    assert r['p50_s'] == pytest.approx(np.percentile(e[-1000:], 50), rel=1e-12)
+    assert r['p99_s'] == pytest.approx(np.percentile(e[-1000:], 99), rel=1e-12)
+    assert st._buf.nbytes == 8000                       # the buffer does not grow with the message count
+    small = TimingStats(window=1000)
+    for v in e[:10]:
+        small.add(float(v))
+    assert small.report()['p99_s'] == pytest.approx(np.percentile(e[:10], 99), rel=1e-12)

@@ -23,6 +23,7 @@ if every recorded offer was, TRANSIENT_LOCAL if every one was, else BEST_EFFORT/
 with no recorded QoS use RELIABLE/VOLATILE (rosbag2's default).
 """
 import json
+import math
 import sys
 import threading
 import time
@@ -74,20 +75,30 @@ def playback_qos(profiles, min_depth):
 
 
 class TimingStats:
-    """Send-time error (actual - scheduled), s."""
+    """Send-time error (actual - scheduled), s: count, mean, min and max over every message; the
+    percentiles over the most recent ``window`` messages (a bounded buffer: a replay may loop for days)."""
 
-    def __init__(self):
-        self.errors = []
+    def __init__(self, window=100_000):
+        self._buf = np.empty(int(window))
+        self._n = 0
+        self._sum = 0.0
+        self._min = math.inf
+        self._max = -math.inf
 
     def add(self, err_s):
-        self.errors.append(err_s)
+        self._buf[self._n % self._buf.size] = err_s
+        self._n += 1
+        self._sum += err_s
+        self._min = min(self._min, err_s)
+        self._max = max(self._max, err_s)
 
     def report(self):
-        if not self.errors:
+        if not self._n:
             return {'messages': 0}
-        e = np.asarray(self.errors)
-        return {'messages': int(e.size), 'mean_s': float(e.mean()), 'p50_s': float(np.percentile(e, 50)),
-                'p99_s': float(np.percentile(e, 99)), 'max_s': float(e.max()), 'min_s': float(e.min())}
+        recent = self._buf[:min(self._n, self._buf.size)]
+        return {'messages': self._n, 'mean_s': self._sum / self._n, 'p50_s': float(np.percentile(recent, 50)),
+                'p99_s': float(np.percentile(recent, 99)), 'max_s': float(self._max), 'min_s': float(self._min),
+                'percentiles_over_messages': int(recent.size)}
 
 
 REPLAY_SPECS = (
