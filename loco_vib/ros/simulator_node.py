@@ -12,7 +12,9 @@ Parameters: every entry of loco_vib.sim.settings.SETTING_SPECS plus NODE_SPECS b
 Threads: a compute worker steps the simulator into a bounded queue (QUEUE_BLOCKS blocks ahead); a
 publisher thread takes blocks off the queue and publishes each at the wall time at which the
 simulation time reaches the block's end (scaled by ``real_time_factor``); the executor thread serves
-parameters, services and the diagnostics timer. Stamps are derived from the block index alone
+parameters, services and the diagnostics timer. A fourth thread, inside the simulator core, prepares the modal
+basis (and static point) for speed and torque changes ahead of time, so changes do not stall the
+stream (loco_vib.sim.integrator). Stamps are derived from the block index alone
 (start + k * block_size / sample_rate, integer ns), so they are contiguous whatever happens: when
 computation falls behind, the schedule is re-anchored (simulation time slows, nothing is skipped)
 and the overrun is counted and reported.
