@@ -199,6 +199,25 @@ def test_torque_change_acts_at_the_next_block_and_the_new_static_point_follows(c
     assert step[10000 - 1] < 5 * np.percentile(step, 99)   # no jump where the new static point is installed
 
 
+def test_rapid_torque_changes_do_not_queue_up_static_solves(cfg):
+    sim = TransmissionSimulator(cfg, seed=4)
+    ran = []
+    prepare = sim._prepare_basis
+
+    def counted(speed, torque, op):
+        ran.append(torque)
+        return prepare(speed, torque, op)
+
+    sim._prepare_basis = counted
+    for torque in (2100.0, 2200.0, 2300.0, 2400.0, 2500.0, 2600.0):   # a new set-point every block
+        sim.apply_settings(sim.settings.updated(torque_nm=torque))
+        sim.step_block(200)
+    for _ in range(45):                                               # 0.45 s: past the look-ahead
+        sim.step_block(200)
+    assert sim._op.torque == 2600.0
+    assert ran[-1] == 2600.0 and len(ran) < 6                         # superseded jobs cancelled, not run
+
+
 def test_divergence_is_detected_and_reset_recovers(cfg):
     sim = TransmissionSimulator(cfg, seed=0)
     sim.step_block(200)

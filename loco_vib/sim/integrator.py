@@ -85,7 +85,7 @@ class TransmissionSimulator:
         self.static_correction = static_correction
         self.rebasis_fraction = rebasis_fraction
         self.basis_lead_s = float(basis_lead_s)
-        self._basis_job = None            # (install at time_s, speed, Future) of a basis being prepared
+        self._basis_job = None            # (install at time_s, Future of (op, K, C, basis)) being prepared
         self._basis_pool = None
         self.points = list(self.model.measurement_points)
         if settings is None:
@@ -289,7 +289,7 @@ class TransmissionSimulator:
         """Back to the static equilibrium at the current settings (time keeps running)."""
         if seed is not None:
             self._seed = seed
-        self._basis_job = None
+        self._drop_job()
         if self._pending is not None:
             self.settings, self._pending = self._pending, None
         rng = np.random.default_rng(self._seed)
@@ -348,8 +348,7 @@ class TransmissionSimulator:
             # Applied at once as a torque step on the old linearisation (the contact laws stay exact);
             # the new static point and basis follow from _update_basis, prepared ahead like a ramp's.
             self._torque = new['torque_nm']
-            if self._basis_job is not None:
-                self._basis_job = None     # prepared for the old torque
+            self._drop_job()               # prepared for the old torque
         if new['excitation.random_force_n'] != old['excitation.random_force_n']:
             self._random.amplitude = new['excitation.random_force_n']
         if new['excitation.track_irregularity'] != old['excitation.track_irregularity']:
@@ -364,9 +363,15 @@ class TransmissionSimulator:
     def _project(self, X):
         return self._basis['Li'] @ X
 
+    def _drop_job(self):
+        """Forget a basis being prepared (cancelled if it has not started, so jobs never queue up)."""
+        if self._basis_job is not None:
+            self._basis_job[1].cancel()
+            self._basis_job = None
+
     def _rebasis(self, speed):
         """Synchronous re-linearisation: a new basis at ``speed`` (and a new static point if the torque moved)."""
-        self._basis_job = None
+        self._drop_job()
         self._install_basis(*self._prepare_basis(speed, self._torque, self._op_for(self._torque)))
 
     def _op_for(self, torque):
