@@ -62,7 +62,8 @@ def publisher_main(argv):
     while time.monotonic() < deadline and not rel.get_subscription_count():
         rclpy.spin_once(node, timeout_sec=0.05)
     deadline = time.monotonic() + 2.0  # the others match in the same discovery pass, if recorded at all
-    while time.monotonic() < deadline and not (be.get_subscription_count() and clock.get_subscription_count()):
+    while time.monotonic() < deadline and not (be.get_subscription_count() and clock.get_subscription_count()
+                                               and diag.get_subscription_count()):
         rclpy.spin_once(node, timeout_sec=0.05)
     k = 0
     while a.forever or k < a.count:
