@@ -10,16 +10,8 @@ import pytest
 import scipy.linalg as sla
 
 from loco_vib.cli import main
+from paper_shaft import MINIMAL_YAML, assemble_shaft
 
-MINIMAL = '''\
-materials:
-  steel: {youngs_modulus: 2.1e11, shear_modulus: 8.1e10, density: 7850}
-shafts:
-  - name: axle
-    material: steel
-    segments:
-      - {length: 2.1, outer_diameter: 0.200, inner_diameter: 0.065, elements: 20}
-'''
 KINDS = {'bending', 'torsional', 'axial', 'coupled'}
 WHIRLS = {'forward', 'backward', 'none'}
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
@@ -34,7 +26,7 @@ def cli(capsys, *args):
 @pytest.fixture
 def minimal_file(tmp_path):
     p = tmp_path / 'shaft.yaml'
-    p.write_text(MINIMAL)
+    p.write_text(MINIMAL_YAML)
     return str(p)
 
 
@@ -73,15 +65,7 @@ def test_modal_json_minimal_shaft_matches_classical_damping(capsys, minimal_file
     f = check_modal_schema(doc, 0.0)
     assert len(f) == 8
     # independent reference: the same shaft assembled from the element, undamped eigenvalues
-    from loco_vib.model.shaft import timoshenko_element
-    ne, le = 20, 2.1 / 20
-    Me, Ke, _ = timoshenko_element(le, 0.2, 0.065, 2.1e11, 8.1e10, 7850)
-    n = 6 * (ne + 1)
-    M, K = np.zeros((n, n)), np.zeros((n, n))
-    for e in range(ne):
-        i = np.arange(6 * e, 6 * e + 12)
-        M[np.ix_(i, i)] += Me
-        K[np.ix_(i, i)] += Ke
+    M, K = assemble_shaft(20)
     wn = np.sqrt(np.clip(sla.eigh(K, M, eigvals_only=True), 0, None))
     wn = wn[wn > 2 * math.pi]                   # drop the 6 rigid-body modes
     w1, w2 = 2 * math.pi * 50.0, 2 * math.pi * 3000.0   # default Rayleigh 2 % at 50 Hz and 3 kHz

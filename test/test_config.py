@@ -2,22 +2,14 @@
 import os
 import subprocess
 import sys
-import textwrap
 
 import pytest
 
 from loco_vib.config import ConfigError, default_config_path, load_config, parse_config
 from loco_vib.config.loader import yaml_load
+from paper_shaft import MINIMAL_YAML
 
-MINIMAL = textwrap.dedent('''\
-    materials:
-      steel: {youngs_modulus: 2.1e11, shear_modulus: 8.1e10, density: 7850}
-    shafts:
-      - name: axle
-        material: steel
-        segments:
-          - {length: 2.1, outer_diameter: 0.200, inner_diameter: 0.065, elements: 20}
-    ''')
+MINIMAL = MINIMAL_YAML
 
 
 def write(tmp_path, text, name='machine.yaml'):

@@ -1,6 +1,5 @@
 """Determinism of recording and replay: the monitor fed by the replay of a recording reaches the same
 band states, window by window, as it did live (issue 6). Real processes on ROS domain 76."""
-import os
 import time
 
 import pytest

@@ -20,8 +20,7 @@ from loco_vib.config import parse_config
 from loco_vib.model.assembly import build_model
 from loco_vib.model.shaft import timoshenko_element
 
-E, GS, RHO = 2.1e11, 8.1e10, 7850.0
-L, DO, DI = 2.1, 0.200, 0.065          # the paper's hollow axle
+from paper_shaft import DI, DO, GS, RHO, E, L, assemble_shaft
 
 
 def section(do=DO, di=DI):
@@ -169,14 +168,8 @@ def test_rod_axial_and_torsion_free_free(free_free_20):
 
 def pinned_pinned_frequencies(elements):
     """x-y plane bending of a pinned-pinned shaft assembled from timoshenko_element directly."""
-    le = L / elements
-    Me, Ke, Ge = timoshenko_element(le, DO, DI, E, GS, RHO)
-    n = 6 * (elements + 1)
-    M, K = np.zeros((n, n)), np.zeros((n, n))
-    for e in range(elements):
-        idx = np.arange(6 * e, 6 * e + 12)
-        M[np.ix_(idx, idx)] += Me
-        K[np.ix_(idx, idx)] += Ke
+    M, K = assemble_shaft(elements)
+    n = M.shape[0]
     # pinned: u_y = u_z = 0 at both ends; axial and torsion held at the left end
     fixed = {1, 2, 0, 3, n - 6 + 1, n - 6 + 2}
     free = np.array([d for d in range(n) if d not in fixed])

@@ -223,16 +223,13 @@ def _json_safe(o):
 def run(args):
     from loco_vib.bag import BagError
     from loco_vib.cli import CommandError
-    from loco_vib.monitor import MonitorSettings
+    from loco_vib.monitor import MonitorSettings, parse_demod_band
     if not os.path.exists(args.bag):
         raise CommandError(f'{args.bag}: no such bag')
-    demod = args.demod_band
-    if demod not in ('kurtogram', 'resonance'):
-        try:
-            demod = tuple(float(v) for v in demod.split(','))
-        except ValueError:
-            raise CommandError(f"--demod-band must be 'kurtogram', 'resonance' or 'lo,hi', got {args.demod_band!r}") \
-                from None
+    try:
+        demod = parse_demod_band(args.demod_band)
+    except ValueError as exc:
+        raise CommandError(f'--demod-band {exc}') from None
     try:
         settings = MonitorSettings(window_s=args.window, update_period_s=args.update_period,
                                    false_alarm_probability=args.pfa, axis=args.axis, demod_band=demod,

@@ -9,14 +9,14 @@ random-phase noise floor (``envelope``), per-band detection at a set false-alarm
 Public API:
     BearingGeometry, GearGeometry, CatalogueInputs, BAND_NAMES, band_frequencies,
     catalogue_inputs_from_config                                   (bands)
-    MonitorSettings, WindowAnalyzer, PointMonitor, PointReport, BandResult   (pipeline)
+    MonitorSettings, WindowAnalyzer, PointMonitor, PointReport, BandResult, parse_demod_band   (pipeline)
     synthesize, Fault                                              (synthetic, test signals)
 """
 from loco_vib.monitor.bands import (BAND_NAMES, BearingGeometry, CatalogueInputs, GearGeometry,  # noqa: F401
                                     band_frequencies, catalogue_inputs_from_config)
 from loco_vib.monitor.pipeline import (BandResult, MonitorSettings, PointMonitor, PointReport,  # noqa: F401
-                                       WindowAnalyzer)
+                                       WindowAnalyzer, parse_demod_band)
 
 __all__ = ['BAND_NAMES', 'BearingGeometry', 'CatalogueInputs', 'GearGeometry', 'band_frequencies',
            'catalogue_inputs_from_config', 'BandResult', 'MonitorSettings', 'PointMonitor', 'PointReport',
-           'WindowAnalyzer']
+           'WindowAnalyzer', 'parse_demod_band']

@@ -44,6 +44,17 @@ COMB_BANDS = ('bearing_outer_race', 'bearing_inner_race', 'bearing_roller')
 COMB_SHARE = 0.25
 
 
+def parse_demod_band(text):
+    """'kurtogram' | 'resonance' | 'lo_hz,hi_hz' (text from a parameter or the command line) → the
+    ``MonitorSettings.demod_band`` value. Raises ValueError naming the accepted forms."""
+    if text in ('kurtogram', 'resonance'):
+        return text
+    try:
+        return tuple(float(v) for v in text.split(','))
+    except ValueError:
+        raise ValueError(f"must be 'kurtogram', 'resonance' or 'lo_hz,hi_hz', got {text!r}") from None
+
+
 @dataclass
 class MonitorSettings:
     """Tunable parameters of the pipeline (SI; thresholds in m/s²)."""

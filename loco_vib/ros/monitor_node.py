@@ -26,19 +26,17 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
-from loco_vib.monitor import BAND_NAMES, CatalogueInputs, MonitorSettings, PointMonitor
+from loco_vib.monitor import BAND_NAMES, CatalogueInputs, MonitorSettings, PointMonitor, parse_demod_band
 from loco_vib.monitor.bands import BearingGeometry, GearGeometry, catalogue_inputs_from_config
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
                                    pointcloud2_to_accel)
-from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
@@ -112,14 +110,10 @@ class MonitorNode(Node):
                 thresholds[band] = (w if w > 0 else a, a if a > 0 else float('inf'))
         if not self.points or any(not p or '/' in p for p in self.points):
             raise StartupError(f'points must be non-empty names without "/", got {self.points!r}')
-        if demod in ('kurtogram', 'resonance'):
-            demod_band = demod
-        else:
-            try:
-                demod_band = tuple(float(v) for v in demod.split(','))
-            except ValueError:
-                raise StartupError(f"demod_band must be 'kurtogram', 'resonance' or 'lo_hz,hi_hz', got {demod!r}") \
-                    from None
+        try:
+            demod_band = parse_demod_band(demod)
+        except ValueError as exc:
+            raise StartupError(f'demod_band {exc}') from None
         try:
             self.settings = MonitorSettings(window_s=window_s, update_period_s=update_period_s,
                                             false_alarm_probability=pfa, axis=axis, demod_band=demod_band,
@@ -349,26 +343,7 @@ class MonitorNode(Node):
 
 def main(argv=None):
     """Console script `monitor` (and `loco-vib monitor`): argv with --ros-args goes to rclpy."""
-    argv = list(sys.argv if argv is None else argv)
-    prog = 'monitor'
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = construct_node(prog, MonitorNode)
-        if node is None:
-            return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    return spin_until_shutdown(list(sys.argv if argv is None else argv), 'monitor', MonitorNode)
 
 
 if __name__ == '__main__':

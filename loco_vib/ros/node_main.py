@@ -6,6 +6,7 @@ import threading
 
 import rclpy
 import rclpy.exceptions
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 PARAMETER_EXCEPTIONS = (rclpy.exceptions.InvalidParameterValueException,
@@ -49,3 +50,38 @@ def signal_stopped_context(argv):
             signal.signal(s, h)
         if context.ok():
             rclpy.shutdown(context=context)
+
+
+def spin_until_shutdown(argv, prog, node_class):
+    """Main of a node that runs until SIGINT or a shutdown: rclpy from ``argv`` (so --ros-args work),
+    the node built by ``node_class()`` (exit 2 after a one-line error for bad start-up input), its
+    ``start()`` if it has one, spinning, then its ``stop()`` if any and destruction.
+
+    Returns the exit code: 1 when the node recorded a ``fatal_error`` (printed), else 0.
+    """
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        node = construct_node(prog, node_class)
+        if node is None:
+            return 2
+        if hasattr(node, 'start'):
+            node.start()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        if getattr(node, 'fatal_error', None):
+            print(f'{prog}: stopped after an internal error in {node.fatal_error}', file=sys.stderr)
+            code = 1
+    finally:
+        if node is not None:
+            if hasattr(node, 'stop'):
+                node.stop()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code

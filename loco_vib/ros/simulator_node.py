@@ -30,10 +30,7 @@ from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
-import rclpy
-import rclpy.exceptions
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
@@ -41,7 +38,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import SetBool, Trigger
 
 from loco_vib.ros import messages
-from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
 from loco_vib.sim.settings import SETTING_SPECS, SettingSpec, ground_truth
@@ -453,32 +450,7 @@ class SimulatorNode(Node):
 
 def main(argv=None):
     """Console script `simulator` (and `loco-vib sim`): passes argv (with --ros-args) to rclpy."""
-    argv = list(sys.argv if argv is None else argv)
-    prog = 'simulator'
-    rclpy.init(args=argv)
-    node = None
-    code = 0
-    try:
-        node = construct_node(prog, SimulatorNode)
-        if node is None:
-            return 2
-        node.start()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        if node.fatal_error:
-            print(f'{prog}: stopped after an internal error in {node.fatal_error}', file=sys.stderr)
-            code = 1
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return spin_until_shutdown(list(sys.argv if argv is None else argv), 'simulator', SimulatorNode)
 
 
 if __name__ == '__main__':

@@ -311,12 +311,20 @@ class TransmissionSimulator:
         self._track = TrackIrregularity(self.settings['excitation.track_irregularity'], self._rng_track)
         nm, nc = len(self._basis['lam']), self.B.shape[1]
         self._z = np.zeros(nm, complex)
-        theta, omega, rail, frand = self._grid(1, 0)
+        theta, omega, rail, frand = self._grid(1)
         r = np.zeros(nc)
-        fo = np.zeros(len(self.model.bearings) + len(self.model.wheel_rail) + 1)
-        residual(np.zeros(nc), 0, theta, omega, rail, frand, *self._params, r, fo)
-        self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
+        residual(np.zeros(nc), 0, theta, omega, rail, frand, *self._params, r, np.zeros(self._n_forces))
         self._order_state = np.zeros(2, dtype=np.int64)   # low-order steps left, contact-loss steps seen
+        self._hold_history(r)
+
+    @property
+    def _n_forces(self):
+        """Contact-force outputs of the kernel: one per bearing and wheel, and the mesh."""
+        return len(self.model.bearings) + len(self.model.wheel_rail) + 1
+
+    def _hold_history(self, r):
+        """Input history with the channel residual ``r`` at every node (a multistep start)."""
+        self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
         self._set_history()
 
     def _set_history(self):
@@ -417,14 +425,13 @@ class TransmissionSimulator:
         theta, omega, rail, frand = self._grid(1)
         nc = self.B.shape[1]
         r = np.zeros(nc)
-        fo = np.zeros(len(self.model.bearings) + len(self.model.wheel_rail) + 1)
+        fo = np.zeros(self._n_forces)
         y = np.zeros(nc)
         for _ in range(3):                    # y = Re(Cy z) + Dy r(y): the static correction's fixed point
             y[:ny] = np.real(Cy @ self._z) + Dy @ r
             residual(y, 0, theta, omega, rail, frand, *self._params, r, fo)
-        self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
         self._order_state[0] = self.order + 1
-        self._set_history()
+        self._hold_history(r)
 
     def _speed_after(self, w_now, dt):
         """Motor speed (rad/s) the ramp reaches ``dt`` seconds after speed ``w_now``, at the current settings."""
@@ -460,7 +467,7 @@ class TransmissionSimulator:
             self._start_job(w_ahead if self._needs_basis(w_ahead, ref) else ref, self._torque,
                             self._op_for(self._torque))
 
-    def _grid(self, nout, start_speed_change=True):
+    def _grid(self, nout):
         """Shaft angles/speeds, rail heights and random forces on the internal grid of the next block."""
         fs, ns = self.sample_rate_hz, self.substeps
         npts = nout * ns + 1
@@ -494,7 +501,7 @@ class TransmissionSimulator:
         saved = (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
                  self._order_state.copy())
         acc = np.zeros((n, len(self._out_dofs)))
-        forces = np.zeros((n, len(self.model.bearings) + len(self.model.wheel_rail) + 1))
+        forces = np.zeros((n, self._n_forces))
         ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *b['kernel'],
                            self.substeps, n, theta, omega, rail, frand, *self._params, acc, forces,
                            self._order_state)
@@ -553,7 +560,7 @@ class TransmissionSimulator:
         ratio = self._axle[0].speed_ratio if self._axle else 0.0
         nc = B.shape[1]
         nw = max(len(m.wheel_rail), 1)
-        fo = np.zeros(len(m.bearings) + len(m.wheel_rail) + 1)
+        fo = np.zeros(self._n_forces)
         th0 = self._theta.copy()
         rand = _FrozenRandom(self._random) if self._random.amplitude > 0 else None
 

@@ -328,24 +328,16 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci):
-    """Predicted state zp = E z + Σ_j Wp[j] g_{n−j}, and the corrector's known part zc = E z + Σ_j Wc[j+1] g_{n−j}."""
+    """Predicted state zp = E z + Σ_j Wp[j] g_{n−j}, and the corrector's known part zc (_history_sum)."""
     nm = zr.shape[0]
-    q = ghr.shape[0]
     for m in range(nm):
-        ar = Er[m] * zr[m] - Ei[m] * zi[m]
-        ai = Er[m] * zi[m] + Ei[m] * zr[m]
-        zpr[m] = ar
-        zpi[m] = ai
-        zcr[m] = ar
-        zci[m] = ai
-    for j in range(q):
+        zpr[m] = Er[m] * zr[m] - Ei[m] * zi[m]
+        zpi[m] = Er[m] * zi[m] + Ei[m] * zr[m]
+    for j in range(ghr.shape[0]):
         for m in range(nm):
             zpr[m] += Wpr[j, m] * ghr[j, m] - Wpi[j, m] * ghi[j, m]
             zpi[m] += Wpr[j, m] * ghi[j, m] + Wpi[j, m] * ghr[j, m]
-    for j in range(q - 1):
-        for m in range(nm):
-            zcr[m] += Wcr[j + 1, m] * ghr[j, m] - Wci[j + 1, m] * ghi[j, m]
-            zci[m] += Wcr[j + 1, m] * ghi[j, m] + Wci[j + 1, m] * ghr[j, m]
+    _history_sum(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, zcr, zci)
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
