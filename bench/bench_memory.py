@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 SECONDS = float(os.environ.get('BENCH_MEMORY_SECONDS', '120'))
-DOMAIN = 75
+DOMAIN = 75 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
 WARMUP_S = 15.0
 SAMPLE_S = 10.0
 

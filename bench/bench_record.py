@@ -22,7 +22,7 @@ SECONDS = 5.0
 POINTS = ('bearing_left', 'bearing_right', 'wheel_left', 'wheel_right')
 BLOCK = 1000
 BLOCKS_PER_S = 20
-DOMAIN = 79
+DOMAIN = 79 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
 
 
 def publisher_main(argv):

@@ -21,7 +21,7 @@ import time
 
 WARMUP_S = 12.0
 MEASURE_S = 30.0
-DOMAIN = 78
+DOMAIN = 78 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
 
 
 def _baseline_cpu_percent():

@@ -193,7 +193,8 @@ class RosGraph:
     """A private ROS domain: child node processes plus an in-process probe node."""
 
     def __init__(self, domain_id, env=None, log_dir=None, probe_name=None):
-        self.domain_id = int(domain_id)
+        # LOCO_VIB_TEST_DOMAIN_OFFSET lets two checkouts run the ROS tests at once on one machine.
+        self.domain_id = int(domain_id) + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
         self._own_log_dir = log_dir is None
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f'ros_harness_{self.domain_id}_'))
         self.env = dict(os.environ)
