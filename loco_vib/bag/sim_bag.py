@@ -1,15 +1,13 @@
-"""Write a simulation run as a rosbag2 MCAP bag with the live simulator node's topics and types.
+"""A rosbag2 MCAP bag with the live simulator node's topics and types, written block by block.
 
 Topics (absolute, as the node publishes them with no namespace):
   /loco_vib/accel/<point>   sensor_msgs/msg/PointCloud2   one per block (fields t, ax, ay, az)
   /loco_vib/shaft_speeds    sensor_msgs/msg/JointState    one per block (angle, speed, torque)
   /clock                    rosgraph_msgs/msg/Clock       one per block (time of the block's end)
-  /diagnostics              diagnostic_msgs/msg/DiagnosticArray  1 Hz of simulation time (faults = ground truth)
+  /diagnostics              diagnostic_msgs/msg/DiagnosticArray  whenever the run loop hands statuses over
 Log time of a block's messages = simulation time of the block's end, as a live recording would see them.
+The run loop that produces the blocks is loco_vib.sim.run (this module only encodes and writes).
 """
-import time
-
-from ..sim.settings import ground_truth
 from . import cdr
 from .qos import qos_profile
 from .writer import BagWriter
@@ -17,67 +15,42 @@ from .writer import BagWriter
 SENSOR_QOS = [qos_profile(reliability='best_effort', durability='volatile', depth=5)]
 CLOCK_QOS = [qos_profile(reliability='reliable', durability='transient_local', depth=1)]
 DIAGNOSTICS_QOS = [qos_profile(reliability='reliable', durability='volatile', depth=10)]
-NODE_NAME = 'loco_vib_simulator'
 
 
-def _level_values(values):
-    return {k: (f'{v:.9g}' if isinstance(v, float) else str(v).lower() if isinstance(v, bool) else str(v))
-            for k, v in values.items()}
+class SimulationBag:
+    """Context manager: ``write_block`` / ``write_statuses`` as the sink of loco_vib.sim.run.run_offline."""
 
+    def __init__(self, out_dir, points, shaft_names, sample_rate_hz):
+        self.points, self.shaft_names, self.sample_rate_hz = list(points), list(shaft_names), sample_rate_hz
+        self._bag = BagWriter(out_dir)
 
-def write_simulation_bag(sim, out_dir, duration_s, *, block_size=1000, start_time_ns=0, schedule=(),
-                         progress=None, diagnostics_period_s=1.0):
-    """Run ``sim`` for ``duration_s`` and write the bag; returns a summary dict.
+    def __enter__(self):
+        self._bag.__enter__()
+        for p in self.points:
+            self._bag.add_topic(f'/loco_vib/accel/{p}', 'sensor_msgs/msg/PointCloud2', SENSOR_QOS)
+        self._bag.add_topic('/loco_vib/shaft_speeds', 'sensor_msgs/msg/JointState', SENSOR_QOS)
+        self._bag.add_topic('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_QOS)
+        self._bag.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DIAGNOSTICS_QOS)
+        return self
 
-    schedule: list of (time_s, SimulationSettings) applied at the first block starting at or after time_s.
-    progress: callable(done_s, total_s, wall_s) or None.
-    """
-    fs = sim.sample_rate_hz
-    n_blocks = int(round(duration_s * fs / block_size))
-    pending = sorted(schedule, key=lambda x: x[0])
-    wall0 = time.perf_counter()
-    with BagWriter(out_dir) as bag:
-        for p in sim.points:
-            bag.add_topic(f'/loco_vib/accel/{p}', 'sensor_msgs/msg/PointCloud2', SENSOR_QOS)
-        bag.add_topic('/loco_vib/shaft_speeds', 'sensor_msgs/msg/JointState', SENSOR_QOS)
-        bag.add_topic('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_QOS)
-        bag.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DIAGNOSTICS_QOS)
-        next_diag = 0.0
-        for k in range(n_blocks):
-            t_block = k * block_size / fs
-            while pending and pending[0][0] <= t_block + 1e-12:
-                sim.apply_settings(pending.pop(0)[1])
-            blk = sim.step_block(block_size)
-            stamp = start_time_ns + (k * block_size * 10 ** 9) // int(fs) if float(fs).is_integer() \
-                else start_time_ns + int(round(k * block_size / fs * 1e9))
-            end = start_time_ns + ((k + 1) * block_size * 10 ** 9) // int(fs) if float(fs).is_integer() \
-                else start_time_ns + int(round((k + 1) * block_size / fs * 1e9))
-            for p in sim.points:
-                bag.write(f'/loco_vib/accel/{p}', cdr.encode_accel_block(p, stamp, fs, blk.accel[p]), end, end)
-            names = sim.shaft_names
-            bag.write('/loco_vib/shaft_speeds', cdr.encode_joint_state(
-                stamp, names, [float(blk.shaft_angle_rad[n][0]) for n in names],
-                [float(blk.shaft_speed_rad_s[n][0]) for n in names],
-                [float(blk.shaft_torque_nm[n][0]) for n in names]), end, end)
-            bag.write('/clock', cdr.encode_clock(end), end, end)
-            t_end = (k + 1) * block_size / fs
-            if t_end >= next_diag - 1e-12:
-                next_diag += diagnostics_period_s
-                message, values = ground_truth(sim.settings, blk)
-                wall = time.perf_counter() - wall0
-                statuses = [
-                    {'level': 0, 'name': f'{NODE_NAME}: realtime', 'hardware_id': f'/{NODE_NAME}',
-                     'message': 'offline run (loco-vib simulate), as fast as possible',
-                     'values': _level_values({'target_real_time_factor': 0.0,
-                                              'achieved_real_time_factor': t_end / max(wall, 1e-9),
-                                              'sample_rate_hz': fs, 'block_size': block_size})},
-                    {'level': 0, 'name': f'{NODE_NAME}: faults', 'hardware_id': f'/{NODE_NAME}',
-                     'message': message, 'values': _level_values(values)}]
-                bag.write('/diagnostics', cdr.encode_diagnostic_array(end, statuses), end, end)
-            if progress is not None:
-                progress(t_end, n_blocks * block_size / fs, time.perf_counter() - wall0)
-        count = bag.message_count
-        files = list(bag.files)
-    wall = time.perf_counter() - wall0
-    return {'duration_s': n_blocks * block_size / fs, 'messages': count, 'files': files, 'wall_s': wall,
-            'real_time_factor': n_blocks * block_size / fs / max(wall, 1e-9)}
+    def __exit__(self, *exc):
+        self.message_count = self._bag.message_count
+        self.files = list(self._bag.files)
+        return self._bag.__exit__(*exc)
+
+    def write_block(self, stamp_ns, end_ns, blk):
+        """One block's accelerations, shaft state (first sample) and the clock at its end (log time end_ns)."""
+        fs = self.sample_rate_hz
+        for p in self.points:
+            self._bag.write(f'/loco_vib/accel/{p}', cdr.encode_accel_block(p, stamp_ns, fs, blk.accel[p]),
+                            end_ns, end_ns)
+        names = self.shaft_names
+        self._bag.write('/loco_vib/shaft_speeds', cdr.encode_joint_state(
+            stamp_ns, names, [float(blk.shaft_angle_rad[n][0]) for n in names],
+            [float(blk.shaft_speed_rad_s[n][0]) for n in names],
+            [float(blk.shaft_torque_nm[n][0]) for n in names]), end_ns, end_ns)
+        self._bag.write('/clock', cdr.encode_clock(end_ns), end_ns, end_ns)
+
+    def write_statuses(self, stamp_ns, statuses):
+        """A DiagnosticArray of status dicts {level, name, hardware_id, message, values}."""
+        self._bag.write('/diagnostics', cdr.encode_diagnostic_array(stamp_ns, statuses), stamp_ns, stamp_ns)

@@ -18,7 +18,10 @@ FAULT_KINDS = {
 
 def register(p):
     p.add_argument('--config', help='machine YAML (default: config/crh_default.yaml)')
-    p.add_argument('--duration', type=float, required=True, help='simulated time, s')
+    p.add_argument('--scenario', metavar='FILE',
+                   help='scenario YAML (drive cycle, fault growth, track sections; see config/scenarios/); '
+                        'sets the duration and seed unless --duration/--seed are given')
+    p.add_argument('--duration', type=float, help='simulated time, s (required without --scenario)')
     p.add_argument('--speed-rpm', type=float, help='motor speed, rpm (default: the config\'s)')
     p.add_argument('--torque', type=float, help='motor torque, N·m')
     p.add_argument('--random-force', type=float, help='random wheel-rail force amplitude F in F·rand, N')
@@ -26,7 +29,7 @@ def register(p):
     p.add_argument('--fault', action='append', default=[], metavar='KIND@POINT:SEVERITY[@ONSET_S]',
                    help='inject a fault, e.g. outer_race@bearing_left:0.1 (mm), tooth_crack@gear:0.5, '
                         'flat@wheel_left:40 (mm); optional onset time in s. Kinds: ' + ', '.join(FAULT_KINDS))
-    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--seed', type=int, default=None, help='random seed (default: the scenario\'s, else 0)')
     p.add_argument('--block-size', type=int, default=1000)
     p.add_argument('--sample-rate', type=float, default=20000.0, help='output sample rate, Hz')
     p.add_argument('--out', required=True, help='bag directory to create (e.g. bags/run1)')
@@ -60,56 +63,80 @@ def _progress(done, total, wall):
     sys.stderr.flush()
 
 
+OPERATING_OPTIONS = (('speed_rpm', 'speed_rpm'), ('torque_nm', 'torque'),
+                     ('excitation.random_force_n', 'random_force'), ('excitation.track_irregularity', 'track'))
+
+
+def _scenario(args, sim):
+    """(Scenario, seed, from_file): the --scenario file, or one built from the operating options."""
+    from ..sim.run import fault_schedule_scenario
+    from ..sim.scenario import ScenarioError, load_scenario
+    from ..sim.settings import SettingError
+
+    if args.scenario:
+        for setting, option in OPERATING_OPTIONS + ((None, 'fault'),):
+            if getattr(args, option):
+                raise CommandError(f'--{option.replace("_", "-")}: cannot be combined with --scenario '
+                                   '(put it under initial: or events: in the scenario file)')
+        try:
+            scenario = load_scenario(args.scenario)
+        except ScenarioError as exc:
+            raise CommandError(str(exc)) from None
+        if args.duration is not None:
+            try:
+                scenario = scenario.with_duration(args.duration)
+            except ScenarioError as exc:
+                raise CommandError(str(exc)) from None
+        seed = args.seed if args.seed is not None else (scenario.seed or 0)
+        return scenario, seed, True
+    if args.duration is None:
+        raise CommandError('--duration: required without --scenario')
+    if args.duration <= 0:
+        raise CommandError(f'--duration: must be > 0 s, got {args.duration}')
+    initial = {name: getattr(args, option) for name, option in OPERATING_OPTIONS
+               if getattr(args, option) is not None}
+    faults = [parse_fault(f) for f in args.fault]
+    components = {b.name for b in sim.model.bearings} | {w.name for w in sim.model.wheel_rail} | {'gear'}
+    for name, _, _ in faults:
+        if name.split('.')[1] not in components:
+            raise CommandError(f'--fault: no component {name.split(".")[1]!r} for {name}')
+    try:
+        sim.settings.updated(**initial, **{name: value for name, value, _ in faults})
+    except SettingError as exc:
+        raise CommandError(str(exc)) from None
+    return fault_schedule_scenario(args.duration, initial, faults), args.seed or 0, False
+
+
 def run(args):
-    from ..bag.sim_bag import write_simulation_bag
+    from ..bag.sim_bag import SimulationBag
     from ..config import ConfigError, default_config_path, load_config
     from ..model.static import StaticConvergenceError
     from ..sim.integrator import TransmissionSimulator
-    from ..sim.settings import SettingError
+    from ..sim.run import run_offline
+    from ..sim.scenario import ScenarioError
 
-    if args.duration <= 0:
-        raise CommandError(f'--duration: must be > 0 s, got {args.duration}')
     if args.block_size < 1:
         raise CommandError(f'--block-size: must be >= 1, got {args.block_size}')
     if os.path.exists(args.out) and os.listdir(args.out):
         raise CommandError(f'--out {args.out}: exists and is not empty')
     try:
         cfg = load_config(args.config or default_config_path())
-    except ConfigError as exc:
-        raise CommandError(str(exc)) from None
-    changes = {}
-    for name, value in (('speed_rpm', args.speed_rpm), ('torque_nm', args.torque),
-                        ('excitation.random_force_n', args.random_force),
-                        ('excitation.track_irregularity', args.track)):
-        if value is not None:
-            changes[name] = value
-    faults = [parse_fault(f) for f in args.fault]
-    try:
-        sim = TransmissionSimulator(cfg, sample_rate_hz=args.sample_rate, seed=args.seed)
-        base = sim.settings.updated(**changes)
-        schedule_points = sorted({0.0} | {onset for _, _, onset in faults})
-        schedule = []
-        for t in schedule_points:
-            active = {name: value for name, value, onset in faults if onset <= t}
-            for name in active:
-                if not any(name.startswith(f'fault.{m.name}.') for m in sim.model.bearings) and \
-                        not name.startswith('fault.gear.') and \
-                        not any(name.startswith(f'fault.{w.name}.') for w in sim.model.wheel_rail):
-                    raise CommandError(f'--fault: no component {name.split(".")[1]!r} for {name}')
-            schedule.append((t, base.updated(**active)))
-    except SettingError as exc:
-        raise CommandError(str(exc)) from None
+        sim = TransmissionSimulator(cfg, sample_rate_hz=args.sample_rate, seed=args.seed or 0)
     except (ConfigError, StaticConvergenceError) as exc:
         raise CommandError(str(exc)) from None
-    sim.apply_settings(schedule[0][1])
-    sim.reset()
+    scenario, seed, from_file = _scenario(args, sim)
     start = args.start_time_ns if args.start_time_ns is not None else time.time_ns()
-    summary = write_simulation_bag(sim, args.out, args.duration, block_size=args.block_size, start_time_ns=start,
-                                   schedule=schedule[1:], progress=None if args.quiet else _progress)
+    try:
+        with SimulationBag(args.out, sim.points, sim.shaft_names, sim.sample_rate_hz) as bag:
+            summary = run_offline(sim, scenario, bag, block_size=args.block_size, seed=seed, start_time_ns=start,
+                                  progress=None if args.quiet else _progress, scenario_status=from_file)
+    except ScenarioError as exc:            # a ramp's rate checked against the config's own defaults
+        raise CommandError(str(exc)) from None
     if not args.quiet:
         sys.stderr.write('\n')
-    print(f'wrote {args.out}: {summary["duration_s"]:.2f} s simulated, {summary["messages"]} messages, '
-          f'{summary["wall_s"]:.1f} s wall ({summary["real_time_factor"]:.2f}x real time)')
-    for f in summary['files']:
+    print(f'wrote {args.out}: {summary["duration_s"]:.2f} s simulated, {bag.message_count} messages, '
+          f'{summary["wall_s"]:.1f} s wall ({summary["real_time_factor"]:.2f}x real time)'
+          + (f', scenario {scenario.name} seed {seed}' if from_file else ''))
+    for f in bag.files:
         print(f'  {f}')
     return 0
