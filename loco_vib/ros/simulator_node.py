@@ -5,9 +5,17 @@ Topics (relative; with no namespace they resolve to ``/loco_vib/...``):
   loco_vib/shaft_speeds    sensor_msgs/JointState per block (angle rad, speed rad/s, torque N·m at header.stamp)
   /clock                   rosgraph_msgs/Clock, simulation time at the end of each published block
                            (only when ``publish_clock`` is true)
-  /diagnostics             diagnostic_msgs/DiagnosticArray at 1 Hz: '<node>: realtime', '<node>: faults'
+  /diagnostics             diagnostic_msgs/DiagnosticArray: '<node>: realtime' at 1 Hz of wall time;
+                           '<node>: faults' (ground truth, current values) and, with a scenario,
+                           '<node>: scenario' once per second of simulation time, stamped with it
 Services: ~/pause (std_srvs/SetBool), ~/reset (std_srvs/Trigger).
 Parameters: every entry of loco_vib.sim.settings.SETTING_SPECS plus NODE_SPECS below.
+
+Scenario (start-up parameter ``scenario``, a YAML path): played from the first block by the same
+player and run-loop functions as `loco-vib simulate --scenario` (loco_vib.sim.run), so the samples of
+block k are the offline command's. While it plays, a request to set a parameter the scenario drives is
+refused with the reason; other parameters stay free. At the end it holds the final state (and frees
+the parameters) or, with ``scenario_loop``, starts again from its initial state with seed + pass.
 
 Threads: a compute worker steps the simulator into a bounded queue (QUEUE_BLOCKS blocks ahead); a
 publisher thread takes blocks off the queue and publishes each at the wall time at which the
@@ -26,11 +34,11 @@ import queue
 import sys
 import threading
 import time
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock
@@ -41,7 +49,9 @@ from loco_vib.ros import messages
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
-from loco_vib.sim.settings import SETTING_SPECS, SettingSpec, ground_truth
+from loco_vib.sim.run import block_stamp_ns, level_values, scenario_settings, start_run, truth_statuses
+from loco_vib.sim.scenario import ScenarioError, ScenarioPlayer, load_scenario
+from loco_vib.sim.settings import SETTING_SPECS, SettingSpec
 
 NODE_NAME = 'loco_vib_simulator'
 QUEUE_BLOCKS = 2
@@ -78,6 +88,10 @@ def node_specs(config_default):
                     f'{RELIABLE_DEPTH} (start-up only)', '', read_only=True),
         SettingSpec('config', config_default, 'Model configuration file (YAML), start-up only', '',
                     read_only=True),
+        SettingSpec('scenario', '', 'Scenario file (YAML) played from the first block; empty = none '
+                    '(start-up only)', '', read_only=True),
+        SettingSpec('scenario_loop', False, 'At the end of the scenario start it again (seed + pass) '
+                    'instead of holding its final state', ''),
     )
 
 
@@ -118,7 +132,6 @@ class _Stats:
         self.window_blocks = 0
         self.window_overruns = 0
         self.sim_end_ns = None
-        self.last_block = None
 
 
 class SimulatorNode(Node):
@@ -132,11 +145,19 @@ class SimulatorNode(Node):
         self.sample_rate_hz = float(node_values['sample_rate_hz'])
         self.block_size = int(node_values['block_size'])
         self.block_period_s = self.block_size / self.sample_rate_hz
-        self._block_ns = Fraction(self.block_size * NS_PER_S) / Fraction(self.sample_rate_hz)
         self._rtf = float(node_values['real_time_factor'])
         self._seed = int(node_values['seed'])
         self._publish_clock = bool(node_values['publish_clock'])
         self.config_path = str(node_values['config'])
+        self._scenario_loop = bool(node_values['scenario_loop'])
+        self.scenario = None
+        if node_values['scenario']:
+            try:
+                self.scenario = load_scenario(node_values['scenario'])
+            except ScenarioError as exc:
+                raise StartupError(f'scenario: {exc}') from None
+            if self.scenario.seed is not None:
+                self._seed = self.scenario.seed       # the file's seed: the same samples as offline
 
         cls = simulator_class or load_simulator_class()
         try:
@@ -144,8 +165,20 @@ class SimulatorNode(Node):
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise StartupError(f'config {self.config_path}: {type(exc).__name__}: {exc}') from exc
         self._settings = settings_from_values(self._settings_values, self.sim.settings)
-        self.sim.apply_settings(self._settings)
-        self.sim.reset(seed=self._seed)   # start at the configured operating point, not ramping towards it
+        self._player = None
+        self._scenario_state = None           # (block index in the scenario, pass, playing) of the compute thread
+        if self.scenario is None:
+            self.sim.apply_settings(self._settings)
+            self.sim.reset(seed=self._seed)   # start at the configured operating point, not ramping towards it
+        else:
+            try:
+                self._player = ScenarioPlayer(self.scenario, self._settings, self.sample_rate_hz, self.block_size)
+            except ScenarioError as exc:
+                raise StartupError(f'scenario: {self.scenario.source}: {exc}') from None
+            start_run(self.sim, self._player, self._seed)
+            self._settings = self.sim.settings
+            self._scenario_state = (0, 0, True)
+            self.add_on_set_parameters_callback(self._refuse_driven)
         self.points = list(self.sim.points)
         self.shaft_names = list(self.sim.shaft_names)
 
@@ -179,6 +212,19 @@ class SimulatorNode(Node):
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
     # --- parameters and services (executor thread) ------------------------------------------
+    def _refuse_driven(self, parameters):
+        """While the scenario plays, refuse changes of the settings it drives (its own values would
+        overwrite them at the next block anyway, silently)."""
+        with self._lock:
+            playing = self._scenario_state is not None and self._scenario_state[2]
+        if playing:
+            driven = sorted(p.name for p in parameters if p.name in self._player.parameters)
+            if driven:
+                return SetParametersResult(successful=False, reason=(
+                    f'{", ".join(driven)}: driven by scenario {self.scenario.name!r} until it ends; '
+                    'change it in the scenario file'))
+        return SetParametersResult(successful=True)
+
     def _on_settings_changed(self, changed):
         with self._lock:
             self._settings = settings_from_values(changed, self._settings)
@@ -191,6 +237,8 @@ class SimulatorNode(Node):
                 self._wake.set()
             if 'seed' in changed:
                 self._seed = int(changed['seed'])
+            if 'scenario_loop' in changed:
+                self._scenario_loop = bool(changed['scenario_loop'])
             if 'publish_clock' in changed:
                 self._publish_clock = bool(changed['publish_clock'])
                 if self._publish_clock and self._clock_pub is None:
@@ -256,7 +304,31 @@ class SimulatorNode(Node):
 
     def stamp_ns(self, k):
         """Stamp of block k's first sample, integer ns (exact, no accumulated rounding)."""
-        return self.start_ns + int(k * self._block_ns)
+        return block_stamp_ns(self.start_ns, k, self.block_size, self.sample_rate_hz)
+
+    def _scenario_step(self, pending):
+        """Settings for the next block with the scenario's values (compute thread); None = no change.
+
+        Returns the scenario status of the end of that block. A finished scenario either holds (its
+        parameters are freed) or, with scenario_loop, restarts from its initial state."""
+        kk, loop_pass, playing = self._scenario_state
+        with self._lock:
+            loop = self._scenario_loop
+        if playing and self._player.finished(kk):
+            if loop:
+                kk, loop_pass = 0, loop_pass + 1
+                start_run(self.sim, self._player, self._seed + loop_pass, base=pending)
+                pending = None
+            else:
+                playing = False
+        base = pending if pending is not None else self.sim.settings
+        new = self._player.settings_for_block(kk, base) if playing else base
+        if new.values != self.sim.settings.values or pending is not None:
+            self.sim.apply_settings(new)
+        with self._lock:
+            self._scenario_state = (kk + 1 if playing else kk, loop_pass, playing)
+            self._settings = new
+        return self._player.status(kk + 1, loop_pass, loop)
 
     def _compute_loop(self):
         k = 0
@@ -266,7 +338,10 @@ class SimulatorNode(Node):
                 pending, self._pending_settings = self._pending_settings, None
                 reset, self._pending_reset = self._pending_reset, False
                 seed = self._seed
-            if pending is not None:
+            scenario_status = None
+            if self._player is not None:
+                scenario_status = self._scenario_step(pending)
+            elif pending is not None:
                 self.sim.apply_settings(pending)
             if reset:
                 self.sim.reset(seed=seed)
@@ -290,7 +365,7 @@ class SimulatorNode(Node):
             with self._lock:
                 self._stats.compute_s.append(compute_s)
                 self._stats.compute_cpu_s.append(compute_cpu_s)
-            item = (k, blk)
+            item = (k, blk, self.sim.settings, scenario_status)
             while not self._stop.is_set():
                 try:
                     self._queue.put(item, timeout=0.1)
@@ -311,11 +386,12 @@ class SimulatorNode(Node):
         anchor_wall = anchor_k = None   # wall time (monotonic) at which sim time = start of block anchor_k
         anchor_rtf = None
         last_pub_wall = None
+        next_truth_s = 0.0              # simulation time (since start) of the next faults/scenario status
         while not self._stop.is_set():
             item = self._next_block()
             if item is None:
                 return
-            k, blk = item
+            k, blk, settings, scenario_status = item
             if self.start_ns is None:
                 self.start_ns = self.get_clock().now().nanoseconds
                 anchor_wall, anchor_k, anchor_rtf = time.monotonic(), 0, self._rtf
@@ -355,13 +431,15 @@ class SimulatorNode(Node):
             if self._stop.is_set():
                 return
             self._publish_block(k, blk)
+            if (k + 1) * self.block_period_s >= next_truth_s - 1e-12:
+                next_truth_s += DIAGNOSTICS_PERIOD_S
+                self._publish_truth(k, blk, settings, scenario_status)
             last_pub_wall = time.monotonic()
             with self._lock:
                 self._stats.blocks_published += 1
                 self._stats.window_blocks += 1
                 if late is not None:
                     self._stats.lateness_s.append(late)
-                self._stats.last_block = blk
 
     def _publish_block(self, k, blk):
         stamp = self.stamp_ns(k)
@@ -395,8 +473,6 @@ class SimulatorNode(Node):
             compute_cpu = np.array(st.compute_cpu_s) if st.compute_cpu_s else np.zeros(1)
             last_div, div_msg, divergences = st.last_divergence_wall, st.last_divergence_msg, st.divergences
             overruns, published, sim_end = st.overruns, st.blocks_published, st.sim_end_ns
-            last_block = st.last_block
-            settings = self._settings
         rtf = self._rtf
         achieved = blocks * self.block_period_s / window
         cpu_percent = 100.0 * (now_cpu - start_cpu) / window
@@ -438,14 +514,19 @@ class SimulatorNode(Node):
             message = 'as fast as possible' if rtf <= 0 else f'real-time factor {achieved:.3g} (target {rtf:g})'
         realtime = messages.diagnostic_status(f'{name}: realtime', level, message,
                                               self.get_fully_qualified_name(), values)
-        self._diag_pub.publish(messages.diagnostic_array(
-            self.get_clock().now().nanoseconds, [realtime, self._faults_status(settings, last_block)]))
+        self._diag_pub.publish(messages.diagnostic_array(self.get_clock().now().nanoseconds, [realtime]))
 
-    def _faults_status(self, settings, blk):
-        """Ground truth: the injected faults and excitation of the last published block."""
-        message, values = ground_truth(settings, blk)
-        return messages.diagnostic_status(f'{self.get_name()}: faults', messages.OK, message,
-                                          self.get_fully_qualified_name(), values)
+    def _publish_truth(self, k, blk, settings, scenario_status):
+        """Ground truth of block k as simulated (faults' current values; the scenario's time and event),
+        stamped with the simulation time of the block's end (publisher thread, once per simulated second)."""
+        statuses = truth_statuses(settings, blk, node=self.get_name(), hardware_id=self.get_fully_qualified_name())
+        if scenario_status is not None:
+            message, values = scenario_status
+            statuses.append({'level': messages.OK, 'name': f'{self.get_name()}: scenario', 'message': message,
+                             'hardware_id': self.get_fully_qualified_name(), 'values': level_values(values)})
+        self._diag_pub.publish(messages.diagnostic_array(self.stamp_ns(k + 1), [
+            messages.diagnostic_status(s['name'], s['level'], s['message'], s['hardware_id'], s['values'])
+            for s in statuses]))
 
 
 def main(argv=None):

@@ -22,9 +22,10 @@ def block_stamp_ns(start_ns, k, block_size, sample_rate_hz):
     return start_ns + int(Fraction(k * block_size * NS_PER_S) / Fraction(sample_rate_hz))
 
 
-def start_run(sim, player, seed):
-    """Apply the scenario's settings of block 0 and reset ``sim`` to their static state with ``seed``."""
-    sim.apply_settings(player.settings_for_block(0, sim.settings))
+def start_run(sim, player, seed, base=None):
+    """Apply the scenario's settings of block 0 (over ``base``, default the simulator's settings) and
+    reset ``sim`` to their static state with ``seed``."""
+    sim.apply_settings(player.settings_for_block(0, base if base is not None else sim.settings))
     sim.reset(seed=seed)
 
 
