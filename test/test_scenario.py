@@ -245,8 +245,8 @@ def test_shortened_copy_of_each_shipped_scenario_plays_its_script(name):
     summary = run_offline(sim, sc, sink, block_size=BLOCK, seed=sc.seed)
     assert summary['blocks'] == 60 and len(sink.blocks) == 60
     player = ScenarioPlayer(sc, _simulator().settings, FS, BLOCK)
-    final = player.values_for_block(60)
-    for key, value in final.items():                                # ended on the script's final state
+    final = player.values_for_block(59)
+    for key, value in final.items():                                # the last block has the script's values
         assert sim.settings[key] == (pytest.approx(value) if isinstance(value, float) else value), key
     for _, blk in sink.blocks:
         for a in blk.accel.values():

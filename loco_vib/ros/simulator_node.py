@@ -176,7 +176,7 @@ class SimulatorNode(Node):
             except ScenarioError as exc:
                 raise StartupError(f'scenario: {self.scenario.source}: {exc}') from None
             start_run(self.sim, self._player, self._seed)
-            self._settings = self.sim.settings
+            self._settings = self._player.settings_for_block(0, self._settings)
             self._scenario_state = (0, 0, True)
             self.add_on_set_parameters_callback(self._refuse_driven)
         self.points = list(self.sim.points)

@@ -86,3 +86,31 @@ class TrackIrregularity:
 
     def rms(self):
         return 0.0 if self.amp is None else float(np.sqrt(0.5 * np.sum(self.amp ** 2)))
+
+
+class TrackTransition:
+    """A change of track quality blended over ``length_m`` of track from position ``s0_m``.
+
+    A new irregularity level is a new rail profile; switching at once would put a step of a few mm
+    into the rail under the wheel (an impact no real track section has). The profile moves from the
+    old to the new one with a raised-cosine weight along the track, so the rail stays smooth.
+    """
+
+    def __init__(self, old, new, s0_m, length_m):
+        self.old, self.new, self.s0_m, self.length_m = old, new, float(s0_m), float(length_m)
+        self.level = new.level
+        self.amp = new.amp if old.amp is None and new.amp is None else True   # 'None' = no profile at all
+
+    def done(self, s_m):
+        """Whether the blend is over at track position ``s_m`` (then ``new`` alone describes the rail)."""
+        return s_m >= self.s0_m + self.length_m
+
+    def profile(self, s):
+        """z (len(s), rails) in m at track positions s (m)."""
+        s = np.asarray(s, float)
+        u = np.clip((s - self.s0_m) / self.length_m, 0.0, 1.0)[:, None]
+        w = 0.5 - 0.5 * np.cos(np.pi * u)
+        return (1.0 - w) * self.old.profile(s) + w * self.new.profile(s)
+
+    def rms(self):
+        return self.new.rms()

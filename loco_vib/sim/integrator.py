@@ -27,7 +27,7 @@ from ..config import load_config
 from ..model.assembly import build_model
 from ..model.static import solve_static
 from .block import IntegratorDiverged, SampleBlock
-from .excitation import RandomWheelForce, TrackIrregularity
+from .excitation import RandomWheelForce, TrackIrregularity, TrackTransition
 from .kernel import advance_block, residual
 from .settings import SimulationSettings
 
@@ -35,6 +35,7 @@ BEARING_CHANNEL_DOFS = (0, 1, 2, 4, 5)          # u_x, u_y, u_z, θ_y, θ_z of t
 GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor speed control seen as a torsional damper (assumed)
 MAX_BASIS_LAG_FRACTION = 0.25                   # basis speed this far off (a fast ramp, a step): re-base at once
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
+TRACK_TRANSITION_M = 20.0                        # a new track irregularity level blends in over this length
 
 
 def exponential_adams_weights(lam, h, order):
@@ -300,6 +301,7 @@ class TransmissionSimulator:
             self._theta = np.zeros(2)
             self._track_pos = 0.0
         self._speed = self.settings['speed_rpm'] * math.pi / 30
+        self._speed_now = self._speed            # the shafts restart at the set-point speed, not where they were
         self._torque = self.settings['torque_nm']
         self._op, self._K, self._C = self._linearise(self._torque, self._speed)
         self._build_basis(self._speed)
@@ -360,7 +362,9 @@ class TransmissionSimulator:
         if new['excitation.random_force_n'] != old['excitation.random_force_n']:
             self._random.amplitude = new['excitation.random_force_n']
         if new['excitation.track_irregularity'] != old['excitation.track_irregularity']:
-            self._track = TrackIrregularity(new['excitation.track_irregularity'], self._rng_track)
+            self._track = TrackTransition(self._track, TrackIrregularity(new['excitation.track_irregularity'],
+                                                                         self._rng_track),
+                                          self._track_pos, TRACK_TRANSITION_M)
         self._params = self._kernel_params()
 
     def _physical_state(self):
@@ -530,6 +534,8 @@ class TransmissionSimulator:
         ratio_axle = self._axle[0].speed_ratio if self._axle else 0.0
         radius = self.model.wheel_rail[0].radius if self.model.wheel_rail else 0.0
         self._track_pos += abs(ratio_axle) * radius * (theta[0, -1] - theta[0, 0])
+        if isinstance(self._track, TrackTransition) and self._track.done(self._track_pos):
+            self._track = self._track.new
         self.time_s += n / self.sample_rate_hz
         return blk
 

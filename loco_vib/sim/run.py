@@ -23,10 +23,12 @@ def block_stamp_ns(start_ns, k, block_size, sample_rate_hz):
 
 
 def start_run(sim, player, seed, base=None):
-    """Apply the scenario's settings of block 0 (over ``base``, default the simulator's settings) and
-    reset ``sim`` to their static state with ``seed``."""
-    sim.apply_settings(player.settings_for_block(0, base if base is not None else sim.settings))
+    """Reset ``sim`` with ``seed`` to the static state where the scenario starts (over ``base``, default
+    the simulator's settings), then set block 0's settings (a speed ramp's set-point and rate)."""
+    base = base if base is not None else sim.settings
+    sim.apply_settings(base.updated(**player.reset_values()))
     sim.reset(seed=seed)
+    sim.apply_settings(player.settings_for_block(0, base))
 
 
 def scenario_settings(player, k, settings):

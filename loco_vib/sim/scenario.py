@@ -396,6 +396,15 @@ class ScenarioPlayer:
                 return v
         return self.base[name]
 
+    def reset_values(self):
+        """Block 0's values with the motor speed where the script starts it (a ramp starting at t = 0
+        has its set-point at the target, but the shafts start from the ramp's start value)."""
+        values = self.values_for_block(0)
+        v = self._value(SPEED, 0.0) if SPEED in self._pieces else None
+        if isinstance(v, Ramp):
+            values[SPEED] = v.start
+        return values
+
     def settings_for_block(self, k, settings):
         """``settings`` (SimulationSettings) with the scenario's values for block k."""
         return settings.updated(**self.values_for_block(k))
