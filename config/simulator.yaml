@@ -11,6 +11,8 @@
     seed: 0
     publish_clock: false
     reliable_streams: false
+    scenario: ''   # scenario file (YAML) to play from the first block, e.g. config/scenarios/acceleration_run.yaml
+    scenario_loop: false
     speed_rpm: 3200.0   # rpm
     speed_ramp_rpm_per_s: 500.0   # rpm/s
     torque_nm: 2000.0   # N*m
