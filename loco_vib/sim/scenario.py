@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 
 import yaml
 
+from ..config.loader import yaml_load
 from . import settings as settings_table
 
 LAWS = ('linear', 'exponential')
@@ -298,7 +299,7 @@ def load_scenario(path):
     path = str(path)
     try:
         with open(path, encoding='utf-8') as f:
-            data = yaml.safe_load(f)
+            data = yaml_load(f)              # the machine file's YAML dialect (1e-3 is a number)
     except OSError as exc:
         raise ScenarioError(f'{path}: cannot read: {exc.strerror or exc}') from None
     except yaml.YAMLError as exc:
