@@ -214,6 +214,17 @@ class TransmissionSimulator:
                                    c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
                                    c(Ca.real), c(Ca.imag), c(Da)))
 
+    def _bearing_static(self, b, bc, d):
+        """(forces, roller loads, roller angles) of bearing b at the static point: cached per static
+        point, so a fault growing block by block (a scenario ramp) does not redo the contact geometry."""
+        cache = getattr(self, '_bearing_cache', None)
+        if cache is None or cache[0] is not self._op:
+            cache = self._bearing_cache = (self._op, {})
+        if b not in cache[1]:
+            f, _, Q = bc.force_and_tangent(d, 0.0)
+            cache[1][b] = (f, Q, bc.geometry(0.0)[2])
+        return cache[1][b]
+
     def _kernel_params(self):
         """Contact, mesh and fault parameter arrays for the kernel from the current settings."""
         m, op, st = self.model, self._op, self.settings
@@ -224,7 +235,7 @@ class TransmissionSimulator:
         Kt = np.zeros((nb, 5, 5))
         for b, bc in enumerate(m.bearings):
             d = q_s[bc.inner_dofs] - (q_s[bc.outer_dofs] if bc.outer_dofs is not None else 0.0)
-            f, _, Q = bc.force_and_tangent(d, 0.0)
+            f, Q, phis = self._bearing_static(b, bc, d)
             idx = list(BEARING_CHANNEL_DOFS)
             shaft, spec = self.config.component(bc.name)
             bp[b, :8] = [bc.rollers, bc.rows, bc.contact_angle, bc.row_spacing, bc.pitch_radius,
@@ -243,7 +254,6 @@ class TransmissionSimulator:
             drop_max = r_roll - math.sqrt(max(r_roll ** 2 - (width / 2) ** 2, 0.0)) if width < bc.roller_diameter \
                 else r_roll
             # the load zone centre: direction of the largest roller load at the static point
-            b_geo, _, phis = bc.geometry(0.0)
             load_angle = float(phis[np.argmax(Q)]) if Q.max() > 0 else math.pi / 2
             r_out = bc.pitch_radius + r_roll * math.cos(bc.contact_angle)
             r_in = bc.pitch_radius - r_roll * math.cos(bc.contact_angle)
