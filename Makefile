@@ -30,6 +30,7 @@ colcon-check: venv
 	cd $(COLCON_WS) && bash -c 'source install/setup.bash && ls install/loco_vib/lib/loco_vib && \
 	  install/loco_vib/lib/loco_vib/loco-vib modal --speed 374 --count 3 && \
 	  test -f install/loco_vib/share/loco_vib/config/crh_default.yaml && \
+	  test -f install/loco_vib/share/loco_vib/config/scenarios/acceleration_run.yaml && \
 	  test -f install/loco_vib/share/loco_vib/launch/loco_vib.launch.py && echo "colcon-check: ok"'
 
 # The small committed sample bag (healthy 2 s, then an outer-race fault on the left axle box).
