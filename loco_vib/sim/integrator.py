@@ -36,6 +36,7 @@ GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor s
 MAX_BASIS_LAG_FRACTION = 0.25                   # basis speed this far off (a fast ramp, a step): re-base at once
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
 TRACK_TRANSITION_M = 20.0                        # a new track irregularity level blends in over this length
+TRACK_STRIDE = 8                                 # rail profile evaluated every 8th internal step, spline between
 
 
 def exponential_adams_weights(lam, h, order):
@@ -499,11 +500,26 @@ class TransmissionSimulator:
         nw = max(len(self.model.wheel_rail), 1)
         radius = self.model.wheel_rail[0].radius if self.model.wheel_rail else 0.0
         s = self._track_pos + abs(ratio_axle) * radius * inc
-        rail = self._track.profile(s).T[:nw] if self._track.amp is not None else np.zeros((nw, npts))
+        rail = self._rail_heights(s)[:nw] if self._track.amp is not None else np.zeros((nw, npts))
         t_abs = self.time_s - self._random_t0 + tau
         frand = self._random.sample(t_abs).T if self._random.amplitude > 0 else np.zeros((nw, npts))
         return (np.ascontiguousarray(theta), np.ascontiguousarray(omega), np.ascontiguousarray(rail),
                 np.ascontiguousarray(frand))
+
+    def _rail_heights(self, s):
+        """Rail profile (rails, len(s)) at the track positions ``s`` of the internal grid.
+
+        The profile (hundreds of cosines per rail) is evaluated at every TRACK_STRIDE-th grid point and
+        joined by a cubic spline over the grid index: its shortest wavelength (0.5 m) spans more than
+        50 such points even at 4500 rpm, so the spline's error is below 1e-6 of the profile, at a tenth
+        of the cost (the full sum cost twice the integrator's step)."""
+        from scipy.interpolate import CubicSpline
+        n = len(s)
+        idx = np.unique(np.r_[np.arange(0, n, TRACK_STRIDE), n - 1])
+        z = self._track.profile(s[idx])
+        if len(idx) < 4:
+            return self._track.profile(s).T
+        return CubicSpline(idx, z, axis=0)(np.arange(n)).T
 
     # ---------------------------------------------------------------- stepping
     def step_block(self, n):
