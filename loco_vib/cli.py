@@ -13,6 +13,7 @@ COMMANDS = {
     'frf': 'loco_vib.commands.frf',
     'simulate': 'loco_vib.commands.simulate',
     'analyze': 'loco_vib.commands.analyze',
+    'score': 'loco_vib.commands.score',
     'sim': 'loco_vib.commands.sim',
     'monitor': 'loco_vib.commands.monitor',
     'record': 'loco_vib.commands.record',

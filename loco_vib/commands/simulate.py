@@ -7,13 +7,10 @@ from ..cli import CommandError
 
 HELP = 'simulate offline and write a rosbag2 MCAP bag with the live node\'s topics'
 
-FAULT_KINDS = {
-    'outer_race': 'outer_race_depth_mm',
-    'inner_race': 'inner_race_depth_mm',
-    'roller': 'roller_depth_mm',
-    'tooth_crack': 'tooth_crack_loss',
-    'flat': 'flat_length_mm',
-}
+from ..sim.settings import FAULT_SEVERITY_SPECS, fault_kind
+
+# kind -> last part of its parameter name, e.g. 'outer_race' -> 'outer_race_depth_mm' (from the settings table)
+FAULT_KINDS = {fault_kind(s.name): s.name.rsplit('.', 1)[1] for s in FAULT_SEVERITY_SPECS}
 
 
 def register(p):

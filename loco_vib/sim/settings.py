@@ -4,6 +4,7 @@ This is the single source of truth for what can be steered at run time. The ROS 
 turns each ``SettingSpec`` into a declared parameter (descriptor, range, read-only flag); the CLI
 turns them into options; the integrator reads the validated ``SimulationSettings``.
 """
+import re
 from dataclasses import dataclass, field, replace
 
 TRACK_IRREGULARITY_LEVELS = ('none', 'german_low', 'german_high')
@@ -47,6 +48,20 @@ FAULT_SPECS = (
     SettingSpec('fault.wheel_right.flat_length_mm', 0.0, 'Length of a flat on the right wheel tread (0 = none)',
                 'mm', 0.0, 100.0),
 )
+
+# The fault parameters that are a severity (0 = healthy); the others shape a fault (a spall's width).
+FAULT_SEVERITY_SPECS = tuple(s for s in FAULT_SPECS if not s.name.endswith('defect_width_mm'))
+
+# The measure and unit that end a fault parameter's name; what is left is the fault kind.
+_FAULT_MEASURE = re.compile(r'_(depth|length|loss)(_[a-z0-9]+)?$')
+
+
+def fault_kind(parameter):
+    """Fault kind of a fault parameter, as the CLI and the scorer name it: the last part of the name
+    without its measure and unit ('fault.bearing_left.outer_race_depth_mm' -> 'outer_race',
+    'fault.gear.tooth_crack_loss' -> 'tooth_crack'); a name without such an ending is its own kind."""
+    return _FAULT_MEASURE.sub('', parameter.rsplit('.', 1)[-1])
+
 
 SETTING_SPECS = (
     SettingSpec('speed_rpm', 3200.0, 'Motor (pinion) shaft speed set-point', 'rpm', 0.0, 4500.0),
@@ -119,9 +134,7 @@ class SimulationSettings:
     def active_faults(self):
         """Faults with non-zero severity: list of dicts {point, kind, parameter, value, unit}."""
         out = []
-        for spec in FAULT_SPECS:
-            if spec.name.endswith('defect_width_mm'):
-                continue
+        for spec in FAULT_SEVERITY_SPECS:
             v = self.values[spec.name]
             if v:
                 _, point, kind = spec.name.split('.', 2)

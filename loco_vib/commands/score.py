@@ -1,0 +1,90 @@
+"""`loco-vib score TRUTH_BAG [--verdicts BAG] [--pipeline MAP.yaml | --reference] [--json] [--plot PNG]`.
+
+Scores a monitoring pipeline against the ground truth in a simulator bag (loco_vib.score): per point
+and fault kind the detection (warn and alarm), its delay and the severity at detection, and the false
+alarms per hour of healthy running.
+"""
+import json
+import os
+
+from loco_vib.cli import CommandError
+
+HELP = 'Score a monitoring pipeline\'s /diagnostics verdicts against the ground truth in a simulator bag'
+
+
+def register(parser):
+    parser.add_argument('truth', metavar='TRUTH_BAG', help='bag with the simulator\'s faults statuses')
+    parser.add_argument('--verdicts', metavar='BAG',
+                        help='bag with the pipeline\'s /diagnostics, recorded while TRUTH_BAG was replayed into it '
+                             '(default: TRUTH_BAG itself)')
+    who = parser.add_mutually_exclusive_group()
+    who.add_argument('--pipeline', metavar='MAP.yaml',
+                     help='mapping file: status_name with {point} and, per fault kind, key/warn/alarm '
+                          '(default: the reference monitor\'s names)')
+    who.add_argument('--reference', action='store_true',
+                     help='run the reference monitor\'s core over TRUTH_BAG (baseline from a separate healthy run)')
+    parser.add_argument('--baseline', metavar='FILE', help='with --reference: healthy baseline JSON '
+                        '(loco-vib analyze --save-baseline)')
+    parser.add_argument('--healthy', metavar='BAG', help='with --reference: learn the baseline from this healthy bag '
+                        '(default: simulate a healthy twin at the truth\'s speeds, another seed)')
+    parser.add_argument('--config', help='with --reference: machine config YAML (default: the package default)')
+    parser.add_argument('--json', action='store_true', help='print the score as JSON')
+    parser.add_argument('--plot', metavar='PNG', help='write a timeline per point: true severity vs the state')
+
+
+def _baselines(args, truth):
+    from loco_vib.score import reference
+    if args.baseline and args.healthy:
+        raise CommandError('--baseline and --healthy: give one')
+    if args.baseline:
+        try:
+            with open(args.baseline) as f:
+                return json.load(f)['points']
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise CommandError(f'--baseline {args.baseline}: {exc}') from None
+    if args.healthy:
+        return reference.baseline_from_bag(args.healthy, config=args.config)
+    return reference.twin_baseline(truth, config=args.config)
+
+
+def run(args):
+    from loco_vib.commands.analyze import _json_safe as json_safe
+    from loco_vib.bag import BagError
+    from loco_vib.score import REFERENCE_MAPPING, MappingError, TruthError, VerdictError, format_table, \
+        load_mapping, read_truth, read_verdicts, score
+    from loco_vib.score.reference import reference_verdicts
+    if not args.reference and (args.baseline or args.healthy):
+        raise CommandError('--baseline/--healthy: only with --reference')
+    if args.reference and args.verdicts:
+        raise CommandError('--reference runs the monitor over TRUTH_BAG: no --verdicts bag with it')
+    for name in ('truth', 'verdicts', 'healthy'):
+        path = getattr(args, name)
+        if path and not os.path.exists(path):
+            raise CommandError(f'{path}: no such bag')
+    warnings = []
+    try:
+        mapping = load_mapping(args.pipeline) if args.pipeline else REFERENCE_MAPPING
+        truth = read_truth(args.truth, warn=warnings.append)
+        if args.reference:
+            try:
+                verdicts = reference_verdicts(truth, _baselines(args, truth), config=args.config)
+            except ValueError as exc:          # no acceleration topics, a broken config
+                raise CommandError(str(exc)) from None
+        else:
+            verdicts = read_verdicts(args.verdicts or args.truth, mapping, truth, warn=warnings.append)
+    except (BagError, TruthError, VerdictError, MappingError) as exc:
+        raise CommandError(str(exc)) from None
+    doc = score(truth, verdicts, pipeline='reference monitor core' if args.reference else mapping.status_name)
+    doc['warnings'] = warnings
+    if args.json:
+        print(json.dumps(json_safe(doc), indent=1))
+    else:
+        print(format_table(doc))
+        for w in warnings:
+            print(f'warning: {w}')
+    if args.plot:
+        from loco_vib.plots_score import save_figure, score_timeline_figure
+        save_figure(score_timeline_figure(truth, verdicts), args.plot)
+        if not args.json:
+            print(f'\nplot: {args.plot}')
+    return 0

@@ -1,0 +1,145 @@
+"""How to read a pipeline's verdicts off its /diagnostics statuses: the mapping file.
+
+```yaml
+status_name: "my_pipeline: {point}"      # {point} = measurement point
+faults:                                   # fault kind -> where the pipeline says it
+  outer_race: {key: bpfo.state, warn: [warn], alarm: [alarm]}
+  inner_race: {key: bpfi.state, warn: [warn], alarm: [alarm]}
+```
+
+``key`` names a value of the status (``level`` = the status level itself, read as ok|warn|error|stale);
+a value listed under ``alarm`` is an alarm, under ``warn`` a warning, anything else ok; a status
+without the key says nothing about that kind. Fault kinds are the simulator's, derived from its
+settings table (``outer_race``, ``inner_race``, ``roller``, ``tooth_crack``, ``flat``, ...).
+"""
+import re
+from dataclasses import dataclass
+
+from loco_vib.sim.settings import FAULT_SEVERITY_SPECS, SETTING_SPECS, fault_kind
+
+LEVEL_KEY = 'level'
+LEVEL_NAMES = {0: 'ok', 1: 'warn', 2: 'error', 3: 'stale'}
+STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
+
+
+def known_fault_kinds():
+    """Every fault kind the simulator can inject (mechanical and sensor), from its settings table."""
+    kinds = [fault_kind(s.name) for s in FAULT_SEVERITY_SPECS]
+    kinds += [fault_kind(s.name) for s in SETTING_SPECS if s.name.startswith('sensor.')]
+    return tuple(dict.fromkeys(kinds))
+
+
+class MappingError(ValueError):
+    """A mapping file that cannot be used; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class FaultKey:
+    key: str
+    warn: tuple = ('warn',)
+    alarm: tuple = ('alarm',)
+
+    def state(self, status):
+        """'ok' | 'warn' | 'alarm' from a status dict, or None when the status does not carry the key."""
+        if self.key == LEVEL_KEY:
+            level = status.get('level', 0)
+            value = LEVEL_NAMES.get(level, str(level))
+        elif self.key in status.get('values', {}):
+            value = status['values'][self.key]
+        else:
+            return None
+        value = str(value).strip().lower()
+        if value in self.alarm:
+            return 'alarm'
+        if value in self.warn:
+            return 'warn'
+        return 'ok'
+
+
+@dataclass(frozen=True)
+class PipelineMapping:
+    """status_name: a pattern with '{point}'; faults: {kind: FaultKey}."""
+    status_name: str
+    faults: dict
+
+    def __post_init__(self):
+        if '{point}' not in self.status_name:
+            raise MappingError(f'status_name: must contain {{point}}, got {self.status_name!r}')
+        head, _, tail = self.status_name.partition('{point}')
+        object.__setattr__(self, '_pattern', re.compile(f'^{re.escape(head)}(?P<point>.+?){re.escape(tail)}$'))
+
+    def point_of(self, status_name):
+        """The measurement point of a status of this pipeline, or None for other statuses."""
+        m = self._pattern.match(status_name)
+        return m.group('point') if m else None
+
+    def states(self, status):
+        """{kind: 'ok'|'warn'|'alarm'|None} of one status."""
+        return {kind: fk.state(status) for kind, fk in self.faults.items()}
+
+
+# The reference monitor (loco_vib_monitor): one status per point, a state per band.
+REFERENCE_BANDS = {
+    'outer_race': 'bearing_outer_race',
+    'inner_race': 'bearing_inner_race',
+    'roller': 'bearing_roller',
+    'tooth_crack': 'gear_sidebands',         # a cracked pinion tooth modulates the mesh at the pinion rate
+    'flat': 'wheel_flat',
+}
+REFERENCE_MAPPING = PipelineMapping('loco_vib_monitor: {point}',
+                                    {k: FaultKey(f'{band}.state') for k, band in REFERENCE_BANDS.items()})
+
+
+def _strings(value, where):
+    if isinstance(value, (str, int, float)) and not isinstance(value, bool):
+        value = [value]
+    if not isinstance(value, (list, tuple)) or not all(isinstance(v, (str, int, float)) for v in value):
+        raise MappingError(f'{where}: must be a list of values, got {value!r}')
+    return tuple(str(v).strip().lower() for v in value)
+
+
+def mapping_from_dict(doc, source='mapping'):
+    """PipelineMapping from the parsed YAML document; MappingError names the field."""
+    if not isinstance(doc, dict):
+        raise MappingError(f'{source}: must be a mapping with status_name and faults')
+    name = doc.get('status_name')
+    if not isinstance(name, str) or not name:
+        raise MappingError(f'{source}: status_name: missing (a string with {{point}})')
+    faults = doc.get('faults')
+    if not isinstance(faults, dict) or not faults:
+        raise MappingError(f'{source}: faults: missing (fault kind -> {{key, warn, alarm}})')
+    kinds = known_fault_kinds()
+    out = {}
+    for kind, spec in faults.items():
+        where = f'{source}: faults.{kind}'
+        if kind not in kinds:
+            raise MappingError(f'{where}: unknown fault kind (one of {", ".join(kinds)})')
+        if not isinstance(spec, dict) or not isinstance(spec.get('key'), str) or not spec['key']:
+            raise MappingError(f'{where}.key: missing (the status value that holds the verdict)')
+        unknown = set(spec) - {'key', 'warn', 'alarm'}
+        if unknown:
+            raise MappingError(f'{where}: unknown field {sorted(unknown)[0]!r} (key, warn, alarm)')
+        warn = _strings(spec.get('warn', ['warn']), f'{where}.warn')
+        alarm = _strings(spec.get('alarm', ['alarm']), f'{where}.alarm')
+        if set(warn) & set(alarm):
+            raise MappingError(f'{where}: {sorted(set(warn) & set(alarm))[0]!r} is both warn and alarm')
+        out[kind] = FaultKey(spec['key'], warn, alarm)
+    try:
+        return PipelineMapping(name, out)
+    except MappingError as exc:
+        raise MappingError(f'{source}: {exc}') from None
+
+
+def load_mapping(path):
+    """PipelineMapping from a YAML file; MappingError (one line) for a missing or broken file."""
+    import yaml
+    try:
+        with open(path, encoding='utf-8') as f:
+            doc = yaml.safe_load(f)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MappingError(f'{path}: cannot read ({getattr(exc, "strerror", None) or exc})') from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' line {mark.line + 1}' if mark else ''
+        raise MappingError(f'{path}:{where} not valid YAML ({getattr(exc, "problem", exc)})') from None
+    return mapping_from_dict(doc, str(path))

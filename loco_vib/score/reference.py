@@ -1,0 +1,90 @@
+"""The reference monitor's verdicts on a truth bag, as a user would run it on simulator data.
+
+The monitor's core runs over the bag through the same path as `loco-vib analyze`
+(``loco_vib.commands.analyze.analyze_bag``, one PointMonitor per point in log-time order), with
+``demod_band='resonance'`` and a healthy baseline learnt from a *separate* healthy run: a baseline
+file, a healthy bag, or a healthy twin simulated here at the truth's speeds and excitation (other
+seed). Its windows become the statuses the monitor node would publish, read through
+REFERENCE_MAPPING like any other pipeline's.
+"""
+import os
+import tempfile
+
+from loco_vib.score.mapping import REFERENCE_MAPPING
+from loco_vib.score.verdicts import Verdicts, timelines_from_statuses
+
+REFERENCE_DEMOD_BAND = 'resonance'
+TWIN_DURATION_S = 8.0
+TWIN_SEED = 104729          # any seed the scored runs do not use: the baseline must not be the scored run
+TWIN_SETTINGS = ('speed_rpm', 'torque_nm', 'excitation.random_force_n', 'excitation.track_irregularity',
+                 'excitation.mesh_stiffness_variation')
+
+
+def reference_settings(**overrides):
+    from loco_vib.monitor import MonitorSettings
+    return MonitorSettings(demod_band=overrides.pop('demod_band', REFERENCE_DEMOD_BAND), **overrides)
+
+
+def _analyze(path, settings, config=None, baselines=None, points=None):
+    # the monitor's bag path; it lives with the analyze command
+    from loco_vib.commands.analyze import analyze_bag
+    return analyze_bag(path, points=points, config=config, settings=settings, baselines=baselines)
+
+
+def baseline_from_bag(path, settings=None, config=None, points=None):
+    """{point: baseline dict} learnt from every evaluated window of a healthy bag (as --save-baseline)."""
+    out = {}
+    for point, entry in _analyze(path, settings or reference_settings(), config, points=points).items():
+        entry['baseline'].freeze()
+        out[point] = entry['baseline'].to_dict()
+    return out
+
+
+def merge_baselines(parts):
+    """One {point: baseline dict} from several (different speeds fill different speed bins)."""
+    out = {}
+    for part in parts:
+        for point, d in part.items():
+            merged = out.setdefault(point, {'speed_step': d.get('speed_step', 0.05), 'bins': {}})
+            merged['bins'].update(d.get('bins', {}))
+    return out
+
+
+def simulate_healthy_twin(operating_points, out_dir, config=None, duration_s=TWIN_DURATION_S, seed=TWIN_SEED):
+    """Write one healthy bag per operating point (dict of TWIN_SETTINGS values) under out_dir; returns paths."""
+    from loco_vib.bag.sim_bag import write_simulation_bag
+    from loco_vib.config import default_config_path, load_config
+    from loco_vib.sim.integrator import TransmissionSimulator
+    cfg = load_config(config or default_config_path())
+    paths = []
+    for i, op in enumerate(operating_points):
+        sim = TransmissionSimulator(cfg, seed=seed + i)
+        sim.apply_settings(sim.settings.updated(**{k: v for k, v in op.items() if k in TWIN_SETTINGS}))
+        sim.reset()
+        path = os.path.join(out_dir, f'healthy_{i}')
+        write_simulation_bag(sim, path, duration_s, start_time_ns=1_700_000_000_000_000_000)
+        paths.append(path)
+    return paths
+
+
+def twin_baseline(truth, settings=None, config=None, duration_s=TWIN_DURATION_S, seed=TWIN_SEED):
+    """Baseline from healthy twins of the truth run (its distinct speed/torque/excitation settings)."""
+    with tempfile.TemporaryDirectory(prefix='loco_vib_twin_') as tmp:
+        paths = simulate_healthy_twin(truth.operating_points(), tmp, config, duration_s, seed)
+        return merge_baselines([baseline_from_bag(p, settings, config) for p in paths])
+
+
+def reference_verdicts(truth, baselines, settings=None, config=None, points=None):
+    """Verdicts of the reference monitor's core over the truth bag, judged against ``baselines``."""
+    result = _analyze(truth.path, settings or reference_settings(), config, baselines=baselines, points=points)
+    items = []
+    for point, entry in result.items():
+        t0 = (entry['t_ref_ns'] - truth.origin_ns) * 1e-9
+        for s in entry['summaries']:
+            values = {f'{band}.state': b['state'] for band, b in s['bands'].items()}
+            level = {'ok': 0, 'warn': 1, 'alarm': 2}[s['level']]
+            items.append((t0 + s['t_s'], {'name': REFERENCE_MAPPING.status_name.format(point=point), 'level': level,
+                                          'values': values}))
+    timelines, count = timelines_from_statuses(items, REFERENCE_MAPPING)
+    return Verdicts(source=f'{truth.path} (reference monitor core)', timelines=timelines,
+                    alignment='window end times', statuses=count)

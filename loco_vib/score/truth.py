@@ -1,0 +1,272 @@
+"""Ground truth of a simulator bag: which faults were injected, from when, at what severity over time.
+
+The simulator (live node and ``loco-vib simulate``) publishes a ``loco_vib_simulator: faults`` status
+once a second on ``/diagnostics``. Its values hold every fault parameter (``fault.<location>.<name>``,
+and later ``sensor.<point>.<name>``) and, for each active fault, ``<location>.<name>.onset_s``: the
+simulation time at which it was injected. Severities may change from one status to the next (a
+growing spall), so each fault carries its severity samples, not one number.
+
+Time base: seconds of *data time* since the simulator's time origin (the stamp of its first sample,
+where ``onset_s`` counts from). A message's log time is mapped to data time through the acceleration
+blocks (log time of a block -> stamp of its last sample), so a live recording at any real-time factor
+and an offline bag share one clock.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from loco_vib.bag import cdr, open_bag
+from loco_vib.sim.settings import GROUND_TRUTH_SETTINGS, SPECS_BY_NAME, fault_kind
+
+FAULTS_STATUS_SUFFIX = ': faults'
+REALTIME_STATUS_SUFFIX = ': realtime'
+SIMULATOR_NODE = 'loco_vib_simulator'
+DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
+ACCEL_TYPE = 'sensor_msgs/msg/PointCloud2'
+ONSET_SUFFIX = '.onset_s'
+
+
+class TruthError(ValueError):
+    """The bag holds no usable ground truth; the message says what is missing."""
+
+
+@dataclass
+class FaultEpisode:
+    """One injected fault from its onset to its end (None: still active when the bag ends).
+
+    location: component ('bearing_left', 'gear', 'wheel_left', or a measurement point for sensor
+    faults); kind: 'outer_race', 'tooth_crack', ...; parameter: the setting's name; unit: its unit;
+    onset_s, end_s: s of data time; times_s, severities: the severity samples (unit), times in s.
+    """
+    location: str
+    kind: str
+    parameter: str
+    onset_s: float
+    end_s: float = None
+    times_s: list = field(default_factory=list)
+    severities: list = field(default_factory=list)
+    unit: str = ''
+
+    def severity_at(self, t_s):
+        """Severity (unit) at data time t_s (s): linear between the samples, the first sample from the onset."""
+        if not self.times_s or t_s < self.onset_s:
+            return float('nan')
+        return float(np.interp(t_s, self.times_s, self.severities))
+
+    def active_at(self, t_s):
+        return self.onset_s <= t_s and (self.end_s is None or t_s < self.end_s)
+
+
+@dataclass
+class Truth:
+    """origin_ns: stamp of simulation time 0; start_s, end_s: the data the bag covers (s);
+    episodes: FaultEpisodes; clock: LogClock mapping the bag's log times to data time."""
+    path: str
+    origin_ns: int
+    start_s: float
+    end_s: float
+    episodes: list
+    clock: 'LogClock'
+    simulator: str = ''
+    clock_topics: tuple = ()      # the acceleration topic the clock was built from
+    block_ns: int = 0             # duration of one block (its stamp is its first sample)
+    status_log_ns: dict = field(default_factory=dict)   # header stamp -> log time of the faults statuses
+    operating: list = field(default_factory=list)       # per faults status: {setting: value} (speed, load, excitation)
+
+    def operating_points(self):
+        """The distinct operating settings of the run (speed, torque, excitation), in order of appearance."""
+        seen = []
+        for op in self.operating:
+            if op and op not in seen:
+                seen.append(op)
+        return seen
+
+    def episodes_of(self, kind):
+        return [e for e in self.episodes if e.kind == kind]
+
+    def unhealthy_intervals(self, kind):
+        """[(t0, t1)] s during which a fault of this kind is injected anywhere."""
+        return [(e.onset_s, self.end_s if e.end_s is None else e.end_s) for e in self.episodes_of(kind)]
+
+
+class LogClock:
+    """Log time (ns) -> data time (s since origin_ns), through pairs (log ns, data stamp ns).
+
+    Between pairs: linear interpolation; outside them: the nearest pair's offset (slope 1). With no
+    pairs, log time is data time."""
+
+    def __init__(self, log_ns, stamp_ns, origin_ns):
+        order = np.argsort(log_ns, kind='stable')
+        self.log_ns = np.asarray(log_ns, dtype=np.int64)[order]
+        self.stamp_ns = np.asarray(stamp_ns, dtype=np.int64)[order]
+        self.origin_ns = int(origin_ns)
+
+    def data_s(self, log_ns):
+        if self.log_ns.size == 0:
+            return (int(log_ns) - self.origin_ns) * 1e-9
+        rel_log = (self.log_ns - self.log_ns[0]).astype(float)
+        rel_stamp = (self.stamp_ns - self.origin_ns).astype(float)
+        x = float(int(log_ns) - int(self.log_ns[0]))
+        if x <= rel_log[0]:
+            return float(rel_stamp[0] + x - rel_log[0]) * 1e-9
+        if x >= rel_log[-1]:
+            return float(rel_stamp[-1] + x - rel_log[-1]) * 1e-9
+        return float(np.interp(x, rel_log, rel_stamp)) * 1e-9
+
+
+def _number(text):
+    """A status value as a float ('true'/'false' as 1/0); None when it is neither."""
+    t = str(text).strip().lower()
+    if t in ('true', 'false'):
+        return 1.0 if t == 'true' else 0.0
+    try:
+        return float(t)
+    except ValueError:
+        return None
+
+
+def _severity_key(values, label):
+    """The value key holding the severity of the fault labelled '<location>.<name>' (any group prefix)."""
+    for key in values:
+        if key.endswith('.' + label) and not key.endswith(ONSET_SUFFIX) and key.count('.') == label.count('.') + 1:
+            return key
+    return None
+
+
+def _origin_from_realtime(values):
+    """Stamp (ns) of simulation time 0 from a live node's realtime status, or None (offline bags).
+
+    The node stamps block k at start + k·block, and reports the end stamp of the last published block
+    with the count of published blocks."""
+    try:
+        end_s = float(values['sim_time_s'])
+        n = int(values['blocks_published'])
+        block_s = float(values['block_size']) / float(values['sample_rate_hz'])
+    except (KeyError, ValueError, ZeroDivisionError):
+        return None
+    return int(round((end_s - n * block_s) * 1e9))
+
+
+def read_truth(path, warn=None):
+    """Read the ground truth of a bag (directory or .mcap). Raises TruthError or BagError."""
+    statuses = []          # (log_ns, status dict) of the faults statuses
+    status_log_ns = {}
+    origins = []
+    accel_log, accel_stamp = [], []
+    with open_bag(path, warn=warn) as bag:
+        diag_topics = [n for n, t in bag.topics.items() if t.msg_type == DIAGNOSTICS_TYPE]
+        accel_topics = sorted(n for n, t in bag.topics.items() if t.msg_type == ACCEL_TYPE and '/accel/' in n)
+        clock_topic = accel_topics[:1]
+        for topic, _type, log_ns, raw in bag.messages(topics=diag_topics + clock_topic):
+            if topic in clock_topic:
+                try:
+                    accel_stamp.append(cdr.decode_header(raw)[0])
+                    accel_log.append(log_ns)
+                except ValueError:
+                    pass
+                continue
+            try:
+                stamp, sts = cdr.decode_diagnostic_array(raw)
+            except ValueError:
+                continue
+            for st in sts:
+                if st['name'].endswith(FAULTS_STATUS_SUFFIX) and any(k.startswith('fault.') for k in st['values']):
+                    statuses.append((log_ns, st))
+                    status_log_ns[stamp] = log_ns
+                elif st['name'].endswith(REALTIME_STATUS_SUFFIX) and 'sim_time_s' in st['values']:
+                    o = _origin_from_realtime(st['values'])
+                    if o is not None:
+                        origins.append(o)
+    if not statuses:
+        raise TruthError(f'{path}: no ground truth (no "{SIMULATOR_NODE}: faults" status on a /diagnostics topic)')
+    sims = sorted({st['hardware_id'] or st['name'] for _, st in statuses})
+    if len(sims) > 1:
+        raise TruthError(f'{path}: ground truth of {len(sims)} simulators ({", ".join(sims)}); '
+                         'score one axle at a time')
+    block_ns = int(np.median(np.diff(accel_stamp))) if len(accel_stamp) > 1 else 0
+    end_stamps = [s + block_ns for s in accel_stamp]
+    # A live node reports its origin (the race between its counters only ever makes it look later:
+    # take the earliest); an offline bag starts at simulation time 0.
+    if origins:
+        origin = min(origins)
+    elif accel_stamp:
+        origin = min(accel_stamp)
+    else:
+        origin = min(log for log, _ in statuses)
+    clock = LogClock(accel_log, end_stamps, origin)
+    if accel_stamp:
+        start_s, end_s = (min(accel_stamp) - origin) * 1e-9, (max(end_stamps) - origin) * 1e-9
+    else:
+        start_s, end_s = clock.data_s(statuses[0][0]), clock.data_s(statuses[-1][0])
+    return Truth(path=str(path), origin_ns=origin, start_s=start_s, end_s=end_s,
+                 episodes=_episodes(statuses, clock), clock=clock, simulator=sims[0],
+                 clock_topics=tuple(clock_topic), block_ns=block_ns, status_log_ns=status_log_ns,
+                 operating=[_operating(st['values']) for _, st in statuses])
+
+
+def _operating(values):
+    """The speed, load and excitation settings of a faults status, typed as in the settings table."""
+    out = {}
+    for name in GROUND_TRUTH_SETTINGS:
+        if name not in values:
+            continue
+        default = SPECS_BY_NAME[name].default
+        text = values[name]
+        if isinstance(default, bool):
+            out[name] = str(text).lower() == 'true'
+        elif isinstance(default, float):
+            v = _number(text)
+            if v is not None:
+                out[name] = v
+        else:
+            out[name] = str(text)
+    return out
+
+
+def _episodes(statuses, clock):
+    """FaultEpisodes from the time-ordered faults statuses."""
+    open_eps = {}          # label -> FaultEpisode
+    done = []
+    for log_ns, st in statuses:
+        t = clock.data_s(log_ns)
+        values = st['values']
+        labels = {k[:-len(ONSET_SUFFIX)]: _number(v) for k, v in values.items() if k.endswith(ONSET_SUFFIX)}
+        for label in list(open_eps):
+            if label not in labels:
+                ep = open_eps.pop(label)
+                ep.end_s = t
+                done.append(ep)
+        for label, onset in labels.items():
+            if onset is None:
+                continue
+            key = _severity_key(values, label)
+            sev = _number(values[key]) if key else None
+            ep = open_eps.get(label)
+            if ep is not None and abs(ep.onset_s - onset) > 1e-9:      # cleared and injected again in between
+                ep.end_s = onset
+                done.append(open_eps.pop(label))
+                ep = None
+            if ep is None:
+                location, name = label.split('.', 1) if '.' in label else ('', label)
+                ep = FaultEpisode(location=location, kind=fault_kind(name), parameter=key or label, onset_s=onset,
+                                  unit=_unit(st['message'], label))
+                open_eps[label] = ep
+            if sev is not None:
+                ep.times_s.append(float(max(t, onset)))
+                ep.severities.append(sev)
+    done.extend(open_eps.values())
+    for ep in done:
+        if ep.times_s:                 # the first sample's severity holds from the onset
+            ep.times_s.insert(0, ep.onset_s)
+            ep.severities.insert(0, ep.severities[0])
+    return sorted(done, key=lambda e: (e.onset_s, e.location, e.kind))
+
+
+def _unit(message, label):
+    """The unit written after '<label>=<value>' in the status message ('active: x.y=0.1 mm, ...')."""
+    for part in message.split(':', 1)[-1].split(','):
+        name, _, rest = part.strip().partition('=')
+        if name == label:
+            bits = rest.split()
+            return bits[1] if len(bits) > 1 else ''
+    return ''

@@ -1,0 +1,103 @@
+"""A pipeline's verdicts over time, read off /diagnostics statuses through a PipelineMapping.
+
+The statuses come from the truth bag itself (a live recording holds both) or from a separate bag
+recorded while the truth bag was replayed into the pipeline. Such a bag is put on the truth's data
+time by the replayed messages it also holds: the acceleration blocks (by their stamps) and the
+simulator's faults statuses (by their header stamps). A bag with neither is taken to share the
+truth bag's clock, and the alignment says so.
+"""
+from dataclasses import dataclass, field
+
+from loco_vib.bag import cdr, open_bag
+from loco_vib.score.truth import ACCEL_TYPE, DIAGNOSTICS_TYPE, FAULTS_STATUS_SUFFIX, LogClock
+
+
+class VerdictError(ValueError):
+    """No verdicts to score (no status the mapping names); the message lists what the bag holds."""
+
+
+@dataclass
+class Timeline:
+    """A pipeline's state for one point and fault kind: state[i] holds from times_s[i] (s of data time)
+    until times_s[i + 1]; before times_s[0] the pipeline has said nothing."""
+    times_s: list = field(default_factory=list)
+    states: list = field(default_factory=list)
+
+    def append(self, t_s, state):
+        self.times_s.append(t_s)
+        self.states.append(state)
+
+
+@dataclass
+class Verdicts:
+    """timelines: {point: {kind: Timeline}}; alignment: how the source was put on the truth's clock."""
+    source: str
+    timelines: dict
+    alignment: str
+    statuses: int = 0
+
+
+def timelines_from_statuses(items, mapping):
+    """{point: {kind: Timeline}} from (t_s, status dict) items (any order) and a PipelineMapping."""
+    out = {}
+    count = 0
+    for t_s, st in sorted(items, key=lambda it: it[0]):
+        point = mapping.point_of(st.get('name', ''))
+        if point is None:
+            continue
+        count += 1
+        lines = out.setdefault(point, {kind: Timeline() for kind in mapping.faults})
+        for kind, state in mapping.states(st).items():
+            if state is not None:
+                lines[kind].append(t_s, state)
+    return out, count
+
+
+def _statuses_seen(names):
+    shown = sorted(names)[:6]
+    return ', '.join(repr(n) for n in shown) + (' ...' if len(names) > 6 else '') if shown else 'none'
+
+
+def read_verdicts(path, mapping, truth, warn=None):
+    """Verdicts of the pipeline named by ``mapping`` in the bag at ``path``, on the data time of ``truth``.
+
+    Raises VerdictError when no status matches the mapping, BagError for an unreadable bag."""
+    same_bag = str(path) == str(truth.path)
+    items, names = [], set()
+    pairs_log, pairs_stamp = [], []        # this bag's log time -> truth data stamp (ns)
+    clock_topics = set(truth.clock_topics)
+    with open_bag(path, warn=warn) as bag:
+        diag = [n for n, t in bag.topics.items() if t.msg_type == DIAGNOSTICS_TYPE]
+        accel = [n for n, t in bag.topics.items() if t.msg_type == ACCEL_TYPE and n in clock_topics]
+        for topic, _type, log_ns, raw in bag.messages(topics=diag + ([] if same_bag else accel[:1])):
+            if topic not in diag:
+                try:
+                    pairs_log.append(log_ns)
+                    pairs_stamp.append(cdr.decode_header(raw)[0] + truth.block_ns)
+                except ValueError:
+                    pairs_log.pop()
+                continue
+            try:
+                stamp_ns, sts = cdr.decode_diagnostic_array(raw)
+            except ValueError:
+                continue
+            for st in sts:
+                names.add(st['name'])
+                if mapping.point_of(st['name']) is not None:
+                    items.append((log_ns, st))
+                elif not same_bag and st['name'].endswith(FAULTS_STATUS_SUFFIX) and stamp_ns in truth.status_log_ns:
+                    pairs_log.append(log_ns)
+                    pairs_stamp.append(truth.origin_ns + int(round(
+                        truth.clock.data_s(truth.status_log_ns[stamp_ns]) * 1e9)))
+    if same_bag:
+        clock, alignment = truth.clock, 'the truth bag itself'
+    elif pairs_log:
+        clock = LogClock(pairs_log, pairs_stamp, truth.origin_ns)
+        alignment = f'{len(pairs_log)} replayed messages of the truth bag'
+    else:
+        clock, alignment = truth.clock, 'none found: assumed the clock of the truth bag'
+    timelines, count = timelines_from_statuses([(clock.data_s(log), st) for log, st in items], mapping)
+    if not count:
+        raise VerdictError(f'{path}: no status named {mapping.status_name!r} '
+                           f'(statuses seen: {_statuses_seen(names - {""})})')
+    return Verdicts(source=str(path), timelines=timelines, alignment=alignment, statuses=count)
