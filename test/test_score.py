@@ -1,0 +1,218 @@
+"""`loco-vib score`: ground truth read from the simulator's faults statuses, verdicts through a mapping
+file, detections and false alarms. Expected numbers are worked out by hand from the bags the tests
+write (stamps, onsets, the states' switching times), not captured from the scorer."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from loco_vib.bag import BagWriter, cdr
+from loco_vib.cli import main as cli_main
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = str(ROOT / 'bags' / 'sample')          # 4 s, outer race 0.1 mm on bearing_left from 2.0 s
+ORIGIN_NS = 1_700_000_000_000_000_000          # its --start-time-ns
+S = 1_000_000_000
+POINTS = ('bearing_left', 'bearing_right')
+
+
+def _write_statuses(path, arrays):
+    """A bag with one /diagnostics topic; arrays: [(log_ns, stamp_ns, [status dicts])]."""
+    with BagWriter(path) as bag:
+        bag.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
+        for log_ns, stamp_ns, statuses in arrays:
+            bag.write('/diagnostics', cdr.encode_diagnostic_array(stamp_ns, statuses), log_ns, log_ns)
+    return str(path)
+
+
+def _pipeline_arrays(state_of_t, name='my_pipe: {point}', key='bpfo.state', t0=0.5, t1=4.0, period=0.5,
+                     shift_ns=0):
+    """Statuses of a made-up pipeline every `period` s of the sample bag's time (+ shift_ns on the clock)."""
+    out = []
+    n = int(round((t1 - t0) / period)) + 1
+    for i in range(n):
+        t = t0 + i * period
+        ns = ORIGIN_NS + int(round(t * S)) + shift_ns
+        sts = [{'level': 0, 'name': name.format(point=p), 'hardware_id': p, 'values': {key: state_of_t(t)}}
+               for p in POINTS]
+        out.append((ns, ns, sts))
+    return out
+
+
+def _score(argv, capsys):
+    code = cli_main(['score', *argv, '--json'])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    return json.loads(out.out)
+
+
+def _row(rows, point, fault):
+    (r,) = [r for r in rows if r['point'] == point and r['fault'] == fault]
+    return r
+
+
+MAPPING = """status_name: "my_pipe: {point}"
+faults:
+  outer_race: {key: bpfo.state, warn: [warn], alarm: [alarm]}
+  inner_race: {key: bpfi.state, warn: [warn], alarm: [alarm]}
+"""
+
+
+@pytest.fixture()
+def mapping(tmp_path):
+    p = tmp_path / 'map.yaml'
+    p.write_text(MAPPING)
+    return str(p)
+
+
+def test_fault_kinds_come_from_the_settings_table():
+    from loco_vib.commands.simulate import FAULT_KINDS
+    from loco_vib.score.mapping import known_fault_kinds
+    from loco_vib.sim.settings import fault_kind
+    assert FAULT_KINDS == {'outer_race': 'outer_race_depth_mm', 'inner_race': 'inner_race_depth_mm',
+                           'roller': 'roller_depth_mm', 'tooth_crack': 'tooth_crack_loss', 'flat': 'flat_length_mm'}
+    assert set(FAULT_KINDS) <= set(known_fault_kinds())
+    assert fault_kind('sensor.bearing_left.dropout') == 'dropout'      # a name without a measure is its own kind
+
+
+def test_truth_of_the_sample_bag():
+    from loco_vib.score import read_truth
+    t = read_truth(SAMPLE)
+    assert t.origin_ns == ORIGIN_NS and t.start_s == 0.0 and t.end_s == pytest.approx(4.0)
+    (ep,) = t.episodes
+    assert (ep.location, ep.kind, ep.unit, ep.onset_s, ep.end_s) == ('bearing_left', 'outer_race', 'mm', 2.0, None)
+    assert ep.severity_at(1.9) != ep.severity_at(1.9)          # NaN before the onset
+    assert ep.severity_at(2.0) == ep.severity_at(3.7) == 0.1
+
+
+def test_always_alarm_pipeline_detects_at_once_and_false_alarms_before(tmp_path, mapping, capsys):
+    verdicts = _write_statuses(tmp_path / 'always', _pipeline_arrays(lambda t: 'alarm'))
+    doc = _score([SAMPLE, '--verdicts', verdicts, '--pipeline', mapping], capsys)
+    for p in POINTS:
+        d = _row(doc['detections'], p, 'outer_race')
+        assert d['detected'] and d['delay_s'] == 0.0 and d['alarm']['delay_s'] == 0.0
+        assert d['severity_at_detection'] == 0.1 and d['onset_s'] == 2.0
+        assert d['at_location'] == (p == 'bearing_left')
+        fa = _row(doc['false_alarms'], p, 'outer_race')
+        # verdicts from 0.5 s, healthy until the onset at 2.0 s: 1.5 s in alarm, one false alarm
+        assert fa['healthy_s'] == pytest.approx(1.5) and fa['wrong_state_s'] == pytest.approx(1.5)
+        assert fa['count'] == fa['alarm_count'] == 1 and fa['per_hour'] == pytest.approx(3600 / 1.5)
+    assert 'assumed the clock' in doc['verdicts']['alignment']
+    assert not any(r['fault'] == 'inner_race' for r in doc['false_alarms'])   # no bpfi key: no inner-race verdicts
+
+
+def test_never_alarm_pipeline_misses(tmp_path, mapping, capsys):
+    verdicts = _write_statuses(tmp_path / 'never', _pipeline_arrays(lambda t: 'ok'))
+    doc = _score([SAMPLE, '--verdicts', verdicts, '--pipeline', mapping], capsys)
+    d = _row(doc['detections'], 'bearing_left', 'outer_race')
+    assert d['detected'] is False and d['delay_s'] is None and d['alarm']['detected'] is False
+    fa = _row(doc['false_alarms'], 'bearing_left', 'outer_race')
+    assert fa['count'] == 0 and fa['wrong_state_s'] == 0.0 and fa['per_hour'] == 0.0
+    code = cli_main(['score', SAMPLE, '--verdicts', verdicts, '--pipeline', mapping])
+    assert code == 0 and 'missed' in capsys.readouterr().out
+
+
+def test_other_status_names_through_a_mapping_on_a_replay_clock(tmp_path, capsys):
+    """Status names, keys and values of another pipeline; its bag was recorded 1000 s later while the
+    truth bag was replayed, so it also holds the replayed faults statuses (original header stamps)."""
+    m = tmp_path / 'acme.yaml'
+    m.write_text('status_name: "acme/{point}/health"\n'
+                 'faults:\n'
+                 '  outer_race: {key: outer, warn: [suspect], alarm: [Confirmed, critical]}\n'
+                 '  inner_race: {key: level, alarm: [error]}\n')
+    shift = 1000 * S
+    states = lambda t: 'ok' if t < 2.6 else ('suspect' if t < 3.1 else 'CONFIRMED')  # noqa: E731
+    arrays = _pipeline_arrays(states, name='acme/{point}/health', key='outer', shift_ns=shift)
+    from loco_vib.bag import open_bag
+    with open_bag(SAMPLE) as bag:          # the replayed truth, received 1000 s + 3 ms after it was logged
+        for _topic, _type, log_ns, raw in bag.messages(topics=['/diagnostics']):
+            stamp, sts = cdr.decode_diagnostic_array(raw)
+            arrays.append((log_ns + shift + 3_000_000, stamp, sts))
+    verdicts = _write_statuses(tmp_path / 'acme', sorted(arrays, key=lambda a: a[0]))
+    doc = _score([SAMPLE, '--verdicts', verdicts, '--pipeline', str(m)], capsys)
+    d = _row(doc['detections'], 'bearing_left', 'outer_race')
+    # 'suspect' from 3.0 s (log 3.0 s + 1000 s, aligned back by 1000.003 s), 'CONFIRMED' from 3.5 s
+    assert d['warn']['delay_s'] == pytest.approx(1.0 - 0.003, abs=1e-6)
+    assert d['alarm']['delay_s'] == pytest.approx(1.5 - 0.003, abs=1e-6)
+    assert 'replayed messages' in doc['verdicts']['alignment']
+    # the level key: every status is OK (level 0), so the inner race is read and never alarmed
+    fa = _row(doc['false_alarms'], 'bearing_right', 'inner_race')
+    assert fa['count'] == 0 and fa['healthy_s'] == pytest.approx(4.0 - 0.5 + 0.003, abs=1e-6)
+
+
+def test_growing_fault_severity_at_detection(tmp_path, mapping, capsys):
+    """A truth bag written by hand: an outer-race spall from 1 s, growing 0.02 mm per status second."""
+    truth = []
+    for k in range(1, 9):              # statuses at 1..8 s
+        values = {'fault.bearing_left.outer_race_depth_mm': '0', 'speed_rpm': '3200'}
+        if k >= 2:
+            values['fault.bearing_left.outer_race_depth_mm'] = f'{0.02 * (k - 1):.9g}'
+            values['bearing_left.outer_race_depth_mm.onset_s'] = '1.5'
+        st = {'level': 0, 'name': 'loco_vib_simulator: faults', 'hardware_id': '/loco_vib_simulator',
+              'message': 'active: bearing_left.outer_race_depth_mm=... mm', 'values': values}
+        # a live node's realtime status: end stamp of the last published 50 ms block and the count so far
+        # (at 4 s the count lags the stamp by a block, as the node's counters can; the origin must not move)
+        published = 20 * k - (1 if k == 4 else 0)
+        rt = {'level': 0, 'name': 'loco_vib_simulator: realtime', 'hardware_id': '/loco_vib_simulator',
+              'message': '', 'values': {'sim_time_s': f'{(ORIGIN_NS + k * S) / S:.6f}',
+                                        'blocks_published': str(published), 'block_size': '1000',
+                                        'sample_rate_hz': '20000'}}
+        truth.append((ORIGIN_NS + k * S, ORIGIN_NS + k * S, [rt, st]))
+    state = lambda t: 'ok' if t < 4.25 else 'warn' if t < 6.0 else 'alarm'  # noqa: E731
+    arrays = truth + _pipeline_arrays(state, t0=0.25, t1=8.0, period=0.25)
+    bag = _write_statuses(tmp_path / 'grow', sorted(arrays, key=lambda a: a[0]))
+    doc = _score([bag, '--pipeline', mapping], capsys)        # verdicts in the truth bag itself
+    d = _row(doc['detections'], 'bearing_left', 'outer_race')
+    assert d['onset_s'] == 1.5 and d['warn']['delay_s'] == pytest.approx(2.75)
+    # severity samples: 0.02 from the onset to 2 s, then +0.02 per s: 0.02 + 0.02*(4.25 - 2) at 4.25 s
+    assert d['severity_at_detection'] == pytest.approx(0.065)
+    assert d['alarm']['severity_at_detection'] == pytest.approx(0.02 + 0.02 * 4.0)
+    fa = _row(doc['false_alarms'], 'bearing_left', 'outer_race')
+    assert fa['healthy_s'] == pytest.approx(1.5 - 1.0)      # the truth bag's data start at its first message (1 s)
+
+
+def test_one_line_errors(tmp_path, mapping):
+    no_truth = _write_statuses(tmp_path / 'no_truth', _pipeline_arrays(lambda t: 'ok'))
+    other = _write_statuses(tmp_path / 'other', _pipeline_arrays(lambda t: 'ok', name='someone: {point}'))
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('status_name: "x: {point}"\nfaults:\n  spall: {key: a}\n')
+    nokey = tmp_path / 'nokey.yaml'
+    nokey.write_text('status_name: "x: {point}"\nfaults:\n  roller: {warn: [w]}\n')
+    cases = [([no_truth], 'no ground truth'),
+             ([SAMPLE, '--verdicts', other, '--pipeline', mapping], "no status named 'my_pipe: {point}'"),
+             ([SAMPLE], "no status named 'loco_vib_monitor: {point}'"),
+             ([SAMPLE, '--pipeline', str(broken)], 'faults.spall: unknown fault kind'),
+             ([SAMPLE, '--pipeline', str(nokey)], 'faults.roller.key: missing'),
+             ([str(tmp_path / 'nowhere')], 'no such bag')]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for argv, text in cases:
+        r = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'score', *argv], capture_output=True, text=True,
+                           env=env, timeout=120)
+        assert r.returncode == 2, (argv, r.stdout, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith('loco-vib score: ') and text in lines[0], (argv, r.stderr)
+
+
+@pytest.fixture(scope='module')
+def healthy_bag(tmp_path_factory):
+    out = tmp_path_factory.mktemp('healthy') / 'healthy'
+    assert cli_main(['simulate', '--duration', '5', '--seed', '11', '--quiet', '--out', str(out)]) == 0
+    return str(out)
+
+
+def test_reference_monitor_scores_the_sample_fault(healthy_bag, tmp_path, capsys):
+    png = tmp_path / 'timeline.png'
+    doc = _score([SAMPLE, '--reference', '--healthy', healthy_bag, '--plot', str(png)], capsys)
+    d = _row(doc['detections'], 'bearing_left', 'outer_race')
+    assert d['detected'] and d['alarm']['detected']
+    # windows of 1 s on a 0.5 s grid: the first window with any fault data ends at 2.5 s (a window's
+    # time is that of its last sample), and the bag ends at 4.0 s
+    assert 0.5 - 1e-3 <= d['alarm']['delay_s'] <= 2.0
+    assert d['alarm']['severity_at_detection'] == 0.1
+    fa = _row(doc['false_alarms'], 'bearing_left', 'outer_race')
+    assert fa['healthy_s'] == pytest.approx(1.0, abs=1e-3)   # first window ends at 1.0 s, the fault starts at 2.0 s
+    assert fa['count'] == 0
+    assert png.stat().st_size > 10_000
