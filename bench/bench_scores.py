@@ -1,0 +1,151 @@
+"""The reference monitor's public benchmark: `loco-vib score --reference` over simulator runs.
+
+    python -m bench.bench_scores [BAG ...] [--json FILE] [--out DIR] [--duration S] [--healthy-duration S]
+
+With bags (any truth bags: scenario runs, recordings), each is scored. Without, it first simulates
+the constant-speed fault runs (motor 3200 rpm, 2000 N·m, default excitation): one per fault kind,
+healthy for ONSET_S and then faulty, plus a longer healthy run for the false-alarm rate.
+
+Every bag is scored as `loco-vib score BAG --reference` does: the monitor's core with
+demod_band=resonance and a baseline from a healthy twin (same speeds and excitation, another
+seed; one twin per distinct operating point, shared between bags). Printed per bag and injected
+fault, on the point at the fault: the warn and alarm delays and the severity at detection; and the
+false alarms over all points and fault kinds: entries into warn-or-worse and into alarm per hour of
+healthy running of one point and kind (sum of entries / sum of healthy time), with the kinds that
+raised them.
+"""
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+
+ONSET_S = 4.0
+DURATION_S = 12.0
+HEALTHY_DURATION_S = 60.0
+FAULT_RUNS = (            # (name, --fault): moderate severities, each kind on its own component
+    ('outer_race', 'outer_race@bearing_left:0.1'),
+    ('inner_race', 'inner_race@bearing_left:0.1'),
+    ('roller', 'roller@bearing_left:0.1'),
+    ('tooth_crack', 'tooth_crack@gear:0.5'),
+    ('flat', 'flat@wheel_left:40'),
+)
+
+
+def generate(out_dir, duration_s=DURATION_S, healthy_s=HEALTHY_DURATION_S, onset_s=ONSET_S, seed=21):
+    """Simulate the healthy run and the constant-speed fault runs into out_dir; returns the bag paths."""
+    from loco_vib.cli import main as cli_main
+    runs = [('healthy', None, healthy_s)] + [(name, f'{fault}@{onset_s:g}', duration_s) for name, fault in FAULT_RUNS]
+    paths = []
+    for i, (name, fault, dur) in enumerate(runs):
+        path = os.path.join(out_dir, name)
+        if not os.path.isdir(path):
+            argv = ['simulate', '--duration', f'{dur:g}', '--seed', str(seed + i), '--quiet', '--out', path,
+                    '--start-time-ns', '1700000000000000000']
+            if fault:
+                argv += ['--fault', fault]
+            if cli_main(argv) != 0:
+                raise RuntimeError(f'simulate {name} failed')
+        paths.append(path)
+    return paths
+
+
+def score_bag(path, baseline_cache):
+    """The score document of one truth bag for the reference monitor (twin baselines cached by operating point)."""
+    from loco_vib.score import read_truth, score
+    from loco_vib.score.reference import reference_verdicts, twin_baseline
+    truth = read_truth(path)
+    key = json.dumps(truth.operating_points(), sort_keys=True)
+    if key not in baseline_cache:
+        baseline_cache[key] = twin_baseline(truth)
+    verdicts = reference_verdicts(truth, baseline_cache[key])
+    return score(truth, verdicts, pipeline='reference monitor core')
+
+
+def summary(doc):
+    """Per bag: the at-location detections and the pooled false alarms."""
+    chosen = []
+    for ep in doc['truth']['faults']:
+        rows = [r for r in doc['detections'] if r['mapped'] and (r['location'], r['fault'], r['onset_s']) ==
+                (ep['location'], ep['fault'], ep['onset_s'])]
+        at = [r for r in rows if r['at_location']]
+        # a fault away from any measurement point (the gear): the point that warns first
+        first = sorted(rows, key=lambda r: (r['warn']['delay_s'] is None, r['warn']['delay_s'] or 0.0))
+        chosen += at or first[:1]
+    dets = [{'fault': r['fault'], 'point': r['point'], 'onset_s': r['onset_s'],
+             'severity': r['severity_at_onset'], 'unit': r['unit'],
+             'warn_delay_s': r['warn']['delay_s'], 'alarm_delay_s': r['alarm']['delay_s'],
+             'severity_at_warn': r['warn']['severity_at_detection'],
+             'severity_at_alarm': r['alarm']['severity_at_detection']} for r in chosen]
+    fa = doc['false_alarms']
+    healthy_s = sum(r['healthy_s'] for r in fa)
+    by_kind = {}
+    for r in fa:
+        if r['count']:
+            by_kind[r['fault']] = by_kind.get(r['fault'], 0) + r['count']
+    return {'bag': doc['truth']['bag'], 'detections': dets,
+            'healthy_s_per_point_kind': healthy_s / max(len(fa), 1),
+            'false_warn_per_hour': sum(r['count'] for r in fa) / healthy_s * 3600 if healthy_s else None,
+            'false_alarm_per_hour': sum(r['alarm_count'] for r in fa) / healthy_s * 3600 if healthy_s else None,
+            'wrong_state_fraction': sum(r['wrong_state_s'] for r in fa) / healthy_s if healthy_s else None,
+            'false_warns_by_kind': by_kind}
+
+
+def _f(v, fmt):
+    return '-' if v is None else fmt.format(v)
+
+
+def format_summaries(rows):
+    lines = [f'{"bag":<14} {"fault @ point":<26} {"severity":>9} {"warn delay":>10} {"alarm delay":>11}  '
+             f'{"FA warn+/h":>10} {"FA alarm/h":>10} {"wrong %":>7}  false warns by kind']
+    for s in rows:
+        name = os.path.basename(str(s['bag']).rstrip('/'))
+        fa = (f'{_f(s["false_warn_per_hour"], "{:.0f}"):>10} {_f(s["false_alarm_per_hour"], "{:.0f}"):>10} '
+              f'{_f(s["wrong_state_fraction"] and 100 * s["wrong_state_fraction"], "{:.1f}"):>7}  '
+              + (', '.join(f'{k} {n}' for k, n in sorted(s['false_warns_by_kind'].items())) or 'none'))
+        if not s['detections']:
+            lines.append(f'{name:<14} {"(no fault)":<26} {"":>9} {"":>10} {"":>11}  {fa}')
+        for d in s['detections']:
+            sev = f'{d["severity"]:g} {d["unit"]}'.strip()
+            lines.append(f'{name:<14} {d["fault"] + " @ " + d["point"]:<26} {sev:>9} '
+                         f'{_f(d["warn_delay_s"], "{:.2f} s"):>10} {_f(d["alarm_delay_s"], "{:.2f} s"):>11}  {fa}')
+    return '\n'.join(lines)
+
+
+def run(bags=None, out_dir=None, json_path=None, duration_s=DURATION_S, healthy_s=HEALTHY_DURATION_S):
+    t0 = time.perf_counter()
+    tmp = None
+    if not bags:
+        if out_dir is None:
+            tmp = tempfile.TemporaryDirectory(prefix='bench_scores_')
+            out_dir = tmp.name
+        os.makedirs(out_dir, exist_ok=True)
+        bags = generate(out_dir, duration_s, healthy_s)
+    cache = {}
+    docs = [score_bag(b, cache) for b in bags]
+    rows = [summary(d) for d in docs]
+    print(format_summaries(rows))
+    print(f'({len(bags)} bags, {time.perf_counter() - t0:.0f} s)')
+    if json_path:
+        with open(json_path, 'w') as f:
+            json.dump({'summaries': rows, 'scores': docs}, f, indent=1, default=str)
+    if tmp is not None:
+        tmp.cleanup()
+    return {'summaries': rows}
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog='python -m bench.bench_scores', description=__doc__.splitlines()[0])
+    p.add_argument('bags', nargs='*', help='truth bags to score (default: simulate the constant-speed fault runs)')
+    p.add_argument('--out', help='keep the simulated runs here (reused when present)')
+    p.add_argument('--json', help='write the summaries and full score documents here')
+    p.add_argument('--duration', type=float, default=DURATION_S, help='fault run length, s')
+    p.add_argument('--healthy-duration', type=float, default=HEALTHY_DURATION_S, help='healthy run length, s')
+    a = p.parse_args(argv)
+    run(a.bags, a.out, a.json, a.duration, a.healthy_duration)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
