@@ -107,7 +107,7 @@ def format_summaries(rows):
         if not s['detections']:
             lines.append(f'{name:<14} {"(no fault)":<26} {"":>9} {"":>10} {"":>11}  {fa}')
         for d in s['detections']:
-            sev = f'{d["severity"]:g} {d["unit"]}'.strip()
+            sev = f'{d["severity"]:g} {"" if d["unit"] == "1" else d["unit"]}'.strip()
             lines.append(f'{name:<14} {d["fault"] + " @ " + d["point"]:<26} {sev:>9} '
                          f'{_f(d["warn_delay_s"], "{:.2f} s"):>10} {_f(d["alarm_delay_s"], "{:.2f} s"):>11}  {fa}')
     return '\n'.join(lines)

@@ -1064,7 +1064,10 @@ class PointMonitor:
         if self.learning:
             return 0
         base = self.baseline.lookup(rpm, name)
-        if base is not None and (deterministic or base['present']) and base['level'] > 0:
+        # Against a baseline, a detected band is judged by its level over the healthy median, also when
+        # the healthy run detected it only in a minority of windows: judged by the CFAR margin instead,
+        # those bands alarmed about 120 times an hour on a healthy simulator run (bench_scores).
+        if base is not None and base['level'] > 0:
             return _level_severity(r.level / base['level'], st.baseline_warn_ratio, st.baseline_alarm_ratio)
         if deterministic:
             return 0

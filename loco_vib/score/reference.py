@@ -86,5 +86,5 @@ def reference_verdicts(truth, baselines, settings=None, config=None, points=None
             items.append((t0 + s['t_s'], {'name': REFERENCE_MAPPING.status_name.format(point=point), 'level': level,
                                           'values': values}))
     timelines, count = timelines_from_statuses(items, REFERENCE_MAPPING)
-    return Verdicts(source=f'{truth.path} (reference monitor core)', timelines=timelines,
+    return Verdicts(source=str(truth.path), timelines=timelines,
                     alignment='window end times', statuses=count)
