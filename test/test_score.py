@@ -216,3 +216,15 @@ def test_reference_monitor_scores_the_sample_fault(healthy_bag, tmp_path, capsys
     assert fa['healthy_s'] == pytest.approx(1.0, abs=1e-3)   # first window ends at 1.0 s, the fault starts at 2.0 s
     assert fa['count'] == 0
     assert png.stat().st_size > 10_000
+
+
+def test_healthy_twins_one_per_speed_bin():
+    from loco_vib.score.reference import twin_operating_points
+    ops = [{'speed_rpm': 0.0}, {'speed_rpm': 3200.0, 'torque_nm': 2000.0}, {'speed_rpm': 3100.0, 'torque_nm': 900.0},
+           {'speed_rpm': 2400.0, 'torque_nm': 2000.0}]
+    # bins round(ln(rpm)/ln(1.05)): 3200 rpm -> 165.42, 3100 rpm -> 164.77 share bin 165, the first seen
+    # stands for it; 2400 rpm -> 159.52 is bin 160
+    assert twin_operating_points(ops) == [ops[3], ops[1]]
+    ramp = [{'speed_rpm': float(r)} for r in range(1000, 4500, 10)]       # 31 bins
+    picked = twin_operating_points(ramp)
+    assert len(picked) == 8 and picked[0]['speed_rpm'] == 1000.0 and picked[-1]['speed_rpm'] >= 4300.0

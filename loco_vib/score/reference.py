@@ -7,6 +7,7 @@ file, a healthy bag, or a healthy twin simulated here at the truth's speeds and 
 seed). Its windows become the statuses the monitor node would publish, read through
 REFERENCE_MAPPING like any other pipeline's.
 """
+import math
 import os
 import tempfile
 
@@ -16,6 +17,9 @@ from loco_vib.score.verdicts import Verdicts, timelines_from_statuses
 REFERENCE_DEMOD_BAND = 'resonance'
 TWIN_DURATION_S = 8.0
 TWIN_SEED = 104729          # any seed the scored runs do not use: the baseline must not be the scored run
+MAX_TWINS = 8
+MIN_TWIN_RPM = 100.0        # standstill and crawling: no baseline to learn
+SPEED_STEP = 0.05           # the baseline's speed bins (MonitorSettings.baseline_speed_step)
 TWIN_SETTINGS = ('speed_rpm', 'torque_nm', 'excitation.random_force_n', 'excitation.track_irregularity',
                  'excitation.mesh_stiffness_variation')
 
@@ -67,10 +71,26 @@ def simulate_healthy_twin(operating_points, out_dir, config=None, duration_s=TWI
     return paths
 
 
+def twin_operating_points(operating, speed_step=SPEED_STEP, max_twins=MAX_TWINS, min_rpm=MIN_TWIN_RPM):
+    """One operating point per speed bin of the baseline (5 % steps) the run visits, the first seen in it;
+    at most max_twins of them, spread over the bins (a run through many speeds wants --healthy)."""
+    by_bin = {}
+    for op in operating:
+        rpm = op.get('speed_rpm', 0.0)
+        if rpm >= min_rpm:
+            by_bin.setdefault(int(round(math.log(rpm) / math.log1p(speed_step))), op)
+    bins = sorted(by_bin)
+    if len(bins) > max_twins:
+        bins = [bins[round(i * (len(bins) - 1) / (max_twins - 1))] for i in range(max_twins)]
+    return [by_bin[b] for b in bins]
+
+
 def twin_baseline(truth, settings=None, config=None, duration_s=TWIN_DURATION_S, seed=TWIN_SEED):
-    """Baseline from healthy twins of the truth run (its distinct speed/torque/excitation settings)."""
+    """Baseline from healthy twins of the truth run (its speeds, with their torque and excitation)."""
+    settings = settings or reference_settings()
+    ops = twin_operating_points(truth.operating_points(), settings.baseline_speed_step)
     with tempfile.TemporaryDirectory(prefix='loco_vib_twin_') as tmp:
-        paths = simulate_healthy_twin(truth.operating_points(), tmp, config, duration_s, seed)
+        paths = simulate_healthy_twin(ops, tmp, config, duration_s, seed)
         return merge_baselines([baseline_from_bag(p, settings, config) for p in paths])
 
 

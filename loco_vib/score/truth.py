@@ -100,12 +100,14 @@ class LogClock:
         self.log_ns = np.asarray(log_ns, dtype=np.int64)[order]
         self.stamp_ns = np.asarray(stamp_ns, dtype=np.int64)[order]
         self.origin_ns = int(origin_ns)
+        if self.log_ns.size:      # float ns relative to the first pair and the origin (exact to < 1 ns)
+            self._rel_log = (self.log_ns - self.log_ns[0]).astype(float)
+            self._rel_stamp = (self.stamp_ns - self.origin_ns).astype(float)
 
     def data_s(self, log_ns):
         if self.log_ns.size == 0:
             return (int(log_ns) - self.origin_ns) * 1e-9
-        rel_log = (self.log_ns - self.log_ns[0]).astype(float)
-        rel_stamp = (self.stamp_ns - self.origin_ns).astype(float)
+        rel_log, rel_stamp = self._rel_log, self._rel_stamp
         x = float(int(log_ns) - int(self.log_ns[0]))
         if x <= rel_log[0]:
             return float(rel_stamp[0] + x - rel_log[0]) * 1e-9
