@@ -57,6 +57,7 @@ def test_live_replay_verdicts_score_as_the_reference(tmp_path, capsys):
         for level in ('warn', 'alarm'):
             assert r[level]['detected'] == q[level]['detected'], (key(r), level, r[level], q[level])
             if q[level]['detected']:
+                print(f'{key(r)} {level}: live {r[level]["delay_s"]:.3f} s, reference {q[level]["delay_s"]:.3f} s')
                 assert abs(r[level]['delay_s'] - q[level]['delay_s']) <= UPDATE_PERIOD_S, (key(r), level)
                 assert r[level]['severity_at_detection'] == q[level]['severity_at_detection']
     assert ref_rows[('bearing_left', 'outer_race')]['alarm']['detected']
