@@ -64,7 +64,8 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                 baselines=None):
     """Run the monitor over a bag. Returns {point: {'reports': [PointReport...] (if keep_reports),
     'summaries': [report.summary()], 'malformed': n, 'inputs': CatalogueInputs, 'baseline': Baseline of
-    all evaluated windows, 't_ref_ns': the stamp (ns) the reports' t_s count from}}. baselines: {point: Baseline dict} to judge the band states against."""
+    all evaluated windows, 't_ref_ns': the stamp (ns) the reports' t_s count from}}. baselines: {point:
+    Baseline dict} to judge the band states against."""
     from loco_vib.monitor.pipeline import Baseline
     from loco_vib.bag import cdr, open_bag
     from loco_vib.monitor import MonitorSettings, PointMonitor

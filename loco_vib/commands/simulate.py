@@ -4,10 +4,9 @@ import sys
 import time
 
 from ..cli import CommandError
+from ..sim.settings import FAULT_SEVERITY_SPECS, fault_kind
 
 HELP = 'simulate offline and write a rosbag2 MCAP bag with the live node\'s topics'
-
-from ..sim.settings import FAULT_SEVERITY_SPECS, fault_kind
 
 # kind -> last part of its parameter name, e.g. 'outer_race' -> 'outer_race_depth_mm' (from the settings table)
 FAULT_KINDS = {fault_kind(s.name): s.name.rsplit('.', 1)[1] for s in FAULT_SEVERITY_SPECS}
