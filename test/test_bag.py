@@ -56,6 +56,21 @@ def _sections(text):
     return sections
 
 
+# The dependency sections rosbag2_cpp's LocalMessageDefinitionSource writes (worked out by hand from
+# its rule: each type's field types as spelled, sorted, depth first, each once) -- the names
+# Foxglove's parser resolves, since they are what the fields reference.
+ROSBAG2_SECTIONS = {
+    'sensor_msgs/msg/PointCloud2': ['sensor_msgs/PointField', 'std_msgs/Header', 'builtin_interfaces/Time'],
+    'sensor_msgs/msg/JointState': ['std_msgs/Header', 'builtin_interfaces/Time'],
+    'rosgraph_msgs/msg/Clock': ['builtin_interfaces/Time'],
+    'diagnostic_msgs/msg/DiagnosticArray': ['diagnostic_msgs/DiagnosticStatus', 'diagnostic_msgs/KeyValue',
+                                            'std_msgs/Header', 'builtin_interfaces/Time'],
+    'rcl_interfaces/msg/ParameterEvent': ['builtin_interfaces/Time', 'rcl_interfaces/Parameter',
+                                          'rcl_interfaces/ParameterValue'],
+    'std_msgs/msg/Header': ['builtin_interfaces/Time'],
+}
+
+
 @pytest.mark.parametrize('msg_type', TYPES)
 def test_msgdef_matches_rosbags(msg_type):
     encoding, text = msgdef.message_definition(msg_type)
@@ -72,8 +87,13 @@ def test_msgdef_matches_rosbags(msg_type):
         def bare(lines):
             return [re.sub(r'^\w+/msg/', '', ln) for ln in lines]
         assert bare(ours[name]) == bare(ref[name]), name
-    # the ros2msg delimiter of rosbag2: 80 '=' then 'MSG: pkg/msg/Type'
-    assert re.findall(r'^MSG: (.*)$', text, flags=re.M) == [n for n in parsed if n != msg_type]
+    # the ros2msg delimiter of rosbag2: a newline, 80 '=', then 'MSG: <name as the field spells it>'
+    assert re.findall(r'^MSG: (.*)$', text, flags=re.M) == ROSBAG2_SECTIONS[msg_type]
+    assert text.count('\n' + '=' * 80 + '\nMSG: ') == len(ROSBAG2_SECTIONS[msg_type])
+    # the text starts with the installed .msg file itself, comments included
+    pkg, _, name = msg_type.split('/')
+    with open(os.path.join(sys.prefix, 'share', pkg, 'msg', name + '.msg'), encoding='utf-8') as f:
+        assert text.startswith(f.read())
 
 
 @pytest.mark.parametrize('msg_type', TYPES)
@@ -85,7 +105,7 @@ def test_type_hash_matches_rosbags(msg_type):
 
 def test_msgdef_dependencies_and_errors():
     deps = msgdef.msg_dependencies('Header header\nPointField[] f  # c\nfoo/Bar[<=3] b\nstring<=5 s\nint8 X=1\n', 'pkg')
-    assert deps == ['std_msgs/msg/Header', 'pkg/msg/PointField', 'foo/msg/Bar']
+    assert deps == ['foo/Bar', 'pkg/Header', 'pkg/PointField']  # rosbag2: sorted, as spelled
     with pytest.raises(msgdef.MessageDefinitionError, match='no_such_pkg'):
         msgdef.message_definition('no_such_pkg/msg/Nothing')
     assert msgdef.type_hash('no_such_pkg/msg/Nothing') == ''

@@ -77,8 +77,13 @@ def write_metadata_yaml(bag_dir, info):
     """Atomically write ``<bag_dir>/metadata.yaml`` from the inner info dict."""
     path = os.path.join(bag_dir, METADATA_FILE)
     tmp = path + '.tmp'
-    with open(tmp, 'w', encoding='utf-8') as f:
-        f.write(dump_yaml({'rosbag2_bagfile_information': info}))
+    try:
+        with open(tmp, 'w', encoding='utf-8') as f:
+            f.write(dump_yaml({'rosbag2_bagfile_information': info}))
+    except OSError:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
     os.replace(tmp, path)
     return path
 

@@ -1,25 +1,28 @@
-"""Message definitions for bag schemas, read from the installed ROS interface files (no rclpy).
+"""Message definitions for MCAP schema records, exactly as rosbag2 Jazzy writes them, and type hashes.
 
-``message_definition('sensor_msgs/msg/PointCloud2')`` returns the rosbag2 ``ros2msg`` text: the
-type's own ``.msg`` file verbatim, then for every dependency (depth first, each once) a line of 80
-``=``, a line ``MSG: pkg/msg/Type`` and that type's ``.msg`` text. ``type_hash`` returns the
-REP-2011 hash ``RIHS01_<sha256 hex>`` from the ``<Type>.json`` type description that rosidl
-installs next to the ``.msg`` file.
+``message_definition('sensor_msgs/msg/PointCloud2')`` -> ('ros2msg', text): the installed .msg file
+of the type, then each dependency once, depth first in sorted order, as
+``\\n`` + 80 '=' + ``\\nMSG: <name as the field spells it>\\n`` + its .msg file (e.g. ``MSG:
+std_msgs/Header``) -- rosbag2_cpp's LocalMessageDefinitionSource, whose names are what Foxglove's
+parser resolves. Written here because no library produces rosbag2's text (rosbags' generate_msgdef
+drops the comments); falls back to the .idl files ('ros2idl'), as rosbag2 does.
 
-Share directories searched: every entry of ``AMENT_PREFIX_PATH`` (``<prefix>/share``), then
-``sys.prefix/share``.
+Interface files are looked up in ``<prefix>/share/<pkg>/<msg|srv|action>/`` of every
+AMENT_PREFIX_PATH entry, then sys.prefix. Type hashes (RIHS01) come from rosbags' typestore.
 """
 import functools
-import json
 import os
+import re
 import sys
 
-DELIMITER = '=' * 80 + '\n'
+from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
-PRIMITIVE_TYPES = frozenset((
-    'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
-    'uint32', 'int64', 'uint64', 'string', 'wstring',
-))
+DELIMITER = '=' * 80 + '\n'
+PRIMITIVE_TYPES = frozenset(('bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
+                             'int32', 'uint32', 'int64', 'uint64', 'string'))
+_MSG_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')   # rosbag2's regex
+_IDL_INCLUDE = re.compile(r'(?:^|\n)#include\s+(?:"|<)([a-zA-Z0-9_/]+)\.idl(?:"|>)')
+_NAME = re.compile(r'^[a-zA-Z][a-zA-Z0-9_]*$')
 
 
 class MessageDefinitionError(LookupError):
@@ -28,21 +31,17 @@ class MessageDefinitionError(LookupError):
 
 def share_dirs():
     """The share directories searched for interface files, in priority order."""
-    dirs = []
-    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
-        if prefix:
-            dirs.append(os.path.join(prefix, 'share'))
+    dirs = [os.path.join(p, 'share') for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
     dirs.append(os.path.join(sys.prefix, 'share'))
-    seen = set()
-    return [d for d in dirs if not (d in seen or seen.add(d))]
+    return list(dict.fromkeys(dirs))
 
 
 def split_type_name(msg_type):
     """'pkg/msg/Type' or 'pkg/Type' -> ('pkg', 'msg', 'Type'); raises MessageDefinitionError."""
-    parts = msg_type.split('/')
+    parts = str(msg_type).split('/')
     if len(parts) == 2:
-        parts = [parts[0], 'msg', parts[1]]
-    if len(parts) != 3 or not all(parts):
+        parts.insert(1, 'msg')
+    if len(parts) != 3 or not all(_NAME.match(p) for p in parts):
         raise MessageDefinitionError(f'message type {msg_type!r}: expected pkg/msg/Type')
     return tuple(parts)
 
@@ -62,39 +61,47 @@ def find_interface_file(msg_type, extension):
     return None
 
 
-def _read_text(path):
+def msg_dependencies(msg_text, package):
+    """Field type names of a .msg text as rosbag2 collects them: sorted, 'pkg/Type' as spelled."""
+    deps = set()
+    for match in _MSG_FIELD_TYPE.finditer(msg_text):
+        name = match.group(1)
+        if name not in PRIMITIVE_TYPES:
+            deps.add(name if '/' in name else f'{package}/{name}')
+    return sorted(deps)
+
+
+def _interface_text(msg_type, fmt):
+    path = find_interface_file(msg_type, fmt)
+    if path is None:
+        raise MessageDefinitionError(f'{msg_type}: no {fmt} file in {os.pathsep.join(share_dirs())} '
+                                     '(is the package installed and AMENT_PREFIX_PATH set?)')
     with open(path, encoding='utf-8') as f:
         return f.read()
 
 
-def msg_dependencies(msg_text, package):
-    """Full names ('pkg/msg/Type') of the non-primitive field types in a .msg text, in order."""
-    deps = []
-    for line in msg_text.splitlines():
-        line = line.strip()
-        if not line or line.startswith('#'):
-            continue
-        type_token = line.split()[0]
-        base = type_token.split('[', 1)[0].split('<=', 1)[0]
-        if base in PRIMITIVE_TYPES:
-            continue
-        if '/' in base:
-            full = normalize_type_name(base)
-        elif base == 'Header':
-            full = 'std_msgs/msg/Header'
-        else:
-            full = f'{package}/msg/{base}'
-        if full not in deps:
-            deps.append(full)
-    return deps
+def _full_text(root, fmt):
+    seen = set()
+
+    def append(type_name):
+        text = _interface_text(type_name, fmt)
+        deps = (msg_dependencies(text, split_type_name(type_name)[0]) if fmt == 'msg'
+                else sorted(set(_IDL_INCLUDE.findall(text))))
+        for dep in deps:
+            if dep not in seen:
+                seen.add(dep)
+                text += '\n' + DELIMITER + ('MSG: ' if fmt == 'msg' else 'IDL: ') + dep + '\n' + append(dep)
+        return text
+
+    return append(root) if fmt == 'msg' else DELIMITER + 'IDL: ' + root + '\n' + append(root)
 
 
 @functools.lru_cache(maxsize=None)
 def message_definition(msg_type):
-    """(encoding, text) of the complete definition of ``msg_type`` for an MCAP schema record.
+    """(encoding, text) of the complete definition of ``msg_type``, as rosbag2 stores it.
 
-    encoding is 'ros2msg' when every .msg file is found, else 'ros2idl' when the type's .idl files
-    are, else raises MessageDefinitionError.
+    'ros2msg' when every .msg file is found, else 'ros2idl' when the .idl files are, else raises
+    MessageDefinitionError.
     """
     msg_type = normalize_type_name(msg_type)
     try:
@@ -107,60 +114,23 @@ def message_definition(msg_type):
         raise
 
 
-def _full_text(msg_type, fmt):
-    seen = {msg_type}
-    parts = []
-
-    def add(type_name, delimited):
-        path = find_interface_file(type_name, fmt)
-        if path is None:
-            raise MessageDefinitionError(
-                f'{type_name}: no {fmt} file in {os.pathsep.join(share_dirs())} (is the package installed and '
-                'AMENT_PREFIX_PATH set?)')
-        text = _read_text(path)
-        if not text.endswith('\n'):
-            text += '\n'
-        if delimited:
-            parts.append(DELIMITER + ('MSG: ' if fmt == 'msg' else 'IDL: ') + type_name + '\n')
-        parts.append(text)
-        if fmt != 'msg':
-            deps = _idl_dependencies(text)
-        else:
-            deps = msg_dependencies(text, split_type_name(type_name)[0])
-        for dep in deps:
-            if dep not in seen:
-                seen.add(dep)
-                add(dep, True)
-
-    add(msg_type, fmt != 'msg')
-    return ''.join(parts)
-
-
-def _idl_dependencies(idl_text):
-    deps = []
-    for line in idl_text.splitlines():
-        line = line.strip()
-        if line.startswith('#include "') and line.endswith('.idl"'):
-            inc = line[len('#include "'):-len('.idl"')]
-            parts = inc.split('/')
-            if len(parts) == 3:
-                deps.append(inc)
-    return deps
+@functools.lru_cache(maxsize=1)
+def typestore():
+    """rosbags' ROS 2 Jazzy typestore (the CDR codec and the RIHS01 hashes of loco_vib's bags)."""
+    return get_typestore(Stores.ROS2_JAZZY)
 
 
 @functools.lru_cache(maxsize=None)
 def type_hash(msg_type):
-    """REP-2011 type hash 'RIHS01_<64 hex>' from the installed type description, or '' if absent."""
+    """REP-2011 type hash 'RIHS01_<64 hex>' by rosbags; types outside its Jazzy store are registered
+    from their installed definition first. '' when the type cannot be found."""
     msg_type = normalize_type_name(msg_type)
-    path = find_interface_file(msg_type, 'json')
-    if path is None:
-        return ''
+    store = typestore()
     try:
-        with open(path, encoding='utf-8') as f:
-            description = json.load(f)
-    except (OSError, ValueError):
+        if msg_type not in store.fielddefs:
+            encoding, text = message_definition(msg_type)
+            types = get_types_from_msg(text, msg_type) if encoding == 'ros2msg' else get_types_from_idl(text)
+            store.register(types)
+        return store.hash_rihs01(msg_type)
+    except Exception:  # noqa: BLE001 - an unparsable or unknown definition has no hash, as in rosbag2
         return ''
-    for entry in description.get('type_hashes', []):
-        if entry.get('type_name') == msg_type:
-            return entry.get('hash_string', '')
-    return ''

@@ -1,18 +1,21 @@
-"""Read rosbag2 MCAP bags (directory with or without metadata.yaml, or a bare .mcap), no ROS needed.
+"""Read rosbag2 MCAP bags (directory with or without metadata.yaml, or a bare .mcap) on the mcap library.
 
 ``open_bag(path)`` returns a ``Bag``: ``bag.topics`` ({name: TopicInfo}), ``bag.message_count``,
 ``bag.start_time_ns`` / ``bag.end_time_ns`` / ``bag.duration_ns`` (log time, ns), and
 ``bag.messages(topics=None, start_time_ns=None, end_time_ns=None)`` yielding
-``(topic, msg_type, log_time_ns, raw_cdr_bytes)`` in log-time order across all files.
+``(topic, msg_type, log_time_ns, raw_cdr_bytes)`` in log-time order across all files;
+``bag.verify()`` reads every chunk (CRCs checked) and corrects the counts to what is readable.
 
-Damage handling: a file without summary (recorder killed) is scanned record by record; a chunk
-cut off by the end of the file, a chunk that fails decompression or its CRC, and garbage between
-records are skipped with a ``BagWarning`` (also collected in ``bag.warnings``), and reading goes
-on with the rest. A missing path, a file that is not MCAP or a directory without bag files raise
-``BagError`` with a one-line message.
+Records are parsed and chunks decompressed and CRC-checked by mcap (summary via its SeekingReader,
+chunks via ``breakup_chunk``). Kept here because mcap stops at the first damage: a file without a
+summary (recorder killed) is walked record by record; a chunk cut off by the end of the file, a chunk
+that fails decompression or its CRC, and garbage between records are skipped with a ``BagWarning``
+(also in ``bag.warnings``) and reading goes on. A missing path, a file that is not MCAP or a
+directory without bag files raise ``BagError`` with a one-line message.
 """
 import glob
 import heapq
+import io
 import mmap
 import os
 import re
@@ -20,82 +23,78 @@ import struct
 import warnings
 import zlib
 
-from . import mcapio as m
-from .metadata import METADATA_FILE, BagError, BagWarning, read_metadata_yaml
-from .qos import parse_qos_profiles
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import breakup_chunk
 
+from .metadata import METADATA_FILE, BagError, BagWarning, FileStats, TopicStats, bag_info_dict, read_metadata_yaml
+from .qos import dump_qos_profiles, parse_qos_profiles
+
+MAGIC = b'\x89MCAP0\r\n'
 _REC = struct.Struct('<BQ')
-_U64 = struct.Struct('<Q')
-_MAX_PLAUSIBLE_CHUNK = 1 << 34
+_CHUNK_HEAD = struct.Struct('<QQQII')   # start, end, uncompressed size, crc, compression string length
+_MAX_CHUNK = 1 << 34
+_COMPRESSIONS = (b'', b'zstd', b'lz4')
 
 
 class TopicInfo:
     """One topic of a bag: name, msg_type ('pkg/msg/Type'), serialization_format, qos_profiles (list
-    of dicts), qos_yaml (the recorded string), type_hash, message_count, schema_encoding,
-    schema_text (the embedded message definition)."""
+    of dicts), qos_yaml (the recorded string), type_hash, message_count, schema_encoding, schema_text."""
 
     def __init__(self, name, msg_type, serialization_format='cdr', qos_yaml='', type_hash='', schema_encoding='',
                  schema_text=''):
-        self.name = name
-        self.msg_type = msg_type
-        self.serialization_format = serialization_format
+        self.name, self.msg_type, self.serialization_format = name, msg_type, serialization_format
         self.qos_yaml = qos_yaml or ''
         try:
             self.qos_profiles = parse_qos_profiles(self.qos_yaml)
         except ValueError:
             self.qos_profiles = []
-        self.type_hash = type_hash or ''
-        self.schema_encoding = schema_encoding
-        self.schema_text = schema_text
+        self.type_hash, self.schema_encoding, self.schema_text = type_hash or '', schema_encoding, schema_text
         self.message_count = 0
 
     def __repr__(self):
         return f'TopicInfo({self.name!r}, {self.msg_type!r}, count={self.message_count})'
 
 
-class _Chunk:
-    __slots__ = ('file', 'offset', 'start', 'end', 'compression', 'data_offset', 'data_size', 'uncompressed_size',
-                 'crc', 'channels', 'counts', 'loose')
+class _Segment:
+    """A Chunk record (offset, data_offset/data_size of its compressed records) or a run of loose
+    Message records (``loose`` = their offsets); start/end log time, counts {channel: n} or None."""
 
-    def __init__(self, file, offset, start, end):
-        self.file = file
-        self.offset = offset
-        self.start = start
-        self.end = end
-        self.compression = ''
-        self.data_offset = 0
-        self.data_size = 0
-        self.uncompressed_size = 0
-        self.crc = 0
-        self.channels = None   # set of channel ids present, None = unknown
-        self.counts = None     # {channel_id: count} from message indexes, None = unknown
-        self.loose = None      # list of (offset, length) of Message records outside chunks
+    def __init__(self, file, offset, start, end, loose=None):
+        self.file, self.offset, self.start, self.end, self.loose = file, offset, start, end, loose
+        self.data_offset = self.data_size = 0
+        self.counts = self.channels = None
+
+
+def _read(record_type, view, *args):
+    return record_type.read(ReadDataStream(io.BytesIO(view)), *args)
 
 
 class _File:
-    """One MCAP file: channels, schemas, chunk list; mmap-backed."""
+    """One MCAP file: schemas, channels, segments, metadata records; mmap-backed."""
 
     def __init__(self, path, warn):
-        self.path = path
-        self.warn = warn
-        self.schemas = {}     # id -> (name, encoding, data)
-        self.channels = {}    # id -> (schema_id, topic, message_encoding, metadata)
-        self.chunks = []
+        self.path, self.warn = path, warn
+        self.schemas, self.channels, self.metadata, self.segments = {}, {}, {}, []
         self.statistics = None
-        self.metadata = {}
-        self.complete = False
         try:
             self._fh = open(path, 'rb')
         except OSError as exc:
             raise BagError(f'{path}: cannot open ({exc.strerror})') from None
-        size = os.fstat(self._fh.fileno()).st_size
-        if size < len(m.MAGIC) or self._read(0, 8) != m.MAGIC:
+        self.size = os.fstat(self._fh.fileno()).st_size
+        if self.size < 8 or self._fh.read(8) != MAGIC:
             self._fh.close()
             raise BagError(f'{path}: not an MCAP file (bad magic)')
-        self.size = size
         self.buf = mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ)
-        if not self._read_summary():
-            self._scan()
+        self.complete = self._read_summary()
+        if not self.segments:
+            self._scan(warn_no_summary=not self.complete)
+
+    @property
+    def chunks(self):
+        return self.segments
 
     def close(self):
         try:
@@ -104,250 +103,157 @@ class _File:
             pass
         self._fh.close()
 
-    def _read(self, offset, n):
-        self._fh.seek(offset)
-        return self._fh.read(n)
-
-    # -- summary path ----------------------------------------------------------------------------
-
     def _read_summary(self):
+        """Schemas, channels, statistics, chunk list from the summary; False if there is none usable."""
         buf, size = self.buf, self.size
-        if size < 8 + 9 + 20 + 8 or buf[size - 8:size] != m.MAGIC:
+        if size < 8 + 9 + 20 + 8 or buf[size - 8:] != MAGIC:
             return False
         fpos = size - 8 - 29
-        opcode, length = _REC.unpack_from(buf, fpos)
-        if opcode != m.OP_FOOTER or length != 20:
-            return False
-        summary_start, summary_offset_start, crc = struct.unpack_from('<QQI', buf, fpos + 9)
-        if summary_start == 0 or summary_start > fpos:
+        summary_start, _, crc = struct.unpack_from('<QQI', buf, fpos + 9)
+        if buf[fpos] != Opcode.FOOTER or not 8 < summary_start <= fpos:
             return False
         if crc and zlib.crc32(buf[summary_start:fpos + 9 + 16]) != crc:
             self.warn(f'{self.path}: summary CRC mismatch; scanning the file instead')
             return False
-        end = summary_offset_start if summary_offset_start else fpos
-        chunks = []
         try:
-            pos = summary_start
-            while pos < end:
-                opcode, length = _REC.unpack_from(buf, pos)
-                body = memoryview(buf)[pos + 9:pos + 9 + length]
-                pos += 9 + length
-                if opcode == m.OP_SCHEMA:
-                    sid, name, enc, data = m.parse_schema(body)
-                    self.schemas[sid] = (name, enc, data)
-                elif opcode == m.OP_CHANNEL:
-                    cid, sid, topic, enc, meta = m.parse_channel(body)
-                    self.channels[cid] = (sid, topic, enc, meta)
-                elif opcode == m.OP_STATISTICS:
-                    self.statistics = m.parse_statistics(body)
-                elif opcode == m.OP_CHUNK_INDEX:
-                    ci = m.parse_chunk_index(body)
-                    c = _Chunk(self, ci['offset'], ci['start'], ci['end'])
-                    c.channels = set(ci['channels'])
-                    chunks.append((c, ci))
-                elif opcode == m.OP_METADATA_INDEX:
-                    offset, mlen = struct.unpack_from('<QQ', body, 0)
-                    op2, len2 = _REC.unpack_from(buf, offset)
-                    if op2 == m.OP_METADATA:
-                        name, meta = m.parse_metadata(memoryview(buf)[offset + 9:offset + 9 + len2])
-                        self.metadata[name] = meta
-                del body
-        except (struct.error, ValueError, UnicodeDecodeError) as exc:
+            self._fh.seek(0)
+            reader = SeekingReader(self._fh)
+            summary = reader.get_summary()
+            self.metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        except Exception as exc:  # noqa: BLE001 - any damage in the summary: fall back to scanning
             self.warn(f'{self.path}: unreadable summary ({exc}); scanning the file instead')
-            self.schemas.clear()
-            self.channels.clear()
+            self.metadata = {}
             return False
-        if not chunks and self.statistics and self.statistics['message_count']:
-            self.complete = True  # an unchunked but finished file: its messages are found by scanning
-            return False
-        for c, ci in chunks:
+        self.schemas, self.channels, self.statistics = dict(summary.schemas), dict(summary.channels), summary.statistics
+        for ci in summary.chunk_indexes:
+            seg = _Segment(self, ci.chunk_start_offset, ci.message_start_time, ci.message_end_time)
+            seg.channels = set(ci.message_index_offsets)
             try:
-                self._fill_chunk_header(c)
+                self._fill_chunk(seg)
+                self.segments.append(seg)
             except ValueError as exc:
-                self.warn(f'{self.path}: chunk at offset {c.offset}: {exc}; skipped')
-                continue
-            self.chunks.append(c)
-        self.complete = True
+                self.warn(f'{self.path}: chunk at offset {seg.offset}: {exc}; skipped')
         return True
 
-    def _fill_chunk_header(self, c):
-        buf = self.buf
-        if c.offset + 9 > self.size:
+    def _fill_chunk(self, seg):
+        """Check the Chunk record at seg.offset and locate its compressed records; ValueError if bad."""
+        buf, pos = self.buf, seg.offset
+        if pos + 9 + _CHUNK_HEAD.size > self.size:
             raise ValueError('offset past the end of the file')
-        opcode, length = _REC.unpack_from(buf, c.offset)
-        if opcode != m.OP_CHUNK:
+        opcode, length = _REC.unpack_from(buf, pos)
+        if opcode != Opcode.CHUNK:
             raise ValueError(f'expected a chunk record, found opcode 0x{opcode:02x}')
-        if c.offset + 9 + length > self.size:
-            raise ValueError('chunk runs past the end of the file')
-        head = buf[c.offset + 9:c.offset + 9 + min(length, 4096)]
-        start, end, usize, crc, comp, rsize, hlen = m.parse_chunk_header(head)
-        if hlen + rsize != length:
+        start, end, usize, _, clen = _CHUNK_HEAD.unpack_from(buf, pos + 9)
+        head = 9 + _CHUNK_HEAD.size + clen + 8
+        if pos + head > self.size or buf[pos + head - 8 - clen:pos + head - 8] not in _COMPRESSIONS:
+            raise ValueError('unreadable chunk header')
+        seg.data_size = struct.unpack_from('<Q', buf, pos + head - 8)[0]
+        if head - 9 + seg.data_size != length or start > end or usize > _MAX_CHUNK:
             raise ValueError('chunk record length does not match its content')
-        c.start, c.end, c.uncompressed_size, c.crc, c.compression = start, end, usize, crc, comp
-        c.data_offset = c.offset + 9 + hlen
-        c.data_size = rsize
+        if pos + 9 + length > self.size:
+            raise ValueError(f'cut off by the end of the file (truncated, {pos + 9 + length - self.size} bytes '
+                             'missing)')
+        seg.start, seg.end, seg.data_offset = start, end, pos + head
 
-    # -- scanning path (no summary) --------------------------------------------------------------
-
-    def _scan(self):
-        buf, size = self.buf, self.size
-        pos = 8
-        last_chunk = None
-        loose = None
-        saw_data_end = False
-        while pos < size:
+    def _scan(self, warn_no_summary):
+        """Walk the data section record by record (no usable summary), resyncing over garbage."""
+        buf, size, pos, last, saw_end = self.buf, self.size, 8, None, False
+        while pos < size and not saw_end:
             if pos + 9 > size:
                 self.warn(f'{self.path}: file ends inside a record header at offset {pos} (truncated)')
                 break
             opcode, length = _REC.unpack_from(buf, pos)
-            body_end = pos + 9 + length
-            if not self._plausible(opcode, length, pos):
+            end = pos + 9 + length
+            if opcode == 0 or 0x0F < opcode < 0x80 or (end > size and opcode != Opcode.CHUNK):
+                if end > size and 0 < opcode <= 0x0F:
+                    self.warn(f'{self.path}: last record (opcode 0x{opcode:02x}) at offset {pos} is cut off by the '
+                              'end of the file (truncated); the messages before it are read')
+                    break
                 nxt = self._resync(pos + 1)
+                self.warn(f'{self.path}: unreadable data at offsets {pos}..{nxt if nxt else size}; '
+                          + ('skipped to the next chunk' if nxt else 'skipped to the end'))
                 if nxt is None:
-                    self.warn(f'{self.path}: unreadable data from offset {pos} to the end; skipped')
                     break
-                self.warn(f'{self.path}: unreadable data at offsets {pos}..{nxt}; skipped to the next chunk')
-                pos = nxt
-                last_chunk = None
+                pos, last = nxt, None
                 continue
-            if body_end > size:
-                what = 'chunk' if opcode == m.OP_CHUNK else f'record (opcode 0x{opcode:02x})'
-                self.warn(f'{self.path}: last {what} at offset {pos} is cut off by the end of the file '
-                          f'(truncated, {body_end - size} bytes missing); the messages before it are read')
-                break
-            body = memoryview(buf)[pos + 9:body_end]
+            body = buf[pos + 9:end]
             try:
-                if opcode == m.OP_CHUNK:
-                    c = _Chunk(self, pos, 0, 0)
-                    self._fill_chunk_header(c)
-                    self.chunks.append(c)
-                    last_chunk = c
-                elif opcode == m.OP_MESSAGE_INDEX and last_chunk is not None:
-                    cid = struct.unpack_from('<H', body, 0)[0]
-                    n = struct.unpack_from('<I', body, 2)[0] // 16
-                    if last_chunk.counts is None:
-                        last_chunk.counts = {}
-                        last_chunk.channels = set()
-                    last_chunk.counts[cid] = n
-                    last_chunk.channels.add(cid)
-                elif opcode == m.OP_SCHEMA:
-                    sid, name, enc, data = m.parse_schema(body)
-                    self.schemas.setdefault(sid, (name, enc, data))
-                elif opcode == m.OP_CHANNEL:
-                    cid, sid, topic, enc, meta = m.parse_channel(body)
-                    self.channels.setdefault(cid, (sid, topic, enc, meta))
-                elif opcode == m.OP_MESSAGE:
-                    cid, _, log_time, _, _ = m.parse_message(body)
-                    if loose is None or loose is not last_chunk:
-                        loose = _Chunk(self, pos, log_time, log_time)
-                        loose.loose = []
-                        loose.counts = {}
-                        loose.channels = set()
-                        self.chunks.append(loose)
-                        last_chunk = loose
-                    loose.loose.append((pos + 9, length))
-                    loose.start = min(loose.start, log_time)
-                    loose.end = max(loose.end, log_time)
-                    loose.counts[cid] = loose.counts.get(cid, 0) + 1
-                    loose.channels.add(cid)
-                elif opcode == m.OP_METADATA:
-                    name, meta = m.parse_metadata(body)
-                    self.metadata[name] = meta
-                elif opcode == m.OP_DATA_END:
-                    saw_data_end = True
+                if opcode == Opcode.CHUNK:
+                    last = _Segment(self, pos, 0, 0)
+                    self._fill_chunk(last)
+                    self.segments.append(last)
+                elif opcode == Opcode.MESSAGE_INDEX and last is not None and last.loose is None:
+                    cid, n = struct.unpack_from('<HI', body, 0)
+                    last.counts = last.counts or {}
+                    last.counts[cid] = n // 16
+                elif opcode == Opcode.SCHEMA:
+                    s = _read(Schema, body)
+                    self.schemas.setdefault(s.id, s)
+                elif opcode == Opcode.CHANNEL:
+                    c = _read(Channel, body)
+                    self.channels.setdefault(c.id, c)
+                elif opcode == Opcode.MESSAGE:
+                    cid, _, log_time = struct.unpack_from('<HIQ', body, 0)
+                    if last is None or last.loose is None:
+                        last = _Segment(self, pos, log_time, log_time, loose=[])
+                        last.counts = {}
+                        self.segments.append(last)
+                    last.loose.append(pos)
+                    last.start, last.end = min(last.start, log_time), max(last.end, log_time)
+                    last.counts[cid] = last.counts.get(cid, 0) + 1
+                elif opcode == Opcode.METADATA:
+                    m = _read(Metadata, body)
+                    self.metadata[m.name] = m.metadata
+                saw_end = opcode == Opcode.DATA_END
+            except ValueError as exc:
+                if opcode == Opcode.CHUNK and end > size:
+                    self.warn(f'{self.path}: last chunk at offset {pos} is {exc}; the messages before it are read')
                     break
-            except (struct.error, ValueError, UnicodeDecodeError) as exc:
                 self.warn(f'{self.path}: damaged record (opcode 0x{opcode:02x}) at offset {pos}: {exc}; skipped')
-            del body
-            pos = body_end
-        if not saw_data_end:
+            except Exception as exc:  # noqa: BLE001 - mcap's record parsers raise assorted errors on bad bytes
+                self.warn(f'{self.path}: damaged record (opcode 0x{opcode:02x}) at offset {pos}: {exc}; skipped')
+            pos = end
+        if warn_no_summary:
             self.warn(f'{self.path}: no summary (recording was not closed cleanly); read sequentially. '
                       "Run 'loco-vib bag repair' to rewrite it with a summary")
-        # channels written inside chunks (other writers) are only found by opening the chunks
-        unknown = [c for c in self.chunks
-                   if c.loose is None and (c.channels is None or c.channels - set(self.channels))]
-        for c in unknown:
-            try:
-                records = self.chunk_records(c)
-            except ValueError:
-                continue
-            self._learn_records(records)
 
-    def _plausible(self, opcode, length, pos):
-        if opcode == 0 or (0x0F < opcode < 0x80):
-            return False
-        if length > self.size:  # lengths beyond the file size are garbage unless the file was cut
-            return opcode == m.OP_CHUNK and length < _MAX_PLAUSIBLE_CHUNK and pos + 9 + 28 <= self.size
-        return True
-
-    def _resync(self, start):
-        """Offset of the next byte sequence that parses as a whole Chunk record, or None."""
-        buf, size = self.buf, self.size
-        pos = start
+    def _resync(self, pos):
+        """Offset of the next bytes that parse as a whole Chunk record, or None."""
         while True:
-            pos = buf.find(b'\x06', pos)
-            if pos < 0 or pos + 9 + 40 > size:
+            pos = self.buf.find(b'\x06', pos)
+            if pos < 0 or pos + 9 + 40 > self.size:
                 return None
             try:
-                _, length = _REC.unpack_from(buf, pos)
-                if pos + 9 + length <= size:
-                    start_t, end_t, usize, crc, comp, rsize, hlen = m.parse_chunk_header(
-                        buf[pos + 9:pos + 9 + min(length, 64)])
-                    if comp in m.KNOWN_COMPRESSIONS and hlen + rsize == length and start_t <= end_t \
-                            and usize < _MAX_PLAUSIBLE_CHUNK:
-                        return pos
-            except (struct.error, ValueError, UnicodeDecodeError):
-                pass
-            pos += 1
+                self._fill_chunk(_Segment(self, pos, 0, 0))
+                return pos
+            except (ValueError, struct.error):
+                pos += 1
 
-    def _learn_records(self, records):
-        for opcode, body in m.iter_chunk_messages(records):
-            if opcode == m.OP_SCHEMA:
-                sid, name, enc, data = m.parse_schema(body)
-                self.schemas.setdefault(sid, (name, enc, data))
-            elif opcode == m.OP_CHANNEL:
-                cid, sid, topic, enc, meta = m.parse_channel(body)
-                self.channels.setdefault(cid, (sid, topic, enc, meta))
-
-    # -- chunk contents --------------------------------------------------------------------------
-
-    def chunk_records(self, c):
-        """Decompressed, CRC-checked records of a chunk; ValueError if damaged."""
-        data = self.buf[c.data_offset:c.data_offset + c.data_size]
-        records = m.decompress(c.compression, data, c.uncompressed_size)
-        if len(records) != c.uncompressed_size:
-            raise ValueError(f'decompressed to {len(records)} bytes, expected {c.uncompressed_size}')
-        if c.crc and zlib.crc32(records) != c.crc:
-            raise ValueError('CRC mismatch')
-        return records
-
-    def chunk_messages(self, c):
-        """List of (log_time, channel_id, publish_time, data bytes) of a chunk (file order);
-        ValueError if the chunk is damaged."""
+    def segment_messages(self, seg):
+        """List of (log_time, channel_id, publish_time, data bytes) of a segment (file order);
+        ValueError if it is damaged. Schemas and channels found inside chunks are learnt."""
         try:
-            return self._chunk_messages(c)
-        except (struct.error, UnicodeDecodeError) as exc:
-            raise ValueError(f'unparsable record ({exc})') from None
-
-    def _chunk_messages(self, c):
+            if seg.loose is not None:
+                records = [_read(Message, self.buf[p + 9:p + 9 + _REC.unpack_from(self.buf, p)[1]],
+                                 _REC.unpack_from(self.buf, p)[1]) for p in seg.loose]
+            else:
+                chunk = _read(Chunk, self.buf[seg.offset + 9:seg.data_offset + seg.data_size])
+                records = breakup_chunk(chunk, validate_crc=True)
+                if chunk.compression not in ('', 'zstd', 'lz4'):
+                    raise ValueError(f'unknown chunk compression {chunk.compression!r}')
+        except Exception as exc:  # noqa: BLE001 - CRC, zstd/lz4 and record errors all mean "damaged"
+            raise ValueError(str(exc) or type(exc).__name__) from None
         out = []
-        if c.loose is not None:
-            for off, length in c.loose:
-                cid, _, log_time, pub, data = m.parse_message(memoryview(self.buf)[off:off + length])
-                out.append((log_time, cid, pub, bytes(data)))
-            return out
-        records = self.chunk_records(c)
-        for opcode, body in m.iter_chunk_messages(records):
-            if opcode == m.OP_MESSAGE:
-                cid, _, log_time, pub, data = m.parse_message(body)
-                out.append((log_time, cid, pub, bytes(data)))
-            elif opcode == m.OP_CHANNEL:
-                cid, sid, topic, enc, meta = m.parse_channel(body)
-                self.channels.setdefault(cid, (sid, topic, enc, meta))
-            elif opcode == m.OP_SCHEMA:
-                sid, name, enc, data = m.parse_schema(body)
-                self.schemas.setdefault(sid, (name, enc, data))
+        for r in records:
+            if isinstance(r, Message):
+                out.append((r.log_time, r.channel_id, r.publish_time, r.data))
+            elif isinstance(r, Channel):
+                self.channels.setdefault(r.id, r)
+            elif isinstance(r, Schema):
+                self.schemas.setdefault(r.id, r)
         return out
+
+    chunk_messages = segment_messages
 
 
 def _file_sort_key(path):
@@ -360,35 +266,12 @@ class Bag:
 
     def __init__(self, path, *, warn=None):
         self.path = os.path.abspath(os.fspath(path))
-        self.warnings = []
-        self._warn_cb = warn
-        self.metadata = None
+        self.warnings, self._warn_cb, self.metadata, self.verified = [], warn, None, False
         if not os.path.exists(self.path):
             raise BagError(f'{path}: no such bag (directory or .mcap file)')
+        files = [self.path]
         if os.path.isdir(self.path):
-            self.directory = self.path
-            meta_path = os.path.join(self.path, METADATA_FILE)
-            files = []
-            if os.path.isfile(meta_path):
-                self.metadata = read_metadata_yaml(meta_path)
-                if self.metadata.get('storage_identifier', 'mcap') != 'mcap':
-                    raise BagError(f'{path}: storage {self.metadata.get("storage_identifier")!r} is not supported '
-                                   '(only mcap)')
-                for rel in self.metadata.get('relative_file_paths') or []:
-                    full = os.path.join(self.path, rel)
-                    if os.path.isfile(full):
-                        files.append(full)
-                    else:
-                        self._warn(f'{full}: listed in metadata.yaml but missing; skipped')
-            present = sorted(glob.glob(os.path.join(self.path, '*.mcap')), key=_file_sort_key)
-            for p in present:  # files written after the last metadata.yaml update (killed recording)
-                if p not in files:
-                    files.append(p)
-            if not files:
-                raise BagError(f'{path}: no .mcap files in the bag directory')
-        else:
-            self.directory = os.path.dirname(self.path)
-            files = [self.path]
+            files = self._bag_files(path)
         self.files = []
         try:
             for p in files:
@@ -397,6 +280,27 @@ class Bag:
             self.close()
             raise
         self._build_topics()
+
+    def _bag_files(self, path):
+        files = []
+        meta_path = os.path.join(self.path, METADATA_FILE)
+        if os.path.isfile(meta_path):
+            self.metadata = read_metadata_yaml(meta_path)
+            if self.metadata.get('storage_identifier', 'mcap') != 'mcap':
+                raise BagError(f'{path}: storage {self.metadata.get("storage_identifier")!r} is not supported '
+                               '(only mcap)')
+            for rel in self.metadata.get('relative_file_paths') or []:
+                full = os.path.join(self.path, str(rel))
+                if os.path.isfile(full):
+                    files.append(full)
+                else:
+                    self._warn(f'{full}: listed in metadata.yaml but missing; skipped')
+        for p in sorted(glob.glob(os.path.join(self.path, '*.mcap')), key=_file_sort_key):
+            if p not in files:  # files written after the last metadata.yaml update (killed recording)
+                files.append(p)
+        if not files:
+            raise BagError(f'{path}: no .mcap files in the bag directory')
+        return files
 
     def _warn(self, text):
         self.warnings.append(text)
@@ -410,54 +314,56 @@ class Bag:
         """True when every file has its summary (closed cleanly)."""
         return all(f.complete for f in self.files)
 
-    def _build_topics(self):
+    def _segment_counts(self, f, seg, check=False):
+        if seg.counts is None or check or not set(seg.counts) <= set(f.channels):
+            try:
+                msgs = f.segment_messages(seg)
+            except ValueError as exc:
+                self._warn(f'{f.path}: chunk at offset {seg.offset} (log time {seg.start}..{seg.end} ns) is damaged '
+                           f'({exc}); its messages are skipped')
+                msgs = []
+            seg.counts = {}
+            for _, cid, _, _ in msgs:
+                seg.counts[cid] = seg.counts.get(cid, 0) + 1
+        return seg.counts
+
+    def _build_topics(self, check=False):
+        """Topics and counts (summary Statistics, else message indexes, else decoded chunks)."""
         self.topics = {}
-        meta_topics = {}
-        for entry in (self.metadata or {}).get('topics_with_message_count') or []:
-            tm = entry.get('topic_metadata') or {}
-            if tm.get('name'):
-                meta_topics[tm['name']] = tm
+        meta_topics = {tm.get('name'): tm for tm in (e.get('topic_metadata') or {} for e in
+                       ((self.metadata or {}).get('topics_with_message_count') or []) if isinstance(e, dict))}
+        per_file = [(f, self._segment_counts(f, s, check)) for f in self.files for s in list(f.segments)
+                    if check or not (f.complete and f.statistics)]
         for f in self.files:
-            for cid, (sid, topic, enc, meta) in f.channels.items():
-                if topic in self.topics:
+            for c in f.channels.values():
+                if c.topic in self.topics:
                     continue
-                name, s_enc, s_data = f.schemas.get(sid, ('', '', b''))
-                tm = meta_topics.get(topic, {})
-                qos = meta.get('offered_qos_profiles') or tm.get('offered_qos_profiles') or ''
+                s = f.schemas.get(c.schema_id)
+                tm = meta_topics.get(c.topic) or {}
+                qos = c.metadata.get('offered_qos_profiles') or tm.get('offered_qos_profiles') or ''
                 if not isinstance(qos, str):
-                    from .qos import dump_qos_profiles
                     qos = dump_qos_profiles(parse_qos_profiles(qos))
-                self.topics[topic] = TopicInfo(
-                    topic, name or tm.get('type', ''), enc or tm.get('serialization_format', 'cdr'), qos,
-                    meta.get('topic_type_hash') or tm.get('type_description_hash', ''), s_enc,
-                    s_data.decode('utf-8', 'replace'))
-        for f in self.files:
-            for c in f.chunks:
-                counts = c.counts
-                if counts is None and not f.complete:
-                    try:
-                        counts = {}
-                        for _, cid, _, _ in f.chunk_messages(c):
-                            counts[cid] = counts.get(cid, 0) + 1
-                    except ValueError:
-                        counts = {}
-                    c.counts = counts
-                    c.channels = set(counts)
-            if f.complete and f.statistics is not None:
-                per_channel = f.statistics['channel_message_counts']
-            else:
-                per_channel = {}
-                for c in f.chunks:
-                    for cid, n in (c.counts or {}).items():
-                        per_channel[cid] = per_channel.get(cid, 0) + n
-            for cid, n in per_channel.items():
-                ch = f.channels.get(cid)
-                if ch is not None and ch[1] in self.topics:
-                    self.topics[ch[1]].message_count += n
-        starts = [c.start for f in self.files for c in f.chunks]
-        ends = [c.end for f in self.files for c in f.chunks]
-        self.start_time_ns = min(starts) if starts else 0
-        self.end_time_ns = max(ends) if ends else 0
+                self.topics[c.topic] = TopicInfo(
+                    c.topic, s.name if s else tm.get('type', ''), c.message_encoding or 'cdr', qos,
+                    c.metadata.get('topic_type_hash') or tm.get('type_description_hash', ''),
+                    s.encoding if s else '', s.data.decode('utf-8', 'replace') if s else '')
+        counted = [(f, f.statistics.channel_message_counts) for f in self.files
+                   if f.complete and f.statistics and not check] + per_file
+        for f, counts in counted:
+            for cid, n in counts.items():
+                c = f.channels.get(cid)
+                if c is not None and c.topic in self.topics:
+                    self.topics[c.topic].message_count += n
+        segs = [s for f in self.files for s in f.segments if not check or s.counts]
+        self.start_time_ns = min((s.start for s in segs), default=0)
+        self.end_time_ns = max((s.end for s in segs), default=0)
+
+    def verify(self):
+        """Read every chunk (decompress, CRC) and set the counts and times to what is readable.
+        Returns the readable message count; damage is warned as usual."""
+        self._build_topics(check=True)
+        self.verified = True
+        return self.message_count
 
     @property
     def message_count(self):
@@ -467,6 +373,22 @@ class Bag:
     def duration_ns(self):
         return self.end_time_ns - self.start_time_ns
 
+    def info(self, file_stats=None):
+        """The ``rosbag2_bagfile_information`` dict of this bag (file_stats: [FileStats], default one
+        entry per file from the current counts)."""
+        if file_stats is None:
+            file_stats = []
+            for f in self.files:
+                segs = [s for s in f.segments if s.counts is None or s.counts]
+                n = sum(sum((s.counts or {}).values()) for s in segs)
+                start = min((s.start for s in segs), default=0)
+                file_stats.append(FileStats(os.path.basename(f.path), start,
+                                            max((s.end for s in segs), default=start) - start, n))
+        topics = [TopicStats(t.name, t.msg_type, t.qos_yaml, t.type_hash, t.serialization_format or 'cdr',
+                             t.message_count) for t in self.topics.values()]
+        custom = (self.metadata or {}).get('custom_data')
+        return bag_info_dict(topics, file_stats, custom if isinstance(custom, dict) else None)
+
     def messages(self, topics=None, start_time_ns=None, end_time_ns=None, with_publish_time=False, files=None):
         """Yield (topic, msg_type, log_time_ns, raw bytes) in log-time order (ties: file order).
 
@@ -475,56 +397,40 @@ class Bag:
         MCAP file paths of the bag.
         """
         wanted = None if topics is None else set(topics)
-        chunks = []
+        segs = []
         for f in self.files:
             if files is not None and f.path not in files:
                 continue
-            ids = None
-            if wanted is not None:
-                ids = {cid for cid, ch in f.channels.items() if ch[1] in wanted}
-            for c in f.chunks:
-                if start_time_ns is not None and c.end < start_time_ns:
-                    continue
-                if end_time_ns is not None and c.start > end_time_ns:
-                    continue
-                if ids is not None and c.channels is not None and not (c.channels & ids):
-                    continue
-                chunks.append(c)
-        chunks.sort(key=lambda c: c.start)
-        heap = []
-        seq = 0
-        i = 0
-        while i < len(chunks) or heap:
-            while i < len(chunks) and (not heap or chunks[i].start <= heap[0][0]):
-                c = chunks[i]
+            ids = None if wanted is None else {cid for cid, c in f.channels.items() if c.topic in wanted}
+            segs += [s for s in f.segments
+                     if not (start_time_ns is not None and s.end < start_time_ns)
+                     and not (end_time_ns is not None and s.start > end_time_ns)
+                     and not (ids is not None and s.channels is not None and not s.channels & ids)]
+        segs.sort(key=lambda s: s.start)
+        heap, seq, i = [], 0, 0
+        while i < len(segs) or heap:
+            while i < len(segs) and (not heap or segs[i].start <= heap[0][0]):
+                s = segs[i]
                 i += 1
                 try:
-                    msgs = c.file.chunk_messages(c)
+                    msgs = s.file.segment_messages(s)
                 except ValueError as exc:
-                    self._warn(f'{c.file.path}: chunk at offset {c.offset} '
-                               f'(log time {c.start}..{c.end} ns) is damaged ({exc}); its messages are skipped')
+                    self._warn(f'{s.file.path}: chunk at offset {s.offset} (log time {s.start}..{s.end} ns) is '
+                               f'damaged ({exc}); its messages are skipped')
                     continue
                 for log_time, cid, pub, data in msgs:
-                    if start_time_ns is not None and log_time < start_time_ns:
+                    c = s.file.channels.get(cid)
+                    if c is None or (wanted is not None and c.topic not in wanted) \
+                            or (start_time_ns is not None and log_time < start_time_ns) \
+                            or (end_time_ns is not None and log_time > end_time_ns):
                         continue
-                    if end_time_ns is not None and log_time > end_time_ns:
-                        continue
-                    ch = c.file.channels.get(cid)
-                    if ch is None:
-                        continue
-                    topic = ch[1]
-                    if wanted is not None and topic not in wanted:
-                        continue
-                    heapq.heappush(heap, (log_time, seq, topic, pub, data))
+                    heapq.heappush(heap, (log_time, seq, c.topic, pub, data))
                     seq += 1
             if heap:
                 log_time, _, topic, pub, data = heapq.heappop(heap)
                 info = self.topics.get(topic)
-                msg_type = info.msg_type if info else ''
-                if with_publish_time:
-                    yield topic, msg_type, log_time, data, pub
-                else:
-                    yield topic, msg_type, log_time, data
+                item = (topic, info.msg_type if info else '', log_time, data)
+                yield item + (pub,) if with_publish_time else item
 
     def close(self):
         for f in getattr(self, 'files', []):
