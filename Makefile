@@ -9,7 +9,15 @@ export MPLBACKEND := Agg
 
 .PHONY: venv test bench demo colcon-check sample-bag clean
 
-venv: $(STAMP)
+# The Foxglove reading path for the bag compatibility test (test/test_foxglove_compat.py): npm packages
+# pinned by test/foxglove/package-lock.json.
+FOXGLOVE := test/foxglove/node_modules/.package-lock.json
+
+venv: $(STAMP) $(FOXGLOVE)
+
+$(FOXGLOVE): test/foxglove/package.json test/foxglove/package-lock.json
+	cd test/foxglove && npm ci --no-audit --no-fund --loglevel=error
+	touch $@
 
 $(STAMP): setup.py package.xml
 	$(PY) -m venv $(VENV)
@@ -45,4 +53,4 @@ demo: venv
 	$(VENV)/bin/loco-vib demo
 
 clean:
-	rm -rf $(VENV) .numba_cache build *.egg-info
+	rm -rf $(VENV) .numba_cache build *.egg-info test/foxglove/node_modules

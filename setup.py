@@ -22,13 +22,14 @@ setup(
         'pyyaml>=6.0',
         'numba>=0.60',
         'mcap>=1.2',
+        'rosbags>=0.10',
         'zstandard>=0.22',
         'matplotlib>=3.8',
     ],
     extras_require={
         # ROS 2 Jazzy client wheels; on a full ROS install these come from the system instead.
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest>=7', 'rosbags>=0.10'],
+        'test': ['pytest>=7', 'hypothesis>=6'],
     },
     zip_safe=True,
     maintainer='loco_vib maintainers',

@@ -114,6 +114,12 @@ def message_definition(msg_type):
         raise
 
 
+def fix_schema_text(text):
+    """``MSG: pkg/msg/Type`` delimiters (what loco_vib wrote before 0.2) -> ``MSG: pkg/Type``, the name
+    ROS 2 .msg fields use, so Foxglove's parser resolves them (``bag repair`` applies it)."""
+    return re.sub(r'^MSG: (\w+)/msg/(\w+)[ \t]*$', r'MSG: \1/\2', text, flags=re.M)
+
+
 @functools.lru_cache(maxsize=1)
 def typestore():
     """rosbags' ROS 2 Jazzy typestore (the CDR codec and the RIHS01 hashes of loco_vib's bags)."""

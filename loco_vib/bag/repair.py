@@ -1,9 +1,10 @@
 """Rewrite a damaged bag (killed recorder, truncated or corrupt file) into a finished one.
 
 Every MCAP file that lacks its summary or had damaged chunks is rewritten through mcap's Writer with
-the messages that are still readable (log-time order), its schemas and channels (QoS and type hash
-kept), a summary with Statistics and a ``rosbag2`` metadata record; the original is kept next to it
-as ``<file>.orig`` unless ``keep_original=False``. For a bag directory, metadata.yaml is rewritten
+the messages that are still readable (log-time order), its schemas (``MSG:`` names fixed for
+Foxglove, msgdef.fix_schema_text) and channels (QoS and type hash kept), a summary with Statistics
+and a ``rosbag2`` metadata record; the original is kept as ``<file>.orig`` unless
+``keep_original=False``. For a bag directory, metadata.yaml is rewritten
 from what the repaired files hold. If the disk is full, the half-written ``<file>.repair_tmp`` is
 removed, the original stays as it was and BagError says so in one line.
 """
@@ -12,8 +13,15 @@ import os
 from mcap.writer import CompressionType, Writer
 
 from .metadata import BagError, FileStats, dump_yaml, write_metadata_yaml
+from .msgdef import fix_schema_text
 from .reader import open_bag
 from .writer import LIBRARY
+
+
+def _schema_data(schema):
+    if schema.encoding != 'ros2msg':
+        return schema.data
+    return fix_schema_text(schema.data.decode('utf-8', 'surrogateescape')).encode('utf-8', 'surrogateescape')
 
 
 def _rewrite(f, msgs, tmp, info):
@@ -21,7 +29,7 @@ def _rewrite(f, msgs, tmp, info):
     with open(tmp, 'wb') as out:
         w = Writer(out, compression=CompressionType.ZSTD)
         w.start(profile='ros2', library=LIBRARY + ' (repair)')
-        schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in sorted(f.schemas.items())}
+        schema_ids = {sid: w.register_schema(s.name, s.encoding, _schema_data(s)) for sid, s in sorted(f.schemas.items())}
         channel_ids = {c.topic: w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
                                                    c.metadata) for _, c in sorted(f.channels.items())}
         for topic, _, log_time, data, pub in msgs:

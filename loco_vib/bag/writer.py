@@ -15,6 +15,8 @@ one damaged chunk cannot hide a channel from ``bag repair``; splitting; metadata
 """
 import os
 
+import mcap.writer
+import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
@@ -24,6 +26,19 @@ from .metadata import BagError, FileStats, TopicStats, bag_info_dict, dump_yaml,
 from .qos import dump_qos_profiles, qos_profile
 
 LIBRARY = 'loco_vib bag writer (mcap)'
+ZSTD_LEVEL = 1
+
+
+class _ZstdLevel:
+    """mcap 1.6 compresses chunks with ``zstandard.compress`` at zstd's default level 3; on accelerometer
+    data level 1 gives the same ratio (0.70 vs 0.70 on bench_bag's stream) in 2/3 of the time, so the
+    writer module is handed this stand-in for its ``zstandard`` name (it only calls ``compress``)."""
+
+    def __init__(self, level):
+        self.compress = zstandard.ZstdCompressor(level=level).compress
+
+
+mcap.writer.zstandard = _ZstdLevel(ZSTD_LEVEL)
 
 
 class _UnbufferedFile:
