@@ -54,7 +54,7 @@ def check_against_rosbags(path, files=None):
             if conn.msgtype == 'sensor_msgs/msg/PointCloud2':
                 r['fields'] = [[f.name, f.offset, f.datatype, f.count] for f in msg.fields]
                 r['widths'].append(msg.width)
-    assert set(report) == set(ref)
+    assert {t for t, r in report.items() if r['count']} == set(ref)  # channels without messages aside
     for topic, r in ref.items():
         fox = report[topic]
         assert fox['schema'] == r['schema'], topic

@@ -6,6 +6,7 @@ content the tests can recompute (see ``expected_accel``).
 """
 import json
 import os
+import re
 import signal
 import sys
 import time
@@ -23,6 +24,8 @@ RATE_HZ = 20000.0
 TOPIC_BE = '/loco_vib/accel/p_best_effort'
 TOPIC_REL = '/loco_vib/accel/p_reliable'
 TOPIC_OTHER = '/not_ours/chatter'
+TOPIC_JUNK = '/loco_vib/junk'                       # a loco_vib name no loco_vib node publishes
+TOPIC_WRONG_TYPE = '/loco_vib/accel/p_wrong_type'   # an accel name with a type the simulator never uses
 DOMAIN = 70
 
 
@@ -58,6 +61,7 @@ def publisher_main(argv):
                                                                durability=DurabilityPolicy.TRANSIENT_LOCAL))
     diag = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
     other = node.create_publisher(String, TOPIC_OTHER, 10)
+    junk = [node.create_publisher(String, t, 10) for t in (TOPIC_JUNK, TOPIC_WRONG_TYPE)]
     deadline = time.monotonic() + a.wait
     while time.monotonic() < deadline and not rel.get_subscription_count():
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -87,6 +91,8 @@ def publisher_main(argv):
             diag.publish(cdr.encode_diagnostic_array(stamp, [{'level': k % 4, 'name': f'block {k}',
                                                               'values': {'k': str(k)}}]))
             other.publish(String(data=f'chatter {k}'))
+            for j in junk:
+                j.publish(String(data='x' * 100_000))
         k += 1
         t_end = time.monotonic() + a.period
         while time.monotonic() < t_end:
@@ -111,6 +117,7 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from sensor_msgs.msg import PointCloud2  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
+from foxglove_reader import check_against_rosbags  # noqa: E402
 from loco_vib.bag import BagWriter, cdr, open_bag  # noqa: E402
 from loco_vib.bag.qos import qos_profile  # noqa: E402
 from ros_harness import RELIABLE_QOS, SENSOR_QOS, RosGraph  # noqa: E402
@@ -169,9 +176,10 @@ def test_record_sigterm_then_rosbags_reads_everything(graph, tmp_path):
         for c, t, raw in r.messages():
             TS.deserialize_cdr(raw, c.msgtype)
             by_topic.setdefault(c.topic, []).append((t, bytes(raw)))
-    # default selection: loco_vib topics + /clock + /diagnostics (+ /parameter_events), not others
+    # default selection: what loco_vib's nodes publish (name and type) + /clock + /diagnostics
+    # (+ /parameter_events); not other topics, not loco_vib-looking names with other types
     assert {TOPIC_BE, TOPIC_REL, '/clock', '/diagnostics'} <= set(conns)
-    assert TOPIC_OTHER not in conns
+    assert TOPIC_OTHER not in conns and TOPIC_JUNK not in conns and TOPIC_WRONG_TYPE not in conns
     assert set(conns) <= {TOPIC_BE, TOPIC_REL, '/clock', '/diagnostics', '/parameter_events'}
     # the reliable stream is complete and exact; the best-effort one is exact where present
     rel = _decode_blocks(raw for _, raw in by_topic[TOPIC_REL])
@@ -187,6 +195,9 @@ def test_record_sigterm_then_rosbags_reads_everything(graph, tmp_path):
     assert conns['/clock'].ext.offered_qos_profiles[0].durability.name == 'TRANSIENT_LOCAL'
     for c in conns.values():
         assert c.digest == TS.hash_rihs01(c.msgtype)
+    # the recorder's bag opens in Foxglove: every message decodes through the app's reading path
+    check_against_rosbags(out)
+    assert f'wrote {sum(len(v) for v in by_topic.values())} messages' in rec.stderr
     # log time = receive time, publish time = source timestamp: publish <= log, both wall clock
     with open_bag(out) as bag:
         for topic, _, log_t, raw, pub_t in bag.messages(topics=[TOPIC_REL], with_publish_time=True):
@@ -352,7 +363,7 @@ def test_cli_record_duration_and_split(graph, tmp_path):
     with RosbagsReader(out) as r:
         assert [c.topic for c in r.connections] == [TOPIC_REL]
         blocks = _decode_blocks(raw for _, _, raw in r.messages())
-        assert r.message_count == len(blocks) == info['message_count'] > 0
+        assert r.message_count == len(blocks) == info["message_count"] > 0, rec.stderr
     # reliable and recorded without a gap from the first received block on
     assert sorted(blocks) == list(range(min(blocks), min(blocks) + len(blocks)))
     res = graph.run(['loco-vib', 'record', '--out', str(out)], timeout=60)
@@ -378,3 +389,62 @@ def test_replay_timing_stats_are_exact_and_bounded_in_memory():
     for v in e[:10]:
         small.add(float(v))
     assert small.report()['p99_s'] == pytest.approx(np.percentile(e[:10], 99), rel=1e-12)
+
+
+def test_recorder_limits_rate_size_and_free_space(graph, tmp_path):
+    """max_rate_hz drops what exceeds the rate (counted); max_bag_bytes stops by itself with a finished
+    bag; a free-space floor above the free space stops at once with an empty but valid bag."""
+    pub = _publisher(graph, 0, period=0.01, forever=True, name='pub_limits')   # 100 blocks/s
+    out = tmp_path / 'limited'
+    rec = graph.start(['recorder', '--ros-args', '-p', f'output:={out}', '-p', 'discovery_period_s:=0.1',
+                       '-p', f'topics:=[{TOPIC_REL}]', '-p', 'max_rate_hz:=20.0', '-p', 'max_bag_bytes:=150000'],
+                      name='recorder_limits')
+    assert _wait_exit(rec, 60) == 0, rec.stderr
+    assert 'max_bag_bytes (150000 bytes) reached' in rec.stderr
+    with RosbagsReader(out) as r:
+        times = [t for _, t, _ in r.messages()]
+        count = r.message_count
+    size = sum(p.stat().st_size for p in out.glob('*.mcap'))
+    assert 150_000 <= size < 150_000 + 100_000          # one chunk past the limit at most
+    limited = int(re.search(r'over max_rate_hz (\d+)', rec.stderr).group(1))
+    assert limited > count                              # 100/s offered, 20/s kept
+    span_s = (times[-1] - times[0]) / 1e9
+    assert count <= 20 * span_s + 20 + 1                 # the rate plus one second of burst
+    assert f'wrote {count} messages' in rec.stderr
+
+    out2 = tmp_path / 'floor'
+    rec = graph.start(['recorder', '--ros-args', '-p', f'output:={out2}', '-p', f'min_free_bytes:={2**61}'],
+                      name='recorder_floor')
+    assert _wait_exit(rec, 30) == 0, rec.stderr
+    pub.stop()
+    assert 'below min_free_bytes' in rec.stderr
+    info = yaml.safe_load((out2 / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['message_count'] == 0
+    with open_bag(out2) as bag:
+        assert bag.complete and bag.message_count == 0
+
+
+def test_recorder_on_a_full_disk_leaves_a_bag_info_and_repair_handle(graph, tmp_path):
+    """The file cannot grow past 120 kB (RLIMIT_FSIZE, as a full disk: writes fail with an OSError):
+    the recorder stops with a one-line error, writes metadata.yaml, and reports what is on disk."""
+    out = tmp_path / 'full'
+    limit = 120_000
+    shim = ('import os, resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE, (%d, %d)); '
+            'os.execv(sys.argv[1], sys.argv[1:])' % (limit, limit))
+    pub = _publisher(graph, 0, period=0.01, forever=True, name='pub_full')
+    rec = graph.start(['python', '-c', shim, str(Path(sys.executable).parent / 'recorder'), '--ros-args',
+                       '-p', f'output:={out}', '-p', 'discovery_period_s:=0.1', '-p', f'topics:=[{TOPIC_REL}]'],
+                      name='recorder_full')
+    code = _wait_exit(rec, 60)
+    pub.stop()
+    assert code == 1, rec.stderr
+    assert 'recording stopped by an error' in rec.stderr and 'File too large' in rec.stderr
+    written = int(re.search(r'wrote (\d+) messages', rec.stderr).group(1))
+    info = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    res = graph.run(['loco-vib', 'bag', 'info', str(out)])
+    assert res.returncode == 0 and re.search(rf'Messages:\s+{written}\b', res.stdout), res.stdout + res.stderr
+    res = graph.run(['loco-vib', 'bag', 'repair', str(out)])
+    assert res.returncode == 0, res.stderr
+    with RosbagsReader(out) as r:
+        blocks = _decode_blocks(raw for _, _, raw in r.messages())
+    assert written == info['message_count'] == len(blocks) > 0

@@ -2,9 +2,13 @@
 
 Parameters:
   output (string, required)       bag directory to create (must not exist or be empty)
-  topics (string[])               topics to record; empty = every topic with a ``loco_vib`` name
-                                  segment plus /diagnostics, /clock and /parameter_events
+  topics (string[])               topics to record; empty = what the simulator and the monitor
+                                  publish, in any namespace, with their types (DEFAULT_TOPICS),
+                                  plus /diagnostics, /clock and /parameter_events
   duration_s (double, 0 = until stopped)   stop by itself after this wall time, s
+  max_bag_bytes (int, 0 = off)    stop once the bag's files hold this many bytes
+  max_rate_hz (double, 0 = off)   per-topic rate limit: messages beyond it are dropped and counted
+  min_free_bytes (int, 256 MiB)   stop cleanly (bag finished) when the disk has less free space
   split_max_bytes (int, 0 = off), split_max_duration_s (double, 0 = off)   file splitting
   discovery_period_s (double 0.5) how often the graph is polled for new topics, s
   queue_depth (int 2000)          subscription history depth and the writer queue length, messages
@@ -15,10 +19,16 @@ publisher offers it, TRANSIENT_LOCAL only if every publisher offers it; KEEP_LAS
 Callbacks only enqueue; a writer thread owns the BagWriter, so the executor never blocks on disk.
 Messages that do not fit in the full queue are counted as dropped and reported. SIGINT/SIGTERM
 finish the bag (summary, metadata.yaml) before exit. log_time = receive time, publish_time = the
-publisher's source timestamp (both ns, system clock).
+publisher's source timestamp (both ns, system clock). A write error (disk full) stops recording; the
+file is closed as it is and metadata.yaml written from what is readable on disk, which is also the
+count reported. The message class for a raw subscription is imported only for a type that the
+ament index lists as an installed interface (never a module a peer names); the schema text comes
+from the installed interface files (loco_vib.bag.msgdef).
 """
 import importlib
 import queue
+import re
+import shutil
 import sys
 import threading
 import time
@@ -34,11 +44,25 @@ from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
+from ament_index_python.packages import get_resource
+
 from loco_vib.bag import BagError, BagWriter
+from loco_vib.bag.msgdef import MessageDefinitionError, split_type_name
 from loco_vib.bag.qos import qos_profile
 
 NODE_NAME = 'loco_vib_recorder'
 DEFAULT_EXTRA_TOPICS = ('/diagnostics', '/clock', '/parameter_events')
+_NS = r'(?:/[A-Za-z_][A-Za-z0-9_]*)*'
+_SEG = r'[A-Za-z_][A-Za-z0-9_]*'
+# What loco_vib's nodes publish (simulator_node, monitor_node), in any namespace: (topic regex, type).
+DEFAULT_TOPICS = (
+    (rf'{_NS}/loco_vib/accel/{_SEG}', 'sensor_msgs/msg/PointCloud2'),
+    (rf'{_NS}/loco_vib/shaft_speeds', 'sensor_msgs/msg/JointState'),
+    (rf'{_NS}/loco_vib/monitor/{_SEG}/(?:spectrum|envelope_spectrum)', 'std_msgs/msg/Float32MultiArray'),
+    ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
+    ('/clock', 'rosgraph_msgs/msg/Clock'),
+    ('/parameter_events', 'rcl_interfaces/msg/ParameterEvent'),
+)
 FLUSH_PERIOD_S = 1.0
 NS_PER_S = 1_000_000_000
 
@@ -51,15 +75,34 @@ def _string_array(node, name):
         return []
 
 
-def is_default_topic(name):
-    """Topics recorded when no list is given: any with a 'loco_vib' name segment, plus the extras."""
-    return name in DEFAULT_EXTRA_TOPICS or 'loco_vib' in name.strip('/').split('/')
+def is_default_topic(name, msg_type):
+    """Recorded when no list is given: a topic and type loco_vib's nodes publish (DEFAULT_TOPICS)."""
+    return any(msg_type == t and re.fullmatch(pattern, name) for pattern, t in DEFAULT_TOPICS)
 
 
 def import_message_type(msg_type):
-    """'pkg/msg/Type' -> the rclpy message class; raises ImportError/AttributeError."""
-    pkg, kind, name = msg_type.split('/')
-    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+    """'pkg/msg/Type' -> the rclpy message class, for installed interfaces only.
+
+    The type string comes from the graph, i.e. from any peer: it must name a message the ament index
+    lists under ``rosidl_interfaces`` for an installed package; only then is ``pkg.msg`` imported.
+    Raises LookupError naming what is wrong.
+    """
+    try:
+        pkg, kind, name = split_type_name(msg_type)
+    except MessageDefinitionError as exc:
+        raise LookupError(str(exc)) from None
+    if kind != 'msg':
+        raise LookupError(f'{msg_type}: not a message type')
+    try:
+        interfaces, _ = get_resource('rosidl_interfaces', pkg)
+    except LookupError:
+        raise LookupError(f'{msg_type}: {pkg} is not an installed interface package') from None
+    if f'msg/{name}.msg' not in interfaces.split() and f'msg/{name}.idl' not in interfaces.split():
+        raise LookupError(f'{msg_type}: {pkg} has no message {name}')
+    try:
+        return getattr(importlib.import_module(f'{pkg}.msg'), name)
+    except (ImportError, AttributeError) as exc:
+        raise LookupError(f'{msg_type}: Python bindings not installed ({exc})') from None
 
 
 def _duration_dict(d):
@@ -108,6 +151,12 @@ RECORDER_SPECS = (
     SettingSpec('output', '', 'bag directory to create (must not exist or be empty), start-up only', read_only=True),
     SettingSpec('duration_s', 0.0, 'stop after this wall time (0 = until stopped), start-up only', 's', 0.0, 1e7,
                 read_only=True),
+    SettingSpec('max_bag_bytes', 0, 'stop recording once the bag holds this many bytes (0 = off), start-up only',
+                'bytes', 0, 2 ** 62, read_only=True),
+    SettingSpec('max_rate_hz', 0.0, 'per-topic rate limit; messages beyond it are dropped (0 = off), start-up only',
+                'Hz', 0.0, 1e6, read_only=True),
+    SettingSpec('min_free_bytes', 256 * 1024 * 1024, 'stop recording (bag finished) below this free disk space, '
+                'start-up only', 'bytes', 0, 2 ** 62, read_only=True),
     SettingSpec('split_max_bytes', 0, 'start a new file beyond this size (0 = off), start-up only', 'bytes', 0,
                 2 ** 62, read_only=True),
     SettingSpec('split_max_duration_s', 0.0, 'start a new file after this duration (0 = off), start-up only', 's',
@@ -126,8 +175,8 @@ class RecorderNode(Node):
         super().__init__(NODE_NAME, parameter_overrides=parameter_overrides, **kwargs)
         v = declare_specs(self, RECORDER_SPECS)
         self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-            description='topics to record (empty = every loco_vib topic plus /diagnostics, /clock, '
-                        '/parameter_events), start-up only', read_only=True))
+            description='topics to record (empty = the topics and types loco_vib\'s simulator and monitor '
+                        'publish, plus /diagnostics, /clock, /parameter_events), start-up only', read_only=True))
         output = v['output']
         topics = _string_array(self, 'topics')
         self.topics_wanted = [t if t.startswith('/') else '/' + t for t in (topics or []) if t]
@@ -135,6 +184,8 @@ class RecorderNode(Node):
         split_bytes, split_s = v['split_max_bytes'], v['split_max_duration_s']
         period = v['discovery_period_s']
         self.queue_depth = v['queue_depth']
+        self.max_bag_bytes, self.min_free_bytes = v['max_bag_bytes'], v['min_free_bytes']
+        self.min_interval_ns = int(1e9 / v['max_rate_hz']) if v['max_rate_hz'] else 0
         if not output:
             raise StartupError('output: the bag directory is required (-p output:=DIR)')
         try:
@@ -147,8 +198,10 @@ class RecorderNode(Node):
         self._subs = {}
         self.received = {}
         self.dropped = {}
+        self.rate_limited = {}
         self.written = 0
         self.write_error = None
+        self.stop_reason = None
         self._stopped = False
         self._start_wall = time.monotonic()
         self.done = threading.Event()
@@ -159,21 +212,22 @@ class RecorderNode(Node):
         self._last_dropped = 0
         self.get_logger().info(
             f'recording to {self.output} ('
-            + (', '.join(self.topics_wanted) if self.topics_wanted else 'loco_vib topics, ' + ', '.join(
-                DEFAULT_EXTRA_TOPICS)) + ')')
+            + (', '.join(self.topics_wanted) if self.topics_wanted else 'loco_vib simulator/monitor topics, '
+               + ', '.join(DEFAULT_EXTRA_TOPICS)) + ')')
+        self._check_free_space()
         self._discover()
 
     # -- discovery ---------------------------------------------------------------------------------
 
-    def _wanted(self, name):
-        return name in self.topics_wanted if self.topics_wanted else is_default_topic(name)
+    def _wanted(self, name, msg_type):
+        return name in self.topics_wanted if self.topics_wanted else is_default_topic(name, msg_type)
 
     def _discover(self):
         if self.duration_s and time.monotonic() - self._start_wall >= self.duration_s:
             self.done.set()
             return
         for name, types in self.get_topic_names_and_types():
-            if name in self._subs or not self._wanted(name) or not types:
+            if name in self._subs or not types or not self._wanted(name, types[0]):
                 continue
             infos = [i for i in self.get_publishers_info_by_topic(name)
                      if not (i.node_name == self.get_name() and i.node_namespace == self.get_namespace())]
@@ -182,16 +236,15 @@ class RecorderNode(Node):
             msg_type = types[0]
             try:
                 cls = import_message_type(msg_type)
-            except (ImportError, AttributeError, ValueError):
-                self.get_logger().warning(f'{name}: type {msg_type} is not installed; not recorded')
+            except LookupError as exc:
+                self.get_logger().warning(f'{name}: not recorded ({exc})')
                 self._subs[name] = None
                 continue
             offers = [i.qos_profile for i in infos]
             qos, warning = adapted_subscription_qos(offers, self.queue_depth)
             if warning:
                 self.get_logger().warning(f'{name}: {warning}')
-            self.received[name] = 0
-            self.dropped[name] = 0
+            self.received[name] = self.dropped[name] = self.rate_limited[name] = 0
             if not self._put(('topic', name, msg_type, [qos_to_dict(o) for o in offers])):
                 return
             self._subs[name] = self.create_subscription(
@@ -202,10 +255,21 @@ class RecorderNode(Node):
     def _make_callback(self, name):
         put = self._queue.put_nowait
         clock = time.time_ns
+        interval = self.min_interval_ns
+        burst = max(NS_PER_S, interval)      # token bucket (credit in ns): bursts of up to 1 s worth
+        bucket = {'credit': burst, 'last': None}
 
         def callback(raw, info):
             t = clock()
             self.received[name] += 1
+            if interval:
+                if bucket['last'] is not None:
+                    bucket['credit'] = min(bucket['credit'] + t - bucket['last'], burst)
+                bucket['last'] = t
+                if bucket['credit'] < interval:
+                    self.rate_limited[name] += 1
+                    return
+                bucket['credit'] -= interval
             pub = info.get('source_timestamp', t) if isinstance(info, dict) else t
             try:
                 put(('msg', name, raw, t, pub))
@@ -239,7 +303,9 @@ class RecorderNode(Node):
                     pass
                 elif item[0] == 'msg':
                     w.write(item[1], item[2], item[3], item[4])
-                    self.written += 1
+                    if self.max_bag_bytes and w.bytes_written >= self.max_bag_bytes:
+                        self._stop_by(f'max_bag_bytes ({self.max_bag_bytes} bytes) reached')
+                        return
                 elif item[0] == 'topic':
                     w.add_topic(item[1], item[2], item[3])
                 elif item[0] == 'stop':
@@ -248,10 +314,25 @@ class RecorderNode(Node):
                 if now - last_flush >= FLUSH_PERIOD_S:
                     w.flush()
                     last_flush = now
+                    if not self._check_free_space():
+                        return
             except Exception as exc:  # noqa: BLE001 - disk full etc.: stop recording, keep the node alive to report
                 self.write_error = f'{type(exc).__name__}: {exc}'
                 self.done.set()
                 return
+
+    def _stop_by(self, reason):
+        self.stop_reason = reason
+        self.get_logger().warning(f'stopping: {reason}')
+        self.done.set()
+
+    def _check_free_space(self):
+        """False (and stop) when the bag's disk has less than min_free_bytes free."""
+        free = shutil.disk_usage(self.output).free
+        if free < self.min_free_bytes:
+            self._stop_by(f'free disk space {free} bytes is below min_free_bytes ({self.min_free_bytes} bytes)')
+            return False
+        return True
 
     def _report_drops(self):
         total = sum(self.dropped.values())
@@ -269,15 +350,28 @@ class RecorderNode(Node):
                     self.destroy_subscription(sub)
             self._put(('stop',))
             self._writer_thread.join()
+            self._close_writer()
+        return self.summary()
+
+    def _close_writer(self):
+        """Finish the bag; after a write error keep what is on disk readable and count it."""
+        if self.write_error is None:
             try:
                 self.writer.close()
-            except Exception as exc:  # noqa: BLE001
-                self.write_error = self.write_error or f'{type(exc).__name__}: {exc}'
-        return self.summary()
+                self.written = self.writer.messages_on_disk
+                return
+            except Exception as exc:  # noqa: BLE001 - e.g. the summary does not fit on a full disk
+                self.write_error = f'{type(exc).__name__}: {exc}'
+        try:
+            self.written = self.writer.close_after_error()
+        except Exception as exc:  # noqa: BLE001
+            self.written = self.writer.messages_on_disk
+            self.write_error += f'; {exc}'
 
     def summary(self):
         return {'output': self.output, 'received': dict(self.received), 'dropped': dict(self.dropped),
-                'written': self.written, 'files': self.writer.files, 'error': self.write_error}
+                'rate_limited': dict(self.rate_limited), 'written': self.written, 'files': self.writer.files,
+                'error': self.write_error, 'stop_reason': self.stop_reason}
 
 
 def run(argv, parameter_overrides=None, prog=NODE_NAME):
@@ -302,8 +396,11 @@ def run(argv, parameter_overrides=None, prog=NODE_NAME):
             print(f'{prog}: wrote {summary["written"]} messages to {summary["output"]} '
                   f'({len(summary["files"])} file(s)); dropped {total_dropped}', file=sys.stderr)
             for name in sorted(summary['received']):
-                print(f'  {name}: received {summary["received"][name]}, dropped {summary["dropped"][name]}',
-                      file=sys.stderr)
+                limited = summary['rate_limited'][name]
+                print(f'  {name}: received {summary["received"][name]}, dropped {summary["dropped"][name]}'
+                      + (f', over max_rate_hz {limited}' if limited else ''), file=sys.stderr)
+            if summary['stop_reason']:
+                print(f'{prog}: stopped: {summary["stop_reason"]}', file=sys.stderr)
             if summary['error']:
                 print(f'{prog}: recording stopped by an error: {summary["error"]}', file=sys.stderr)
                 return 1
