@@ -97,6 +97,8 @@ def read_metadata_yaml(path):
         raise BagError(f'{path}: cannot read ({exc.strerror})') from None
     except yaml.YAMLError as exc:
         raise BagError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
+    except UnicodeDecodeError as exc:
+        raise BagError(f'{path}: not UTF-8 text ({exc.reason} at byte {exc.start})') from None
     if not isinstance(data, dict) or not isinstance(data.get('rosbag2_bagfile_information'), dict):
         raise BagError(f'{path}: no rosbag2_bagfile_information mapping')
     return data['rosbag2_bagfile_information']

@@ -85,12 +85,18 @@ def parse_qos_profiles(text):
     """List of normalized profile dicts from an offered_qos_profiles string (v8 ints or v9 strings) or list."""
     if not text:
         return []
-    data = yaml.safe_load(text) if isinstance(text, str) else text
+    try:
+        data = yaml.safe_load(text) if isinstance(text, str) else text
+    except yaml.YAMLError as exc:
+        raise ValueError(f'offered_qos_profiles: not valid YAML ({str(exc).splitlines()[0]})') from None
     if not data:
         return []
     if not isinstance(data, list):
         raise ValueError(f'offered_qos_profiles: expected a YAML list, got {type(data).__name__}')
-    return [normalize_profile(p) for p in data if isinstance(p, dict)]
+    try:
+        return [normalize_profile(p) for p in data if isinstance(p, dict)]
+    except (TypeError, AttributeError) as exc:
+        raise ValueError(f'offered_qos_profiles: malformed profile ({exc})') from None
 
 
 def describe_qos(profiles):

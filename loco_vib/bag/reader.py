@@ -289,7 +289,8 @@ class Bag:
             if self.metadata.get('storage_identifier', 'mcap') != 'mcap':
                 raise BagError(f'{path}: storage {self.metadata.get("storage_identifier")!r} is not supported '
                                '(only mcap)')
-            for rel in self.metadata.get('relative_file_paths') or []:
+            listed = self.metadata.get('relative_file_paths')
+            for rel in listed if isinstance(listed, list) else []:
                 full = os.path.join(self.path, str(rel))
                 if os.path.isfile(full):
                     files.append(full)
@@ -330,8 +331,9 @@ class Bag:
     def _build_topics(self, check=False):
         """Topics and counts (summary Statistics, else message indexes, else decoded chunks)."""
         self.topics = {}
-        meta_topics = {tm.get('name'): tm for tm in (e.get('topic_metadata') or {} for e in
-                       ((self.metadata or {}).get('topics_with_message_count') or []) if isinstance(e, dict))}
+        entries = (self.metadata or {}).get('topics_with_message_count')
+        meta_topics = {tm.get('name'): tm for tm in (e.get('topic_metadata') for e in
+                       (entries if isinstance(entries, list) else []) if isinstance(e, dict)) if isinstance(tm, dict)}
         per_file = [(f, self._segment_counts(f, s, check)) for f in self.files for s in list(f.segments)
                     if check or not (f.complete and f.statistics)]
         for f in self.files:

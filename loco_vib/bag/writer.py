@@ -301,7 +301,7 @@ class BagWriter:
             self._file.abort()
             self._file = None
         with open_bag(self.out_dir, warn=lambda _text: None) as bag:
-            count = bag.message_count
+            count = self._on_disk_finished = bag.verify()
             try:
                 write_metadata_yaml(self.out_dir, bag.info())
             except OSError as exc:

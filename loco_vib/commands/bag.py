@@ -11,6 +11,8 @@ def register(parser):
     sub.required = True
     p = sub.add_parser('info', help='topics, types, counts, duration and QoS of a bag')
     p.add_argument('bag', help='bag directory or .mcap file')
+    p.add_argument('--no-check', action='store_true',
+                   help='report the counts the index claims without reading the chunks (CRCs not checked)')
     p = sub.add_parser('repair', help='rewrite a killed/truncated bag with summary, statistics and metadata.yaml')
     p.add_argument('bag', help='bag directory or .mcap file')
     p.add_argument('--no-backup', action='store_true', help='do not keep the damaged files as <file>.orig')
@@ -31,10 +33,19 @@ def run(args):
     try:
         if args.bag_command == 'info':
             with open_bag(args.bag, warn=warn) as bag:
+                indexed = bag.message_count
+                if not args.no_check:
+                    bag.verify()  # every chunk decompressed and CRC-checked: count what is readable
                 print(f'Bag:        {bag.path}')
                 print(f'Files:      {", ".join(f.path for f in bag.files)}'
                       + ('' if bag.complete else '  (incomplete: run `loco-vib bag repair`)'))
-                print(f'Messages:   {bag.message_count}')
+                if args.no_check:
+                    print(f'Messages:   {indexed}  (as indexed; chunks not read, CRCs not checked)')
+                elif bag.message_count != indexed:
+                    print(f'Messages:   {bag.message_count}  readable of {indexed} indexed '
+                          '(damaged chunks: run `loco-vib bag repair`)')
+                else:
+                    print(f'Messages:   {bag.message_count}  (every chunk read, CRCs checked)')
                 print(f'Duration:   {_fmt_time(bag.duration_ns)}')
                 print(f'Start:      {bag.start_time_ns / 1e9:.9f} s   End: {bag.end_time_ns / 1e9:.9f} s')
                 print(f'Topics:     {len(bag.topics)}')

@@ -156,8 +156,8 @@ class ReplayNode(Node):
             info = self.bag.topics[name]
             try:
                 cls = import_message_type(info.msg_type)
-            except (ImportError, AttributeError, ValueError):
-                self.get_logger().warning(f'{name}: type {info.msg_type!r} is not installed; not played')
+            except LookupError as exc:  # only installed interfaces are imported, whatever the bag says
+                self.get_logger().warning(f'{name}: not played ({exc})')
                 continue
             self._pubs[name] = self.create_publisher(cls, name, playback_qos(info.qos_profiles, depth))
         if not self._pubs:
