@@ -1,14 +1,14 @@
 """rosbag2 ``metadata.yaml`` (version 9, as rosbag2 Jazzy writes it) and the bag errors.
 
-Times are integer nanoseconds (since the Unix epoch for starting_time).
+Written by hand: no Python library writes rosbag2's metadata for another writer's files. Times are
+integer nanoseconds (since the Unix epoch for starting_time).
 """
+import dataclasses
 import os
 
 import yaml
 
 METADATA_FILE = 'metadata.yaml'
-METADATA_VERSION = 9
-ROS_DISTRO = 'jazzy'
 
 
 class BagError(Exception):
@@ -19,53 +19,46 @@ class BagWarning(UserWarning):
     """Damage that was skipped while reading (truncated file, corrupt chunk, missing summary)."""
 
 
+@dataclasses.dataclass
 class TopicStats:
     """Per-topic facts a metadata.yaml records."""
-
-    def __init__(self, name, msg_type, qos_yaml='', type_hash='', serialization_format='cdr', message_count=0):
-        self.name = name
-        self.msg_type = msg_type
-        self.qos_yaml = qos_yaml
-        self.type_hash = type_hash
-        self.serialization_format = serialization_format
-        self.message_count = message_count
+    name: str
+    msg_type: str
+    qos_yaml: str = ''
+    type_hash: str = ''
+    serialization_format: str = 'cdr'
+    message_count: int = 0
 
 
+@dataclasses.dataclass
 class FileStats:
     """Per-file facts: relative path, first log time (ns), duration (ns), message count."""
-
-    def __init__(self, path, starting_time_ns=0, duration_ns=0, message_count=0):
-        self.path = path
-        self.starting_time_ns = starting_time_ns
-        self.duration_ns = duration_ns
-        self.message_count = message_count
+    path: str
+    starting_time_ns: int = 0
+    duration_ns: int = 0
+    message_count: int = 0
 
 
-def bag_info_dict(topics, files, custom_data=None, storage_identifier='mcap'):
+def bag_info_dict(topics, files, custom_data=None):
     """The ``rosbag2_bagfile_information`` mapping (inner dict) for topics [TopicStats], files [FileStats]."""
-    starts = [f.starting_time_ns for f in files if f.message_count]
-    ends = [f.starting_time_ns + f.duration_ns for f in files if f.message_count]
-    start = min(starts) if starts else 0
-    duration = (max(ends) - start) if ends else 0
+    spans = [(f.starting_time_ns, f.starting_time_ns + f.duration_ns) for f in files if f.message_count]
+    start = min((s for s, _ in spans), default=0)
     return {
-        'version': METADATA_VERSION,
-        'storage_identifier': storage_identifier,
-        'duration': {'nanoseconds': int(duration)},
+        'version': 9, 'storage_identifier': 'mcap',
+        'duration': {'nanoseconds': int(max((e for _, e in spans), default=start) - start)},
         'starting_time': {'nanoseconds_since_epoch': int(start)},
         'message_count': int(sum(f.message_count for f in files)),
         'topics_with_message_count': [
             {'topic_metadata': {'name': t.name, 'type': t.msg_type, 'serialization_format': t.serialization_format,
                                 'offered_qos_profiles': t.qos_yaml, 'type_description_hash': t.type_hash},
-             'message_count': int(t.message_count)}
-            for t in topics],
-        'compression_format': '',
-        'compression_mode': '',
+             'message_count': int(t.message_count)} for t in topics],
+        'compression_format': '', 'compression_mode': '',
         'relative_file_paths': [f.path for f in files],
         'files': [{'path': f.path, 'starting_time': {'nanoseconds_since_epoch': int(f.starting_time_ns)},
                    'duration': {'nanoseconds': int(f.duration_ns)}, 'message_count': int(f.message_count)}
                   for f in files],
         'custom_data': dict(custom_data) if custom_data else None,
-        'ros_distro': ROS_DISTRO,
+        'ros_distro': 'jazzy',
     }
 
 
@@ -74,7 +67,7 @@ def dump_yaml(data):
 
 
 def write_metadata_yaml(bag_dir, info):
-    """Atomically write ``<bag_dir>/metadata.yaml`` from the inner info dict."""
+    """Atomically write ``<bag_dir>/metadata.yaml`` from the inner info dict (no tmp left on failure)."""
     path = os.path.join(bag_dir, METADATA_FILE)
     tmp = path + '.tmp'
     try:
