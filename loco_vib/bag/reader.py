@@ -1,18 +1,17 @@
 """Read rosbag2 MCAP bags (directory with or without metadata.yaml, or a bare .mcap) on the mcap library.
 
-``open_bag(path)`` returns a ``Bag``: ``bag.topics`` ({name: TopicInfo}), ``bag.message_count``,
-``bag.start_time_ns`` / ``bag.end_time_ns`` / ``bag.duration_ns`` (log time, ns), and
-``bag.messages(topics=None, start_time_ns=None, end_time_ns=None)`` yielding
-``(topic, msg_type, log_time_ns, raw_cdr_bytes)`` in log-time order across all files;
-``bag.verify()`` reads every chunk (CRCs checked) and corrects the counts to what is readable.
+``open_bag(path)`` -> ``Bag``: ``topics`` ({name: TopicInfo}), ``message_count``, ``start_time_ns`` /
+``end_time_ns`` / ``duration_ns`` (log time, ns), ``messages(topics, start_time_ns, end_time_ns)``
+yielding ``(topic, msg_type, log_time_ns, raw_cdr_bytes)`` in log-time order across files, and
+``verify()`` (read every chunk, CRCs checked, counts set to what is readable).
 
-Records are parsed and chunks decompressed and CRC-checked by mcap (summary via its SeekingReader,
-chunks via ``breakup_chunk``). Kept here because mcap stops at the first damage: a file without a
-summary (recorder killed) is walked record by record; a chunk cut off by the end of the file, a chunk
-that fails decompression or its CRC, and garbage between records are skipped with a ``BagWarning``
-(also in ``bag.warnings``) and reading goes on. A missing path, a file that is not MCAP or a
+mcap parses the records, the summary (SeekingReader) and the chunks (``breakup_chunk``: decompression,
+CRC). Kept here because mcap stops at the first damage: a file without a summary (recorder killed)
+is walked record by record, and a truncated or corrupt chunk or garbage between records is skipped
+with a ``BagWarning`` (also in ``bag.warnings``). A missing path, a file that is not MCAP or a
 directory without bag files raise ``BagError`` with a one-line message.
 """
+import dataclasses
 import glob
 import heapq
 import io
@@ -39,23 +38,18 @@ _MAX_CHUNK = 1 << 34
 _COMPRESSIONS = (b'', b'zstd', b'lz4')
 
 
-class TopicInfo:
-    """One topic of a bag: name, msg_type ('pkg/msg/Type'), serialization_format, qos_profiles (list
-    of dicts), qos_yaml (the recorded string), type_hash, message_count, schema_encoding, schema_text."""
+@dataclasses.dataclass
+class TopicInfo(TopicStats):
+    """One topic: TopicStats plus qos_profiles (list of dicts), schema_encoding, schema_text."""
+    schema_encoding: str = ''
+    schema_text: str = ''
 
-    def __init__(self, name, msg_type, serialization_format='cdr', qos_yaml='', type_hash='', schema_encoding='',
-                 schema_text=''):
-        self.name, self.msg_type, self.serialization_format = name, msg_type, serialization_format
-        self.qos_yaml = qos_yaml or ''
+    @property
+    def qos_profiles(self):
         try:
-            self.qos_profiles = parse_qos_profiles(self.qos_yaml)
+            return parse_qos_profiles(self.qos_yaml)
         except ValueError:
-            self.qos_profiles = []
-        self.type_hash, self.schema_encoding, self.schema_text = type_hash or '', schema_encoding, schema_text
-        self.message_count = 0
-
-    def __repr__(self):
-        return f'TopicInfo({self.name!r}, {self.msg_type!r}, count={self.message_count})'
+            return []
 
 
 class _Segment:
@@ -344,11 +338,14 @@ class Bag:
                 tm = meta_topics.get(c.topic) or {}
                 qos = c.metadata.get('offered_qos_profiles') or tm.get('offered_qos_profiles') or ''
                 if not isinstance(qos, str):
-                    qos = dump_qos_profiles(parse_qos_profiles(qos))
+                    try:
+                        qos = dump_qos_profiles(parse_qos_profiles(qos))
+                    except ValueError:
+                        qos = ''
                 self.topics[c.topic] = TopicInfo(
-                    c.topic, s.name if s else tm.get('type', ''), c.message_encoding or 'cdr', qos,
-                    c.metadata.get('topic_type_hash') or tm.get('type_description_hash', ''),
-                    s.encoding if s else '', s.data.decode('utf-8', 'replace') if s else '')
+                    c.topic, s.name if s else str(tm.get('type', '')), qos,
+                    c.metadata.get('topic_type_hash') or str(tm.get('type_description_hash', '')),
+                    c.message_encoding or 'cdr', 0, s.encoding if s else '', s.data.decode('utf-8', 'replace') if s else '')
         counted = [(f, f.statistics.channel_message_counts) for f in self.files
                    if f.complete and f.statistics and not check] + per_file
         for f, counts in counted:
@@ -386,10 +383,8 @@ class Bag:
                 start = min((s.start for s in segs), default=0)
                 file_stats.append(FileStats(os.path.basename(f.path), start,
                                             max((s.end for s in segs), default=start) - start, n))
-        topics = [TopicStats(t.name, t.msg_type, t.qos_yaml, t.type_hash, t.serialization_format or 'cdr',
-                             t.message_count) for t in self.topics.values()]
         custom = (self.metadata or {}).get('custom_data')
-        return bag_info_dict(topics, file_stats, custom if isinstance(custom, dict) else None)
+        return bag_info_dict(list(self.topics.values()), file_stats, custom if isinstance(custom, dict) else None)
 
     def messages(self, topics=None, start_time_ns=None, end_time_ns=None, with_publish_time=False, files=None):
         """Yield (topic, msg_type, log_time_ns, raw bytes) in log-time order (ties: file order).
