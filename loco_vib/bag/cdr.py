@@ -19,16 +19,11 @@ def _type(name):
     return typestore().types[name]
 
 
-def split_stamp(stamp_ns):
-    """Integer ns -> (sec, nanosec) with 0 <= nanosec < 1e9 (floor division, as rclpy Time)."""
+def _time(stamp_ns):
+    """builtin_interfaces/Time of integer ns (floor division, as rclpy Time)."""
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
     if not -2**31 <= sec < 2**31:
         raise ValueError(f'stamp_ns: {stamp_ns} ns is outside the int32 seconds range of builtin_interfaces/Time')
-    return sec, nanosec
-
-
-def _time(stamp_ns):
-    sec, nanosec = split_stamp(stamp_ns)
     return _type('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
 
 
@@ -42,8 +37,8 @@ def _ns(t):
     return t.sec * 1_000_000_000 + t.nanosec
 
 
-def serialize(msg, msg_type):
-    return bytes(typestore().serialize_cdr(msg, msg_type))
+def _serialize(msg):
+    return bytes(typestore().serialize_cdr(msg, msg.__msgtype__))
 
 
 def deserialize(raw, msg_type):
@@ -63,7 +58,7 @@ def deserialize(raw, msg_type):
 
 def encode_clock(stamp_ns):
     """rosgraph_msgs/msg/Clock carrying ``stamp_ns`` (integer ns)."""
-    return serialize(_type('rosgraph_msgs/msg/Clock')(clock=_time(stamp_ns)), 'rosgraph_msgs/msg/Clock')
+    return _serialize(_type('rosgraph_msgs/msg/Clock')(clock=_time(stamp_ns)))
 
 
 def decode_clock(raw):
@@ -81,7 +76,7 @@ def encode_point_cloud(stamp_ns, frame_id, fields, points_bytes, *, width, heigh
         is_bigendian=is_bigendian, point_step=point_step,
         row_step=point_step * width if row_step is None else row_step,
         data=np.frombuffer(points_bytes, dtype=np.uint8), is_dense=is_dense)
-    return serialize(msg, 'sensor_msgs/msg/PointCloud2')
+    return _serialize(msg)
 
 
 def pack_accel_points(accel_n3, sample_rate_hz):
@@ -160,7 +155,7 @@ def encode_joint_state(stamp_ns, names, position, velocity=(), effort=(), frame_
         if arrays[label].size not in (0, len(names)):
             raise ValueError(f'JointState.{label}: {arrays[label].size} values for {len(names)} names')
     msg = _type('sensor_msgs/msg/JointState')(header=_header(stamp_ns, frame_id), name=names, **arrays)
-    return serialize(msg, 'sensor_msgs/msg/JointState')
+    return _serialize(msg)
 
 
 def decode_joint_state(raw):
@@ -189,7 +184,7 @@ def encode_diagnostic_array(stamp_ns, statuses, frame_id=''):
                             hardware_id=str(st.get('hardware_id', '')),
                             values=[kv_t(key=str(k), value=str(v)) for k, v in (st.get('values') or {}).items()]))
     msg = _type('diagnostic_msgs/msg/DiagnosticArray')(header=_header(stamp_ns, frame_id), status=out)
-    return serialize(msg, 'diagnostic_msgs/msg/DiagnosticArray')
+    return _serialize(msg)
 
 
 def decode_diagnostic_array(raw):

@@ -31,9 +31,8 @@ class MessageDefinitionError(LookupError):
 
 def share_dirs():
     """The share directories searched for interface files, in priority order."""
-    dirs = [os.path.join(p, 'share') for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    dirs.append(os.path.join(sys.prefix, 'share'))
-    return list(dict.fromkeys(dirs))
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
+    return list(dict.fromkeys(os.path.join(p, 'share') for p in prefixes))
 
 
 def split_type_name(msg_type):
@@ -51,16 +50,6 @@ def normalize_type_name(msg_type):
     return '/'.join(split_type_name(msg_type))
 
 
-def find_interface_file(msg_type, extension):
-    """Path of ``share/<pkg>/<msg>/<Type>.<extension>`` or None."""
-    pkg, kind, name = split_type_name(msg_type)
-    for share in share_dirs():
-        path = os.path.join(share, pkg, kind, f'{name}.{extension}')
-        if os.path.isfile(path):
-            return path
-    return None
-
-
 def msg_dependencies(msg_text, package):
     """Field type names of a .msg text as rosbag2 collects them: sorted, 'pkg/Type' as spelled."""
     deps = set()
@@ -72,12 +61,15 @@ def msg_dependencies(msg_text, package):
 
 
 def _interface_text(msg_type, fmt):
-    path = find_interface_file(msg_type, fmt)
-    if path is None:
-        raise MessageDefinitionError(f'{msg_type}: no {fmt} file in {os.pathsep.join(share_dirs())} '
-                                     '(is the package installed and AMENT_PREFIX_PATH set?)')
-    with open(path, encoding='utf-8') as f:
-        return f.read()
+    """Text of ``share/<pkg>/<msg>/<Type>.<fmt>`` in the first share directory holding it."""
+    pkg, kind, name = split_type_name(msg_type)
+    for share in share_dirs():
+        path = os.path.join(share, pkg, kind, f'{name}.{fmt}')
+        if os.path.isfile(path):
+            with open(path, encoding='utf-8') as f:
+                return f.read()
+    raise MessageDefinitionError(f'{msg_type}: no {fmt} file in {os.pathsep.join(share_dirs())} '
+                                 '(is the package installed and AMENT_PREFIX_PATH set?)')
 
 
 def _full_text(root, fmt):

@@ -190,6 +190,8 @@ class BagWriter:
         QoS (list of loco_vib.bag.qos dicts, or the YAML string), default one reliable/volatile
         keep_last(10); type_hash: RIHS01 (default: rosbags'); message_definition: (encoding, text)."""
         self._check_open()
+        if name in self._topics and self._topics[name].msg_type == msg_type:
+            return  # the common case of a recorder loop, without parsing the type name again
         msg_type = msgdef.normalize_type_name(msg_type)
         if name in self._topics:
             if self._topics[name].msg_type != msg_type:
