@@ -47,6 +47,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from ament_index_python.packages import get_resource
 
 from loco_vib.bag import BagError, BagWriter
+from loco_vib.bag import msgdef
 from loco_vib.bag.msgdef import MessageDefinitionError, split_type_name
 from loco_vib.bag.qos import qos_profile
 
@@ -215,6 +216,7 @@ class RecorderNode(Node):
             + (', '.join(self.topics_wanted) if self.topics_wanted else 'loco_vib simulator/monitor topics, '
                + ', '.join(DEFAULT_EXTRA_TOPICS)) + ')')
         self._check_free_space()
+        msgdef.typestore()  # built once, before any subscription exists
         self._discover()
 
     # -- discovery ---------------------------------------------------------------------------------
@@ -245,7 +247,14 @@ class RecorderNode(Node):
             if warning:
                 self.get_logger().warning(f'{name}: {warning}')
             self.received[name] = self.dropped[name] = self.rate_limited[name] = 0
-            if not self._put(('topic', name, msg_type, [qos_to_dict(o) for o in offers])):
+            # Definition text and type hash now, before subscribing: the writer thread must not hold the
+            # GIL for them (the first builds rosbags' typestore) while messages arrive.
+            try:
+                definition = msgdef.message_definition(msg_type)
+            except msgdef.MessageDefinitionError:
+                definition = ('unknown', '')
+            meta = {'type_hash': msgdef.type_hash(msg_type), 'message_definition': definition}
+            if not self._put(('topic', name, msg_type, [qos_to_dict(o) for o in offers], meta)):
                 return
             self._subs[name] = self.create_subscription(
                 cls, name, self._make_callback(name), qos, raw=True)
@@ -307,7 +316,7 @@ class RecorderNode(Node):
                         self._stop_by(f'max_bag_bytes ({self.max_bag_bytes} bytes) reached')
                         return
                 elif item[0] == 'topic':
-                    w.add_topic(item[1], item[2], item[3])
+                    w.add_topic(item[1], item[2], item[3], **item[4])
                 elif item[0] == 'stop':
                     return
                 now = time.monotonic()
