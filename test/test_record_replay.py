@@ -351,7 +351,7 @@ def test_replay_bad_bags(graph, tmp_path):
 def test_cli_record_duration_and_split(graph, tmp_path):
     out = tmp_path / 'cli'
     pub = _publisher(graph, 0, period=0.01, forever=True, name='pub_cli')
-    rec = graph.start(['loco-vib', 'record', '--out', str(out), '--topics', TOPIC_REL, '--duration', '4',
+    rec = graph.start(['loco-vib', 'record', '--out', str(out), '--topics', TOPIC_REL, '--duration', '6',
                        '--split-size', '40000', '--ros-args', '-p', 'discovery_period_s:=0.1'], name='cli_record')
     code = _wait_exit(rec, 30)
     pub.stop()

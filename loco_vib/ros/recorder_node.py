@@ -204,6 +204,7 @@ class RecorderNode(Node):
         self.write_error = None
         self.stop_reason = None
         self._stopped = False
+        msgdef.typestore()  # built once, before any subscription exists and before duration_s counts
         self._start_wall = time.monotonic()
         self.done = threading.Event()
         self._writer_thread = threading.Thread(target=self._writer_loop, name='bag_writer', daemon=True)
@@ -216,7 +217,6 @@ class RecorderNode(Node):
             + (', '.join(self.topics_wanted) if self.topics_wanted else 'loco_vib simulator/monitor topics, '
                + ', '.join(DEFAULT_EXTRA_TOPICS)) + ')')
         self._check_free_space()
-        msgdef.typestore()  # built once, before any subscription exists
         self._discover()
 
     # -- discovery ---------------------------------------------------------------------------------
