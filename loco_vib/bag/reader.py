@@ -34,7 +34,7 @@ from .qos import dump_qos_profiles, parse_qos_profiles
 MAGIC = b'\x89MCAP0\r\n'
 _REC = struct.Struct('<BQ')
 _CHUNK_HEAD = struct.Struct('<QQQII')   # start, end, uncompressed size, crc, compression string length
-_MAX_CHUNK = 1 << 34
+_MAX_CHUNK = 1 << 31   # larger uncompressed chunks are taken for damage (rosbag2 writes MBs)
 _COMPRESSIONS = (b'', b'zstd', b'lz4')
 
 

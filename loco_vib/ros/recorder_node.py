@@ -25,6 +25,7 @@ count reported. The message class for a raw subscription is imported only for a 
 ament index lists as an installed interface (never a module a peer names); the schema text comes
 from the installed interface files (loco_vib.bag.msgdef).
 """
+import gc
 import importlib
 import queue
 import re
@@ -205,6 +206,9 @@ class RecorderNode(Node):
         self.stop_reason = None
         self._stopped = False
         msgdef.typestore()  # built once, before any subscription exists and before duration_s counts
+        # The start-up objects (rclpy, mcap, rosbags' typestore) never die: keep them out of the cyclic
+        # collector, whose full passes over them otherwise pause the executor while streams arrive.
+        gc.freeze()
         self._start_wall = time.monotonic()
         self.done = threading.Event()
         self._writer_thread = threading.Thread(target=self._writer_loop, name='bag_writer', daemon=True)

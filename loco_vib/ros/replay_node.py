@@ -22,6 +22,7 @@ ROS remapping (``--ros-args -r /old:=/new``). Each topic is published with the r
 if every recorded offer was, TRANSIENT_LOCAL if every one was, else BEST_EFFORT/VOLATILE; topics
 with no recorded QoS use RELIABLE/VOLATILE (rosbag2's default).
 """
+import gc
 import json
 import math
 import sys
@@ -168,6 +169,8 @@ class ReplayNode(Node):
             self._clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(
                 depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
             self._clock_period_s = 1.0 / clock_rate
+            encode_clock(0)  # builds rosbags' typestore now, not at the first /clock of the playback
+        gc.freeze()  # start-up objects stay: no full collector passes over them during playback
         self.create_service(Trigger, '~/pause', self._on_pause)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self._lock = threading.Lock()
