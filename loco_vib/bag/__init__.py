@@ -1,4 +1,5 @@
-"""rosbag2-compatible MCAP bags without ROS: CDR codecs, schema text, writer, reader, repair.
+"""rosbag2 MCAP bags without ROS: writer and reader on the mcap library, CDR and type hashes by
+rosbags' typestore, schema text as rosbag2 writes it, metadata.yaml v9, repair.
 
 No rclpy import anywhere in this package; messages are handled as serialized CDR bytes.
 """
