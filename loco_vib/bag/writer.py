@@ -257,8 +257,9 @@ class BagWriter:
         from .reader import open_bag  # the reader counts what really is on disk
         if not self.closed:
             self.closed = True
-            self._file.abort()
-            self._file = None
+            if self._file is not None:  # None when a split could not create the next file
+                self._file.abort()
+                self._file = None
             with open_bag(self.out_dir, warn=lambda _text: None) as bag:
                 self._on_disk_finished = bag.verify()
                 try:
