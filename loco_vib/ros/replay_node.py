@@ -22,6 +22,7 @@ ROS remapping (``--ros-args -r /old:=/new``). Each topic is published with the r
 if every recorded offer was, TRANSIENT_LOCAL if every one was, else BEST_EFFORT/VOLATILE; topics
 with no recorded QoS use RELIABLE/VOLATILE (rosbag2's default).
 """
+import gc
 import json
 import math
 import sys
@@ -156,8 +157,8 @@ class ReplayNode(Node):
             info = self.bag.topics[name]
             try:
                 cls = import_message_type(info.msg_type)
-            except (ImportError, AttributeError, ValueError):
-                self.get_logger().warning(f'{name}: type {info.msg_type!r} is not installed; not played')
+            except LookupError as exc:  # only installed interfaces are imported, whatever the bag says
+                self.get_logger().warning(f'{name}: not played ({exc})')
                 continue
             self._pubs[name] = self.create_publisher(cls, name, playback_qos(info.qos_profiles, depth))
         if not self._pubs:
@@ -168,6 +169,8 @@ class ReplayNode(Node):
             self._clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(
                 depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
             self._clock_period_s = 1.0 / clock_rate
+            encode_clock(0)  # builds rosbags' typestore now, not at the first /clock of the playback
+        gc.freeze()  # start-up objects stay: no full collector passes over them during playback
         self.create_service(Trigger, '~/pause', self._on_pause)
         self.create_service(Trigger, '~/resume', self._on_resume)
         self._lock = threading.Lock()
