@@ -68,6 +68,7 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
     from loco_vib.monitor.pipeline import Baseline
     from loco_vib.bag import cdr, open_bag
     from loco_vib.monitor import MonitorSettings, PointMonitor
+    from loco_vib.monitor.stream import MalformedBlock, PointStream, StampClock
     settings = settings or MonitorSettings()
     out = {}
     monitors = {}
@@ -84,8 +85,23 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
         if not accel_topics:
             raise ValueError(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)'
                              + (f' for points {sorted(points)}' if points else ''))
-        t_ref = None
+        clock = StampClock()                 # one time base for the speeds and every point
         speed_hist = {}
+        streams = {}
+
+        def _new_monitor(key, name, fs):
+            prefix, point = key
+            inputs = _catalogue(config, point)
+            mon = PointMonitor(inputs, fs, point=point, settings=settings,
+                               fixed_speed_rpm=speed_rpm if speed_rpm > 0 else None)
+            for sample in speed_hist.get(prefix, []):
+                _push_speed(mon, sample)
+            if baselines and name in baselines:
+                mon.set_baseline(baselines[name])
+            monitors[key] = mon
+            out[name]['inputs'] = inputs
+            return mon
+
         for topic, _type, log_ns, raw in bag.messages(topics=list(accel_topics) + list(speed_topics)):
             if topic in speed_topics:
                 try:
@@ -96,9 +112,7 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                 pos = dict(zip(js['name'], js['position'])) if len(js['position']) == len(js['name']) else {}
                 if not sp:
                     continue
-                if t_ref is None:
-                    t_ref = (js['stamp_ns'] // 1_000_000_000) * 1_000_000_000
-                t = (js['stamp_ns'] - t_ref) * 1e-9
+                t = clock.seconds(js['stamp_ns'])
                 sample = (t, sp.get('motor_shaft'), sp.get('axle'), pos.get('axle') if 'axle' in sp else None)
                 if sample[1] is None and sample[2] is None:
                     continue
@@ -113,27 +127,20 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
             name = point if prefix in ('', '/') else f'{prefix}{point}'
             entry = out.setdefault(name, {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None,
                                           'baseline': Baseline(settings.baseline_speed_step)})
+            stream = streams.get(key)
+            if stream is None:
+                stream = streams[key] = PointStream(lambda fs, key=key, name=name: _new_monitor(key, name, fs))
             try:
-                stamp_ns, frame_id, t_rel, accel = cdr.decode_accel_block(raw)
-                if t_rel.size < 2:
-                    raise ValueError('block of fewer than 2 samples')
-                fs = float(round(1.0 / float(np.median(np.diff(t_rel))), 3))
-                if t_ref is None:
-                    t_ref = (stamp_ns // 1_000_000_000) * 1_000_000_000
-                mon = monitors.get(key)
-                if mon is None:
-                    inputs = _catalogue(config, point)
-                    mon = PointMonitor(inputs, fs, point=point, settings=settings,
-                                       fixed_speed_rpm=speed_rpm if speed_rpm > 0 else None)
-                    for sample in speed_hist.get(prefix, []):
-                        _push_speed(mon, sample)
-                    if baselines and name in baselines:
-                        mon.set_baseline(baselines[name])
-                    monitors[key] = mon
-                    entry['inputs'] = inputs
-                mon.push((stamp_ns - t_ref) * 1e-9 + float(t_rel[0]), accel, sample_rate_hz=fs)
-            except ValueError:
-                entry['malformed'] += 1
+                try:
+                    stamp_ns, frame_id, t_rel, accel = cdr.decode_accel_block(raw)
+                except ValueError as exc:
+                    raise stream.reject(exc) from None
+                stream.push(clock.seconds(stamp_ns), t_rel, accel)
+            except MalformedBlock:
+                pass
+            entry['malformed'] = stream.malformed
+            mon = stream.monitor
+            if mon is None:
                 continue
             while mon.ready:
                 r = mon.update(want_spectra=keep_reports)

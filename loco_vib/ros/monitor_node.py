@@ -13,6 +13,9 @@ or never started; message = the flagged bands ("bearing_outer_race alarm, ...") 
 (strings): speed_rpm, rms, peak, crest_factor, kurtosis and B.freq_hz, B.level, B.snr_db,
 B.detected, B.state for each band B, plus malformed_blocks, gaps, window_end_s, demod_band_hz.
 A malformed block is counted, skipped and reported with (at least) WARN on the next status.
+The sample rate is the ``sample_rate_hz`` parameter's, or (0, the default) the majority rate of the
+recent blocks (loco_vib.monitor.stream.PointStream): one bad block cannot lock a point out of its
+stream; a re-lock onto a new majority rate is counted in ``rate_relocks``.
 
 Spectra for plotting (``publish_spectra``): ``loco_vib/monitor/<point>/spectrum`` and
 ``loco_vib/monitor/<point>/envelope_spectrum``, std_msgs/Float32MultiArray with two rows of n
@@ -34,6 +37,7 @@ from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
 from loco_vib.monitor import BAND_NAMES, CatalogueInputs, MonitorSettings, PointMonitor, parse_demod_band
 from loco_vib.monitor.bands import BearingGeometry, GearGeometry, catalogue_inputs_from_config
+from loco_vib.monitor.stream import MalformedBlock, PointStream, StampClock
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
                                    pointcloud2_to_accel)
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
@@ -60,6 +64,8 @@ def _spec(name, default, description, unit='', lo=None, hi=None, choices=None):
 
 
 MONITOR_SPECS = (
+    _spec('sample_rate_hz', 0.0, 'sample rate of the streams; blocks at another rate are malformed '
+          '(0 = follow the majority of the recent blocks)', 'Hz', 0.0, 1.0e6),
     _spec('window_s', 1.0, 'analysis window length', 's', 0.1, 60.0),
     _spec('update_period_s', 0.5, 'time between analyses (windows end on this data-time grid)', 's', 0.05, 60.0),
     _spec('false_alarm_probability', 1e-3, 'false-alarm probability per band and window', '1', 1e-9, 0.5),
@@ -133,12 +139,13 @@ class MonitorNode(Node):
             except (OSError, ValueError, KeyError, TypeError) as exc:
                 raise StartupError(f'baseline_file {baseline_file}: {exc}') from exc
         self.monitors = {}
-        self.malformed = {p: 0 for p in self.points}
+        self.clock = StampClock()          # one time base for every point and the speeds
+        self.streams = {p: PointStream(lambda fs, p=p: self._make_monitor(p, fs), rate_hz=v['sample_rate_hz'] or None)
+                        for p in self.points}
         self.errors = {p: 0 for p in self.points}
         self.malformed_reported = {p: 0 for p in self.points}
         self.last_rx_wall = {p: None for p in self.points}
         self.last_status = {}
-        self.t_ref_ns = None
         self._speed_hist = []          # (t_s, motor, axle, angle) before the monitors exist
         self._speed_msgs = 0
         self._subs = [self.create_subscription(PointCloud2, f'loco_vib/accel/{p}',
@@ -188,42 +195,31 @@ class MonitorNode(Node):
                                resonance_bandwidth_hz=res_bw, motor_to_axle_ratio=ratio)
 
     # -- input -------------------------------------------------------------------------------
-    def _t(self, stamp_ns):
-        if self.t_ref_ns is None:
-            self.t_ref_ns = (int(stamp_ns) // 1_000_000_000) * 1_000_000_000
-        return (int(stamp_ns) - self.t_ref_ns) * 1e-9
-
     def _bad_block(self, point, why):
-        self.malformed[point] += 1
-        self.get_logger().warning(f'{point}: malformed block skipped ({why}); {self.malformed[point]} so far',
+        self.get_logger().warning(f'{point}: malformed block skipped ({why}); {self.streams[point].malformed} so far',
                                   throttle_duration_sec=5.0)
 
     def _on_accel(self, point, msg):
         self.last_rx_wall[point] = time.monotonic()
+        stream = self.streams[point]
         try:
-            if msg.header.frame_id and msg.header.frame_id != point:
-                raise ValueError(f'frame_id {msg.header.frame_id!r} on the topic of {point!r}')
-            stamp_ns, t_rel, accel = pointcloud2_to_accel(msg)
-            if t_rel.size == 0:
-                raise ValueError('empty block')
-            mon = self.monitors.get(point)
-            fs = None
-            if t_rel.size >= 2:
-                dt = float(np.median(np.diff(t_rel)))
-                if not dt > 0:
-                    raise ValueError('time field t is not increasing')
-                fs = 1.0 / dt
-            if mon is None:
-                if fs is None:
-                    raise ValueError('cannot tell the sample rate from a 1-sample first block')
-                fs = float(round(fs, 3))
-                mon = self._make_monitor(point, fs)
-            elif fs is not None and abs(fs - mon.fs) > 1e-3 * mon.fs:
-                raise ValueError(f'sample rate {fs:.3f} Hz differs from {mon.fs:.3f} Hz of the earlier blocks')
-            mon.push(self._t(stamp_ns) + float(t_rel[0]), accel)
-        except ValueError as exc:
+            try:
+                if msg.header.frame_id and msg.header.frame_id != point:
+                    raise ValueError(f'frame_id {msg.header.frame_id!r} on the topic of {point!r}')
+                stamp_ns, t_rel, accel = pointcloud2_to_accel(msg)
+            except ValueError as exc:
+                raise stream.reject(exc) from None
+            verdict = stream.push(self.clock.seconds(stamp_ns), t_rel, accel)
+            if verdict == 'held':
+                self.get_logger().warning(f'{point}: block held back (its sample rate differs from the '
+                                          f'{stream.rate_hz:.3f} Hz of the recent blocks)', throttle_duration_sec=5.0)
+            elif verdict == 'relocked':
+                self.get_logger().warning(f'{point}: the majority of recent blocks run at {stream.rate_hz:.3f} Hz: '
+                                          'monitoring restarted at that rate')
+        except MalformedBlock as exc:
             self._bad_block(point, exc)
         except Exception as exc:  # noqa: BLE001 - a bad block must never stop the node
+            stream.reject(exc)
             self._bad_block(point, f'{type(exc).__name__}: {exc}')
 
     def _make_monitor(self, point, fs):
@@ -252,7 +248,7 @@ class MonitorNode(Node):
         vals = [v for v in (motor, axle, ang.get('axle')) if v is not None]
         if not all(math.isfinite(v) for v in vals):
             return
-        t = self._t(ns_from_time(msg.header.stamp))
+        t = self.clock.seconds(ns_from_time(msg.header.stamp))
         self._speed_msgs += 1
         a_ang = ang.get('axle') if axle is not None else None
         self._speed_hist.append((t, motor, axle, a_ang))
@@ -275,7 +271,7 @@ class MonitorNode(Node):
             if rx is None or now - rx > self.stale_timeout_s:
                 msg = 'no data received' if rx is None else f'no data for {now - rx:.1f} s'
                 st = diagnostic_status(f'{NODE_NAME}: {p}', STALE, msg, hardware_id=p,
-                                       values={'malformed_blocks': self.malformed[p]})
+                                       values={'malformed_blocks': self.streams[p].malformed})
                 prev = self.last_status.get(p)
                 if prev is None or prev.level != st.level or prev.message != st.message:
                     changed = True
@@ -300,8 +296,8 @@ class MonitorNode(Node):
                     pub_s.publish(_float_array_msg(report.spectrum_hz, report.spectrum))
                     if report.envelope is not None:
                         pub_e.publish(_float_array_msg(report.envelope_hz, report.envelope))
-            elif p not in self.last_status or self.malformed[p] != self.malformed_reported[p]:
-                n = self.malformed[p]
+            elif p not in self.last_status or self.streams[p].malformed != self.malformed_reported[p]:
+                n = self.streams[p].malformed
                 level = WARN if n != self.malformed_reported[p] else OK
                 text = f'{n} malformed block(s) skipped' if n else 'waiting for a full window'
                 self.last_status[p] = diagnostic_status(f'{NODE_NAME}: {p}', level, text, hardware_id=p,
@@ -315,7 +311,7 @@ class MonitorNode(Node):
     def _status(self, point, report):
         level = LEVEL_OF_STATE[report.level]
         message = report.message
-        n_bad = self.malformed[point]
+        n_bad = self.streams[point].malformed
         new_bad = n_bad - self.malformed_reported[point]
         if new_bad > 0:
             level = max(level, WARN)
@@ -325,10 +321,13 @@ class MonitorNode(Node):
         mon = self.monitors[point]
         values['malformed_blocks'] = n_bad
         values['gaps'] = mon.counters['gaps']
+        values['sample_rate_hz'] = mon.fs
+        if self.streams[point].relocks:
+            values['rate_relocks'] = self.streams[point].relocks
         if self.errors[point]:
             values['analysis_errors'] = self.errors[point]
         # stamp time of the window's last sample, exact to the µs (a float would print with 6 digits)
-        values['window_end_s'] = f'{report.t_s + (self.t_ref_ns or 0) * 1e-9:.6f}'
+        values['window_end_s'] = f'{report.t_s + (self.clock.ref_ns or 0) * 1e-9:.6f}'
         if report.demod_band_hz:
             values['demod_band_hz'] = f'{report.demod_band_hz[0]:.0f}-{report.demod_band_hz[1]:.0f}'
         if report.learning:

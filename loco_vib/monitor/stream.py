@@ -1,0 +1,212 @@
+"""Per-point block stream state (no ROS import): which blocks a monitor point accepts and at what rate.
+
+A live stream names its sample rate only implicitly, through the ``t`` field of each block. Locking
+onto the first block's rate lets one bad first block disable a point for good (every later, valid
+block then "differs from the earlier blocks"). ``PointStream`` instead trusts
+
+* the configured rate when one is given (blocks at any other rate are malformed), else
+* the majority rate of the last ``vote_blocks`` well-formed blocks: the first block only locks
+  provisionally; blocks at a different rate are held back, and as soon as a strict majority of the
+  recent blocks agree on another rate the stream re-locks onto it, rebuilds the point's monitor at
+  that rate and feeds it the held blocks of that rate, so it recovers by itself and loses only the
+  minority blocks.
+
+``malformed`` counts the blocks whose samples the monitor did not use (a block rejected outright,
+a held block that was never confirmed, and the blocks accepted under a lock that was overturned).
+
+``StampClock`` turns integer-ns stamps into float seconds on one reference shared by a point's
+blocks and the speed samples (a float of epoch seconds would lose the µs).
+"""
+import math
+from collections import deque
+
+import numpy as np
+
+# Two block rates within this relative tolerance are the same rate (float32 ``t`` of a 1 s block at
+# 20 kHz resolves the rate to ~1e-7; a 0.1 % difference is a different stream, not jitter).
+RATE_TOLERANCE = 1e-3
+# Sample spacing inside one block may wobble by this fraction of dt (plus float32 rounding of t)
+# before the block counts as irregular (a dropped sample is a 100 % jump).
+SPACING_TOLERANCE = 0.25
+VOTE_BLOCKS = 5
+
+
+class MalformedBlock(ValueError):
+    """A block the stream refuses; the message says which property is wrong."""
+
+
+def block_rate_hz(t_rel_s):
+    """Sample rate (Hz) of one block from its sample times ``t_rel_s`` (s, shape (n,), n >= 2), or
+    None for a single sample. Raises MalformedBlock when t is not finite, not increasing, or not
+    uniformly spaced."""
+    t = np.asarray(t_rel_s, dtype=np.float64)
+    if t.ndim != 1 or t.size == 0:
+        raise MalformedBlock('empty block')
+    if not np.all(np.isfinite(t)):
+        raise MalformedBlock('time field t is not finite')
+    if t.size < 2:
+        return None
+    d = np.diff(t)
+    span = float(t[-1] - t[0])
+    if not (np.all(d > 0) and span > 0):
+        raise MalformedBlock('time field t is not increasing')
+    dt = span / (t.size - 1)          # the least-squares-like span estimate: float32 jitter averages out
+    slack = SPACING_TOLERANCE * dt + 2.0 * float(np.spacing(np.float32(np.max(np.abs(t)))))
+    worst = float(np.max(np.abs(d - dt)))
+    if worst > slack:
+        raise MalformedBlock(f'time field t is not uniformly spaced (a step differs from the mean '
+                             f'{dt * 1e6:.3f} µs by {worst * 1e6:.3f} µs)')
+    fs = 1.0 / dt
+    if not math.isfinite(fs):
+        raise MalformedBlock('time field t steps are too small')
+    return float(round(fs, 3))
+
+
+def same_rate(a, b, tolerance=RATE_TOLERANCE):
+    return abs(a - b) <= tolerance * max(abs(a), abs(b))
+
+
+class StampClock:
+    """Seconds since a whole-second reference taken from the first stamp seen (integer ns in)."""
+
+    def __init__(self):
+        self.ref_ns = None
+
+    def seconds(self, stamp_ns):
+        stamp_ns = int(stamp_ns)
+        if self.ref_ns is None:
+            self.ref_ns = (stamp_ns // 1_000_000_000) * 1_000_000_000
+        return (stamp_ns - self.ref_ns) * 1e-9
+
+
+class PointStream:
+    """The block stream of one point: rate lock, held blocks and the point's monitor.
+
+    make_monitor(rate_hz) -> a fresh PointMonitor (or anything with ``push(t0_s, accel)`` and
+    ``fs``) at that rate. rate_hz: the configured sample rate (Hz), or None/0 to follow the majority
+    of the last ``vote_blocks`` blocks.
+    """
+
+    def __init__(self, make_monitor, rate_hz=None, vote_blocks=VOTE_BLOCKS, tolerance=RATE_TOLERANCE):
+        if rate_hz is not None and rate_hz != 0 and not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f'sample rate must be a positive number of Hz (or 0 = follow the stream), got {rate_hz!r}')
+        if vote_blocks < 1:
+            raise ValueError(f'vote_blocks must be >= 1, got {vote_blocks}')
+        self._make_monitor = make_monitor
+        self.configured_rate_hz = float(rate_hz) if rate_hz else None
+        self.vote_blocks = int(vote_blocks)
+        self.tolerance = tolerance
+        self.monitor = None
+        self.malformed = 0
+        self.relocks = 0
+        self._votes = deque(maxlen=self.vote_blocks)   # rates of the recent well-formed blocks
+        self._held = deque()                           # (seq, rate, t0_s, accel) not at the locked rate
+        self._seq = 0                                  # count of voting blocks
+        self._accepted_since_lock = 0
+        self._confirmed = False                        # a majority has agreed with the lock
+
+    @property
+    def rate_hz(self):
+        """The rate the point is analysed at (Hz), or None before the first usable block."""
+        return None if self.monitor is None else self.monitor.fs
+
+    def push(self, t0_s, t_rel_s, accel_n3):
+        """Offer one decoded block: t0_s = stamp time of the block (s, StampClock seconds), t_rel_s (n,)
+        sample times since the stamp (s), accel_n3 (n, 3) m/s².
+
+        Returns 'accepted' (fed to the monitor), 'held' (at a rate other than the provisional lock;
+        used if that rate wins the vote) or 'relocked' (this block made its rate the majority: the
+        monitor was rebuilt at it and fed the held blocks). Raises MalformedBlock, counted in
+        ``malformed``, when the block cannot be used.
+        """
+        try:
+            return self._push(t0_s, t_rel_s, accel_n3)
+        except ValueError as exc:
+            self.malformed += 1
+            if isinstance(exc, MalformedBlock):
+                raise
+            raise MalformedBlock(str(exc)) from None
+
+    def reject(self, why):
+        """Count a block refused before it reached the stream (e.g. a bad layout); returns the error."""
+        self.malformed += 1
+        return MalformedBlock(str(why))
+
+    def _push(self, t0_s, t_rel_s, accel_n3):
+        fs = block_rate_hz(t_rel_s)
+        a = np.asarray(accel_n3)
+        if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] != np.size(t_rel_s):
+            raise MalformedBlock(f'acceleration block must have shape ({np.size(t_rel_s)}, 3), got {a.shape}')
+        if not np.all(np.isfinite(a)):
+            raise MalformedBlock('acceleration block contains NaN or inf')
+        t0 = float(t0_s) + float(t_rel_s[0])
+        if not math.isfinite(t0):
+            raise MalformedBlock('block start time is not finite')
+        if fs is None:                                   # one sample: fits any lock, cannot vote
+            fs = self.configured_rate_hz or self.rate_hz
+            if fs is None:
+                raise MalformedBlock('cannot tell the sample rate from a 1-sample block')
+        elif self.configured_rate_hz is None:
+            self._seq += 1
+            self._votes.append(fs)
+        if self.configured_rate_hz is not None:
+            if not same_rate(fs, self.configured_rate_hz, self.tolerance):
+                raise MalformedBlock(f'sample rate {fs:.3f} Hz differs from the configured '
+                                     f'{self.configured_rate_hz:.3f} Hz')
+            if self.monitor is None:
+                self._lock(self.configured_rate_hz)
+            self._feed(t0, a)
+            return 'accepted'
+        if self.monitor is None:
+            self._lock(fs)
+        majority = self._majority()
+        if majority is not None and same_rate(majority, self.monitor.fs, self.tolerance):
+            self._confirmed = True
+        if same_rate(fs, self.monitor.fs, self.tolerance):
+            self._feed(t0, a)
+            self._expire_held()
+            return 'accepted'
+        self._held.append((self._seq, fs, t0, a))
+        self._expire_held()
+        if majority is None or not same_rate(majority, fs, self.tolerance):
+            return 'held'
+        if not self._confirmed:                          # the provisional lock was the minority
+            self.malformed += self._accepted_since_lock
+        held = [(t, blk) for _, r, t, blk in self._held if same_rate(r, majority, self.tolerance)]
+        self.malformed += len(self._held) - len(held)
+        self._held.clear()
+        self._lock(majority)
+        self.relocks += 1
+        for t, blk in held:
+            try:
+                self._feed(t, blk)
+            except MalformedBlock:
+                self.malformed += 1
+        return 'relocked'
+
+    def _majority(self):
+        """The rate a strict majority of the recent votes agree on (Hz), or None."""
+        need = self.vote_blocks // 2 + 1
+        for r in self._votes:
+            agree = [v for v in self._votes if same_rate(v, r, self.tolerance)]
+            if len(agree) >= need:
+                return float(round(float(np.median(agree)), 3))
+        return None
+
+    def _expire_held(self):
+        """Held blocks older than the vote window can no longer win a vote: they are malformed."""
+        while self._held and self._held[0][0] <= self._seq - self.vote_blocks:
+            self._held.popleft()
+            self.malformed += 1
+
+    def _lock(self, rate_hz):
+        self.monitor = self._make_monitor(rate_hz)
+        self._accepted_since_lock = 0
+        self._confirmed = self.vote_blocks == 1
+
+    def _feed(self, t0, a):
+        try:
+            self.monitor.push(t0, a)
+        except ValueError as exc:
+            raise MalformedBlock(str(exc)) from None
+        self._accepted_since_lock += 1
