@@ -24,6 +24,9 @@ COMMANDS = {
 }
 
 
+from loco_vib.config.limits import LimitError  # noqa: E402 - ROS-free and light
+
+
 class CommandError(Exception):
     """A user-facing error: printed as one line, exit code 2."""
 
@@ -70,6 +73,9 @@ def main(argv=None):
     try:
         return int(args._module.run(args) or 0)
     except CommandError as exc:
+        print(f'loco-vib {args.command}: {exc}', file=sys.stderr)
+        return 2
+    except LimitError as exc:            # a size option out of its range (loco_vib.config.limits)
         print(f'loco-vib {args.command}: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -5,6 +5,7 @@ import math
 import numpy as np
 
 from loco_vib.cli import CommandError
+from loco_vib.config.limits import CAMPBELL_SPEEDS, MODE_COUNT
 from loco_vib.commands.modal import add_config_argument, load_model
 
 HELP = 'Campbell diagram: tracked natural frequencies vs motor speed, 1x and mesh lines, critical speeds'
@@ -21,8 +22,7 @@ def parse_speeds(text):
         raise CommandError(f'--speeds: expected A:B:N (rad/s, rad/s, count), e.g. 0:400:21, got {text!r}') from None
     if not (math.isfinite(a) and math.isfinite(b)) or a < 0 or b <= a:
         raise CommandError(f'--speeds: need 0 <= A < B (rad/s), got {text!r}')
-    if n < 2:
-        raise CommandError(f'--speeds: N must be >= 2, got {n}')
+    CAMPBELL_SPEEDS.check('--speeds N', n)
     return np.linspace(a, b, n)
 
 
@@ -54,8 +54,7 @@ def diagram_record(cd):
 
 def run(args):
     speeds = parse_speeds(args.speeds)
-    if args.count < 1:
-        raise CommandError(f'--count: must be >= 1, got {args.count}')
+    MODE_COUNT.check('--count', args.count)
     from loco_vib.analysis.campbell import campbell_diagram
     model, op = load_model(args.config)
     cd = campbell_diagram(model, speeds, count=args.count, operating_point=op,

@@ -57,6 +57,8 @@ def run(args):
 
     from ..ros.param_client import ParamClient, ParamClientError
 
+    from ..config.limits import DEMO_DURATION_S
+    DEMO_DURATION_S.check('--duration', args.duration)
     name, _, value = args.fault.partition('=')
     try:
         fault_value = float(value)

@@ -5,6 +5,7 @@ import math
 import numpy as np
 
 from loco_vib.cli import CommandError
+from loco_vib.config.limits import FRF_POINTS
 from loco_vib.commands.modal import add_config_argument, check_speed, load_model
 
 HELP = 'Frequency response between two DOFs: modal superposition checked against a direct solve'
@@ -36,8 +37,7 @@ def run(args):
     check_speed(args.speed)
     if not (math.isfinite(args.fmin) and math.isfinite(args.fmax)) or args.fmin <= 0 or args.fmax <= args.fmin:
         raise CommandError(f'--fmin/--fmax: need 0 < fmin < fmax (Hz), got {args.fmin:g}, {args.fmax:g}')
-    if args.points < 2:
-        raise CommandError(f'--points: must be >= 2, got {args.points}')
+    FRF_POINTS.check('--points', args.points)
     if args.modes is not None and args.modes < 1:
         raise CommandError(f'--modes: must be >= 1, got {args.modes}')
     from loco_vib.analysis.frf import compute_frf, parse_point

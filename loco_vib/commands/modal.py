@@ -50,8 +50,8 @@ def mode_record(mode):
 
 def run(args):
     check_speed(args.speed)
-    if args.count < 1:
-        raise CommandError(f'--count: must be >= 1, got {args.count}')
+    from loco_vib.config.limits import MODE_COUNT
+    MODE_COUNT.check('--count', args.count)
     from loco_vib.analysis.modal import modal_analysis
     model, op = load_model(args.config)
     family = None if args.family == 'all' else args.family

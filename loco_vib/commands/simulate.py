@@ -67,10 +67,10 @@ def run(args):
     from ..sim.integrator import TransmissionSimulator
     from ..sim.settings import SettingError
 
-    if args.duration <= 0:
-        raise CommandError(f'--duration: must be > 0 s, got {args.duration}')
-    if args.block_size < 1:
-        raise CommandError(f'--block-size: must be >= 1, got {args.block_size}')
+    from ..config import limits
+    limits.SIMULATE_DURATION_S.check('--duration', args.duration)
+    limits.BLOCK_SIZE.check('--block-size', args.block_size)
+    limits.SAMPLE_RATE_HZ.check('--sample-rate', args.sample_rate)
     if os.path.exists(args.out) and os.listdir(args.out):
         raise CommandError(f'--out {args.out}: exists and is not empty')
     try:

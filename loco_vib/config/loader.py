@@ -5,6 +5,7 @@ import re
 
 import yaml
 
+from . import limits as L
 from . import schema as S
 
 
@@ -31,6 +32,13 @@ class ConfigError(ValueError):
     """A broken config file: the message is ``<field path>: <what is wrong>``."""
 
 
+def _check(limit, path, value):
+    try:
+        return limit.check(path, value)
+    except L.LimitError as exc:
+        raise ConfigError(str(exc)) from None
+
+
 class _Node:
     """A mapping in the YAML tree together with its path, for error messages."""
 
@@ -48,7 +56,7 @@ class _Node:
         return key in self.data and self.data[key] is not None
 
     def get(self, key, kind=float, default=None, required=False, positive=False, nonneg=False,
-            minimum=None, maximum=None, choices=None):
+            minimum=None, maximum=None, choices=None, limit=None):
         self.used.add(key)
         path = self._p(key)
         if key not in self.data or self.data[key] is None:
@@ -86,7 +94,9 @@ class _Node:
         if maximum is not None and v > maximum:
             raise ConfigError(f'{path}: must be <= {maximum}, got {v!r}')
         if choices is not None and v not in choices:
-            raise ConfigError(f'{path}: must be one of {"|".join(choices)}, got {v!r}')
+            raise ConfigError(f'{path}: must be one of {"|".join(str(c) for c in choices)}, got {v!r}')
+        if limit is not None:
+            _check(limit, path, v)
         return v
 
     def vector3(self, key, default=(0.0, 0.0, 0.0), nonneg=True):
@@ -112,6 +122,15 @@ class _Node:
             return None
         return _Node(self.data[key], self._p(key))
 
+    def numbers(self, key, default, limit):
+        """A list of numbers (floats) whose length lies within ``limit``."""
+        v = self.get(key, kind=list, default=list(default))
+        path = self._p(key)
+        _check(limit, f'{path} (length)', len(v))
+        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v):
+            raise ConfigError(f'{path}: must be a list of finite numbers, got {v!r}')
+        return tuple(float(x) for x in v)
+
     def items(self, key, required=False):
         """List of _Node for a list-of-mappings field."""
         self.used.add(key)
@@ -125,7 +144,7 @@ class _Node:
         return [_Node(x, f'{self._p(key)}[{i}]') for i, x in enumerate(v)]
 
     def check_unknown(self):
-        unknown = sorted(set(self.data) - self.used)
+        unknown = sorted(set(self.data) - self.used, key=str)
         if unknown:
             raise ConfigError(f'{self._p(unknown[0])}: unknown field (known: {", ".join(sorted(self.used))})')
 
@@ -143,7 +162,7 @@ def _segment(n):
     seg = S.Segment(length=n.get('length', required=True, positive=True),
                     outer_diameter=n.get('outer_diameter', required=True, positive=True),
                     inner_diameter=n.get('inner_diameter', default=0.0, nonneg=True),
-                    elements=n.get('elements', kind=int, default=4, minimum=1),
+                    elements=n.get('elements', kind=int, default=4, limit=L.ELEMENTS_PER_SEGMENT),
                     material=n.get('material', kind=str))
     if seg.inner_diameter >= seg.outer_diameter:
         raise ConfigError(f'{n.path}.inner_diameter: must be < outer_diameter ({seg.outer_diameter}), '
@@ -175,7 +194,7 @@ def _component(n, shaft_name, shaft_length):
         if c.mass <= 0:
             raise ConfigError(f'{n.path}.mass: must be > 0 for a wheel, got {c.mass}')
     elif kind == 'gear':
-        c = S.GearSpec(kind=kind, teeth=n.get('teeth', kind=int, required=True, minimum=6),
+        c = S.GearSpec(kind=kind, teeth=n.get('teeth', kind=int, required=True, limit=L.GEAR_TEETH),
                        module=n.get('module', required=True, positive=True),
                        face_width=n.get('face_width', required=True, positive=True),
                        helix_angle_deg=n.get('helix_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
@@ -184,7 +203,7 @@ def _component(n, shaft_name, shaft_length):
     elif kind == 'bearing':
         c = S.BearingSpec(
             kind=kind,
-            rollers=n.get('rollers', kind=int, required=True, minimum=3),
+            rollers=n.get('rollers', kind=int, required=True, limit=L.ROLLERS),
             roller_diameter=n.get('roller_diameter', required=True, positive=True),
             pitch_diameter=n.get('pitch_diameter', required=True, positive=True),
             contact_angle_deg=n.get('contact_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
@@ -234,9 +253,9 @@ def _shaft(n, materials):
     mat = n.get('material', kind=str, required=True)
     if mat not in materials:
         raise ConfigError(f'{n.path}.material: unknown material {mat!r} (defined: {", ".join(materials)})')
-    segs = [_segment(s) for s in n.items('segments', required=True)]
-    if not segs:
-        raise ConfigError(f'{n.path}.segments: must hold at least one segment')
+    seg_nodes = n.items('segments', required=True)
+    _check(L.SEGMENTS_PER_SHAFT, f'{n.path}.segments (count)', len(seg_nodes))
+    segs = [_segment(s) for s in seg_nodes]
     for i, s in enumerate(segs):
         if s.material is not None and s.material not in materials:
             raise ConfigError(f'{n.path}.segments[{i}].material: unknown material {s.material!r}')
@@ -244,7 +263,9 @@ def _shaft(n, materials):
                     speed_ratio=n.get('speed_ratio', default=1.0),
                     y=n.get('y', default=0.0), z=n.get('z', default=0.0),
                     x_offset=n.get('x_offset', default=0.0))
-    shaft.components = [_component(c, name, shaft.length) for c in n.items('components')]
+    comp_nodes = n.items('components')
+    _check(L.COMPONENTS_PER_SHAFT, f'{n.path}.components (count)', len(comp_nodes))
+    shaft.components = [_component(c, name, shaft.length) for c in comp_nodes]
     n.check_unknown()
     return shaft
 
@@ -259,9 +280,11 @@ def parse_config(data, source=''):
         materials[key] = _material(key, _Node(mats.data[key], f'materials.{key}'))
     if not materials:
         raise ConfigError('materials: define at least one material')
-    shafts = [_shaft(s, materials) for s in top.items('shafts', required=True)]
-    if not shafts:
-        raise ConfigError('shafts: define at least one shaft')
+    shaft_nodes = top.items('shafts', required=True)
+    _check(L.SHAFTS, 'shafts (count)', len(shaft_nodes))
+    shafts = [_shaft(s, materials) for s in shaft_nodes]
+    _check(L.TOTAL_ELEMENTS, 'shafts (elements of all segments)',
+           sum(seg.elements for s in shafts for seg in s.segments))
     names = {}
     for i, s in enumerate(shafts):
         if s.name in names:
@@ -283,8 +306,9 @@ def parse_config(data, source=''):
                 kind=shape_n.get('kind', kind=str, default='rectangular', choices=('rectangular', 'fourier', 'constant')),
                 contact_ratio=shape_n.get('contact_ratio', default=1.6, minimum=1.0, maximum=5.0),
                 amplitude=shape_n.get('amplitude', default=0.1, minimum=0.0, maximum=0.9),
-                harmonics=tuple(float(h) for h in shape_n.get('harmonics', kind=list, default=[1.0, 0.3, 0.1])),
-                smoothing_harmonics=shape_n.get('smoothing_harmonics', kind=int, default=15, minimum=1))
+                harmonics=shape_n.numbers('harmonics', (1.0, 0.3, 0.1), L.MESH_HARMONICS),
+                smoothing_harmonics=shape_n.get('smoothing_harmonics', kind=int, default=15,
+                                                limit=L.SMOOTHING_HARMONICS))
             shape_n.check_unknown()
         mesh = S.GearMesh(name=m.get('name', kind=str, default=f'mesh{len(meshes)}'),
                           pinion=m.get('pinion', kind=str, required=True),
@@ -323,7 +347,7 @@ def parse_config(data, source=''):
                                  creep_lateral=wr.get('creep_lateral', default=0.0, nonneg=True),
                                  contact_damping=wr.get('contact_damping', default=0.0, nonneg=True))
         for i, w in enumerate(wheel_rail.wheels):
-            if w not in comp_names or comp_names[w][1].kind != 'wheel':
+            if not isinstance(w, str) or w not in comp_names or comp_names[w][1].kind != 'wheel':
                 raise ConfigError(f'wheel_rail.wheels[{i}]: {w!r} is not a wheel component')
         wr.check_unknown()
 
@@ -374,10 +398,19 @@ def load_config(path):
     """Read and validate a YAML machine file. Raises ConfigError with the field path on any problem."""
     path = os.fspath(path)
     try:
-        with open(path, encoding='utf-8') as f:
-            data = yaml_load(f)
+        with open(path, 'rb') as f:
+            raw = f.read(L.CONFIG_FILE_BYTES.hi + 1)
+        _check(L.CONFIG_FILE_BYTES, path, len(raw))
+        data = yaml_load(raw.decode('utf-8'))
     except FileNotFoundError:
         raise ConfigError(f'{path}: file not found') from None
+    except IsADirectoryError:
+        raise ConfigError(f'{path}: is a directory, not a YAML file') from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f'{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset '
+                          f'{exc.start})') from None
+    except OSError as exc:
+        raise ConfigError(f'{path}: cannot read: {exc.strerror or exc}') from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, 'problem_mark', None)
         where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''

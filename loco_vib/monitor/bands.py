@@ -16,6 +16,8 @@ Gears: mesh GMF = z1·f_pinion = z2·f_axle; sidebands at m·GMF ± k·f_pinion 
 import math
 from dataclasses import dataclass, field
 
+from loco_vib.config.limits import GEAR_TEETH, ROLLERS
+
 BAND_NAMES = (
     'gear_mesh', 'gear_mesh_2x', 'gear_mesh_3x', 'gear_sidebands',
     'bearing_outer_race', 'bearing_inner_race', 'bearing_roller', 'bearing_cage',
@@ -40,8 +42,7 @@ class BearingGeometry:
     rows: int = 2
 
     def __post_init__(self):
-        if int(self.rollers) != self.rollers or self.rollers < 3:
-            raise ValueError(f'BearingGeometry.rollers must be an integer >= 3, got {self.rollers!r}')
+        ROLLERS.check('BearingGeometry.rollers', self.rollers)
         if not (0 < self.roller_diameter_m < self.pitch_diameter_m):
             raise ValueError('BearingGeometry needs 0 < roller_diameter_m < pitch_diameter_m, got '
                              f'd={self.roller_diameter_m!r}, D={self.pitch_diameter_m!r}')
@@ -79,9 +80,7 @@ class GearGeometry:
 
     def __post_init__(self):
         for name in ('pinion_teeth', 'gear_teeth'):
-            v = getattr(self, name)
-            if int(v) != v or v < 5:
-                raise ValueError(f'GearGeometry.{name} must be an integer >= 5, got {v!r}')
+            GEAR_TEETH.check(f'GearGeometry.{name}', getattr(self, name))
 
     @property
     def ratio(self):

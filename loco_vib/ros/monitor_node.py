@@ -35,6 +35,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
+from loco_vib.config.limits import GEAR_TEETH, ROLLERS, SAMPLE_RATE_HZ
 from loco_vib.monitor import BAND_NAMES, CatalogueInputs, MonitorSettings, PointMonitor, parse_demod_band
 from loco_vib.monitor.bands import BearingGeometry, GearGeometry, catalogue_inputs_from_config
 from loco_vib.monitor.stream import MalformedBlock, PointStream, StampClock
@@ -65,7 +66,7 @@ def _spec(name, default, description, unit='', lo=None, hi=None, choices=None):
 
 MONITOR_SPECS = (
     _spec('sample_rate_hz', 0.0, 'sample rate of the streams; blocks at another rate are malformed '
-          '(0 = follow the majority of the recent blocks)', 'Hz', 0.0, 1.0e6),
+          '(0 = follow the majority of the recent blocks)', 'Hz', 0.0, SAMPLE_RATE_HZ.hi),
     _spec('window_s', 1.0, 'analysis window length', 's', 0.1, 60.0),
     _spec('update_period_s', 0.5, 'time between analyses (windows end on this data-time grid)', 's', 0.05, 60.0),
     _spec('false_alarm_probability', 1e-3, 'false-alarm probability per band and window', '1', 1e-9, 0.5),
@@ -82,12 +83,12 @@ MONITOR_SPECS = (
     _spec('baseline_file', '', 'JSON baseline saved by `loco-vib analyze --save-baseline` (empty = none)'),
     _spec('bearing_resonance_hz', 7717.0 / (2 * math.pi), 'axle-box resonance (paper: 7717 rad/s)', 'Hz', 10.0, 1e5),
     _spec('resonance_bandwidth_hz', 800.0, 'demodulation bandwidth around the resonance', 'Hz', 10.0, 1e5),
-    _spec('bearing.rollers', 0, 'rollers per row (0 = from the config)', '', 0, 1000),
+    _spec('bearing.rollers', 0, 'rollers per row (0 = from the config)', '', 0, ROLLERS.hi),
     _spec('bearing.roller_diameter', 0.0, 'roller diameter (0 = from the config)', 'm', 0.0, 1.0),
     _spec('bearing.pitch_diameter', 0.0, 'pitch diameter (0 = from the config)', 'm', 0.0, 5.0),
     _spec('bearing.contact_angle_deg', 0.0, 'contact angle (0 = from the config)', 'deg', 0.0, 60.0),
-    _spec('gear.pinion_teeth', 0, 'pinion teeth (0 = from the config)', '', 0, 1000),
-    _spec('gear.gear_teeth', 0, 'gear teeth (0 = from the config)', '', 0, 1000),
+    _spec('gear.pinion_teeth', 0, 'pinion teeth (0 = from the config)', '', 0, GEAR_TEETH.hi),
+    _spec('gear.gear_teeth', 0, 'gear teeth (0 = from the config)', '', 0, GEAR_TEETH.hi),
 ) + tuple(_spec(f'thresholds.{band}.{lvl}', 0.0, f'{lvl} threshold of {band} level (0 = statistical decision only)',
                 'm/s^2', 0.0, 1e6) for band in BAND_NAMES for lvl in ('warn', 'alarm'))
 

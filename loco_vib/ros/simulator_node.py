@@ -41,6 +41,7 @@ from loco_vib.ros import messages
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
+from loco_vib.config.limits import BLOCK_SIZE, SAMPLE_RATE_HZ
 from loco_vib.sim.settings import SETTING_SPECS, SettingSpec, ground_truth
 
 NODE_NAME = 'loco_vib_simulator'
@@ -66,10 +67,10 @@ def node_specs(config_default):
     return (
         SettingSpec('real_time_factor', 1.0,
                     'Simulation time per wall-clock time; 0 = as fast as possible', '1', 0.0, 1000.0),
-        SettingSpec('sample_rate_hz', 20000.0, 'Output sample rate (start-up only)', 'Hz', 100.0, 1.0e6,
-                    read_only=True),
-        SettingSpec('block_size', 1000, 'Samples per published block (start-up only)', 'samples', 1, 1_000_000,
-                    read_only=True),
+        SettingSpec('sample_rate_hz', 20000.0, 'Output sample rate (start-up only)', 'Hz', SAMPLE_RATE_HZ.lo,
+                    SAMPLE_RATE_HZ.hi, read_only=True),
+        SettingSpec('block_size', 1000, 'Samples per published block (start-up only)', 'samples', BLOCK_SIZE.lo,
+                    BLOCK_SIZE.hi, read_only=True),
         SettingSpec('seed', 0, 'Seed of the random excitation, used at start-up and by ~/reset', '',
                     0, 2**31 - 1),
         SettingSpec('publish_clock', False, 'Publish the simulation time on /clock', ''),

@@ -1,0 +1,79 @@
+"""Ranges of every size the user controls: one definition each (no ROS import).
+
+A size with no upper bound lets one typo take the machine down (``elements: 100000000`` grew to
+13.5 GB before it was killed). Each ``SizeLimit`` here bounds memory and run time; the config
+loader, the commands and the nodes' parameter descriptors all read these objects, and a value out
+of range is refused with one line naming the field and the limit::
+
+    shafts[0].segments[0].elements: must be <= 200 (FE elements per segment), got 100000000
+
+Upper bounds and what they cost (measured on the 2-core build machine, see the README):
+the FE model is dense, so a modal solve grows as (total elements)³ — the default machine
+(33 elements) takes 4.6 s and 90 MB, 209 elements 84 s and 0.44 GB; 300 elements is a few minutes.
+"""
+import math
+from dataclasses import dataclass
+
+
+class LimitError(ValueError):
+    """A user-controlled size outside its range; the message is ``<field>: <limit>, got <value>``."""
+
+
+@dataclass(frozen=True)
+class SizeLimit:
+    """Closed range [lo, hi] of one user-controlled size. what: what is counted (for the message),
+    unit: its unit ('' for counts), integer: whether only whole numbers are allowed."""
+
+    what: str
+    lo: float
+    hi: float
+    unit: str = ''
+    integer: bool = True
+
+    def _u(self):
+        return f' {self.unit}' if self.unit else ''
+
+    @staticmethod
+    def _fmt(x):
+        return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f'{x:g}'
+
+    def check(self, field, value):
+        """value (as int or float) if it lies in [lo, hi], else LimitError naming field and limit."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise LimitError(f'{field}: must be a number ({self.what}), got {value!r}')
+        if self.integer and (isinstance(value, float) and not value.is_integer()):
+            raise LimitError(f'{field}: must be a whole number ({self.what}), got {value!r}')
+        if not math.isfinite(value):
+            raise LimitError(f'{field}: must be finite ({self.what}), got {value!r}')
+        if value < self.lo:
+            raise LimitError(f'{field}: must be >= {self._fmt(self.lo)}{self._u()} ({self.what}), '
+                             f'got {self._fmt(value)}')
+        if value > self.hi:
+            raise LimitError(f'{field}: must be <= {self._fmt(self.hi)}{self._u()} ({self.what}), '
+                             f'got {self._fmt(value)}')
+        return int(value) if self.integer else float(value)
+
+
+# --- the machine (config file) ---------------------------------------------------------------------
+CONFIG_FILE_BYTES = SizeLimit('size of a YAML config or scenario file', 0, 4_000_000, 'bytes')
+ELEMENTS_PER_SEGMENT = SizeLimit('FE elements per segment', 1, 200)
+TOTAL_ELEMENTS = SizeLimit('FE elements of all shafts together; the model is dense', 1, 300)
+SEGMENTS_PER_SHAFT = SizeLimit('segments per shaft', 1, 100)
+COMPONENTS_PER_SHAFT = SizeLimit('components per shaft', 0, 100)
+SHAFTS = SizeLimit('shafts', 1, 20)
+ROLLERS = SizeLimit('rollers per row', 3, 100)
+GEAR_TEETH = SizeLimit('gear teeth', 6, 400)
+MESH_HARMONICS = SizeLimit('entries of the mesh-stiffness harmonics list', 1, 50)
+SMOOTHING_HARMONICS = SizeLimit('Fourier harmonics of the smoothed mesh stiffness', 1, 200)
+
+# --- streams and runs --------------------------------------------------------------------------------
+SAMPLE_RATE_HZ = SizeLimit('output sample rate', 100.0, 1.0e6, 'Hz', integer=False)
+BLOCK_SIZE = SizeLimit('samples per block', 1, 100_000)
+SIMULATE_DURATION_S = SizeLimit('simulated time of one offline run; 20 kHz fills ~1.3 MB/s of bag',
+                                1e-3, 3600.0, 's', integer=False)
+DEMO_DURATION_S = SizeLimit('run time of the demo graph', 1.0, 3600.0, 's', integer=False)
+
+# --- linear analyses -----------------------------------------------------------------------------------
+CAMPBELL_SPEEDS = SizeLimit('motor speeds of a Campbell diagram (one modal solve each)', 2, 200)
+MODE_COUNT = SizeLimit('modes to report or track', 1, 500)
+FRF_POINTS = SizeLimit('frequencies of an FRF', 2, 100_000)
