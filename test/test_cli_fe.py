@@ -106,7 +106,7 @@ def test_modal_table_and_family_filter(capsys):
     (['modal', '--speed', '10', '--count', '0'], '--count: must be >= 1'),
     (['campbell', '--speeds', '0:100'], '--speeds: expected A:B:N'),
     (['campbell', '--speeds', '100:0:5'], '--speeds: need 0 <= A < B'),
-    (['campbell', '--speeds', '0:100:1'], '--speeds: N must be >= 2'),
+    (['campbell', '--speeds', '0:100:1'], '--speeds N: must be >= 2'),
     (['frf', '--speed', '10', '--input', 'wheel_left', '--output', 'wheel_left:z'], '--input: expected POINT:DOF'),
     (['frf', '--speed', '10', '--input', 'wheel_left:z', '--output', 'nowhere:z'], "unknown point 'nowhere'"),
     (['frf', '--speed', '10', '--input', 'wheel_left:w', '--output', 'wheel_left:z'], "unknown DOF 'w'"),
