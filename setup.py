@@ -28,7 +28,7 @@ setup(
     extras_require={
         # ROS 2 Jazzy client wheels; on a full ROS install these come from the system instead.
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest>=7', 'rosbags>=0.10'],
+        'test': ['pytest>=7', 'rosbags>=0.10', 'hypothesis>=6'],
     },
     zip_safe=True,
     maintainer='loco_vib maintainers',

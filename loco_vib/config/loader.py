@@ -394,14 +394,31 @@ def parse_config(data, source=''):
                            measurement_points=points, source=source)
 
 
+def yaml_error_text(exc):
+    """' (line L, column C): problem' of a PyYAML error, on one line (PyYAML's own text spans several)."""
+    mark = getattr(exc, 'problem_mark', None)
+    where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
+    if isinstance(exc, yaml.reader.ReaderError):
+        return f' (offset {exc.position}): {exc.reason} character {exc.character!r}'
+    problem = getattr(exc, 'problem', None) or str(exc)
+    return f'{where}: ' + ' '.join(str(problem).split())
+
+
+def _read_text(path):
+    """The file's text (UTF-8), refused before reading it all when it exceeds the size limit."""
+    with open(path, 'rb') as f:
+        raw = f.read(L.CONFIG_FILE_BYTES.hi + 1)
+    _check(L.CONFIG_FILE_BYTES, path, len(raw))
+    return raw.decode('utf-8')
+
+
 def load_config(path):
     """Read and validate a YAML machine file. Raises ConfigError with the field path on any problem."""
     path = os.fspath(path)
     try:
-        with open(path, 'rb') as f:
-            raw = f.read(L.CONFIG_FILE_BYTES.hi + 1)
-        _check(L.CONFIG_FILE_BYTES, path, len(raw))
-        data = yaml_load(raw.decode('utf-8'))
+        data = yaml_load(_read_text(path))
+    except ConfigError:
+        raise
     except FileNotFoundError:
         raise ConfigError(f'{path}: file not found') from None
     except IsADirectoryError:
@@ -412,9 +429,11 @@ def load_config(path):
     except OSError as exc:
         raise ConfigError(f'{path}: cannot read: {exc.strerror or exc}') from None
     except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
-        raise ConfigError(f'{path}: not valid YAML{where}: {getattr(exc, "problem", exc)}') from None
+        raise ConfigError(f'{path}: not valid YAML{yaml_error_text(exc)}') from None
+    except RecursionError:
+        raise ConfigError(f'{path}: not valid YAML: nested too deeply') from None
+    except ValueError as exc:            # PyYAML's constructors (e.g. an integer of 5000 digits)
+        raise ConfigError(f'{path}: not valid YAML: ' + ' '.join(str(exc).split())) from None
     if data is None:
         raise ConfigError(f'{path}: file is empty')
     return parse_config(data, source=path)

@@ -59,6 +59,11 @@ def block_rate_hz(t_rel_s):
     fs = 1.0 / dt
     if not math.isfinite(fs):
         raise MalformedBlock('time field t steps are too small')
+    # t travels as float32: the span is known to ~2 ulp, so is the rate (relatively). The simplest
+    # rate within that resolution is the answer (a whole number of Hz if one fits, as rates are).
+    resolution = fs * 2.0 * float(np.spacing(np.float32(np.max(np.abs(t))))) / span
+    if abs(fs - round(fs)) <= resolution:
+        return float(round(fs))
     return float(round(fs, 3))
 
 
