@@ -1,8 +1,10 @@
 """The monitor node recovers by itself from a bad first block (issue 12, item 1): a block whose t
 is spaced 1 ms, then valid 20 kHz blocks published by an rclpy probe. The point must reach full
 analysis at 20 kHz, with the one bad block counted. ROS domain 65 (the monitor's range 60-69)."""
+import array
 import time
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import qos_profile_sensor_data
@@ -23,6 +25,29 @@ def _statuses(msgs, point):
     return [s for m in msgs for s in m.status if s.hardware_id == point]
 
 
+def _junk_blocks(x):
+    """Messages on the point's topic that are not usable blocks, one defect each."""
+    out = []
+    nan = x.copy()
+    nan[10, 2] = np.nan
+    out.append(accel_block_to_pointcloud2('bearing_left', T0_NS, FS, nan))
+    m = accel_block_to_pointcloud2('bearing_left', T0_NS, FS, x)
+    m.fields = m.fields[:3]
+    out.append(m)
+    m = accel_block_to_pointcloud2('bearing_left', T0_NS, FS, x)
+    m.width = 7
+    out.append(m)
+    m = accel_block_to_pointcloud2('bearing_left', T0_NS, FS, x)
+    m.header.frame_id = 'wheel_right'
+    out.append(m)
+    m = accel_block_to_pointcloud2('bearing_left', T0_NS, FS, x)
+    m.data = array.array('B', np.random.default_rng(3).integers(0, 256, len(m.data), dtype=np.uint8).tobytes())
+    out.append(m)                     # random bytes in a valid layout: t neither finite nor increasing
+    m = accel_block_to_pointcloud2('bearing_left', T0_NS, FS, x[:1])
+    out.append(m)                     # one sample before any rate is known
+    return out
+
+
 def test_bad_first_block_then_good_blocks_recovers():
     with ros_harness.RosGraph(domain_id=65) as g:
         node = g.start(['monitor', '--ros-args', '-p', 'points:=[bearing_left]', '-p', 'speed_rpm:=3200.0',
@@ -33,6 +58,10 @@ def test_bad_first_block_then_good_blocks_recovers():
         g.wait_until(lambda: g.node.count_subscribers('/loco_vib/accel/bearing_left') >= 1, 20,
                      'monitor subscription', process=node)
         sig = synthesize(3.0, FS, 3200, seed=41).accel
+        junk = _junk_blocks(sig[:BLOCK])
+        for msg in junk:                  # hostile input first: each is counted, none stops the node
+            pub.publish(msg)
+            time.sleep(0.05)              # paced like a stream (sensor QoS keeps 5 messages)
         # the bad block: 1000 samples whose t says 1 kHz (self-consistent, wrong)
         pub.publish(accel_block_to_pointcloud2('bearing_left', T0_NS, 1000.0, sig[:BLOCK]))
         t_start = time.monotonic()
@@ -50,7 +79,7 @@ def test_bad_first_block_then_good_blocks_recovers():
         last = _statuses(diag.messages, 'bearing_left')[-1]
         v = diagnostic_values(last)
         assert float(v['sample_rate_hz']) == pytest.approx(FS)
-        assert v['rate_relocks'] == '1' and v['malformed_blocks'] == '1'
+        assert v['rate_relocks'] == '1' and v['malformed_blocks'] == str(1 + len(junk))
         assert float(v['speed_rpm']) == pytest.approx(3200, rel=1e-3)
         assert diagnostic_level(last) in (0, 1), last.message
         assert node.alive
