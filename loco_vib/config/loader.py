@@ -2,6 +2,7 @@
 import math
 import os
 import re
+import reprlib
 
 import yaml
 
@@ -32,6 +33,22 @@ class ConfigError(ValueError):
     """A broken config file: the message is ``<field path>: <what is wrong>``."""
 
 
+_PLAIN_KEY = re.compile(r'[A-Za-z0-9_.\-]+')
+_SHOW = reprlib.Repr()
+_SHOW.maxstring, _SHOW.maxother, _SHOW.maxlist, _SHOW.maxdict = 60, 60, 6, 4
+
+
+def field_name(key):
+    """A YAML key as it appears in an error path: plain names as they are, anything else quoted
+    (a key holding a newline or 5000 characters must not break the one-line message)."""
+    return key if isinstance(key, str) and _PLAIN_KEY.fullmatch(key) else _SHOW.repr(key)
+
+
+def _show(value):
+    """repr of a value for an error message, shortened (a field may hold a 10 000-entry list)."""
+    return _SHOW.repr(value)
+
+
 def _check(limit, path, value):
     try:
         return limit.check(path, value)
@@ -50,6 +67,7 @@ class _Node:
         self.used = set()
 
     def _p(self, key):
+        key = field_name(key)
         return f'{self.path}.{key}' if self.path else key
 
     def has(self, key):
@@ -66,19 +84,19 @@ class _Node:
         v = self.data[key]
         if kind is float:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ConfigError(f'{path}: must be a number, got {v!r}')
+                raise ConfigError(f'{path}: must be a number, got {_show(v)}')
             v = float(v)
             if not math.isfinite(v):
-                raise ConfigError(f'{path}: must be finite, got {v!r}')
+                raise ConfigError(f'{path}: must be finite, got {_show(v)}')
         elif kind is int:
             if isinstance(v, bool) or not isinstance(v, int):
-                raise ConfigError(f'{path}: must be an integer, got {v!r}')
+                raise ConfigError(f'{path}: must be an integer, got {_show(v)}')
         elif kind is bool:
             if not isinstance(v, bool):
-                raise ConfigError(f'{path}: must be true or false, got {v!r}')
+                raise ConfigError(f'{path}: must be true or false, got {_show(v)}')
         elif kind is str:
             if not isinstance(v, str) or not v:
-                raise ConfigError(f'{path}: must be a non-empty string, got {v!r}')
+                raise ConfigError(f'{path}: must be a non-empty string, got {_show(v)}')
         elif kind is list:
             if not isinstance(v, list):
                 raise ConfigError(f'{path}: must be a list, got {type(v).__name__}')
@@ -86,15 +104,15 @@ class _Node:
             if not isinstance(v, dict):
                 raise ConfigError(f'{path}: must be a mapping, got {type(v).__name__}')
         if positive and not v > 0:
-            raise ConfigError(f'{path}: must be > 0, got {v!r}')
+            raise ConfigError(f'{path}: must be > 0, got {_show(v)}')
         if nonneg and v < 0:
-            raise ConfigError(f'{path}: must be >= 0, got {v!r}')
+            raise ConfigError(f'{path}: must be >= 0, got {_show(v)}')
         if minimum is not None and v < minimum:
-            raise ConfigError(f'{path}: must be >= {minimum}, got {v!r}')
+            raise ConfigError(f'{path}: must be >= {minimum}, got {_show(v)}')
         if maximum is not None and v > maximum:
-            raise ConfigError(f'{path}: must be <= {maximum}, got {v!r}')
+            raise ConfigError(f'{path}: must be <= {maximum}, got {_show(v)}')
         if choices is not None and v not in choices:
-            raise ConfigError(f'{path}: must be one of {"|".join(str(c) for c in choices)}, got {v!r}')
+            raise ConfigError(f'{path}: must be one of {"|".join(str(c) for c in choices)}, got {_show(v)}')
         if limit is not None:
             _check(limit, path, v)
         return v
@@ -109,9 +127,9 @@ class _Node:
             v = [v, v, v]
         if not isinstance(v, list) or len(v) != 3 or not all(
                 isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            raise ConfigError(f'{path}: must be a number or a list of 3 numbers [x, y, z], got {v!r}')
+            raise ConfigError(f'{path}: must be a number or a list of 3 numbers [x, y, z], got {_show(v)}')
         if nonneg and any(x < 0 for x in v):
-            raise ConfigError(f'{path}: entries must be >= 0, got {v!r}')
+            raise ConfigError(f'{path}: entries must be >= 0, got {_show(v)}')
         return tuple(float(x) for x in v)
 
     def child(self, key, required=False):
@@ -128,7 +146,7 @@ class _Node:
         path = self._p(key)
         _check(limit, f'{path} (length)', len(v))
         if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v):
-            raise ConfigError(f'{path}: must be a list of finite numbers, got {v!r}')
+            raise ConfigError(f'{path}: must be a list of finite numbers, got {_show(v)}')
         return tuple(float(x) for x in v)
 
     def items(self, key, required=False):
@@ -252,13 +270,13 @@ def _shaft(n, materials):
     name = n.get('name', kind=str, required=True)
     mat = n.get('material', kind=str, required=True)
     if mat not in materials:
-        raise ConfigError(f'{n.path}.material: unknown material {mat!r} (defined: {", ".join(materials)})')
+        raise ConfigError(f'{n.path}.material: unknown material {_show(mat)} (defined: {", ".join(field_name(k) for k in materials)})')
     seg_nodes = n.items('segments', required=True)
     _check(L.SEGMENTS_PER_SHAFT, f'{n.path}.segments (count)', len(seg_nodes))
     segs = [_segment(s) for s in seg_nodes]
     for i, s in enumerate(segs):
         if s.material is not None and s.material not in materials:
-            raise ConfigError(f'{n.path}.segments[{i}].material: unknown material {s.material!r}')
+            raise ConfigError(f'{n.path}.segments[{i}].material: unknown material {_show(s.material)}')
     shaft = S.Shaft(name=name, material=mat, segments=segs,
                     speed_ratio=n.get('speed_ratio', default=1.0),
                     y=n.get('y', default=0.0), z=n.get('z', default=0.0),
@@ -277,7 +295,7 @@ def parse_config(data, source=''):
     materials = {}
     for key in list(mats.data):
         mats.used.add(key)
-        materials[key] = _material(key, _Node(mats.data[key], f'materials.{key}'))
+        materials[key] = _material(key, _Node(mats.data[key], f'materials.{field_name(key)}'))
     if not materials:
         raise ConfigError('materials: define at least one material')
     shaft_nodes = top.items('shafts', required=True)
@@ -288,13 +306,13 @@ def parse_config(data, source=''):
     names = {}
     for i, s in enumerate(shafts):
         if s.name in names:
-            raise ConfigError(f'shafts[{i}].name: duplicate shaft name {s.name!r}')
+            raise ConfigError(f'shafts[{i}].name: duplicate shaft name {_show(s.name)}')
         names[s.name] = s
     comp_names = {}
     for i, s in enumerate(shafts):
         for j, c in enumerate(s.components):
             if c.name in comp_names:
-                raise ConfigError(f'shafts[{i}].components[{j}].name: duplicate component name {c.name!r}')
+                raise ConfigError(f'shafts[{i}].components[{j}].name: duplicate component name {_show(c.name)}')
             comp_names[c.name] = (s, c)
 
     meshes = []
@@ -322,7 +340,7 @@ def parse_config(data, source=''):
         for role in ('pinion', 'gear'):
             cname = getattr(mesh, role)
             if cname not in comp_names or comp_names[cname][1].kind != 'gear':
-                raise ConfigError(f'{m.path}.{role}: {cname!r} is not a gear component')
+                raise ConfigError(f'{m.path}.{role}: {_show(cname)} is not a gear component')
         sp, p = comp_names[mesh.pinion]
         sg, g = comp_names[mesh.gear]
         if sp is sg:
@@ -348,7 +366,7 @@ def parse_config(data, source=''):
                                  contact_damping=wr.get('contact_damping', default=0.0, nonneg=True))
         for i, w in enumerate(wheel_rail.wheels):
             if not isinstance(w, str) or w not in comp_names or comp_names[w][1].kind != 'wheel':
-                raise ConfigError(f'wheel_rail.wheels[{i}]: {w!r} is not a wheel component')
+                raise ConfigError(f'wheel_rail.wheels[{i}]: {_show(w)} is not a wheel component')
         wr.check_unknown()
 
     damping = S.Damping()
@@ -385,7 +403,7 @@ def parse_config(data, source=''):
         mp = S.MeasurementPoint(name=p.get('name', kind=str, required=True),
                                 component=p.get('component', kind=str, required=True))
         if mp.component not in comp_names or comp_names[mp.component][1].kind not in ('wheel', 'bearing'):
-            raise ConfigError(f'{p.path}.component: {mp.component!r} is not a wheel or bearing component')
+            raise ConfigError(f'{p.path}.component: {_show(mp.component)} is not a wheel or bearing component')
         points.append(mp)
         p.check_unknown()
     top.check_unknown()
@@ -399,7 +417,7 @@ def yaml_error_text(exc):
     mark = getattr(exc, 'problem_mark', None)
     where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
     if isinstance(exc, yaml.reader.ReaderError):
-        return f' (offset {exc.position}): {exc.reason} character {exc.character!r}'
+        return f' (offset {exc.position}): {exc.reason} character {_show(exc.character)}'
     problem = getattr(exc, 'problem', None) or str(exc)
     return f'{where}: ' + ' '.join(str(problem).split())
 
