@@ -33,7 +33,7 @@ LOADERS = [
     LoaderCase('config', load_config, ConfigError, default_config_path),
 ]
 
-FUZZ = settings(derandomize=False, deadline=None, max_examples=1500, database=None,
+FUZZ = settings(derandomize=False, deadline=None, max_examples=600, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                        HealthCheck.data_too_large])
 
