@@ -9,13 +9,15 @@ Run: python -m bench.bench_record   (ROS domain 79, localhost only)
 """
 import json
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
+
+from bench.ros_procs import ros_env
+from bench.ros_procs import stop as _stop
 
 FACTOR = 10
 SECONDS = 5.0
@@ -93,21 +95,7 @@ def publisher_main(argv):
 
 
 def _env():
-    venv = os.path.dirname(os.path.dirname(sys.executable))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               AMENT_PREFIX_PATH=os.environ.get('AMENT_PREFIX_PATH') or venv, PYTHONUNBUFFERED='1')
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    return env
-
-
-def _stop(proc, timeout=20):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    return ros_env(DOMAIN)
 
 
 def _record_once(tmp, qos, factor=FACTOR):

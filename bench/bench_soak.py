@@ -23,13 +23,14 @@ figures come from --seconds 600)
 """
 import argparse
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 
 import numpy as np
+
+from bench.ros_procs import ros_env, stop
 
 DOMAIN = 74 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
 SECONDS = float(os.environ.get('BENCH_SOAK_SECONDS', '90'))
@@ -44,31 +45,12 @@ CHANGES = ({'speed_rpm': 2400.0}, {'torque_nm': 2600.0}, {'fault.bearing_left.ou
            {'fault.bearing_left.outer_race_depth_mm': 0.0}, {'excitation.track_irregularity': 'none'})
 
 
-def _env():
-    venv = os.path.dirname(os.path.dirname(sys.executable))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               AMENT_PREFIX_PATH=os.environ.get('AMENT_PREFIX_PATH') or venv, PYTHONUNBUFFERED='1')
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    return env
-
-
 def _rss_mb(pid):
     with open(f'/proc/{pid}/status') as f:
         for line in f:
             if line.startswith('VmRSS'):
                 return int(line.split()[1]) / 1024.0
     return float('nan')
-
-
-def _stop(proc, timeout=30):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
 
 
 def _slope_mb_per_min(samples):
@@ -174,7 +156,7 @@ def _check_bag(path, period_ns):
 def run(seconds=None):
     seconds = SECONDS if seconds is None else float(seconds)
     bindir = os.path.dirname(sys.executable)
-    env = _env()
+    env = ros_env(DOMAIN)
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     os.environ.pop('ROS_LOCALHOST_ONLY', None)
     tmp = tempfile.mkdtemp(prefix='bench_soak_')
@@ -230,7 +212,7 @@ def run(seconds=None):
     finally:
         for name in ('simulator', 'monitor', 'recorder'):        # the recorder last: it gets everything
             if name in procs:
-                _stop(procs[name])
+                stop(procs[name], timeout=30)
         for f in logs.values():
             f.close()
         probe.close()
@@ -241,7 +223,8 @@ def run(seconds=None):
     with open(os.path.join(tmp, 'recorder.log')) as f:
         wrote = [ln.strip() for ln in f if 'wrote' in ln]
     result = {
-        'seconds': seconds, 'load_average_start_end': (load_start, load_end), 'parameter_changes': changes, 'parameter_changes_refused': refused,
+        'seconds': seconds, 'load_average_start_end': (load_start, load_end),
+        'parameter_changes': changes, 'parameter_changes_refused': refused,
         'rss_mb': {name: {'after_warmup': s[0][1], 'final': s[-1][1], 'ratio': s[-1][1] / s[0][1],
                           'growth_mb_per_min': _slope_mb_per_min(s),
                           'growth_second_half_mb_per_min': _slope_mb_per_min([x for x in s if x[0] >= seconds / 2])}
@@ -264,8 +247,9 @@ def _print(r):
     la = r['load_average_start_end']
     print(f"   machine load average (1/5/15 min) {la[0][0]:.1f}/{la[0][1]:.1f}/{la[0][2]:.1f} at the start, "
           f"{la[1][0]:.1f}/{la[1][1]:.1f}/{la[1][2]:.1f} at the end ({os.cpu_count()} CPUs)")
+    refused = r['parameter_changes_refused']
     print(f"   {r['seconds']:.0f} s at real time, {r['parameter_changes']} parameter changes "
-          f"({len(r['parameter_changes_refused'])} refused{': ' + '; '.join(r['parameter_changes_refused']) if r['parameter_changes_refused'] else ''})")
+          f"({len(refused)} refused{': ' + '; '.join(refused) if refused else ''})")
     for name, m in r['rss_mb'].items():
         print(f"   {name}: RSS {m['after_warmup']:.1f} -> {m['final']:.1f} MB (ratio {m['ratio']:.3f}), growth "
               f"{m['growth_mb_per_min']:+.3f} MB/min over the run, {m['growth_second_half_mb_per_min']:+.3f} MB/min "

@@ -149,7 +149,8 @@ def test_size_limit_messages():
     lim = L.SizeLimit('widgets', 1, 10)
     assert lim.check('x', 10) == 10
     for bad, text in ((11, 'x: must be <= 10 (widgets), got 11'), (0, 'x: must be >= 1 (widgets), got 0'),
-                      (2.5, 'x: must be a whole number (widgets), got 2.5'), ('3', "x: must be a number (widgets), got '3'"),
+                      (2.5, 'x: must be a whole number (widgets), got 2.5'),
+                      ('3', "x: must be a number (widgets), got '3'"),
                       (True, 'x: must be a number (widgets), got True')):
         with pytest.raises(L.LimitError) as exc:
             lim.check('x', bad)

@@ -270,7 +270,8 @@ def _shaft(n, materials):
     name = n.get('name', kind=str, required=True)
     mat = n.get('material', kind=str, required=True)
     if mat not in materials:
-        raise ConfigError(f'{n.path}.material: unknown material {_show(mat)} (defined: {", ".join(field_name(k) for k in materials)})')
+        defined = ', '.join(field_name(k) for k in materials)
+        raise ConfigError(f'{n.path}.material: unknown material {_show(mat)} (defined: {defined})')
     seg_nodes = n.items('segments', required=True)
     _check(L.SEGMENTS_PER_SHAFT, f'{n.path}.segments (count)', len(seg_nodes))
     segs = [_segment(s) for s in seg_nodes]
