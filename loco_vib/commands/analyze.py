@@ -138,7 +138,7 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                 stream.push(clock.seconds(stamp_ns), t_rel, accel)
             except MalformedBlock:
                 pass
-            entry['malformed'] = stream.malformed
+            entry['malformed'], entry['last_error'] = stream.malformed, stream.last_error
             mon = stream.monitor
             if mon is None:
                 continue
@@ -169,6 +169,8 @@ def summarize(entry):
     res = {'windows': len(entry['summaries']), 'evaluated': len(rows), 'malformed_blocks': entry['malformed']}
     if not rows:
         res['note'] = entry['summaries'][-1]['note'] if entry['summaries'] else 'no full window'
+        if entry['malformed']:
+            res['note'] += f'; {entry["malformed"]} malformed blocks, the last: {entry.get("last_error", "")}'
         return res
     med = lambda key: float(np.median([s[key] for s in rows]))  # noqa: E731
     res.update({'speed_rpm': med('speed_rpm'), 'rms': med('rms'), 'peak': med('peak'),

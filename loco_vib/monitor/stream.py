@@ -103,6 +103,7 @@ class PointStream:
         self.tolerance = tolerance
         self.monitor = None
         self.malformed = 0
+        self.last_error = ''                           # why the latest refused block was refused
         self.relocks = 0
         self._votes = deque(maxlen=self.vote_blocks)   # rates of the recent well-formed blocks
         self._held = deque()                           # (seq, rate, t0_s, accel) not at the locked rate
@@ -128,6 +129,7 @@ class PointStream:
             return self._push(t0_s, t_rel_s, accel_n3)
         except ValueError as exc:
             self.malformed += 1
+            self.last_error = str(exc)
             if isinstance(exc, MalformedBlock):
                 raise
             raise MalformedBlock(str(exc)) from None
@@ -135,6 +137,7 @@ class PointStream:
     def reject(self, why):
         """Count a block refused before it reached the stream (e.g. a bad layout); returns the error."""
         self.malformed += 1
+        self.last_error = str(why)
         return MalformedBlock(str(why))
 
     def _push(self, t0_s, t_rel_s, accel_n3):
