@@ -126,3 +126,30 @@ def test_stamp_clock_keeps_microseconds_of_epoch_stamps():
     t0 = 1_765_000_000_123_456_789
     assert c.seconds(t0) == pytest.approx(0.123456789, abs=1e-12)
     assert c.seconds(t0 + 50_000) - c.seconds(t0) == pytest.approx(50e-6, abs=1e-12)
+
+
+def test_one_block_stamped_in_the_future_costs_little():
+    """A block stamped 0.5 s ahead: the good blocks after it go back in time; after three of them
+    follow each other the point restarts on their timeline, and they are not lost."""
+    accel = synthesize(2.0, FS, 3200, seed=8).accel
+    stream, built = make_stream()
+    for b in good_blocks(0, 10, accel):
+        stream.push(*b)
+    assert stream.push(0.5 + 10 * BLOCK / FS, t_field(BLOCK, FS), accel[:BLOCK]) == 'accepted'   # a gap, as far as it can tell
+    verdicts = [stream.push(*b) for b in good_blocks(10, 30, accel)]
+    assert verdicts[:3] == ['held', 'held', 'rewound'] and set(verdicts[3:]) == {'accepted'}
+    assert stream.rewinds == 1 and built == [FS, FS]
+    assert stream.monitor.counters['blocks'] == 20 and stream.monitor.counters['gaps'] == 0
+
+
+def test_a_looping_replay_restarts_without_loss_and_a_duplicate_is_dropped():
+    accel = synthesize(2.0, FS, 3200, seed=9).accel
+    stream, built = make_stream()
+    for b in good_blocks(0, 20, accel):
+        stream.push(*b)
+    blocks = list(good_blocks(0, 20, accel))       # the loop starts over at t = 0
+    assert [stream.push(*b) for b in blocks[:4]] == ['held', 'held', 'rewound', 'accepted']
+    assert stream.malformed == 0 and stream.monitor.counters['blocks'] == 4
+    assert stream.push(*blocks[3]) == 'held'       # a duplicate of the newest block
+    assert stream.push(*blocks[4]) == 'accepted'
+    assert stream.malformed == 1 and stream.rewinds == 1

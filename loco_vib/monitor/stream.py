@@ -11,6 +11,11 @@ block then "differs from the earlier blocks"). ``PointStream`` instead trusts
   that rate and feeds it the held blocks of that rate, so it recovers by itself and loses only the
   minority blocks.
 
+The same vote guards the timeline: a block that starts before the end of the monitor's newest
+sample is held; when ``vote_blocks // 2 + 1`` held blocks follow each other, they are the stream's
+timeline now (a replay that looped, a source restart, or good blocks after one stamped in the
+future), and the monitor restarts on them ('rewound'). A lone block out of line costs itself.
+
 ``malformed`` counts the blocks whose samples the monitor did not use (a block rejected outright,
 a held block that was never confirmed, and the blocks accepted under a lock that was overturned).
 
@@ -105,6 +110,8 @@ class PointStream:
         self.malformed = 0
         self.last_error = ''                           # why the latest refused block was refused
         self.relocks = 0
+        self.rewinds = 0                               # restarts on a timeline that went back
+        self._behind = []                              # (t0_s, accel) held: behind the monitor's newest
         self._votes = deque(maxlen=self.vote_blocks)   # rates of the recent well-formed blocks
         self._held = deque()                           # (seq, rate, t0_s, accel) not at the locked rate
         self._seq = 0                                  # count of voting blocks
@@ -163,17 +170,16 @@ class PointStream:
                                      f'{self.configured_rate_hz:.3f} Hz')
             if self.monitor is None:
                 self._lock(self.configured_rate_hz)
-            self._feed(t0, a)
-            return 'accepted'
+            return self._accept(t0, a)
         if self.monitor is None:
             self._lock(fs)
         majority = self._majority()
         if majority is not None and same_rate(majority, self.monitor.fs, self.tolerance):
             self._confirmed = True
         if same_rate(fs, self.monitor.fs, self.tolerance):
-            self._feed(t0, a)
+            verdict = self._accept(t0, a)
             self._expire_held()
-            return 'accepted'
+            return verdict
         self._held.append((self._seq, fs, t0, a))
         self._expire_held()
         if majority is None or not same_rate(majority, fs, self.tolerance):
@@ -192,6 +198,38 @@ class PointStream:
                 self.malformed += 1
         return 'relocked'
 
+    def _accept(self, t0, a):
+        """Feed a block at the locked rate, unless it goes back on the monitor's timeline: such blocks
+        are held until ``vote_blocks // 2 + 1`` of them follow each other, which makes them the
+        stream's timeline now (a source restart, or a block stamped in the future before them):
+        then the monitor restarts on them ('rewound'). A lone block out of line is malformed."""
+        mon = self.monitor
+        dt = 1.0 / mon.fs
+        newest = mon.newest_t
+        if newest is None or t0 >= newest + 0.5 * dt:
+            self.malformed += len(self._behind)
+            self._behind.clear()
+            self._feed(t0, a)
+            return 'accepted'
+        if self._behind:
+            t_prev, a_prev = self._behind[-1]
+            if abs(t0 - (t_prev + a_prev.shape[0] * dt)) > 1.5 * dt:     # not the held chain's successor
+                self.malformed += len(self._behind)
+                self._behind.clear()
+        self._behind.append((t0, a))
+        if len(self._behind) < self.vote_blocks // 2 + 1:
+            return 'held'
+        blocks = list(self._behind)
+        self._behind.clear()
+        self._lock(mon.fs)
+        self.rewinds += 1
+        for t, blk in blocks:
+            try:
+                self._feed(t, blk)
+            except MalformedBlock:
+                self.malformed += 1
+        return 'rewound'
+
     def _majority(self):
         """The rate a strict majority of the recent votes agree on (Hz), or None."""
         need = self.vote_blocks // 2 + 1
@@ -208,6 +246,8 @@ class PointStream:
             self.malformed += 1
 
     def _lock(self, rate_hz):
+        self.malformed += len(self._behind)
+        self._behind.clear()
         self.monitor = self._make_monitor(rate_hz)
         self._accepted_since_lock = 0
         self._confirmed = self.vote_blocks == 1

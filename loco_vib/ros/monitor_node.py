@@ -15,7 +15,8 @@ B.detected, B.state for each band B, plus malformed_blocks, gaps, window_end_s, 
 A malformed block is counted, skipped and reported with (at least) WARN on the next status.
 The sample rate is the ``sample_rate_hz`` parameter's, or (0, the default) the majority rate of the
 recent blocks (loco_vib.monitor.stream.PointStream): one bad block cannot lock a point out of its
-stream; a re-lock onto a new majority rate is counted in ``rate_relocks``.
+stream; a re-lock onto a new majority rate is counted in ``rate_relocks``, a restart on a timeline
+that went back (a looping replay) in ``stream_restarts``.
 
 Spectra for plotting (``publish_spectra``): ``loco_vib/monitor/<point>/spectrum`` and
 ``loco_vib/monitor/<point>/envelope_spectrum``, std_msgs/Float32MultiArray with two rows of n
@@ -217,6 +218,9 @@ class MonitorNode(Node):
             elif verdict == 'relocked':
                 self.get_logger().warning(f'{point}: the majority of recent blocks run at {stream.rate_hz:.3f} Hz: '
                                           'monitoring restarted at that rate')
+            elif verdict == 'rewound':
+                self.get_logger().warning(f'{point}: the stream went back in time: monitoring restarted on its '
+                                          'new timeline', throttle_duration_sec=5.0)
         except MalformedBlock as exc:
             self._bad_block(point, exc)
         except Exception as exc:  # noqa: BLE001 - a bad block must never stop the node
@@ -325,6 +329,8 @@ class MonitorNode(Node):
         values['sample_rate_hz'] = mon.fs
         if self.streams[point].relocks:
             values['rate_relocks'] = self.streams[point].relocks
+        if self.streams[point].rewinds:
+            values['stream_restarts'] = self.streams[point].rewinds
         if self.errors[point]:
             values['analysis_errors'] = self.errors[point]
         # stamp time of the window's last sample, exact to the µs (a float would print with 6 digits)
