@@ -127,10 +127,11 @@ class PointStream:
         """Offer one decoded block: t0_s = stamp time of the block (s, StampClock seconds), t_rel_s (n,)
         sample times since the stamp (s), accel_n3 (n, 3) m/s².
 
-        Returns 'accepted' (fed to the monitor), 'held' (at a rate other than the provisional lock;
-        used if that rate wins the vote) or 'relocked' (this block made its rate the majority: the
-        monitor was rebuilt at it and fed the held blocks). Raises MalformedBlock, counted in
-        ``malformed``, when the block cannot be used.
+        Returns 'accepted' (fed to the monitor), 'held' (at a rate other than the lock's, or behind
+        the monitor's timeline; used if later blocks confirm it), 'relocked' (this block made its
+        rate the majority: the monitor was rebuilt at that rate and fed the held blocks) or
+        'rewound' (it confirmed a timeline that went back: the monitor restarted on it). Raises
+        MalformedBlock, counted in ``malformed``, when the block cannot be used.
         """
         try:
             return self._push(t0_s, t_rel_s, accel_n3)
@@ -184,6 +185,11 @@ class PointStream:
         self._expire_held()
         if majority is None or not same_rate(majority, fs, self.tolerance):
             return 'held'
+        self._relock(majority)
+        return 'relocked'
+
+    def _relock(self, majority):
+        """Rebuild the monitor at the new majority rate (Hz) and feed it the held blocks of that rate."""
         if not self._confirmed:                          # the provisional lock was the minority
             self.malformed += self._accepted_since_lock
         held = [(t, blk) for _, r, t, blk in self._held if same_rate(r, majority, self.tolerance)]
@@ -191,12 +197,7 @@ class PointStream:
         self._held.clear()
         self._lock(majority)
         self.relocks += 1
-        for t, blk in held:
-            try:
-                self._feed(t, blk)
-            except MalformedBlock:
-                self.malformed += 1
-        return 'relocked'
+        self._feed_all(held)
 
     def _accept(self, t0, a):
         """Feed a block at the locked rate, unless it goes back on the monitor's timeline: such blocks
@@ -223,11 +224,7 @@ class PointStream:
         self._behind.clear()
         self._lock(mon.fs)
         self.rewinds += 1
-        for t, blk in blocks:
-            try:
-                self._feed(t, blk)
-            except MalformedBlock:
-                self.malformed += 1
+        self._feed_all(blocks)
         return 'rewound'
 
     def _majority(self):
@@ -251,6 +248,13 @@ class PointStream:
         self.monitor = self._make_monitor(rate_hz)
         self._accepted_since_lock = 0
         self._confirmed = self.vote_blocks == 1
+
+    def _feed_all(self, blocks):
+        for t, blk in blocks:
+            try:
+                self._feed(t, blk)
+            except MalformedBlock:
+                self.malformed += 1
 
     def _feed(self, t0, a):
         try:
