@@ -180,6 +180,7 @@ def run(seconds=None):
             raise RuntimeError(f'no acceleration blocks within 120 s (logs in {tmp})')
         probe.spin_for(WARMUP_S)
         load_start = os.getloadavg()
+        blocks_at_start = len(probe.stamps[POINTS[0]])
         rss = {name: [] for name in procs}
         refused = []
         changes = 0
@@ -206,6 +207,7 @@ def run(seconds=None):
             probe.spin_for(min(next_rss, next_change, seconds) - (time.monotonic() - t0))
         probe.spin_for(1.0)
         load_end = os.getloadavg()
+        blocks_in_run = len(probe.stamps[POINTS[0]]) - blocks_at_start
         sim_status = dict(probe.sim_status)
         monitor = {p: dict(v) for p, v in probe.monitor.items()}
         stamps = {p: list(s) for p, s in probe.stamps.items()}
@@ -235,6 +237,7 @@ def run(seconds=None):
                     for p, v in monitor.items()},
         'monitor_worst_level': dict(probe.worst_monitor_level),
         'probe_blocks': {p: len(s) for p, s in stamps.items()},
+        'achieved_real_time_factor_over_run': blocks_in_run * period_ns * 1e-9 / seconds,
         'missing_at_probe': {p: _missing_blocks(s, period_ns) for p, s in stamps.items()},
         'bag': bag_check, 'recorder_summary': wrote[-1] if wrote else '',
         'logs': tmp,
@@ -256,7 +259,8 @@ def _print(r):
               f"over the second half")
     s = r['simulator']
     print(f"   simulator: {s['overruns']} overruns, {s['blocks_published']} blocks published, achieved factor "
-          f"{s['achieved_real_time_factor']}, {s['divergences']} divergences, latest block late by at most "
+          f"{r['achieved_real_time_factor_over_run']:.3f} over the run ({s['achieved_real_time_factor']} in its last "
+          f"diagnostics window), {s['divergences']} divergences, latest block late by at most "
           f"{s['publish_late_max_ms']} ms (last window)")
     print('   monitor: ' + ', '.join(f"{p} malformed {m['malformed_blocks']} gaps {m['gaps']} "
                                      f"(last: {m['message']})" for p, m in r['monitor'].items()))
