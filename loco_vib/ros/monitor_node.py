@@ -213,8 +213,8 @@ class MonitorNode(Node):
                 raise stream.reject(exc) from None
             verdict = stream.push(self.clock.seconds(stamp_ns), t_rel, accel)
             if verdict == 'held':
-                self.get_logger().warning(f'{point}: block held back (its sample rate differs from the '
-                                          f'{stream.rate_hz:.3f} Hz of the recent blocks)', throttle_duration_sec=5.0)
+                self.get_logger().warning(f'{point}: block held back (not at {stream.rate_hz:.3f} Hz or behind the '
+                                          'stream; used if the next blocks confirm it)', throttle_duration_sec=5.0)
             elif verdict == 'relocked':
                 self.get_logger().warning(f'{point}: the majority of recent blocks run at {stream.rate_hz:.3f} Hz: '
                                           'monitoring restarted at that rate')
