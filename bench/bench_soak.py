@@ -19,10 +19,11 @@ Reported, for SECONDS of run time (after WARMUP_S):
 The baseline of each ratio (RSS after warm-up, stamps of the first block) comes from the same run.
 
 Run: python -m bench.bench_soak [--seconds S]   (BENCH_SOAK_SECONDS, default 90; the README's
-figures come from --seconds 600)
+figures come from --seconds 600). The bag is deleted after the check unless BENCH_SOAK_KEEP_BAG=1.
 """
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -222,6 +223,8 @@ def run(seconds=None):
     rate = float(sim_status.get('sample_rate_hz', 20000.0))
     period_ns = block_size / rate * 1e9
     bag_check = _check_bag(bag, period_ns)
+    if not os.environ.get('BENCH_SOAK_KEEP_BAG'):
+        shutil.rmtree(bag)              # ~0.4 MB per second of run; the logs stay in ``tmp``
     with open(os.path.join(tmp, 'recorder.log')) as f:
         wrote = [ln.strip() for ln in f if 'wrote' in ln]
     result = {
