@@ -25,6 +25,9 @@ COMMANDS = {
 }
 
 
+from loco_vib.config.limits import LimitError  # noqa: E402 - ROS-free and light
+
+
 class CommandError(Exception):
     """A user-facing error: printed as one line, exit code 2."""
 
@@ -71,6 +74,9 @@ def main(argv=None):
     try:
         return int(args._module.run(args) or 0)
     except CommandError as exc:
+        print(f'loco-vib {args.command}: {exc}', file=sys.stderr)
+        return 2
+    except LimitError as exc:            # a size option out of its range (loco_vib.config.limits)
         print(f'loco-vib {args.command}: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
