@@ -56,6 +56,22 @@ def deserialize(raw, msg_type):
         raise ValueError(f'{what}: truncated or corrupt CDR ({type(exc).__name__}: {exc})') from None
 
 
+def decode_header(raw):
+    """(stamp_ns, frame_id) of any message whose first field is a std_msgs/msg/Header.
+
+    Read by hand because only the prefix is wanted: the typestore decodes whole messages of a known type.
+    """
+    head = bytes(raw[:16])
+    if len(head) < 16 or head[:4] != _ENCAPSULATION_CDR_LE:
+        raise ValueError(f'Header: {len(raw)} bytes do not start with a little-endian CDR header and a stamp')
+    sec, nanosec, n = np.frombuffer(head, dtype='<i4', count=3, offset=4).tolist()
+    nanosec &= 0xFFFFFFFF
+    if not 0 <= nanosec < 1_000_000_000 or n < 1 or 16 + n > len(raw):
+        raise ValueError('Header: corrupt stamp or frame_id length')
+    frame_id = bytes(raw[16:16 + n - 1]).decode('utf-8', errors='replace')
+    return sec * 1_000_000_000 + nanosec, frame_id
+
+
 def encode_clock(stamp_ns):
     """rosgraph_msgs/msg/Clock carrying ``stamp_ns`` (integer ns)."""
     return _serialize(_type('rosgraph_msgs/msg/Clock')(clock=_time(stamp_ns)))

@@ -153,7 +153,7 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                 if keep_reports:
                     entry['reports'].append(r)
     for entry in out.values():
-        entry['t_ref_ns'] = t_ref          # the reports' t_s count from this stamp (ns)
+        entry['t_ref_ns'] = clock.ref_ns    # the reports' t_s count from this stamp (ns)
     return out
 
 
