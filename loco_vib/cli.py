@@ -13,6 +13,7 @@ COMMANDS = {
     'frf': 'loco_vib.commands.frf',
     'simulate': 'loco_vib.commands.simulate',
     'analyze': 'loco_vib.commands.analyze',
+    'score': 'loco_vib.commands.score',
     'sim': 'loco_vib.commands.sim',
     'monitor': 'loco_vib.commands.monitor',
     'record': 'loco_vib.commands.record',
@@ -22,6 +23,9 @@ COMMANDS = {
     'diag': 'loco_vib.commands.diag',
     'demo': 'loco_vib.commands.demo',
 }
+
+
+from loco_vib.config.limits import LimitError  # noqa: E402 - ROS-free and light
 
 
 class CommandError(Exception):
@@ -70,6 +74,9 @@ def main(argv=None):
     try:
         return int(args._module.run(args) or 0)
     except CommandError as exc:
+        print(f'loco-vib {args.command}: {exc}', file=sys.stderr)
+        return 2
+    except LimitError as exc:            # a size option out of its range (loco_vib.config.limits)
         print(f'loco-vib {args.command}: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -2,9 +2,11 @@
 import math
 import os
 import re
+import reprlib
 
 import yaml
 
+from . import limits as L
 from . import schema as S
 
 
@@ -31,6 +33,29 @@ class ConfigError(ValueError):
     """A broken config file: the message is ``<field path>: <what is wrong>``."""
 
 
+_PLAIN_KEY = re.compile(r'[A-Za-z0-9_.\-]+')
+_SHOW = reprlib.Repr()
+_SHOW.maxstring, _SHOW.maxother, _SHOW.maxlist, _SHOW.maxdict = 60, 60, 6, 4
+
+
+def field_name(key):
+    """A YAML key as it appears in an error path: plain names as they are, anything else quoted
+    (a key holding a newline or 5000 characters must not break the one-line message)."""
+    return key if isinstance(key, str) and _PLAIN_KEY.fullmatch(key) else _SHOW.repr(key)
+
+
+def _show(value):
+    """repr of a value for an error message, shortened (a field may hold a 10 000-entry list)."""
+    return _SHOW.repr(value)
+
+
+def _check(limit, path, value):
+    try:
+        return limit.check(path, value)
+    except L.LimitError as exc:
+        raise ConfigError(str(exc)) from None
+
+
 class _Node:
     """A mapping in the YAML tree together with its path, for error messages."""
 
@@ -42,13 +67,14 @@ class _Node:
         self.used = set()
 
     def _p(self, key):
+        key = field_name(key)
         return f'{self.path}.{key}' if self.path else key
 
     def has(self, key):
         return key in self.data and self.data[key] is not None
 
     def get(self, key, kind=float, default=None, required=False, positive=False, nonneg=False,
-            minimum=None, maximum=None, choices=None):
+            minimum=None, maximum=None, choices=None, limit=None):
         self.used.add(key)
         path = self._p(key)
         if key not in self.data or self.data[key] is None:
@@ -58,19 +84,19 @@ class _Node:
         v = self.data[key]
         if kind is float:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ConfigError(f'{path}: must be a number, got {v!r}')
+                raise ConfigError(f'{path}: must be a number, got {_show(v)}')
             v = float(v)
             if not math.isfinite(v):
-                raise ConfigError(f'{path}: must be finite, got {v!r}')
+                raise ConfigError(f'{path}: must be finite, got {_show(v)}')
         elif kind is int:
             if isinstance(v, bool) or not isinstance(v, int):
-                raise ConfigError(f'{path}: must be an integer, got {v!r}')
+                raise ConfigError(f'{path}: must be an integer, got {_show(v)}')
         elif kind is bool:
             if not isinstance(v, bool):
-                raise ConfigError(f'{path}: must be true or false, got {v!r}')
+                raise ConfigError(f'{path}: must be true or false, got {_show(v)}')
         elif kind is str:
             if not isinstance(v, str) or not v:
-                raise ConfigError(f'{path}: must be a non-empty string, got {v!r}')
+                raise ConfigError(f'{path}: must be a non-empty string, got {_show(v)}')
         elif kind is list:
             if not isinstance(v, list):
                 raise ConfigError(f'{path}: must be a list, got {type(v).__name__}')
@@ -78,15 +104,17 @@ class _Node:
             if not isinstance(v, dict):
                 raise ConfigError(f'{path}: must be a mapping, got {type(v).__name__}')
         if positive and not v > 0:
-            raise ConfigError(f'{path}: must be > 0, got {v!r}')
+            raise ConfigError(f'{path}: must be > 0, got {_show(v)}')
         if nonneg and v < 0:
-            raise ConfigError(f'{path}: must be >= 0, got {v!r}')
+            raise ConfigError(f'{path}: must be >= 0, got {_show(v)}')
         if minimum is not None and v < minimum:
-            raise ConfigError(f'{path}: must be >= {minimum}, got {v!r}')
+            raise ConfigError(f'{path}: must be >= {minimum}, got {_show(v)}')
         if maximum is not None and v > maximum:
-            raise ConfigError(f'{path}: must be <= {maximum}, got {v!r}')
+            raise ConfigError(f'{path}: must be <= {maximum}, got {_show(v)}')
         if choices is not None and v not in choices:
-            raise ConfigError(f'{path}: must be one of {"|".join(choices)}, got {v!r}')
+            raise ConfigError(f'{path}: must be one of {"|".join(str(c) for c in choices)}, got {_show(v)}')
+        if limit is not None:
+            _check(limit, path, v)
         return v
 
     def vector3(self, key, default=(0.0, 0.0, 0.0), nonneg=True):
@@ -99,9 +127,9 @@ class _Node:
             v = [v, v, v]
         if not isinstance(v, list) or len(v) != 3 or not all(
                 isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            raise ConfigError(f'{path}: must be a number or a list of 3 numbers [x, y, z], got {v!r}')
+            raise ConfigError(f'{path}: must be a number or a list of 3 numbers [x, y, z], got {_show(v)}')
         if nonneg and any(x < 0 for x in v):
-            raise ConfigError(f'{path}: entries must be >= 0, got {v!r}')
+            raise ConfigError(f'{path}: entries must be >= 0, got {_show(v)}')
         return tuple(float(x) for x in v)
 
     def child(self, key, required=False):
@@ -111,6 +139,15 @@ class _Node:
                 raise ConfigError(f'{self._p(key)}: required section is missing')
             return None
         return _Node(self.data[key], self._p(key))
+
+    def numbers(self, key, default, limit):
+        """A list of numbers (floats) whose length lies within ``limit``."""
+        v = self.get(key, kind=list, default=list(default))
+        path = self._p(key)
+        _check(limit, f'{path} (length)', len(v))
+        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v):
+            raise ConfigError(f'{path}: must be a list of finite numbers, got {_show(v)}')
+        return tuple(float(x) for x in v)
 
     def items(self, key, required=False):
         """List of _Node for a list-of-mappings field."""
@@ -125,7 +162,7 @@ class _Node:
         return [_Node(x, f'{self._p(key)}[{i}]') for i, x in enumerate(v)]
 
     def check_unknown(self):
-        unknown = sorted(set(self.data) - self.used)
+        unknown = sorted(set(self.data) - self.used, key=str)
         if unknown:
             raise ConfigError(f'{self._p(unknown[0])}: unknown field (known: {", ".join(sorted(self.used))})')
 
@@ -143,7 +180,7 @@ def _segment(n):
     seg = S.Segment(length=n.get('length', required=True, positive=True),
                     outer_diameter=n.get('outer_diameter', required=True, positive=True),
                     inner_diameter=n.get('inner_diameter', default=0.0, nonneg=True),
-                    elements=n.get('elements', kind=int, default=4, minimum=1),
+                    elements=n.get('elements', kind=int, default=4, limit=L.ELEMENTS_PER_SEGMENT),
                     material=n.get('material', kind=str))
     if seg.inner_diameter >= seg.outer_diameter:
         raise ConfigError(f'{n.path}.inner_diameter: must be < outer_diameter ({seg.outer_diameter}), '
@@ -175,7 +212,7 @@ def _component(n, shaft_name, shaft_length):
         if c.mass <= 0:
             raise ConfigError(f'{n.path}.mass: must be > 0 for a wheel, got {c.mass}')
     elif kind == 'gear':
-        c = S.GearSpec(kind=kind, teeth=n.get('teeth', kind=int, required=True, minimum=6),
+        c = S.GearSpec(kind=kind, teeth=n.get('teeth', kind=int, required=True, limit=L.GEAR_TEETH),
                        module=n.get('module', required=True, positive=True),
                        face_width=n.get('face_width', required=True, positive=True),
                        helix_angle_deg=n.get('helix_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
@@ -184,7 +221,7 @@ def _component(n, shaft_name, shaft_length):
     elif kind == 'bearing':
         c = S.BearingSpec(
             kind=kind,
-            rollers=n.get('rollers', kind=int, required=True, minimum=3),
+            rollers=n.get('rollers', kind=int, required=True, limit=L.ROLLERS),
             roller_diameter=n.get('roller_diameter', required=True, positive=True),
             pitch_diameter=n.get('pitch_diameter', required=True, positive=True),
             contact_angle_deg=n.get('contact_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
@@ -233,18 +270,21 @@ def _shaft(n, materials):
     name = n.get('name', kind=str, required=True)
     mat = n.get('material', kind=str, required=True)
     if mat not in materials:
-        raise ConfigError(f'{n.path}.material: unknown material {mat!r} (defined: {", ".join(materials)})')
-    segs = [_segment(s) for s in n.items('segments', required=True)]
-    if not segs:
-        raise ConfigError(f'{n.path}.segments: must hold at least one segment')
+        defined = ', '.join(field_name(k) for k in materials)
+        raise ConfigError(f'{n.path}.material: unknown material {_show(mat)} (defined: {defined})')
+    seg_nodes = n.items('segments', required=True)
+    _check(L.SEGMENTS_PER_SHAFT, f'{n.path}.segments (count)', len(seg_nodes))
+    segs = [_segment(s) for s in seg_nodes]
     for i, s in enumerate(segs):
         if s.material is not None and s.material not in materials:
-            raise ConfigError(f'{n.path}.segments[{i}].material: unknown material {s.material!r}')
+            raise ConfigError(f'{n.path}.segments[{i}].material: unknown material {_show(s.material)}')
     shaft = S.Shaft(name=name, material=mat, segments=segs,
                     speed_ratio=n.get('speed_ratio', default=1.0),
                     y=n.get('y', default=0.0), z=n.get('z', default=0.0),
                     x_offset=n.get('x_offset', default=0.0))
-    shaft.components = [_component(c, name, shaft.length) for c in n.items('components')]
+    comp_nodes = n.items('components')
+    _check(L.COMPONENTS_PER_SHAFT, f'{n.path}.components (count)', len(comp_nodes))
+    shaft.components = [_component(c, name, shaft.length) for c in comp_nodes]
     n.check_unknown()
     return shaft
 
@@ -256,22 +296,24 @@ def parse_config(data, source=''):
     materials = {}
     for key in list(mats.data):
         mats.used.add(key)
-        materials[key] = _material(key, _Node(mats.data[key], f'materials.{key}'))
+        materials[key] = _material(key, _Node(mats.data[key], f'materials.{field_name(key)}'))
     if not materials:
         raise ConfigError('materials: define at least one material')
-    shafts = [_shaft(s, materials) for s in top.items('shafts', required=True)]
-    if not shafts:
-        raise ConfigError('shafts: define at least one shaft')
+    shaft_nodes = top.items('shafts', required=True)
+    _check(L.SHAFTS, 'shafts (count)', len(shaft_nodes))
+    shafts = [_shaft(s, materials) for s in shaft_nodes]
+    _check(L.TOTAL_ELEMENTS, 'shafts (elements of all segments)',
+           sum(seg.elements for s in shafts for seg in s.segments))
     names = {}
     for i, s in enumerate(shafts):
         if s.name in names:
-            raise ConfigError(f'shafts[{i}].name: duplicate shaft name {s.name!r}')
+            raise ConfigError(f'shafts[{i}].name: duplicate shaft name {_show(s.name)}')
         names[s.name] = s
     comp_names = {}
     for i, s in enumerate(shafts):
         for j, c in enumerate(s.components):
             if c.name in comp_names:
-                raise ConfigError(f'shafts[{i}].components[{j}].name: duplicate component name {c.name!r}')
+                raise ConfigError(f'shafts[{i}].components[{j}].name: duplicate component name {_show(c.name)}')
             comp_names[c.name] = (s, c)
 
     meshes = []
@@ -283,8 +325,9 @@ def parse_config(data, source=''):
                 kind=shape_n.get('kind', kind=str, default='rectangular', choices=('rectangular', 'fourier', 'constant')),
                 contact_ratio=shape_n.get('contact_ratio', default=1.6, minimum=1.0, maximum=5.0),
                 amplitude=shape_n.get('amplitude', default=0.1, minimum=0.0, maximum=0.9),
-                harmonics=tuple(float(h) for h in shape_n.get('harmonics', kind=list, default=[1.0, 0.3, 0.1])),
-                smoothing_harmonics=shape_n.get('smoothing_harmonics', kind=int, default=15, minimum=1))
+                harmonics=shape_n.numbers('harmonics', (1.0, 0.3, 0.1), L.MESH_HARMONICS),
+                smoothing_harmonics=shape_n.get('smoothing_harmonics', kind=int, default=15,
+                                                limit=L.SMOOTHING_HARMONICS))
             shape_n.check_unknown()
         mesh = S.GearMesh(name=m.get('name', kind=str, default=f'mesh{len(meshes)}'),
                           pinion=m.get('pinion', kind=str, required=True),
@@ -298,7 +341,7 @@ def parse_config(data, source=''):
         for role in ('pinion', 'gear'):
             cname = getattr(mesh, role)
             if cname not in comp_names or comp_names[cname][1].kind != 'gear':
-                raise ConfigError(f'{m.path}.{role}: {cname!r} is not a gear component')
+                raise ConfigError(f'{m.path}.{role}: {_show(cname)} is not a gear component')
         sp, p = comp_names[mesh.pinion]
         sg, g = comp_names[mesh.gear]
         if sp is sg:
@@ -323,8 +366,8 @@ def parse_config(data, source=''):
                                  creep_lateral=wr.get('creep_lateral', default=0.0, nonneg=True),
                                  contact_damping=wr.get('contact_damping', default=0.0, nonneg=True))
         for i, w in enumerate(wheel_rail.wheels):
-            if w not in comp_names or comp_names[w][1].kind != 'wheel':
-                raise ConfigError(f'wheel_rail.wheels[{i}]: {w!r} is not a wheel component')
+            if not isinstance(w, str) or w not in comp_names or comp_names[w][1].kind != 'wheel':
+                raise ConfigError(f'wheel_rail.wheels[{i}]: {_show(w)} is not a wheel component')
         wr.check_unknown()
 
     damping = S.Damping()
@@ -361,7 +404,7 @@ def parse_config(data, source=''):
         mp = S.MeasurementPoint(name=p.get('name', kind=str, required=True),
                                 component=p.get('component', kind=str, required=True))
         if mp.component not in comp_names or comp_names[mp.component][1].kind not in ('wheel', 'bearing'):
-            raise ConfigError(f'{p.path}.component: {mp.component!r} is not a wheel or bearing component')
+            raise ConfigError(f'{p.path}.component: {_show(mp.component)} is not a wheel or bearing component')
         points.append(mp)
         p.check_unknown()
     top.check_unknown()
@@ -370,18 +413,46 @@ def parse_config(data, source=''):
                            measurement_points=points, source=source)
 
 
+def yaml_error_text(exc):
+    """' (line L, column C): problem' of a PyYAML error, on one line (PyYAML's own text spans several)."""
+    mark = getattr(exc, 'problem_mark', None)
+    where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
+    if isinstance(exc, yaml.reader.ReaderError):
+        return f' (offset {exc.position}): {exc.reason} character {_show(exc.character)}'
+    problem = getattr(exc, 'problem', None) or str(exc)
+    return f'{where}: ' + ' '.join(str(problem).split())
+
+
+def _read_text(path):
+    """The file's text (UTF-8), refused before reading it all when it exceeds the size limit."""
+    with open(path, 'rb') as f:
+        raw = f.read(L.CONFIG_FILE_BYTES.hi + 1)
+    _check(L.CONFIG_FILE_BYTES, path, len(raw))
+    return raw.decode('utf-8')
+
+
 def load_config(path):
     """Read and validate a YAML machine file. Raises ConfigError with the field path on any problem."""
     path = os.fspath(path)
     try:
-        with open(path, encoding='utf-8') as f:
-            data = yaml_load(f)
+        data = yaml_load(_read_text(path))
+    except ConfigError:
+        raise
     except FileNotFoundError:
         raise ConfigError(f'{path}: file not found') from None
+    except IsADirectoryError:
+        raise ConfigError(f'{path}: is a directory, not a YAML file') from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f'{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset '
+                          f'{exc.start})') from None
+    except OSError as exc:
+        raise ConfigError(f'{path}: cannot read: {exc.strerror or exc}') from None
     except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' (line {mark.line + 1}, column {mark.column + 1})' if mark else ''
-        raise ConfigError(f'{path}: not valid YAML{where}: {getattr(exc, "problem", exc)}') from None
+        raise ConfigError(f'{path}: not valid YAML{yaml_error_text(exc)}') from None
+    except RecursionError:
+        raise ConfigError(f'{path}: not valid YAML: nested too deeply') from None
+    except ValueError as exc:            # PyYAML's constructors (e.g. an integer of 5000 digits)
+        raise ConfigError(f'{path}: not valid YAML: ' + ' '.join(str(exc).split())) from None
     if data is None:
         raise ConfigError(f'{path}: file is empty')
     return parse_config(data, source=path)
