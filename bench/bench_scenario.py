@@ -12,12 +12,13 @@ of each), BENCH_SCENARIO_LIVE_S (live: seconds per scenario; 0 = skip the live p
 Run: python -m bench.bench_scenario   (ROS domain 85 + LOCO_VIB_TEST_DOMAIN_OFFSET, localhost only)
 """
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from bench.ros_procs import ros_env, stop
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ('acceleration_run', 'outer_race_spall_growth', 'braking_wheel_flat', 'rough_track_section',
@@ -40,7 +41,7 @@ def _offline(scenario, out):
 
 def _live(path, seconds):
     """(overruns, blocks published, achieved factor) of the node playing ``path`` for ``seconds``."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = ros_env(DOMAIN)
     os.environ.update(ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -75,11 +76,7 @@ def _live(path, seconds):
         while time.monotonic() < t_end:
             rclpy.spin_once(node, timeout_sec=0.1)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop(proc)
         node.destroy_node()
     rt = last['realtime']
     return int(rt['overruns']), int(rt['blocks_published']), float(last['scenario']['scenario_time_s'])
