@@ -24,11 +24,14 @@ setup(
         'mcap>=1.2',
         'zstandard>=0.22',
         'matplotlib>=3.8',
+        'dask[distributed]>=2024.1',   # `loco-vib dataset`: runs as Dask tasks, locally or on a cluster
     ],
     extras_require={
         # ROS 2 Jazzy client wheels; on a full ROS install these come from the system instead.
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest>=7', 'rosbags>=0.10'],
+        'test': ['pytest>=7', 'rosbags>=0.10', 'pyarrow>=14'],
+        # Parquet manifests and window exports beside the CSV / .npz ones
+        'parquet': ['pyarrow>=14'],
     },
     zip_safe=True,
     maintainer='loco_vib maintainers',
