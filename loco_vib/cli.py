@@ -21,6 +21,8 @@ COMMANDS = {
     'param': 'loco_vib.commands.param',
     'diag': 'loco_vib.commands.diag',
     'demo': 'loco_vib.commands.demo',
+    'dataset': 'loco_vib.commands.dataset',
+    'export': 'loco_vib.commands.export',
 }
 
 

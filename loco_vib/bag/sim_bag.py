@@ -9,7 +9,7 @@ Log time of a block's messages = simulation time of the block's end, as a live r
 """
 import time
 
-from ..sim.settings import ground_truth
+from ..sim.settings import SettingError, ground_truth
 from . import cdr
 from .qos import qos_profile
 from .writer import BagWriter
@@ -81,3 +81,31 @@ def write_simulation_bag(sim, out_dir, duration_s, *, block_size=1000, start_tim
     wall = time.perf_counter() - wall0
     return {'duration_s': n_blocks * block_size / fs, 'messages': count, 'files': files, 'wall_s': wall,
             'real_time_factor': n_blocks * block_size / fs / max(wall, 1e-9)}
+
+
+def simulate_bag(config, out_dir, duration_s, *, changes=None, faults=(), seed=0, sample_rate_hz=20000.0,
+                 block_size=1000, start_time_ns=0, progress=None):
+    """One offline run of ``config`` (MachineConfig) written as a bag to ``out_dir``: `loco-vib simulate`.
+
+    changes: {setting name: value} in effect from t = 0 s; faults: [(fault setting name, severity, onset_s)],
+    each switched on at its onset (s of simulation time). Returns write_simulation_bag's summary plus
+    'settings': the settings values in effect at the end. Raises SettingError naming the setting (out of
+    range, or a fault on a component this machine lacks) before anything is written.
+    """
+    from ..sim.integrator import TransmissionSimulator
+    sim = TransmissionSimulator(config, sample_rate_hz=sample_rate_hz, seed=seed)
+    base = sim.settings.updated(**(changes or {}))
+    components = {'gear'} | {m.name for m in sim.model.bearings} | {w.name for w in sim.model.wheel_rail}
+    schedule = []
+    for t in sorted({0.0} | {onset for _, _, onset in faults}):
+        active = {name: value for name, value, onset in faults if onset <= t}
+        for name in active:
+            if name.split('.')[1] not in components:
+                raise SettingError(f'{name}: no component {name.split(".")[1]!r} in this machine')
+        schedule.append((t, base.updated(**active)))
+    sim.apply_settings(schedule[0][1])
+    sim.reset()
+    summary = write_simulation_bag(sim, out_dir, duration_s, block_size=block_size, start_time_ns=start_time_ns,
+                                   schedule=schedule[1:], progress=progress)
+    summary['settings'] = dict(sim.settings.values)
+    return summary

@@ -15,8 +15,7 @@ import numpy as np
 
 HELP = 'Run the condition monitor over a recorded bag and print a per-point, per-band table'
 
-ACCEL_MARK = 'loco_vib/accel/'
-SPEED_SUFFIX = 'loco_vib/shaft_speeds'
+from loco_vib.bag.topics import ACCEL_MARK, SPEED_SUFFIX
 _RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 
 

@@ -61,10 +61,9 @@ def _progress(done, total, wall):
 
 
 def run(args):
-    from ..bag.sim_bag import write_simulation_bag
+    from ..bag.sim_bag import simulate_bag
     from ..config import ConfigError, default_config_path, load_config
     from ..model.static import StaticConvergenceError
-    from ..sim.integrator import TransmissionSimulator
     from ..sim.settings import SettingError
 
     if args.duration <= 0:
@@ -84,28 +83,13 @@ def run(args):
         if value is not None:
             changes[name] = value
     faults = [parse_fault(f) for f in args.fault]
-    try:
-        sim = TransmissionSimulator(cfg, sample_rate_hz=args.sample_rate, seed=args.seed)
-        base = sim.settings.updated(**changes)
-        schedule_points = sorted({0.0} | {onset for _, _, onset in faults})
-        schedule = []
-        for t in schedule_points:
-            active = {name: value for name, value, onset in faults if onset <= t}
-            for name in active:
-                if not any(name.startswith(f'fault.{m.name}.') for m in sim.model.bearings) and \
-                        not name.startswith('fault.gear.') and \
-                        not any(name.startswith(f'fault.{w.name}.') for w in sim.model.wheel_rail):
-                    raise CommandError(f'--fault: no component {name.split(".")[1]!r} for {name}')
-            schedule.append((t, base.updated(**active)))
-    except SettingError as exc:
-        raise CommandError(str(exc)) from None
-    except (ConfigError, StaticConvergenceError) as exc:
-        raise CommandError(str(exc)) from None
-    sim.apply_settings(schedule[0][1])
-    sim.reset()
     start = args.start_time_ns if args.start_time_ns is not None else time.time_ns()
-    summary = write_simulation_bag(sim, args.out, args.duration, block_size=args.block_size, start_time_ns=start,
-                                   schedule=schedule[1:], progress=None if args.quiet else _progress)
+    try:
+        summary = simulate_bag(cfg, args.out, args.duration, changes=changes, faults=faults, seed=args.seed,
+                               sample_rate_hz=args.sample_rate, block_size=args.block_size, start_time_ns=start,
+                               progress=None if args.quiet else _progress)
+    except (SettingError, ConfigError, StaticConvergenceError) as exc:
+        raise CommandError(str(exc)) from None
     if not args.quiet:
         sys.stderr.write('\n')
     print(f'wrote {args.out}: {summary["duration_s"]:.2f} s simulated, {summary["messages"]} messages, '

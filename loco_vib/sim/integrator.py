@@ -64,6 +64,16 @@ def exponential_adams_weights(lam, h, order):
     return np.ascontiguousarray(Wp), np.ascontiguousarray(Wc)
 
 
+def config_settings(config):
+    """The SimulationSettings a run of ``config`` starts from: its operating point and excitation."""
+    ex, op = config.excitation, config.operating
+    return SimulationSettings().updated(**{
+        'speed_rpm': op.motor_speed_rpm, 'torque_nm': op.torque,
+        'excitation.random_force_n': ex.random_force,
+        'excitation.track_irregularity': ex.track_irregularity,
+        'excitation.mesh_stiffness_variation': ex.mesh_stiffness_variation})
+
+
 class TransmissionSimulator:
     """Time signals of the nonlinear transmission model, in blocks of output samples.
 
@@ -88,14 +98,7 @@ class TransmissionSimulator:
         self._basis_job = None            # (install at time_s, Future of (op, K, C, basis)) being prepared
         self._basis_pool = None
         self.points = list(self.model.measurement_points)
-        if settings is None:
-            ex, op = config.excitation, config.operating
-            settings = SimulationSettings().updated(**{
-                'speed_rpm': op.motor_speed_rpm, 'torque_nm': op.torque,
-                'excitation.random_force_n': ex.random_force,
-                'excitation.track_irregularity': ex.track_irregularity,
-                'excitation.mesh_stiffness_variation': ex.mesh_stiffness_variation})
-        self.settings = settings
+        self.settings = settings if settings is not None else config_settings(config)
         self._pending = None
         self._fault_onsets = {}
         self._seed = seed

@@ -48,6 +48,9 @@ FAULT_SPECS = (
                 'mm', 0.0, 100.0),
 )
 
+# The fault parameters that are a severity (0 = healthy); the rest (defect widths) shape a fault.
+FAULT_SEVERITY_SPECS = tuple(s for s in FAULT_SPECS if not s.name.endswith('defect_width_mm'))
+
 SETTING_SPECS = (
     SettingSpec('speed_rpm', 3200.0, 'Motor (pinion) shaft speed set-point', 'rpm', 0.0, 4500.0),
     SettingSpec('speed_ramp_rpm_per_s', 500.0, 'Rate at which the motor speed follows a new set-point',
@@ -119,9 +122,7 @@ class SimulationSettings:
     def active_faults(self):
         """Faults with non-zero severity: list of dicts {point, kind, parameter, value, unit}."""
         out = []
-        for spec in FAULT_SPECS:
-            if spec.name.endswith('defect_width_mm'):
-                continue
+        for spec in FAULT_SEVERITY_SPECS:
             v = self.values[spec.name]
             if v:
                 _, point, kind = spec.name.split('.', 2)

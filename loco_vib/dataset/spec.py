@@ -1,0 +1,260 @@
+"""A dataset SPEC (YAML): a base run, sweep axes and seeds, expanded into runs with content ids.
+
+    base: {duration_s: 10, speed_rpm: 3200}         # run options and simulator settings
+    sweep:
+      speed_rpm: [1600, 3200]                        # a list of values ...
+      torque_nm: {start: 1000, stop: 3000, num: 3}   # ... or a range (num points, or a step)
+      fault.bearing_left.outer_race_depth_mm: [0.0, 0.05, 0.1]
+    seeds: 2                                         # 0..N-1, or a list of seeds
+    outputs: [bag]                                   # bag and/or windows
+    window_s: 1.0                                    # windows: length (and window_format: npz|parquet)
+    retries: 1                                       # extra attempts of a failing run
+
+Any name of the settings table (loco_vib.sim.settings) may be set in ``base`` or swept, checked by
+its ``validate_setting``; the run options below may be too. A run's id is a hash of everything that
+determines its output: the machine config's content, the full settings, the run options, the seed.
+"""
+import hashlib
+import itertools
+import json
+import math
+import os
+from dataclasses import dataclass, field
+
+from ..config import ConfigError, default_config_path, parse_config
+from ..config.loader import yaml_load
+from ..sim.integrator import config_settings
+from ..sim.settings import SPECS_BY_NAME, SettingError, validate_setting
+
+ID_LENGTH = 16
+MAX_RUNS = 1_000_000
+OUTPUTS = ('bag', 'windows')
+WINDOW_FORMATS = ('npz', 'parquet')
+TOP_KEYS = ('base', 'sweep', 'seeds', 'outputs', 'window_s', 'window_format', 'retries')
+
+
+class SpecError(ValueError):
+    """A dataset SPEC that cannot be run; the message names the field and the limit."""
+
+
+def _number(where, value, *, minimum=None, above=None, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
+        raise SpecError(f'{where}: must be {"an integer" if integer else "a number"}, got {value!r}')
+    if value != value:
+        raise SpecError(f'{where}: must be a number, got NaN')
+    if minimum is not None and value < minimum:
+        raise SpecError(f'{where}: must be >= {minimum}, got {value!r}')
+    if above is not None and not value > above:
+        raise SpecError(f'{where}: must be > {above}, got {value!r}')
+    return value
+
+
+# Run options beside the settings table (the `loco-vib simulate` options a run needs): name -> check.
+RUN_OPTIONS = {
+    'duration_s': lambda w, v: float(_number(w, v, above=0)),
+    'sample_rate_hz': lambda w, v: float(_number(w, v, above=0)),
+    'block_size': lambda w, v: _number(w, v, minimum=1, integer=True),
+    'fault_onset_s': lambda w, v: float(_number(w, v, minimum=0)),
+    'start_time_ns': lambda w, v: _number(w, v, minimum=0, integer=True),
+    'config': lambda w, v: v if isinstance(v, str) and v else _raise(f'{w}: must be a path to a machine YAML'),
+}
+RUN_DEFAULTS = {'sample_rate_hz': 20000.0, 'block_size': 1000, 'fault_onset_s': 0.0,
+                'start_time_ns': 1_700_000_000_000_000_000}
+
+
+def _raise(message):
+    raise SpecError(message)
+
+
+def check_value(where, name, value):
+    """``value`` of setting or run option ``name`` converted, or SpecError naming ``where``."""
+    if name in RUN_OPTIONS:
+        return RUN_OPTIONS[name](where, value)
+    if name == 'scenario':
+        raise SpecError(f'{where}: scenario files are not supported by this version yet; give simulate settings')
+    if name not in SPECS_BY_NAME:
+        raise SpecError(f'{where}: unknown parameter {name!r} (not in the settings table or the run options '
+                        f'{", ".join(RUN_OPTIONS)})')
+    try:
+        return validate_setting(name, value)
+    except SettingError as exc:
+        detail = str(exc).split(': ', 1)[-1]
+        raise SpecError(f'{where}: {detail}') from None
+
+
+def _axis_values(name, value):
+    where = f'sweep.{name}'
+    if isinstance(value, dict):
+        extra = set(value) - {'start', 'stop', 'num', 'step'}
+        if extra or 'start' not in value or 'stop' not in value or ('num' in value) == ('step' in value):
+            raise SpecError(f'{where}: a range is {{start, stop, num}} or {{start, stop, step}}, got {value!r}')
+        start = _number(f'{where}.start', value['start'])
+        stop = _number(f'{where}.stop', value['stop'])
+        if 'num' in value:
+            num = _number(f'{where}.num', value['num'], minimum=1, integer=True)
+            values = [start + (stop - start) * k / (num - 1) for k in range(num)] if num > 1 else [start]
+        else:
+            step = _number(f'{where}.step', value['step'], above=0)
+            count = math.floor((stop - start) / step * (1 + 1e-12)) + 1 if stop >= start else 0
+            if count < 1 or count > MAX_RUNS:
+                raise SpecError(f'{where}: range gives {count} values (need 1..{MAX_RUNS})')
+            values = [start + k * step for k in range(count)]
+        if all(isinstance(x, int) for x in (value['start'], value['stop'], value.get('step', 1))) and \
+                all(float(v).is_integer() for v in values):
+            values = [int(v) for v in values]
+    elif isinstance(value, list):
+        if not value:
+            raise SpecError(f'{where}: empty list')
+        values = value
+    else:
+        raise SpecError(f'{where}: must be a list of values or a range {{start, stop, num|step}}, got {value!r}')
+    checked = [check_value(f'{where}[{i}]', name, v) for i, v in enumerate(values)]
+    for i, v in enumerate(checked):
+        if v in checked[:i]:
+            raise SpecError(f'{where}[{i}]: duplicate value {values[i]!r}')
+    return checked
+
+
+@dataclass
+class Run:
+    """One simulation of the sweep: its id, hashed key, axis values and what the worker needs."""
+    id: str
+    key: dict            # everything that determines the output (hashed into id)
+    swept: dict          # axis name -> value (as written in the spec, after validation)
+    seed: int
+    labels: dict         # fault_kind, fault_location, fault_severity, fault_unit, fault_onset_s
+    task: dict = field(repr=False)
+
+
+@dataclass
+class DatasetSpec:
+    path: str
+    axes: list
+    seeds: list
+    outputs: tuple
+    window_s: float
+    window_format: str
+    retries: int
+    runs: list
+
+
+def _config(path, spec_dir, where):
+    """(parsed YAML data, display name) of a machine config; the data are hashed and sent to workers."""
+    full = path if os.path.isabs(path) else os.path.join(spec_dir, path)
+    try:
+        with open(full, encoding='utf-8') as f:
+            data = yaml_load(f)
+        parse_config(data, source=full)
+    except OSError as exc:
+        raise SpecError(f'{where}: {full}: {exc.strerror}') from None
+    except ConfigError as exc:
+        raise SpecError(f'{where}: {exc}') from None
+    except Exception as exc:  # YAML syntax
+        raise SpecError(f'{where}: {full}: not a valid machine YAML ({type(exc).__name__})') from None
+    return data, full
+
+
+def run_id(key):
+    """Content id: sha256 of the canonical JSON of ``key``, first ID_LENGTH hex digits."""
+    text = json.dumps(key, sort_keys=True, separators=(',', ':'), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:ID_LENGTH]
+
+
+def labels_of(settings, onset_s):
+    """Labels of a run from its settings' active faults (fault.<location>.<kind> of the settings table)."""
+    faults = settings.active_faults()
+    if not faults:
+        return {'fault_kind': 'none', 'fault_location': '', 'fault_severity': 0.0, 'fault_unit': '',
+                'fault_onset_s': None}
+    join = '+'.join
+    return {'fault_kind': join(f['kind'] for f in faults), 'fault_location': join(f['point'] for f in faults),
+            'fault_severity': faults[0]['value'] if len(faults) == 1 else join(f'{f["value"]:g}' for f in faults),
+            'fault_unit': join(f['unit'] for f in faults), 'fault_onset_s': onset_s}
+
+
+def _make_run(values, swept, seed, configs, spec_path, outputs, window_s, window_format):
+    config_path = values.get('config', default_config_path())
+    if config_path not in configs:
+        configs[config_path] = _config(config_path, os.path.dirname(spec_path), 'config')
+    data, config_name = configs[config_path]
+    options = dict(RUN_DEFAULTS)
+    options.update({k: v for k, v in values.items() if k in RUN_OPTIONS and k != 'config'})
+    where = ', '.join(f'{k}={v}' for k, v in swept.items()) or 'base'
+    if 'duration_s' not in options:
+        raise SpecError('base.duration_s: required (simulated time per run, s)')
+    if options['fault_onset_s'] >= options['duration_s']:
+        raise SpecError(f'fault_onset_s: {options["fault_onset_s"]} s is not before duration_s '
+                        f'{options["duration_s"]} s (run {where})')
+    overrides = {k: v for k, v in values.items() if k in SPECS_BY_NAME}
+    settings = config_settings(parse_config(data, source=config_name)).updated(**overrides)
+    faults = [(f['parameter'], f['value'], options['fault_onset_s']) for f in settings.active_faults()]
+    changes = {k: v for k, v in overrides.items() if k not in {name for name, _, _ in faults}}
+    key = {'config': data, 'settings': settings.values, 'run': options, 'seed': seed}
+    rid = run_id(key)
+    task = {'id': rid, 'config_data': data, 'config_name': config_name, 'changes': changes, 'faults': faults,
+            'seed': seed, 'options': options, 'outputs': list(outputs), 'window_s': window_s,
+            'window_format': window_format, 'key': key}
+    return Run(rid, key, swept, seed, labels_of(settings, options['fault_onset_s'] if faults else None), task)
+
+
+def parse_spec(data, path='SPEC'):
+    """Validate a SPEC mapping and expand it into runs; raises SpecError naming the first bad field."""
+    if not isinstance(data, dict):
+        raise SpecError(f'{path}: must be a mapping with base, sweep, seeds')
+    for k in data:
+        if k not in TOP_KEYS:
+            raise SpecError(f'{k}: unknown key (one of {", ".join(TOP_KEYS)})')
+    base = data.get('base')
+    if not isinstance(base, dict):
+        raise SpecError(f'base: must be a mapping of run options and settings, got {base!r}')
+    base = {k: check_value(f'base.{k}', k, v) for k, v in base.items()}
+    sweep = data.get('sweep') or {}
+    if not isinstance(sweep, dict):
+        raise SpecError(f'sweep: must be a mapping of parameter -> values, got {sweep!r}')
+    axes = [(name, _axis_values(name, values)) for name, values in sweep.items()]
+    seeds = data.get('seeds', 1)
+    if isinstance(seeds, list):
+        seeds = [_number(f'seeds[{i}]', s, minimum=0, integer=True) for i, s in enumerate(seeds)]
+        if len(set(seeds)) != len(seeds) or not seeds:
+            raise SpecError('seeds: a list of distinct integers >= 0')
+    else:
+        seeds = list(range(_number('seeds', seeds, minimum=1, integer=True)))
+    outputs = data.get('outputs', ['bag'])
+    outputs = [outputs] if isinstance(outputs, str) else outputs
+    if not isinstance(outputs, list) or not outputs or any(o not in OUTPUTS for o in outputs):
+        raise SpecError(f'outputs: a list of {" and/or ".join(OUTPUTS)}, got {data.get("outputs")!r}')
+    window_s = float(_number('window_s', data.get('window_s', 1.0), above=0))
+    window_format = data.get('window_format', 'npz')
+    if window_format not in WINDOW_FORMATS:
+        raise SpecError(f'window_format: one of {"|".join(WINDOW_FORMATS)}, got {window_format!r}')
+    retries = _number('retries', data.get('retries', 1), minimum=0, integer=True)
+    count = math.prod(len(v) for _, v in axes) * len(seeds)
+    if count > MAX_RUNS:
+        raise SpecError(f'sweep: {count} runs is above the limit {MAX_RUNS}')
+    runs, seen, configs = [], set(), {}
+    for combo in itertools.product(*[v for _, v in axes]):
+        swept = {name: v for (name, _), v in zip(axes, combo)}
+        for seed in seeds:
+            try:
+                run = _make_run({**base, **swept}, swept, seed, configs, path, outputs, window_s, window_format)
+            except SettingError as exc:
+                raise SpecError(f'sweep: {exc}') from None
+            if run.id not in seen:
+                seen.add(run.id)
+                runs.append(run)
+    return DatasetSpec(path, [n for n, _ in axes], seeds, tuple(outputs), window_s, window_format, retries, runs)
+
+
+def load_spec(path):
+    """Read a SPEC YAML file (see the module docstring) into a DatasetSpec."""
+    try:
+        with open(path, encoding='utf-8') as f:
+            data = yaml_load(f)
+    except OSError as exc:
+        raise SpecError(f'{path}: {exc.strerror}') from None
+    except Exception as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' (line {mark.line + 1})' if mark else ''
+        raise SpecError(f'{path}: not valid YAML{where}') from None
+    return parse_spec(data, os.path.abspath(path))
+

@@ -1,0 +1,236 @@
+"""Fixed-length windows of a bag's accelerations, labelled with the faults in effect over each window.
+
+A window is ``n = round(window_s * fs)`` consecutive samples of every measurement point, starting
+every ``hop_s`` from the bag's first sample; windows that cross a gap (a dropped block) are left out.
+Each window carries:
+  accel            (W, P, n, 3) float32, m/s² (axial, lateral, vertical) per point
+  t_start_ns/t_end_ns (W,) int64, stamps of its first sample and of the sample after its last
+  shaft_speed_rad_s (W, S), mean of the JointState speeds stamped inside the window (else interpolated)
+  severity         (W, F), the largest severity of each fault parameter over the window (0 = healthy)
+  active_fraction  (W, F), the share of the window during which that fault was present
+  fault_kind / fault_location (W,), '+'-joined over the faults present ('none' / '' when healthy)
+The fault parameters F are the severity parameters of the settings table (fault.<location>.<kind>);
+the ground truth is read from the bag's /diagnostics '<node>: faults' statuses. A fault's onset is
+placed exactly (its ``<location>.<kind>.onset_s`` value); other changes to within one block before the
+status that first shows them.
+"""
+import numpy as np
+
+from ..bag import cdr, open_bag
+from ..bag.topics import ACCEL_MARK, FAULTS_STATUS_SUFFIX, REALTIME_STATUS_SUFFIX, SPEED_SUFFIX
+from ..sim.settings import FAULT_SEVERITY_SPECS
+
+NS = 1_000_000_000
+
+
+class ExportError(ValueError):
+    """The bag lacks what a windowed export needs (accelerations, a consistent sample rate, ...)."""
+
+
+def fault_parameters():
+    """Names of the settings table's fault-severity parameters, in table order."""
+    return [s.name for s in FAULT_SEVERITY_SPECS]
+
+
+def _read(path):
+    """Accel blocks per point, speed samples, fault statuses and the sim-time origin of the bag."""
+    blocks, speeds, faults, origin = {}, [], [], None
+    with open_bag(path) as bag:
+        kinds = {}
+        for name, info in bag.topics.items():
+            if ACCEL_MARK in name and info.msg_type == 'sensor_msgs/msg/PointCloud2':
+                point = name.split(ACCEL_MARK, 1)[1]
+                if point in blocks:
+                    raise ExportError(f'{path}: two accel topics for point {point!r} (several simulators?)')
+                kinds[name] = ('accel', point)
+                blocks[point] = []
+            elif name.endswith(SPEED_SUFFIX) and info.msg_type == 'sensor_msgs/msg/JointState':
+                kinds[name] = ('speed', None)
+            elif info.msg_type == 'diagnostic_msgs/msg/DiagnosticArray':
+                kinds[name] = ('diag', None)
+        if not blocks:
+            raise ExportError(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)')
+        for topic, _type, _log, raw in bag.messages(topics=list(kinds)):
+            kind, point = kinds[topic]
+            if kind == 'accel':
+                stamp, _frame, t_rel, accel = cdr.decode_accel_block(raw)
+                blocks[point].append((stamp, t_rel, accel))
+            elif kind == 'speed':
+                js = cdr.decode_joint_state(raw)
+                if len(js['velocity']) == len(js['name']):
+                    speeds.append((js['stamp_ns'], dict(zip(js['name'], js['velocity']))))
+            else:
+                stamp, statuses = cdr.decode_diagnostic_array(raw)
+                for st in statuses:
+                    if st['name'].endswith(FAULTS_STATUS_SUFFIX):
+                        faults.append((stamp, st['values']))
+                    elif st['name'].endswith(REALTIME_STATUS_SUFFIX) and origin is None \
+                            and st['values'].get('sim_time_s'):
+                        origin = stamp - int(round(float(st['values']['sim_time_s']) * NS))
+    return blocks, speeds, faults, origin
+
+
+def _sample_rate(blocks):
+    """Hz, from the block stamps (integer ns; float32 sample times are too coarse), else the sample times."""
+    rates = set()
+    for point, bl in blocks.items():
+        if len(bl) >= 2:
+            samples = sum(a.shape[0] for _, _, a in bl[:-1])
+            rates.add(round(samples * NS / (bl[-1][0] - bl[0][0]), 3))
+        elif bl and bl[0][1].size >= 2:
+            rates.add(round(1.0 / float(np.median(np.diff(bl[0][1]))), 3))
+    if len(rates) != 1:
+        raise ExportError(f'sample rate: expected one rate over all accel blocks, found {sorted(rates)} Hz')
+    return rates.pop()
+
+
+def _signals(blocks, fs):
+    """(t0_ns, {point: (N, 3) float32 with NaN where no block arrived}, block duration ns)."""
+    t0 = min(bl[0][0] for bl in blocks.values() if bl)
+    ends = [int(round((s - t0) * fs / NS)) + a.shape[0] for bl in blocks.values() for s, _, a in bl]
+    n_total = max(ends)
+    out = {}
+    for point, bl in blocks.items():
+        x = np.full((n_total, 3), np.nan, dtype=np.float32)
+        for stamp, _t, accel in bl:
+            i = int(round((stamp - t0) * fs / NS))
+            x[i:i + accel.shape[0]] = accel
+        out[point] = x
+    block_ns = int(round(np.median([a.shape[0] for bl in blocks.values() for _, _, a in bl]) / fs * NS))
+    return t0, out, block_ns
+
+
+def _timeline(param, faults, origin, block_ns):
+    """[(from_ns, value)] piecewise-constant severity of ``param`` (first entry from -inf)."""
+    _, location, kind = param.split('.', 2)
+    onset_key = f'{location}.{kind}.onset_s'
+    segments, prev = [], None
+    for stamp, values in faults:
+        try:
+            v = float(values.get(param, 0.0))
+        except ValueError:
+            continue
+        if v == prev:
+            continue
+        change = stamp - block_ns       # the status describes the block that ends at its stamp
+        if v > 0 and not prev and onset_key in values:
+            change = origin + int(round(float(values[onset_key]) * NS))
+        if prev is None:
+            segments.append((-np.inf, 0.0 if v > 0 and onset_key in values else v))
+            if v > 0 and onset_key in values:
+                segments.append((change, v))
+        else:
+            segments.append((change, v))
+        prev = v
+    return segments or [(-np.inf, np.nan)]
+
+
+def _window_labels(segments, ts, te):
+    """(max severity, fraction of [ts, te) with a non-zero severity)."""
+    worst, active = 0.0, 0.0
+    for k, (start, value) in enumerate(segments):
+        stop = segments[k + 1][0] if k + 1 < len(segments) else np.inf
+        lo, hi = max(start, ts), min(stop, te)
+        if hi <= lo:
+            continue
+        if np.isnan(value):
+            return np.nan, np.nan
+        worst = max(worst, value)
+        if value > 0:
+            active += (hi - lo) / (te - ts)
+    return worst, active
+
+
+def bag_windows(path, window_s=1.0, hop_s=None):
+    """Windows of the bag at ``path`` (see the module docstring); returns a dict of numpy arrays."""
+    if not window_s > 0:
+        raise ExportError(f'window_s: must be > 0 s, got {window_s}')
+    hop_s = window_s if hop_s is None else hop_s
+    if not hop_s > 0:
+        raise ExportError(f'hop_s: must be > 0 s, got {hop_s}')
+    blocks, speeds, faults, origin = _read(path)
+    fs = _sample_rate(blocks)
+    t0, signals, block_ns = _signals(blocks, fs)
+    origin = t0 if origin is None else origin
+    points = sorted(signals)
+    n, hop = int(round(window_s * fs)), int(round(hop_s * fs))
+    n_total = min(x.shape[0] for x in signals.values())
+    starts = [i for i in range(0, max(n_total - n + 1, 0), hop)
+              if not any(np.isnan(signals[p][i:i + n]).any() for p in points)]
+    if not starts:
+        raise ExportError(f'window_s: {window_s} s is longer than the bag\'s gap-free stretches '
+                          f'({n_total / fs:.3f} s of samples)')
+    starts = np.array(starts)
+    ts = t0 + np.round(starts * NS / fs).astype(np.int64)
+    te = t0 + np.round((starts + n) * NS / fs).astype(np.int64)
+    accel = np.stack([np.stack([signals[p][i:i + n] for p in points]) for i in starts])
+    shafts = sorted({name for _, sp in speeds for name in sp})
+    speed_t = np.array([s for s, _ in speeds], dtype=np.int64)
+    speed = np.full((len(starts), len(shafts)), np.nan)
+    for j, shaft in enumerate(shafts):
+        ok = np.array([shaft in sp for _, sp in speeds], dtype=bool)
+        t, v = speed_t[ok], np.array([sp[shaft] for _, sp in speeds if shaft in sp])
+        for w in range(len(starts)):
+            inside = (t >= ts[w]) & (t < te[w])
+            speed[w, j] = v[inside].mean() if inside.any() else np.interp(0.5 * (ts[w] + te[w]), t, v)
+    params = fault_parameters()
+    severity = np.zeros((len(starts), len(params)))
+    active = np.zeros_like(severity)
+    for j, param in enumerate(params):
+        segments = _timeline(param, faults, origin, block_ns)
+        for w in range(len(starts)):
+            severity[w, j], active[w, j] = _window_labels(segments, ts[w], te[w])
+    kind, location = [], []
+    for w in range(len(starts)):
+        present = [params[j].split('.', 2) for j in range(len(params)) if severity[w, j] > 0]
+        unknown = np.isnan(severity[w]).all()
+        kind.append('unknown' if unknown else '+'.join(k for _, _, k in present) or 'none')
+        location.append('+'.join(loc for _, loc, _ in present))
+    return {'accel': accel, 'points': np.array(points), 'sample_rate_hz': np.float64(fs),
+            'window_s': np.float64(n / fs), 'hop_s': np.float64(hop / fs), 't_start_ns': ts, 't_end_ns': te,
+            'shafts': np.array(shafts), 'shaft_speed_rad_s': speed, 'fault_parameters': np.array(params),
+            'severity': severity, 'active_fraction': active, 'fault_kind': np.array(kind),
+            'fault_location': np.array(location)}
+
+
+def parquet_available():
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def write_windows(windows, out_path):
+    """Write ``bag_windows`` output to ``out_path``: .npz (numpy) or .parquet (pyarrow, one row per window)."""
+    if out_path.endswith('.npz'):
+        np.savez_compressed(out_path, **windows)
+    elif out_path.endswith('.parquet'):
+        _write_parquet(windows, out_path)
+    else:
+        raise ExportError(f'--out {out_path}: must end in .npz or .parquet')
+
+
+def _write_parquet(windows, out_path):
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise ExportError(f'--out {out_path}: Parquet needs pyarrow (pip install loco_vib[parquet])') from None
+    accel = windows['accel']
+    n_win, _, n, _ = accel.shape
+    cols = {'window': np.arange(n_win), 't_start_ns': windows['t_start_ns'], 't_end_ns': windows['t_end_ns'],
+            'fault_kind': windows['fault_kind'].tolist(), 'fault_location': windows['fault_location'].tolist()}
+    for j, shaft in enumerate(windows['shafts']):
+        cols[f'speed.{shaft}_rad_s'] = windows['shaft_speed_rad_s'][:, j]
+    for j, param in enumerate(windows['fault_parameters']):
+        cols[str(param)] = windows['severity'][:, j]
+        cols[f'active_fraction.{param}'] = windows['active_fraction'][:, j]
+    for i, point in enumerate(windows['points']):
+        for a, axis in enumerate(('ax', 'ay', 'az')):
+            flat = pa.array(np.ascontiguousarray(accel[:, i, :, a]).ravel(), type=pa.float32())
+            cols[f'accel.{point}.{axis}'] = pa.FixedSizeListArray.from_arrays(flat, n)
+    meta = {'sample_rate_hz': str(float(windows['sample_rate_hz'])), 'window_s': str(float(windows['window_s'])),
+            'hop_s': str(float(windows['hop_s'])), 'accel_unit': 'm/s^2', 'speed_unit': 'rad/s'}
+    table = pa.table(cols).replace_schema_metadata(meta)
+    pq.write_table(table, out_path)
