@@ -84,6 +84,8 @@ def check_value(where, name, value):
 
 def _axis_values(name, value):
     where = f'sweep.{name}'
+    if name not in RUN_OPTIONS and name not in SPECS_BY_NAME:
+        check_value(where, name, None)      # raises: unknown parameter (or scenario)
     if isinstance(value, dict):
         extra = set(value) - {'start', 'stop', 'num', 'step'}
         if extra or 'start' not in value or 'stop' not in value or ('num' in value) == ('step' in value):

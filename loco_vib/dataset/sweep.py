@@ -89,8 +89,9 @@ def run_sweep(spec, out_dir, *, workers=2, scheduler=None, progress=True):
     out_dir = os.path.abspath(out_dir)
     os.makedirs(os.path.join(out_dir, 'runs'), exist_ok=True)
     lock = _lock(out_dir)
+    scratch = os.path.join(out_dir, 'runs', TMP_DIR)   # left by killed workers; ours while we hold the lock
     try:
-        shutil.rmtree(os.path.join(out_dir, 'runs', TMP_DIR), ignore_errors=True)
+        shutil.rmtree(scratch, ignore_errors=True)
         rows = {run.id: mf.new_row(run) for run in spec.runs}
         todo = []
         for run in spec.runs:
@@ -110,8 +111,12 @@ def run_sweep(spec, out_dir, *, workers=2, scheduler=None, progress=True):
             if todo:
                 _execute(spec, todo, rows, out_dir, workers, scheduler, bar, flush)
         finally:
+            for run in todo:    # interrupted: runs a worker finished after the last result we saw
+                if rows[run.id]['status'] == 'pending' and (record := check_done(out_dir, run)) is not None:
+                    mf.mark_done(rows[run.id], record)
             flush()
             bar.close()
+            shutil.rmtree(scratch, ignore_errors=True)
         return {'total': len(spec.runs), 'skipped': len(spec.runs) - len(todo), 'done': bar.done,
                 'failed': bar.failed}
     finally:

@@ -1,0 +1,100 @@
+"""`loco-vib export`: windows of the committed sample bag checked against rosbags' decoding of it."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+
+from loco_vib.dataset.windows import ExportError, bag_windows
+from loco_vib.sim.settings import FAULT_SPECS
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / 'bags' / 'sample'      # 4 s; outer race 0.1 mm on bearing_left from 2 s
+CLI = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))']
+FAULT = 'fault.bearing_left.outer_race_depth_mm'
+
+
+@pytest.fixture(scope='module')
+def reference():
+    """Per point the concatenated (t_abs_ns, ax, ay, az) and the JointState speeds, decoded by rosbags."""
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    accel, speeds = {}, []
+    with Reader(SAMPLE) as reader:
+        for conn, _t, raw in reader.messages():
+            msg = ts.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic.startswith('/loco_vib/accel/'):
+                data = np.frombuffer(msg.data.tobytes(), dtype='<f4').reshape(msg.width, 4)
+                accel.setdefault(conn.topic.rsplit('/', 1)[1], []).append(data[:, 1:])
+            elif conn.topic == '/loco_vib/shaft_speeds':
+                stamp = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+                speeds.append((stamp, dict(zip(msg.name, msg.velocity))))
+    return {p: np.concatenate(v) for p, v in accel.items()}, speeds
+
+
+def _export(out, *extra):
+    res = subprocess.run([*CLI, 'export', str(SAMPLE), '--out', str(out), *extra], capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    return res
+
+
+def test_npz_windows_match_rosbags_and_carry_labels(tmp_path, reference):
+    accel_ref, speeds = reference
+    res = _export(tmp_path / 'w.npz', '--window-s', '0.5')
+    assert '8 windows x 4 points x 10000 samples' in res.stdout
+    w = np.load(tmp_path / 'w.npz')
+    assert float(w['sample_rate_hz']) == 20000.0
+    points = list(w['points'])
+    for i, p in enumerate(points):
+        assert np.array_equal(w['accel'][:, i].reshape(-1, 3), accel_ref[p][:80000])
+    assert np.all(np.diff(w['t_start_ns']) == 500_000_000) and w['t_start_ns'][0] == 1700000000000000000
+    j = list(w['fault_parameters']).index(FAULT)
+    assert list(w['severity'][:, j]) == [0.0] * 4 + [0.1] * 4
+    assert list(w['active_fraction'][:, j]) == [0.0] * 4 + [1.0] * 4
+    assert set(w['fault_parameters']) == {s.name for s in FAULT_SPECS if not s.name.endswith('defect_width_mm')}
+    others = np.delete(w['severity'], j, axis=1)
+    assert not others.any()
+    assert list(w['fault_kind']) == ['none'] * 4 + ['outer_race_depth_mm'] * 4
+    assert list(w['fault_location']) == [''] * 4 + ['bearing_left'] * 4
+    k = list(w['shafts']).index('motor_shaft')
+    for win in range(8):
+        inside = [sp['motor_shaft'] for t, sp in speeds if w['t_start_ns'][win] <= t < w['t_end_ns'][win]]
+        assert w['shaft_speed_rad_s'][win, k] == pytest.approx(np.mean(inside))
+    assert w['shaft_speed_rad_s'][0, k] == pytest.approx(3200 * np.pi / 30)
+
+
+def test_onset_inside_a_window_gives_the_fraction(tmp_path):
+    w = bag_windows(SAMPLE, 0.8)       # windows [1.6, 2.4) s straddles the 2 s onset
+    j = list(w['fault_parameters']).index(FAULT)
+    assert w['active_fraction'][2, j] == pytest.approx(0.5)
+    assert w['severity'][2, j] == 0.1 and w['fault_kind'][2] == 'outer_race_depth_mm'
+    assert list(w['severity'][:, j]) == [0.0, 0.0, 0.1, 0.1, 0.1]
+
+
+def test_parquet_holds_the_same_windows(tmp_path):
+    _export(tmp_path / 'w.parquet')
+    _export(tmp_path / 'w.npz')
+    w = np.load(tmp_path / 'w.npz')
+    table = pq.read_table(tmp_path / 'w.parquet')
+    assert table.num_rows == 4 and table.schema.metadata[b'sample_rate_hz'] == b'20000.0'
+    rows = table.to_pydict()
+    for i, p in enumerate(w['points']):
+        for a, axis in enumerate(('ax', 'ay', 'az')):
+            assert np.array_equal(np.array(rows[f'accel.{p}.{axis}'], dtype=np.float32), w['accel'][:, i, :, a])
+    j = list(w['fault_parameters']).index(FAULT)
+    assert rows[FAULT] == list(w['severity'][:, j]) and rows['fault_kind'] == list(w['fault_kind'])
+
+
+def test_bad_export_arguments_are_one_line(tmp_path):
+    res = subprocess.run([*CLI, 'export', str(SAMPLE), '--window-s', '9', '--out', str(tmp_path / 'w.npz')],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and res.stderr.count('\n') == 1 and 'window_s: 9' in res.stderr
+    res = subprocess.run([*CLI, 'export', str(tmp_path / 'nothing'), '--out', str(tmp_path / 'w.npz')],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and res.stderr.count('\n') == 1 and 'no such bag' in res.stderr
+    with pytest.raises(ExportError, match='hop_s'):
+        bag_windows(SAMPLE, 1.0, hop_s=0)
