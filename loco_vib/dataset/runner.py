@@ -108,7 +108,7 @@ def run_task(task, root):
     """Run one dataset task on this worker; returns the run record. Raises RunError on any failure."""
     _single_thread()
     rid = task['id']
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     work = os.path.join(root, 'runs', TMP_DIR, f'{rid}.{os.getpid()}')
     shutil.rmtree(work, ignore_errors=True)
     os.makedirs(work)
@@ -122,7 +122,7 @@ def run_task(task, root):
                 files[os.path.relpath(full, out)] = {'bytes': os.path.getsize(full), 'sha256': sha256_file(full)}
         record = {'id': rid, 'key': task['key'], 'outputs': outputs, 'files': files,
                   'settings': summary['settings'], 'seed': task['seed'],
-                  'wall_s': time.perf_counter() - t0, 'worker': f'{socket.gethostname()}:{os.getpid()}',
+                  'wall_s': time.perf_counter() - t0, 'cpu_s': time.process_time() - cpu0, 'worker': f'{socket.gethostname()}:{os.getpid()}',
                   'simulated_s': summary['duration_s'], 'messages': summary['messages'],
                   'finished_unix_s': time.time()}
         with open(os.path.join(out, RUN_FILE), 'w', encoding='utf-8') as f:

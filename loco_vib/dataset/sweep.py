@@ -16,9 +16,10 @@ import time
 from . import manifest as mf
 from .runner import TMP_DIR, RunError, check_done, run_task
 
-# Environment of LocalCluster worker processes: one compute thread each.
-THREAD_ENV = {'OMP_NUM_THREADS': '1', 'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1',
-              'NUMBA_NUM_THREADS': '1'}
+# Environment of LocalCluster worker processes: one compute thread each, and no statistical profiler
+# (its thread would take the GIL from the run every 10 ms; nothing here reads its profiles).
+WORKER_ENV = {'OMP_NUM_THREADS': '1', 'OPENBLAS_NUM_THREADS': '1', 'MKL_NUM_THREADS': '1',
+              'NUMBA_NUM_THREADS': '1', 'DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED': 'False'}
 FLUSH_PERIOD_S = 1.0
 
 
@@ -80,7 +81,7 @@ def _client(workers, scheduler):
         except (OSError, TimeoutError) as exc:
             raise SweepError(f'--scheduler {scheduler}: cannot connect ({exc})') from None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR, env=THREAD_ENV)
+                           silence_logs=logging.ERROR, env=WORKER_ENV)
     return Client(cluster), cluster
 
 
