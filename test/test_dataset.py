@@ -267,3 +267,27 @@ def test_spec_expansion_ranges_seeds_and_content_ids(tmp_path):
         else:
             assert (run.labels['fault_kind'], run.labels['fault_location'], run.labels['fault_severity']) == \
                 (kind, location, s.max)
+
+
+def test_a_failing_run_is_recorded_with_its_error_and_the_sweep_goes_on(tmp_path):
+    # The second machine calls the right axle box 'axlebox_right': a bearing_right fault has no
+    # component there, which only building the model (on the worker) finds out.
+    text = (ROOT / 'config' / 'crh_default.yaml').read_text()
+    (tmp_path / 'good.yaml').write_text(text)
+    (tmp_path / 'renamed.yaml').write_text(text.replace('name: bearing_right', 'name: axlebox_right')
+                                           .replace('component: bearing_right', 'component: axlebox_right'))
+    spec = _write_spec(tmp_path / 'spec.yaml', {
+        'base': {'duration_s': 0.5, 'fault.bearing_right.inner_race_depth_mm': 0.05},
+        'sweep': {'config': ['good.yaml', 'renamed.yaml']}, 'retries': 1})
+    out = tmp_path / 'out'
+    res = _dataset(spec, out, '--workers', '1')
+    assert res.returncode == 1, res.stderr
+    assert '1 ran, 1 failed' in res.stdout
+    rows = {r['config']: r for r in _manifest(out)}
+    assert rows['good.yaml']['status'] == 'done' and rows['renamed.yaml']['status'] == 'failed'
+    assert rows['renamed.yaml']['error'] == \
+        "SettingError: fault.bearing_right.inner_race_depth_mm: no component 'bearing_right' in this machine"
+    assert rows['renamed.yaml']['bag'] == '' and not (out / 'runs' / rows['renamed.yaml']['id']).exists()
+    assert float(rows['renamed.yaml']['wall_s']) > 0
+    res = _dataset(spec, out, '--workers', '1')           # the failed run is tried again, the good one is not
+    assert res.returncode == 1 and '1 already done, 0 ran, 1 failed' in res.stdout
