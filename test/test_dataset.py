@@ -223,6 +223,8 @@ def test_bad_scheduler_address_is_one_line(tmp_path):
     ({'base': {'duration_s': 1}, 'swep': {}}, 'swep: unknown key'),
     ({'base': {'duration_s': 1, 'fault_onset_s': 2}}, 'fault_onset_s: 2.0 s is not before duration_s'),
     ({'base': {'scenario': 'config/scenarios/x.yaml'}}, 'base.scenario: scenario files are not supported'),
+    ({'base': {'duration_s': 0.5}, 'outputs': ['windows'], 'window_s': 1.0},
+     'window_s: 1.0 s is longer than duration_s 0.5 s'),
     ({'base': {'duration_s': 1, 'config': 'nowhere.yaml'}}, 'config:'),
 ])
 def test_bad_spec_names_the_field(spec, field):

@@ -187,6 +187,8 @@ def _make_run(values, swept, seed, configs, spec_path, outputs, window_s, window
     if options['fault_onset_s'] >= options['duration_s']:
         raise SpecError(f'fault_onset_s: {options["fault_onset_s"]} s is not before duration_s '
                         f'{options["duration_s"]} s (run {where})')
+    if 'windows' in outputs and window_s > options['duration_s']:
+        raise SpecError(f'window_s: {window_s} s is longer than duration_s {options["duration_s"]} s (run {where})')
     overrides = {k: v for k, v in values.items() if k in SPECS_BY_NAME}
     settings = config_settings(parse_config(data, source=config_name)).updated(**overrides)
     faults = [(f['parameter'], f['value'], options['fault_onset_s']) for f in settings.active_faults()]
