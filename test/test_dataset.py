@@ -16,7 +16,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from loco_vib.dataset.spec import SpecError, parse_spec
-from loco_vib.sim.settings import FAULT_SPECS
+from loco_vib.sim.settings import FAULT_SPECS, fault_kind
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))']
@@ -92,7 +92,7 @@ def test_two_worker_sweep_manifest_complete_and_bags_read_by_rosbags(swept):
         assert float(truth[FAULT]) == pytest.approx(float(r[FAULT]))
         if float(r[FAULT]) > 0:       # the labels say what the bag's ground truth says
             assert (r['fault_kind'], r['fault_location'], float(r['fault_severity']), r['fault_unit'],
-                    float(r['fault_onset_s'])) == ('outer_race_depth_mm', 'bearing_left', 0.1, 'mm', 0.0)
+                    float(r['fault_onset_s'])) == ('outer_race', 'bearing_left', 0.1, 'mm', 0.0)
         else:
             assert (r['fault_kind'], r['fault_location'], float(r['fault_severity'])) == ('none', '', 0.0)
     import pyarrow.parquet as pq
@@ -200,7 +200,7 @@ def test_existing_scheduler_and_windows_instead_of_bags(tmp_path):
     j = list(w['fault_parameters']).index(FAULT)
     assert w['accel'].shape == (4, 4, 5000, 3)
     assert list(w['severity'][:, j]) == [0.0, 0.0, 0.2, 0.2]          # onset at 0.5 s
-    assert list(w['fault_kind']) == ['none', 'none', 'outer_race_depth_mm', 'outer_race_depth_mm']
+    assert list(w['fault_kind']) == ['none', 'none', 'outer_race', 'outer_race']
 
 
 def test_bad_scheduler_address_is_one_line(tmp_path):
@@ -263,7 +263,8 @@ def test_spec_expansion_ranges_seeds_and_content_ids(tmp_path):
     # every fault-severity parameter of the settings table is a label; a defect width is not
     for s in FAULT_SPECS:
         (run,) = parse_spec({'base': {'duration_s': 1, s.name: s.max}}, str(tmp_path / 's.yaml')).runs
-        _, location, kind = s.name.split('.', 2)
+        _, location, _ = s.name.split('.', 2)
+        kind = fault_kind(s.name)
         if s.name.endswith('defect_width_mm'):
             assert run.labels['fault_kind'] == 'none'
         else:

@@ -58,7 +58,7 @@ def test_npz_windows_match_rosbags_and_carry_labels(tmp_path, reference):
     assert set(w['fault_parameters']) == {s.name for s in FAULT_SPECS if not s.name.endswith('defect_width_mm')}
     others = np.delete(w['severity'], j, axis=1)
     assert not others.any()
-    assert list(w['fault_kind']) == ['none'] * 4 + ['outer_race_depth_mm'] * 4
+    assert list(w['fault_kind']) == ['none'] * 4 + ['outer_race'] * 4
     assert list(w['fault_location']) == [''] * 4 + ['bearing_left'] * 4
     k = list(w['shafts']).index('motor_shaft')
     for win in range(8):
@@ -71,7 +71,7 @@ def test_onset_inside_a_window_gives_the_fraction(tmp_path):
     w = bag_windows(SAMPLE, 0.8)       # windows [1.6, 2.4) s straddles the 2 s onset
     j = list(w['fault_parameters']).index(FAULT)
     assert w['active_fraction'][2, j] == pytest.approx(0.5)
-    assert w['severity'][2, j] == 0.1 and w['fault_kind'][2] == 'outer_race_depth_mm'
+    assert w['severity'][2, j] == 0.1 and w['fault_kind'][2] == 'outer_race'
     assert list(w['severity'][:, j]) == [0.0, 0.0, 0.1, 0.1, 0.1]
 
 

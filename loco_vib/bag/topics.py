@@ -5,5 +5,3 @@ is recognised by these marks whatever namespace prefix it was recorded under.
 """
 ACCEL_MARK = 'loco_vib/accel/'
 SPEED_SUFFIX = 'loco_vib/shaft_speeds'
-FAULTS_STATUS_SUFFIX = ': faults'         # /diagnostics status carrying the injected-fault ground truth
-REALTIME_STATUS_SUFFIX = ': realtime'

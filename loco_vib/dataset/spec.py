@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from ..config import ConfigError, default_config_path, parse_config
 from ..config.loader import yaml_load
 from ..sim.integrator import config_settings
-from ..sim.settings import SPECS_BY_NAME, SettingError, validate_setting
+from ..sim.settings import SPECS_BY_NAME, SettingError, fault_kind, validate_setting
 
 ID_LENGTH = 16
 MAX_RUNS = 1_000_000
@@ -169,7 +169,7 @@ def labels_of(settings, onset_s):
         return {'fault_kind': 'none', 'fault_location': '', 'fault_severity': 0.0, 'fault_unit': '',
                 'fault_onset_s': None}
     join = '+'.join
-    return {'fault_kind': join(f['kind'] for f in faults), 'fault_location': join(f['point'] for f in faults),
+    return {'fault_kind': join(fault_kind(f['parameter']) for f in faults), 'fault_location': join(f['point'] for f in faults),
             'fault_severity': faults[0]['value'] if len(faults) == 1 else join(f'{f["value"]:g}' for f in faults),
             'fault_unit': join(f['unit'] for f in faults), 'fault_onset_s': onset_s}
 

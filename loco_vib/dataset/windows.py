@@ -9,16 +9,17 @@ Each window carries:
   severity         (W, F), the largest severity of each fault parameter over the window (0 = healthy)
   active_fraction  (W, F), the share of the window during which that fault was present
   fault_kind / fault_location (W,), '+'-joined over the faults present ('none' / '' when healthy)
-The fault parameters F are the severity parameters of the settings table (fault.<location>.<kind>);
-the ground truth is read from the bag's /diagnostics '<node>: faults' statuses. A fault's onset is
-placed exactly (its ``<location>.<kind>.onset_s`` value); other changes to within one block before the
-status that first shows them.
+The fault parameters F are the severity parameters of the settings table (fault.<location>.<kind>),
+plus any other fault the bag's ground truth names; the ground truth is ``loco_vib.score.truth``'s
+reading of the bag (onsets exact, severities between its 1 Hz samples interpolated, an end at the
+first status without the fault).
 """
 import numpy as np
 
 from ..bag import cdr, open_bag
-from ..bag.topics import ACCEL_MARK, FAULTS_STATUS_SUFFIX, REALTIME_STATUS_SUFFIX, SPEED_SUFFIX
-from ..sim.settings import FAULT_SEVERITY_SPECS
+from ..bag.topics import ACCEL_MARK, SPEED_SUFFIX
+from ..score.truth import TruthError, read_truth
+from ..sim.settings import FAULT_SEVERITY_SPECS, fault_kind
 
 NS = 1_000_000_000
 
@@ -33,8 +34,8 @@ def fault_parameters():
 
 
 def _read(path):
-    """Accel blocks per point, speed samples, fault statuses and the sim-time origin of the bag."""
-    blocks, speeds, faults, origin = {}, [], [], None
+    """Accel blocks per point and the (stamp ns, {shaft: rad/s}) speed samples of the bag."""
+    blocks, speeds = {}, []
     with open_bag(path) as bag:
         kinds = {}
         for name, info in bag.topics.items():
@@ -42,32 +43,22 @@ def _read(path):
                 point = name.split(ACCEL_MARK, 1)[1]
                 if point in blocks:
                     raise ExportError(f'{path}: two accel topics for point {point!r} (several simulators?)')
-                kinds[name] = ('accel', point)
+                kinds[name] = point
                 blocks[point] = []
             elif name.endswith(SPEED_SUFFIX) and info.msg_type == 'sensor_msgs/msg/JointState':
-                kinds[name] = ('speed', None)
-            elif info.msg_type == 'diagnostic_msgs/msg/DiagnosticArray':
-                kinds[name] = ('diag', None)
+                kinds[name] = None
         if not blocks:
             raise ExportError(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)')
         for topic, _type, _log, raw in bag.messages(topics=list(kinds)):
-            kind, point = kinds[topic]
-            if kind == 'accel':
+            point = kinds[topic]
+            if point is not None:
                 stamp, _frame, t_rel, accel = cdr.decode_accel_block(raw)
                 blocks[point].append((stamp, t_rel, accel))
-            elif kind == 'speed':
+            else:
                 js = cdr.decode_joint_state(raw)
                 if len(js['velocity']) == len(js['name']):
                     speeds.append((js['stamp_ns'], dict(zip(js['name'], js['velocity']))))
-            else:
-                stamp, statuses = cdr.decode_diagnostic_array(raw)
-                for st in statuses:
-                    if st['name'].endswith(FAULTS_STATUS_SUFFIX):
-                        faults.append((stamp, st['values']))
-                    elif st['name'].endswith(REALTIME_STATUS_SUFFIX) and origin is None \
-                            and st['values'].get('sim_time_s'):
-                        origin = stamp - int(round(float(st['values']['sim_time_s']) * NS))
-    return blocks, speeds, faults, origin
+    return blocks, speeds
 
 
 def _sample_rate(blocks):
@@ -85,7 +76,7 @@ def _sample_rate(blocks):
 
 
 def _signals(blocks, fs):
-    """(t0_ns, {point: (N, 3) float32 with NaN where no block arrived}, block duration ns)."""
+    """(t0_ns, {point: (N, 3) float32 with NaN where no block arrived})."""
     t0 = min(bl[0][0] for bl in blocks.values() if bl)
     ends = [int(round((s - t0) * fs / NS)) + a.shape[0] for bl in blocks.values() for s, _, a in bl]
     n_total = max(ends)
@@ -96,49 +87,38 @@ def _signals(blocks, fs):
             i = int(round((stamp - t0) * fs / NS))
             x[i:i + accel.shape[0]] = accel
         out[point] = x
-    block_ns = int(round(np.median([a.shape[0] for bl in blocks.values() for _, _, a in bl]) / fs * NS))
-    return t0, out, block_ns
+    return t0, out
 
 
-def _timeline(param, faults, origin, block_ns):
-    """[(from_ns, value)] piecewise-constant severity of ``param`` (first entry from -inf)."""
-    _, location, kind = param.split('.', 2)
-    onset_key = f'{location}.{kind}.onset_s'
-    segments, prev = [], None
-    for stamp, values in faults:
-        try:
-            v = float(values.get(param, 0.0))
-        except ValueError:
-            continue
-        if v == prev:
-            continue
-        change = stamp - block_ns       # the status describes the block that ends at its stamp
-        if v > 0 and not prev and onset_key in values:
-            change = origin + int(round(float(values[onset_key]) * NS))
-        if prev is None:
-            segments.append((-np.inf, 0.0 if v > 0 and onset_key in values else v))
-            if v > 0 and onset_key in values:
-                segments.append((change, v))
-        else:
-            segments.append((change, v))
-        prev = v
-    return segments or [(-np.inf, np.nan)]
+def _episode_labels(episode, t0_s, t1_s, bag_end_s):
+    """(largest severity, fraction of [t0_s, t1_s) with the fault present) of one FaultEpisode."""
+    lo, hi = max(episode.onset_s, t0_s), min(bag_end_s if episode.end_s is None else episode.end_s, t1_s)
+    if hi <= lo:
+        return 0.0, 0.0
+    inside = [episode.severity_at(t) for t in (lo, hi - 1e-12)]
+    inside += [v for t, v in zip(episode.times_s, episode.severities) if lo <= t < hi]
+    return max(inside), (hi - lo) / (t1_s - t0_s)
 
 
-def _window_labels(segments, ts, te):
-    """(max severity, fraction of [ts, te) with a non-zero severity)."""
-    worst, active = 0.0, 0.0
-    for k, (start, value) in enumerate(segments):
-        stop = segments[k + 1][0] if k + 1 < len(segments) else np.inf
-        lo, hi = max(start, ts), min(stop, te)
-        if hi <= lo:
-            continue
-        if np.isnan(value):
-            return np.nan, np.nan
-        worst = max(worst, value)
-        if value > 0:
-            active += (hi - lo) / (te - ts)
-    return worst, active
+def _labels(path, ts, te):
+    """(parameters, severity (W, F), active_fraction (W, F)) from the bag's ground truth (NaN without one)."""
+    params = fault_parameters()
+    try:
+        truth = read_truth(path, warn=lambda text: None)
+    except TruthError:
+        nan = np.full((len(ts), len(params)), np.nan)
+        return params, nan, nan.copy()
+    params += sorted({e.parameter for e in truth.episodes} - set(params))
+    severity = np.zeros((len(ts), len(params)))
+    active = np.zeros_like(severity)
+    for e in truth.episodes:
+        j = params.index(e.parameter)
+        for w in range(len(ts)):
+            sev, frac = _episode_labels(e, (ts[w] - truth.origin_ns) * 1e-9, (te[w] - truth.origin_ns) * 1e-9,
+                                        truth.end_s)
+            severity[w, j] = max(severity[w, j], sev)
+            active[w, j] = min(1.0, active[w, j] + frac)
+    return params, severity, active
 
 
 def bag_windows(path, window_s=1.0, hop_s=None):
@@ -148,10 +128,9 @@ def bag_windows(path, window_s=1.0, hop_s=None):
     hop_s = window_s if hop_s is None else hop_s
     if not hop_s > 0:
         raise ExportError(f'hop_s: must be > 0 s, got {hop_s}')
-    blocks, speeds, faults, origin = _read(path)
+    blocks, speeds = _read(path)
     fs = _sample_rate(blocks)
-    t0, signals, block_ns = _signals(blocks, fs)
-    origin = t0 if origin is None else origin
+    t0, signals = _signals(blocks, fs)
     points = sorted(signals)
     n, hop = int(round(window_s * fs)), int(round(hop_s * fs))
     n_total = min(x.shape[0] for x in signals.values())
@@ -173,18 +152,12 @@ def bag_windows(path, window_s=1.0, hop_s=None):
         for w in range(len(starts)):
             inside = (t >= ts[w]) & (t < te[w])
             speed[w, j] = v[inside].mean() if inside.any() else np.interp(0.5 * (ts[w] + te[w]), t, v)
-    params = fault_parameters()
-    severity = np.zeros((len(starts), len(params)))
-    active = np.zeros_like(severity)
-    for j, param in enumerate(params):
-        segments = _timeline(param, faults, origin, block_ns)
-        for w in range(len(starts)):
-            severity[w, j], active[w, j] = _window_labels(segments, ts[w], te[w])
+    params, severity, active = _labels(path, ts, te)
     kind, location = [], []
     for w in range(len(starts)):
         present = [params[j].split('.', 2) for j in range(len(params)) if severity[w, j] > 0]
         unknown = np.isnan(severity[w]).all()
-        kind.append('unknown' if unknown else '+'.join(k for _, _, k in present) or 'none')
+        kind.append('unknown' if unknown else '+'.join(fault_kind(k) for _, _, k in present) or 'none')
         location.append('+'.join(loc for _, loc, _ in present))
     return {'accel': accel, 'points': np.array(points), 'sample_rate_hz': np.float64(fs),
             'window_s': np.float64(n / fs), 'hop_s': np.float64(hop / fs), 't_start_ns': ts, 't_end_ns': te,
