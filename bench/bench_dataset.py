@@ -8,7 +8,11 @@ Each sweep's wall time includes starting its cluster (reported separately). Per-
 dataset machinery = (1-worker wall - cluster start - direct wall) / N; it is split into the time inside
 the task (the run's own wall_s in the manifest: simulate, hashing, run.json; a fresh worker's first run
 also loads numba's cache) and the rest (scheduling, result transfer, manifest writes). The machine has 2 cores shared
-with other jobs, so the 2-worker ratio is bounded by 2 and lowered by whatever else runs.
+with other jobs, so the 2-worker ratio is bounded by 2 and lowered by whatever else runs; with
+Linux's autogroup scheduling (kernel.sched_autogroup_enabled = 1) a session's processes share one
+CPU weight, so a second worker gets no more CPU while other sessions keep the cores busy. The bench
+prints the cores the runs obtained (their CPU time over the sweep's wall time) to show which case it
+measured.
 Run: python -m bench.bench_dataset   (BENCH_DATASET_RUNS, BENCH_DATASET_DURATION_S to change the load)
 """
 import json
@@ -61,7 +65,7 @@ def _sweep(tmp, workers):
     for r in rows:
         with open(os.path.join(out, r['bag'], 'run.json')) as f:
             cpu.append(json.load(f)['cpu_s'])
-    return wall, sum(in_task) / len(in_task), sorted(cpu)[len(cpu) // 2]
+    return wall, sum(in_task) / len(in_task), sorted(cpu)[len(cpu) // 2], sum(cpu) / wall
 
 
 def run():
@@ -70,8 +74,8 @@ def run():
     try:
         direct, direct_cpu = _direct(tmp)
         start1, start2 = _cluster_start(1), _cluster_start(2)
-        one, task_mean1, task_cpu1 = _sweep(tmp, 1)
-        two, task_mean2, task_cpu2 = _sweep(tmp, 2)
+        one, task_mean1, task_cpu1, cores1 = _sweep(tmp, 1)
+        two, task_mean2, task_cpu2, cores2 = _sweep(tmp, 2)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     per_hour = lambda wall: RUNS / wall * 3600.0   # noqa: E731
@@ -87,6 +91,7 @@ def run():
         'direct_cpu_s_per_run': direct_cpu, 'in_task_cpu_s_median_1_worker': task_cpu1,
         'in_task_cpu_s_median_2_workers': task_cpu2,
         'cpu_overhead_per_run_s': task_cpu1 - direct_cpu,
+        'cores_obtained_1_worker': cores1, 'cores_obtained_2_workers': cores2,
         'scheduling_per_run_s': (one - start1) / RUNS - task_mean1,
         'load_average_start': load0, 'load_average_end': os.getloadavg()[0],
     }]
@@ -102,6 +107,7 @@ def run():
           f"{task_mean2:.2f} s (2 workers); scheduling and manifest {r['scheduling_per_run_s'] * 1000:.0f} ms/run")
     print(f"  CPU per run (load-independent): direct {direct_cpu:.2f} s, in a worker {task_cpu1:.2f} s (median, "
           f"1 worker), {task_cpu2:.2f} s (2 workers) -> {r['cpu_overhead_per_run_s'] * 1000:.0f} ms more")
+    print(f"  cores the runs obtained (their CPU / sweep wall): {cores1:.2f} with 1 worker, {cores2:.2f} with 2")
     print(f"  load average {load0:.1f} -> {r['load_average_end']:.1f} on {os.cpu_count()} cores (shared machine)")
     return results
 
