@@ -26,11 +26,14 @@ setup(
         'rosbags>=0.10',
         'zstandard>=0.22',
         'matplotlib>=3.8',
+        'dask[distributed]>=2024.1',   # `loco-vib dataset`: runs as Dask tasks, locally or on a cluster
     ],
     extras_require={
         # ROS 2 Jazzy client wheels; on a full ROS install these come from the system instead.
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest>=7', 'hypothesis>=6'],
+        'test': ['pytest>=7', 'hypothesis>=6', 'pyarrow>=14'],
+        # Parquet manifests and window exports beside the CSV / .npz ones
+        'parquet': ['pyarrow>=14'],
     },
     zip_safe=True,
     maintainer='loco_vib maintainers',

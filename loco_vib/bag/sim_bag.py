@@ -54,3 +54,34 @@ class SimulationBag:
     def write_statuses(self, stamp_ns, statuses):
         """A DiagnosticArray of status dicts {level, name, hardware_id, message, values}."""
         self._bag.write('/diagnostics', cdr.encode_diagnostic_array(stamp_ns, statuses), stamp_ns, stamp_ns)
+
+
+def simulate_bag(config, out_dir, duration_s=None, *, changes=None, faults=(), scenario=None, seed=0,
+                 sample_rate_hz=20000.0, block_size=1000, start_time_ns=0, progress=None, sim=None,
+                 scenario_status=True):
+    """One offline run written as a bag to ``out_dir``: what `loco-vib simulate` and `loco-vib dataset` run.
+
+    Either ``scenario`` (a loco_vib.sim.scenario.Scenario; ``duration_s`` shortens or holds it) or the
+    constant settings ``changes`` {setting name: value} from t = 0 s plus ``faults`` [(fault setting name,
+    severity, onset_s)]. sim: an already built TransmissionSimulator of ``config`` at ``sample_rate_hz``
+    (built here when None). scenario_status: write the '<node>: scenario' status (False for a scenario
+    built from command-line options). Returns loco_vib.sim.run.run_offline's summary plus 'messages', 'files' and
+    'settings' (the values in effect at the end). Raises SettingError naming the setting (out of range, or a
+    fault on a component this machine lacks) before anything is written.
+    """
+    from ..sim.integrator import TransmissionSimulator
+    from ..sim.run import check_fault_components, fault_schedule_scenario, run_offline
+    if sim is None:
+        sim = TransmissionSimulator(config, sample_rate_hz=sample_rate_hz, seed=seed)
+    if scenario is None:
+        check_fault_components(sim.model, [name for name, _value, _onset in faults])
+        sim.settings.updated(**(changes or {}), **{name: value for name, value, _ in faults})
+        scenario = fault_schedule_scenario(duration_s, dict(changes or {}), list(faults))
+        scenario_status = False
+    elif duration_s is not None:
+        scenario = scenario.with_duration(duration_s)
+    with SimulationBag(out_dir, sim.points, sim.shaft_names, sim.sample_rate_hz) as bag:
+        summary = run_offline(sim, scenario, bag, block_size=block_size, seed=seed, start_time_ns=start_time_ns,
+                              progress=progress, scenario_status=scenario_status)
+    summary.update(messages=bag.message_count, files=bag.files, settings=dict(sim.settings.values))
+    return summary

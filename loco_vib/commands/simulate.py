@@ -65,7 +65,7 @@ OPERATING_OPTIONS = (('speed_rpm', 'speed_rpm'), ('torque_nm', 'torque'),
 
 def _scenario(args, sim):
     """(Scenario, seed, from_file): the --scenario file, or one built from the operating options."""
-    from ..sim.run import fault_schedule_scenario
+    from ..sim.run import check_fault_components, fault_schedule_scenario
     from ..sim.scenario import ScenarioError, load_scenario
     from ..sim.settings import SettingError
 
@@ -92,11 +92,8 @@ def _scenario(args, sim):
     initial = {name: getattr(args, option) for name, option in OPERATING_OPTIONS
                if getattr(args, option) is not None}
     faults = [parse_fault(f) for f in args.fault]
-    components = {b.name for b in sim.model.bearings} | {w.name for w in sim.model.wheel_rail} | {'gear'}
-    for name, _, _ in faults:
-        if name.split('.')[1] not in components:
-            raise CommandError(f'--fault: no component {name.split(".")[1]!r} for {name}')
     try:
+        check_fault_components(sim.model, [name for name, _, _ in faults])
         sim.settings.updated(**initial, **{name: value for name, value, _ in faults})
     except SettingError as exc:
         raise CommandError(str(exc)) from None
@@ -104,12 +101,12 @@ def _scenario(args, sim):
 
 
 def run(args):
-    from ..bag.sim_bag import SimulationBag
+    from ..bag.sim_bag import simulate_bag
     from ..config import ConfigError, default_config_path, load_config
     from ..model.static import StaticConvergenceError
     from ..sim.integrator import TransmissionSimulator
-    from ..sim.run import run_offline
     from ..sim.scenario import ScenarioError
+    from ..sim.settings import SettingError
 
     from ..config import limits
     limits.BLOCK_SIZE.check('--block-size', args.block_size)
@@ -126,16 +123,16 @@ def run(args):
                                      scenario.duration_s)
     start = args.start_time_ns if args.start_time_ns is not None else time.time_ns()
     try:
-        with SimulationBag(args.out, sim.points, sim.shaft_names, sim.sample_rate_hz) as bag:
-            summary = run_offline(sim, scenario, bag, block_size=args.block_size, seed=seed, start_time_ns=start,
-                                  progress=None if args.quiet else _progress, scenario_status=from_file)
-    except ScenarioError as exc:            # a ramp's rate checked against the config's own defaults
+        summary = simulate_bag(cfg, args.out, scenario=scenario, seed=seed, sample_rate_hz=sim.sample_rate_hz,
+                               block_size=args.block_size, start_time_ns=start, sim=sim, scenario_status=from_file,
+                               progress=None if args.quiet else _progress)
+    except (ScenarioError, SettingError) as exc:   # a ramp's rate checked against the config's own defaults
         raise CommandError(str(exc)) from None
     if not args.quiet:
         sys.stderr.write('\n')
-    print(f'wrote {args.out}: {summary["duration_s"]:.2f} s simulated, {bag.message_count} messages, '
+    print(f'wrote {args.out}: {summary["duration_s"]:.2f} s simulated, {summary["messages"]} messages, '
           f'{summary["wall_s"]:.1f} s wall ({summary["real_time_factor"]:.2f}x real time)'
           + (f', scenario {scenario.name} seed {seed}' if from_file else ''))
-    for f in bag.files:
+    for f in summary['files']:
         print(f'  {f}')
     return 0

@@ -37,6 +37,15 @@ def scenario_settings(player, k, settings):
     return None if new.values == settings.values else new
 
 
+def check_fault_components(model, setting_names):
+    """Raise SettingError naming the first fault setting whose component (fault.<component>.<x>) ``model`` lacks."""
+    from .settings import SettingError
+    components = {'gear'} | {m.name for m in model.bearings} | {w.name for w in model.wheel_rail}
+    for name in setting_names:
+        if name.startswith('fault.') and name.split('.')[1] not in components:
+            raise SettingError(f'{name}: no component {name.split(".")[1]!r} in this machine')
+
+
 def fault_schedule_scenario(duration_s, initial, faults, name='command line'):
     """A Scenario from constant settings and (setting, value, onset_s) faults: the legacy options' run."""
     from .scenario import parse_scenario
