@@ -174,3 +174,21 @@ measurement_points:
   - {name: bearing_right, component: bearing_right}
   - {name: wheel_left, component: wheel_left}
   - {name: wheel_right, component: wheel_right}
+
+# Measurement chain (loco_vib.sim.sensors): what the node and `loco-vib simulate` publish is the
+# true acceleration seen through an axle-box IEPE accelerometer and a 24-bit DAQ channel. Values
+# are data-sheet class values (10 mV/g ±500 g IEPE sensors such as PCB 352C03 / IMI 603C01; a
+# NI 9234-class DAQ: AC coupling, alias-free to 0.45 fs, 24 bit). `model: ideal` publishes the
+# true acceleration (model verification); a machine file without this section is ideal.
+sensors:
+  model: iepe
+  sensitivity_tolerance: 0.05     # ±5 % (uniform, drawn once per seed and point)
+  noise_density_m_s2_rthz: 5.0e-5 # 0.5 mg rms over 10 kHz
+  highpass_hz: 0.5
+  resonance_hz: 50000.0           # stud mount
+  resonance_damping: 0.02
+  antialias_fraction: 0.45
+  antialias_taps: 65
+  range_g: 500.0
+  adc_bits: 24
+  dc_offset_m_s2: 0.03

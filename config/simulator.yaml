@@ -35,3 +35,48 @@
         flat_length_mm: 0.0
       wheel_right:
         flat_length_mm: 0.0
+    sensor:   # sensor and data faults (nominal values = no fault)
+      bearing_left:
+        dropout: false
+        stuck: false
+        spike_rate_hz: 0.0   # Hz
+        spike_amplitude_m_s2: 500.0   # m/s^2
+        gain: 1.0
+        bias_m_s2: 0.0   # m/s^2
+        extra_noise_m_s2: 0.0   # m/s^2
+        block_loss_probability: 0.0
+        time_offset_ms: 0.0   # ms
+        sign_flip: false
+      bearing_right:
+        dropout: false
+        stuck: false
+        spike_rate_hz: 0.0   # Hz
+        spike_amplitude_m_s2: 500.0   # m/s^2
+        gain: 1.0
+        bias_m_s2: 0.0   # m/s^2
+        extra_noise_m_s2: 0.0   # m/s^2
+        block_loss_probability: 0.0
+        time_offset_ms: 0.0   # ms
+        sign_flip: false
+      wheel_left:
+        dropout: false
+        stuck: false
+        spike_rate_hz: 0.0   # Hz
+        spike_amplitude_m_s2: 500.0   # m/s^2
+        gain: 1.0
+        bias_m_s2: 0.0   # m/s^2
+        extra_noise_m_s2: 0.0   # m/s^2
+        block_loss_probability: 0.0
+        time_offset_ms: 0.0   # ms
+        sign_flip: false
+      wheel_right:
+        dropout: false
+        stuck: false
+        spike_rate_hz: 0.0   # Hz
+        spike_amplitude_m_s2: 500.0   # m/s^2
+        gain: 1.0
+        bias_m_s2: 0.0   # m/s^2
+        extra_noise_m_s2: 0.0   # m/s^2
+        block_loss_probability: 0.0
+        time_offset_ms: 0.0   # ms
+        sign_flip: false

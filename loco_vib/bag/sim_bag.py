@@ -9,6 +9,7 @@ Log time of a block's messages = simulation time of the block's end, as a live r
 """
 import time
 
+from ..sim.sensors import SensorChain
 from ..sim.settings import ground_truth
 from . import cdr
 from .qos import qos_profile
@@ -26,15 +27,17 @@ def _level_values(values):
 
 
 def write_simulation_bag(sim, out_dir, duration_s, *, block_size=1000, start_time_ns=0, schedule=(),
-                         progress=None, diagnostics_period_s=1.0):
+                         progress=None, diagnostics_period_s=1.0, seed=0):
     """Run ``sim`` for ``duration_s`` and write the bag; returns a summary dict.
 
+    Every block goes through the simulator's sensor chain (seeded with ``seed``), as in the node.
     schedule: list of (time_s, SimulationSettings) applied at the first block starting at or after time_s.
     progress: callable(done_s, total_s, wall_s) or None.
     """
     fs = sim.sample_rate_hz
     n_blocks = int(round(duration_s * fs / block_size))
     pending = sorted(schedule, key=lambda x: x[0])
+    sensors = SensorChain.for_simulator(sim, seed)
     wall0 = time.perf_counter()
     with BagWriter(out_dir) as bag:
         for p in sim.points:
@@ -47,13 +50,15 @@ def write_simulation_bag(sim, out_dir, duration_s, *, block_size=1000, start_tim
             t_block = k * block_size / fs
             while pending and pending[0][0] <= t_block + 1e-12:
                 sim.apply_settings(pending.pop(0)[1])
-            blk = sim.step_block(block_size)
+            blk = sensors.measure(sim.step_block(block_size), sim.settings)
             stamp = start_time_ns + (k * block_size * 10 ** 9) // int(fs) if float(fs).is_integer() \
                 else start_time_ns + int(round(k * block_size / fs * 1e9))
             end = start_time_ns + ((k + 1) * block_size * 10 ** 9) // int(fs) if float(fs).is_integer() \
                 else start_time_ns + int(round((k + 1) * block_size / fs * 1e9))
             for p in sim.points:
-                bag.write(f'/loco_vib/accel/{p}', cdr.encode_accel_block(p, stamp, fs, blk.accel[p]), end, end)
+                if blk.published.get(p, True):   # dropout / lost block: nothing on that topic
+                    bag.write(f'/loco_vib/accel/{p}', cdr.encode_accel_block(
+                        p, stamp + blk.stamp_offset_ns.get(p, 0), fs, blk.accel[p]), end, end)
             names = sim.shaft_names
             bag.write('/loco_vib/shaft_speeds', cdr.encode_joint_state(
                 stamp, names, [float(blk.shaft_angle_rad[n][0]) for n in names],

@@ -26,6 +26,9 @@ def register(p):
     p.add_argument('--fault', action='append', default=[], metavar='KIND@POINT:SEVERITY[@ONSET_S]',
                    help='inject a fault, e.g. outer_race@bearing_left:0.1 (mm), tooth_crack@gear:0.5, '
                         'flat@wheel_left:40 (mm); optional onset time in s. Kinds: ' + ', '.join(FAULT_KINDS))
+    p.add_argument('--set', action='append', default=[], metavar='NAME=VALUE[@ONSET_S]', dest='settings',
+                   help='any run-time setting of the simulator node, e.g. sensor.bearing_left.spike_rate_hz=50@1 '
+                        '(sensor/data faults: sensor.<point>.<kind>); optional time in s from which it holds')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--block-size', type=int, default=1000)
     p.add_argument('--sample-rate', type=float, default=20000.0, help='output sample rate, Hz')
@@ -49,6 +52,24 @@ def parse_fault(text):
     if kind not in FAULT_KINDS:
         raise CommandError(f'--fault {text!r}: unknown kind {kind!r} (one of {", ".join(FAULT_KINDS)})')
     return f'fault.{point}.{FAULT_KINDS[kind]}', value, onset_s
+
+
+def parse_set(text):
+    """'NAME=VALUE[@ONSET]' → (setting name, value, onset_s); true/false → bool, numbers → float."""
+    name, sep, rest = text.partition('=')
+    if not sep or not name:
+        raise CommandError(f'--set {text!r}: expected NAME=VALUE[@ONSET_S], e.g. sensor.wheel_left.dropout=true@2')
+    value, _, onset = rest.rpartition('@') if '@' in rest else (rest, '', '')
+    try:
+        onset_s = float(onset) if onset else 0.0
+    except ValueError:
+        raise CommandError(f'--set {text!r}: onset {onset!r} is not a number of seconds') from None
+    if value.lower() in ('true', 'false'):
+        return name, value.lower() == 'true', onset_s
+    try:
+        return name, float(value), onset_s
+    except ValueError:
+        return name, value, onset_s
 
 
 def _progress(done, total, wall):
@@ -84,10 +105,11 @@ def run(args):
         if value is not None:
             changes[name] = value
     faults = [parse_fault(f) for f in args.fault]
+    settings_changes = [parse_set(text) for text in args.settings]
     try:
         sim = TransmissionSimulator(cfg, sample_rate_hz=args.sample_rate, seed=args.seed)
         base = sim.settings.updated(**changes)
-        schedule_points = sorted({0.0} | {onset for _, _, onset in faults})
+        schedule_points = sorted({0.0} | {onset for _, _, onset in faults + settings_changes})
         schedule = []
         for t in schedule_points:
             active = {name: value for name, value, onset in faults if onset <= t}
@@ -96,6 +118,8 @@ def run(args):
                         not name.startswith('fault.gear.') and \
                         not any(name.startswith(f'fault.{w.name}.') for w in sim.model.wheel_rail):
                     raise CommandError(f'--fault: no component {name.split(".")[1]!r} for {name}')
+            active.update({name: value for name, value, onset in sorted(settings_changes, key=lambda c: c[2])
+                           if onset <= t})
             schedule.append((t, base.updated(**active)))
     except SettingError as exc:
         raise CommandError(str(exc)) from None
@@ -105,7 +129,8 @@ def run(args):
     sim.reset()
     start = args.start_time_ns if args.start_time_ns is not None else time.time_ns()
     summary = write_simulation_bag(sim, args.out, args.duration, block_size=args.block_size, start_time_ns=start,
-                                   schedule=schedule[1:], progress=None if args.quiet else _progress)
+                                   schedule=schedule[1:], progress=None if args.quiet else _progress,
+                                   seed=args.seed)
     if not args.quiet:
         sys.stderr.write('\n')
     print(f'wrote {args.out}: {summary["duration_s"]:.2f} s simulated, {summary["messages"]} messages, '

@@ -249,6 +249,52 @@ def _shaft(n, materials):
     return shaft
 
 
+_SENSOR_FIELDS = dict(
+    sensitivity_tolerance=dict(minimum=0.0, maximum=0.5),
+    noise_density_m_s2_rthz=dict(nonneg=True, maximum=1.0),
+    highpass_hz=dict(nonneg=True, maximum=1000.0),
+    resonance_hz=dict(positive=True),
+    resonance_damping=dict(positive=True, maximum=1.0),
+    antialias_fraction=dict(minimum=0.1, maximum=0.5),
+    antialias_taps=dict(kind=int, minimum=3, maximum=1001),
+    range_g=dict(positive=True),
+    adc_bits=dict(kind=int, minimum=8, maximum=32),
+    dc_offset_m_s2=dict(minimum=-1000.0, maximum=1000.0),
+)
+
+
+def _sensor_fields(n, base):
+    """A SensorSpec from the fields of mapping ``n`` over ``base`` (unknown fields refused)."""
+    from dataclasses import replace
+    kw = {'model': n.get('model', kind=str, default=base.model, choices=S.SENSOR_MODELS)}
+    for key, opts in _SENSOR_FIELDS.items():
+        kw[key] = n.get(key, default=getattr(base, key), **opts)
+    if kw['antialias_taps'] % 2 == 0:
+        raise ConfigError(f'{n._p("antialias_taps")}: must be odd (a linear-phase FIR of any gain at '
+                          f'Nyquist), got {kw["antialias_taps"]}')
+    return replace(base, **kw)
+
+
+def _sensors(n, point_names):
+    """``sensors:`` section → {point: SensorSpec}: top-level fields are the default of every point,
+    ``points: {<name>: {...}}`` overrides per point."""
+    if n is None:
+        return {p: S.SensorSpec() for p in point_names}
+    overrides = n.child('points')
+    default = _sensor_fields(n, S.SensorSpec())
+    n.check_unknown()
+    out = {p: default for p in point_names}
+    if overrides is not None:
+        for key in list(overrides.data):
+            overrides.used.add(key)
+            if key not in point_names:
+                raise ConfigError(f'{overrides._p(key)}: not a measurement point (known: {", ".join(point_names)})')
+            child = _Node(overrides.data[key], overrides._p(key))
+            out[key] = _sensor_fields(child, default)
+            child.check_unknown()
+    return out
+
+
 def parse_config(data, source=''):
     """Validate a YAML-loaded dict and return a MachineConfig. Raises ConfigError."""
     top = _Node(data, '')
@@ -364,10 +410,11 @@ def parse_config(data, source=''):
             raise ConfigError(f'{p.path}.component: {mp.component!r} is not a wheel or bearing component')
         points.append(mp)
         p.check_unknown()
+    sensors = _sensors(top.child('sensors'), [p.name for p in points])
     top.check_unknown()
     return S.MachineConfig(materials=materials, shafts=shafts, meshes=meshes, wheel_rail=wheel_rail,
                            damping=damping, excitation=excitation, operating=operating,
-                           measurement_points=points, source=source)
+                           measurement_points=points, sensors=sensors, source=source)
 
 
 def load_config(path):

@@ -171,6 +171,30 @@ class MeasurementPoint:
     component: str                    # a wheel or bearing (housing) component
 
 
+SENSOR_MODELS = ('ideal', 'iepe')
+
+
+@dataclass
+class SensorSpec:
+    """Measurement chain of one point: accelerometer + DAQ channel (see loco_vib.sim.sensors).
+
+    Defaults are typical of an industrial IEPE accelerometer on an axle box (10 mV/g, ±500 g class,
+    e.g. PCB 352C03 / IMI 603 series data sheets) read by a 24-bit delta-sigma DAQ (NI 9234 class);
+    ``model = 'ideal'`` ignores them all and passes the true acceleration through.
+    """
+    model: str = 'ideal'                     # ideal | iepe
+    sensitivity_tolerance: float = 0.05      # 1, half-width of the uniform sensitivity error (±5 %)
+    noise_density_m_s2_rthz: float = 5.0e-5  # m/s²/√Hz, sensor + DAQ broadband noise (0.5 mg rms over 10 kHz)
+    highpass_hz: float = 0.5                 # Hz, -3 dB corner of the AC coupling (1st order)
+    resonance_hz: float = 50000.0            # Hz, mounted resonance (stud mount)
+    resonance_damping: float = 0.02          # 1, damping ratio of the mounted resonance (Q = 25)
+    antialias_fraction: float = 0.45         # alias-free bandwidth / sample rate (flat passband edge)
+    antialias_taps: int = 65                 # FIR length; group delay (taps-1)/2 samples
+    range_g: float = 500.0                   # g, full scale (±); beyond it the output clips
+    adc_bits: int = 24                       # quantisation step 2·range / 2^bits
+    dc_offset_m_s2: float = 0.03             # m/s², residual DAQ offset after the AC coupling
+
+
 @dataclass
 class MachineConfig:
     materials: dict
@@ -181,6 +205,7 @@ class MachineConfig:
     excitation: Excitation = field(default_factory=Excitation)
     operating: Operating = field(default_factory=Operating)
     measurement_points: list = field(default_factory=list)
+    sensors: dict = field(default_factory=dict)    # point name -> SensorSpec (absent point: ideal)
     source: str = ''
 
     def component(self, name):

@@ -41,6 +41,7 @@ from loco_vib.ros import messages
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
+from loco_vib.sim.sensors import SensorChain
 from loco_vib.sim.settings import SETTING_SPECS, SettingSpec, ground_truth
 
 NODE_NAME = 'loco_vib_simulator'
@@ -146,6 +147,7 @@ class SimulatorNode(Node):
         self._settings = settings_from_values(self._settings_values, self.sim.settings)
         self.sim.apply_settings(self._settings)
         self.sim.reset(seed=self._seed)   # start at the configured operating point, not ramping towards it
+        self.sensors = SensorChain.for_simulator(self.sim, self._seed)   # accelerometers + DAQ after the model
         self.points = list(self.sim.points)
         self.shaft_names = list(self.sim.shaft_names)
 
@@ -270,9 +272,10 @@ class SimulatorNode(Node):
                 self.sim.apply_settings(pending)
             if reset:
                 self.sim.reset(seed=seed)
+                self.sensors.reset(seed)
             t0, c0 = time.perf_counter(), time.thread_time()
             try:
-                blk = self.sim.step_block(self.block_size)
+                blk = self.sensors.measure(self.sim.step_block(self.block_size), self.sim.settings)
             except IntegratorDiverged as exc:
                 self.sim.reset(seed=seed)
                 with self._lock:
@@ -366,8 +369,9 @@ class SimulatorNode(Node):
     def _publish_block(self, k, blk):
         stamp = self.stamp_ns(k)
         for p in self.points:
-            self._accel_pubs[p].publish(
-                messages.accel_block_to_pointcloud2(p, stamp, self.sample_rate_hz, blk.accel[p]))
+            if blk.published.get(p, True):   # dropout / lost block: nothing on that topic
+                self._accel_pubs[p].publish(messages.accel_block_to_pointcloud2(
+                    p, stamp + blk.stamp_offset_ns.get(p, 0), self.sample_rate_hz, blk.accel[p]))
         names = self.shaft_names
         self._speed_pub.publish(messages.shaft_state_to_jointstate(
             stamp, names,

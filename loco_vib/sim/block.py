@@ -20,6 +20,11 @@ class SampleBlock:
     contact_forces: name -> (n,) arrays of contact forces in N (for tests and diagnostics).
     faults: the active faults as ground truth: list of dicts {kind, point, severity..., onset_s}.
     excitation: the active excitation settings (random force, track irregularity, ...).
+    published: point -> False when the sensor chain drops that point's message (dropout, lost block);
+        a missing point is published.
+    stamp_offset_ns: point -> shift of that point's stamps, ns (DAQ clock skew); missing = 0.
+    sensor_faults: the active sensor/data faults as ground truth (dicts like ``faults``, with onset_s).
+    sensor_state: point -> {model, sensitivity_error, ...}: the sensor chain drawn for this run.
     """
 
     t0_s: float
@@ -31,6 +36,10 @@ class SampleBlock:
     contact_forces: dict = field(default_factory=dict)
     faults: list = field(default_factory=list)
     excitation: dict = field(default_factory=dict)
+    published: dict = field(default_factory=dict)
+    stamp_offset_ns: dict = field(default_factory=dict)
+    sensor_faults: list = field(default_factory=list)
+    sensor_state: dict = field(default_factory=dict)
 
     @property
     def size(self) -> int:

@@ -48,6 +48,37 @@ FAULT_SPECS = (
                 'mm', 0.0, 100.0),
 )
 
+# Sensor and data faults: sensor.<point>.<kind>, applied by the sensor chain (loco_vib.sim.sensors)
+# after the integrator. Points are the measurement points of the shipped machine files.
+SENSOR_POINTS = ('bearing_left', 'bearing_right', 'wheel_left', 'wheel_right')
+
+
+def _sensor_specs(point):
+    p = f'sensor.{point}.'
+    return (
+        SettingSpec(p + 'dropout', False, f'No messages on the {point} topic while true (broken cable)', ''),
+        SettingSpec(p + 'stuck', False, f'The {point} output holds its last value (stuck sensor or DAQ channel)', ''),
+        SettingSpec(p + 'spike_rate_hz', 0.0, f'Mean rate of EMI spikes on {point} (Poisson; 0 = none)', 'Hz',
+                    0.0, 2000.0),
+        SettingSpec(p + 'spike_amplitude_m_s2', 500.0, f'Height of each EMI spike on {point} (random sign)',
+                    'm/s^2', 0.0, 1.0e5),
+        SettingSpec(p + 'gain', 1.0, f'Gain of the {point} channel (1 = nominal; drifted sensitivity)', '1',
+                    0.0, 10.0),
+        SettingSpec(p + 'bias_m_s2', 0.0, f'DC offset added to the {point} channel', 'm/s^2', -1000.0, 1000.0),
+        SettingSpec(p + 'extra_noise_m_s2', 0.0, f'RMS of white noise added to {point} (loose mount)', 'm/s^2',
+                    0.0, 1000.0),
+        SettingSpec(p + 'block_loss_probability', 0.0, f'Probability that a {point} message is lost', '1',
+                    0.0, 1.0),
+        SettingSpec(p + 'time_offset_ms', 0.0, f'Shift of the {point} stamps (clock skew between DAQ boards)',
+                    'ms', -1000.0, 1000.0),
+        SettingSpec(p + 'sign_flip', False, f'{point} sensor mounted upside down (lateral and vertical negated)',
+                    ''),
+    )
+
+
+SENSOR_SPECS = tuple(spec for point in SENSOR_POINTS for spec in _sensor_specs(point))
+SENSOR_NOMINAL = {'gain': 1.0}   # kinds whose "no fault" value is not 0/false
+
 SETTING_SPECS = (
     SettingSpec('speed_rpm', 3200.0, 'Motor (pinion) shaft speed set-point', 'rpm', 0.0, 4500.0),
     SettingSpec('speed_ramp_rpm_per_s', 500.0, 'Rate at which the motor speed follows a new set-point',
@@ -61,7 +92,7 @@ SETTING_SPECS = (
                 choices=TRACK_IRREGULARITY_LEVELS),
     SettingSpec('excitation.mesh_stiffness_variation', True,
                 'Time-varying mesh stiffness k_m(t) on (False = mean stiffness only)', ''),
-) + FAULT_SPECS
+) + FAULT_SPECS + SENSOR_SPECS
 
 SPECS_BY_NAME = {s.name: s for s in SETTING_SPECS}
 
@@ -128,6 +159,21 @@ class SimulationSettings:
                 out.append({'point': point, 'kind': kind, 'parameter': spec.name, 'value': v, 'unit': spec.unit})
         return out
 
+    def active_sensor_faults(self):
+        """Sensor and data faults away from nominal: list of dicts {point, kind, parameter, value, unit,
+        label}; ``label`` is the parameter name. A spike train counts only with rate and amplitude > 0."""
+        out = []
+        for spec in SENSOR_SPECS:
+            _, point, kind = spec.name.split('.', 2)
+            v = self.values[spec.name]
+            if kind == 'spike_amplitude_m_s2' or v == SENSOR_NOMINAL.get(kind, spec.default):
+                continue
+            if kind == 'spike_rate_hz' and not self.values[f'sensor.{point}.spike_amplitude_m_s2']:
+                continue
+            out.append({'point': point, 'kind': kind, 'parameter': spec.name, 'value': v, 'unit': spec.unit,
+                        'label': spec.name})
+        return out
+
 
 GROUND_TRUTH_SETTINGS = ('excitation.random_force_n', 'excitation.track_irregularity',
                          'excitation.mesh_stiffness_variation', 'speed_rpm', 'torque_nm')
@@ -140,17 +186,23 @@ def ground_truth(settings, block=None):
     the settings are used. Values are plain scalars keyed by setting name (plus ``<point>.<kind>.onset_s``).
     """
     faults = block.faults if block is not None and block.faults else settings.active_faults()
-    values = {spec.name: settings[spec.name] for spec in FAULT_SPECS}
+    sensor_faults = block.sensor_faults if block is not None else settings.active_sensor_faults()
+    faults = list(faults) + list(sensor_faults)
+    values = {spec.name: settings[spec.name] for spec in FAULT_SPECS + SENSOR_SPECS}
     for name in GROUND_TRUTH_SETTINGS:
         values[name] = settings[name]
     if block is not None:
         for k, v in (block.excitation or {}).items():
             values[f'block.excitation.{k}'] = v
+        for point, info in (block.sensor_state or {}).items():
+            for k, v in info.items():
+                values[f'sensor.{point}.chain.{k}'] = v
     parts = []
     for f in faults:
-        label = f"{f.get('point', '?')}.{f.get('kind', '?')}"
+        label = f.get('label') or f"{f.get('point', '?')}.{f.get('kind', '?')}"
         sev = f.get('value', f.get('severity', ''))
-        parts.append(f"{label}={sev:g} {f.get('unit', '')}".strip() if isinstance(sev, (int, float))
+        parts.append(f"{label}={sev:g} {f.get('unit', '')}".strip()
+                     if isinstance(sev, (int, float)) and not isinstance(sev, bool)
                      else f'{label}={sev}')
         if 'onset_s' in f:
             values[f'{label}.onset_s'] = f['onset_s']
