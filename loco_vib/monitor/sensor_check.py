@@ -1,0 +1,270 @@
+"""The monitor's sensor check: is the channel telling the truth, before its bands are believed?
+
+Per point, from the data alone (no ground truth), each finding with the rule that raises it:
+
+- ``dropout`` (alarm): no block for ``dropout_timeout_s`` while the other points (or the wall
+  clock, in the node) go on; (warn): blocks lost — a stamp gap — within the last window;
+- ``flatline`` (alarm): on some axis ≥ ``flatline_fraction`` of consecutive samples are equal
+  (a stuck sensor or a frozen DAQ channel repeats its value exactly);
+- ``clipping`` (warn): ≥ ``clip_samples`` samples of an axis sit exactly on its extreme value
+  (a continuous signal reaches its maximum once; a clipped one plateaus there);
+- ``spikes`` (warn): ≥ ``spike_count`` isolated single-sample outliers of the second difference
+  (``spike_count`` below gives the rule);
+- ``bias`` (warn): |window mean| of an axis above ``bias_limit_m_s2`` and above
+  ``bias_rms_fraction`` of its RMS (after the AC coupling of an IEPE channel the true mean is ~0;
+  a DC level is electrical; an impulsive fault signal's 1-s mean is not exactly 0, hence the RMS part);
+- ``gain`` (warn) and ``noise`` (warn): against the point's own healthy reference, learned over the
+  first ``reference_windows`` windows per 5 % speed bin (needs such a learning period): broadband
+  RMS ratio outside [1/gain_ratio, gain_ratio] with the high-frequency floor moving with it = gain;
+  high-frequency floor (``hf_band_fraction`` of fs) up by more than ``noise_ratio`` beyond the
+  broadband ratio = noise;
+- ``timing`` (warn): the point's block stamps are shifted against the median of the other points'
+  by more than ``timing_tolerance_s`` (modulo the block period; the DAQ boards stamp the same
+  block boundaries when their clocks agree).
+
+What a band does while its sensor is faulty (the rule, documented in the README):
+- dropout, flatline, spikes, clipping → the window's bands are WITHHELD: not evaluated, their
+  persistence is frozen (the state stays what it was on trusted data), the point's message says why;
+  such a window can never raise a bearing or gear state;
+- bias, gain, noise, timing → the bands are evaluated (a DC level is removed by the de-meaning, the
+  CFAR decisions are scale-free, a stamp shift moves no spectral line) but flagged unreliable:
+  ``sensor.state`` says so next to them, and levels judged against thresholds or a baseline carry
+  the gain error.
+Sign flips (a sensor mounted upside down) leave every single-channel statistic unchanged: not
+detectable by this check (it needs a second, reference channel).
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
+FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing')
+WITHHOLDING = ('dropout', 'flatline', 'spikes', 'clipping')   # bands not evaluated while present
+ALARMING = ('dropout', 'flatline')                            # a dead channel
+# which finding an injected simulator fault (loco_vib.sim.settings, sensor.<point>.<kind>) should
+# produce; sign_flip: none (see above)
+EXPECTED_FINDING = {'dropout': 'dropout', 'block_loss_probability': 'dropout', 'stuck': 'flatline',
+                    'spike_rate_hz': 'spikes', 'gain': 'gain', 'bias_m_s2': 'bias', 'extra_noise_m_s2': 'noise',
+                    'time_offset_ms': 'timing', 'sign_flip': None}
+
+
+@dataclass
+class SensorCheckSettings:
+    dropout_timeout_s: float = 1.0
+    flatline_fraction: float = 0.9
+    clip_samples: int = 5
+    spike_k: float = 12.0
+    spike_count: int = 2
+    bias_limit_m_s2: float = 0.5
+    bias_rms_fraction: float = 0.1        # and above this fraction of the window's RMS
+    reference_windows: int = 0            # 0: gain and noise not checked
+    gain_ratio: float = 1.26              # ±2 dB
+    noise_ratio: float = 2.0              # +6 dB of HF floor beyond the broadband change
+    hf_band_fraction: tuple = (0.35, 0.44)
+    timing_tolerance_s: float = 2.0e-4
+    speed_step: float = 0.05
+
+    def __post_init__(self):
+        for name in ('dropout_timeout_s', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'noise_ratio',
+                     'timing_tolerance_s'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
+                raise ValueError(f'sensor check {name}: must be a positive number, got {v!r}')
+        if not 0 < self.flatline_fraction <= 1:
+            raise ValueError(f'sensor check flatline_fraction: must be in (0, 1], got {self.flatline_fraction!r}')
+
+
+@dataclass
+class SensorStatus:
+    """The sensor check's verdict for a point: state ok|warn|alarm, the faults (names from
+    FAULT_NAMES) and one line of detail per fault."""
+    state: str = 'ok'
+    faults: tuple = ()
+    details: dict = field(default_factory=dict)
+
+    @property
+    def fault_text(self):
+        """'none', one name, or a comma-separated list (the /diagnostics ``sensor.fault`` value)."""
+        return ','.join(self.faults) if self.faults else 'none'
+
+    @property
+    def withholds(self):
+        return any(f in WITHHOLDING for f in self.faults)
+
+    @property
+    def message(self):
+        return '; '.join(f'{f}: {self.details[f]}' for f in self.faults)
+
+    def to_dict(self):
+        return {'state': self.state, 'fault': self.fault_text, 'faults': list(self.faults), 'details': dict(self.details)}
+
+
+def _status(found):
+    faults = tuple(f for f in FAULT_NAMES if f in found)
+    state = 'alarm' if any(f in ALARMING for f in faults) else 'warn' if faults else 'ok'
+    return SensorStatus(state, faults, {f: found[f] for f in faults})
+
+
+def spike_count(x, k):
+    """Isolated single-sample outliers in x (n,). r = x[n] − (x[n−1] + x[n+1])/2 (a spike of height A
+    gives r = A there and −A/2 beside it); a spike is a sample with |r| > k·σ (σ = 1.4826·MAD of r)
+    that is at least twice every other |r| within ±6 samples, the two neighbours' halves excepted,
+    and three times those beyond them (a structural response rings over many samples; an EMI spike
+    or a bit error is one sample). Returns (count, σ)."""
+    x = np.asarray(x, dtype=float)
+    if x.size < 16:
+        return 0, 0.0
+    r = np.zeros_like(x)
+    r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    a = np.abs(r)
+    sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    if not sigma > 0:
+        sigma = float(np.std(r))
+    if not sigma > 0:
+        return 0, sigma
+    cand = np.flatnonzero(a > k * sigma)
+    cand = cand[(cand >= 7) & (cand < x.size - 7)]
+    count = 0
+    for i in cand:
+        v = a[i]
+        near = max(a[i - 1], a[i + 1])
+        far = max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max())
+        if near <= 0.5 * v * 1.05 and far <= v / 3:
+            count += 1
+    return count, sigma
+
+
+def window_findings(a, fs, st: SensorCheckSettings):
+    """Signal findings of one window a (3, n) m/s² at fs Hz: {fault: detail} for flatline, clipping,
+    spikes, bias (gain and noise need a reference: ``SensorCheck``)."""
+    found = {}
+    for axis, x in enumerate(a):
+        d = np.diff(x)
+        if d.size and np.mean(d == 0) >= st.flatline_fraction:
+            found['flatline'] = f'axis {axis} constant at {x[-1]:.4g} m/s²'
+            continue
+        at_max, at_min = int(np.count_nonzero(x == x.max())), int(np.count_nonzero(x == x.min()))
+        if max(at_max, at_min) >= st.clip_samples:
+            level = x.max() if at_max >= at_min else x.min()
+            found.setdefault('clipping', f'axis {axis}: {max(at_max, at_min)} samples at {level:.4g} m/s²')
+        n_sp, _ = spike_count(x, st.spike_k)
+        if n_sp >= st.spike_count:
+            found.setdefault('spikes', f'axis {axis}: {n_sp} single-sample spikes in {x.size / fs:.2g} s')
+        mean = float(np.mean(x))
+        limit = max(st.bias_limit_m_s2, st.bias_rms_fraction * float(np.std(x)))
+        if abs(mean) > limit:
+            found.setdefault('bias', f'axis {axis} mean {mean:+.3g} m/s² (limit ±{limit:.3g})')
+    return found
+
+
+def _levels(a, fs, st):
+    """(broadband RMS, high-frequency band RMS) per axis of a (3, n): the reference quantities."""
+    x = a - a.mean(axis=1, keepdims=True)
+    spec = np.abs(np.fft.rfft(x, axis=1)) ** 2
+    f = np.fft.rfftfreq(a.shape[1], 1.0 / fs)
+    lo, hi = st.hf_band_fraction
+    sel = (f >= lo * fs) & (f <= hi * fs)
+    return np.sqrt(spec[:, 1:].sum(axis=1)), np.sqrt(spec[:, sel].sum(axis=1) + 1e-300)
+
+
+class SensorCheck:
+    """The sensor check of one point, fed by its PointMonitor (blocks, windows) and its owner (silence,
+    timing). ``status()`` combines the latest window's findings with the stream findings."""
+
+    def __init__(self, settings: SensorCheckSettings = None):
+        self.settings = settings or SensorCheckSettings()
+        self._window = {}
+        self._gaps = []                 # data times (s) of stamp gaps
+        self._silence = None            # detail text while no data arrives
+        self._timing = None
+        self._reference = {}            # speed bin -> list of (rms (3,), hf (3,))
+        self._reference_count = 0
+        self._newest = None
+
+    @property
+    def learning(self):
+        return self._reference_count < self.settings.reference_windows
+
+    def on_gap(self, t_s, gap_s):
+        """A stamp gap of gap_s seconds before data time t_s (lost blocks)."""
+        self._gaps.append((t_s, gap_s))
+
+    def on_window(self, t_end_s, a, fs, rpm):
+        """Findings of the window ending at t_end_s (s): a (3, n) m/s², fs Hz, motor rpm (nan: unknown)."""
+        st = self.settings
+        found = window_findings(a, fs, st)
+        window_s = a.shape[1] / fs
+        self._gaps = [(t, g) for t, g in self._gaps if t > t_end_s - window_s - 1e-9]
+        if self._gaps:
+            lost = sum(g for _, g in self._gaps)
+            found['dropout'] = f'{len(self._gaps)} gap(s), {lost * 1e3:.0f} ms of data lost in the last {window_s:g} s'
+        if st.reference_windows and not (set(found) & set(WITHHOLDING)):
+            self._compare_reference(a, fs, rpm, found)
+        self._window = found
+        self._newest = t_end_s
+
+    def _speed_bin(self, rpm):
+        if not (rpm and math.isfinite(rpm) and rpm > 0):
+            return None
+        return int(round(math.log(rpm) / math.log1p(self.settings.speed_step)))
+
+    def _compare_reference(self, a, fs, rpm, found):
+        st = self.settings
+        rms, hf = _levels(a, fs, st)
+        b = self._speed_bin(rpm)
+        if b is None:
+            return
+        if self.learning:
+            self._reference.setdefault(b, []).append((rms, hf))
+            self._reference_count += 1
+            return
+        ref = self._reference.get(b) or self._reference.get(b - 1) or self._reference.get(b + 1)
+        if not ref:
+            return
+        ref_rms = np.median([r for r, _ in ref], axis=0)
+        ref_hf = np.median([h for _, h in ref], axis=0)
+        g = rms / np.maximum(ref_rms, 1e-300)
+        h = hf / np.maximum(ref_hf, 1e-300)
+        for axis in range(3):
+            if h[axis] > st.noise_ratio * max(g[axis], 1.0):
+                found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f} of the reference '
+                                          f'(broadband ×{g[axis]:.2f})')
+            elif g[axis] > st.gain_ratio or g[axis] < 1.0 / st.gain_ratio:
+                found.setdefault('gain', f'axis {axis}: level ×{g[axis]:.2f} of the reference')
+
+    def set_silence(self, silent_s):
+        """Time without data (s), from the owner's clock; None or below the timeout clears it."""
+        st = self.settings
+        self._silence = None if silent_s is None or silent_s < st.dropout_timeout_s else \
+            f'no data for {silent_s:.1f} s'
+
+    def set_timing(self, offset_s):
+        """Stamp shift against the other points (s, from ``timing_offsets``), or None."""
+        ok = offset_s is None or abs(offset_s) <= self.settings.timing_tolerance_s
+        self._timing = None if ok else f'stamps {offset_s * 1e3:+.3f} ms against the other points'
+
+    def status(self):
+        found = dict(self._window)
+        if self._silence:
+            found = {'dropout': self._silence}
+        if self._timing:
+            found['timing'] = self._timing
+        return _status(found)
+
+
+def timing_offsets(stamps_ns, period_ns):
+    """Per point, the shift (s) of its newest block stamp against the median of the other points',
+    modulo the block period (so points need not be at the same block). stamps_ns: point -> stamp;
+    period_ns: block period. Fewer than 3 points: None for each (no majority to compare with)."""
+    if len(stamps_ns) < 3 or not period_ns:
+        return {p: None for p in stamps_ns}
+    ref = min(stamps_ns.values())
+    phase = {p: ((s - ref + period_ns / 2) % period_ns) - period_ns / 2 for p, s in stamps_ns.items()}
+    out = {}
+    for p in stamps_ns:
+        others = [v for q, v in phase.items() if q != p]
+        med = float(np.median(others))
+        d = ((phase[p] - med + period_ns / 2) % period_ns) - period_ns / 2
+        out[p] = d * 1e-9
+    return out
