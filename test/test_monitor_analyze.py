@@ -47,7 +47,12 @@ def test_json_report(bag, capsys):
     assert left['bands']['bearing_inner_race']['freq_hz'] == pytest.approx(115.9, rel=0.02)
     assert left['speed_rpm'] == pytest.approx(3200, rel=2e-4)
     assert left['level_final'] in ('warn', 'alarm')
-    assert right['level_worst'] == 'ok'
+    # the skipped record is a 50 ms hole in the stream: the sensor check reports it (dropout, warn)
+    # for one window length, the bands stay ok
+    assert right['level_worst'] == 'warn' and right['level_final'] == 'ok'
+    assert list(right['sensor']['faults']) == ['dropout'] and right['sensor']['state_final'] == 'ok'
+    assert right['sensor']['faults']['dropout']['first_s'] == pytest.approx(2.5, abs=0.5)
+    assert left['sensor'] == {'state_final': 'ok', 'state_worst': 'ok', 'faults': {}, 'fault_final': 'none'}
     assert right['malformed_blocks'] == 1
     assert all(right['bands'][b]['state_worst'] == 'ok' for b in BAND_NAMES)
     assert right['bands']['gear_mesh']['level'] == pytest.approx(2.0, rel=0.02)

@@ -43,34 +43,49 @@ def register(parser):
                         help='write the band levels of this (healthy) bag as a baseline JSON per point')
 
 
-def _catalogue(config, point):
-    from loco_vib.monitor.bands import CatalogueInputs, catalogue_inputs_from_config
-    from loco_vib.config.loader import default_config_path, load_config
-    path = config or default_config_path()
-    try:
-        cfg = load_config(path)
-    except (OSError, ValueError) as exc:
-        if config:
-            from loco_vib.cli import CommandError
-            raise CommandError(f'--config {path}: {exc}') from exc
-        return CatalogueInputs()
-    try:
-        return catalogue_inputs_from_config(cfg, point)
-    except ValueError:
-        return catalogue_inputs_from_config(cfg)
-
-
 def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, keep_reports=False, warn=None,
                 baselines=None):
     """Run the monitor over a bag. Returns {point: {'reports': [PointReport...] (if keep_reports),
     'summaries': [report.summary()], 'malformed': n, 'inputs': CatalogueInputs, 'baseline': Baseline of
-    all evaluated windows}}. baselines: {point: Baseline dict} to judge the band states against."""
-    from loco_vib.monitor.pipeline import Baseline
+    all evaluated windows, 'sensor': [(t_s, SensorStatus)] on the update grid of data time}}.
+    baselines: {point: Baseline dict} to judge the band states against."""
     from loco_vib.bag import cdr, open_bag
-    from loco_vib.monitor import MonitorSettings, PointMonitor
+    from loco_vib.monitor import Baseline, MonitorSettings
+    from loco_vib.monitor.session import MonitorSession, catalogue_for
     settings = settings or MonitorSettings()
+
+    def catalogue(point):
+        try:
+            return catalogue_for(config, point)
+        except ValueError as exc:
+            from loco_vib.cli import CommandError
+            raise CommandError(f'--config {exc}') from exc
+    sessions = {}     # one per namespace prefix (several axles may share a bag)
+
+    def session_of(prefix):
+        if prefix not in sessions:
+            sessions[prefix] = MonitorSession(settings, catalogue, fixed_speed_rpm=speed_rpm,
+                                              baselines={p: b for p, b in (baselines or {}).items()
+                                                         if prefix in ('', '/') and '/' not in p}
+                                              | {p[len(prefix):]: b for p, b in (baselines or {}).items()
+                                                 if prefix not in ('', '/') and p.startswith(prefix)})
+        return sessions[prefix]
     out = {}
-    monitors = {}
+    names = {}
+    next_grid = [None]
+
+    def sample_sensors(t_now):
+        # the sensor status of every point on the update grid of data time (a dead point has no windows)
+        period = settings.update_period_s
+        if next_grid[0] is None:
+            next_grid[0] = math.ceil(t_now / period) * period
+        while t_now >= next_grid[0]:
+            for (prefix, point), name in names.items():
+                status = session_of(prefix).sensor_status(point)
+                if status is not None:
+                    out[name]['sensor'].append((next_grid[0], status))
+            next_grid[0] += period
+
     with open_bag(path, warn=warn) as bag:
         accel_topics = {}
         speed_topics = {}
@@ -84,54 +99,28 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
         if not accel_topics:
             raise ValueError(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)'
                              + (f' for points {sorted(points)}' if points else ''))
-        t_ref = None
-        speed_hist = {}
         for topic, _type, log_ns, raw in bag.messages(topics=list(accel_topics) + list(speed_topics)):
             if topic in speed_topics:
                 try:
                     js = cdr.decode_joint_state(raw)
                 except ValueError:
                     continue
-                sp = dict(zip(js['name'], js['velocity'])) if len(js['velocity']) == len(js['name']) else {}
-                pos = dict(zip(js['name'], js['position'])) if len(js['position']) == len(js['name']) else {}
-                if not sp:
-                    continue
-                if t_ref is None:
-                    t_ref = (js['stamp_ns'] // 1_000_000_000) * 1_000_000_000
-                t = (js['stamp_ns'] - t_ref) * 1e-9
-                sample = (t, sp.get('motor_shaft'), sp.get('axle'), pos.get('axle') if 'axle' in sp else None)
-                if sample[1] is None and sample[2] is None:
-                    continue
-                prefix = speed_topics[topic]
-                speed_hist.setdefault(prefix, []).append(sample)
-                for (pfx, point), mon in monitors.items():
-                    if pfx == prefix:
-                        _push_speed(mon, sample)
+                session_of(speed_topics[topic]).on_speed(js['stamp_ns'], js['name'], js['velocity'],
+                                                         js['position'])
                 continue
             prefix, point = accel_topics[topic]
-            key = (prefix, point)
             name = point if prefix in ('', '/') else f'{prefix}{point}'
+            names[(prefix, point)] = name
+            session = session_of(prefix)
             entry = out.setdefault(name, {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None,
-                                          'baseline': Baseline(settings.baseline_speed_step)})
+                                          'baseline': Baseline(settings.baseline_speed_step), 'sensor': []})
             try:
                 stamp_ns, frame_id, t_rel, accel = cdr.decode_accel_block(raw)
                 if t_rel.size < 2:
                     raise ValueError('block of fewer than 2 samples')
                 fs = float(round(1.0 / float(np.median(np.diff(t_rel))), 3))
-                if t_ref is None:
-                    t_ref = (stamp_ns // 1_000_000_000) * 1_000_000_000
-                mon = monitors.get(key)
-                if mon is None:
-                    inputs = _catalogue(config, point)
-                    mon = PointMonitor(inputs, fs, point=point, settings=settings,
-                                       fixed_speed_rpm=speed_rpm if speed_rpm > 0 else None)
-                    for sample in speed_hist.get(prefix, []):
-                        _push_speed(mon, sample)
-                    if baselines and name in baselines:
-                        mon.set_baseline(baselines[name])
-                    monitors[key] = mon
-                    entry['inputs'] = inputs
-                mon.push((stamp_ns - t_ref) * 1e-9 + float(t_rel[0]), accel, sample_rate_hz=fs)
+                mon = session.push(point, stamp_ns, t_rel, accel, fs)
+                entry['inputs'] = session.inputs[point]
             except ValueError:
                 entry['malformed'] += 1
                 continue
@@ -144,29 +133,42 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                     entry['baseline'].add(r.speed_rpm, r.bands)
                 if keep_reports:
                     entry['reports'].append(r)
+            if mon.newest_t is not None:
+                sample_sensors(mon.newest_t)
     return out
 
 
-def _push_speed(mon, sample):
-    t, m, a, ang = sample
-    try:
-        mon.push_speed([t], None if m is None else [m], None if a is None else [a], None if ang is None else [ang])
-    except ValueError:
-        pass
+def summarize_sensor(samples):
+    """``points.<point>.sensor`` of the JSON: state_final, state_worst, the faults seen (first and
+    last time, s of data time, and the last detail) over the sensor statuses of the run."""
+    if not samples:
+        return {'state_final': 'ok', 'state_worst': 'ok', 'faults': {}, 'fault_final': 'none'}
+    seen = {}
+    for t, st in samples:
+        for f in st.faults:
+            e = seen.setdefault(f, {'first_s': t, 'last_s': t, 'windows': 0})
+            e['last_s'] = t
+            e['windows'] += 1
+            e['detail'] = st.details[f]
+    return {'state_final': samples[-1][1].state,
+            'state_worst': max((st.state for _, st in samples), key=_RANK.get),
+            'fault_final': samples[-1][1].fault_text, 'faults': seen}
 
 
 def summarize(entry):
     """Per-band aggregate over the evaluated windows of one point."""
     from loco_vib.monitor import BAND_NAMES
     rows = [s for s in entry['summaries'] if s['evaluated']]
-    res = {'windows': len(entry['summaries']), 'evaluated': len(rows), 'malformed_blocks': entry['malformed']}
+    res = {'windows': len(entry['summaries']), 'evaluated': len(rows), 'malformed_blocks': entry['malformed'],
+           'sensor': summarize_sensor(entry.get('sensor', []))}
     if not rows:
         res['note'] = entry['summaries'][-1]['note'] if entry['summaries'] else 'no full window'
         return res
     med = lambda key: float(np.median([s[key] for s in rows]))  # noqa: E731
     res.update({'speed_rpm': med('speed_rpm'), 'rms': med('rms'), 'peak': med('peak'),
                 'crest_factor': med('crest_factor'), 'kurtosis': med('kurtosis'),
-                'level_final': rows[-1]['level'], 'level_worst': max((s['level'] for s in rows), key=_RANK.get),
+                'level_final': _worse(rows[-1]['level'], res['sensor']['state_final']),
+                'level_worst': max([s['level'] for s in rows] + [res['sensor']['state_worst']], key=_RANK.get),
                 'message_final': rows[-1]['message']})
     bands = {}
     for name in BAND_NAMES:
@@ -187,16 +189,25 @@ def summarize(entry):
     return res
 
 
+def _worse(a, b):
+    return max(a, b, key=_RANK.get)
+
+
 def format_table(path, summary):
     lines = [f'bag {path}']
     for point, s in summary.items():
+        sensor = s['sensor']
+        sensor_line = (f'  sensor: final {sensor["state_final"].upper()} ({sensor["fault_final"]}), worst '
+                       f'{sensor["state_worst"].upper()}, seen: {", ".join(sensor["faults"]) or "none"}')
         if not s.get('evaluated'):
             lines.append(f'\n{point}: {s["windows"]} windows, none evaluated ({s.get("note", "")})')
+            lines.append(sensor_line)
             continue
         lines.append(f'\n{point}: {s["evaluated"]} windows, motor {s["speed_rpm"]:.0f} rpm, rms {s["rms"]:.3g} m/s², '
                      f'peak {s["peak"]:.3g} m/s², crest {s["crest_factor"]:.2f}, kurtosis {s["kurtosis"]:.2f}; '
                      f'final {s["level_final"].upper()}, worst {s["level_worst"].upper()}'
                      + (f', {s["malformed_blocks"]} malformed blocks' if s['malformed_blocks'] else ''))
+        lines.append(sensor_line)
         lines.append(f'  {"band":<20} {"freq Hz":>9} {"level m/s²":>11} {"SNR dB":>7} {"detected":>9} '
                      f'{"state":>6} {"worst":>6}')
         for name, b in s['bands'].items():

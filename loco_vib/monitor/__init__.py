@@ -4,19 +4,23 @@ Pipeline (Randall & Antoni 2011, with calibrated decisions) — see ``pipeline``
 order tracking by angular resampling (``order_tracking``), removal of the shaft-synchronous
 content, spectral kurtosis band selection (``kurtogram``), squared-envelope spectrum with a
 random-phase noise floor (``envelope``), per-band detection at a set false-alarm probability
-(``detection``), persistence and ok|warn|alarm states (``pipeline.PointMonitor``).
+(``detection``), persistence and ok|warn|alarm states (``streaming.PointMonitor``), after the
+sensor check of each window (``sensor_check``).
 
 Public API:
     BearingGeometry, GearGeometry, CatalogueInputs, BAND_NAMES, band_frequencies,
     catalogue_inputs_from_config                                   (bands)
-    MonitorSettings, WindowAnalyzer, PointMonitor, PointReport, BandResult, parse_demod_band   (pipeline)
+    WindowAnalyzer (pipeline); MonitorSettings, PointReport, BandResult, parse_demod_band (report)
+    PointMonitor, Baseline (streaming); SensorCheckSettings, SensorStatus (sensor_check)
     synthesize, Fault                                              (synthetic, test signals)
 """
 from loco_vib.monitor.bands import (BAND_NAMES, BearingGeometry, CatalogueInputs, GearGeometry,  # noqa: F401
                                     band_frequencies, catalogue_inputs_from_config)
-from loco_vib.monitor.pipeline import (BandResult, MonitorSettings, PointMonitor, PointReport,  # noqa: F401
-                                       WindowAnalyzer, parse_demod_band)
+from loco_vib.monitor.pipeline import WindowAnalyzer  # noqa: F401
+from loco_vib.monitor.report import BandResult, MonitorSettings, PointReport, parse_demod_band  # noqa: F401
+from loco_vib.monitor.sensor_check import SensorCheckSettings, SensorStatus  # noqa: F401
+from loco_vib.monitor.streaming import Baseline, PointMonitor  # noqa: F401
 
 __all__ = ['BAND_NAMES', 'BearingGeometry', 'CatalogueInputs', 'GearGeometry', 'band_frequencies',
            'catalogue_inputs_from_config', 'BandResult', 'MonitorSettings', 'PointMonitor', 'PointReport',
-           'WindowAnalyzer', 'parse_demod_band']
+           'WindowAnalyzer', 'parse_demod_band', 'Baseline', 'SensorCheckSettings', 'SensorStatus']

@@ -3,9 +3,10 @@
 Per point, from the data alone (no ground truth), each finding with the rule that raises it:
 
 - ``dropout`` (alarm): no block for ``dropout_timeout_s`` while the other points (or the wall
-  clock, in the node) go on; (warn): blocks lost — a stamp gap — within the last window;
-- ``flatline`` (alarm): on some axis ≥ ``flatline_fraction`` of consecutive samples are equal
-  (a stuck sensor or a frozen DAQ channel repeats its value exactly);
+  clock, in the node) go on; (warn): blocks lost — a stamp gap — within the last window length;
+- ``flatline`` (alarm): on some axis a run of exactly equal samples lasts ≥ ``flatline_min_s``
+  (a stuck sensor or a frozen DAQ channel repeats its value; a live signal with sensor noise does
+  not repeat one 24-bit value for 1000 samples); the other statistics are then not judged;
 - ``clipping`` (warn): ≥ ``clip_samples`` samples of an axis sit exactly on its extreme value
   (a continuous signal reaches its maximum once; a clipped one plateaus there);
 - ``spikes`` (warn): ≥ ``spike_count`` isolated single-sample outliers of the second difference
@@ -41,7 +42,6 @@ import numpy as np
 STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing')
 WITHHOLDING = ('dropout', 'flatline', 'spikes', 'clipping')   # bands not evaluated while present
-ALARMING = ('dropout', 'flatline')                            # a dead channel
 # which finding an injected simulator fault (loco_vib.sim.settings, sensor.<point>.<kind>) should
 # produce; sign_flip: none (see above)
 EXPECTED_FINDING = {'dropout': 'dropout', 'block_loss_probability': 'dropout', 'stuck': 'flatline',
@@ -52,7 +52,7 @@ EXPECTED_FINDING = {'dropout': 'dropout', 'block_loss_probability': 'dropout', '
 @dataclass
 class SensorCheckSettings:
     dropout_timeout_s: float = 1.0
-    flatline_fraction: float = 0.9
+    flatline_min_s: float = 0.05
     clip_samples: int = 5
     spike_k: float = 12.0
     spike_count: int = 2
@@ -71,8 +71,8 @@ class SensorCheckSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f'sensor check {name}: must be a positive number, got {v!r}')
-        if not 0 < self.flatline_fraction <= 1:
-            raise ValueError(f'sensor check flatline_fraction: must be in (0, 1], got {self.flatline_fraction!r}')
+        if not 0 < self.flatline_min_s:
+            raise ValueError(f'sensor check flatline_min_s: must be > 0 s, got {self.flatline_min_s!r}')
 
 
 @dataclass
@@ -100,9 +100,9 @@ class SensorStatus:
         return {'state': self.state, 'fault': self.fault_text, 'faults': list(self.faults), 'details': dict(self.details)}
 
 
-def _status(found):
+def _status(found, dead=False):
     faults = tuple(f for f in FAULT_NAMES if f in found)
-    state = 'alarm' if any(f in ALARMING for f in faults) else 'warn' if faults else 'ok'
+    state = 'alarm' if dead or 'flatline' in faults else 'warn' if faults else 'ok'
     return SensorStatus(state, faults, {f: found[f] for f in faults})
 
 
@@ -135,15 +135,27 @@ def spike_count(x, k):
     return count, sigma
 
 
+def _longest_constant_run(x):
+    """Length (samples) of the longest run of exactly equal consecutive samples."""
+    same = np.concatenate(([False], np.diff(x) == 0, [False]))
+    edges = np.flatnonzero(np.diff(same.astype(np.int8)))
+    if edges.size == 0:
+        return 1
+    return int((edges[1::2] - edges[::2]).max()) + 1
+
+
 def window_findings(a, fs, st: SensorCheckSettings):
     """Signal findings of one window a (3, n) m/s² at fs Hz: {fault: detail} for flatline, clipping,
     spikes, bias (gain and noise need a reference: ``SensorCheck``)."""
     found = {}
+    min_run = max(2, int(round(st.flatline_min_s * fs)))
     for axis, x in enumerate(a):
-        d = np.diff(x)
-        if d.size and np.mean(d == 0) >= st.flatline_fraction:
-            found['flatline'] = f'axis {axis} constant at {x[-1]:.4g} m/s²'
-            continue
+        run = _longest_constant_run(x)
+        if run >= min_run:
+            found['flatline'] = f'axis {axis} constant at {x[-1]:.4g} m/s² for {run / fs:.2f} s'
+    if found:
+        return found         # a stuck channel's other statistics mean nothing
+    for axis, x in enumerate(a):
         at_max, at_min = int(np.count_nonzero(x == x.max())), int(np.count_nonzero(x == x.min()))
         if max(at_max, at_min) >= st.clip_samples:
             level = x.max() if at_max >= at_min else x.min()
@@ -181,6 +193,14 @@ class SensorCheck:
         self._reference = {}            # speed bin -> list of (rms (3,), hf (3,))
         self._reference_count = 0
         self._newest = None
+        self._gap_memory_s = 1.0
+
+    def _gap_finding(self):
+        if not self._gaps:
+            return None
+        lost = sum(g for _, g in self._gaps)
+        return (f'{len(self._gaps)} gap(s), {lost * 1e3:.0f} ms of data lost in the last '
+                f'{self._gap_memory_s:g} s')
 
     @property
     def learning(self):
@@ -190,19 +210,20 @@ class SensorCheck:
         """A stamp gap of gap_s seconds before data time t_s (lost blocks)."""
         self._gaps.append((t_s, gap_s))
 
+    def on_data(self, t_newest_s):
+        """Newest sample time (s): gaps older than one reference window are forgotten."""
+        self._newest = t_newest_s
+        horizon = t_newest_s - self._gap_memory_s
+        self._gaps = [(t, g) for t, g in self._gaps if t > horizon]
+
     def on_window(self, t_end_s, a, fs, rpm):
         """Findings of the window ending at t_end_s (s): a (3, n) m/s², fs Hz, motor rpm (nan: unknown)."""
         st = self.settings
         found = window_findings(a, fs, st)
-        window_s = a.shape[1] / fs
-        self._gaps = [(t, g) for t, g in self._gaps if t > t_end_s - window_s - 1e-9]
-        if self._gaps:
-            lost = sum(g for _, g in self._gaps)
-            found['dropout'] = f'{len(self._gaps)} gap(s), {lost * 1e3:.0f} ms of data lost in the last {window_s:g} s'
+        self._gap_memory_s = a.shape[1] / fs
         if st.reference_windows and not (set(found) & set(WITHHOLDING)):
             self._compare_reference(a, fs, rpm, found)
         self._window = found
-        self._newest = t_end_s
 
     def _speed_bin(self, rpm):
         if not (rpm and math.isfinite(rpm) and rpm > 0):
@@ -246,11 +267,14 @@ class SensorCheck:
 
     def status(self):
         found = dict(self._window)
+        gaps = self._gap_finding()
+        if gaps:
+            found['dropout'] = gaps
         if self._silence:
             found = {'dropout': self._silence}
         if self._timing:
             found['timing'] = self._timing
-        return _status(found)
+        return _status(found, dead=bool(self._silence))
 
 
 def timing_offsets(stamps_ns, period_ns):

@@ -32,8 +32,8 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
-from loco_vib.monitor import BAND_NAMES, CatalogueInputs, MonitorSettings, PointMonitor, parse_demod_band
-from loco_vib.monitor.bands import BearingGeometry, GearGeometry, catalogue_inputs_from_config
+from loco_vib.monitor import BAND_NAMES, MonitorSettings, parse_demod_band
+from loco_vib.monitor.session import MonitorSession, catalogue_for
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
                                    pointcloud2_to_accel)
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
@@ -119,7 +119,8 @@ class MonitorNode(Node):
                                             false_alarm_probability=pfa, axis=axis, demod_band=demod_band,
                                             slip_tolerance=slip, persistence_k=pk, persistence_n=pn,
                                             thresholds=thresholds, baseline_windows=baseline_windows)
-            self.inputs = {p: self._catalogue(config, p, geo, z1, z2, res_hz, res_bw) for p in self.points}
+            self.inputs = {p: catalogue_for(config, p, geo, z1, z2, bearing_resonance_hz=res_hz,
+                                            resonance_bandwidth_hz=res_bw) for p in self.points}
         except (ValueError, OSError, KeyError, TypeError) as exc:
             raise StartupError(str(exc)) from exc
         if self.speed_rpm < 0:
@@ -132,14 +133,15 @@ class MonitorNode(Node):
                     self.baselines = json.load(f)['points']
             except (OSError, ValueError, KeyError, TypeError) as exc:
                 raise StartupError(f'baseline_file {baseline_file}: {exc}') from exc
-        self.monitors = {}
+        self.session = MonitorSession(self.settings, self.inputs.__getitem__, fixed_speed_rpm=self.speed_rpm,
+                                      baselines=self.baselines)
+        self.monitors = self.session.monitors
         self.malformed = {p: 0 for p in self.points}
         self.errors = {p: 0 for p in self.points}
         self.malformed_reported = {p: 0 for p in self.points}
         self.last_rx_wall = {p: None for p in self.points}
         self.last_status = {}
-        self.t_ref_ns = None
-        self._speed_hist = []          # (t_s, motor, axle, angle) before the monitors exist
+        self._last_report = {}         # point -> wall time of its last window report
         self._speed_msgs = 0
         self._subs = [self.create_subscription(PointCloud2, f'loco_vib/accel/{p}',
                                                lambda msg, p=p: self._on_accel(p, msg), qos_profile_sensor_data)
@@ -158,41 +160,7 @@ class MonitorNode(Node):
         self.get_logger().info(f'monitoring {", ".join(self.points)}: window {window_s:g} s, update '
                                f'{update_period_s:g} s, P_fa {pfa:g} per band and window')
 
-    # -- configuration -----------------------------------------------------------------------
-    def _catalogue(self, config, point, geo, z1, z2, res_hz, res_bw):
-        from loco_vib.config.loader import default_config_path, load_config
-        path = config or default_config_path()
-        base = None
-        try:
-            cfg = load_config(path)
-            try:
-                base = catalogue_inputs_from_config(cfg, point)
-            except ValueError:
-                base = catalogue_inputs_from_config(cfg)       # a wheel point: the axle's bearing
-        except (OSError, ValueError) as exc:
-            if config:
-                raise ValueError(f'config {path}: {exc}') from exc
-            base = CatalogueInputs()
-        bearing = base.bearing
-        if any(geo[k] for k in geo):
-            bearing = BearingGeometry(rollers=int(geo['rollers'] or bearing.rollers),
-                                      roller_diameter_m=float(geo['roller_diameter'] or bearing.roller_diameter_m),
-                                      pitch_diameter_m=float(geo['pitch_diameter'] or bearing.pitch_diameter_m),
-                                      contact_angle_deg=float(geo['contact_angle_deg'] or bearing.contact_angle_deg),
-                                      rows=bearing.rows)
-        gear = base.gear
-        if z1 or z2:
-            gear = GearGeometry(z1 or gear.pinion_teeth, z2 or gear.gear_teeth)
-        ratio = base.motor_to_axle_ratio if not (z1 or z2) else None
-        return CatalogueInputs(bearing=bearing, gear=gear, bearing_resonance_hz=res_hz,
-                               resonance_bandwidth_hz=res_bw, motor_to_axle_ratio=ratio)
-
     # -- input -------------------------------------------------------------------------------
-    def _t(self, stamp_ns):
-        if self.t_ref_ns is None:
-            self.t_ref_ns = (int(stamp_ns) // 1_000_000_000) * 1_000_000_000
-        return (int(stamp_ns) - self.t_ref_ns) * 1e-9
-
     def _bad_block(self, point, why):
         self.malformed[point] += 1
         self.get_logger().warning(f'{point}: malformed block skipped ({why}); {self.malformed[point]} so far',
@@ -217,53 +185,21 @@ class MonitorNode(Node):
                 if fs is None:
                     raise ValueError('cannot tell the sample rate from a 1-sample first block')
                 fs = float(round(fs, 3))
-                mon = self._make_monitor(point, fs)
+                mon = self.session.monitor(point, fs)
             elif fs is not None and abs(fs - mon.fs) > 1e-3 * mon.fs:
                 raise ValueError(f'sample rate {fs:.3f} Hz differs from {mon.fs:.3f} Hz of the earlier blocks')
-            mon.push(self._t(stamp_ns) + float(t_rel[0]), accel)
+            self.session.push(point, stamp_ns, t_rel, accel, mon.fs)
         except ValueError as exc:
             self._bad_block(point, exc)
         except Exception as exc:  # noqa: BLE001 - a bad block must never stop the node
             self._bad_block(point, f'{type(exc).__name__}: {exc}')
 
-    def _make_monitor(self, point, fs):
-        mon = PointMonitor(self.inputs[point], fs, point=point, settings=self.settings,
-                           fixed_speed_rpm=self.speed_rpm if self.speed_rpm > 0 else None)
-        if point in self.baselines:
-            mon.set_baseline(self.baselines[point])
-        for t, m, a, ang in self._speed_hist:
-            mon.push_speed([t], None if m is None else [m], None if a is None else [a],
-                           None if ang is None else [ang])
-        self.monitors[point] = mon
-        return mon
-
     def _on_speeds(self, msg):
-        names = list(msg.name)
-        vel = list(msg.velocity)
-        pos = list(msg.position)
-        if len(vel) != len(names):
-            self.get_logger().warning('JointState without one velocity per name: skipped', throttle_duration_sec=5.0)
-            return
-        sp = dict(zip(names, vel))
-        ang = dict(zip(names, pos)) if len(pos) == len(names) else {}
-        motor, axle = sp.get('motor_shaft'), sp.get('axle')
-        if motor is None and axle is None:
-            return
-        vals = [v for v in (motor, axle, ang.get('axle')) if v is not None]
-        if not all(math.isfinite(v) for v in vals):
-            return
-        t = self._t(ns_from_time(msg.header.stamp))
-        self._speed_msgs += 1
-        a_ang = ang.get('axle') if axle is not None else None
-        self._speed_hist.append((t, motor, axle, a_ang))
-        if len(self._speed_hist) > 2000:
-            del self._speed_hist[:1000]
-        for mon in self.monitors.values():
-            try:
-                mon.push_speed([t], None if motor is None else [motor], None if axle is None else [axle],
-                               None if a_ang is None else [a_ang])
-            except ValueError as exc:
-                self.get_logger().warning(f'speed sample skipped: {exc}', throttle_duration_sec=5.0)
+        if self.session.on_speed(ns_from_time(msg.header.stamp), msg.name, msg.velocity, msg.position):
+            self._speed_msgs += 1
+        else:
+            self.get_logger().warning('JointState without a usable motor_shaft/axle speed: skipped',
+                                      throttle_duration_sec=5.0)
 
     # -- output ------------------------------------------------------------------------------
     def _on_timer(self):
@@ -274,13 +210,16 @@ class MonitorNode(Node):
             rx = self.last_rx_wall[p]
             if rx is None or now - rx > self.stale_timeout_s:
                 msg = 'no data received' if rx is None else f'no data for {now - rx:.1f} s'
-                st = diagnostic_status(f'{NODE_NAME}: {p}', STALE, msg, hardware_id=p,
-                                       values={'malformed_blocks': self.malformed[p]})
+                st = diagnostic_status(f'{NODE_NAME}: {p}', STALE, msg + '; sensor alarm: dropout', hardware_id=p,
+                                       values={'malformed_blocks': self.malformed[p], 'sensor.state': 'alarm',
+                                               'sensor.fault': 'dropout'})
                 prev = self.last_status.get(p)
                 if prev is None or prev.level != st.level or prev.message != st.message:
                     changed = True
                 self.last_status[p] = st
                 continue
+            # silence judged on data time against the other points; wall-clock silence is STALE above
+            sensor = self.session.sensor_status(p)   # also sets the timing finding for the windows
             if mon is not None and mon.ready:
                 report = None
                 try:
@@ -294,20 +233,32 @@ class MonitorNode(Node):
                 if report is None:
                     continue
                 self.last_status[p] = self._status(p, report)
+                self._last_report[p] = now
                 changed = True
                 if self.publish_spectra and report.spectrum is not None:
                     pub_s, pub_e = self._spec_pubs[p]
                     pub_s.publish(_float_array_msg(report.spectrum_hz, report.spectrum))
                     if report.envelope is not None:
                         pub_e.publish(_float_array_msg(report.envelope_hz, report.envelope))
-            elif p not in self.last_status or self.malformed[p] != self.malformed_reported[p]:
+            elif p not in self.last_status or self.malformed[p] != self.malformed_reported[p] or \
+                    (sensor is not None and sensor.faults
+                     and now - self._last_report.get(p, 0.0) > 2 * self.settings.update_period_s):
+                # no window yet (or none fills: blocks lost): the stream's sensor findings still count
                 n = self.malformed[p]
                 level = WARN if n != self.malformed_reported[p] else OK
                 text = f'{n} malformed block(s) skipped' if n else 'waiting for a full window'
-                self.last_status[p] = diagnostic_status(f'{NODE_NAME}: {p}', level, text, hardware_id=p,
-                                                        values={'malformed_blocks': n})
+                values = {'malformed_blocks': n}
+                if sensor is not None:
+                    values.update({'sensor.state': sensor.state, 'sensor.fault': sensor.fault_text})
+                    if sensor.faults:
+                        level = max(level, LEVEL_OF_STATE[sensor.state])
+                        text += f'; sensor {sensor.state}: {sensor.message}'
+                st = diagnostic_status(f'{NODE_NAME}: {p}', level, text, hardware_id=p, values=values)
+                prev = self.last_status.get(p)
+                if prev is None or prev.level != st.level or prev.message != st.message:
+                    changed = True
+                self.last_status[p] = st
                 self.malformed_reported[p] = n
-                changed = True
         if changed or now - self._last_publish >= self.settings.update_period_s:
             self._publish()
             self._last_publish = now
@@ -328,7 +279,7 @@ class MonitorNode(Node):
         if self.errors[point]:
             values['analysis_errors'] = self.errors[point]
         # stamp time of the window's last sample, exact to the µs (a float would print with 6 digits)
-        values['window_end_s'] = f'{report.t_s + (self.t_ref_ns or 0) * 1e-9:.6f}'
+        values['window_end_s'] = f'{report.t_s + (self.session.t_ref_ns or 0) * 1e-9:.6f}'
         if report.demod_band_hz:
             values['demod_band_hz'] = f'{report.demod_band_hz[0]:.0f}-{report.demod_band_hz[1]:.0f}'
         if report.learning:

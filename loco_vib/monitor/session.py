@@ -1,0 +1,157 @@
+"""The monitor over a set of points: one path for the ROS node and ``loco-vib analyze``.
+
+Owns what both need besides the per-point ``PointMonitor``: the band catalogue of each point (from
+the machine config, with optional overrides), the time origin of the stamps, the shaft-speed history
+(kept until every monitor exists, so a point whose first block comes late still gets the speeds),
+and the cross-point parts of the sensor check (silence of a point while the others go on, stamp
+shifts between points). Block decoding stays with the caller (CDR in analyze, rclpy messages in
+the node).
+"""
+import math
+
+from loco_vib.monitor.bands import BearingGeometry, CatalogueInputs, GearGeometry, catalogue_inputs_from_config
+from loco_vib.monitor.sensor_check import timing_offsets
+from loco_vib.monitor.streaming import PointMonitor
+
+SPEED_HISTORY = 2000
+
+
+def catalogue_for(config_path, point, bearing=None, pinion_teeth=0, gear_teeth=0, **resonance):
+    """CatalogueInputs of ``point`` from the machine config at ``config_path`` ('' or None: the
+    package default; a failing default gives the built-in catalogue, a failing explicit path raises
+    ValueError naming it). A wheel point gets its axle's bearing. Overrides: ``bearing`` {rollers,
+    roller_diameter, pitch_diameter, contact_angle_deg} (0 = keep), teeth (0 = keep), and
+    ``resonance`` = bearing_resonance_hz / resonance_bandwidth_hz."""
+    from loco_vib.config.loader import default_config_path, load_config
+    path = config_path or default_config_path()
+    try:
+        cfg = load_config(path)
+        try:
+            base = catalogue_inputs_from_config(cfg, point)
+        except ValueError:
+            base = catalogue_inputs_from_config(cfg)       # a wheel point: the axle's bearing
+    except (OSError, ValueError) as exc:
+        if config_path:
+            raise ValueError(f'config {path}: {exc}') from exc
+        base = CatalogueInputs()
+    geo = bearing or {}
+    b = base.bearing
+    if any(geo.values()):
+        b = BearingGeometry(rollers=int(geo.get('rollers') or b.rollers),
+                            roller_diameter_m=float(geo.get('roller_diameter') or b.roller_diameter_m),
+                            pitch_diameter_m=float(geo.get('pitch_diameter') or b.pitch_diameter_m),
+                            contact_angle_deg=float(geo.get('contact_angle_deg') or b.contact_angle_deg),
+                            rows=b.rows)
+    gear = base.gear
+    if pinion_teeth or gear_teeth:
+        gear = GearGeometry(pinion_teeth or gear.pinion_teeth, gear_teeth or gear.gear_teeth)
+    ratio = base.motor_to_axle_ratio if not (pinion_teeth or gear_teeth) else None
+    kw = {k: v for k, v in resonance.items() if v}
+    return CatalogueInputs(bearing=b, gear=gear, motor_to_axle_ratio=ratio,
+                           bearing_resonance_hz=kw.get('bearing_resonance_hz', base.bearing_resonance_hz),
+                           resonance_bandwidth_hz=kw.get('resonance_bandwidth_hz', base.resonance_bandwidth_hz))
+
+
+def speed_sample(names, velocity, position):
+    """(motor rad/s | None, axle rad/s | None, axle angle rad | None) from JointState lists, or None
+    when the message carries no usable speed (no velocity per name, neither shaft, non-finite)."""
+    names, velocity, position = list(names), list(velocity), list(position)
+    if len(velocity) != len(names):
+        return None
+    sp = dict(zip(names, velocity))
+    ang = dict(zip(names, position)) if len(position) == len(names) else {}
+    motor, axle = sp.get('motor_shaft'), sp.get('axle')
+    if motor is None and axle is None:
+        return None
+    angle = ang.get('axle') if axle is not None else None
+    if not all(math.isfinite(v) for v in (motor, axle, angle) if v is not None):
+        return None
+    return motor, axle, angle
+
+
+class MonitorSession:
+    """Per-point monitors sharing one time origin, one speed stream and one catalogue source.
+
+    catalogue: point -> CatalogueInputs (e.g. ``lambda p: catalogue_for(path, p)``); baselines:
+    {point: Baseline dict}; fixed_speed_rpm: motor speed to assume without speed messages.
+    """
+
+    def __init__(self, settings, catalogue, fixed_speed_rpm=None, baselines=None):
+        self.settings = settings
+        self.catalogue = catalogue
+        self.fixed_speed_rpm = fixed_speed_rpm if fixed_speed_rpm and fixed_speed_rpm > 0 else None
+        self.baselines = baselines or {}
+        self.monitors = {}
+        self.inputs = {}
+        self.t_ref_ns = None
+        self._speeds = []                # (t_s, motor, axle, angle), for monitors created later
+        self._stamps = {}                # point -> (newest block stamp ns, block period ns, newest data t)
+
+    def t_of(self, stamp_ns):
+        """Seconds since the session's origin (the first stamp's whole second)."""
+        if self.t_ref_ns is None:
+            self.t_ref_ns = (int(stamp_ns) // 1_000_000_000) * 1_000_000_000
+        return (int(stamp_ns) - self.t_ref_ns) * 1e-9
+
+    def on_speed(self, stamp_ns, names, velocity, position):
+        """A JointState (names, velocity rad/s, position rad). Returns False when it was unusable.
+        Raises nothing: a monitor refusing a sample skips it (counted by the caller if wanted)."""
+        sample = speed_sample(names, velocity, position)
+        if sample is None:
+            return False
+        t = self.t_of(stamp_ns)
+        self._speeds.append((t,) + sample)
+        if len(self._speeds) > SPEED_HISTORY:
+            del self._speeds[:SPEED_HISTORY // 2]
+        for mon in self.monitors.values():
+            _push_speed(mon, t, *sample)
+        return True
+
+    def monitor(self, point, sample_rate_hz):
+        """The point's PointMonitor, created at the first block (sample rate in Hz)."""
+        mon = self.monitors.get(point)
+        if mon is None:
+            inputs = self.catalogue(point)
+            mon = PointMonitor(inputs, sample_rate_hz, point=point, settings=self.settings,
+                               fixed_speed_rpm=self.fixed_speed_rpm)
+            if point in self.baselines:
+                mon.set_baseline(self.baselines[point])
+            for t, m, a, ang in self._speeds:
+                _push_speed(mon, t, m, a, ang)
+            self.monitors[point] = mon
+            self.inputs[point] = inputs
+        return mon
+
+    def push(self, point, stamp_ns, t_rel, accel, sample_rate_hz):
+        """A decoded block: stamp (ns), sample times relative to it (s), (n, 3) m/s², rate (Hz).
+        Raises ValueError for a block the monitor refuses."""
+        mon = self.monitor(point, sample_rate_hz)
+        t0 = self.t_of(stamp_ns) + float(t_rel[0])
+        mon.push(t0, accel, sample_rate_hz=sample_rate_hz)
+        n = len(t_rel)
+        self._stamps[point] = (int(stamp_ns), int(round(n / sample_rate_hz * 1e9)), mon.newest_t)
+        return mon
+
+    def sensor_status(self, point, silent_s=None):
+        """The point's sensor status, with its stamp shift against the other points; ``silent_s``:
+        time without data from the caller's clock (node: wall clock), or None to judge it from the
+        other points' data time (offline)."""
+        mon = self.monitors.get(point)
+        if mon is None:
+            return None
+        if silent_s is None and self._stamps:
+            newest = max(v[2] for v in self._stamps.values() if v[2] is not None)
+            own = self._stamps.get(point, (None, None, None))[2]
+            silent_s = None if own is None else newest - own
+        periods = {v[1] for v in self._stamps.values()}
+        offsets = timing_offsets({p: v[0] for p, v in self._stamps.items()}, periods.pop()) \
+            if len(periods) == 1 else {}
+        return mon.sensor_status(silent_s, offsets.get(point))
+
+
+def _push_speed(mon, t, motor, axle, angle):
+    try:
+        mon.push_speed([t], None if motor is None else [motor], None if axle is None else [axle],
+                       None if angle is None else [angle])
+    except ValueError:
+        pass
