@@ -51,6 +51,7 @@ EXPECTED_FINDING = {'dropout': 'dropout', 'block_loss_probability': 'dropout', '
 
 @dataclass
 class SensorCheckSettings:
+    enabled: bool = True                  # False: always ok, never withholds (the bench's "before")
     dropout_timeout_s: float = 1.0
     flatline_min_s: float = 0.05
     clip_samples: int = 5
@@ -266,6 +267,8 @@ class SensorCheck:
         self._timing = None if ok else f'stamps {offset_s * 1e3:+.3f} ms against the other points'
 
     def status(self):
+        if not self.settings.enabled:
+            return SensorStatus()
         found = dict(self._window)
         gaps = self._gap_finding()
         if gaps:

@@ -1,0 +1,145 @@
+"""The sensor check against injected sensor and data faults (issue 14).
+
+One healthy record of the FE simulator (3200 rpm, default config, true accelerations) is taken once;
+each trial runs it through the sensor chain of the shipped config (IEPE + DAQ, its own seed) with
+one sensor fault switched on at ONSET_S on one point, and through the monitor of all four points
+(one MonitorSession, as the node and `analyze` use it). Measured per fault, over TRIALS trials:
+- detection probability: the expected finding (sensor_check.EXPECTED_FINDING) reported on the
+  faulty point in some window ending after the onset, within the run; its delay (first such window
+  end − onset), median;
+- wrong-point rate: windows of the three healthy points that report any sensor fault after the onset;
+- the mechanical bands' false-alarm rate on the faulty point while the fault is active (every band
+  is healthy): windows with any band state warn|alarm, with the check disabled (before) and enabled
+  (after; withheld bands keep their last trusted state);
+and over every window of every point that ends before the onset: the check's false-alarm rate on
+healthy data (monitor P_fa = 1e-3 per band and window, baseline/reference over the first 4 windows).
+Also the chain's CPU per simulated second (4 points) against step_block's, in the same run.
+Run: python -m bench.bench_sensors
+"""
+import time
+
+import numpy as np
+
+RECORD_S = 9.0
+ONSET_S = 4.0
+TRIALS = 6
+FS = 20000.0
+BLOCK = 1000
+POINT = 'bearing_left'
+FAULTS = [
+    ('dropout', True), ('block_loss_probability', 0.05), ('stuck', True), ('spike_rate_hz', 10.0),
+    ('gain', 0.5), ('bias_m_s2', 2.0), ('extra_noise_m_s2', 1.0), ('time_offset_ms', 1.0), ('sign_flip', True),
+]
+SEVERITY_TEXT = {'spike_rate_hz': '10 Hz of 200 m/s² spikes'}
+
+
+def _record():
+    from loco_vib.config import default_config_path, load_config
+    from loco_vib.sim.integrator import TransmissionSimulator
+    cfg = load_config(default_config_path())
+    sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3)
+    blocks = [sim.step_block(BLOCK) for _ in range(int(RECORD_S * FS / BLOCK))]
+    c0 = time.process_time()
+    for _ in range(20):
+        sim.step_block(BLOCK)
+    step_cpu = (time.process_time() - c0) / (20 * BLOCK / FS)
+    return cfg, sim, blocks, step_cpu
+
+
+def _trial(cfg, sim, blocks, kind, value, seed, check_enabled, points):
+    from dataclasses import replace
+
+    from loco_vib.monitor import MonitorSettings, SensorCheckSettings
+    from loco_vib.monitor.session import MonitorSession, catalogue_for
+    from loco_vib.sim.sensors import SensorChain
+    chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+    settings = MonitorSettings(baseline_windows=4, sensor=SensorCheckSettings(enabled=check_enabled))
+    session = MonitorSession(settings, lambda p: catalogue_for('', p))
+    healthy = sim.settings
+    faulty = healthy.updated(**{f'sensor.{POINT}.{kind}': value,
+                                **({f'sensor.{POINT}.spike_amplitude_m_s2': 200.0} if kind == 'spike_rate_hz' else {})})
+    t0_ns = 1_700_000_000_000_000_000
+    rows = {p: [] for p in points}
+    for k, blk in enumerate(blocks):
+        t = k * BLOCK / FS
+        m = chain.measure(blk, faulty if t >= ONSET_S - 1e-9 else healthy)
+        stamp = t0_ns + int(round(t * 1e9))
+        session.on_speed(stamp, ['motor_shaft', 'axle'], [blk.shaft_speed_rad_s['motor_shaft'][0],
+                                                          blk.shaft_speed_rad_s['axle'][0]],
+                         [blk.shaft_angle_rad['motor_shaft'][0], blk.shaft_angle_rad['axle'][0]])
+        for p in points:
+            if not m.published[p]:
+                continue
+            mon = session.push(p, stamp + m.stamp_offset_ns[p], np.arange(BLOCK) / FS, m.accel[p], FS)
+            while mon.ready:
+                r = mon.update(want_spectra=False)
+                if r is not None:
+                    rows[p].append((r.t_s, r.sensor, any(b.state != 'ok' for b in r.bands.values())))
+        # silence (dropout) and timing, judged at the block rate as analyze does on its grid
+        if (k + 1) % 10 == 0:
+            for p in points:
+                st = session.sensor_status(p)
+                if st is not None and not (rows[p] and abs(rows[p][-1][0] - (t + BLOCK / FS)) < 1e-6):
+                    rows[p].append((t + BLOCK / FS - 1.0 / FS, st, None))
+    return rows
+
+
+def run():
+    from loco_vib.monitor.sensor_check import EXPECTED_FINDING
+    from loco_vib.sim.sensors import SensorChain
+    cfg, sim, blocks, step_cpu = _record()
+    chain = SensorChain(sim.points, cfg.sensors, FS, 0)
+    c0 = time.process_time()
+    for blk in blocks:
+        chain.measure(blk, sim.settings)
+    chain_cpu = (time.process_time() - c0) / (len(blocks) * BLOCK / FS)
+    print(f'   sensor chain (4 points, IEPE+DAQ): {100 * chain_cpu:.1f} % of one core per simulated second; '
+          f'step_block {100 * step_cpu:.1f} % (ratio {chain_cpu / step_cpu:.2f})')
+    results = {'chain_cpu_percent': 100 * chain_cpu, 'step_block_cpu_percent': 100 * step_cpu, 'faults': []}
+    healthy_windows = healthy_flagged = 0
+    for kind, value in FAULTS:
+        expected = EXPECTED_FINDING[kind]
+        detected, delays, wrong, wrong_n, before, after, active_n = 0, [], 0, 0, 0, 0, 0
+        for trial in range(TRIALS):
+            seed = 100 + trial
+            rows = _trial(cfg, sim, blocks, kind, value, seed, True, sim.points)
+            plain = _trial(cfg, sim, blocks, kind, value, seed, False, [POINT])[POINT]
+            first = None
+            for p, rs in rows.items():
+                for t, st, _ in rs:
+                    if t < ONSET_S:
+                        healthy_windows += 1
+                        healthy_flagged += bool(st.faults)
+                    elif p == POINT:
+                        if expected and expected in st.faults and first is None:
+                            first = t
+                    else:
+                        wrong_n += 1
+                        wrong += bool(st.faults)
+            if first is not None:
+                detected += 1
+                delays.append(first - ONSET_S)
+            # band false alarms while active: windows that lie wholly after the onset
+            win = [r for r in rows[POINT] if r[2] is not None and r[0] - 1.0 >= ONSET_S]
+            win_plain = [r for r in plain if r[2] is not None and r[0] - 1.0 >= ONSET_S]
+            after += sum(r[2] for r in win)
+            before += sum(r[2] for r in win_plain)
+            active_n += max(len(win_plain), 1)
+        row = {'fault': f'sensor.{POINT}.{kind}', 'value': value, 'expected': expected or 'not detectable',
+               'p_detect': detected / TRIALS if expected else None,
+               'delay_s_median': float(np.median(delays)) if delays else None,
+               'wrong_point_rate': wrong / max(wrong_n, 1),
+               'band_fa_before': before / active_n, 'band_fa_after': after / active_n, 'trials': TRIALS}
+        results['faults'].append(row)
+        print(f"   {row['fault']}={value}: expect {row['expected']}, P_d {row['p_detect']}, delay "
+              f"{row['delay_s_median']}, wrong point {row['wrong_point_rate']:.3f}, band false alarms "
+              f"{row['band_fa_before']:.2f} -> {row['band_fa_after']:.2f}")
+    results['healthy_false_alarm_rate'] = healthy_flagged / max(healthy_windows, 1)
+    results['healthy_windows'] = healthy_windows
+    print(f'   healthy windows with a sensor finding: {healthy_flagged}/{healthy_windows} '
+          f'({results["healthy_false_alarm_rate"]:.4f})')
+    return results
+
+
+if __name__ == '__main__':
+    run()
