@@ -15,10 +15,10 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   ``bias_rms_fraction`` of its RMS (after the AC coupling of an IEPE channel the true mean is ~0;
   a DC level is electrical; an impulsive fault signal's 1-s mean is not exactly 0, hence the RMS part);
 - ``gain`` (warn) and ``noise`` (warn): against the point's own healthy reference, learned over the
-  first ``reference_windows`` windows per 5 % speed bin (needs such a learning period): broadband
-  RMS ratio outside [1/gain_ratio, gain_ratio] with the high-frequency floor moving with it = gain;
-  high-frequency floor (``hf_band_fraction`` of fs) up by more than ``noise_ratio`` beyond the
-  broadband ratio = noise;
+  first ``reference_windows`` windows per 5 % speed bin (needs such a learning period; the node
+  and analyze learn it over ``baseline_windows``): broadband RMS ratio outside
+  [1/gain_ratio, gain_ratio] = gain; the high-frequency floor (median bin power in
+  ``hf_band_fraction`` of fs) up by more than ``noise_ratio`` beyond the broadband ratio = noise;
 - ``timing`` (warn): the point's block stamps are shifted against the median of the other points'
   by more than ``timing_tolerance_s`` (modulo the block period; the DAQ boards stamp the same
   block boundaries when their clocks agree).
@@ -60,8 +60,8 @@ class SensorCheckSettings:
     bias_limit_m_s2: float = 0.5
     bias_rms_fraction: float = 0.1        # and above this fraction of the window's RMS
     reference_windows: int = 0            # 0: gain and noise not checked
-    gain_ratio: float = 1.26              # ±2 dB
-    noise_ratio: float = 2.0              # +6 dB of HF floor beyond the broadband change
+    gain_ratio: float = 1.41              # ±3 dB
+    noise_ratio: float = 10.0             # +20 dB of HF floor beyond the broadband change
     hf_band_fraction: tuple = (0.35, 0.44)
     timing_tolerance_s: float = 2.0e-4
     speed_step: float = 0.05
@@ -172,13 +172,15 @@ def window_findings(a, fs, st: SensorCheckSettings):
 
 
 def _levels(a, fs, st):
-    """(broadband RMS, high-frequency band RMS) per axis of a (3, n): the reference quantities."""
+    """(broadband RMS, high-frequency floor) per axis of a (3, n): the reference quantities. The floor
+    is the median bin power of the band (robust to the sparse lines and bursts a structure has up
+    there, which make the band's total power vary tenfold between windows; white noise lifts every bin)."""
     x = a - a.mean(axis=1, keepdims=True)
     spec = np.abs(np.fft.rfft(x, axis=1)) ** 2
     f = np.fft.rfftfreq(a.shape[1], 1.0 / fs)
     lo, hi = st.hf_band_fraction
     sel = (f >= lo * fs) & (f <= hi * fs)
-    return np.sqrt(spec[:, 1:].sum(axis=1)), np.sqrt(spec[:, sel].sum(axis=1) + 1e-300)
+    return x.std(axis=1), np.sqrt(np.median(spec[:, sel], axis=1) + 1e-300)
 
 
 class SensorCheck:
