@@ -30,6 +30,7 @@ sensor check (``sensor_check``) and turns window results into states with k-of-n
 thresholds or a learned healthy baseline. Settings and result types: ``report``.
 """
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import fft as sfft
@@ -95,6 +96,28 @@ def _sum_of_maxima(z, windows, pfa):
     return stat, thr, null_mean, arg
 
 
+@dataclass
+class _OrderSpectrum:
+    """The order-tracked window of one analysis (step 2-3): n_rev revolutions at axle_hz, its DFT X,
+    power P, noise floor and normalised power z = P/floor, amplitude amp (m/s²), the synchronous
+    bins (and dilated by ±1), bins nb, resampled length L, resolution hz_per_bin, the P_fa."""
+    n_rev: int
+    axle_hz: float
+    X: np.ndarray
+    P: np.ndarray
+    z: np.ndarray
+    floor: np.ndarray
+    amp: np.ndarray
+    sync: np.ndarray
+    sync_dil: np.ndarray
+    exact_sync: bool
+    step: float
+    nb: int
+    L: int
+    hz_per_bin: float
+    pfa: float
+
+
 def _snr_db(stat, null_mean):
     return 10.0 * math.log10(max(stat, 1e-12) / max(null_mean, 1e-12))
 
@@ -133,24 +156,47 @@ class WindowAnalyzer:
         fs = float(sample_rate_hz)
         x = np.asarray(x, dtype=float)
         theta = np.asarray(theta, dtype=float)
-        n = x.size
-        res = {'stats': spectra.time_stats(x), 'evaluated': False, 'note': ''}
         revs = order_tracking.revolutions(theta)
-        dur = n / fs
-        axle_hz = revs / dur if dur > 0 else 0.0
-        res['axle_hz'] = axle_hz
-        res['bands'] = self._empty(axle_hz)
-        res['demod_band_hz'] = ()
-        res['demod_sk'] = float('nan')
+        axle_hz = revs * fs / x.size if x.size else 0.0
+        res = {'stats': spectra.time_stats(x), 'evaluated': False, 'note': '', 'axle_hz': axle_hz,
+               'bands': self._empty(axle_hz), 'demod_band_hz': (), 'demod_sk': float('nan')}
         if want_spectra:
-            f, a = spectra.amplitude_spectrum(x, fs, nperseg=min(n, 4096), max_points=st.max_plot_points)
-            res['spectrum_hz'], res['spectrum'] = f, a
+            res['spectrum_hz'], res['spectrum'] = spectra.amplitude_spectrum(
+                x, fs, nperseg=min(x.size, 4096), max_points=st.max_plot_points)
         if not np.all(np.diff(theta) > 0):
             res['note'] = 'shaft not turning forward in this window'
             return res
         if revs < st.min_revs:
             res['note'] = f'speed too low: {revs:.2f} axle revolutions in the window (< {st.min_revs:g})'
             return res
+        o = self._order_spectrum(x, fs, theta, revs)                   # steps 2-3
+        res['axle_hz'] = o.axle_hz
+        bands = res['bands']
+        for name, b in bands.items():
+            if name != 'bearing_resonance':
+                b.freq_hz = float(self.specs[name].order * o.axle_hz)
+        self._mesh_bands(o, bands)                                    # 4a
+        self._wheel_flat(bands['wheel_flat'], o.z, o.P, o.floor, o.sync_dil, o.n_rev, o.axle_hz, o.L, o.nb,
+                         o.pfa)                                       # 4b
+        self._sideband_band(o, bands)                                 # 4c
+        Xr = self._residual(o)                                        # 5
+        self._resonance_band(o, Xr, bands)                            # 6
+        d0, dw = self._demod_band(o, Xr, fs, res, sk_prior)           # 7
+        res['evaluated'] = True
+        if dw < 16:
+            res['note'] = 'demodulation band too narrow at this speed'
+            return res
+        env = self._envelope_bands(o, Xr, d0, dw, bands)              # 8
+        self._impact_combs(o, d0, dw, bands)                          # 8b
+        if want_spectra:
+            self._plot_spectra(o, env, res)
+        return res
+
+    def _order_spectrum(self, x, fs, theta, revs):
+        """Steps 2-3: resample the window at uniform axle angle over a whole number of revolutions (a
+        multiple of the common period when that keeps ≥ 75 % of the data), its DFT, the synchronous
+        bins and the local noise floor. Returns an _OrderSpectrum."""
+        st = self.settings
         inst_hz = np.diff(theta) * fs / (2 * math.pi)
         n_rev = int(math.floor(revs))
         nd = (int(math.floor(revs / self._den))) * self._den
@@ -158,69 +204,56 @@ class WindowAnalyzer:
             n_rev = nd
         S = order_tracking.choose_samples_per_rev(fs, float(inst_hz.max()), n_rev)
         xr, tr = order_tracking.resample_to_angle(x, fs, theta, n_rev, S)
-        L_r = tr.size
-        span = (tr[-1] - tr[0]) * L_r / (L_r - 1)
+        span = (tr[-1] - tr[0]) * tr.size / (tr.size - 1)
         axle_hz = n_rev / span
-        res['axle_hz'] = axle_hz
-        for name, b in res['bands'].items():
-            if name != 'bearing_resonance':
-                b.freq_hz = float(self.specs[name].order * axle_hz)
         xr = xr - xr.mean()
-        L = xr.size
         X = sfft.rfft(xr)
         P = X.real * X.real + X.imag * X.imag
         nb = P.size
-        hz_per_bin = axle_hz / n_rev
-        pfa = st.false_alarm_probability
-
         # synchronous bins (multiples of 1/den orders)
         sync = np.zeros(nb, bool)
         step = n_rev / self._den
         pos = np.arange(0.0, nb, step)
         sync[np.floor(pos + 1e-9).astype(int).clip(0, nb - 1)] = True
         sync[np.ceil(pos - 1e-9).astype(int).clip(0, nb - 1)] = True
-        exact_sync = abs(step - round(step)) < 1e-9
         sync_dil = sync.copy()
         sync_dil[1:] |= sync[:-1]
         sync_dil[:-1] |= sync[1:]
         floor = spectra.robust_floor(P, exclude=sync_dil, block=256)
-        z = P / floor
-        amp = 2.0 * np.sqrt(P) / L
-        bands = res['bands']
+        return _OrderSpectrum(n_rev=n_rev, axle_hz=axle_hz, X=X, P=P, z=P / floor, floor=floor,
+                              amp=2.0 * np.sqrt(P) / xr.size, sync=sync, sync_dil=sync_dil,
+                              exact_sync=abs(step - round(step)) < 1e-9, step=step, nb=nb, L=xr.size,
+                              hz_per_bin=axle_hz / n_rev, pfa=st.false_alarm_probability)
 
-        # 4a. mesh harmonics
+    def _mesh_bands(self, o, bands):
+        """4a: mesh harmonics, single-line test on the order spectrum."""
         for name in DETERMINISTIC_BANDS:
-            o = self.specs[name].order
-            p = o * n_rev
-            a, b = _window_bins(p, 0.0, False)
-            if b >= nb - 1:
+            a, b = _window_bins(self.specs[name].order * o.n_rev, 0.0, False)
+            if b >= o.nb - 1:
                 continue
-            seg = z[a:b + 1]
-            i = a + int(np.argmax(seg))
-            thr = detection.max_sum_threshold([b - a + 1], pfa)
+            i = a + int(np.argmax(o.z[a:b + 1]))
             br = bands[name]
             br.evaluated = True
-            br.statistic = float(z[i])
-            br.threshold = thr
-            br.detected = bool(z[i] > thr)
-            br.level = float(2.0 * math.sqrt(max(P[i] - floor[i], 0.0)) / L)
-            br.snr_db = _snr_db(z[i], 1.0)
-            br.freq_hz = float(i * hz_per_bin)
+            br.statistic = float(o.z[i])
+            br.threshold = detection.max_sum_threshold([b - a + 1], o.pfa)
+            br.detected = bool(o.z[i] > br.threshold)
+            br.level = float(2.0 * math.sqrt(max(o.P[i] - o.floor[i], 0.0)) / o.L)
+            br.snr_db = _snr_db(o.z[i], 1.0)
+            br.freq_hz = float(i * o.hz_per_bin)
 
-        # 4b. wheel flat: coherent power on integer axle orders (F test against the other bins)
-        self._wheel_flat(bands['wheel_flat'], z, P, floor, sync_dil, n_rev, axle_hz, L, nb, pfa)
+    def _sideband_band(self, o, bands):
+        """4c: sidebands, pinion and gear families (Bonferroni over the two), F test against the
+        non-synchronous bins around the mesh harmonics. A detected wheel flat raises every integer
+        axle order, so the gear family is judged relative to that comb ("explained away")."""
         flat = bands['wheel_flat']
-        # 4c. sidebands: pinion and gear families (Bonferroni over the two), F test against the
-        # non-synchronous bins around the mesh harmonics. A detected wheel flat raises every integer
-        # axle order, so the gear family is judged relative to that comb ("explained away").
+        z, n_rev, nb = o.z, o.n_rev, o.nb
         best = None
         gmf = self._z2
         for fam, spacing, terms in self._sideband_specs:
             wins = _term_windows(terms, spacing, n_rev, 0.0, 1, nb - 1)
             if len(wins) < 2:
                 continue
-            num = sorted({j for a_, b_, _t in wins for j in range(a_, b_ + 1)})
-            num = np.asarray(num, dtype=int)
+            num = np.asarray(sorted({j for a_, b_, _t in wins for j in range(a_, b_ + 1)}), dtype=int)
             ref = []
             kmax = max(abs(t.h) for t in terms) * spacing + 2.0
             for m in (1, 2, 3):
@@ -231,7 +264,7 @@ class WindowAnalyzer:
             if not ref:
                 continue
             ref = np.concatenate(ref)
-            ref = ref[~sync_dil[ref]]
+            ref = ref[~o.sync_dil[ref]]
             ref = np.setdiff1d(ref, num, assume_unique=False)
             if ref.size < 20:
                 continue
@@ -239,9 +272,9 @@ class WindowAnalyzer:
             stat = float(z[num].mean() / cref)
             if fam == 'gear' and flat.detected and flat.statistic > 1:
                 stat /= flat.statistic
-            thr = detection.f_threshold(num.size, ref.size, pfa / len(self._sideband_specs))
-            excess = np.maximum(P[num] - cref * floor[num], 0.0)
-            lvl = math.sqrt(2.0 * float(excess.sum())) / L
+            thr = detection.f_threshold(num.size, ref.size, o.pfa / len(self._sideband_specs))
+            excess = np.maximum(o.P[num] - cref * o.floor[num], 0.0)
+            lvl = math.sqrt(2.0 * float(excess.sum())) / o.L
             cand = (stat / thr, spacing, stat, thr, lvl)
             if best is None or cand[0] > best[0]:
                 best = cand
@@ -253,65 +286,73 @@ class WindowAnalyzer:
             br.detected = bool(stat > thr)
             br.level = float(lvl)
             br.snr_db = 10 * math.log10(max(stat, 1e-12))
-            br.freq_hz = float(spacing * axle_hz)
+            br.freq_hz = float(spacing * o.axle_hz)
 
-        # 5. remove deterministic content
-        Xr = X.copy()
-        if exact_sync:
+    def _residual(self, o):
+        """5: the order spectrum without the deterministic content (synchronous bins zeroed), and the
+        leakage of strong synchronous lines (imperfect speed signal): neighbours within
+        ±min(2, (spacing-1)/2) bins of a significant synchronous line, themselves significant and
+        weaker than that line. Lines of other origin (a slip-free bearing comb) are kept."""
+        st = self.settings
+        z, sync, nb = o.z, o.sync, o.nb
+        Xr = o.X.copy()
+        if o.exact_sync:
             Xr[sync] = 0.0
         else:
             Xr[sync & (z > st.removal_threshold)] = 0.0
-        # leakage of strong synchronous lines (imperfect speed signal): neighbours within
-        # ±min(2, (spacing-1)/2) bins of a significant synchronous line, themselves significant and
-        # weaker than that line. Lines of other origin (a slip-free bearing comb) are kept.
-        reach = int(min(2, (step - 1) // 2))
+        reach = int(min(2, (o.step - 1) // 2))
         strong = np.flatnonzero(sync & (z > st.removal_threshold))
         for d in range(1, reach + 1):
             for sgn in (-1, 1):
                 nbr = strong + sgn * d
                 ok = (nbr > 0) & (nbr < nb)
                 nbr, src = nbr[ok], strong[ok]
-                leak = (z[nbr] > st.removal_threshold) & (P[nbr] < P[src]) & ~sync[nbr]
+                leak = (z[nbr] > st.removal_threshold) & (o.P[nbr] < o.P[src]) & ~sync[nbr]
                 Xr[nbr[leak]] = 0.0
         Xr[0] = 0.0
+        return Xr
 
-        # 6. bearing resonance band: impulsiveness
-        fres = self.inputs.bearing_resonance_hz
-        bw = self.inputs.resonance_bandwidth_hz
-        j0 = int(round((fres - bw / 2) / hz_per_bin))
-        j1 = int(round((fres + bw / 2) / hz_per_bin))
-        j0, j1 = max(j0, 1), min(j1, nb - 1)
+    def _resonance_band(self, o, Xr, bands):
+        """6: impulsiveness (spectral kurtosis test) of the residual in the bearing resonance band."""
+        fres, bw = self.inputs.bearing_resonance_hz, self.inputs.resonance_bandwidth_hz
+        P, nb = o.P, o.nb
+        j0 = max(int(round((fres - bw / 2) / o.hz_per_bin)), 1)
+        j1 = min(int(round((fres + bw / 2) / o.hz_per_bin)), nb - 1)
         br = bands['bearing_resonance']
-        if j1 - j0 >= 16:
-            sk, thr = kurtogram.sk_test(Xr[j0:j1], pfa)
-            band_p = P[j0:j1] * (Xr[j0:j1] != 0)
-            w = j1 - j0
-            fl0, fl1 = max(1, j0 - w), min(nb - 1, j1 + w)
-            flank = np.concatenate((P[fl0:j0], P[j1:fl1]))
-            flank_mask = np.concatenate((~sync_dil[fl0:j0], ~sync_dil[j1:fl1]))
-            flank = flank[flank_mask]
-            br.evaluated = True
-            br.statistic, br.threshold = float(sk), float(thr)
-            br.detected = bool(sk > thr)
-            br.level = float(math.sqrt(2.0 * float(band_p.sum())) / L)
-            nz = band_p[band_p > 0]
-            if flank.size and nz.size:
-                br.snr_db = 10 * math.log10(max(float(nz.mean()), 1e-300) / max(float(np.median(flank) / spectra.LN2),
-                                                                                 1e-300))
-            br.freq_hz = float(fres)
+        if j1 - j0 < 16:
+            return
+        sk, thr = kurtogram.sk_test(Xr[j0:j1], o.pfa)
+        band_p = P[j0:j1] * (Xr[j0:j1] != 0)
+        w = j1 - j0
+        fl0, fl1 = max(1, j0 - w), min(nb - 1, j1 + w)
+        flank = np.concatenate((P[fl0:j0], P[j1:fl1]))
+        flank = flank[np.concatenate((~o.sync_dil[fl0:j0], ~o.sync_dil[j1:fl1]))]
+        br.evaluated = True
+        br.statistic, br.threshold = float(sk), float(thr)
+        br.detected = bool(sk > thr)
+        br.level = float(math.sqrt(2.0 * float(band_p.sum())) / o.L)
+        nz = band_p[band_p > 0]
+        if flank.size and nz.size:
+            br.snr_db = 10 * math.log10(max(float(nz.mean()), 1e-300) /
+                                        max(float(np.median(flank) / spectra.LN2), 1e-300))
+        br.freq_hz = float(fres)
 
-        # 7. demodulation band. In kurtogram mode the band is the best of the SK map averaged over
-        # earlier, non-overlapping windows (``sk_prior``), so its choice is independent of the data
-        # it is tested on (choosing on the same data would bias the SES statistics upwards); the SK
-        # map of this window is returned for that average. Without a prior: the resonance band.
-        alpha_max_hz = self._alpha_max_order * axle_hz
+    def _demod_band(self, o, Xr, fs, res, sk_prior):
+        """7: the demodulation band as bins (d0, width). In kurtogram mode the band is the best of the
+        SK map averaged over earlier, non-overlapping windows (``sk_prior``), so its choice is
+        independent of the data it is tested on (choosing on the same data would bias the SES
+        statistics upwards); the SK map of this window goes to res['sk_map'] for that average.
+        Without a prior: the resonance band. Sets res['demod_band_hz'] and res['demod_sk']."""
+        st = self.settings
+        fres, bw = self.inputs.bearing_resonance_hz, self.inputs.resonance_bandwidth_hz
+        alpha_max_hz = self._alpha_max_order * o.axle_hz
         min_bw_hz = kurtogram.quantized_bandwidth(max(st.min_demod_bandwidth_hz, 1.5 * alpha_max_hz))
         res_band = (fres - max(bw, min_bw_hz) / 2, fres + max(bw, min_bw_hz) / 2)
         if st.demod_band == 'kurtogram':
             lo_hz, hi_hz = st.demod_search_hz
             hi_hz = min(0.4 * fs, 12000.0) if hi_hz is None else min(float(hi_hz), 0.45 * fs)
             grid = kurtogram.candidate_grid(float(lo_hz), hi_hz, min_bw_hz)
-            res['sk_map'] = kurtogram.sk_map(Xr, hz_per_bin, grid)
+            res['sk_map'] = kurtogram.sk_map(Xr, o.hz_per_bin, grid)
             choice = None
             if sk_prior:
                 scored = [(sk_prior[k], k) for k in res['sk_map'] if k in sk_prior]
@@ -322,25 +363,26 @@ class WindowAnalyzer:
             lo_hz, hi_hz = res_band
         else:
             lo_hz, hi_hz = st.demod_band
-        d0 = max(1, int(round(lo_hz / hz_per_bin)))
-        d1 = min(nb - 1, int(round(hi_hz / hz_per_bin)))
+        d0 = max(1, int(round(lo_hz / o.hz_per_bin)))
+        d1 = min(o.nb - 1, int(round(hi_hz / o.hz_per_bin)))
         dw = d1 - d0
-        if dw < 16:
-            res['note'] = 'demodulation band too narrow at this speed'
-            res['evaluated'] = True
-            return res
-        dsk = kurtogram.band_sk(Xr[d0:d0 + dw])
-        res['demod_band_hz'] = (d0 * hz_per_bin, (d0 + dw) * hz_per_bin)
-        res['demod_sk'] = float(dsk)
+        if dw >= 16:
+            res['demod_band_hz'] = (d0 * o.hz_per_bin, (d0 + dw) * o.hz_per_bin)
+            res['demod_sk'] = float(kurtogram.band_sk(Xr[d0:d0 + dw]))
+        return d0, dw
 
-        # 8. squared-envelope spectrum and bearing bands
+    def _envelope_bands(self, o, Xr, d0, dw, bands):
+        """8: squared-envelope spectrum of the demodulation band and every bearing band on it (sum of
+        the maximum normalised powers within the slip tolerance of its lines), then "explained away".
+        Returns the SES pieces the plots need: (S, band mean square, k_max)."""
+        st = self.settings
+        pfa = o.pfa
         env_lines = {}
-        band = Xr[d0:d0 + dw]
-        S_, F_, _e = envelope.ses(band)
-        n_ses = n_rev
+        S_, F_, _e = envelope.ses(Xr[d0:d0 + dw])
+        n_ses = o.n_rev
         k_max = int(0.75 * dw)
         zs, c = envelope.normalized_ses(S_, F_, 1, k_max)
-        band_ms = 2.0 * float(S_[0].real) / (L * L)
+        band_ms = 2.0 * float(S_[0].real) / (o.L * o.L)
         for name in ENVELOPE_BANDS:
             spec = self.specs[name]
             wins = _term_windows(spec.terms, spec.order, n_ses, st.slip_tolerance, 1, k_max)
@@ -359,70 +401,89 @@ class WindowAnalyzer:
             msq = sum(envelope.modulation_index(S_, F_, k, c) ** 2 for k in arg)
             br.level = float(math.sqrt(band_ms * 0.5 * msq))
             if br.detected:
-                # measured fundamental from the strongest line with an h > 0 harmonic term
-                best_k, best_z, best_t = None, -1.0, None
-                for a, b, term in wins:
-                    seg = zs[a:b + 1]
-                    i = int(np.argmax(seg))
-                    if seg[i] > best_z and term.h > 0:
-                        best_k, best_z, best_t = a + i, float(seg[i]), term
-                if best_t is not None:
-                    o = (best_k / n_ses - best_t.shift) / best_t.h
-                    br.freq_hz = float(o * axle_hz)
+                self._measured_frequency(br, wins, zs, n_ses, o.axle_hz)
         self._explain_away(bands, env_lines, zs, n_ses, k_max, pfa)
-        # 8b. slip-free impact combs. Impacts at a strictly periodic angle (no slip, as in a
-        # deterministic simulation) make a handful of sharp lines at h × (fault order) across the
-        # demodulation band; the random-phase SES floor is built from those same lines and cannot
-        # see them. Test the lines themselves in the order spectrum (before the removal of the
-        # synchronous content, synchronous bins excluded). The band's P_fa is split: 3/4 for the
-        # SES test, 1/4 for the comb test (Bonferroni).
-        zc = np.where(sync_dil, 0.0, z)
+        return S_, band_ms, k_max
+
+    @staticmethod
+    def _measured_frequency(br, wins, zs, n_ses, axle_hz):
+        """A detected band's fundamental from its strongest line with an h > 0 harmonic term."""
+        best_k, best_z, best_t = None, -1.0, None
+        for a, b, term in wins:
+            seg = zs[a:b + 1]
+            i = int(np.argmax(seg))
+            if seg[i] > best_z and term.h > 0:
+                best_k, best_z, best_t = a + i, float(seg[i]), term
+        if best_t is not None:
+            br.freq_hz = float((best_k / n_ses - best_t.shift) / best_t.h * axle_hz)
+
+    def _impact_combs(self, o, d0, dw, bands):
+        """8b: slip-free impact combs. Impacts at a strictly periodic angle (no slip, as in a
+        deterministic simulation) make a handful of sharp lines at h × (fault order) across the
+        demodulation band; the random-phase SES floor is built from those same lines and cannot see
+        them. Test the lines themselves in the order spectrum (before the removal of the synchronous
+        content, synchronous bins excluded). The band's P_fa is split: 3/4 for the SES test, 1/4 for
+        the comb test (Bonferroni)."""
         comb_hits = {}
         for name in COMB_BANDS:
-            br = bands[name]
-            o = self.specs[name].order
-            h0 = int(math.ceil(d0 / (o * n_rev)))
-            h1 = int(math.floor((d0 + dw) / (o * n_rev)))
-            wins = []
-            for h in range(max(h0, 1), h1 + 1):
-                a_ = int(math.floor(h * o * n_rev * (1 - st.slip_tolerance)))
-                b_ = int(math.ceil(h * o * n_rev * (1 + st.slip_tolerance)))
-                if a_ >= d0 and b_ < d0 + dw:
-                    wins.append((a_, b_, None))
-            if len(wins) < 2:
+            hit = self._comb_test(o, name, d0, dw, bands[name])
+            if hit is not None:
+                comb_hits[name] = hit
+        self._explain_combs(o, d0, dw, bands, comb_hits)
+        for name in COMB_BANDS:
+            if bands[name].severity == -1:
+                bands[name].severity = 0
+
+    def _comb_test(self, o, name, d0, dw, br):
+        """The comb test of one bearing band; (margin, significant line bins) when it fires."""
+        st = self.settings
+        pfa, n_rev, sync_dil = o.pfa, o.n_rev, o.sync_dil
+        zc = np.where(sync_dil, 0.0, o.z)
+        order = self.specs[name].order
+        h0 = int(math.ceil(d0 / (order * n_rev)))
+        h1 = int(math.floor((d0 + dw) / (order * n_rev)))
+        wins = []
+        for h in range(max(h0, 1), h1 + 1):
+            a_ = int(math.floor(h * order * n_rev * (1 - st.slip_tolerance)))
+            b_ = int(math.ceil(h * order * n_rev * (1 + st.slip_tolerance)))
+            if a_ >= d0 and b_ < d0 + dw:
+                wins.append((a_, b_))
+        if len(wins) < 2:
+            return None
+        stat_c, ns, arg_c, null_c = 0.0, [], [], 0.0
+        for a_, b_ in detection.merge_windows(wins):
+            nv = int(np.count_nonzero(~sync_dil[a_:b_ + 1]))   # only the bins actually searched
+            if nv == 0:
                 continue
-            merged = detection.merge_windows([(a_, b_) for a_, b_, _t in wins])
-            stat_c, ns, arg_c, null_c = 0.0, [], [], 0.0
-            for a_, b_ in merged:
-                seg = zc[a_:b_ + 1]
-                nv = int(np.count_nonzero(~sync_dil[a_:b_ + 1]))   # only the bins actually searched
-                if nv == 0:
-                    continue
-                i = int(np.argmax(seg))
-                stat_c += float(seg[i])
-                arg_c.append(a_ + i)
-                ns.append(nv)
-                null_c += sum(1.0 / j for j in range(1, nv + 1))
-            if len(ns) < 2:
-                continue
-            thr_c = detection.max_sum_threshold(ns, pfa * COMB_SHARE)
-            if stat_c > thr_c:
-                t1 = detection.max_sum_threshold([1], pfa)
-                comb_hits[name] = (stat_c / thr_c, [j for j in arg_c if zc[j] > t1] or
-                                   [arg_c[int(np.argmax(zc[arg_c]))]])
-            if stat_c > thr_c and not br.detected:
-                br.detected = True
-                br.evaluated = True
-                br.statistic, br.threshold = stat_c, thr_c
-                br.snr_db = _snr_db(stat_c, null_c)
-                excess = sum(max(P[j] - floor[j], 0.0) for j in arg_c)
-                br.level = float(math.sqrt(2.0 * excess) / L)
-                br.explained_by = ''
-                br.freq_hz = float(o * axle_hz)
-                br.severity = -1                 # marks a comb-only detection for the step below
-        # a comb-only detection whose significant lines all belong to the line family (harmonics and
-        # modulation sidebands) of a band detected by the envelope test, or of a stronger comb, is
-        # explained by that band
+            i = int(np.argmax(zc[a_:b_ + 1]))
+            stat_c += float(zc[a_ + i])
+            arg_c.append(a_ + i)
+            ns.append(nv)
+            null_c += sum(1.0 / j for j in range(1, nv + 1))
+        if len(ns) < 2:
+            return None
+        thr_c = detection.max_sum_threshold(ns, pfa * COMB_SHARE)
+        if not stat_c > thr_c:
+            return None
+        t1 = detection.max_sum_threshold([1], pfa)
+        hit = (stat_c / thr_c, [j for j in arg_c if zc[j] > t1] or [arg_c[int(np.argmax(zc[arg_c]))]])
+        if not br.detected:
+            br.detected = True
+            br.evaluated = True
+            br.statistic, br.threshold = stat_c, thr_c
+            br.snr_db = _snr_db(stat_c, null_c)
+            excess = sum(max(o.P[j] - o.floor[j], 0.0) for j in arg_c)
+            br.level = float(math.sqrt(2.0 * excess) / o.L)
+            br.explained_by = ''
+            br.freq_hz = float(order * o.axle_hz)
+            br.severity = -1                 # marks a comb-only detection for _explain_combs
+        return hit
+
+    def _explain_combs(self, o, d0, dw, bands, comb_hits):
+        """A comb-only detection whose significant lines all belong to the line family (harmonics and
+        modulation sidebands) of a band detected by the envelope test, or of a stronger comb, is
+        explained by that band."""
+        st, n_rev = self.settings, o.n_rev
         for nb_, (m_b, lines_b) in sorted(comb_hits.items(), key=lambda kv: kv[1][0]):
             if bands[nb_].severity != -1:
                 continue
@@ -437,18 +498,16 @@ class WindowAnalyzer:
                     bands[nb_].detected = False
                     bands[nb_].explained_by = na
                     break
-        for name in COMB_BANDS:
-            if bands[name].severity == -1:
-                bands[name].severity = 0
-        res['evaluated'] = True
-        if want_spectra:
-            kk = np.arange(1, k_max + 1)
-            env = band_ms * np.abs(S_[kk]) / max(float(S_[0].real), 1e-300)
-            eh, ev = spectra.max_hold(kk * hz_per_bin, env, st.max_plot_points)
-            res['envelope_hz'], res['envelope'] = eh, ev
-            oo, aa = spectra.max_hold(np.arange(nb) / n_rev, amp, 4 * st.max_plot_points)
-            res['order_spectrum'] = {'order': oo, 'amplitude': aa}
-        return res
+
+    def _plot_spectra(self, o, env, res):
+        """The envelope spectrum and the order spectrum, max-hold decimated for plotting."""
+        st = self.settings
+        S_, band_ms, k_max = env
+        kk = np.arange(1, k_max + 1)
+        ses = band_ms * np.abs(S_[kk]) / max(float(S_[0].real), 1e-300)
+        res['envelope_hz'], res['envelope'] = spectra.max_hold(kk * o.hz_per_bin, ses, st.max_plot_points)
+        oo, aa = spectra.max_hold(np.arange(o.nb) / o.n_rev, o.amp, 4 * st.max_plot_points)
+        res['order_spectrum'] = {'order': oo, 'amplitude': aa}
 
     def _line_family(self, name, k_max, n_rev, o_max=None):
         """Orders of all lines the signal model of bearing band ``name`` predicts up to k_max bins
