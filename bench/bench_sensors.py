@@ -28,7 +28,7 @@ BLOCK = 1000
 POINT = 'bearing_left'
 FAULTS = [
     ('dropout', True), ('block_loss_probability', 0.05), ('stuck', True), ('spike_rate_hz', 10.0),
-    ('gain', 0.5), ('bias_m_s2', 2.0), ('extra_noise_m_s2', 1.0), ('time_offset_ms', 1.0), ('sign_flip', True),
+    ('gain', 0.5), ('gain', 2.0), ('bias_m_s2', 2.0), ('extra_noise_m_s2', 1.0), ('time_offset_ms', 1.0), ('sign_flip', True),
 ]
 SEVERITY_TEXT = {'spike_rate_hz': '10 Hz of 200 m/s² spikes'}
 

@@ -8,6 +8,9 @@ Topics (relative; with no namespace they resolve to ``/loco_vib/...``):
   /diagnostics             diagnostic_msgs/DiagnosticArray at 1 Hz: '<node>: realtime', '<node>: faults'
 Services: ~/pause (std_srvs/SetBool), ~/reset (std_srvs/Trigger).
 Parameters: every entry of loco_vib.sim.settings.SETTING_SPECS plus NODE_SPECS below.
+Every block goes through the config's sensor chain (loco_vib.sim.sensors) after the integrator:
+the published accelerations are what the accelerometer and DAQ deliver; a point's message is left
+out while its sensor drops out or loses the block, and its stamps carry the channel's time offset.
 
 Threads: a compute worker steps the simulator into a bounded queue (QUEUE_BLOCKS blocks ahead); a
 publisher thread takes blocks off the queue and publishes each at the wall time at which the
