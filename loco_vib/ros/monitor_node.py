@@ -7,11 +7,14 @@ position = angle rad if given). Without speed messages the ``speed_rpm`` paramet
 used. Every point gets its own ``loco_vib.monitor.PointMonitor``.
 
 Publishes on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) one status per point:
-name ``loco_vib_monitor: <point>``, hardware_id = the point, level OK / WARN / ERROR = the worst band
-state (ok / warn / alarm), STALE when the point's stream stopped (no block for ``stale_timeout_s``)
-or never started; message = the flagged bands ("bearing_outer_race alarm, ...") or "ok"; values
-(strings): speed_rpm, rms, peak, crest_factor, kurtosis and B.freq_hz, B.level, B.snr_db,
-B.detected, B.state for each band B, plus malformed_blocks, gaps, window_end_s, demod_band_hz.
+name ``loco_vib_monitor: <point>``, hardware_id = the point, level OK / WARN / ERROR = the worst of
+the band states and the sensor check's state (ok / warn / alarm), STALE when the point's stream
+stopped (no block for ``stale_timeout_s``) or never started; message = the flagged bands
+("bearing_outer_race alarm, ...") and the sensor findings, or "ok"; values (strings): sensor.state,
+sensor.fault (loco_vib.monitor.sensor_check), speed_rpm, rms, peak, crest_factor, kurtosis and
+B.freq_hz, B.level, B.snr_db, B.detected, B.state for each band B, plus malformed_blocks, gaps,
+window_end_s, demod_band_hz. Catalogue, time origin, speeds and the cross-point sensor checks are
+the shared MonitorSession of loco_vib.monitor.session (also behind ``loco-vib analyze``).
 A malformed block is counted, skipped and reported with (at least) WARN on the next status.
 
 Spectra for plotting (``publish_spectra``): ``loco_vib/monitor/<point>/spectrum`` and
