@@ -69,7 +69,10 @@ def test_live_sensor_faults_reach_topics_ground_truth_and_the_monitor():
                          and monitor_says().get('wheel_left', (0, ''))[1] == 'dropout', 30,
                          'the monitor names the sensor faults', process=mon)
             seen = monitor_says()
-            assert seen['bearing_right'][0] == 1 and 'bands withheld' in seen['bearing_right'][2]
+            # level: at least the sensor's warn (the double's signal is no model of a real bearing, so its
+            # band states are not under test here)
+            assert seen['bearing_right'][0] >= 1, seen
+            assert 'sensor warn: spikes' in seen['bearing_right'][2] and 'bands withheld' in seen['bearing_right'][2], seen
             assert seen['wheel_left'][0] == 2
             assert seen['bearing_left'][1] == 'none' and seen['wheel_right'][1] == 'none', seen
         finally:
