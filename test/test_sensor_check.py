@@ -157,3 +157,30 @@ def test_simulate_then_analyze_names_each_fault_on_its_point(faulty_bag):
     # the bearing bands did not alarm on the spike train
     assert all(b.get('state_worst', 'ok') == 'ok' for n, b in pts['bearing_left']['bands'].items()
                if n.startswith('bearing_'))
+
+
+def test_polarity_check_finds_the_flipped_point_only():
+    from loco_vib.monitor.sensor_check import PolarityCheck
+    rng = np.random.default_rng(8)
+    signs = {'a': 1.0, 'b': -1.0, 'c': 1.0, 'd': 0.7}
+    check = PolarityCheck(SensorCheckSettings(reference_windows=3), FS)
+
+    def windows(flip=None):
+        common = rng.standard_normal(20000)
+        out = {}
+        for p, g in signs.items():
+            w = rng.standard_normal((3, 20000)) * 0.5
+            w[2] += g * common
+            if p == flip:
+                w[1:] *= -1.0
+            out[p] = w
+        return out
+    for _ in range(3):
+        assert check.check(windows(), 3200.0) == {}          # learning
+    assert check.check(windows(), 3200.0) == {}
+    found = check.check(windows(flip='c'), 3200.0)
+    assert list(found) == ['c'] and 'turned sign' in found['c']
+    assert check.check(windows(), 3000.0) == {}               # same speed bin neighbourhood, healthy
+    assert check.check(windows(flip='a'), 4000.0) == {}       # no reference at this speed
+    three = PolarityCheck(SensorCheckSettings(reference_windows=0), FS)
+    assert three.check(windows(flip='a'), 3200.0) == {}       # without a reference: not judged

@@ -27,12 +27,15 @@ What a band does while its sensor is faulty (the rule, documented in the README)
 - dropout, flatline, spikes, clipping → the window's bands are WITHHELD: not evaluated, their
   persistence is frozen (the state stays what it was on trusted data), the point's message says why;
   such a window can never raise a bearing or gear state;
-- bias, gain, noise, timing → the bands are evaluated (a DC level is removed by the de-meaning, the
+- bias, gain, noise, timing, polarity → the bands are evaluated (a DC level is removed by the de-meaning, the
   CFAR decisions are scale-free, a stamp shift moves no spectral line) but flagged unreliable:
   ``sensor.state`` says so next to them, and levels judged against thresholds or a baseline carry
   the gain error.
-Sign flips (a sensor mounted upside down) leave every single-channel statistic unchanged: not
-detectable by this check (it needs a second, reference channel).
+- ``polarity`` (warn, flagged): a sensor mounted upside down leaves every single-channel statistic
+  unchanged, so it is judged across points (``PolarityCheck``): the correlation of the vertical
+  axes, 20–2000 Hz, of every pair of points is learned over the reference windows per speed bin;
+  a point all of whose strongly correlated pairs (|r| ≥ 0.3) have turned sign, while most other
+  pairs kept theirs, is reported. Needs ≥ 3 points and the reference.
 """
 import math
 from dataclasses import dataclass, field
@@ -40,13 +43,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
-FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing')
+FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing', 'polarity')
 WITHHOLDING = ('dropout', 'flatline', 'spikes', 'clipping')   # bands not evaluated while present
 # which finding an injected simulator fault (loco_vib.sim.settings, sensor.<point>.<kind>) should
 # produce; sign_flip: none (see above)
 EXPECTED_FINDING = {'dropout': 'dropout', 'block_loss_probability': 'dropout', 'stuck': 'flatline',
                     'spike_rate_hz': 'spikes', 'gain': 'gain', 'bias_m_s2': 'bias', 'extra_noise_m_s2': 'noise',
-                    'time_offset_ms': 'timing', 'sign_flip': None}
+                    'time_offset_ms': 'timing', 'sign_flip': 'polarity'}
 
 
 @dataclass
@@ -64,6 +67,8 @@ class SensorCheckSettings:
     noise_ratio: float = 10.0             # +20 dB of HF floor beyond the broadband change
     hf_band_fraction: tuple = (0.35, 0.44)
     timing_tolerance_s: float = 2.0e-4
+    polarity_band_hz: tuple = (20.0, 2000.0)
+    polarity_min_r: float = 0.3
     speed_step: float = 0.05
 
     def __post_init__(self):
@@ -197,6 +202,7 @@ class SensorCheck:
         self._reference_count = 0
         self._newest = None
         self._gap_memory_s = 1.0
+        self._polarity = None
 
     def _gap_finding(self):
         if not self._gaps:
@@ -268,6 +274,10 @@ class SensorCheck:
         ok = offset_s is None or abs(offset_s) <= self.settings.timing_tolerance_s
         self._timing = None if ok else f'stamps {offset_s * 1e3:+.3f} ms against the other points'
 
+    def set_polarity(self, detail):
+        """The cross-point polarity finding (text), or None."""
+        self._polarity = detail
+
     def status(self):
         if not self.settings.enabled:
             return SensorStatus()
@@ -279,6 +289,8 @@ class SensorCheck:
             found = {'dropout': self._silence}
         if self._timing:
             found['timing'] = self._timing
+        if self._polarity:
+            found['polarity'] = self._polarity
         return _status(found, dead=bool(self._silence))
 
 
@@ -297,3 +309,51 @@ def timing_offsets(stamps_ns, period_ns):
         d = ((phase[p] - med + period_ns / 2) % period_ns) - period_ns / 2
         out[p] = d * 1e-9
     return out
+
+
+class PolarityCheck:
+    """Cross-point sign check of the vertical axes (see the module docstring). Feed it the windows of
+    all points that end at the same grid time; it learns the pair correlations over the first
+    ``reference_windows`` such sets per speed bin, then returns {point: detail} for flipped points."""
+
+    def __init__(self, settings: SensorCheckSettings, fs):
+        from scipy import signal
+        self.settings = settings
+        self._sos = signal.butter(4, settings.polarity_band_hz, 'bandpass', fs=fs, output='sos')
+        self._reference = {}        # speed bin -> list of {(p, q): r}
+        self._count = 0
+
+    def _correlations(self, windows):
+        from scipy import signal
+        names = sorted(windows)
+        x = np.array([signal.sosfiltfilt(self._sos, windows[p][2]) for p in names])
+        c = np.corrcoef(x)
+        return {(names[i], names[j]): float(c[i, j]) for i in range(len(names)) for j in range(i + 1, len(names))}
+
+    def check(self, windows, rpm):
+        """windows: point -> (3, n) window ending at the same time; rpm: motor speed. Returns
+        {point: detail} (empty while learning, without a reference or with fewer than 3 points)."""
+        st = self.settings
+        if len(windows) < 3 or not st.reference_windows or not (rpm and math.isfinite(rpm) and rpm > 0):
+            return {}
+        b = int(round(math.log(rpm) / math.log1p(st.speed_step)))
+        r = self._correlations(windows)
+        if self._count < st.reference_windows:
+            self._reference.setdefault(b, []).append(r)
+            self._count += 1
+            return {}
+        refs = self._reference.get(b) or self._reference.get(b - 1) or self._reference.get(b + 1)
+        if not refs:
+            return {}
+        ref = {k: float(np.median([d[k] for d in refs if k in d])) for k in r if any(k in d for d in refs)}
+        strong = {k: v for k, v in ref.items() if abs(v) >= st.polarity_min_r}
+        turned = {k for k, v in strong.items() if r[k] * v < 0 and abs(r[k]) >= 0.5 * abs(v)}
+        out = {}
+        for p in windows:
+            mine = [k for k in strong if p in k]
+            others = [k for k in strong if p not in k]
+            if len(mine) >= 2 and all(k in turned for k in mine) and \
+                    sum(k in turned for k in others) <= len(others) // 2:
+                out[p] = (f'vertical correlation with {len(mine)} other points turned sign '
+                          f'(e.g. {"-".join(mine[0])}: {r[mine[0]]:+.2f}, reference {ref[mine[0]]:+.2f})')
+        return out

@@ -9,8 +9,10 @@ the node).
 """
 import math
 
+import numpy as np
+
 from loco_vib.monitor.bands import BearingGeometry, CatalogueInputs, GearGeometry, catalogue_inputs_from_config
-from loco_vib.monitor.sensor_check import timing_offsets
+from loco_vib.monitor.sensor_check import PolarityCheck, timing_offsets
 from loco_vib.monitor.streaming import PointMonitor
 
 SPEED_HISTORY = 2000
@@ -86,6 +88,8 @@ class MonitorSession:
         self.t_ref_ns = None
         self._speeds = []                # (t_s, motor, axle, angle), for monitors created later
         self._stamps = {}                # point -> (newest block stamp ns, block period ns, newest data t)
+        self._polarity = None
+        self._polarity_k = None          # grid index of the last window set checked
 
     def t_of(self, stamp_ns):
         """Seconds since the session's origin (the first stamp's whole second)."""
@@ -132,6 +136,24 @@ class MonitorSession:
         self._stamps[point] = (int(stamp_ns), int(round(n / sample_rate_hz * 1e9)), mon.newest_t)
         return mon
 
+    def _check_polarity(self):
+        """Run the cross-point polarity check on the newest grid window all live points share."""
+        wins = {p: m.last_window for p, m in self.monitors.items() if m.last_window is not None}
+        if len(wins) < 3:
+            return
+        k = max(w[0] for w in wins.values())
+        same = {p: w for p, w in wins.items() if w[0] == k}
+        if len(same) < 3 or k == self._polarity_k:
+            return
+        self._polarity_k = k
+        mon = next(iter(self.monitors.values()))
+        if self._polarity is None:
+            self._polarity = PolarityCheck(mon.sensor.settings, mon.fs)
+        rpms = [w[2] for w in same.values() if w[2] == w[2]]
+        found = self._polarity.check({p: w[1] for p, w in same.items()}, float(np.median(rpms)) if rpms else 0.0)
+        for p, m in self.monitors.items():
+            m.sensor.set_polarity(found.get(p))
+
     def sensor_status(self, point, silent_s=None):
         """The point's sensor status, with its stamp shift against the other points; ``silent_s``:
         time without data from the caller's clock (node: wall clock), or None to judge it from the
@@ -139,6 +161,7 @@ class MonitorSession:
         mon = self.monitors.get(point)
         if mon is None:
             return None
+        self._check_polarity()
         if silent_s is None and self._stamps:
             newest = max(v[2] for v in self._stamps.values() if v[2] is not None)
             own = self._stamps.get(point, (None, None, None))[2]

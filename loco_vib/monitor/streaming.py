@@ -135,6 +135,7 @@ class PointMonitor:
         sensor = settings.sensor
         self.sensor = SensorCheck(replace(sensor, reference_windows=sensor.reference_windows
                                           or settings.baseline_windows))
+        self.last_window = None
 
     # -- input --------------------------------------------------------------------------------
     def push(self, block_t0_s, accel_n3, speeds=None, sample_rate_hz=None):
@@ -318,6 +319,7 @@ class PointMonitor:
         x = np.ascontiguousarray(a[st.axis])
         axes_rms = tuple(float(np.std(a[i])) for i in range(3))
         theta, rpm, note = self._theta(t)
+        self.last_window = (k, a, rpm)         # for the cross-point checks of a session
         self.sensor.on_window(float(t[-1]), a, self.fs, rpm)
         sensor = self.sensor.status()
         if theta is None or sensor.withholds:
