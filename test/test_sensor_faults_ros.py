@@ -36,6 +36,8 @@ def test_live_sensor_faults_reach_topics_ground_truth_and_the_monitor():
             g.wait_for_topic('/loco_vib/accel/wheel_left', timeout=60, process=sim)
             g.wait_for_node('/loco_vib_monitor', timeout=60, process=mon)
             accel['wheel_left'].wait_for(5, timeout=30, process=sim)
+            g.wait_until(lambda: all(g.node.count_subscribers(f'/loco_vib/accel/{p}') >= 2 for p in POINTS), 30,
+                         'monitor subscriptions', process=mon)
             # a bad value is refused with the limit, a good one accepted; the stream goes on
             res = g.set_parameters(SIM, {'sensor.bearing_left.gain': -1.0})
             assert not res[0].successful and 'sensor.bearing_left.gain' in res[0].reason and '0' in res[0].reason
@@ -73,7 +75,9 @@ def test_live_sensor_faults_reach_topics_ground_truth_and_the_monitor():
             # band states are not under test here)
             assert seen['bearing_right'][0] >= 1, seen
             assert 'sensor warn: spikes' in seen['bearing_right'][2] and 'bands withheld' in seen['bearing_right'][2], seen
-            assert seen['wheel_left'][0] == 2
+            # ERROR from the sensor check (silence against the other points), or STALE if the monitor
+            # never saw the point before it went silent; both say dropout
+            assert seen['wheel_left'][0] in (2, 3), seen
             assert seen['bearing_left'][1] == 'none' and seen['wheel_right'][1] == 'none', seen
         finally:
             assert mon.stop() == 0, mon.stderr
