@@ -70,7 +70,10 @@ def _trial(cfg, sim, blocks, kind, value, seed, check_enabled, points):
         for p in points:
             if not m.published[p]:
                 continue
-            mon = session.push(p, stamp + m.stamp_offset_ns[p], np.arange(BLOCK) / FS, m.accel[p], FS)
+            session.push(p, stamp + m.stamp_offset_ns[p], np.arange(BLOCK) / FS, m.accel[p])
+            mon = session.monitors.get(p)
+            if mon is None:
+                continue
             while mon.ready:
                 r = mon.update(want_spectra=False)
                 if r is not None:

@@ -47,11 +47,13 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                 baselines=None):
     """Run the monitor over a bag. Returns {point: {'reports': [PointReport...] (if keep_reports),
     'summaries': [report.summary()], 'malformed': n, 'inputs': CatalogueInputs, 'baseline': Baseline of
-    all evaluated windows, 'sensor': [(t_s, SensorStatus)] on the update grid of data time}}.
+    all evaluated windows, 'sensor': [(t_s, SensorStatus)] on the update grid of data time, 't_ref_ns':
+    the stamp (ns) the reports' t_s count from}}.
     baselines: {point: Baseline dict} to judge the band states against."""
     from loco_vib.bag import cdr, open_bag
     from loco_vib.monitor import Baseline, MonitorSettings
     from loco_vib.monitor.session import MonitorSession, catalogue_for
+    from loco_vib.monitor.stream import MalformedBlock
     settings = settings or MonitorSettings()
 
     def catalogue(point):
@@ -72,6 +74,7 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
         return sessions[prefix]
     out = {}
     names = {}
+    prefix_of = {}
     next_grid = [None]
 
     def sample_sensors(t_now):
@@ -114,15 +117,20 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
             session = session_of(prefix)
             entry = out.setdefault(name, {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None,
                                           'baseline': Baseline(settings.baseline_speed_step), 'sensor': []})
+            prefix_of[name] = prefix
+            stream = session.stream(point)
             try:
-                stamp_ns, frame_id, t_rel, accel = cdr.decode_accel_block(raw)
-                if t_rel.size < 2:
-                    raise ValueError('block of fewer than 2 samples')
-                fs = float(round(1.0 / float(np.median(np.diff(t_rel))), 3))
-                mon = session.push(point, stamp_ns, t_rel, accel, fs)
-                entry['inputs'] = session.inputs[point]
-            except ValueError:
-                entry['malformed'] += 1
+                try:
+                    stamp_ns, frame_id, t_rel, accel = cdr.decode_accel_block(raw)
+                except ValueError as exc:
+                    raise stream.reject(exc) from None
+                session.push(point, stamp_ns, t_rel, accel)
+            except MalformedBlock:
+                pass
+            entry['malformed'], entry['last_error'] = stream.malformed, stream.last_error
+            entry['inputs'] = session.inputs.get(point)
+            mon = stream.monitor
+            if mon is None:
                 continue
             while mon.ready:
                 r = mon.update(want_spectra=keep_reports)
@@ -135,6 +143,8 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
                     entry['reports'].append(r)
             if mon.newest_t is not None:
                 sample_sensors(mon.newest_t)
+    for name, entry in out.items():
+        entry['t_ref_ns'] = session_of(prefix_of[name]).t_ref_ns   # the reports' t_s count from this stamp
     return out
 
 
@@ -163,6 +173,8 @@ def summarize(entry):
            'sensor': summarize_sensor(entry.get('sensor', []))}
     if not rows:
         res['note'] = entry['summaries'][-1]['note'] if entry['summaries'] else 'no full window'
+        if entry['malformed']:
+            res['note'] += f'; {entry["malformed"]} malformed blocks, the last: {entry.get("last_error", "")}'
         return res
     med = lambda key: float(np.median([s[key] for s in rows]))  # noqa: E731
     res.update({'speed_rpm': med('speed_rpm'), 'rms': med('rms'), 'peak': med('peak'),

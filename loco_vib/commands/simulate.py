@@ -4,16 +4,12 @@ import sys
 import time
 
 from ..cli import CommandError
+from ..sim.settings import FAULT_SEVERITY_SPECS, fault_kind
 
 HELP = 'simulate offline and write a rosbag2 MCAP bag with the live node\'s topics'
 
-FAULT_KINDS = {
-    'outer_race': 'outer_race_depth_mm',
-    'inner_race': 'inner_race_depth_mm',
-    'roller': 'roller_depth_mm',
-    'tooth_crack': 'tooth_crack_loss',
-    'flat': 'flat_length_mm',
-}
+# kind -> last part of its parameter name, e.g. 'outer_race' -> 'outer_race_depth_mm' (from the settings table)
+FAULT_KINDS = {fault_kind(s.name): s.name.rsplit('.', 1)[1] for s in FAULT_SEVERITY_SPECS}
 
 
 def register(p):
@@ -88,10 +84,10 @@ def run(args):
     from ..sim.integrator import TransmissionSimulator
     from ..sim.settings import SettingError
 
-    if args.duration <= 0:
-        raise CommandError(f'--duration: must be > 0 s, got {args.duration}')
-    if args.block_size < 1:
-        raise CommandError(f'--block-size: must be >= 1, got {args.block_size}')
+    from ..config import limits
+    limits.SIMULATE_DURATION_S.check('--duration', args.duration)
+    limits.BLOCK_SIZE.check('--block-size', args.block_size)
+    limits.SAMPLE_RATE_HZ.check('--sample-rate', args.sample_rate)
     if os.path.exists(args.out) and os.listdir(args.out):
         raise CommandError(f'--out {args.out}: exists and is not empty')
     try:

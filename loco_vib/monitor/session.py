@@ -13,6 +13,7 @@ import numpy as np
 
 from loco_vib.monitor.bands import BearingGeometry, CatalogueInputs, GearGeometry, catalogue_inputs_from_config
 from loco_vib.monitor.sensor_check import PolarityCheck, timing_offsets
+from loco_vib.monitor.stream import PointStream, StampClock
 from loco_vib.monitor.streaming import PointMonitor
 
 SPEED_HISTORY = 2000
@@ -78,24 +79,29 @@ class MonitorSession:
     {point: Baseline dict}; fixed_speed_rpm: motor speed to assume without speed messages.
     """
 
-    def __init__(self, settings, catalogue, fixed_speed_rpm=None, baselines=None):
+    def __init__(self, settings, catalogue, fixed_speed_rpm=None, baselines=None, rate_hz=None):
         self.settings = settings
+        self.rate_hz = rate_hz or None  # configured sample rate (Hz), None: each stream's majority rate
         self.catalogue = catalogue
         self.fixed_speed_rpm = fixed_speed_rpm if fixed_speed_rpm and fixed_speed_rpm > 0 else None
         self.baselines = baselines or {}
         self.monitors = {}
         self.inputs = {}
-        self.t_ref_ns = None
+        self.clock = StampClock()        # one time base for the speeds and every point
+        self.streams = {}                # point -> PointStream (rate lock, held blocks)
         self._speeds = []                # (t_s, motor, axle, angle), for monitors created later
         self._stamps = {}                # point -> (newest block stamp ns, block period ns, newest data t)
         self._polarity = None
         self._polarity_k = None          # grid index of the last window set checked
 
+    @property
+    def t_ref_ns(self):
+        """The stamp (ns) the session's seconds count from."""
+        return self.clock.ref_ns
+
     def t_of(self, stamp_ns):
         """Seconds since the session's origin (the first stamp's whole second)."""
-        if self.t_ref_ns is None:
-            self.t_ref_ns = (int(stamp_ns) // 1_000_000_000) * 1_000_000_000
-        return (int(stamp_ns) - self.t_ref_ns) * 1e-9
+        return self.clock.seconds(stamp_ns)
 
     def on_speed(self, stamp_ns, names, velocity, position):
         """A JointState (names, velocity rad/s, position rad). Returns False when it was unusable.
@@ -111,30 +117,38 @@ class MonitorSession:
             _push_speed(mon, t, *sample)
         return True
 
-    def monitor(self, point, sample_rate_hz):
-        """The point's PointMonitor, created at the first block (sample rate in Hz)."""
-        mon = self.monitors.get(point)
-        if mon is None:
-            inputs = self.catalogue(point)
-            mon = PointMonitor(inputs, sample_rate_hz, point=point, settings=self.settings,
-                               fixed_speed_rpm=self.fixed_speed_rpm)
-            if point in self.baselines:
-                mon.set_baseline(self.baselines[point])
-            for t, m, a, ang in self._speeds:
-                _push_speed(mon, t, m, a, ang)
-            self.monitors[point] = mon
-            self.inputs[point] = inputs
+    def new_monitor(self, point, sample_rate_hz):
+        """A fresh PointMonitor for the point at that rate (Hz), with the catalogue, the baseline and
+        the speed history; it replaces the point's former monitor (a stream re-lock or restart)."""
+        inputs = self.inputs.get(point) or self.catalogue(point)
+        mon = PointMonitor(inputs, sample_rate_hz, point=point, settings=self.settings,
+                           fixed_speed_rpm=self.fixed_speed_rpm)
+        if point in self.baselines:
+            mon.set_baseline(self.baselines[point])
+        for t, m, a, ang in self._speeds:
+            _push_speed(mon, t, m, a, ang)
+        self.monitors[point] = mon
+        self.inputs[point] = inputs
         return mon
 
-    def push(self, point, stamp_ns, t_rel, accel, sample_rate_hz):
-        """A decoded block: stamp (ns), sample times relative to it (s), (n, 3) m/s², rate (Hz).
-        Raises ValueError for a block the monitor refuses."""
-        mon = self.monitor(point, sample_rate_hz)
-        t0 = self.t_of(stamp_ns) + float(t_rel[0])
-        mon.push(t0, accel, sample_rate_hz=sample_rate_hz)
-        n = len(t_rel)
-        self._stamps[point] = (int(stamp_ns), int(round(n / sample_rate_hz * 1e9)), mon.newest_t)
-        return mon
+    def stream(self, point):
+        """The point's PointStream (created at first use, at the session's configured rate)."""
+        st = self.streams.get(point)
+        if st is None:
+            st = self.streams[point] = PointStream(lambda fs, p=point: self.new_monitor(p, fs), rate_hz=self.rate_hz)
+        return st
+
+    def push(self, point, stamp_ns, t_rel, accel):
+        """A decoded block: stamp (ns), sample times relative to it (s), (n, 3) m/s², through the
+        point's PointStream. Returns its verdict ('accepted', 'held', 'relocked', 'rewound');
+        raises MalformedBlock (counted by the stream) for a block it refuses."""
+        st = self.stream(point)
+        verdict = st.push(self.clock.seconds(stamp_ns), t_rel, accel)
+        mon = st.monitor
+        if mon is not None:
+            period_ns = int(round(len(t_rel) / mon.fs * 1e9))
+            self._stamps[point] = (int(stamp_ns), period_ns, mon.newest_t)
+        return verdict
 
     def _check_polarity(self):
         """Run the cross-point polarity check on the newest grid window all live points share."""

@@ -16,6 +16,10 @@ B.freq_hz, B.level, B.snr_db, B.detected, B.state for each band B, plus malforme
 window_end_s, demod_band_hz. Catalogue, time origin, speeds and the cross-point sensor checks are
 the shared MonitorSession of loco_vib.monitor.session (also behind ``loco-vib analyze``).
 A malformed block is counted, skipped and reported with (at least) WARN on the next status.
+The sample rate is the ``sample_rate_hz`` parameter's, or (0, the default) the majority rate of the
+recent blocks (loco_vib.monitor.stream.PointStream): one bad block cannot lock a point out of its
+stream; a re-lock onto a new majority rate is counted in ``rate_relocks``, a restart on a timeline
+that went back (a looping replay) in ``stream_restarts``.
 
 Spectra for plotting (``publish_spectra``): ``loco_vib/monitor/<point>/spectrum`` and
 ``loco_vib/monitor/<point>/envelope_spectrum``, std_msgs/Float32MultiArray with two rows of n
@@ -35,8 +39,10 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
+from loco_vib.config.limits import GEAR_TEETH, ROLLERS, SAMPLE_RATE_HZ
 from loco_vib.monitor import BAND_NAMES, MonitorSettings, parse_demod_band
 from loco_vib.monitor.session import MonitorSession, catalogue_for
+from loco_vib.monitor.stream import MalformedBlock
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
                                    pointcloud2_to_accel)
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
@@ -63,6 +69,8 @@ def _spec(name, default, description, unit='', lo=None, hi=None, choices=None):
 
 
 MONITOR_SPECS = (
+    _spec('sample_rate_hz', 0.0, 'sample rate of the streams; blocks at another rate are malformed '
+          '(0 = follow the majority of the recent blocks)', 'Hz', 0.0, SAMPLE_RATE_HZ.hi),
     _spec('window_s', 1.0, 'analysis window length', 's', 0.1, 60.0),
     _spec('update_period_s', 0.5, 'time between analyses (windows end on this data-time grid)', 's', 0.05, 60.0),
     _spec('false_alarm_probability', 1e-3, 'false-alarm probability per band and window', '1', 1e-9, 0.5),
@@ -79,12 +87,12 @@ MONITOR_SPECS = (
     _spec('baseline_file', '', 'JSON baseline saved by `loco-vib analyze --save-baseline` (empty = none)'),
     _spec('bearing_resonance_hz', 7717.0 / (2 * math.pi), 'axle-box resonance (paper: 7717 rad/s)', 'Hz', 10.0, 1e5),
     _spec('resonance_bandwidth_hz', 800.0, 'demodulation bandwidth around the resonance', 'Hz', 10.0, 1e5),
-    _spec('bearing.rollers', 0, 'rollers per row (0 = from the config)', '', 0, 1000),
+    _spec('bearing.rollers', 0, 'rollers per row (0 = from the config)', '', 0, ROLLERS.hi),
     _spec('bearing.roller_diameter', 0.0, 'roller diameter (0 = from the config)', 'm', 0.0, 1.0),
     _spec('bearing.pitch_diameter', 0.0, 'pitch diameter (0 = from the config)', 'm', 0.0, 5.0),
     _spec('bearing.contact_angle_deg', 0.0, 'contact angle (0 = from the config)', 'deg', 0.0, 60.0),
-    _spec('gear.pinion_teeth', 0, 'pinion teeth (0 = from the config)', '', 0, 1000),
-    _spec('gear.gear_teeth', 0, 'gear teeth (0 = from the config)', '', 0, 1000),
+    _spec('gear.pinion_teeth', 0, 'pinion teeth (0 = from the config)', '', 0, GEAR_TEETH.hi),
+    _spec('gear.gear_teeth', 0, 'gear teeth (0 = from the config)', '', 0, GEAR_TEETH.hi),
 ) + tuple(_spec(f'thresholds.{band}.{lvl}', 0.0, f'{lvl} threshold of {band} level (0 = statistical decision only)',
                 'm/s^2', 0.0, 1e6) for band in BAND_NAMES for lvl in ('warn', 'alarm'))
 
@@ -137,9 +145,9 @@ class MonitorNode(Node):
             except (OSError, ValueError, KeyError, TypeError) as exc:
                 raise StartupError(f'baseline_file {baseline_file}: {exc}') from exc
         self.session = MonitorSession(self.settings, self.inputs.__getitem__, fixed_speed_rpm=self.speed_rpm,
-                                      baselines=self.baselines)
+                                      baselines=self.baselines, rate_hz=v['sample_rate_hz'] or None)
         self.monitors = self.session.monitors
-        self.malformed = {p: 0 for p in self.points}
+        self.streams = {p: self.session.stream(p) for p in self.points}   # rate lock per point
         self.errors = {p: 0 for p in self.points}
         self.malformed_reported = {p: 0 for p in self.points}
         self.last_rx_wall = {p: None for p in self.points}
@@ -165,36 +173,33 @@ class MonitorNode(Node):
 
     # -- input -------------------------------------------------------------------------------
     def _bad_block(self, point, why):
-        self.malformed[point] += 1
-        self.get_logger().warning(f'{point}: malformed block skipped ({why}); {self.malformed[point]} so far',
+        self.get_logger().warning(f'{point}: malformed block skipped ({why}); {self.streams[point].malformed} so far',
                                   throttle_duration_sec=5.0)
 
     def _on_accel(self, point, msg):
         self.last_rx_wall[point] = time.monotonic()
+        stream = self.streams[point]
         try:
-            if msg.header.frame_id and msg.header.frame_id != point:
-                raise ValueError(f'frame_id {msg.header.frame_id!r} on the topic of {point!r}')
-            stamp_ns, t_rel, accel = pointcloud2_to_accel(msg)
-            if t_rel.size == 0:
-                raise ValueError('empty block')
-            mon = self.monitors.get(point)
-            fs = None
-            if t_rel.size >= 2:
-                dt = float(np.median(np.diff(t_rel)))
-                if not dt > 0:
-                    raise ValueError('time field t is not increasing')
-                fs = 1.0 / dt
-            if mon is None:
-                if fs is None:
-                    raise ValueError('cannot tell the sample rate from a 1-sample first block')
-                fs = float(round(fs, 3))
-                mon = self.session.monitor(point, fs)
-            elif fs is not None and abs(fs - mon.fs) > 1e-3 * mon.fs:
-                raise ValueError(f'sample rate {fs:.3f} Hz differs from {mon.fs:.3f} Hz of the earlier blocks')
-            self.session.push(point, stamp_ns, t_rel, accel, mon.fs)
-        except ValueError as exc:
+            try:
+                if msg.header.frame_id and msg.header.frame_id != point:
+                    raise ValueError(f'frame_id {msg.header.frame_id!r} on the topic of {point!r}')
+                stamp_ns, t_rel, accel = pointcloud2_to_accel(msg)
+            except ValueError as exc:
+                raise stream.reject(exc) from None
+            verdict = self.session.push(point, stamp_ns, t_rel, accel)
+            if verdict == 'held':
+                self.get_logger().warning(f'{point}: block held back (not at {stream.rate_hz:.3f} Hz or behind the '
+                                          'stream; used if the next blocks confirm it)', throttle_duration_sec=5.0)
+            elif verdict == 'relocked':
+                self.get_logger().warning(f'{point}: the majority of recent blocks run at {stream.rate_hz:.3f} Hz: '
+                                          'monitoring restarted at that rate')
+            elif verdict == 'rewound':
+                self.get_logger().warning(f'{point}: the stream went back in time: monitoring restarted on its '
+                                          'new timeline', throttle_duration_sec=5.0)
+        except MalformedBlock as exc:
             self._bad_block(point, exc)
         except Exception as exc:  # noqa: BLE001 - a bad block must never stop the node
+            stream.reject(exc)
             self._bad_block(point, f'{type(exc).__name__}: {exc}')
 
     def _on_speeds(self, msg):
@@ -214,7 +219,7 @@ class MonitorNode(Node):
             if rx is None or now - rx > self.stale_timeout_s:
                 msg = 'no data received' if rx is None else f'no data for {now - rx:.1f} s'
                 st = diagnostic_status(f'{NODE_NAME}: {p}', STALE, msg + '; sensor alarm: dropout', hardware_id=p,
-                                       values={'malformed_blocks': self.malformed[p], 'sensor.state': 'alarm',
+                                       values={'malformed_blocks': self.streams[p].malformed, 'sensor.state': 'alarm',
                                                'sensor.fault': 'dropout'})
                 prev = self.last_status.get(p)
                 if prev is None or prev.level != st.level or prev.message != st.message:
@@ -243,11 +248,11 @@ class MonitorNode(Node):
                     pub_s.publish(_float_array_msg(report.spectrum_hz, report.spectrum))
                     if report.envelope is not None:
                         pub_e.publish(_float_array_msg(report.envelope_hz, report.envelope))
-            elif p not in self.last_status or self.malformed[p] != self.malformed_reported[p] or \
+            elif p not in self.last_status or self.streams[p].malformed != self.malformed_reported[p] or \
                     (sensor is not None and sensor.faults
                      and now - self._last_report.get(p, 0.0) > 2 * self.settings.update_period_s):
                 # no window yet (or none fills: blocks lost): the stream's sensor findings still count
-                n = self.malformed[p]
+                n = self.streams[p].malformed
                 level = WARN if n != self.malformed_reported[p] else OK
                 text = f'{n} malformed block(s) skipped' if n else 'waiting for a full window'
                 values = {'malformed_blocks': n}
@@ -269,7 +274,7 @@ class MonitorNode(Node):
     def _status(self, point, report):
         level = LEVEL_OF_STATE[report.level]
         message = report.message
-        n_bad = self.malformed[point]
+        n_bad = self.streams[point].malformed
         new_bad = n_bad - self.malformed_reported[point]
         if new_bad > 0:
             level = max(level, WARN)
@@ -279,6 +284,11 @@ class MonitorNode(Node):
         mon = self.monitors[point]
         values['malformed_blocks'] = n_bad
         values['gaps'] = mon.counters['gaps']
+        values['sample_rate_hz'] = mon.fs
+        if self.streams[point].relocks:
+            values['rate_relocks'] = self.streams[point].relocks
+        if self.streams[point].rewinds:
+            values['stream_restarts'] = self.streams[point].rewinds
         if self.errors[point]:
             values['analysis_errors'] = self.errors[point]
         # stamp time of the window's last sample, exact to the µs (a float would print with 6 digits)
