@@ -42,8 +42,9 @@ class SimulationBag:
         """One block's accelerations, shaft state (first sample) and the clock at its end (log time end_ns)."""
         fs = self.sample_rate_hz
         for p in self.points:
-            self._bag.write(f'/loco_vib/accel/{p}', cdr.encode_accel_block(p, stamp_ns, fs, blk.accel[p]),
-                            end_ns, end_ns)
+            if blk.published.get(p, True):   # dropout / lost block: nothing on that topic
+                self._bag.write(f'/loco_vib/accel/{p}', cdr.encode_accel_block(
+                    p, stamp_ns + blk.stamp_offset_ns.get(p, 0), fs, blk.accel[p]), end_ns, end_ns)
         names = self.shaft_names
         self._bag.write('/loco_vib/shaft_speeds', cdr.encode_joint_state(
             stamp_ns, names, [float(blk.shaft_angle_rad[n][0]) for n in names],

@@ -25,6 +25,9 @@ def register(p):
     p.add_argument('--fault', action='append', default=[], metavar='KIND@POINT:SEVERITY[@ONSET_S]',
                    help='inject a fault, e.g. outer_race@bearing_left:0.1 (mm), tooth_crack@gear:0.5, '
                         'flat@wheel_left:40 (mm); optional onset time in s. Kinds: ' + ', '.join(FAULT_KINDS))
+    p.add_argument('--set', action='append', default=[], metavar='NAME=VALUE[@ONSET_S]', dest='settings',
+                   help='any run-time setting of the simulator node, e.g. sensor.bearing_left.spike_rate_hz=50@1 '
+                        '(sensor/data faults: sensor.<point>.<kind>); optional time in s from which it holds')
     p.add_argument('--seed', type=int, default=None, help='random seed (default: the scenario\'s, else 0)')
     p.add_argument('--block-size', type=int, default=1000)
     p.add_argument('--sample-rate', type=float, default=20000.0, help='output sample rate, Hz')
@@ -50,6 +53,42 @@ def parse_fault(text):
     return f'fault.{point}.{FAULT_KINDS[kind]}', value, onset_s
 
 
+def parse_set(text):
+    """'NAME=VALUE[@ONSET]' → (setting name, value, onset_s); true/false → bool, numbers → float."""
+    name, sep, rest = text.partition('=')
+    if not sep or not name:
+        raise CommandError(f'--set {text!r}: expected NAME=VALUE[@ONSET_S], e.g. sensor.wheel_left.dropout=true@2')
+    value, _, onset = rest.rpartition('@') if '@' in rest else (rest, '', '')
+    try:
+        onset_s = float(onset) if onset else 0.0
+    except ValueError:
+        raise CommandError(f'--set {text!r}: onset {onset!r} is not a number of seconds') from None
+    if value.lower() in ('true', 'false'):
+        return name, value.lower() == 'true', onset_s
+    try:
+        return name, float(value), onset_s
+    except ValueError:
+        return name, value, onset_s
+
+
+def parse_set(text):
+    """'NAME=VALUE[@ONSET]' → (setting name, value, onset_s); true/false → bool, numbers → float."""
+    name, sep, rest = text.partition('=')
+    if not sep or not name:
+        raise CommandError(f'--set {text!r}: expected NAME=VALUE[@ONSET_S], e.g. sensor.wheel_left.dropout=true@2')
+    value, _, onset = rest.rpartition('@') if '@' in rest else (rest, '', '')
+    try:
+        onset_s = float(onset) if onset else 0.0
+    except ValueError:
+        raise CommandError(f'--set {text!r}: onset {onset!r} is not a number of seconds') from None
+    if value.lower() in ('true', 'false'):
+        return name, value.lower() == 'true', onset_s
+    try:
+        return name, float(value), onset_s
+    except ValueError:
+        return name, value, onset_s
+
+
 def _progress(done, total, wall):
     width = 30
     frac = done / total if total else 1.0
@@ -70,9 +109,10 @@ def _scenario(args, sim):
     from ..sim.settings import SettingError
 
     if args.scenario:
-        for setting, option in OPERATING_OPTIONS + ((None, 'fault'),):
+        for setting, option in OPERATING_OPTIONS + ((None, 'fault'), (None, 'settings')):
             if getattr(args, option):
-                raise CommandError(f'--{option.replace("_", "-")}: cannot be combined with --scenario '
+                flag = 'set' if option == 'settings' else option.replace('_', '-')
+                raise CommandError(f'--{flag}: cannot be combined with --scenario '
                                    '(put it under initial: or events: in the scenario file)')
         try:
             scenario = load_scenario(args.scenario)
@@ -91,10 +131,10 @@ def _scenario(args, sim):
     limits.SIMULATE_DURATION_S.check('--duration', args.duration)
     initial = {name: getattr(args, option) for name, option in OPERATING_OPTIONS
                if getattr(args, option) is not None}
-    faults = [parse_fault(f) for f in args.fault]
+    faults = [parse_fault(f) for f in args.fault] + [parse_set(text) for text in args.settings]
     try:
         check_fault_components(sim.model, [name for name, _, _ in faults])
-        sim.settings.updated(**initial, **{name: value for name, value, _ in faults})
+        sim.settings.updated(**{**initial, **{name: value for name, value, _ in faults}})
     except SettingError as exc:
         raise CommandError(str(exc)) from None
     return fault_schedule_scenario(args.duration, initial, faults), args.seed or 0, False

@@ -10,6 +10,9 @@ Topics (relative; with no namespace they resolve to ``/loco_vib/...``):
                            '<node>: scenario' once per second of simulation time, stamped with it
 Services: ~/pause (std_srvs/SetBool), ~/reset (std_srvs/Trigger).
 Parameters: every entry of loco_vib.sim.settings.SETTING_SPECS plus NODE_SPECS below.
+Every block goes through the config's sensor chain (loco_vib.sim.sensors) after the integrator:
+the published accelerations are what the accelerometer and DAQ deliver; a point's message is left
+out while its sensor drops out or loses the block, and its stamps carry the channel's time offset.
 
 Scenario (start-up parameter ``scenario``, a YAML path): played from the first block by the same
 player and run-loop functions as `loco-vib simulate --scenario` (loco_vib.sim.run), so the samples of
@@ -52,6 +55,7 @@ from loco_vib.sim.block import IntegratorDiverged
 from loco_vib.config.limits import BLOCK_SIZE, SAMPLE_RATE_HZ
 from loco_vib.sim.run import block_stamp_ns, level_values, scenario_settings, start_run, truth_statuses
 from loco_vib.sim.scenario import ScenarioError, ScenarioPlayer, load_scenario
+from loco_vib.sim.sensors import SensorChain
 from loco_vib.sim.settings import SETTING_SPECS, SettingSpec
 
 NODE_NAME = 'loco_vib_simulator'
@@ -180,6 +184,7 @@ class SimulatorNode(Node):
             self._settings = self._player.settings_for_block(0, self._settings)
             self._scenario_state = (0, 0, True)
             self.add_on_set_parameters_callback(self._refuse_driven)
+        self.sensors = SensorChain.for_simulator(self.sim, self._seed)   # accelerometers + DAQ after the model
         self.points = list(self.sim.points)
         self.shaft_names = list(self.sim.shaft_names)
 
@@ -318,7 +323,7 @@ class SimulatorNode(Node):
         if playing and self._player.finished(kk):
             if loop:
                 kk, loop_pass = 0, loop_pass + 1
-                start_run(self.sim, self._player, self._seed + loop_pass, base=pending)
+                start_run(self.sim, self._player, self._seed + loop_pass, base=pending, sensors=self.sensors)
                 pending = None
             else:
                 playing = False
@@ -346,9 +351,10 @@ class SimulatorNode(Node):
                 self.sim.apply_settings(pending)
             if reset:
                 self.sim.reset(seed=seed)
+                self.sensors.reset(seed)
             t0, c0 = time.perf_counter(), time.thread_time()
             try:
-                blk = self.sim.step_block(self.block_size)
+                blk = self.sensors.measure(self.sim.step_block(self.block_size), self.sim.settings)
             except IntegratorDiverged as exc:
                 self.sim.reset(seed=seed)
                 with self._lock:
@@ -445,8 +451,9 @@ class SimulatorNode(Node):
     def _publish_block(self, k, blk):
         stamp = self.stamp_ns(k)
         for p in self.points:
-            self._accel_pubs[p].publish(
-                messages.accel_block_to_pointcloud2(p, stamp, self.sample_rate_hz, blk.accel[p]))
+            if blk.published.get(p, True):   # dropout / lost block: nothing on that topic
+                self._accel_pubs[p].publish(messages.accel_block_to_pointcloud2(
+                    p, stamp + blk.stamp_offset_ns.get(p, 0), self.sample_rate_hz, blk.accel[p]))
         names = self.shaft_names
         self._speed_pub.publish(messages.shaft_state_to_jointstate(
             stamp, names,

@@ -22,12 +22,15 @@ def block_stamp_ns(start_ns, k, block_size, sample_rate_hz):
     return start_ns + int(Fraction(k * block_size * NS_PER_S) / Fraction(sample_rate_hz))
 
 
-def start_run(sim, player, seed, base=None):
-    """Reset ``sim`` with ``seed`` to the static state where the scenario starts (over ``base``, default
-    the simulator's settings), then set block 0's settings (a speed ramp's set-point and rate)."""
+def start_run(sim, player, seed, base=None, sensors=None):
+    """Reset ``sim`` (and its SensorChain ``sensors``, if given) with ``seed`` to the static state where the
+    scenario starts (over ``base``, default the simulator's settings), then set block 0's settings (a speed
+    ramp's set-point and rate)."""
     base = base if base is not None else sim.settings
     sim.apply_settings(base.updated(**player.reset_values()))
     sim.reset(seed=seed)
+    if sensors is not None:
+        sensors.reset(seed)
     sim.apply_settings(player.settings_for_block(0, base))
 
 
@@ -90,7 +93,8 @@ def run_offline(sim, scenario, sink, *, block_size=1000, seed=0, start_time_ns=0
         raise TypeError('scenario: a loco_vib.sim.scenario.Scenario')
     fs = sim.sample_rate_hz
     player = ScenarioPlayer(scenario, sim.settings, fs, block_size)
-    start_run(sim, player, seed)
+    sensors = SensorChain.for_simulator(sim, seed)    # accelerometers + DAQ after the model, as in the node
+    start_run(sim, player, seed, sensors=sensors)
     n_blocks = player.n_blocks
     total_s = n_blocks * block_size / fs
     next_diag = 0.0
@@ -99,7 +103,7 @@ def run_offline(sim, scenario, sink, *, block_size=1000, seed=0, start_time_ns=0
         new = scenario_settings(player, k, sim.settings) if k else None
         if new is not None:
             sim.apply_settings(new)
-        blk = sim.step_block(block_size)
+        blk = sensors.measure(sim.step_block(block_size), sim.settings)
         stamp = block_stamp_ns(start_time_ns, k, block_size, fs)
         end = block_stamp_ns(start_time_ns, k + 1, block_size, fs)
         sink.write_block(stamp, end, blk)
