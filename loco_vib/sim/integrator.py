@@ -18,7 +18,6 @@ damping terms only; shaft angles, mesh phase and cage follow the true speed) lag
 by at most max(rebasis_fraction, ramp · basis_lead_s); a faster change (beyond
 MAX_BASIS_LAG_FRACTION) re-bases synchronously, as with ``basis_lead_s=0``.
 """
-import concurrent.futures
 import math
 
 import numpy as np
@@ -26,6 +25,7 @@ import numpy as np
 from ..config import load_config
 from ..model.assembly import build_model
 from ..model.static import solve_static
+from .bases import BasisCache
 from .block import IntegratorDiverged, SampleBlock
 from .excitation import RandomWheelForce, TrackIrregularity
 from .kernel import advance_block, residual
@@ -68,14 +68,15 @@ class TransmissionSimulator:
     """Time signals of the nonlinear transmission model, in blocks of output samples.
 
     sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
-    kept in the modal basis. Public API (used by the ROS node and `loco-vib simulate`):
+    kept in the modal basis. bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
+    same config and step settings (the axles of one locomotive), or None for a private one. Public API (used by the ROS node and `loco-vib simulate`):
     ``points``, ``shaft_names``, ``settings``, ``apply_settings``, ``step_block``, ``reset``, ``time_s``.
     """
 
     shaft_names = ['motor_shaft', 'axle']
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
-                 static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4):
+                 static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4, bases=None):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -85,8 +86,8 @@ class TransmissionSimulator:
         self.static_correction = static_correction
         self.rebasis_fraction = rebasis_fraction
         self.basis_lead_s = float(basis_lead_s)
-        self._basis_job = None            # (install at time_s, Future of (op, K, C, basis)) being prepared
-        self._basis_pool = None
+        self._basis_job = None            # (install at time_s, Future of (op, K, C, basis), key) being prepared
+        self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
         if settings is None:
             ex, op = config.excitation, config.operating
@@ -155,7 +156,7 @@ class TransmissionSimulator:
     def _linearise(self, torque, speed, operating_point=None):
         """Static point (reused when given: it does not depend on speed), tangent K and damping C at a speed."""
         m = self.model
-        op = operating_point if operating_point is not None else solve_static(m, torque=torque)
+        op = operating_point if operating_point is not None else self._static_point(torque)
         K = op.K_tangent.copy()
         _, C_mesh = m.mesh_matrices()
         alpha, beta = m.rayleigh_coefficients(K)
@@ -164,9 +165,21 @@ class TransmissionSimulator:
             C[m.torque_input_dof, m.torque_input_dof] += GOVERNOR_DAMPING
         return op, K, C
 
-    def _build_basis(self, speed):
-        """Install the complex modal basis of the linear part at motor speed ``speed`` (rad/s)."""
-        self._basis = self._compute_basis(self._K, self._C, speed)
+    def _static_point(self, torque):
+        """Static equilibrium at ``torque`` (N·m), from the basis cache (one object per torque while cached)."""
+        return self._bases.result(('static', self._step_key(), torque), lambda: solve_static(self.model, torque=torque))
+
+    def _step_key(self):
+        """What besides speed and torque a basis depends on (simulators sharing a cache share the config)."""
+        return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction)
+
+    def _shared_basis(self, speed, torque, op, wait):
+        """(op, K, C, basis) at the cache's basis speed for ``speed``: computed now (``wait``) or a
+        (Future, key) being prepared in the cache's worker thread."""
+        speed = self._bases.snap(speed)
+        key = ('basis', self._step_key(), speed, torque)
+        job = lambda: self._prepare_basis(speed, torque, op)  # noqa: E731
+        return self._bases.result(key, job) if wait else (self._bases.submit(key, job), key)
 
     def _compute_basis(self, K, C, speed):
         """Basis dict for tangent stiffness K and damping C at motor speed ``speed`` (rad/s); reads no
@@ -301,8 +314,7 @@ class TransmissionSimulator:
             self._track_pos = 0.0
         self._speed = self.settings['speed_rpm'] * math.pi / 30
         self._torque = self.settings['torque_nm']
-        self._op, self._K, self._C = self._linearise(self._torque, self._speed)
-        self._build_basis(self._speed)
+        self._op, self._K, self._C, self._basis = self._shared_basis(self._speed, self._torque, None, wait=True)
         self._params = self._kernel_params()
         self._random = RandomWheelForce(self.settings['excitation.random_force_n'],
                                         self.config.excitation.random_force_bandwidth, self._rng_force,
@@ -374,13 +386,13 @@ class TransmissionSimulator:
     def _drop_job(self):
         """Forget a basis being prepared (cancelled if it has not started, so jobs never queue up)."""
         if self._basis_job is not None:
-            self._basis_job[1].cancel()
+            self._bases.release(self._basis_job[2], self._basis_job[1])
             self._basis_job = None
 
     def _rebasis(self, speed):
         """Synchronous re-linearisation: a new basis at ``speed`` (and a new static point if the torque moved)."""
         self._drop_job()
-        self._install_basis(*self._prepare_basis(speed, self._torque, self._op_for(self._torque)))
+        self._install_basis(*self._shared_basis(speed, self._torque, self._op_for(self._torque), wait=True))
 
     def _op_for(self, torque):
         """The current static point if it was solved for ``torque``, else None (solve it again)."""
@@ -392,10 +404,8 @@ class TransmissionSimulator:
         return op, K, C, self._compute_basis(K, C, speed)
 
     def _start_job(self, speed, torque, op):
-        if self._basis_pool is None:
-            self._basis_pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix='loco_vib_basis')
-        self._basis_job = (self.time_s + self.basis_lead_s,
-                           self._basis_pool.submit(self._prepare_basis, speed, torque, op))
+        future, key = self._shared_basis(speed, torque, op, wait=False)
+        self._basis_job = (self.time_s + self.basis_lead_s, future, key)
 
     def _install_basis(self, op, K, C, basis):
         """Switch to a new basis (and static point), carrying the physical state over.
