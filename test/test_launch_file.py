@@ -35,11 +35,16 @@ def test_launch_file_names_only_what_the_package_provides():
     names = {'simulator': simulator_node.NODE_NAME, 'monitor': monitor_node.NODE_NAME,
              'recorder': recorder_node.NODE_NAME}
     nodes = _calls(tree, 'Node')
-    assert len(nodes) == 3
+    assert len(nodes) == 4
     for node in nodes:
         assert _kw(node, 'package').value == 'loco_vib'
         exe = _kw(node, 'executable').value
         assert exe in scripts, f'{exe} is not a console script in setup.py'
+        if exe == 'loco-vib':       # the multi-axle simulator: `loco-vib sim --axles N`, node names its own
+            assert scripts[exe] == 'loco_vib.cli'
+            assert [a.value for a in _kw(node, 'arguments').elts[:2]] == ['sim', '--axles']
+            assert _kw(node, 'name') is None
+            continue
         assert scripts[exe] == f'loco_vib.ros.{exe}_node'
         assert _kw(node, 'name').value == names[exe]
     declared = {c.args[0].value for c in _calls(tree, 'DeclareLaunchArgument')}

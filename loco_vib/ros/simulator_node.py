@@ -62,7 +62,7 @@ def default_config_path():
         return str(Path(__file__).resolve().parents[2] / 'config' / 'crh_default.yaml')
 
 
-def node_specs(config_default):
+def node_specs(config_default, seed_default=0):
     """Parameters of the node itself (not simulation settings)."""
     return (
         SettingSpec('real_time_factor', 1.0,
@@ -71,7 +71,7 @@ def node_specs(config_default):
                     SAMPLE_RATE_HZ.hi, read_only=True),
         SettingSpec('block_size', 1000, 'Samples per published block (start-up only)', 'samples', BLOCK_SIZE.lo,
                     BLOCK_SIZE.hi, read_only=True),
-        SettingSpec('seed', 0, 'Seed of the random excitation, used at start-up and by ~/reset', '',
+        SettingSpec('seed', seed_default, 'Seed of the random excitation, used at start-up and by ~/reset', '',
                     0, 2**31 - 1),
         SettingSpec('publish_clock', False, 'Publish the simulation time on /clock', ''),
         SettingSpec('reliable_streams', False,
@@ -123,13 +123,18 @@ class _Stats:
 
 
 class SimulatorNode(Node):
-    """The simulator node; call start() after construction and stop() before destroy_node()."""
+    """The simulator node; call start() after construction and stop() before destroy_node().
 
-    def __init__(self, simulator_class=None, **kwargs):
+    bases: a loco_vib.sim.bases.BasisCache shared with the other axles of a locomotive (see
+    loco_vib.ros.multi_axle), or None; seed_default: the ``seed`` parameter's default.
+    """
+
+    def __init__(self, simulator_class=None, bases=None, seed_default=0, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         self._lock = threading.Lock()
         self._settings_values = declare_specs(self, SETTING_SPECS, on_change=self._on_settings_changed)
-        node_values = declare_specs(self, node_specs(default_config_path()), on_change=self._on_node_changed)
+        node_values = declare_specs(self, node_specs(default_config_path(), seed_default),
+                                    on_change=self._on_node_changed)
         self.sample_rate_hz = float(node_values['sample_rate_hz'])
         self.block_size = int(node_values['block_size'])
         self.block_period_s = self.block_size / self.sample_rate_hz
@@ -141,7 +146,9 @@ class SimulatorNode(Node):
 
         cls = simulator_class or load_simulator_class()
         try:
-            self.sim = cls.from_config_file(self.config_path, sample_rate_hz=self.sample_rate_hz, seed=self._seed)
+            shared = {'bases': bases} if bases is not None else {}
+            self.sim = cls.from_config_file(self.config_path, sample_rate_hz=self.sample_rate_hz, seed=self._seed,
+                                            **shared)
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise StartupError(f'config {self.config_path}: {type(exc).__name__}: {exc}') from exc
         self._settings = settings_from_values(self._settings_values, self.sim.settings)
@@ -424,6 +431,10 @@ class SimulatorNode(Node):
             'queue_blocks': self._queue.qsize(),
             'divergences': divergences,
         }
+        cache = getattr(self.sim, 'basis_cache', None)
+        if cache is not None:      # shared by the axles of one locomotive (loco_vib.ros.multi_axle)
+            values['bases_computed'] = cache.computed
+            values['bases_requested'] = cache.requests
         name = self.get_name()
         if last_div is not None and now_wall - last_div < ERROR_HOLD_S:
             level = messages.ERROR

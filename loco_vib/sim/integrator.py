@@ -105,6 +105,11 @@ class TransmissionSimulator:
         self._channels()
         self.reset(seed)
 
+    @property
+    def basis_cache(self):
+        """The BasisCache this simulator takes its static points and bases from (maybe shared)."""
+        return self._bases
+
     @classmethod
     def from_config_file(cls, path, **kw):
         return cls(load_config(path), **kw)

@@ -1,0 +1,83 @@
+"""N axle simulators of one locomotive in one process: ``loco-vib sim --axles N`` (issue 16).
+
+Axle i (1..N) is a full ``loco_vib_simulator`` node in namespace ``/axle<i>`` (topics
+``/axle<i>/loco_vib/accel/<point>``, services ``/axle<i>/loco_vib_simulator/pause``, its own
+parameters, seed, faults and diagnostics), with its own compute and publisher threads. The axles
+share one loco_vib.sim.bases.BasisCache: they run the same machine config at the same speed, so
+static points and modal bases (including those prepared ahead for a ramp) are computed once for all
+of them. The numba kernel releases the GIL, so the compute threads of the axles overlap with each
+other and with the Python work of publishing.
+
+Seeds: axle i defaults to ``seed + i - 1`` (``--seed``), so the axles' random excitations differ;
+a params file entry for ``/axle<i>/loco_vib_simulator`` (or a run-time parameter set) overrides it.
+All axles must use the same ``config`` and ``sample_rate_hz`` (one machine).
+"""
+import sys
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.sim.bases import SHARED_SPEED_STEP_RAD_S, BasisCache
+
+MAX_AXLES = 12
+
+
+def axle_namespace(i):
+    """Namespace of axle i (1-based)."""
+    return f'/axle{i}'
+
+
+def _build_axles(axles, seed, node_class, bases):
+    nodes = []
+    for i in range(1, axles + 1):
+        node = node_class(namespace=axle_namespace(i), bases=bases, seed_default=seed + i - 1)
+        nodes.append(node)
+        first = nodes[0]
+        if (node.config_path, node.sample_rate_hz) != (first.config_path, first.sample_rate_hz):
+            raise StartupError(f'axle {i}: config {node.config_path} at {node.sample_rate_hz:g} Hz differs from '
+                               f'axle 1 ({first.config_path} at {first.sample_rate_hz:g} Hz); the axles of one '
+                               'locomotive share the machine config')
+    return nodes
+
+
+def main(argv, axles, seed=0, prog='loco-vib sim', node_class=None):
+    """Run ``axles`` simulator nodes until SIGINT; argv carries the ROS arguments. Returns the exit code."""
+    if not 1 <= axles <= MAX_AXLES:
+        print(f'{prog}: --axles {axles}: must be 1..{MAX_AXLES}', file=sys.stderr)
+        return 2
+    if node_class is None:
+        from loco_vib.ros.simulator_node import SimulatorNode as node_class
+    rclpy.init(args=list(argv))
+    nodes = []
+    code = 0
+    try:
+        bases = BasisCache(speed_step_rad_s=SHARED_SPEED_STEP_RAD_S)
+        built = construct_node(prog, lambda: _build_axles(axles, seed, node_class, bases))
+        if built is None:
+            return 2
+        nodes = built
+        for node in nodes:
+            node.start()
+        # The executor serves only parameters, services and the 1 Hz diagnostics timers (streams are
+        # published from each node's own thread), so one executor thread suffices for all axles.
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        for node in nodes:
+            if getattr(node, 'fatal_error', None):
+                print(f'{prog}: {node.get_namespace()} stopped after an internal error in {node.fatal_error}',
+                      file=sys.stderr)
+                code = 1
+    finally:
+        for node in nodes:
+            node.stop()
+        for node in nodes:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
