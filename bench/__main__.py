@@ -8,8 +8,8 @@ import time
 for var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS', 'NUMBA_NUM_THREADS'):
     os.environ.setdefault(var, '1')
 
-MODULES = ['bench_integrator', 'bench_simulator_node', 'bench_memory', 'bench_monitor', 'bench_bag', 'bench_record',
-           'bench_scores', 'bench_soak']
+MODULES = ['bench_integrator', 'bench_simulator_node', 'bench_multi_axle', 'bench_memory', 'bench_monitor', 'bench_bag',
+           'bench_record', 'bench_scores', 'bench_soak']
 
 
 def main(names):

@@ -4,7 +4,8 @@ Measured in one run, on one core (BLAS and numba threads at 1):
 - the real-time factor of TransmissionSimulator at 20 kHz output (wall and CPU time);
 - the relative RMS error of all bearing and wheel accelerations against scipy solve_ivp
   (LSODA, rtol 1e-9) on the same equations over 0.2 s, and the speed ratio against that solve;
-- the same for the second-order (first-order-hold) variant as an in-run baseline;
+- the same for in-run baselines: the float64 modal arithmetic used before issue 16, orders 2 and 3,
+  one substep, a lower mode cutoff;
 - a speed ramp (3200 -> 2000 rpm at 500 rpm/s) stepped like the ROS node does at real-time factor 1
   (blocks computed up to two block periods ahead of their publish time): the worst lateness of a
   block against its publish time and the overruns, with the bases prepared ahead in a worker thread
@@ -23,15 +24,24 @@ DURATION_S = float(os.environ.get('BENCH_INTEGRATOR_DURATION', '0.2'))
 SPEED_SECONDS = 2.0
 
 
-def _speed(cfg, **kw):
-    sim = TransmissionSimulator(cfg, seed=1, **kw)
-    sim.step_block(1000)                            # compile / warm caches
-    n = int(SPEED_SECONDS * sim.sample_rate_hz / 1000)
-    w0, c0 = time.perf_counter(), time.process_time()
-    for _ in range(n):
-        sim.step_block(1000)
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    return SPEED_SECONDS / wall, SPEED_SECONDS / cpu, len(sim._basis['lam'])
+def _speeds(cfg, variants, rounds=8):
+    """Real-time factors (wall, CPU) and mode counts of the variants, stepped in turns (one block of
+    each per round), so a change of machine load affects all of them alike: ratios in one run."""
+    sims = [TransmissionSimulator(cfg, seed=1, **kw) for _, kw in variants]
+    for sim in sims:
+        sim.step_block(1000)                        # compile / warm caches
+    n = int(SPEED_SECONDS * sims[0].sample_rate_hz / 1000 / rounds)
+    wall = [0.0] * len(sims)
+    cpu = [0.0] * len(sims)
+    for _ in range(rounds):
+        for i, sim in enumerate(sims):
+            w0, c0 = time.perf_counter(), time.process_time()
+            for _ in range(n):
+                sim.step_block(1000)
+            wall[i] += time.perf_counter() - w0
+            cpu[i] += time.process_time() - c0
+    seconds = rounds * n * 1000 / sims[0].sample_rate_hz
+    return [(seconds / w, seconds / c, len(sim._basis['lam'])) for w, c, sim in zip(wall, cpu, sims)]
 
 
 def _accuracy(cfg, ref, **kw):
@@ -89,17 +99,19 @@ def run():
     print(f'   reference: solve_ivp LSODA rtol 1e-9, {DURATION_S:g} s simulated in {ref_wall:.1f} s '
           f'(real-time factor {ref_rtf:.4f})')
     results = []
-    variants = [('exp-Adams order 4, 2 substeps (default)', {}),
+    variants = [('exp-Adams order 4, 2 substeps, float32 modal part (default)', {}),
+                ('the same in float64 (before issue 16)', {'precision': 'float64'}),
+                ('exp-Adams order 3, 2 substeps, float32', {'order': 3}),
                 ('exp-Adams order 2 (first-order hold), 2 substeps', {'order': 2}),
-                ('exp-Adams order 4, 1 substep', {'substeps': 1}),
+                ('exp-Adams order 4, 1 substep, float32', {'substeps': 1}),
                 ('exp-Adams order 4, 2 substeps, modes <= 8 kHz', {'cutoff_hz': 8000.0})]
-    for label, kw in variants:
+    speeds = _speeds(cfg, variants)
+    for (label, kw), (rtf_wall, rtf_cpu, modes) in zip(variants, speeds):
         err, points = _accuracy(cfg, ref, **kw)
-        rtf_wall, rtf_cpu, modes = _speed(cfg, **kw)
         per_point = {p: float(100 * err[3 * i:3 * i + 3].max()) for i, p in enumerate(points)}
         row = {'variant': label, 'modes': modes, 'real_time_factor_wall': rtf_wall, 'real_time_factor_cpu': rtf_cpu,
                'max_error_percent': float(100 * err.max()), 'error_percent_by_point': per_point,
-               'speedup_vs_solve_ivp': rtf_wall / ref_rtf, 'target_rtf': 4.0, 'target_error_percent': 1.0}
+               'speedup_vs_solve_ivp': rtf_wall / ref_rtf, 'target_rtf': 10.0, 'target_error_percent': 1.0}
         results.append(row)
         print(f'   {label}: {modes} modes, real-time factor {rtf_wall:.2f} (wall) / {rtf_cpu:.2f} (CPU), '
               f'max error {100 * err.max():.2f} % [' + ', '.join(f'{p} {v:.2f}' for p, v in per_point.items())

@@ -68,7 +68,8 @@ class TransmissionSimulator:
     """Time signals of the nonlinear transmission model, in blocks of output samples.
 
     sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
-    kept in the modal basis. bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
+    kept in the modal basis. precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
+    (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
     same config and step settings (the axles of one locomotive), or None for a private one. Public API (used by the ROS node and `loco-vib simulate`):
     ``points``, ``shaft_names``, ``settings``, ``apply_settings``, ``step_block``, ``reset``, ``time_s``.
     """
@@ -76,7 +77,8 @@ class TransmissionSimulator:
     shaft_names = ['motor_shaft', 'axle']
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
-                 static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4, bases=None):
+                 static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4, bases=None,
+                 precision='float32'):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -86,6 +88,9 @@ class TransmissionSimulator:
         self.static_correction = static_correction
         self.rebasis_fraction = rebasis_fraction
         self.basis_lead_s = float(basis_lead_s)
+        if precision not in ('float32', 'float64'):
+            raise ValueError(f'precision: {precision!r}, must be float32 or float64')
+        self.precision = precision
         self._basis_job = None            # (install at time_s, Future of (op, K, C, basis), key) being prepared
         self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
@@ -176,7 +181,7 @@ class TransmissionSimulator:
 
     def _step_key(self):
         """What besides speed and torque a basis depends on (simulators sharing a cache share the config)."""
-        return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction)
+        return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction, self.precision)
 
     def _shared_basis(self, speed, torque, op, wait):
         """(op, K, C, basis) at the cache's basis speed for ``speed``: computed now (``wait``) or a
@@ -223,13 +228,17 @@ class TransmissionSimulator:
         low = min(2, self.order)
         Wp2, Wc2 = (np.zeros_like(Wp), np.zeros_like(Wc))
         Wp2[:, :low], Wc2[:, :low] = exponential_adams_weights(lam_k, h, low)
-        c = np.ascontiguousarray
         ny = self._state_channels
+        modal = np.dtype(self.precision)
+
+        def c(a):                          # the modal part's arrays, in its precision
+            return np.ascontiguousarray(a, dtype=modal)
+        f64 = np.ascontiguousarray
         E = np.exp(lam_k * h)
         return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
                            kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
-                                   c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
-                                   c(Ca.real), c(Ca.imag), c(Da)))
+                                   c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), f64(Dy[:ny]),
+                                   c(Ca.real), c(Ca.imag), f64(Da)))
 
     def _kernel_params(self):
         """Contact, mesh and fault parameter arrays for the kernel from the current settings."""
@@ -346,7 +355,8 @@ class TransmissionSimulator:
 
     def _set_history(self):
         g = self._rh @ self._basis['L'].T                     # (q, nm) projected residual history
-        self._ghr, self._ghi = np.ascontiguousarray(g.real), np.ascontiguousarray(g.imag)
+        dt = np.dtype(self.precision)
+        self._ghr, self._ghi = np.ascontiguousarray(g.real, dtype=dt), np.ascontiguousarray(g.imag, dtype=dt)
 
     @property
     def _z(self):
@@ -355,7 +365,8 @@ class TransmissionSimulator:
     @_z.setter
     def _z(self, value):
         value = np.asarray(value, complex)
-        self._zr, self._zi = np.ascontiguousarray(value.real), np.ascontiguousarray(value.imag)
+        dt = np.dtype(self.precision)
+        self._zr, self._zi = np.ascontiguousarray(value.real, dtype=dt), np.ascontiguousarray(value.imag, dtype=dt)
 
     def apply_settings(self, settings):
         """New settings (SimulationSettings), taking effect at the next block."""

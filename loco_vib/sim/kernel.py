@@ -229,14 +229,16 @@ _FAST = {'reassoc', 'contract'}   # lets LLVM vectorise the reductions; keeps Na
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def _project_out(Cr, Ci, zr, zi, D, rv, y):
-    """y = Re(C z) + D r, with C = Cr + i·Ci."""
+    """y = Re(C z) + D r, with C = Cr + i·Ci. The modal sum runs in the modal arrays' precision
+    (float32 or float64), the feedthrough D r in float64."""
     for i in range(y.shape[0]):
-        acc = 0.0
-        for m in range(zr.shape[0]):
+        acc = Cr[i, 0] * zr[0] - Ci[i, 0] * zi[0]
+        for m in range(1, zr.shape[0]):
             acc += Cr[i, m] * zr[m] - Ci[i, m] * zi[m]
+        out = np.float64(acc)
         for j in range(rv.shape[0]):
-            acc += D[i, j] * rv[j]
-        y[i] = acc
+            out += D[i, j] * rv[j]
+        y[i] = out
 
 
 @numba.njit(cache=True, nogil=True)
@@ -253,6 +255,9 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     W*2: second-order weights (padded with zeros to q rows), used while a contact is lost and for
     q steps after (a non-smooth residual defeats high-order extrapolation); state[0] counts them down.
     out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps).
+    Precision: z, gh, E, W*, L, Cy and Ca may be float32 (all of one type; the linear part's arithmetic
+    then runs at twice the SIMD width on half the cache traffic); rh, Dy, Da, the contact laws and the
+    outputs stay float64.
     """
     nm = zr.shape[0]
     nc = rh.shape[1]
@@ -261,12 +266,13 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     y = np.zeros(nc)
     rp = np.empty(nc)
     rn = np.empty(nc)
-    zpr = np.empty(nm)
-    zpi = np.empty(nm)
-    zcr = np.empty(nm)
-    zci = np.empty(nm)
-    gnr = np.empty(nm)
-    gni = np.empty(nm)
+    zpr = np.empty_like(zr)            # modal work arrays in the state's precision (float32 or float64)
+    zpi = np.empty_like(zr)
+    zcr = np.empty_like(zr)
+    zci = np.empty_like(zr)
+    gnr = np.empty_like(zr)
+    gni = np.empty_like(zr)
+    rn_modal = np.empty(nc, Lr.dtype)
     accv = np.empty(out_acc.shape[1])
     fo = np.empty(out_forces.shape[1])
     ex = np.empty(q)
@@ -298,7 +304,9 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
                 rp[i] = acc
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
             lost = residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo)
-            _project_in(Lr, Li, rn, gnr, gni)
+            for i in range(nc):
+                rn_modal[i] = rn[i]
+            _project_in(Lr, Li, rn_modal, gnr, gni)
             if lost:
                 state[0] = q + 1
                 state[1] += 1
@@ -355,7 +363,8 @@ def _history_sum(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, zcr, zci):
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
 def _project_in(LTr, LTi, rv, gr, gi):
-    """g = L r for real r, stored transposed: L^T (nc, nm) = LTr + i·LTi (axpy over the modes vectorises)."""
+    """g = L r for real r, stored transposed: L^T (nc, nm) = LTr + i·LTi (axpy over the modes vectorises).
+    r in the precision of L (converted by the caller, so the loop has no conversions)."""
     nm = gr.shape[0]
     for m in range(nm):
         gr[m] = 0.0
