@@ -34,8 +34,8 @@ def generate_launch_description():
                               description='0: one simulator; N > 0: N axle simulators /axle1 ... /axleN in one process'),
         Node(package='loco_vib', executable='simulator', name='loco_vib_simulator', namespace=namespace,
              parameters=[params_file], output='screen', condition=UnlessCondition(multi_axle)),
-        Node(package='loco_vib', executable='loco-vib', namespace=namespace,
-             arguments=['sim', '--axles', LaunchConfiguration('axles')],
+        Node(package='loco_vib', executable='loco-vib',      # axle namespaces: <namespace>/axle<i>
+             arguments=['sim', '--axles', LaunchConfiguration('axles'), '--namespace', namespace],
              parameters=[params_file], output='screen', condition=IfCondition(multi_axle)),
         Node(package='loco_vib', executable='monitor', name='loco_vib_monitor', namespace=namespace,
              output='screen'),

@@ -102,3 +102,10 @@ def test_each_axle_streams_contiguously_with_its_own_excitation(loco):
     n = min(len(a1), len(a2))
     assert np.all(np.isfinite(a1)) and np.all(np.isfinite(a2))
     assert np.linalg.norm(a1[:n] - a2[:n]) > 0.05 * np.linalg.norm(a1[:n])
+
+
+def test_axle_namespaces_under_a_prefix():
+    from loco_vib.ros.multi_axle import axle_namespace
+    assert [axle_namespace(i) for i in (1, 6)] == ['/axle1', '/axle6']
+    assert axle_namespace(2, '/loco3') == axle_namespace(2, 'loco3/') == '/loco3/axle2'
+    assert axle_namespace(1, '/') == '/axle1'

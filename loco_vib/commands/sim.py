@@ -9,6 +9,8 @@ def register(parser):
                              'machine config and the modal bases (default: one node, no namespace)')
     parser.add_argument('--seed', type=int, default=0,
                         help='with --axles: axle i gets seed SEED + i - 1 unless its parameters set one')
+    parser.add_argument('--namespace', default='', metavar='NS',
+                        help='with --axles: the axles run under NS/axle1 ... (default: /axle1 ...)')
     parser.epilog = ('ROS arguments follow --ros-args, e.g. `loco-vib sim --ros-args -p speed_rpm:=2500.0 '
                      '-r __ns:=/axle1 --params-file config/simulator.yaml`. With --axles, a params file entry '
                      '/axle2/loco_vib_simulator sets axle 2 alone (faults, seed), /** all axles.')
@@ -17,6 +19,6 @@ def register(parser):
 def run(args):
     if args.axles is not None:
         from loco_vib.ros.multi_axle import main as multi_main
-        return multi_main(['loco-vib-sim', *args.ros_args], args.axles, seed=args.seed)
+        return multi_main(['loco-vib-sim', *args.ros_args], args.axles, seed=args.seed, namespace=args.namespace)
     from loco_vib.ros.simulator_node import main
     return main(['loco-vib-sim', *args.ros_args])

@@ -23,15 +23,15 @@ from loco_vib.sim.bases import SHARED_SPEED_STEP_RAD_S, BasisCache
 MAX_AXLES = 12
 
 
-def axle_namespace(i):
-    """Namespace of axle i (1-based)."""
-    return f'/axle{i}'
+def axle_namespace(i, prefix=''):
+    """Namespace of axle i (1-based) under ``prefix`` (e.g. '/loco3' → '/loco3/axle2')."""
+    return f"/{prefix.strip('/')}/axle{i}" if prefix.strip('/') else f'/axle{i}'
 
 
-def _build_axles(axles, seed, node_class, bases):
+def _build_axles(axles, seed, node_class, bases, prefix):
     nodes = []
     for i in range(1, axles + 1):
-        node = node_class(namespace=axle_namespace(i), bases=bases, seed_default=seed + i - 1)
+        node = node_class(namespace=axle_namespace(i, prefix), bases=bases, seed_default=seed + i - 1)
         nodes.append(node)
         first = nodes[0]
         if (node.config_path, node.sample_rate_hz) != (first.config_path, first.sample_rate_hz):
@@ -41,8 +41,11 @@ def _build_axles(axles, seed, node_class, bases):
     return nodes
 
 
-def main(argv, axles, seed=0, prog='loco-vib sim', node_class=None):
-    """Run ``axles`` simulator nodes until SIGINT; argv carries the ROS arguments. Returns the exit code."""
+def main(argv, axles, seed=0, namespace='', prog='loco-vib sim', node_class=None):
+    """Run ``axles`` simulator nodes until SIGINT; argv carries the ROS arguments. Returns the exit code.
+
+    namespace: prefix of the axle namespaces. (A ``-r __ns:=`` remap would put every node of the
+    process into that one namespace, so the prefix is an argument of its own.)"""
     if not 1 <= axles <= MAX_AXLES:
         print(f'{prog}: --axles {axles}: must be 1..{MAX_AXLES}', file=sys.stderr)
         return 2
@@ -53,7 +56,7 @@ def main(argv, axles, seed=0, prog='loco-vib sim', node_class=None):
     code = 0
     try:
         bases = BasisCache(speed_step_rad_s=SHARED_SPEED_STEP_RAD_S)
-        built = construct_node(prog, lambda: _build_axles(axles, seed, node_class, bases))
+        built = construct_node(prog, lambda: _build_axles(axles, seed, node_class, bases, namespace))
         if built is None:
             return 2
         nodes = built
