@@ -111,16 +111,19 @@ def test_outer_race_defect_gives_bpfo_in_envelope(cfg):
     assert any(fl['kind'] == 'outer_race_depth_mm' and fl['point'] == 'bearing_left' for fl in blocks[-1].faults)
 
 
-def test_same_seed_same_samples_and_blocks_join_without_jump(cfg):
-    a = TransmissionSimulator(cfg, seed=11)
-    b = TransmissionSimulator(cfg, seed=11)
+@pytest.mark.parametrize('precision', ['float32', 'float64'])
+def test_same_seed_same_samples_and_blocks_join_without_jump(cfg, precision):
+    a = TransmissionSimulator(cfg, seed=11, precision=precision)
+    b = TransmissionSimulator(cfg, seed=11, precision=precision)
     xa = np.vstack([a.step_block(500).accel['bearing_left'] for _ in range(4)])
     xb = np.vstack([b.step_block(500).accel['bearing_left'] for _ in range(4)])
     np.testing.assert_array_equal(xa, xb)                     # same seed, same settings: the same samples
-    d = TransmissionSimulator(cfg, seed=11)
+    d = TransmissionSimulator(cfg, seed=11, precision=precision)
     xd = d.step_block(2000).accel['bearing_left']             # another block partition: rounding only
-    np.testing.assert_allclose(xd, xb, rtol=1e-6, atol=1e-9 * np.abs(xb).max())
-    c = TransmissionSimulator(cfg, seed=12)
+    # rounding of the modal arithmetic: float32 keeps about 7 digits of the signal's scale
+    scale = max(1e-9, 100 * np.finfo(precision).eps) * np.abs(xb).max()
+    np.testing.assert_allclose(xd, xb, rtol=1e-6, atol=scale)
+    c = TransmissionSimulator(cfg, seed=12, precision=precision)
     xc = c.step_block(2000).accel['bearing_left']
     assert not np.allclose(xc, xb)
 
