@@ -18,7 +18,6 @@ damping terms only; shaft angles, mesh phase and cage follow the true speed) lag
 by at most max(rebasis_fraction, ramp · basis_lead_s); a faster change (beyond
 MAX_BASIS_LAG_FRACTION) re-bases synchronously, as with ``basis_lead_s=0``.
 """
-import concurrent.futures
 import math
 
 import numpy as np
@@ -26,6 +25,7 @@ import numpy as np
 from ..config import load_config
 from ..model.assembly import build_model
 from ..model.static import solve_static
+from .bases import BasisCache
 from .block import IntegratorDiverged, SampleBlock
 from .excitation import RandomWheelForce, TrackIrregularity, TrackTransition
 from .kernel import advance_block, residual
@@ -80,14 +80,17 @@ class TransmissionSimulator:
     """Time signals of the nonlinear transmission model, in blocks of output samples.
 
     sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
-    kept in the modal basis. Public API (used by the ROS node and `loco-vib simulate`):
+    kept in the modal basis. precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
+    (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
+    same config and step settings (the axles of one locomotive), or None for a private one. Public API (used by the ROS node and `loco-vib simulate`):
     ``points``, ``shaft_names``, ``settings``, ``apply_settings``, ``step_block``, ``reset``, ``time_s``.
     """
 
     shaft_names = ['motor_shaft', 'axle']
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
-                 static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4):
+                 static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4, bases=None,
+                 precision='float32'):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -97,8 +100,11 @@ class TransmissionSimulator:
         self.static_correction = static_correction
         self.rebasis_fraction = rebasis_fraction
         self.basis_lead_s = float(basis_lead_s)
-        self._basis_job = None            # (install at time_s, Future of (op, K, C, basis)) being prepared
-        self._basis_pool = None
+        if precision not in ('float32', 'float64'):
+            raise ValueError(f'precision: {precision!r}, must be float32 or float64')
+        self.precision = precision
+        self._basis_job = None            # (install at time_s, Future of (op, K, C, basis), key) being prepared
+        self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
         self.settings = settings if settings is not None else config_settings(config)
         self._pending = None
@@ -108,6 +114,11 @@ class TransmissionSimulator:
         self._axle = [s for s in config.shafts if s.speed_ratio < 0] or config.shafts[-1:]
         self._channels()
         self.reset(seed)
+
+    @property
+    def basis_cache(self):
+        """The BasisCache this simulator takes its static points and bases from (maybe shared)."""
+        return self._bases
 
     @classmethod
     def from_config_file(cls, path, **kw):
@@ -160,7 +171,7 @@ class TransmissionSimulator:
     def _linearise(self, torque, speed, operating_point=None):
         """Static point (reused when given: it does not depend on speed), tangent K and damping C at a speed."""
         m = self.model
-        op = operating_point if operating_point is not None else solve_static(m, torque=torque)
+        op = operating_point if operating_point is not None else self._static_point(torque)
         K = op.K_tangent.copy()
         _, C_mesh = m.mesh_matrices()
         alpha, beta = m.rayleigh_coefficients(K)
@@ -169,9 +180,21 @@ class TransmissionSimulator:
             C[m.torque_input_dof, m.torque_input_dof] += GOVERNOR_DAMPING
         return op, K, C
 
-    def _build_basis(self, speed):
-        """Install the complex modal basis of the linear part at motor speed ``speed`` (rad/s)."""
-        self._basis = self._compute_basis(self._K, self._C, speed)
+    def _static_point(self, torque):
+        """Static equilibrium at ``torque`` (N·m), from the basis cache (one object per torque while cached)."""
+        return self._bases.result(('static', self._step_key(), torque), lambda: solve_static(self.model, torque=torque))
+
+    def _step_key(self):
+        """What besides speed and torque a basis depends on (simulators sharing a cache share the config)."""
+        return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction, self.precision)
+
+    def _shared_basis(self, speed, torque, op, wait):
+        """(op, K, C, basis) at the cache's basis speed for ``speed``: computed now (``wait``) or a
+        (Future, key) being prepared in the cache's worker thread."""
+        speed = self._bases.snap(speed)
+        key = ('basis', self._step_key(), speed, torque)
+        job = lambda: self._prepare_basis(speed, torque, op)  # noqa: E731
+        return self._bases.result(key, job) if wait else (self._bases.submit(key, job), key)
 
     def _compute_basis(self, K, C, speed):
         """Basis dict for tangent stiffness K and damping C at motor speed ``speed`` (rad/s); reads no
@@ -210,13 +233,17 @@ class TransmissionSimulator:
         low = min(2, self.order)
         Wp2, Wc2 = (np.zeros_like(Wp), np.zeros_like(Wc))
         Wp2[:, :low], Wc2[:, :low] = exponential_adams_weights(lam_k, h, low)
-        c = np.ascontiguousarray
         ny = self._state_channels
+        modal = np.dtype(self.precision)
+
+        def c(a):                          # the modal part's arrays, in its precision
+            return np.ascontiguousarray(a, dtype=modal)
+        f64 = np.ascontiguousarray
         E = np.exp(lam_k * h)
         return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
                            kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
-                                   c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
-                                   c(Ca.real), c(Ca.imag), c(Da)))
+                                   c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), f64(Dy[:ny]),
+                                   c(Ca.real), c(Ca.imag), f64(Da)))
 
     def _bearing_static(self, b, bc, d):
         """(forces, roller loads, roller angles) of bearing b at the static point: cached per static
@@ -317,8 +344,7 @@ class TransmissionSimulator:
         self._speed = self.settings['speed_rpm'] * math.pi / 30
         self._speed_now = self._speed            # the shafts restart at the set-point speed, not where they were
         self._torque = self.settings['torque_nm']
-        self._op, self._K, self._C = self._linearise(self._torque, self._speed)
-        self._build_basis(self._speed)
+        self._op, self._K, self._C, self._basis = self._shared_basis(self._speed, self._torque, None, wait=True)
         self._params = self._kernel_params()
         self._random = RandomWheelForce(self.settings['excitation.random_force_n'],
                                         self.config.excitation.random_force_bandwidth, self._rng_force,
@@ -345,7 +371,8 @@ class TransmissionSimulator:
 
     def _set_history(self):
         g = self._rh @ self._basis['L'].T                     # (q, nm) projected residual history
-        self._ghr, self._ghi = np.ascontiguousarray(g.real), np.ascontiguousarray(g.imag)
+        dt = np.dtype(self.precision)
+        self._ghr, self._ghi = np.ascontiguousarray(g.real, dtype=dt), np.ascontiguousarray(g.imag, dtype=dt)
 
     @property
     def _z(self):
@@ -354,7 +381,8 @@ class TransmissionSimulator:
     @_z.setter
     def _z(self, value):
         value = np.asarray(value, complex)
-        self._zr, self._zi = np.ascontiguousarray(value.real), np.ascontiguousarray(value.imag)
+        dt = np.dtype(self.precision)
+        self._zr, self._zi = np.ascontiguousarray(value.real, dtype=dt), np.ascontiguousarray(value.imag, dtype=dt)
 
     def apply_settings(self, settings):
         """New settings (SimulationSettings), taking effect at the next block."""
@@ -392,13 +420,13 @@ class TransmissionSimulator:
     def _drop_job(self):
         """Forget a basis being prepared (cancelled if it has not started, so jobs never queue up)."""
         if self._basis_job is not None:
-            self._basis_job[1].cancel()
+            self._bases.release(self._basis_job[2], self._basis_job[1])
             self._basis_job = None
 
     def _rebasis(self, speed):
         """Synchronous re-linearisation: a new basis at ``speed`` (and a new static point if the torque moved)."""
         self._drop_job()
-        self._install_basis(*self._prepare_basis(speed, self._torque, self._op_for(self._torque)))
+        self._install_basis(*self._shared_basis(speed, self._torque, self._op_for(self._torque), wait=True))
 
     def _op_for(self, torque):
         """The current static point if it was solved for ``torque``, else None (solve it again)."""
@@ -410,10 +438,8 @@ class TransmissionSimulator:
         return op, K, C, self._compute_basis(K, C, speed)
 
     def _start_job(self, speed, torque, op):
-        if self._basis_pool is None:
-            self._basis_pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix='loco_vib_basis')
-        self._basis_job = (self.time_s + self.basis_lead_s,
-                           self._basis_pool.submit(self._prepare_basis, speed, torque, op))
+        future, key = self._shared_basis(speed, torque, op, wait=False)
+        self._basis_job = (self.time_s + self.basis_lead_s, future, key)
 
     def _install_basis(self, op, K, C, basis):
         """Switch to a new basis (and static point), carrying the physical state over.
