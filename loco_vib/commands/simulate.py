@@ -71,24 +71,6 @@ def parse_set(text):
         return name, value, onset_s
 
 
-def parse_set(text):
-    """'NAME=VALUE[@ONSET]' → (setting name, value, onset_s); true/false → bool, numbers → float."""
-    name, sep, rest = text.partition('=')
-    if not sep or not name:
-        raise CommandError(f'--set {text!r}: expected NAME=VALUE[@ONSET_S], e.g. sensor.wheel_left.dropout=true@2')
-    value, _, onset = rest.rpartition('@') if '@' in rest else (rest, '', '')
-    try:
-        onset_s = float(onset) if onset else 0.0
-    except ValueError:
-        raise CommandError(f'--set {text!r}: onset {onset!r} is not a number of seconds') from None
-    if value.lower() in ('true', 'false'):
-        return name, value.lower() == 'true', onset_s
-    try:
-        return name, float(value), onset_s
-    except ValueError:
-        return name, value, onset_s
-
-
 def _progress(done, total, wall):
     width = 30
     frac = done / total if total else 1.0

@@ -10,6 +10,7 @@ import time
 from fractions import Fraction
 
 from .scenario import Scenario, ScenarioPlayer
+from .sensors import SensorChain
 from .settings import ground_truth
 
 NS_PER_S = 1_000_000_000
