@@ -184,3 +184,38 @@ def test_polarity_check_finds_the_flipped_point_only():
     assert check.check(windows(flip='a'), 4000.0) == {}       # no reference at this speed
     three = PolarityCheck(SensorCheckSettings(reference_windows=0), FS)
     assert three.check(windows(flip='a'), 3200.0) == {}       # without a reference: not judged
+
+
+def test_sensor_faults_from_a_scenario_file_reach_the_truth_and_the_check(tmp_path):
+    """The scenario vocabulary is the settings table: sensor faults scripted in a file are injected,
+    carried by the faults status from their time on, and named by the monitor on their point only."""
+    from loco_vib.bag import cdr, open_bag
+    START_NS = 1_700_000_000_000_000_000
+    scenario = tmp_path / 'sensor_faults.yaml'
+    scenario.write_text('name: sensor_faults\nduration_s: 5\nseed: 3\ninitial: {speed_rpm: 3200}\nevents:\n'
+                        '  - {at_s: 1.5, set: {sensor.bearing_left.spike_rate_hz: 20}}\n'
+                        '  - {at_s: 2.0, set: {sensor.wheel_right.stuck: true}}\n')
+    out = tmp_path / 'bag'
+    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'simulate', '--scenario', str(scenario), '--quiet',
+                          '--start-time-ns', str(START_NS), '--out', str(out)], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    truth = []                                   # (stamp s from the first status, spike rate, stuck)
+    with open_bag(str(out)) as bag:
+        for _topic, _type, _log, raw in bag.messages(topics=['/diagnostics']):
+            stamp, statuses = cdr.decode_diagnostic_array(raw)
+            for st in statuses:
+                if st['name'].endswith(': faults'):
+                    truth.append((stamp, float(st['values']['sensor.bearing_left.spike_rate_hz']),
+                                  st['values']['sensor.wheel_right.stuck']))
+    assert len(truth) >= 5
+    for stamp, rate, stuck in truth:
+        t = (stamp - START_NS) * 1e-9             # simulation time of the status (end of its block)
+        assert rate == (20.0 if t > 1.5 + 1e-9 else 0.0), (t, rate)
+        assert stuck == ('true' if t > 2.0 + 1e-9 else 'false'), (t, stuck)
+    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'analyze', str(out), '--json'],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    pts = json.loads(res.stdout)['points']
+    assert set(pts['bearing_left']['sensor']['faults']) == {'spikes'}, pts['bearing_left']['sensor']
+    assert set(pts['wheel_right']['sensor']['faults']) == {'flatline'}, pts['wheel_right']['sensor']
+    assert not pts['bearing_right']['sensor']['faults'] and not pts['wheel_left']['sensor']['faults']
