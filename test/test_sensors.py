@@ -244,23 +244,21 @@ def test_shipped_config_uses_the_iepe_chain():
 
 
 def test_simulated_bag_honours_dropout_block_loss_and_time_offset(tmp_path):
-    """write_simulation_bag (the path of `loco-vib simulate`), read back with rosbags."""
+    """simulate_bag (the path of `loco-vib simulate` and `loco-vib dataset`), read back with rosbags."""
     import importlib.util
     from pathlib import Path
 
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
-    from loco_vib.bag.sim_bag import write_simulation_bag
+    from loco_vib.bag.sim_bag import simulate_bag
     spec = importlib.util.spec_from_file_location('fake_sim', Path(__file__).parent / 'fake_sim.py')
     fake = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(fake)
     sim = fake.TransmissionSimulator(sample_rate_hz=FS, seed=0)
-    faulty = sim.settings.updated(**{'sensor.wheel_left.dropout': True,
-                                     'sensor.bearing_right.time_offset_ms': 1.25,
-                                     'sensor.bearing_left.block_loss_probability': 0.5})
-    write_simulation_bag(sim, tmp_path / 'bag', 1.0, block_size=500, start_time_ns=10 ** 18,
-                         schedule=[(0.5, faulty)])
+    faults = [('sensor.wheel_left.dropout', True, 0.5), ('sensor.bearing_right.time_offset_ms', 1.25, 0.5),
+              ('sensor.bearing_left.block_loss_probability', 0.5, 0.5)]
+    simulate_bag(None, tmp_path / 'bag', 1.0, faults=faults, sim=sim, block_size=500, start_time_ns=10 ** 18)
     ts = get_typestore(Stores.ROS2_JAZZY)
     stamps, truth = {}, []
     with Reader(tmp_path / 'bag') as reader:

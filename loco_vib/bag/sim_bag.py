@@ -75,7 +75,7 @@ def simulate_bag(config, out_dir, duration_s=None, *, changes=None, faults=(), s
     if sim is None:
         sim = TransmissionSimulator(config, sample_rate_hz=sample_rate_hz, seed=seed)
     if scenario is None:
-        check_fault_components(sim.model, [name for name, _value, _onset in faults])
+        check_fault_components(getattr(sim, 'model', None), [name for name, _value, _onset in faults])
         sim.settings.updated(**(changes or {}), **{name: value for name, value, _ in faults})
         scenario = fault_schedule_scenario(duration_s, dict(changes or {}), list(faults))
         scenario_status = False

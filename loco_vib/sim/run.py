@@ -44,9 +44,12 @@ def scenario_settings(player, k, settings):
 def check_fault_components(model, setting_names):
     """Raise SettingError naming the first fault setting whose component (fault.<component>.<x>) ``model`` lacks."""
     from .settings import SettingError
+    names = [name for name in setting_names if name.startswith('fault.')]
+    if not names:
+        return
     components = {'gear'} | {m.name for m in model.bearings} | {w.name for w in model.wheel_rail}
-    for name in setting_names:
-        if name.startswith('fault.') and name.split('.')[1] not in components:
+    for name in names:
+        if name.split('.')[1] not in components:
             raise SettingError(f'{name}: no component {name.split(".")[1]!r} in this machine')
 
 
