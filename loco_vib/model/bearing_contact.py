@@ -7,11 +7,21 @@ d = (u_x, u_y, u_z, θ_x, θ_y, θ_z). Roller j of row i sits at angle φ_ij = �
 R the pitch radius). The approach is δ = n·u + θ·(r × n) − c_r cos α − defect(φ); a roller
 carries Q = K_b·δ^(10/9) when δ > 0 (line contact, Harris & Kotzalas 2006; model.md eq 14-19).
 The generalised force on the inner ring is −Σ Q ∂δ/∂d; the housing gets the opposite.
+
+Localized defects (``BearingDefects``) deepen the gap by a raised-cosine dip (profiles.py) where a
+roller meets a spall: fixed in space on the outer race (in the load zone), turning with the shaft
+on the inner race, and on one roller of row 0 twice per roller spin (outer and inner race contact).
+Roller slip (Randall & Antoni 2011): the rollers sit ``roller_offsets`` (rad) off their nominal
+spacing, and the cage angle carries a random slip phase given by the caller.
+This module is the definition of the law; sim/kernel.py compiles the same law for time integration
+and test/test_contact_laws.py holds the two equal at random states.
 """
 import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .profiles import raised_cosine_dip, wrap_angle
 
 LOAD_EXPONENT = 10.0 / 9.0
 
@@ -30,6 +40,12 @@ class BearingContact:
     clearance: float                  # m (radial)
     contact_stiffness: float          # K_b, N/m^(10/9)
     contact_damping: float            # N·s/m
+    roller_offsets: np.ndarray = None  # rad, (rollers,) deviation of each roller from its nominal pitch (slip)
+
+    def roller_angles(self, cage_angle):
+        """Angles (rad) of the rollers of one row: cage angle + 2π j/N + offset_j."""
+        phi = cage_angle + 2.0 * math.pi * np.arange(self.rollers) / self.rollers
+        return phi if self.roller_offsets is None else phi + self.roller_offsets
 
     def cage_ratio(self):
         """Cage speed / inner-ring speed for a stationary outer ring: ½(1 − d/D·cos α)."""
@@ -38,7 +54,7 @@ class BearingContact:
     def geometry(self, cage_angle):
         """Per-contact arrays: b (n_contacts, 6) = ∂δ/∂d, and the clearance offset per contact (m)."""
         N = self.rollers
-        phi = cage_angle + 2.0 * math.pi * np.arange(N) / N
+        phi = self.roller_angles(cage_angle)
         rows = []
         for i in range(self.rows):
             sigma = 1.0 if i == 0 else -1.0
@@ -76,3 +92,59 @@ class BearingContact:
         force = -(b.T @ Q)
         tangent = (b.T * kq) @ b
         return force, tangent, Q
+
+    def spin_ratio(self):
+        """Roller spin speed / (inner-ring − cage) speed: (D/d)(1 − (d/D·cos α)²)."""
+        g = self.roller_diameter / (2.0 * self.pitch_radius) * math.cos(self.contact_angle)
+        return self.pitch_radius / (self.roller_diameter / 2.0) * (1.0 - g * g)
+
+    def defects(self, width, outer_depth=0.0, inner_depth=0.0, roller_depth=0.0, load_angle=math.pi / 2):
+        """BearingDefects of spalls ``width`` (m) wide and the given depths (m), the race spalls centred at
+        ``load_angle`` (rad, the load zone). A depth is capped at the drop of a roller into a gap that
+        wide (it cannot sink deeper than its own curvature allows)."""
+        r_roll = self.roller_diameter / 2
+        if width < self.roller_diameter:
+            drop_max = r_roll - math.sqrt(max(r_roll ** 2 - (width / 2) ** 2, 0.0))
+        else:
+            drop_max = r_roll
+        r_out = self.pitch_radius + r_roll * math.cos(self.contact_angle)
+        r_in = self.pitch_radius - r_roll * math.cos(self.contact_angle)
+        return BearingDefects(outer_depth=min(outer_depth, drop_max), outer_angle=load_angle,
+                              outer_halfwidth=width / (2 * r_out), inner_depth=min(inner_depth, drop_max),
+                              inner_angle=load_angle, inner_halfwidth=width / (2 * r_in),
+                              roller_depth=min(roller_depth, drop_max), roller_index=0,
+                              roller_halfwidth=width / self.roller_diameter, roller_spin_ratio=self.spin_ratio())
+
+    def defect_clearance(self, defects, cage_angle, inner_angle):
+        """Extra gap (m) per contact (rows·N, row-major like ``geometry``) from ``defects`` at a cage angle
+        and inner-ring (shaft) angle (rad)."""
+        phi = self.roller_angles(cage_angle)
+        gap = raised_cosine_dip(wrap_angle(phi - defects.outer_angle), defects.outer_depth, defects.outer_halfwidth)
+        gap = gap + raised_cosine_dip(wrap_angle(phi - defects.inner_angle - inner_angle), defects.inner_depth,
+                                      defects.inner_halfwidth)
+        gap = np.tile(gap, self.rows)
+        if defects.roller_depth > 0.0:
+            # the spot on the roller faces the outer race at spin angle 0 and the inner race at π
+            spin = defects.roller_spin_ratio * (inner_angle - cage_angle)
+            gap[defects.roller_index] += sum(
+                float(raised_cosine_dip(wrap_angle(spin - face * math.pi), defects.roller_depth,
+                                        defects.roller_halfwidth)) for face in (0, 1))
+        return gap
+
+
+@dataclass
+class BearingDefects:
+    """Localized spalls: depths (m), centre angles (rad) and angular half-widths (rad) per location."""
+    outer_depth: float = 0.0
+    outer_angle: float = 0.0          # fixed in space (outer ring stationary)
+    outer_halfwidth: float = 0.0
+    inner_depth: float = 0.0
+    inner_angle: float = 0.0          # at inner-ring angle 0; turns with the shaft
+    inner_halfwidth: float = 0.0
+    roller_depth: float = 0.0
+    roller_index: int = 0             # which roller of row 0
+    roller_halfwidth: float = 0.0     # rad of roller spin
+    roller_spin_ratio: float = 0.0    # roller spin / (inner − cage) angle
+
+    def any(self):
+        return self.outer_depth > 0 or self.inner_depth > 0 or self.roller_depth > 0

@@ -6,11 +6,16 @@ of action, tangent to both base circles; β_b the base helix angle) and the mome
 pitch point: A_p = [n, r_p × n], A_g = −[n, r_g × n]. The torsional entries equal ±r_b·cos β_b
 (base radius), so A is dimensionally consistent (Kahraman 1994; Kubur et al. 2004).
 K_c = k_m(t)·AᵀA, C_c = c_m·AᵀA.
+
+The mesh force law (``mesh_force``: backlash, transmission error, a cracked tooth) is defined here;
+sim/kernel.py compiles the same law and test/test_contact_laws.py holds the two equal.
 """
 import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .profiles import raised_cosine_dip, wrap_angle
 
 
 def mesh_vector(pinion_center, gear_center, pinion_base_radius, gear_base_radius, pinion_pitch_radius,
@@ -96,3 +101,30 @@ def mesh_stiffness_model(mean, shape):
 def iso6336_mean_stiffness(face_width, c_gamma=20.0e9):
     """Mean mesh stiffness (N/m) from ISO 6336-1's c_γ ≈ 20 N/(mm·µm) per mm of face width."""
     return c_gamma * face_width
+
+
+def flank_deflection(d, backlash):
+    """Loaded tooth deflection g(δ) (m): δ on the drive flank, 0 inside the backlash, δ + b on the back flank."""
+    if backlash <= 0.0 or d >= 0.0:
+        return d
+    return d + backlash if d < -backlash else 0.0
+
+
+def crack_factor(pinion_angle, loss, contact_ratio, teeth, crack_angle=0.0):
+    """Stiffness multiplier of a cracked pinion tooth: the pair's share 1/ε of k_m lost by ``loss`` (0–1) while
+    the tooth is in mesh, i.e. over ±ε·π/z₁ of pinion angle (rad) around ``crack_angle``, as a raised cosine."""
+    if loss <= 0.0:
+        return 1.0
+    dd = wrap_angle(pinion_angle - crack_angle)
+    return 1.0 - float(raised_cosine_dip(dd, loss / contact_ratio, contact_ratio * math.pi / teeth))
+
+
+def mesh_force(stiffness, Aq, pinion_angle, teeth, transmission_error=0.0, backlash=0.0, crack_loss=0.0,
+               contact_ratio=1.0, crack_angle=0.0):
+    """Mesh force along the line of action (N, on the generalised coordinates: f = F·A), with A·q = ``Aq`` (m).
+
+    F = −k_m(z₁θ)·crack(θ)·g(A q − e(θ)), e = e₀ sin(z₁θ) the transmission error, θ the pinion angle (rad)."""
+    phase = teeth * pinion_angle
+    km = float(stiffness(phase)) * crack_factor(pinion_angle, crack_loss, contact_ratio, teeth, crack_angle)
+    d = Aq - transmission_error * math.sin(phase)
+    return -km * flank_deflection(d, backlash)

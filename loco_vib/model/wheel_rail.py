@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .profiles import raised_cosine_dip, wrap_angle
+
 HERTZ_EXPONENT = 1.5
 
 
@@ -34,6 +36,16 @@ class WheelRailContact:
         ref = max(delta, stiffness_floor)
         k = HERTZ_EXPONENT / self.hertz_G ** HERTZ_EXPONENT * ref ** 0.5 if ref > 0 else 0.0
         return force, k
+
+    def flat_depth(self, axle_angle, flat_length, flat_angle=0.0):
+        """Rail-wheel gap (m) a wheel flat of chord ``flat_length`` (m) opens at axle angle ``axle_angle`` (rad).
+
+        The flat's depth is the chord's sagitta L²/(8R)/2 = L²/(16 R) (Zhai 2020 haversine flat) spread as a
+        raised cosine over the arc length L along the tread."""
+        if flat_length <= 0.0:
+            return 0.0
+        s = self.radius * wrap_angle(axle_angle - flat_angle)
+        return float(raised_cosine_dip(s, flat_length ** 2 / (16.0 * self.radius), 0.5 * flat_length))
 
     def static_compression(self, load):
         """Compression δ (m) under a normal load (N): δ = G·F^(2/3)."""

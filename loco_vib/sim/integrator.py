@@ -237,22 +237,16 @@ class TransmissionSimulator:
             Kt[b] = op.bearing_stiffness[bc.name][np.ix_(idx, idx)]
             # faults of this bearing (named by measurement point = component name)
             key = f'fault.{bc.name}.'
-            width = st.values.get(key + 'defect_width_mm', 4.0) * 1e-3
-            r_roll = bc.roller_diameter / 2
-            drop_max = r_roll - math.sqrt(max(r_roll ** 2 - (width / 2) ** 2, 0.0)) if width < bc.roller_diameter \
-                else r_roll
             # the load zone centre: direction of the largest roller load at the static point
-            b_geo, _, phis = bc.geometry(0.0)
+            phis = np.tile(bc.roller_angles(0.0), bc.rows)
             load_angle = float(phis[np.argmax(Q)]) if Q.max() > 0 else math.pi / 2
-            r_out = bc.pitch_radius + r_roll * math.cos(bc.contact_angle)
-            r_in = bc.pitch_radius - r_roll * math.cos(bc.contact_angle)
-            od = min(st.values.get(key + 'outer_race_depth_mm', 0.0) * 1e-3, drop_max)
-            idp = min(st.values.get(key + 'inner_race_depth_mm', 0.0) * 1e-3, drop_max)
-            rd = min(st.values.get(key + 'roller_depth_mm', 0.0) * 1e-3, drop_max)
-            spin = bc.pitch_radius / r_roll * (1 - (bc.roller_diameter / (2 * bc.pitch_radius)
-                                                   * math.cos(bc.contact_angle)) ** 2)
-            bdef[b] = [od, load_angle, width / (2 * r_out), idp, load_angle, width / (2 * r_in),
-                       rd, 0, width / bc.roller_diameter, spin]
+            dfx = bc.defects(st.values.get(key + 'defect_width_mm', 4.0) * 1e-3,
+                             outer_depth=st.values.get(key + 'outer_race_depth_mm', 0.0) * 1e-3,
+                             inner_depth=st.values.get(key + 'inner_race_depth_mm', 0.0) * 1e-3,
+                             roller_depth=st.values.get(key + 'roller_depth_mm', 0.0) * 1e-3, load_angle=load_angle)
+            bdef[b] = [dfx.outer_depth, dfx.outer_angle, dfx.outer_halfwidth, dfx.inner_depth, dfx.inner_angle,
+                       dfx.inner_halfwidth, dfx.roller_depth, dfx.roller_index, dfx.roller_halfwidth,
+                       dfx.roller_spin_ratio]
         wp = np.zeros((len(m.wheel_rail), 9))
         for w, wr in enumerate(m.wheel_rail):
             uz = q_s[wr.wheel_dofs[2]]
