@@ -13,7 +13,6 @@ import yaml
 from loco_vib.bag import BagError, BagWarning, BagWriter, cdr, msgdef, open_bag, repair_bag
 from loco_vib.bag.qos import dump_qos_profiles, parse_qos_profiles, qos_profile
 
-rosbags = pytest.importorskip('rosbags')
 from mcap.reader import make_reader  # noqa: E402
 from rosbags.rosbag2 import Reader as RosbagsReader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402

@@ -85,10 +85,7 @@ def test_random_force_raises_bearing_resonance_band(cfg, run_3200):
     mesh = [h * 14 * 3200 / 60 for h in range(1, 8)]
     band = (np.abs(f - fb) < 0.1 * fb) & np.all([np.abs(f - m) > 15 for m in mesh], axis=0)
     gain_bearing = np.sqrt(np.mean(Xn[band] ** 2) / np.mean(Xq[band] ** 2))
-    _, Wq = _spectrum(quiet['wheel_left'][2000:, 2])
-    _, Wn = _spectrum(noisy['wheel_left'][2000:, 2])
-    gain_wheel = np.sqrt(np.mean(Wn[2000:] ** 2 + 0) / np.mean(Wq[2000:] ** 2)) if False else \
-        np.sqrt(np.mean(noisy['wheel_left'][2000:, 2] ** 2) / np.mean(quiet['wheel_left'][2000:, 2] ** 2))
+    gain_wheel = np.sqrt(np.mean(noisy['wheel_left'][2000:, 2] ** 2) / np.mean(quiet['wheel_left'][2000:, 2] ** 2))
     assert gain_bearing > 3.0                                 # a band appears around the box resonance
     rms_gain_bearing = np.sqrt(np.mean(noisy['bearing_left'][2000:, 2] ** 2)
                                / np.mean(quiet['bearing_left'][2000:, 2] ** 2))

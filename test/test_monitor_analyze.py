@@ -106,7 +106,6 @@ def test_simulator_fault_against_its_healthy_twin(tmp_path, capsys):
     show the varying-compliance BPFO comb of any clearance-loaded roller bearing), a second healthy
     run stays OK against it, the run with a 0.05 mm outer-race spall on the left bearing is flagged
     at bearing_outer_race."""
-    pytest.importorskip('loco_vib.sim.integrator')
     healthy = _sim_bag(tmp_path / 'healthy', 0.0, 5.0, seed=1)
     twin = _sim_bag(tmp_path / 'healthy2', 0.0, 5.0, seed=2)
     faulty = _sim_bag(tmp_path / 'faulty', 0.05, 5.0, seed=1)

@@ -104,7 +104,6 @@ if __name__ == '__main__' and len(sys.argv) > 1 and sys.argv[1] == 'publish':
     sys.exit(publisher_main(sys.argv[2:]))
 
 # ---------------------------------------------------------------------------------------------------
-rosbags = pytest.importorskip('rosbags')
 from rclpy.qos import ReliabilityPolicy  # noqa: E402
 from rosbags.rosbag2 import Reader as RosbagsReader  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402

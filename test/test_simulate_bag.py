@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
+from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.typesys import Stores, get_typestore
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,8 +53,13 @@ def test_simulated_bag_decodes_with_rosbags(simulated):
     faults = [s for _, d, _ in msgs['/diagnostics'] for s in d.status if s.name.endswith(': faults')]
     assert 'no faults' in faults[0].message
     assert 'bearing_right.inner_race_depth_mm=0.05' in faults[-1].message
-    conn = accel[0][2]
-    assert 'best_effort' in str(conn.ext.offered_qos_profiles) or conn.ext.offered_qos_profiles
+    # sensor streams are offered best-effort (the sensor-data profile), /clock reliable + transient-local
+    for topic in TOPICS:
+        (qos,) = msgs[topic][0][2].ext.offered_qos_profiles
+        want = QosReliability.RELIABLE if topic in ('/clock', '/diagnostics') else QosReliability.BEST_EFFORT
+        assert qos.reliability == want, (topic, qos.reliability)
+    (clock_qos,) = msgs['/clock'][0][2].ext.offered_qos_profiles
+    assert clock_qos.durability == QosDurability.TRANSIENT_LOCAL
 
 
 def test_committed_sample_bag_decodes_with_rosbags():

@@ -345,7 +345,8 @@ def parse_config(data, source=''):
             random_force_bandwidth=e.get('random_force_bandwidth', default=2000.0, positive=True),
             track_irregularity=e.get('track_irregularity', kind=str, default='none',
                                      choices=('none', 'german_low', 'german_high')),
-            mesh_stiffness_variation=e.get('mesh_stiffness_variation', kind=bool, default=True))
+            mesh_stiffness_variation=e.get('mesh_stiffness_variation', kind=bool, default=True),
+            roller_slip=e.get('roller_slip', default=0.015, nonneg=True, maximum=0.1))
         e.check_unknown()
 
     operating = S.Operating()

@@ -156,6 +156,7 @@ class Excitation:
     random_force_bandwidth: float = 2000.0  # Hz, the random force is a band-limited (spline) signal
     track_irregularity: str = 'none'  # none | german_low | german_high
     mesh_stiffness_variation: bool = True
+    roller_slip: float = 0.015        # rms fraction of the roller spacing: per-roller offsets and cage-phase jitter
 
 
 @dataclass

@@ -55,22 +55,19 @@ class BearingContact:
         """Per-contact arrays: b (n_contacts, 6) = ∂δ/∂d, and the clearance offset per contact (m)."""
         N = self.rollers
         phi = self.roller_angles(cage_angle)
-        rows = []
-        for i in range(self.rows):
-            sigma = 1.0 if i == 0 else -1.0
-            a = 0.0 if self.rows == 1 else (0.5 if i == 0 else -0.5) * self.row_spacing
-            ca, sa = math.cos(self.contact_angle), math.sin(self.contact_angle)
-            e = a * ca - self.pitch_radius * sigma * sa
-            c, s = np.cos(phi), np.sin(phi)
-            b = np.zeros((N, 6))
-            b[:, 0] = sigma * sa
-            b[:, 1] = ca * c
-            b[:, 2] = ca * s
-            b[:, 4] = -s * e
-            b[:, 5] = c * e
-            rows.append(b)
-        b = np.vstack(rows)
-        offset = np.full(b.shape[0], self.clearance * math.cos(self.contact_angle))
+        ca, sa = math.cos(self.contact_angle), math.sin(self.contact_angle)
+        sigma = np.array([1.0, -1.0])[:self.rows]                      # rows mirrored
+        a = np.zeros(1) if self.rows == 1 else np.array([0.5, -0.5]) * self.row_spacing
+        e = (a * ca - self.pitch_radius * sigma * sa)[:, None]        # (rows, 1) moment arm of the tilt
+        c, s = np.cos(phi)[None, :], np.sin(phi)[None, :]
+        b = np.zeros((self.rows, N, 6))
+        b[:, :, 0] = (sigma * sa)[:, None]
+        b[:, :, 1] = ca * c
+        b[:, :, 2] = ca * s
+        b[:, :, 4] = -s * e
+        b[:, :, 5] = c * e
+        b = b.reshape(self.rows * N, 6)
+        offset = np.full(b.shape[0], self.clearance * ca)
         return b, offset, np.tile(phi, self.rows)
 
     def force_and_tangent(self, d, cage_angle=0.0, extra_clearance=None, stiffness_floor=0.0):

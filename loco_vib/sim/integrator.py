@@ -4,8 +4,10 @@ Method (see kernel.py): the model is linearised at its static equilibrium (conta
 stiffness, mean mesh stiffness, all damping, gyroscopic terms at a reference speed) and
 diagonalised in complex modal coordinates; modes above ``cutoff_hz`` are dropped with a static
 (residual-flexibility) correction of the contact channels. The exact exponential step carries
-the linear part; everything else enters as residual forces on a few contact channels, interpolated
-linearly across each internal step with one predictor-corrector pass. A change of motor speed by
+the linear part; everything else enters as residual forces on a few contact channels, represented
+across each internal step by the polynomial through the last ``order`` (default 4) values, with one
+predictor-corrector pass (exponential Adams; order 2 while a contact is far from its linearisation).
+Roller slip (sim/slip.py) enters as per-roller pitch offsets and a cage-phase input. A change of motor speed by
 more than ``rebasis_fraction`` rebuilds the basis, carrying the physical state over.
 
 Re-basing during a ramp: the eigen-decomposition (about 0.2 s of CPU for the default model) is
@@ -30,6 +32,7 @@ from .block import IntegratorDiverged, SampleBlock
 from .excitation import RandomWheelForce, TrackIrregularity
 from .kernel import advance_block, residual
 from .settings import SimulationSettings
+from .slip import CagePhase, roller_offsets
 
 BEARING_CHANNEL_DOFS = (0, 1, 2, 4, 5)          # u_x, u_y, u_z, θ_y, θ_z of the relative ring motion
 GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor speed control seen as a torsional damper (assumed)
@@ -213,6 +216,34 @@ class TransmissionSimulator:
                                    c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), c(Dy[:ny]),
                                    c(Ca.real), c(Ca.imag), c(Da)))
 
+    def _set_roller_slip(self, rng):
+        """Seeded roller slip (sim/slip.py): pitch offsets on the model's bearings and the cage-phase process."""
+        slip = self.config.excitation.roller_slip
+        for bc in self.model.bearings:
+            bc.roller_offsets = roller_offsets(bc, slip, rng)
+        boxes = [bc for bc in self.model.bearings if bc.outer_dofs is not None] or self.model.bearings
+        f_axle = abs(self._axle[0].speed_ratio) * self.config.operating.motor_speed_rpm / 60 if self._axle else 1.0
+        bpfo = max(boxes[0].rollers * boxes[0].cage_ratio() * f_axle, 1.0) if boxes else 1.0
+        self._cage_phase = CagePhase(self.model.bearings, slip, 1.0 / bpfo, rng)
+
+    def cage_slip_reference(self, horizon_s):
+        """ψ(t) → (n_bearings,) of a freshly reset simulator at any t ≤ horizon_s (for the reference solver)."""
+        from .reference import FrozenSpline
+        spline = FrozenSpline(self._cage_phase.spline, horizon_s)
+        scale = self._cage_phase.scale
+        return lambda t: (spline(t) - 0.5) * scale
+
+    def bearing_defects(self, bc, Q):
+        """The model's BearingDefects of bearing ``bc`` at the current settings; ``Q`` its static roller loads
+        (the race spalls sit at the centre of the load zone, the most loaded roller's angle)."""
+        key, st = f'fault.{bc.name}.', self.settings.values
+        phis = np.tile(bc.roller_angles(0.0), bc.rows)
+        load_angle = float(phis[np.argmax(Q)]) if Q.max() > 0 else math.pi / 2
+        return bc.defects(st.get(key + 'defect_width_mm', 4.0) * 1e-3,
+                          outer_depth=st.get(key + 'outer_race_depth_mm', 0.0) * 1e-3,
+                          inner_depth=st.get(key + 'inner_race_depth_mm', 0.0) * 1e-3,
+                          roller_depth=st.get(key + 'roller_depth_mm', 0.0) * 1e-3, load_angle=load_angle)
+
     def _kernel_params(self):
         """Contact, mesh and fault parameter arrays for the kernel from the current settings."""
         m, op, st = self.model, self._op, self.settings
@@ -235,15 +266,7 @@ class TransmissionSimulator:
             bp[b, 20] = bc.cage_ratio()
             bp[b, 21:23] = math.cos(bc.contact_angle), math.sin(bc.contact_angle)
             Kt[b] = op.bearing_stiffness[bc.name][np.ix_(idx, idx)]
-            # faults of this bearing (named by measurement point = component name)
-            key = f'fault.{bc.name}.'
-            # the load zone centre: direction of the largest roller load at the static point
-            phis = np.tile(bc.roller_angles(0.0), bc.rows)
-            load_angle = float(phis[np.argmax(Q)]) if Q.max() > 0 else math.pi / 2
-            dfx = bc.defects(st.values.get(key + 'defect_width_mm', 4.0) * 1e-3,
-                             outer_depth=st.values.get(key + 'outer_race_depth_mm', 0.0) * 1e-3,
-                             inner_depth=st.values.get(key + 'inner_race_depth_mm', 0.0) * 1e-3,
-                             roller_depth=st.values.get(key + 'roller_depth_mm', 0.0) * 1e-3, load_angle=load_angle)
+            dfx = self.bearing_defects(bc, Q)
             bdef[b] = [dfx.outer_depth, dfx.outer_angle, dfx.outer_halfwidth, dfx.inner_depth, dfx.inner_angle,
                        dfx.inner_halfwidth, dfx.roller_depth, dfx.roller_index, dfx.roller_halfwidth,
                        dfx.roller_spin_ratio]
@@ -269,10 +292,11 @@ class TransmissionSimulator:
         mp[9 + 2 * H] = mesh.backlash
         ep = np.array(self._ecc, float).reshape(-1, 5)
         n_max = max((bc.rollers for bc in m.bearings), default=1)
-        btab = np.zeros((nb, 2, n_max))
+        btab = np.zeros((nb, 3, n_max))
         for b, bc in enumerate(m.bearings):
-            phi = np.arange(bc.rollers) * (2 * math.pi / bc.rollers)
+            phi = bc.roller_angles(0.0)                         # nominal pitch + the roller's slip offset
             btab[b, 0, :bc.rollers], btab[b, 1, :bc.rollers] = np.cos(phi), np.sin(phi)
+            btab[b, 2, :bc.rollers] = phi
         cin = np.zeros((0, 2))
         if self._torque_ch is not None:
             cin = np.array([[self._torque_ch, self._torque - op.torque]])
@@ -289,6 +313,7 @@ class TransmissionSimulator:
         rng = np.random.default_rng(self._seed)
         self._rng_force, self._rng_track = np.random.default_rng(rng.integers(2 ** 63)), \
             np.random.default_rng(rng.integers(2 ** 63))
+        self._set_roller_slip(np.random.default_rng(rng.integers(2 ** 63)))
         if not hasattr(self, 'time_s'):
             self.time_s = 0.0
             self._theta = np.zeros(2)
@@ -302,6 +327,7 @@ class TransmissionSimulator:
                                         self.config.excitation.random_force_bandwidth, self._rng_force,
                                         max(len(self.model.wheel_rail), 1))
         self._random_t0 = self.time_s
+        self._slip_t0 = self.time_s
         self._track = TrackIrregularity(self.settings['excitation.track_irregularity'], self._rng_track)
         nm, nc = len(self._basis['lam']), self.B.shape[1]
         self._z = np.zeros(nm, complex)
@@ -474,13 +500,14 @@ class TransmissionSimulator:
         # angle = ∫ω dt, trapezoid on the fine grid (exact for the piecewise-linear ramp)
         inc = np.concatenate([[0.0], np.cumsum(0.5 * (w_motor[1:] + w_motor[:-1]) * np.diff(tau))])
         ratio_axle = self._axle[0].speed_ratio if self._axle else 0.0
-        theta = np.stack([self._theta[0] + inc, self._theta[1] + ratio_axle * inc])
+        t_abs = self.time_s - self._random_t0 + tau
+        theta = np.vstack([self._theta[0] + inc, self._theta[1] + ratio_axle * inc,
+                           self._cage_phase.sample(self.time_s - self._slip_t0 + tau)])
         omega = np.stack([w_motor, ratio_axle * w_motor])
         nw = max(len(self.model.wheel_rail), 1)
         radius = self.model.wheel_rail[0].radius if self.model.wheel_rail else 0.0
         s = self._track_pos + abs(ratio_axle) * radius * inc
         rail = self._track.profile(s).T[:nw] if self._track.amp is not None else np.zeros((nw, npts))
-        t_abs = self.time_s - self._random_t0 + tau
         frand = self._random.sample(t_abs).T if self._random.amplitude > 0 else np.zeros((nw, npts))
         return (np.ascontiguousarray(theta), np.ascontiguousarray(omega), np.ascontiguousarray(rail),
                 np.ascontiguousarray(frand))
@@ -519,7 +546,7 @@ class TransmissionSimulator:
             excitation={'random_force_n': self.settings['excitation.random_force_n'],
                         'track_irregularity': self.settings['excitation.track_irregularity'],
                         'mesh_stiffness_variation': self.settings['excitation.mesh_stiffness_variation']})
-        self._theta = theta[:, -1].copy()
+        self._theta = theta[:2, -1].copy()
         self._speed_now = float(omega[0, -1])
         ratio_axle = self._axle[0].speed_ratio if self._axle else 0.0
         radius = self.model.wheel_rail[0].radius if self.model.wheel_rail else 0.0
@@ -536,84 +563,3 @@ class TransmissionSimulator:
             d[f'{w.name}.normal'] = forces[:, len(m.bearings) + j]
         d['mesh'] = forces[:, -1]
         return d
-
-    # ---------------------------------------------------------------- reference
-    def reference_rhs(self):
-        """f(t, X) of the full (untruncated) equations at constant speed, for scipy.integrate.solve_ivp.
-
-        Same physics as the kernel: the linear part in physical coordinates plus the same residual
-        function, with inputs evaluated at t (the random force from the same spline knots).
-        """
-        m = self.model
-        n = m.ndof
-        Minv = np.linalg.inv(m.M)
-        Keff, Ceff = self._K, self._C + self._speed * m.G
-        B = self.B
-        params = self._params
-        w = self._speed
-        ratio = self._axle[0].speed_ratio if self._axle else 0.0
-        nc = B.shape[1]
-        nw = max(len(m.wheel_rail), 1)
-        fo = np.zeros(self._n_forces)
-        th0 = self._theta.copy()
-        rand = _FrozenRandom(self._random) if self._random.amplitude > 0 else None
-
-        MK, MC, MB = Minv @ Keff, Minv @ Ceff, Minv @ B
-
-        def channel_residual(t, y):
-            theta = np.array([[th0[0] + w * t], [th0[1] + ratio * w * t]])
-            omega = np.array([[w], [ratio * w]])
-            rail = np.zeros((nw, 1))
-            frand = rand(t).reshape(nw, 1) if rand is not None else np.zeros((nw, 1))
-            out = np.zeros(nc)
-            residual(y, 0, theta, omega, rail, frand, *params, out, fo)
-            return out
-
-        def rhs(t, X):
-            x, v = X[:n], X[n:]
-            r = channel_residual(t, B.T @ x)
-            return np.concatenate([v, MB @ r - MK @ x - MC @ v])
-
-        def jac(t, X):
-            # linear part exactly, the residual's channel tangent by central differences
-            y = B.T @ X[:n]
-            Jr = np.zeros((nc, nc))
-            for j in range(nc):
-                dy = np.zeros(nc)
-                dy[j] = 1e-9
-                Jr[:, j] = (channel_residual(t, y + dy) - channel_residual(t, y - dy)) / 2e-9
-            J = np.zeros((2 * n, 2 * n))
-            J[:n, n:] = np.eye(n)
-            J[n:, :n] = -MK + MB @ Jr @ B.T
-            J[n:, n:] = -MC
-            return J
-        rhs.jac = jac
-        return rhs
-
-    def output_from_state(self, X, rhs, t):
-        """Accelerations at the measurement points (flattened like the kernel's) from a full state."""
-        n = self.model.ndof
-        dX = rhs(t, X)
-        return dX[n + self._out_dofs]
-
-
-class _FrozenRandom:
-    """Evaluate a RandomWheelForce's spline at arbitrary times (for the reference solver)."""
-
-    def __init__(self, rf, horizon_s=5.0):
-        import copy
-        self.rf = copy.deepcopy(rf)                 # same generator state → the same knots as the simulator
-        need = int(math.floor(horizon_s / rf.dt)) + 2 - self.rf.last_knot
-        if need > 0:
-            self.rf._knots = np.vstack([self.rf._knots, self.rf.rng.random((need, self.rf.count))])
-        self.k0 = self.rf._k0
-
-    def __call__(self, t):
-        rf = self.rf
-        k = int(math.floor(t / rf.dt))
-        u = t / rf.dt - k
-        i = k - self.k0 + 1
-        p0, p1, p2, p3 = rf._knots[i - 1], rf._knots[i], rf._knots[i + 1], rf._knots[i + 2]
-        val = 0.5 * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u ** 2
-                     + (-p0 + 3 * p1 - 3 * p2 + p3) * u ** 3)
-        return rf.amplitude * val

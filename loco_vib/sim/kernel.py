@@ -1,13 +1,16 @@
 """The integrator's inner loop, compiled with numba (no Python objects inside).
 
 State: complex modal coordinates z of the first-order system linearised at the static point.
-Each internal step of length h is the exact solution of ż = λ z + g(t) with g interpolated linearly
-across the step (first-order hold):
-    z⁺ = e^{λh} z + h·φ1(λh)·g_n + h·φ2(λh)·(g_{n+1} − g_n),  φ1(x) = (eˣ−1)/x, φ2(x) = (eˣ−1−x)/x²,
-with a predictor (g_{n+1} extrapolated) and one corrector after evaluating the nonlinear residual
-at the predicted state (PEC). g = L·r is the modal projection of the residual channel forces r:
+Each internal step of length h solves ż = λ z + g(t) exactly for g the polynomial through the last
+q input nodes (exponential Adams, order q = 4 by default; see advance_block):
+    predictor  z⁺ = e^{λh} z + Σ_j Wp_j g_{n−j},   corrector  z⁺ = e^{λh} z + Wc_0 g_{n+1} + Σ_j Wc_{j+1} g_{n−j},
+W = ∫₀ʰ e^{λ(h−s)} ℓ_j(s) ds (Lagrange basis ℓ_j), one corrector after evaluating the nonlinear residual
+at the predicted state (PEC); order 2 while a contact is far from its linearisation (impacts, loss
+of contact, backlash) and for q steps after. g = L·r is the modal projection of the residual channel forces r:
 everything the linear part does not already hold — roller contacts beyond their linearisation,
 the wheel-rail Hertz law, the mesh-stiffness variation, defects, random force, eccentricity.
+The contact laws compiled here are defined in loco_vib/model (bearing_contact, wheel_rail, gear_mesh);
+test/test_contact_laws.py holds them equal at random states.
 """
 import math
 
@@ -33,7 +36,8 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
                     shaft, cage_ratio, cos(alpha), sin(alpha)]
     bdef row: [outer_depth, outer_angle, outer_halfwidth, inner_depth, inner_angle0, inner_halfwidth,
                roller_depth, roller_index, roller_halfwidth, roller_spin_ratio]
-    btab (nb, 2, N_max): cos and sin of the roller positions j·2π/N relative to the cage.
+    btab (nb, 3, N_max): cos and sin of the roller positions relative to the cage, and the positions
+    themselves (rad): j·2π/N plus the roller's slip offset.
     C, S: cos and sin of the cage angle. delta: scratch of at least N entries.
     Kt (5×5 linear tangent) is applied by the caller.
 
@@ -63,7 +67,6 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
     idp, ia0, ihw = bdef[b, 3], bdef[b, 4], bdef[b, 5]
     rd, rj, rhw, rspin = bdef[b, 6], int(bdef[b, 7]), bdef[b, 8], bdef[b, 9]
     defects = od > 0.0 or idp > 0.0 or rd > 0.0
-    dphi = TWO_PI / N
     fx = 0.0
     fy = 0.0
     fz = 0.0
@@ -85,7 +88,7 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
             delta[j] = base + P * tc[j] + Q * ts[j]
         if defects:
             for j in range(N):
-                phi = cage + j * dphi
+                phi = cage + btab[b, 2, j]
                 if od > 0.0:
                     dd = _wrap(phi - oa)
                     if abs(dd) < ohw:
@@ -138,7 +141,8 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
     an impact): the residual then carries a stiff part of the contact law explicitly and the
     integrator lowers its order while that lasts. Else 0.
 
-    theta/omega: (2, n) angles/speeds of (motor shaft, axle); rail/frand: (2, n) per wheel.
+    theta/omega: (2, n) angles/speeds of (motor shaft, axle); theta rows 2 + b (when present): the cage slip
+    phase of bearing b (rad, added to its kinematic cage angle); rail/frand: (2, n) per wheel.
     wp rows: [ch, G, u_s, F_s, k_t, radius, flat_depth, flat_length, flat_angle]
     mp: [ch, k_mean, Aq_s, z1, crack_loss, crack_angle, crack_halfwidth, te_amp, n_harm, a_1..a_H, b_1..b_H,
         backlash]  (mesh force −k_m(t)·g(δ), δ = A q − e(t); g(δ) = δ, 0 in the backlash, δ + b on the back flank)
@@ -156,6 +160,8 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
     for b in range(nb):
         sh = int(bp[b, 19])
         cage = bp[b, 20] * theta[sh, k]
+        if theta.shape[0] > 2 + b:
+            cage += theta[2 + b, k]        # roller slip: the cage's random phase
         if cage != cage_prev:              # bearings of one shaft share the cage angle
             C, S = math.cos(cage), math.sin(cage)
             cage_prev = cage

@@ -1,8 +1,55 @@
-"""Reference solution of the integrator's equations with scipy.integrate.solve_ivp (for tests and bench)."""
+"""Independent reference for the integrator: solve_ivp on the model's own equations (model/dynamics.py).
+
+The reference does not call the kernel: it integrates the full (untruncated) physical equations with
+the contact and mesh laws of loco_vib/model, from the simulator's static point, with the same inputs
+(the random force from the same spline knots, the same faults, roller offsets and cage slip). Its
+agreement with the simulator therefore checks the whole chain (modal truncation, static correction,
+exponential multistep stepping, the kernel's compiled laws and their parameter packing).
+"""
+import copy
+import math
 import time
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicHermiteSpline
+
+from ..model.dynamics import Equations, Inputs
+
+
+class FrozenSpline:
+    """The values of a RandomWheelForce-like spline process at any time (s), as scipy's cubic Hermite spline.
+
+    Catmull-Rom is the cubic Hermite spline through the knots with slopes (p_{k+1} − p_{k−1})/(2 dt); scipy
+    evaluates it here from the same knots (drawn ahead from a copy of the generator), independently of the
+    simulator's own evaluation."""
+
+    def __init__(self, rf, horizon_s):
+        rf = copy.deepcopy(rf)                       # same generator state → the same knots as the simulator
+        need = int(math.floor(horizon_s / rf.dt)) + 3 - rf.last_knot
+        knots = rf._knots
+        if need > 0:
+            knots = np.vstack([knots, rf.rng.random((need, rf.count))])
+        k = rf._k0 - 1 + np.arange(len(knots))        # knot indices of the rows
+        slope = (knots[2:] - knots[:-2]) / (2.0 * rf.dt)
+        self.spline = CubicHermiteSpline(k[1:-1] * rf.dt, knots[1:-1], slope, axis=0)
+        self.amplitude = rf.amplitude
+
+    def __call__(self, t):
+        return self.amplitude * self.spline(t)
+
+
+def equations_of(sim, horizon_s):
+    """The model's Equations with the inputs of a freshly reset simulator ``sim`` (constant speed)."""
+    st = sim.settings
+    inputs = Inputs(
+        speed=sim._speed, torque=sim._torque, theta0=tuple(sim._theta), axle_ratio=sim._axle[0].speed_ratio,
+        random_force=FrozenSpline(sim._random, horizon_s) if sim._random.amplitude > 0 else None,
+        cage_phase=sim.cage_slip_reference(horizon_s),
+        defects={bc.name: sim.bearing_defects(bc, sim._op.bearing_loads[bc.name]) for bc in sim.model.bearings},
+        flats={w.name: st.values.get(f'fault.{w.name}.flat_length_mm', 0.0) * 1e-3 for w in sim.model.wheel_rail},
+        crack_loss=st['fault.gear.tooth_crack_loss'], mesh_variation=st['excitation.mesh_stiffness_variation'])
+    return Equations(sim.model, sim._C, inputs, sim._op.q)
 
 
 def reference_accelerations(sim, duration_s, method='LSODA', rtol=1e-9, atol_disp=1e-14, atol_vel=1e-11):
@@ -10,18 +57,19 @@ def reference_accelerations(sim, duration_s, method='LSODA', rtol=1e-9, atol_dis
 
     ``sim`` must be freshly reset (time 0, static state) and is not advanced. Returns (acc, wall_s).
     """
-    rhs = sim.reference_rhs()
+    eq = equations_of(sim, duration_s + 0.01)
     n = sim.model.ndof
     fs = sim.sample_rate_hz
     t_eval = np.arange(int(round(duration_s * fs))) / fs
     atol = np.concatenate([np.full(n, atol_disp), np.full(n, atol_vel)])
     t0 = time.perf_counter()
-    sol = solve_ivp(rhs, (0.0, t_eval[-1]), np.zeros(2 * n), method=method, t_eval=t_eval, rtol=rtol, atol=atol,
-                    jac=rhs.jac)
+    sol = solve_ivp(eq.rhs, (0.0, t_eval[-1]), np.zeros(2 * n), method=method, t_eval=t_eval, rtol=rtol, atol=atol,
+                    jac=eq.jac)
     wall = time.perf_counter() - t0
     if not sol.success:
         raise RuntimeError(f'reference solver failed: {sol.message}')
-    acc = np.array([sim.output_from_state(sol.y[:, i], rhs, t) for i, t in enumerate(sol.t)])
+    out = sim._out_dofs
+    acc = np.array([eq.rhs(t, sol.y[:, i])[n + out] for i, t in enumerate(sol.t)])
     return acc, wall
 
 

@@ -1,0 +1,141 @@
+"""The model's nonlinear equations of motion in physical coordinates, from the model's own contact laws.
+
+    M q̈ + (C + Ω G) q̇ + K q = f_ext + Σ f_bearing(q, t) + Σ f_wheel(q, t) + F_mesh(q, t)·A + f_ecc(t) + f_rand(t)
+
+with K the shafts and suspension (no contacts, no mesh), C the linear damping, the bearing laws of
+BearingContact (defects, roller offsets, cage angle incl. slip phase), the wheel-rail law of
+WheelRailContact (flat, rail height, loss of contact) and the mesh law of gear_mesh.mesh_force
+(k_m(t), transmission error, backlash, cracked tooth). Nothing here calls the integrator's kernel,
+so a solve_ivp run of these equations is an independent check of the whole simulation chain
+(sim/reference.py). Constant motor speed; state X = (q − q_s, q̇) about a reference point q_s.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .gear_mesh import mesh_force
+
+
+@dataclass
+class Inputs:
+    """Known inputs of a run at constant motor speed ``speed`` (rad/s)."""
+    speed: float
+    torque: float                                     # N·m, motor
+    theta0: tuple = (0.0, 0.0)                        # (motor, axle) angles at t = 0, rad
+    axle_ratio: float = 0.0                           # axle speed / motor speed
+    random_force: object = None                       # t -> (n_wheels,) upward wheel forces, N
+    cage_phase: object = None                         # t -> (n_bearings,) cage slip phase, rad
+    defects: dict = field(default_factory=dict)       # bearing name -> BearingDefects
+    flats: dict = field(default_factory=dict)         # wheel name -> flat length, m
+    crack_loss: float = 0.0
+    mesh_variation: bool = True                       # k_m(t) and transmission error on
+
+
+class Equations:
+    """rhs(t, X) and jac(t, X) for scipy.integrate.solve_ivp; ``acceleration(t, X)`` at given DOFs."""
+
+    def __init__(self, model, C, inputs, q_ref):
+        self.model, self.inp, self.q_ref = model, inputs, np.asarray(q_ref, float)
+        self.n = model.ndof
+        self.Minv = np.linalg.inv(model.M)
+        self.K = model.K
+        self.D = C + inputs.speed * model.G
+        self.f_ext = model.external_static_force(inputs.torque)
+        self.MinvK, self.MinvD = self.Minv @ self.K, self.Minv @ self.D
+        self.a_ext = self.Minv @ self.f_ext
+        nz = set()                                    # DOFs the nonlinear forces act on
+        for bc in model.bearings:
+            nz.update(bc.inner_dofs)
+            nz.update(bc.outer_dofs if bc.outer_dofs is not None else ())
+        nz.update(w.wheel_dofs[2] for w in model.wheel_rail)
+        for mesh in model.meshes:
+            nz.update(np.flatnonzero(mesh.A))
+        self.nz = np.array(sorted(nz))
+        self.mesh = model.meshes[0] if model.meshes else None
+        self.shaft_index = {}
+        for bc in model.bearings:
+            shaft, _ = model.config.component(bc.name)
+            self.shaft_index[bc.name] = 0 if shaft.speed_ratio > 0 else 1
+        cr = model.config.meshes[0].shape.contact_ratio if model.config.meshes else 1.0
+        self.contact_ratio = cr
+        self.ecc = []
+        for gear, dofs in ((self.mesh.pinion, self.mesh.pinion_dofs), (self.mesh.gear, self.mesh.gear_dofs)):
+            shaft, _ = model.config.component(gear.name)
+            if gear.eccentricity > 0:
+                self.ecc.append((dofs, model.M[dofs[1], dofs[1]] * gear.eccentricity,
+                                 0 if shaft.speed_ratio > 0 else 1))
+
+    def angles(self, t):
+        w = self.inp.speed
+        return np.array([self.inp.theta0[0] + w * t, self.inp.theta0[1] + self.inp.axle_ratio * w * t])
+
+    def forces(self, t, q, tangent=False):
+        """Nonlinear forces f_nl(q, t) (N) and, if asked, their tangent −∂f_nl/∂q."""
+        m, inp = self.model, self.inp
+        f = np.zeros(self.n)
+        Kt = np.zeros((self.n, self.n)) if tangent else None
+        theta = self.angles(t)
+        slip = inp.cage_phase(t) if inp.cage_phase is not None else np.zeros(len(m.bearings))
+        for b, bc in enumerate(m.bearings):
+            sh = self.shaft_index[bc.name]
+            cage = bc.cage_ratio() * theta[sh] + slip[b]
+            d = q[bc.inner_dofs] - (q[bc.outer_dofs] if bc.outer_dofs is not None else 0.0)
+            dfx = inp.defects.get(bc.name)
+            gap = bc.defect_clearance(dfx, cage, theta[sh]) if dfx is not None and dfx.any() else None
+            fb, kb, _ = bc.force_and_tangent(d, cage, extra_clearance=gap)
+            f[bc.inner_dofs] += fb
+            if bc.outer_dofs is not None:
+                f[bc.outer_dofs] -= fb
+            if tangent:
+                i, o = bc.inner_dofs, bc.outer_dofs
+                Kt[np.ix_(i, i)] += kb
+                if o is not None:
+                    Kt[np.ix_(o, o)] += kb
+                    Kt[np.ix_(i, o)] -= kb
+                    Kt[np.ix_(o, i)] -= kb
+        rand = inp.random_force(t) if inp.random_force is not None else np.zeros(len(m.wheel_rail))
+        for w, wr in enumerate(m.wheel_rail):
+            dz = wr.wheel_dofs[2]
+            flat = wr.flat_depth(theta[1], inp.flats.get(wr.name, 0.0))
+            fw, kw = wr.force_and_tangent(q[dz], flat_depth=flat)
+            f[dz] += fw + rand[w]
+            if tangent:
+                Kt[dz, dz] += kw
+        if self.mesh is not None:
+            mesh = self.mesh
+            Aq = float(mesh.A @ q)
+            te = mesh.transmission_error if inp.mesh_variation else 0.0
+            stiff = mesh.stiffness if inp.mesh_variation else (lambda phase: mesh.stiffness.mean)
+            F = mesh_force(stiff, Aq, theta[0], mesh.pinion_teeth, te, mesh.backlash, inp.crack_loss,
+                           self.contact_ratio)
+            f += F * mesh.A
+            if tangent:
+                h = 1e-9 * max(abs(Aq), 1e-9)
+                dF = (mesh_force(stiff, Aq + h, theta[0], mesh.pinion_teeth, te, mesh.backlash, inp.crack_loss,
+                                 self.contact_ratio) - F) / h
+                Kt -= dF * np.outer(mesh.A, mesh.A)
+        for dofs, me, sh in self.ecc:
+            w = inp.speed * (1.0 if sh == 0 else inp.axle_ratio)
+            f[dofs[1]] += me * w * w * np.cos(theta[sh])
+            f[dofs[2]] += me * w * w * np.sin(theta[sh])
+        return f, Kt
+
+    def rhs(self, t, X):
+        n = self.n
+        x, v = X[:n], X[n:]
+        q = self.q_ref + x
+        fnl, _ = self.forces(t, q)
+        nz = self.nz
+        a = self.a_ext + self.Minv[:, nz] @ fnl[nz] - self.MinvK @ q - self.MinvD @ v
+        return np.concatenate([v, a])
+
+    def jac(self, t, X):
+        n = self.n
+        _, Kt = self.forces(t, self.q_ref + X[:n], tangent=True)
+        J = np.zeros((2 * n, 2 * n))
+        J[:n, n:] = np.eye(n)
+        nz = self.nz
+        J[n:, :n] = -self.MinvK
+        J[n:, nz] -= self.Minv[:, nz] @ Kt[np.ix_(nz, nz)]
+        J[n:, n:] = -self.MinvD
+        return J
