@@ -84,10 +84,12 @@ def run_ramp(cfg=None):
 def run():
     cfg = load_config(default_config_path())
     ref_sim = TransmissionSimulator(cfg, seed=5)
-    ref, ref_wall = reference_accelerations(ref_sim, DURATION_S, method='LSODA', rtol=1e-9)
+    # the model's own equations (model/dynamics.py: its contact and mesh laws, full DOF set), not the kernel
+    ref, ref_wall = reference_accelerations(ref_sim, DURATION_S, method='LSODA', rtol=1e-6, atol_disp=1e-11,
+                                            atol_vel=1e-8)
     ref_rtf = DURATION_S / ref_wall
-    print(f'   reference: solve_ivp LSODA rtol 1e-9, {DURATION_S:g} s simulated in {ref_wall:.1f} s '
-          f'(real-time factor {ref_rtf:.4f})')
+    print(f'   reference: solve_ivp LSODA rtol 1e-6 on the model equations, {DURATION_S:g} s simulated in '
+          f'{ref_wall:.1f} s (real-time factor {ref_rtf:.4f})')
     results = []
     variants = [('exp-Adams order 4, 2 substeps (default)', {}),
                 ('exp-Adams order 2 (first-order hold), 2 substeps', {'order': 2}),

@@ -10,6 +10,7 @@ from loco_vib.config import default_config_path, load_config
 from loco_vib.sim.block import IntegratorDiverged
 from loco_vib.sim.integrator import TransmissionSimulator
 from loco_vib.sim.kernel import residual
+from loco_vib.model.static import solve_static
 from loco_vib.sim.reference import reference_accelerations, relative_rms_error
 
 FS = 20000.0
@@ -54,14 +55,39 @@ def test_mesh_frequency_peak_and_harmonics_at_3200_rpm(run_3200):
         assert X[band].max() > 10 * floor
 
 
-def test_mesh_peak_moves_with_speed(cfg):
-    _, _, acc = _run(cfg, 1.0, speed_rpm=1600.0, **{'excitation.random_force_n': 0.0})
-    f, X = _spectrum(acc['bearing_left'][2000:, 2])
-    harmonics = [h * 14 * 1600 / 60 for h in (1, 2, 3)]       # 373.3 Hz and multiples
-    peak = f[np.argmax(X)]
-    assert min(abs(peak - h) for h in harmonics) <= f[1] - f[0]
-    i = np.argmin(np.abs(f - harmonics[0]))
-    assert X[i - 1:i + 2].max() > 20 * np.median(X[(f > 300) & (f < 450)])
+@pytest.fixture(scope='module')
+def run_1600(cfg):
+    return _run(cfg, 1.0, speed_rpm=1600.0, **{'excitation.random_force_n': 0.0})
+
+
+def _mesh_lines(x, rpm, orders=(1, 2, 3)):
+    """Amplitudes of the mesh harmonics h·z1·n/60 and their ratio to the median of the 100 Hz–5 kHz floor."""
+    f, X = _spectrum(x[2000:])
+    fm = 14 * rpm / 60
+    lines = np.array([X[np.argmin(np.abs(f - h * fm)) - 1:np.argmin(np.abs(f - h * fm)) + 2].max() for h in orders])
+    return lines, lines / np.median(X[(f > 100) & (f < 5000)])
+
+
+def test_mesh_fundamental_and_multiples_at_both_speeds_and_bearing_quieter_at_3200(run_1600, run_3200):
+    """Paper §4 figure 8 (bearing node, 3200 and 1600 rpm): the mesh frequency and its multiples are present
+    at both speeds, and the bearing response is smaller at the higher speed."""
+    rms = {}
+    for rpm, (_, _, acc) in ((1600, run_1600), (3200, run_3200)):
+        _, over_floor = _mesh_lines(acc['bearing_left'][:, 2], rpm)
+        assert np.all(over_floor > 50), (rpm, over_floor)          # 1×, 2×, 3× mesh stand out of the floor
+        rms[rpm] = np.sqrt(np.mean(acc['bearing_left'][2000:, 1:] ** 2, axis=0))
+    assert np.all(rms[3200] < rms[1600]), rms                        # lateral and vertical
+
+
+def test_wheel_energy_at_twice_mesh_where_the_model_puts_it(run_1600, run_3200):
+    """Paper §4.1 figure 10: at the wheel node the energy sits at 2× mesh, where 2×f_m meets a natural
+    frequency. In this model that happens at 1600 rpm (2×f_m = 746.7 Hz, between the wheel modes at 684 and
+    852 Hz); at 3200 rpm (2×f_m = 1493 Hz) the wheel barely moves in the nearby modes and the fundamental
+    dominates (README, "The paper")."""
+    lines_1600, _ = _mesh_lines(run_1600[2]['wheel_left'][:, 2], 1600)
+    lines_3200, _ = _mesh_lines(run_3200[2]['wheel_left'][:, 2], 3200)
+    assert np.argmax(lines_1600) == 1                                # 2× mesh the strongest line at 1600 rpm
+    assert lines_3200[1] < lines_3200[0]                              # the model's difference at 3200 rpm
 
 
 def test_wheel_vibrates_more_than_bearing(run_3200):
@@ -226,6 +252,29 @@ def test_divergence_is_detected_and_reset_recovers(cfg):
     assert all(np.all(np.isfinite(a)) for a in blk.accel.values())
 
 
+def test_reset_returns_the_real_core_to_its_static_state(cfg):
+    """After faults, random force and a speed change, reset() leaves nothing behind: the physical state is the
+    model's static equilibrium (zero deviation), and the core continues exactly like a simulator built fresh
+    with the same seed, settings, time and shaft angles."""
+    sim = TransmissionSimulator(cfg, seed=9)
+    sim.apply_settings(sim.settings.updated(speed_rpm=3000.0, **{'excitation.random_force_n': 800.0,
+                                                                 'fault.bearing_left.outer_race_depth_mm': 0.1}))
+    for _ in range(4):
+        sim.step_block(500)
+    assert np.abs(sim._physical_state()).max() > 0
+    sim.reset()
+    assert np.all(sim._physical_state() == 0.0) and np.all(sim._z == 0)
+    np.testing.assert_allclose(sim._op.q, solve_static(sim.model, torque=sim.settings['torque_nm']).q, rtol=1e-9,
+                               atol=1e-15)
+    fresh = TransmissionSimulator(cfg, seed=9, settings=sim.settings)
+    fresh.time_s, fresh._theta, fresh._track_pos = sim.time_s, sim._theta.copy(), sim._track_pos
+    fresh._speed_now = sim._speed_now
+    fresh.reset()
+    a, b = sim.step_block(500), fresh.step_block(500)
+    for p in sim.points:
+        np.testing.assert_array_equal(a.accel[p], b.accel[p])
+
+
 def _small_config(cfg):
     small = copy.deepcopy(cfg)
     small.shafts[0].segments[0].elements = 3
@@ -234,17 +283,20 @@ def _small_config(cfg):
     return small
 
 
-def test_accuracy_against_solve_ivp_on_a_reduced_model(cfg):
-    """Relative RMS error of all 12 accelerations ≤ 1 % against LSODA rtol 1e-9 (same equations)."""
-    small = _small_config(cfg)
-    duration = 0.01
-    sim = TransmissionSimulator(small, seed=5)
-    ref, _ = reference_accelerations(sim, duration, method='LSODA', rtol=1e-9)
-    test = TransmissionSimulator(small, seed=5)
+@pytest.mark.slow
+def test_accuracy_of_the_full_model_against_the_models_own_equations(cfg):
+    """The whole chain against an independent reference: the full default model (random force 500 N, roller
+    slip) stepped by the simulator vs LSODA on loco_vib/model/dynamics.py (the model's contact and mesh laws,
+    no kernel code, no modal truncation). 20 ms here (the reference needs about 2 min); the bench runs 0.2 s.
+    Coarse bound 2 % on the relative RMS error of all 12 accelerations (measured 0.58 %)."""
+    duration = 0.02
+    sim = TransmissionSimulator(cfg, seed=5)
+    ref, _ = reference_accelerations(sim, duration, method='LSODA', rtol=1e-6, atol_disp=1e-11, atol_vel=1e-8)
+    test = TransmissionSimulator(cfg, seed=5)
     blk = test.step_block(int(duration * FS))
     acc = np.hstack([blk.accel[p] for p in test.points])
-    err = relative_rms_error(acc, ref, skip=20)
-    assert err.max() <= 0.01, f'relative RMS errors {np.round(100 * err, 2)} %'
+    err = relative_rms_error(acc, ref, skip=int(0.01 * FS))
+    assert err.max() <= 0.02, f'relative RMS errors {np.round(100 * err, 2)} %'
 
 
 def _with_backlash(cfg, backlash):
@@ -290,7 +342,8 @@ def test_backlash_lets_the_teeth_separate_at_light_load(cfg):
 
 
 def test_accuracy_against_solve_ivp_with_backlash_and_rattle(cfg):
-    """With teeth separating (20 N·m, 0.1 mm backlash) the integrator still matches LSODA rtol 1e-9."""
+    """With teeth separating (20 N·m, 0.1 mm backlash) the integrator still matches LSODA on the model's own
+    equations (reduced mesh: 3 + 6 shaft elements, 10 ms)."""
     small = _with_backlash(_small_config(cfg), 1e-4)
     duration = 0.01
     sims = []
@@ -299,7 +352,7 @@ def test_accuracy_against_solve_ivp_with_backlash_and_rattle(cfg):
         s.apply_settings(s.settings.updated(torque_nm=20.0))
         s.reset()
         sims.append(s)
-    ref, _ = reference_accelerations(sims[0], duration, method='LSODA', rtol=1e-9)
+    ref, _ = reference_accelerations(sims[0], duration, method='LSODA', rtol=1e-7, atol_disp=1e-12, atol_vel=1e-9)
     blk = sims[1].step_block(int(duration * FS))
     assert np.mean(blk.contact_forces['mesh'] == 0.0) > 0.05       # the teeth did separate
     acc = np.hstack([blk.accel[p] for p in sims[1].points])

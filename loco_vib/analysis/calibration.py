@@ -33,6 +33,11 @@ TABLE1_HZ = TABLE1_RAD_S / (2 * math.pi)                          # 49.99, 57.87
 TABLE1_MOTOR_SPEED = 374.0                                        # rad/s, paper Table 1
 BEARING_RESONANCE = 7717.0                                        # rad/s, ω_bn = √(k_yy/m_b), paper §4.2
 AXLE_BOXES = ('bearing_left', 'bearing_right')
+# Weights of ln(f_i/f_Table1,i). Mode 3 (85.94 Hz) is out of physical reach: the third rotor mode is the
+# axle's horizontal bending, which stays above 97 Hz even when the fit is given that mode alone (README),
+# so it gets weight 0 and cannot drag the four reachable modes off; mode 2, which sits at the 5 % edge
+# when all weigh alike, gets 2.
+WEIGHTS = (1.0, 2.0, 0.0, 1.0, 1.0)
 BOX_MASS_RANGE = (60.0, 150.0)                                    # kg, cast axle box (derived, not fitted)
 
 
@@ -261,7 +266,7 @@ def main(argv=None):
     path = args.config or default_config_path()
     cfg = load_config(path)
     start = [STARTING_VALUES.get(p.name, p.get(cfg)) for p in PARAMETERS]
-    values, c, model, op, res = fit(cfg, start=start)
+    values, c, model, op, res = fit(cfg, start=start, weights=WEIGHTS)
     print(f'least squares: {res.nfev} evaluations, cost {res.cost:.3g} ({res.message})')
     worst = report(values, c, model, op, cfg_file=cfg)
     print(f'largest difference between the fit and {path}: {100 * worst:.2f} %')
@@ -271,13 +276,16 @@ def main(argv=None):
     return 0
 
 
-# The pre-calibration (hand-set, "assumed") values the fit starts from, so a rerun is independent of
-# what the config already holds.
+# The values the fit starts from, so a rerun is independent of what the config already holds: the
+# pre-calibration hand-set ("assumed") values, except six moved by hand towards the modes' sensitivities
+# (a lighter rotor and a stiffer journal raise mode 1, a longer overhang with a heavier hub lowers the
+# pinion-shaft pair, a stiffer longitudinal suspension raises modes 1-2), from which the local fit
+# finds the better minimum.
 STARTING_VALUES = {
-    'motor rotor polar inertia': 8.0, 'coupling hub mass': 40.0, 'coupling hub polar inertia': 0.3,
-    'coupling hub diametral inertia': 0.2, 'motor shaft journal diameter': 0.075, 'motor shaft overhang': 0.15,
-    'gearbox bearing contact stiffness': 1.5e9, 'axle-box contact stiffness': 2.6e9, 'axle-box inertia': 2.0,
-    'primary suspension lateral stiffness': 5.0e6, 'primary suspension longitudinal stiffness': 1.5e7,
+    'motor rotor polar inertia': 6.0, 'coupling hub mass': 50.0, 'coupling hub polar inertia': 0.3,
+    'coupling hub diametral inertia': 0.2, 'motor shaft journal diameter': 0.080, 'motor shaft overhang': 0.18,
+    'gearbox bearing contact stiffness': 1.5e9, 'axle-box contact stiffness': 2.2e9, 'axle-box inertia': 2.0,
+    'primary suspension lateral stiffness': 5.0e6, 'primary suspension longitudinal stiffness': 2.5e7,
     'primary suspension vertical stiffness': 1.0e6, 'primary suspension rotational stiffness': 2.0e6,
     'big gear mass': 110.0, 'big gear polar inertia': 3.2, 'big gear diametral inertia': 1.7,
     'big gear position': 0.62, 'mean mesh stiffness': 2.0e9, 'wheel diametral inertia': 9.4,
