@@ -7,7 +7,7 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export NUMBA_CACHE_DIR ?= $(abspath .numba_cache)
 export MPLBACKEND := Agg
 
-.PHONY: venv test bench demo colcon-check sample-bag clean
+.PHONY: venv test bench demo colcon-check sample-bag calibrate clean
 
 venv: $(STAMP)
 
@@ -40,6 +40,11 @@ sample-bag: venv
 
 bench: venv
 	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1 $(VPY) -m bench
+
+# Refit the assumed parameters to Table 1 (rad/s reading) and the bearing resonance; fails unless the
+# default config holds the fitted values (loco_vib/analysis/calibration.py).
+calibrate: venv
+	OPENBLAS_NUM_THREADS=1 $(VPY) -m loco_vib.analysis.calibration --check
 
 demo: venv
 	$(VENV)/bin/loco-vib demo

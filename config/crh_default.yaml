@@ -163,6 +163,7 @@ excitation:
   random_force_bandwidth: 2000.0        # assumed: band-limited so the response is well posed
   track_irregularity: none
   mesh_stiffness_variation: true
+  roller_slip: 0.015                    # Randall & Antoni 2011 (MSSP 25:485, §2.2): impacts of a bearing fault vary randomly by 1–2 % of their spacing; rms fraction of the roller pitch, per roller (fixed offset) and per cage (random phase), seeded
 
 operating:
   motor_speed_rpm: 3200.0               # paper §4: n1 = 3200 r/min

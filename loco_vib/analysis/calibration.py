@@ -65,6 +65,8 @@ def _holder(cfg, target):
         return _MotorShaftLayout(cfg.shafts[0])
     if target == 'mesh':
         return cfg.meshes[0]
+    if target.endswith('/inertia_ratio'):
+        return _InertiaRatio(cfg.component(target.split('/')[0])[1])
     return cfg.component(target)[1]
 
 
@@ -84,6 +86,21 @@ def _set(cfg, target, attribute, value):
         setattr(h, name, vals)
     else:
         setattr(h, attribute, value)
+
+
+class _InertiaRatio:
+    """I_d/I_p of a rigid disc: set after I_p, so the fit cannot leave the physical 0.5 ≤ I_d/I_p (thin disc)."""
+
+    def __init__(self, component):
+        self.c = component
+
+    @property
+    def ratio(self):
+        return self.c.diametral_inertia / self.c.polar_inertia
+
+    @ratio.setter
+    def ratio(self, value):
+        self.c.diametral_inertia = value * self.c.polar_inertia
 
 
 class _MotorShaftLayout:
@@ -150,8 +167,8 @@ PARAMETERS = (
     Parameter('big gear mass', ('big_gear',), 'mass', 80.0, 150.0, 'kg', 'z = 63, m = 6 mm gear wheel'),
     Parameter('big gear polar inertia', ('big_gear',), 'polar_inertia', 2.0, 5.0, 'kg·m²',
               'gear mass at r = 0.15–0.2 m (pitch radius 0.2 m)'),
-    Parameter('big gear diametral inertia', ('big_gear',), 'diametral_inertia', 1.0, 3.0, 'kg·m²',
-              'about half the polar inertia'),
+    Parameter('big gear diametral / polar inertia', ('big_gear/inertia_ratio',), 'ratio', 0.5, 1.0, '',
+              '0.5 for a thin disc or ring, more for a wide hub'),
     Parameter('big gear position', ('big_gear',), 'position', 0.50, 0.75, 'm',
               'inboard of the left wheel (0.30 m), gearbox width 0.2–0.45 m'),
     Parameter('mean mesh stiffness', ('mesh',), 'mean_stiffness', 1.5e9, 2.5e9, 'N/m',
@@ -287,7 +304,7 @@ STARTING_VALUES = {
     'gearbox bearing contact stiffness': 1.5e9, 'axle-box contact stiffness': 2.2e9, 'axle-box inertia': 2.0,
     'primary suspension lateral stiffness': 5.0e6, 'primary suspension longitudinal stiffness': 2.5e7,
     'primary suspension vertical stiffness': 1.0e6, 'primary suspension rotational stiffness': 2.0e6,
-    'big gear mass': 110.0, 'big gear polar inertia': 3.2, 'big gear diametral inertia': 1.7,
+    'big gear mass': 110.0, 'big gear polar inertia': 3.2, 'big gear diametral / polar inertia': 0.53,
     'big gear position': 0.62, 'mean mesh stiffness': 2.0e9, 'wheel diametral inertia': 9.4,
 }
 
