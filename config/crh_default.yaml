@@ -2,8 +2,10 @@
 # of locomotive transmission system", Eng. Res. Express 2 (2020) 035001 (the "paper").
 # SI units throughout. Every value says where it comes from: "paper §4" or "assumed: why".
 # Axes: x along the shafts (axial), y horizontal across them, z vertical up.
-# Values marked "calibrated" were fitted (within the physical range given) so that
-# `loco-vib modal --speed 374` reproduces the paper's Table 1; see README "Calibration".
+# Values marked "calibrated to Table 1 (rad/s reading)" were fitted, each within the physical range given,
+# so that the first five rotor-family modes of `loco-vib modal --speed 374` match the paper's Table 1
+# (ω in rad/s: 49.99, 57.87, 85.94, 149.45, 161.70 Hz); `make calibrate` reruns the fit and checks this file
+# (loco_vib/analysis/calibration.py; README "The paper").
 
 materials:
   steel:                                # assumed: axle steel EA4T / 42CrMo4, handbook values
@@ -17,22 +19,27 @@ shafts:
     speed_ratio: 1.0                    # it is the motor shaft: its speed is the motor speed
     y: 0.24586                          # centre distance m_n(z1+z2)/(2 cos β) = 0.006·77/(2 cos 20°), horizontal layout (assumed)
     z: 0.0
-    segments:                           # assumed: pinion shaft 0.45 m long between coupling and outer bearing
-      - {length: 0.45, outer_diameter: 0.075, inner_diameter: 0.0, elements: 9}   # assumed: journal ≈ pinion root circle (74 mm)
+    segments:                           # pinion shaft: coupling end, motor-side bearing, pinion, gear-side bearing
+      # journal diameter calibrated to Table 1 (rad/s reading), range 65–90 mm (below the pinion root circle 74 mm to its tip circle 101 mm); overhang
+      # coupling → motor-side bearing calibrated to Table 1 (rad/s reading), range 0.10–0.25 m; pinion 0.15 m and the gear-side bearing 0.27 m past it
+      - {length: 0.1945, outer_diameter: 0.08592, inner_diameter: 0.0, elements: 4}
+      - {length: 0.15, outer_diameter: 0.08592, inner_diameter: 0.0, elements: 3}
+      - {length: 0.12, outer_diameter: 0.08592, inner_diameter: 0.0, elements: 3}
+      - {length: 0.03, outer_diameter: 0.08592, inner_diameter: 0.0, elements: 1}
     components:
       - type: disk                      # coupling half on the pinion shaft end
         name: coupling_hub
         position: 0.0
-        mass: 40.0                      # assumed: gear-type coupling hub and sleeve
-        polar_inertia: 0.3              # assumed: hub ≈ 40 kg at r ≈ 0.12 m
-        diametral_inertia: 0.2
+        mass: 59.01                      # calibrated to Table 1 (rad/s reading), range 20–80 kg (gear-type coupling hub and sleeve)
+        polar_inertia: 0.2833              # calibrated to Table 1 (rad/s reading), range 0.1–0.8 kg·m²
+        diametral_inertia: 0.2867          # calibrated to Table 1 (rad/s reading), range 0.05–0.5 kg·m²
       - type: torsional_inertia         # the traction motor rotor, carried by its own bearings: torque only
         name: motor_rotor
         position: 0.0
-        polar_inertia: 8.0              # assumed: 300–400 kW traction motor rotor (typ. 5–10 kg·m²)
+        polar_inertia: 5.235              # calibrated to Table 1 (rad/s reading), range 5–10 kg·m² (300–800 kW traction motor rotors)
       - type: bearing
         name: gearbox_bearing_motor_side
-        position: 0.15
+        position: 0.1945
         rollers: 18                     # assumed: tapered roller pair of a 65–75 mm pinion journal
         roller_diameter: 0.016
         pitch_diameter: 0.105
@@ -40,11 +47,11 @@ shafts:
         rows: 2
         row_spacing: 0.04
         clearance: 0.0                  # assumed: adjusted to zero end play
-        contact_stiffness: 1.5e9        # assumed: Palmgren line contact, 25 mm rollers, N/m^(10/9)
+        contact_stiffness: 1.621e9        # N/m^(10/9), calibrated to Table 1 (rad/s reading), range 0.5e9–3e9 (Palmgren line contact, 16–25 mm rollers)
         contact_damping: 2.0e3          # assumed: ~1 % of critical on the contact
       - type: gear
         name: pinion
-        position: 0.30
+        position: 0.3445
         teeth: 14                       # paper §4: z1 = 14
         module: 0.006                   # paper §4: m = 6 mm (normal module)
         face_width: 0.10                # assumed: typical 80–120 mm for this module
@@ -53,7 +60,7 @@ shafts:
         eccentricity: 5.0e-6            # assumed: ISO quality 6 run-out
       - type: bearing
         name: gearbox_bearing_gear_side
-        position: 0.42
+        position: 0.4645
         rollers: 18
         roller_diameter: 0.016
         pitch_diameter: 0.105
@@ -61,7 +68,7 @@ shafts:
         rows: 2
         row_spacing: 0.04
         clearance: 0.0
-        contact_stiffness: 1.5e9
+        contact_stiffness: 1.621e9
         contact_damping: 2.0e3
 
   - name: axle                          # the wheelset axle (driven shaft), hollow
@@ -82,38 +89,38 @@ shafts:
         rows: 2
         row_spacing: 0.09               # assumed: axle-box unit width 160 mm
         clearance: 0.0                  # assumed: mounted tapered units run with ~zero clearance
-        contact_stiffness: 2.6e9        # assumed: Palmgren line contact, 50 mm rollers, inner+outer in series
+        contact_stiffness: 2.461e9        # calibrated to Table 1 (rad/s reading), range 1.5e9–4e9 (Palmgren line contact, 34 mm rollers, inner+outer in series)
         contact_damping: 5.0e3          # assumed
-        housing_mass: 135.0             # calibrated: axle box 60–150 kg; √(mean vertical k of both boxes / m_b) = 7717 rad/s (paper §4.2)
-        housing_inertia: 2.0            # assumed: cast axle box
-        support_stiffness: [5.0e6, 1.5e7, 1.0e6]    # assumed: primary suspension (lateral, longitudinal, vertical) per box
+        housing_mass: 127.9             # calibrated: tied to √(mean vertical k of both boxes / m_b) = 7717 rad/s (paper §4.2) at every fit point, range 60–150 kg
+        housing_inertia: 1.52            # calibrated to Table 1 (rad/s reading), range 1–6 kg·m² (cast axle box)
+        support_stiffness: [6.748e6, 1.162e7, 1.129e6]    # primary suspension (lateral x, longitudinal y, vertical z) per box, calibrated to Table 1 (rad/s reading), range 2e6–1e7, 5e6–3e7, 0.5e6–2e6 N/m
         support_damping: [1.0e4, 1.0e4, 2.0e4]      # assumed: primary damper ~20 kN·s/m vertical
-        support_rotational_stiffness: 2.0e6         # assumed: primary spring pair ±0.35 m about the axle (≈1.5e7 N/m · 0.35² m²)
+        support_rotational_stiffness: 3.137e6         # calibrated to Table 1 (rad/s reading), range 1e6–5e6 N·m/rad (spring pair ±0.3–0.4 m about the box)
       - type: wheel
         name: wheel_left
         position: 0.30                  # rolling circles 1.5 m apart (standard gauge)
         mass: 305.0                     # paper §4: wheel mass 305 kg
         polar_inertia: 18.75            # paper §4: lumped inertia I_o1 = 18.75 kg·m² (taken as the wheel's)
-        diametral_inertia: 9.4          # assumed: ≈ I_o1/2 (thin disc)
+        diametral_inertia: 9.419          # calibrated to Table 1 (rad/s reading), range 9.4–18 kg·m² (I_o1/2 of a thin disc to a rim-heavy 305 kg, 0.46 m wheel)
         radius: 0.46                    # assumed: CRH wheel 920 mm new
       - type: gear
         name: big_gear
-        position: 0.62                  # assumed: gear inboard of the left wheel
+        position: 0.6785                  # calibrated to Table 1 (rad/s reading), range 0.50–0.75 m (inboard of the left wheel, gearbox 0.2–0.45 m wide)
         teeth: 63                       # paper §4: z2 = 63
         module: 0.006
         face_width: 0.10
         helix_angle_deg: 20.0
         pressure_angle_deg: 20.0
-        mass: 110.0                     # calibrated: gear wheel 80–150 kg
-        polar_inertia: 3.2              # calibrated: consistent with mass and the 0.4 m pitch circle
-        diametral_inertia: 1.7
+        mass: 93.86                     # calibrated to Table 1 (rad/s reading), range 80–150 kg (z = 63, m = 6 mm gear wheel)
+        polar_inertia: 3.243              # calibrated to Table 1 (rad/s reading), range 2–5 kg·m² (mass at r = 0.15–0.2 m)
+        diametral_inertia: 1.648          # calibrated to Table 1 (rad/s reading), range 1–3 kg·m²
         eccentricity: 1.0e-5            # assumed
       - type: wheel
         name: wheel_right
         position: 1.80
         mass: 305.0
         polar_inertia: 18.75
-        diametral_inertia: 9.4
+        diametral_inertia: 9.419
         radius: 0.46
       - type: bearing
         name: bearing_right
@@ -125,19 +132,19 @@ shafts:
         rows: 2
         row_spacing: 0.09
         clearance: 0.0
-        contact_stiffness: 2.6e9
+        contact_stiffness: 2.461e9
         contact_damping: 5.0e3
-        housing_mass: 135.0
-        housing_inertia: 2.0
-        support_stiffness: [5.0e6, 1.5e7, 1.0e6]
+        housing_mass: 127.9
+        housing_inertia: 1.52
+        support_stiffness: [6.748e6, 1.162e7, 1.129e6]
         support_damping: [1.0e4, 1.0e4, 2.0e4]
-        support_rotational_stiffness: 2.0e6
+        support_rotational_stiffness: 3.137e6
 
 meshes:
   - name: gear_mesh
     pinion: pinion
     gear: big_gear
-    mean_stiffness: 2.0e9               # ISO 6336: c_γ ≈ 20 N/(mm·µm) × 100 mm face width
+    mean_stiffness: 2.273e9               # calibrated to Table 1 (rad/s reading), range 1.5e9–2.5e9 N/m (ISO 6336: c_γ 15–25 N/(mm·µm) × 100 mm face width)
     damping_ratio: 0.05                 # assumed: 3–10 % of critical is usual for gear meshes
     shape:
       kind: rectangular                 # pairs in contact alternate n ↔ n+1
