@@ -186,17 +186,24 @@ def box_resonance(model, op):
     return math.sqrt(k / m)
 
 
-def tie_box_mass(cfg, iterations=3):
+def tie_box_mass(cfg, start_kg=100.0, tol=1e-10, max_iter=30):
     """Set the axle-box mass so that √(k̄_zz/m_b) = 7717 rad/s (k̄_zz depends on the load, hence the loop).
 
-    Returns (model, operating point) of the result."""
-    for _ in range(iterations):
+    Starts from ``start_kg`` whatever the config holds and iterates to ``tol``, so the result (and the fit)
+    does not depend on the config's own box mass. Returns (model, operating point) of the result."""
+    mass = start_kg
+    for _ in range(max_iter):
+        for name in AXLE_BOXES:
+            cfg.component(name)[1].housing_mass = mass
         model = build_model(cfg)
         op = solve_static(model)
         boxes = [b for b in model.bearings if b.outer_dofs is not None]
-        k = np.mean([op.bearing_stiffness[b.name][2, 2] for b in boxes])
-        for name in AXLE_BOXES:
-            cfg.component(name)[1].housing_mass = k / BEARING_RESONANCE ** 2
+        new = np.mean([op.bearing_stiffness[b.name][2, 2] for b in boxes]) / BEARING_RESONANCE ** 2
+        if abs(new / mass - 1) < tol:
+            break
+        mass = new
+    for name in AXLE_BOXES:
+        cfg.component(name)[1].housing_mass = new
     model = build_model(cfg)
     return model, solve_static(model)
 
