@@ -22,24 +22,24 @@ shafts:
     segments:                           # pinion shaft: coupling end, motor-side bearing, pinion, gear-side bearing
       # journal diameter calibrated to Table 1 (rad/s reading), range 65–90 mm (below the pinion root circle 74 mm to its tip circle 101 mm); overhang
       # coupling → motor-side bearing calibrated to Table 1 (rad/s reading), range 0.10–0.25 m; pinion 0.15 m and the gear-side bearing 0.27 m past it
-      - {length: 0.1945, outer_diameter: 0.08592, inner_diameter: 0.0, elements: 4}
-      - {length: 0.15, outer_diameter: 0.08592, inner_diameter: 0.0, elements: 3}
-      - {length: 0.12, outer_diameter: 0.08592, inner_diameter: 0.0, elements: 3}
-      - {length: 0.03, outer_diameter: 0.08592, inner_diameter: 0.0, elements: 1}
+      - {length: 0.1951, outer_diameter: 0.08595, inner_diameter: 0.0, elements: 4}
+      - {length: 0.15, outer_diameter: 0.08595, inner_diameter: 0.0, elements: 3}
+      - {length: 0.12, outer_diameter: 0.08595, inner_diameter: 0.0, elements: 3}
+      - {length: 0.03, outer_diameter: 0.08595, inner_diameter: 0.0, elements: 1}
     components:
       - type: disk                      # coupling half on the pinion shaft end
         name: coupling_hub
         position: 0.0
-        mass: 59.01                      # calibrated to Table 1 (rad/s reading), range 20–80 kg (gear-type coupling hub and sleeve)
-        polar_inertia: 0.2833              # calibrated to Table 1 (rad/s reading), range 0.1–0.8 kg·m²
-        diametral_inertia: 0.2867          # calibrated to Table 1 (rad/s reading), range 0.05–0.5 kg·m²
+        mass: 59.36                      # calibrated to Table 1 (rad/s reading), range 20–80 kg (gear-type coupling hub and sleeve)
+        polar_inertia: 0.2807              # calibrated to Table 1 (rad/s reading), range 0.1–0.8 kg·m²
+        diametral_inertia: 0.2796          # calibrated to Table 1 (rad/s reading), range 0.05–0.5 kg·m²
       - type: torsional_inertia         # the traction motor rotor, carried by its own bearings: torque only
         name: motor_rotor
         position: 0.0
-        polar_inertia: 5.235              # calibrated to Table 1 (rad/s reading), range 5–10 kg·m² (300–800 kW traction motor rotors)
+        polar_inertia: 5.234              # calibrated to Table 1 (rad/s reading), range 5–10 kg·m² (300–800 kW traction motor rotors)
       - type: bearing
         name: gearbox_bearing_motor_side
-        position: 0.1945
+        position: 0.1951
         rollers: 18                     # assumed: tapered roller pair of a 65–75 mm pinion journal
         roller_diameter: 0.016
         pitch_diameter: 0.105
@@ -47,11 +47,11 @@ shafts:
         rows: 2
         row_spacing: 0.04
         clearance: 0.0                  # assumed: adjusted to zero end play
-        contact_stiffness: 1.621e9        # N/m^(10/9), calibrated to Table 1 (rad/s reading), range 0.5e9–3e9 (Palmgren line contact, 16–25 mm rollers)
+        contact_stiffness: 1.620e9        # N/m^(10/9), calibrated to Table 1 (rad/s reading), range 0.5e9–3e9 (Palmgren line contact, 16–25 mm rollers)
         contact_damping: 2.0e3          # assumed: ~1 % of critical on the contact
       - type: gear
         name: pinion
-        position: 0.3445
+        position: 0.3451
         teeth: 14                       # paper §4: z1 = 14
         module: 0.006                   # paper §4: m = 6 mm (normal module)
         face_width: 0.10                # assumed: typical 80–120 mm for this module
@@ -60,7 +60,7 @@ shafts:
         eccentricity: 5.0e-6            # assumed: ISO quality 6 run-out
       - type: bearing
         name: gearbox_bearing_gear_side
-        position: 0.4645
+        position: 0.4651
         rollers: 18
         roller_diameter: 0.016
         pitch_diameter: 0.105
@@ -68,7 +68,7 @@ shafts:
         rows: 2
         row_spacing: 0.04
         clearance: 0.0
-        contact_stiffness: 1.621e9
+        contact_stiffness: 1.620e9
         contact_damping: 2.0e3
 
   - name: axle                          # the wheelset axle (driven shaft), hollow
@@ -89,38 +89,38 @@ shafts:
         rows: 2
         row_spacing: 0.09               # assumed: axle-box unit width 160 mm
         clearance: 0.0                  # assumed: mounted tapered units run with ~zero clearance
-        contact_stiffness: 2.461e9        # calibrated to Table 1 (rad/s reading), range 1.5e9–4e9 (Palmgren line contact, 34 mm rollers, inner+outer in series)
+        contact_stiffness: 2.469e9        # calibrated to Table 1 (rad/s reading), range 1.5e9–4e9 (Palmgren line contact, 34 mm rollers, inner+outer in series)
         contact_damping: 5.0e3          # assumed
-        housing_mass: 127.9             # calibrated: tied to √(mean vertical k of both boxes / m_b) = 7717 rad/s (paper §4.2) at every fit point, range 60–150 kg
-        housing_inertia: 1.52            # calibrated to Table 1 (rad/s reading), range 1–6 kg·m² (cast axle box)
-        support_stiffness: [6.748e6, 1.162e7, 1.129e6]    # primary suspension (lateral x, longitudinal y, vertical z) per box, calibrated to Table 1 (rad/s reading), range 2e6–1e7, 5e6–3e7, 0.5e6–2e6 N/m
+        housing_mass: 128.3             # calibrated: tied to √(mean vertical k of both boxes / m_b) = 7717 rad/s (paper §4.2) at every fit point, range 60–150 kg
+        housing_inertia: 1.504            # calibrated to Table 1 (rad/s reading), range 1–6 kg·m² (cast axle box)
+        support_stiffness: [6.097e6, 1.159e7, 1.144e6]    # primary suspension (lateral x, longitudinal y, vertical z) per box, calibrated to Table 1 (rad/s reading), range 2e6–1e7, 5e6–3e7, 0.5e6–2e6 N/m
         support_damping: [1.0e4, 1.0e4, 2.0e4]      # assumed: primary damper ~20 kN·s/m vertical
-        support_rotational_stiffness: 3.137e6         # calibrated to Table 1 (rad/s reading), range 1e6–5e6 N·m/rad (spring pair ±0.3–0.4 m about the box)
+        support_rotational_stiffness: 3.150e6         # calibrated to Table 1 (rad/s reading), range 1e6–5e6 N·m/rad (spring pair ±0.3–0.4 m about the box)
       - type: wheel
         name: wheel_left
         position: 0.30                  # rolling circles 1.5 m apart (standard gauge)
         mass: 305.0                     # paper §4: wheel mass 305 kg
         polar_inertia: 18.75            # paper §4: lumped inertia I_o1 = 18.75 kg·m² (taken as the wheel's)
-        diametral_inertia: 9.419          # calibrated to Table 1 (rad/s reading), range 9.4–18 kg·m² (I_o1/2 of a thin disc to a rim-heavy 305 kg, 0.46 m wheel)
+        diametral_inertia: 9.422          # calibrated to Table 1 (rad/s reading), range 9.4–18 kg·m² (I_o1/2 of a thin disc to a rim-heavy 305 kg, 0.46 m wheel)
         radius: 0.46                    # assumed: CRH wheel 920 mm new
       - type: gear
         name: big_gear
-        position: 0.6785                  # calibrated to Table 1 (rad/s reading), range 0.50–0.75 m (inboard of the left wheel, gearbox 0.2–0.45 m wide)
+        position: 0.6787                  # calibrated to Table 1 (rad/s reading), range 0.50–0.75 m (inboard of the left wheel, gearbox 0.2–0.45 m wide)
         teeth: 63                       # paper §4: z2 = 63
         module: 0.006
         face_width: 0.10
         helix_angle_deg: 20.0
         pressure_angle_deg: 20.0
-        mass: 93.86                     # calibrated to Table 1 (rad/s reading), range 80–150 kg (z = 63, m = 6 mm gear wheel)
-        polar_inertia: 3.243              # calibrated to Table 1 (rad/s reading), range 2–5 kg·m² (mass at r = 0.15–0.2 m)
-        diametral_inertia: 1.648          # calibrated to Table 1 (rad/s reading), range 1–3 kg·m²
+        mass: 92.81                     # calibrated to Table 1 (rad/s reading), range 80–150 kg (z = 63, m = 6 mm gear wheel)
+        polar_inertia: 2.202              # calibrated to Table 1 (rad/s reading), range 2–5 kg·m² (mass at r = 0.15–0.2 m)
+        diametral_inertia: 1.114          # calibrated to Table 1 (rad/s reading), range 1–3 kg·m²
         eccentricity: 1.0e-5            # assumed
       - type: wheel
         name: wheel_right
         position: 1.80
         mass: 305.0
         polar_inertia: 18.75
-        diametral_inertia: 9.419
+        diametral_inertia: 9.422
         radius: 0.46
       - type: bearing
         name: bearing_right
@@ -132,19 +132,19 @@ shafts:
         rows: 2
         row_spacing: 0.09
         clearance: 0.0
-        contact_stiffness: 2.461e9
+        contact_stiffness: 2.469e9
         contact_damping: 5.0e3
-        housing_mass: 127.9
-        housing_inertia: 1.52
-        support_stiffness: [6.748e6, 1.162e7, 1.129e6]
+        housing_mass: 128.3
+        housing_inertia: 1.504
+        support_stiffness: [6.097e6, 1.159e7, 1.144e6]
         support_damping: [1.0e4, 1.0e4, 2.0e4]
-        support_rotational_stiffness: 3.137e6
+        support_rotational_stiffness: 3.150e6
 
 meshes:
   - name: gear_mesh
     pinion: pinion
     gear: big_gear
-    mean_stiffness: 2.273e9               # calibrated to Table 1 (rad/s reading), range 1.5e9–2.5e9 N/m (ISO 6336: c_γ 15–25 N/(mm·µm) × 100 mm face width)
+    mean_stiffness: 2.274e9               # calibrated to Table 1 (rad/s reading), range 1.5e9–2.5e9 N/m (ISO 6336: c_γ 15–25 N/(mm·µm) × 100 mm face width)
     damping_ratio: 0.05                 # assumed: 3–10 % of critical is usual for gear meshes
     shape:
       kind: rectangular                 # pairs in contact alternate n ↔ n+1
