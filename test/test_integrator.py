@@ -71,26 +71,14 @@ def _mesh_lines(x, rpm, orders=(1, 2, 3)):
     return lines, lines / np.median(X[(f > 100) & (f < 5000)])
 
 
-def test_mesh_fundamental_and_multiples_at_both_speeds_and_bearing_quieter_at_3200(run_1600, run_3200):
+def test_mesh_fundamental_and_multiples_at_both_speeds(run_1600, run_3200):
     """Paper §4 figure 8 (bearing node, 3200 and 1600 rpm): the mesh frequency and its multiples are present
-    at both speeds, and the bearing response is smaller at the higher speed. The model reproduces the latter
-    laterally; vertically its box response grows by about 15 % (README, "The paper")."""
-    rms = {}
+    at both speeds. (The paper's 'smaller at 3200 rpm' and the wheel's energy at 2× mesh, figure 10, depend on
+    where the calibrated modes sit against the mesh harmonics; two Table 1 calibrations that are both exact give
+    opposite answers, so they are not asserted: README, "The paper".)"""
     for rpm, (_, _, acc) in ((1600, run_1600), (3200, run_3200)):
         _, over_floor = _mesh_lines(acc['bearing_left'][:, 2], rpm)
         assert np.all(over_floor > 10) and over_floor[0] > 1000, (rpm, over_floor)   # 1×, 2×, 3× mesh stand out
-        rms[rpm] = np.sqrt(np.mean(acc['bearing_left'][2000:, 1:] ** 2, axis=0))
-    assert rms[3200][0] < 0.95 * rms[1600][0], rms                  # lateral: smaller at 3200 rpm
-    assert rms[3200][1] > rms[1600][1], rms                          # vertical: the model's difference
-
-
-def test_wheel_energy_at_twice_mesh(run_3200):
-    """Paper §4.1 figure 10 (3200 rpm): at the wheel node the energy sits at 2× mesh (1493 Hz), where it meets
-    a natural frequency. Reproduced in the lateral direction; vertically the fundamental dominates (README)."""
-    lateral, _ = _mesh_lines(run_3200[2]['wheel_left'][:, 1], 3200, orders=(1, 2, 3, 4, 5))
-    vertical, _ = _mesh_lines(run_3200[2]['wheel_left'][:, 2], 3200, orders=(1, 2, 3, 4, 5))
-    assert np.argmax(lateral) == 1 and lateral[1] > 2 * lateral[0]
-    assert np.argmax(vertical) == 0
 
 
 def test_wheel_vibrates_more_than_bearing(run_3200):
