@@ -222,7 +222,7 @@ def test_bad_scheduler_address_is_one_line(tmp_path):
     ({'base': {'duration_s': 1}, 'sweep': {'torque_nm': {'start': 0, 'stop': 10}}}, 'sweep.torque_nm: a range is'),
     ({'base': {'duration_s': 1}, 'swep': {}}, 'swep: unknown key'),
     ({'base': {'duration_s': 1, 'fault_onset_s': 2}}, 'fault_onset_s: 2.0 s is not before duration_s'),
-    ({'base': {'scenario': 'config/scenarios/x.yaml'}}, 'base.scenario: scenario files are not supported'),
+    ({'base': {'scenario': 'no_such_scenario.yaml'}}, 'base.scenario: '),
     ({'base': {'duration_s': 0.5}, 'outputs': ['windows'], 'window_s': 1.0},
      'window_s: 1.0 s is longer than duration_s 0.5 s'),
     ({'base': {'duration_s': 1, 'config': 'nowhere.yaml'}}, 'config:'),
@@ -294,3 +294,35 @@ def test_a_failing_run_is_recorded_with_its_error_and_the_sweep_goes_on(tmp_path
     assert float(rows['renamed.yaml']['wall_s']) > 0
     res = _dataset(spec, out, '--workers', '1')           # the failed run is tried again, the good one is not
     assert res.returncode == 1 and '1 already done, 0 ran, 1 failed' in res.stdout
+
+
+SCENARIO = """name: growth
+duration_s: 1.0
+initial: {speed_rpm: 3200, torque_nm: 2000}
+events:
+  - {at_s: 0.5, ramp: {fault.bearing_left.outer_race_depth_mm: 0.1}, over_s: 0.4}
+"""
+
+
+def test_scenario_base_plays_the_file_with_swept_initial_values_and_labels_its_faults(tmp_path):
+    (tmp_path / 'growth.yaml').write_text(SCENARIO)
+    spec = parse_spec({'base': {'scenario': 'growth.yaml'}, 'sweep': {'torque_nm': [1500, 2500]}, 'seeds': 1},
+                      str(tmp_path / 'spec.yaml'))
+    assert len(spec.runs) == 2 and len({r.id for r in spec.runs}) == 2
+    for run in spec.runs:
+        assert run.labels['fault_kind'] == 'outer_race' and run.labels['fault_location'] == 'bearing_left'
+        assert run.labels['fault_severity'] == 0.1 and run.labels['fault_onset_s'] == 0.5
+        assert run.task['options']['duration_s'] == 1.0          # the file's duration
+        assert run.key['scenario']['initial']['torque_nm'] == run.swept['torque_nm']
+    with pytest.raises(SpecError, match=r'fault.bearing_left.outer_race_depth_mm: driven by the events'):
+        parse_spec({'base': {'scenario': 'growth.yaml'}, 'sweep': {FAULT: [0.0, 0.1]}}, str(tmp_path / 'spec.yaml'))
+    # one run end to end: the bag's ground truth follows the scenario's ramp, the torque is the swept one
+    _write_spec(tmp_path / 'one.yaml', {'base': {'scenario': 'growth.yaml', 'torque_nm': 2500}, 'seeds': 1})
+    res = _dataset(tmp_path / 'one.yaml', tmp_path / 'out', '--workers', '1')
+    assert res.returncode == 0, res.stderr + res.stdout
+    (row,) = _manifest(tmp_path / 'out')
+    assert row['status'] == 'done' and row['fault_kind'] == 'outer_race' and float(row['fault_onset_s']) == 0.5
+    msgs = _rosbags_decode(tmp_path / 'out' / 'runs' / row['id'])
+    depths = [float({kv.key: kv.value for kv in s.values}[FAULT]) for d in msgs['/diagnostics'] for s in d.status
+              if s.name.endswith(': faults')]
+    assert depths[0] == 0.0 and abs(depths[-1] - 0.1) < 1e-9, depths

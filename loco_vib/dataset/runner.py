@@ -78,6 +78,11 @@ def _simulate(task, bag_dir):
     from ..config import parse_config
     opts = task['options']
     config = parse_config(task['config_data'], source=task['config_name'])
+    if task.get('scenario_data') is not None:
+        from ..sim.scenario import parse_scenario
+        return simulate_bag(config, bag_dir, opts['duration_s'], scenario=parse_scenario(task['scenario_data']),
+                            seed=task['seed'], sample_rate_hz=opts['sample_rate_hz'], block_size=opts['block_size'],
+                            start_time_ns=opts['start_time_ns'])
     return simulate_bag(config, bag_dir, opts['duration_s'], changes=task['changes'],
                         faults=[tuple(f) for f in task['faults']], seed=task['seed'],
                         sample_rate_hz=opts['sample_rate_hz'], block_size=opts['block_size'],

@@ -1,6 +1,7 @@
 """A dataset SPEC (YAML): a base run, sweep axes and seeds, expanded into runs with content ids.
 
     base: {duration_s: 10, speed_rpm: 3200}         # run options and simulator settings
+                                                     # or {scenario: config/scenarios/NAME.yaml}
     sweep:
       speed_rpm: [1600, 3200]                        # a list of values ...
       torque_nm: {start: 1000, stop: 3000, num: 3}   # ... or a range (num points, or a step)
@@ -11,7 +12,10 @@
     retries: 1                                       # extra attempts of a failing run
 
 Any name of the settings table (loco_vib.sim.settings) may be set in ``base`` or swept, checked by
-its ``validate_setting``; the run options below may be too. A run's id is a hash of everything that
+its ``validate_setting``; the run options below may be too. With ``base.scenario`` (a scenario file,
+loco_vib.sim.scenario) each run plays that scenario: ``duration_s`` is optional (default the file's),
+and a setting given in base or swept sets the scenario's ``initial`` value (one the scenario's events
+drive is refused). Labels then come from the faults the scenario reaches and its first fault event. A run's id is a hash of everything that
 determines its output: the machine config's content, the full settings, the run options, the seed.
 """
 import hashlib
@@ -71,7 +75,9 @@ def check_value(where, name, value):
     if name in RUN_OPTIONS:
         return RUN_OPTIONS[name](where, value)
     if name == 'scenario':
-        raise SpecError(f'{where}: scenario files are not supported by this version yet; give simulate settings')
+        if not isinstance(value, str) or not value:
+            raise SpecError(f'{where}: must be the path of a scenario YAML file, got {value!r}')
+        return value
     if name not in SPECS_BY_NAME:
         raise SpecError(f'{where}: unknown parameter {name!r} (not in the settings table or the run options '
                         f'{", ".join(RUN_OPTIONS)})')
@@ -174,6 +180,44 @@ def labels_of(settings, onset_s):
             'fault_unit': join(f['unit'] for f in faults), 'fault_onset_s': onset_s}
 
 
+def _scenario_file(path, spec_dir, cache):
+    """(raw YAML mapping, full path) of a scenario file, validated once; SpecError naming base.scenario."""
+    from ..sim.scenario import ScenarioError, load_scenario
+    full = path if os.path.isabs(path) else os.path.join(spec_dir, path)
+    if full not in cache:
+        try:
+            load_scenario(full)
+            with open(full, encoding='utf-8') as f:
+                cache[full] = yaml_load(f)
+        except ScenarioError as exc:
+            raise SpecError(f'base.scenario: {exc}') from None
+    return cache[full], full
+
+
+def _scenario_run(path, overrides, spec_dir, cache, where):
+    """(scenario mapping with ``overrides`` in its initial, Scenario, fault onset s or None, final settings
+    overrides) for one run of a scenario base; SpecError when an override is a setting the events drive."""
+    from ..sim.scenario import ScenarioError, parse_scenario
+    data, full = _scenario_file(path, spec_dir, cache)
+    scenario = parse_scenario(data, source=full)
+    driven = {name for ev in scenario.events for name in ev.values}
+    for name in overrides:
+        if name in driven:
+            raise SpecError(f'{name}: driven by the events of {full}; only settings the scenario does not '
+                            f'script can be set or swept (run {where})')
+    data = dict(data, initial={**(data.get('initial') or {}), **overrides})
+    try:
+        scenario = parse_scenario(data, source=full)
+    except ScenarioError as exc:
+        raise SpecError(f'base.scenario: {exc} (run {where})') from None
+    final = dict(scenario.initial)
+    onsets = [0.0 for name, v in scenario.initial.items() if name.startswith('fault.') and v]
+    for ev in scenario.events:
+        final.update(ev.values)
+        onsets += [ev.at_s for name, v in ev.values.items() if name.startswith('fault.') and v]
+    return data, scenario, (min(onsets) if onsets else None), final
+
+
 def _make_run(values, swept, seed, configs, spec_path, outputs, window_s, window_format):
     config_path = values.get('config', default_config_path())
     if config_path not in configs:
@@ -182,6 +226,13 @@ def _make_run(values, swept, seed, configs, spec_path, outputs, window_s, window
     options = dict(RUN_DEFAULTS)
     options.update({k: v for k, v in values.items() if k in RUN_OPTIONS and k != 'config'})
     where = ', '.join(f'{k}={v}' for k, v in swept.items()) or 'base'
+    overrides = {k: v for k, v in values.items() if k in SPECS_BY_NAME}
+    scenario_data = None
+    if 'scenario' in values:
+        scenario_data, scenario, onset, final = _scenario_run(
+            values['scenario'], overrides, os.path.dirname(spec_path), configs.setdefault(('scenario files',), {}), where)
+        options.setdefault('duration_s', scenario.duration_s)
+        overrides = final
     if 'duration_s' not in options:
         raise SpecError('base.duration_s: required (simulated time per run, s)')
     if options['fault_onset_s'] >= options['duration_s']:
@@ -189,16 +240,21 @@ def _make_run(values, swept, seed, configs, spec_path, outputs, window_s, window
                         f'{options["duration_s"]} s (run {where})')
     if 'windows' in outputs and window_s > options['duration_s']:
         raise SpecError(f'window_s: {window_s} s is longer than duration_s {options["duration_s"]} s (run {where})')
-    overrides = {k: v for k, v in values.items() if k in SPECS_BY_NAME}
     settings = config_settings(parse_config(data, source=config_name)).updated(**overrides)
-    faults = [(f['parameter'], f['value'], options['fault_onset_s']) for f in settings.active_faults()]
-    changes = {k: v for k, v in overrides.items() if k not in {name for name, _, _ in faults}}
+    if scenario_data is None:
+        faults = [(f['parameter'], f['value'], options['fault_onset_s']) for f in settings.active_faults()]
+        changes = {k: v for k, v in overrides.items() if k not in {name for name, _, _ in faults}}
+        onset = options['fault_onset_s'] if faults else None
+    else:
+        faults, changes = [], {}          # the scenario carries them (settings: its final state)
     key = {'config': data, 'settings': settings.values, 'run': options, 'seed': seed}
+    if scenario_data is not None:
+        key['scenario'] = scenario_data
     rid = run_id(key)
     task = {'id': rid, 'config_data': data, 'config_name': config_name, 'changes': changes, 'faults': faults,
-            'seed': seed, 'options': options, 'outputs': list(outputs), 'window_s': window_s,
-            'window_format': window_format, 'key': key}
-    return Run(rid, key, swept, seed, labels_of(settings, options['fault_onset_s'] if faults else None), task)
+            'scenario_data': scenario_data, 'seed': seed, 'options': options, 'outputs': list(outputs),
+            'window_s': window_s, 'window_format': window_format, 'key': key}
+    return Run(rid, key, swept, seed, labels_of(settings, onset), task)
 
 
 def parse_spec(data, path='SPEC'):
