@@ -35,6 +35,7 @@ from .settings import SimulationSettings
 from .slip import CagePhase, roller_offsets
 
 BEARING_CHANNEL_DOFS = (0, 1, 2, 4, 5)          # u_x, u_y, u_z, θ_y, θ_z of the relative ring motion
+ROLLER_PITCH_SEED = 0x5EED_B0C5                 # fixed: roller pitch offsets are the bearing's, not the run's
 GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor speed control seen as a torsional damper (assumed)
 MAX_BASIS_LAG_FRACTION = 0.25                   # basis speed this far off (a fast ramp, a step): re-base at once
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
@@ -262,8 +263,12 @@ class TransmissionSimulator:
     def _set_roller_slip(self, rng):
         """Seeded roller slip (sim/slip.py): pitch offsets on the model's bearings and the cage-phase process."""
         slip = self.config.excitation.roller_slip
+        # The pitch offsets are the assembled bearing's, drawn once from a fixed seed: the static point and
+        # the modal bases depend on them, and must not depend on the run's seed (the basis cache is shared
+        # by runs and by the axles of one locomotive). The run's seed drives the cage-phase jitter.
+        pitch_rng = np.random.default_rng(ROLLER_PITCH_SEED)
         for bc in self.model.bearings:
-            bc.roller_offsets = roller_offsets(bc, slip, rng)
+            bc.roller_offsets = roller_offsets(bc, slip, pitch_rng)
         boxes = [bc for bc in self.model.bearings if bc.outer_dofs is not None] or self.model.bearings
         f_axle = abs(self._axle[0].speed_ratio) * self.config.operating.motor_speed_rpm / 60 if self._axle else 1.0
         bpfo = max(boxes[0].rollers * boxes[0].cage_ratio() * f_axle, 1.0) if boxes else 1.0
