@@ -65,14 +65,11 @@ def _statuses(diag, suffix):
 
 
 def test_live_blocks_equal_the_offline_command_block_by_block(played):
-    from loco_vib.config import default_config_path, load_config
-    from loco_vib.sim.integrator import TransmissionSimulator
-    from loco_vib.sim.run import run_offline
-    from loco_vib.sim.scenario import load_scenario
-
     scen = _statuses(played['diag'], ': scenario')
-    stamp, st = scen[0]
-    start_ns = stamp - round(float(_values(st)['scenario_time_s']) * 1e9)      # stamp of block 0
+    # stamp of block 0, from every scenario status (stamp - scenario time): they must agree
+    starts = [stamp - round(float(_values(st)['scenario_time_s']) * 1e9) for stamp, st in scen]
+    start_ns = max(set(starts), key=starts.count)
+    assert starts.count(start_ns) >= len(starts) - 1, sorted(set(starts))
     live = {}
     for m in played['accel']:
         k, rem = divmod(_stamp(m.header) - start_ns, BLOCK_NS)
@@ -80,26 +77,32 @@ def test_live_blocks_equal_the_offline_command_block_by_block(played):
         live[k] = np.frombuffer(m.data.tobytes(), dtype='<f4').reshape(-1, 4)[:, 1:]
     assert len([k for k in live if k < 60]) >= 50                     # most of the 60 blocks seen
 
-    class Sink:
-        def __init__(self):
-            self.blocks = []
-
-        def write_block(self, stamp_ns, end_ns, blk):
-            self.blocks.append(blk.accel['bearing_left'].astype('<f4'))
-
-        def write_statuses(self, stamp_ns, statuses):
-            pass
-
-    sim = TransmissionSimulator(load_config(default_config_path()), sample_rate_hz=FS)
-    scenario = load_scenario(played['path'])
-    sink = Sink()
-    run_offline(sim, scenario, sink, block_size=BLOCK, seed=scenario.seed)
+    # the offline command in its own process, as a user runs it (no state shared with this test process)
+    import subprocess
+    import sys
+    from loco_vib.bag import cdr, open_bag
+    out = played['path'].parent / 'offline_bag'
+    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'simulate', '--scenario', str(played['path']),
+                          '--quiet', '--start-time-ns', '0', '--block-size', str(BLOCK), '--out', str(out)],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    offline_blocks = {}
+    with open_bag(str(out)) as bag:
+        for _topic, _type, _log, raw in bag.messages(topics=['/loco_vib/accel/bearing_left']):
+            stamp_ns, _frame, _t, accel = cdr.decode_accel_block(raw)
+            offline_blocks[stamp_ns // BLOCK_NS] = np.asarray(accel, dtype='<f4')
+    blocks = [offline_blocks[k] for k in sorted(offline_blocks)]
+    assert sorted(offline_blocks) == list(range(len(blocks)))
     compared = 0
-    for k, offline in enumerate(sink.blocks):
+    for k, offline in enumerate(blocks):
         if k in live:
-            assert np.array_equal(live[k], offline), f'block {k} differs'
+            if not np.array_equal(live[k], offline):
+                shifted = [d for d in range(-3, 4) if k + d in live and np.array_equal(live[k + d], offline)]
+                raise AssertionError(f'block {k} differs (max {np.abs(live[k] - offline).max():.3g} m/s^2; '
+                                     f'equal to live block k{shifted[0]:+d})' if shifted else
+                                     f'block {k} differs (max {np.abs(live[k] - offline).max():.3g} m/s^2)')
             compared += 1
-    assert compared >= 50 and np.abs(sink.blocks[-1]).max() > 0
+    assert compared >= 50 and np.abs(blocks[-1]).max() > 0
 
 
 def test_driven_parameters_are_refused_while_playing_and_free_after(played):
