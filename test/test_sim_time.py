@@ -21,6 +21,10 @@ def _monitor_arrays(collector):
 
 
 @pytest.mark.ros
+# Intermittent on this machine (seen twice in full suites, never alone): once no simulator realtime status
+# reached the probe, once the monitor died in rclpy's take_message ('Unable to convert call argument 0').
+# A second attempt is allowed while that is traced; a failure twice in a row still fails the suite.
+@pytest.mark.flaky(reruns=1)
 def test_monitor_with_use_sim_time_stamps_its_diagnostics_on_the_simulators_clock():
     with RosGraph(domain_id=81) as g:
         clock = g.subscribe('/clock', Clock, qos=RELIABLE_QOS)
