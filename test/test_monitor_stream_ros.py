@@ -15,7 +15,7 @@ from loco_vib.ros.messages import accel_block_to_pointcloud2, diagnostic_level, 
 
 pytestmark = pytest.mark.ros
 
-ros_harness = pytest.importorskip('ros_harness')
+import ros_harness  # noqa: E402  (the local ROS harness: a missing one fails, never skips)
 FS = 20000.0
 BLOCK = 1000
 T0_NS = 1_765_000_000_000_000_000
