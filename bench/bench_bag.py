@@ -12,7 +12,8 @@ import time
 
 import numpy as np
 
-from loco_vib.bag import BagWriter, cdr, open_bag
+from loco_vib.bag import BagWriter, open_bag
+from loco_vib.topics import cdr
 
 STREAM_SECONDS = 20
 POINTS = ('axlebox_left', 'axlebox_right', 'gearbox', 'motor')

@@ -26,7 +26,7 @@ DURATION_S = float(os.environ.get('BENCH_DATASET_DURATION_S', '2.0'))
 
 
 def _direct(tmp):
-    from loco_vib.bag.sim_bag import simulate_bag
+    from loco_vib.sim.offline_bag import simulate_bag
     from loco_vib.config import default_config_path, load_config
     cfg = load_config(default_config_path())
     simulate_bag(cfg, os.path.join(tmp, 'warm'), 0.1)          # numba / import warm-up, not timed

@@ -36,7 +36,7 @@ def publisher_main(argv):
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState, PointCloud2
 
-    from loco_vib.bag import cdr
+    from loco_vib.topics import cdr
 
     ap = argparse.ArgumentParser()
     ap.add_argument('--factor', type=float, default=FACTOR)

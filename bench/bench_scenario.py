@@ -28,7 +28,7 @@ DOMAIN = 85 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
 
 
 def _offline(scenario, out):
-    from loco_vib.bag.sim_bag import SimulationBag
+    from loco_vib.sim.offline_bag import SimulationBag
     from loco_vib.config import default_config_path, load_config
     from loco_vib.sim.integrator import TransmissionSimulator
     from loco_vib.sim.run import run_offline

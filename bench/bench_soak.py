@@ -128,7 +128,8 @@ class Probe:
 def _check_bag(path, period_ns):
     from mcap.reader import make_reader
 
-    from loco_vib.bag import cdr, open_bag
+    from loco_vib.bag import open_bag
+    from loco_vib.topics import cdr
     stamps = {p: [] for p in POINTS}
     undecodable = 0
     with open_bag(path) as bag:

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from loco_vib.bag import BagError, BagWarning, BagWriter, cdr, msgdef, open_bag, repair_bag
+from loco_vib.bag import BagError, BagWarning, BagWriter, msgdef, open_bag, repair_bag
+from loco_vib.topics import cdr
 from loco_vib.bag.qos import dump_qos_profiles, parse_qos_profiles, qos_profile
 
 from mcap.reader import make_reader  # noqa: E402

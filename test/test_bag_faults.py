@@ -14,7 +14,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader as RosbagsReader
 
-from loco_vib.bag import BagError, BagWriter, cdr, open_bag, repair_bag
+from loco_vib.bag import BagError, BagWriter, open_bag, repair_bag
+from loco_vib.topics import cdr
 from loco_vib.bag import repair as repair_module
 from loco_vib.bag import writer as writer_module
 

@@ -34,7 +34,8 @@ def test_old_schema_text_fails_in_foxglove_until_repaired(tmp_path):
     """The check can fail: the schema text loco_vib wrote before (MSG: std_msgs/msg/Header) is refused
     by the app's parser; `bag repair --force` rewrites it so that every message decodes."""
     from mcap.writer import Writer
-    from loco_vib.bag import cdr, msgdef, repair_bag
+    from loco_vib.bag import msgdef, repair_bag
+    from loco_vib.topics import cdr
     text = msgdef.message_definition('sensor_msgs/msg/PointCloud2')[1]
     old = text.replace('MSG: std_msgs/Header', 'MSG: std_msgs/msg/Header')
     bag = tmp_path / 'old'

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from loco_vib import cli
-from loco_vib.bag import BagWriter, cdr
+from loco_vib.bag import BagWriter
+from loco_vib.topics import cdr
 from loco_vib.monitor import BAND_NAMES
 from loco_vib.monitor.synthetic import Fault, synthesize
 

@@ -45,7 +45,7 @@ def publisher_main(argv):
     from sensor_msgs.msg import PointCloud2, PointField
     from std_msgs.msg import String
 
-    from loco_vib.bag import cdr
+    from loco_vib.topics import cdr
 
     ap = argparse.ArgumentParser()
     ap.add_argument('--count', type=int, default=20)
@@ -117,7 +117,8 @@ from sensor_msgs.msg import PointCloud2  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
 from foxglove_reader import check_against_rosbags  # noqa: E402
-from loco_vib.bag import BagWriter, cdr, open_bag  # noqa: E402
+from loco_vib.bag import BagWriter, open_bag
+from loco_vib.topics import cdr  # noqa: E402
 from loco_vib.bag.qos import qos_profile  # noqa: E402
 from ros_harness import RELIABLE_QOS, SENSOR_QOS, RosGraph  # noqa: E402
 

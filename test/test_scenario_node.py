@@ -80,7 +80,8 @@ def test_live_blocks_equal_the_offline_command_block_by_block(played):
     # the offline command in its own process, as a user runs it (no state shared with this test process)
     import subprocess
     import sys
-    from loco_vib.bag import cdr, open_bag
+    from loco_vib.bag import open_bag
+    from loco_vib.topics import cdr
     out = played['path'].parent / 'offline_bag'
     res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'simulate', '--scenario', str(played['path']),
                           '--quiet', '--start-time-ns', '0', '--block-size', str(BLOCK), '--out', str(out)],

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from loco_vib.bag import BagWriter, cdr
+from loco_vib.bag import BagWriter
+from loco_vib.topics import cdr
 from loco_vib.cli import main as cli_main
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -189,7 +189,8 @@ def test_polarity_check_finds_the_flipped_point_only():
 def test_sensor_faults_from_a_scenario_file_reach_the_truth_and_the_check(tmp_path):
     """The scenario vocabulary is the settings table: sensor faults scripted in a file are injected,
     carried by the faults status from their time on, and named by the monitor on their point only."""
-    from loco_vib.bag import cdr, open_bag
+    from loco_vib.bag import open_bag
+    from loco_vib.topics import cdr
     START_NS = 1_700_000_000_000_000_000
     scenario = tmp_path / 'sensor_faults.yaml'
     scenario.write_text('name: sensor_faults\nduration_s: 5\nseed: 3\ninitial: {speed_rpm: 3200}\nevents:\n'

@@ -251,7 +251,7 @@ def test_simulated_bag_honours_dropout_block_loss_and_time_offset(tmp_path):
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
-    from loco_vib.bag.sim_bag import simulate_bag
+    from loco_vib.sim.offline_bag import simulate_bag
     spec = importlib.util.spec_from_file_location('fake_sim', Path(__file__).parent / 'fake_sim.py')
     fake = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(fake)

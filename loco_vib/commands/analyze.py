@@ -15,7 +15,7 @@ import numpy as np
 
 HELP = 'Run the condition monitor over a recorded bag and print a per-point, per-band table'
 
-from loco_vib.bag.topics import ACCEL_MARK, SPEED_SUFFIX
+from loco_vib.topics import ACCEL_MARK, SPEED_SUFFIX
 _RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 
 
@@ -49,7 +49,8 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
     all evaluated windows, 'sensor': [(t_s, SensorStatus)] on the update grid of data time, 't_ref_ns':
     the stamp (ns) the reports' t_s count from}}.
     baselines: {point: Baseline dict} to judge the band states against."""
-    from loco_vib.bag import cdr, open_bag
+    from loco_vib.bag import open_bag
+    from loco_vib.topics import cdr
     from loco_vib.monitor import Baseline, MonitorSettings
     from loco_vib.monitor.session import MonitorSession, catalogue_for
     from loco_vib.monitor.stream import MalformedBlock

@@ -123,7 +123,7 @@ def _scenario(args, sim):
 
 
 def run(args):
-    from ..bag.sim_bag import simulate_bag
+    from ..sim.offline_bag import simulate_bag
     from ..config import ConfigError, default_config_path, load_config
     from ..model.static import StaticConvergenceError
     from ..sim.integrator import TransmissionSimulator

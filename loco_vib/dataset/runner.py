@@ -74,7 +74,7 @@ def _single_thread():
 
 def _simulate(task, bag_dir):
     """The offline run, through the same function `loco-vib simulate` uses."""
-    from ..bag.sim_bag import simulate_bag
+    from ..sim.offline_bag import simulate_bag
     from ..config import parse_config
     opts = task['options']
     config = parse_config(task['config_data'], source=task['config_name'])

@@ -16,8 +16,8 @@ first status without the fault).
 """
 import numpy as np
 
-from ..bag import cdr, open_bag
-from ..bag.topics import ACCEL_MARK, SPEED_SUFFIX
+from ..bag import open_bag
+from ..topics import ACCEL_MARK, SPEED_SUFFIX, cdr
 from ..score.truth import TruthError, read_truth
 from ..sim.settings import FAULT_SEVERITY_SPECS, fault_kind
 

@@ -15,11 +15,11 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState, PointCloud2, PointField
 
-from loco_vib.bag.cdr import ACCEL_FIELDS, ACCEL_POINT_STEP, pack_accel_points, unpack_accel_points
+from loco_vib.topics.cdr import ACCEL_FIELDS, ACCEL_POINT_STEP, pack_accel_points, unpack_accel_points
 
 NS_PER_S = 1_000_000_000
 
-ACCEL_FIELD_NAMES = ACCEL_FIELDS        # the layout is defined once, in loco_vib.bag.cdr
+ACCEL_FIELD_NAMES = ACCEL_FIELDS        # the layout is defined once, in loco_vib.topics.cdr
 _FLOAT32 = PointField.FLOAT32
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3

@@ -35,10 +35,10 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
+from loco_vib import topics
 from loco_vib.config.limits import GEAR_TEETH, ROLLERS, SAMPLE_RATE_HZ
 from loco_vib.monitor import BAND_NAMES, MonitorSettings, parse_demod_band
 from loco_vib.monitor.session import MonitorSession, catalogue_for
@@ -46,6 +46,7 @@ from loco_vib.monitor.stream import MalformedBlock
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
                                    pointcloud2_to_accel)
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
+from loco_vib.ros.topic_qos import rclpy_qos
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
@@ -154,18 +155,19 @@ class MonitorNode(Node):
         self.last_status = {}
         self._last_report = {}         # point -> wall time of its last window report
         self._speed_msgs = 0
-        self._subs = [self.create_subscription(PointCloud2, f'loco_vib/accel/{p}',
-                                               lambda msg, p=p: self._on_accel(p, msg), qos_profile_sensor_data)
+        self._subs = [self.create_subscription(PointCloud2, topics.ACCEL.format(p),
+                                               lambda msg, p=p: self._on_accel(p, msg), rclpy_qos(topics.ACCEL))
                       for p in self.points]
-        self._speed_sub = self.create_subscription(JointState, 'loco_vib/shaft_speeds', self._on_speeds,
-                                                   qos_profile_sensor_data)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._speed_sub = self.create_subscription(JointState, topics.SHAFT_SPEEDS.name, self._on_speeds,
+                                                   rclpy_qos(topics.SHAFT_SPEEDS))
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, rclpy_qos(topics.DIAGNOSTICS))
         self._spec_pubs = {}
         if self.publish_spectra:
             for p in self.points:
                 self._spec_pubs[p] = (
-                    self.create_publisher(Float32MultiArray, f'loco_vib/monitor/{p}/spectrum', 5),
-                    self.create_publisher(Float32MultiArray, f'loco_vib/monitor/{p}/envelope_spectrum', 5))
+                    self.create_publisher(Float32MultiArray, topics.SPECTRUM.format(p), rclpy_qos(topics.SPECTRUM)),
+                    self.create_publisher(Float32MultiArray, topics.ENVELOPE_SPECTRUM.format(p),
+                                          rclpy_qos(topics.ENVELOPE_SPECTRUM)))
         self._last_publish = 0.0
         self._timer = self.create_timer(max(0.02, update_period_s / 5.0), self._on_timer)
         self.get_logger().info(f'monitoring {", ".join(self.points)}: window {window_s:g} s, update '

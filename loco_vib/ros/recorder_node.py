@@ -2,9 +2,9 @@
 
 Parameters:
   output (string, required)       bag directory to create (must not exist or be empty)
-  topics (string[])               topics to record; empty = what the simulator and the monitor
-                                  publish, in any namespace, with their types (DEFAULT_TOPICS),
-                                  plus /diagnostics, /clock and /parameter_events
+  topics (string[])               topics to record; empty = the catalogue's topics (loco_vib.topics:
+                                  what the simulator and the monitor publish, in any namespace, with
+                                  their types, plus /diagnostics, /clock and /parameter_events)
   duration_s (double, 0 = until stopped)   stop by itself after this wall time, s
   max_bag_bytes (int, 0 = off)    stop once the bag's files hold this many bytes
   max_rate_hz (double, 0 = off)   per-topic rate limit: messages beyond it are dropped and counted
@@ -28,7 +28,6 @@ from the installed interface files (loco_vib.bag.msgdef).
 import gc
 import importlib
 import queue
-import re
 import shutil
 import sys
 import threading
@@ -51,20 +50,9 @@ from loco_vib.bag import BagError, BagWriter
 from loco_vib.bag import msgdef
 from loco_vib.bag.msgdef import MessageDefinitionError, split_type_name
 from loco_vib.bag.qos import qos_profile
+from loco_vib.topics import CATALOGUE, is_catalogue_topic
 
 NODE_NAME = 'loco_vib_recorder'
-DEFAULT_EXTRA_TOPICS = ('/diagnostics', '/clock', '/parameter_events')
-_NS = r'(?:/[A-Za-z_][A-Za-z0-9_]*)*'
-_SEG = r'[A-Za-z_][A-Za-z0-9_]*'
-# What loco_vib's nodes publish (simulator_node, monitor_node), in any namespace: (topic regex, type).
-DEFAULT_TOPICS = (
-    (rf'{_NS}/loco_vib/accel/{_SEG}', 'sensor_msgs/msg/PointCloud2'),
-    (rf'{_NS}/loco_vib/shaft_speeds', 'sensor_msgs/msg/JointState'),
-    (rf'{_NS}/loco_vib/monitor/{_SEG}/(?:spectrum|envelope_spectrum)', 'std_msgs/msg/Float32MultiArray'),
-    ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
-    ('/clock', 'rosgraph_msgs/msg/Clock'),
-    ('/parameter_events', 'rcl_interfaces/msg/ParameterEvent'),
-)
 FLUSH_PERIOD_S = 1.0
 NS_PER_S = 1_000_000_000
 
@@ -75,11 +63,6 @@ def _string_array(node, name):
         return list(node.get_parameter(name).value or [])
     except rclpy.exceptions.ParameterUninitializedException:
         return []
-
-
-def is_default_topic(name, msg_type):
-    """Recorded when no list is given: a topic and type loco_vib's nodes publish (DEFAULT_TOPICS)."""
-    return any(msg_type == t and re.fullmatch(pattern, name) for pattern, t in DEFAULT_TOPICS)
 
 
 def import_message_type(msg_type):
@@ -218,15 +201,14 @@ class RecorderNode(Node):
         self._last_dropped = 0
         self.get_logger().info(
             f'recording to {self.output} ('
-            + (', '.join(self.topics_wanted) if self.topics_wanted else 'loco_vib simulator/monitor topics, '
-               + ', '.join(DEFAULT_EXTRA_TOPICS)) + ')')
+            + ', '.join(self.topics_wanted or [t.name for t in CATALOGUE]) + ')')
         self._check_free_space()
         self._discover()
 
     # -- discovery ---------------------------------------------------------------------------------
 
     def _wanted(self, name, msg_type):
-        return name in self.topics_wanted if self.topics_wanted else is_default_topic(name, msg_type)
+        return name in self.topics_wanted if self.topics_wanted else is_catalogue_topic(name, msg_type)
 
     def _discover(self):
         if self.duration_s and time.monotonic() - self._start_wall >= self.duration_s:

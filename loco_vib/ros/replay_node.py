@@ -44,7 +44,8 @@ from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
 from loco_vib.bag import BagError, open_bag
-from loco_vib.bag.cdr import encode_clock
+from loco_vib.topics import CLOCK
+from loco_vib.topics.cdr import encode_clock
 from loco_vib.ros.recorder_node import import_message_type
 
 NODE_NAME = 'loco_vib_replay'
@@ -151,7 +152,7 @@ class ReplayNode(Node):
                                    f'{", ".join(sorted(self.bag.topics))})')
         selected = topics or sorted(self.bag.topics)
         if self.publish_clock:
-            selected = [t for t in selected if t != '/clock']
+            selected = [t for t in selected if t != CLOCK.name]
         self._pubs = {}
         for name in selected:
             info = self.bag.topics[name]
@@ -166,7 +167,7 @@ class ReplayNode(Node):
         self._clock_pub = None
         if self.publish_clock:
             from rosgraph_msgs.msg import Clock
-            self._clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(
+            self._clock_pub = self.create_publisher(Clock, CLOCK.name, QoSProfile(
                 depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
             self._clock_period_s = 1.0 / clock_rate
             encode_clock(0)  # builds rosbags' typestore now, not at the first /clock of the playback

@@ -43,12 +43,14 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import SetBool, Trigger
 
+from loco_vib import topics
 from loco_vib.ros import messages
+from loco_vib.ros.topic_qos import rclpy_qos
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
@@ -199,14 +201,14 @@ class SimulatorNode(Node):
             stream_qos = QoSProfile(depth=RELIABLE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                                     history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
         else:
-            stream_qos = qos_profile_sensor_data
-        self._accel_pubs = {p: self.create_publisher(PointCloud2, f'loco_vib/accel/{p}', stream_qos)
+            stream_qos = rclpy_qos(topics.ACCEL)
+        self._accel_pubs = {p: self.create_publisher(PointCloud2, topics.ACCEL.format(p), stream_qos)
                             for p in self.points}
-        self._speed_pub = self.create_publisher(JointState, 'loco_vib/shaft_speeds', stream_qos)
+        self._speed_pub = self.create_publisher(JointState, topics.SHAFT_SPEEDS.name, stream_qos)
         self._clock_pub = None
         if self._publish_clock:
             self._make_clock_publisher()
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, rclpy_qos(topics.DIAGNOSTICS))
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.create_service(Trigger, '~/reset', self._on_reset)
 
@@ -258,11 +260,7 @@ class SimulatorNode(Node):
                     self._make_clock_publisher()
 
     def _make_clock_publisher(self):
-        # Reliable + transient local (as gazebo_ros): late joiners get the current time; matches
-        # rclpy's best-effort TimeSource subscription too.
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._clock_pub = self.create_publisher(Clock, '/clock', qos)
+        self._clock_pub = self.create_publisher(Clock, topics.CLOCK.name, rclpy_qos(topics.CLOCK))
 
     def _on_pause(self, request, response):
         if request.data:

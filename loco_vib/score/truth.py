@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from loco_vib.bag import cdr, open_bag
+from loco_vib.bag import open_bag
+from loco_vib.topics import cdr
 from loco_vib.sim.settings import GROUND_TRUTH_SETTINGS, SPECS_BY_NAME, fault_kind
 
 FAULTS_STATUS_SUFFIX = ': faults'

@@ -8,7 +8,8 @@ truth bag's clock, and the alignment says so.
 """
 from dataclasses import dataclass, field
 
-from loco_vib.bag import cdr, open_bag
+from loco_vib.bag import open_bag
+from loco_vib.topics import cdr
 from loco_vib.score.truth import ACCEL_TYPE, DIAGNOSTICS_TYPE, FAULTS_STATUS_SUFFIX, LogClock
 
 

@@ -6,7 +6,7 @@ because it is loco_vib's own layout). Decoders raise ValueError naming the messa
 """
 import numpy as np
 
-from .msgdef import typestore
+from ..bag.msgdef import typestore
 
 POINTFIELD_FLOAT32 = 7
 ACCEL_FIELDS = ('t', 'ax', 'ay', 'az')

@@ -1,20 +1,22 @@
-"""A rosbag2 MCAP bag with the live simulator node's topics and types, written block by block.
+"""The offline run into a rosbag2 MCAP bag, with the live simulator node's topics, types and QoS.
 
-Topics (absolute, as the node publishes them with no namespace):
+Topics (loco_vib.topics, absolute as the node publishes them with no namespace):
   /loco_vib/accel/<point>   sensor_msgs/msg/PointCloud2   one per block (fields t, ax, ay, az)
   /loco_vib/shaft_speeds    sensor_msgs/msg/JointState    one per block (angle, speed, torque)
   /clock                    rosgraph_msgs/msg/Clock       one per block (time of the block's end)
   /diagnostics              diagnostic_msgs/msg/DiagnosticArray  whenever the run loop hands statuses over
 Log time of a block's messages = simulation time of the block's end, as a live recording would see them.
-The run loop that produces the blocks is loco_vib.sim.run (this module only encodes and writes).
+The run loop that produces the blocks is loco_vib.sim.run; `loco-vib simulate` and `loco-vib dataset`
+call simulate_bag.
 """
-from . import cdr
-from .qos import qos_profile
-from .writer import BagWriter
+from .. import topics
+from ..bag import BagWriter
+from ..bag.qos import qos_profile
+from ..topics import cdr
 
-SENSOR_QOS = [qos_profile(reliability='best_effort', durability='volatile', depth=5)]
-CLOCK_QOS = [qos_profile(reliability='reliable', durability='transient_local', depth=1)]
-DIAGNOSTICS_QOS = [qos_profile(reliability='reliable', durability='volatile', depth=10)]
+
+def _offered(topic):
+    return [qos_profile(topic.qos.reliability, topic.qos.durability, depth=topic.qos.depth)]
 
 
 class SimulationBag:
@@ -26,11 +28,13 @@ class SimulationBag:
 
     def __enter__(self):
         self._bag.__enter__()
-        for p in self.points:
-            self._bag.add_topic(f'/loco_vib/accel/{p}', 'sensor_msgs/msg/PointCloud2', SENSOR_QOS)
-        self._bag.add_topic('/loco_vib/shaft_speeds', 'sensor_msgs/msg/JointState', SENSOR_QOS)
-        self._bag.add_topic('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_QOS)
-        self._bag.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DIAGNOSTICS_QOS)
+        self._accel = {p: '/' + topics.ACCEL.format(p) for p in self.points}
+        self._speeds = '/' + topics.SHAFT_SPEEDS.name
+        for name in self._accel.values():
+            self._bag.add_topic(name, topics.ACCEL.msg_type, _offered(topics.ACCEL))
+        self._bag.add_topic(self._speeds, topics.SHAFT_SPEEDS.msg_type, _offered(topics.SHAFT_SPEEDS))
+        for t in (topics.CLOCK, topics.DIAGNOSTICS):
+            self._bag.add_topic(t.name, t.msg_type, _offered(t))
         return self
 
     def __exit__(self, *exc):
@@ -43,18 +47,18 @@ class SimulationBag:
         fs = self.sample_rate_hz
         for p in self.points:
             if blk.published.get(p, True):   # dropout / lost block: nothing on that topic
-                self._bag.write(f'/loco_vib/accel/{p}', cdr.encode_accel_block(
+                self._bag.write(self._accel[p], cdr.encode_accel_block(
                     p, stamp_ns + blk.stamp_offset_ns.get(p, 0), fs, blk.accel[p]), end_ns, end_ns)
         names = self.shaft_names
-        self._bag.write('/loco_vib/shaft_speeds', cdr.encode_joint_state(
+        self._bag.write(self._speeds, cdr.encode_joint_state(
             stamp_ns, names, [float(blk.shaft_angle_rad[n][0]) for n in names],
             [float(blk.shaft_speed_rad_s[n][0]) for n in names],
             [float(blk.shaft_torque_nm[n][0]) for n in names]), end_ns, end_ns)
-        self._bag.write('/clock', cdr.encode_clock(end_ns), end_ns, end_ns)
+        self._bag.write(topics.CLOCK.name, cdr.encode_clock(end_ns), end_ns, end_ns)
 
     def write_statuses(self, stamp_ns, statuses):
         """A DiagnosticArray of status dicts {level, name, hardware_id, message, values}."""
-        self._bag.write('/diagnostics', cdr.encode_diagnostic_array(stamp_ns, statuses), stamp_ns, stamp_ns)
+        self._bag.write(topics.DIAGNOSTICS.name, cdr.encode_diagnostic_array(stamp_ns, statuses), stamp_ns, stamp_ns)
 
 
 def simulate_bag(config, out_dir, duration_s=None, *, changes=None, faults=(), scenario=None, seed=0,
@@ -70,8 +74,8 @@ def simulate_bag(config, out_dir, duration_s=None, *, changes=None, faults=(), s
     'settings' (the values in effect at the end). Raises SettingError naming the setting (out of range, or a
     fault on a component this machine lacks) before anything is written.
     """
-    from ..sim.integrator import TransmissionSimulator
-    from ..sim.run import check_fault_components, fault_schedule_scenario, run_offline
+    from .integrator import TransmissionSimulator
+    from .run import check_fault_components, fault_schedule_scenario, run_offline
     if sim is None:
         sim = TransmissionSimulator(config, sample_rate_hz=sample_rate_hz, seed=seed)
     if scenario is None:
