@@ -444,13 +444,13 @@ def test_corrupt_chunk_in_the_middle(tmp_path, with_summary):
         _killed_bag(path, stream)
     mcap_path = path / 'bag_0.mcap'
     with open_bag(mcap_path) as bag:
-        chunks = sorted(bag.files[0].chunks, key=lambda c: c.offset)
+        chunks = sorted(bag.files[0].chunks, key=lambda c: c.chunk_start_offset)  # mcap ChunkIndex records
         before = {t for _, _, t, _ in bag.messages()}
         assert len(chunks) >= 5
         victim = chunks[len(chunks) // 2]
         victim_times = sorted(t for t, *_ in bag.files[0].chunk_messages(victim))
     with open(mcap_path, 'r+b') as f:  # overwrite part of the compressed payload
-        f.seek(victim.data_offset + victim.data_size // 3)
+        f.seek(victim.chunk_start_offset + victim.chunk_length - victim.compressed_size * 2 // 3)
         f.write(b'\xde\xad\xbe\xef' * 64)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter('always')
@@ -464,7 +464,7 @@ def test_corrupt_chunk_in_the_middle(tmp_path, with_summary):
     # a chunk header destroyed in the scan path: resync to the next chunk
     if not with_summary:
         with open(mcap_path, 'r+b') as f:
-            f.seek(chunks[1].offset)
+            f.seek(chunks[1].chunk_start_offset)
             f.write(b'\x00' * 40)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter('always')

@@ -144,14 +144,21 @@ def test_info_checks_crcs_or_says_it_did_not(tmp_path):
 # --- item 7 (writer side): a write failing mid-recording --------------------------------------
 
 def test_writer_after_enospc_keeps_what_is_on_disk(tmp_path, monkeypatch):
-    real_write = writer_module._UnbufferedFile.write
+    real_open = open
 
-    def write(self, data):
-        if self.pos + len(data) > 60_000:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        return real_write(self, data)
+    class FullDisk:  # the bag file: writes fail once it would pass 60 kB
+        def __init__(self, path, mode):
+            self._f = real_open(path, mode)
 
-    monkeypatch.setattr(writer_module._UnbufferedFile, 'write', write)
+        def write(self, data):
+            if self._f.tell() + len(data) > 60_000:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            return self._f.write(data)
+
+        def __getattr__(self, name):
+            return getattr(self._f, name)
+
+    monkeypatch.setattr(writer_module, 'open', FullDisk, raising=False)
     w = BagWriter(tmp_path / 'full', chunk_size=20_000)
     w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
     w.add_topic('/loco_vib/accel/p', 'sensor_msgs/msg/PointCloud2')

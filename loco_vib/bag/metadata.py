@@ -62,8 +62,13 @@ def bag_info_dict(topics, files, custom_data=None):
     }
 
 
+# libyaml's emitter and parser when PyYAML has them (10x faster than the pure-Python ones).
+_DUMPER, _LOADER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper), getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+
+
 def dump_yaml(data):
-    return yaml.safe_dump(data, default_flow_style=False, sort_keys=False, allow_unicode=True, width=1 << 20)
+    return yaml.dump(data, Dumper=_DUMPER, default_flow_style=False, sort_keys=False, allow_unicode=True,
+                     width=1 << 20)
 
 
 def write_metadata_yaml(bag_dir, info):
@@ -85,7 +90,7 @@ def read_metadata_yaml(path):
     """The inner ``rosbag2_bagfile_information`` dict of a metadata.yaml; raises BagError."""
     try:
         with open(path, encoding='utf-8') as f:
-            data = yaml.safe_load(f)
+            data = yaml.load(f, Loader=_LOADER)
     except OSError as exc:
         raise BagError(f'{path}: cannot read ({exc.strerror})') from None
     except yaml.YAMLError as exc:

@@ -5,11 +5,12 @@
 yielding ``(topic, msg_type, log_time_ns, raw_cdr_bytes)`` in log-time order across files, and
 ``verify()`` (read every chunk, CRCs checked, counts set to what is readable).
 
-mcap parses the records, the summary (SeekingReader) and the chunks (``breakup_chunk``: decompression,
-CRC). Kept here because mcap stops at the first damage: a file without a summary (recorder killed)
-is walked record by record, and a truncated or corrupt chunk or garbage between records is skipped
-with a ``BagWarning`` (also in ``bag.warnings``). A missing path, a file that is not MCAP or a
-directory without bag files raise ``BagError`` with a one-line message.
+mcap reads the summary (SeekingReader), walks a file without one (StreamReader) and decodes the
+chunks (``breakup_chunk``: decompression, CRC). Kept here because mcap stops at the first damage:
+a file without a summary (recorder killed) is walked again after unreadable bytes from the next
+whole chunk, and a truncated or corrupt chunk is skipped with a ``BagWarning`` (also in
+``bag.warnings``). A missing path, a file that is not MCAP or a directory without bag files raise
+``BagError`` with a one-line message.
 """
 import dataclasses
 import glob
@@ -23,19 +24,18 @@ import warnings
 import zlib
 
 from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import breakup_chunk
+from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, MessageIndex, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from .metadata import METADATA_FILE, BagError, BagWarning, FileStats, TopicStats, bag_info_dict, read_metadata_yaml
 from .qos import dump_qos_profiles, parse_qos_profiles
 
 MAGIC = b'\x89MCAP0\r\n'
-_REC = struct.Struct('<BQ')
-_CHUNK_HEAD = struct.Struct('<QQQII')   # start, end, uncompressed size, crc, compression string length
+_RECORD = struct.Struct('<BQ')
 _MAX_CHUNK = 1 << 31   # larger uncompressed chunks are taken for damage (rosbag2 writes MBs)
-_COMPRESSIONS = (b'', b'zstd', b'lz4')
 
 
 @dataclasses.dataclass
@@ -52,26 +52,14 @@ class TopicInfo(TopicStats):
             return []
 
 
-class _Segment:
-    """A Chunk record (offset, data_offset/data_size of its compressed records) or a run of loose
-    Message records (``loose`` = their offsets); start/end log time, counts {channel: n} or None."""
-
-    def __init__(self, file, offset, start, end, loose=None):
-        self.file, self.offset, self.start, self.end, self.loose = file, offset, start, end, loose
-        self.data_offset = self.data_size = 0
-        self.counts = self.channels = None
-
-
-def _read(record_type, view, *args):
-    return record_type.read(ReadDataStream(io.BytesIO(view)), *args)
-
-
 class _File:
-    """One MCAP file: schemas, channels, segments, metadata records; mmap-backed."""
+    """One MCAP file: schemas, channels, metadata records, ``chunks`` (mcap ChunkIndex records, from
+    the summary or from walking the file) and ``loose`` messages outside chunks."""
 
     def __init__(self, path, warn):
         self.path, self.warn = path, warn
-        self.schemas, self.channels, self.metadata, self.segments = {}, {}, {}, []
+        self.schemas, self.channels, self.metadata, self.chunks, self.loose = {}, {}, {}, [], []
+        self.counts = {}   # chunk offset -> {channel id: messages}, from the Statistics or message indexes
         self.statistics = None
         try:
             self._fh = open(path, 'rb')
@@ -81,32 +69,28 @@ class _File:
         if self.size < 8 or self._fh.read(8) != MAGIC:
             self._fh.close()
             raise BagError(f'{path}: not an MCAP file (bad magic)')
-        self.buf = mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ)
         self.complete = self._read_summary()
-        if not self.segments:
-            self._scan(warn_no_summary=not self.complete)
-
-    @property
-    def chunks(self):
-        return self.segments
+        if not self.chunks:
+            self._walk(8)
+            if not self.complete:
+                self.warn(f'{path}: no summary (recording was not closed cleanly); read sequentially. '
+                          "Run 'loco-vib bag repair' to rewrite it with a summary")
 
     def close(self):
-        try:
-            self.buf.close()
-        except (BufferError, ValueError):
-            pass
         self._fh.close()
 
+    def _read(self, offset, n):
+        return os.pread(self._fh.fileno(), n, offset)
+
     def _read_summary(self):
-        """Schemas, channels, statistics, chunk list from the summary; False if there is none usable."""
-        buf, size = self.buf, self.size
-        if size < 8 + 9 + 20 + 8 or buf[size - 8:] != MAGIC:
+        """Schemas, channels, statistics and chunk indexes from the summary; False if there is none usable."""
+        tail = self._read(self.size - 8 - 29, 29 + 8) if self.size >= 8 + 9 + 29 + 8 else b''
+        if tail[-8:] != MAGIC or tail[0] != Opcode.FOOTER:
             return False
-        fpos = size - 8 - 29
-        summary_start, _, crc = struct.unpack_from('<QQI', buf, fpos + 9)
-        if buf[fpos] != Opcode.FOOTER or not 8 < summary_start <= fpos:
+        summary_start, _, crc = struct.unpack_from('<QQI', tail, 9)
+        if not 8 < summary_start <= self.size - 37:
             return False
-        if crc and zlib.crc32(buf[summary_start:fpos + 9 + 16]) != crc:
+        if crc and zlib.crc32(self._read(summary_start, self.size - 12 - summary_start)) != crc:
             self.warn(f'{self.path}: summary CRC mismatch; scanning the file instead')
             return False
         try:
@@ -114,140 +98,116 @@ class _File:
             reader = SeekingReader(self._fh)
             summary = reader.get_summary()
             self.metadata = {m.name: m.metadata for m in reader.iter_metadata()}
-        except Exception as exc:  # noqa: BLE001 - any damage in the summary: fall back to scanning
+        except Exception as exc:  # noqa: BLE001 - any damage in the summary: fall back to walking the file
             self.warn(f'{self.path}: unreadable summary ({exc}); scanning the file instead')
             self.metadata = {}
             return False
         self.schemas, self.channels, self.statistics = dict(summary.schemas), dict(summary.channels), summary.statistics
-        for ci in summary.chunk_indexes:
-            seg = _Segment(self, ci.chunk_start_offset, ci.message_start_time, ci.message_end_time)
-            seg.channels = set(ci.message_index_offsets)
-            try:
-                self._fill_chunk(seg)
-                self.segments.append(seg)
-            except ValueError as exc:
-                self.warn(f'{self.path}: chunk at offset {seg.offset}: {exc}; skipped')
+        self.chunks = sorted(summary.chunk_indexes, key=lambda ci: ci.chunk_start_offset)
         return True
 
-    def _fill_chunk(self, seg):
-        """Check the Chunk record at seg.offset and locate its compressed records; ValueError if bad."""
-        buf, pos = self.buf, seg.offset
-        if pos + 9 + _CHUNK_HEAD.size > self.size:
-            raise ValueError('offset past the end of the file')
-        opcode, length = _REC.unpack_from(buf, pos)
-        if opcode != Opcode.CHUNK:
-            raise ValueError(f'expected a chunk record, found opcode 0x{opcode:02x}')
-        start, end, usize, _, clen = _CHUNK_HEAD.unpack_from(buf, pos + 9)
-        head = 9 + _CHUNK_HEAD.size + clen + 8
-        if pos + head > self.size or buf[pos + head - 8 - clen:pos + head - 8] not in _COMPRESSIONS:
-            raise ValueError('unreadable chunk header')
-        seg.data_size = struct.unpack_from('<Q', buf, pos + head - 8)[0]
-        if head - 9 + seg.data_size != length or start > end or usize > _MAX_CHUNK:
-            raise ValueError('chunk record length does not match its content')
-        if pos + 9 + length > self.size:
-            raise ValueError(f'cut off by the end of the file (truncated, {pos + 9 + length - self.size} bytes '
-                             'missing)')
-        seg.start, seg.end, seg.data_offset = start, end, pos + head
-
-    def _scan(self, warn_no_summary):
-        """Walk the data section record by record (no usable summary), resyncing over garbage."""
-        buf, size, pos, last, saw_end = self.buf, self.size, 8, None, False
-        while pos < size and not saw_end:
-            if pos + 9 > size:
-                self.warn(f'{self.path}: file ends inside a record header at offset {pos} (truncated)')
-                break
-            opcode, length = _REC.unpack_from(buf, pos)
-            end = pos + 9 + length
-            if opcode == 0 or 0x0F < opcode < 0x80 or (end > size and opcode != Opcode.CHUNK):
-                if end > size and 0 < opcode <= 0x0F:
+    def _walk(self, pos):
+        """Read the data section with mcap's StreamReader from ``pos``; after unreadable bytes, go on from
+        the next offset that holds a whole Chunk record; stop at a record cut off by the end of the file."""
+        while pos is not None:
+            self._fh.seek(pos)
+            reader = StreamReader(self._fh, skip_magic=True, emit_chunks=True, record_size_limit=self.size - pos)
+            try:
+                for record in reader.records:
+                    end = self._fh.tell()
+                    self._learn(record, pos, end)
+                    pos = end
+                    if isinstance(record, DataEnd):
+                        return
+                return
+            except Exception as exc:  # noqa: BLE001 - mcap raises assorted errors on bad bytes
+                head = self._read(pos, 9)
+                if isinstance(exc, EndOfFile) and not head:
+                    return   # the file ends after a whole record: a recording stopped between chunks
+                if isinstance(exc, EndOfFile) and len(head) < 9:
+                    self.warn(f'{self.path}: file ends inside a record header at offset {pos} (truncated)')
+                    return
+                opcode, length = _RECORD.unpack(head) if len(head) == 9 else (0, 0)
+                if 0 < opcode <= 0x0F and pos + 9 + length > self.size:
                     self.warn(f'{self.path}: last record (opcode 0x{opcode:02x}) at offset {pos} is cut off by the '
                               'end of the file (truncated); the messages before it are read')
-                    break
-                nxt = self._resync(pos + 1)
-                self.warn(f'{self.path}: unreadable data at offsets {pos}..{nxt if nxt else size}; '
+                    return
+                nxt = self._next_chunk(pos + 1)
+                self.warn(f'{self.path}: unreadable data at offsets {pos}..{nxt or self.size} ({exc}); '
                           + ('skipped to the next chunk' if nxt else 'skipped to the end'))
-                if nxt is None:
-                    break
-                pos, last = nxt, None
-                continue
-            body = buf[pos + 9:end]
-            try:
-                if opcode == Opcode.CHUNK:
-                    last = _Segment(self, pos, 0, 0)
-                    self._fill_chunk(last)
-                    self.segments.append(last)
-                elif opcode == Opcode.MESSAGE_INDEX and last is not None and last.loose is None:
-                    cid, n = struct.unpack_from('<HI', body, 0)
-                    last.counts = last.counts or {}
-                    last.counts[cid] = n // 16
-                elif opcode == Opcode.SCHEMA:
-                    s = _read(Schema, body)
-                    self.schemas.setdefault(s.id, s)
-                elif opcode == Opcode.CHANNEL:
-                    c = _read(Channel, body)
-                    self.channels.setdefault(c.id, c)
-                elif opcode == Opcode.MESSAGE:
-                    cid, _, log_time = struct.unpack_from('<HIQ', body, 0)
-                    if last is None or last.loose is None:
-                        last = _Segment(self, pos, log_time, log_time, loose=[])
-                        last.counts = {}
-                        self.segments.append(last)
-                    last.loose.append(pos)
-                    last.start, last.end = min(last.start, log_time), max(last.end, log_time)
-                    last.counts[cid] = last.counts.get(cid, 0) + 1
-                elif opcode == Opcode.METADATA:
-                    m = _read(Metadata, body)
-                    self.metadata[m.name] = m.metadata
-                saw_end = opcode == Opcode.DATA_END
-            except ValueError as exc:
-                if opcode == Opcode.CHUNK and end > size:
-                    self.warn(f'{self.path}: last chunk at offset {pos} is {exc}; the messages before it are read')
-                    break
-                self.warn(f'{self.path}: damaged record (opcode 0x{opcode:02x}) at offset {pos}: {exc}; skipped')
-            except Exception as exc:  # noqa: BLE001 - mcap's record parsers raise assorted errors on bad bytes
-                self.warn(f'{self.path}: damaged record (opcode 0x{opcode:02x}) at offset {pos}: {exc}; skipped')
-            pos = end
-        if warn_no_summary:
-            self.warn(f'{self.path}: no summary (recording was not closed cleanly); read sequentially. '
-                      "Run 'loco-vib bag repair' to rewrite it with a summary")
+                pos = nxt
 
-    def _resync(self, pos):
+    def _learn(self, record, start, end):
+        if isinstance(record, Chunk):
+            self.chunks.append(ChunkIndex(end - start, start, record.compression, len(record.data),
+                                          record.message_end_time, 0, {}, record.message_start_time,
+                                          record.uncompressed_size))
+        elif isinstance(record, MessageIndex) and self.chunks:
+            self.counts.setdefault(self.chunks[-1].chunk_start_offset, {})[record.channel_id] = len(record.records)
+        elif isinstance(record, (Schema, Channel)):
+            (self.schemas if isinstance(record, Schema) else self.channels).setdefault(record.id, record)
+        elif isinstance(record, Message):
+            self.loose.append(record)
+        elif isinstance(record, Metadata):
+            self.metadata[record.name] = record.metadata
+
+    def _next_chunk(self, pos):
         """Offset of the next bytes that parse as a whole Chunk record, or None."""
-        while True:
-            pos = self.buf.find(b'\x06', pos)
-            if pos < 0 or pos + 9 + 40 > self.size:
-                return None
-            try:
-                self._fill_chunk(_Segment(self, pos, 0, 0))
-                return pos
-            except (ValueError, struct.error):
+        with mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
+            while (pos := data.find(bytes([Opcode.CHUNK]), pos)) >= 0:
+                try:
+                    if pos + 9 + _parse_chunk(data[pos:pos + 128])[1] <= self.size:
+                        return pos
+                except (ValueError, struct.error):
+                    pass
                 pos += 1
+        return None
 
-    def segment_messages(self, seg):
-        """List of (log_time, channel_id, publish_time, data bytes) of a segment (file order);
-        ValueError if it is damaged. Schemas and channels found inside chunks are learnt."""
+    def segments(self):
+        """(start, end log time, index) of the chunks, plus one for the loose messages (index None)."""
+        out = [(ci.message_start_time, ci.message_end_time, ci) for ci in self.chunks]
+        if self.loose:
+            out.append((min(m.log_time for m in self.loose), max(m.log_time for m in self.loose), None))
+        return out
+
+    def chunk_messages(self, ci):
+        """[(log_time, channel_id, publish_time, data)] of one chunk (or of the loose messages: None), file
+        order; ValueError if it is damaged. Schemas and channels found inside are learnt."""
         try:
-            if seg.loose is not None:
-                records = [_read(Message, self.buf[p + 9:p + 9 + _REC.unpack_from(self.buf, p)[1]],
-                                 _REC.unpack_from(self.buf, p)[1]) for p in seg.loose]
-            else:
-                chunk = _read(Chunk, self.buf[seg.offset + 9:seg.data_offset + seg.data_size])
-                records = breakup_chunk(chunk, validate_crc=True)
-                if chunk.compression not in ('', 'zstd', 'lz4'):
-                    raise ValueError(f'unknown chunk compression {chunk.compression!r}')
+            records = self.loose if ci is None else breakup_chunk(self._chunk(ci), validate_crc=True)
         except Exception as exc:  # noqa: BLE001 - CRC, zstd/lz4 and record errors all mean "damaged"
             raise ValueError(str(exc) or type(exc).__name__) from None
         out = []
         for r in records:
             if isinstance(r, Message):
                 out.append((r.log_time, r.channel_id, r.publish_time, r.data))
-            elif isinstance(r, Channel):
-                self.channels.setdefault(r.id, r)
-            elif isinstance(r, Schema):
-                self.schemas.setdefault(r.id, r)
+            else:
+                self._learn(r, 0, 0)
         return out
 
-    chunk_messages = segment_messages
+    def _chunk(self, ci):
+        raw = self._read(ci.chunk_start_offset, ci.chunk_length)
+        if len(raw) < ci.chunk_length:
+            raise ValueError('cut off by the end of the file (truncated)')
+        length = _parse_chunk(raw)[1]
+        if 9 + length != ci.chunk_length:
+            raise ValueError('chunk record length does not match the index')
+        return Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
+
+
+def _parse_chunk(head):
+    """((start, end, compression), record length) of a Chunk record from its first bytes; ValueError if bad."""
+    opcode, length = _RECORD.unpack_from(head)
+    if opcode != Opcode.CHUNK:
+        raise ValueError(f'expected a chunk record, found opcode 0x{opcode:02x}')
+    start, end, usize, _, clen = struct.unpack_from('<QQQII', head, 9)
+    compression = bytes(head[9 + 32:9 + 32 + clen])
+    if compression not in (b'', b'zstd', b'lz4'):
+        raise ValueError('unreadable chunk header')
+    (data_size,) = struct.unpack_from('<Q', head, 9 + 32 + clen)
+    if 32 + clen + 8 + data_size != length or start > end or usize > _MAX_CHUNK:
+        raise ValueError('chunk record length does not match its content')
+    return (start, end, compression), length
 
 
 def _file_sort_key(path):
@@ -260,15 +220,11 @@ class Bag:
 
     def __init__(self, path, *, warn=None):
         self.path = os.path.abspath(os.fspath(path))
-        self.warnings, self._warn_cb, self.metadata, self.verified = [], warn, None, False
+        self.warnings, self._warn_cb, self.metadata, self.verified, self.files = [], warn, None, False, []
         if not os.path.exists(self.path):
             raise BagError(f'{path}: no such bag (directory or .mcap file)')
-        files = [self.path]
-        if os.path.isdir(self.path):
-            files = self._bag_files(path)
-        self.files = []
         try:
-            for p in files:
+            for p in self._bag_files(path) if os.path.isdir(self.path) else [self.path]:
                 self.files.append(_File(p, self._warn))
         except BagError:
             self.close()
@@ -309,53 +265,69 @@ class Bag:
         """True when every file has its summary (closed cleanly)."""
         return all(f.complete for f in self.files)
 
-    def _segment_counts(self, f, seg, check=False):
-        if seg.counts is None or check or not set(seg.counts) <= set(f.channels):
-            try:
-                msgs = f.segment_messages(seg)
-            except ValueError as exc:
-                self._warn(f'{f.path}: chunk at offset {seg.offset} (log time {seg.start}..{seg.end} ns) is damaged '
-                           f'({exc}); its messages are skipped')
-                msgs = []
-            seg.counts = {}
-            for _, cid, _, _ in msgs:
-                seg.counts[cid] = seg.counts.get(cid, 0) + 1
-        return seg.counts
+    def _read_chunk(self, f, ci):
+        try:
+            return f.chunk_messages(ci)
+        except ValueError as exc:
+            what = 'messages outside chunks' if ci is None else f'chunk at offset {ci.chunk_start_offset}'
+            self._warn(f'{f.path}: {what} (log time {ci.message_start_time if ci else ""}..'
+                       f'{ci.message_end_time if ci else ""} ns) is damaged ({exc}); its messages are skipped')
+            return []
+
+    def _counts(self, f, check):
+        """{channel id: messages} of a file: its Statistics, else its message indexes, else its chunks read."""
+        if f.complete and f.statistics and not check:
+            return dict(f.statistics.channel_message_counts), [s[:2] for s in f.segments()]
+        counts, spans = {}, []
+        for start, end, ci in f.segments():
+            per_chunk = None if (check or ci is None) else f.counts.get(ci.chunk_start_offset)
+            if per_chunk is None or not set(per_chunk) <= set(f.channels):
+                per_chunk = {}
+                for _, cid, _, _ in self._read_chunk(f, ci):
+                    per_chunk[cid] = per_chunk.get(cid, 0) + 1
+                f.counts[None if ci is None else ci.chunk_start_offset] = per_chunk
+            for cid, n in per_chunk.items():
+                counts[cid] = counts.get(cid, 0) + n
+            if per_chunk:
+                spans.append((start, end))
+        return counts, spans
 
     def _build_topics(self, check=False):
         """Topics and counts (summary Statistics, else message indexes, else decoded chunks)."""
-        self.topics = {}
+        self.topics, self._file_stats = {}, []
         entries = (self.metadata or {}).get('topics_with_message_count')
         meta_topics = {tm.get('name'): tm for tm in (e.get('topic_metadata') for e in
                        (entries if isinstance(entries, list) else []) if isinstance(e, dict)) if isinstance(tm, dict)}
-        per_file = [(f, self._segment_counts(f, s, check)) for f in self.files for s in list(f.segments)
-                    if check or not (f.complete and f.statistics)]
+        counted = [(f, *self._counts(f, check)) for f in self.files]
         for f in self.files:
             for c in f.channels.values():
-                if c.topic in self.topics:
-                    continue
-                s = f.schemas.get(c.schema_id)
-                tm = meta_topics.get(c.topic) or {}
-                qos = c.metadata.get('offered_qos_profiles') or tm.get('offered_qos_profiles') or ''
-                if not isinstance(qos, str):
-                    try:
-                        qos = dump_qos_profiles(parse_qos_profiles(qos))
-                    except ValueError:
-                        qos = ''
-                self.topics[c.topic] = TopicInfo(
-                    c.topic, s.name if s else str(tm.get('type', '')), qos,
-                    c.metadata.get('topic_type_hash') or str(tm.get('type_description_hash', '')),
-                    c.message_encoding or 'cdr', 0, s.encoding if s else '', s.data.decode('utf-8', 'replace') if s else '')
-        counted = [(f, f.statistics.channel_message_counts) for f in self.files
-                   if f.complete and f.statistics and not check] + per_file
-        for f, counts in counted:
+                if c.topic not in self.topics:
+                    self.topics[c.topic] = self._topic_info(c, f.schemas.get(c.schema_id), meta_topics.get(c.topic) or {})
+        all_spans = []
+        for f, counts, spans in counted:
             for cid, n in counts.items():
                 c = f.channels.get(cid)
                 if c is not None and c.topic in self.topics:
                     self.topics[c.topic].message_count += n
-        segs = [s for f in self.files for s in f.segments if not check or s.counts]
-        self.start_time_ns = min((s.start for s in segs), default=0)
-        self.end_time_ns = max((s.end for s in segs), default=0)
+            start = min((s for s, _ in spans), default=0)
+            self._file_stats.append(FileStats(os.path.basename(f.path), start,
+                                              max((e for _, e in spans), default=start) - start, sum(counts.values())))
+            all_spans += spans
+        self.start_time_ns = min((s for s, _ in all_spans), default=0)
+        self.end_time_ns = max((e for _, e in all_spans), default=0)
+
+    @staticmethod
+    def _topic_info(c, schema, meta):
+        qos = c.metadata.get('offered_qos_profiles') or meta.get('offered_qos_profiles') or ''
+        if not isinstance(qos, str):
+            try:
+                qos = dump_qos_profiles(parse_qos_profiles(qos))
+            except ValueError:
+                qos = ''
+        return TopicInfo(c.topic, schema.name if schema else str(meta.get('type', '')), qos,
+                         c.metadata.get('topic_type_hash') or str(meta.get('type_description_hash', '')),
+                         c.message_encoding or 'cdr', 0, schema.encoding if schema else '',
+                         schema.data.decode('utf-8', 'replace') if schema else '')
 
     def verify(self):
         """Read every chunk (decompress, CRC) and set the counts and times to what is readable.
@@ -375,16 +347,9 @@ class Bag:
     def info(self, file_stats=None):
         """The ``rosbag2_bagfile_information`` dict of this bag (file_stats: [FileStats], default one
         entry per file from the current counts)."""
-        if file_stats is None:
-            file_stats = []
-            for f in self.files:
-                segs = [s for s in f.segments if s.counts is None or s.counts]
-                n = sum(sum((s.counts or {}).values()) for s in segs)
-                start = min((s.start for s in segs), default=0)
-                file_stats.append(FileStats(os.path.basename(f.path), start,
-                                            max((s.end for s in segs), default=start) - start, n))
         custom = (self.metadata or {}).get('custom_data')
-        return bag_info_dict(list(self.topics.values()), file_stats, custom if isinstance(custom, dict) else None)
+        return bag_info_dict(list(self.topics.values()), self._file_stats if file_stats is None else file_stats,
+                             custom if isinstance(custom, dict) else None)
 
     def messages(self, topics=None, start_time_ns=None, end_time_ns=None, with_publish_time=False, files=None):
         """Yield (topic, msg_type, log_time_ns, raw bytes) in log-time order (ties: file order).
@@ -395,28 +360,23 @@ class Bag:
         """
         wanted = None if topics is None else set(topics)
         segs = []
-        for f in self.files:
+        for i, f in enumerate(self.files):
             if files is not None and f.path not in files:
                 continue
             ids = None if wanted is None else {cid for cid, c in f.channels.items() if c.topic in wanted}
-            segs += [s for s in f.segments
-                     if not (start_time_ns is not None and s.end < start_time_ns)
-                     and not (end_time_ns is not None and s.start > end_time_ns)
-                     and not (ids is not None and s.channels is not None and not s.channels & ids)]
-        segs.sort(key=lambda s: s.start)
+            segs += [(start, i, k, f, ci) for k, (start, end, ci) in enumerate(f.segments())
+                     if not (start_time_ns is not None and end < start_time_ns)
+                     and not (end_time_ns is not None and start > end_time_ns)
+                     and not (ids is not None and ci is not None and ci.message_index_offsets
+                              and not ids & set(ci.message_index_offsets))]
+        segs.sort(key=lambda s: s[:3])
         heap, seq, i = [], 0, 0
         while i < len(segs) or heap:
-            while i < len(segs) and (not heap or segs[i].start <= heap[0][0]):
-                s = segs[i]
+            while i < len(segs) and (not heap or segs[i][0] <= heap[0][0]):
+                f, ci = segs[i][3:]
                 i += 1
-                try:
-                    msgs = s.file.segment_messages(s)
-                except ValueError as exc:
-                    self._warn(f'{s.file.path}: chunk at offset {s.offset} (log time {s.start}..{s.end} ns) is '
-                               f'damaged ({exc}); its messages are skipped')
-                    continue
-                for log_time, cid, pub, data in msgs:
-                    c = s.file.channels.get(cid)
+                for log_time, cid, pub, data in self._read_chunk(f, ci):
+                    c = f.channels.get(cid)
                     if c is None or (wanted is not None and c.topic not in wanted) \
                             or (start_time_ns is not None and log_time < start_time_ns) \
                             or (end_time_ns is not None and log_time > end_time_ns):
@@ -430,7 +390,7 @@ class Bag:
                 yield item + (pub,) if with_publish_time else item
 
     def close(self):
-        for f in getattr(self, 'files', []):
+        for f in self.files:
             f.close()
         self.files = []
 

@@ -3,13 +3,14 @@ after a split) + ``metadata.yaml`` v9, as `ros2 bag record` writes them in Jazzy
 ``ros2msg`` schemas with rosbag2's text (msgdef), ``cdr`` channels with ``offered_qos_profiles`` and
 ``topic_type_hash`` metadata, zstd chunks, summary, Statistics and a ``rosbag2`` metadata record.
 
-Kept here because mcap does not do it: each chunk goes to the OS when it closes (unbuffered file;
+Kept here because mcap does not do it: each chunk goes to the OS when it closes (the file is flushed;
 chunks also close after ``chunk_max_duration_s`` of log time), so a hard kill loses at most the open
 chunk; Schema/Channel records are repeated outside the chunks so that one damaged chunk cannot hide
 a channel from ``bag repair``; splitting; metadata.yaml.
 """
 import dataclasses
 import os
+import threading
 import types
 
 import mcap.writer
@@ -23,34 +24,19 @@ from .metadata import BagError, FileStats, TopicStats, bag_info_dict, dump_yaml,
 from .qos import dump_qos_profiles, qos_profile
 
 LIBRARY = 'loco_vib bag writer (mcap)'
-# mcap 1.6 calls zstandard.compress (level 3); level 1 gives the same ratio on accelerometer data
-# (0.70 on bench_bag's stream) in 2/3 of the time. Its writer module only uses ``compress``.
-mcap.writer.zstandard = types.SimpleNamespace(compress=zstandard.ZstdCompressor(level=1).compress)
+# mcap 1.6 compresses chunks with zstandard.compress at level 3 (a new context per chunk); level 1
+# gives nearly the same ratio on accelerometer data (0.73 against 0.72 on bags/sample) in 40 % of the
+# time, and one compressor per thread saves a further 10 % (ZstdCompressor is not thread-safe).
+_compressors = threading.local()
 
 
-class _UnbufferedFile:
-    """The stream given to mcap's Writer: every write goes straight to the OS; counts bytes."""
+def _zstd_level1(data):
+    if not hasattr(_compressors, 'zstd'):
+        _compressors.zstd = zstandard.ZstdCompressor(level=1)
+    return _compressors.zstd.compress(data)
 
-    def __init__(self, path):
-        self._f, self.pos = open(path, 'xb', buffering=0), 0
 
-    def write(self, data):
-        view = memoryview(data)
-        while view:
-            n = self._f.write(view)
-            if not n:
-                raise OSError(f'{self._f.name}: write returned 0 bytes')
-            view, self.pos = view[n:], self.pos + n
-        return len(data)
-
-    def tell(self):
-        return self.pos
-
-    def flush(self):
-        pass
-
-    def close(self):
-        self._f.close()
+mcap.writer.zstandard = types.SimpleNamespace(compress=_zstd_level1)
 
 
 @dataclasses.dataclass
@@ -59,16 +45,18 @@ class _Topic(TopicStats):
 
 
 class _McapFile:
-    """One file being written: mcap's Writer, chunk closing by size/duration, what is on disk."""
+    """One file being written: mcap's Writer on a buffered file flushed at every chunk; chunk closing
+    by size and log-time span; what is on disk."""
 
     def __init__(self, path, chunk_size, chunk_max_duration_ns, compression):
         self.path, self.chunk_size, self.chunk_max_duration_ns = path, chunk_size, chunk_max_duration_ns
-        self.stream = _UnbufferedFile(path)
+        self.stream = open(path, 'xb')
         self.mcap = Writer(self.stream, chunk_size=1 << 62, compression=compression)  # chunks closed here
         self.mcap.start(profile='ros2', library=LIBRARY)
         self.schema_ids = {}
         self.pending = self.pending_count = self.message_count = self.on_disk = 0
         self.chunk_start = self.start = self.end = None
+        self.final_size = 0
 
     def _outside_chunks(self, record):
         builder = RecordBuilder()
@@ -98,8 +86,13 @@ class _McapFile:
                                                and log_time - self.chunk_start >= self.chunk_max_duration_ns):
             self.flush()
 
+    @property
+    def size(self):
+        """Bytes of the file on disk or in its buffer (the open chunk excluded)."""
+        return self.final_size if self.stream.closed else self.stream.tell()
+
     def flush(self):
-        self.mcap.flush()  # closes the chunk; its bytes go straight to the OS
+        self.mcap.flush()  # closes the chunk and flushes the file to the OS
         self.on_disk += self.pending_count
         self.pending = self.pending_count = 0
         self.chunk_start = None
@@ -112,11 +105,15 @@ class _McapFile:
         self.flush()
         self.mcap.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
         self.mcap.finish()
+        self.final_size = self.stream.tell()
         self.stream.close()
 
     def abort(self):
         """Close without the open chunk and the summary: what a crash leaves."""
-        self.stream.close()
+        try:
+            self.stream.close()
+        except OSError:
+            pass  # the disk is full: what the buffer held is lost, the chunks before it are on disk
 
 
 class BagWriter:
@@ -176,8 +173,8 @@ class BagWriter:
 
     @property
     def bytes_written(self):
-        """Bytes of the bag's MCAP files on disk so far."""
-        return self._bytes_finished + (self._file.stream.pos if self._file else 0)
+        """Bytes of the bag's MCAP files so far."""
+        return self._bytes_finished + (self._file.size if self._file else 0)
 
     @property
     def topics(self):
@@ -223,7 +220,7 @@ class BagWriter:
         log_time_ns, f = int(log_time_ns), self._file
         if f.start is not None and (
                 (self.split_max_duration_ns is not None and log_time_ns - f.start >= self.split_max_duration_ns)
-                or (self.split_max_bytes is not None and f.stream.pos + f.pending // 2 >= self.split_max_bytes)):
+                or (self.split_max_bytes is not None and f.size + f.pending // 2 >= self.split_max_bytes)):
             self.split()
             f = self._file
         f.add_message(t.channel_id, log_time_ns, data, log_time_ns if publish_time_ns is None else int(publish_time_ns))
@@ -298,7 +295,7 @@ class BagWriter:
         self._files.append(f.stats())
         info = bag_info_dict(list(self._topics.values()), self._files, self.custom_data)
         f.finish(info)
-        self._bytes_finished += f.stream.pos
+        self._bytes_finished += f.size
         self._on_disk_finished += f.on_disk
         self._file = None
         write_metadata_yaml(self.out_dir, info)
