@@ -16,7 +16,6 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 
 from loco_vib.bag import BagError, BagWriter, open_bag, repair_bag
 from loco_vib.topics import cdr
-from loco_vib.bag import repair as repair_module
 from loco_vib.bag import writer as writer_module
 
 CLI = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main())', 'bag']
@@ -100,7 +99,7 @@ def test_repair_enospc_from_the_file_object(tmp_path, monkeypatch):
         def __exit__(self, *exc):
             self._f.close()
 
-    monkeypatch.setattr(repair_module, 'open', FullDisk, raising=False)
+    monkeypatch.setattr(writer_module, 'open', FullDisk, raising=False)  # repair writes through the bag writer
     with pytest.raises(BagError, match=r'k_0.mcap: cannot write the repaired file \(No space left on device\)'):
         repair_bag(tmp_path / 'k')
     assert sorted(os.listdir(tmp_path / 'k')) == ['k_0.mcap']

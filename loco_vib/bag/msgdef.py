@@ -5,7 +5,7 @@ of the type, then each dependency once, depth first in sorted order, as
 ``\\n`` + 80 '=' + ``\\nMSG: <name as the field spells it>\\n`` + its .msg file (e.g. ``MSG:
 std_msgs/Header``) -- rosbag2_cpp's LocalMessageDefinitionSource, whose names are what Foxglove's
 parser resolves. Written here because no library produces rosbag2's text (rosbags' generate_msgdef
-drops the comments); falls back to the .idl files ('ros2idl'), as rosbag2 does.
+drops the comments and orders dependencies by first use, not sorted; it only knows its store's types).
 
 Interface files are looked up in ``<prefix>/share/<pkg>/<msg|srv|action>/`` of every
 AMENT_PREFIX_PATH entry, then sys.prefix. Type hashes (RIHS01) come from rosbags' typestore.
@@ -15,13 +15,12 @@ import os
 import re
 import sys
 
-from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 DELIMITER = '=' * 80 + '\n'
 PRIMITIVE_TYPES = frozenset(('bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
                              'int32', 'uint32', 'int64', 'uint64', 'string'))
 _MSG_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')   # rosbag2's regex
-_IDL_INCLUDE = re.compile(r'(?:^|\n)#include\s+(?:"|<)([a-zA-Z0-9_/]+)\.idl(?:"|>)')
 _NAME = re.compile(r'^[a-zA-Z][a-zA-Z0-9_]*$')
 
 
@@ -60,50 +59,33 @@ def msg_dependencies(msg_text, package):
     return sorted(deps)
 
 
-def _interface_text(msg_type, fmt):
-    """Text of ``share/<pkg>/<msg>/<Type>.<fmt>`` in the first share directory holding it."""
+def _msg_file(msg_type):
+    """Text of ``share/<pkg>/msg/<Type>.msg`` in the first share directory holding it."""
     pkg, kind, name = split_type_name(msg_type)
     for share in share_dirs():
-        path = os.path.join(share, pkg, kind, f'{name}.{fmt}')
+        path = os.path.join(share, pkg, kind, f'{name}.msg')
         if os.path.isfile(path):
             with open(path, encoding='utf-8') as f:
                 return f.read()
-    raise MessageDefinitionError(f'{msg_type}: no {fmt} file in {os.pathsep.join(share_dirs())} '
+    raise MessageDefinitionError(f'{msg_type}: no msg file in {os.pathsep.join(share_dirs())} '
                                  '(is the package installed and AMENT_PREFIX_PATH set?)')
-
-
-def _full_text(root, fmt):
-    seen = set()
-
-    def append(type_name):
-        text = _interface_text(type_name, fmt)
-        deps = (msg_dependencies(text, split_type_name(type_name)[0]) if fmt == 'msg'
-                else sorted(set(_IDL_INCLUDE.findall(text))))
-        for dep in deps:
-            if dep not in seen:
-                seen.add(dep)
-                text += '\n' + DELIMITER + ('MSG: ' if fmt == 'msg' else 'IDL: ') + dep + '\n' + append(dep)
-        return text
-
-    return append(root) if fmt == 'msg' else DELIMITER + 'IDL: ' + root + '\n' + append(root)
 
 
 @functools.lru_cache(maxsize=None)
 def message_definition(msg_type):
-    """(encoding, text) of the complete definition of ``msg_type``, as rosbag2 stores it.
+    """('ros2msg', text) of the complete definition of ``msg_type``, as rosbag2 stores it; raises
+    MessageDefinitionError when a .msg file is not found."""
+    seen = set()
 
-    'ros2msg' when every .msg file is found, else 'ros2idl' when the .idl files are, else raises
-    MessageDefinitionError.
-    """
-    msg_type = normalize_type_name(msg_type)
-    try:
-        return 'ros2msg', _full_text(msg_type, 'msg')
-    except MessageDefinitionError:
-        try:
-            return 'ros2idl', _full_text(msg_type, 'idl')
-        except MessageDefinitionError:
-            pass
-        raise
+    def append(type_name):
+        text = _msg_file(type_name)
+        for dep in msg_dependencies(text, split_type_name(type_name)[0]):
+            if dep not in seen:
+                seen.add(dep)
+                text += '\n' + DELIMITER + 'MSG: ' + dep + '\n' + append(dep)
+        return text
+
+    return 'ros2msg', append(normalize_type_name(msg_type))
 
 
 def fix_schema_text(text):
@@ -126,9 +108,7 @@ def type_hash(msg_type):
     store = typestore()
     try:
         if msg_type not in store.fielddefs:
-            encoding, text = message_definition(msg_type)
-            types = get_types_from_msg(text, msg_type) if encoding == 'ros2msg' else get_types_from_idl(text)
-            store.register(types)
+            store.register(get_types_from_msg(message_definition(msg_type)[1], msg_type))
         return store.hash_rihs01(msg_type)
     except Exception:  # noqa: BLE001 - an unparsable or unknown definition has no hash, as in rosbag2
         return ''

@@ -1,16 +1,13 @@
 """Read rosbag2 MCAP bags (directory with or without metadata.yaml, or a bare .mcap) on the mcap library.
 
 ``open_bag(path)`` -> ``Bag``: ``topics`` ({name: TopicInfo}), ``message_count``, ``start_time_ns`` /
-``end_time_ns`` / ``duration_ns`` (log time, ns), ``messages(topics, start_time_ns, end_time_ns)``
-yielding ``(topic, msg_type, log_time_ns, raw_cdr_bytes)`` in log-time order across files, and
-``verify()`` (read every chunk, CRCs checked, counts set to what is readable).
+``end_time_ns`` / ``duration_ns`` (log time, ns), ``messages()`` yielding ``(topic, msg_type,
+log_time_ns, raw_cdr_bytes)`` in log-time order across files, ``verify()`` (read every chunk).
 
-mcap reads the summary (SeekingReader), walks a file without one (StreamReader) and decodes the
-chunks (``breakup_chunk``: decompression, CRC). Kept here because mcap stops at the first damage:
-a file without a summary (recorder killed) is walked again after unreadable bytes from the next
-whole chunk, and a truncated or corrupt chunk is skipped with a ``BagWarning`` (also in
-``bag.warnings``). A missing path, a file that is not MCAP or a directory without bag files raise
-``BagError`` with a one-line message.
+mcap reads the summary (SeekingReader), walks a file without one (StreamReader) and decodes chunks
+(``breakup_chunk``, CRC checked). Kept here because mcap stops at the first damage: after unreadable
+bytes the walk goes on from the next whole chunk, and a truncated or corrupt chunk is skipped with a
+``BagWarning`` (also in ``bag.warnings``). Unusable paths raise ``BagError`` with a one-line message.
 """
 import dataclasses
 import glob
@@ -24,7 +21,6 @@ import warnings
 import zlib
 
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, MessageIndex, Metadata, Schema
@@ -59,8 +55,7 @@ class _File:
     def __init__(self, path, warn):
         self.path, self.warn = path, warn
         self.schemas, self.channels, self.metadata, self.chunks, self.loose = {}, {}, {}, [], []
-        self.counts = {}   # chunk offset -> {channel id: messages}, from the Statistics or message indexes
-        self.statistics = None
+        self.counts, self.statistics = {}, None   # counts: chunk offset -> {channel id: messages}
         try:
             self._fh = open(path, 'rb')
         except OSError as exc:
@@ -79,7 +74,7 @@ class _File:
     def close(self):
         self._fh.close()
 
-    def _read(self, offset, n):
+    def _read(self, offset, n):  # thread-safe (no seek): the replay reads in its own thread
         return os.pread(self._fh.fileno(), n, offset)
 
     def _read_summary(self):
@@ -122,22 +117,19 @@ class _File:
                 return
             except Exception as exc:  # noqa: BLE001 - mcap raises assorted errors on bad bytes
                 head = self._read(pos, 9)
-                if isinstance(exc, EndOfFile) and not head:
+                if not head:
                     return   # the file ends after a whole record: a recording stopped between chunks
-                if isinstance(exc, EndOfFile) and len(head) < 9:
-                    self.warn(f'{self.path}: file ends inside a record header at offset {pos} (truncated)')
-                    return
-                opcode, length = _RECORD.unpack(head) if len(head) == 9 else (0, 0)
-                if 0 < opcode <= 0x0F and pos + 9 + length > self.size:
-                    self.warn(f'{self.path}: last record (opcode 0x{opcode:02x}) at offset {pos} is cut off by the '
-                              'end of the file (truncated); the messages before it are read')
+                opcode, length = _RECORD.unpack(head.ljust(9, b'\xff'))
+                if len(head) < 9 or (0 < opcode <= 0x0F and pos + 9 + length > self.size):
+                    self.warn(f'{self.path}: the record at offset {pos} is cut off by the end of the file '
+                              '(truncated); the messages before it are read')
                     return
                 nxt = self._next_chunk(pos + 1)
                 self.warn(f'{self.path}: unreadable data at offsets {pos}..{nxt or self.size} ({exc}); '
                           + ('skipped to the next chunk' if nxt else 'skipped to the end'))
                 pos = nxt
 
-    def _learn(self, record, start, end):
+    def _learn(self, record, start=0, end=0):
         if isinstance(record, Chunk):
             self.chunks.append(ChunkIndex(end - start, start, record.compression, len(record.data),
                                           record.message_end_time, 0, {}, record.message_start_time,
@@ -156,7 +148,7 @@ class _File:
         with mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
             while (pos := data.find(bytes([Opcode.CHUNK]), pos)) >= 0:
                 try:
-                    if pos + 9 + _parse_chunk(data[pos:pos + 128])[1] <= self.size:
+                    if pos + 9 + _chunk_length(data[pos:pos + 128]) <= self.size:
                         return pos
                 except (ValueError, struct.error):
                     pass
@@ -173,8 +165,10 @@ class _File:
     def chunk_messages(self, ci):
         """[(log_time, channel_id, publish_time, data)] of one chunk (or of the loose messages: None), file
         order; ValueError if it is damaged. Schemas and channels found inside are learnt."""
+        if ci is None:
+            return [(m.log_time, m.channel_id, m.publish_time, m.data) for m in self.loose]
         try:
-            records = self.loose if ci is None else breakup_chunk(self._chunk(ci), validate_crc=True)
+            records = breakup_chunk(self._chunk(ci), validate_crc=True)
         except Exception as exc:  # noqa: BLE001 - CRC, zstd/lz4 and record errors all mean "damaged"
             raise ValueError(str(exc) or type(exc).__name__) from None
         out = []
@@ -182,32 +176,29 @@ class _File:
             if isinstance(r, Message):
                 out.append((r.log_time, r.channel_id, r.publish_time, r.data))
             else:
-                self._learn(r, 0, 0)
+                self._learn(r)
         return out
 
     def _chunk(self, ci):
         raw = self._read(ci.chunk_start_offset, ci.chunk_length)
         if len(raw) < ci.chunk_length:
             raise ValueError('cut off by the end of the file (truncated)')
-        length = _parse_chunk(raw)[1]
-        if 9 + length != ci.chunk_length:
+        if 9 + _chunk_length(raw) != ci.chunk_length:
             raise ValueError('chunk record length does not match the index')
         return Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
 
 
-def _parse_chunk(head):
-    """((start, end, compression), record length) of a Chunk record from its first bytes; ValueError if bad."""
+def _chunk_length(head):
+    """Record length of a Chunk record, checked against its header's fields; ValueError if they disagree."""
     opcode, length = _RECORD.unpack_from(head)
     if opcode != Opcode.CHUNK:
         raise ValueError(f'expected a chunk record, found opcode 0x{opcode:02x}')
     start, end, usize, _, clen = struct.unpack_from('<QQQII', head, 9)
-    compression = bytes(head[9 + 32:9 + 32 + clen])
-    if compression not in (b'', b'zstd', b'lz4'):
-        raise ValueError('unreadable chunk header')
     (data_size,) = struct.unpack_from('<Q', head, 9 + 32 + clen)
-    if 32 + clen + 8 + data_size != length or start > end or usize > _MAX_CHUNK:
-        raise ValueError('chunk record length does not match its content')
-    return (start, end, compression), length
+    if bytes(head[9 + 32:9 + 32 + clen]) not in (b'', b'zstd', b'lz4') or 32 + clen + 8 + data_size != length \
+            or start > end or usize > _MAX_CHUNK:
+        raise ValueError('chunk record header does not match its length')
+    return length
 
 
 def _file_sort_key(path):
@@ -220,7 +211,7 @@ class Bag:
 
     def __init__(self, path, *, warn=None):
         self.path = os.path.abspath(os.fspath(path))
-        self.warnings, self._warn_cb, self.metadata, self.verified, self.files = [], warn, None, False, []
+        self.warnings, self._warn_cb, self.metadata, self.files = [], warn, None, []
         if not os.path.exists(self.path):
             raise BagError(f'{path}: no such bag (directory or .mcap file)')
         try:
@@ -269,9 +260,8 @@ class Bag:
         try:
             return f.chunk_messages(ci)
         except ValueError as exc:
-            what = 'messages outside chunks' if ci is None else f'chunk at offset {ci.chunk_start_offset}'
-            self._warn(f'{f.path}: {what} (log time {ci.message_start_time if ci else ""}..'
-                       f'{ci.message_end_time if ci else ""} ns) is damaged ({exc}); its messages are skipped')
+            self._warn(f'{f.path}: chunk at offset {ci.chunk_start_offset} (log time {ci.message_start_time}..'
+                       f'{ci.message_end_time} ns) is damaged ({exc}); its messages are skipped')
             return []
 
     def _counts(self, f, check):
@@ -319,11 +309,10 @@ class Bag:
     @staticmethod
     def _topic_info(c, schema, meta):
         qos = c.metadata.get('offered_qos_profiles') or meta.get('offered_qos_profiles') or ''
-        if not isinstance(qos, str):
-            try:
-                qos = dump_qos_profiles(parse_qos_profiles(qos))
-            except ValueError:
-                qos = ''
+        try:
+            qos = qos if isinstance(qos, str) else dump_qos_profiles(parse_qos_profiles(qos))
+        except ValueError:
+            qos = ''
         return TopicInfo(c.topic, schema.name if schema else str(meta.get('type', '')), qos,
                          c.metadata.get('topic_type_hash') or str(meta.get('type_description_hash', '')),
                          c.message_encoding or 'cdr', 0, schema.encoding if schema else '',
@@ -333,7 +322,6 @@ class Bag:
         """Read every chunk (decompress, CRC) and set the counts and times to what is readable.
         Returns the readable message count; damage is warned as usual."""
         self._build_topics(check=True)
-        self.verified = True
         return self.message_count
 
     @property

@@ -10,32 +10,35 @@ removed, the original stays as it was and BagError says so in one line.
 """
 import os
 
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 
-from .metadata import BagError, FileStats, dump_yaml, write_metadata_yaml
+from .metadata import BagError, FileStats, write_metadata_yaml
 from .msgdef import fix_schema_text
 from .reader import open_bag
-from .writer import LIBRARY
-
-
-def _schema_data(schema):
-    if schema.encoding != 'ros2msg':
-        return schema.data
-    return fix_schema_text(schema.data.decode('utf-8', 'surrogateescape')).encode('utf-8', 'surrogateescape')
+from .writer import _McapFile, _Topic
 
 
 def _rewrite(f, msgs, tmp, info):
-    """Write ``msgs`` [(topic, type, log_time, data, publish_time)] with f's schemas/channels to tmp."""
-    with open(tmp, 'wb') as out:
-        w = Writer(out, compression=CompressionType.ZSTD)
-        w.start(profile='ros2', library=LIBRARY + ' (repair)')
-        schema_ids = {sid: w.register_schema(s.name, s.encoding, _schema_data(s)) for sid, s in sorted(f.schemas.items())}
-        channel_ids = {c.topic: w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
-                                                   c.metadata) for _, c in sorted(f.channels.items())}
+    """Write ``msgs`` [(topic, type, log_time, data, publish_time)] with f's schemas/channels to tmp, as the
+    bag writer writes (chunks, summary, rosbag2 metadata record)."""
+    out = _McapFile(tmp, 768 * 1024, None, CompressionType.ZSTD)
+    for s in f.schemas.values():
+        text = s.data.decode('utf-8', 'surrogateescape')
+        out.add_schema(s.name, s.encoding, (fix_schema_text(text) if s.encoding == 'ros2msg' else text).encode(
+            'utf-8', 'surrogateescape'))
+    topics = {}
+    for c in f.channels.values():
+        schema = f.schemas.get(c.schema_id)
+        topics[c.topic] = t = _Topic(c.topic, schema.name if schema else '', c.metadata.get('offered_qos_profiles', ''),
+                                         c.metadata.get('topic_type_hash', ''), c.message_encoding)
+        out.add_channel(t, schema_id=out.schema_ids.get(t.msg_type, 0), metadata=c.metadata)
+    try:
         for topic, _, log_time, data, pub in msgs:
-            w.add_message(channel_ids[topic], log_time, data, pub)
-        w.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
-        w.finish()
+            out.add_message(topics[topic].channel_id, log_time, data, pub)
+        out.finish(info)
+    except OSError:
+        out.abort()
+        raise
 
 
 def repair_bag(path, *, keep_original=True, force=False, warn=None):

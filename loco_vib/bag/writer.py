@@ -54,9 +54,8 @@ class _McapFile:
         self.mcap = Writer(self.stream, chunk_size=1 << 62, compression=compression)  # chunks closed here
         self.mcap.start(profile='ros2', library=LIBRARY)
         self.schema_ids = {}
-        self.pending = self.pending_count = self.message_count = self.on_disk = 0
-        self.chunk_start = self.start = self.end = None
-        self.final_size = 0
+        self.pending = self.pending_count = self.message_count = self.on_disk = self.final_size = 0
+        self.chunk_start, self.start, self.end = None, 1 << 64, 0
 
     def _outside_chunks(self, record):
         builder = RecordBuilder()
@@ -67,21 +66,20 @@ class _McapFile:
         self.schema_ids[msg_type] = sid = self.mcap.register_schema(msg_type, encoding, data)
         self._outside_chunks(Schema(id=sid, name=msg_type, encoding=encoding, data=data))
 
-    def add_channel(self, t):
-        meta = {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
-        sid = self.schema_ids[t.msg_type]
+    def add_channel(self, t, schema_id=None, metadata=None):
+        meta = metadata or {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
+        sid = self.schema_ids[t.msg_type] if schema_id is None else schema_id
         t.channel_id = self.mcap.register_channel(t.name, t.serialization_format, sid, meta)
         self._outside_chunks(Channel(id=t.channel_id, topic=t.name, message_encoding=t.serialization_format,
                                      schema_id=sid, metadata=meta))
 
     def add_message(self, channel_id, log_time, data, publish_time):
         self.mcap.add_message(channel_id, log_time, data, publish_time)
-        self.pending += 31 + len(data)  # the Message record's size
-        self.pending_count += 1
+        self.pending, self.pending_count = self.pending + 31 + len(data), self.pending_count + 1  # Message records
         self.message_count += 1
-        self.chunk_start = log_time if self.chunk_start is None else self.chunk_start
-        self.start = log_time if self.start is None else min(self.start, log_time)
-        self.end = log_time if self.end is None else max(self.end, log_time)
+        if self.chunk_start is None:
+            self.chunk_start = log_time
+        self.start, self.end = min(self.start, log_time), max(self.end, log_time)
         if self.pending >= self.chunk_size or (self.chunk_max_duration_ns is not None
                                                and log_time - self.chunk_start >= self.chunk_max_duration_ns):
             self.flush()
@@ -98,8 +96,8 @@ class _McapFile:
         self.chunk_start = None
 
     def stats(self):
-        start = self.start or 0
-        return FileStats(os.path.basename(self.path), start, (self.end or start) - start, self.message_count)
+        start = self.start if self.message_count else 0
+        return FileStats(os.path.basename(self.path), start, max(self.end - start, 0), self.message_count)
 
     def finish(self, info):
         self.flush()
@@ -176,11 +174,6 @@ class BagWriter:
         """Bytes of the bag's MCAP files so far."""
         return self._bytes_finished + (self._file.size if self._file else 0)
 
-    @property
-    def topics(self):
-        """{topic name: msg_type}."""
-        return {t.name: t.msg_type for t in self._topics.values()}
-
     def add_topic(self, name, msg_type, qos_profiles=None, *, type_hash=None, message_definition=None,
                   serialization_format='cdr'):
         """Register a topic before writing to it. msg_type: 'pkg/msg/Type'; qos_profiles: the offered
@@ -218,7 +211,7 @@ class BagWriter:
             self._check_open()
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
-        if f.start is not None and (
+        if f.message_count and (
                 (self.split_max_duration_ns is not None and log_time_ns - f.start >= self.split_max_duration_ns)
                 or (self.split_max_bytes is not None and f.size + f.pending // 2 >= self.split_max_bytes)):
             self.split()
@@ -265,11 +258,6 @@ class BagWriter:
                     raise BagError(f'{self.out_dir}: cannot write metadata.yaml ({exc.strerror}); '
                                    "run 'loco-vib bag repair' once there is space") from None
         return self.messages_on_disk
-
-    def metadata(self):
-        """The current ``rosbag2_bagfile_information`` dict (as metadata.yaml would hold it now)."""
-        files = self._files + ([self._file.stats()] if self._file and self._file.message_count else [])
-        return bag_info_dict(list(self._topics.values()), files, self.custom_data)
 
     def __enter__(self):
         return self
