@@ -1,7 +1,6 @@
-"""rosbag2 MCAP bags without ROS: writer and reader on the mcap library, CDR and type hashes by
-rosbags' typestore, schema text as rosbag2 writes it, metadata.yaml v9, repair.
-
-No rclpy import anywhere in this package; messages are handled as serialized CDR bytes.
+"""rosbag2 MCAP bags without ROS: writer and reader on the mcap library, schema text as rosbag2 writes
+it, type hashes by rosbags, metadata.yaml v9, repair. Messages are serialized CDR bytes, never decoded
+here (their CDR: loco_vib.topics.cdr); no rclpy import.
 """
 from .metadata import BagError, BagWarning
 from .reader import Bag, TopicInfo, open_bag

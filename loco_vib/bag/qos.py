@@ -77,9 +77,3 @@ def parse_qos_profiles(text):
     except (yaml.YAMLError, TypeError, AttributeError, ValueError) as exc:
         raise ValueError(f'offered_qos_profiles: {str(exc).splitlines()[0]}') from None
 
-
-def describe_qos(profiles):
-    """Short human text such as 'reliable/volatile keep_last(10)' ('none recorded' if no profiles)."""
-    texts = [f'{p["reliability"]}/{p["durability"]} {p["history"]}'
-             + (f'({p["depth"]})' if p['history'] == 'keep_last' else '') for p in profiles]
-    return (', '.join(sorted(set(texts))) + (f' x{len(texts)}' if len(texts) > 1 else '')) if texts else 'none recorded'

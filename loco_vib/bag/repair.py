@@ -1,12 +1,9 @@
 """Rewrite a damaged bag (killed recorder, truncated or corrupt file) into a finished one.
 
-Every MCAP file that lacks its summary or had damaged chunks is rewritten through mcap's Writer with
-the messages that are still readable (log-time order), its schemas (``MSG:`` names fixed for
-Foxglove, msgdef.fix_schema_text) and channels (QoS and type hash kept), a summary with Statistics
-and a ``rosbag2`` metadata record; the original is kept as ``<file>.orig`` unless
-``keep_original=False``. For a bag directory, metadata.yaml is rewritten
-from what the repaired files hold. If the disk is full, the half-written ``<file>.repair_tmp`` is
-removed, the original stays as it was and BagError says so in one line.
+A file without summary or with damaged chunks is rewritten by the bag writer's file class with its
+readable messages, schemas (``MSG:`` names fixed for Foxglove) and channels (QoS, type hash); the
+original stays as ``<file>.orig``; metadata.yaml is rewritten. On a full disk the ``.repair_tmp`` is
+removed, the original is left as it was and BagError says so in one line.
 """
 import os
 

@@ -19,13 +19,19 @@ def register(parser):
     p.add_argument('--force', action='store_true', help='rewrite every file, even those that look complete')
 
 
+def describe_qos(profiles):
+    """Short human text such as 'reliable/volatile keep_last(10)' ('none recorded' if no profiles)."""
+    texts = [f'{p["reliability"]}/{p["durability"]} {p["history"]}'
+             + (f'({p["depth"]})' if p['history'] == 'keep_last' else '') for p in profiles]
+    return (', '.join(sorted(set(texts))) + (f' x{len(texts)}' if len(texts) > 1 else '')) if texts else 'none recorded'
+
+
 def _fmt_time(ns):
     return f'{ns / 1e9:.3f} s'
 
 
 def run(args):
     from loco_vib.bag import BagError, open_bag, repair_bag
-    from loco_vib.bag.qos import describe_qos
 
     def warn(msg):
         print(f'warning: {msg}', file=sys.stderr)
