@@ -137,7 +137,7 @@ def run():
                 'required_x_realtime': REQUIRED_FACTOR if name == 'bag_write' else None,
                 'baseline': f'the hand-written bag layer ({HANDWRITTEN_REV})' if base in cpu else None,
                 'baseline_cpu_seconds': cpu.get(base), 'speedup_vs_baseline': cpu[base] / seconds if base in cpu else None,
-                'rosbags_writer_cpu_seconds': cpu['rosbags_write'] if name == 'bag_write' else None,
+                'rosbags_writer_cpu_seconds': cpu['rosbags_write'] if name == 'bag_write_uncompressed' else None,
                 'file_bytes': file_bytes, 'rounds': ROUNDS, 'load_average_1min': load,
             })
     finally:

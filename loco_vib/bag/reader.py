@@ -27,7 +27,7 @@ from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, MessageIn
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from .metadata import METADATA_FILE, BagError, BagWarning, FileStats, TopicStats, bag_info_dict, read_metadata_yaml
-from .qos import dump_qos_profiles, parse_qos_profiles
+from .qos import parse_qos_profiles
 
 MAGIC = b'\x89MCAP0\r\n'
 _RECORD = struct.Struct('<BQ')
@@ -285,14 +285,15 @@ class Bag:
     def _build_topics(self, check=False):
         """Topics and counts (summary Statistics, else message indexes, else decoded chunks)."""
         self.topics, self._file_stats = {}, []
-        entries = (self.metadata or {}).get('topics_with_message_count')
-        meta_topics = {tm.get('name'): tm for tm in (e.get('topic_metadata') for e in
-                       (entries if isinstance(entries, list) else []) if isinstance(e, dict)) if isinstance(tm, dict)}
         counted = [(f, *self._counts(f, check)) for f in self.files]
         for f in self.files:
             for c in f.channels.values():
                 if c.topic not in self.topics:
-                    self.topics[c.topic] = self._topic_info(c, f.schemas.get(c.schema_id), meta_topics.get(c.topic) or {})
+                    s = f.schemas.get(c.schema_id)
+                    self.topics[c.topic] = TopicInfo(
+                        c.topic, s.name if s else '', c.metadata.get('offered_qos_profiles', ''),
+                        c.metadata.get('topic_type_hash', ''), c.message_encoding or 'cdr', 0, s.encoding if s else '',
+                        s.data.decode('utf-8', 'replace') if s else '')
         all_spans = []
         for f, counts, spans in counted:
             for cid, n in counts.items():
@@ -305,18 +306,6 @@ class Bag:
             all_spans += spans
         self.start_time_ns = min((s for s, _ in all_spans), default=0)
         self.end_time_ns = max((e for _, e in all_spans), default=0)
-
-    @staticmethod
-    def _topic_info(c, schema, meta):
-        qos = c.metadata.get('offered_qos_profiles') or meta.get('offered_qos_profiles') or ''
-        try:
-            qos = qos if isinstance(qos, str) else dump_qos_profiles(parse_qos_profiles(qos))
-        except ValueError:
-            qos = ''
-        return TopicInfo(c.topic, schema.name if schema else str(meta.get('type', '')), qos,
-                         c.metadata.get('topic_type_hash') or str(meta.get('type_description_hash', '')),
-                         c.message_encoding or 'cdr', 0, schema.encoding if schema else '',
-                         schema.data.decode('utf-8', 'replace') if schema else '')
 
     def verify(self):
         """Read every chunk (decompress, CRC) and set the counts and times to what is readable.

@@ -49,7 +49,8 @@ class _McapFile:
     by size and log-time span; what is on disk."""
 
     def __init__(self, path, chunk_size, chunk_max_duration_ns, compression):
-        self.path, self.chunk_size, self.chunk_max_duration_ns = path, chunk_size, chunk_max_duration_ns
+        self.path, self.chunk_size = path, chunk_size
+        self.chunk_max_duration_ns = float('inf') if chunk_max_duration_ns is None else chunk_max_duration_ns
         self.stream = open(path, 'xb')
         self.mcap = Writer(self.stream, chunk_size=1 << 62, compression=compression)  # chunks closed here
         self.mcap.start(profile='ros2', library=LIBRARY)
@@ -75,13 +76,16 @@ class _McapFile:
 
     def add_message(self, channel_id, log_time, data, publish_time):
         self.mcap.add_message(channel_id, log_time, data, publish_time)
-        self.pending, self.pending_count = self.pending + 31 + len(data), self.pending_count + 1  # Message records
+        self.pending += 31 + len(data)  # the Message record's size
+        self.pending_count += 1
         self.message_count += 1
         if self.chunk_start is None:
             self.chunk_start = log_time
-        self.start, self.end = min(self.start, log_time), max(self.end, log_time)
-        if self.pending >= self.chunk_size or (self.chunk_max_duration_ns is not None
-                                               and log_time - self.chunk_start >= self.chunk_max_duration_ns):
+        if log_time < self.start:
+            self.start = log_time
+        if log_time > self.end:
+            self.end = log_time
+        if self.pending >= self.chunk_size or log_time - self.chunk_start >= self.chunk_max_duration_ns:
             self.flush()
 
     @property
@@ -143,6 +147,7 @@ class BagWriter:
             raise BagError(f'{self.out_dir}: cannot create bag directory ({exc.strerror})') from None
         self.name = os.path.basename(self.out_dir.rstrip(os.sep)) or 'bag'
         self.split_max_bytes = split_max_bytes
+        self._splitting = split_max_bytes is not None or split_max_duration_s is not None
         self.split_max_duration_ns = None if split_max_duration_s is None else int(split_max_duration_s * 1e9)
         self.chunk_size = int(chunk_size)
         self.chunk_max_duration_ns = None if chunk_max_duration_s is None else int(chunk_max_duration_s * 1e9)
@@ -211,7 +216,7 @@ class BagWriter:
             self._check_open()
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
-        if f.message_count and (
+        if self._splitting and f.message_count and (
                 (self.split_max_duration_ns is not None and log_time_ns - f.start >= self.split_max_duration_ns)
                 or (self.split_max_bytes is not None and f.size + f.pending // 2 >= self.split_max_bytes)):
             self.split()
