@@ -127,8 +127,8 @@ def run():
                     shutil.rmtree(os.path.join(tmp, d))
         file_bytes = sum(os.path.getsize(os.path.join(bag_dir, f)) for f in os.listdir(bag_dir))
         load = os.getloadavg()[0]
-        for name, base in (('bag_write', 'handwritten_write'), ('bag_write_uncompressed', 'handwritten_write_uncompressed'),
-                           ('bag_read', 'handwritten_read')):
+        for name, base in (('bag_write', 'handwritten_write'), ('bag_read', 'handwritten_read'),
+                           ('bag_write_uncompressed', 'handwritten_write_uncompressed')):
             seconds = cpu[name]
             results.append({
                 'name': name, 'cpu_seconds': seconds, 'wall_seconds': wall[name], 'messages': len(stream),
@@ -136,8 +136,9 @@ def run():
                 'x_realtime_default_stream': n_bytes / seconds / stream_rate,
                 'required_x_realtime': REQUIRED_FACTOR if name == 'bag_write' else None,
                 'baseline': f'the hand-written bag layer ({HANDWRITTEN_REV})' if base in cpu else None,
-                'baseline_cpu_seconds': cpu.get(base), 'speedup_vs_baseline': cpu[base] / seconds if base in cpu else None,
-                'rosbags_writer_cpu_seconds': cpu['rosbags_write'] if name == 'bag_write_uncompressed' else None,
+                'baseline_cpu_seconds': cpu.get(base),
+                'speedup_vs_baseline': cpu[base] / seconds if base in cpu else None,
+                'rosbags_writer_cpu_seconds': cpu['rosbags_write'] if 'uncompressed' in name else None,
                 'file_bytes': file_bytes, 'rounds': ROUNDS, 'load_average_1min': load,
             })
     finally:

@@ -29,7 +29,8 @@ def parse_qos_profiles(profiles):
     try:
         out = dump_qos_v9(parse_qos(profiles))
         for p in out:
-            p['depth'], p['avoid_ros_namespace_conventions'] = int(p['depth']), bool(p['avoid_ros_namespace_conventions'])
+            p['depth'] = int(p['depth'])
+            p['avoid_ros_namespace_conventions'] = bool(p['avoid_ros_namespace_conventions'])
         return out
     except KeyError as exc:
         raise ValueError(f'offered_qos_profiles: a profile without the key {exc}') from None

@@ -336,16 +336,16 @@ class Bag:
         MCAP file paths of the bag.
         """
         wanted = None if topics is None else set(topics)
+        lo = -1 if start_time_ns is None else start_time_ns
+        hi = 1 << 64 if end_time_ns is None else end_time_ns
         segs = []
         for i, f in enumerate(self.files):
             if files is not None and f.path not in files:
                 continue
             ids = None if wanted is None else {cid for cid, c in f.channels.items() if c.topic in wanted}
             segs += [(start, i, k, f, ci) for k, (start, end, ci) in enumerate(f.segments())
-                     if not (start_time_ns is not None and end < start_time_ns)
-                     and not (end_time_ns is not None and start > end_time_ns)
-                     and not (ids is not None and ci is not None and ci.message_index_offsets
-                              and not ids & set(ci.message_index_offsets))]
+                     if end >= lo and start <= hi and not (ids is not None and ci and ci.message_index_offsets
+                                                           and not ids & ci.message_index_offsets.keys())]
         segs.sort(key=lambda s: s[:3])
         heap, seq, i = [], 0, 0
         while i < len(segs) or heap:
@@ -354,12 +354,9 @@ class Bag:
                 i += 1
                 for log_time, cid, pub, data in self._read_chunk(f, ci):
                     c = f.channels.get(cid)
-                    if c is None or (wanted is not None and c.topic not in wanted) \
-                            or (start_time_ns is not None and log_time < start_time_ns) \
-                            or (end_time_ns is not None and log_time > end_time_ns):
-                        continue
-                    heapq.heappush(heap, (log_time, seq, c.topic, pub, data))
-                    seq += 1
+                    if c is not None and lo <= log_time <= hi and (wanted is None or c.topic in wanted):
+                        heapq.heappush(heap, (log_time, seq, c.topic, pub, data))
+                        seq += 1
             if heap:
                 log_time, _, topic, pub, data = heapq.heappop(heap)
                 info = self.topics.get(topic)
