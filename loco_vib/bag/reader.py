@@ -56,6 +56,7 @@ class _File:
         self.path, self.warn = path, warn
         self.schemas, self.channels, self.metadata, self.chunks, self.loose = {}, {}, {}, [], []
         self.counts, self.statistics = {}, None   # counts: chunk offset -> {channel id: messages}
+        self.damaged = set()   # offsets of the chunks found damaged (warned once)
         try:
             self._fh = open(path, 'rb')
         except OSError as exc:
@@ -257,9 +258,12 @@ class Bag:
         return all(f.complete for f in self.files)
 
     def _read_chunk(self, f, ci):
+        if ci is not None and ci.chunk_start_offset in f.damaged:
+            return []
         try:
             return f.chunk_messages(ci)
         except ValueError as exc:
+            f.damaged.add(ci.chunk_start_offset)
             self._warn(f'{f.path}: chunk at offset {ci.chunk_start_offset} (log time {ci.message_start_time}..'
                        f'{ci.message_end_time} ns) is damaged ({exc}); its messages are skipped')
             return []
@@ -284,7 +288,7 @@ class Bag:
 
     def _build_topics(self, check=False):
         """Topics and counts (summary Statistics, else message indexes, else decoded chunks)."""
-        self.topics, self._file_stats = {}, []
+        self.topics, self.file_stats = {}, []
         counted = [(f, *self._counts(f, check)) for f in self.files]
         for f in self.files:
             for c in f.channels.values():
@@ -301,7 +305,7 @@ class Bag:
                 if c is not None and c.topic in self.topics:
                     self.topics[c.topic].message_count += n
             start = min((s for s, _ in spans), default=0)
-            self._file_stats.append(FileStats(os.path.basename(f.path), start,
+            self.file_stats.append(FileStats(os.path.basename(f.path), start,
                                               max((e for _, e in spans), default=start) - start, sum(counts.values())))
             all_spans += spans
         self.start_time_ns = min((s for s, _ in all_spans), default=0)
@@ -321,12 +325,10 @@ class Bag:
     def duration_ns(self):
         return self.end_time_ns - self.start_time_ns
 
-    def info(self, file_stats=None):
-        """The ``rosbag2_bagfile_information`` dict of this bag (file_stats: [FileStats], default one
-        entry per file from the current counts)."""
+    def info(self):
+        """The ``rosbag2_bagfile_information`` dict of this bag, from the current counts."""
         custom = (self.metadata or {}).get('custom_data')
-        return bag_info_dict(list(self.topics.values()), self._file_stats if file_stats is None else file_stats,
-                             custom if isinstance(custom, dict) else None)
+        return bag_info_dict(list(self.topics.values()), self.file_stats, custom if isinstance(custom, dict) else None)
 
     def messages(self, topics=None, start_time_ns=None, end_time_ns=None, with_publish_time=False, files=None):
         """Yield (topic, msg_type, log_time_ns, raw bytes) in log-time order (ties: file order).

@@ -9,7 +9,7 @@ import os
 
 from mcap.writer import CompressionType
 
-from .metadata import BagError, FileStats, write_metadata_yaml
+from .metadata import BagError, write_metadata_yaml
 from .msgdef import fix_schema_text
 from .reader import open_bag
 from .writer import _McapFile, _Topic
@@ -23,15 +23,15 @@ def _rewrite(f, msgs, tmp, info):
         text = s.data.decode('utf-8', 'surrogateescape')
         out.add_schema(s.name, s.encoding, (fix_schema_text(text) if s.encoding == 'ros2msg' else text).encode(
             'utf-8', 'surrogateescape'))
-    topics = {}
+    channel_ids = {}
     for c in f.channels.values():
         schema = f.schemas.get(c.schema_id)
-        topics[c.topic] = t = _Topic(c.topic, schema.name if schema else '', c.metadata.get('offered_qos_profiles', ''),
-                                         c.metadata.get('topic_type_hash', ''), c.message_encoding)
-        out.add_channel(t, schema_id=out.schema_ids.get(t.msg_type, 0), metadata=c.metadata)
+        t = _Topic(c.topic, '', serialization_format=c.message_encoding)
+        out.add_channel(t, schema_id=out.schema_ids.get(schema.name, 0) if schema else 0, metadata=c.metadata)
+        channel_ids[c.topic] = t.channel_id
     try:
         for topic, _, log_time, data, pub in msgs:
-            out.add_message(topics[topic].channel_id, log_time, data, pub)
+            out.add_message(channel_ids[topic], log_time, data, pub)
         out.finish(info)
     except OSError:
         out.abort()
@@ -47,28 +47,19 @@ def repair_bag(path, *, keep_original=True, force=False, warn=None):
     written (disk full...), leaving that file's original in place.
     """
     bag = open_bag(path, warn=warn or (lambda _msg: None))
-    report = {'files_rewritten': [], 'files_ok': [], 'message_count': 0, 'messages_per_file': {},
-              'warnings': list(bag.warnings)}
     try:
-        file_stats = []
-        counts = {name: 0 for name in bag.topics}
+        bag.verify()   # every chunk read: the counts and times are what is readable, the damage is warned
+        info = bag.info()
+        report = {'files_rewritten': [], 'files_ok': [], 'message_count': bag.message_count,
+                  'messages_per_file': {f.path: s.message_count for f, s in zip(bag.files, bag.file_stats)},
+                  'warnings': list(bag.warnings)}
         for f in list(bag.files):
-            n_warn = len(bag.warnings)
-            # Read the file once to learn whether any chunk is damaged before deciding to rewrite it.
-            msgs = list(bag.messages(files={f.path}, with_publish_time=True))
-            damaged = len(bag.warnings) > n_warn or not f.complete
-            for m in msgs:
-                counts[m[0]] += 1
-            start, end = (msgs[0][2], msgs[-1][2]) if msgs else (0, 0)
-            file_stats.append(FileStats(os.path.basename(f.path), start, end - start, len(msgs)))
-            report['messages_per_file'][f.path] = len(msgs)
-            report['message_count'] += len(msgs)
-            if not (damaged or force):
+            if f.complete and not f.damaged and not force:
                 report['files_ok'].append(f.path)
                 continue
             tmp = f.path + '.repair_tmp'
             try:
-                _rewrite(f, msgs, tmp, _info(bag, counts, file_stats))
+                _rewrite(f, bag.messages(files={f.path}, with_publish_time=True), tmp, info)
             except OSError as exc:
                 if os.path.exists(tmp):
                     os.remove(tmp)
@@ -82,15 +73,9 @@ def repair_bag(path, *, keep_original=True, force=False, warn=None):
             os.replace(tmp, f.path)
         if os.path.isdir(bag.path):
             try:
-                write_metadata_yaml(bag.path, _info(bag, counts, file_stats))
+                write_metadata_yaml(bag.path, info)
             except OSError as exc:
                 raise BagError(f'{bag.path}: cannot write metadata.yaml ({exc.strerror or exc})') from None
     finally:
         bag.close()
     return report
-
-
-def _info(bag, counts, file_stats):
-    for name, t in bag.topics.items():
-        t.message_count = counts.get(name, 0)
-    return bag.info(file_stats)
