@@ -23,7 +23,7 @@ import zlib
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, MessageIndex, Metadata, Schema
+from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from .metadata import METADATA_FILE, BagError, BagWarning, FileStats, TopicStats, bag_info_dict, read_metadata_yaml
@@ -55,7 +55,7 @@ class _File:
     def __init__(self, path, warn):
         self.path, self.warn = path, warn
         self.schemas, self.channels, self.metadata, self.chunks, self.loose = {}, {}, {}, [], []
-        self.counts, self.statistics = {}, None   # counts: chunk offset -> {channel id: messages}
+        self.statistics = None
         self.damaged = set()   # offsets of the chunks found damaged (warned once)
         try:
             self._fh = open(path, 'rb')
@@ -135,8 +135,6 @@ class _File:
             self.chunks.append(ChunkIndex(end - start, start, record.compression, len(record.data),
                                           record.message_end_time, 0, {}, record.message_start_time,
                                           record.uncompressed_size))
-        elif isinstance(record, MessageIndex) and self.chunks:
-            self.counts.setdefault(self.chunks[-1].chunk_start_offset, {})[record.channel_id] = len(record.records)
         elif isinstance(record, (Schema, Channel)):
             (self.schemas if isinstance(record, Schema) else self.channels).setdefault(record.id, record)
         elif isinstance(record, Message):
@@ -269,25 +267,21 @@ class Bag:
             return []
 
     def _counts(self, f, check):
-        """{channel id: messages} of a file: its Statistics, else its message indexes, else its chunks read."""
+        """({channel id: messages}, [(start, end) of the chunks with messages]) of a file: from its Statistics,
+        else (no summary, or check) from every chunk read."""
         if f.complete and f.statistics and not check:
             return dict(f.statistics.channel_message_counts), [s[:2] for s in f.segments()]
         counts, spans = {}, []
         for start, end, ci in f.segments():
-            per_chunk = None if (check or ci is None) else f.counts.get(ci.chunk_start_offset)
-            if per_chunk is None or not set(per_chunk) <= set(f.channels):
-                per_chunk = {}
-                for _, cid, _, _ in self._read_chunk(f, ci):
-                    per_chunk[cid] = per_chunk.get(cid, 0) + 1
-                f.counts[None if ci is None else ci.chunk_start_offset] = per_chunk
-            for cid, n in per_chunk.items():
-                counts[cid] = counts.get(cid, 0) + n
-            if per_chunk:
+            msgs = self._read_chunk(f, ci)
+            for _, cid, _, _ in msgs:
+                counts[cid] = counts.get(cid, 0) + 1
+            if msgs:
                 spans.append((start, end))
         return counts, spans
 
     def _build_topics(self, check=False):
-        """Topics and counts (summary Statistics, else message indexes, else decoded chunks)."""
+        """Topics, counts and times (from the summary's Statistics, else from the chunks read)."""
         self.topics, self.file_stats = {}, []
         counted = [(f, *self._counts(f, check)) for f in self.files]
         for f in self.files:
