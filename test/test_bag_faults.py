@@ -14,8 +14,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader as RosbagsReader
 
-from loco_vib.bag import BagError, BagWriter, cdr, open_bag, repair_bag
-from loco_vib.bag import repair as repair_module
+from loco_vib.bag import BagError, BagWriter, open_bag, repair_bag
+from loco_vib.topics import cdr
 from loco_vib.bag import writer as writer_module
 
 CLI = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main())', 'bag']
@@ -99,7 +99,7 @@ def test_repair_enospc_from_the_file_object(tmp_path, monkeypatch):
         def __exit__(self, *exc):
             self._f.close()
 
-    monkeypatch.setattr(repair_module, 'open', FullDisk, raising=False)
+    monkeypatch.setattr(writer_module, 'open', FullDisk, raising=False)  # repair writes through the bag writer
     with pytest.raises(BagError, match=r'k_0.mcap: cannot write the repaired file \(No space left on device\)'):
         repair_bag(tmp_path / 'k')
     assert sorted(os.listdir(tmp_path / 'k')) == ['k_0.mcap']
@@ -143,14 +143,21 @@ def test_info_checks_crcs_or_says_it_did_not(tmp_path):
 # --- item 7 (writer side): a write failing mid-recording --------------------------------------
 
 def test_writer_after_enospc_keeps_what_is_on_disk(tmp_path, monkeypatch):
-    real_write = writer_module._UnbufferedFile.write
+    real_open = open
 
-    def write(self, data):
-        if self.pos + len(data) > 60_000:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        return real_write(self, data)
+    class FullDisk:  # the bag file: writes fail once it would pass 60 kB
+        def __init__(self, path, mode):
+            self._f = real_open(path, mode)
 
-    monkeypatch.setattr(writer_module._UnbufferedFile, 'write', write)
+        def write(self, data):
+            if self._f.tell() + len(data) > 60_000:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            return self._f.write(data)
+
+        def __getattr__(self, name):
+            return getattr(self._f, name)
+
+    monkeypatch.setattr(writer_module, 'open', FullDisk, raising=False)
     w = BagWriter(tmp_path / 'full', chunk_size=20_000)
     w.add_topic('/clock', 'rosgraph_msgs/msg/Clock')
     w.add_topic('/loco_vib/accel/p', 'sensor_msgs/msg/PointCloud2')

@@ -3,13 +3,14 @@ after a split) + ``metadata.yaml`` v9, as `ros2 bag record` writes them in Jazzy
 ``ros2msg`` schemas with rosbag2's text (msgdef), ``cdr`` channels with ``offered_qos_profiles`` and
 ``topic_type_hash`` metadata, zstd chunks, summary, Statistics and a ``rosbag2`` metadata record.
 
-Kept here because mcap does not do it: each chunk goes to the OS when it closes (unbuffered file;
+Kept here because mcap does not do it: each chunk goes to the OS when it closes (the file is flushed;
 chunks also close after ``chunk_max_duration_s`` of log time), so a hard kill loses at most the open
 chunk; Schema/Channel records are repeated outside the chunks so that one damaged chunk cannot hide
 a channel from ``bag repair``; splitting; metadata.yaml.
 """
 import dataclasses
 import os
+import threading
 import types
 
 import mcap.writer
@@ -23,34 +24,19 @@ from .metadata import BagError, FileStats, TopicStats, bag_info_dict, dump_yaml,
 from .qos import dump_qos_profiles, qos_profile
 
 LIBRARY = 'loco_vib bag writer (mcap)'
-# mcap 1.6 calls zstandard.compress (level 3); level 1 gives the same ratio on accelerometer data
-# (0.70 on bench_bag's stream) in 2/3 of the time. Its writer module only uses ``compress``.
-mcap.writer.zstandard = types.SimpleNamespace(compress=zstandard.ZstdCompressor(level=1).compress)
+# mcap 1.6 compresses chunks with zstandard.compress at level 3 (a new context per chunk); level 1
+# gives nearly the same ratio on accelerometer data (0.73 against 0.72 on bags/sample) in 40 % of the
+# time, and one compressor per thread saves a further 10 % (ZstdCompressor is not thread-safe).
+_compressors = threading.local()
 
 
-class _UnbufferedFile:
-    """The stream given to mcap's Writer: every write goes straight to the OS; counts bytes."""
+def _zstd_level1(data):
+    if not hasattr(_compressors, 'zstd'):
+        _compressors.zstd = zstandard.ZstdCompressor(level=1)
+    return _compressors.zstd.compress(data)
 
-    def __init__(self, path):
-        self._f, self.pos = open(path, 'xb', buffering=0), 0
 
-    def write(self, data):
-        view = memoryview(data)
-        while view:
-            n = self._f.write(view)
-            if not n:
-                raise OSError(f'{self._f.name}: write returned 0 bytes')
-            view, self.pos = view[n:], self.pos + n
-        return len(data)
-
-    def tell(self):
-        return self.pos
-
-    def flush(self):
-        pass
-
-    def close(self):
-        self._f.close()
+mcap.writer.zstandard = types.SimpleNamespace(compress=_zstd_level1)
 
 
 @dataclasses.dataclass
@@ -59,16 +45,18 @@ class _Topic(TopicStats):
 
 
 class _McapFile:
-    """One file being written: mcap's Writer, chunk closing by size/duration, what is on disk."""
+    """One file being written: mcap's Writer on a buffered file flushed at every chunk; chunk closing
+    by size and log-time span; what is on disk."""
 
     def __init__(self, path, chunk_size, chunk_max_duration_ns, compression):
-        self.path, self.chunk_size, self.chunk_max_duration_ns = path, chunk_size, chunk_max_duration_ns
-        self.stream = _UnbufferedFile(path)
+        self.path, self.chunk_size = path, chunk_size
+        self.chunk_max_duration_ns = float('inf') if chunk_max_duration_ns is None else chunk_max_duration_ns
+        self.stream = open(path, 'xb')
         self.mcap = Writer(self.stream, chunk_size=1 << 62, compression=compression)  # chunks closed here
         self.mcap.start(profile='ros2', library=LIBRARY)
         self.schema_ids = {}
-        self.pending = self.pending_count = self.message_count = self.on_disk = 0
-        self.chunk_start = self.start = self.end = None
+        self.pending = self.pending_count = self.message_count = self.on_disk = self.final_size = 0
+        self.chunk_start, self.start, self.end = None, 1 << 64, 0
 
     def _outside_chunks(self, record):
         builder = RecordBuilder()
@@ -79,9 +67,9 @@ class _McapFile:
         self.schema_ids[msg_type] = sid = self.mcap.register_schema(msg_type, encoding, data)
         self._outside_chunks(Schema(id=sid, name=msg_type, encoding=encoding, data=data))
 
-    def add_channel(self, t):
-        meta = {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
-        sid = self.schema_ids[t.msg_type]
+    def add_channel(self, t, schema_id=None, metadata=None):
+        meta = metadata or {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
+        sid = self.schema_ids[t.msg_type] if schema_id is None else schema_id
         t.channel_id = self.mcap.register_channel(t.name, t.serialization_format, sid, meta)
         self._outside_chunks(Channel(id=t.channel_id, topic=t.name, message_encoding=t.serialization_format,
                                      schema_id=sid, metadata=meta))
@@ -91,32 +79,43 @@ class _McapFile:
         self.pending += 31 + len(data)  # the Message record's size
         self.pending_count += 1
         self.message_count += 1
-        self.chunk_start = log_time if self.chunk_start is None else self.chunk_start
-        self.start = log_time if self.start is None else min(self.start, log_time)
-        self.end = log_time if self.end is None else max(self.end, log_time)
-        if self.pending >= self.chunk_size or (self.chunk_max_duration_ns is not None
-                                               and log_time - self.chunk_start >= self.chunk_max_duration_ns):
+        if self.chunk_start is None:
+            self.chunk_start = log_time
+        if log_time < self.start:
+            self.start = log_time
+        if log_time > self.end:
+            self.end = log_time
+        if self.pending >= self.chunk_size or log_time - self.chunk_start >= self.chunk_max_duration_ns:
             self.flush()
 
+    @property
+    def size(self):
+        """Bytes of the file on disk or in its buffer (the open chunk excluded)."""
+        return self.final_size if self.stream.closed else self.stream.tell()
+
     def flush(self):
-        self.mcap.flush()  # closes the chunk; its bytes go straight to the OS
+        self.mcap.flush()  # closes the chunk and flushes the file to the OS
         self.on_disk += self.pending_count
         self.pending = self.pending_count = 0
         self.chunk_start = None
 
     def stats(self):
-        start = self.start or 0
-        return FileStats(os.path.basename(self.path), start, (self.end or start) - start, self.message_count)
+        start = self.start if self.message_count else 0
+        return FileStats(os.path.basename(self.path), start, max(self.end - start, 0), self.message_count)
 
     def finish(self, info):
         self.flush()
         self.mcap.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
         self.mcap.finish()
+        self.final_size = self.stream.tell()
         self.stream.close()
 
     def abort(self):
         """Close without the open chunk and the summary: what a crash leaves."""
-        self.stream.close()
+        try:
+            self.stream.close()
+        except OSError:
+            pass  # the disk is full: what the buffer held is lost, the chunks before it are on disk
 
 
 class BagWriter:
@@ -148,6 +147,7 @@ class BagWriter:
             raise BagError(f'{self.out_dir}: cannot create bag directory ({exc.strerror})') from None
         self.name = os.path.basename(self.out_dir.rstrip(os.sep)) or 'bag'
         self.split_max_bytes = split_max_bytes
+        self._splitting = split_max_bytes is not None or split_max_duration_s is not None
         self.split_max_duration_ns = None if split_max_duration_s is None else int(split_max_duration_s * 1e9)
         self.chunk_size = int(chunk_size)
         self.chunk_max_duration_ns = None if chunk_max_duration_s is None else int(chunk_max_duration_s * 1e9)
@@ -176,13 +176,8 @@ class BagWriter:
 
     @property
     def bytes_written(self):
-        """Bytes of the bag's MCAP files on disk so far."""
-        return self._bytes_finished + (self._file.stream.pos if self._file else 0)
-
-    @property
-    def topics(self):
-        """{topic name: msg_type}."""
-        return {t.name: t.msg_type for t in self._topics.values()}
+        """Bytes of the bag's MCAP files so far."""
+        return self._bytes_finished + (self._file.size if self._file else 0)
 
     def add_topic(self, name, msg_type, qos_profiles=None, *, type_hash=None, message_definition=None,
                   serialization_format='cdr'):
@@ -221,9 +216,9 @@ class BagWriter:
             self._check_open()
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
-        if f.start is not None and (
+        if self._splitting and f.message_count and (
                 (self.split_max_duration_ns is not None and log_time_ns - f.start >= self.split_max_duration_ns)
-                or (self.split_max_bytes is not None and f.stream.pos + f.pending // 2 >= self.split_max_bytes)):
+                or (self.split_max_bytes is not None and f.size + f.pending // 2 >= self.split_max_bytes)):
             self.split()
             f = self._file
         f.add_message(t.channel_id, log_time_ns, data, log_time_ns if publish_time_ns is None else int(publish_time_ns))
@@ -269,11 +264,6 @@ class BagWriter:
                                    "run 'loco-vib bag repair' once there is space") from None
         return self.messages_on_disk
 
-    def metadata(self):
-        """The current ``rosbag2_bagfile_information`` dict (as metadata.yaml would hold it now)."""
-        files = self._files + ([self._file.stats()] if self._file and self._file.message_count else [])
-        return bag_info_dict(list(self._topics.values()), files, self.custom_data)
-
     def __enter__(self):
         return self
 
@@ -298,7 +288,7 @@ class BagWriter:
         self._files.append(f.stats())
         info = bag_info_dict(list(self._topics.values()), self._files, self.custom_data)
         f.finish(info)
-        self._bytes_finished += f.stream.pos
+        self._bytes_finished += f.size
         self._on_disk_finished += f.on_disk
         self._file = None
         write_metadata_yaml(self.out_dir, info)
