@@ -10,24 +10,30 @@ from loco_vib.sim.bases import SHARED_SPEED_STEP_RAD_S, BasisCache
 from loco_vib.sim.integrator import TransmissionSimulator
 
 
-def test_cache_computes_once_per_key_and_cancels_only_unwanted_jobs():
-    cache = BasisCache()
+def test_cache_computes_once_per_key_also_when_asked_concurrently():
+    cache = BasisCache(max_entries=2)
     calls = []
     assert cache.result('a', lambda: calls.append('a') or 1) == 1
     assert cache.result('a', lambda: calls.append('a') or 2) == 1          # cached
-    gate = threading.Event()
-    f1 = cache.submit('slow', lambda: gate.wait(10) and 'slow')            # occupies the single worker
-    f2 = cache.submit('b', lambda: calls.append('b') or 3)
-    f3 = cache.submit('b', lambda: calls.append('b') or 4)
-    assert f2 is f3
-    cache.release('b', f2)                 # one of the two interested callers gives up: still wanted
-    assert not f2.cancelled()
-    cache.release('b', f3)                 # the second one too, before it started: cancelled
-    assert f2.cancelled()
-    f4 = cache.submit('b', lambda: calls.append('b') or 5)                 # asked again: a new job
-    gate.set()
-    assert (f1.result(10), f4.result(10)) == ('slow', 5)
-    assert calls == ['a', 'b'] and cache.computed == 3
+    started, gate = threading.Event(), threading.Event()
+
+    def slow():
+        calls.append('slow')
+        started.set()
+        gate.wait(10)
+        return 'slow'
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        first = pool.submit(cache.result, 'b', slow)
+        started.wait(10)
+        second = pool.submit(cache.result, 'b', lambda: calls.append('again') or 'again')  # waits for the first
+        gate.set()
+        assert (first.result(10), second.result(10)) == ('slow', 'slow')
+    assert calls == ['a', 'slow'] and (cache.computed, cache.requests) == (2, 4)
+    cache.result('c', lambda: 3)                          # a third key: the least recently used ('a') is dropped
+    assert cache.result('a', lambda: 4) == 4 and cache.computed == 4
+    with pytest.raises(ZeroDivisionError):                # a failure is raised, not cached
+        cache.result('d', lambda: 1 / 0)
+    assert cache.result('d', lambda: 5) == 5
     assert BasisCache(0.25).snap(335.1032) == pytest.approx(335.0) and BasisCache().snap(335.1032) == 335.1032
 
 

@@ -156,9 +156,9 @@ def test_setting_change_takes_effect_next_block_without_jump(cfg):
     assert b1.t0_s == pytest.approx(0.05)
 
 
-def _ramp_run(cfg, lead):
+def _ramp_run(cfg, **kw):
     """1 s with a 3200 → 2900 rpm ramp at 500 rpm/s: (bearing_left vertical, per-block (t0, true, basis speed))."""
-    sim = TransmissionSimulator(cfg, seed=4, basis_lead_s=lead)
+    sim = TransmissionSimulator(cfg, seed=4, **kw)
     sim.apply_settings(sim.settings.updated(speed_rpm=2900.0, speed_ramp_rpm_per_s=500.0))
     x, track = [], []
     for _ in range(20):
@@ -168,33 +168,39 @@ def _ramp_run(cfg, lead):
     return np.concatenate(x), np.array(track)
 
 
-def test_ramp_bases_are_prepared_ahead_installed_on_time_and_reproducible(cfg):
+def test_ramp_bases_follow_the_speed_within_half_a_step_and_runs_are_reproducible(cfg):
     rpm = math.pi / 30
-    x1, tr1 = _ramp_run(cfg, 0.4)
-    x2, _ = _ramp_run(cfg, 0.4)
-    np.testing.assert_array_equal(x1, x2)                     # install time and speed never depend on threads
+    x1, tr1 = _ramp_run(cfg)
+    x2, _ = _ramp_run(cfg)
+    np.testing.assert_array_equal(x1, x2)                     # when and where a basis is built never varies
     t0, w_true, w_basis = tr1.T
     installs = np.flatnonzero(np.diff(w_basis)) + 1
-    assert list(np.round(t0[installs], 6)) == [0.4, 0.8]      # requested at 0 s and 0.4 s, due a lead later
-    # each basis is built for the speed the ramp has reached when it is installed (within one block of ramp)
-    assert np.all(np.abs(w_basis[installs] - w_true[installs]) <= 500 * rpm * 0.05 + 1e-9)
+    half = 0.025 * 3200 * rpm                                 # half a re-basing step (5 % of the speed)
+    # re-based at the first block start more than half a step past the basis speed, for the speed half a
+    # step further on: the basis speed stays within half a step plus one block of ramp of the true speed
+    assert len(installs) == 2                                 # 3200 → 2900 rpm: two steps of 5 %
+    assert np.all(np.abs(w_basis[installs] - w_true[installs]) <= half + 1e-9)
+    assert np.max(np.abs(w_basis - w_true)) <= half + 500 * rpm * 0.05
     assert w_basis[-1] == pytest.approx(2900 * rpm, rel=1e-12)   # settled at the set-point exactly
-    assert np.max(np.abs(w_basis - w_true)) <= 500 * rpm * (0.4 + 0.05)   # lag ≤ ramp · (lead + block)
-    # the same physics as re-basing synchronously whenever the speed is 5 % off: no jump at an install
-    x0, _ = _ramp_run(cfg, 0.0)
-    assert np.sqrt(np.mean((x1 - x0) ** 2)) < 0.05 * np.sqrt(np.mean(x0 ** 2))
+    # second method: a basis at every 1 % of speed (five times as many): the same physics, no jump at an install
+    x0, tr0 = _ramp_run(cfg, rebasis_fraction=0.01)
+    assert len(np.flatnonzero(np.diff(tr0[:, 2]))) > 2 * len(installs)
+    assert np.sqrt(np.mean((x1 - x0) ** 2)) < 0.01 * np.sqrt(np.mean(x0 ** 2))
     step = np.abs(np.diff(x1))
     for i in installs:
         assert step[1000 * i - 1] < 5 * np.percentile(step, 99)
 
 
-def _torque_run(cfg, lead):
-    """0.8 s; the torque set-point goes 2000 → 2600 N·m before block 2: (bearing_left z, mesh force, simulator)."""
-    sim = TransmissionSimulator(cfg, seed=4, basis_lead_s=lead)
+def _torque_run(cfg, deferred_blocks=0):
+    """0.8 s; the torque set-point goes 2000 → 2600 N·m before block 2: (bearing_left z, mesh force, simulator).
+    ``deferred_blocks``: blocks stepped with the torque step on the old linearisation before the new static point."""
+    sim = TransmissionSimulator(cfg, seed=4)
+    due = sim._needs_static_point
     x, mesh = [], []
     for k in range(16):
         if k == 2:
             sim.apply_settings(sim.settings.updated(torque_nm=2600.0))
+        sim._needs_static_point = (lambda: False) if 2 <= k < 2 + deferred_blocks else due
         blk = sim.step_block(1000)
         x.append(blk.accel['bearing_left'][:, 2])
         mesh.append(blk.contact_forces['mesh'])
@@ -202,9 +208,9 @@ def _torque_run(cfg, lead):
 
 
 def test_torque_change_acts_at_the_next_block_and_the_new_static_point_follows(cfg):
-    x1, m1, s1 = _torque_run(cfg, 0.4)
-    x0, m0, s0 = _torque_run(cfg, 0.0)            # second method: re-linearised at once, synchronously
-    np.testing.assert_array_equal(x1, _torque_run(cfg, 0.4)[0])
+    x1, m1, s1 = _torque_run(cfg, deferred_blocks=8)   # 0.4 s on the old linearisation, the torque on its input
+    x0, m0, s0 = _torque_run(cfg)                      # second method: re-linearised at once (a 30 % step)
+    np.testing.assert_array_equal(x1, _torque_run(cfg, deferred_blocks=8)[0])
     assert s1._op.torque == s0._op.torque == 2600.0
     # the mesh carries the new torque from the block after the change on: static mesh force ∝ torque
     ratio = np.mean(m1[3000:4000]) / np.mean(m1[:2000])
@@ -216,23 +222,26 @@ def test_torque_change_acts_at_the_next_block_and_the_new_static_point_follows(c
     assert step[10000 - 1] < 5 * np.percentile(step, 99)   # no jump where the new static point is installed
 
 
-def test_rapid_torque_changes_do_not_queue_up_static_solves(cfg):
+def test_a_torque_ramp_relinearises_every_tenth_not_every_block(cfg):
     sim = TransmissionSimulator(cfg, seed=4)
     ran = []
-    prepare = sim._prepare_basis
+    linearise = sim._linearise
 
-    def counted(speed, torque, op):
+    def counted(torque):
         ran.append(torque)
-        return prepare(speed, torque, op)
+        return linearise(torque)
 
-    sim._prepare_basis = counted
+    sim._linearise = counted
     for torque in (2100.0, 2200.0, 2300.0, 2400.0, 2500.0, 2600.0):   # a new set-point every block
         sim.apply_settings(sim.settings.updated(torque_nm=torque))
         sim.step_block(200)
-    for _ in range(45):                                               # 0.45 s: past the look-ahead
-        sim.step_block(200)
+        assert abs(sim._op.torque - torque) <= 0.1 * torque          # never more than 10 % off
+    assert ran == [2300.0, 2600.0]                                    # 300 N·m > 10 %: at once; 100, 200: wait
+    sim.apply_settings(sim.settings.updated(torque_nm=2650.0))       # a small step: the next block, once settled
+    sim.step_block(200)
     assert sim._op.torque == 2600.0
-    assert ran[-1] == 2600.0 and len(ran) < 6                         # superseded jobs cancelled, not run
+    sim.step_block(200)
+    assert sim._op.torque == 2650.0 and ran == [2300.0, 2600.0, 2650.0]
 
 
 def test_divergence_is_detected_and_reset_recovers(cfg):

@@ -1,24 +1,27 @@
 """Block-stepping nonlinear time integration of the transmission model (issue 3).
 
 Method (see kernel.py): the model is linearised at its static equilibrium (contacts' tangent
-stiffness, mean mesh stiffness, all damping, gyroscopic terms at a reference speed) and
-diagonalised in complex modal coordinates; modes above ``cutoff_hz`` are dropped with a static
-(residual-flexibility) correction of the contact channels. The exact exponential step carries
-the linear part; everything else enters as residual forces on a few contact channels, represented
-across each internal step by the polynomial through the last ``order`` (default 4) values, with one
-predictor-corrector pass (exponential Adams; order 2 while a contact is far from its linearisation).
-Roller slip (sim/slip.py) enters as per-roller pitch offsets and a cage-phase input. A change of motor speed by
-more than ``rebasis_fraction`` rebuilds the basis, carrying the physical state over.
+stiffness, mean mesh stiffness, all damping, gyroscopic terms at the basis speed), reduced onto a
+real pseudo-modal basis (undamped modes up to 1.2 × ``cutoff_hz`` plus the static shapes of the
+residual channels and creep dampers, sim/modal_basis.py) and diagonalised there in complex modal
+coordinates; modes above ``cutoff_hz`` are dropped with a static (residual-flexibility) correction of
+the contact channels. The exact exponential step carries the linear part; everything else enters as
+residual forces on a few contact channels, represented across each internal step by the polynomial
+through the last ``order`` (default 4) values, with one predictor-corrector pass (exponential Adams;
+order 2 while a contact is far from its linearisation). Roller slip (sim/slip.py) enters as
+per-roller pitch offsets and a cage-phase input.
 
-Re-basing during a ramp: the eigen-decomposition (about 0.2 s of CPU for the default model) is
-started ``basis_lead_s`` of simulation time ahead, in a worker thread, for the speed the ramp will
-have reached by then, and installed at the first block that starts at or after that time. Stepping
-continues meanwhile, so a paced caller (the ROS node) does not stall; when and for which speed a
-basis is installed depends only on the settings and the block partition, never on thread timing,
-so runs stay bit-reproducible. While ramping, the basis speed (which sets the gyroscopic and creep
-damping terms only; shaft angles, mesh phase and cage follow the true speed) lags the true speed
-by at most max(rebasis_fraction, ramp · basis_lead_s); a faster change (beyond
-MAX_BASIS_LAG_FRACTION) re-bases synchronously, as with ``basis_lead_s=0``.
+Speed changes: the basis speed sets the gyroscopic and creep-damping terms only (shaft angles, mesh
+phase and cage follow the true speed). The reduction belongs to the static point and does not depend
+on speed, so a basis at a new speed is the eigen-decomposition of the small reduced system (about
+30 ms of CPU for the default model, against 0.2 s for the full one). It is rebuilt synchronously at a
+block start when the true speed is more than half a re-basing step (``rebasis_fraction`` of the speed,
+of at least 20 rad/s) off, for the speed half a step further on towards the set-point: the basis
+speed is then within half a step of the true speed along a ramp (plus one block of ramp), and at the
+set-point once it is reached. When a basis is built depends only on the settings and the block
+partition, so runs stay bit-reproducible. Torque changes act at once on the input channel; the
+new static point (Newton, its reduction and basis) follows at once for a change of more than 10 %,
+else at the first block at which the torque did not move.
 """
 import math
 
@@ -28,6 +31,7 @@ from ..config import load_config
 from ..model.assembly import build_model
 from ..model.static import solve_static
 from .bases import BasisCache
+from .modal_basis import REDUCTION_SPAN, PseudoModalReduction, complex_modal_basis
 from .block import IntegratorDiverged, SampleBlock
 from .excitation import RandomWheelForce, TrackIrregularity, TrackTransition
 from .kernel import advance_block, residual
@@ -37,37 +41,12 @@ from .slip import CagePhase, roller_offsets
 BEARING_CHANNEL_DOFS = (0, 1, 2, 4, 5)          # u_x, u_y, u_z, θ_y, θ_z of the relative ring motion
 ROLLER_PITCH_SEED = 0x5EED_B0C5                 # fixed: roller pitch offsets are the bearing's, not the run's
 GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor speed control seen as a torsional damper (assumed)
-MAX_BASIS_LAG_FRACTION = 0.25                   # basis speed this far off (a fast ramp, a step): re-base at once
+REBASIS_FLOOR_RAD_S = 20.0                       # below this motor speed the re-basing step is absolute (rebasis_fraction · 20 rad/s)
+TORQUE_REBASIS_FRACTION = 0.1                    # a torque this far from the static point's gets a new one at once
+TORQUE_FLOOR_NM = 500.0                          # ... relative to at least this torque
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
 TRACK_TRANSITION_M = 20.0                        # a new track irregularity level blends in over this length
 TRACK_STRIDE = 8                                 # rail profile evaluated every 8th internal step, spline between
-
-
-def exponential_adams_weights(lam, h, order):
-    """Weights (Wp, Wc) of the exponential Adams predictor/corrector of the given order.
-
-    W_j = ∫_0^h e^{λ(h−s)} ℓ_j(s) ds with ℓ_j the Lagrange polynomials through the input nodes:
-    predictor nodes s = 0, −h, …, −(q−1)h (extrapolation), corrector nodes s = h, 0, …, −(q−2)h.
-    Integrated by 24-point Gauss-Legendre (|λh| ≤ π here, far inside its exactness range).
-    """
-    xg, wg = np.polynomial.legendre.leggauss(24)
-    sq = 0.5 * h * (xg + 1.0)
-    wq = 0.5 * h * wg
-    kern = np.exp(np.multiply.outer(lam, h - sq)) * wq          # (nm, nq)
-
-    def lagrange(nodes):
-        out = np.ones((len(nodes), len(sq)))
-        for j, sj in enumerate(nodes):
-            for m, sm in enumerate(nodes):
-                if m != j:
-                    out[j] *= (sq - sm) / (sj - sm)
-        return out
-
-    pred = [-j * h for j in range(order)]
-    corr = [h] + [-j * h for j in range(order - 1)]
-    Wp = kern @ lagrange(pred).T
-    Wc = kern @ lagrange(corr).T
-    return np.ascontiguousarray(Wp), np.ascontiguousarray(Wc)
 
 
 def config_settings(config):
@@ -93,8 +72,7 @@ class TransmissionSimulator:
     shaft_names = ['motor_shaft', 'axle']
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
-                 static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4, bases=None,
-                 precision='float32'):
+                 static_correction=True, rebasis_fraction=0.05, settings=None, bases=None, precision='float32'):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -103,11 +81,9 @@ class TransmissionSimulator:
         self.cutoff_hz = cutoff_hz if cutoff_hz is not None else 0.5 * self.sample_rate_hz
         self.static_correction = static_correction
         self.rebasis_fraction = rebasis_fraction
-        self.basis_lead_s = float(basis_lead_s)
         if precision not in ('float32', 'float64'):
             raise ValueError(f'precision: {precision!r}, must be float32 or float64')
         self.precision = precision
-        self._basis_job = None            # (install at time_s, Future of (op, K, C, basis), key) being prepared
         self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
         self.settings = settings if settings is not None else config_settings(config)
@@ -172,82 +148,56 @@ class TransmissionSimulator:
             out.extend(self.model.measurement_points[p][:3])
         self._out_dofs = np.array(out)
 
-    def _linearise(self, torque, speed, operating_point=None):
-        """Static point (reused when given: it does not depend on speed), tangent K and damping C at a speed."""
+    def _linearise(self, torque):
+        """Static point at ``torque`` (N·m) and its pseudo-modal reduction (sim/modal_basis.py): everything
+        of a linearisation that does not depend on speed."""
         m = self.model
-        op = operating_point if operating_point is not None else self._static_point(torque)
-        K = op.K_tangent.copy()
+        op = solve_static(m, torque=torque)
+        K = op.K_tangent
+        # the speed-dependent damping (creep) acts on a few DOFs: unit loads there add its static shapes
+        creep_dofs = np.flatnonzero(np.abs(m.creep_damping(0.0)).sum(axis=0))
+        loads = np.hstack([self.B, np.eye(m.ndof)[:, creep_dofs]])
+        red = PseudoModalReduction(m.M, K, self._fixed_damping(K), m.G, m.creep_damping, self.B, self._out_dofs,
+                                   REDUCTION_SPAN * self.cutoff_hz, shape_loads=loads,
+                                   regularised_dofs=m.torque_output_dofs or [])
+        return op, red
+
+    def _fixed_damping(self, K):
+        """The damping matrix's speed-independent part (N·s/m): Rayleigh on the tangent K, supports,
+        contacts, mesh and the motor's speed control."""
+        m = self.model
         _, C_mesh = m.mesh_matrices()
         alpha, beta = m.rayleigh_coefficients(K)
-        C = alpha * m.M + beta * K + m.C_fixed + C_mesh + m.creep_damping(speed)
+        C = alpha * m.M + beta * K + m.C_fixed + C_mesh
         if m.torque_input_dof is not None:
             C[m.torque_input_dof, m.torque_input_dof] += GOVERNOR_DAMPING
-        return op, K, C
+        return C
 
-    def _static_point(self, torque):
-        """Static equilibrium at ``torque`` (N·m), from the basis cache (one object per torque while cached)."""
-        return self._bases.result(('static', self._step_key(), torque), lambda: solve_static(self.model, torque=torque))
+    def _linearisation(self, torque):
+        """(static point, reduction) at ``torque`` from the basis cache (one pair of objects per torque while cached)."""
+        return self._bases.result(('static', self._step_key(), torque), lambda: self._linearise(torque))
 
     def _step_key(self):
         """What besides speed and torque a basis depends on (simulators sharing a cache share the config)."""
         return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction, self.precision)
 
-    def _shared_basis(self, speed, torque, op, wait):
-        """(op, K, C, basis) at the cache's basis speed for ``speed``: computed now (``wait``) or a
-        (Future, key) being prepared in the cache's worker thread."""
+    def _shared_basis(self, speed, torque, lin=None):
+        """(static point, reduction, basis) at the cache's basis speed for ``speed`` and ``torque``;
+        ``lin`` the (static point, reduction) pair when the caller has it (else from the cache).
+
+        Bases are cached under their reduction's identity (the entry holds the reduction, so the id
+        stays unique): a basis always belongs to the reduction it was asked for, whatever the cache
+        dropped meanwhile, so a run's arithmetic does not depend on what else used the cache."""
+        op, red = lin if lin is not None else self._linearisation(torque)
         speed = self._bases.snap(speed)
-        key = ('basis', self._step_key(), speed, torque)
-        job = lambda: self._prepare_basis(speed, torque, op)  # noqa: E731
-        return self._bases.result(key, job) if wait else (self._bases.submit(key, job), key)
+        basis = self._bases.result(('basis', id(red), speed), lambda: self._compute_basis(red, speed))
+        return op, red, basis
 
-    def _compute_basis(self, K, C, speed):
-        """Basis dict for tangent stiffness K and damping C at motor speed ``speed`` (rad/s); reads no
-        other mutable state, so it may run in a worker thread."""
-        m = self.model
-        n = m.ndof
-        Minv = np.linalg.inv(m.M)
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -Minv @ K
-        A[n:, n:] = -Minv @ (C + speed * m.G)
-        lam, Psi = np.linalg.eig(A)          # numpy releases the GIL in LAPACK (scipy.linalg.eig holds it ~0.16 s)
-        Psi_inv = np.linalg.inv(Psi)
-        keep = (lam.imag >= -1e-9) & (np.abs(lam) < 2 * math.pi * self.cutoff_hz)
-        # real eigenvalues count once, complex pairs twice (the conjugate is implied)
-        w = np.where(np.abs(lam.imag) > 1e-9, 2.0, 1.0)[keep]
-        lam_k, Psi_k, Li = lam[keep], Psi[:, keep], Psi_inv[keep, :]
-        Bin = np.zeros((2 * n, self.B.shape[1]))
-        Bin[n:, :] = Minv @ self.B
-        L = Li @ Bin                                     # (nm, nc)
-        Cy = (self.B.T @ Psi_k[:n, :]) * w               # (nc, nm)
-        S = self._out_dofs
-        Ca = (Psi_k[n + S, :] * lam_k) * w               # (no, nm)
-        Da = np.real((Psi_k[n + S, :] * w) @ L)          # (no, nc)
-        Dy = np.zeros((self.B.shape[1], self.B.shape[1]))
-        if self.static_correction:
-            Kreg = K.copy()
-            for d in (m.torque_output_dofs or []):
-                Kreg[d, d] += 1e-9 * np.abs(np.diag(K)).max()
-            full = self.B.T @ np.linalg.solve(Kreg, self.B)
-            nz = np.abs(lam_k) > 1e-6
-            kept = np.real((Cy[:, nz] / (-lam_k[nz])) @ L[nz, :])
-            Dy = full - kept
-        h = 1.0 / (self.sample_rate_hz * self.substeps)
-        Wp, Wc = exponential_adams_weights(lam_k, h, self.order)
-        low = min(2, self.order)
-        Wp2, Wc2 = (np.zeros_like(Wp), np.zeros_like(Wc))
-        Wp2[:, :low], Wc2[:, :low] = exponential_adams_weights(lam_k, h, low)
-        ny = self._state_channels
-        modal = np.dtype(self.precision)
-
-        def c(a):                          # the modal part's arrays, in its precision
-            return np.ascontiguousarray(a, dtype=modal)
-        f64 = np.ascontiguousarray
-        E = np.exp(lam_k * h)
-        return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
-                           kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
-                                   c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), f64(Dy[:ny]),
-                                   c(Ca.real), c(Ca.imag), f64(Da)))
+    def _compute_basis(self, red, speed):
+        """Basis dict (modal_basis.complex_modal_basis) of the reduction ``red`` at motor speed ``speed``
+        (rad/s), for this simulator's step settings; reads no other state."""
+        return complex_modal_basis(red, speed, self.cutoff_hz, 1.0 / (self.sample_rate_hz * self.substeps),
+                                   self.order, self._state_channels, self.precision, self.static_correction)
 
     def _bearing_static(self, b, bc, d):
         """(forces, roller loads, roller angles) of bearing b at the static point: cached per static
@@ -355,7 +305,6 @@ class TransmissionSimulator:
         """Back to the static equilibrium at the current settings (time keeps running)."""
         if seed is not None:
             self._seed = seed
-        self._drop_job()
         if self._pending is not None:
             self.settings, self._pending = self._pending, None
         rng = np.random.default_rng(self._seed)
@@ -369,7 +318,9 @@ class TransmissionSimulator:
         self._speed = self.settings['speed_rpm'] * math.pi / 30
         self._speed_now = self._speed            # the shafts restart at the set-point speed, not where they were
         self._torque = self.settings['torque_nm']
-        self._op, self._K, self._C, self._basis = self._shared_basis(self._speed, self._torque, None, wait=True)
+        self._torque_moved = False
+        self._op, _, self._basis = self._shared_basis(self._speed, self._torque)
+        self._C = self._damping(self._speed)
         self._params = self._kernel_params()
         self._random = RandomWheelForce(self.settings['excitation.random_force_n'],
                                         self.config.excitation.random_force_bandwidth, self._rng_force,
@@ -415,6 +366,7 @@ class TransmissionSimulator:
         self._pending = settings
 
     def _apply_pending(self):
+        self._torque_moved = False
         if self._pending is None:
             return
         old, new = self.settings, self._pending
@@ -423,10 +375,11 @@ class TransmissionSimulator:
             if old[f['parameter']] == 0.0:
                 self._fault_onsets[f['parameter']] = self.time_s
         if new['torque_nm'] != old['torque_nm']:
-            # Applied at once as a torque step on the old linearisation (the contact laws stay exact);
-            # the new static point and basis follow from _update_basis, prepared ahead like a ramp's.
+            # Applied at once, as a torque step on the current linearisation (the contact laws stay exact)
+            # until _update_basis installs the new static point (at once for a large step, else once the
+            # torque stops moving).
             self._torque = new['torque_nm']
-            self._drop_job()               # prepared for the old torque
+            self._torque_moved = True
         if new['excitation.random_force_n'] != old['excitation.random_force_n']:
             self._random.amplitude = new['excitation.random_force_n']
         if new['excitation.track_irregularity'] != old['excitation.track_irregularity']:
@@ -436,54 +389,42 @@ class TransmissionSimulator:
         self._params = self._kernel_params()
 
     def _physical_state(self):
+        """Physical deviation [q; q̇] (2n) from the static point that the modal state holds."""
         b = self._basis
-        X = np.real((b['Psi'] * b['w']) @ self._z)
-        return X
+        return b['reduction'].to_physical(np.real((b['Psi'] * b['w']) @ self._z))
 
-    def _project(self, X):
-        return self._basis['Li'] @ X
+    def _rebasis(self, speed, torque):
+        """A new basis at ``speed`` (and a new static point if ``torque`` is not the current one's), now."""
+        lin = (self._op, self._basis['reduction']) if torque == self._op.torque else None
+        self._install_basis(*self._shared_basis(speed, torque, lin))
 
-    def _drop_job(self):
-        """Forget a basis being prepared (cancelled if it has not started, so jobs never queue up)."""
-        if self._basis_job is not None:
-            self._bases.release(self._basis_job[2], self._basis_job[1])
-            self._basis_job = None
-
-    def _rebasis(self, speed):
-        """Synchronous re-linearisation: a new basis at ``speed`` (and a new static point if the torque moved)."""
-        self._drop_job()
-        self._install_basis(*self._shared_basis(speed, self._torque, self._op_for(self._torque), wait=True))
-
-    def _op_for(self, torque):
-        """The current static point if it was solved for ``torque``, else None (solve it again)."""
-        return self._op if self._op.torque == torque else None
-
-    def _prepare_basis(self, speed, torque, op):
-        """(op, K, C, basis) at ``speed`` and ``torque``; solves the statics when ``op`` is None. Thread-safe."""
-        op, K, C = self._linearise(torque, speed, op)
-        return op, K, C, self._compute_basis(K, C, speed)
-
-    def _start_job(self, speed, torque, op):
-        future, key = self._shared_basis(speed, torque, op, wait=False)
-        self._basis_job = (self.time_s + self.basis_lead_s, future, key)
-
-    def _install_basis(self, op, K, C, basis):
+    def _install_basis(self, op, red, basis):
         """Switch to a new basis (and static point), carrying the physical state over.
 
-        The modal state carries the displacements and velocities. A new static point (torque change)
+        The modal state carries the displacements and velocities: on the same reduction through its
+        reduced coordinates, else through the physical state. A new static point (torque change)
         shifts the deviation by q_old − q_new and restarts the input history in the new linearisation.
         """
-        X = self._physical_state()
+        old = self._basis
+        x = np.real((old['Psi'] * old['w']) @ self._z)               # reduced state of the old basis
         new_point = op is not self._op
-        if new_point:
-            X[:self.model.ndof] += self._op.q - op.q
-        self._op, self._K, self._C, self._basis, self._speed = op, K, C, basis, basis['speed']
-        self._z = self._project(X)
+        if red is not old['reduction']:
+            X = old['reduction'].to_physical(x)
+            if new_point:
+                X[:self.model.ndof] += self._op.q - op.q
+            x = red.from_physical(X)
+        self._op, self._basis, self._speed = op, basis, basis['speed']
+        self._C = self._damping(basis['speed'])
+        self._z = basis['Li'] @ x
         if new_point:
             self._params = self._kernel_params()
             self._restart_history()
         else:
             self._set_history()
+
+    def _damping(self, speed):
+        """Full damping matrix (n × n, without the gyroscopic term) at motor speed ``speed``: the reference's C."""
+        return self._basis['reduction'].fixed_damping + self.model.creep_damping(speed)
 
     def _restart_history(self):
         """Input history after a new linearisation: the residual at the current state, held constant,
@@ -503,39 +444,40 @@ class TransmissionSimulator:
         self._order_state[0] = self.order + 1
         self._hold_history(r)
 
-    def _speed_after(self, w_now, dt):
-        """Motor speed (rad/s) the ramp reaches ``dt`` seconds after speed ``w_now``, at the current settings."""
+    def _lag_limit(self, ref):
+        """Largest speed difference (rad/s) between the true and the basis speed near basis speed ``ref``."""
+        return 0.5 * self.rebasis_fraction * max(abs(ref), REBASIS_FLOOR_RAD_S)
+
+    def _basis_speed_for(self, w):
+        """Basis speed for a re-basing at true speed ``w``: half a re-basing step towards the set-point, so
+        the basis speed then lags or leads the ramp by at most that half step (the set-point itself when closer)."""
         target = self.settings['speed_rpm'] * math.pi / 30
-        ramp = self.settings['speed_ramp_rpm_per_s'] * math.pi / 30
-        return w_now + float(np.clip(target - w_now, -ramp * dt, ramp * dt))
+        half = self._lag_limit(w)
+        return w + float(np.clip(target - w, -half, half))
 
     def _needs_basis(self, w, ref):
         """Whether speed ``w`` is too far from the basis speed ``ref`` (or settles near it, not at it)."""
         target = self.settings['speed_rpm'] * math.pi / 30
-        scale = max(abs(ref), 20.0)
-        return abs(w - ref) > self.rebasis_fraction * scale or \
-            (w == target and abs(target - ref) > 1e-9 and abs(target - ref) > 0.01 * scale)
+        return abs(w - ref) > self._lag_limit(ref) or \
+            (w == target and abs(target - ref) > 1e-9 and abs(target - ref) > 0.02 * self._lag_limit(ref))
+
+    def _needs_static_point(self):
+        """Whether the torque set-point calls for a new static point now: it differs from the linearisation's
+        and either stopped moving (it did not change at this block) or is more than
+        TORQUE_REBASIS_FRACTION off (a step, or a ramp moving on)."""
+        t_op, t = self._op.torque, self._torque
+        if t == t_op:
+            return False
+        return not self._torque_moved or abs(t - t_op) > TORQUE_REBASIS_FRACTION * max(abs(t), abs(t_op),
+                                                                                          TORQUE_FLOOR_NM)
 
     def _update_basis(self):
-        """At a block start: install a prepared basis that is due, start preparing one that will be needed."""
-        w_now = getattr(self, '_speed_now', self._speed)
-        job = self._basis_job
-        if job is not None and self.time_s >= job[0] - 1e-12:
-            self._basis_job = None
-            self._install_basis(*job[1].result())
-            job = None
-        ref = self._basis['speed']
-        if self.basis_lead_s <= 0 or abs(w_now - ref) > MAX_BASIS_LAG_FRACTION * max(abs(ref), 20.0):
-            # no look-ahead wanted, or a speed change faster than the look-ahead follows: re-base now
-            if self._needs_basis(w_now, ref) or self._op.torque != self._torque:
-                self._rebasis(w_now)
-            return
-        if job is not None:
-            return
-        w_ahead = self._speed_after(w_now, self.basis_lead_s)
-        if self._needs_basis(w_ahead, ref) or self._op.torque != self._torque:
-            self._start_job(w_ahead if self._needs_basis(w_ahead, ref) else ref, self._torque,
-                            self._op_for(self._torque))
+        """At a block start: re-base when the speed has left the basis's band or the torque calls for a new
+        static point (synchronously: a basis costs some 30 ms of CPU, a static point as much again)."""
+        w = self._speed_now
+        torque_due = self._needs_static_point()
+        if torque_due or self._needs_basis(w, self._basis['speed']):
+            self._rebasis(self._basis_speed_for(w), self._torque if torque_due else self._op.torque)
 
     def _grid(self, nout):
         """Shaft angles/speeds, rail heights and random forces on the internal grid of the next block."""

@@ -1,0 +1,174 @@
+"""Modal bases of the linearised transmission: a pseudo-modal reduction per static point, and the
+complex modal basis at one motor speed built on it (issue 13).
+
+The integrator (integrator.py, kernel.py) steps the linearised model in complex modal coordinates.
+Its state matrix depends on the motor speed through the gyroscopic term Ω·G and the Kalker creep
+damping (∝ 1/rolling speed), so every speed needs its own complex eigen-decomposition. Of the full
+first-order system (2n = 528 states for the default model) that costs about 0.2 s of CPU.
+
+Pseudo-modal method (as in rotordynamics codes, e.g. ROSS): per static point (torque), once, a real
+speed-independent Ritz basis Φ (n × r) is built from
+
+- the undamped modes of (K_tangent, M) below ``span_hz`` (a margin above the integrator's cutoff), and
+- the static shapes K⁻¹B of the residual channels, M-orthogonalised against those modes, so the
+  contact compliance that the truncated modes carry is in the basis too,
+
+re-diagonalised so that ΦᵀMΦ = I and ΦᵀKΦ = diag(ω²). M, K, the speed-independent damping and G are
+projected once. At a speed, the reduced state matrix [[0, I], [−diag(ω²), −Φᵀ(C(Ω) + Ω G)Φ]] (2r ≈ 264
+states for the default model) is decomposed instead: about a tenth of the cost, so bases can be rebuilt
+at fine speed steps and synchronously (no worker thread, no look-ahead). The modes kept by the
+integrator (|λ| below the cutoff) agree with those of the full system to about 1e-5 relative
+(test_modal_basis.py), and the static correction uses the full flexibility BᵀK⁻¹B, so it is exact
+whatever the reduction.
+"""
+import math
+
+import numpy as np
+import scipy.linalg
+
+REDUCTION_SPAN = 1.2          # undamped modes up to this multiple of the cutoff enter the Ritz basis
+DEPENDENT_SHAPE = 1e-10       # static shapes whose M-norm after orthogonalisation falls below this are dropped
+
+
+def exponential_adams_weights(lam, h, order):
+    """Weights (Wp, Wc) of the exponential Adams predictor/corrector of the given order.
+
+    W_j = ∫_0^h e^{λ(h−s)} ℓ_j(s) ds with ℓ_j the Lagrange polynomials through the input nodes:
+    predictor nodes s = 0, −h, …, −(q−1)h (extrapolation), corrector nodes s = h, 0, …, −(q−2)h.
+    Integrated by 24-point Gauss-Legendre (|λh| ≤ π here, far inside its exactness range).
+    """
+    xg, wg = np.polynomial.legendre.leggauss(24)
+    sq = 0.5 * h * (xg + 1.0)
+    wq = 0.5 * h * wg
+    kern = np.exp(np.multiply.outer(lam, h - sq)) * wq          # (nm, nq)
+
+    def lagrange(nodes):
+        out = np.ones((len(nodes), len(sq)))
+        for j, sj in enumerate(nodes):
+            for m, sm in enumerate(nodes):
+                if m != j:
+                    out[j] *= (sq - sm) / (sj - sm)
+        return out
+
+    pred = [-j * h for j in range(order)]
+    corr = [h] + [-j * h for j in range(order - 1)]
+    Wp = kern @ lagrange(pred).T
+    Wc = kern @ lagrange(corr).T
+    return np.ascontiguousarray(Wp), np.ascontiguousarray(Wc)
+
+
+class PseudoModalReduction:
+    """The real Ritz basis of one linearisation and the model's matrices projected onto it.
+
+    M, K (n × n): mass (kg, kg·m²) and tangent stiffness (N/m, N·m/rad) at the static point; C0 the
+    damping that does not depend on speed (N·s/m); G the gyroscopic matrix per rad/s of motor speed;
+    speed_damping(Ω) → (n × n) the damping that does (creep); B (n × nc) the residual channels; out_dofs
+    the DOFs whose accelerations are output; span_hz: undamped modes below this (Hz) enter the basis;
+    shape_loads (n × k, default B): load patterns whose static shapes K⁻¹·load join it; regularised_dofs:
+    DOFs given a tiny grounded spring for K⁻¹ (the free torsion of the drive line, as in the static solve).
+    Attributes: Phi (n × r), omega2 (r,) rad²/s², the projections, fixed_damping = C0, and
+    ``flexibility`` = BᵀK⁻¹B (nc × nc), the static correction's full compliance.
+    Holds no mutable state after construction, so one object serves any number of simulators.
+    """
+
+    def __init__(self, M, K, C0, G, speed_damping, B, out_dofs, span_hz, shape_loads=None, regularised_dofs=()):
+        Kreg = K.copy()
+        for d in regularised_dofs:
+            Kreg[d, d] += 1e-9 * np.abs(np.diag(K)).max()
+        loads = B if shape_loads is None else shape_loads
+        shapes = np.linalg.solve(Kreg, loads)
+        self.flexibility = B.T @ np.linalg.solve(Kreg, B)
+        w2, modes = scipy.linalg.eigh(K, M)
+        modes = modes[:, np.sqrt(np.abs(w2)) < 2 * math.pi * span_hz]
+        basis = self._with_static_shapes(modes, shapes, M) if loads.shape[1] else modes
+        # Ritz step: diagonalise K on the span (the modes stay modes, the static shapes mix into Ritz vectors)
+        omega2, Q = scipy.linalg.eigh(basis.T @ K @ basis)
+        self.Phi = np.ascontiguousarray(basis @ Q)                   # M-orthonormal: ΦᵀMΦ = I
+        self.omega2 = omega2
+        self._M, self._speed_damping = M, speed_damping
+        self.fixed_damping = C0
+        self.C0 = self.project(C0)
+        self.G = self.project(G)
+        self.B = self.Phi.T @ B                                      # (r, nc)
+        self.out_shapes = np.ascontiguousarray(self.Phi[out_dofs])   # (no, r)
+
+    @staticmethod
+    def _with_static_shapes(modes, shapes, M):
+        """[modes, shapes] with the shapes M-orthogonalised against the modes (twice, for round-off) and
+        M-orthonormalised among themselves; shapes already in the span are dropped."""
+        for _ in range(2):
+            shapes = shapes - modes @ (modes.T @ (M @ shapes))
+        mu, U = np.linalg.eigh(shapes.T @ M @ shapes)
+        keep = mu > DEPENDENT_SHAPE * mu.max()
+        return np.hstack([modes, shapes @ (U[:, keep] / np.sqrt(mu[keep]))])
+
+    @property
+    def size(self):
+        """r, the number of Ritz vectors."""
+        return self.Phi.shape[1]
+
+    def project(self, A):
+        """ΦᵀAΦ (r × r) of an n × n matrix."""
+        return self.Phi.T @ A @ self.Phi
+
+    def damping(self, speed):
+        """Reduced damping Φᵀ(C0 + C(Ω) + Ω G)Φ (r × r) at motor speed ``speed`` (rad/s)."""
+        return self.C0 + self.project(self._speed_damping(speed)) + speed * self.G
+
+    def to_physical(self, x):
+        """Physical state [q; q̇] (2n) of a reduced state [η; η̇] (2r)."""
+        r = self.size
+        return np.concatenate([self.Phi @ x[:r], self.Phi @ x[r:]])
+
+    def from_physical(self, X):
+        """Reduced state [η; η̇] of a physical state (the M-orthogonal projection ΦᵀM)."""
+        n = self.Phi.shape[0]
+        P = self.Phi.T @ self._M
+        return np.concatenate([P @ X[:n], P @ X[n:]])
+
+
+def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, precision='float32',
+                        static_correction=True):
+    """The integrator's basis at motor speed ``speed`` (rad/s) on the reduction ``red``.
+
+    Complex modes of the reduced first-order system with |λ| < 2π·cutoff_hz (one of each conjugate
+    pair; real ones once), exponential Adams weights of ``order`` (and 2) for internal steps of
+    ``step_s`` seconds, and the channel and output matrices. Returns a dict: speed, lam, L (nm × nc), Psi
+    (2r × nm) and Li (nm × 2r) in reduced coordinates with the modal weights w, the reduction, and
+    ``kernel``: the arrays advance_block takes, in its argument order (modal arrays in ``precision``).
+    """
+    r, nc = red.size, red.B.shape[1]
+    A = np.zeros((2 * r, 2 * r))
+    A[:r, r:] = np.eye(r)
+    A[r:, :r] = -np.diag(red.omega2)
+    A[r:, r:] = -red.damping(speed)
+    lam, Psi = np.linalg.eig(A)
+    keep = (lam.imag >= -1e-9) & (np.abs(lam) < 2 * math.pi * cutoff_hz)
+    lam_k, Psi_k = lam[keep], Psi[:, keep]
+    Li = scipy.linalg.solve(Psi.T, np.eye(2 * r)[:, keep], check_finite=False).T   # kept rows of Psi⁻¹
+    # real eigenvalues count once, complex pairs twice (the conjugate is implied)
+    w = np.where(np.abs(lam_k.imag) > 1e-9, 2.0, 1.0)
+    L = Li[:, r:] @ red.B                                          # (nm, nc): ΦᵀB enters the velocity rows
+    Cy = (red.B.T @ Psi_k[:r, :]) * w                              # (nc, nm)
+    V_out = (red.out_shapes @ Psi_k[r:, :]) * w                    # (no, nm) output velocities
+    Ca = V_out * lam_k
+    Da = np.real(V_out @ L)
+    Dy = np.zeros((nc, nc))
+    if static_correction:
+        nz = np.abs(lam_k) > 1e-6
+        Dy = red.flexibility - np.real((Cy[:, nz] / (-lam_k[nz])) @ L[nz, :])
+    Wp, Wc = exponential_adams_weights(lam_k, step_s, order)
+    low = min(2, order)
+    Wp2, Wc2 = (np.zeros_like(Wp), np.zeros_like(Wc))
+    Wp2[:, :low], Wc2[:, :low] = exponential_adams_weights(lam_k, step_s, low)
+    ny = state_channels
+    modal = np.dtype(precision)
+
+    def c(a):                          # the modal part's arrays, in its precision
+        return np.ascontiguousarray(a, dtype=modal)
+    f64 = np.ascontiguousarray
+    E = np.exp(lam_k * step_s)
+    return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li, reduction=red,
+                kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
+                        c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag),
+                        c(Cy[:ny].real), c(Cy[:ny].imag), f64(Dy[:ny]), c(Ca.real), c(Ca.imag), f64(Da)))
