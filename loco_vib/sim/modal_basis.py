@@ -127,6 +127,25 @@ class PseudoModalReduction:
         return np.concatenate([P @ X[:n], P @ X[n:]])
 
 
+def _left_rows(lam, Psi, keep):
+    """Rows ``keep`` of Psi⁻¹ for the eigenvectors Psi of a real matrix, by a real solve (a quarter of the
+    complex one's work): the real basis [Re ψ, Im ψ] of each conjugate pair (LAPACK returns them adjacent,
+    positive imaginary part first) has the rows R_re, R_im in its inverse, and the row of ψ is (R_re − i R_im)/2."""
+    pair = np.abs(lam.imag) > 1e-9
+    first = pair & (lam.imag > 0)
+    if not np.array_equal(np.flatnonzero(pair), np.sort(np.r_[np.flatnonzero(first), np.flatnonzero(first) + 1])):
+        raise ValueError('eigenvalues not in conjugate pairs')           # never with LAPACK's dgeev
+    V = Psi.real.copy()
+    second = np.flatnonzero(first) + 1
+    V[:, second] = Psi[:, np.flatnonzero(first)].imag
+    rows = np.flatnonzero(keep)
+    want = np.r_[rows, rows[first[rows]] + 1]                          # kept columns and their imaginary partners
+    R = scipy.linalg.solve(V.T, np.eye(len(lam))[:, want], check_finite=False).T
+    out = R[:len(rows)].astype(complex)
+    out[first[rows]] = 0.5 * (R[:len(rows)][first[rows]] - 1j * R[len(rows):])
+    return out
+
+
 def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, precision='float32',
                         static_correction=True):
     """The integrator's basis at motor speed ``speed`` (rad/s) on the reduction ``red``.
@@ -145,7 +164,7 @@ def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, pr
     lam, Psi = np.linalg.eig(A)
     keep = (lam.imag >= -1e-9) & (np.abs(lam) < 2 * math.pi * cutoff_hz)
     lam_k, Psi_k = lam[keep], Psi[:, keep]
-    Li = scipy.linalg.solve(Psi.T, np.eye(2 * r)[:, keep], check_finite=False).T   # kept rows of Psi⁻¹
+    Li = _left_rows(lam, Psi, keep)
     # real eigenvalues count once, complex pairs twice (the conjugate is implied)
     w = np.where(np.abs(lam_k.imag) > 1e-9, 2.0, 1.0)
     L = Li[:, r:] @ red.B                                          # (nm, nc): ΦᵀB enters the velocity rows
