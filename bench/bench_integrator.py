@@ -8,8 +8,8 @@ Measured in one run, on one core (BLAS and numba threads at 1):
   one substep, a lower mode cutoff;
 - a speed ramp (3200 -> 2000 rpm at 500 rpm/s) stepped like the ROS node does at real-time factor 1
   (blocks computed up to two block periods ahead of their publish time): the worst lateness of a
-  block against its publish time and the overruns, with the bases prepared ahead in a worker thread
-  (default) against re-basing synchronously (basis_lead_s=0) as the in-run baseline.
+  block against its publish time, the overruns and the bases built (synchronously, on the static
+  point's pseudo-modal reduction), against the same pacing at constant speed as the in-run baseline.
 """
 import os
 import time
@@ -51,12 +51,14 @@ def _accuracy(cfg, ref, **kw):
     return relative_rms_error(acc, ref, skip=int(0.01 * sim.sample_rate_hz)), sim.points
 
 
-def _paced_ramp(cfg, lead, seconds=4.0, block=1000, queue_blocks=2):
-    """Step like the node's compute thread at real-time factor 1: block k may start once block k - queue_blocks
-    is due; it is due (published) at t0 + (k + 1) * period. Returns (worst lateness s, overruns, CPU %)."""
-    sim = TransmissionSimulator(cfg, seed=1, basis_lead_s=lead)
+def _paced_ramp(cfg, rpm, seconds=4.0, block=1000, queue_blocks=2):
+    """Step like the node's compute thread at real-time factor 1, from 3200 rpm towards ``rpm`` at 500 rpm/s:
+    block k may start once block k - queue_blocks is due; it is due (published) at t0 + (k + 1) * period.
+    Returns (worst lateness s, overruns, CPU %, bases built)."""
+    sim = TransmissionSimulator(cfg, seed=1)
     sim.step_block(block)
-    sim.apply_settings(sim.settings.updated(speed_rpm=2000.0, speed_ramp_rpm_per_s=500.0))
+    sim.apply_settings(sim.settings.updated(speed_rpm=rpm, speed_ramp_rpm_per_s=500.0))
+    built = sim.basis_cache.computed
     period = block / sim.sample_rate_hz
     n = int(seconds / period)
     t0, c0 = time.monotonic(), time.process_time()
@@ -73,21 +75,22 @@ def _paced_ramp(cfg, lead, seconds=4.0, block=1000, queue_blocks=2):
             overruns += 1
             t0 += late                       # the node re-anchors its schedule (simulation time slips)
     cpu = 100 * (time.process_time() - c0) / (time.monotonic() - t0 + 1e-9)
-    return worst, overruns, cpu
+    return worst, overruns, cpu, sim.basis_cache.computed - built
 
 
 def run_ramp(cfg=None):
     cfg = cfg or load_config(default_config_path())
     rows = []
-    for label, lead in (('bases prepared 0.4 s ahead (default)', 0.4), ('synchronous re-basing (baseline)', 0.0)):
-        worst, overruns, cpu = _paced_ramp(cfg, lead)
-        rows.append({'variant': label, 'worst_lateness_ms': 1e3 * worst, 'overruns': overruns, 'cpu_percent': cpu})
+    for label, rpm in (('ramp 3200->2000 rpm at 500 rpm/s', 2000.0), ('constant 3200 rpm (baseline)', 3200.0)):
+        worst, overruns, cpu, built = _paced_ramp(cfg, rpm)
+        rows.append({'variant': label, 'worst_lateness_ms': 1e3 * worst, 'overruns': overruns, 'cpu_percent': cpu,
+                     'bases_built': built})
     for r in rows:
         w = r['worst_lateness_ms']
         when = f'{w:.0f} ms after' if w > 0 else f'{-w:.0f} ms before'
-        print(f"   ramp 3200->2000 rpm at 500 rpm/s, paced at real-time factor 1, {r['variant']}: the latest block "
-              f"was ready {when} its publish time (> 25 ms after counts as an overrun), {r['overruns']} overruns "
-              f"(baseline {rows[1]['overruns']}), CPU {r['cpu_percent']:.0f} % of one core incl. the basis thread")
+        print(f"   {r['variant']}, paced at real-time factor 1: the latest block was ready {when} its publish "
+              f"time (> 25 ms after counts as an overrun), {r['overruns']} overruns (baseline "
+              f"{rows[1]['overruns']}), {r['bases_built']} bases built, CPU {r['cpu_percent']:.0f} % of one core")
     return rows
 
 

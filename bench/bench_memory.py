@@ -3,7 +3,7 @@
 Both run for SECONDS on ROS domain 75. Each RSS (/proc/<pid>/status VmRSS) is sampled every 10 s.
 The baseline, measured in the same run, is each process's RSS after warm-up. Reported: that
 baseline, the final RSS and their ratio, and the growth rate over the second half of the run. The
-speed changes (two re-basings in the worker thread) come in the first half, so the second half is
+speed changes (re-basings) come in the first half, so the second half is
 steady state, where a leak shows as a steady rate.
 Run: python -m bench.bench_memory   (BENCH_MEMORY_SECONDS to change the length, default 120)
 """

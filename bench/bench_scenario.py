@@ -36,7 +36,7 @@ def _offline(scenario, out):
     sim.step_block(10)                    # numba kernels loaded before the clock starts
     with SimulationBag(out, sim.points, sim.shaft_names, sim.sample_rate_hz) as bag:
         summary = run_offline(sim, scenario, bag, seed=scenario.seed or 0)
-    return summary['real_time_factor'], summary['duration_s']
+    return summary['real_time_factor'], summary['duration_s'], sim.basis_cache.computed
 
 
 def _live(path, seconds):
@@ -89,18 +89,18 @@ def run():
     live_s = float(os.environ.get('BENCH_SCENARIO_LIVE_S', '600'))
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
-        base_rtf, _ = _offline(parse_scenario({'name': 'baseline', 'duration_s': BASELINE_S, 'seed': 1}),
+        base_rtf, _, _ = _offline(parse_scenario({'name': 'baseline', 'duration_s': BASELINE_S, 'seed': 1}),
                                Path(tmp) / 'baseline')
         print(f'   baseline: constant 3200 rpm, no events, {BASELINE_S:.0f} s into a bag: {base_rtf:.2f}x real time')
         for name in names:
             sc = load_scenario(ROOT / 'config' / 'scenarios' / f'{name}.yaml')
             if max_s:
                 sc = sc.with_duration(min(max_s, sc.duration_s))
-            rtf, dur = _offline(sc, Path(tmp) / name)
+            rtf, dur, bases = _offline(sc, Path(tmp) / name)
             rows[name] = {'offline_real_time_factor': rtf, 'offline_duration_s': dur,
-                          'ratio_vs_baseline': rtf / base_rtf}
+                          'ratio_vs_baseline': rtf / base_rtf, 'static_points_and_bases': bases}
             print(f'   {name}: offline {dur:.0f} s at {rtf:.2f}x real time (target >= 4; '
-                  f'{rtf / base_rtf:.2f} of the baseline)')
+                  f'{rtf / base_rtf:.2f} of the baseline), {bases} static points and bases built')
     if live_s > 0:
         for name in names:
             overruns, blocks, t = _live(ROOT / 'config' / 'scenarios' / f'{name}.yaml', live_s)

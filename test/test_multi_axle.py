@@ -59,10 +59,10 @@ def test_ground_truth_per_axle_and_one_basis_for_the_locomotive(loco):
     assert float(messages.diagnostic_values(f2)[FAULT]) == 0.2
     # Both axles at the same speed and torque (nothing changed yet). Each axle's simulator linearises
     # twice at start-up (the config's 2000 N·m when built, the params file's 1800 N·m at the node's
-    # reset). Axle 1 computes a basis and, inside it, a static point each time (4 requests, 4
-    # computations); axle 2 asks for the same two bases and gets them from the cache (2 requests, none).
+    # reset). Axle 1 computes a static point (with its reduction) and a basis on it each time (4 requests,
+    # 4 computations); axle 2 asks for the same two of each and gets them from the cache (4 requests, none).
     rt = messages.diagnostic_values(by_axle[('/axle2/loco_vib_simulator', 'realtime')])
-    assert (int(rt['bases_requested']), int(rt['bases_computed'])) == (6, 4), rt
+    assert (int(rt['bases_requested']), int(rt['bases_computed'])) == (8, 4), rt
 
 
 def test_axles_are_namespaced_nodes_with_their_own_seeds_faults_and_parameters(loco):

@@ -4,8 +4,8 @@ Axle i (1..N) is a full ``loco_vib_simulator`` node in namespace ``/axle<i>`` (t
 ``/axle<i>/loco_vib/accel/<point>``, services ``/axle<i>/loco_vib_simulator/pause``, its own
 parameters, seed, faults and diagnostics), with its own compute and publisher threads. The axles
 share one loco_vib.sim.bases.BasisCache: they run the same machine config at the same speed, so
-static points and modal bases (including those prepared ahead for a ramp) are computed once for all
-of them. The numba kernel releases the GIL, so the compute threads of the axles overlap with each
+static points, their reductions and the modal bases of a ramp are computed once for all of them (by
+the first axle that needs one; the others wait for it). The numba kernel releases the GIL, so the compute threads of the axles overlap with each
 other and with the Python work of publishing.
 
 Seeds: axle i defaults to ``seed + i - 1`` (``--seed``), so the axles' random excitations differ;

@@ -23,9 +23,9 @@ the parameters) or, with ``scenario_loop``, starts again from its initial state 
 Threads: a compute worker steps the simulator into a bounded queue (QUEUE_BLOCKS blocks ahead); a
 publisher thread takes blocks off the queue and publishes each at the wall time at which the
 simulation time reaches the block's end (scaled by ``real_time_factor``); the executor thread serves
-parameters, services and the diagnostics timer. A fourth thread, inside the simulator core, prepares the modal
-basis (and static point) for speed and torque changes ahead of time, so changes do not stall the
-stream (loco_vib.sim.integrator). Stamps are derived from the block index alone
+parameters, services and the diagnostics timer. Speed and torque changes re-base the simulator between
+blocks (some 40 ms of CPU, loco_vib.sim.integrator), inside the blocks computed ahead, so they do not
+stall the stream. Stamps are derived from the block index alone
 (start + k * block_size / sample_rate, integer ns), so they are contiguous whatever happens: when
 computation falls behind, the schedule is re-anchored (simulation time slows, nothing is skipped)
 and the overrun is counted and reported.

@@ -63,7 +63,9 @@ class TransmissionSimulator:
     """Time signals of the nonlinear transmission model, in blocks of output samples.
 
     sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
-    kept in the modal basis. precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
+    kept in the modal basis; reduction_span: undamped modes up to this multiple of cutoff_hz span the
+    pseudo-modal reduction (sim/modal_basis.py; a huge value spans all, i.e. no reduction);
+    rebasis_fraction: re-basing step, as a fraction of the speed (of at least 20 rad/s). precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
     (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
     same config and step settings (the axles of one locomotive), or None for a private one. Public API (used by the ROS node and `loco-vib simulate`):
     ``points``, ``shaft_names``, ``settings``, ``apply_settings``, ``step_block``, ``reset``, ``time_s``.
@@ -72,7 +74,8 @@ class TransmissionSimulator:
     shaft_names = ['motor_shaft', 'axle']
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
-                 static_correction=True, rebasis_fraction=0.05, settings=None, bases=None, precision='float32'):
+                 static_correction=True, rebasis_fraction=0.05, settings=None, bases=None, precision='float32',
+                 reduction_span=REDUCTION_SPAN):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -81,6 +84,7 @@ class TransmissionSimulator:
         self.cutoff_hz = cutoff_hz if cutoff_hz is not None else 0.5 * self.sample_rate_hz
         self.static_correction = static_correction
         self.rebasis_fraction = rebasis_fraction
+        self.reduction_span = float(reduction_span)
         if precision not in ('float32', 'float64'):
             raise ValueError(f'precision: {precision!r}, must be float32 or float64')
         self.precision = precision
@@ -158,7 +162,7 @@ class TransmissionSimulator:
         creep_dofs = np.flatnonzero(np.abs(m.creep_damping(0.0)).sum(axis=0))
         loads = np.hstack([self.B, np.eye(m.ndof)[:, creep_dofs]])
         red = PseudoModalReduction(m.M, K, self._fixed_damping(K), m.G, m.creep_damping, self.B, self._out_dofs,
-                                   REDUCTION_SPAN * self.cutoff_hz, shape_loads=loads,
+                                   self.reduction_span * self.cutoff_hz, shape_loads=loads,
                                    regularised_dofs=m.torque_output_dofs or [])
         return op, red
 
@@ -179,7 +183,8 @@ class TransmissionSimulator:
 
     def _step_key(self):
         """What besides speed and torque a basis depends on (simulators sharing a cache share the config)."""
-        return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction, self.precision)
+        return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction, self.precision,
+                self.reduction_span)
 
     def _shared_basis(self, speed, torque, lin=None):
         """(static point, reduction, basis) at the cache's basis speed for ``speed`` and ``torque``;

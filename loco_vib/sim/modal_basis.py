@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg
 
 REDUCTION_SPAN = 1.2          # undamped modes up to this multiple of the cutoff enter the Ritz basis
-DEPENDENT_SHAPE = 1e-10       # static shapes whose M-norm after orthogonalisation falls below this are dropped
+DEPENDENT_SHAPE = 1e-8        # a unit static shape keeping less M-norm² than this off the modes' span is in it
 
 
 def exponential_adams_weights(lam, h, order):
@@ -82,7 +82,7 @@ class PseudoModalReduction:
         modes = modes[:, np.sqrt(np.abs(w2)) < 2 * math.pi * span_hz]
         basis = self._with_static_shapes(modes, shapes, M) if loads.shape[1] else modes
         # Ritz step: diagonalise K on the span (the modes stay modes, the static shapes mix into Ritz vectors)
-        omega2, Q = scipy.linalg.eigh(basis.T @ K @ basis)
+        omega2, Q = scipy.linalg.eigh(basis.T @ K @ basis, basis.T @ M @ basis)   # (M-orthonormal to round-off)
         self.Phi = np.ascontiguousarray(basis @ Q)                   # M-orthonormal: ΦᵀMΦ = I
         self.omega2 = omega2
         self._M, self._speed_damping = M, speed_damping
@@ -94,12 +94,16 @@ class PseudoModalReduction:
 
     @staticmethod
     def _with_static_shapes(modes, shapes, M):
-        """[modes, shapes] with the shapes M-orthogonalised against the modes (twice, for round-off) and
-        M-orthonormalised among themselves; shapes already in the span are dropped."""
-        for _ in range(2):
-            shapes = shapes - modes @ (modes.T @ (M @ shapes))
+        """[modes, shapes] with the shapes M-orthogonalised against the modes and M-orthonormalised among
+        themselves. Each shape is normalised after a first pass (a shape can be mostly rigid-body motion,
+        which the modes hold), then orthogonalised again; directions left with an M-norm² below
+        DEPENDENT_SHAPE are in the span already and dropped (with every mode in the basis, all are)."""
+        def orthogonal(v):
+            return v - modes @ (modes.T @ (M @ v))
+        shapes = orthogonal(shapes)
+        shapes = orthogonal(shapes / np.sqrt(np.einsum('ij,ij->j', shapes, M @ shapes)))
         mu, U = np.linalg.eigh(shapes.T @ M @ shapes)
-        keep = mu > DEPENDENT_SHAPE * mu.max()
+        keep = mu > DEPENDENT_SHAPE
         return np.hstack([modes, shapes @ (U[:, keep] / np.sqrt(mu[keep]))])
 
     @property

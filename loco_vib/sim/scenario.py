@@ -21,7 +21,7 @@ command that use the same block size produce the same samples. Events act at the
 starts at or after ``at_s``; ramps of numeric settings are evaluated at each block start, except the
 motor speed: a linear ``speed_rpm`` ramp becomes the simulator's own set-point and rate
 (``speed_rpm`` = target, ``speed_ramp_rpm_per_s`` = |change| / over_s), so the speed moves
-continuously sample by sample and the integrator's basis look-ahead sees where the ramp goes.
+continuously sample by sample and the integrator re-bases along the ramp.
 """
 import math
 from dataclasses import dataclass, replace
