@@ -52,20 +52,22 @@ def test_ritz_basis_is_m_orthonormal_diagonalises_k_and_holds_the_static_shapes(
 @pytest.mark.parametrize('rpm', [0.0, 60.0, 3200.0, 4500.0])
 def test_kept_modes_match_the_full_system_at_any_speed(sim, rpm):
     """The reduction is built once per static point; its bases at standstill, crawling, cruise and top speed
-    keep the modes of the unreduced system (frequency and damping) to 1e-3 of |λ|, most to 1e-6."""
+    keep the modes of the unreduced system (frequency and damping) to 1e-4 of |λ|, most to 1e-7 (measured
+    3e-6, median 1e-9)."""
     speed = rpm * math.pi / 30
     red = sim._basis['reduction']
     lam_r = sim._compute_basis(red, speed)['lam']
     lam_f = _full_eigenvalues(sim, red, speed)
     assert len(lam_r) == len(lam_f)
     err = np.array([np.min(np.abs(lam_r - x)) / max(abs(x), 1.0) for x in lam_f])
-    assert err.max() < 1e-3 and np.median(err) < 1e-6, (err.max(), np.median(err))
+    assert err.max() < 1e-4 and np.median(err) < 1e-7, (err.max(), np.median(err))
 
 
 @pytest.mark.parametrize('rpm', [60.0, 3200.0])
 def test_reduced_simulator_gives_the_unreduced_samples(rpm):
     """Time signals on the reduction against the same simulator on a basis of all modes (the former method),
-    20 ms with random force: every acceleration to 1e-3 relative RMS, far inside the 1 % error budget."""
+    20 ms with random force: every acceleration to 1e-3 relative RMS (measured 2.6e-4 at 60 rpm, 3.3e-5 at
+    3200 rpm), far inside the 1 % error budget."""
     cfg = load_config(default_config_path())
     out = []
     for span in (None, FULL_SPAN):

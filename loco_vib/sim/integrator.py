@@ -325,7 +325,7 @@ class TransmissionSimulator:
         self._torque = self.settings['torque_nm']
         self._torque_moved = False
         self._op, _, self._basis = self._shared_basis(self._speed, self._torque)
-        self._C = self._damping(self._speed)
+        self._C = self._damping(self._basis['speed'])
         self._params = self._kernel_params()
         self._random = RandomWheelForce(self.settings['excitation.random_force_n'],
                                         self.config.excitation.random_force_bandwidth, self._rng_force,
