@@ -5,7 +5,8 @@ Measured in one run, on one core (BLAS and numba threads at 1):
 - the relative RMS error of all bearing and wheel accelerations against scipy solve_ivp
   (LSODA, rtol 1e-9) on the same equations over 0.2 s, and the speed ratio against that solve;
 - the same for in-run baselines: the float64 modal arithmetic used before issue 16, orders 2 and 3,
-  one substep, a lower mode cutoff;
+  one substep, a lower mode cutoff, the unreduced modal basis used before issue 13's pseudo-modal
+  reduction;
 - a speed ramp (3200 -> 2000 rpm at 500 rpm/s) stepped like the ROS node does at real-time factor 1
   (blocks computed up to two block periods ahead of their publish time): the worst lateness of a
   block against its publish time, the overruns and the bases built (synchronously, on the static
@@ -109,7 +110,8 @@ def run():
                 ('exp-Adams order 3, 2 substeps, float32', {'order': 3}),
                 ('exp-Adams order 2 (first-order hold), 2 substeps', {'order': 2}),
                 ('exp-Adams order 4, 1 substep, float32', {'substeps': 1}),
-                ('exp-Adams order 4, 2 substeps, modes <= 8 kHz', {'cutoff_hz': 8000.0})]
+                ('exp-Adams order 4, 2 substeps, modes <= 8 kHz', {'cutoff_hz': 8000.0}),
+                ('the default on the unreduced basis (all modes, before issue 13)', {'reduction_span': 1e9})]
     speeds = _speeds(cfg, variants)
     for (label, kw), (rtf_wall, rtf_cpu, modes) in zip(variants, speeds):
         err, points = _accuracy(cfg, ref, **kw)
