@@ -2,7 +2,7 @@
 
 The axles of one locomotive run the same machine at the same speed and torque, so their
 linearisations are identical: the static point (Newton solve) with its pseudo-modal reduction, and
-the complex modal basis at a speed (sim/modal_basis.py; some 30 ms of CPU each for the default
+the complex modal basis at a speed (sim/modal_basis.py; some 40 ms of CPU each for the default
 model) depend only on the model, the integrator's step settings, the torque and the motor speed. A
 ``BasisCache`` hands the same result to every simulator that asks for the same key, computing it
 once, in the thread of the first caller (the others wait for it).

@@ -14,7 +14,7 @@ per-roller pitch offsets and a cage-phase input.
 Speed changes: the basis speed sets the gyroscopic and creep-damping terms only (shaft angles, mesh
 phase and cage follow the true speed). The reduction belongs to the static point and does not depend
 on speed, so a basis at a new speed is the eigen-decomposition of the small reduced system (about
-30 ms of CPU for the default model, against 0.2 s for the full one). It is rebuilt synchronously at a
+40 ms of CPU for the default model, against 0.2 s for the full one). It is rebuilt synchronously at a
 block start when the true speed is more than half a re-basing step (``rebasis_fraction`` of the speed,
 of at least 20 rad/s) off, for the speed half a step further on towards the set-point: the basis
 speed is then within half a step of the true speed along a ramp (plus one block of ramp), and at the
@@ -478,7 +478,7 @@ class TransmissionSimulator:
 
     def _update_basis(self):
         """At a block start: re-base when the speed has left the basis's band or the torque calls for a new
-        static point (synchronously: a basis costs some 30 ms of CPU, a static point as much again)."""
+        static point (synchronously: a basis costs some 40 ms of CPU, a static point with its reduction and basis some 75 ms)."""
         w = self._speed_now
         torque_due = self._needs_static_point()
         if torque_due or self._needs_basis(w, self._basis['speed']):

@@ -9,17 +9,19 @@ first-order system (2n = 528 states for the default model) that costs about 0.2 
 Pseudo-modal method (as in rotordynamics codes, e.g. ROSS): per static point (torque), once, a real
 speed-independent Ritz basis Φ (n × r) is built from
 
-- the undamped modes of (K_tangent, M) below ``span_hz`` (a margin above the integrator's cutoff), and
-- the static shapes K⁻¹B of the residual channels, M-orthogonalised against those modes, so the
-  contact compliance that the truncated modes carry is in the basis too,
+- the undamped modes of (K_tangent, M) below ``span_hz`` (REDUCTION_SPAN = 1.2 × the integrator's
+  cutoff), and
+- the static shapes K⁻¹·load of the residual channels B (so the contact compliance that the truncated
+  modes carry is in the basis) and of unit loads on the creep-damped DOFs (the overdamped creep modes
+  at low speed), M-orthogonalised against those modes,
 
-re-diagonalised so that ΦᵀMΦ = I and ΦᵀKΦ = diag(ω²). M, K, the speed-independent damping and G are
-projected once. At a speed, the reduced state matrix [[0, I], [−diag(ω²), −Φᵀ(C(Ω) + Ω G)Φ]] (2r ≈ 264
-states for the default model) is decomposed instead: about a tenth of the cost, so bases can be rebuilt
-at fine speed steps and synchronously (no worker thread, no look-ahead). The modes kept by the
-integrator (|λ| below the cutoff) agree with those of the full system to about 1e-5 relative
-(test_modal_basis.py), and the static correction uses the full flexibility BᵀK⁻¹B, so it is exact
-whatever the reduction.
+re-diagonalised so that ΦᵀMΦ = I and ΦᵀKΦ = diag(ω²) (r = 153 for the default model, n = 264). The
+speed-independent damping and G are projected once. At a speed, the reduced state matrix
+[[0, I], [−diag(ω²), −Φᵀ(C(Ω) + Ω G)Φ]] (2r = 306 states) is decomposed instead of the full one: some
+40 ms of CPU against 0.2 s, so bases are rebuilt synchronously along a ramp (no worker thread, no
+look-ahead). The modes kept by the integrator (|λ| below the cutoff) agree with those of the full
+system to 3e-6 of |λ| from standstill to 4500 rpm (test_modal_basis.py), and the static correction
+uses the full flexibility BᵀK⁻¹B, so it is exact whatever the reduction.
 """
 import math
 
