@@ -5,8 +5,8 @@ Axle i (1..N) is a full ``loco_vib_simulator`` node in namespace ``/axle<i>`` (t
 parameters, seed, faults and diagnostics), with its own compute and publisher threads. The axles
 share one loco_vib.sim.bases.BasisCache: they run the same machine config at the same speed, so
 static points, their reductions and the modal bases of a ramp are computed once for all of them (by
-the first axle that needs one; the others wait for it). The numba kernel releases the GIL, so the compute threads of the axles overlap with each
-other and with the Python work of publishing.
+the first axle that needs one; the others wait for it). The numba kernel releases the GIL, so the
+compute threads of the axles overlap with each other and with the Python work of publishing.
 
 Seeds: axle i defaults to ``seed + i - 1`` (``--seed``), so the axles' random excitations differ;
 a params file entry for ``/axle<i>/loco_vib_simulator`` (or a run-time parameter set) overrides it.

@@ -41,7 +41,7 @@ from .slip import CagePhase, roller_offsets
 BEARING_CHANNEL_DOFS = (0, 1, 2, 4, 5)          # u_x, u_y, u_z, θ_y, θ_z of the relative ring motion
 ROLLER_PITCH_SEED = 0x5EED_B0C5                 # fixed: roller pitch offsets are the bearing's, not the run's
 GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor speed control seen as a torsional damper (assumed)
-REBASIS_FLOOR_RAD_S = 20.0                       # below this motor speed the re-basing step is absolute (rebasis_fraction · 20 rad/s)
+REBASIS_FLOOR_RAD_S = 20.0                       # below this motor speed the re-basing step is rebasis_fraction · 20 rad/s
 TORQUE_REBASIS_FRACTION = 0.1                    # a torque this far from the static point's gets a new one at once
 TORQUE_FLOOR_NM = 500.0                          # ... relative to at least this torque
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
@@ -65,7 +65,8 @@ class TransmissionSimulator:
     sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
     kept in the modal basis; reduction_span: undamped modes up to this multiple of cutoff_hz span the
     pseudo-modal reduction (sim/modal_basis.py; a huge value spans all, i.e. no reduction);
-    rebasis_fraction: re-basing step, as a fraction of the speed (of at least 20 rad/s). precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
+    rebasis_fraction: re-basing step, as a fraction of the speed (of at least 20 rad/s).
+    precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
     (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
     same config and step settings (the axles of one locomotive), or None for a private one. Public API (used by the ROS node and `loco-vib simulate`):
     ``points``, ``shaft_names``, ``settings``, ``apply_settings``, ``step_block``, ``reset``, ``time_s``.
@@ -478,7 +479,8 @@ class TransmissionSimulator:
 
     def _update_basis(self):
         """At a block start: re-base when the speed has left the basis's band or the torque calls for a new
-        static point (synchronously: a basis costs some 40 ms of CPU, a static point with its reduction and basis some 75 ms)."""
+        static point (synchronously: a basis costs some 40 ms of CPU, a static point with its reduction and
+        basis some 75 ms)."""
         w = self._speed_now
         torque_due = self._needs_static_point()
         if torque_due or self._needs_basis(w, self._basis['speed']):
