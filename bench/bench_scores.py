@@ -1,10 +1,18 @@
 """The reference monitor's public benchmark: `loco-vib score --reference` over simulator runs.
 
     python -m bench.bench_scores [BAG ...] [--json FILE] [--out DIR] [--duration S] [--healthy-duration S]
+    python -m bench.bench_scores --scenarios [NAME ...] --out DIR [--seed-offset N] [--json FILE]
 
 With bags (any truth bags: scenario runs, recordings), each is scored. Without, it first simulates
 the constant-speed fault runs (motor 3200 rpm, 2000 N·m, default excitation): one per fault kind,
 healthy for ONSET_S and then faulty, plus a longer healthy run for the false-alarm rate.
+
+With --scenarios, it plays each shipped scenario (config/scenarios/*.yaml, or the names given) in
+full with `loco-vib simulate --scenario` at its own seed, and a healthy twin of it: the same file
+with every fault.* setting taken out of its events, at the seed + HEALTHY_SEED_STEP. Each run is
+scored as `loco-vib score RUN --reference --healthy TWIN` does (baseline learnt from the twin, never
+from the run being scored). --seed-offset N moves every seed by N: a separate set of runs for tuning
+the monitor, so that the scored runs are never the ones it was tuned on.
 
 Every bag is scored as `loco-vib score BAG --reference` does: the monitor's core with
 demod_band=resonance and a baseline from a healthy twin (same speeds and excitation, another
@@ -35,20 +43,90 @@ FAULT_RUNS = (            # (name, --fault): moderate severities, each kind on i
 
 def generate(out_dir, duration_s=DURATION_S, healthy_s=HEALTHY_DURATION_S, onset_s=ONSET_S, seed=21):
     """Simulate the healthy run and the constant-speed fault runs into out_dir; returns the bag paths."""
-    from loco_vib.cli import main as cli_main
     runs = [('healthy', None, healthy_s)] + [(name, f'{fault}@{onset_s:g}', duration_s) for name, fault in FAULT_RUNS]
     paths = []
     for i, (name, fault, dur) in enumerate(runs):
-        path = os.path.join(out_dir, name)
-        if not os.path.isdir(path):
-            argv = ['simulate', '--duration', f'{dur:g}', '--seed', str(seed + i), '--quiet', '--out', path,
-                    '--start-time-ns', '1700000000000000000']
-            if fault:
-                argv += ['--fault', fault]
-            if cli_main(argv) != 0:
-                raise RuntimeError(f'simulate {name} failed')
-        paths.append(path)
+        argv = ['simulate', '--duration', f'{dur:g}', '--seed', str(seed + i)] + (['--fault', fault] if fault else [])
+        paths.append(_simulate(argv, os.path.join(out_dir, name)))
     return paths
+
+
+HEALTHY_SEED_STEP = 1000
+SCENARIO_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config', 'scenarios')
+FAULT_PREFIX = 'fault.'
+
+
+def _scenario_paths(names=None):
+    files = sorted(f for f in os.listdir(SCENARIO_DIR) if f.endswith('.yaml'))
+    paths = {f[:-5]: os.path.join(SCENARIO_DIR, f) for f in files}
+    unknown = [n for n in names or () if n not in paths]
+    if unknown:
+        raise SystemExit(f'--scenarios: unknown {", ".join(unknown)} (shipped: {", ".join(paths)})')
+    return [(n, paths[n]) for n in (names or paths)]
+
+
+def healthy_scenario(path, out_path):
+    """Write the scenario at ``path`` with every fault.* setting taken out (initial and events) to out_path."""
+    from loco_vib.config.loader import yaml_load
+    import yaml
+    with open(path, encoding='utf-8') as f:
+        data = yaml_load(f)
+    data['name'] = f'{data["name"]}_healthy'
+    data['description'] = f'healthy twin of {data["name"][:-8]}: its events without the fault settings'
+    data['initial'] = {k: v for k, v in (data.get('initial') or {}).items() if not k.startswith(FAULT_PREFIX)}
+    events = []
+    for ev in data.get('events') or []:
+        for kind in ('set', 'ramp'):
+            if kind in ev:
+                ev[kind] = {k: v for k, v in ev[kind].items() if not k.startswith(FAULT_PREFIX)}
+                if not ev[kind]:
+                    del ev[kind]
+        if 'set' in ev or 'ramp' in ev:
+            if 'ramp' not in ev:
+                ev.pop('over_s', None), ev.pop('law', None), ev.pop('growth', None)
+            events.append(ev)
+    data['events'] = events
+    with open(out_path, 'w', encoding='utf-8') as f:
+        yaml.safe_dump(data, f, sort_keys=False)
+    return out_path
+
+
+def _simulate(argv, path):
+    from loco_vib.cli import main as cli_main
+    import shutil
+    if os.path.isdir(path):                      # reused: the runs are deterministic in their seed
+        return path
+    t0 = time.perf_counter()
+    partial = path + '.partial'                  # an interrupted run is never taken for a finished one
+    shutil.rmtree(partial, ignore_errors=True)
+    if cli_main(argv + ['--quiet', '--out', partial, '--start-time-ns', '1700000000000000000']) != 0:
+        raise RuntimeError(f'simulate {" ".join(argv)} failed')
+    os.rename(partial, path)
+    print(f'simulated {path} ({time.perf_counter() - t0:.0f} s wall)', flush=True)
+    return path
+
+
+def generate_scenarios(out_dir, names=None, seed_offset=0):
+    """Simulate each scenario and its healthy twin into out_dir; returns [(run path, twin path)]."""
+    from loco_vib.sim.scenario import load_scenario
+    pairs = []
+    for name, path in _scenario_paths(names):
+        seed = (load_scenario(path).seed or 0) + seed_offset
+        run_path = _simulate(['simulate', '--scenario', path, '--seed', str(seed)], os.path.join(out_dir, name))
+        twin_yaml = healthy_scenario(path, os.path.join(out_dir, f'{name}_healthy.yaml'))
+        twin_path = _simulate(['simulate', '--scenario', twin_yaml, '--seed', str(seed + HEALTHY_SEED_STEP)],
+                              os.path.join(out_dir, f'{name}_healthy'))
+        pairs.append((run_path, twin_path))
+    return pairs
+
+
+def score_with_healthy(path, healthy_path):
+    """The score document of one truth bag, baseline learnt from the healthy bag (score --reference --healthy)."""
+    from loco_vib.score import read_truth, score
+    from loco_vib.score.reference import baseline_from_bag, reference_verdicts
+    truth = read_truth(path)
+    verdicts = reference_verdicts(truth, baseline_from_bag(healthy_path))
+    return score(truth, verdicts, pipeline='reference monitor core')
 
 
 def score_bag(path, baseline_cache):
@@ -113,20 +191,26 @@ def format_summaries(rows):
     return '\n'.join(lines)
 
 
-def run(bags=None, out_dir=None, json_path=None, duration_s=DURATION_S, healthy_s=HEALTHY_DURATION_S):
+def run(bags=None, out_dir=None, json_path=None, duration_s=DURATION_S, healthy_s=HEALTHY_DURATION_S,
+        scenarios=None, seed_offset=0):
+    """Score the bags given, or the constant-speed runs, or (scenarios: a list, [] = all) the scenario runs."""
     t0 = time.perf_counter()
     tmp = None
-    if not bags:
-        if out_dir is None:
-            tmp = tempfile.TemporaryDirectory(prefix='bench_scores_')
-            out_dir = tmp.name
+    if not bags and out_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix='bench_scores_')
+        out_dir = tmp.name
+    if out_dir:
         os.makedirs(out_dir, exist_ok=True)
-        bags = generate(out_dir, duration_s, healthy_s)
-    cache = {}
-    docs = [score_bag(b, cache) for b in bags]
+    if scenarios is not None:
+        pairs = generate_scenarios(out_dir, scenarios, seed_offset)
+        docs = [score_with_healthy(b, h) for b, h in pairs]
+    else:
+        bags = bags or generate(out_dir, duration_s, healthy_s, seed=21 + seed_offset)
+        cache = {}
+        docs = [score_bag(b, cache) for b in bags]
     rows = [summary(d) for d in docs]
     print(format_summaries(rows))
-    print(f'({len(bags)} bags, {time.perf_counter() - t0:.0f} s)')
+    print(f'({len(docs)} bags, {time.perf_counter() - t0:.0f} s)')
     if json_path:
         with open(json_path, 'w') as f:
             json.dump({'summaries': rows, 'scores': docs}, f, indent=1, default=str)
@@ -138,12 +222,17 @@ def run(bags=None, out_dir=None, json_path=None, duration_s=DURATION_S, healthy_
 def main(argv=None):
     p = argparse.ArgumentParser(prog='python -m bench.bench_scores', description=__doc__.splitlines()[0])
     p.add_argument('bags', nargs='*', help='truth bags to score (default: simulate the constant-speed fault runs)')
+    p.add_argument('--scenarios', nargs='*', metavar='NAME',
+                   help='play the shipped scenarios (all, or these) and their healthy twins, and score them')
+    p.add_argument('--seed-offset', type=int, default=0, help='add this to every seed (a separate tuning set)')
     p.add_argument('--out', help='keep the simulated runs here (reused when present)')
     p.add_argument('--json', help='write the summaries and full score documents here')
     p.add_argument('--duration', type=float, default=DURATION_S, help='fault run length, s')
     p.add_argument('--healthy-duration', type=float, default=HEALTHY_DURATION_S, help='healthy run length, s')
     a = p.parse_args(argv)
-    run(a.bags, a.out, a.json, a.duration, a.healthy_duration)
+    if a.scenarios is not None and a.bags:
+        p.error('--scenarios simulates its own runs: no BAG with it')
+    run(a.bags, a.out, a.json, a.duration, a.healthy_duration, a.scenarios, a.seed_offset)
     return 0
 
 
