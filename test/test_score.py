@@ -228,3 +228,16 @@ def test_healthy_twins_one_per_speed_bin():
     ramp = [{'speed_rpm': float(r)} for r in range(1000, 4500, 10)]       # 31 bins
     picked = twin_operating_points(ramp)
     assert len(picked) == 8 and picked[0]['speed_rpm'] == 1000.0 and picked[-1]['speed_rpm'] >= 4300.0
+
+
+def test_healthy_twin_is_a_healthy_run_at_the_truths_operating_point(tmp_path):
+    # the default baseline of --reference: a bag simulated at the operating point read from the truth
+    # (speed, torque, excitation), without its faults; its own ground truth must say so
+    from loco_vib.score import read_truth
+    from loco_vib.score.reference import simulate_healthy_twin
+    op = read_truth(SAMPLE).operating_points()[0]
+    op = dict(op, speed_rpm=2800.0, torque_nm=1500.0)
+    (path,) = simulate_healthy_twin([op], str(tmp_path), duration_s=1.0)
+    twin = read_truth(path)
+    assert twin.episodes == []
+    assert twin.operating_points() == [op]

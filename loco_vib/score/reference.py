@@ -56,17 +56,14 @@ def merge_baselines(parts):
 
 def simulate_healthy_twin(operating_points, out_dir, config=None, duration_s=TWIN_DURATION_S, seed=TWIN_SEED):
     """Write one healthy bag per operating point (dict of TWIN_SETTINGS values) under out_dir; returns paths."""
-    from loco_vib.bag.sim_bag import write_simulation_bag
+    from loco_vib.bag.sim_bag import simulate_bag
     from loco_vib.config import default_config_path, load_config
-    from loco_vib.sim.integrator import TransmissionSimulator
     cfg = load_config(config or default_config_path())
     paths = []
     for i, op in enumerate(operating_points):
-        sim = TransmissionSimulator(cfg, seed=seed + i)
-        sim.apply_settings(sim.settings.updated(**{k: v for k, v in op.items() if k in TWIN_SETTINGS}))
-        sim.reset()
         path = os.path.join(out_dir, f'healthy_{i}')
-        write_simulation_bag(sim, path, duration_s, start_time_ns=1_700_000_000_000_000_000)
+        simulate_bag(cfg, path, duration_s, changes={k: v for k, v in op.items() if k in TWIN_SETTINGS},
+                     seed=seed + i, start_time_ns=1_700_000_000_000_000_000)
         paths.append(path)
     return paths
 
