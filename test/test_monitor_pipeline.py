@@ -209,3 +209,25 @@ def test_malformed_input_raises_value_error():
     with pytest.raises(ValueError, match='unknown band'):
         MonitorSettings(thresholds={'nope': (1.0, 2.0)})
     _ = math
+
+
+@pytest.mark.parametrize('cage_margin, roller_margin, roller_stands', [(1.3, 6.0, True), (8.0, 2.0, False)])
+def test_a_comb_detection_is_explained_only_by_a_stronger_band(cage_margin, roller_margin, roller_stands):
+    # A roller spall's impacts come in bursts at the cage rate, so its envelope also holds FTF lines
+    # and the cage band may be detected beside its comb. At the high orders of the comb, the FTF
+    # harmonics (0.42 orders apart, searched ±2 %) cover every line, so which band explains which
+    # is decided by the margins over the thresholds: the weaker detection gives way.
+    from types import SimpleNamespace
+    from loco_vib.monitor.pipeline import WindowAnalyzer
+    an = WindowAnalyzer(CatalogueInputs())
+    n_rev, bsf2 = 10, 2 * an.inputs.bearing.bsf_order
+    bands = an._empty(11.85)
+    bands['bearing_cage'].detected = True
+    roller = bands['bearing_roller']
+    roller.detected, roller.severity = True, -1                  # a comb-only detection
+    lines = [int(round(h * bsf2 * n_rev)) for h in (12, 13)]   # bins of 2×BSF harmonics 12 and 13
+    assert an._covered('bearing_cage', [j / n_rev for j in lines], n_rev, 140.0)
+    an._explain_combs(SimpleNamespace(n_rev=n_rev), 700, 700, bands, {'bearing_roller': (roller_margin, lines)},
+                      {'bearing_cage': cage_margin})
+    assert roller.detected is roller_stands
+    assert roller.explained_by == ('' if roller_stands else 'bearing_cage')

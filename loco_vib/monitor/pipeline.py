@@ -23,7 +23,9 @@ Per window (Randall & Antoni 2011, with calibrated decisions):
    all belong to the signal model of a more strongly detected band are "explained away"
    (cage comb, roller FTF modulation);
 9. slip-free impact combs (deterministic simulations): the lines h × fault order across the
-   demodulation band in the order spectrum, at 1/4 of the band's P_fa (3/4 for the SES test).
+   demodulation band in the order spectrum, at 1/4 of the band's P_fa (3/4 for the SES test); a
+   comb detection is explained away by the same rule, by a band detected (envelope or comb) with
+   at least its margin over the threshold.
 
 Streaming (``loco_vib.monitor.streaming.PointMonitor``) buffers blocks and speed samples, runs the
 sensor check (``sensor_check``) and turns window results into states with k-of-n persistence,
@@ -186,8 +188,8 @@ class WindowAnalyzer:
         if dw < 16:
             res['note'] = 'demodulation band too narrow at this speed'
             return res
-        env = self._envelope_bands(o, Xr, d0, dw, bands)              # 8
-        self._impact_combs(o, d0, dw, bands)                          # 8b
+        env, ses_margins = self._envelope_bands(o, Xr, d0, dw, bands)    # 8
+        self._impact_combs(o, d0, dw, bands, ses_margins)            # 8b
         if want_spectra:
             self._plot_spectra(o, env, res)
         return res
@@ -402,8 +404,8 @@ class WindowAnalyzer:
             br.level = float(math.sqrt(band_ms * 0.5 * msq))
             if br.detected:
                 self._measured_frequency(br, wins, zs, n_ses, o.axle_hz)
-        self._explain_away(bands, env_lines, zs, n_ses, k_max, pfa)
-        return S_, band_ms, k_max
+        margins = self._explain_away(bands, env_lines, zs, n_ses, k_max, pfa)
+        return (S_, band_ms, k_max), margins
 
     @staticmethod
     def _measured_frequency(br, wins, zs, n_ses, axle_hz):
@@ -417,19 +419,20 @@ class WindowAnalyzer:
         if best_t is not None:
             br.freq_hz = float((best_k / n_ses - best_t.shift) / best_t.h * axle_hz)
 
-    def _impact_combs(self, o, d0, dw, bands):
+    def _impact_combs(self, o, d0, dw, bands, ses_margins):
         """8b: slip-free impact combs. Impacts at a strictly periodic angle (no slip, as in a
         deterministic simulation) make a handful of sharp lines at h × (fault order) across the
         demodulation band; the random-phase SES floor is built from those same lines and cannot see
         them. Test the lines themselves in the order spectrum (before the removal of the synchronous
         content, synchronous bins excluded). The band's P_fa is split: 3/4 for the SES test, 1/4 for
-        the comb test (Bonferroni)."""
+        the comb test (Bonferroni). ``ses_margins``: {band: statistic / threshold} of the envelope
+        detections that stand (``_explain_away``)."""
         comb_hits = {}
         for name in COMB_BANDS:
             hit = self._comb_test(o, name, d0, dw, bands[name])
             if hit is not None:
                 comb_hits[name] = hit
-        self._explain_combs(o, d0, dw, bands, comb_hits)
+        self._explain_combs(o, d0, dw, bands, comb_hits, ses_margins)
         for name in COMB_BANDS:
             if bands[name].severity == -1:
                 bands[name].severity = 0
@@ -479,25 +482,37 @@ class WindowAnalyzer:
             br.severity = -1                 # marks a comb-only detection for _explain_combs
         return hit
 
-    def _explain_combs(self, o, d0, dw, bands, comb_hits):
+    def _explain_combs(self, o, d0, dw, bands, comb_hits, ses_margins):
         """A comb-only detection whose significant lines all belong to the line family (harmonics and
-        modulation sidebands) of a band detected by the envelope test, or of a stronger comb, is
-        explained by that band."""
-        st, n_rev = self.settings, o.n_rev
+        modulation sidebands) of a band detected with at least its margin over the threshold (by the
+        envelope test or by a stronger comb) is explained by that band. Margins decide against an
+        envelope detection too: a roller spall's comb (margin 5-9 on the simulator) was explained away
+        by the cage envelope detection its own FTF modulation raised (margin 1-2), so the roller was
+        missed while the cage alarmed (bench_scores, tuning seeds). Envelope detections are not
+        explained by combs: on healthy simulator runs the inner-race and roller combs fire in most
+        windows (margins 2-6, on lines near 8×BPFI at 3200 rpm, where two lightly damped bending modes
+        sit), and an outer-race spall was then explained away by them (tried, not kept)."""
+        n_rev = o.n_rev
+        o_max = (d0 + dw) / n_rev
+        margin = dict(ses_margins)
+        margin.update({n: m for n, (m, _) in comb_hits.items() if bands[n].severity == -1})
         for nb_, (m_b, lines_b) in sorted(comb_hits.items(), key=lambda kv: kv[1][0]):
             if bands[nb_].severity != -1:
                 continue
-            for na in ENVELOPE_BANDS:
-                if na == nb_ or not bands[na].detected:
+            for na, m_a in margin.items():
+                if na == nb_ or not bands[na].detected or m_a < m_b:
                     continue
-                if bands[na].severity == -1 and comb_hits.get(na, (0,))[0] < m_b:
-                    continue
-                fam = self._line_family(na, 0, n_rev, o_max=(d0 + dw) / n_rev)
-                if fam.size and all(np.min(np.abs(fam - j / n_rev)) <= max(1.5 / n_rev, st.slip_tolerance * j / n_rev)
-                                    for j in lines_b):
+                if self._covered(na, [j / n_rev for j in lines_b], n_rev, o_max):
                     bands[nb_].detected = False
                     bands[nb_].explained_by = na
                     break
+
+    def _covered(self, name, orders, n_rev, o_max):
+        """Every order of ``orders`` lies within max(1.5 bins, slip tolerance) of a line of band
+        ``name``'s signal model (``_line_family`` up to o_max)."""
+        fam = self._line_family(name, 0, n_rev, o_max=o_max)
+        tol = self.settings.slip_tolerance
+        return bool(fam.size) and all(float(np.min(np.abs(fam - x))) <= max(1.5 / n_rev, tol * x) for x in orders)
 
     def _plot_spectra(self, o, env, res):
         """The envelope spectrum and the order spectrum, max-hold decimated for plotting."""
@@ -534,39 +549,23 @@ class WindowAnalyzer:
     def _explain_away(self, bands, env_lines, zs, n_rev, k_max, pfa):
         """A detected bearing band whose significant lines all belong to the line family of a more
         strongly detected band is explained by it (e.g. a cage-rate comb covers BPFO = N·FTF and
-        falls into every other window; a roller fault's FTF modulation shows as cage lines)."""
+        falls into every other window; a roller fault's FTF modulation shows as cage lines).
+        Returns {band: margin (statistic / threshold)} of the detections that stand."""
         det = [n for n in ENVELOPE_BANDS if bands[n].detected and n in env_lines]
-        if len(det) < 2:
-            return
         margin = {n: bands[n].statistic / bands[n].threshold for n in det}
-        tol = self.settings.slip_tolerance
-        for nb_ in sorted(det, key=lambda n: margin[n]):
+        for nb_ in sorted(det, key=lambda n: margin[n]) if len(det) > 1 else ():
             wins, arg = env_lines[nb_]
             merged = detection.merge_windows([(a, b) for a, b, _ in wins])
-            sig = []
-            for (a, b), k in zip(merged, arg):
-                t1 = detection.max_sum_threshold([b - a + 1], pfa)
-                if zs[k] > t1:
-                    sig.append(k)
-            if not sig:
-                sig = [arg[int(np.argmax([zs[k] for k in arg]))]]
+            sig = [k for (a, b), k in zip(merged, arg) if zs[k] > detection.max_sum_threshold([b - a + 1], pfa)]
+            sig = sig or [arg[int(np.argmax([zs[k] for k in arg]))]]
             for na in det:
                 if na == nb_ or margin[na] < margin[nb_] or not bands[na].detected:
                     continue
-                fam = self._line_family(na, k_max, n_rev)
-                if fam.size == 0:
-                    continue
-                ok = True
-                for k in sig:
-                    o = k / n_rev
-                    d = np.min(np.abs(fam - o))
-                    if d > max(1.5 / n_rev, tol * o):
-                        ok = False
-                        break
-                if ok:
+                if self._covered(na, [k / n_rev for k in sig], n_rev, k_max / n_rev):
                     bands[nb_].detected = False
                     bands[nb_].explained_by = na
                     break
+        return {n: m for n, m in margin.items() if bands[n].detected}
 
     def _wheel_flat(self, br, z, P, floor, sync_dil, n_rev, axle_hz, L, nb, pfa):
         st = self.settings
