@@ -231,3 +231,39 @@ def test_a_comb_detection_is_explained_only_by_a_stronger_band(cage_margin, roll
                       {'bearing_cage': cage_margin})
     assert roller.detected is roller_stands
     assert roller.explained_by == ('' if roller_stands else 'bearing_cage')
+
+
+def test_baseline_level_is_the_set_quantile_of_the_healthy_levels():
+    from loco_vib.monitor import Baseline
+    from loco_vib.monitor.report import BandResult
+    bl = Baseline(0.05, quantile=0.9)
+    for level in range(1, 11):                       # levels 1..10 m/s² in one speed bin
+        bl.add(3000.0, {'gear_mesh': BandResult(freq_hz=0.0, level=float(level), evaluated=True)})
+    bl.freeze()
+    # 90 % quantile, linear between order statistics: 9 + 0.1 × (10 − 9) (Hyndman & Fan type 7)
+    assert bl.lookup(3000.0, 'gear_mesh')['level'] == pytest.approx(9.1)
+    assert Baseline.from_dict(bl.to_dict()).lookup(3000.0, 'gear_mesh')['level'] == pytest.approx(9.1)
+    with pytest.raises(ValueError, match='quantile'):
+        MonitorSettings(baseline_quantile=1.0)
+
+
+def test_a_rough_stretch_of_the_healthy_run_is_not_flagged_later():
+    # Learning over a healthy run whose mesh level is 2.5× higher in a third of its windows (rough
+    # track, harder load): the same condition afterwards stays ok; judged against the median of the
+    # healthy levels it was a warn. A real rise beyond the rough level (5×) still warns.
+    calm = synthesize(8.0, FS, 3000, seed=1)
+    rough = synthesize(4.0, FS, 3000, mesh_amplitudes=(5.0, 0.8, 0.4), seed=2, t0=8.0)
+    again = synthesize(4.0, FS, 3000, mesh_amplitudes=(5.0, 0.8, 0.4), seed=3, t0=12.0)
+    worn = synthesize(4.0, FS, 3000, mesh_amplitudes=(11.0, 0.8, 0.4), seed=4, t0=16.0)
+    for quantile, expect_again in ((0.9, 'ok'), (0.5, 'warn')):
+        mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=22, baseline_quantile=quantile)
+        states = {}
+        for name, sig in (('learn', calm), ('learn_rough', rough), ('again', again), ('worn', worn)):
+            for t0, blk, sp in sig.blocks(1000):
+                mon.push(t0, blk, sp)
+                if mon.ready:
+                    r = mon.update(want_spectra=False)
+                    states.setdefault(name, []).append((r.learning, r.bands['gear_mesh'].state))
+        assert not states['again'][0][0]
+        assert states['again'][-1][1] == expect_again, (quantile, states['again'])
+        assert states['worn'][-1][1] in ('warn', 'alarm')

@@ -115,7 +115,8 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
             names[(prefix, point)] = name
             session = session_of(prefix)
             entry = out.setdefault(name, {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None,
-                                          'baseline': Baseline(settings.baseline_speed_step), 'sensor': []})
+                                          'baseline': Baseline(settings.baseline_speed_step, settings.baseline_quantile),
+                                          'sensor': []})
             prefix_of[name] = prefix
             stream = session.stream(point)
             try:

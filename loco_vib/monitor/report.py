@@ -46,6 +46,7 @@ class MonitorSettings:
     baseline_warn_ratio: float = 2.0            # level / baseline (+6 dB)
     baseline_alarm_ratio: float = 4.0           # (+12 dB)
     baseline_speed_step: float = 0.05           # speed bins of 5 % for the baseline
+    baseline_quantile: float = 0.9              # a band's baseline level: this quantile of its healthy levels
     max_plot_points: int = 2048
     sensor: SensorCheckSettings = field(default_factory=SensorCheckSettings)
 
@@ -56,6 +57,8 @@ class MonitorSettings:
             raise ValueError(f'window_s must be > 0, got {self.window_s!r}')
         if not self.update_period_s > 0:
             raise ValueError(f'update_period_s must be > 0, got {self.update_period_s!r}')
+        if not 0 < self.baseline_quantile < 1:
+            raise ValueError(f'baseline_quantile must be in (0, 1), got {self.baseline_quantile!r}')
         if self.axis not in (0, 1, 2):
             raise ValueError(f'axis must be 0, 1 or 2, got {self.axis!r}')
         if not (0 <= self.slip_tolerance < 0.2):

@@ -22,12 +22,21 @@ def _speed_bin(rpm, step):
 
 
 class Baseline:
-    """Healthy baseline per speed bin: median band level and detection fraction."""
+    """Healthy baseline per speed bin: the band level's ``quantile`` over the healthy windows, and the
+    detection fraction.
 
-    def __init__(self, speed_step=0.05):
+    The quantile, not the median: at one speed a healthy run also holds rougher track and harder
+    load, and the bands' levels follow the excitation. Judged against the median of a healthy run
+    with a rough section in a third of it, the rough section raised 14-30 false alarms an hour per
+    channel (rough_track_section, bench_scores; 0 with the 90 % quantile on the tuning seeds)."""
+
+    def __init__(self, speed_step=0.05, quantile=0.9):
+        if not 0.0 < quantile < 1.0:
+            raise ValueError(f'baseline quantile must be in (0, 1), got {quantile!r}')
         self.speed_step = speed_step
+        self.quantile = quantile
         self._samples = {}      # bin -> band -> [(level, detected)]
-        self.table = {}         # bin -> band -> {'level': median, 'present': bool, 'n': count}
+        self.table = {}         # bin -> band -> {'level': quantile, 'present': bool, 'n': count}
 
     def add(self, rpm, bands):
         b = _speed_bin(rpm, self.speed_step)
@@ -43,7 +52,7 @@ class Baseline:
             for name, vals in d.items():
                 lv = np.array([v[0] for v in vals])
                 det = np.array([v[1] for v in vals])
-                self.table[b][name] = {'level': float(np.median(lv)), 'present': bool(det.mean() >= 0.5),
+                self.table[b][name] = {'level': float(np.quantile(lv, self.quantile)), 'present': bool(det.mean() >= 0.5),
                                        'n': int(lv.size)}
 
     def lookup(self, rpm, band, max_bins=2):
@@ -57,12 +66,12 @@ class Baseline:
         return None
 
     def to_dict(self):
-        return {'speed_step': self.speed_step,
+        return {'speed_step': self.speed_step, 'quantile': self.quantile,
                 'bins': {str(b): v for b, v in self.table.items()}}
 
     @classmethod
     def from_dict(cls, d):
-        bl = cls(d.get('speed_step', 0.05))
+        bl = cls(d.get('speed_step', 0.05), d.get('quantile', 0.5))   # files from before the quantile: medians
         bl.table = {int(b): v for b, v in d.get('bins', {}).items()}
         return bl
 
@@ -124,7 +133,7 @@ class PointMonitor:
         self._sp_angle = deque()
         self.persistence = {b: detection.Persistence(settings.persistence_k, settings.persistence_n)
                             for b in BAND_NAMES}
-        self.baseline = Baseline(settings.baseline_speed_step)
+        self.baseline = Baseline(settings.baseline_speed_step, settings.baseline_quantile)
         self._baseline_count = 0
         self.learning = settings.baseline_windows > 0
         self.counters = {'blocks': 0, 'samples': 0, 'gaps': 0, 'restarts': 0, 'updates': 0}
@@ -419,7 +428,7 @@ class PointMonitor:
         if self.learning:
             return 0
         base = self.baseline.lookup(rpm, name)
-        # Against a baseline, a detected band is judged by its level over the healthy median, also when
+        # Against a baseline, a detected band is judged by its level over the healthy level, also when
         # the healthy run detected it only in a minority of windows: judged by the CFAR margin instead,
         # those bands alarmed about 120 times an hour on a healthy simulator run (bench_scores).
         if base is not None and base['level'] > 0:

@@ -49,7 +49,8 @@ def merge_baselines(parts):
     out = {}
     for part in parts:
         for point, d in part.items():
-            merged = out.setdefault(point, {'speed_step': d.get('speed_step', 0.05), 'bins': {}})
+            merged = out.setdefault(point, {'speed_step': d.get('speed_step', 0.05), 'quantile': d.get('quantile', 0.5),
+                                            'bins': {}})
             merged['bins'].update(d.get('bins', {}))
     return out
 
