@@ -52,8 +52,8 @@ class Baseline:
             for name, vals in d.items():
                 lv = np.array([v[0] for v in vals])
                 det = np.array([v[1] for v in vals])
-                self.table[b][name] = {'level': float(np.quantile(lv, self.quantile)), 'present': bool(det.mean() >= 0.5),
-                                       'n': int(lv.size)}
+                self.table[b][name] = {'level': float(np.quantile(lv, self.quantile)),
+                                       'present': bool(det.mean() >= 0.5), 'n': int(lv.size)}
 
     def lookup(self, rpm, band, max_bins=2):
         if not self.table:
