@@ -20,11 +20,11 @@ def _monitor_arrays(collector):
     return [m for m in collector.messages if any(s.name.startswith('loco_vib_monitor: ') for s in m.status)]
 
 
+def _simulator_arrays(collector):
+    return [m for m in collector.messages if any(s.name == 'loco_vib_simulator: realtime' for s in m.status)]
+
+
 @pytest.mark.ros
-# Intermittent on this machine (seen twice in full suites, never alone): once no simulator realtime status
-# reached the probe, once the monitor died in rclpy's take_message ('Unable to convert call argument 0').
-# A second attempt is allowed while that is traced; a failure twice in a row still fails the suite.
-@pytest.mark.flaky(reruns=1)
 def test_monitor_with_use_sim_time_stamps_its_diagnostics_on_the_simulators_clock():
     with RosGraph(domain_id=81) as g:
         clock = g.subscribe('/clock', Clock, qos=RELIABLE_QOS)
@@ -46,8 +46,10 @@ def test_monitor_with_use_sim_time_stamps_its_diagnostics_on_the_simulators_cloc
         wall_now = time.time_ns()
         assert abs(stamp - sim_now) < 1.5 * NS          # on the simulation clock (3 s of it per wall second)
         assert stamp - wall_now > 3 * NS                # not on the wall clock
-        # the simulator itself (use_sim_time false) stamps its own diagnostics with its node clock
-        sim_arrays = [m for m in diag.messages if any(s.name == 'loco_vib_simulator: realtime' for s in m.status)]
-        assert abs(_ns(sim_arrays[-1].header.stamp) - wall_now) < 3 * NS
+        # the simulator itself (use_sim_time false) stamps its own diagnostics with its node clock: a fresh
+        # status (1 Hz of wall time; the executor thread that sends it competes with the stream threads)
+        n = len(_simulator_arrays(diag))
+        g.wait_until(lambda: len(_simulator_arrays(diag)) >= n + 1, 30, 'a simulator realtime status', process=sim)
+        assert abs(_ns(_simulator_arrays(diag)[-1].header.stamp) - time.time_ns()) < 3 * NS
         assert mon.stop() == 0, mon.stderr
         assert sim.stop() == 0, sim.stderr

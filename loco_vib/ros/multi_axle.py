@@ -14,10 +14,9 @@ All axles must use the same ``config`` and ``sample_rate_hz`` (one machine).
 """
 import sys
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 
-from loco_vib.ros.node_main import StartupError, construct_node
+from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_context, spin_until_stopped
 from loco_vib.sim.bases import SHARED_SPEED_STEP_RAD_S, BasisCache
 
 MAX_AXLES = 12
@@ -51,36 +50,29 @@ def main(argv, axles, seed=0, namespace='', prog='loco-vib sim', node_class=None
         return 2
     if node_class is None:
         from loco_vib.ros.simulator_node import SimulatorNode as node_class
-    rclpy.init(args=list(argv))
-    nodes = []
-    code = 0
-    try:
+    with signal_stopped_context(list(argv), default=True) as (context, stop):
         bases = BasisCache(speed_step_rad_s=SHARED_SPEED_STEP_RAD_S)
-        built = construct_node(prog, lambda: _build_axles(axles, seed, node_class, bases, namespace))
-        if built is None:
+        nodes = construct_node(prog, lambda: _build_axles(axles, seed, node_class, bases, namespace))
+        if nodes is None:
             return 2
-        nodes = built
-        for node in nodes:
-            node.start()
-        # The executor serves only parameters, services and the 1 Hz diagnostics timers (streams are
-        # published from each node's own thread), so one executor thread suffices for all axles.
-        executor = SingleThreadedExecutor()
-        for node in nodes:
-            executor.add_node(node)
         try:
-            executor.spin()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        for node in nodes:
-            if getattr(node, 'fatal_error', None):
-                print(f'{prog}: {node.get_namespace()} stopped after an internal error in {node.fatal_error}',
-                      file=sys.stderr)
-                code = 1
-    finally:
-        for node in nodes:
-            node.stop()
-        for node in nodes:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+            for node in nodes:
+                node.start()
+            # The executor serves only parameters, services and the 1 Hz diagnostics timers (streams are
+            # published from each node's own thread), so one executor thread suffices for all axles.
+            executor = SingleThreadedExecutor(context=context)
+            for node in nodes:
+                executor.add_node(node)
+            spin_until_stopped(executor, context, stop)
+            code = 0
+            for node in nodes:
+                if getattr(node, 'fatal_error', None):
+                    print(f'{prog}: {node.get_namespace()} stopped after an internal error in {node.fatal_error}',
+                          file=sys.stderr)
+                    code = 1
+            return code
+        finally:
+            for node in nodes:
+                node.stop()
+            for node in nodes:
+                node.destroy_node()
