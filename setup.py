@@ -31,7 +31,7 @@ setup(
     extras_require={
         # ROS 2 Jazzy client wheels; on a full ROS install these come from the system instead.
         'ros': ['ros-jazzy-rclpy[fastrtps]', 'ros-jazzy-common-interfaces'],
-        'test': ['pytest>=7', 'hypothesis>=6', 'pyarrow>=14', 'pytest-rerunfailures>=12'],
+        'test': ['pytest>=7', 'hypothesis>=6', 'pyarrow>=14'],
         # Parquet manifests and window exports beside the CSV / .npz ones
         'parquet': ['pyarrow>=14'],
     },

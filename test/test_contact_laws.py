@@ -3,7 +3,7 @@
 At many random states — rollers of defected bearings (outer race, inner race and roller spalls), wheels
 with a flat and off the rail, the mesh in its backlash and on the back flank with a cracked tooth —
 the forces the integrator's residual adds up must agree with BearingContact, WheelRailContact and
-gear_mesh.mesh_force to 1e-10 relative. The kernel's parameters come from the simulator's own packing
+gear_mesh.Mesh.force (mesh_force) to 1e-10 relative. The kernel's parameters come from the simulator's own packing
 (_kernel_params), so the test covers the packing as well as the law.
 """
 import copy
@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from loco_vib.config import default_config_path, load_config
-from loco_vib.model.gear_mesh import mesh_force
 from loco_vib.sim.integrator import BEARING_CHANNEL_DOFS, TransmissionSimulator
 from loco_vib.sim.kernel import residual
 
@@ -135,8 +134,8 @@ def test_mesh_law_kernel_equals_model_with_backlash_and_cracked_tooth(faulty):
     for y, theta in _random_states(sim, rng):
         _, fo = _kernel(sim, y, theta, rail)
         Aq = float(mesh.A @ q) + y[sim._mesh_ch]
-        F = mesh_force(mesh.stiffness, Aq, theta[0, 0], mesh.pinion_teeth, mesh.transmission_error, mesh.backlash,
-                       crack, spec.shape.contact_ratio)
+        F = mesh.force(Aq, theta[0, 0], crack)     # the model's mesh element and its law
+        assert mesh.contact_ratio == spec.shape.contact_ratio
         assert fo[-1] == pytest.approx(F, rel=REL, abs=REL * abs(mesh.stiffness.mean * Aq))
         d = Aq - mesh.transmission_error * math.sin(mesh.pinion_teeth * theta[0, 0])
         regions.add('drive' if d >= 0 else 'gap' if d > -mesh.backlash else 'back')

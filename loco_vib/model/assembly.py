@@ -6,6 +6,12 @@ with Ω the motor speed (rad/s); G already carries each shaft's own speed ratio,
 each shaft at its own speed. K holds shafts, housing supports and (optionally) mean mesh
 stiffness; the bearing and wheel-rail contacts are nonlinear and linearised at the operating
 point for modal analysis.
+
+The model is a list of elements, each owning its matrices over its global DOFs (elements.py: shaft
+elements, disks, torsional inertias, housings, suspensions; bearing_contact.BearingContact and
+wheel_rail.WheelRailContact, which also own their contact laws; gear_mesh.Mesh with its mesh law):
+``build_model`` lays the DOFs out (``dof_layout``), makes the config's elements and sums them
+(``assemble``).
 """
 import math
 from dataclasses import dataclass, field
@@ -14,9 +20,9 @@ import numpy as np
 
 from ..config.schema import BearingSpec, GearSpec, WheelSpec
 from .bearing_contact import BearingContact
-from .gear_mesh import mesh_stiffness_model, mesh_vector
-from .rigid_body import gear_blank_properties, rigid_body_matrices
-from .shaft import timoshenko_element
+from .elements import (DiskElement, HousingElement, ShaftElement, SuspensionElement, TorsionalInertiaElement,
+                       add_block)
+from .gear_mesh import Mesh  # noqa: F401 - model.meshes hold gear_mesh.Mesh (importable from here as before)
 from .wheel_rail import WheelRailContact, hertz_constant
 
 DOF_NAMES = ('ux', 'uy', 'uz', 'rx', 'ry', 'rz')
@@ -33,23 +39,6 @@ class ShaftNodes:
 
     def dofs(self, node):
         return np.arange(self.first_dof + 6 * node, self.first_dof + 6 * node + 6)
-
-
-@dataclass
-class Mesh:
-    name: str
-    A: np.ndarray                     # (ndof,) line-of-action vector
-    stiffness: object                 # MeshStiffness
-    damping: float                    # N·s/m
-    pinion_shaft: str
-    pinion_teeth: int
-    gear_teeth: int
-    backlash: float
-    transmission_error: float
-    pinion_dofs: np.ndarray
-    gear_dofs: np.ndarray
-    pinion: GearSpec
-    gear: GearSpec
 
 
 @dataclass
@@ -75,6 +64,7 @@ class TransmissionModel:
     torque_ratio: float               # output torque / input torque
     measurement_points: dict          # point name -> 6 DOF indices
     node_labels: list = field(default_factory=list)
+    elements: list = field(default_factory=list)   # the structural elements (elements.py) of M, K, C, G
 
     def dof(self, point, direction):
         """Global DOF index of ``point`` (component or measurement point) and a direction name/index."""
@@ -111,8 +101,8 @@ class TransmissionModel:
         K = np.zeros((self.ndof, self.ndof))
         C = np.zeros((self.ndof, self.ndof))
         for m in self.meshes:
-            K += m.stiffness.mean * np.outer(m.A, m.A)
-            C += m.damping * np.outer(m.A, m.A)
+            add_block(K, m.dofs, m.K())
+            add_block(C, m.dofs, m.C())
         return K, C
 
     def creep_damping(self, motor_speed):
@@ -145,15 +135,27 @@ def _shaft_nodes(shaft):
     return xs, seg_of_element
 
 
-def build_model(cfg):
-    """Assemble the TransmissionModel of a MachineConfig."""
-    shafts = {}
-    ndof = 0
-    layouts = {}
+@dataclass
+class DofLayout:
+    """Global DOF numbering: the nodes of every shaft (6 DOF each, shaft by shaft in config order),
+    then one 6-DOF body per bearing housing."""
+    ndof: int
+    shafts: dict                      # shaft name -> ShaftNodes
+    element_segments: dict            # shaft name -> segment index of each of its elements
+    housings: dict                    # bearing name -> its housing's 6 DOF indices
+    component_node: dict              # component name -> node index on its shaft
+    shaft_dofs_of: dict               # component name -> 6 DOF indices of its shaft node
+    component_dofs: dict              # component name -> 6 DOF indices (the housing's for a bearing with one)
+    labels: list                      # a name per DOF
+
+
+def dof_layout(cfg):
+    """The DofLayout of a MachineConfig; a component sits at the shaft node nearest its position."""
+    shafts, segments, ndof = {}, {}, 0
     for shaft in cfg.shafts:
         xs, seg_of = _shaft_nodes(shaft)
         shafts[shaft.name] = ShaftNodes(shaft.name, xs, ndof, shaft.speed_ratio)
-        layouts[shaft.name] = seg_of
+        segments[shaft.name] = seg_of
         ndof += 6 * len(xs)
     housings = {}
     for shaft in cfg.shafts:
@@ -161,177 +163,172 @@ def build_model(cfg):
             if isinstance(c, BearingSpec) and c.housing_mass > 0:
                 housings[c.name] = np.arange(ndof, ndof + 6)
                 ndof += 6
-
-    M = np.zeros((ndof, ndof))
-    K = np.zeros((ndof, ndof))
-    G = np.zeros((ndof, ndof))
-    C = np.zeros((ndof, ndof))
-    Ksup = np.zeros((ndof, ndof))
-    Ccreep = np.zeros((ndof, ndof))
-    f_grav = np.zeros(ndof)
-    f_sprung = np.zeros(ndof)
-    g = cfg.operating.gravity
     labels = [''] * ndof
-
-    component_dofs, shaft_dofs_of = {}, {}
+    component_node, shaft_dofs_of, component_dofs = {}, {}, {}
     for shaft in cfg.shafts:
         sn = shafts[shaft.name]
-        xs, seg_of = sn.x, layouts[shaft.name]
-        for n in range(len(xs)):
+        for n in range(len(sn.x)):
             for k, dn in enumerate(sn.dofs(n)):
-                labels[dn] = f'{shaft.name}@{xs[n]:.4f}m:{DOF_NAMES[k]}'
-        for e in range(len(xs) - 1):
-            seg = shaft.segments[seg_of[e]]
-            mat = cfg.materials[seg.material or shaft.material]
-            Me, Ke, Ge = timoshenko_element(xs[e + 1] - xs[e], seg.outer_diameter, seg.inner_diameter,
-                                            mat.youngs_modulus, mat.shear_modulus, mat.density)
-            idx = np.concatenate([sn.dofs(e), sn.dofs(e + 1)])
-            ix = np.ix_(idx, idx)
-            M[ix] += Me
-            K[ix] += Ke
-            G[ix] += Ge * shaft.speed_ratio
+                labels[dn] = f'{shaft.name}@{sn.x[n]:.4f}m:{DOF_NAMES[k]}'
         for c in shaft.components:
-            node = int(np.argmin(np.abs(xs - c.position)))
-            dofs = sn.dofs(node)
-            shaft_dofs_of[c.name] = dofs
-            component_dofs[c.name] = dofs
-            mass, ip, idia = c.mass, c.polar_inertia, c.diametral_inertia
-            if isinstance(c, GearSpec) and mass == 0.0:
-                seg = shaft.segments[seg_of[min(node, len(seg_of) - 1)]]
-                mat = cfg.materials[seg.material or shaft.material]
-                mass, ip, idia = gear_blank_properties(c.pitch_radius, c.face_width, seg.outer_diameter, mat.density,
-                                                       c.module)
-            if isinstance(c, BearingSpec):
-                mass = ip = idia = 0.0
-            if c.kind == 'torsional_inertia':        # torque-only coupling: no mass, no gyroscopic couple
-                M[dofs[3], dofs[3]] += ip
-                continue
-            if mass or ip or idia:
-                Mr, Gr = rigid_body_matrices(mass, ip, idia)
-                ix = np.ix_(dofs, dofs)
-                M[ix] += Mr
-                G[ix] += Gr * shaft.speed_ratio
-            if isinstance(c, BearingSpec) and c.name in housings:
-                h = housings[c.name]
-                component_dofs[c.name] = h
-                ih = c.housing_inertia if c.housing_inertia > 0 else c.housing_mass * (c.pitch_diameter / 2) ** 2 / 2
-                M[np.ix_(h, h)] += np.diag([c.housing_mass] * 3 + [ih] * 3)
-                Ksup[np.ix_(h[:3], h[:3])] += np.diag(c.support_stiffness)
-                C[np.ix_(h[:3], h[:3])] += np.diag(c.support_damping)
-                Ksup[np.ix_(h[3:], h[3:])] += np.eye(3) * c.support_rotational_stiffness
-                for k, dn in enumerate(h):
+            node = int(np.argmin(np.abs(sn.x - c.position)))
+            component_node[c.name] = node
+            shaft_dofs_of[c.name] = component_dofs[c.name] = sn.dofs(node)
+            if c.name in housings:
+                component_dofs[c.name] = housings[c.name]
+                for k, dn in enumerate(housings[c.name]):
                     labels[dn] = f'{c.name}.housing:{DOF_NAMES[k]}'
+    return DofLayout(ndof, shafts, segments, housings, component_node, shaft_dofs_of, component_dofs, labels)
 
-    # gravity: f = −g·M·e_z with e_z the rigid vertical translation (consistent nodal weights)
-    f_grav = -g * M[:, np.arange(2, ndof, 6)].sum(axis=1)
 
-    # sprung load: the axle load minus the wheelset's own weight, carried down through the housings
-    if cfg.wheel_rail is not None and g > 0:
-        wheel_shafts = {cfg.component(w)[0].name for w in cfg.wheel_rail.wheels}
-        unsprung_dofs, boxes = [], []
-        for shaft in cfg.shafts:
-            if shaft.name in wheel_shafts:
-                unsprung_dofs.extend(range(shafts[shaft.name].first_dof, shafts[shaft.name].first_dof
-                                           + 6 * len(shafts[shaft.name].x)))
-                boxes.extend(housings[c.name] for c in shaft.components if c.name in housings)
-                unsprung_dofs.extend(d for c in shaft.components if c.name in housings for d in housings[c.name])
-        unsprung_weight = -f_grav[unsprung_dofs].sum()
-        sprung = cfg.wheel_rail.axle_load - unsprung_weight
-        if sprung < 0 or not boxes:
-            from ..config.loader import ConfigError
-            raise ConfigError(f'wheel_rail.axle_load: must exceed the wheelset weight {unsprung_weight:.0f} N '
-                              f'and the wheelset needs axle boxes (bearings with housing_mass > 0), '
-                              f'got {cfg.wheel_rail.axle_load:.0f} N')
-        for h in boxes:
-            f_sprung[h[2]] -= sprung / len(boxes)
+def _material_at(cfg, shaft, segment_index):
+    seg = shaft.segments[segment_index]
+    return seg, cfg.materials[seg.material or shaft.material]
 
-    bearings = []
+
+def structural_elements(cfg, layout):
+    """Shaft elements and the bodies on each shaft, shaft by shaft in config order (the summation order)."""
     for shaft in cfg.shafts:
+        sn, seg_of = layout.shafts[shaft.name], layout.element_segments[shaft.name]
+        for e in range(len(sn.x) - 1):
+            seg, mat = _material_at(cfg, shaft, seg_of[e])
+            yield ShaftElement(np.concatenate([sn.dofs(e), sn.dofs(e + 1)]), sn.x[e + 1] - sn.x[e],
+                               seg.outer_diameter, seg.inner_diameter, mat.youngs_modulus, mat.shear_modulus,
+                               mat.density, shaft.speed_ratio)
         for c in shaft.components:
-            if not isinstance(c, BearingSpec):
-                continue
-            inner = shaft_dofs_of[c.name]
-            outer = housings.get(c.name)
-            bc = BearingContact(name=c.name, inner_dofs=inner, outer_dofs=outer, rollers=c.rollers, rows=c.rows,
-                                contact_angle=math.radians(c.contact_angle_deg), row_spacing=c.row_spacing,
-                                pitch_radius=c.pitch_diameter / 2, roller_diameter=c.roller_diameter,
-                                clearance=c.clearance, contact_stiffness=c.contact_stiffness,
-                                contact_damping=c.contact_damping)
-            bearings.append(bc)
-            if c.contact_damping > 0:
-                cd = c.contact_damping
-                B = np.zeros((3, ndof))
-                B[:, inner[:3]] = np.eye(3)
-                if outer is not None:
-                    B[:, outer[:3]] = -np.eye(3)
-                C += cd * B.T @ B
+            yield from _component_elements(cfg, shaft, c, layout)
 
-    wheel_rail = []
-    if cfg.wheel_rail is not None:
-        wr = cfg.wheel_rail
-        for wname in wr.wheels:
-            _, wc = cfg.component(wname)
-            dofs = shaft_dofs_of[wname]
-            Gh = wr.hertz_G if wr.hertz_G is not None else hertz_constant(wc.radius)
-            wheel_rail.append(WheelRailContact(wname, dofs, wc.radius, Gh, wr.contact_damping))
-            if wr.contact_damping > 0:
-                C[dofs[2], dofs[2]] += wr.contact_damping
-            # Kalker creep: longitudinal slip velocity u̇_y + R θ̇_x, lateral u̇_x (times V in C_creep_unit)
-            b = np.zeros(ndof)
-            b[dofs[1]] = 1.0
-            b[dofs[3]] = wc.radius
-            Ccreep += wr.creep_longitudinal * np.outer(b, b)
-            Ccreep[dofs[0], dofs[0]] += wr.creep_lateral
 
-    meshes = []
-    for m in cfg.meshes:
-        sp, p = cfg.component(m.pinion)
-        sg, gr = cfg.component(m.gear)
-        A_p, A_g = mesh_vector((sp.y, sp.z), (sg.y, sg.z), p.base_radius, gr.base_radius, p.pitch_radius,
-                               p.transverse_pressure_angle, p.base_helix_angle)
-        A = np.zeros(ndof)
-        A[shaft_dofs_of[m.pinion]] += A_p
-        A[shaft_dofs_of[m.gear]] += A_g
-        stiff = mesh_stiffness_model(m.mean_stiffness, m.shape)
-        if m.damping is not None:
-            cm = m.damping
-        else:
-            # c_m = 2ζ√(k_m·m_e), m_e the equivalent mass of the two gear inertias along the line of action
-            Mp = M[np.ix_(shaft_dofs_of[m.pinion], shaft_dofs_of[m.pinion])]
-            Mg = M[np.ix_(shaft_dofs_of[m.gear], shaft_dofs_of[m.gear])]
-            jp, jg = Mp[3, 3], Mg[3, 3]
-            me = 1.0 / (A_p[3] ** 2 / max(jp, 1e-12) + A_g[3] ** 2 / max(jg, 1e-12))
-            cm = 2 * m.damping_ratio * math.sqrt(m.mean_stiffness * me)
-        meshes.append(Mesh(m.name, A, stiff, cm, sp.name, p.teeth, gr.teeth, m.backlash, m.transmission_error,
-                           shaft_dofs_of[m.pinion], shaft_dofs_of[m.gear], p, gr))
+def _component_elements(cfg, shaft, c, layout):
+    """The elements of one component: a body on its node, or for a bearing its housing and suspension
+    (the bearing's contact is a BearingContact of its own)."""
+    dofs = layout.shaft_dofs_of[c.name]
+    if isinstance(c, BearingSpec):
+        h = layout.housings.get(c.name)
+        if h is not None:
+            ih = c.housing_inertia if c.housing_inertia > 0 else c.housing_mass * (c.pitch_diameter / 2) ** 2 / 2
+            yield HousingElement(c.name, h, c.housing_mass, ih)
+            yield SuspensionElement(c.name, h, c.support_stiffness, c.support_damping, c.support_rotational_stiffness)
+    elif c.kind == 'torsional_inertia':          # torque-only coupling: no mass, no gyroscopic couple
+        yield TorsionalInertiaElement(c.name, dofs[3:4], c.polar_inertia)
+    elif isinstance(c, GearSpec) and c.mass == 0.0:
+        seg_of = layout.element_segments[shaft.name]     # the gear's bore is the shaft under its node
+        seg, mat = _material_at(cfg, shaft, seg_of[min(layout.component_node[c.name], len(seg_of) - 1)])
+        yield DiskElement.of_gear(c.name, dofs, c, seg.outer_diameter, mat.density, shaft.speed_ratio)
+    elif c.mass or c.polar_inertia or c.diametral_inertia:
+        yield DiskElement(c.name, dofs, c.mass, c.polar_inertia, c.diametral_inertia, shaft.speed_ratio)
 
-    # torque path: motor torque at the drive shaft's largest non-gear inertia, load torque at the wheels.
-    # Balance on the rigid torsional motion (A_p,θ θ_p + A_g,θ θ_g = 0): T_out = T_in·A_g,θ/A_p,θ.
-    torque_in, torque_out, ratio = None, [], 0.0
-    drive = [s for s in cfg.shafts if abs(s.speed_ratio - 1.0) < 1e-12]
-    if drive and meshes:
-        comps = [c for c in drive[0].components if not isinstance(c, (BearingSpec, GearSpec))] or \
-            [c for c in drive[0].components if not isinstance(c, BearingSpec)]
-        if comps:
-            rotor = max(comps, key=lambda c: c.polar_inertia)
-            torque_in = int(shaft_dofs_of[rotor.name][3])
-        torque_out = [int(shaft_dofs_of[c.name][3]) for _, c in cfg.components_of_kind('wheel')]
-        m0 = meshes[0]
-        ratio = float(m0.A[m0.gear_dofs[3]] / m0.A[m0.pinion_dofs[3]])
 
-    points = {}
-    if cfg.measurement_points:
-        for mp in cfg.measurement_points:
-            points[mp.name] = component_dofs[mp.component]
-    else:
-        for shaft in cfg.shafts:
-            for c in shaft.components:
-                if isinstance(c, WheelSpec) or (isinstance(c, BearingSpec) and c.name in housings):
-                    points[c.name] = component_dofs[c.name]
+def bearing_contacts(cfg, layout):
+    """A BearingContact per bearing, shaft by shaft."""
+    return [BearingContact(name=c.name, inner_dofs=layout.shaft_dofs_of[c.name], outer_dofs=layout.housings.get(c.name),
+                           rollers=c.rollers, rows=c.rows, contact_angle=math.radians(c.contact_angle_deg),
+                           row_spacing=c.row_spacing, pitch_radius=c.pitch_diameter / 2,
+                           roller_diameter=c.roller_diameter, clearance=c.clearance,
+                           contact_stiffness=c.contact_stiffness, contact_damping=c.contact_damping)
+            for shaft in cfg.shafts for c in shaft.components if isinstance(c, BearingSpec)]
 
+
+def wheel_rail_contacts(cfg, layout):
+    """A WheelRailContact per wheel of ``wheel_rail`` (none without it)."""
+    wr = cfg.wheel_rail
+    if wr is None:
+        return []
+    contacts = []
+    for wname in wr.wheels:
+        _, wc = cfg.component(wname)
+        Gh = wr.hertz_G if wr.hertz_G is not None else hertz_constant(wc.radius)
+        contacts.append(WheelRailContact(wname, layout.shaft_dofs_of[wname], wc.radius, Gh, wr.contact_damping,
+                                         wr.creep_longitudinal, wr.creep_lateral))
+    return contacts
+
+
+def assemble(elements, ndof):
+    """Global (M, K, K_supports, C, G), ndof × ndof, summed from the elements' local matrices in list
+    order; K includes K_supports (the ``support`` elements' K)."""
+    M, K, Ksup, C, G = (np.zeros((ndof, ndof)) for _ in range(5))
+    for el in elements:
+        d = el.dofs
+        add_block(M, d, el.M())
+        add_block(Ksup if el.support else K, d, el.K())
+        add_block(C, d, el.C())
+        add_block(G, d, el.G())
     K += Ksup
-    return TransmissionModel(config=cfg, ndof=ndof, M=M, K=K, K_supports=Ksup, G=G, C_fixed=C, C_creep_unit=Ccreep, shafts=shafts,
-                             component_dofs=component_dofs, shaft_dofs_of=shaft_dofs_of, bearings=bearings,
-                             wheel_rail=wheel_rail, meshes=meshes, f_gravity=f_grav, f_sprung=f_sprung,
-                             torque_input_dof=torque_in, torque_output_dofs=torque_out,
-                             torque_ratio=ratio, measurement_points=points, node_labels=labels)
+    return M, K, Ksup, C, G
+
+
+def sprung_load(cfg, layout, f_gravity):
+    """Static force (ndof,), N: the axle load minus the wheelset's own weight, carried down through the
+    axle boxes (the housings on the wheel shafts) in equal shares; zeros without wheel_rail or gravity."""
+    f = np.zeros(layout.ndof)
+    if cfg.wheel_rail is None or cfg.operating.gravity <= 0:
+        return f
+    wheel_shafts = {cfg.component(w)[0].name for w in cfg.wheel_rail.wheels}
+    unsprung_dofs, boxes = [], []
+    for shaft in cfg.shafts:
+        if shaft.name in wheel_shafts:
+            sn = layout.shafts[shaft.name]
+            unsprung_dofs.extend(range(sn.first_dof, sn.first_dof + 6 * len(sn.x)))
+            boxes.extend(layout.housings[c.name] for c in shaft.components if c.name in layout.housings)
+            unsprung_dofs.extend(d for c in shaft.components if c.name in layout.housings
+                                 for d in layout.housings[c.name])
+    unsprung_weight = -f_gravity[unsprung_dofs].sum()
+    sprung = cfg.wheel_rail.axle_load - unsprung_weight
+    if sprung < 0 or not boxes:
+        from ..config.loader import ConfigError
+        raise ConfigError(f'wheel_rail.axle_load: must exceed the wheelset weight {unsprung_weight:.0f} N '
+                          f'and the wheelset needs axle boxes (bearings with housing_mass > 0), '
+                          f'got {cfg.wheel_rail.axle_load:.0f} N')
+    for h in boxes:
+        f[h[2]] -= sprung / len(boxes)
+    return f
+
+
+def torque_path(cfg, shaft_dofs_of, meshes):
+    """(input DOF, output DOFs, output/input torque ratio): the motor torque at the drive shaft's largest
+    non-gear inertia, the load torque shared by the wheels. Balance on the rigid torsional motion
+    (A_p,θ θ_p + A_g,θ θ_g = 0): T_out = T_in·A_g,θ/A_p,θ. (None, [], 0) without a drive shaft or mesh."""
+    drive = [s for s in cfg.shafts if abs(s.speed_ratio - 1.0) < 1e-12]
+    if not (drive and meshes):
+        return None, [], 0.0
+    torque_in = None
+    comps = [c for c in drive[0].components if not isinstance(c, (BearingSpec, GearSpec))] or \
+        [c for c in drive[0].components if not isinstance(c, BearingSpec)]
+    if comps:
+        rotor = max(comps, key=lambda c: c.polar_inertia)
+        torque_in = int(shaft_dofs_of[rotor.name][3])
+    torque_out = [int(shaft_dofs_of[c.name][3]) for _, c in cfg.components_of_kind('wheel')]
+    m0 = meshes[0]
+    return torque_in, torque_out, float(m0.A[m0.gear_dofs[3]] / m0.A[m0.pinion_dofs[3]])
+
+
+def measurement_points(cfg, layout):
+    """Point name -> 6 DOF indices: the config's points, or every wheel and axle box."""
+    if cfg.measurement_points:
+        return {mp.name: layout.component_dofs[mp.component] for mp in cfg.measurement_points}
+    return {c.name: layout.component_dofs[c.name] for shaft in cfg.shafts for c in shaft.components
+            if isinstance(c, WheelSpec) or (isinstance(c, BearingSpec) and c.name in layout.housings)}
+
+
+def build_model(cfg):
+    """Assemble the TransmissionModel of a MachineConfig: lay out the DOFs, make the elements, sum them."""
+    layout = dof_layout(cfg)
+    ndof = layout.ndof
+    elements = list(structural_elements(cfg, layout))
+    bearings = bearing_contacts(cfg, layout)
+    wheel_rail = wheel_rail_contacts(cfg, layout)
+    M, K, Ksup, C, G = assemble(elements + bearings + wheel_rail, ndof)
+    C_creep_unit = np.zeros((ndof, ndof))
+    for w in wheel_rail:
+        add_block(C_creep_unit, w.dofs, w.C_creep_unit())
+    meshes = [Mesh.from_config(m, cfg, layout.shaft_dofs_of, M) for m in cfg.meshes]
+    # gravity: f = −g·M·e_z with e_z the rigid vertical translation (consistent nodal weights)
+    f_grav = -cfg.operating.gravity * M[:, np.arange(2, ndof, 6)].sum(axis=1)
+    torque_in, torque_out, ratio = torque_path(cfg, layout.shaft_dofs_of, meshes)
+    return TransmissionModel(config=cfg, ndof=ndof, M=M, K=K, K_supports=Ksup, G=G, C_fixed=C,
+                             C_creep_unit=C_creep_unit, shafts=layout.shafts, component_dofs=layout.component_dofs,
+                             shaft_dofs_of=layout.shaft_dofs_of, bearings=bearings, wheel_rail=wheel_rail,
+                             meshes=meshes, f_gravity=f_grav, f_sprung=sprung_load(cfg, layout, f_grav),
+                             torque_input_dof=torque_in, torque_output_dofs=torque_out, torque_ratio=ratio,
+                             measurement_points=measurement_points(cfg, layout), node_labels=layout.labels,
+                             elements=elements)

@@ -15,6 +15,10 @@ Roller slip (Randall & Antoni 2011): the rollers sit ``roller_offsets`` (rad) of
 spacing, and the cage angle carries a random slip phase given by the caller.
 This module is the definition of the law; sim/kernel.py compiles the same law for time integration
 and test/test_contact_laws.py holds the two equal at random states.
+
+As a model element (elements.py protocol) a BearingContact acts on ``dofs`` = the shaft node's 6
+DOFs and, with a housing, the housing's 6: ``C()`` is its linear (viscous) contact damping on the
+translations, ``nodal_force_and_tangent`` its law on those DOFs.
 """
 import math
 from dataclasses import dataclass
@@ -41,6 +45,43 @@ class BearingContact:
     contact_stiffness: float          # K_b, N/m^(10/9)
     contact_damping: float            # N·s/m
     roller_offsets: np.ndarray = None  # rad, (rollers,) deviation of each roller from its nominal pitch (slip)
+    support = False                   # (elements.py protocol) not a housing-to-ground spring
+
+    @property
+    def dofs(self):
+        """Global DOFs of the element: the inner ring's 6, then the outer ring's 6 when it has a housing."""
+        return self.inner_dofs if self.outer_dofs is None else np.concatenate([self.inner_dofs, self.outer_dofs])
+
+    def M(self):
+        return None
+
+    def K(self):
+        return None                   # the contact stiffness is nonlinear: force_and_tangent
+
+    def G(self):
+        return None
+
+    def C(self):
+        """Linear contact damping (N·s/m) between the rings' translations, over ``dofs``; None if 0."""
+        if self.contact_damping <= 0:
+            return None
+        B = np.zeros((3, len(self.dofs)))
+        B[:, :3] = np.eye(3)
+        if self.outer_dofs is not None:
+            B[:, 6:9] = -np.eye(3)
+        return self.contact_damping * B.T @ B
+
+    def nodal_force_and_tangent(self, q, cage_angle=0.0, extra_clearance=None, stiffness_floor=0.0):
+        """The law on the element's DOFs: (f, K_t, Q, k_b) with f the forces (N, N·m) on ``dofs`` at the
+        global displacement q, K_t = −∂f/∂q over ``dofs``, Q the roller loads (N) and k_b the 6×6
+        tangent of the relative displacement (see force_and_tangent for the other arguments)."""
+        d = q[self.inner_dofs]
+        if self.outer_dofs is not None:
+            d = d - q[self.outer_dofs]
+        fb, kb, Q = self.force_and_tangent(d, cage_angle, extra_clearance, stiffness_floor)
+        if self.outer_dofs is None:
+            return fb, kb, Q, kb
+        return np.concatenate([fb, -fb]), np.block([[kb, -kb], [-kb, kb]]), Q, kb
 
     def roller_angles(self, cage_angle):
         """Angles (rad) of the rollers of one row: cage angle + 2π j/N + offset_j."""

@@ -4,7 +4,7 @@
 
 with K the shafts and suspension (no contacts, no mesh), C the linear damping, the bearing laws of
 BearingContact (defects, roller offsets, cage angle incl. slip phase), the wheel-rail law of
-WheelRailContact (flat, rail height, loss of contact) and the mesh law of gear_mesh.mesh_force
+WheelRailContact (flat, rail height, loss of contact) and the mesh law of gear_mesh.Mesh.force
 (k_m(t), transmission error, backlash, cracked tooth). Nothing here calls the integrator's kernel,
 so a solve_ivp run of these equations is an independent check of the whole simulation chain
 (sim/reference.py). Constant motor speed; state X = (q − q_s, q̇) about a reference point q_s.
@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .gear_mesh import mesh_force
 
 
 @dataclass
@@ -56,8 +55,6 @@ class Equations:
         for bc in model.bearings:
             shaft, _ = model.config.component(bc.name)
             self.shaft_index[bc.name] = 0 if shaft.speed_ratio > 0 else 1
-        cr = model.config.meshes[0].shape.contact_ratio if model.config.meshes else 1.0
-        self.contact_ratio = cr
         self.ecc = []
         for gear, dofs in ((self.mesh.pinion, self.mesh.pinion_dofs), (self.mesh.gear, self.mesh.gear_dofs)):
             shaft, _ = model.config.component(gear.name)
@@ -79,20 +76,12 @@ class Equations:
         for b, bc in enumerate(m.bearings):
             sh = self.shaft_index[bc.name]
             cage = bc.cage_ratio() * theta[sh] + slip[b]
-            d = q[bc.inner_dofs] - (q[bc.outer_dofs] if bc.outer_dofs is not None else 0.0)
             dfx = inp.defects.get(bc.name)
             gap = bc.defect_clearance(dfx, cage, theta[sh]) if dfx is not None and dfx.any() else None
-            fb, kb, _ = bc.force_and_tangent(d, cage, extra_clearance=gap)
-            f[bc.inner_dofs] += fb
-            if bc.outer_dofs is not None:
-                f[bc.outer_dofs] -= fb
+            fb, kt, _, _ = bc.nodal_force_and_tangent(q, cage, extra_clearance=gap)
+            f[bc.dofs] += fb
             if tangent:
-                i, o = bc.inner_dofs, bc.outer_dofs
-                Kt[np.ix_(i, i)] += kb
-                if o is not None:
-                    Kt[np.ix_(o, o)] += kb
-                    Kt[np.ix_(i, o)] -= kb
-                    Kt[np.ix_(o, i)] -= kb
+                Kt[np.ix_(bc.dofs, bc.dofs)] += kt
         rand = inp.random_force(t) if inp.random_force is not None else np.zeros(len(m.wheel_rail))
         for w, wr in enumerate(m.wheel_rail):
             dz = wr.wheel_dofs[2]
@@ -104,15 +93,11 @@ class Equations:
         if self.mesh is not None:
             mesh = self.mesh
             Aq = float(mesh.A @ q)
-            te = mesh.transmission_error if inp.mesh_variation else 0.0
-            stiff = mesh.stiffness if inp.mesh_variation else (lambda phase: mesh.stiffness.mean)
-            F = mesh_force(stiff, Aq, theta[0], mesh.pinion_teeth, te, mesh.backlash, inp.crack_loss,
-                           self.contact_ratio)
+            F = mesh.force(Aq, theta[0], inp.crack_loss, variation=inp.mesh_variation)
             f += F * mesh.A
             if tangent:
                 h = 1e-9 * max(abs(Aq), 1e-9)
-                dF = (mesh_force(stiff, Aq + h, theta[0], mesh.pinion_teeth, te, mesh.backlash, inp.crack_loss,
-                                 self.contact_ratio) - F) / h
+                dF = (mesh.force(Aq + h, theta[0], inp.crack_loss, variation=inp.mesh_variation) - F) / h
                 Kt -= dF * np.outer(mesh.A, mesh.A)
         for dofs, me, sh in self.ecc:
             w = inp.speed * (1.0 if sh == 0 else inp.axle_ratio)

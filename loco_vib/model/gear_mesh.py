@@ -9,6 +9,10 @@ K_c = k_m(t)·AᵀA, C_c = c_m·AᵀA.
 
 The mesh force law (``mesh_force``: backlash, transmission error, a cracked tooth) is defined here;
 sim/kernel.py compiles the same law and test/test_contact_laws.py holds the two equal.
+
+``Mesh`` is the mesh as a model element (elements.py protocol) over the pinion's and the gear's
+node DOFs: ``K()``/``C()`` its mean stiffness and damping k_mean·AᵀA, c_m·AᵀA (kept out of the
+model's K and C_fixed: TransmissionModel.mesh_matrices), ``force`` its law.
 """
 import math
 from dataclasses import dataclass
@@ -128,3 +132,76 @@ def mesh_force(stiffness, Aq, pinion_angle, teeth, transmission_error=0.0, backl
     km = float(stiffness(phase)) * crack_factor(pinion_angle, crack_loss, contact_ratio, teeth, crack_angle)
     d = Aq - transmission_error * math.sin(phase)
     return -km * flank_deflection(d, backlash)
+
+
+@dataclass
+class Mesh:
+    """A gear pair's mesh: line of action, stiffness k_m(φ), damping and the flank data of its law."""
+    name: str
+    A: np.ndarray                     # (ndof,) line-of-action vector over the global DOFs
+    stiffness: MeshStiffness
+    damping: float                    # c_m, N·s/m
+    pinion_shaft: str
+    pinion_teeth: int
+    gear_teeth: int
+    backlash: float                   # m
+    transmission_error: float         # m, amplitude e₀
+    pinion_dofs: np.ndarray           # (6,) the pinion node's DOFs
+    gear_dofs: np.ndarray             # (6,) the gear node's DOFs
+    pinion: object                    # config GearSpec
+    gear: object                      # config GearSpec
+    contact_ratio: float = 1.0        # ε of the stiffness shape (the crack's share is 1/ε)
+    support = False                   # (elements.py protocol) not a housing-to-ground spring
+
+    @classmethod
+    def from_config(cls, mesh, cfg, shaft_dofs_of, M):
+        """The Mesh of a config GearMesh; ``shaft_dofs_of`` maps component names to their node's DOFs and
+        M (ndof × ndof, kg, kg·m²) is the assembled mass matrix, whose gear inertias set c_m when the
+        config gives a damping ratio: c_m = 2ζ√(k_m·m_e), m_e the equivalent mass of the two gear
+        inertias along the line of action."""
+        sp, p = cfg.component(mesh.pinion)
+        sg, gr = cfg.component(mesh.gear)
+        A_p, A_g = mesh_vector((sp.y, sp.z), (sg.y, sg.z), p.base_radius, gr.base_radius, p.pitch_radius,
+                               p.transverse_pressure_angle, p.base_helix_angle)
+        dp, dg = shaft_dofs_of[mesh.pinion], shaft_dofs_of[mesh.gear]
+        A = np.zeros(M.shape[0])
+        A[dp] += A_p
+        A[dg] += A_g
+        if mesh.damping is not None:
+            cm = mesh.damping
+        else:
+            jp, jg = M[dp[3], dp[3]], M[dg[3], dg[3]]
+            me = 1.0 / (A_p[3] ** 2 / max(jp, 1e-12) + A_g[3] ** 2 / max(jg, 1e-12))
+            cm = 2 * mesh.damping_ratio * math.sqrt(mesh.mean_stiffness * me)
+        return cls(mesh.name, A, mesh_stiffness_model(mesh.mean_stiffness, mesh.shape), cm, sp.name, p.teeth,
+                   gr.teeth, mesh.backlash, mesh.transmission_error, dp, dg, p, gr, mesh.shape.contact_ratio)
+
+    @property
+    def dofs(self):
+        """The pinion node's 6 DOFs, then the gear node's 6."""
+        return np.concatenate([self.pinion_dofs, self.gear_dofs])
+
+    def M(self):
+        return None
+
+    def G(self):
+        return None
+
+    def K(self):
+        """Mean mesh stiffness k_mean·AᵀA (N/m) over ``dofs``."""
+        a = self.A[self.dofs]
+        return self.stiffness.mean * np.outer(a, a)
+
+    def C(self):
+        """Mesh damping c_m·AᵀA (N·s/m) over ``dofs``."""
+        a = self.A[self.dofs]
+        return self.damping * np.outer(a, a)
+
+    def force(self, Aq, pinion_angle, crack_loss=0.0, crack_angle=0.0, variation=True):
+        """Mesh force along the line of action (N; on the coordinates f = F·A) at A·q = ``Aq`` (m) and the
+        pinion angle (rad): ``mesh_force`` with this mesh's stiffness, teeth, transmission error,
+        backlash and contact ratio. ``variation=False``: k_mean and no transmission error."""
+        stiffness = self.stiffness if variation else (lambda phase: self.stiffness.mean)
+        te = self.transmission_error if variation else 0.0
+        return mesh_force(stiffness, Aq, pinion_angle, self.pinion_teeth, te, self.backlash, crack_loss,
+                          self.contact_ratio, crack_angle)

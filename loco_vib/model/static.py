@@ -21,13 +21,6 @@ class OperatingPoint:
     iterations: int
 
 
-def _relative(q, contact):
-    d = q[contact.inner_dofs].copy()
-    if contact.outer_dofs is not None:
-        d -= q[contact.outer_dofs]
-    return d
-
-
 def contact_forces(model, q, stiffness_floor=0.0):
     """Nonlinear contact forces f_c(q) (N) and their tangent K_c = −∂f_c/∂q, at cage angle 0."""
     n = model.ndof
@@ -35,17 +28,9 @@ def contact_forces(model, q, stiffness_floor=0.0):
     Kc = np.zeros((n, n))
     info = {'bearing_loads': {}, 'bearing_stiffness': {}, 'wheel_loads': {}, 'wheel_stiffness': {}}
     for bc in model.bearings:
-        d = _relative(q, bc)
-        fb, kb, Q = bc.force_and_tangent(d, 0.0, stiffness_floor=stiffness_floor)
-        i = bc.inner_dofs
-        f[i] += fb
-        Kc[np.ix_(i, i)] += kb
-        if bc.outer_dofs is not None:
-            o = bc.outer_dofs
-            f[o] -= fb
-            Kc[np.ix_(o, o)] += kb
-            Kc[np.ix_(i, o)] -= kb
-            Kc[np.ix_(o, i)] -= kb
+        fb, kt, Q, kb = bc.nodal_force_and_tangent(q, 0.0, stiffness_floor=stiffness_floor)
+        f[bc.dofs] += fb
+        Kc[np.ix_(bc.dofs, bc.dofs)] += kt
         info['bearing_loads'][bc.name] = Q
         info['bearing_stiffness'][bc.name] = kb
     for wr in model.wheel_rail:

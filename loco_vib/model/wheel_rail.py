@@ -4,7 +4,10 @@ The constant G is the conical-tread formula used in vehicle-track dynamics (Zhai
 Coupled Dynamics, 2020, eq. 2.18; model.md eq 20-24), R the wheel rolling radius in m. The
 compression is δ = z_rail − u_z,wheel − flat(θ) (z up), so δ = 0 with the wheel just touching
 the undeformed rail at q = 0. Tangential forces use Kalker's linear creep theory as viscous
-terms (see assembly): F_long = −f11/V·(u̇_y + R θ̇_x), F_lat = −f22/V·u̇_x.
+terms: F_long = −f11/V·(u̇_y + R θ̇_x), F_lat = −f22/V·u̇_x (``C_creep_unit``, times V).
+
+As a model element (elements.py protocol) a WheelRailContact acts on the wheel node's 6 DOFs
+(``dofs``): ``C()`` is the vertical contact damping, ``C_creep_unit()`` the creep damping × V.
 """
 from dataclasses import dataclass
 
@@ -27,6 +30,40 @@ class WheelRailContact:
     radius: float                     # m
     hertz_G: float                    # m/N^(2/3)
     contact_damping: float            # N·s/m, vertical
+    creep_longitudinal: float = 0.0   # Kalker f11, N (creep force per unit creepage)
+    creep_lateral: float = 0.0        # Kalker f22, N
+    support = False                   # (elements.py protocol) not a housing-to-ground spring
+
+    @property
+    def dofs(self):
+        return self.wheel_dofs
+
+    def M(self):
+        return None
+
+    def K(self):
+        return None                   # the Hertz stiffness is nonlinear: force_and_tangent
+
+    def G(self):
+        return None
+
+    def C(self):
+        """Vertical contact damping (N·s/m) over ``dofs``; None if 0."""
+        if self.contact_damping <= 0:
+            return None
+        C = np.zeros((6, 6))
+        C[2, 2] = self.contact_damping
+        return C
+
+    def C_creep_unit(self):
+        """Kalker creep damping × V (N) over ``dofs``: longitudinal slip velocity u̇_y + R θ̇_x, lateral u̇_x.
+        Divide by the rolling speed V (m/s) for the damping matrix (N·s/m)."""
+        b = np.zeros(6)
+        b[1] = 1.0
+        b[3] = self.radius
+        C = self.creep_longitudinal * np.outer(b, b)
+        C[0, 0] += self.creep_lateral
+        return C
 
     def force_and_tangent(self, uz, rail_z=0.0, flat_depth=0.0, stiffness_floor=0.0):
         """Vertical force on the wheel (N, up positive) and tangent stiffness −∂F/∂u_z (N/m)."""
