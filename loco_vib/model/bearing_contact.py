@@ -18,20 +18,22 @@ and test/test_contact_laws.py holds the two equal at random states.
 
 As a model element (elements.py protocol) a BearingContact acts on ``dofs`` = the shaft node's 6
 DOFs and, with a housing, the housing's 6: ``C()`` is its linear (viscous) contact damping on the
-translations, ``nodal_force_and_tangent`` its law on those DOFs.
+translations, ``nodal_force_and_tangent`` its law on those DOFs (no linear K: the stiffness is the
+law's tangent).
 """
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .elements import Element
 from .profiles import raised_cosine_dip, wrap_angle
 
 LOAD_EXPONENT = 10.0 / 9.0
 
 
 @dataclass
-class BearingContact:
+class BearingContact(Element):
     name: str
     inner_dofs: np.ndarray            # 6 global DOF indices of the shaft node
     outer_dofs: object                # 6 global DOF indices of the housing, or None (ground)
@@ -45,21 +47,11 @@ class BearingContact:
     contact_stiffness: float          # K_b, N/m^(10/9)
     contact_damping: float            # N·s/m
     roller_offsets: np.ndarray = None  # rad, (rollers,) deviation of each roller from its nominal pitch (slip)
-    support = False                   # (elements.py protocol) not a housing-to-ground spring
 
     @property
     def dofs(self):
         """Global DOFs of the element: the inner ring's 6, then the outer ring's 6 when it has a housing."""
         return self.inner_dofs if self.outer_dofs is None else np.concatenate([self.inner_dofs, self.outer_dofs])
-
-    def M(self):
-        return None
-
-    def K(self):
-        return None                   # the contact stiffness is nonlinear: force_and_tangent
-
-    def G(self):
-        return None
 
     def C(self):
         """Linear contact damping (N·s/m) between the rings' translations, over ``dofs``; None if 0."""

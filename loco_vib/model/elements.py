@@ -7,9 +7,8 @@ N·m/rad, N·s/m; G per rad/s of motor speed, the shaft's speed ratio included) 
 element contributes nothing. ``support = True`` marks the housing-to-ground springs, whose K is also
 kept apart as the model's ``K_supports``.
 
-The contact elements (nonlinear laws plus their linear damping) are the classes of their own modules:
-bearing_contact.BearingContact, wheel_rail.WheelRailContact and gear_mesh.Mesh; they follow the same
-protocol.
+The contact elements (nonlinear laws plus their linear damping) are Elements in their own modules:
+bearing_contact.BearingContact, wheel_rail.WheelRailContact and gear_mesh.Mesh.
 """
 from dataclasses import dataclass
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .elements import Element
 from .profiles import raised_cosine_dip, wrap_angle
 
 
@@ -135,7 +136,7 @@ def mesh_force(stiffness, Aq, pinion_angle, teeth, transmission_error=0.0, backl
 
 
 @dataclass
-class Mesh:
+class Mesh(Element):
     """A gear pair's mesh: line of action, stiffness k_m(φ), damping and the flank data of its law."""
     name: str
     A: np.ndarray                     # (ndof,) line-of-action vector over the global DOFs
@@ -151,7 +152,6 @@ class Mesh:
     pinion: object                    # config GearSpec
     gear: object                      # config GearSpec
     contact_ratio: float = 1.0        # ε of the stiffness shape (the crack's share is 1/ε)
-    support = False                   # (elements.py protocol) not a housing-to-ground spring
 
     @classmethod
     def from_config(cls, mesh, cfg, shaft_dofs_of, M):
@@ -180,12 +180,6 @@ class Mesh:
     def dofs(self):
         """The pinion node's 6 DOFs, then the gear node's 6."""
         return np.concatenate([self.pinion_dofs, self.gear_dofs])
-
-    def M(self):
-        return None
-
-    def G(self):
-        return None
 
     def K(self):
         """Mean mesh stiffness k_mean·AᵀA (N/m) over ``dofs``."""

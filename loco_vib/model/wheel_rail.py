@@ -7,12 +7,14 @@ the undeformed rail at q = 0. Tangential forces use Kalker's linear creep theory
 terms: F_long = −f11/V·(u̇_y + R θ̇_x), F_lat = −f22/V·u̇_x (``C_creep_unit``, times V).
 
 As a model element (elements.py protocol) a WheelRailContact acts on the wheel node's 6 DOFs
-(``dofs``): ``C()`` is the vertical contact damping, ``C_creep_unit()`` the creep damping × V.
+(``dofs``): ``C()`` is the vertical contact damping, ``C_creep_unit()`` the creep damping × V (no
+linear K: the Hertz stiffness is the law's tangent).
 """
 from dataclasses import dataclass
 
 import numpy as np
 
+from .elements import Element
 from .profiles import raised_cosine_dip, wrap_angle
 
 HERTZ_EXPONENT = 1.5
@@ -24,7 +26,7 @@ def hertz_constant(radius):
 
 
 @dataclass
-class WheelRailContact:
+class WheelRailContact(Element):
     name: str
     wheel_dofs: np.ndarray            # 6 global DOF indices of the wheel node
     radius: float                     # m
@@ -32,20 +34,10 @@ class WheelRailContact:
     contact_damping: float            # N·s/m, vertical
     creep_longitudinal: float = 0.0   # Kalker f11, N (creep force per unit creepage)
     creep_lateral: float = 0.0        # Kalker f22, N
-    support = False                   # (elements.py protocol) not a housing-to-ground spring
 
     @property
     def dofs(self):
         return self.wheel_dofs
-
-    def M(self):
-        return None
-
-    def K(self):
-        return None                   # the Hertz stiffness is nonlinear: force_and_tangent
-
-    def G(self):
-        return None
 
     def C(self):
         """Vertical contact damping (N·s/m) over ``dofs``; None if 0."""
