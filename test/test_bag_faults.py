@@ -178,6 +178,23 @@ def test_writer_after_enospc_keeps_what_is_on_disk(tmp_path, monkeypatch):
         assert r.message_count == count
 
 
+def test_a_damaged_channel_record_outside_the_chunks_does_not_rename_a_topic(tmp_path):
+    # Found by the fuzz test below: the Channel records repeated outside the chunks carry no CRC. A
+    # killed recording (no summary) whose copy has a zeroed topic name must still read every message
+    # under its real topic, from the CRC-checked definition inside the first chunk.
+    written = _bag(tmp_path / 'kill', finish=False)
+    path = tmp_path / 'kill' / 'kill_0.mcap'
+    data = bytearray(path.read_bytes())
+    at = data.index(b'/loco_vib/accel/p')              # the uncompressed copy outside the chunks
+    data[at + 12:at + 17] = bytes(5)
+    path.write_bytes(bytes(data))
+    warned = []
+    with open_bag(path, warn=warned.append) as bag:
+        got = [(tp, t, bytes(raw)) for tp, _, t, raw in bag.messages()]
+        assert set(bag.topics) == {'/loco_vib/accel/p', '/clock', '/diagnostics'}
+    assert len(got) >= 30 and got == [(tp, t, bytes(raw)) for tp, t, raw in written][:len(got)]   # the open chunk is lost
+
+
 # --- fuzz: the reader and repair on corrupted and truncated files ---------------------------
 
 @pytest.fixture(scope='module')

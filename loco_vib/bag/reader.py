@@ -31,6 +31,7 @@ from .qos import parse_qos_profiles
 
 MAGIC = b'\x89MCAP0\r\n'
 _RECORD = struct.Struct('<BQ')
+_ROS_NAME = re.compile(r'[A-Za-z0-9_/~{}]+')   # what a ROS 2 topic name may hold
 _MAX_CHUNK = 1 << 31   # larger uncompressed chunks are taken for damage (rosbag2 writes MBs)
 
 
@@ -55,6 +56,7 @@ class _File:
     def __init__(self, path, warn):
         self.path, self.warn = path, warn
         self.schemas, self.channels, self.metadata, self.chunks, self.loose = {}, {}, {}, [], []
+        self.verified = set()   # (record type, id) of the definitions read inside CRC-checked chunks
         self.statistics = None
         self.damaged = set()   # offsets of the chunks found damaged (warned once)
         try:
@@ -130,17 +132,29 @@ class _File:
                           + ('skipped to the next chunk' if nxt else 'skipped to the end'))
                 pos = nxt
 
-    def _learn(self, record, start=0, end=0):
+    def _learn(self, record, start=0, end=0, verified=False):
         if isinstance(record, Chunk):
             self.chunks.append(ChunkIndex(end - start, start, record.compression, len(record.data),
                                           record.message_end_time, 0, {}, record.message_start_time,
                                           record.uncompressed_size))
         elif isinstance(record, (Schema, Channel)):
-            (self.schemas if isinstance(record, Schema) else self.channels).setdefault(record.id, record)
+            self._learn_definition(record, verified)
         elif isinstance(record, Message):
             self.loose.append(record)
         elif isinstance(record, Metadata):
             self.metadata[record.name] = record.metadata
+
+    def _learn_definition(self, record, verified):
+        """Keep a Schema or Channel record. The copies outside the chunks carry no CRC: one read inside a
+        CRC-checked chunk replaces them, and an unchecked Channel whose topic is no ROS name is dropped."""
+        table = self.schemas if isinstance(record, Schema) else self.channels
+        if verified:
+            table[record.id] = record
+            self.verified.add((type(record), record.id))
+        elif isinstance(record, Channel) and not _ROS_NAME.fullmatch(record.topic):
+            self.warn(f'{self.path}: channel {record.id} has a damaged topic name {record.topic!r}; ignored')
+        elif (type(record), record.id) not in self.verified:
+            table.setdefault(record.id, record)
 
     def _next_chunk(self, pos):
         """Offset of the next bytes that parse as a whole Chunk record, or None."""
@@ -175,7 +189,7 @@ class _File:
             if isinstance(r, Message):
                 out.append((r.log_time, r.channel_id, r.publish_time, r.data))
             else:
-                self._learn(r)
+                self._learn(r, verified=True)
         return out
 
     def _chunk(self, ci):
