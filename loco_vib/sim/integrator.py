@@ -31,6 +31,7 @@ from .bases import BasisCache
 from .block import IntegratorDiverged, SampleBlock
 from .excitation import RandomWheelForce, TrackIrregularity, TrackTransition
 from .kernel import advance_block, residual
+from .kernel_arrays import pack_kernel
 from .settings import SimulationSettings
 from .slip import CagePhase, roller_offsets
 
@@ -94,7 +95,7 @@ class TransmissionSimulator:
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4, bases=None,
-                 precision='float32'):
+                 precision='float32', mesh_subnodes=0):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -107,6 +108,7 @@ class TransmissionSimulator:
         if precision not in ('float32', 'float64'):
             raise ValueError(f'precision: {precision!r}, must be float32 or float64')
         self.precision = precision
+        self.mesh_subnodes = int(mesh_subnodes)
         self._basis_job = None            # (install at time_s, Future of (op, K, C, basis), key) being prepared
         self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
@@ -190,7 +192,8 @@ class TransmissionSimulator:
 
     def _step_key(self):
         """What besides speed and torque a basis depends on (simulators sharing a cache share the config)."""
-        return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction, self.precision)
+        return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction, self.precision,
+                self.mesh_subnodes)
 
     def _shared_basis(self, speed, torque, op, wait):
         """(op, K, C, basis) at the cache's basis speed for ``speed``: computed now (``wait``) or a
@@ -238,16 +241,9 @@ class TransmissionSimulator:
         Wp2, Wc2 = (np.zeros_like(Wp), np.zeros_like(Wc))
         Wp2[:, :low], Wc2[:, :low] = exponential_adams_weights(lam_k, h, low)
         ny = self._state_channels
-        modal = np.dtype(self.precision)
-
-        def c(a):                          # the modal part's arrays, in its precision
-            return np.ascontiguousarray(a, dtype=modal)
-        f64 = np.ascontiguousarray
-        E = np.exp(lam_k * h)
-        return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li,
-                           kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
-                                   c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag), c(Cy[:ny].real), c(Cy[:ny].imag), f64(Dy[:ny]),
-                                   c(Ca.real), c(Ca.imag), f64(Da)))
+        kernel = pack_kernel(lam_k, h, Wp, Wc, Wp2, Wc2, L, Cy[:ny], Dy[:ny], Ca, Da, self.precision,
+                             self._mesh_ch, self.mesh_subnodes)
+        return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li, kernel=kernel)
 
     def _bearing_static(self, b, bc, d):
         """(forces, roller loads, roller angles) of bearing b at the static point: cached per static
@@ -390,13 +386,16 @@ class TransmissionSimulator:
         """Contact-force outputs of the kernel: one per bearing and wheel, and the mesh."""
         return len(self.model.bearings) + len(self.model.wheel_rail) + 1
 
-    def _hold_history(self, r):
-        """Input history with the channel residual ``r`` at every node (a multistep start)."""
+    def _hold_history(self, r, y_mesh=0.0):
+        """Input history with the channel residual ``r`` and mesh deflection channel ``y_mesh`` (m) at every
+        node (a multistep start)."""
         self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
+        self._yh = np.full(self.order, float(y_mesh))
         self._set_history()
 
     def _set_history(self):
-        g = self._rh @ self._basis['L'].T                     # (q, nm) projected residual history
+        kern = self._basis['kernel']                          # L^T as the kernel has it (mesh column split off)
+        g = self._rh @ (kern[10].astype(float) + 1j * kern[11])   # (q, nm) projected residual history
         dt = np.dtype(self.precision)
         self._ghr, self._ghi = np.ascontiguousarray(g.real, dtype=dt), np.ascontiguousarray(g.imag, dtype=dt)
 
@@ -501,7 +500,7 @@ class TransmissionSimulator:
             y[:ny] = np.real(Cy @ self._z) + Dy @ r
             residual(y, 0, theta, omega, rail, frand, *self._params, r, fo)
         self._order_state[0] = self.order + 1
-        self._hold_history(r)
+        self._hold_history(r, y[self._mesh_ch])
 
     def _speed_after(self, w_now, dt):
         """Motor speed (rad/s) the ramp reaches ``dt`` seconds after speed ``w_now``, at the current settings."""
@@ -585,14 +584,14 @@ class TransmissionSimulator:
         theta, omega, rail, frand = self._grid(n)
         b = self._basis
         saved = (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
-                 self._order_state.copy())
+                 self._order_state.copy(), self._yh.copy())
         acc = np.zeros((n, len(self._out_dofs)))
         forces = np.zeros((n, self._n_forces))
         ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *b['kernel'],
                            self.substeps, n, theta, omega, rail, frand, *self._params, acc, forces,
-                           self._order_state)
+                           self._order_state, self._yh)
         if not ok or not np.all(np.isfinite(acc)) or np.abs(acc).max() > MAX_ACCELERATION:
-            self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state = saved
+            self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state, self._yh = saved
             raise IntegratorDiverged(
                 f'integrator diverged in the block starting at t = {self.time_s:.4f} s '
                 f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')

@@ -182,42 +182,19 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
             half = 0.5 * wp[w, 7]
             if abs(s) < half:
                 flat = 0.5 * wp[w, 6] * (1.0 + math.cos(math.pi * s / half))
-        delta = rail[w, k] - uz - flat
+        dw = rail[w, k] - uz - flat
         F = 0.0
-        if delta > 0.0:
-            x = delta / G
+        if dw > 0.0:
+            x = dw / G
             F = x * math.sqrt(x)
         if F < 0.7 * wp[w, 3] or F > 1.3 * wp[w, 3]:
             lost = 1                    # far from the linearisation: contact lost or a hard impact
         r[ch] += F - wp[w, 3] + wp[w, 4] * y[ch] + frand[w, k]
         forces_out[nb + w] = F + frand[w, k]
-    # mesh: −(k_m(t) − k_mean)(A q) + k_m(t) e(t)
     ch = int(mp[0])
-    kmean = mp[1]
-    Aq = mp[2] + y[ch]
-    z1 = mp[3]
-    phase = z1 * theta[0, k]
-    H = int(mp[8])
-    rel = 1.0
-    c1, s1 = math.cos(phase), math.sin(phase)
-    ch_, sh_ = c1, s1                     # cos, sin of (h+1)·phase by rotation
-    for h in range(H):
-        rel += mp[9 + h] * ch_ + mp[9 + H + h] * sh_
-        ch_, sh_ = ch_ * c1 - sh_ * s1, sh_ * c1 + ch_ * s1
-    if mp[4] > 0.0:
-        dd = _wrap(theta[0, k] - mp[5])
-        if abs(dd) < mp[6]:
-            rel *= 1.0 - mp[4] * 0.5 * (1.0 + math.cos(math.pi * dd / mp[6]))
-    km = kmean * rel
-    te = mp[7] * s1
-    d = Aq - te                            # mesh deflection along the line of action
-    g = d
-    backlash = mp[9 + 2 * H]
-    if backlash > 0.0 and d < 0.0:
-        lost = 1                           # teeth apart or on the back flank: a contact far from its linearisation
-        g = d + backlash if d < -backlash else 0.0
-    F = -km * g
-    r[ch] += F + kmean * Aq                # beyond the linear part −k_mean·(A q)
+    rm, F, lm = mesh_residual(y[ch], theta[0, k], mp)
+    r[ch] += rm
+    lost |= lm
     forces_out[nb + wp.shape[0]] = F
     for i in range(ep.shape[0]):
         sh = int(ep[i, 3])
@@ -228,6 +205,37 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
     for i in range(cin.shape[0]):
         r[int(cin[i, 0])] += cin[i, 1]
     return lost
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def mesh_residual(y_mesh, theta_pinion, mp):
+    """Mesh channel residual −(k_m(t) − k_mean)(A q) + k_m(t) e(t) at mesh deflection channel value y_mesh (m)
+    and pinion-shaft angle theta_pinion (rad). Returns (residual N, mesh force −k_m·g(δ) N, lost: 1 when the
+    teeth are apart or on the back flank). mp: see residual."""
+    kmean = mp[1]
+    Aq = mp[2] + y_mesh
+    phase = mp[3] * theta_pinion
+    H = int(mp[8])
+    rel = 1.0
+    c1, s1 = math.cos(phase), math.sin(phase)
+    ch_, sh_ = c1, s1                     # cos, sin of (h+1)·phase by rotation
+    for h in range(H):
+        rel += mp[9 + h] * ch_ + mp[9 + H + h] * sh_
+        ch_, sh_ = ch_ * c1 - sh_ * s1, sh_ * c1 + ch_ * s1
+    if mp[4] > 0.0:
+        dd = _wrap(theta_pinion - mp[5])
+        if abs(dd) < mp[6]:
+            rel *= 1.0 - mp[4] * 0.5 * (1.0 + math.cos(math.pi * dd / mp[6]))
+    km = kmean * rel
+    d = Aq - mp[7] * s1                    # mesh deflection along the line of action (minus the transmission error)
+    g = d
+    lost = 0
+    backlash = mp[9 + 2 * H]
+    if backlash > 0.0 and d < 0.0:
+        lost = 1                           # a contact far from its linearisation
+        g = d + backlash if d < -backlash else 0.0
+    F = -km * g
+    return F + kmean * Aq, F, lost          # beyond the linear part −k_mean·(A q)
 
 
 _FAST = {'reassoc', 'contract'}   # lets LLVM vectorise the reductions; keeps NaN/inf semantics
@@ -248,9 +256,75 @@ def _project_out(Cr, Ci, zr, zi, D, rv, y):
 
 
 @numba.njit(cache=True, nogil=True)
+def _lagrange_at(nodes, x):
+    """Lagrange basis values ℓ_j(x) (j over nodes)."""
+    out = np.ones(nodes.shape[0])
+    for j in range(nodes.shape[0]):
+        for m in range(nodes.shape[0]):
+            if m != j:
+                out[j] *= (x - nodes[m]) / (nodes[j] - nodes[m])
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _subnode_tables(M, q):
+    """Interpolation weights (4, M + 1, q) of the mesh deflection at the sub-nodes s = i/M (in steps) of a step:
+    [0] predictor (nodes 0, −1, …, −(q−1)), [1] corrector (nodes 1, 0, …, −(q−2)), [2], [3] the same at order 2."""
+    tab = np.zeros((4, M + 1, q))
+    for i in range(M + 1):
+        x = i / max(M, 1)
+        for t in range(4):
+            qq = q if t < 2 else min(2, q)
+            nodes = np.empty(qq)
+            for j in range(qq):
+                nodes[j] = -j if t % 2 == 0 else (1.0 if j == 0 else 1.0 - j)
+            tab[t, i, :qq] = _lagrange_at(nodes, x)
+    return tab
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _add_mesh_input(zr, zi, Wmr, Wmi, fsub):
+    """z += Σ_i Wm[i]·f_i: the mesh channel's input over one step from its values at the sub-nodes."""
+    for i in range(Wmr.shape[0]):
+        f = fsub[i]
+        for m in range(zr.shape[0]):
+            zr[m] += Wmr[i, m] * f
+            zi[m] += Wmi[i, m] * f
+
+
+@numba.njit(cache=True, nogil=True)
+def _mesh_subnodes(tab, yh, y_new, th0, th1, mp, f0, f_end, fsub):
+    """Mesh residual at the sub-nodes of a step into fsub (len M + 1, float of the modal part): f0 at the
+    step start, the deflection interpolated by ``tab`` (M + 1, q) through (y_new,) yh[0], yh[1], … in between,
+    f_end at the end (or evaluated when f_end is NaN: the predictor). Returns (end value, lost)."""
+    M = fsub.shape[0] - 1
+    q = tab.shape[1]
+    lost = 0
+    fsub[0] = f0
+    end = f_end
+    for i in range(1, M + 1):
+        if i == M and not math.isnan(f_end):
+            fsub[M] = f_end
+            break
+        yv = 0.0
+        if math.isnan(y_new):
+            for j in range(q):
+                yv += tab[i, j] * yh[j]
+        else:
+            yv = tab[i, 0] * y_new
+            for j in range(1, q):
+                yv += tab[i, j] * yh[j - 1]
+        rm, _, lm = mesh_residual(yv, th0 + (i / M) * (th1 - th0), mp)
+        lost |= lm
+        fsub[i] = rm
+        end = rm
+    return end, lost
+
+
+@numba.njit(cache=True, nogil=True)
 def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy,
-                  Car, Cai, Da, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, out_acc,
-                  out_forces, state):
+                  Car, Cai, Da, Wmr, Wmi, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin,
+                  out_acc, out_forces, state, yh):
     """Advance nout output samples of nsub internal steps each. Returns False on divergence.
 
     Exponential Adams predictor-corrector of order q (q input nodes), complex modal state z = zr + i·zi:
@@ -261,6 +335,14 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     W*2: second-order weights (padded with zeros to q rows), used while a contact is lost and for
     q steps after (a non-smooth residual defeats high-order extrapolation); state[0] counts them down.
     out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps).
+
+    Mesh split (Wm of M + 1 > 1 rows): the mesh channel's residual −(k_m(t) − k_mean)(A q) + k_m e varies
+    with the mesh harmonics much faster than the other inputs, so it is left out of L (its column is zero
+    there) and enters instead through its values at M + 1 equidistant sub-nodes of each step, weighted by
+    Wm[i] = L_mesh·∫ e^{λ(h−s)} φ_i(s) ds (φ_i: piecewise polynomials through the sub-nodes). At a sub-node
+    the known stiffness k_m(t) (shaft angle interpolated linearly) multiplies the mesh deflection interpolated
+    through its node values yh (q,) (predictor: extrapolated from yh; corrector: through the predicted
+    new value too). yh is updated in place; unused (any values) without the split.
     Precision: z, gh, E, W*, L, Cy and Ca may be float32 (all of one type; the linear part's arithmetic
     then runs at twice the SIMD width on half the cache traffic); rh, Dy, Da, the contact laws and the
     outputs stay float64.
@@ -269,6 +351,11 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     nc = rh.shape[1]
     ny = Cyr.shape[0]            # channels whose residual depends on the state (input-only ones last)
     q = ghr.shape[0]
+    M = Wmr.shape[0] - 1
+    split = M > 0
+    mch = int(mp[0])
+    tab = _subnode_tables(max(M, 1), q)
+    fsub = np.zeros(max(M + 1, 1), Lr.dtype)
     y = np.zeros(nc)
     rp = np.empty(nc)
     rn = np.empty(nc)
@@ -308,11 +395,19 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
                 for j in range(q):
                     acc += (ex2[j] if low else ex[j]) * rh[j, i]
                 rp[i] = acc
+            if split:
+                rp[mch], _ = _mesh_subnodes(tab[2 if low else 0], yh, math.nan, theta[0, k], theta[0, k + 1], mp,
+                                            rh[0, mch], math.nan, fsub)
+                _add_mesh_input(zpr, zpi, Wmr, Wmi, fsub)
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
             lost = residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo)
             for i in range(nc):
                 rn_modal[i] = rn[i]
             _project_in(Lr, Li, rn_modal, gnr, gni)
+            if split:
+                _, lm = _mesh_subnodes(tab[3 if low else 1], yh, y[mch], theta[0, k], theta[0, k + 1], mp,
+                                       rh[0, mch], rn[mch], fsub)
+                lost |= lm
             if lost:
                 state[0] = q + 1
                 state[1] += 1
@@ -323,6 +418,11 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
                 state[0] -= 1
             else:
                 _correct(zr, zi, Wcr, Wci, ghr, ghi, gnr, gni, zcr, zci)
+            if split:
+                _add_mesh_input(zr, zi, Wmr, Wmi, fsub)
+                for j in range(q - 1, 0, -1):
+                    yh[j] = yh[j - 1]
+                yh[0] = y[mch]
             for j in range(q - 1, 0, -1):
                 for i in range(nc):
                     rh[j, i] = rh[j - 1, i]
