@@ -391,6 +391,7 @@ class TransmissionSimulator:
         node (a multistep start)."""
         self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
         self._yh = np.full(self.order, float(y_mesh))
+        self._root = np.zeros((len(self.model.bearings), 2, self._params[6].shape[2]))   # rollers' δ^(1/9): none yet
         self._set_history()
 
     def _set_history(self):
@@ -584,14 +585,14 @@ class TransmissionSimulator:
         theta, omega, rail, frand = self._grid(n)
         b = self._basis
         saved = (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
-                 self._order_state.copy(), self._yh.copy())
+                 self._order_state.copy(), self._yh.copy(), self._root.copy())
         acc = np.zeros((n, len(self._out_dofs)))
         forces = np.zeros((n, self._n_forces))
         ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *b['kernel'],
                            self.substeps, n, theta, omega, rail, frand, *self._params, acc, forces,
-                           self._order_state, self._yh)
+                           self._order_state, self._yh, self._root)
         if not ok or not np.all(np.isfinite(acc)) or np.abs(acc).max() > MAX_ACCELERATION:
-            self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state, self._yh = saved
+            self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state, self._yh, self._root = saved
             raise IntegratorDiverged(
                 f'integrator diverged in the block starting at t = {self.time_s:.4f} s '
                 f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')

@@ -19,6 +19,7 @@ import numpy as np
 
 TWO_PI = 2.0 * math.pi
 _APPROX = {'afn', 'contract'}     # faster log/exp/trig in the contact laws (~1 ulp); keeps NaN/inf semantics
+_FAST = {'reassoc', 'contract'}   # lets LLVM vectorise the reductions; keeps NaN/inf semantics
 
 
 @numba.njit(cache=True, nogil=True)
@@ -27,8 +28,60 @@ def _wrap(a):
     return (a + math.pi) % TWO_PI - math.pi
 
 
+ROOT_START_TOLERANCE = 0.05     # |x⁹ − δ| below this fraction of δ: two Newton steps from x reach ~1e-8
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model='numpy')   # x = 0 gives inf, not an exception
+def _roller_sums(delta, tc, ts, N, root):
+    """Σq, Σq cos, Σq sin over the rollers of one row, q = δ^(10/9) = δ·x with x = δ^(1/9) (δ = delta[0, :N]).
+
+    x comes from two Newton steps x ← (8x + δ/x⁸)/9 started at the roller's x of the last evaluation
+    (``root``, updated in place): δ moves little from one internal step to the next, so the start is within
+    ROOT_START_TOLERANCE and the result is within ~1e-8 of the exact root, in a loop without branches or
+    library calls that the compiler vectorises. Rollers without a close start (entering the load zone, a
+    root of 0, an impact) get the exact δ·exp(ln δ / 9) in a second pass (delta[1] flags them). Unloaded
+    rollers (δ ≤ 0) carry nothing and forget their root.
+    """
+    sq = 0.0
+    sc = 0.0
+    ss = 0.0
+    nbad = 0
+    for j in range(N):
+        d = delta[0, j]
+        x = root[j]
+        x8 = x * x
+        x8 = x8 * x8
+        x8 = x8 * x8
+        good = (d > 0.0) & (abs(x8 * x - d) < ROOT_START_TOLERANCE * d)
+        x = (8.0 * x + d / x8) * (1.0 / 9.0)
+        x8 = x * x
+        x8 = x8 * x8
+        x8 = x8 * x8
+        x = (8.0 * x + d / x8) * (1.0 / 9.0)
+        x = x if good else 0.0
+        root[j] = x
+        q = d * x
+        sq += q
+        sc += q * tc[j]
+        ss += q * ts[j]
+        bad = (d > 0.0) & (not good)
+        delta[1, j] = 1.0 if bad else 0.0
+        nbad += 1 if bad else 0
+    if nbad:
+        for j in range(N):
+            if delta[1, j] != 0.0:
+                d = delta[0, j]
+                x = math.exp(math.log(d) / 9.0)
+                root[j] = x
+                q = d * x
+                sq += q
+                sc += q * tc[j]
+                ss += q * ts[j]
+    return sq, sc, ss
+
+
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
-def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, forces_out):
+def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, forces_out, root):
     """Residual force (5 channels: u_x, u_y, u_z, θ_y, θ_z on the inner ring) of bearing b into r.
 
     bp row layout: [N, rows, alpha, row_spacing, pitch_radius, K_b, clearance, ch0,
@@ -38,7 +91,8 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
                roller_depth, roller_index, roller_halfwidth, roller_spin_ratio]
     btab (nb, 3, N_max): cos and sin of the roller positions relative to the cage, and the positions
     themselves (rad): j·2π/N plus the roller's slip offset.
-    C, S: cos and sin of the cage angle. delta: scratch of at least N entries.
+    C, S: cos and sin of the cage angle. delta: scratch (2, ≥ N). root (nb, 2, N_max): each roller's δ^(1/9)
+    from the last evaluation (0: none), updated in place (see _roller_sums).
     Kt (5×5 linear tangent) is applied by the caller.
 
     Roller j at φ_j = cage + j·2π/N of row σ deflects
@@ -85,35 +139,26 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
         P = A * C + B * S
         Q = B * C - A * S
         for j in range(N):
-            delta[j] = base + P * tc[j] + Q * ts[j]
+            delta[0, j] = base + P * tc[j] + Q * ts[j]
         if defects:
             for j in range(N):
                 phi = cage + btab[b, 2, j]
                 if od > 0.0:
                     dd = _wrap(phi - oa)
                     if abs(dd) < ohw:
-                        delta[j] -= od * 0.5 * (1.0 + math.cos(math.pi * dd / ohw))
+                        delta[0, j] -= od * 0.5 * (1.0 + math.cos(math.pi * dd / ohw))
                 if idp > 0.0:
                     dd = _wrap(phi - ia0 - theta_inner)
                     if abs(dd) < ihw:
-                        delta[j] -= idp * 0.5 * (1.0 + math.cos(math.pi * dd / ihw))
+                        delta[0, j] -= idp * 0.5 * (1.0 + math.cos(math.pi * dd / ihw))
                 if rd > 0.0 and j == rj and i == 0:
                     # the defect on the roller faces the outer race at spin angle 0 and the inner at π
                     spin = rspin * (theta_inner - cage)
                     for face in range(2):
                         dd = _wrap(spin - face * math.pi)
                         if abs(dd) < rhw:
-                            delta[j] -= rd * 0.5 * (1.0 + math.cos(math.pi * dd / rhw))
-        sq = 0.0
-        sc = 0.0
-        ss = 0.0
-        for j in range(N):
-            d = delta[j]
-            if d > 0.0:
-                q = d * math.exp(math.log(d) / 9.0)          # Q = K_b δ^(10/9)
-                sq += q
-                sc += q * tc[j]
-                ss += q * ts[j]
+                            delta[0, j] -= rd * 0.5 * (1.0 + math.cos(math.pi * dd / rhw))
+        sq, sc, ss = _roller_sums(delta, tc, ts, N, root[b, i])
         qc = Kb * (C * sc - S * ss)                        # Σ q cos φ_j
         qs = Kb * (S * sc + C * ss)                        # Σ q sin φ_j
         fx -= Kb * sq * sigma * sa
@@ -135,6 +180,13 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
 
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
 def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, r, forces_out):
+    """residual_into with its own roller scratch (see there)."""
+    return residual_into(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, r, forces_out,
+                         np.empty((2, btab.shape[2])), np.zeros((bp.shape[0], 2, btab.shape[2])))
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def residual_into(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, r, forces_out, delta, root):
     """All residual channel forces r at internal grid index k, from channel displacements y.
 
     Returns 1 when a contact force is more than 30 % away from its static value (a wheel off the rail,
@@ -148,13 +200,14 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
         backlash]  (mesh force −k_m(t)·g(δ), δ = A q − e(t); g(δ) = δ, 0 in the backlash, δ + b on the back flank)
     ep rows: [ch_y, ch_z, m·e, shaft, phase]
     btab: roller angle table (see bearing_residual); cin rows: [ch, force], constant inputs (the drive
-    torque beyond the linearisation's while a new static point is being prepared)
+    torque beyond the linearisation's while a new static point is being prepared); delta: roller scratch
+    (2, btab.shape[2]) (allocated once by the caller); root (nb, 2, btab.shape[2]): the rollers' δ^(1/9) of the
+    last evaluation (zeros: none; see _roller_sums).
     """
     nb = bp.shape[0]
     lost = 0
     for i in range(r.shape[0]):
         r[i] = 0.0
-    delta = np.empty(btab.shape[2])
     cage_prev = math.nan
     C = S = 0.0
     for b in range(nb):
@@ -165,7 +218,7 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
         if cage != cage_prev:              # bearings of one shaft share the cage angle
             C, S = math.cos(cage), math.sin(cage)
             cage_prev = cage
-        lost |= bearing_residual(b, y, cage, C, S, theta[sh, k], bp, bdef, btab, delta, r, forces_out)
+        lost |= bearing_residual(b, y, cage, C, S, theta[sh, k], bp, bdef, btab, delta, r, forces_out, root)
         ch = int(bp[b, 7])
         for i in range(5):
             acc = 0.0
@@ -237,8 +290,6 @@ def mesh_residual(y_mesh, theta_pinion, mp):
     F = -km * g
     return F + kmean * Aq, F, lost          # beyond the linear part −k_mean·(A q)
 
-
-_FAST = {'reassoc', 'contract'}   # lets LLVM vectorise the reductions; keeps NaN/inf semantics
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
@@ -324,7 +375,7 @@ def _mesh_subnodes(tab, yh, y_new, th0, th1, mp, f0, f_end, fsub):
 @numba.njit(cache=True, nogil=True)
 def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy,
                   Car, Cai, Da, Wmr, Wmi, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin,
-                  out_acc, out_forces, state, yh):
+                  out_acc, out_forces, state, yh, root):
     """Advance nout output samples of nsub internal steps each. Returns False on divergence.
 
     Exponential Adams predictor-corrector of order q (q input nodes), complex modal state z = zr + i·zi:
@@ -342,7 +393,8 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     Wm[i] = L_mesh·∫ e^{λ(h−s)} φ_i(s) ds (φ_i: piecewise polynomials through the sub-nodes). At a sub-node
     the known stiffness k_m(t) (shaft angle interpolated linearly) multiplies the mesh deflection interpolated
     through its node values yh (q,) (predictor: extrapolated from yh; corrector: through the predicted
-    new value too). yh is updated in place; unused (any values) without the split.
+    new value too). yh is updated in place; unused (any values) without the split. root: the rollers'
+    δ^(1/9) carried from step to step (see _roller_sums; zeros at a start), updated in place.
     Precision: z, gh, E, W*, L, Cy and Ca may be float32 (all of one type; the linear part's arithmetic
     then runs at twice the SIMD width on half the cache traffic); rh, Dy, Da, the contact laws and the
     outputs stay float64.
@@ -356,6 +408,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     mch = int(mp[0])
     tab = _subnode_tables(max(M, 1), q)
     fsub = np.zeros(max(M + 1, 1), Lr.dtype)
+    scratch = np.empty((2, btab.shape[2]))
     y = np.zeros(nc)
     rp = np.empty(nc)
     rn = np.empty(nc)
@@ -400,7 +453,8 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
                                             rh[0, mch], math.nan, fsub)
                 _add_mesh_input(zpr, zpi, Wmr, Wmi, fsub)
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
-            lost = residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo)
+            lost = residual_into(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo,
+                                 scratch, root)
             for i in range(nc):
                 rn_modal[i] = rn[i]
             _project_in(Lr, Li, rn_modal, gnr, gni)
@@ -477,6 +531,8 @@ def _project_in(LTr, LTi, rv, gr, gi):
         gi[m] = 0.0
     for j in range(rv.shape[0]):
         rj = rv[j]
+        if rj == 0.0:                   # input-only channels idle (drive torque at its linearisation)
+            continue
         for m in range(nm):
             gr[m] += LTr[j, m] * rj
             gi[m] += LTi[j, m] * rj
