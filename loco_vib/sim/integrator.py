@@ -7,6 +7,9 @@ diagonalised in complex modal coordinates; modes above ``cutoff_hz`` are dropped
 the linear part; everything else enters as residual forces on a few contact channels, represented
 across each internal step by the polynomial through the last ``order`` (default 4) values, with one
 predictor-corrector pass (exponential Adams; order 2 while a contact is far from its linearisation).
+The mesh channel, whose stiffness variation k_m(t) is much faster than the other inputs, is instead
+represented by its values at ``mesh_subnodes`` sub-intervals of each step (the known k_m(t) times the
+interpolated mesh deflection), so one internal step per output sample suffices.
 Roller slip (sim/slip.py) enters as per-roller pitch offsets and a cage-phase input. A change of motor speed by
 more than ``rebasis_fraction`` rebuilds the basis, carrying the physical state over.
 
@@ -31,7 +34,7 @@ from .bases import BasisCache
 from .block import IntegratorDiverged, SampleBlock
 from .excitation import RandomWheelForce, TrackIrregularity, TrackTransition
 from .kernel import advance_block, residual
-from .kernel_arrays import pack_kernel
+from .kernel_arrays import exponential_adams_weights, pack_kernel  # noqa: F401 (re-exported)
 from .settings import SimulationSettings
 from .slip import CagePhase, roller_offsets
 
@@ -39,36 +42,10 @@ BEARING_CHANNEL_DOFS = (0, 1, 2, 4, 5)          # u_x, u_y, u_z, θ_y, θ_z of t
 ROLLER_PITCH_SEED = 0x5EED_B0C5                 # fixed: roller pitch offsets are the bearing's, not the run's
 GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor speed control seen as a torsional damper (assumed)
 MAX_BASIS_LAG_FRACTION = 0.25                   # basis speed this far off (a fast ramp, a step): re-base at once
+FINE_STEP_DIVISOR = 2                            # the step of a block with a contact far from its linearisation
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
 TRACK_TRANSITION_M = 20.0                        # a new track irregularity level blends in over this length
-TRACK_STRIDE = 8                                 # rail profile evaluated every 8th internal step, spline between
-
-
-def exponential_adams_weights(lam, h, order):
-    """Weights (Wp, Wc) of the exponential Adams predictor/corrector of the given order.
-
-    W_j = ∫_0^h e^{λ(h−s)} ℓ_j(s) ds with ℓ_j the Lagrange polynomials through the input nodes:
-    predictor nodes s = 0, −h, …, −(q−1)h (extrapolation), corrector nodes s = h, 0, …, −(q−2)h.
-    Integrated by 24-point Gauss-Legendre (|λh| ≤ π here, far inside its exactness range).
-    """
-    xg, wg = np.polynomial.legendre.leggauss(24)
-    sq = 0.5 * h * (xg + 1.0)
-    wq = 0.5 * h * wg
-    kern = np.exp(np.multiply.outer(lam, h - sq)) * wq          # (nm, nq)
-
-    def lagrange(nodes):
-        out = np.ones((len(nodes), len(sq)))
-        for j, sj in enumerate(nodes):
-            for m, sm in enumerate(nodes):
-                if m != j:
-                    out[j] *= (sq - sm) / (sj - sm)
-        return out
-
-    pred = [-j * h for j in range(order)]
-    corr = [h] + [-j * h for j in range(order - 1)]
-    Wp = kern @ lagrange(pred).T
-    Wc = kern @ lagrange(corr).T
-    return np.ascontiguousarray(Wp), np.ascontiguousarray(Wc)
+TRACK_STRIDE_S = 2.0e-4                          # s: rail profile evaluated every 0.2 ms of the grid, spline between
 
 
 def config_settings(config):
@@ -85,7 +62,10 @@ class TransmissionSimulator:
     """Time signals of the nonlinear transmission model, in blocks of output samples.
 
     sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
-    kept in the modal basis. precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
+    kept in the modal basis. mesh_subnodes: sub-intervals of a step over which the mesh channel's residual
+    is represented (0: the mesh channel is an ordinary channel; see kernel.advance_block's mesh split). The
+    defaults (1 substep, 2 mesh sub-intervals, order 4) keep the error against the reference within 1 %
+    at about twice the speed of 2 substeps without the split (README, Measured performance). precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
     (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
     same config and step settings (the axles of one locomotive), or None for a private one. Public API (used by the ROS node and `loco-vib simulate`):
     ``points``, ``shaft_names``, ``settings``, ``apply_settings``, ``step_block``, ``reset``, ``time_s``.
@@ -93,9 +73,9 @@ class TransmissionSimulator:
 
     shaft_names = ['motor_shaft', 'axle']
 
-    def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
+    def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=1, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4, bases=None,
-                 precision='float32', mesh_subnodes=0):
+                 precision='float32', mesh_subnodes=2):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -236,14 +216,13 @@ class TransmissionSimulator:
             kept = np.real((Cy[:, nz] / (-lam_k[nz])) @ L[nz, :])
             Dy = full - kept
         h = 1.0 / (self.sample_rate_hz * self.substeps)
-        Wp, Wc = exponential_adams_weights(lam_k, h, self.order)
-        low = min(2, self.order)
-        Wp2, Wc2 = (np.zeros_like(Wp), np.zeros_like(Wc))
-        Wp2[:, :low], Wc2[:, :low] = exponential_adams_weights(lam_k, h, low)
         ny = self._state_channels
-        kernel = pack_kernel(lam_k, h, Wp, Wc, Wp2, Wc2, L, Cy[:ny], Dy[:ny], Ca, Da, self.precision,
-                             self._mesh_ch, self.mesh_subnodes)
-        return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li, kernel=kernel)
+
+        def pack(step):
+            return pack_kernel(lam_k, step, self.order, L, Cy[:ny], Dy[:ny], Ca, Da, self.precision, self._mesh_ch,
+                               self.mesh_subnodes)
+        kernel, kernel_fine = pack(h), pack(h / FINE_STEP_DIVISOR)
+        return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li, kernel=kernel, kernel_fine=kernel_fine)
 
     def _bearing_static(self, b, bc, d):
         """(forces, roller loads, roller angles) of bearing b at the static point: cached per static
@@ -391,6 +370,7 @@ class TransmissionSimulator:
         node (a multistep start)."""
         self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
         self._yh = np.full(self.order, float(y_mesh))
+        self._fine = False                 # the normal step (a constant history holds at any node spacing)
         self._root = np.zeros((len(self.model.bearings), 2, self._params[6].shape[2]))   # rollers' δ^(1/9): none yet
         self._set_history()
 
@@ -537,9 +517,10 @@ class TransmissionSimulator:
             self._start_job(w_ahead if self._needs_basis(w_ahead, ref) else ref, self._torque,
                             self._op_for(self._torque))
 
-    def _grid(self, nout):
-        """Shaft angles/speeds, rail heights and random forces on the internal grid of the next block."""
-        fs, ns = self.sample_rate_hz, self.substeps
+    def _grid(self, nout, ns=None):
+        """Shaft angles/speeds, rail heights and random forces on the internal grid (``ns`` steps per output
+        sample, default substeps) of the next block."""
+        fs, ns = self.sample_rate_hz, ns or self.substeps
         npts = nout * ns + 1
         tau = np.arange(npts) / (fs * ns)
         target = self.settings['speed_rpm'] * math.pi / 30
@@ -557,46 +538,93 @@ class TransmissionSimulator:
         nw = max(len(self.model.wheel_rail), 1)
         radius = self.model.wheel_rail[0].radius if self.model.wheel_rail else 0.0
         s = self._track_pos + abs(ratio_axle) * radius * inc
-        rail = self._rail_heights(s)[:nw] if self._track.amp is not None else np.zeros((nw, npts))
+        rail = self._rail_heights(s, ns)[:nw] if self._track.amp is not None else np.zeros((nw, npts))
         frand = self._random.sample(t_abs).T if self._random.amplitude > 0 else np.zeros((nw, npts))
         return (np.ascontiguousarray(theta), np.ascontiguousarray(omega), np.ascontiguousarray(rail),
                 np.ascontiguousarray(frand))
 
-    def _rail_heights(self, s):
+    def _rail_heights(self, s, ns):
         """Rail profile (rails, len(s)) at the track positions ``s`` of the internal grid.
 
-        The profile (hundreds of cosines per rail) is evaluated at every TRACK_STRIDE-th grid point and
+        The profile (hundreds of cosines per rail) is evaluated every TRACK_STRIDE_S of the grid and
         joined by a cubic spline over the grid index: its shortest wavelength (0.5 m) spans more than
         50 such points even at 4500 rpm, so the spline's error is below 1e-6 of the profile, at a tenth
         of the cost (the full sum cost twice the integrator's step)."""
         from scipy.interpolate import CubicSpline
         n = len(s)
-        idx = np.unique(np.r_[np.arange(0, n, TRACK_STRIDE), n - 1])
+        stride = max(1, round(TRACK_STRIDE_S * self.sample_rate_hz * ns))
+        idx = np.unique(np.r_[np.arange(0, n, stride), n - 1])
         z = self._track.profile(s[idx])
         if len(idx) < 4:
             return self._track.profile(s).T
         return CubicSpline(idx, z, axis=0)(np.arange(n)).T
 
     # ---------------------------------------------------------------- stepping
-    def step_block(self, n):
-        """Advance ``n`` output samples; returns a SampleBlock. Raises IntegratorDiverged."""
-        self._apply_pending()
-        self._update_basis()
-        theta, omega, rail, frand = self._grid(n)
-        b = self._basis
-        saved = (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
-                 self._order_state.copy(), self._yh.copy(), self._root.copy())
+    def _saved_state(self):
+        return (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
+                self._order_state.copy(), self._yh.copy(), self._root.copy())
+
+    def _restore(self, saved):
+        self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state, self._yh, self._root = \
+            [a.copy() for a in saved]
+
+    def _set_fine(self, fine):
+        """Switch between the step 1/(fs·substeps) and FINE_STEP_DIVISOR times finer, re-sampling the input
+        history onto the new node spacing (the polynomial through the old nodes; coarsening extrapolates
+        beyond the last two nodes, so the method runs at order 2 until the history is fresh)."""
+        if fine == self._fine:
+            return
+        ratio = 1.0 / FINE_STEP_DIVISOR if fine else float(FINE_STEP_DIVISOR)   # new spacing in old ones
+        q = self.order
+        old = -np.arange(q, dtype=float)
+        T = np.ones((q, q))                                  # T[j, i] = ℓ_i(−j·ratio)
+        for j in range(q):
+            for i in range(q):
+                for m in range(q):
+                    if m != i:
+                        T[j, i] *= (-j * ratio - old[m]) / (old[i] - old[m])
+        self._rh = np.ascontiguousarray(T @ self._rh)
+        self._yh = np.ascontiguousarray(T @ self._yh)
+        self._fine = fine
+        self._set_history()
+        if not fine:
+            self._order_state[0] = max(self._order_state[0], q + 1)
+
+    def _advance(self, n):
+        """One attempt at the next n samples on the current step: (grid, acc, forces, ok)."""
+        ns = self.substeps * (FINE_STEP_DIVISOR if self._fine else 1)
+        grid = self._grid(n, ns)
         acc = np.zeros((n, len(self._out_dofs)))
         forces = np.zeros((n, self._n_forces))
-        ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *b['kernel'],
-                           self.substeps, n, theta, omega, rail, frand, *self._params, acc, forces,
-                           self._order_state, self._yh, self._root)
-        if not ok or not np.all(np.isfinite(acc)) or np.abs(acc).max() > MAX_ACCELERATION:
-            self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state, self._yh, self._root = saved
+        kernel = self._basis['kernel_fine' if self._fine else 'kernel']
+        ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *kernel, ns, n, *grid,
+                           *self._params, acc, forces, self._order_state, self._yh, self._root)
+        ok = ok and np.all(np.isfinite(acc)) and np.abs(acc).max() <= MAX_ACCELERATION
+        return grid, ns, acc, forces, ok
+
+    def step_block(self, n):
+        """Advance ``n`` output samples; returns a SampleBlock. Raises IntegratorDiverged.
+
+        Adaptive step per block: a block in which a contact left its linearisation (an impact, teeth
+        apart: the kernel's order-2 steps) or that diverged is done again with the step FINE_STEP_DIVISOR
+        times finer, and the fine step stays until a block passes without such a contact."""
+        self._apply_pending()
+        self._update_basis()
+        saved = self._saved_state()
+        grid, ns, acc, forces, ok = self._advance(n)
+        if not self._fine and (not ok or self._order_state[1] > saved[5][1]):
+            self._restore(saved)
+            self._set_fine(True)
+            saved = self._saved_state()
+            grid, ns, acc, forces, ok = self._advance(n)
+        if not ok:
+            self._restore(saved)
             raise IntegratorDiverged(
                 f'integrator diverged in the block starting at t = {self.time_s:.4f} s '
                 f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')
-        ns = self.substeps
+        if self._fine and self._order_state[1] == saved[5][1]:
+            self._set_fine(False)                 # a calm block on the fine step: back to the normal one
+        theta, omega = grid[0], grid[1]
         out = slice(0, n * ns, ns)
         blk = SampleBlock(
             t0_s=self.time_s, sample_rate_hz=self.sample_rate_hz,

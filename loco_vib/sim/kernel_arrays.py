@@ -6,6 +6,33 @@ only hands over the modal quantities: eigenvalues, input/output projections and 
 import numpy as np
 
 
+def exponential_adams_weights(lam, h, order):
+    """Weights (Wp, Wc) of the exponential Adams predictor/corrector of the given order.
+
+    W_j = ∫_0^h e^{λ(h−s)} ℓ_j(s) ds with ℓ_j the Lagrange polynomials through the input nodes:
+    predictor nodes s = 0, −h, …, −(q−1)h (extrapolation), corrector nodes s = h, 0, …, −(q−2)h.
+    Integrated by 24-point Gauss-Legendre (|λh| ≤ π here, far inside its exactness range).
+    """
+    xg, wg = np.polynomial.legendre.leggauss(24)
+    sq = 0.5 * h * (xg + 1.0)
+    wq = 0.5 * h * wg
+    kern = np.exp(np.multiply.outer(lam, h - sq)) * wq          # (nm, nq)
+
+    def lagrange(nodes):
+        out = np.ones((len(nodes), len(sq)))
+        for j, sj in enumerate(nodes):
+            for m, sm in enumerate(nodes):
+                if m != j:
+                    out[j] *= (sq - sm) / (sj - sm)
+        return out
+
+    pred = [-j * h for j in range(order)]
+    corr = [h] + [-j * h for j in range(order - 1)]
+    Wp = kern @ lagrange(pred).T
+    Wc = kern @ lagrange(corr).T
+    return np.ascontiguousarray(Wp), np.ascontiguousarray(Wc)
+
+
 def subnode_weights(lam, h, subnodes, degree=2):
     """Weights (subnodes + 1, nm) W_i = ∫_0^h e^{λ(h−s)} φ_i(s) ds of the sub-node values of an input.
 
@@ -32,15 +59,18 @@ def subnode_weights(lam, h, subnodes, degree=2):
     return W
 
 
-def pack_kernel(lam, h, Wp, Wc, Wp2, Wc2, L, Cy, Dy, Ca, Da, precision, mesh_channel=None, mesh_subnodes=0):
+def pack_kernel(lam, h, order, L, Cy, Dy, Ca, Da, precision, mesh_channel=None, mesh_subnodes=0):
     """The ``kernel`` tuple of a basis for advance_block.
 
-    lam (nm,) kept eigenvalues (rad/s); h internal step (s); Wp, Wc, Wp2, Wc2 (nm, q) exponential Adams
-    weights (order q and order 2 padded); L (nm, nc) modal input projection; Cy (ny, nm), Dy (ny, nc) the state
+    lam (nm,) kept eigenvalues (rad/s); h internal step (s); order: of the exponential Adams method; L (nm, nc) modal input projection; Cy (ny, nm), Dy (ny, nc) the state
     channels' output projection and static correction; Ca (no, nm), Da (no, nc) the accelerations'. precision:
     'float32' or 'float64' for the modal part. mesh_subnodes > 0: the mesh channel ``mesh_channel`` enters
     through sub-node weights (see advance_block's mesh split) and its column of L is zeroed.
     """
+    Wp, Wc = exponential_adams_weights(lam, h, order)
+    low = min(2, order)
+    Wp2, Wc2 = (np.zeros_like(Wp), np.zeros_like(Wc))          # order 2, padded with zeros to ``order`` rows
+    Wp2[:, :low], Wc2[:, :low] = exponential_adams_weights(lam, h, low)
     modal = np.dtype(precision)
 
     def c(a):                          # the modal part's arrays, in its precision
