@@ -64,6 +64,7 @@ class TransmissionSimulator:
     sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
     kept in the modal basis. mesh_subnodes: sub-intervals of a step over which the mesh channel's residual
     is represented (0: the mesh channel is an ordinary channel; see kernel.advance_block's mesh split). The
+    adaptive_step: redo a block with a contact far from its linearisation at half the step (step_block). The
     defaults (1 substep, 2 mesh sub-intervals, order 4) keep the error against the reference within 1 %
     at about twice the speed of 2 substeps without the split (README, Measured performance). precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
     (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
@@ -75,7 +76,7 @@ class TransmissionSimulator:
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=1, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4, bases=None,
-                 precision='float32', mesh_subnodes=2):
+                 precision='float32', mesh_subnodes=2, adaptive_step=True):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -89,6 +90,7 @@ class TransmissionSimulator:
             raise ValueError(f'precision: {precision!r}, must be float32 or float64')
         self.precision = precision
         self.mesh_subnodes = int(mesh_subnodes)
+        self.adaptive_step = bool(adaptive_step)
         self._basis_job = None            # (install at time_s, Future of (op, K, C, basis), key) being prepared
         self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
@@ -612,7 +614,7 @@ class TransmissionSimulator:
         self._update_basis()
         saved = self._saved_state()
         grid, ns, acc, forces, ok = self._advance(n)
-        if not self._fine and (not ok or self._order_state[1] > saved[5][1]):
+        if self.adaptive_step and not self._fine and (not ok or self._order_state[1] > saved[5][1]):
             self._restore(saved)
             self._set_fine(True)
             saved = self._saved_state()

@@ -28,7 +28,7 @@ def _wrap(a):
     return (a + math.pi) % TWO_PI - math.pi
 
 
-ROOT_START_TOLERANCE = 0.05     # |x⁹ − δ| below this fraction of δ: two Newton steps from x reach ~1e-8
+ROOT_START_TOLERANCE = 0.02     # |x⁹ − δ| below this fraction of δ: two Newton steps from x reach ~2e-9
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model='numpy')   # x = 0 gives inf, not an exception
@@ -37,7 +37,7 @@ def _roller_sums(delta, tc, ts, N, root):
 
     x comes from two Newton steps x ← (8x + δ/x⁸)/9 started at the roller's x of the last evaluation
     (``root``, updated in place): δ moves little from one internal step to the next, so the start is within
-    ROOT_START_TOLERANCE and the result is within ~1e-8 of the exact root, in a loop without branches or
+    ROOT_START_TOLERANCE and the result is within ~2e-9 of the exact root, in a loop without branches or
     library calls that the compiler vectorises. Rollers without a close start (entering the load zone, a
     root of 0, an impact) get the exact δ·exp(ln δ / 9) in a second pass (delta[1] flags them). Unloaded
     rollers (δ ≤ 0) carry nothing and forget their root.
