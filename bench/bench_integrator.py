@@ -4,8 +4,8 @@ Measured in one run, on one core (BLAS and numba threads at 1):
 - the real-time factor of TransmissionSimulator at 20 kHz output (wall and CPU time);
 - the relative RMS error of all bearing and wheel accelerations against scipy solve_ivp
   (LSODA, rtol 1e-9) on the same equations over 0.2 s, and the speed ratio against that solve;
-- the same for in-run baselines: the float64 modal arithmetic used before issue 16, orders 2 and 3,
-  one substep, a lower mode cutoff;
+- the same for in-run baselines: 2 substeps without the mesh split and the float64 modal arithmetic
+  (before issue 16), one substep without the split, 4 mesh sub-intervals, orders 3 and 5, a lower cutoff;
 - a speed ramp (3200 -> 2000 rpm at 500 rpm/s) stepped like the ROS node does at real-time factor 1
   (blocks computed up to two block periods ahead of their publish time): the worst lateness of a
   block against its publish time and the overruns, with the bases prepared ahead in a worker thread
@@ -101,12 +101,15 @@ def run():
     print(f'   reference: solve_ivp LSODA rtol 1e-6 on the model equations, {DURATION_S:g} s simulated in '
           f'{ref_wall:.1f} s (real-time factor {ref_rtf:.4f})')
     results = []
-    variants = [('exp-Adams order 4, 2 substeps, float32 modal part (default)', {}),
-                ('the same in float64 (before issue 16)', {'precision': 'float64'}),
-                ('exp-Adams order 3, 2 substeps, float32', {'order': 3}),
-                ('exp-Adams order 2 (first-order hold), 2 substeps', {'order': 2}),
-                ('exp-Adams order 4, 1 substep, float32', {'substeps': 1}),
-                ('exp-Adams order 4, 2 substeps, modes <= 8 kHz', {'cutoff_hz': 8000.0})]
+    variants = [('exp-Adams order 4, 1 substep, mesh split in 2, float32 modal part (default)', {}),
+                ('2 substeps without the mesh split (before the issue 16 step work)',
+                 {'substeps': 2, 'mesh_subnodes': 0}),
+                ('the same in float64 (before issue 16)', {'substeps': 2, 'mesh_subnodes': 0, 'precision': 'float64'}),
+                ('1 substep without the mesh split', {'mesh_subnodes': 0}),
+                ('1 substep, mesh split in 4', {'mesh_subnodes': 4}),
+                ('1 substep, mesh split, order 5', {'order': 5}),
+                ('1 substep, mesh split, order 3', {'order': 3}),
+                ('1 substep, mesh split, modes <= 8 kHz', {'cutoff_hz': 8000.0})]
     speeds = _speeds(cfg, variants)
     for (label, kw), (rtf_wall, rtf_cpu, modes) in zip(variants, speeds):
         err, points = _accuracy(cfg, ref, **kw)
