@@ -42,6 +42,7 @@ BEARING_CHANNEL_DOFS = (0, 1, 2, 4, 5)          # u_x, u_y, u_z, θ_y, θ_z of t
 ROLLER_PITCH_SEED = 0x5EED_B0C5                 # fixed: roller pitch offsets are the bearing's, not the run's
 GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor speed control seen as a torsional damper (assumed)
 MAX_BASIS_LAG_FRACTION = 0.25                   # basis speed this far off (a fast ramp, a step): re-base at once
+MAX_INTERNAL_STEP_S = 5.0e-5                     # default substeps: internal steps of at most 50 µs (1 at 20 kHz)
 FINE_STEP_DIVISOR = 2                            # the step of a block with a contact far from its linearisation
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
 TRACK_TRANSITION_M = 20.0                        # a new track irregularity level blends in over this length
@@ -61,7 +62,8 @@ def config_settings(config):
 class TransmissionSimulator:
     """Time signals of the nonlinear transmission model, in blocks of output samples.
 
-    sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
+    sample_rate_hz: output rate (Hz); substeps: internal steps per output sample (default: steps of at most
+    MAX_INTERNAL_STEP_S, so 1 at 20 kHz and 2 at 10 kHz); cutoff_hz: modes
     kept in the modal basis. mesh_subnodes: sub-intervals of a step over which the mesh channel's residual
     is represented (0: the mesh channel is an ordinary channel; see kernel.advance_block's mesh split). The
     adaptive_step: redo a block with a contact far from its linearisation at half the step (step_block). The
@@ -74,13 +76,14 @@ class TransmissionSimulator:
 
     shaft_names = ['motor_shaft', 'axle']
 
-    def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=1, cutoff_hz=None, order=4,
+    def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=None, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None, basis_lead_s=0.4, bases=None,
                  precision='float32', mesh_subnodes=2, adaptive_step=True):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
-        self.substeps = int(substeps)
+        self.substeps = int(substeps) if substeps is not None else \
+            max(1, math.ceil(1.0 / (self.sample_rate_hz * MAX_INTERNAL_STEP_S) - 1e-9))
         self.order = int(order)
         self.cutoff_hz = cutoff_hz if cutoff_hz is not None else 0.5 * self.sample_rate_hz
         self.static_correction = static_correction
