@@ -8,7 +8,8 @@ For N = 1, 2, 4, 6 (BENCH_AXLES to choose), one process each, measured in one ru
 - speed changes inside the window (every axle 3200 -> 2600 rpm at a third of it, back at two
   thirds; 500 rpm/s ramps), so re-basing (shared by the axles) is part of what is measured;
 - the baseline of the same run: CPU per simulated second of TransmissionSimulator.step_block alone,
-  times N (the physics that must be done whatever else happens).
+  times N (the physics that must be done whatever else happens), with the default stepping and with the
+  stepping before the issue 16 step work (2 substeps, no mesh split).
 The target is six axles within 100 % of one core with 0 overruns over 60 s. The machine is shared:
 CPU and lateness figures rise when other jobs run (see the load average printed with them).
 Run: python -m bench.bench_multi_axle   (ROS domain 79, localhost only)
@@ -19,12 +20,28 @@ import subprocess
 import sys
 import time
 
-from bench.bench_simulator_node import _baseline_cpu_percent, _proc_cpu_s
+from bench.bench_simulator_node import _proc_cpu_s
 
 AXLE_COUNTS = tuple(int(n) for n in os.environ.get('BENCH_AXLES', '1,2,4,6').split(','))
 WARMUP_S = 10.0
 MEASURE_S = float(os.environ.get('BENCH_AXLES_MEASURE_S', '60'))
 DOMAIN = 79 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
+
+
+BEFORE_STEPS = {'substeps': 2, 'mesh_subnodes': 0}     # the integrator's stepping before the issue 16 step work
+
+
+def _step_block_cpu_percent(**kw):
+    """CPU of TransmissionSimulator.step_block alone at 20 kHz, in % of one core at real-time factor 1."""
+    from loco_vib.config import default_config_path, load_config
+    from loco_vib.sim.integrator import TransmissionSimulator
+    sim = TransmissionSimulator(load_config(default_config_path()), seed=0, **kw)
+    sim.step_block(1000)
+    n = 40
+    c0 = time.process_time()
+    for _ in range(n):
+        sim.step_block(1000)
+    return 100.0 * (time.process_time() - c0) / (n * 1000 / sim.sample_rate_hz)
 
 
 def _measure(node, n_axles):
@@ -96,7 +113,10 @@ def _measure(node, n_axles):
 
 
 def run():
-    baseline = _baseline_cpu_percent()
+    baseline = _step_block_cpu_percent()
+    before = _step_block_cpu_percent(**BEFORE_STEPS)
+    print(f'   step_block alone: {baseline:.1f} % of one core per axle (2 substeps without the mesh split, as '
+          f'before: {before:.1f} %; load average {os.getloadavg()[0]:.1f})', flush=True)
     os.environ.update(ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     import rclpy
     rclpy.init()
@@ -106,6 +126,7 @@ def run():
         for n in AXLE_COUNTS:
             r = _measure(node, n)
             r['baseline_step_block_cpu_percent'] = baseline * n
+            r['before_step_block_cpu_percent'] = before * n
             rows.append(r)
             print(f"   {n} axle(s), factor 1, {MEASURE_S:.0f} s with speed changes 3200 -> 2600 -> 3200 rpm: CPU "
                   f"{r['cpu_percent_total']:.1f} % of one core ({r['cpu_percent_per_axle']:.1f} % per axle; "

@@ -11,12 +11,32 @@
 """
 import math
 
+import numba
 import numpy as np
 
 GERMAN_TRACK = {
     'german_low': dict(A_v=2.119e-7, omega_c=0.8246, omega_r=0.0206),
     'german_high': dict(A_v=1.080e-6, omega_c=0.8246, omega_r=0.0206),
 }
+
+
+@numba.njit(cache=True, nogil=True)
+def _catmull_rom(knots, k0, t, dt, out):
+    """out[n, c] = the Catmull-Rom cubic through the knots (row j: knot k0 − 1 + j, spacing dt s) at t[n] (s):
+    C1-continuous, through the knots. Compiled: the per-block NumPy version (four gathers and a dozen
+    temporaries) cost a tenth of the integrator step. Returns the smallest knot index used."""
+    kmin = 1 << 62
+    for n in range(t.shape[0]):
+        x = t[n] / dt
+        k = int(math.floor(x))
+        kmin = min(kmin, k)
+        u = x - k
+        i = k - k0 + 1
+        for c in range(out.shape[1]):
+            p0, p1, p2, p3 = knots[i - 1, c], knots[i, c], knots[i + 1, c], knots[i + 2, c]
+            out[n, c] = 0.5 * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u ** 2
+                               + (-p0 + 3 * p1 - 3 * p2 + p3) * u ** 3)
+    return kmin
 
 
 class RandomWheelForce:
@@ -45,15 +65,10 @@ class RandomWheelForce:
         need = kmax - self.last_knot                  # knots drawn in index order: reproducible per seed
         if need > 0:
             self._knots = np.vstack([self._knots, self.rng.random((need, self.count))])
-        k = np.floor(t / self.dt).astype(int)
-        u = (t / self.dt - k)[:, None]
-        i = k - self._k0 + 1
-        p0, p1, p2, p3 = (self._knots[i - 1], self._knots[i], self._knots[i + 1], self._knots[i + 2])
-        # Catmull-Rom cubic: C1-continuous, passes through the knots
-        val = 0.5 * ((2 * p1) + (-p0 + p2) * u + (2 * p0 - 5 * p1 + 4 * p2 - p3) * u ** 2
-                     + (-p0 + 3 * p1 - 3 * p2 + p3) * u ** 3)
+        val = np.empty((len(t), self.count))
+        kmin = _catmull_rom(self._knots, self._k0, t, self.dt, val)
         # drop knots no longer needed
-        drop = (k.min() - 1) - self._k0 - 1
+        drop = (kmin - 1) - self._k0 - 1
         if drop > 0:
             self._knots = self._knots[drop:]
             self._k0 += drop
