@@ -14,9 +14,10 @@ from loco_vib.model.static import solve_static
 from loco_vib.sim.reference import reference_accelerations, relative_rms_error
 
 FS = 20000.0
-# order 2 while the teeth are apart (non-smooth force). Against the independent reference (the model's own
-# equations, LSODA rtol 1e-7) the worst of the 12 accelerations is 5.9 % (wheel_right lateral; bearings <= 1.4 %);
-# against the kernel's own residual it was under 3 %. An open accuracy gap of the rattle case, see README.
+# order 2 while the teeth are apart (non-smooth force), and such blocks are redone at half the step (issue 16).
+# Against the independent reference (the model's own equations, LSODA rtol 1e-7) the worst of the 12 accelerations
+# is 4.3 % (5.9 % with 2 fixed substeps before the mesh split; 40 % with 1 substep and no redo); against the
+# kernel's own residual it was under 3 %. An open accuracy gap of the rattle case, see README.
 ACCURACY_WITH_RATTLE = 0.08
 
 
@@ -282,7 +283,8 @@ def test_accuracy_of_the_full_model_against_the_models_own_equations(cfg):
     """The whole chain against an independent reference: the full default model (random force 500 N, roller
     slip) stepped by the simulator vs LSODA on loco_vib/model/dynamics.py (the model's contact and mesh laws,
     no kernel code, no modal truncation). 20 ms here (the reference needs about 2 min); the bench runs 0.2 s.
-    Coarse bound 2 % on the relative RMS error of all 12 accelerations (measured 0.58 %)."""
+    Coarse bound 2 % on the relative RMS error of all 12 accelerations (the bench's 0.2 s: 0.72 % with the
+    default 1 substep and mesh split, 0.29 % with 2 substeps and no split)."""
     duration = 0.02
     sim = TransmissionSimulator(cfg, seed=5)
     ref, _ = reference_accelerations(sim, duration, method='LSODA', rtol=1e-6, atol_disp=1e-11, atol_vel=1e-8)
