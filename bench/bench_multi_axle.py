@@ -20,28 +20,13 @@ import subprocess
 import sys
 import time
 
-from bench.bench_simulator_node import _proc_cpu_s
+from bench.bench_simulator_node import _baseline_cpu_percent, _proc_cpu_s
 
 AXLE_COUNTS = tuple(int(n) for n in os.environ.get('BENCH_AXLES', '1,2,4,6').split(','))
 WARMUP_S = 10.0
 MEASURE_S = float(os.environ.get('BENCH_AXLES_MEASURE_S', '60'))
 DOMAIN = 79 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
-
-
 BEFORE_STEPS = {'substeps': 2, 'mesh_subnodes': 0}     # the integrator's stepping before the issue 16 step work
-
-
-def _step_block_cpu_percent(**kw):
-    """CPU of TransmissionSimulator.step_block alone at 20 kHz, in % of one core at real-time factor 1."""
-    from loco_vib.config import default_config_path, load_config
-    from loco_vib.sim.integrator import TransmissionSimulator
-    sim = TransmissionSimulator(load_config(default_config_path()), seed=0, **kw)
-    sim.step_block(1000)
-    n = 40
-    c0 = time.process_time()
-    for _ in range(n):
-        sim.step_block(1000)
-    return 100.0 * (time.process_time() - c0) / (n * 1000 / sim.sample_rate_hz)
 
 
 def _measure(node, n_axles):
@@ -113,8 +98,8 @@ def _measure(node, n_axles):
 
 
 def run():
-    baseline = _step_block_cpu_percent()
-    before = _step_block_cpu_percent(**BEFORE_STEPS)
+    baseline = _baseline_cpu_percent()
+    before = _baseline_cpu_percent(**BEFORE_STEPS)
     print(f'   step_block alone: {baseline:.1f} % of one core per axle (2 substeps without the mesh split, as '
           f'before: {before:.1f} %; load average {os.getloadavg()[0]:.1f})', flush=True)
     os.environ.update(ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')

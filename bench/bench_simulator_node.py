@@ -24,10 +24,11 @@ MEASURE_S = 30.0
 DOMAIN = 78 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
 
 
-def _baseline_cpu_percent():
+def _baseline_cpu_percent(**simulator_options):
+    """CPU of TransmissionSimulator.step_block alone at 20 kHz (options passed on), in % of one core at factor 1."""
     from loco_vib.config import default_config_path, load_config
     from loco_vib.sim.integrator import TransmissionSimulator
-    sim = TransmissionSimulator(load_config(default_config_path()), seed=0)
+    sim = TransmissionSimulator(load_config(default_config_path()), seed=0, **simulator_options)
     sim.step_block(1000)
     n = 40
     c0 = time.process_time()
