@@ -65,10 +65,11 @@ class TransmissionSimulator:
     sample_rate_hz: output rate (Hz); substeps: internal steps per output sample (default: steps of at most
     MAX_INTERNAL_STEP_S, so 1 at 20 kHz and 2 at 10 kHz); cutoff_hz: modes
     kept in the modal basis. mesh_subnodes: sub-intervals of a step over which the mesh channel's residual
-    is represented (0: the mesh channel is an ordinary channel; see kernel.advance_block's mesh split). The
-    adaptive_step: redo a block with a contact far from its linearisation at half the step (step_block). The
-    defaults (1 substep, 2 mesh sub-intervals, order 4) keep the error against the reference within 1 %
-    at about twice the speed of 2 substeps without the split (README, Measured performance). precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
+    is represented (0: the mesh channel is an ordinary channel; see kernel.advance_block's mesh split).
+    adaptive_step: redo a block with a contact far from its linearisation at half the step (step_block).
+    The defaults (1 substep at 20 kHz, 2 mesh sub-intervals, order 4) keep the error against the reference
+    within 1 % at 1.6× the speed of 2 substeps without the split (README, Measured performance).
+    precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
     (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
     same config and step settings (the axles of one locomotive), or None for a private one. Public API (used by the ROS node and `loco-vib simulate`):
     ``points``, ``shaft_names``, ``settings``, ``apply_settings``, ``step_block``, ``reset``, ``time_s``.
@@ -566,6 +567,7 @@ class TransmissionSimulator:
 
     # ---------------------------------------------------------------- stepping
     def _saved_state(self):
+        """Copies of everything a block attempt changes (restored when it is redone or diverged)."""
         return (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
                 self._order_state.copy(), self._yh.copy(), self._root.copy())
 
@@ -596,7 +598,7 @@ class TransmissionSimulator:
             self._order_state[0] = max(self._order_state[0], q + 1)
 
     def _advance(self, n):
-        """One attempt at the next n samples on the current step: (grid, acc, forces, ok)."""
+        """One attempt at the next n samples on the current step: (grid, steps per sample, acc, forces, ok)."""
         ns = self.substeps * (FINE_STEP_DIVISOR if self._fine else 1)
         grid = self._grid(n, ns)
         acc = np.zeros((n, len(self._out_dofs)))

@@ -9,6 +9,8 @@ at the predicted state (PEC); order 2 while a contact is far from its linearisat
 of contact, backlash) and for q steps after. g = L·r is the modal projection of the residual channel forces r:
 everything the linear part does not already hold — roller contacts beyond their linearisation,
 the wheel-rail Hertz law, the mesh-stiffness variation, defects, random force, eccentricity.
+The mesh channel is split off (advance_block): its input over a step comes from its values at sub-nodes,
+the known k_m(t) times the interpolated mesh deflection, so one step per 20 kHz sample suffices.
 The contact laws compiled here are defined in loco_vib/model (bearing_contact, wheel_rail, gear_mesh);
 test/test_contact_laws.py holds them equal at random states.
 """
