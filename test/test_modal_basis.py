@@ -66,8 +66,10 @@ def test_kept_modes_match_the_full_system_at_any_speed(sim, rpm):
 @pytest.mark.parametrize('rpm', [60.0, 3200.0])
 def test_reduced_simulator_gives_the_unreduced_samples(rpm):
     """Time signals on the reduction against the same simulator on a basis of all modes (the former method),
-    20 ms with random force: every acceleration to 1e-3 relative RMS (measured 2.6e-4 at 60 rpm, 3.3e-5 at
-    3200 rpm), far inside the 1 % error budget."""
+    20 ms with random force: every acceleration to 1e-2 relative RMS, the integrator's error budget against
+    the independent reference. Measured with the default step (one 50 µs step per sample, issue 16):
+    4.3e-3 at 60 rpm (a wheel channel; 2.6e-4 with 2 substeps: the modes near the cutoff, where the
+    reduction is least exact, weigh more at the longer step), 3.3e-5 at 3200 rpm."""
     cfg = load_config(default_config_path())
     out = []
     for span in (None, FULL_SPAN):
@@ -80,4 +82,4 @@ def test_reduced_simulator_gives_the_unreduced_samples(rpm):
     (x, r), (x_full, r_full) = out
     assert r < r_full == s.model.ndof
     err = np.sqrt(np.mean((x - x_full) ** 2, axis=0)) / np.sqrt(np.mean(x_full ** 2, axis=0))
-    assert err.max() < 1e-3, err
+    assert err.max() < 1e-2, err

@@ -10,6 +10,9 @@ residual forces on a few contact channels, represented across each internal step
 through the last ``order`` (default 4) values, with one predictor-corrector pass (exponential Adams;
 order 2 while a contact is far from its linearisation). Roller slip (sim/slip.py) enters as
 per-roller pitch offsets and a cage-phase input.
+The mesh channel, whose stiffness variation k_m(t) is much faster than the other inputs, is instead
+represented by its values at ``mesh_subnodes`` sub-intervals of each step (the known k_m(t) times the
+interpolated mesh deflection), so one internal step per output sample suffices.
 
 Speed changes: the basis speed sets the gyroscopic and creep-damping terms only (shaft angles, mesh
 phase and cage follow the true speed). The reduction belongs to the static point and does not depend
@@ -35,6 +38,7 @@ from .modal_basis import REDUCTION_SPAN, PseudoModalReduction, complex_modal_bas
 from .block import IntegratorDiverged, SampleBlock
 from .excitation import RandomWheelForce, TrackIrregularity, TrackTransition
 from .kernel import advance_block, residual
+from .kernel_arrays import exponential_adams_weights  # noqa: F401 (re-exported: its former home)
 from .settings import SimulationSettings
 from .slip import CagePhase, roller_offsets
 
@@ -44,9 +48,11 @@ GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor s
 REBASIS_FLOOR_RAD_S = 20.0                       # below this motor speed the re-basing step is rebasis_fraction · 20 rad/s
 TORQUE_REBASIS_FRACTION = 0.1                    # a torque this far from the static point's gets a new one at once
 TORQUE_FLOOR_NM = 500.0                          # ... relative to at least this torque
+MAX_INTERNAL_STEP_S = 5.0e-5                     # default substeps: internal steps of at most 50 µs (1 at 20 kHz)
+FINE_STEP_DIVISOR = 2                            # the step of a block with a contact far from its linearisation
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
 TRACK_TRANSITION_M = 20.0                        # a new track irregularity level blends in over this length
-TRACK_STRIDE = 8                                 # rail profile evaluated every 8th internal step, spline between
+TRACK_STRIDE_S = 2.0e-4                          # s: rail profile evaluated every 0.2 ms of the grid, spline between
 
 
 def config_settings(config):
@@ -62,10 +68,15 @@ def config_settings(config):
 class TransmissionSimulator:
     """Time signals of the nonlinear transmission model, in blocks of output samples.
 
-    sample_rate_hz: output rate (Hz); substeps: internal steps per output sample; cutoff_hz: modes
-    kept in the modal basis; reduction_span: undamped modes up to this multiple of cutoff_hz span the
-    pseudo-modal reduction (sim/modal_basis.py; a huge value spans all, i.e. no reduction);
-    rebasis_fraction: re-basing step, as a fraction of the speed (of at least 20 rad/s).
+    sample_rate_hz: output rate (Hz); substeps: internal steps per output sample (default: steps of at most
+    MAX_INTERNAL_STEP_S, so 1 at 20 kHz and 2 at 10 kHz); cutoff_hz: modes kept in the modal basis;
+    reduction_span: undamped modes up to this multiple of cutoff_hz span the pseudo-modal reduction
+    (sim/modal_basis.py; a huge value spans all, i.e. no reduction); rebasis_fraction: re-basing step, as a
+    fraction of the speed (of at least 20 rad/s). mesh_subnodes: sub-intervals of a step over which the mesh
+    channel's residual is represented (0: the mesh channel is an ordinary channel; see kernel.advance_block's
+    mesh split). adaptive_step: redo a block with a contact far from its linearisation at half the step
+    (step_block). The defaults (1 substep at 20 kHz, 2 mesh sub-intervals, order 4) keep the error against
+    the reference within 1 % at 1.6× the speed of 2 substeps without the split (README, Measured performance).
     precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
     (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
     same config and step settings (the axles of one locomotive), or None for a private one. Public API (used by the ROS node and `loco-vib simulate`):
@@ -74,13 +85,14 @@ class TransmissionSimulator:
 
     shaft_names = ['motor_shaft', 'axle']
 
-    def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=2, cutoff_hz=None, order=4,
+    def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=None, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None, bases=None, precision='float32',
-                 reduction_span=REDUCTION_SPAN):
+                 reduction_span=REDUCTION_SPAN, mesh_subnodes=2, adaptive_step=True):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
-        self.substeps = int(substeps)
+        self.substeps = int(substeps) if substeps is not None else \
+            max(1, math.ceil(1.0 / (self.sample_rate_hz * MAX_INTERNAL_STEP_S) - 1e-9))
         self.order = int(order)
         self.cutoff_hz = cutoff_hz if cutoff_hz is not None else 0.5 * self.sample_rate_hz
         self.static_correction = static_correction
@@ -89,6 +101,8 @@ class TransmissionSimulator:
         if precision not in ('float32', 'float64'):
             raise ValueError(f'precision: {precision!r}, must be float32 or float64')
         self.precision = precision
+        self.mesh_subnodes = int(mesh_subnodes)
+        self.adaptive_step = bool(adaptive_step)
         self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
         self.settings = settings if settings is not None else config_settings(config)
@@ -185,7 +199,7 @@ class TransmissionSimulator:
     def _step_key(self):
         """What besides speed and torque a basis depends on (simulators sharing a cache share the config)."""
         return (self.sample_rate_hz, self.substeps, self.order, self.cutoff_hz, self.static_correction, self.precision,
-                self.reduction_span)
+                self.reduction_span, self.mesh_subnodes)
 
     def _shared_basis(self, speed, torque, lin=None):
         """(static point, reduction, basis) at the cache's basis speed for ``speed`` and ``torque``;
@@ -201,9 +215,11 @@ class TransmissionSimulator:
 
     def _compute_basis(self, red, speed):
         """Basis dict (modal_basis.complex_modal_basis) of the reduction ``red`` at motor speed ``speed``
-        (rad/s), for this simulator's step settings; reads no other state."""
-        return complex_modal_basis(red, speed, self.cutoff_hz, 1.0 / (self.sample_rate_hz * self.substeps),
-                                   self.order, self._state_channels, self.precision, self.static_correction)
+        (rad/s), for this simulator's step settings, with ``kernel`` for the internal step and ``kernel_fine``
+        for the fine step (FINE_STEP_DIVISOR times shorter); reads no other state."""
+        h = 1.0 / (self.sample_rate_hz * self.substeps)
+        return complex_modal_basis(red, speed, self.cutoff_hz, h, self.order, self._state_channels, self.precision,
+                                   self.static_correction, self._mesh_ch, self.mesh_subnodes, FINE_STEP_DIVISOR)
 
     def _bearing_static(self, b, bc, d):
         """(forces, roller loads, roller angles) of bearing b at the static point: cached per static
@@ -347,13 +363,18 @@ class TransmissionSimulator:
         """Contact-force outputs of the kernel: one per bearing and wheel, and the mesh."""
         return len(self.model.bearings) + len(self.model.wheel_rail) + 1
 
-    def _hold_history(self, r):
-        """Input history with the channel residual ``r`` at every node (a multistep start)."""
+    def _hold_history(self, r, y_mesh=0.0):
+        """Input history with the channel residual ``r`` and mesh deflection channel ``y_mesh`` (m) at every
+        node (a multistep start)."""
         self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
+        self._yh = np.full(self.order, float(y_mesh))
+        self._fine = False                 # the normal step (a constant history holds at any node spacing)
+        self._root = np.zeros((len(self.model.bearings), 2, self._params[6].shape[2]))   # rollers' δ^(1/9): none yet
         self._set_history()
 
     def _set_history(self):
-        g = self._rh @ self._basis['L'].T                     # (q, nm) projected residual history
+        kern = self._basis['kernel']                          # L^T as the kernel has it (mesh column split off)
+        g = self._rh @ (kern[10].astype(float) + 1j * kern[11])   # (q, nm) projected residual history
         dt = np.dtype(self.precision)
         self._ghr, self._ghi = np.ascontiguousarray(g.real, dtype=dt), np.ascontiguousarray(g.imag, dtype=dt)
 
@@ -448,7 +469,7 @@ class TransmissionSimulator:
             y[:ny] = np.real(Cy @ self._z) + Dy @ r
             residual(y, 0, theta, omega, rail, frand, *self._params, r, fo)
         self._order_state[0] = self.order + 1
-        self._hold_history(r)
+        self._hold_history(r, y[self._mesh_ch])
 
     def _lag_limit(self, ref):
         """Largest speed difference (rad/s) between the true and the basis speed near basis speed ``ref``."""
@@ -486,9 +507,10 @@ class TransmissionSimulator:
         if torque_due or self._needs_basis(w, self._basis['speed']):
             self._rebasis(self._basis_speed_for(w), self._torque if torque_due else self._op.torque)
 
-    def _grid(self, nout):
-        """Shaft angles/speeds, rail heights and random forces on the internal grid of the next block."""
-        fs, ns = self.sample_rate_hz, self.substeps
+    def _grid(self, nout, ns=None):
+        """Shaft angles/speeds, rail heights and random forces on the internal grid (``ns`` steps per output
+        sample, default substeps) of the next block."""
+        fs, ns = self.sample_rate_hz, ns or self.substeps
         npts = nout * ns + 1
         tau = np.arange(npts) / (fs * ns)
         target = self.settings['speed_rpm'] * math.pi / 30
@@ -506,46 +528,94 @@ class TransmissionSimulator:
         nw = max(len(self.model.wheel_rail), 1)
         radius = self.model.wheel_rail[0].radius if self.model.wheel_rail else 0.0
         s = self._track_pos + abs(ratio_axle) * radius * inc
-        rail = self._rail_heights(s)[:nw] if self._track.amp is not None else np.zeros((nw, npts))
+        rail = self._rail_heights(s, ns)[:nw] if self._track.amp is not None else np.zeros((nw, npts))
         frand = self._random.sample(t_abs).T if self._random.amplitude > 0 else np.zeros((nw, npts))
         return (np.ascontiguousarray(theta), np.ascontiguousarray(omega), np.ascontiguousarray(rail),
                 np.ascontiguousarray(frand))
 
-    def _rail_heights(self, s):
+    def _rail_heights(self, s, ns):
         """Rail profile (rails, len(s)) at the track positions ``s`` of the internal grid.
 
-        The profile (hundreds of cosines per rail) is evaluated at every TRACK_STRIDE-th grid point and
+        The profile (hundreds of cosines per rail) is evaluated every TRACK_STRIDE_S of the grid and
         joined by a cubic spline over the grid index: its shortest wavelength (0.5 m) spans more than
         50 such points even at 4500 rpm, so the spline's error is below 1e-6 of the profile, at a tenth
         of the cost (the full sum cost twice the integrator's step)."""
         from scipy.interpolate import CubicSpline
         n = len(s)
-        idx = np.unique(np.r_[np.arange(0, n, TRACK_STRIDE), n - 1])
+        stride = max(1, round(TRACK_STRIDE_S * self.sample_rate_hz * ns))
+        idx = np.unique(np.r_[np.arange(0, n, stride), n - 1])
         z = self._track.profile(s[idx])
         if len(idx) < 4:
             return self._track.profile(s).T
         return CubicSpline(idx, z, axis=0)(np.arange(n)).T
 
     # ---------------------------------------------------------------- stepping
-    def step_block(self, n):
-        """Advance ``n`` output samples; returns a SampleBlock. Raises IntegratorDiverged."""
-        self._apply_pending()
-        self._update_basis()
-        theta, omega, rail, frand = self._grid(n)
-        b = self._basis
-        saved = (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
-                 self._order_state.copy())
+    def _saved_state(self):
+        """Copies of everything a block attempt changes (restored when it is redone or diverged)."""
+        return (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
+                self._order_state.copy(), self._yh.copy(), self._root.copy())
+
+    def _restore(self, saved):
+        self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state, self._yh, self._root = \
+            [a.copy() for a in saved]
+
+    def _set_fine(self, fine):
+        """Switch between the step 1/(fs·substeps) and FINE_STEP_DIVISOR times finer, re-sampling the input
+        history onto the new node spacing (the polynomial through the old nodes; coarsening extrapolates
+        beyond the last two nodes, so the method runs at order 2 until the history is fresh)."""
+        if fine == self._fine:
+            return
+        ratio = 1.0 / FINE_STEP_DIVISOR if fine else float(FINE_STEP_DIVISOR)   # new spacing in old ones
+        q = self.order
+        old = -np.arange(q, dtype=float)
+        T = np.ones((q, q))                                  # T[j, i] = ℓ_i(−j·ratio)
+        for j in range(q):
+            for i in range(q):
+                for m in range(q):
+                    if m != i:
+                        T[j, i] *= (-j * ratio - old[m]) / (old[i] - old[m])
+        self._rh = np.ascontiguousarray(T @ self._rh)
+        self._yh = np.ascontiguousarray(T @ self._yh)
+        self._fine = fine
+        self._set_history()
+        if not fine:
+            self._order_state[0] = max(self._order_state[0], q + 1)
+
+    def _advance(self, n):
+        """One attempt at the next n samples on the current step: (grid, steps per sample, acc, forces, ok)."""
+        ns = self.substeps * (FINE_STEP_DIVISOR if self._fine else 1)
+        grid = self._grid(n, ns)
         acc = np.zeros((n, len(self._out_dofs)))
         forces = np.zeros((n, self._n_forces))
-        ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *b['kernel'],
-                           self.substeps, n, theta, omega, rail, frand, *self._params, acc, forces,
-                           self._order_state)
-        if not ok or not np.all(np.isfinite(acc)) or np.abs(acc).max() > MAX_ACCELERATION:
-            self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state = saved
+        kernel = self._basis['kernel_fine' if self._fine else 'kernel']
+        ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *kernel, ns, n, *grid,
+                           *self._params, acc, forces, self._order_state, self._yh, self._root)
+        ok = ok and np.all(np.isfinite(acc)) and np.abs(acc).max() <= MAX_ACCELERATION
+        return grid, ns, acc, forces, ok
+
+    def step_block(self, n):
+        """Advance ``n`` output samples; returns a SampleBlock. Raises IntegratorDiverged.
+
+        Adaptive step per block: a block in which a contact left its linearisation (an impact, teeth
+        apart: the kernel's order-2 steps) or that diverged is done again with the step FINE_STEP_DIVISOR
+        times finer, and the fine step stays until a block passes without such a contact."""
+        self._apply_pending()
+        self._update_basis()
+        saved = self._saved_state()
+        grid, ns, acc, forces, ok = self._advance(n)
+        if self.adaptive_step and not self._fine and (not ok or self._order_state[1] > saved[5][1]):
+            self._restore(saved)
+            self._set_fine(True)
+            saved = self._saved_state()
+            grid, ns, acc, forces, ok = self._advance(n)
+        if not ok:
+            self._restore(saved)
             raise IntegratorDiverged(
                 f'integrator diverged in the block starting at t = {self.time_s:.4f} s '
                 f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')
-        ns = self.substeps
+        if self._fine and self._order_state[1] == saved[5][1]:
+            self._set_fine(False)                 # a calm block on the fine step: back to the normal one
+        theta, omega = grid[0], grid[1]
         out = slice(0, n * ns, ns)
         blk = SampleBlock(
             t0_s=self.time_s, sample_rate_hz=self.sample_rate_hz,

@@ -9,6 +9,8 @@ at the predicted state (PEC); order 2 while a contact is far from its linearisat
 of contact, backlash) and for q steps after. g = L·r is the modal projection of the residual channel forces r:
 everything the linear part does not already hold — roller contacts beyond their linearisation,
 the wheel-rail Hertz law, the mesh-stiffness variation, defects, random force, eccentricity.
+The mesh channel is split off (advance_block): its input over a step comes from its values at sub-nodes,
+the known k_m(t) times the interpolated mesh deflection, so one step per 20 kHz sample suffices.
 The contact laws compiled here are defined in loco_vib/model (bearing_contact, wheel_rail, gear_mesh);
 test/test_contact_laws.py holds them equal at random states.
 """
@@ -19,6 +21,7 @@ import numpy as np
 
 TWO_PI = 2.0 * math.pi
 _APPROX = {'afn', 'contract'}     # faster log/exp/trig in the contact laws (~1 ulp); keeps NaN/inf semantics
+_FAST = {'reassoc', 'contract'}   # lets LLVM vectorise the reductions; keeps NaN/inf semantics
 
 
 @numba.njit(cache=True, nogil=True)
@@ -27,8 +30,60 @@ def _wrap(a):
     return (a + math.pi) % TWO_PI - math.pi
 
 
+ROOT_START_TOLERANCE = 0.02     # |x⁹ − δ| below this fraction of δ: two Newton steps from x reach ~2e-9
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST, error_model='numpy')   # x = 0 gives inf, not an exception
+def _roller_sums(delta, tc, ts, N, root):
+    """Σq, Σq cos, Σq sin over the rollers of one row, q = δ^(10/9) = δ·x with x = δ^(1/9) (δ = delta[0, :N]).
+
+    x comes from two Newton steps x ← (8x + δ/x⁸)/9 started at the roller's x of the last evaluation
+    (``root``, updated in place): δ moves little from one internal step to the next, so the start is within
+    ROOT_START_TOLERANCE and the result is within ~2e-9 of the exact root, in a loop without branches or
+    library calls that the compiler vectorises. Rollers without a close start (entering the load zone, a
+    root of 0, an impact) get the exact δ·exp(ln δ / 9) in a second pass (delta[1] flags them). Unloaded
+    rollers (δ ≤ 0) carry nothing and forget their root.
+    """
+    sq = 0.0
+    sc = 0.0
+    ss = 0.0
+    nbad = 0
+    for j in range(N):
+        d = delta[0, j]
+        x = root[j]
+        x8 = x * x
+        x8 = x8 * x8
+        x8 = x8 * x8
+        good = (d > 0.0) & (abs(x8 * x - d) < ROOT_START_TOLERANCE * d)
+        x = (8.0 * x + d / x8) * (1.0 / 9.0)
+        x8 = x * x
+        x8 = x8 * x8
+        x8 = x8 * x8
+        x = (8.0 * x + d / x8) * (1.0 / 9.0)
+        x = x if good else 0.0
+        root[j] = x
+        q = d * x
+        sq += q
+        sc += q * tc[j]
+        ss += q * ts[j]
+        bad = (d > 0.0) & (not good)
+        delta[1, j] = 1.0 if bad else 0.0
+        nbad += 1 if bad else 0
+    if nbad:
+        for j in range(N):
+            if delta[1, j] != 0.0:
+                d = delta[0, j]
+                x = math.exp(math.log(d) / 9.0)
+                root[j] = x
+                q = d * x
+                sq += q
+                sc += q * tc[j]
+                ss += q * ts[j]
+    return sq, sc, ss
+
+
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
-def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, forces_out):
+def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, forces_out, root):
     """Residual force (5 channels: u_x, u_y, u_z, θ_y, θ_z on the inner ring) of bearing b into r.
 
     bp row layout: [N, rows, alpha, row_spacing, pitch_radius, K_b, clearance, ch0,
@@ -38,7 +93,8 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
                roller_depth, roller_index, roller_halfwidth, roller_spin_ratio]
     btab (nb, 3, N_max): cos and sin of the roller positions relative to the cage, and the positions
     themselves (rad): j·2π/N plus the roller's slip offset.
-    C, S: cos and sin of the cage angle. delta: scratch of at least N entries.
+    C, S: cos and sin of the cage angle. delta: scratch (2, ≥ N). root (nb, 2, N_max): each roller's δ^(1/9)
+    from the last evaluation (0: none), updated in place (see _roller_sums).
     Kt (5×5 linear tangent) is applied by the caller.
 
     Roller j at φ_j = cage + j·2π/N of row σ deflects
@@ -85,35 +141,26 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
         P = A * C + B * S
         Q = B * C - A * S
         for j in range(N):
-            delta[j] = base + P * tc[j] + Q * ts[j]
+            delta[0, j] = base + P * tc[j] + Q * ts[j]
         if defects:
             for j in range(N):
                 phi = cage + btab[b, 2, j]
                 if od > 0.0:
                     dd = _wrap(phi - oa)
                     if abs(dd) < ohw:
-                        delta[j] -= od * 0.5 * (1.0 + math.cos(math.pi * dd / ohw))
+                        delta[0, j] -= od * 0.5 * (1.0 + math.cos(math.pi * dd / ohw))
                 if idp > 0.0:
                     dd = _wrap(phi - ia0 - theta_inner)
                     if abs(dd) < ihw:
-                        delta[j] -= idp * 0.5 * (1.0 + math.cos(math.pi * dd / ihw))
+                        delta[0, j] -= idp * 0.5 * (1.0 + math.cos(math.pi * dd / ihw))
                 if rd > 0.0 and j == rj and i == 0:
                     # the defect on the roller faces the outer race at spin angle 0 and the inner at π
                     spin = rspin * (theta_inner - cage)
                     for face in range(2):
                         dd = _wrap(spin - face * math.pi)
                         if abs(dd) < rhw:
-                            delta[j] -= rd * 0.5 * (1.0 + math.cos(math.pi * dd / rhw))
-        sq = 0.0
-        sc = 0.0
-        ss = 0.0
-        for j in range(N):
-            d = delta[j]
-            if d > 0.0:
-                q = d * math.exp(math.log(d) / 9.0)          # Q = K_b δ^(10/9)
-                sq += q
-                sc += q * tc[j]
-                ss += q * ts[j]
+                            delta[0, j] -= rd * 0.5 * (1.0 + math.cos(math.pi * dd / rhw))
+        sq, sc, ss = _roller_sums(delta, tc, ts, N, root[b, i])
         qc = Kb * (C * sc - S * ss)                        # Σ q cos φ_j
         qs = Kb * (S * sc + C * ss)                        # Σ q sin φ_j
         fx -= Kb * sq * sigma * sa
@@ -135,6 +182,13 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
 
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
 def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, r, forces_out):
+    """residual_into with its own roller scratch (see there)."""
+    return residual_into(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, r, forces_out,
+                         np.empty((2, btab.shape[2])), np.zeros((bp.shape[0], 2, btab.shape[2])))
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def residual_into(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, r, forces_out, delta, root):
     """All residual channel forces r at internal grid index k, from channel displacements y.
 
     Returns 1 when a contact force is more than 30 % away from its static value (a wheel off the rail,
@@ -148,13 +202,14 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
         backlash]  (mesh force −k_m(t)·g(δ), δ = A q − e(t); g(δ) = δ, 0 in the backlash, δ + b on the back flank)
     ep rows: [ch_y, ch_z, m·e, shaft, phase]
     btab: roller angle table (see bearing_residual); cin rows: [ch, force], constant inputs (the drive
-    torque beyond the linearisation's while a new static point is being prepared)
+    torque beyond the linearisation's while a new static point is being prepared); delta: roller scratch
+    (2, btab.shape[2]) (allocated once by the caller); root (nb, 2, btab.shape[2]): the rollers' δ^(1/9) of the
+    last evaluation (zeros: none; see _roller_sums).
     """
     nb = bp.shape[0]
     lost = 0
     for i in range(r.shape[0]):
         r[i] = 0.0
-    delta = np.empty(btab.shape[2])
     cage_prev = math.nan
     C = S = 0.0
     for b in range(nb):
@@ -165,7 +220,7 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
         if cage != cage_prev:              # bearings of one shaft share the cage angle
             C, S = math.cos(cage), math.sin(cage)
             cage_prev = cage
-        lost |= bearing_residual(b, y, cage, C, S, theta[sh, k], bp, bdef, btab, delta, r, forces_out)
+        lost |= bearing_residual(b, y, cage, C, S, theta[sh, k], bp, bdef, btab, delta, r, forces_out, root)
         ch = int(bp[b, 7])
         for i in range(5):
             acc = 0.0
@@ -182,42 +237,19 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
             half = 0.5 * wp[w, 7]
             if abs(s) < half:
                 flat = 0.5 * wp[w, 6] * (1.0 + math.cos(math.pi * s / half))
-        delta = rail[w, k] - uz - flat
+        dw = rail[w, k] - uz - flat
         F = 0.0
-        if delta > 0.0:
-            x = delta / G
+        if dw > 0.0:
+            x = dw / G
             F = x * math.sqrt(x)
         if F < 0.7 * wp[w, 3] or F > 1.3 * wp[w, 3]:
             lost = 1                    # far from the linearisation: contact lost or a hard impact
         r[ch] += F - wp[w, 3] + wp[w, 4] * y[ch] + frand[w, k]
         forces_out[nb + w] = F + frand[w, k]
-    # mesh: −(k_m(t) − k_mean)(A q) + k_m(t) e(t)
     ch = int(mp[0])
-    kmean = mp[1]
-    Aq = mp[2] + y[ch]
-    z1 = mp[3]
-    phase = z1 * theta[0, k]
-    H = int(mp[8])
-    rel = 1.0
-    c1, s1 = math.cos(phase), math.sin(phase)
-    ch_, sh_ = c1, s1                     # cos, sin of (h+1)·phase by rotation
-    for h in range(H):
-        rel += mp[9 + h] * ch_ + mp[9 + H + h] * sh_
-        ch_, sh_ = ch_ * c1 - sh_ * s1, sh_ * c1 + ch_ * s1
-    if mp[4] > 0.0:
-        dd = _wrap(theta[0, k] - mp[5])
-        if abs(dd) < mp[6]:
-            rel *= 1.0 - mp[4] * 0.5 * (1.0 + math.cos(math.pi * dd / mp[6]))
-    km = kmean * rel
-    te = mp[7] * s1
-    d = Aq - te                            # mesh deflection along the line of action
-    g = d
-    backlash = mp[9 + 2 * H]
-    if backlash > 0.0 and d < 0.0:
-        lost = 1                           # teeth apart or on the back flank: a contact far from its linearisation
-        g = d + backlash if d < -backlash else 0.0
-    F = -km * g
-    r[ch] += F + kmean * Aq                # beyond the linear part −k_mean·(A q)
+    rm, F, lm = mesh_residual(y[ch], theta[0, k], mp)
+    r[ch] += rm
+    lost |= lm
     forces_out[nb + wp.shape[0]] = F
     for i in range(ep.shape[0]):
         sh = int(ep[i, 3])
@@ -230,7 +262,36 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
     return lost
 
 
-_FAST = {'reassoc', 'contract'}   # lets LLVM vectorise the reductions; keeps NaN/inf semantics
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def mesh_residual(y_mesh, theta_pinion, mp):
+    """Mesh channel residual −(k_m(t) − k_mean)(A q) + k_m(t) e(t) at mesh deflection channel value y_mesh (m)
+    and pinion-shaft angle theta_pinion (rad). Returns (residual N, mesh force −k_m·g(δ) N, lost: 1 when the
+    teeth are apart or on the back flank). mp: see residual."""
+    kmean = mp[1]
+    Aq = mp[2] + y_mesh
+    phase = mp[3] * theta_pinion
+    H = int(mp[8])
+    rel = 1.0
+    c1, s1 = math.cos(phase), math.sin(phase)
+    ch_, sh_ = c1, s1                     # cos, sin of (h+1)·phase by rotation
+    for h in range(H):
+        rel += mp[9 + h] * ch_ + mp[9 + H + h] * sh_
+        ch_, sh_ = ch_ * c1 - sh_ * s1, sh_ * c1 + ch_ * s1
+    if mp[4] > 0.0:
+        dd = _wrap(theta_pinion - mp[5])
+        if abs(dd) < mp[6]:
+            rel *= 1.0 - mp[4] * 0.5 * (1.0 + math.cos(math.pi * dd / mp[6]))
+    km = kmean * rel
+    d = Aq - mp[7] * s1                    # mesh deflection along the line of action (minus the transmission error)
+    g = d
+    lost = 0
+    backlash = mp[9 + 2 * H]
+    if backlash > 0.0 and d < 0.0:
+        lost = 1                           # a contact far from its linearisation
+        g = d + backlash if d < -backlash else 0.0
+    F = -km * g
+    return F + kmean * Aq, F, lost          # beyond the linear part −k_mean·(A q)
+
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
@@ -248,9 +309,75 @@ def _project_out(Cr, Ci, zr, zi, D, rv, y):
 
 
 @numba.njit(cache=True, nogil=True)
+def _lagrange_at(nodes, x):
+    """Lagrange basis values ℓ_j(x) (j over nodes)."""
+    out = np.ones(nodes.shape[0])
+    for j in range(nodes.shape[0]):
+        for m in range(nodes.shape[0]):
+            if m != j:
+                out[j] *= (x - nodes[m]) / (nodes[j] - nodes[m])
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _subnode_tables(M, q):
+    """Interpolation weights (4, M + 1, q) of the mesh deflection at the sub-nodes s = i/M (in steps) of a step:
+    [0] predictor (nodes 0, −1, …, −(q−1)), [1] corrector (nodes 1, 0, …, −(q−2)), [2], [3] the same at order 2."""
+    tab = np.zeros((4, M + 1, q))
+    for i in range(M + 1):
+        x = i / max(M, 1)
+        for t in range(4):
+            qq = q if t < 2 else min(2, q)
+            nodes = np.empty(qq)
+            for j in range(qq):
+                nodes[j] = -j if t % 2 == 0 else (1.0 if j == 0 else 1.0 - j)
+            tab[t, i, :qq] = _lagrange_at(nodes, x)
+    return tab
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_FAST)
+def _add_mesh_input(zr, zi, Wmr, Wmi, fsub):
+    """z += Σ_i Wm[i]·f_i: the mesh channel's input over one step from its values at the sub-nodes."""
+    for i in range(Wmr.shape[0]):
+        f = fsub[i]
+        for m in range(zr.shape[0]):
+            zr[m] += Wmr[i, m] * f
+            zi[m] += Wmi[i, m] * f
+
+
+@numba.njit(cache=True, nogil=True)
+def _mesh_subnodes(tab, yh, y_new, th0, th1, mp, f0, f_end, fsub):
+    """Mesh residual at the sub-nodes of a step into fsub (len M + 1, float of the modal part): f0 at the
+    step start, the deflection interpolated by ``tab`` (M + 1, q) through (y_new,) yh[0], yh[1], … in between,
+    f_end at the end (or evaluated when f_end is NaN: the predictor). Returns (end value, lost)."""
+    M = fsub.shape[0] - 1
+    q = tab.shape[1]
+    lost = 0
+    fsub[0] = f0
+    end = f_end
+    for i in range(1, M + 1):
+        if i == M and not math.isnan(f_end):
+            fsub[M] = f_end
+            break
+        yv = 0.0
+        if math.isnan(y_new):
+            for j in range(q):
+                yv += tab[i, j] * yh[j]
+        else:
+            yv = tab[i, 0] * y_new
+            for j in range(1, q):
+                yv += tab[i, j] * yh[j - 1]
+        rm, _, lm = mesh_residual(yv, th0 + (i / M) * (th1 - th0), mp)
+        lost |= lm
+        fsub[i] = rm
+        end = rm
+    return end, lost
+
+
+@numba.njit(cache=True, nogil=True)
 def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy,
-                  Car, Cai, Da, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, out_acc,
-                  out_forces, state):
+                  Car, Cai, Da, Wmr, Wmi, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin,
+                  out_acc, out_forces, state, yh, root):
     """Advance nout output samples of nsub internal steps each. Returns False on divergence.
 
     Exponential Adams predictor-corrector of order q (q input nodes), complex modal state z = zr + i·zi:
@@ -261,6 +388,15 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     W*2: second-order weights (padded with zeros to q rows), used while a contact is lost and for
     q steps after (a non-smooth residual defeats high-order extrapolation); state[0] counts them down.
     out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps).
+
+    Mesh split (Wm of M + 1 > 1 rows): the mesh channel's residual −(k_m(t) − k_mean)(A q) + k_m e varies
+    with the mesh harmonics much faster than the other inputs, so it is left out of L (its column is zero
+    there) and enters instead through its values at M + 1 equidistant sub-nodes of each step, weighted by
+    Wm[i] = L_mesh·∫ e^{λ(h−s)} φ_i(s) ds (φ_i: piecewise polynomials through the sub-nodes). At a sub-node
+    the known stiffness k_m(t) (shaft angle interpolated linearly) multiplies the mesh deflection interpolated
+    through its node values yh (q,) (predictor: extrapolated from yh; corrector: through the predicted
+    new value too). yh is updated in place; unused (any values) without the split. root: the rollers'
+    δ^(1/9) carried from step to step (see _roller_sums; zeros at a start), updated in place.
     Precision: z, gh, E, W*, L, Cy and Ca may be float32 (all of one type; the linear part's arithmetic
     then runs at twice the SIMD width on half the cache traffic); rh, Dy, Da, the contact laws and the
     outputs stay float64.
@@ -269,6 +405,12 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     nc = rh.shape[1]
     ny = Cyr.shape[0]            # channels whose residual depends on the state (input-only ones last)
     q = ghr.shape[0]
+    M = Wmr.shape[0] - 1
+    split = M > 0
+    mch = int(mp[0])
+    tab = _subnode_tables(max(M, 1), q)
+    fsub = np.zeros(max(M + 1, 1), Lr.dtype)
+    scratch = np.empty((2, btab.shape[2]))
     y = np.zeros(nc)
     rp = np.empty(nc)
     rn = np.empty(nc)
@@ -308,11 +450,20 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
                 for j in range(q):
                     acc += (ex2[j] if low else ex[j]) * rh[j, i]
                 rp[i] = acc
+            if split:
+                rp[mch], _ = _mesh_subnodes(tab[2 if low else 0], yh, math.nan, theta[0, k], theta[0, k + 1], mp,
+                                            rh[0, mch], math.nan, fsub)
+                _add_mesh_input(zpr, zpi, Wmr, Wmi, fsub)
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
-            lost = residual(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo)
+            lost = residual_into(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo,
+                                 scratch, root)
             for i in range(nc):
                 rn_modal[i] = rn[i]
             _project_in(Lr, Li, rn_modal, gnr, gni)
+            if split:
+                _, lm = _mesh_subnodes(tab[3 if low else 1], yh, y[mch], theta[0, k], theta[0, k + 1], mp,
+                                       rh[0, mch], rn[mch], fsub)
+                lost |= lm
             if lost:
                 state[0] = q + 1
                 state[1] += 1
@@ -323,6 +474,11 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
                 state[0] -= 1
             else:
                 _correct(zr, zi, Wcr, Wci, ghr, ghi, gnr, gni, zcr, zci)
+            if split:
+                _add_mesh_input(zr, zi, Wmr, Wmi, fsub)
+                for j in range(q - 1, 0, -1):
+                    yh[j] = yh[j - 1]
+                yh[0] = y[mch]
             for j in range(q - 1, 0, -1):
                 for i in range(nc):
                     rh[j, i] = rh[j - 1, i]
@@ -377,6 +533,8 @@ def _project_in(LTr, LTi, rv, gr, gi):
         gi[m] = 0.0
     for j in range(rv.shape[0]):
         rj = rv[j]
+        if rj == 0.0:                   # input-only channels idle (drive torque at its linearisation)
+            continue
         for m in range(nm):
             gr[m] += LTr[j, m] * rj
             gi[m] += LTi[j, m] * rj

@@ -28,35 +28,10 @@ import math
 import numpy as np
 import scipy.linalg
 
+from .kernel_arrays import pack_kernel
+
 REDUCTION_SPAN = 1.2          # undamped modes up to this multiple of the cutoff enter the Ritz basis
 DEPENDENT_SHAPE = 1e-8        # a unit static shape keeping less M-norm² than this off the modes' span is in it
-
-
-def exponential_adams_weights(lam, h, order):
-    """Weights (Wp, Wc) of the exponential Adams predictor/corrector of the given order.
-
-    W_j = ∫_0^h e^{λ(h−s)} ℓ_j(s) ds with ℓ_j the Lagrange polynomials through the input nodes:
-    predictor nodes s = 0, −h, …, −(q−1)h (extrapolation), corrector nodes s = h, 0, …, −(q−2)h.
-    Integrated by 24-point Gauss-Legendre (|λh| ≤ π here, far inside its exactness range).
-    """
-    xg, wg = np.polynomial.legendre.leggauss(24)
-    sq = 0.5 * h * (xg + 1.0)
-    wq = 0.5 * h * wg
-    kern = np.exp(np.multiply.outer(lam, h - sq)) * wq          # (nm, nq)
-
-    def lagrange(nodes):
-        out = np.ones((len(nodes), len(sq)))
-        for j, sj in enumerate(nodes):
-            for m, sm in enumerate(nodes):
-                if m != j:
-                    out[j] *= (sq - sm) / (sj - sm)
-        return out
-
-    pred = [-j * h for j in range(order)]
-    corr = [h] + [-j * h for j in range(order - 1)]
-    Wp = kern @ lagrange(pred).T
-    Wc = kern @ lagrange(corr).T
-    return np.ascontiguousarray(Wp), np.ascontiguousarray(Wc)
 
 
 class PseudoModalReduction:
@@ -153,14 +128,15 @@ def _left_rows(lam, Psi, keep):
 
 
 def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, precision='float32',
-                        static_correction=True):
+                        static_correction=True, mesh_channel=None, mesh_subnodes=0, fine_divisor=2):
     """The integrator's basis at motor speed ``speed`` (rad/s) on the reduction ``red``.
 
     Complex modes of the reduced first-order system with |λ| < 2π·cutoff_hz (one of each conjugate
     pair; real ones once), exponential Adams weights of ``order`` (and 2) for internal steps of
     ``step_s`` seconds, and the channel and output matrices. Returns a dict: speed, lam, L (nm × nc), Psi
     (2r × nm) and Li (nm × 2r) in reduced coordinates with the modal weights w, the reduction, and
-    ``kernel``: the arrays advance_block takes, in its argument order (modal arrays in ``precision``).
+    ``kernel`` / ``kernel_fine``: the arrays advance_block takes (kernel_arrays.pack_kernel) for steps of
+    ``step_s`` and ``step_s / fine_divisor``; mesh_channel, mesh_subnodes: the mesh split (pack_kernel).
     """
     r, nc = red.size, red.B.shape[1]
     A = np.zeros((2 * r, 2 * r))
@@ -182,18 +158,9 @@ def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, pr
     if static_correction:
         nz = np.abs(lam_k) > 1e-6
         Dy = red.flexibility - np.real((Cy[:, nz] / (-lam_k[nz])) @ L[nz, :])
-    Wp, Wc = exponential_adams_weights(lam_k, step_s, order)
-    low = min(2, order)
-    Wp2, Wc2 = (np.zeros_like(Wp), np.zeros_like(Wc))
-    Wp2[:, :low], Wc2[:, :low] = exponential_adams_weights(lam_k, step_s, low)
     ny = state_channels
-    modal = np.dtype(precision)
 
-    def c(a):                          # the modal part's arrays, in its precision
-        return np.ascontiguousarray(a, dtype=modal)
-    f64 = np.ascontiguousarray
-    E = np.exp(lam_k * step_s)
+    def pack(h):
+        return pack_kernel(lam_k, h, order, L, Cy[:ny], Dy[:ny], Ca, Da, precision, mesh_channel, mesh_subnodes)
     return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li, reduction=red,
-                kernel=(c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
-                        c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(L.T.real), c(L.T.imag),
-                        c(Cy[:ny].real), c(Cy[:ny].imag), f64(Dy[:ny]), c(Ca.real), c(Ca.imag), f64(Da)))
+                kernel=pack(step_s), kernel_fine=pack(step_s / fine_divisor))
