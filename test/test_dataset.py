@@ -160,7 +160,8 @@ def test_killed_worker_run_is_redone(tmp_path):
 
 
 def test_ctrl_c_leaves_a_consistent_manifest_and_a_rerun_completes(tmp_path):
-    spec = _write_spec(tmp_path / 'spec.yaml', {'base': {'duration_s': 0.5}, 'seeds': 6})
+    # 12 runs of 1 s: the sweep cannot finish between the first finished run and the signal
+    spec = _write_spec(tmp_path / 'spec.yaml', {'base': {'duration_s': 1.0}, 'seeds': 12})
     out = tmp_path / 'out'
     proc = subprocess.Popen([*CLI, 'dataset', str(spec), '--out', str(out), '--workers', '1', '--quiet'],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
@@ -174,16 +175,16 @@ def test_ctrl_c_leaves_a_consistent_manifest_and_a_rerun_completes(tmp_path):
             proc.kill()
     assert proc.returncode == 130
     rows = _manifest(out)
-    assert len(rows) == 6 and {r['status'] for r in rows} <= {'done', 'pending'}
+    assert len(rows) == 12 and {r['status'] for r in rows} <= {'done', 'pending'}
     done = [r for r in rows if r['status'] == 'done']
-    assert 1 <= len(done) < 6
+    assert 1 <= len(done) < 12
     for r in done:
-        assert len(_rosbags_decode(out / r['bag'])['/loco_vib/accel/bearing_left']) == 10
+        assert len(_rosbags_decode(out / r['bag'])['/loco_vib/accel/bearing_left']) == 20
     res = _dataset(spec, out, '--workers', '1')
     assert res.returncode == 0, res.stderr
-    assert f'{len(done)} already done, {6 - len(done)} ran' in res.stdout
+    assert f'{len(done)} already done, {12 - len(done)} ran' in res.stdout
     assert {r['status'] for r in _manifest(out)} == {'done'}
-    assert sorted(int(r['seed']) for r in _manifest(out)) == list(range(6))
+    assert sorted(int(r['seed']) for r in _manifest(out)) == list(range(12))
 
 
 def test_existing_scheduler_and_windows_instead_of_bags(tmp_path):
