@@ -163,8 +163,11 @@ def test_ctrl_c_leaves_a_consistent_manifest_and_a_rerun_completes(tmp_path):
     # 12 runs of 1 s: the sweep cannot finish between the first finished run and the signal
     spec = _write_spec(tmp_path / 'spec.yaml', {'base': {'duration_s': 1.0}, 'seeds': 12})
     out = tmp_path / 'out'
+    # SIGINT at its default in the command, as in a terminal: a suite started in the background by a
+    # non-interactive shell inherits SIGINT ignored, and so would the command
     proc = subprocess.Popen([*CLI, 'dataset', str(spec), '--out', str(out), '--workers', '1', '--quiet'],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         _wait_for(lambda: (out / 'manifest.csv').exists() and
                   any(r['status'] == 'done' for r in _manifest(out)), 300, 'a first finished run')
