@@ -38,7 +38,6 @@ from .modal_basis import REDUCTION_SPAN, PseudoModalReduction, complex_modal_bas
 from .block import IntegratorDiverged, SampleBlock
 from .excitation import RandomWheelForce, TrackIrregularity, TrackTransition
 from .kernel import advance_block, residual
-from .kernel_arrays import exponential_adams_weights  # noqa: F401 (re-exported: its former home)
 from .settings import SimulationSettings
 from .slip import CagePhase, roller_offsets
 
