@@ -20,20 +20,17 @@ from loco_vib.config import parse_config
 from loco_vib.model.assembly import build_model
 from loco_vib.model.shaft import timoshenko_element
 
+import beam_tmm
 from paper_shaft import DI, DO, GS, RHO, E, L, assemble_shaft
 
 
 def section(do=DO, di=DI):
-    A = math.pi / 4 * (do ** 2 - di ** 2)
-    I = math.pi / 64 * (do ** 4 - di ** 4)
-    return A, I
+    return beam_tmm.hollow_section(do, di)
 
 
 def cowper_kappa(do=DO, di=DI):
-    """Cowper (1966) shear coefficient of a hollow circle, written out independently."""
-    nu = E / (2 * GS) - 1
-    m2 = (di / do) ** 2
-    return 6 * (1 + nu) * (1 + m2) ** 2 / ((7 + 6 * nu) * (1 + m2) ** 2 + (20 + 12 * nu) * m2)
+    """Cowper (1966) shear coefficient of a hollow circle, written out independently (beam_tmm)."""
+    return beam_tmm.cowper_kappa(do, di, E, GS)
 
 
 def minimal_config(elements, length=L, do=DO, di=DI):
@@ -69,13 +66,7 @@ def pinned_pinned_exact(n, length=L):
 
 
 def _transfer(omega, length=L):
-    A, I = section()
-    kGA = cowper_kappa() * GS * A
-    B = np.array([[0.0, 1.0, 0.0, 1.0 / kGA],
-                  [0.0, 0.0, 1.0 / (E * I), 0.0],
-                  [0.0, -RHO * I * omega ** 2, 0.0, -1.0],
-                  [-RHO * A * omega ** 2, 0.0, 0.0, 0.0]])
-    return sla.expm(B * length)
+    return beam_tmm.field_matrix(omega, length, DO, DI, E, GS, RHO)
 
 
 @functools.lru_cache(maxsize=None)

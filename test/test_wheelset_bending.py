@@ -140,7 +140,7 @@ def _horizontal_bending(model, op):
     return best
 
 
-def _variant(cfg, longitudinal=None, free=False):
+def _variant(cfg, longitudinal=None, free=False, creep=True):
     c = copy.deepcopy(cfg)
     for name in BOXES:
         box = c.component(name)[1]
@@ -149,7 +149,7 @@ def _variant(cfg, longitudinal=None, free=False):
             box.support_rotational_stiffness = 1e4
         if longitudinal is not None:
             box.support_stiffness = [box.support_stiffness[0], longitudinal, box.support_stiffness[2]]
-    if free:
+    if free or not creep:
         c.wheel_rail.creep_longitudinal = c.wheel_rail.creep_lateral = 0.0
     model = build_model(c)
     return model, solve_static(model)
@@ -159,7 +159,8 @@ def test_full_model_horizontal_bending_free_suspended_and_held(cfg, wheelset):
     """The full model (pinion shaft, mesh, bearing contacts, gyroscopics at 374 rad/s) against the TMM: free
     wheelset within 2 % of the rigid-body-wheelset TMM; on the default suspension it is higher still (125 Hz,
     Table 1 mode 3 + 46 %); with the boxes held rigidly along the track (1e10 N/m, a supported rotor) it
-    falls to Table 1's 85.94 Hz within 5 %."""
+    falls to Table 1's 85.94 Hz within 5 %, and within 1 % at 1 GN/m without creep (the paper's modal problem,
+    eq 26, has no external forces)."""
     length, bodies, section = wheelset
     tmm_free = free_free_frequencies(length, _stations(bodies), section, f_max=150.0)[0]
     free = _horizontal_bending(*_variant(cfg, free=True))
@@ -168,3 +169,5 @@ def test_full_model_horizontal_bending_free_suspended_and_held(cfg, wheelset):
     assert suspended.frequency_hz > tmm_free and suspended.frequency_hz / TABLE1_MODE3_HZ - 1 > 0.4
     held = _horizontal_bending(*_variant(cfg, longitudinal=1e10))
     assert abs(held.frequency_hz / TABLE1_MODE3_HZ - 1) < 0.05, held.frequency_hz
+    paper_like = _horizontal_bending(*_variant(cfg, longitudinal=1e9, creep=False))
+    assert abs(paper_like.frequency_hz / TABLE1_MODE3_HZ - 1) < 0.01, paper_like.frequency_hz
