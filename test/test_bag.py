@@ -448,7 +448,7 @@ def test_corrupt_chunk_in_the_middle(tmp_path, with_summary):
         before = {t for _, _, t, _ in bag.messages()}
         assert len(chunks) >= 5
         victim = chunks[len(chunks) // 2]
-        victim_times = sorted(t for t, *_ in bag.files[0].chunk_messages(victim))
+        victim_times = sorted(m.log_time for m in bag.files[0].chunk_messages(victim))  # mcap Message records
     with open(mcap_path, 'r+b') as f:  # overwrite part of the compressed payload
         f.seek(victim.chunk_start_offset + victim.chunk_length - victim.compressed_size * 2 // 3)
         f.write(b'\xde\xad\xbe\xef' * 64)

@@ -39,17 +39,22 @@ class FileStats:
     message_count: int = 0
 
 
-def bag_info_dict(topics, files, custom_data=None):
-    """The ``rosbag2_bagfile_information`` mapping (inner dict) for topics [TopicStats], files [FileStats]."""
+def time_span(files):
+    """(first, last log time in ns) of the files [FileStats] that hold messages; (0, 0) if none does."""
     spans = [(f.starting_time_ns, f.starting_time_ns + f.duration_ns) for f in files if f.message_count]
-    start = min((s for s, _ in spans), default=0)
+    return min((s for s, _ in spans), default=0), max((e for _, e in spans), default=0)
+
+
+def bag_info_dict(topics, files, custom_data=None):
+    """The inner ``rosbag2_bagfile_information`` mapping for topics [TopicStats], files [FileStats]."""
+    start, end = time_span(files)
     return {
-        'version': 9, 'storage_identifier': 'mcap',
-        'duration': {'nanoseconds': int(max((e for _, e in spans), default=start) - start)},
+        'version': 9, 'storage_identifier': 'mcap', 'duration': {'nanoseconds': int(end - start)},
         'starting_time': {'nanoseconds_since_epoch': int(start)},
         'message_count': int(sum(f.message_count for f in files)),
         'topics_with_message_count': [
-            {'topic_metadata': {'name': t.name, 'type': t.msg_type, 'serialization_format': t.serialization_format,
+            {'topic_metadata': {'name': t.name, 'type': t.msg_type,
+                                'serialization_format': t.serialization_format,
                                 'offered_qos_profiles': t.qos_yaml, 'type_description_hash': t.type_hash},
              'message_count': int(t.message_count)} for t in topics],
         'compression_format': '', 'compression_mode': '',
@@ -63,7 +68,8 @@ def bag_info_dict(topics, files, custom_data=None):
 
 
 # libyaml's emitter and parser when PyYAML has them (10x faster than the pure-Python ones).
-_DUMPER, _LOADER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper), getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
 
 
 def dump_yaml(data):
@@ -78,11 +84,10 @@ def write_metadata_yaml(bag_dir, info):
     try:
         with open(tmp, 'w', encoding='utf-8') as f:
             f.write(dump_yaml({'rosbag2_bagfile_information': info}))
-    except OSError:
+        os.replace(tmp, path)
+    finally:
         if os.path.exists(tmp):
             os.remove(tmp)
-        raise
-    os.replace(tmp, path)
     return path
 
 

@@ -3,11 +3,13 @@
 A profile is the dict of rosbags' ``dump_qos_v9``: the keys rosbag2 writes, policies as the lower-case
 strings of v9 ('keep_last', 'reliable', 'best_effort', 'volatile', 'transient_local', 'automatic', ...;
 'unknown' for values it does not know), durations as {sec, nsec} ("infinite" = sec 9223372036 nsec
-854775807). Parsing (v9 strings, v<=8 integers) by rosbags; the string is written here because
+854775807). Parsing (v9 strings, v<=8 integers) by rosbags; the string is dumped here by PyYAML because
 rosbags' writer stores v9 profiles as a YAML list, rosbag2 as one YAML string (its YAML::Dump).
 """
 from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
+
+from .metadata import dump_yaml
 
 INFINITE_DURATION = {'sec': 9223372036, 'nsec': 854775807}
 
@@ -27,25 +29,15 @@ def parse_qos_profiles(profiles):
     """List of profile dicts from an offered_qos_profiles string (v9 strings or v8 integers) or a list of
     profile dicts; ValueError (one line) when it is not that."""
     try:
-        out = dump_qos_v9(parse_qos(profiles))
-        for p in out:
-            p['depth'] = int(p['depth'])
-            p['avoid_ros_namespace_conventions'] = bool(p['avoid_ros_namespace_conventions'])
-        return out
+        return [dict(p, depth=int(p['depth']), avoid_ros_namespace_conventions=bool(
+            p['avoid_ros_namespace_conventions'])) for p in dump_qos_v9(parse_qos(profiles))]
     except KeyError as exc:
         raise ValueError(f'offered_qos_profiles: a profile without the key {exc}') from None
     except (ReaderError, TypeError, AttributeError, ValueError) as exc:
-        raise ValueError(f'offered_qos_profiles: not a list of QoS profiles ({str(exc).splitlines()[0]})') from None
+        first = str(exc).splitlines()[0]
+        raise ValueError(f'offered_qos_profiles: not a list of QoS profiles ({first})') from None
 
 
 def dump_qos_profiles(profiles):
     """The v9 ``offered_qos_profiles`` string (YAML sequence in block style, as rosbag2's YAML::Dump)."""
-    lines = []
-    for profile in parse_qos_profiles(profiles):
-        for i, (key, value) in enumerate(profile.items()):
-            lead = '  ' if i else '- '
-            if isinstance(value, dict):
-                lines += [f'{lead}{key}:', f'    sec: {value["sec"]}', f'    nsec: {value["nsec"]}']
-            else:
-                lines.append(f'{lead}{key}: {str(value).lower() if isinstance(value, bool) else value}')
-    return '\n'.join(lines)
+    return dump_yaml(parse_qos_profiles(profiles)).rstrip('\n')

@@ -7,12 +7,15 @@ log_time_ns, raw_cdr_bytes)`` in log-time order across files, ``verify()`` (read
 mcap reads the summary (SeekingReader), walks a file without one (StreamReader) and decodes chunks
 (``breakup_chunk``, CRC checked). Kept here because mcap stops at the first damage: after unreadable
 bytes the walk goes on from the next whole chunk, and a truncated or corrupt chunk is skipped with a
-``BagWarning`` (also in ``bag.warnings``). Unusable paths raise ``BagError`` with a one-line message.
+``BagWarning`` (also in ``bag.warnings``). mcap does not check the summary CRC; that is done here too.
+Unusable paths raise ``BagError`` with a one-line message.
 """
+import collections
 import dataclasses
 import glob
 import heapq
 import io
+import itertools
 import mmap
 import os
 import re
@@ -26,7 +29,8 @@ from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from .metadata import METADATA_FILE, BagError, BagWarning, FileStats, TopicStats, bag_info_dict, read_metadata_yaml
+from .metadata import (METADATA_FILE, BagError, BagWarning, FileStats, TopicStats, bag_info_dict, read_metadata_yaml,
+                       time_span)
 from .qos import parse_qos_profiles
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -51,20 +55,20 @@ class TopicInfo(TopicStats):
 
 class _File:
     """One MCAP file: schemas, channels, metadata records, ``chunks`` (mcap ChunkIndex records, from
-    the summary or from walking the file) and ``loose`` messages outside chunks."""
+    the summary or from walking the file) and ``loose`` Message records outside chunks."""
 
     def __init__(self, path, warn):
         self.path, self.warn = path, warn
         self.schemas, self.channels, self.metadata, self.chunks, self.loose = {}, {}, {}, [], []
         self.verified = set()   # (record type, id) of the definitions read inside CRC-checked chunks
+        self.damaged = set()    # offsets of the chunks found damaged (warned once)
         self.statistics = None
-        self.damaged = set()   # offsets of the chunks found damaged (warned once)
         try:
             self._fh = open(path, 'rb')
         except OSError as exc:
             raise BagError(f'{path}: cannot open ({exc.strerror})') from None
         self.size = os.fstat(self._fh.fileno()).st_size
-        if self.size < 8 or self._fh.read(8) != MAGIC:
+        if self._fh.read(8) != MAGIC:
             self._fh.close()
             raise BagError(f'{path}: not an MCAP file (bad magic)')
         self.complete = self._read_summary()
@@ -95,13 +99,12 @@ class _File:
             self._fh.seek(0)
             reader = SeekingReader(self._fh)
             summary = reader.get_summary()
-            self.metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+            metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         except Exception as exc:  # noqa: BLE001 - any damage in the summary: fall back to walking the file
             self.warn(f'{self.path}: unreadable summary ({exc}); scanning the file instead')
-            self.metadata = {}
             return False
         self.schemas, self.channels, self.statistics = dict(summary.schemas), dict(summary.channels), summary.statistics
-        self.chunks = sorted(summary.chunk_indexes, key=lambda ci: ci.chunk_start_offset)
+        self.chunks, self.metadata = sorted(summary.chunk_indexes, key=lambda ci: ci.chunk_start_offset), metadata
         return True
 
     def _walk(self, pos):
@@ -133,28 +136,26 @@ class _File:
                 pos = nxt
 
     def _learn(self, record, start=0, end=0, verified=False):
+        """Keep a record. The Schema/Channel copies outside the chunks carry no CRC: one read inside a
+        CRC-checked chunk (verified) replaces them, and an unchecked Channel whose topic is no ROS name
+        is dropped."""
         if isinstance(record, Chunk):
             self.chunks.append(ChunkIndex(end - start, start, record.compression, len(record.data),
                                           record.message_end_time, 0, {}, record.message_start_time,
                                           record.uncompressed_size))
-        elif isinstance(record, (Schema, Channel)):
-            self._learn_definition(record, verified)
         elif isinstance(record, Message):
             self.loose.append(record)
         elif isinstance(record, Metadata):
             self.metadata[record.name] = record.metadata
-
-    def _learn_definition(self, record, verified):
-        """Keep a Schema or Channel record. The copies outside the chunks carry no CRC: one read inside a
-        CRC-checked chunk replaces them, and an unchecked Channel whose topic is no ROS name is dropped."""
-        table = self.schemas if isinstance(record, Schema) else self.channels
-        if verified:
-            table[record.id] = record
-            self.verified.add((type(record), record.id))
-        elif isinstance(record, Channel) and not _ROS_NAME.fullmatch(record.topic):
-            self.warn(f'{self.path}: channel {record.id} has a damaged topic name {record.topic!r}; ignored')
-        elif (type(record), record.id) not in self.verified:
-            table.setdefault(record.id, record)
+        elif isinstance(record, (Schema, Channel)):
+            table, key = self.schemas if isinstance(record, Schema) else self.channels, (type(record), record.id)
+            if verified:
+                table[record.id] = record
+                self.verified.add(key)
+            elif isinstance(record, Channel) and not _ROS_NAME.fullmatch(record.topic):
+                self.warn(f'{self.path}: channel {record.id} has a damaged topic name {record.topic!r}; ignored')
+            elif key not in self.verified:
+                table.setdefault(record.id, record)
 
     def _next_chunk(self, pos):
         """Offset of the next bytes that parse as a whole Chunk record, or None."""
@@ -169,36 +170,37 @@ class _File:
         return None
 
     def segments(self):
-        """(start, end log time, index) of the chunks, plus one for the loose messages (index None)."""
+        """(first, last log time, ChunkIndex) of the chunks, plus one for the loose messages (index None)."""
         out = [(ci.message_start_time, ci.message_end_time, ci) for ci in self.chunks]
         if self.loose:
             out.append((min(m.log_time for m in self.loose), max(m.log_time for m in self.loose), None))
         return out
 
     def chunk_messages(self, ci):
-        """[(log_time, channel_id, publish_time, data)] of one chunk (or of the loose messages: None), file
-        order; ValueError if it is damaged. Schemas and channels found inside are learnt."""
-        if ci is None:
-            return [(m.log_time, m.channel_id, m.publish_time, m.data) for m in self.loose]
+        """Message records of one chunk (ci None: the loose messages) in file order; [] with a warning
+        (once) if the chunk is damaged. Schemas and channels inside it are learnt as CRC-checked."""
+        if ci is None or ci.chunk_start_offset in self.damaged:
+            return self.loose if ci is None else []
+        raw = self._read(ci.chunk_start_offset, ci.chunk_length)
         try:
-            records = breakup_chunk(self._chunk(ci), validate_crc=True)
+            if len(raw) < ci.chunk_length:
+                raise ValueError('cut off by the end of the file (truncated)')
+            if 9 + _chunk_length(raw) != ci.chunk_length:
+                raise ValueError('chunk record length does not match the index')
+            records = breakup_chunk(Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:]))), validate_crc=True)
         except Exception as exc:  # noqa: BLE001 - CRC, zstd/lz4 and record errors all mean "damaged"
-            raise ValueError(str(exc) or type(exc).__name__) from None
+            self.damaged.add(ci.chunk_start_offset)
+            self.warn(f'{self.path}: chunk at offset {ci.chunk_start_offset} (log time {ci.message_start_time}..'
+                      f'{ci.message_end_time} ns) is damaged ({str(exc) or type(exc).__name__}); '
+                      'its messages are skipped')
+            return []
         out = []
         for r in records:
             if isinstance(r, Message):
-                out.append((r.log_time, r.channel_id, r.publish_time, r.data))
+                out.append(r)
             else:
                 self._learn(r, verified=True)
         return out
-
-    def _chunk(self, ci):
-        raw = self._read(ci.chunk_start_offset, ci.chunk_length)
-        if len(raw) < ci.chunk_length:
-            raise ValueError('cut off by the end of the file (truncated)')
-        if 9 + _chunk_length(raw) != ci.chunk_length:
-            raise ValueError('chunk record length does not match the index')
-        return Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
 
 
 def _chunk_length(head):
@@ -269,55 +271,38 @@ class Bag:
         """True when every file has its summary (closed cleanly)."""
         return all(f.complete for f in self.files)
 
-    def _read_chunk(self, f, ci):
-        if ci is not None and ci.chunk_start_offset in f.damaged:
-            return []
-        try:
-            return f.chunk_messages(ci)
-        except ValueError as exc:
-            f.damaged.add(ci.chunk_start_offset)
-            self._warn(f'{f.path}: chunk at offset {ci.chunk_start_offset} (log time {ci.message_start_time}..'
-                       f'{ci.message_end_time} ns) is damaged ({exc}); its messages are skipped')
-            return []
-
-    def _counts(self, f, check):
-        """({channel id: messages}, [(start, end) of the chunks with messages]) of a file: from its Statistics,
-        else (no summary, or check) from every chunk read."""
-        if f.complete and f.statistics and not check:
-            return dict(f.statistics.channel_message_counts), [s[:2] for s in f.segments()]
-        counts, spans = {}, []
-        for start, end, ci in f.segments():
-            msgs = self._read_chunk(f, ci)
-            for _, cid, _, _ in msgs:
-                counts[cid] = counts.get(cid, 0) + 1
-            if msgs:
-                spans.append((start, end))
-        return counts, spans
+    @staticmethod
+    def _counts(f, check):
+        """({channel id: messages}, first, last log time in ns) of a file: from its Statistics, else (no
+        summary, or check) from every chunk read."""
+        st = f.statistics
+        if f.complete and st and not check:
+            return dict(st.channel_message_counts), st.message_start_time, st.message_end_time
+        counts, times = collections.Counter(), []
+        for _, _, ci in f.segments():
+            msgs = f.chunk_messages(ci)
+            counts.update(m.channel_id for m in msgs)
+            times += [min(m.log_time for m in msgs), max(m.log_time for m in msgs)] if msgs else []
+        return counts, min(times, default=0), max(times, default=0)
 
     def _build_topics(self, check=False):
         """Topics, counts and times (from the summary's Statistics, else from the chunks read)."""
+        counted = [(f, *self._counts(f, check)) for f in self.files]   # reading a chunk learns its channels
         self.topics, self.file_stats = {}, []
-        counted = [(f, *self._counts(f, check)) for f in self.files]
         for f in self.files:
             for c in f.channels.values():
-                if c.topic not in self.topics:
-                    s = f.schemas.get(c.schema_id)
-                    self.topics[c.topic] = TopicInfo(
-                        c.topic, s.name if s else '', c.metadata.get('offered_qos_profiles', ''),
-                        c.metadata.get('topic_type_hash', ''), c.message_encoding or 'cdr', 0, s.encoding if s else '',
-                        s.data.decode('utf-8', 'replace') if s else '')
-        all_spans = []
-        for f, counts, spans in counted:
+                s = f.schemas.get(c.schema_id)
+                self.topics.setdefault(c.topic, TopicInfo(
+                    c.topic, s.name if s else '', c.metadata.get('offered_qos_profiles', ''),
+                    c.metadata.get('topic_type_hash', ''), c.message_encoding or 'cdr', 0, s.encoding if s else '',
+                    s.data.decode('utf-8', 'replace') if s else ''))
+        for f, counts, first, last in counted:
             for cid, n in counts.items():
-                c = f.channels.get(cid)
-                if c is not None and c.topic in self.topics:
-                    self.topics[c.topic].message_count += n
-            start = min((s for s, _ in spans), default=0)
-            self.file_stats.append(FileStats(os.path.basename(f.path), start,
-                                              max((e for _, e in spans), default=start) - start, sum(counts.values())))
-            all_spans += spans
-        self.start_time_ns = min((s for s, _ in all_spans), default=0)
-        self.end_time_ns = max((e for _, e in all_spans), default=0)
+                if cid in f.channels:
+                    self.topics[f.channels[cid].topic].message_count += n
+            n = sum(counts.values())
+            self.file_stats.append(FileStats(os.path.basename(f.path), first if n else 0, last - first if n else 0, n))
+        self.start_time_ns, self.end_time_ns = time_span(self.file_stats)
 
     def verify(self):
         """Read every chunk (decompress, CRC) and set the counts and times to what is readable.
@@ -343,35 +328,30 @@ class Bag:
 
         topics: iterable of topic names (None = all); start_time_ns / end_time_ns: inclusive log-time
         window. with_publish_time: yield a 5th item, the publish time in ns. files: restrict to these
-        MCAP file paths of the bag.
+        MCAP file paths of the bag. A chunk is read once every message before its first is yielded.
         """
         wanted = None if topics is None else set(topics)
         lo = -1 if start_time_ns is None else start_time_ns
         hi = 1 << 64 if end_time_ns is None else end_time_ns
         segs = []
         for i, f in enumerate(self.files):
-            if files is not None and f.path not in files:
-                continue
-            ids = None if wanted is None else {cid for cid, c in f.channels.items() if c.topic in wanted}
-            segs += [(start, i, k, f, ci) for k, (start, end, ci) in enumerate(f.segments())
-                     if end >= lo and start <= hi and not (ids is not None and ci and ci.message_index_offsets
-                                                           and not ids & ci.message_index_offsets.keys())]
-        segs.sort(key=lambda s: s[:3])
-        heap, seq, i = [], 0, 0
-        while i < len(segs) or heap:
-            while i < len(segs) and (not heap or segs[i][0] <= heap[0][0]):
-                f, ci = segs[i][3:]
-                i += 1
-                for log_time, cid, pub, data in self._read_chunk(f, ci):
-                    c = f.channels.get(cid)
-                    if c is not None and lo <= log_time <= hi and (wanted is None or c.topic in wanted):
-                        heapq.heappush(heap, (log_time, seq, c.topic, pub, data))
-                        seq += 1
-            if heap:
-                log_time, _, topic, pub, data = heapq.heappop(heap)
-                info = self.topics.get(topic)
-                item = (topic, info.msg_type if info else '', log_time, data)
-                yield item + (pub,) if with_publish_time else item
+            if files is None or f.path in files:
+                ids = None if wanted is None else {cid for cid, c in f.channels.items() if c.topic in wanted}
+                segs += [(start, i, k, f, ci) for k, (start, end, ci) in enumerate(f.segments())
+                         if end >= lo and start <= hi and (ids is None or not ci or not ci.message_index_offsets
+                                                           or ids & ci.message_index_offsets.keys())]
+        heap, seq = [], itertools.count()
+        for start, _, _, f, ci in sorted(segs, key=lambda s: s[:3]):
+            while heap and heap[0][0] < start:
+                yield heapq.heappop(heap)[2]
+            for m in f.chunk_messages(ci):
+                c = f.channels.get(m.channel_id)
+                if c is not None and lo <= m.log_time <= hi and (wanted is None or c.topic in wanted):
+                    info = self.topics.get(c.topic)
+                    item = (c.topic, info.msg_type if info else '', m.log_time, m.data)
+                    heapq.heappush(heap, (m.log_time, next(seq), item + (m.publish_time,) if with_publish_time else item))
+        while heap:
+            yield heapq.heappop(heap)[2]
 
     def close(self):
         for f in self.files:

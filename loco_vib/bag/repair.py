@@ -7,32 +7,28 @@ removed, the original is left as it was and BagError says so in one line.
 """
 import os
 
-from mcap.writer import CompressionType
-
 from .metadata import BagError, write_metadata_yaml
 from .msgdef import fix_schema_text
 from .reader import open_bag
-from .writer import _McapFile, _Topic
+from .writer import McapFile
 
 
 def _rewrite(f, msgs, tmp, info):
     """Write ``msgs`` [(topic, type, log_time, data, publish_time)] with f's schemas/channels to tmp, as the
     bag writer writes (chunks, summary, rosbag2 metadata record)."""
-    out = _McapFile(tmp, 768 * 1024, None, CompressionType.ZSTD)
+    out = McapFile(tmp)
     for s in f.schemas.values():
         text = s.data.decode('utf-8', 'surrogateescape')
-        out.add_schema(s.name, s.encoding, (fix_schema_text(text) if s.encoding == 'ros2msg' else text).encode(
-            'utf-8', 'surrogateescape'))
-    channel_ids = {}
+        text = fix_schema_text(text) if s.encoding == 'ros2msg' else text
+        out.register_schema(s.name, s.encoding, text.encode('utf-8', 'surrogateescape'))
     for c in f.channels.values():
         schema = f.schemas.get(c.schema_id)
-        t = _Topic(c.topic, '', serialization_format=c.message_encoding)
-        out.add_channel(t, schema_id=out.schema_ids.get(schema.name, 0) if schema else 0, metadata=c.metadata)
-        channel_ids[c.topic] = t.channel_id
+        out.register_channel(c.topic, c.message_encoding, out.schema_ids.get(schema.name, 0) if schema else 0,
+                             c.metadata)
     try:
         for topic, _, log_time, data, pub in msgs:
-            out.add_message(channel_ids[topic], log_time, data, pub)
-        out.finish(info)
+            out.add_message(out.channel_ids[topic], log_time, data, pub)
+        out.close(info)
     except OSError:
         out.abort()
         raise

@@ -8,7 +8,6 @@ chunks also close after ``chunk_max_duration_s`` of log time), so a hard kill lo
 chunk; Schema/Channel records are repeated outside the chunks so that one damaged chunk cannot hide
 a channel from ``bag repair``; splitting; metadata.yaml.
 """
-import dataclasses
 import os
 import threading
 import types
@@ -39,54 +38,50 @@ def _zstd_level1(data):
 mcap.writer.zstandard = types.SimpleNamespace(compress=_zstd_level1)
 
 
-@dataclasses.dataclass
-class _Topic(TopicStats):
-    channel_id: int = 0
+class McapFile(Writer):
+    """One MCAP file: mcap's Writer on a buffered file that is flushed to the OS at every chunk; chunks
+    close at ``chunk_size`` uncompressed bytes or once their messages span ``chunk_max_duration_ns``;
+    Schema and Channel records are also written outside the chunks. ``close(info)`` finishes it."""
 
-
-class _McapFile:
-    """One file being written: mcap's Writer on a buffered file flushed at every chunk; chunk closing
-    by size and log-time span; what is on disk."""
-
-    def __init__(self, path, chunk_size, chunk_max_duration_ns, compression):
-        self.path, self.chunk_size = path, chunk_size
+    def __init__(self, path, chunk_size=768 * 1024, chunk_max_duration_ns=None, compression=CompressionType.ZSTD):
+        self.path, self.stream = path, open(path, 'xb')
+        super().__init__(self.stream, chunk_size=1 << 62, compression=compression)  # chunks closed here
+        self.chunk_size = chunk_size
         self.chunk_max_duration_ns = float('inf') if chunk_max_duration_ns is None else chunk_max_duration_ns
-        self.stream = open(path, 'xb')
-        self.mcap = Writer(self.stream, chunk_size=1 << 62, compression=compression)  # chunks closed here
-        self.mcap.start(profile='ros2', library=LIBRARY)
-        self.schema_ids = {}
-        self.pending = self.pending_count = self.message_count = self.on_disk = self.final_size = 0
-        self.chunk_start, self.start, self.end = None, 1 << 64, 0
+        self.pending = self.pending_count = self.on_disk = self.final_size = 0
+        self.chunk_start, self.first, self.last = None, 1 << 64, 0
+        self.schema_ids, self.channel_ids = {}, {}   # by schema name, by topic
+        self.start(profile='ros2', library=LIBRARY)
 
     def _outside_chunks(self, record):
         builder = RecordBuilder()
         record.write(builder)
         self.stream.write(builder.end())
 
-    def add_schema(self, msg_type, encoding, data):
-        self.schema_ids[msg_type] = sid = self.mcap.register_schema(msg_type, encoding, data)
-        self._outside_chunks(Schema(id=sid, name=msg_type, encoding=encoding, data=data))
+    def register_schema(self, name, encoding, data):
+        self.schema_ids[name] = sid = super().register_schema(name, encoding, data)
+        self._outside_chunks(Schema(id=sid, name=name, encoding=encoding, data=data))
+        return sid
 
-    def add_channel(self, t, schema_id=None, metadata=None):
-        meta = metadata or {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
-        sid = self.schema_ids[t.msg_type] if schema_id is None else schema_id
-        t.channel_id = self.mcap.register_channel(t.name, t.serialization_format, sid, meta)
-        self._outside_chunks(Channel(id=t.channel_id, topic=t.name, message_encoding=t.serialization_format,
-                                     schema_id=sid, metadata=meta))
+    def register_channel(self, topic, message_encoding, schema_id, metadata=None):
+        self.channel_ids[topic] = cid = super().register_channel(topic, message_encoding, schema_id, metadata or {})
+        self._outside_chunks(Channel(id=cid, topic=topic, message_encoding=message_encoding,
+                                     schema_id=schema_id, metadata=metadata or {}))
+        return cid
 
     def add_message(self, channel_id, log_time, data, publish_time):
-        self.mcap.add_message(channel_id, log_time, data, publish_time)
+        super().add_message(channel_id, log_time, data, publish_time)
         self.pending += 31 + len(data)  # the Message record's size
         self.pending_count += 1
-        self.message_count += 1
         if self.chunk_start is None:
             self.chunk_start = log_time
-        if log_time < self.start:
-            self.start = log_time
-        if log_time > self.end:
-            self.end = log_time
+        self.first, self.last = min(self.first, log_time), max(self.last, log_time)
         if self.pending >= self.chunk_size or log_time - self.chunk_start >= self.chunk_max_duration_ns:
             self.flush()
+
+    @property
+    def message_count(self):
+        return self.on_disk + self.pending_count
 
     @property
     def size(self):
@@ -94,19 +89,23 @@ class _McapFile:
         return self.final_size if self.stream.closed else self.stream.tell()
 
     def flush(self):
-        self.mcap.flush()  # closes the chunk and flushes the file to the OS
+        """Close the open chunk and flush the file to the OS."""
+        super().flush()
         self.on_disk += self.pending_count
         self.pending = self.pending_count = 0
         self.chunk_start = None
 
     def stats(self):
-        start = self.start if self.message_count else 0
-        return FileStats(os.path.basename(self.path), start, max(self.end - start, 0), self.message_count)
+        """FileStats of the messages accepted so far (the open chunk included)."""
+        n = self.message_count
+        return FileStats(os.path.basename(self.path), self.first if n else 0, self.last - self.first if n else 0, n)
 
-    def finish(self, info):
+    def close(self, info):
+        """Write the open chunk, a ``rosbag2`` metadata record (info: metadata.yaml's inner dict), the
+        summary; close the file."""
         self.flush()
-        self.mcap.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
-        self.mcap.finish()
+        self.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
+        self.finish()
         self.final_size = self.stream.tell()
         self.stream.close()
 
@@ -153,16 +152,11 @@ class BagWriter:
         self.chunk_max_duration_ns = None if chunk_max_duration_s is None else int(chunk_max_duration_s * 1e9)
         self.compression = CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE
         self.custom_data = dict(custom_data or {})
-        self._topics, self._schemas, self._files = {}, {}, []   # schemas: msg_type -> (encoding, bytes)
+        self._topics, self._schemas = {}, {}   # schemas: msg_type -> (encoding, bytes)
+        self.files, self._file_stats, self._file = [], [], None   # files: paths, the current one last
         self._bytes_finished = self._on_disk_finished = 0
         self.closed = False
         self._open_file()
-
-    @property
-    def files(self):
-        """Paths of the bag's MCAP files so far (the current one last)."""
-        names = [f.path for f in self._files] + ([os.path.basename(self._file.path)] if self._file else [])
-        return [os.path.join(self.out_dir, n) for n in names]
 
     @property
     def message_count(self):
@@ -202,12 +196,12 @@ class BagWriter:
                     message_definition = ('unknown', '')  # what rosbag2 writes for types it cannot find
             encoding, text = message_definition
             self._schemas[msg_type] = (encoding, text.encode('utf-8') if isinstance(text, str) else bytes(text))
-            self._file.add_schema(msg_type, *self._schemas[msg_type])
+            self._file.register_schema(msg_type, *self._schemas[msg_type])
         qos = [qos_profile()] if qos_profiles is None else qos_profiles
-        self._topics[name] = t = _Topic(name, msg_type, qos if isinstance(qos, str) else dump_qos_profiles(qos),
-                                        msgdef.type_hash(msg_type) if type_hash is None else type_hash,
-                                        serialization_format)
-        self._file.add_channel(t)
+        self._topics[name] = t = TopicStats(name, msg_type, qos if isinstance(qos, str) else dump_qos_profiles(qos),
+                                            msgdef.type_hash(msg_type) if type_hash is None else type_hash,
+                                            serialization_format)
+        self._add_channel(t)
 
     def write(self, topic, data, log_time_ns, publish_time_ns=None):
         """Append one serialized message. log_time_ns: receive time, publish_time_ns: send time (ns)."""
@@ -217,11 +211,12 @@ class BagWriter:
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
         if self._splitting and f.message_count and (
-                (self.split_max_duration_ns is not None and log_time_ns - f.start >= self.split_max_duration_ns)
+                (self.split_max_duration_ns is not None and log_time_ns - f.first >= self.split_max_duration_ns)
                 or (self.split_max_bytes is not None and f.size + f.pending // 2 >= self.split_max_bytes)):
             self.split()
             f = self._file
-        f.add_message(t.channel_id, log_time_ns, data, log_time_ns if publish_time_ns is None else int(publish_time_ns))
+        f.add_message(f.channel_ids[topic], log_time_ns, data,
+                      log_time_ns if publish_time_ns is None else int(publish_time_ns))
         t.message_count += 1
 
     def flush(self):
@@ -235,9 +230,9 @@ class BagWriter:
         self._finish_file()
         self._open_file()
         for msg_type, (encoding, data) in self._schemas.items():
-            self._file.add_schema(msg_type, encoding, data)
+            self._file.register_schema(msg_type, encoding, data)
         for t in self._topics.values():
-            self._file.add_channel(t)
+            self._add_channel(t)
 
     def close(self):
         """Finish the current file and write metadata.yaml. Safe to call twice."""
@@ -275,19 +270,23 @@ class BagWriter:
         if self.closed:
             raise BagError(f'{self.out_dir}: bag writer is closed')
 
+    def _add_channel(self, t):
+        meta = {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
+        self._file.register_channel(t.name, t.serialization_format, self._file.schema_ids[t.msg_type], meta)
+
     def _open_file(self):
-        path = os.path.join(self.out_dir, f'{self.name}_{len(self._files)}.mcap')
+        path = os.path.join(self.out_dir, f'{self.name}_{len(self.files)}.mcap')
         try:
-            self._file = _McapFile(path, self.chunk_size, self.chunk_max_duration_ns, self.compression)
+            self._file = McapFile(path, self.chunk_size, self.chunk_max_duration_ns, self.compression)
         except OSError as exc:
             raise BagError(f'{path}: cannot create ({exc.strerror})') from None
+        self.files.append(path)
 
     def _finish_file(self):
         f = self._file
-        f.flush()
-        self._files.append(f.stats())
-        info = bag_info_dict(list(self._topics.values()), self._files, self.custom_data)
-        f.finish(info)
+        self._file_stats.append(f.stats())
+        info = bag_info_dict(list(self._topics.values()), self._file_stats, self.custom_data)
+        f.close(info)
         self._bytes_finished += f.size
         self._on_disk_finished += f.on_disk
         self._file = None
