@@ -2,8 +2,8 @@
 it, type hashes by rosbags, metadata.yaml v9, repair. Messages are serialized CDR bytes, never decoded
 here (their CDR: loco_vib.topics.cdr); no rclpy import.
 """
-from .metadata import BagError, BagWarning
-from .reader import Bag, TopicInfo, open_bag
+from .metadata import BagError, BagWarning, TopicInfo
+from .reader import Bag, open_bag
 from .repair import repair_bag
 from .writer import BagWriter
 

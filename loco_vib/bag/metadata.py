@@ -8,6 +8,8 @@ import os
 
 import yaml
 
+from .qos import dump_yaml, parse_qos_profiles
+
 METADATA_FILE = 'metadata.yaml'
 
 
@@ -20,14 +22,21 @@ class BagWarning(UserWarning):
 
 
 @dataclasses.dataclass
-class TopicStats:
-    """Per-topic facts a metadata.yaml records."""
+class TopicInfo:
+    """Per-topic facts a metadata.yaml records; qos_profiles: the list of dicts ([] if unparsable)."""
     name: str
     msg_type: str
     qos_yaml: str = ''
     type_hash: str = ''
     serialization_format: str = 'cdr'
     message_count: int = 0
+
+    @property
+    def qos_profiles(self):
+        try:
+            return parse_qos_profiles(self.qos_yaml)
+        except ValueError:
+            return []
 
 
 @dataclasses.dataclass
@@ -46,7 +55,7 @@ def time_span(files):
 
 
 def bag_info_dict(topics, files, custom_data=None):
-    """The inner ``rosbag2_bagfile_information`` mapping for topics [TopicStats], files [FileStats]."""
+    """The inner ``rosbag2_bagfile_information`` mapping for topics [TopicInfo], files [FileStats]."""
     start, end = time_span(files)
     return {
         'version': 9, 'storage_identifier': 'mcap', 'duration': {'nanoseconds': int(end - start)},
@@ -67,16 +76,6 @@ def bag_info_dict(topics, files, custom_data=None):
     }
 
 
-# libyaml's emitter and parser when PyYAML has them (10x faster than the pure-Python ones).
-_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
-_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
-
-
-def dump_yaml(data):
-    return yaml.dump(data, Dumper=_DUMPER, default_flow_style=False, sort_keys=False, allow_unicode=True,
-                     width=1 << 20)
-
-
 def write_metadata_yaml(bag_dir, info):
     """Atomically write ``<bag_dir>/metadata.yaml`` from the inner info dict (no tmp left on failure)."""
     path = os.path.join(bag_dir, METADATA_FILE)
@@ -95,7 +94,7 @@ def read_metadata_yaml(path):
     """The inner ``rosbag2_bagfile_information`` dict of a metadata.yaml; raises BagError."""
     try:
         with open(path, encoding='utf-8') as f:
-            data = yaml.load(f, Loader=_LOADER)
+            data = yaml.load(f, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))  # libyaml's if there
     except OSError as exc:
         raise BagError(f'{path}: cannot read ({exc.strerror})') from None
     except yaml.YAMLError as exc:

@@ -44,6 +44,7 @@ def split_type_name(msg_type):
     return tuple(parts)
 
 
+@functools.lru_cache(maxsize=None)
 def normalize_type_name(msg_type):
     """'pkg/Type' -> 'pkg/msg/Type' (the form rosbag2, rosbags and Foxglove all accept)."""
     return '/'.join(split_type_name(msg_type))
@@ -51,12 +52,8 @@ def normalize_type_name(msg_type):
 
 def msg_dependencies(msg_text, package):
     """Field type names of a .msg text as rosbag2 collects them: sorted, 'pkg/Type' as spelled."""
-    deps = set()
-    for match in _MSG_FIELD_TYPE.finditer(msg_text):
-        name = match.group(1)
-        if name not in PRIMITIVE_TYPES:
-            deps.add(name if '/' in name else f'{package}/{name}')
-    return sorted(deps)
+    names = {match.group(1) for match in _MSG_FIELD_TYPE.finditer(msg_text)} - PRIMITIVE_TYPES
+    return sorted({name if '/' in name else f'{package}/{name}' for name in names})
 
 
 def _msg_file(msg_type):
@@ -72,9 +69,9 @@ def _msg_file(msg_type):
 
 
 @functools.lru_cache(maxsize=None)
-def message_definition(msg_type):
-    """('ros2msg', text) of the complete definition of ``msg_type``, as rosbag2 stores it; raises
-    MessageDefinitionError when a .msg file is not found."""
+def message_definition(msg_type, missing_ok=False):
+    """('ros2msg', text) of the complete definition of ``msg_type``, as rosbag2 stores it. When a .msg
+    file is not found: MessageDefinitionError, or with missing_ok ('unknown', ''), what rosbag2 writes."""
     seen = set()
 
     def append(type_name):
@@ -85,7 +82,12 @@ def message_definition(msg_type):
                 text += '\n' + DELIMITER + 'MSG: ' + dep + '\n' + append(dep)
         return text
 
-    return 'ros2msg', append(normalize_type_name(msg_type))
+    try:
+        return 'ros2msg', append(normalize_type_name(msg_type))
+    except MessageDefinitionError:
+        if not missing_ok:
+            raise
+        return 'unknown', ''
 
 
 def fix_schema_text(text):

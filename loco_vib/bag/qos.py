@@ -6,12 +6,18 @@ strings of v9 ('keep_last', 'reliable', 'best_effort', 'volatile', 'transient_lo
 854775807). Parsing (v9 strings, v<=8 integers) by rosbags; the string is dumped here by PyYAML because
 rosbags' writer stores v9 profiles as a YAML list, rosbag2 as one YAML string (its YAML::Dump).
 """
+import yaml
 from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
-from .metadata import dump_yaml
-
 INFINITE_DURATION = {'sec': 9223372036, 'nsec': 854775807}
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)   # libyaml's emitter: 10x the pure-Python one
+
+
+def dump_yaml(data):
+    """Block-style YAML, keys in order (the QoS string and metadata.yaml)."""
+    return yaml.dump(data, Dumper=_DUMPER, default_flow_style=False, sort_keys=False, allow_unicode=True,
+                     width=1 << 20)
 
 
 def qos_profile(reliability='reliable', durability='volatile', history='keep_last', depth=10,

@@ -11,7 +11,6 @@ bytes the walk goes on from the next whole chunk, and a truncated or corrupt chu
 Unusable paths raise ``BagError`` with a one-line message.
 """
 import collections
-import dataclasses
 import glob
 import heapq
 import io
@@ -26,12 +25,11 @@ import zlib
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from .metadata import (METADATA_FILE, BagError, BagWarning, FileStats, TopicStats, bag_info_dict, read_metadata_yaml,
-                       time_span)
-from .qos import parse_qos_profiles
+from .metadata import (METADATA_FILE, BagError, BagWarning, FileStats, TopicInfo, bag_info_dict,
+                       read_metadata_yaml, time_span)
 
 MAGIC = b'\x89MCAP0\r\n'
 _RECORD = struct.Struct('<BQ')
@@ -39,27 +37,13 @@ _ROS_NAME = re.compile(r'[A-Za-z0-9_/~{}]+')   # what a ROS 2 topic name may hol
 _MAX_CHUNK = 1 << 31   # larger uncompressed chunks are taken for damage (rosbag2 writes MBs)
 
 
-@dataclasses.dataclass
-class TopicInfo(TopicStats):
-    """One topic: TopicStats plus qos_profiles (list of dicts), schema_encoding, schema_text."""
-    schema_encoding: str = ''
-    schema_text: str = ''
-
-    @property
-    def qos_profiles(self):
-        try:
-            return parse_qos_profiles(self.qos_yaml)
-        except ValueError:
-            return []
-
-
 class _File:
-    """One MCAP file: schemas, channels, metadata records, ``chunks`` (mcap ChunkIndex records, from
-    the summary or from walking the file) and ``loose`` Message records outside chunks."""
+    """One MCAP file: schemas, channels, ``chunks`` (mcap ChunkIndex records, from the summary or from
+    walking the file) and ``loose`` Message records outside chunks."""
 
     def __init__(self, path, warn):
         self.path, self.warn = path, warn
-        self.schemas, self.channels, self.metadata, self.chunks, self.loose = {}, {}, {}, [], []
+        self.schemas, self.channels, self.chunks, self.loose = {}, {}, [], []
         self.verified = set()   # (record type, id) of the definitions read inside CRC-checked chunks
         self.damaged = set()    # offsets of the chunks found damaged (warned once)
         self.statistics = None
@@ -97,14 +81,12 @@ class _File:
             return False
         try:
             self._fh.seek(0)
-            reader = SeekingReader(self._fh)
-            summary = reader.get_summary()
-            metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+            summary = SeekingReader(self._fh).get_summary()
         except Exception as exc:  # noqa: BLE001 - any damage in the summary: fall back to walking the file
             self.warn(f'{self.path}: unreadable summary ({exc}); scanning the file instead')
             return False
         self.schemas, self.channels, self.statistics = dict(summary.schemas), dict(summary.channels), summary.statistics
-        self.chunks, self.metadata = sorted(summary.chunk_indexes, key=lambda ci: ci.chunk_start_offset), metadata
+        self.chunks = sorted(summary.chunk_indexes, key=lambda ci: ci.chunk_start_offset)
         return True
 
     def _walk(self, pos):
@@ -145,8 +127,6 @@ class _File:
                                           record.uncompressed_size))
         elif isinstance(record, Message):
             self.loose.append(record)
-        elif isinstance(record, Metadata):
-            self.metadata[record.name] = record.metadata
         elif isinstance(record, (Schema, Channel)):
             table, key = self.schemas if isinstance(record, Schema) else self.channels, (type(record), record.id)
             if verified:
@@ -183,8 +163,6 @@ class _File:
             return self.loose if ci is None else []
         raw = self._read(ci.chunk_start_offset, ci.chunk_length)
         try:
-            if len(raw) < ci.chunk_length:
-                raise ValueError('cut off by the end of the file (truncated)')
             if 9 + _chunk_length(raw) != ci.chunk_length:
                 raise ValueError('chunk record length does not match the index')
             records = breakup_chunk(Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:]))), validate_crc=True)
@@ -194,13 +172,10 @@ class _File:
                       f'{ci.message_end_time} ns) is damaged ({str(exc) or type(exc).__name__}); '
                       'its messages are skipped')
             return []
-        out = []
         for r in records:
-            if isinstance(r, Message):
-                out.append(r)
-            else:
+            if not isinstance(r, Message):
                 self._learn(r, verified=True)
-        return out
+        return [r for r in records if isinstance(r, Message)]
 
 
 def _chunk_length(head):
@@ -238,23 +213,19 @@ class Bag:
         self._build_topics()
 
     def _bag_files(self, path):
-        files = []
+        """The directory's .mcap files by their index (also those a killed recording wrote after the
+        last metadata.yaml); the files metadata.yaml lists that are missing are warned."""
+        files = sorted(glob.glob(os.path.join(self.path, '*.mcap')), key=_file_sort_key)
         meta_path = os.path.join(self.path, METADATA_FILE)
         if os.path.isfile(meta_path):
             self.metadata = read_metadata_yaml(meta_path)
-            if self.metadata.get('storage_identifier', 'mcap') != 'mcap':
-                raise BagError(f'{path}: storage {self.metadata.get("storage_identifier")!r} is not supported '
-                               '(only mcap)')
+            storage = self.metadata.get('storage_identifier', 'mcap')
+            if storage != 'mcap':
+                raise BagError(f'{path}: storage {storage!r} is not supported (only mcap)')
             listed = self.metadata.get('relative_file_paths')
             for rel in listed if isinstance(listed, list) else []:
-                full = os.path.join(self.path, str(rel))
-                if os.path.isfile(full):
-                    files.append(full)
-                else:
-                    self._warn(f'{full}: listed in metadata.yaml but missing; skipped')
-        for p in sorted(glob.glob(os.path.join(self.path, '*.mcap')), key=_file_sort_key):
-            if p not in files:  # files written after the last metadata.yaml update (killed recording)
-                files.append(p)
+                if not os.path.isfile(os.path.join(self.path, str(rel))):
+                    self._warn(f'{os.path.join(self.path, str(rel))}: listed in metadata.yaml but missing; skipped')
         if not files:
             raise BagError(f'{path}: no .mcap files in the bag directory')
         return files
@@ -294,8 +265,7 @@ class Bag:
                 s = f.schemas.get(c.schema_id)
                 self.topics.setdefault(c.topic, TopicInfo(
                     c.topic, s.name if s else '', c.metadata.get('offered_qos_profiles', ''),
-                    c.metadata.get('topic_type_hash', ''), c.message_encoding or 'cdr', 0, s.encoding if s else '',
-                    s.data.decode('utf-8', 'replace') if s else ''))
+                    c.metadata.get('topic_type_hash', ''), c.message_encoding or 'cdr'))
         for f, counts, first, last in counted:
             for cid, n in counts.items():
                 if cid in f.channels:

@@ -19,8 +19,8 @@ from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from . import msgdef
-from .metadata import BagError, FileStats, TopicStats, bag_info_dict, dump_yaml, write_metadata_yaml
-from .qos import dump_qos_profiles, qos_profile
+from .metadata import BagError, FileStats, TopicInfo, bag_info_dict, write_metadata_yaml
+from .qos import dump_qos_profiles, dump_yaml, qos_profile
 
 LIBRARY = 'loco_vib bag writer (mcap)'
 # mcap 1.6 compresses chunks with zstandard.compress at level 3 (a new context per chunk); level 1
@@ -48,8 +48,8 @@ class McapFile(Writer):
         super().__init__(self.stream, chunk_size=1 << 62, compression=compression)  # chunks closed here
         self.chunk_size = chunk_size
         self.chunk_max_duration_ns = float('inf') if chunk_max_duration_ns is None else chunk_max_duration_ns
-        self.pending = self.pending_count = self.on_disk = self.final_size = 0
-        self.chunk_start, self.first, self.last = None, 1 << 64, 0
+        self.pending = self.pending_count = self.on_disk = 0
+        self.chunk_start, self.first, self.last = 1 << 64, 1 << 64, 0
         self.schema_ids, self.channel_ids = {}, {}   # by schema name, by topic
         self.start(profile='ros2', library=LIBRARY)
 
@@ -73,9 +73,8 @@ class McapFile(Writer):
         super().add_message(channel_id, log_time, data, publish_time)
         self.pending += 31 + len(data)  # the Message record's size
         self.pending_count += 1
-        if self.chunk_start is None:
-            self.chunk_start = log_time
-        self.first, self.last = min(self.first, log_time), max(self.last, log_time)
+        self.chunk_start, self.first, self.last = min(self.chunk_start, log_time), min(self.first, log_time), max(
+            self.last, log_time)
         if self.pending >= self.chunk_size or log_time - self.chunk_start >= self.chunk_max_duration_ns:
             self.flush()
 
@@ -86,14 +85,14 @@ class McapFile(Writer):
     @property
     def size(self):
         """Bytes of the file on disk or in its buffer (the open chunk excluded)."""
-        return self.final_size if self.stream.closed else self.stream.tell()
+        return os.path.getsize(self.path) if self.stream.closed else self.stream.tell()
 
     def flush(self):
         """Close the open chunk and flush the file to the OS."""
         super().flush()
         self.on_disk += self.pending_count
         self.pending = self.pending_count = 0
-        self.chunk_start = None
+        self.chunk_start = 1 << 64
 
     def stats(self):
         """FileStats of the messages accepted so far (the open chunk included)."""
@@ -106,7 +105,6 @@ class McapFile(Writer):
         self.flush()
         self.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
         self.finish()
-        self.final_size = self.stream.tell()
         self.stream.close()
 
     def abort(self):
@@ -179,26 +177,19 @@ class BagWriter:
         QoS (list of loco_vib.bag.qos dicts, or the YAML string), default one reliable/volatile
         keep_last(10); type_hash: RIHS01 (default: rosbags'); message_definition: (encoding, text)."""
         self._check_open()
-        if name in self._topics and self._topics[name].msg_type == msg_type:
-            return  # the common case of a recorder loop, without parsing the type name again
-        msg_type = msgdef.normalize_type_name(msg_type)
-        if name in self._topics:
-            if self._topics[name].msg_type != msg_type:
-                raise BagError(f'topic {name}: already added with type {self._topics[name].msg_type}, not {msg_type}')
+        msg_type, known = msgdef.normalize_type_name(msg_type), self._topics.get(name)   # (the name is cached)
+        if known is not None:
+            if known.msg_type != msg_type:
+                raise BagError(f'topic {name}: already added with type {known.msg_type}, not {msg_type}')
             return
         if not name.startswith('/'):
             raise ValueError(f'topic name {name!r}: must be absolute (start with /)')
         if msg_type not in self._schemas:
-            if message_definition is None:
-                try:
-                    message_definition = msgdef.message_definition(msg_type)
-                except msgdef.MessageDefinitionError:
-                    message_definition = ('unknown', '')  # what rosbag2 writes for types it cannot find
-            encoding, text = message_definition
+            encoding, text = message_definition or msgdef.message_definition(msg_type, missing_ok=True)
             self._schemas[msg_type] = (encoding, text.encode('utf-8') if isinstance(text, str) else bytes(text))
             self._file.register_schema(msg_type, *self._schemas[msg_type])
         qos = [qos_profile()] if qos_profiles is None else qos_profiles
-        self._topics[name] = t = TopicStats(name, msg_type, qos if isinstance(qos, str) else dump_qos_profiles(qos),
+        self._topics[name] = t = TopicInfo(name, msg_type, qos if isinstance(qos, str) else dump_qos_profiles(qos),
                                             msgdef.type_hash(msg_type) if type_hash is None else type_hash,
                                             serialization_format)
         self._add_channel(t)
@@ -229,10 +220,6 @@ class BagWriter:
         self._check_open()
         self._finish_file()
         self._open_file()
-        for msg_type, (encoding, data) in self._schemas.items():
-            self._file.register_schema(msg_type, encoding, data)
-        for t in self._topics.values():
-            self._add_channel(t)
 
     def close(self):
         """Finish the current file and write metadata.yaml. Safe to call twice."""
@@ -281,6 +268,10 @@ class BagWriter:
         except OSError as exc:
             raise BagError(f'{path}: cannot create ({exc.strerror})') from None
         self.files.append(path)
+        for msg_type, (encoding, data) in self._schemas.items():   # those of the files before a split
+            self._file.register_schema(msg_type, encoding, data)
+        for t in self._topics.values():
+            self._add_channel(t)
 
     def _finish_file(self):
         f = self._file

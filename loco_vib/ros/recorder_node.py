@@ -235,10 +235,7 @@ class RecorderNode(Node):
             self.received[name] = self.dropped[name] = self.rate_limited[name] = 0
             # Definition text and type hash now, before subscribing: the writer thread must not hold the
             # GIL for them (the first builds rosbags' typestore) while messages arrive.
-            try:
-                definition = msgdef.message_definition(msg_type)
-            except msgdef.MessageDefinitionError:
-                definition = ('unknown', '')
+            definition = msgdef.message_definition(msg_type, missing_ok=True)
             meta = {'type_hash': msgdef.type_hash(msg_type), 'message_definition': definition}
             if not self._put(('topic', name, msg_type, [qos_to_dict(o) for o in offers], meta)):
                 return
