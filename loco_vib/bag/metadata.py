@@ -47,6 +47,11 @@ class FileStats:
     duration_ns: int = 0
     message_count: int = 0
 
+    @classmethod
+    def of(cls, path, count, first, last):
+        """From the file's path, message count and first and last log time (ns; 0 without messages)."""
+        return cls(os.path.basename(path), first if count else 0, last - first if count else 0, count)
+
 
 def time_span(files):
     """(first, last log time in ns) of the files [FileStats] that hold messages; (0, 0) if none does."""
@@ -71,7 +76,7 @@ def bag_info_dict(topics, files, custom_data=None):
         'files': [{'path': f.path, 'starting_time': {'nanoseconds_since_epoch': int(f.starting_time_ns)},
                    'duration': {'nanoseconds': int(f.duration_ns)}, 'message_count': int(f.message_count)}
                   for f in files],
-        'custom_data': dict(custom_data) if custom_data else None,
+        'custom_data': dict(custom_data) if isinstance(custom_data, dict) and custom_data else None,
         'ros_distro': 'jazzy',
     }
 

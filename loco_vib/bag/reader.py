@@ -85,8 +85,9 @@ class _File:
         except Exception as exc:  # noqa: BLE001 - any damage in the summary: fall back to walking the file
             self.warn(f'{self.path}: unreadable summary ({exc}); scanning the file instead')
             return False
-        self.schemas, self.channels, self.statistics = dict(summary.schemas), dict(summary.channels), summary.statistics
+        self.schemas, self.channels = dict(summary.schemas), dict(summary.channels)
         self.chunks = sorted(summary.chunk_indexes, key=lambda ci: ci.chunk_start_offset)
+        self.statistics = summary.statistics
         return True
 
     def _walk(self, pos):
@@ -94,9 +95,9 @@ class _File:
         the next offset that holds a whole Chunk record; stop at a record cut off by the end of the file."""
         while pos is not None:
             self._fh.seek(pos)
-            reader = StreamReader(self._fh, skip_magic=True, emit_chunks=True, record_size_limit=self.size - pos)
             try:
-                for record in reader.records:
+                for record in StreamReader(self._fh, skip_magic=True, emit_chunks=True,
+                                           record_size_limit=self.size - pos).records:
                     end = self._fh.tell()
                     self._learn(record, pos, end)
                     pos = end
@@ -128,13 +129,14 @@ class _File:
         elif isinstance(record, Message):
             self.loose.append(record)
         elif isinstance(record, (Schema, Channel)):
-            table, key = self.schemas if isinstance(record, Schema) else self.channels, (type(record), record.id)
+            table = self.schemas if isinstance(record, Schema) else self.channels
             if verified:
                 table[record.id] = record
-                self.verified.add(key)
+                self.verified.add((type(record), record.id))
             elif isinstance(record, Channel) and not _ROS_NAME.fullmatch(record.topic):
-                self.warn(f'{self.path}: channel {record.id} has a damaged topic name {record.topic!r}; ignored')
-            elif key not in self.verified:
+                self.warn(f'{self.path}: channel {record.id} has a damaged topic name {record.topic!r}; '
+                          'ignored')
+            elif (type(record), record.id) not in self.verified:
                 table.setdefault(record.id, record)
 
     def _next_chunk(self, pos):
@@ -150,7 +152,8 @@ class _File:
         return None
 
     def segments(self):
-        """(first, last log time, ChunkIndex) of the chunks, plus one for the loose messages (index None)."""
+        """(first, last log time, ChunkIndex) of the chunks in file order, then one for the loose
+        messages (index None)."""
         out = [(ci.message_start_time, ci.message_end_time, ci) for ci in self.chunks]
         if self.loose:
             out.append((min(m.log_time for m in self.loose), max(m.log_time for m in self.loose), None))
@@ -165,17 +168,33 @@ class _File:
         try:
             if 9 + _chunk_length(raw) != ci.chunk_length:
                 raise ValueError('chunk record length does not match the index')
-            records = breakup_chunk(Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:]))), validate_crc=True)
+            chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
+            records = breakup_chunk(chunk, validate_crc=True)
         except Exception as exc:  # noqa: BLE001 - CRC, zstd/lz4 and record errors all mean "damaged"
             self.damaged.add(ci.chunk_start_offset)
-            self.warn(f'{self.path}: chunk at offset {ci.chunk_start_offset} (log time {ci.message_start_time}..'
-                      f'{ci.message_end_time} ns) is damaged ({str(exc) or type(exc).__name__}); '
-                      'its messages are skipped')
+            self.warn(f'{self.path}: chunk at offset {ci.chunk_start_offset} (log time '
+                      f'{ci.message_start_time}..{ci.message_end_time} ns) is damaged '
+                      f'({str(exc) or type(exc).__name__}); its messages are skipped')
             return []
         for r in records:
             if not isinstance(r, Message):
                 self._learn(r, verified=True)
         return [r for r in records if isinstance(r, Message)]
+
+    def count(self, check):
+        """(FileStats, {channel id: messages}): from the Statistics, else (no summary, or check) from
+        every chunk read."""
+        st = self.statistics
+        if self.complete and st and not check:
+            counts, first, last = dict(st.channel_message_counts), st.message_start_time, st.message_end_time
+        else:
+            counts, times = collections.Counter(), []
+            for _, _, ci in self.segments():
+                msgs = self.chunk_messages(ci)
+                counts.update(m.channel_id for m in msgs)
+                times += [min(m.log_time for m in msgs), max(m.log_time for m in msgs)] if msgs else []
+            first, last = min(times, default=0), max(times, default=0)
+        return FileStats.of(self.path, sum(counts.values()), first, last), counts
 
 
 def _chunk_length(head):
@@ -185,8 +204,8 @@ def _chunk_length(head):
         raise ValueError(f'expected a chunk record, found opcode 0x{opcode:02x}')
     start, end, usize, _, clen = struct.unpack_from('<QQQII', head, 9)
     (data_size,) = struct.unpack_from('<Q', head, 9 + 32 + clen)
-    if bytes(head[9 + 32:9 + 32 + clen]) not in (b'', b'zstd', b'lz4') or 32 + clen + 8 + data_size != length \
-            or start > end or usize > _MAX_CHUNK:
+    if bytes(head[9 + 32:9 + 32 + clen]) not in (b'', b'zstd', b'lz4') \
+            or 32 + clen + 8 + data_size != length or start > end or usize > _MAX_CHUNK:
         raise ValueError('chunk record header does not match its length')
     return length
 
@@ -224,8 +243,8 @@ class Bag:
                 raise BagError(f'{path}: storage {storage!r} is not supported (only mcap)')
             listed = self.metadata.get('relative_file_paths')
             for rel in listed if isinstance(listed, list) else []:
-                if not os.path.isfile(os.path.join(self.path, str(rel))):
-                    self._warn(f'{os.path.join(self.path, str(rel))}: listed in metadata.yaml but missing; skipped')
+                if not os.path.isfile(full := os.path.join(self.path, str(rel))):
+                    self._warn(f'{full}: listed in metadata.yaml but missing; skipped')
         if not files:
             raise BagError(f'{path}: no .mcap files in the bag directory')
         return files
@@ -242,36 +261,20 @@ class Bag:
         """True when every file has its summary (closed cleanly)."""
         return all(f.complete for f in self.files)
 
-    @staticmethod
-    def _counts(f, check):
-        """({channel id: messages}, first, last log time in ns) of a file: from its Statistics, else (no
-        summary, or check) from every chunk read."""
-        st = f.statistics
-        if f.complete and st and not check:
-            return dict(st.channel_message_counts), st.message_start_time, st.message_end_time
-        counts, times = collections.Counter(), []
-        for _, _, ci in f.segments():
-            msgs = f.chunk_messages(ci)
-            counts.update(m.channel_id for m in msgs)
-            times += [min(m.log_time for m in msgs), max(m.log_time for m in msgs)] if msgs else []
-        return counts, min(times, default=0), max(times, default=0)
-
     def _build_topics(self, check=False):
         """Topics, counts and times (from the summary's Statistics, else from the chunks read)."""
-        counted = [(f, *self._counts(f, check)) for f in self.files]   # reading a chunk learns its channels
-        self.topics, self.file_stats = {}, []
+        counted = [f.count(check) for f in self.files]   # reading a chunk learns the channels inside
+        self.topics, self.file_stats = {}, [stats for stats, _ in counted]
         for f in self.files:
             for c in f.channels.values():
                 s = f.schemas.get(c.schema_id)
                 self.topics.setdefault(c.topic, TopicInfo(
                     c.topic, s.name if s else '', c.metadata.get('offered_qos_profiles', ''),
                     c.metadata.get('topic_type_hash', ''), c.message_encoding or 'cdr'))
-        for f, counts, first, last in counted:
+        for f, (_, counts) in zip(self.files, counted):
             for cid, n in counts.items():
                 if cid in f.channels:
                     self.topics[f.channels[cid].topic].message_count += n
-            n = sum(counts.values())
-            self.file_stats.append(FileStats(os.path.basename(f.path), first if n else 0, last - first if n else 0, n))
         self.start_time_ns, self.end_time_ns = time_span(self.file_stats)
 
     def verify(self):
@@ -290,26 +293,23 @@ class Bag:
 
     def info(self):
         """The ``rosbag2_bagfile_information`` dict of this bag, from the current counts."""
-        custom = (self.metadata or {}).get('custom_data')
-        return bag_info_dict(list(self.topics.values()), self.file_stats, custom if isinstance(custom, dict) else None)
+        return bag_info_dict(self.topics.values(), self.file_stats, (self.metadata or {}).get('custom_data'))
 
-    def messages(self, topics=None, start_time_ns=None, end_time_ns=None, with_publish_time=False, files=None):
+    def messages(self, topics=None, start_time_ns=None, end_time_ns=None):
         """Yield (topic, msg_type, log_time_ns, raw bytes) in log-time order (ties: file order).
 
         topics: iterable of topic names (None = all); start_time_ns / end_time_ns: inclusive log-time
-        window. with_publish_time: yield a 5th item, the publish time in ns. files: restrict to these
-        MCAP file paths of the bag. A chunk is read once every message before its first is yielded.
+        window. A chunk is read once every message before its first log time has been yielded.
         """
         wanted = None if topics is None else set(topics)
         lo = -1 if start_time_ns is None else start_time_ns
         hi = 1 << 64 if end_time_ns is None else end_time_ns
         segs = []
         for i, f in enumerate(self.files):
-            if files is None or f.path in files:
-                ids = None if wanted is None else {cid for cid, c in f.channels.items() if c.topic in wanted}
-                segs += [(start, i, k, f, ci) for k, (start, end, ci) in enumerate(f.segments())
-                         if end >= lo and start <= hi and (ids is None or not ci or not ci.message_index_offsets
-                                                           or ids & ci.message_index_offsets.keys())]
+            ids = None if wanted is None else {cid for cid, c in f.channels.items() if c.topic in wanted}
+            segs += [(start, i, k, f, ci) for k, (start, end, ci) in enumerate(f.segments())
+                     if end >= lo and start <= hi and (ids is None or not ci or not ci.message_index_offsets
+                                                       or ids & ci.message_index_offsets.keys())]
         heap, seq = [], itertools.count()
         for start, _, _, f, ci in sorted(segs, key=lambda s: s[:3]):
             while heap and heap[0][0] < start:
@@ -318,8 +318,8 @@ class Bag:
                 c = f.channels.get(m.channel_id)
                 if c is not None and lo <= m.log_time <= hi and (wanted is None or c.topic in wanted):
                     info = self.topics.get(c.topic)
-                    item = (c.topic, info.msg_type if info else '', m.log_time, m.data)
-                    heapq.heappush(heap, (m.log_time, next(seq), item + (m.publish_time,) if with_publish_time else item))
+                    heapq.heappush(heap, (m.log_time, next(seq),
+                                          (c.topic, info.msg_type if info else '', m.log_time, m.data)))
         while heap:
             yield heapq.heappop(heap)[2]
 

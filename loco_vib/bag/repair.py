@@ -13,21 +13,22 @@ from .reader import open_bag
 from .writer import McapFile
 
 
-def _rewrite(f, msgs, tmp, info):
-    """Write ``msgs`` [(topic, type, log_time, data, publish_time)] with f's schemas/channels to tmp, as the
-    bag writer writes (chunks, summary, rosbag2 metadata record)."""
+def _rewrite(f, tmp, info):
+    """Write the readable messages of f (a reader _File) in file order, with its schemas and channels, to
+    tmp as the bag writer writes (chunks, summary, rosbag2 metadata record)."""
     out = McapFile(tmp)
-    for s in f.schemas.values():
-        text = s.data.decode('utf-8', 'surrogateescape')
-        text = fix_schema_text(text) if s.encoding == 'ros2msg' else text
-        out.register_schema(s.name, s.encoding, text.encode('utf-8', 'surrogateescape'))
-    for c in f.channels.values():
-        schema = f.schemas.get(c.schema_id)
-        out.register_channel(c.topic, c.message_encoding, out.schema_ids.get(schema.name, 0) if schema else 0,
-                             c.metadata)
     try:
-        for topic, _, log_time, data, pub in msgs:
-            out.add_message(out.channel_ids[topic], log_time, data, pub)
+        schema_ids = {0: 0}
+        for s in f.schemas.values():
+            text = s.data.decode('utf-8', 'surrogateescape')
+            text = fix_schema_text(text) if s.encoding == 'ros2msg' else text
+            schema_ids[s.id] = out.register_schema(s.name, s.encoding, text.encode('utf-8', 'surrogateescape'))
+        channel_ids = {c.id: out.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
+                                                  c.metadata) for c in f.channels.values()}
+        for _, _, ci in f.segments():
+            for m in f.chunk_messages(ci):
+                if m.channel_id in channel_ids:
+                    out.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time)
         out.close(info)
     except OSError:
         out.abort()
@@ -55,7 +56,7 @@ def repair_bag(path, *, keep_original=True, force=False, warn=None):
                 continue
             tmp = f.path + '.repair_tmp'
             try:
-                _rewrite(f, bag.messages(files={f.path}, with_publish_time=True), tmp, info)
+                _rewrite(f, tmp, info)
             except OSError as exc:
                 if os.path.exists(tmp):
                     os.remove(tmp)

@@ -8,6 +8,7 @@ chunks also close after ``chunk_max_duration_s`` of log time), so a hard kill lo
 chunk; Schema/Channel records are repeated outside the chunks so that one damaged chunk cannot hide
 a channel from ``bag repair``; splitting; metadata.yaml.
 """
+import math
 import os
 import threading
 import types
@@ -39,18 +40,19 @@ mcap.writer.zstandard = types.SimpleNamespace(compress=_zstd_level1)
 
 
 class McapFile(Writer):
-    """One MCAP file: mcap's Writer on a buffered file that is flushed to the OS at every chunk; chunks
-    close at ``chunk_size`` uncompressed bytes or once their messages span ``chunk_max_duration_ns``;
-    Schema and Channel records are also written outside the chunks. ``close(info)`` finishes it."""
+    """One MCAP file: mcap's Writer (chunks of ``chunk_size`` uncompressed bytes) on a buffered file that
+    is flushed to the OS whenever a chunk closes; chunks also close once their messages span
+    ``chunk_max_duration_ns``. Schema and Channel records are also written outside the chunks, ids by
+    name in ``schema_ids`` and ``channel_ids``. ``close(info)`` finishes it."""
 
-    def __init__(self, path, chunk_size=768 * 1024, chunk_max_duration_ns=None, compression=CompressionType.ZSTD):
+    def __init__(self, path, chunk_size=768 * 1024, chunk_max_duration_ns=None,
+                 compression=CompressionType.ZSTD):
         self.path, self.stream = path, open(path, 'xb')
-        super().__init__(self.stream, chunk_size=1 << 62, compression=compression)  # chunks closed here
-        self.chunk_size = chunk_size
-        self.chunk_max_duration_ns = float('inf') if chunk_max_duration_ns is None else chunk_max_duration_ns
-        self.pending = self.pending_count = self.on_disk = 0
-        self.chunk_start, self.first, self.last = 1 << 64, 1 << 64, 0
-        self.schema_ids, self.channel_ids = {}, {}   # by schema name, by topic
+        super().__init__(self.stream, chunk_size=chunk_size, compression=compression)
+        self.chunk_max_duration_ns = math.inf if chunk_max_duration_ns is None else chunk_max_duration_ns
+        self.pending_count = self.on_disk = 0   # messages in the open chunk / in chunks handed to the OS
+        self.chunk_start, self.first, self.last = math.inf, math.inf, 0   # log times, ns
+        self.schema_ids, self.channel_ids = {}, {}
         self.start(profile='ros2', library=LIBRARY)
 
     def _outside_chunks(self, record):
@@ -63,19 +65,19 @@ class McapFile(Writer):
         self._outside_chunks(Schema(id=sid, name=name, encoding=encoding, data=data))
         return sid
 
-    def register_channel(self, topic, message_encoding, schema_id, metadata=None):
-        self.channel_ids[topic] = cid = super().register_channel(topic, message_encoding, schema_id, metadata or {})
+    def register_channel(self, topic, message_encoding, schema_id, metadata):
+        self.channel_ids[topic] = cid = super().register_channel(topic, message_encoding, schema_id, metadata)
         self._outside_chunks(Channel(id=cid, topic=topic, message_encoding=message_encoding,
-                                     schema_id=schema_id, metadata=metadata or {}))
+                                     schema_id=schema_id, metadata=metadata))
         return cid
 
     def add_message(self, channel_id, log_time, data, publish_time):
-        super().add_message(channel_id, log_time, data, publish_time)
-        self.pending += 31 + len(data)  # the Message record's size
+        written = self.stream.tell()
+        super().add_message(channel_id, log_time, data, publish_time)   # writes the chunk once it is full
         self.pending_count += 1
-        self.chunk_start, self.first, self.last = min(self.chunk_start, log_time), min(self.first, log_time), max(
-            self.last, log_time)
-        if self.pending >= self.chunk_size or log_time - self.chunk_start >= self.chunk_max_duration_ns:
+        self.chunk_start = min(self.chunk_start, log_time)
+        self.first, self.last = min(self.first, log_time), max(self.last, log_time)
+        if self.stream.tell() != written or log_time - self.chunk_start >= self.chunk_max_duration_ns:
             self.flush()
 
     @property
@@ -90,17 +92,15 @@ class McapFile(Writer):
     def flush(self):
         """Close the open chunk and flush the file to the OS."""
         super().flush()
-        self.on_disk += self.pending_count
-        self.pending = self.pending_count = 0
-        self.chunk_start = 1 << 64
+        self.on_disk, self.pending_count = self.on_disk + self.pending_count, 0
+        self.chunk_start = math.inf
 
     def stats(self):
         """FileStats of the messages accepted so far (the open chunk included)."""
-        n = self.message_count
-        return FileStats(os.path.basename(self.path), self.first if n else 0, self.last - self.first if n else 0, n)
+        return FileStats.of(self.path, self.message_count, self.first, self.last)
 
     def close(self, info):
-        """Write the open chunk, a ``rosbag2`` metadata record (info: metadata.yaml's inner dict), the
+        """Write the open chunk, a ``rosbag2`` metadata record (info: metadata.yaml's inner dict) and the
         summary; close the file."""
         self.flush()
         self.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
@@ -128,8 +128,9 @@ class BagWriter:
     def __init__(self, out_dir, *, split_max_bytes=None, split_max_duration_s=None, chunk_size=768 * 1024,
                  chunk_max_duration_s=1.0, compression='zstd', custom_data=None):
         self.out_dir = os.path.abspath(os.fspath(out_dir))
-        for name, value, unit in (('split_max_bytes', split_max_bytes, 'bytes'), ('chunk_size', chunk_size, 'bytes'),
-                                  ('split_max_duration_s', split_max_duration_s, 's')):
+        for name, value, unit in (('split_max_bytes', split_max_bytes, 'bytes'),
+                                  ('split_max_duration_s', split_max_duration_s, 's'),
+                                  ('chunk_size', chunk_size, 'bytes')):
             if value is not None and value <= 0:
                 raise ValueError(f'{name}: must be > 0 {unit}, got {value}')
         if compression not in ('zstd', 'none', ''):
@@ -143,12 +144,12 @@ class BagWriter:
         except OSError as exc:
             raise BagError(f'{self.out_dir}: cannot create bag directory ({exc.strerror})') from None
         self.name = os.path.basename(self.out_dir.rstrip(os.sep)) or 'bag'
-        self.split_max_bytes = split_max_bytes
         self._splitting = split_max_bytes is not None or split_max_duration_s is not None
-        self.split_max_duration_ns = None if split_max_duration_s is None else int(split_max_duration_s * 1e9)
-        self.chunk_size = int(chunk_size)
-        self.chunk_max_duration_ns = None if chunk_max_duration_s is None else int(chunk_max_duration_s * 1e9)
-        self.compression = CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE
+        self._split_bytes = math.inf if split_max_bytes is None else split_max_bytes
+        self._split_ns = math.inf if split_max_duration_s is None else int(split_max_duration_s * 1e9)
+        chunk_ns = None if chunk_max_duration_s is None else int(chunk_max_duration_s * 1e9)
+        compression = CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE
+        self._file_args = (int(chunk_size), chunk_ns, compression)
         self.custom_data = dict(custom_data or {})
         self._topics, self._schemas = {}, {}   # schemas: msg_type -> (encoding, bytes)
         self.files, self._file_stats, self._file = [], [], None   # files: paths, the current one last
@@ -177,7 +178,7 @@ class BagWriter:
         QoS (list of loco_vib.bag.qos dicts, or the YAML string), default one reliable/volatile
         keep_last(10); type_hash: RIHS01 (default: rosbags'); message_definition: (encoding, text)."""
         self._check_open()
-        msg_type, known = msgdef.normalize_type_name(msg_type), self._topics.get(name)   # (the name is cached)
+        msg_type, known = msgdef.normalize_type_name(msg_type), self._topics.get(name)   # (a cached parse)
         if known is not None:
             if known.msg_type != msg_type:
                 raise BagError(f'topic {name}: already added with type {known.msg_type}, not {msg_type}')
@@ -186,12 +187,12 @@ class BagWriter:
             raise ValueError(f'topic name {name!r}: must be absolute (start with /)')
         if msg_type not in self._schemas:
             encoding, text = message_definition or msgdef.message_definition(msg_type, missing_ok=True)
-            self._schemas[msg_type] = (encoding, text.encode('utf-8') if isinstance(text, str) else bytes(text))
+            self._schemas[msg_type] = (encoding, text.encode() if isinstance(text, str) else bytes(text))
             self._file.register_schema(msg_type, *self._schemas[msg_type])
         qos = [qos_profile()] if qos_profiles is None else qos_profiles
-        self._topics[name] = t = TopicInfo(name, msg_type, qos if isinstance(qos, str) else dump_qos_profiles(qos),
-                                            msgdef.type_hash(msg_type) if type_hash is None else type_hash,
-                                            serialization_format)
+        self._topics[name] = t = TopicInfo(
+            name, msg_type, qos if isinstance(qos, str) else dump_qos_profiles(qos),
+            msgdef.type_hash(msg_type) if type_hash is None else type_hash, serialization_format)
         self._add_channel(t)
 
     def write(self, topic, data, log_time_ns, publish_time_ns=None):
@@ -201,9 +202,8 @@ class BagWriter:
             self._check_open()
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
-        if self._splitting and f.message_count and (
-                (self.split_max_duration_ns is not None and log_time_ns - f.first >= self.split_max_duration_ns)
-                or (self.split_max_bytes is not None and f.size + f.pending // 2 >= self.split_max_bytes)):
+        if self._splitting and f.message_count and (log_time_ns - f.first >= self._split_ns
+                                                    or f.size >= self._split_bytes):
             self.split()
             f = self._file
         f.add_message(f.channel_ids[topic], log_time_ns, data,
@@ -264,7 +264,7 @@ class BagWriter:
     def _open_file(self):
         path = os.path.join(self.out_dir, f'{self.name}_{len(self.files)}.mcap')
         try:
-            self._file = McapFile(path, self.chunk_size, self.chunk_max_duration_ns, self.compression)
+            self._file = McapFile(path, *self._file_args)
         except OSError as exc:
             raise BagError(f'{path}: cannot create ({exc.strerror})') from None
         self.files.append(path)
@@ -276,7 +276,7 @@ class BagWriter:
     def _finish_file(self):
         f = self._file
         self._file_stats.append(f.stats())
-        info = bag_info_dict(list(self._topics.values()), self._file_stats, self.custom_data)
+        info = bag_info_dict(self._topics.values(), self._file_stats, self.custom_data)
         f.close(info)
         self._bytes_finished += f.size
         self._on_disk_finished += f.on_disk
