@@ -22,7 +22,6 @@ import struct
 import warnings
 import zlib
 
-from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, Schema
@@ -34,7 +33,7 @@ from .metadata import (METADATA_FILE, BagError, BagWarning, FileStats, TopicInfo
 MAGIC = b'\x89MCAP0\r\n'
 _RECORD = struct.Struct('<BQ')
 _ROS_NAME = re.compile(r'[A-Za-z0-9_/~{}]+')   # what a ROS 2 topic name may hold
-_MAX_CHUNK = 1 << 31   # larger uncompressed chunks are taken for damage (rosbag2 writes MBs)
+_COMPRESSIONS, _MAX_CHUNK = ('', 'zstd', 'lz4'), 1 << 31   # larger uncompressed chunks are taken for damage
 
 
 class _File:
@@ -140,15 +139,15 @@ class _File:
                 table.setdefault(record.id, record)
 
     def _next_chunk(self, pos):
-        """Offset of the next bytes that parse as a whole Chunk record, or None."""
+        """Offset of the next Chunk record that reads whole with a matching CRC, or None."""
         with mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
             while (pos := data.find(bytes([Opcode.CHUNK]), pos)) >= 0:
                 try:
-                    if pos + 9 + _chunk_length(data[pos:pos + 128]) <= self.size:
-                        return pos
-                except (ValueError, struct.error):
-                    pass
-                pos += 1
+                    self._fh.seek(pos)
+                    _chunk_records(self._fh, self.size - pos)
+                    return pos
+                except Exception:  # noqa: BLE001 - not a chunk here
+                    pos += 1
         return None
 
     def segments(self):
@@ -166,10 +165,7 @@ class _File:
             return self.loose if ci is None else []
         raw = self._read(ci.chunk_start_offset, ci.chunk_length)
         try:
-            if 9 + _chunk_length(raw) != ci.chunk_length:
-                raise ValueError('chunk record length does not match the index')
-            chunk = Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
-            records = breakup_chunk(chunk, validate_crc=True)
+            records = _chunk_records(io.BytesIO(raw), ci.chunk_length)
         except Exception as exc:  # noqa: BLE001 - CRC, zstd/lz4 and record errors all mean "damaged"
             self.damaged.add(ci.chunk_start_offset)
             self.warn(f'{self.path}: chunk at offset {ci.chunk_start_offset} (log time '
@@ -197,17 +193,14 @@ class _File:
         return FileStats.of(self.path, sum(counts.values()), first, last), counts
 
 
-def _chunk_length(head):
-    """Record length of a Chunk record, checked against its header's fields; ValueError if they disagree."""
-    opcode, length = _RECORD.unpack_from(head)
-    if opcode != Opcode.CHUNK:
-        raise ValueError(f'expected a chunk record, found opcode 0x{opcode:02x}')
-    start, end, usize, _, clen = struct.unpack_from('<QQQII', head, 9)
-    (data_size,) = struct.unpack_from('<Q', head, 9 + 32 + clen)
-    if bytes(head[9 + 32:9 + 32 + clen]) not in (b'', b'zstd', b'lz4') \
-            or 32 + clen + 8 + data_size != length or start > end or usize > _MAX_CHUNK:
-        raise ValueError('chunk record header does not match its length')
-    return length
+def _chunk_records(stream, limit):
+    """The records inside the Chunk record that mcap reads from ``stream`` (at most ``limit`` bytes),
+    decompressed and CRC-checked; raises if there is none or it is damaged."""
+    record = next(StreamReader(stream, skip_magic=True, emit_chunks=True, record_size_limit=limit).records)
+    if not isinstance(record, Chunk) or record.compression not in _COMPRESSIONS \
+            or record.uncompressed_size > _MAX_CHUNK:
+        raise ValueError(f'no chunk record here (found {type(record).__name__})')
+    return breakup_chunk(record, validate_crc=True)
 
 
 def _file_sort_key(path):
@@ -235,12 +228,8 @@ class Bag:
         """The directory's .mcap files by their index (also those a killed recording wrote after the
         last metadata.yaml); the files metadata.yaml lists that are missing are warned."""
         files = sorted(glob.glob(os.path.join(self.path, '*.mcap')), key=_file_sort_key)
-        meta_path = os.path.join(self.path, METADATA_FILE)
-        if os.path.isfile(meta_path):
+        if os.path.isfile(meta_path := os.path.join(self.path, METADATA_FILE)):
             self.metadata = read_metadata_yaml(meta_path)
-            storage = self.metadata.get('storage_identifier', 'mcap')
-            if storage != 'mcap':
-                raise BagError(f'{path}: storage {storage!r} is not supported (only mcap)')
             listed = self.metadata.get('relative_file_paths')
             for rel in listed if isinstance(listed, list) else []:
                 if not os.path.isfile(full := os.path.join(self.path, str(rel))):
