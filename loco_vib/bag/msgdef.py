@@ -106,9 +106,9 @@ def typestore():
 def type_hash(msg_type):
     """REP-2011 type hash 'RIHS01_<64 hex>' by rosbags; types outside its Jazzy store are registered
     from their installed definition first. '' when the type cannot be found."""
-    msg_type = normalize_type_name(msg_type)
     store = typestore()
     try:
+        msg_type = normalize_type_name(msg_type)
         if msg_type not in store.fielddefs:
             store.register(get_types_from_msg(message_definition(msg_type)[1], msg_type))
         return store.hash_rihs01(msg_type)

@@ -69,11 +69,9 @@ class _File:
 
     def _read_summary(self):
         """Schemas, channels, statistics and chunk indexes from the summary; False if there is none usable."""
-        tail = self._read(self.size - 8 - 29, 29 + 8) if self.size >= 8 + 9 + 29 + 8 else b''
-        if tail[-8:] != MAGIC or tail[0] != Opcode.FOOTER:
-            return False
+        tail = self._read(max(self.size - 37, 0), 37).rjust(37, b'\0')   # Footer record and magic
         summary_start, _, crc = struct.unpack_from('<QQI', tail, 9)
-        if not 8 < summary_start <= self.size - 37:
+        if tail[-8:] != MAGIC or tail[0] != Opcode.FOOTER or not 8 < summary_start <= self.size - 37:
             return False
         if crc and zlib.crc32(self._read(summary_start, self.size - 12 - summary_start)) != crc:
             self.warn(f'{self.path}: summary CRC mismatch; scanning the file instead')
@@ -293,14 +291,10 @@ class Bag:
         wanted = None if topics is None else set(topics)
         lo = -1 if start_time_ns is None else start_time_ns
         hi = 1 << 64 if end_time_ns is None else end_time_ns
-        segs = []
-        for i, f in enumerate(self.files):
-            ids = None if wanted is None else {cid for cid, c in f.channels.items() if c.topic in wanted}
-            segs += [(start, i, k, f, ci) for k, (start, end, ci) in enumerate(f.segments())
-                     if end >= lo and start <= hi and (ids is None or not ci or not ci.message_index_offsets
-                                                       or ids & ci.message_index_offsets.keys())]
+        segs = sorted((start, i, k, f, ci) for i, f in enumerate(self.files)   # (start, i, k) are unique
+                      for k, (start, end, ci) in enumerate(f.segments()) if end >= lo and start <= hi)
         heap, seq = [], itertools.count()
-        for start, _, _, f, ci in sorted(segs, key=lambda s: s[:3]):
+        for start, _, _, f, ci in segs:
             while heap and heap[0][0] < start:
                 yield heapq.heappop(heap)[2]
             for m in f.chunk_messages(ci):

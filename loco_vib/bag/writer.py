@@ -8,6 +8,7 @@ chunks also close after ``chunk_max_duration_s`` of log time), so a hard kill lo
 chunk; Schema/Channel records are repeated outside the chunks so that one damaged chunk cannot hide
 a channel from ``bag repair``; splitting; metadata.yaml.
 """
+import contextlib
 import math
 import os
 import threading
@@ -84,11 +85,6 @@ class McapFile(Writer):
     def message_count(self):
         return self.on_disk + self.pending_count
 
-    @property
-    def size(self):
-        """Bytes of the file on disk or in its buffer (the open chunk excluded)."""
-        return os.path.getsize(self.path) if self.stream.closed else self.stream.tell()
-
     def flush(self):
         """Close the open chunk and flush the file to the OS."""
         super().flush()
@@ -109,10 +105,8 @@ class McapFile(Writer):
 
     def abort(self):
         """Close without the open chunk and the summary: what a crash leaves."""
-        try:
+        with contextlib.suppress(OSError):   # a full disk: the buffer is lost, the chunks before it are not
             self.stream.close()
-        except OSError:
-            pass  # the disk is full: what the buffer held is lost, the chunks before it are on disk
 
 
 class BagWriter:
@@ -135,10 +129,8 @@ class BagWriter:
                 raise ValueError(f'{name}: must be > 0 {unit}, got {value}')
         if compression not in ('zstd', 'none', ''):
             raise ValueError(f'compression: must be zstd|none, got {compression!r}')
-        if os.path.exists(self.out_dir) and not os.path.isdir(self.out_dir):
-            raise BagError(f'{self.out_dir}: exists and is not a directory')
-        if os.path.isdir(self.out_dir) and os.listdir(self.out_dir):
-            raise BagError(f'{self.out_dir}: bag directory already exists and is not empty')
+        if os.path.exists(self.out_dir) and (not os.path.isdir(self.out_dir) or os.listdir(self.out_dir)):
+            raise BagError(f'{self.out_dir}: exists and is a file or a bag directory that is not empty')
         try:
             os.makedirs(self.out_dir, exist_ok=True)
         except OSError as exc:
@@ -169,8 +161,8 @@ class BagWriter:
 
     @property
     def bytes_written(self):
-        """Bytes of the bag's MCAP files so far."""
-        return self._bytes_finished + (self._file.size if self._file else 0)
+        """Bytes of the bag's MCAP files so far (the open chunk excluded)."""
+        return self._bytes_finished + (self._file.stream.tell() if self._file else 0)
 
     def add_topic(self, name, msg_type, qos_profiles=None, *, type_hash=None, message_definition=None,
                   serialization_format='cdr'):
@@ -203,7 +195,7 @@ class BagWriter:
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
         if self._splitting and f.message_count and (log_time_ns - f.first >= self._split_ns
-                                                    or f.size >= self._split_bytes):
+                                                    or f.stream.tell() >= self._split_bytes):
             self.split()
             f = self._file
         f.add_message(f.channel_ids[topic], log_time_ns, data,
@@ -278,7 +270,7 @@ class BagWriter:
         self._file_stats.append(f.stats())
         info = bag_info_dict(self._topics.values(), self._file_stats, self.custom_data)
         f.close(info)
-        self._bytes_finished += f.size
+        self._bytes_finished += os.path.getsize(f.path)
         self._on_disk_finished += f.on_disk
         self._file = None
         write_metadata_yaml(self.out_dir, info)
