@@ -92,7 +92,6 @@ def write_metadata_yaml(bag_dir, info):
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
-    return path
 
 
 def read_metadata_yaml(path):
@@ -102,10 +101,8 @@ def read_metadata_yaml(path):
             data = yaml.load(f, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))  # libyaml's if there
     except OSError as exc:
         raise BagError(f'{path}: cannot read ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:   # the first line says where, YAML or UTF-8
         raise BagError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
-    except UnicodeDecodeError as exc:
-        raise BagError(f'{path}: not UTF-8 text ({exc.reason} at byte {exc.start})') from None
     if not isinstance(data, dict) or not isinstance(data.get('rosbag2_bagfile_information'), dict):
         raise BagError(f'{path}: no rosbag2_bagfile_information mapping')
     return data['rosbag2_bagfile_information']

@@ -21,27 +21,18 @@ DELIMITER = '=' * 80 + '\n'
 PRIMITIVE_TYPES = frozenset(('bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
                              'int32', 'uint32', 'int64', 'uint64', 'string'))
 _MSG_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')   # rosbag2's regex
-_NAME = re.compile(r'^[a-zA-Z][a-zA-Z0-9_]*$')
+_TYPE_NAME = re.compile(r'([a-zA-Z]\w*)/(?:([a-zA-Z]\w*)/)?([a-zA-Z]\w*)', re.ASCII)   # pkg/[msg/]Type
 
 
 class MessageDefinitionError(LookupError):
     """An interface file that cannot be found or a type name that cannot be parsed."""
 
 
-def share_dirs():
-    """The share directories searched for interface files, in priority order."""
-    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
-    return list(dict.fromkeys(os.path.join(p, 'share') for p in prefixes))
-
-
 def split_type_name(msg_type):
     """'pkg/msg/Type' or 'pkg/Type' -> ('pkg', 'msg', 'Type'); raises MessageDefinitionError."""
-    parts = str(msg_type).split('/')
-    if len(parts) == 2:
-        parts.insert(1, 'msg')
-    if len(parts) != 3 or not all(_NAME.match(p) for p in parts):
+    if not (match := _TYPE_NAME.fullmatch(str(msg_type))):
         raise MessageDefinitionError(f'message type {msg_type!r}: expected pkg/msg/Type')
-    return tuple(parts)
+    return match[1], match[2] or 'msg', match[3]
 
 
 @functools.lru_cache(maxsize=None)
@@ -57,14 +48,14 @@ def msg_dependencies(msg_text, package):
 
 
 def _msg_file(msg_type):
-    """Text of ``share/<pkg>/msg/<Type>.msg`` in the first share directory holding it."""
+    """Text of ``<prefix>/share/<pkg>/msg/<Type>.msg`` in the first prefix holding it."""
     pkg, kind, name = split_type_name(msg_type)
-    for share in share_dirs():
-        path = os.path.join(share, pkg, kind, f'{name}.msg')
-        if os.path.isfile(path):
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
+    for prefix in prefixes:
+        if os.path.isfile(path := os.path.join(prefix, 'share', pkg, kind, f'{name}.msg')):
             with open(path, encoding='utf-8') as f:
                 return f.read()
-    raise MessageDefinitionError(f'{msg_type}: no msg file in {os.pathsep.join(share_dirs())} '
+    raise MessageDefinitionError(f'{msg_type}: no msg file under {os.pathsep.join(prefixes)} '
                                  '(is the package installed and AMENT_PREFIX_PATH set?)')
 
 

@@ -31,7 +31,6 @@ from .metadata import (METADATA_FILE, BagError, BagWarning, FileStats, TopicInfo
                        read_metadata_yaml, time_span)
 
 MAGIC = b'\x89MCAP0\r\n'
-_RECORD = struct.Struct('<BQ')
 _ROS_NAME = re.compile(r'[A-Za-z0-9_/~{}]+')   # what a ROS 2 topic name may hold
 _COMPRESSIONS, _MAX_CHUNK = ('', 'zstd', 'lz4'), 1 << 31   # larger uncompressed chunks are taken for damage
 
@@ -43,7 +42,6 @@ class _File:
     def __init__(self, path, warn):
         self.path, self.warn = path, warn
         self.schemas, self.channels, self.chunks, self.loose = {}, {}, [], []
-        self.verified = set()   # (record type, id) of the definitions read inside CRC-checked chunks
         self.damaged = set()    # offsets of the chunks found damaged (warned once)
         self.statistics = None
         try:
@@ -102,23 +100,22 @@ class _File:
                         return
                 return
             except Exception as exc:  # noqa: BLE001 - mcap raises assorted errors on bad bytes
-                head = self._read(pos, 9)
-                if not head:
+                if pos >= self.size:
                     return   # the file ends after a whole record: a recording stopped between chunks
-                opcode, length = _RECORD.unpack(head.ljust(9, b'\xff'))
-                if len(head) < 9 or (0 < opcode <= 0x0F and pos + 9 + length > self.size):
+                nxt = self._next_chunk(pos + 1)
+                _, length = struct.unpack('<BQ', self._read(pos, 9).ljust(9, b'\xff'))
+                if nxt is None and pos + 9 + length > self.size:
                     self.warn(f'{self.path}: the record at offset {pos} is cut off by the end of the file '
                               '(truncated); the messages before it are read')
                     return
-                nxt = self._next_chunk(pos + 1)
                 self.warn(f'{self.path}: unreadable data at offsets {pos}..{nxt or self.size} ({exc}); '
                           + ('skipped to the next chunk' if nxt else 'skipped to the end'))
                 pos = nxt
 
     def _learn(self, record, start=0, end=0, verified=False):
-        """Keep a record. The Schema/Channel copies outside the chunks carry no CRC: one read inside a
-        CRC-checked chunk (verified) replaces them, and an unchecked Channel whose topic is no ROS name
-        is dropped."""
+        """Keep a record. The Schema/Channel copies outside the chunks (all read before any chunk) carry
+        no CRC: one read inside a CRC-checked chunk (verified) replaces them, and an unchecked Channel
+        whose topic is no ROS name is dropped."""
         if isinstance(record, Chunk):
             self.chunks.append(ChunkIndex(end - start, start, record.compression, len(record.data),
                                           record.message_end_time, 0, {}, record.message_start_time,
@@ -129,11 +126,10 @@ class _File:
             table = self.schemas if isinstance(record, Schema) else self.channels
             if verified:
                 table[record.id] = record
-                self.verified.add((type(record), record.id))
             elif isinstance(record, Channel) and not _ROS_NAME.fullmatch(record.topic):
                 self.warn(f'{self.path}: channel {record.id} has a damaged topic name {record.topic!r}; '
                           'ignored')
-            elif (type(record), record.id) not in self.verified:
+            else:
                 table.setdefault(record.id, record)
 
     def _next_chunk(self, pos):
@@ -220,7 +216,7 @@ class Bag:
         except BagError:
             self.close()
             raise
-        self._build_topics()
+        self.verify(check=False)
 
     def _bag_files(self, path):
         """The directory's .mcap files by their index (also those a killed recording wrote after the
@@ -248,8 +244,10 @@ class Bag:
         """True when every file has its summary (closed cleanly)."""
         return all(f.complete for f in self.files)
 
-    def _build_topics(self, check=False):
-        """Topics, counts and times (from the summary's Statistics, else from the chunks read)."""
+    def verify(self, check=True):
+        """Set the topics, counts and times. check (and a file without summary): read every chunk
+        (decompress, CRC) and count what is readable, damage warned as usual; else from the summary's
+        Statistics. Returns the message count."""
         counted = [f.count(check) for f in self.files]   # reading a chunk learns the channels inside
         self.topics, self.file_stats = {}, [stats for stats, _ in counted]
         for f in self.files:
@@ -263,11 +261,6 @@ class Bag:
                 if cid in f.channels:
                     self.topics[f.channels[cid].topic].message_count += n
         self.start_time_ns, self.end_time_ns = time_span(self.file_stats)
-
-    def verify(self):
-        """Read every chunk (decompress, CRC) and set the counts and times to what is readable.
-        Returns the readable message count; damage is warned as usual."""
-        self._build_topics(check=True)
         return self.message_count
 
     @property

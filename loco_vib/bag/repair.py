@@ -1,10 +1,7 @@
-"""Rewrite a damaged bag (killed recorder, truncated or corrupt file) into a finished one.
-
-A file without summary or with damaged chunks is rewritten by the bag writer's file class with its
-readable messages, schemas (``MSG:`` names fixed for Foxglove) and channels (QoS, type hash); the
-original stays as ``<file>.orig``; metadata.yaml is rewritten. On a full disk the ``.repair_tmp`` is
-removed, the original is left as it was and BagError says so in one line.
-"""
+"""Rewrite a damaged bag (killed recorder, truncated or corrupt file) into a finished one: each file
+without summary or with damaged chunks is read by the bag reader and its readable messages, schemas
+(``MSG:`` names fixed for Foxglove) and channels (QoS, type hash) written by the bag writer's file
+class; the original stays as ``<file>.orig``; metadata.yaml is rewritten."""
 import os
 
 from .metadata import BagError, write_metadata_yaml
@@ -64,7 +61,6 @@ def repair_bag(path, *, keep_original=True, force=False, warn=None):
                                'the original is unchanged') from None
             report['files_rewritten'].append(f.path)
             f.close()
-            bag.files.remove(f)
             if keep_original:
                 os.replace(f.path, f.path + '.orig')
             os.replace(tmp, f.path)

@@ -41,10 +41,8 @@ mcap.writer.zstandard = types.SimpleNamespace(compress=_zstd_level1)
 
 
 class McapFile(Writer):
-    """One MCAP file: mcap's Writer (chunks of ``chunk_size`` uncompressed bytes) on a buffered file that
-    is flushed to the OS whenever a chunk closes; chunks also close once their messages span
-    ``chunk_max_duration_ns``. Schema and Channel records are also written outside the chunks, ids by
-    name in ``schema_ids`` and ``channel_ids``. ``close(info)`` finishes it."""
+    """One MCAP file (see the module docstring): chunks of ``chunk_size`` uncompressed bytes or
+    ``chunk_max_duration_ns`` of log time; ids by name in ``schema_ids``, by topic in ``channel_ids``."""
 
     def __init__(self, path, chunk_size=768 * 1024, chunk_max_duration_ns=None,
                  compression=CompressionType.ZSTD):
