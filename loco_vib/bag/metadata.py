@@ -41,22 +41,18 @@ class TopicInfo:
 
 @dataclasses.dataclass
 class FileStats:
-    """Per-file facts: relative path, first log time (ns), duration (ns), message count."""
+    """Per-file facts: name in the bag directory, message count, first and last log time (ns; not
+    used without messages)."""
     path: str
-    starting_time_ns: int = 0
-    duration_ns: int = 0
     message_count: int = 0
-
-    @classmethod
-    def of(cls, path, count, first, last):
-        """From the file's path, message count and first and last log time (ns; 0 without messages)."""
-        return cls(os.path.basename(path), first if count else 0, last - first if count else 0, count)
+    first_ns: int = 0
+    last_ns: int = 0
 
 
 def time_span(files):
     """(first, last log time in ns) of the files [FileStats] that hold messages; (0, 0) if none does."""
-    spans = [(f.starting_time_ns, f.starting_time_ns + f.duration_ns) for f in files if f.message_count]
-    return min((s for s, _ in spans), default=0), max((e for _, e in spans), default=0)
+    held = [f for f in files if f.message_count]
+    return min((f.first_ns for f in held), default=0), max((f.last_ns for f in held), default=0)
 
 
 def bag_info_dict(topics, files, custom_data=None):
@@ -73,9 +69,10 @@ def bag_info_dict(topics, files, custom_data=None):
              'message_count': int(t.message_count)} for t in topics],
         'compression_format': '', 'compression_mode': '',
         'relative_file_paths': [f.path for f in files],
-        'files': [{'path': f.path, 'starting_time': {'nanoseconds_since_epoch': int(f.starting_time_ns)},
-                   'duration': {'nanoseconds': int(f.duration_ns)}, 'message_count': int(f.message_count)}
-                  for f in files],
+        'files': [{'path': f.path,
+                   'starting_time': {'nanoseconds_since_epoch': int(f.first_ns) if f.message_count else 0},
+                   'duration': {'nanoseconds': int(f.last_ns - f.first_ns) if f.message_count else 0},
+                   'message_count': int(f.message_count)} for f in files],
         'custom_data': dict(custom_data) if isinstance(custom_data, dict) and custom_data else None,
         'ros_distro': 'jazzy',
     }

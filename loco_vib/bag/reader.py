@@ -184,7 +184,7 @@ class _File:
                 counts.update(m.channel_id for m in msgs)
                 times += [min(m.log_time for m in msgs), max(m.log_time for m in msgs)] if msgs else []
             first, last = min(times, default=0), max(times, default=0)
-        return FileStats.of(self.path, sum(counts.values()), first, last), counts
+        return FileStats(os.path.basename(self.path), sum(counts.values()), first, last), counts
 
 
 def _chunk_records(stream, limit):

@@ -89,10 +89,6 @@ class McapFile(Writer):
         self.on_disk, self.pending_count = self.on_disk + self.pending_count, 0
         self.chunk_start = math.inf
 
-    def stats(self):
-        """FileStats of the messages accepted so far (the open chunk included)."""
-        return FileStats.of(self.path, self.message_count, self.first, self.last)
-
     def close(self, info):
         """Write the open chunk, a ``rosbag2`` metadata record (info: metadata.yaml's inner dict) and the
         summary; close the file."""
@@ -265,7 +261,7 @@ class BagWriter:
 
     def _finish_file(self):
         f = self._file
-        self._file_stats.append(f.stats())
+        self._file_stats.append(FileStats(os.path.basename(f.path), f.message_count, f.first, f.last))
         info = bag_info_dict(self._topics.values(), self._file_stats, self.custom_data)
         f.close(info)
         self._bytes_finished += os.path.getsize(f.path)
