@@ -11,6 +11,7 @@ bytes the walk goes on from the next whole chunk, and a truncated or corrupt chu
 Unusable paths raise ``BagError`` with a one-line message.
 """
 import collections
+import contextlib
 import glob
 import heapq
 import io
@@ -202,12 +203,16 @@ def _file_sort_key(path):
     return (int(match.group(1)) if match else -1, path)
 
 
-class Bag:
-    """An opened bag; see the module docstring. Close with ``close()`` or use as a context manager."""
+class Bag(contextlib.AbstractContextManager):
+    """A bag directory (with or without metadata.yaml) or a bare .mcap file, opened (see the module
+    docstring); ``open_bag`` is this class. warn: callable(str) receiving damage warnings, default
+    ``warnings.warn(..., BagWarning)``. Raises BagError (one line) when the path is missing or not a
+    readable bag. Close with ``close()`` or use as a context manager."""
 
     def __init__(self, path, *, warn=None):
         self.path = os.path.abspath(os.fspath(path))
-        self.warnings, self._warn_cb, self.metadata, self.files = [], warn, None, []
+        self.warnings, self.metadata, self.files = [], None, []
+        self._warn_cb = warn or (lambda text: warnings.warn(text, BagWarning, stacklevel=4))
         if not os.path.exists(self.path):
             raise BagError(f'{path}: no such bag (directory or .mcap file)')
         try:
@@ -234,10 +239,7 @@ class Bag:
 
     def _warn(self, text):
         self.warnings.append(text)
-        if self._warn_cb is not None:
-            self._warn_cb(text)
-        else:
-            warnings.warn(text, BagWarning, stacklevel=3)
+        self._warn_cb(text)
 
     @property
     def complete(self):
@@ -304,18 +306,8 @@ class Bag:
             f.close()
         self.files = []
 
-    def __enter__(self):
-        return self
-
     def __exit__(self, *exc):
         self.close()
-        return False
 
 
-def open_bag(path, *, warn=None):
-    """Open a bag directory (with or without metadata.yaml) or a bare .mcap file.
-
-    warn: callable(str) receiving damage warnings; default ``warnings.warn(..., BagWarning)``.
-    Raises BagError (one-line message) when the path is missing or not a readable bag.
-    """
-    return Bag(path, warn=warn)
+open_bag = Bag

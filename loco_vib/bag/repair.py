@@ -40,14 +40,13 @@ def repair_bag(path, *, keep_original=True, force=False, warn=None):
     force: rewrite every file even when it looks complete. Raises BagError when a file cannot be
     written (disk full...), leaving that file's original in place.
     """
-    bag = open_bag(path, warn=warn or (lambda _msg: None))
-    try:
+    with open_bag(path, warn=warn or (lambda _msg: None)) as bag:
         bag.verify()   # every chunk read: the counts and times are what is readable, the damage is warned
         info = bag.info()
         report = {'files_rewritten': [], 'files_ok': [], 'message_count': bag.message_count,
                   'messages_per_file': {f.path: s.message_count for f, s in zip(bag.files, bag.file_stats)},
                   'warnings': list(bag.warnings)}
-        for f in list(bag.files):
+        for f in bag.files:
             if f.complete and not f.damaged and not force:
                 report['files_ok'].append(f.path)
                 continue
@@ -69,6 +68,4 @@ def repair_bag(path, *, keep_original=True, force=False, warn=None):
                 write_metadata_yaml(bag.path, info)
             except OSError as exc:
                 raise BagError(f'{bag.path}: cannot write metadata.yaml ({exc.strerror or exc})') from None
-    finally:
-        bag.close()
     return report

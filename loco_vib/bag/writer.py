@@ -44,19 +44,18 @@ class McapFile(Writer):
     """One MCAP file (see the module docstring): chunks of ``chunk_size`` uncompressed bytes or
     ``chunk_max_duration_ns`` of log time; ids by name in ``schema_ids``, by topic in ``channel_ids``."""
 
-    def __init__(self, path, chunk_size=768 * 1024, chunk_max_duration_ns=None,
+    def __init__(self, path, chunk_size=768 * 1024, chunk_max_duration_ns=math.inf,
                  compression=CompressionType.ZSTD):
         self.path, self.stream = path, open(path, 'xb')
         super().__init__(self.stream, chunk_size=chunk_size, compression=compression)
-        self.chunk_max_duration_ns = math.inf if chunk_max_duration_ns is None else chunk_max_duration_ns
+        self.chunk_max_duration_ns = chunk_max_duration_ns
         self.pending_count = self.on_disk = 0   # messages in the open chunk / in chunks handed to the OS
         self.chunk_start, self.first, self.last = math.inf, math.inf, 0   # log times, ns
         self.schema_ids, self.channel_ids = {}, {}
         self.start(profile='ros2', library=LIBRARY)
 
     def _outside_chunks(self, record):
-        builder = RecordBuilder()
-        record.write(builder)
+        record.write(builder := RecordBuilder())
         self.stream.write(builder.end())
 
     def register_schema(self, name, encoding, data):
@@ -103,7 +102,7 @@ class McapFile(Writer):
             self.stream.close()
 
 
-class BagWriter:
+class BagWriter(contextlib.AbstractContextManager):
     """Write a rosbag2 bag directory; use as a context manager or call ``close()``.
 
     out_dir: the bag directory (created; must not exist or be empty); files ``<basename>_<i>.mcap``.
@@ -133,7 +132,7 @@ class BagWriter:
         self._splitting = split_max_bytes is not None or split_max_duration_s is not None
         self._split_bytes = math.inf if split_max_bytes is None else split_max_bytes
         self._split_ns = math.inf if split_max_duration_s is None else int(split_max_duration_s * 1e9)
-        chunk_ns = None if chunk_max_duration_s is None else int(chunk_max_duration_s * 1e9)
+        chunk_ns = math.inf if chunk_max_duration_s is None else int(chunk_max_duration_s * 1e9)
         compression = CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE
         self._file_args = (int(chunk_size), chunk_ns, compression)
         self.custom_data = dict(custom_data or {})
@@ -184,14 +183,14 @@ class BagWriter:
     def write(self, topic, data, log_time_ns, publish_time_ns=None):
         """Append one serialized message. log_time_ns: receive time, publish_time_ns: send time (ns)."""
         t = self._topics.get(topic)
-        if t is None:
+        if t is None or self.closed:
             self._check_open()
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
         if self._splitting and f.message_count and (log_time_ns - f.first >= self._split_ns
                                                     or f.stream.tell() >= self._split_bytes):
-            self.split()
-            f = self._file
+            self._finish_file()   # and go on in the next file
+            f = self._open_file()
         f.add_message(f.channel_ids[topic], log_time_ns, data,
                       log_time_ns if publish_time_ns is None else int(publish_time_ns))
         t.message_count += 1
@@ -200,12 +199,6 @@ class BagWriter:
         """Write the chunk being filled to the OS (call periodically from a recorder)."""
         self._check_open()
         self._file.flush()
-
-    def split(self):
-        """Finish the current file (summary + metadata) and continue in the next one."""
-        self._check_open()
-        self._finish_file()
-        self._open_file()
 
     def close(self):
         """Finish the current file and write metadata.yaml. Safe to call twice."""
@@ -232,12 +225,8 @@ class BagWriter:
                                    "run 'loco-vib bag repair' once there is space") from None
         return self.messages_on_disk
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
+    def __exit__(self, *exc):
         self.close()
-        return False
 
     def _check_open(self):
         if self.closed:
@@ -258,8 +247,10 @@ class BagWriter:
             self._file.register_schema(msg_type, encoding, data)
         for t in self._topics.values():
             self._add_channel(t)
+        return self._file
 
     def _finish_file(self):
+        """Write the file's summary and metadata.yaml (the bag as far as written)."""
         f = self._file
         self._file_stats.append(FileStats(os.path.basename(f.path), f.message_count, f.first, f.last))
         info = bag_info_dict(self._topics.values(), self._file_stats, self.custom_data)
