@@ -17,7 +17,6 @@ import sys
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-DELIMITER = '=' * 80 + '\n'
 PRIMITIVE_TYPES = frozenset(('bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
                              'int32', 'uint32', 'int64', 'uint64', 'string'))
 _MSG_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')   # rosbag2's regex
@@ -70,7 +69,7 @@ def message_definition(msg_type, missing_ok=False):
         for dep in msg_dependencies(text, split_type_name(type_name)[0]):
             if dep not in seen:
                 seen.add(dep)
-                text += '\n' + DELIMITER + 'MSG: ' + dep + '\n' + append(dep)
+                text += '\n' + '=' * 80 + '\nMSG: ' + dep + '\n' + append(dep)
         return text
 
     try:
@@ -81,10 +80,10 @@ def message_definition(msg_type, missing_ok=False):
         return 'unknown', ''
 
 
-def fix_schema_text(text):
+def fix_schema_text(data):
     """``MSG: pkg/msg/Type`` delimiters (what loco_vib wrote before 0.2) -> ``MSG: pkg/Type``, the name
-    ROS 2 .msg fields use, so Foxglove's parser resolves them (``bag repair`` applies it)."""
-    return re.sub(r'^MSG: (\w+)/msg/(\w+)[ \t]*$', r'MSG: \1/\2', text, flags=re.M)
+    ROS 2 .msg fields use, so Foxglove's parser resolves them (``bag repair`` applies it to the bytes)."""
+    return re.sub(rb'^MSG: (\w+)/msg/(\w+)[ \t]*$', rb'MSG: \1/\2', data, flags=re.M)
 
 
 @functools.lru_cache(maxsize=1)

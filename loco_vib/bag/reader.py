@@ -43,8 +43,7 @@ class _File:
     def __init__(self, path, warn):
         self.path, self.warn = path, warn
         self.schemas, self.channels, self.chunks, self.loose = {}, {}, [], []
-        self.damaged = set()    # offsets of the chunks found damaged (warned once)
-        self.statistics = None
+        self.statistics, self.damaged = None, set()    # damaged: offsets of the chunks warned as damaged
         try:
             self._fh = open(path, 'rb')
         except OSError as exc:
@@ -146,8 +145,7 @@ class _File:
         return None
 
     def segments(self):
-        """(first, last log time, ChunkIndex) of the chunks in file order, then one for the loose
-        messages (index None)."""
+        """(first, last log time, ChunkIndex) per chunk in file order, then (..., None): loose messages."""
         out = [(ci.message_start_time, ci.message_end_time, ci) for ci in self.chunks]
         if self.loose:
             out.append((min(m.log_time for m in self.loose), max(m.log_time for m in self.loose), None))
@@ -221,11 +219,11 @@ class Bag(contextlib.AbstractContextManager):
         except BagError:
             self.close()
             raise
+        self.complete = all(f.complete for f in self.files)   # every file has its summary (closed cleanly)
         self.verify(check=False)
 
     def _bag_files(self, path):
-        """The directory's .mcap files by their index (also those a killed recording wrote after the
-        last metadata.yaml); the files metadata.yaml lists that are missing are warned."""
+        """The .mcap files by index (also a killed recording's later ones); listed but missing: warned."""
         files = sorted(glob.glob(os.path.join(self.path, '*.mcap')), key=_file_sort_key)
         if os.path.isfile(meta_path := os.path.join(self.path, METADATA_FILE)):
             self.metadata = read_metadata_yaml(meta_path)
@@ -241,15 +239,10 @@ class Bag(contextlib.AbstractContextManager):
         self.warnings.append(text)
         self._warn_cb(text)
 
-    @property
-    def complete(self):
-        """True when every file has its summary (closed cleanly)."""
-        return all(f.complete for f in self.files)
-
     def verify(self, check=True):
-        """Set the topics, counts and times. check (and a file without summary): read every chunk
-        (decompress, CRC) and count what is readable, damage warned as usual; else from the summary's
-        Statistics. Returns the message count."""
+        """Set the topics, message_count and the log times (ns). check (and a file without summary): read
+        every chunk (decompress, CRC) and count what is readable, damage warned as usual; else from the
+        summary's Statistics. Returns the message count."""
         counted = [f.count(check) for f in self.files]   # reading a chunk learns the channels inside
         self.topics, self.file_stats = {}, [stats for stats, _ in counted]
         for f in self.files:
@@ -263,25 +256,20 @@ class Bag(contextlib.AbstractContextManager):
                 if cid in f.channels:
                     self.topics[f.channels[cid].topic].message_count += n
         self.start_time_ns, self.end_time_ns = time_span(self.file_stats)
+        self.duration_ns = self.end_time_ns - self.start_time_ns
+        self.message_count = sum(t.message_count for t in self.topics.values())
         return self.message_count
-
-    @property
-    def message_count(self):
-        return sum(t.message_count for t in self.topics.values())
-
-    @property
-    def duration_ns(self):
-        return self.end_time_ns - self.start_time_ns
 
     def info(self):
         """The ``rosbag2_bagfile_information`` dict of this bag, from the current counts."""
         return bag_info_dict(self.topics.values(), self.file_stats, (self.metadata or {}).get('custom_data'))
 
-    def messages(self, topics=None, start_time_ns=None, end_time_ns=None):
+    def messages(self, topics=None, start_time_ns=None, end_time_ns=None, with_publish_time=False):
         """Yield (topic, msg_type, log_time_ns, raw bytes) in log-time order (ties: file order).
 
         topics: iterable of topic names (None = all); start_time_ns / end_time_ns: inclusive log-time
-        window. A chunk is read once every message before its first log time has been yielded.
+        window. with_publish_time: yield a 5th item, the publish time in ns. A chunk is read once every
+        message before its first log time has been yielded.
         """
         wanted = None if topics is None else set(topics)
         lo = -1 if start_time_ns is None else start_time_ns
@@ -296,8 +284,9 @@ class Bag(contextlib.AbstractContextManager):
                 c = f.channels.get(m.channel_id)
                 if c is not None and lo <= m.log_time <= hi and (wanted is None or c.topic in wanted):
                     info = self.topics.get(c.topic)
-                    heapq.heappush(heap, (m.log_time, next(seq),
-                                          (c.topic, info.msg_type if info else '', m.log_time, m.data)))
+                    item = (c.topic, info.msg_type if info else '', m.log_time, m.data) + (
+                        (m.publish_time,) if with_publish_time else ())
+                    heapq.heappush(heap, (m.log_time, next(seq), item))
         while heap:
             yield heapq.heappop(heap)[2]
 

@@ -17,9 +17,8 @@ def _rewrite(f, tmp, info):
     try:
         schema_ids = {0: 0}
         for s in f.schemas.values():
-            text = s.data.decode('utf-8', 'surrogateescape')
-            text = fix_schema_text(text) if s.encoding == 'ros2msg' else text
-            schema_ids[s.id] = out.register_schema(s.name, s.encoding, text.encode(errors='surrogateescape'))
+            data = fix_schema_text(s.data) if s.encoding == 'ros2msg' else s.data
+            schema_ids[s.id] = out.register_schema(s.name, s.encoding, data)
         channel_ids = {c.id: out.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
                                                   c.metadata) for c in f.channels.values()}
         for _, _, ci in f.segments():

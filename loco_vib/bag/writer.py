@@ -49,7 +49,7 @@ class McapFile(Writer):
         self.path, self.stream = path, open(path, 'xb')
         super().__init__(self.stream, chunk_size=chunk_size, compression=compression)
         self.chunk_max_duration_ns = chunk_max_duration_ns
-        self.pending_count = self.on_disk = 0   # messages in the open chunk / in chunks handed to the OS
+        self.message_count = self.on_disk = 0   # messages accepted / in chunks handed to the OS
         self.chunk_start, self.first, self.last = math.inf, math.inf, 0   # log times, ns
         self.schema_ids, self.channel_ids = {}, {}
         self.start(profile='ros2', library=LIBRARY)
@@ -72,25 +72,19 @@ class McapFile(Writer):
     def add_message(self, channel_id, log_time, data, publish_time):
         written = self.stream.tell()
         super().add_message(channel_id, log_time, data, publish_time)   # writes the chunk once it is full
-        self.pending_count += 1
+        self.message_count += 1
         self.chunk_start = min(self.chunk_start, log_time)
         self.first, self.last = min(self.first, log_time), max(self.last, log_time)
         if self.stream.tell() != written or log_time - self.chunk_start >= self.chunk_max_duration_ns:
             self.flush()
 
-    @property
-    def message_count(self):
-        return self.on_disk + self.pending_count
-
     def flush(self):
         """Close the open chunk and flush the file to the OS."""
         super().flush()
-        self.on_disk, self.pending_count = self.on_disk + self.pending_count, 0
-        self.chunk_start = math.inf
+        self.on_disk, self.chunk_start = self.message_count, math.inf
 
     def close(self, info):
-        """Write the open chunk, a ``rosbag2`` metadata record (info: metadata.yaml's inner dict) and the
-        summary; close the file."""
+        """Write the open chunk, a ``rosbag2`` metadata record (info: metadata.yaml's dict), the summary."""
         self.flush()
         self.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
         self.finish()
@@ -173,7 +167,6 @@ class BagWriter(contextlib.AbstractContextManager):
         if msg_type not in self._schemas:
             encoding, text = message_definition or msgdef.message_definition(msg_type, missing_ok=True)
             self._schemas[msg_type] = (encoding, text.encode() if isinstance(text, str) else bytes(text))
-            self._file.register_schema(msg_type, *self._schemas[msg_type])
         qos = [qos_profile()] if qos_profiles is None else qos_profiles
         self._topics[name] = t = TopicInfo(
             name, msg_type, qos if isinstance(qos, str) else dump_qos_profiles(qos),
@@ -233,8 +226,10 @@ class BagWriter(contextlib.AbstractContextManager):
             raise BagError(f'{self.out_dir}: bag writer is closed')
 
     def _add_channel(self, t):
-        meta = {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
-        self._file.register_channel(t.name, t.serialization_format, self._file.schema_ids[t.msg_type], meta)
+        f, meta = self._file, {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
+        if t.msg_type not in f.schema_ids:
+            f.register_schema(t.msg_type, *self._schemas[t.msg_type])
+        f.register_channel(t.name, t.serialization_format, f.schema_ids[t.msg_type], meta)
 
     def _open_file(self):
         path = os.path.join(self.out_dir, f'{self.name}_{len(self.files)}.mcap')
@@ -243,9 +238,7 @@ class BagWriter(contextlib.AbstractContextManager):
         except OSError as exc:
             raise BagError(f'{path}: cannot create ({exc.strerror})') from None
         self.files.append(path)
-        for msg_type, (encoding, data) in self._schemas.items():   # those of the files before a split
-            self._file.register_schema(msg_type, encoding, data)
-        for t in self._topics.values():
+        for t in self._topics.values():   # those of the files before a split
             self._add_channel(t)
         return self._file
 
