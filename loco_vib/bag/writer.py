@@ -24,7 +24,6 @@ from . import msgdef
 from .metadata import BagError, FileStats, TopicInfo, bag_info_dict, write_metadata_yaml
 from .qos import dump_qos_profiles, dump_yaml, qos_profile
 
-LIBRARY = 'loco_vib bag writer (mcap)'
 # mcap 1.6 compresses chunks with zstandard.compress at level 3 (a new context per chunk); level 1
 # gives nearly the same ratio on accelerometer data (0.73 against 0.72 on bags/sample) in 40 % of the
 # time, and one compressor per thread saves a further 10 % (ZstdCompressor is not thread-safe).
@@ -46,13 +45,13 @@ class McapFile(Writer):
 
     def __init__(self, path, chunk_size=768 * 1024, chunk_max_duration_ns=math.inf,
                  compression=CompressionType.ZSTD):
-        self.path, self.stream = path, open(path, 'xb')
-        super().__init__(self.stream, chunk_size=chunk_size, compression=compression)
+        self.path, self.stream, self.chunk_size = path, open(path, 'xb'), chunk_size
+        super().__init__(self.stream, chunk_size=1 << 62, compression=compression)   # chunks closed here
         self.chunk_max_duration_ns = chunk_max_duration_ns
-        self.message_count = self.on_disk = 0   # messages accepted / in chunks handed to the OS
+        self.message_count = self.on_disk = self.pending = 0   # messages accepted, on disk; open chunk bytes
         self.chunk_start, self.first, self.last = math.inf, math.inf, 0   # log times, ns
         self.schema_ids, self.channel_ids = {}, {}
-        self.start(profile='ros2', library=LIBRARY)
+        self.start(profile='ros2', library='loco_vib bag writer (mcap)')
 
     def _outside_chunks(self, record):
         record.write(builder := RecordBuilder())
@@ -70,18 +69,20 @@ class McapFile(Writer):
         return cid
 
     def add_message(self, channel_id, log_time, data, publish_time):
-        written = self.stream.tell()
-        super().add_message(channel_id, log_time, data, publish_time)   # writes the chunk once it is full
+        Writer.add_message(self, channel_id, log_time, data, publish_time)   # (faster than super() here)
         self.message_count += 1
-        self.chunk_start = min(self.chunk_start, log_time)
-        self.first, self.last = min(self.first, log_time), max(self.last, log_time)
-        if self.stream.tell() != written or log_time - self.chunk_start >= self.chunk_max_duration_ns:
+        self.pending += 31 + len(data)   # the Message record's size
+        if log_time < self.chunk_start:   # compares, not min/max: this runs for every message
+            self.chunk_start, self.first = log_time, min(self.first, log_time)
+        if log_time > self.last:
+            self.last = log_time
+        if self.pending >= self.chunk_size or log_time - self.chunk_start >= self.chunk_max_duration_ns:
             self.flush()
 
     def flush(self):
         """Close the open chunk and flush the file to the OS."""
         super().flush()
-        self.on_disk, self.chunk_start = self.message_count, math.inf
+        self.on_disk, self.chunk_start, self.pending = self.message_count, math.inf, 0
 
     def close(self, info):
         """Write the open chunk, a ``rosbag2`` metadata record (info: metadata.yaml's dict), the summary."""
@@ -157,11 +158,11 @@ class BagWriter(contextlib.AbstractContextManager):
         QoS (list of loco_vib.bag.qos dicts, or the YAML string), default one reliable/volatile
         keep_last(10); type_hash: RIHS01 (default: rosbags'); message_definition: (encoding, text)."""
         self._check_open()
-        msg_type, known = msgdef.normalize_type_name(msg_type), self._topics.get(name)   # (a cached parse)
-        if known is not None:
-            if known.msg_type != msg_type:
+        if (known := self._topics.get(name)) is not None:   # the common case of a recorder loop: cheap
+            if known.msg_type != msg_type and known.msg_type != msgdef.normalize_type_name(msg_type):
                 raise BagError(f'topic {name}: already added with type {known.msg_type}, not {msg_type}')
             return
+        msg_type = msgdef.normalize_type_name(msg_type)
         if not name.startswith('/'):
             raise ValueError(f'topic name {name!r}: must be absolute (start with /)')
         if msg_type not in self._schemas:
