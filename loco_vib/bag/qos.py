@@ -11,6 +11,7 @@ from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
 INFINITE_DURATION = {'sec': 9223372036, 'nsec': 854775807}
+_DUMPED = {}   # repr(profiles) -> string: PyYAML takes 0.15 ms, and the same profiles come again
 _DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)   # libyaml's emitter: 10x the pure-Python one
 
 
@@ -46,4 +47,7 @@ def parse_qos_profiles(profiles):
 
 def dump_qos_profiles(profiles):
     """The v9 ``offered_qos_profiles`` string (YAML sequence in block style, as rosbag2's YAML::Dump)."""
-    return dump_yaml(parse_qos_profiles(profiles)).rstrip('\n')
+    key = repr(parsed := parse_qos_profiles(profiles))
+    if key not in _DUMPED:
+        _DUMPED[key] = dump_yaml(parsed).rstrip('\n')
+    return _DUMPED[key]

@@ -173,8 +173,7 @@ class _File:
     def count(self, check):
         """(FileStats, {channel id: messages}): from the Statistics, else (no summary, or check) from
         every chunk read."""
-        st = self.statistics
-        if self.complete and st and not check:
+        if self.complete and (st := self.statistics) and not check:
             counts, first, last = dict(st.channel_message_counts), st.message_start_time, st.message_end_time
         else:
             counts, times = collections.Counter(), []

@@ -133,8 +133,7 @@ class BagWriter(contextlib.AbstractContextManager):
         self.custom_data = dict(custom_data or {})
         self._topics, self._schemas = {}, {}   # schemas: msg_type -> (encoding, bytes)
         self.files, self._file_stats, self._file = [], [], None   # files: paths, the current one last
-        self._bytes_finished = self._on_disk_finished = 0
-        self.closed = False
+        self.closed, self._bytes_finished, self._on_disk_finished = False, 0, 0
         self._open_file()
 
     @property
