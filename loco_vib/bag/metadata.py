@@ -8,6 +8,8 @@ import os
 
 import yaml
 
+from .qos import dump_yaml, parse_qos_profiles
+
 METADATA_FILE = 'metadata.yaml'
 
 
@@ -20,8 +22,8 @@ class BagWarning(UserWarning):
 
 
 @dataclasses.dataclass
-class TopicStats:
-    """Per-topic facts a metadata.yaml records."""
+class TopicInfo:
+    """Per-topic facts a metadata.yaml records; qos_profiles: the list of dicts ([] if unparsable)."""
     name: str
     msg_type: str
     qos_yaml: str = ''
@@ -29,46 +31,51 @@ class TopicStats:
     serialization_format: str = 'cdr'
     message_count: int = 0
 
+    @property
+    def qos_profiles(self):
+        try:
+            return parse_qos_profiles(self.qos_yaml)
+        except ValueError:
+            return []
+
 
 @dataclasses.dataclass
 class FileStats:
-    """Per-file facts: relative path, first log time (ns), duration (ns), message count."""
+    """Per-file facts: name in the bag directory, message count, first and last log time (ns; not
+    used without messages)."""
     path: str
-    starting_time_ns: int = 0
-    duration_ns: int = 0
     message_count: int = 0
+    first_ns: int = 0
+    last_ns: int = 0
+
+
+def time_span(files):
+    """(first, last log time in ns) of the files [FileStats] that hold messages; (0, 0) if none does."""
+    held = [f for f in files if f.message_count]
+    return min((f.first_ns for f in held), default=0), max((f.last_ns for f in held), default=0)
 
 
 def bag_info_dict(topics, files, custom_data=None):
-    """The ``rosbag2_bagfile_information`` mapping (inner dict) for topics [TopicStats], files [FileStats]."""
-    spans = [(f.starting_time_ns, f.starting_time_ns + f.duration_ns) for f in files if f.message_count]
-    start = min((s for s, _ in spans), default=0)
+    """The inner ``rosbag2_bagfile_information`` mapping for topics [TopicInfo], files [FileStats]."""
+    start, end = time_span(files)
     return {
-        'version': 9, 'storage_identifier': 'mcap',
-        'duration': {'nanoseconds': int(max((e for _, e in spans), default=start) - start)},
+        'version': 9, 'storage_identifier': 'mcap', 'duration': {'nanoseconds': int(end - start)},
         'starting_time': {'nanoseconds_since_epoch': int(start)},
         'message_count': int(sum(f.message_count for f in files)),
         'topics_with_message_count': [
-            {'topic_metadata': {'name': t.name, 'type': t.msg_type, 'serialization_format': t.serialization_format,
+            {'topic_metadata': {'name': t.name, 'type': t.msg_type,
+                                'serialization_format': t.serialization_format,
                                 'offered_qos_profiles': t.qos_yaml, 'type_description_hash': t.type_hash},
              'message_count': int(t.message_count)} for t in topics],
         'compression_format': '', 'compression_mode': '',
         'relative_file_paths': [f.path for f in files],
-        'files': [{'path': f.path, 'starting_time': {'nanoseconds_since_epoch': int(f.starting_time_ns)},
-                   'duration': {'nanoseconds': int(f.duration_ns)}, 'message_count': int(f.message_count)}
-                  for f in files],
-        'custom_data': dict(custom_data) if custom_data else None,
+        'files': [{'path': f.path,
+                   'starting_time': {'nanoseconds_since_epoch': int(f.first_ns) if f.message_count else 0},
+                   'duration': {'nanoseconds': int(f.last_ns - f.first_ns) if f.message_count else 0},
+                   'message_count': int(f.message_count)} for f in files],
+        'custom_data': dict(custom_data) if isinstance(custom_data, dict) and custom_data else None,
         'ros_distro': 'jazzy',
     }
-
-
-# libyaml's emitter and parser when PyYAML has them (10x faster than the pure-Python ones).
-_DUMPER, _LOADER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper), getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
-
-
-def dump_yaml(data):
-    return yaml.dump(data, Dumper=_DUMPER, default_flow_style=False, sort_keys=False, allow_unicode=True,
-                     width=1 << 20)
 
 
 def write_metadata_yaml(bag_dir, info):
@@ -78,25 +85,21 @@ def write_metadata_yaml(bag_dir, info):
     try:
         with open(tmp, 'w', encoding='utf-8') as f:
             f.write(dump_yaml({'rosbag2_bagfile_information': info}))
-    except OSError:
+        os.replace(tmp, path)
+    finally:
         if os.path.exists(tmp):
             os.remove(tmp)
-        raise
-    os.replace(tmp, path)
-    return path
 
 
 def read_metadata_yaml(path):
     """The inner ``rosbag2_bagfile_information`` dict of a metadata.yaml; raises BagError."""
     try:
         with open(path, encoding='utf-8') as f:
-            data = yaml.load(f, Loader=_LOADER)
+            data = yaml.load(f, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))  # libyaml's if there
     except OSError as exc:
         raise BagError(f'{path}: cannot read ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:   # the first line says where, YAML or UTF-8
         raise BagError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
-    except UnicodeDecodeError as exc:
-        raise BagError(f'{path}: not UTF-8 text ({exc.reason} at byte {exc.start})') from None
     if not isinstance(data, dict) or not isinstance(data.get('rosbag2_bagfile_information'), dict):
         raise BagError(f'{path}: no rosbag2_bagfile_information mapping')
     return data['rosbag2_bagfile_information']

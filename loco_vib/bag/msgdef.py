@@ -17,33 +17,24 @@ import sys
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-DELIMITER = '=' * 80 + '\n'
 PRIMITIVE_TYPES = frozenset(('bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
                              'int32', 'uint32', 'int64', 'uint64', 'string'))
 _MSG_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')   # rosbag2's regex
-_NAME = re.compile(r'^[a-zA-Z][a-zA-Z0-9_]*$')
+_TYPE_NAME = re.compile(r'([a-zA-Z]\w*)/(?:([a-zA-Z]\w*)/)?([a-zA-Z]\w*)', re.ASCII)   # pkg/[msg/]Type
 
 
 class MessageDefinitionError(LookupError):
     """An interface file that cannot be found or a type name that cannot be parsed."""
 
 
-def share_dirs():
-    """The share directories searched for interface files, in priority order."""
-    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
-    return list(dict.fromkeys(os.path.join(p, 'share') for p in prefixes))
-
-
 def split_type_name(msg_type):
     """'pkg/msg/Type' or 'pkg/Type' -> ('pkg', 'msg', 'Type'); raises MessageDefinitionError."""
-    parts = str(msg_type).split('/')
-    if len(parts) == 2:
-        parts.insert(1, 'msg')
-    if len(parts) != 3 or not all(_NAME.match(p) for p in parts):
+    if not (match := _TYPE_NAME.fullmatch(str(msg_type))):
         raise MessageDefinitionError(f'message type {msg_type!r}: expected pkg/msg/Type')
-    return tuple(parts)
+    return match[1], match[2] or 'msg', match[3]
 
 
+@functools.lru_cache(maxsize=None)
 def normalize_type_name(msg_type):
     """'pkg/Type' -> 'pkg/msg/Type' (the form rosbag2, rosbags and Foxglove all accept)."""
     return '/'.join(split_type_name(msg_type))
@@ -51,30 +42,26 @@ def normalize_type_name(msg_type):
 
 def msg_dependencies(msg_text, package):
     """Field type names of a .msg text as rosbag2 collects them: sorted, 'pkg/Type' as spelled."""
-    deps = set()
-    for match in _MSG_FIELD_TYPE.finditer(msg_text):
-        name = match.group(1)
-        if name not in PRIMITIVE_TYPES:
-            deps.add(name if '/' in name else f'{package}/{name}')
-    return sorted(deps)
+    names = {match.group(1) for match in _MSG_FIELD_TYPE.finditer(msg_text)} - PRIMITIVE_TYPES
+    return sorted({name if '/' in name else f'{package}/{name}' for name in names})
 
 
 def _msg_file(msg_type):
-    """Text of ``share/<pkg>/msg/<Type>.msg`` in the first share directory holding it."""
+    """Text of ``<prefix>/share/<pkg>/msg/<Type>.msg`` in the first prefix holding it."""
     pkg, kind, name = split_type_name(msg_type)
-    for share in share_dirs():
-        path = os.path.join(share, pkg, kind, f'{name}.msg')
-        if os.path.isfile(path):
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
+    for prefix in prefixes:
+        if os.path.isfile(path := os.path.join(prefix, 'share', pkg, kind, f'{name}.msg')):
             with open(path, encoding='utf-8') as f:
                 return f.read()
-    raise MessageDefinitionError(f'{msg_type}: no msg file in {os.pathsep.join(share_dirs())} '
+    raise MessageDefinitionError(f'{msg_type}: no msg file under {os.pathsep.join(prefixes)} '
                                  '(is the package installed and AMENT_PREFIX_PATH set?)')
 
 
 @functools.lru_cache(maxsize=None)
-def message_definition(msg_type):
-    """('ros2msg', text) of the complete definition of ``msg_type``, as rosbag2 stores it; raises
-    MessageDefinitionError when a .msg file is not found."""
+def message_definition(msg_type, missing_ok=False):
+    """('ros2msg', text) of the complete definition of ``msg_type``, as rosbag2 stores it. When a .msg
+    file is not found: MessageDefinitionError, or with missing_ok ('unknown', ''), what rosbag2 writes."""
     seen = set()
 
     def append(type_name):
@@ -82,16 +69,21 @@ def message_definition(msg_type):
         for dep in msg_dependencies(text, split_type_name(type_name)[0]):
             if dep not in seen:
                 seen.add(dep)
-                text += '\n' + DELIMITER + 'MSG: ' + dep + '\n' + append(dep)
+                text += '\n' + '=' * 80 + '\nMSG: ' + dep + '\n' + append(dep)
         return text
 
-    return 'ros2msg', append(normalize_type_name(msg_type))
+    try:
+        return 'ros2msg', append(normalize_type_name(msg_type))
+    except MessageDefinitionError:
+        if not missing_ok:
+            raise
+        return 'unknown', ''
 
 
-def fix_schema_text(text):
+def fix_schema_text(data):
     """``MSG: pkg/msg/Type`` delimiters (what loco_vib wrote before 0.2) -> ``MSG: pkg/Type``, the name
-    ROS 2 .msg fields use, so Foxglove's parser resolves them (``bag repair`` applies it)."""
-    return re.sub(r'^MSG: (\w+)/msg/(\w+)[ \t]*$', r'MSG: \1/\2', text, flags=re.M)
+    ROS 2 .msg fields use, so Foxglove's parser resolves them (``bag repair`` applies it to the bytes)."""
+    return re.sub(rb'^MSG: (\w+)/msg/(\w+)[ \t]*$', rb'MSG: \1/\2', data, flags=re.M)
 
 
 @functools.lru_cache(maxsize=1)
@@ -104,9 +96,9 @@ def typestore():
 def type_hash(msg_type):
     """REP-2011 type hash 'RIHS01_<64 hex>' by rosbags; types outside its Jazzy store are registered
     from their installed definition first. '' when the type cannot be found."""
-    msg_type = normalize_type_name(msg_type)
     store = typestore()
     try:
+        msg_type = normalize_type_name(msg_type)
         if msg_type not in store.fielddefs:
             store.register(get_types_from_msg(message_definition(msg_type)[1], msg_type))
         return store.hash_rihs01(msg_type)

@@ -7,12 +7,15 @@ log_time_ns, raw_cdr_bytes)`` in log-time order across files, ``verify()`` (read
 mcap reads the summary (SeekingReader), walks a file without one (StreamReader) and decodes chunks
 (``breakup_chunk``, CRC checked). Kept here because mcap stops at the first damage: after unreadable
 bytes the walk goes on from the next whole chunk, and a truncated or corrupt chunk is skipped with a
-``BagWarning`` (also in ``bag.warnings``). Unusable paths raise ``BagError`` with a one-line message.
+``BagWarning`` (also in ``bag.warnings``). mcap does not check the summary CRC; that is done here too.
+Unusable paths raise ``BagError`` with a one-line message.
 """
-import dataclasses
+import collections
+import contextlib
 import glob
 import heapq
 import io
+import itertools
 import mmap
 import os
 import re
@@ -20,51 +23,33 @@ import struct
 import warnings
 import zlib
 
-from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, ChunkIndex, DataEnd, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from .metadata import METADATA_FILE, BagError, BagWarning, FileStats, TopicStats, bag_info_dict, read_metadata_yaml
-from .qos import parse_qos_profiles
+from .metadata import (METADATA_FILE, BagError, BagWarning, FileStats, TopicInfo, bag_info_dict,
+                       read_metadata_yaml, time_span)
 
 MAGIC = b'\x89MCAP0\r\n'
-_RECORD = struct.Struct('<BQ')
 _ROS_NAME = re.compile(r'[A-Za-z0-9_/~{}]+')   # what a ROS 2 topic name may hold
-_MAX_CHUNK = 1 << 31   # larger uncompressed chunks are taken for damage (rosbag2 writes MBs)
-
-
-@dataclasses.dataclass
-class TopicInfo(TopicStats):
-    """One topic: TopicStats plus qos_profiles (list of dicts), schema_encoding, schema_text."""
-    schema_encoding: str = ''
-    schema_text: str = ''
-
-    @property
-    def qos_profiles(self):
-        try:
-            return parse_qos_profiles(self.qos_yaml)
-        except ValueError:
-            return []
+_COMPRESSIONS, _MAX_CHUNK = ('', 'zstd', 'lz4'), 1 << 31   # larger uncompressed chunks are taken for damage
 
 
 class _File:
-    """One MCAP file: schemas, channels, metadata records, ``chunks`` (mcap ChunkIndex records, from
-    the summary or from walking the file) and ``loose`` messages outside chunks."""
+    """One MCAP file: schemas, channels, ``chunks`` (mcap ChunkIndex records, from the summary or from
+    walking the file) and ``loose`` Message records outside chunks."""
 
     def __init__(self, path, warn):
         self.path, self.warn = path, warn
-        self.schemas, self.channels, self.metadata, self.chunks, self.loose = {}, {}, {}, [], []
-        self.verified = set()   # (record type, id) of the definitions read inside CRC-checked chunks
-        self.statistics = None
-        self.damaged = set()   # offsets of the chunks found damaged (warned once)
+        self.schemas, self.channels, self.chunks, self.loose = {}, {}, [], []
+        self.statistics, self.damaged = None, set()    # damaged: offsets of the chunks warned as damaged
         try:
             self._fh = open(path, 'rb')
         except OSError as exc:
             raise BagError(f'{path}: cannot open ({exc.strerror})') from None
         self.size = os.fstat(self._fh.fileno()).st_size
-        if self.size < 8 or self._fh.read(8) != MAGIC:
+        if self._fh.read(8) != MAGIC:
             self._fh.close()
             raise BagError(f'{path}: not an MCAP file (bad magic)')
         self.complete = self._read_summary()
@@ -82,26 +67,22 @@ class _File:
 
     def _read_summary(self):
         """Schemas, channels, statistics and chunk indexes from the summary; False if there is none usable."""
-        tail = self._read(self.size - 8 - 29, 29 + 8) if self.size >= 8 + 9 + 29 + 8 else b''
-        if tail[-8:] != MAGIC or tail[0] != Opcode.FOOTER:
-            return False
+        tail = self._read(max(self.size - 37, 0), 37).rjust(37, b'\0')   # Footer record and magic
         summary_start, _, crc = struct.unpack_from('<QQI', tail, 9)
-        if not 8 < summary_start <= self.size - 37:
+        if tail[-8:] != MAGIC or tail[0] != Opcode.FOOTER or not 8 < summary_start <= self.size - 37:
             return False
         if crc and zlib.crc32(self._read(summary_start, self.size - 12 - summary_start)) != crc:
             self.warn(f'{self.path}: summary CRC mismatch; scanning the file instead')
             return False
         try:
             self._fh.seek(0)
-            reader = SeekingReader(self._fh)
-            summary = reader.get_summary()
-            self.metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+            summary = SeekingReader(self._fh).get_summary()
         except Exception as exc:  # noqa: BLE001 - any damage in the summary: fall back to walking the file
             self.warn(f'{self.path}: unreadable summary ({exc}); scanning the file instead')
-            self.metadata = {}
             return False
-        self.schemas, self.channels, self.statistics = dict(summary.schemas), dict(summary.channels), summary.statistics
+        self.schemas, self.channels = dict(summary.schemas), dict(summary.channels)
         self.chunks = sorted(summary.chunk_indexes, key=lambda ci: ci.chunk_start_offset)
+        self.statistics = summary.statistics
         return True
 
     def _walk(self, pos):
@@ -109,9 +90,9 @@ class _File:
         the next offset that holds a whole Chunk record; stop at a record cut off by the end of the file."""
         while pos is not None:
             self._fh.seek(pos)
-            reader = StreamReader(self._fh, skip_magic=True, emit_chunks=True, record_size_limit=self.size - pos)
             try:
-                for record in reader.records:
+                for record in StreamReader(self._fh, skip_magic=True, emit_chunks=True,
+                                           record_size_limit=self.size - pos).records:
                     end = self._fh.tell()
                     self._learn(record, pos, end)
                     pos = end
@@ -119,99 +100,99 @@ class _File:
                         return
                 return
             except Exception as exc:  # noqa: BLE001 - mcap raises assorted errors on bad bytes
-                head = self._read(pos, 9)
-                if not head:
+                if pos >= self.size:
                     return   # the file ends after a whole record: a recording stopped between chunks
-                opcode, length = _RECORD.unpack(head.ljust(9, b'\xff'))
-                if len(head) < 9 or (0 < opcode <= 0x0F and pos + 9 + length > self.size):
+                nxt = self._next_chunk(pos + 1)
+                _, length = struct.unpack('<BQ', self._read(pos, 9).ljust(9, b'\xff'))
+                if nxt is None and pos + 9 + length > self.size:
                     self.warn(f'{self.path}: the record at offset {pos} is cut off by the end of the file '
                               '(truncated); the messages before it are read')
                     return
-                nxt = self._next_chunk(pos + 1)
                 self.warn(f'{self.path}: unreadable data at offsets {pos}..{nxt or self.size} ({exc}); '
                           + ('skipped to the next chunk' if nxt else 'skipped to the end'))
                 pos = nxt
 
     def _learn(self, record, start=0, end=0, verified=False):
+        """Keep a record. The Schema/Channel copies outside the chunks (all read before any chunk) carry
+        no CRC: one read inside a CRC-checked chunk (verified) replaces them, and an unchecked Channel
+        whose topic is no ROS name is dropped."""
         if isinstance(record, Chunk):
             self.chunks.append(ChunkIndex(end - start, start, record.compression, len(record.data),
                                           record.message_end_time, 0, {}, record.message_start_time,
                                           record.uncompressed_size))
-        elif isinstance(record, (Schema, Channel)):
-            self._learn_definition(record, verified)
         elif isinstance(record, Message):
             self.loose.append(record)
-        elif isinstance(record, Metadata):
-            self.metadata[record.name] = record.metadata
-
-    def _learn_definition(self, record, verified):
-        """Keep a Schema or Channel record. The copies outside the chunks carry no CRC: one read inside a
-        CRC-checked chunk replaces them, and an unchecked Channel whose topic is no ROS name is dropped."""
-        table = self.schemas if isinstance(record, Schema) else self.channels
-        if verified:
-            table[record.id] = record
-            self.verified.add((type(record), record.id))
-        elif isinstance(record, Channel) and not _ROS_NAME.fullmatch(record.topic):
-            self.warn(f'{self.path}: channel {record.id} has a damaged topic name {record.topic!r}; ignored')
-        elif (type(record), record.id) not in self.verified:
-            table.setdefault(record.id, record)
+        elif isinstance(record, (Schema, Channel)):
+            table = self.schemas if isinstance(record, Schema) else self.channels
+            if verified:
+                table[record.id] = record
+            elif isinstance(record, Channel) and not _ROS_NAME.fullmatch(record.topic):
+                self.warn(f'{self.path}: channel {record.id} has a damaged topic name {record.topic!r}; '
+                          'ignored')
+            else:
+                table.setdefault(record.id, record)
 
     def _next_chunk(self, pos):
-        """Offset of the next bytes that parse as a whole Chunk record, or None."""
+        """Offset of the next Chunk record that reads whole with a matching CRC, or None."""
         with mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ) as data:
             while (pos := data.find(bytes([Opcode.CHUNK]), pos)) >= 0:
                 try:
-                    if pos + 9 + _chunk_length(data[pos:pos + 128]) <= self.size:
-                        return pos
-                except (ValueError, struct.error):
-                    pass
-                pos += 1
+                    self._fh.seek(pos)
+                    _chunk_records(self._fh, self.size - pos)
+                    return pos
+                except Exception:  # noqa: BLE001 - not a chunk here
+                    pos += 1
         return None
 
     def segments(self):
-        """(start, end log time, index) of the chunks, plus one for the loose messages (index None)."""
+        """(first, last log time, ChunkIndex) per chunk in file order, then (..., None): loose messages."""
         out = [(ci.message_start_time, ci.message_end_time, ci) for ci in self.chunks]
         if self.loose:
             out.append((min(m.log_time for m in self.loose), max(m.log_time for m in self.loose), None))
         return out
 
     def chunk_messages(self, ci):
-        """[(log_time, channel_id, publish_time, data)] of one chunk (or of the loose messages: None), file
-        order; ValueError if it is damaged. Schemas and channels found inside are learnt."""
-        if ci is None:
-            return [(m.log_time, m.channel_id, m.publish_time, m.data) for m in self.loose]
-        try:
-            records = breakup_chunk(self._chunk(ci), validate_crc=True)
-        except Exception as exc:  # noqa: BLE001 - CRC, zstd/lz4 and record errors all mean "damaged"
-            raise ValueError(str(exc) or type(exc).__name__) from None
-        out = []
-        for r in records:
-            if isinstance(r, Message):
-                out.append((r.log_time, r.channel_id, r.publish_time, r.data))
-            else:
-                self._learn(r, verified=True)
-        return out
-
-    def _chunk(self, ci):
+        """Message records of one chunk (ci None: the loose messages) in file order; [] with a warning
+        (once) if the chunk is damaged. Schemas and channels inside it are learnt as CRC-checked."""
+        if ci is None or ci.chunk_start_offset in self.damaged:
+            return self.loose if ci is None else []
         raw = self._read(ci.chunk_start_offset, ci.chunk_length)
-        if len(raw) < ci.chunk_length:
-            raise ValueError('cut off by the end of the file (truncated)')
-        if 9 + _chunk_length(raw) != ci.chunk_length:
-            raise ValueError('chunk record length does not match the index')
-        return Chunk.read(ReadDataStream(io.BytesIO(memoryview(raw)[9:])))
+        try:
+            records = _chunk_records(io.BytesIO(raw), ci.chunk_length)
+        except Exception as exc:  # noqa: BLE001 - CRC, zstd/lz4 and record errors all mean "damaged"
+            self.damaged.add(ci.chunk_start_offset)
+            self.warn(f'{self.path}: chunk at offset {ci.chunk_start_offset} (log time '
+                      f'{ci.message_start_time}..{ci.message_end_time} ns) is damaged '
+                      f'({str(exc) or type(exc).__name__}); its messages are skipped')
+            return []
+        for r in records:
+            if not isinstance(r, Message):
+                self._learn(r, verified=True)
+        return [r for r in records if isinstance(r, Message)]
+
+    def count(self, check):
+        """(FileStats, {channel id: messages}): from the Statistics, else (no summary, or check) from
+        every chunk read."""
+        if self.complete and (st := self.statistics) and not check:
+            counts, first, last = dict(st.channel_message_counts), st.message_start_time, st.message_end_time
+        else:
+            counts, times = collections.Counter(), []
+            for _, _, ci in self.segments():
+                msgs = self.chunk_messages(ci)
+                counts.update(m.channel_id for m in msgs)
+                times += [min(m.log_time for m in msgs), max(m.log_time for m in msgs)] if msgs else []
+            first, last = min(times, default=0), max(times, default=0)
+        return FileStats(os.path.basename(self.path), sum(counts.values()), first, last), counts
 
 
-def _chunk_length(head):
-    """Record length of a Chunk record, checked against its header's fields; ValueError if they disagree."""
-    opcode, length = _RECORD.unpack_from(head)
-    if opcode != Opcode.CHUNK:
-        raise ValueError(f'expected a chunk record, found opcode 0x{opcode:02x}')
-    start, end, usize, _, clen = struct.unpack_from('<QQQII', head, 9)
-    (data_size,) = struct.unpack_from('<Q', head, 9 + 32 + clen)
-    if bytes(head[9 + 32:9 + 32 + clen]) not in (b'', b'zstd', b'lz4') or 32 + clen + 8 + data_size != length \
-            or start > end or usize > _MAX_CHUNK:
-        raise ValueError('chunk record header does not match its length')
-    return length
+def _chunk_records(stream, limit):
+    """The records inside the Chunk record that mcap reads from ``stream`` (at most ``limit`` bytes),
+    decompressed and CRC-checked; raises if there is none or it is damaged."""
+    record = next(StreamReader(stream, skip_magic=True, emit_chunks=True, record_size_limit=limit).records)
+    if not isinstance(record, Chunk) or record.compression not in _COMPRESSIONS \
+            or record.uncompressed_size > _MAX_CHUNK:
+        raise ValueError(f'no chunk record here (found {type(record).__name__})')
+    return breakup_chunk(record, validate_crc=True)
 
 
 def _file_sort_key(path):
@@ -219,12 +200,16 @@ def _file_sort_key(path):
     return (int(match.group(1)) if match else -1, path)
 
 
-class Bag:
-    """An opened bag; see the module docstring. Close with ``close()`` or use as a context manager."""
+class Bag(contextlib.AbstractContextManager):
+    """A bag directory (with or without metadata.yaml) or a bare .mcap file, opened (see the module
+    docstring); ``open_bag`` is this class. warn: callable(str) receiving damage warnings, default
+    ``warnings.warn(..., BagWarning)``. Raises BagError (one line) when the path is missing or not a
+    readable bag. Close with ``close()`` or use as a context manager."""
 
     def __init__(self, path, *, warn=None):
         self.path = os.path.abspath(os.fspath(path))
-        self.warnings, self._warn_cb, self.metadata, self.files = [], warn, None, []
+        self.warnings, self.metadata, self.files = [], None, []
+        self._warn_cb = warn or (lambda text: warnings.warn(text, BagWarning, stacklevel=4))
         if not os.path.exists(self.path):
             raise BagError(f'{path}: no such bag (directory or .mcap file)')
         try:
@@ -233,163 +218,84 @@ class Bag:
         except BagError:
             self.close()
             raise
-        self._build_topics()
+        self.complete = all(f.complete for f in self.files)   # every file has its summary (closed cleanly)
+        self.verify(check=False)
 
     def _bag_files(self, path):
-        files = []
-        meta_path = os.path.join(self.path, METADATA_FILE)
-        if os.path.isfile(meta_path):
+        """The .mcap files by index (also a killed recording's later ones); listed but missing: warned."""
+        files = sorted(glob.glob(os.path.join(self.path, '*.mcap')), key=_file_sort_key)
+        if os.path.isfile(meta_path := os.path.join(self.path, METADATA_FILE)):
             self.metadata = read_metadata_yaml(meta_path)
-            if self.metadata.get('storage_identifier', 'mcap') != 'mcap':
-                raise BagError(f'{path}: storage {self.metadata.get("storage_identifier")!r} is not supported '
-                               '(only mcap)')
             listed = self.metadata.get('relative_file_paths')
             for rel in listed if isinstance(listed, list) else []:
-                full = os.path.join(self.path, str(rel))
-                if os.path.isfile(full):
-                    files.append(full)
-                else:
+                if not os.path.isfile(full := os.path.join(self.path, str(rel))):
                     self._warn(f'{full}: listed in metadata.yaml but missing; skipped')
-        for p in sorted(glob.glob(os.path.join(self.path, '*.mcap')), key=_file_sort_key):
-            if p not in files:  # files written after the last metadata.yaml update (killed recording)
-                files.append(p)
         if not files:
             raise BagError(f'{path}: no .mcap files in the bag directory')
         return files
 
     def _warn(self, text):
         self.warnings.append(text)
-        if self._warn_cb is not None:
-            self._warn_cb(text)
-        else:
-            warnings.warn(text, BagWarning, stacklevel=3)
+        self._warn_cb(text)
 
-    @property
-    def complete(self):
-        """True when every file has its summary (closed cleanly)."""
-        return all(f.complete for f in self.files)
-
-    def _read_chunk(self, f, ci):
-        if ci is not None and ci.chunk_start_offset in f.damaged:
-            return []
-        try:
-            return f.chunk_messages(ci)
-        except ValueError as exc:
-            f.damaged.add(ci.chunk_start_offset)
-            self._warn(f'{f.path}: chunk at offset {ci.chunk_start_offset} (log time {ci.message_start_time}..'
-                       f'{ci.message_end_time} ns) is damaged ({exc}); its messages are skipped')
-            return []
-
-    def _counts(self, f, check):
-        """({channel id: messages}, [(start, end) of the chunks with messages]) of a file: from its Statistics,
-        else (no summary, or check) from every chunk read."""
-        if f.complete and f.statistics and not check:
-            return dict(f.statistics.channel_message_counts), [s[:2] for s in f.segments()]
-        counts, spans = {}, []
-        for start, end, ci in f.segments():
-            msgs = self._read_chunk(f, ci)
-            for _, cid, _, _ in msgs:
-                counts[cid] = counts.get(cid, 0) + 1
-            if msgs:
-                spans.append((start, end))
-        return counts, spans
-
-    def _build_topics(self, check=False):
-        """Topics, counts and times (from the summary's Statistics, else from the chunks read)."""
-        self.topics, self.file_stats = {}, []
-        counted = [(f, *self._counts(f, check)) for f in self.files]
+    def verify(self, check=True):
+        """Set the topics, message_count and the log times (ns). check (and a file without summary): read
+        every chunk (decompress, CRC) and count what is readable, damage warned as usual; else from the
+        summary's Statistics. Returns the message count."""
+        counted = [f.count(check) for f in self.files]   # reading a chunk learns the channels inside
+        self.topics, self.file_stats = {}, [stats for stats, _ in counted]
         for f in self.files:
             for c in f.channels.values():
-                if c.topic not in self.topics:
-                    s = f.schemas.get(c.schema_id)
-                    self.topics[c.topic] = TopicInfo(
-                        c.topic, s.name if s else '', c.metadata.get('offered_qos_profiles', ''),
-                        c.metadata.get('topic_type_hash', ''), c.message_encoding or 'cdr', 0, s.encoding if s else '',
-                        s.data.decode('utf-8', 'replace') if s else '')
-        all_spans = []
-        for f, counts, spans in counted:
+                s = f.schemas.get(c.schema_id)
+                self.topics.setdefault(c.topic, TopicInfo(
+                    c.topic, s.name if s else '', c.metadata.get('offered_qos_profiles', ''),
+                    c.metadata.get('topic_type_hash', ''), c.message_encoding or 'cdr'))
+        for f, (_, counts) in zip(self.files, counted):
             for cid, n in counts.items():
-                c = f.channels.get(cid)
-                if c is not None and c.topic in self.topics:
-                    self.topics[c.topic].message_count += n
-            start = min((s for s, _ in spans), default=0)
-            self.file_stats.append(FileStats(os.path.basename(f.path), start,
-                                              max((e for _, e in spans), default=start) - start, sum(counts.values())))
-            all_spans += spans
-        self.start_time_ns = min((s for s, _ in all_spans), default=0)
-        self.end_time_ns = max((e for _, e in all_spans), default=0)
-
-    def verify(self):
-        """Read every chunk (decompress, CRC) and set the counts and times to what is readable.
-        Returns the readable message count; damage is warned as usual."""
-        self._build_topics(check=True)
+                if cid in f.channels:
+                    self.topics[f.channels[cid].topic].message_count += n
+        self.start_time_ns, self.end_time_ns = time_span(self.file_stats)
+        self.duration_ns = self.end_time_ns - self.start_time_ns
+        self.message_count = sum(t.message_count for t in self.topics.values())
         return self.message_count
-
-    @property
-    def message_count(self):
-        return sum(t.message_count for t in self.topics.values())
-
-    @property
-    def duration_ns(self):
-        return self.end_time_ns - self.start_time_ns
 
     def info(self):
         """The ``rosbag2_bagfile_information`` dict of this bag, from the current counts."""
-        custom = (self.metadata or {}).get('custom_data')
-        return bag_info_dict(list(self.topics.values()), self.file_stats, custom if isinstance(custom, dict) else None)
+        return bag_info_dict(self.topics.values(), self.file_stats, (self.metadata or {}).get('custom_data'))
 
-    def messages(self, topics=None, start_time_ns=None, end_time_ns=None, with_publish_time=False, files=None):
+    def messages(self, topics=None, start_time_ns=None, end_time_ns=None, with_publish_time=False):
         """Yield (topic, msg_type, log_time_ns, raw bytes) in log-time order (ties: file order).
 
         topics: iterable of topic names (None = all); start_time_ns / end_time_ns: inclusive log-time
-        window. with_publish_time: yield a 5th item, the publish time in ns. files: restrict to these
-        MCAP file paths of the bag.
+        window. with_publish_time: yield a 5th item, the publish time in ns. A chunk is read once every
+        message before its first log time has been yielded.
         """
         wanted = None if topics is None else set(topics)
         lo = -1 if start_time_ns is None else start_time_ns
         hi = 1 << 64 if end_time_ns is None else end_time_ns
-        segs = []
-        for i, f in enumerate(self.files):
-            if files is not None and f.path not in files:
-                continue
-            ids = None if wanted is None else {cid for cid, c in f.channels.items() if c.topic in wanted}
-            segs += [(start, i, k, f, ci) for k, (start, end, ci) in enumerate(f.segments())
-                     if end >= lo and start <= hi and not (ids is not None and ci and ci.message_index_offsets
-                                                           and not ids & ci.message_index_offsets.keys())]
-        segs.sort(key=lambda s: s[:3])
-        heap, seq, i = [], 0, 0
-        while i < len(segs) or heap:
-            while i < len(segs) and (not heap or segs[i][0] <= heap[0][0]):
-                f, ci = segs[i][3:]
-                i += 1
-                for log_time, cid, pub, data in self._read_chunk(f, ci):
-                    c = f.channels.get(cid)
-                    if c is not None and lo <= log_time <= hi and (wanted is None or c.topic in wanted):
-                        heapq.heappush(heap, (log_time, seq, c.topic, pub, data))
-                        seq += 1
-            if heap:
-                log_time, _, topic, pub, data = heapq.heappop(heap)
-                info = self.topics.get(topic)
-                item = (topic, info.msg_type if info else '', log_time, data)
-                yield item + (pub,) if with_publish_time else item
+        segs = sorted((start, i, k, f, ci) for i, f in enumerate(self.files)   # (start, i, k) are unique
+                      for k, (start, end, ci) in enumerate(f.segments()) if end >= lo and start <= hi)
+        heap, seq = [], itertools.count()
+        for start, _, _, f, ci in segs:
+            while heap and heap[0][0] < start:
+                yield heapq.heappop(heap)[2]
+            for m in f.chunk_messages(ci):
+                c = f.channels.get(m.channel_id)
+                if c is not None and lo <= m.log_time <= hi and (wanted is None or c.topic in wanted):
+                    info = self.topics.get(c.topic)
+                    item = (c.topic, info.msg_type if info else '', m.log_time, m.data) + (
+                        (m.publish_time,) if with_publish_time else ())
+                    heapq.heappush(heap, (m.log_time, next(seq), item))
+        while heap:
+            yield heapq.heappop(heap)[2]
 
     def close(self):
         for f in self.files:
             f.close()
         self.files = []
 
-    def __enter__(self):
-        return self
-
     def __exit__(self, *exc):
         self.close()
-        return False
 
 
-def open_bag(path, *, warn=None):
-    """Open a bag directory (with or without metadata.yaml) or a bare .mcap file.
-
-    warn: callable(str) receiving damage warnings; default ``warnings.warn(..., BagWarning)``.
-    Raises BagError (one-line message) when the path is missing or not a readable bag.
-    """
-    return Bag(path, warn=warn)
+open_bag = Bag

@@ -1,38 +1,31 @@
-"""Rewrite a damaged bag (killed recorder, truncated or corrupt file) into a finished one.
-
-A file without summary or with damaged chunks is rewritten by the bag writer's file class with its
-readable messages, schemas (``MSG:`` names fixed for Foxglove) and channels (QoS, type hash); the
-original stays as ``<file>.orig``; metadata.yaml is rewritten. On a full disk the ``.repair_tmp`` is
-removed, the original is left as it was and BagError says so in one line.
-"""
+"""Rewrite a damaged bag (killed recorder, truncated or corrupt file) into a finished one: each file
+without summary or with damaged chunks is read by the bag reader and its readable messages, schemas
+(``MSG:`` names fixed for Foxglove) and channels (QoS, type hash) written by the bag writer's file
+class; the original stays as ``<file>.orig``; metadata.yaml is rewritten."""
 import os
-
-from mcap.writer import CompressionType
 
 from .metadata import BagError, write_metadata_yaml
 from .msgdef import fix_schema_text
 from .reader import open_bag
-from .writer import _McapFile, _Topic
+from .writer import McapFile
 
 
-def _rewrite(f, msgs, tmp, info):
-    """Write ``msgs`` [(topic, type, log_time, data, publish_time)] with f's schemas/channels to tmp, as the
-    bag writer writes (chunks, summary, rosbag2 metadata record)."""
-    out = _McapFile(tmp, 768 * 1024, None, CompressionType.ZSTD)
-    for s in f.schemas.values():
-        text = s.data.decode('utf-8', 'surrogateescape')
-        out.add_schema(s.name, s.encoding, (fix_schema_text(text) if s.encoding == 'ros2msg' else text).encode(
-            'utf-8', 'surrogateescape'))
-    channel_ids = {}
-    for c in f.channels.values():
-        schema = f.schemas.get(c.schema_id)
-        t = _Topic(c.topic, '', serialization_format=c.message_encoding)
-        out.add_channel(t, schema_id=out.schema_ids.get(schema.name, 0) if schema else 0, metadata=c.metadata)
-        channel_ids[c.topic] = t.channel_id
+def _rewrite(f, tmp, info):
+    """Write the readable messages of f (a reader _File) in file order, with its schemas and channels, to
+    tmp as the bag writer writes (chunks, summary, rosbag2 metadata record)."""
+    out = McapFile(tmp)
     try:
-        for topic, _, log_time, data, pub in msgs:
-            out.add_message(channel_ids[topic], log_time, data, pub)
-        out.finish(info)
+        schema_ids = {0: 0}
+        for s in f.schemas.values():
+            data = fix_schema_text(s.data) if s.encoding == 'ros2msg' else s.data
+            schema_ids[s.id] = out.register_schema(s.name, s.encoding, data)
+        channel_ids = {c.id: out.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
+                                                  c.metadata) for c in f.channels.values()}
+        for _, _, ci in f.segments():
+            for m in f.chunk_messages(ci):
+                if m.channel_id in channel_ids:
+                    out.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time)
+        out.close(info)
     except OSError:
         out.abort()
         raise
@@ -46,20 +39,19 @@ def repair_bag(path, *, keep_original=True, force=False, warn=None):
     force: rewrite every file even when it looks complete. Raises BagError when a file cannot be
     written (disk full...), leaving that file's original in place.
     """
-    bag = open_bag(path, warn=warn or (lambda _msg: None))
-    try:
+    with open_bag(path, warn=warn or (lambda _msg: None)) as bag:
         bag.verify()   # every chunk read: the counts and times are what is readable, the damage is warned
         info = bag.info()
         report = {'files_rewritten': [], 'files_ok': [], 'message_count': bag.message_count,
                   'messages_per_file': {f.path: s.message_count for f, s in zip(bag.files, bag.file_stats)},
                   'warnings': list(bag.warnings)}
-        for f in list(bag.files):
+        for f in bag.files:
             if f.complete and not f.damaged and not force:
                 report['files_ok'].append(f.path)
                 continue
             tmp = f.path + '.repair_tmp'
             try:
-                _rewrite(f, bag.messages(files={f.path}, with_publish_time=True), tmp, info)
+                _rewrite(f, tmp, info)
             except OSError as exc:
                 if os.path.exists(tmp):
                     os.remove(tmp)
@@ -67,7 +59,6 @@ def repair_bag(path, *, keep_original=True, force=False, warn=None):
                                'the original is unchanged') from None
             report['files_rewritten'].append(f.path)
             f.close()
-            bag.files.remove(f)
             if keep_original:
                 os.replace(f.path, f.path + '.orig')
             os.replace(tmp, f.path)
@@ -76,6 +67,4 @@ def repair_bag(path, *, keep_original=True, force=False, warn=None):
                 write_metadata_yaml(bag.path, info)
             except OSError as exc:
                 raise BagError(f'{bag.path}: cannot write metadata.yaml ({exc.strerror or exc})') from None
-    finally:
-        bag.close()
     return report

@@ -8,7 +8,8 @@ chunks also close after ``chunk_max_duration_s`` of log time), so a hard kill lo
 chunk; Schema/Channel records are repeated outside the chunks so that one damaged chunk cannot hide
 a channel from ``bag repair``; splitting; metadata.yaml.
 """
-import dataclasses
+import contextlib
+import math
 import os
 import threading
 import types
@@ -20,10 +21,9 @@ from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from . import msgdef
-from .metadata import BagError, FileStats, TopicStats, bag_info_dict, dump_yaml, write_metadata_yaml
-from .qos import dump_qos_profiles, qos_profile
+from .metadata import BagError, FileStats, TopicInfo, bag_info_dict, write_metadata_yaml
+from .qos import dump_qos_profiles, dump_yaml, qos_profile
 
-LIBRARY = 'loco_vib bag writer (mcap)'
 # mcap 1.6 compresses chunks with zstandard.compress at level 3 (a new context per chunk); level 1
 # gives nearly the same ratio on accelerometer data (0.73 against 0.72 on bags/sample) in 40 % of the
 # time, and one compressor per thread saves a further 10 % (ZstdCompressor is not thread-safe).
@@ -39,86 +39,65 @@ def _zstd_level1(data):
 mcap.writer.zstandard = types.SimpleNamespace(compress=_zstd_level1)
 
 
-@dataclasses.dataclass
-class _Topic(TopicStats):
-    channel_id: int = 0
+class McapFile(Writer):
+    """One MCAP file (see the module docstring): chunks of ``chunk_size`` uncompressed bytes or
+    ``chunk_max_duration_ns`` of log time; ids by name in ``schema_ids``, by topic in ``channel_ids``."""
 
-
-class _McapFile:
-    """One file being written: mcap's Writer on a buffered file flushed at every chunk; chunk closing
-    by size and log-time span; what is on disk."""
-
-    def __init__(self, path, chunk_size, chunk_max_duration_ns, compression):
-        self.path, self.chunk_size = path, chunk_size
-        self.chunk_max_duration_ns = float('inf') if chunk_max_duration_ns is None else chunk_max_duration_ns
-        self.stream = open(path, 'xb')
-        self.mcap = Writer(self.stream, chunk_size=1 << 62, compression=compression)  # chunks closed here
-        self.mcap.start(profile='ros2', library=LIBRARY)
-        self.schema_ids = {}
-        self.pending = self.pending_count = self.message_count = self.on_disk = self.final_size = 0
-        self.chunk_start, self.start, self.end = None, 1 << 64, 0
+    def __init__(self, path, chunk_size=768 * 1024, chunk_max_duration_ns=math.inf,
+                 compression=CompressionType.ZSTD):
+        self.path, self.stream, self.chunk_size = path, open(path, 'xb'), chunk_size
+        super().__init__(self.stream, chunk_size=1 << 62, compression=compression)   # chunks closed here
+        self.chunk_max_duration_ns = chunk_max_duration_ns
+        self.message_count = self.on_disk = self.pending = 0   # messages accepted, on disk; open chunk bytes
+        self.chunk_start, self.first, self.last = math.inf, math.inf, 0   # log times, ns
+        self.schema_ids, self.channel_ids = {}, {}
+        self.start(profile='ros2', library='loco_vib bag writer (mcap)')
 
     def _outside_chunks(self, record):
-        builder = RecordBuilder()
-        record.write(builder)
+        record.write(builder := RecordBuilder())
         self.stream.write(builder.end())
 
-    def add_schema(self, msg_type, encoding, data):
-        self.schema_ids[msg_type] = sid = self.mcap.register_schema(msg_type, encoding, data)
-        self._outside_chunks(Schema(id=sid, name=msg_type, encoding=encoding, data=data))
+    def register_schema(self, name, encoding, data):
+        self.schema_ids[name] = sid = super().register_schema(name, encoding, data)
+        self._outside_chunks(Schema(id=sid, name=name, encoding=encoding, data=data))
+        return sid
 
-    def add_channel(self, t, schema_id=None, metadata=None):
-        meta = metadata or {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
-        sid = self.schema_ids[t.msg_type] if schema_id is None else schema_id
-        t.channel_id = self.mcap.register_channel(t.name, t.serialization_format, sid, meta)
-        self._outside_chunks(Channel(id=t.channel_id, topic=t.name, message_encoding=t.serialization_format,
-                                     schema_id=sid, metadata=meta))
+    def register_channel(self, topic, message_encoding, schema_id, metadata):
+        self.channel_ids[topic] = cid = super().register_channel(topic, message_encoding, schema_id, metadata)
+        self._outside_chunks(Channel(id=cid, topic=topic, message_encoding=message_encoding,
+                                     schema_id=schema_id, metadata=metadata))
+        return cid
 
     def add_message(self, channel_id, log_time, data, publish_time):
-        self.mcap.add_message(channel_id, log_time, data, publish_time)
-        self.pending += 31 + len(data)  # the Message record's size
-        self.pending_count += 1
+        Writer.add_message(self, channel_id, log_time, data, publish_time)   # (faster than super() here)
         self.message_count += 1
-        if self.chunk_start is None:
-            self.chunk_start = log_time
-        if log_time < self.start:
-            self.start = log_time
-        if log_time > self.end:
-            self.end = log_time
+        self.pending += 31 + len(data)   # the Message record's size
+        if log_time < self.chunk_start:   # compares, not min/max: this runs for every message
+            self.chunk_start, self.first = log_time, min(self.first, log_time)
+        if log_time > self.last:
+            self.last = log_time
         if self.pending >= self.chunk_size or log_time - self.chunk_start >= self.chunk_max_duration_ns:
             self.flush()
 
-    @property
-    def size(self):
-        """Bytes of the file on disk or in its buffer (the open chunk excluded)."""
-        return self.final_size if self.stream.closed else self.stream.tell()
-
     def flush(self):
-        self.mcap.flush()  # closes the chunk and flushes the file to the OS
-        self.on_disk += self.pending_count
-        self.pending = self.pending_count = 0
-        self.chunk_start = None
+        """Close the open chunk and flush the file to the OS."""
+        super().flush()
+        self.on_disk, self.chunk_start, self.pending = self.message_count, math.inf, 0
 
-    def stats(self):
-        start = self.start if self.message_count else 0
-        return FileStats(os.path.basename(self.path), start, max(self.end - start, 0), self.message_count)
-
-    def finish(self, info):
+    def close(self, info):
+        """Write the open chunk, a ``rosbag2`` metadata record (info: metadata.yaml's dict), the summary."""
         self.flush()
-        self.mcap.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
-        self.mcap.finish()
-        self.final_size = self.stream.tell()
+        self.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
+        self.finish()
         self.stream.close()
 
     def abort(self):
         """Close without the open chunk and the summary: what a crash leaves."""
-        try:
+        with contextlib.suppress(OSError):   # a full disk: the buffer is lost, the chunks before it are not
             self.stream.close()
-        except OSError:
-            pass  # the disk is full: what the buffer held is lost, the chunks before it are on disk
 
 
-class BagWriter:
+class BagWriter(contextlib.AbstractContextManager):
     """Write a rosbag2 bag directory; use as a context manager or call ``close()``.
 
     out_dir: the bag directory (created; must not exist or be empty); files ``<basename>_<i>.mcap``.
@@ -131,38 +110,31 @@ class BagWriter:
     def __init__(self, out_dir, *, split_max_bytes=None, split_max_duration_s=None, chunk_size=768 * 1024,
                  chunk_max_duration_s=1.0, compression='zstd', custom_data=None):
         self.out_dir = os.path.abspath(os.fspath(out_dir))
-        for name, value, unit in (('split_max_bytes', split_max_bytes, 'bytes'), ('chunk_size', chunk_size, 'bytes'),
-                                  ('split_max_duration_s', split_max_duration_s, 's')):
+        for name, value, unit in (('split_max_bytes', split_max_bytes, 'bytes'),
+                                  ('split_max_duration_s', split_max_duration_s, 's'),
+                                  ('chunk_size', chunk_size, 'bytes')):
             if value is not None and value <= 0:
                 raise ValueError(f'{name}: must be > 0 {unit}, got {value}')
         if compression not in ('zstd', 'none', ''):
             raise ValueError(f'compression: must be zstd|none, got {compression!r}')
-        if os.path.exists(self.out_dir) and not os.path.isdir(self.out_dir):
-            raise BagError(f'{self.out_dir}: exists and is not a directory')
-        if os.path.isdir(self.out_dir) and os.listdir(self.out_dir):
-            raise BagError(f'{self.out_dir}: bag directory already exists and is not empty')
+        if os.path.exists(self.out_dir) and (not os.path.isdir(self.out_dir) or os.listdir(self.out_dir)):
+            raise BagError(f'{self.out_dir}: exists and is a file or a bag directory that is not empty')
         try:
             os.makedirs(self.out_dir, exist_ok=True)
         except OSError as exc:
             raise BagError(f'{self.out_dir}: cannot create bag directory ({exc.strerror})') from None
         self.name = os.path.basename(self.out_dir.rstrip(os.sep)) or 'bag'
-        self.split_max_bytes = split_max_bytes
         self._splitting = split_max_bytes is not None or split_max_duration_s is not None
-        self.split_max_duration_ns = None if split_max_duration_s is None else int(split_max_duration_s * 1e9)
-        self.chunk_size = int(chunk_size)
-        self.chunk_max_duration_ns = None if chunk_max_duration_s is None else int(chunk_max_duration_s * 1e9)
-        self.compression = CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE
+        self._split_bytes = math.inf if split_max_bytes is None else split_max_bytes
+        self._split_ns = math.inf if split_max_duration_s is None else int(split_max_duration_s * 1e9)
+        chunk_ns = math.inf if chunk_max_duration_s is None else int(chunk_max_duration_s * 1e9)
+        compression = CompressionType.ZSTD if compression == 'zstd' else CompressionType.NONE
+        self._file_args = (int(chunk_size), chunk_ns, compression)
         self.custom_data = dict(custom_data or {})
-        self._topics, self._schemas, self._files = {}, {}, []   # schemas: msg_type -> (encoding, bytes)
-        self._bytes_finished = self._on_disk_finished = 0
-        self.closed = False
+        self._topics, self._schemas = {}, {}   # schemas: msg_type -> (encoding, bytes)
+        self.files, self._file_stats, self._file = [], [], None   # files: paths, the current one last
+        self.closed, self._bytes_finished, self._on_disk_finished = False, 0, 0
         self._open_file()
-
-    @property
-    def files(self):
-        """Paths of the bag's MCAP files so far (the current one last)."""
-        names = [f.path for f in self._files] + ([os.path.basename(self._file.path)] if self._file else [])
-        return [os.path.join(self.out_dir, n) for n in names]
 
     @property
     def message_count(self):
@@ -176,8 +148,8 @@ class BagWriter:
 
     @property
     def bytes_written(self):
-        """Bytes of the bag's MCAP files so far."""
-        return self._bytes_finished + (self._file.size if self._file else 0)
+        """Bytes of the bag's MCAP files so far (the open chunk excluded)."""
+        return self._bytes_finished + (self._file.stream.tell() if self._file else 0)
 
     def add_topic(self, name, msg_type, qos_profiles=None, *, type_hash=None, message_definition=None,
                   serialization_format='cdr'):
@@ -185,59 +157,41 @@ class BagWriter:
         QoS (list of loco_vib.bag.qos dicts, or the YAML string), default one reliable/volatile
         keep_last(10); type_hash: RIHS01 (default: rosbags'); message_definition: (encoding, text)."""
         self._check_open()
-        if name in self._topics and self._topics[name].msg_type == msg_type:
-            return  # the common case of a recorder loop, without parsing the type name again
-        msg_type = msgdef.normalize_type_name(msg_type)
-        if name in self._topics:
-            if self._topics[name].msg_type != msg_type:
-                raise BagError(f'topic {name}: already added with type {self._topics[name].msg_type}, not {msg_type}')
+        if (known := self._topics.get(name)) is not None:   # the common case of a recorder loop: cheap
+            if known.msg_type != msg_type and known.msg_type != msgdef.normalize_type_name(msg_type):
+                raise BagError(f'topic {name}: already added with type {known.msg_type}, not {msg_type}')
             return
+        msg_type = msgdef.normalize_type_name(msg_type)
         if not name.startswith('/'):
             raise ValueError(f'topic name {name!r}: must be absolute (start with /)')
         if msg_type not in self._schemas:
-            if message_definition is None:
-                try:
-                    message_definition = msgdef.message_definition(msg_type)
-                except msgdef.MessageDefinitionError:
-                    message_definition = ('unknown', '')  # what rosbag2 writes for types it cannot find
-            encoding, text = message_definition
-            self._schemas[msg_type] = (encoding, text.encode('utf-8') if isinstance(text, str) else bytes(text))
-            self._file.add_schema(msg_type, *self._schemas[msg_type])
+            encoding, text = message_definition or msgdef.message_definition(msg_type, missing_ok=True)
+            self._schemas[msg_type] = (encoding, text.encode() if isinstance(text, str) else bytes(text))
         qos = [qos_profile()] if qos_profiles is None else qos_profiles
-        self._topics[name] = t = _Topic(name, msg_type, qos if isinstance(qos, str) else dump_qos_profiles(qos),
-                                        msgdef.type_hash(msg_type) if type_hash is None else type_hash,
-                                        serialization_format)
-        self._file.add_channel(t)
+        self._topics[name] = t = TopicInfo(
+            name, msg_type, qos if isinstance(qos, str) else dump_qos_profiles(qos),
+            msgdef.type_hash(msg_type) if type_hash is None else type_hash, serialization_format)
+        self._add_channel(t)
 
     def write(self, topic, data, log_time_ns, publish_time_ns=None):
         """Append one serialized message. log_time_ns: receive time, publish_time_ns: send time (ns)."""
         t = self._topics.get(topic)
-        if t is None:
+        if t is None or self.closed:
             self._check_open()
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
-        if self._splitting and f.message_count and (
-                (self.split_max_duration_ns is not None and log_time_ns - f.start >= self.split_max_duration_ns)
-                or (self.split_max_bytes is not None and f.size + f.pending // 2 >= self.split_max_bytes)):
-            self.split()
-            f = self._file
-        f.add_message(t.channel_id, log_time_ns, data, log_time_ns if publish_time_ns is None else int(publish_time_ns))
+        if self._splitting and f.message_count and (log_time_ns - f.first >= self._split_ns
+                                                    or f.stream.tell() >= self._split_bytes):
+            self._finish_file()   # and go on in the next file
+            f = self._open_file()
+        f.add_message(f.channel_ids[topic], log_time_ns, data,
+                      log_time_ns if publish_time_ns is None else int(publish_time_ns))
         t.message_count += 1
 
     def flush(self):
         """Write the chunk being filled to the OS (call periodically from a recorder)."""
         self._check_open()
         self._file.flush()
-
-    def split(self):
-        """Finish the current file (summary + metadata) and continue in the next one."""
-        self._check_open()
-        self._finish_file()
-        self._open_file()
-        for msg_type, (encoding, data) in self._schemas.items():
-            self._file.add_schema(msg_type, encoding, data)
-        for t in self._topics.values():
-            self._file.add_channel(t)
 
     def close(self):
         """Finish the current file and write metadata.yaml. Safe to call twice."""
@@ -264,31 +218,37 @@ class BagWriter:
                                    "run 'loco-vib bag repair' once there is space") from None
         return self.messages_on_disk
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
+    def __exit__(self, *exc):
         self.close()
-        return False
 
     def _check_open(self):
         if self.closed:
             raise BagError(f'{self.out_dir}: bag writer is closed')
 
+    def _add_channel(self, t):
+        f, meta = self._file, {'offered_qos_profiles': t.qos_yaml, 'topic_type_hash': t.type_hash}
+        if t.msg_type not in f.schema_ids:
+            f.register_schema(t.msg_type, *self._schemas[t.msg_type])
+        f.register_channel(t.name, t.serialization_format, f.schema_ids[t.msg_type], meta)
+
     def _open_file(self):
-        path = os.path.join(self.out_dir, f'{self.name}_{len(self._files)}.mcap')
+        path = os.path.join(self.out_dir, f'{self.name}_{len(self.files)}.mcap')
         try:
-            self._file = _McapFile(path, self.chunk_size, self.chunk_max_duration_ns, self.compression)
+            self._file = McapFile(path, *self._file_args)
         except OSError as exc:
             raise BagError(f'{path}: cannot create ({exc.strerror})') from None
+        self.files.append(path)
+        for t in self._topics.values():   # those of the files before a split
+            self._add_channel(t)
+        return self._file
 
     def _finish_file(self):
+        """Write the file's summary and metadata.yaml (the bag as far as written)."""
         f = self._file
-        f.flush()
-        self._files.append(f.stats())
-        info = bag_info_dict(list(self._topics.values()), self._files, self.custom_data)
-        f.finish(info)
-        self._bytes_finished += f.size
+        self._file_stats.append(FileStats(os.path.basename(f.path), f.message_count, f.first, f.last))
+        info = bag_info_dict(self._topics.values(), self._file_stats, self.custom_data)
+        f.close(info)
+        self._bytes_finished += os.path.getsize(f.path)
         self._on_disk_finished += f.on_disk
         self._file = None
         write_metadata_yaml(self.out_dir, info)
