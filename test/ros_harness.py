@@ -150,13 +150,13 @@ class NodeProcess:
 class Collector:
     """Messages of one subscription, appended by the probe's executor thread."""
 
-    def __init__(self, graph, topic, msg_type, qos):
+    def __init__(self, graph, topic, msg_type, qos, raw=False):
         self._graph = graph
         self.topic = topic
-        self.messages = []
+        self.messages = []       # message objects, or their CDR bytes as received with raw=True
         self._cond = threading.Condition()
         with graph._lock:
-            self._sub = graph.node.create_subscription(msg_type, topic, self._on_msg, qos)
+            self._sub = graph.node.create_subscription(msg_type, topic, self._on_msg, qos, raw=raw)
 
     def _on_msg(self, msg):
         with self._cond:
@@ -325,8 +325,8 @@ class RosGraph:
     def wait_for_node(self, fqn, timeout=10.0, process=None):
         return self.wait_until(lambda: fqn in self.node_names(), timeout, f'node {fqn}', process)
 
-    def subscribe(self, topic, msg_type, qos=RELIABLE_QOS):
-        return Collector(self, topic, msg_type, qos)
+    def subscribe(self, topic, msg_type, qos=RELIABLE_QOS, raw=False):
+        return Collector(self, topic, msg_type, qos, raw=raw)
 
     def _wait_future(self, future, timeout, what):
         deadline = time.monotonic() + timeout

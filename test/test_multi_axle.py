@@ -109,3 +109,20 @@ def test_axle_namespaces_under_a_prefix():
     assert [axle_namespace(i) for i in (1, 6)] == ['/axle1', '/axle6']
     assert axle_namespace(2, '/loco3') == axle_namespace(2, 'loco3/') == '/loco3/axle2'
     assert axle_namespace(1, '/') == '/axle1'
+
+
+def test_published_bytes_are_the_rosbags_serialization_of_what_rclpy_decodes(loco):
+    """The node publishes CDR bytes it built itself (loco_vib.topics.cdr.AccelBlockEncoder): as received
+    raw they must be what rosbags serializes for the message rclpy decodes from them."""
+    from rclpy.serialization import deserialize_message
+
+    from loco_vib.topics import cdr
+    g, proc = loco
+    fs = g.get_parameters('/axle2/loco_vib_simulator', ['sample_rate_hz'])['sample_rate_hz']
+    sub = g.subscribe('/axle2/loco_vib/accel/wheel_right', PointCloud2, SENSOR_QOS, raw=True)
+    for raw in sub.wait_for(3, timeout=60, process=proc)[:3]:
+        assert isinstance(raw, bytes)
+        msg = deserialize_message(raw, PointCloud2)
+        stamp, t, accel = messages.pointcloud2_to_accel(msg)
+        assert msg.header.frame_id == 'wheel_right' and msg.width == len(t) > 0 and np.all(np.isfinite(accel))
+        assert raw == cdr.encode_accel_block('wheel_right', stamp, fs, accel)

@@ -6,13 +6,18 @@ parameters, seed, faults and diagnostics), with its own compute and publisher th
 share one loco_vib.sim.bases.BasisCache: they run the same machine config at the same speed, so
 static points, their reductions and the modal bases of a ramp are computed once for all of them (by
 the first axle that needs one; the others wait for it). The numba kernel releases the GIL, so the
-compute threads of the axles overlap with each other and with the Python work of publishing.
+compute threads of the axles overlap with each other and with the Python work of publishing; a
+semaphore of COMPUTE_SLOTS (one per core, at most 2) lets only that many axles step at once, so a
+block's kernel runs on one core without being preempted by the other axles' (measured with
+bench/bench_multi_axle.py: less CPU per block than six threads competing for two cores).
 
 Seeds: axle i defaults to ``seed + i - 1`` (``--seed``), so the axles' random excitations differ;
 a params file entry for ``/axle<i>/loco_vib_simulator`` (or a run-time parameter set) overrides it.
 All axles must use the same ``config`` and ``sample_rate_hz`` (one machine).
 """
+import os
 import sys
+import threading
 
 from rclpy.executors import SingleThreadedExecutor
 
@@ -20,6 +25,8 @@ from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_
 from loco_vib.sim.bases import SHARED_SPEED_STEP_RAD_S, BasisCache
 
 MAX_AXLES = 12
+COMPUTE_SLOTS = max(1, min(2, os.cpu_count() or 1))
+STOP_POLL_S = 0.5
 
 
 def axle_namespace(i, prefix=''):
@@ -29,8 +36,10 @@ def axle_namespace(i, prefix=''):
 
 def _build_axles(axles, seed, node_class, bases, prefix):
     nodes = []
+    slots = threading.BoundedSemaphore(COMPUTE_SLOTS)
     for i in range(1, axles + 1):
-        node = node_class(namespace=axle_namespace(i, prefix), bases=bases, seed_default=seed + i - 1)
+        node = node_class(namespace=axle_namespace(i, prefix), bases=bases, seed_default=seed + i - 1,
+                          compute_slots=slots)
         nodes.append(node)
         first = nodes[0]
         if (node.config_path, node.sample_rate_hz) != (first.config_path, first.sample_rate_hz):
@@ -59,11 +68,13 @@ def main(argv, axles, seed=0, namespace='', prog='loco-vib sim', node_class=None
             for node in nodes:
                 node.start()
             # The executor serves only parameters, services and the 1 Hz diagnostics timers (streams are
-            # published from each node's own thread), so one executor thread suffices for all axles.
+            # published from each node's own thread), so one executor thread suffices for all axles. Each
+            # idle wake-up rebuilds the wait set of every axle's services: a 0.5 s period (the longest a
+            # SIGINT waits) instead of 0.1 s took this thread from 2.9 to 1.7 % of a core with six axles.
             executor = SingleThreadedExecutor(context=context)
             for node in nodes:
                 executor.add_node(node)
-            spin_until_stopped(executor, context, stop)
+            spin_until_stopped(executor, context, stop, period_s=STOP_POLL_S)
             code = 0
             for node in nodes:
                 if getattr(node, 'fatal_error', None):

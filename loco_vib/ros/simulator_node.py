@@ -1,7 +1,8 @@
 """ROS 2 simulator node ``loco_vib_simulator``: streams simulated accelerations in real time.
 
 Topics (relative; with no namespace they resolve to ``/loco_vib/...``):
-  loco_vib/accel/<point>   sensor_msgs/PointCloud2, one message per block (see loco_vib.ros.messages)
+  loco_vib/accel/<point>   sensor_msgs/PointCloud2, one message per block (layout: loco_vib.topics.cdr,
+                           published as its CDR bytes by loco_vib.topics.cdr.AccelBlockEncoder)
   loco_vib/shaft_speeds    sensor_msgs/JointState per block (angle rad, speed rad/s, torque N·m at header.stamp)
   /clock                   rosgraph_msgs/Clock, simulation time at the end of each published block
                            (only when ``publish_clock`` is true)
@@ -20,8 +21,9 @@ block k are the offline command's. While it plays, a request to set a parameter 
 refused with the reason; other parameters stay free. At the end it holds the final state (and frees
 the parameters) or, with ``scenario_loop``, starts again from its initial state with seed + pass.
 
-Threads: a compute worker steps the simulator into a bounded queue (QUEUE_BLOCKS blocks ahead); a
-publisher thread takes blocks off the queue and publishes each at the wall time at which the
+Threads: a compute worker steps the simulator into a bounded queue (QUEUE_BLOCKS blocks ahead; with
+``compute_slots``, a semaphore shared by the axles of a locomotive, at most that many axles step at
+once); a publisher thread takes blocks off the queue and publishes each at the wall time at which the
 simulation time reaches the block's end (scaled by ``real_time_factor``); the executor thread serves
 parameters, services and the diagnostics timer. Speed and torque changes re-base the simulator between
 blocks (some 40 ms of CPU, loco_vib.sim.integrator), inside the blocks computed ahead, so they do not
@@ -31,6 +33,7 @@ computation falls behind, the schedule is re-anchored (simulation time slows, no
 and the overrun is counted and reported.
 """
 import collections
+import contextlib
 import importlib.util
 import os
 import queue
@@ -50,6 +53,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from loco_vib import topics
 from loco_vib.ros import messages
+from loco_vib.topics.cdr import AccelBlockEncoder
 from loco_vib.ros.topic_qos import rclpy_qos
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.ros.params import declare_specs, settings_from_values
@@ -145,11 +149,13 @@ class SimulatorNode(Node):
     """The simulator node; call start() after construction and stop() before destroy_node().
 
     bases: a loco_vib.sim.bases.BasisCache shared with the other axles of a locomotive (see
-    loco_vib.ros.multi_axle), or None; seed_default: the ``seed`` parameter's default.
+    loco_vib.ros.multi_axle), or None; compute_slots: a semaphore shared with them that bounds how many
+    axles step at once (None: no bound); seed_default: the ``seed`` parameter's default.
     """
 
-    def __init__(self, simulator_class=None, bases=None, seed_default=0, **kwargs):
+    def __init__(self, simulator_class=None, bases=None, seed_default=0, compute_slots=None, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
+        self._compute_slot = compute_slots if compute_slots is not None else contextlib.nullcontext()
         self._lock = threading.Lock()
         self._settings_values = declare_specs(self, SETTING_SPECS, on_change=self._on_settings_changed)
         node_values = declare_specs(self, node_specs(default_config_path(), seed_default),
@@ -204,6 +210,7 @@ class SimulatorNode(Node):
             stream_qos = rclpy_qos(topics.ACCEL)
         self._accel_pubs = {p: self.create_publisher(PointCloud2, topics.ACCEL.format(p), stream_qos)
                             for p in self.points}
+        self._accel_cdr = {p: AccelBlockEncoder(p, self.sample_rate_hz, self.block_size) for p in self.points}
         self._speed_pub = self.create_publisher(JointState, topics.SHAFT_SPEEDS.name, stream_qos)
         self._clock_pub = None
         if self._publish_clock:
@@ -359,7 +366,8 @@ class SimulatorNode(Node):
                 self.sensors.reset(seed)
             t0, c0 = time.perf_counter(), time.thread_time()
             try:
-                blk = self.sensors.measure(self.sim.step_block(self.block_size), self.sim.settings)
+                with self._compute_slot:
+                    blk = self.sensors.measure(self.sim.step_block(self.block_size), self.sim.settings)
             except IntegratorDiverged as exc:
                 self.sim.reset(seed=seed)
                 with self._lock:
@@ -457,8 +465,9 @@ class SimulatorNode(Node):
         stamp = self.stamp_ns(k)
         for p in self.points:
             if blk.published.get(p, True):   # dropout / lost block: nothing on that topic
-                self._accel_pubs[p].publish(messages.accel_block_to_pointcloud2(
-                    p, stamp + blk.stamp_offset_ns.get(p, 0), self.sample_rate_hz, blk.accel[p]))
+                # CDR bytes (rclpy publishes bytes as they are): no message object, no conversion in rclpy
+                self._accel_pubs[p].publish(self._accel_cdr[p].encode(stamp + blk.stamp_offset_ns.get(p, 0),
+                                                                       blk.accel[p]))
         names = self.shaft_names
         self._speed_pub.publish(messages.shaft_state_to_jointstate(
             stamp, names,

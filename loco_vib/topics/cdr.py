@@ -4,6 +4,8 @@ Thin helpers over rosbags' Jazzy typestore (``serialize_cdr`` / ``deserialize_cd
 stamps in, plain values out, and the one definition of the accel point layout (numpy, kept here
 because it is loco_vib's own layout). Decoders raise ValueError naming the message and what is wrong.
 """
+import struct
+
 import numpy as np
 
 from ..bag.msgdef import typestore
@@ -13,17 +15,24 @@ ACCEL_FIELDS = ('t', 'ax', 'ay', 'az')
 ACCEL_POINT_STEP = 16
 DIAGNOSTIC_LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 _ENCAPSULATION_CDR_LE = b'\x00\x01\x00\x00'
+_STAMP = struct.Struct('<iI')     # builtin_interfaces/Time: int32 sec, uint32 nanosec
 
 
 def _type(name):
     return typestore().types[name]
 
 
-def _time(stamp_ns):
-    """builtin_interfaces/Time of integer ns (floor division, as rclpy Time)."""
+def _sec_nanosec(stamp_ns):
+    """(sec, nanosec) of builtin_interfaces/Time for integer ns (floor division, as rclpy Time)."""
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
     if not -2**31 <= sec < 2**31:
         raise ValueError(f'stamp_ns: {stamp_ns} ns is outside the int32 seconds range of builtin_interfaces/Time')
+    return sec, nanosec
+
+
+def _time(stamp_ns):
+    """builtin_interfaces/Time of integer ns."""
+    sec, nanosec = _sec_nanosec(stamp_ns)
     return _type('builtin_interfaces/msg/Time')(sec=sec, nanosec=nanosec)
 
 
@@ -148,6 +157,38 @@ def encode_accel_block(point, stamp_ns, sample_rate_hz, accel_n3):
     fields = [(name, 4 * i, POINTFIELD_FLOAT32, 1) for i, name in enumerate(ACCEL_FIELDS)]
     return encode_point_cloud(stamp_ns, point, fields, block.view(np.uint8).ravel(), width=block.shape[0],
                               point_step=ACCEL_POINT_STEP)
+
+
+class AccelBlockEncoder:
+    """encode_accel_block for a stream of blocks of one point: same bytes, a fraction of the CPU.
+
+    The simulator node publishes these bytes as they are (rclpy ``Publisher.publish(bytes)``), four
+    points per block per axle. Everything but the stamp and the points is the same in every block of a
+    point, so rosbags serializes one block at construction and each block only splices its stamp (CDR
+    offset 4, the Header's first field, fixed width) and its points (the message's ``data`` bytes, after
+    the fixed-length prefix, before the trailing ``is_dense``) into that template. Not thread-safe (one
+    packing buffer): one encoder per publishing thread.
+
+    point: header.frame_id; sample_rate_hz: Hz; n: samples per block (``encode`` refuses other sizes).
+    """
+
+    def __init__(self, point, sample_rate_hz, n):
+        self.n = int(n)
+        self._block = pack_accel_points(np.zeros((self.n, 3)), sample_rate_hz)   # t column filled once
+        template = encode_accel_block(point, 0, sample_rate_hz, np.zeros((self.n, 3)))
+        data_end = len(template) - 1                       # then is_dense (bool, no alignment)
+        self._head = template[:4]
+        self._prefix = template[12:data_end - ACCEL_POINT_STEP * self.n]
+        self._suffix = template[data_end:]
+
+    def encode(self, stamp_ns, accel_n3):
+        """CDR of the block: ``stamp_ns`` integer ns of the first sample, ``accel_n3`` (n, 3) m/s²."""
+        accel = np.asarray(accel_n3)
+        if accel.shape != (self.n, 3):
+            raise ValueError(f'accel_n3: expected shape ({self.n}, 3) for this encoder, got {accel.shape}')
+        self._block[:, 1:] = accel
+        return b''.join((self._head, _STAMP.pack(*_sec_nanosec(stamp_ns)), self._prefix, self._block.tobytes(),
+                         self._suffix))
 
 
 def decode_accel_block(raw):
