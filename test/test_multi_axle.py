@@ -113,7 +113,9 @@ def test_axle_namespaces_under_a_prefix():
 
 def test_published_bytes_are_the_rosbags_serialization_of_what_rclpy_decodes(loco):
     """The node publishes CDR bytes it built itself (loco_vib.topics.cdr.AccelBlockEncoder): as received
-    raw they must be what rosbags serializes for the message rclpy decodes from them."""
+    raw they must be what rosbags serializes for the message rclpy decodes from them. Between processes
+    Fast DDS pads every payload to a multiple of 4 bytes with zeros (the object path's too: a
+    PointCloud2 published as an object arrives with the same 3 trailing zeros)."""
     from rclpy.serialization import deserialize_message
 
     from loco_vib.topics import cdr
@@ -125,4 +127,6 @@ def test_published_bytes_are_the_rosbags_serialization_of_what_rclpy_decodes(loc
         msg = deserialize_message(raw, PointCloud2)
         stamp, t, accel = messages.pointcloud2_to_accel(msg)
         assert msg.header.frame_id == 'wheel_right' and msg.width == len(t) > 0 and np.all(np.isfinite(accel))
-        assert raw == cdr.encode_accel_block('wheel_right', stamp, fs, accel)
+        ref = cdr.encode_accel_block('wheel_right', stamp, fs, accel)
+        assert raw[:len(ref)] == ref
+        assert raw[len(ref):] == bytes(-len(ref) % 4)
