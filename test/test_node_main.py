@@ -68,3 +68,23 @@ def test_a_signal_during_a_callback_lets_it_finish_then_stops_the_node_cleanly(t
         assert (tmp_path / 'busy.finished').exists(), 'the signal interrupted the running callback\n' + node.stderr
         assert (tmp_path / 'busy.stopped').exists(), 'node.stop() was not called on the way out'
         assert 'Traceback' not in node.stderr, node.stderr
+
+
+def test_limit_blas_threads_covers_numpy_and_scipy_openblas():
+    """The simulator nodes call it at start-up (a multithreaded BLAS stalled re-basing on a busy machine)."""
+    import threadpoolctl
+
+    from loco_vib.ros.node_main import limit_blas_threads
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    before = threadpoolctl.threadpool_info()
+    try:
+        threadpoolctl.threadpool_limits(limits=2, user_api='blas')    # the suite's conftest starts at 1
+        assert all(i['num_threads'] == 2 for i in threadpoolctl.threadpool_info() if i['user_api'] == 'blas')
+        limit_blas_threads()
+        blas = [i for i in threadpoolctl.threadpool_info() if i['user_api'] == 'blas']
+        assert {i['filepath'] for i in blas} >= {i['filepath'] for i in before if i['user_api'] == 'blas'}
+        assert len(blas) >= 2 and all(i['num_threads'] == 1 for i in blas), blas   # numpy's and scipy's
+    finally:
+        for i in before:
+            threadpoolctl.threadpool_limits(limits={i['prefix']: i['num_threads']})

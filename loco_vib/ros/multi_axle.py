@@ -21,7 +21,8 @@ import threading
 
 from rclpy.executors import SingleThreadedExecutor
 
-from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_context, spin_until_stopped
+from loco_vib.ros.node_main import (StartupError, construct_node, limit_blas_threads, signal_stopped_context,
+                                    spin_until_stopped)
 from loco_vib.sim.bases import SHARED_SPEED_STEP_RAD_S, BasisCache
 
 MAX_AXLES = 12
@@ -59,6 +60,7 @@ def main(argv, axles, seed=0, namespace='', prog='loco-vib sim', node_class=None
         return 2
     if node_class is None:
         from loco_vib.ros.simulator_node import SimulatorNode as node_class
+    limit_blas_threads()
     with signal_stopped_context(list(argv), default=True) as (context, stop):
         bases = BasisCache(speed_step_rad_s=SHARED_SPEED_STEP_RAD_S)
         nodes = construct_node(prog, lambda: _build_axles(axles, seed, node_class, bases, namespace))

@@ -55,7 +55,7 @@ from loco_vib import topics
 from loco_vib.ros import messages
 from loco_vib.topics.cdr import AccelBlockEncoder
 from loco_vib.ros.topic_qos import rclpy_qos
-from loco_vib.ros.node_main import StartupError, spin_until_shutdown
+from loco_vib.ros.node_main import StartupError, limit_blas_threads, spin_until_shutdown
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
 from loco_vib.config.limits import BLOCK_SIZE, SAMPLE_RATE_HZ
@@ -557,6 +557,7 @@ class SimulatorNode(Node):
 
 def main(argv=None):
     """Console script `simulator` (and `loco-vib sim`): passes argv (with --ros-args) to rclpy."""
+    limit_blas_threads()
     return spin_until_shutdown(list(sys.argv if argv is None else argv), 'simulator', SimulatorNode)
 
 
