@@ -6,18 +6,16 @@ parameters, seed, faults and diagnostics), with its own compute and publisher th
 share one loco_vib.sim.bases.BasisCache: they run the same machine config at the same speed, so
 static points, their reductions and the modal bases of a ramp are computed once for all of them (by
 the first axle that needs one; the others wait for it). The numba kernel releases the GIL, so the
-compute threads of the axles overlap with each other and with the Python work of publishing; a
-semaphore of COMPUTE_SLOTS (one per core, at most 2) lets only that many axles step at once, so a
-block's kernel runs on one core without being preempted by the other axles' (measured with
-bench/bench_multi_axle.py: less CPU per block than six threads competing for two cores).
+compute threads of the axles overlap with each other and with the Python work of publishing.
+(Letting only two axles step at once, a semaphore over the compute threads, was measured and dropped:
+about 3 % of a core less for six axles, but a slot holder preempted on a busy machine stalled every
+axle, blocks up to 1 s late against 0.1 s without it; bench/bench_multi_axle.py.)
 
 Seeds: axle i defaults to ``seed + i - 1`` (``--seed``), so the axles' random excitations differ;
 a params file entry for ``/axle<i>/loco_vib_simulator`` (or a run-time parameter set) overrides it.
 All axles must use the same ``config`` and ``sample_rate_hz`` (one machine).
 """
-import os
 import sys
-import threading
 
 from rclpy.executors import SingleThreadedExecutor
 
@@ -26,7 +24,6 @@ from loco_vib.ros.node_main import (StartupError, construct_node, limit_blas_thr
 from loco_vib.sim.bases import SHARED_SPEED_STEP_RAD_S, BasisCache
 
 MAX_AXLES = 12
-COMPUTE_SLOTS = max(1, min(2, os.cpu_count() or 1))
 STOP_POLL_S = 0.5
 
 
@@ -37,10 +34,8 @@ def axle_namespace(i, prefix=''):
 
 def _build_axles(axles, seed, node_class, bases, prefix):
     nodes = []
-    slots = threading.BoundedSemaphore(COMPUTE_SLOTS)
     for i in range(1, axles + 1):
-        node = node_class(namespace=axle_namespace(i, prefix), bases=bases, seed_default=seed + i - 1,
-                          compute_slots=slots)
+        node = node_class(namespace=axle_namespace(i, prefix), bases=bases, seed_default=seed + i - 1)
         nodes.append(node)
         first = nodes[0]
         if (node.config_path, node.sample_rate_hz) != (first.config_path, first.sample_rate_hz):

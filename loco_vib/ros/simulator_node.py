@@ -21,9 +21,8 @@ block k are the offline command's. While it plays, a request to set a parameter 
 refused with the reason; other parameters stay free. At the end it holds the final state (and frees
 the parameters) or, with ``scenario_loop``, starts again from its initial state with seed + pass.
 
-Threads: a compute worker steps the simulator into a bounded queue (QUEUE_BLOCKS blocks ahead; with
-``compute_slots``, a semaphore shared by the axles of a locomotive, at most that many axles step at
-once); a publisher thread takes blocks off the queue and publishes each at the wall time at which the
+Threads: a compute worker steps the simulator into a bounded queue (QUEUE_BLOCKS blocks ahead); a
+publisher thread takes blocks off the queue and publishes each at the wall time at which the
 simulation time reaches the block's end (scaled by ``real_time_factor``); the executor thread serves
 parameters, services and the diagnostics timer. Speed and torque changes re-base the simulator between
 blocks (some 40 ms of CPU, loco_vib.sim.integrator), inside the blocks computed ahead, so they do not
@@ -33,7 +32,6 @@ computation falls behind, the schedule is re-anchored (simulation time slows, no
 and the overrun is counted and reported.
 """
 import collections
-import contextlib
 import importlib.util
 import os
 import queue
@@ -149,13 +147,11 @@ class SimulatorNode(Node):
     """The simulator node; call start() after construction and stop() before destroy_node().
 
     bases: a loco_vib.sim.bases.BasisCache shared with the other axles of a locomotive (see
-    loco_vib.ros.multi_axle), or None; compute_slots: a semaphore shared with them that bounds how many
-    axles step at once (None: no bound); seed_default: the ``seed`` parameter's default.
+    loco_vib.ros.multi_axle), or None; seed_default: the ``seed`` parameter's default.
     """
 
-    def __init__(self, simulator_class=None, bases=None, seed_default=0, compute_slots=None, **kwargs):
+    def __init__(self, simulator_class=None, bases=None, seed_default=0, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self._compute_slot = compute_slots if compute_slots is not None else contextlib.nullcontext()
         self._lock = threading.Lock()
         self._settings_values = declare_specs(self, SETTING_SPECS, on_change=self._on_settings_changed)
         node_values = declare_specs(self, node_specs(default_config_path(), seed_default),
@@ -366,8 +362,7 @@ class SimulatorNode(Node):
                 self.sensors.reset(seed)
             t0, c0 = time.perf_counter(), time.thread_time()
             try:
-                with self._compute_slot:
-                    blk = self.sensors.measure(self.sim.step_block(self.block_size), self.sim.settings)
+                blk = self.sensors.measure(self.sim.step_block(self.block_size), self.sim.settings)
             except IntegratorDiverged as exc:
                 self.sim.reset(seed=seed)
                 with self._lock:
