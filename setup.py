@@ -27,7 +27,7 @@ setup(
         'zstandard>=0.22',
         'matplotlib>=3.8',
         'dask[distributed]>=2024.1',   # `loco-vib dataset`: runs as Dask tasks, locally or on a cluster
-        'threadpoolctl>=3.5',          # the simulator nodes run BLAS on one thread (loco_vib.ros.node_main)
+        'threadpoolctl>=3.5',          # simulator nodes: BLAS on one thread (ros/node_main; 3.5: the wheels' scipy_openblas)
     ],
     extras_require={
         # ROS 2 Jazzy client wheels; on a full ROS install these come from the system instead.
