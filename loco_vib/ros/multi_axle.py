@@ -7,6 +7,9 @@ share one loco_vib.sim.bases.BasisCache: they run the same machine config at the
 static points, their reductions and the modal bases of a ramp are computed once for all of them (by
 the first axle that needs one; the others wait for it). The numba kernel releases the GIL, so the
 compute threads of the axles overlap with each other and with the Python work of publishing.
+(Letting only two axles step at once, a semaphore over the compute threads, was measured and dropped:
+about 3 % of a core less for six axles, but a slot holder preempted on a busy machine stalled every
+axle, blocks up to 1 s late against 0.1 s without it; bench/bench_multi_axle.py.)
 
 Seeds: axle i defaults to ``seed + i - 1`` (``--seed``), so the axles' random excitations differ;
 a params file entry for ``/axle<i>/loco_vib_simulator`` (or a run-time parameter set) overrides it.
@@ -16,10 +19,12 @@ import sys
 
 from rclpy.executors import SingleThreadedExecutor
 
-from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_context, spin_until_stopped
+from loco_vib.ros.node_main import (StartupError, construct_node, limit_blas_threads, signal_stopped_context,
+                                    spin_until_stopped)
 from loco_vib.sim.bases import SHARED_SPEED_STEP_RAD_S, BasisCache
 
 MAX_AXLES = 12
+STOP_POLL_S = 0.5
 
 
 def axle_namespace(i, prefix=''):
@@ -50,6 +55,7 @@ def main(argv, axles, seed=0, namespace='', prog='loco-vib sim', node_class=None
         return 2
     if node_class is None:
         from loco_vib.ros.simulator_node import SimulatorNode as node_class
+    limit_blas_threads()
     with signal_stopped_context(list(argv), default=True) as (context, stop):
         bases = BasisCache(speed_step_rad_s=SHARED_SPEED_STEP_RAD_S)
         nodes = construct_node(prog, lambda: _build_axles(axles, seed, node_class, bases, namespace))
@@ -59,11 +65,13 @@ def main(argv, axles, seed=0, namespace='', prog='loco-vib sim', node_class=None
             for node in nodes:
                 node.start()
             # The executor serves only parameters, services and the 1 Hz diagnostics timers (streams are
-            # published from each node's own thread), so one executor thread suffices for all axles.
+            # published from each node's own thread), so one executor thread suffices for all axles. Each
+            # idle wake-up rebuilds the wait set of every axle's services: a 0.5 s period (the longest a
+            # SIGINT waits) instead of 0.1 s took this thread from 2.9 to 1.7 % of a core with six axles.
             executor = SingleThreadedExecutor(context=context)
             for node in nodes:
                 executor.add_node(node)
-            spin_until_stopped(executor, context, stop)
+            spin_until_stopped(executor, context, stop, period_s=STOP_POLL_S)
             code = 0
             for node in nodes:
                 if getattr(node, 'fatal_error', None):

@@ -1,7 +1,8 @@
 """ROS 2 simulator node ``loco_vib_simulator``: streams simulated accelerations in real time.
 
 Topics (relative; with no namespace they resolve to ``/loco_vib/...``):
-  loco_vib/accel/<point>   sensor_msgs/PointCloud2, one message per block (see loco_vib.ros.messages)
+  loco_vib/accel/<point>   sensor_msgs/PointCloud2, one message per block (layout: loco_vib.topics.cdr,
+                           published as its CDR bytes by loco_vib.topics.cdr.AccelBlockEncoder)
   loco_vib/shaft_speeds    sensor_msgs/JointState per block (angle rad, speed rad/s, torque N·m at header.stamp)
   /clock                   rosgraph_msgs/Clock, simulation time at the end of each published block
                            (only when ``publish_clock`` is true)
@@ -50,8 +51,9 @@ from std_srvs.srv import SetBool, Trigger
 
 from loco_vib import topics
 from loco_vib.ros import messages
+from loco_vib.topics.cdr import AccelBlockEncoder
 from loco_vib.ros.topic_qos import rclpy_qos
-from loco_vib.ros.node_main import StartupError, spin_until_shutdown
+from loco_vib.ros.node_main import StartupError, limit_blas_threads, spin_until_shutdown
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
 from loco_vib.config.limits import BLOCK_SIZE, SAMPLE_RATE_HZ
@@ -204,6 +206,7 @@ class SimulatorNode(Node):
             stream_qos = rclpy_qos(topics.ACCEL)
         self._accel_pubs = {p: self.create_publisher(PointCloud2, topics.ACCEL.format(p), stream_qos)
                             for p in self.points}
+        self._accel_cdr = {p: AccelBlockEncoder(p, self.sample_rate_hz, self.block_size) for p in self.points}
         self._speed_pub = self.create_publisher(JointState, topics.SHAFT_SPEEDS.name, stream_qos)
         self._clock_pub = None
         if self._publish_clock:
@@ -457,8 +460,9 @@ class SimulatorNode(Node):
         stamp = self.stamp_ns(k)
         for p in self.points:
             if blk.published.get(p, True):   # dropout / lost block: nothing on that topic
-                self._accel_pubs[p].publish(messages.accel_block_to_pointcloud2(
-                    p, stamp + blk.stamp_offset_ns.get(p, 0), self.sample_rate_hz, blk.accel[p]))
+                # CDR bytes (rclpy publishes bytes as they are): no message object, no conversion in rclpy
+                self._accel_pubs[p].publish(self._accel_cdr[p].encode(stamp + blk.stamp_offset_ns.get(p, 0),
+                                                                       blk.accel[p]))
         names = self.shaft_names
         self._speed_pub.publish(messages.shaft_state_to_jointstate(
             stamp, names,
@@ -548,6 +552,7 @@ class SimulatorNode(Node):
 
 def main(argv=None):
     """Console script `simulator` (and `loco-vib sim`): passes argv (with --ros-args) to rclpy."""
+    limit_blas_threads()
     return spin_until_shutdown(list(sys.argv if argv is None else argv), 'simulator', SimulatorNode)
 
 
