@@ -435,6 +435,40 @@ def test_track_irregularity_variance_matches_the_german_psd():
     assert rms['german_high'] > 2 * rms['german_low']
 
 
+def test_track_profile_is_the_cosine_sum_whatever_the_positions_asked_before():
+    """The interpolated rail profile against the realisation's cosines summed directly at every point, along
+    a block-like sweep at 50 m/s and across panel edges; and the same values whatever was asked before."""
+    from loco_vib.sim.excitation import TrackIrregularity
+    tr = TrackIrregularity('german_high', np.random.default_rng(3))
+    s = np.r_[1234.5 + np.arange(20001) * 50.0 / 40000.0, np.linspace(-25.0, 60.0, 20001)]
+    direct = np.stack([np.cos(np.multiply.outer(s, tr.omega) + ph) @ tr.amp for ph in tr.phase], axis=1)
+    z = tr.profile(s)
+    assert np.abs(z - direct).max() <= 1e-7 * tr.rms()
+    fresh = TrackIrregularity('german_high', np.random.default_rng(3))
+    np.testing.assert_array_equal(fresh.profile(s[::-1])[::-1], z)
+
+
+def test_track_profile_band_powers_follow_the_german_psd():
+    """Band powers of the profile (Welch, per rail) against the integral of the German spectrum's closed form
+    over each octave band between the 100 m and 0.5 m wavelengths."""
+    from scipy.integrate import quad
+    from scipy.signal import welch
+    from loco_vib.sim.excitation import GERMAN_TRACK, TrackIrregularity
+    p = GERMAN_TRACK['german_low']
+    S = lambda om: p['A_v'] * p['omega_c'] ** 2 / ((om ** 2 + p['omega_r'] ** 2) * (om ** 2 + p['omega_c'] ** 2))
+    ds = 0.05
+    tr = TrackIrregularity('german_low', np.random.default_rng(1))
+    z = tr.profile(np.arange(0.0, 40000.0, ds))
+    f, P = welch(z, fs=1.0 / ds, nperseg=2 ** 14, axis=0)       # m²/(cycle/m)
+    om = 2 * np.pi * f
+    edges = 2 * np.pi / 100.0 * 2.0 ** np.arange(0, 8)          # octaves from 0.063 rad/m to 8 rad/m
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        band = (om >= lo) & (om < hi)
+        measured = P[band].sum(axis=0) * (f[1] - f[0])           # m², per rail
+        expected, _ = quad(S, lo, hi)
+        np.testing.assert_allclose(measured, expected, rtol=0.1, err_msg=f'band {lo:.3f}-{hi:.3f} rad/m')
+
+
 def test_track_irregularity_excites_the_wheels(cfg, run_3200):
     _, _, smooth = run_3200
     _, _, rough = _run(cfg, 1.0, **{'excitation.random_force_n': 0.0, 'excitation.track_irregularity': 'german_high'})

@@ -51,7 +51,6 @@ MAX_INTERNAL_STEP_S = 5.0e-5                     # default substeps: internal st
 FINE_STEP_DIVISOR = 2                            # the step of a block with a contact far from its linearisation
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
 TRACK_TRANSITION_M = 20.0                        # a new track irregularity level blends in over this length
-TRACK_STRIDE_S = 2.0e-4                          # s: rail profile evaluated every 0.2 ms of the grid, spline between
 
 
 def config_settings(config):
@@ -527,26 +526,10 @@ class TransmissionSimulator:
         nw = max(len(self.model.wheel_rail), 1)
         radius = self.model.wheel_rail[0].radius if self.model.wheel_rail else 0.0
         s = self._track_pos + abs(ratio_axle) * radius * inc
-        rail = self._rail_heights(s, ns)[:nw] if self._track.amp is not None else np.zeros((nw, npts))
+        rail = self._track.profile(s).T[:nw] if self._track.amp is not None else np.zeros((nw, npts))
         frand = self._random.sample(t_abs).T if self._random.amplitude > 0 else np.zeros((nw, npts))
         return (np.ascontiguousarray(theta), np.ascontiguousarray(omega), np.ascontiguousarray(rail),
                 np.ascontiguousarray(frand))
-
-    def _rail_heights(self, s, ns):
-        """Rail profile (rails, len(s)) at the track positions ``s`` of the internal grid.
-
-        The profile (hundreds of cosines per rail) is evaluated every TRACK_STRIDE_S of the grid and
-        joined by a cubic spline over the grid index: its shortest wavelength (0.5 m) spans more than
-        50 such points even at 4500 rpm, so the spline's error is below 1e-6 of the profile, at a tenth
-        of the cost (the full sum cost twice the integrator's step)."""
-        from scipy.interpolate import CubicSpline
-        n = len(s)
-        stride = max(1, round(TRACK_STRIDE_S * self.sample_rate_hz * ns))
-        idx = np.unique(np.r_[np.arange(0, n, stride), n - 1])
-        z = self._track.profile(s[idx])
-        if len(idx) < 4:
-            return self._track.profile(s).T
-        return CubicSpline(idx, z, axis=0)(np.arange(n)).T
 
     # ---------------------------------------------------------------- stepping
     def _saved_state(self):
