@@ -563,39 +563,41 @@ class TransmissionSimulator:
         if not fine:
             self._order_state[0] = max(self._order_state[0], q + 1)
 
-    def _advance(self, n):
-        """One attempt at the next n samples on the current step: (grid, steps per sample, acc, forces, ok)."""
+    def _advance(self, n, mode):
+        """One attempt at the next n samples on the current step: (grid, steps per sample, acc, forces, done,
+        calm); mode, done and calm as in kernel.advance_block (mode 1 stops at the first contact far from its
+        linearisation, with the state back at the block's start)."""
         ns = self.substeps * (FINE_STEP_DIVISOR if self._fine else 1)
         grid = self._grid(n, ns)
         acc = np.zeros((n, len(self._out_dofs)))
         forces = np.zeros((n, self._n_forces))
         kernel = self._basis['kernel_fine' if self._fine else 'kernel']
-        ok = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *kernel, ns, n, *grid,
-                           *self._params, acc, forces, self._order_state, self._yh, self._root)
-        ok = ok and np.all(np.isfinite(acc)) and np.abs(acc).max() <= MAX_ACCELERATION
-        return grid, ns, acc, forces, ok
+        done, calm = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *kernel, ns, n, *grid,
+                                   *self._params, acc, forces, self._order_state, self._yh, self._root, mode,
+                                   MAX_ACCELERATION)
+        return grid, ns, acc, forces, done, calm
 
     def step_block(self, n):
         """Advance ``n`` output samples; returns a SampleBlock. Raises IntegratorDiverged.
 
         Adaptive step per block: a block in which a contact left its linearisation (an impact, teeth
         apart: the kernel's order-2 steps) or that diverged is done again with the step FINE_STEP_DIVISOR
-        times finer, and the fine step stays until a block passes without such a contact."""
+        times finer, and the fine step stays until a block passes without such a contact. The attempt on
+        the normal step stops at the first such sample (the kernel puts the block's start back)."""
         self._apply_pending()
         self._update_basis()
         saved = self._saved_state()
-        grid, ns, acc, forces, ok = self._advance(n)
-        if self.adaptive_step and not self._fine and (not ok or self._order_state[1] > saved[5][1]):
-            self._restore(saved)
+        grid, ns, acc, forces, done, calm = self._advance(n, 1 if self.adaptive_step and not self._fine else 0)
+        if done == 0:
             self._set_fine(True)
             saved = self._saved_state()
-            grid, ns, acc, forces, ok = self._advance(n)
-        if not ok:
+            grid, ns, acc, forces, done, calm = self._advance(n, 0)
+        if done < 0:
             self._restore(saved)
             raise IntegratorDiverged(
                 f'integrator diverged in the block starting at t = {self.time_s:.4f} s '
                 f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')
-        if self._fine and self._order_state[1] == saved[5][1]:
+        if self._fine and calm:
             self._set_fine(False)                 # a calm block on the fine step: back to the normal one
         theta, omega = grid[0], grid[1]
         out = slice(0, n * ns, ns)

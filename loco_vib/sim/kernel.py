@@ -377,8 +377,14 @@ def _mesh_subnodes(tab, yh, y_new, th0, th1, mp, f0, f_end, fsub):
 @numba.njit(cache=True, nogil=True)
 def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy,
                   Car, Cai, Da, Wmr, Wmi, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin,
-                  out_acc, out_forces, state, yh, root):
-    """Advance nout output samples of nsub internal steps each. Returns False on divergence.
+                  out_acc, out_forces, state, yh, root, mode, max_acc):
+    """Advance nout output samples of nsub internal steps each. Returns (samples done, calm).
+
+    mode 0: run all samples; done = −1 if the state went bad (|output| above ``max_acc``, not finite, or a
+    runaway modal state; the state is then garbage). mode 1 (the normal step of an adaptive run): stop at
+    the first sample in which a contact leaves its linearisation or the state goes bad, with the state put
+    back to the block's start, and return done = 0 (the caller redoes the block at the fine step; stopping
+    there saves the rest of the attempt). calm: 1 when no contact left its linearisation in the block.
 
     Exponential Adams predictor-corrector of order q (q input nodes), complex modal state z = zr + i·zi:
         predictor  z⁺ = E z + Σ_j Wp[j]·g_{n−j}             (j = 0..q−1, extrapolated input)
@@ -434,11 +440,23 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     ex2[0] = 2.0
     if q > 1:
         ex2[1] = -1.0
+    c0 = state[0]                      # the block's start, put back when a mode-1 attempt stops
+    c1 = state[1]
+    czr = zr.copy()
+    czi = zi.copy()
+    cghr = ghr.copy()
+    cghi = ghi.copy()
+    crh = rh.copy()
+    cyh = yh.copy()
+    croot = root.copy()
     k = 0
     for n in range(nout):
         _project_out(Car, Cai, zr, zi, Da, rh[0], accv)
+        bad = False
         for i in range(accv.shape[0]):
             out_acc[n, i] = accv[i]
+            if not abs(accv[i]) <= max_acc:
+                bad = True
         for s in range(nsub):
             low = state[0] > 0
             if low:
@@ -487,13 +505,23 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
             k += 1
         for i in range(fo.shape[0]):
             out_forces[n, i] = fo[i]
-        bad = False
         for m in range(nm):
             if not (abs(zr[m]) < 1e30 and abs(zi[m]) < 1e30):
                 bad = True
+        if mode == 1 and (bad or state[1] > c1):
+            zr[:] = czr
+            zi[:] = czi
+            ghr[:] = cghr
+            ghi[:] = cghi
+            rh[:] = crh
+            yh[:] = cyh
+            root[:] = croot
+            state[0] = c0
+            state[1] = c1
+            return 0, 0
         if bad:
-            return False
-    return True
+            return -1, 0
+    return nout, 1 if state[1] == c1 else 0
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
