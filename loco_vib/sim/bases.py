@@ -13,6 +13,11 @@ of ``speed_step_rad_s`` so that axles whose ramps started a few blocks apart ask
 The basis speed only sets the gyroscopic and creep-damping terms (angles, mesh phase and cage follow
 the true speed), and the grid (0.25 rad/s, 2.4 rpm) is well inside the re-basing tolerance
 (2.5 % of the speed, at least 0.5 rad/s).
+
+``prefetch`` starts a computation on the cache's worker thread (one per cache) so that a simulator
+on a speed ramp has its next basis ready when the ramp gets there (TransmissionSimulator predicts
+it): the result is the same whichever thread computes it (a basis is a function of its key), so
+prefetching changes when the CPU does the work, never what the simulator computes.
 """
 import concurrent.futures
 import threading
@@ -35,11 +40,36 @@ class BasisCache:
         self._entries = OrderedDict()     # key -> Future (done, or being computed by its first caller)
         self.computed = 0
         self.requests = 0
+        self._worker = None               # ThreadPoolExecutor of prefetch, made at the first one
 
     def snap(self, speed):
         """Basis speed (rad/s) for a requested speed: on the grid when one is set."""
         step = self.speed_step_rad_s
         return speed if step <= 0 else round(speed / step) * step
+
+    def prefetch(self, key, compute):
+        """Start ``compute()`` for ``key`` on the worker thread unless it is cached or under way; returns at
+        once. A later ``result(key, ...)`` waits for it. A failed prefetch is forgotten (the request that
+        needs it computes again and raises in its own thread)."""
+        with self._lock:
+            if key in self._entries:
+                return
+            future = self._entries[key] = concurrent.futures.Future()
+            self.computed += 1
+            while len(self._entries) > self.max_entries:
+                self._entries.popitem(last=False)
+            if self._worker is None:
+                self._worker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix='basis-prefetch')
+        self._worker.submit(self._fill, key, future, compute)
+
+    def _fill(self, key, future, compute):
+        try:
+            future.set_result(compute())
+        except BaseException as exc:
+            with self._lock:
+                if self._entries.get(key) is future:
+                    del self._entries[key]
+            future.set_exception(exc)
 
     def result(self, key, compute):
         """``compute()`` for ``key``: cached, awaited if another thread is computing it, else computed here."""

@@ -47,6 +47,7 @@ GOVERNOR_DAMPING = 200.0                         # N·m·s/rad: traction-motor s
 REBASIS_FLOOR_RAD_S = 20.0                       # below this motor speed the re-basing step is rebasis_fraction · 20 rad/s
 TORQUE_REBASIS_FRACTION = 0.1                    # a torque this far from the static point's gets a new one at once
 TORQUE_FLOOR_NM = 500.0                          # ... relative to at least this torque
+PREFETCH_BLOCKS = 2000                           # how many blocks ahead a ramp's next basis is looked for
 MAX_INTERNAL_STEP_S = 5.0e-5                     # default substeps: internal steps of at most 50 µs (1 at 20 kHz)
 FINE_STEP_DIVISOR = 2                            # the step of a block with a contact far from its linearisation
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
@@ -73,7 +74,8 @@ class TransmissionSimulator:
     fraction of the speed (of at least 20 rad/s). mesh_subnodes: sub-intervals of a step over which the mesh
     channel's residual is represented (0: the mesh channel is an ordinary channel; see kernel.advance_block's
     mesh split). adaptive_step: redo a block with a contact far from its linearisation at half the step
-    (step_block). The defaults (1 substep at 20 kHz, 2 mesh sub-intervals, order 4) keep the error against
+    (step_block). prefetch_bases: compute the basis a speed ramp needs next on the basis cache's worker
+    thread while this one integrates (_prefetch_basis; the samples are the same either way). The defaults (1 substep at 20 kHz, 2 mesh sub-intervals, order 4) keep the error against
     the reference within 1 % at 1.6× the speed of 2 substeps without the split (README, Measured performance).
     precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
     (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
@@ -85,7 +87,7 @@ class TransmissionSimulator:
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=None, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None, bases=None, precision='float32',
-                 reduction_span=REDUCTION_SPAN, mesh_subnodes=2, adaptive_step=True):
+                 reduction_span=REDUCTION_SPAN, mesh_subnodes=2, adaptive_step=True, prefetch_bases=True):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -101,6 +103,7 @@ class TransmissionSimulator:
         self.precision = precision
         self.mesh_subnodes = int(mesh_subnodes)
         self.adaptive_step = bool(adaptive_step)
+        self.prefetch_bases = bool(prefetch_bases)
         self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
         self.settings = settings if settings is not None else config_settings(config)
@@ -496,14 +499,52 @@ class TransmissionSimulator:
         return not self._torque_moved or abs(t - t_op) > TORQUE_REBASIS_FRACTION * max(abs(t), abs(t_op),
                                                                                           TORQUE_FLOOR_NM)
 
-    def _update_basis(self):
-        """At a block start: re-base when the speed has left the basis's band or the torque calls for a new
-        static point (synchronously: a basis costs some 40 ms of CPU, a static point with its reduction and
-        basis some 75 ms)."""
+    def _update_basis(self, n):
+        """At the start of a block of ``n`` samples: re-base when the speed has left the basis's band or the
+        torque calls for a new static point (a basis costs some 40 ms of CPU, a static point with its reduction
+        and basis some 75 ms), then start computing the basis a speed ramp will need next (_prefetch_basis)."""
         w = self._speed_now
         torque_due = self._needs_static_point()
         if torque_due or self._needs_basis(w, self._basis['speed']):
             self._rebasis(self._basis_speed_for(w), self._torque if torque_due else self._op.torque)
+        if self.prefetch_bases:
+            self._prefetch_basis(n)
+
+    def _next_basis_speed(self, n):
+        """The basis speed (rad/s) of the next re-basing if the settings stay as they are and the blocks keep
+        ``n`` samples, or None (none within PREFETCH_BLOCKS blocks). The block-end speeds are those _grid
+        computes (the same arithmetic: w + clip(target − w, ±rate·n/fs)), so on an unchanged ramp the
+        prediction is exact."""
+        target = self.settings['speed_rpm'] * math.pi / 30
+        ramp = self.settings['speed_ramp_rpm_per_s'] * math.pi / 30
+        w, ref = self._speed_now, self._basis['speed']
+        if w == target:
+            return None
+        reach = ramp * (n / self.sample_rate_hz)
+        for _ in range(PREFETCH_BLOCKS):
+            w = w + min(max(target - w, -reach), reach)
+            if self._needs_basis(w, ref):
+                return self._basis_speed_for(w)
+            if w == target:
+                return None
+        return None
+
+    def _prefetch_basis(self, n):
+        """Have the basis cache's worker thread compute the basis of the next re-basing along a speed ramp (on
+        the current reduction) while this thread integrates. It changes nothing computed: the re-basing still
+        happens at the same block with the same basis (a function of reduction and speed), only ready sooner."""
+        if self._torque != self._op.torque:
+            return                                   # a new static point is due first
+        asked = (id(self._basis), n, self.settings['speed_rpm'], self.settings['speed_ramp_rpm_per_s'])
+        if asked == getattr(self, '_prefetch_asked', None):
+            return                                   # predicted for this basis and ramp already
+        self._prefetch_asked = asked
+        speed = self._next_basis_speed(n)
+        if speed is None:
+            return
+        red = self._basis['reduction']
+        speed = self._bases.snap(speed)
+        self._bases.prefetch(('basis', id(red), speed), lambda: self._compute_basis(red, speed))
 
     def _grid(self, nout, ns=None):
         """Shaft angles/speeds, rail heights and random forces on the internal grid (``ns`` steps per output
@@ -585,7 +626,7 @@ class TransmissionSimulator:
         times finer, and the fine step stays until a block passes without such a contact. The attempt on
         the normal step stops at the first such sample (the kernel puts the block's start back)."""
         self._apply_pending()
-        self._update_basis()
+        self._update_basis(n)
         saved = self._saved_state()
         grid, ns, acc, forces, done, calm = self._advance(n, 1 if self.adaptive_step and not self._fine else 0)
         if done == 0:
