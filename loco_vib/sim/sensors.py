@@ -52,7 +52,7 @@ class _PointChain:
             float(self.rng['tolerance'].uniform(-1.0, 1.0)) * spec.sensitivity_tolerance
         self.held = None          # output value held by a stuck sensor, (3,)
         self.last = np.zeros(3)   # last output sample
-        self._fir = self._sos_res = self._sos_hp = None
+        self._fir = self._sos_res = self._hp = None
         self._zi_fir = self._zi_res = self._zi_hp = None
         if not self.ideal:
             self._design()
@@ -72,7 +72,8 @@ class _PointChain:
             self._sos_res = signal.zpk2sos(*self._prewarped_resonance(2.0 * np.pi * s.resonance_hz, fs))
         self._fir = signal.firwin2(s.antialias_taps, f, gain, fs=fs)
         if s.highpass_hz > 0:
-            self._sos_hp = signal.butter(1, s.highpass_hz, 'highpass', fs=fs, output='sos')
+            # first order: one (b, a) pair through lfilter (sosfilt's axis handling cost three times its filtering)
+            self._hp = signal.butter(1, s.highpass_hz, 'highpass', fs=fs)
 
     def _prewarped_resonance(self, w, fs):
         """Analog ω²/(s² + 2ζωs + ω²) by the bilinear transform, pre-warped so the peak stays at ω."""
@@ -98,10 +99,10 @@ class _PointChain:
         if self._sos_res is not None:
             x, self._zi_res = signal.sosfilt(self._sos_res, x, axis=0, zi=self._zi_res)
         x, self._zi_fir = signal.lfilter(self._fir, [1.0], x, axis=0, zi=self._zi_fir)
-        if self._sos_hp is not None:
+        if self._hp is not None:
             if self._zi_hp is None:
-                self._zi_hp = signal.sosfilt_zi(self._sos_hp)[:, :, None] * x[0]
-            x, self._zi_hp = signal.sosfilt(self._sos_hp, x, axis=0, zi=self._zi_hp)
+                self._zi_hp = signal.lfilter_zi(*self._hp)[:, None] * x[0]
+            x, self._zi_hp = signal.lfilter(*self._hp, x, axis=0, zi=self._zi_hp)
         return x
 
     def process(self, accel, fault):
@@ -123,10 +124,11 @@ class _PointChain:
             x += s.dc_offset_m_s2
         x += fault['bias_m_s2']
         n_spikes = self.rng['spikes'].poisson(fault['spike_rate_hz'] * n / self.fs)
-        where = self.rng['spikes'].integers(0, n, n_spikes)
-        sign = self.rng['spikes'].choice((-1.0, 1.0), n_spikes)
-        if fault['spike_amplitude_m_s2'] and n_spikes:
-            x[where] += (fault['spike_amplitude_m_s2'] * sign)[:, None]
+        if n_spikes:                  # (drawing none consumes nothing: the stream is the same either way)
+            where = self.rng['spikes'].integers(0, n, n_spikes)
+            sign = self.rng['spikes'].choice((-1.0, 1.0), n_spikes)
+            if fault['spike_amplitude_m_s2']:
+                x[where] += (fault['spike_amplitude_m_s2'] * sign)[:, None]
         if not self.ideal:
             fs_m_s2 = self.full_scale_m_s2
             q = 2.0 * fs_m_s2 / 2.0 ** s.adc_bits
