@@ -21,8 +21,10 @@ on speed, so a basis at a new speed is the eigen-decomposition of the small redu
 block start when the true speed is more than half a re-basing step (``rebasis_fraction`` of the speed,
 of at least 20 rad/s) off, for the speed half a step further on towards the set-point: the basis
 speed is then within half a step of the true speed along a ramp (plus one block of ramp), and at the
-set-point once it is reached. When a basis is built depends only on the settings and the block
-partition, so runs stay bit-reproducible. Torque changes act at once on the input channel; the
+set-point once it is reached. When a basis is installed depends only on the settings and the block
+partition, so runs stay bit-reproducible. Along a ramp the next basis is predicted and computed ahead on
+the basis cache's worker thread (_prefetch_basis), so the block that installs it rarely waits; the
+basis is the same either way. Torque changes act at once on the input channel; the
 new static point (Newton, its reduction and basis) follows at once for a change of more than 10 %,
 else at the first block at which the torque did not move.
 """

@@ -436,6 +436,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
             if m != j:
                 v *= (1.0 + m) / (m - j)
         ex[j] = v
+    q2 = min(2, q)                     # history rows the order-2 weights use (the rest of theirs are zeros)
     ex2 = np.zeros(q)                  # linear extrapolation for the low-order steps
     ex2[0] = 2.0
     if q > 1:
@@ -460,9 +461,9 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
         for s in range(nsub):
             low = state[0] > 0
             if low:
-                _predict(zr, zi, Er, Ei, Wpr2, Wpi2, Wcr2, Wci2, ghr, ghi, zpr, zpi, zcr, zci)
+                _predict(zr, zi, Er, Ei, Wpr2, Wpi2, Wcr2, Wci2, ghr, ghi, zpr, zpi, zcr, zci, q2)
             else:
-                _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci)
+                _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci, q)
             for i in range(nc):
                 acc = 0.0
                 for j in range(q):
@@ -487,7 +488,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
                 state[1] += 1
             if state[0] > 0:
                 if not low:               # the corrector's history sum was prepared with the high order
-                    _history_sum(zr, zi, Er, Ei, Wcr2, Wci2, ghr, ghi, zcr, zci)
+                    _history_sum(zr, zi, Er, Ei, Wcr2, Wci2, ghr, ghi, zcr, zci, q2)
                 _correct(zr, zi, Wcr2, Wci2, ghr, ghi, gnr, gni, zcr, zci)
                 state[0] -= 1
             else:
@@ -525,27 +526,29 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
-def _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci):
-    """Predicted state zp = E z + Σ_j Wp[j] g_{n−j}, and the corrector's known part zc (_history_sum)."""
+def _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci, nh):
+    """Predicted state zp = E z + Σ_j Wp[j] g_{n−j}, and the corrector's known part zc (_history_sum), over
+    the first ``nh`` history rows (the weights' rows beyond are zeros: order 2 skips them)."""
     nm = zr.shape[0]
     for m in range(nm):
         zpr[m] = Er[m] * zr[m] - Ei[m] * zi[m]
         zpi[m] = Er[m] * zi[m] + Ei[m] * zr[m]
-    for j in range(ghr.shape[0]):
+    for j in range(nh):
         for m in range(nm):
             zpr[m] += Wpr[j, m] * ghr[j, m] - Wpi[j, m] * ghi[j, m]
             zpi[m] += Wpr[j, m] * ghi[j, m] + Wpi[j, m] * ghr[j, m]
-    _history_sum(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, zcr, zci)
+    _history_sum(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, zcr, zci, nh)
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
-def _history_sum(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, zcr, zci):
-    """zc = E z + Σ_j Wc[j+1] g_{n−j} (the corrector's known part, for other weights than predicted with)."""
+def _history_sum(zr, zi, Er, Ei, Wcr, Wci, ghr, ghi, zcr, zci, nh):
+    """zc = E z + Σ_j Wc[j+1] g_{n−j} (the corrector's known part, for other weights than predicted with),
+    over the weights' first ``nh`` rows (the rest zeros)."""
     nm = zr.shape[0]
     for m in range(nm):
         zcr[m] = Er[m] * zr[m] - Ei[m] * zi[m]
         zci[m] = Er[m] * zi[m] + Ei[m] * zr[m]
-    for j in range(ghr.shape[0] - 1):
+    for j in range(nh - 1):
         for m in range(nm):
             zcr[m] += Wcr[j + 1, m] * ghr[j, m] - Wci[j + 1, m] * ghi[j, m]
             zci[m] += Wcr[j + 1, m] * ghi[j, m] + Wci[j + 1, m] * ghr[j, m]

@@ -18,8 +18,8 @@ speed-independent Ritz basis Φ (n × r) is built from
 re-diagonalised so that ΦᵀMΦ = I and ΦᵀKΦ = diag(ω²) (r = 153 for the default model, n = 264). The
 speed-independent damping and G are projected once. At a speed, the reduced state matrix
 [[0, I], [−diag(ω²), −Φᵀ(C(Ω) + Ω G)Φ]] (2r = 306 states) is decomposed instead of the full one: some
-40 ms of CPU against 0.2 s, so bases are rebuilt synchronously along a ramp (no worker thread, no
-look-ahead). The modes kept by the integrator (|λ| below the cutoff) agree with those of the full
+40 ms of CPU against 0.2 s, so bases are installed synchronously along a ramp (computed ahead on a
+worker thread when the ramp lets the integrator predict them, sim/bases.py prefetch). The modes kept by the integrator (|λ| below the cutoff) agree with those of the full
 system to 3e-6 of |λ| from standstill to 4500 rpm (test_modal_basis.py), and the static correction
 uses the full flexibility BᵀK⁻¹B, so it is exact whatever the reduction.
 """
