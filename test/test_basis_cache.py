@@ -37,6 +37,45 @@ def test_cache_computes_once_per_key_also_when_asked_concurrently():
     assert BasisCache(0.25).snap(335.1032) == pytest.approx(335.0) and BasisCache().snap(335.1032) == 335.1032
 
 
+def test_prefetch_runs_on_the_worker_and_a_request_waits_for_it_or_recomputes_after_a_failure():
+    cache = BasisCache()
+    main = threading.get_ident()
+    gate = threading.Event()
+
+    def slow():
+        gate.wait(10)
+        return threading.get_ident()
+    cache.prefetch('a', slow)
+    cache.prefetch('a', lambda: 'twice')                  # under way: not started again
+    assert (cache.computed, cache.requests) == (1, 0)
+    gate.set()
+    worker = cache.result('a', lambda: 'not used')        # waits for the worker's result
+    assert worker != main and (cache.computed, cache.requests) == (1, 1)
+    cache.prefetch('b', lambda: 1 / 0)                    # a failed prefetch is forgotten ...
+    cache._worker.submit(lambda: None).result(10)         # (the worker is done with it)
+    assert cache.result('b', lambda: 'again') == 'again'  # ... and the request computes it itself
+
+
+def test_ramp_prefetch_gives_the_same_samples_and_computes_the_bases_it_installs():
+    """A speed ramp with and without prefetch: bit-identical samples, the same bases, none computed in vain
+    (each prefetched basis was the one a block then installed)."""
+    cfg = load_config(default_config_path())
+    runs = {}
+    for prefetch in (True, False):
+        sim = TransmissionSimulator(cfg, seed=2, prefetch_bases=prefetch)
+        sim.apply_settings(sim.settings.updated(speed_rpm=2400.0, speed_ramp_rpm_per_s=1000.0))
+        x, speeds = [], []
+        for _ in range(20):
+            x.append(sim.step_block(1000).accel['bearing_left'])
+            speeds.append(sim._basis['speed'])
+        runs[prefetch] = np.concatenate(x), speeds, sim.basis_cache
+    (x1, s1, c1), (x0, s0, c0) = runs[True], runs[False]
+    np.testing.assert_array_equal(x1, x0)
+    assert s1 == s0 and len(set(s0)) >= 5                 # 3200 → 2400 rpm: a basis every 5 % of speed
+    assert (c1.computed, c1.requests) == (c0.computed, c0.requests)
+    assert c1._worker is not None and c0._worker is None
+
+
 def _ramp_run(sim, blocks, change_at, rpm):
     out = []
     for k in range(blocks):
