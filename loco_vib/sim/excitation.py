@@ -11,8 +11,8 @@
   evaluated exactly at nodes every TRACK_NODE_SPACING_M of track and by cubic Hermite interpolation
   (the exact slope at the nodes) in between (TrackIrregularity.profile).
 """
-from collections import OrderedDict
 import math
+from collections import OrderedDict
 
 import numba
 import numpy as np
