@@ -74,7 +74,7 @@ def test_limit_blas_threads_covers_numpy_and_scipy_openblas():
     """The simulator nodes call it at start-up (a multithreaded BLAS stalled re-basing on a busy machine)."""
     import threadpoolctl
 
-    from loco_vib.ros.node_main import limit_blas_threads
+    from loco_vib.sim.blas import limit_blas_threads
     import numpy  # noqa: F401
     import scipy.linalg  # noqa: F401
     before = threadpoolctl.threadpool_info()

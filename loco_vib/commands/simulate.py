@@ -126,6 +126,7 @@ def run(args):
     from ..sim.offline_bag import simulate_bag
     from ..config import ConfigError, default_config_path, load_config
     from ..model.static import StaticConvergenceError
+    from ..sim.blas import limit_blas_threads
     from ..sim.integrator import TransmissionSimulator
     from ..sim.scenario import ScenarioError
     from ..sim.settings import SettingError
@@ -135,6 +136,7 @@ def run(args):
     limits.SAMPLE_RATE_HZ.check('--sample-rate', args.sample_rate)
     if os.path.exists(args.out) and os.listdir(args.out):
         raise CommandError(f'--out {args.out}: exists and is not empty')
+    limit_blas_threads()
     try:
         cfg = load_config(args.config or default_config_path())
         sim = TransmissionSimulator(cfg, sample_rate_hz=args.sample_rate, seed=args.seed or 0)

@@ -19,8 +19,9 @@ import sys
 
 from rclpy.executors import SingleThreadedExecutor
 
-from loco_vib.ros.node_main import (StartupError, construct_node, limit_blas_threads, signal_stopped_context,
+from loco_vib.ros.node_main import (StartupError, construct_node, signal_stopped_context,
                                     spin_until_stopped)
+from loco_vib.sim.blas import limit_blas_threads
 from loco_vib.sim.bases import SHARED_SPEED_STEP_RAD_S, BasisCache
 
 MAX_AXLES = 12

@@ -61,22 +61,6 @@ def signal_stopped_context(argv, default=False):
             rclpy.shutdown(context=context)
 
 
-def limit_blas_threads():
-    """One BLAS thread in this process (numpy's and scipy's OpenBLAS), for the real-time nodes.
-
-    Re-basing on a speed change does LAPACK work of some 40 ms. With OpenBLAS's default of one thread per
-    core, its threads spin at barriers and, on a machine whose cores are busy, a basis took about a
-    second of wall time and stalled the stream (bench_multi_axle, one axle at load 3-4: 7 overruns and
-    a block 2 s late per 60 s with two speed changes; with one thread 0 overruns and 8.6 ms). The node's
-    own threads are the parallelism. Loads numpy and scipy.linalg first: threadpoolctl limits the BLAS
-    libraries already loaded.
-    """
-    import numpy  # noqa: F401
-    import scipy.linalg  # noqa: F401
-    from threadpoolctl import threadpool_limits
-    threadpool_limits(limits=1, user_api='blas')
-
-
 def spin_until_stopped(executor, context, stop, period_s=0.1):
     """Spin ``executor`` until ``stop`` is set or ``context`` is shut down (e.g. by a node's fatal
     error); ``period_s`` (s) bounds how long a stop request waits for the next loop turn."""

@@ -53,11 +53,12 @@ from loco_vib import topics
 from loco_vib.ros import messages
 from loco_vib.topics.cdr import AccelBlockEncoder
 from loco_vib.ros.topic_qos import rclpy_qos
-from loco_vib.ros.node_main import StartupError, limit_blas_threads, spin_until_shutdown
+from loco_vib.ros.node_main import StartupError, spin_until_shutdown
+from loco_vib.sim.blas import limit_blas_threads
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
 from loco_vib.config.limits import BLOCK_SIZE, SAMPLE_RATE_HZ
-from loco_vib.sim.run import block_stamp_ns, level_values, scenario_settings, start_run, truth_statuses
+from loco_vib.sim.run import block_stamp_ns, level_values, start_run, truth_statuses
 from loco_vib.sim.scenario import ScenarioError, ScenarioPlayer, load_scenario
 from loco_vib.sim.sensors import SensorChain
 from loco_vib.sim.settings import SETTING_SPECS, SettingSpec
