@@ -275,3 +275,17 @@ def test_simulated_bag_honours_dropout_block_loss_and_time_offset(tmp_path):
     assert stamps['bearing_right'] == [k * block_ns + (1_250_000 if k >= 20 else 0) for k in range(40)]
     assert stamps['bearing_left'][:20] == [k * block_ns for k in range(20)] and 20 < len(stamps['bearing_left']) < 40
     assert 'sensor.wheel_left.dropout=True' in truth[-1] and truth[0] == 'no faults'
+
+
+def test_block_filtering_equals_one_lfilter_pass_over_the_whole_signal():
+    """The chain filters block by block (its FIR by np.convolve with the last taps−1 inputs carried); the
+    reference is scipy's lfilter run once over the concatenated signal, settled on its first sample."""
+    from loco_vib.sim.sensors import _PointChain
+    chain = _PointChain(IEPE, FS, np.random.SeedSequence(4))
+    rng = np.random.default_rng(5)
+    blocks = [rng.standard_normal((n, 3)) + 3.0 for n in (1000, 7, 64, 1000, 333)]
+    got = np.concatenate([chain._filter(b) for b in blocks])
+    x = np.concatenate(blocks)
+    y, _ = signal.lfilter(chain._fir, [1.0], x, axis=0, zi=signal.lfilter_zi(chain._fir, [1.0])[:, None] * x[0])
+    y, _ = signal.lfilter(*chain._hp, y, axis=0, zi=signal.lfilter_zi(*chain._hp)[:, None] * y[0])
+    np.testing.assert_allclose(got, y, rtol=0, atol=1e-12 * np.abs(y).max())
