@@ -54,15 +54,35 @@ class BasisCache:
         with self._lock:
             if key in self._entries:
                 return
-            future = self._entries[key] = concurrent.futures.Future()
-            self.computed += 1
-            while len(self._entries) > self.max_entries:
-                self._entries.popitem(last=False)
+            future = self._new_entry(key)
             if self._worker is None:
                 self._worker = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix='basis-prefetch')
         self._worker.submit(self._fill, key, future, compute)
 
+    def result(self, key, compute):
+        """``compute()`` for ``key``: cached, awaited if another thread is computing it, else computed here."""
+        with self._lock:
+            self.requests += 1
+            future = self._entries.get(key)
+            mine = future is None
+            if mine:
+                future = self._new_entry(key)
+            else:
+                self._entries.move_to_end(key)
+        if mine:
+            self._fill(key, future, compute)     # outside the lock: other requests for it wait on the future
+        return future.result()
+
+    def _new_entry(self, key):
+        """A pending entry for ``key``, counted, the oldest entries dropped beyond max_entries (lock held)."""
+        future = self._entries[key] = concurrent.futures.Future()
+        self.computed += 1
+        while len(self._entries) > self.max_entries:
+            self._entries.popitem(last=False)
+        return future
+
     def _fill(self, key, future, compute):
+        """Set ``future`` to ``compute()``; a failed computation is not cached (the next request retries)."""
         try:
             future.set_result(compute())
         except BaseException as exc:
@@ -70,29 +90,3 @@ class BasisCache:
                 if self._entries.get(key) is future:
                     del self._entries[key]
             future.set_exception(exc)
-
-    def result(self, key, compute):
-        """``compute()`` for ``key``: cached, awaited if another thread is computing it, else computed here."""
-        with self._lock:
-            self.requests += 1
-            future = self._entries.get(key)
-            if future is not None:
-                self._entries.move_to_end(key)
-                mine = False
-            else:
-                future = self._entries[key] = concurrent.futures.Future()
-                self.computed += 1
-                mine = True
-                while len(self._entries) > self.max_entries:
-                    self._entries.popitem(last=False)
-        if not mine:
-            return future.result()
-        try:
-            future.set_result(compute())
-        except BaseException as exc:
-            with self._lock:                  # a failed computation is not cached: the next request retries
-                if self._entries.get(key) is future:
-                    del self._entries[key]
-            future.set_exception(exc)
-            raise
-        return future.result()

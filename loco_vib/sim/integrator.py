@@ -106,6 +106,7 @@ class TransmissionSimulator:
         self.mesh_subnodes = int(mesh_subnodes)
         self.adaptive_step = bool(adaptive_step)
         self.prefetch_bases = bool(prefetch_bases)
+        self._prefetch_asked = None          # (basis, block size, speed set-point, ramp) last predicted for
         self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
         self.settings = settings if settings is not None else config_settings(config)
@@ -212,9 +213,12 @@ class TransmissionSimulator:
         stays unique): a basis always belongs to the reduction it was asked for, whatever the cache
         dropped meanwhile, so a run's arithmetic does not depend on what else used the cache."""
         op, red = lin if lin is not None else self._linearisation(torque)
+        return op, red, self._bases.result(*self._basis_job(red, speed))
+
+    def _basis_job(self, red, speed):
+        """(cache key, computation) of the basis of reduction ``red`` at the cache's basis speed for ``speed``."""
         speed = self._bases.snap(speed)
-        basis = self._bases.result(('basis', id(red), speed), lambda: self._compute_basis(red, speed))
-        return op, red, basis
+        return ('basis', id(red), speed), lambda: self._compute_basis(red, speed)
 
     def _compute_basis(self, red, speed):
         """Basis dict (modal_basis.complex_modal_basis) of the reduction ``red`` at motor speed ``speed``
@@ -538,15 +542,12 @@ class TransmissionSimulator:
         if self._torque != self._op.torque:
             return                                   # a new static point is due first
         asked = (id(self._basis), n, self.settings['speed_rpm'], self.settings['speed_ramp_rpm_per_s'])
-        if asked == getattr(self, '_prefetch_asked', None):
+        if asked == self._prefetch_asked:
             return                                   # predicted for this basis and ramp already
         self._prefetch_asked = asked
         speed = self._next_basis_speed(n)
-        if speed is None:
-            return
-        red = self._basis['reduction']
-        speed = self._bases.snap(speed)
-        self._bases.prefetch(('basis', id(red), speed), lambda: self._compute_basis(red, speed))
+        if speed is not None:
+            self._bases.prefetch(*self._basis_job(self._basis['reduction'], speed))
 
     def _grid(self, nout, ns=None):
         """Shaft angles/speeds, rail heights and random forces on the internal grid (``ns`` steps per output
@@ -575,15 +576,6 @@ class TransmissionSimulator:
                 np.ascontiguousarray(frand))
 
     # ---------------------------------------------------------------- stepping
-    def _saved_state(self):
-        """Copies of everything a block attempt changes (restored when it is redone or diverged)."""
-        return (self._zr.copy(), self._zi.copy(), self._ghr.copy(), self._ghi.copy(), self._rh.copy(),
-                self._order_state.copy(), self._yh.copy(), self._root.copy())
-
-    def _restore(self, saved):
-        self._zr, self._zi, self._ghr, self._ghi, self._rh, self._order_state, self._yh, self._root = \
-            [a.copy() for a in saved]
-
     def _set_fine(self, fine):
         """Switch between the step 1/(fs·substeps) and FINE_STEP_DIVISOR times finer, re-sampling the input
         history onto the new node spacing (the polynomial through the old nodes; coarsening extrapolates
@@ -629,14 +621,11 @@ class TransmissionSimulator:
         the normal step stops at the first such sample (the kernel puts the block's start back)."""
         self._apply_pending()
         self._update_basis(n)
-        saved = self._saved_state()
         grid, ns, acc, forces, done, calm = self._advance(n, 1 if self.adaptive_step and not self._fine else 0)
         if done == 0:
             self._set_fine(True)
-            saved = self._saved_state()
             grid, ns, acc, forces, done, calm = self._advance(n, 0)
-        if done < 0:
-            self._restore(saved)
+        if done < 0:                              # the kernel put the state back at the block's start
             raise IntegratorDiverged(
                 f'integrator diverged in the block starting at t = {self.time_s:.4f} s '
                 f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')

@@ -381,10 +381,11 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     """Advance nout output samples of nsub internal steps each. Returns (samples done, calm).
 
     mode 0: run all samples; done = −1 if the state went bad (|output| above ``max_acc``, not finite, or a
-    runaway modal state; the state is then garbage). mode 1 (the normal step of an adaptive run): stop at
-    the first sample in which a contact leaves its linearisation or the state goes bad, with the state put
-    back to the block's start, and return done = 0 (the caller redoes the block at the fine step; stopping
-    there saves the rest of the attempt). calm: 1 when no contact left its linearisation in the block.
+    runaway modal state). mode 1 (the normal step of an adaptive run): stop at the first sample in which a
+    contact leaves its linearisation or the state goes bad, and return done = 0 (the caller redoes the block
+    at the fine step; stopping there saves the rest of the attempt). Whenever done < nout, every state
+    array is back at the block's start (the one place that puts it back). calm: 1 when no contact left its
+    linearisation in the block.
 
     Exponential Adams predictor-corrector of order q (q input nodes), complex modal state z = zr + i·zi:
         predictor  z⁺ = E z + Σ_j Wp[j]·g_{n−j}             (j = 0..q−1, extrapolated input)
@@ -441,7 +442,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     ex2[0] = 2.0
     if q > 1:
         ex2[1] = -1.0
-    c0 = state[0]                      # the block's start, put back when a mode-1 attempt stops
+    c0 = state[0]                      # the block's start, put back when an attempt stops early
     c1 = state[1]
     czr = zr.copy()
     czi = zi.copy()
@@ -509,7 +510,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
         for m in range(nm):
             if not (abs(zr[m]) < 1e30 and abs(zi[m]) < 1e30):
                 bad = True
-        if mode == 1 and (bad or state[1] > c1):
+        if bad or (mode == 1 and state[1] > c1):
             zr[:] = czr
             zi[:] = czi
             ghr[:] = cghr
@@ -519,9 +520,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
             root[:] = croot
             state[0] = c0
             state[1] = c1
-            return 0, 0
-        if bad:
-            return -1, 0
+            return (0 if mode == 1 else -1), 0
     return nout, 1 if state[1] == c1 else 0
 
 
