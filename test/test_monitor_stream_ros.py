@@ -59,9 +59,13 @@ def test_bad_first_block_then_good_blocks_recovers():
                      'monitor subscription', process=node)
         sig = synthesize(3.0, FS, 3200, seed=41).accel
         junk = _junk_blocks(sig[:BLOCK])
+        # the monitor's executor is spinning (its 1 Hz status arrives) before the junk: a best-effort
+        # queue of 5 behind a node still starting (a fresh clone's first imports) drops what it cannot hold
+        g.wait_until(lambda: _statuses(diag.messages, 'bearing_left'), 30, 'a first bearing_left status',
+                     process=node)
         for msg in junk:                  # hostile input first: each is counted, none stops the node
             pub.publish(msg)
-            time.sleep(0.05)              # paced like a stream (sensor QoS keeps 5 messages)
+            time.sleep(0.1)               # paced like a stream (sensor QoS keeps 5 messages)
         # the bad block: 1000 samples whose t says 1 kHz (self-consistent, wrong)
         pub.publish(accel_block_to_pointcloud2('bearing_left', T0_NS, 1000.0, sig[:BLOCK]))
         t_start = time.monotonic()
