@@ -50,11 +50,22 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
     the stamp (ns) the reports' t_s count from}}.
     baselines: {point: Baseline dict} to judge the band states against."""
     from loco_vib.bag import open_bag
-    from loco_vib.topics import cdr
-    from loco_vib.monitor import Baseline, MonitorSettings
-    from loco_vib.monitor.session import MonitorSession, catalogue_for
-    from loco_vib.monitor.stream import MalformedBlock
-    settings = settings or MonitorSettings()
+    from loco_vib.monitor import MonitorSettings
+    run = _BagRun(settings or MonitorSettings(), _config_catalogue(config), speed_rpm, baselines, keep_reports)
+    with open_bag(path, warn=warn) as bag:
+        accel_topics, speed_topics = _monitored_topics(bag.topics, path, points)
+        for topic, _type, _log_ns, raw in bag.messages(topics=list(accel_topics) + list(speed_topics)):
+            if topic in speed_topics:
+                run.on_speed(speed_topics[topic], raw)
+            else:
+                run.on_accel(*accel_topics[topic], raw)
+    return run.result()
+
+
+def _config_catalogue(config):
+    """point -> CatalogueInputs from the machine config at ``config`` (None: the package default);
+    a config that does not give one is the user's --config error."""
+    from loco_vib.monitor.session import catalogue_for
 
     def catalogue(point):
         try:
@@ -62,91 +73,144 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
         except ValueError as exc:
             from loco_vib.cli import CommandError
             raise CommandError(f'--config {exc}') from exc
-    sessions = {}     # one per namespace prefix (several axles may share a bag)
+    return catalogue
 
-    def session_of(prefix):
-        if prefix not in sessions:
-            sessions[prefix] = MonitorSession(settings, catalogue, fixed_speed_rpm=speed_rpm,
-                                              baselines={p: b for p, b in (baselines or {}).items()
-                                                         if prefix in ('', '/') and '/' not in p}
-                                              | {p[len(prefix):]: b for p, b in (baselines or {}).items()
-                                                 if prefix not in ('', '/') and p.startswith(prefix)})
-        return sessions[prefix]
-    out = {}
-    names = {}
-    prefix_of = {}
-    next_grid = [None]
 
-    def sample_sensors(t_now):
+def _is_root(prefix):
+    return prefix in ('', '/')
+
+
+def _baselines_under(baselines, prefix):
+    """{point: Baseline dict} of the points under one namespace prefix, keyed by the point's name
+    within it, from {point name as analyze_bag reports it: Baseline dict} (or None)."""
+    baselines = baselines or {}
+    return ({p: b for p, b in baselines.items() if _is_root(prefix) and '/' not in p}
+            | {p[len(prefix):]: b for p, b in baselines.items() if not _is_root(prefix) and p.startswith(prefix)})
+
+
+def _monitored_topics(topics, path, points):
+    """({accel topic: (namespace prefix, point)}, {shaft-speed topic: namespace prefix}) among a
+    bag's ``topics`` ({name: info}); points: the points to keep, None: all. Raises ValueError when
+    no acceleration topic is left."""
+    accel_topics = {}
+    speed_topics = {}
+    for name, info in topics.items():
+        if ACCEL_MARK in name and info.msg_type == 'sensor_msgs/msg/PointCloud2':
+            prefix, point = name.split(ACCEL_MARK, 1)
+            if points is None or point in points:
+                accel_topics[name] = (prefix, point)
+        elif name.endswith(SPEED_SUFFIX) and info.msg_type == 'sensor_msgs/msg/JointState':
+            speed_topics[name] = name[:-len(SPEED_SUFFIX)]
+    if not accel_topics:
+        raise ValueError(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)'
+                         + (f' for points {sorted(points)}' if points else ''))
+    return accel_topics, speed_topics
+
+
+def _push_block(session, stream, point, raw):
+    """Decode one acceleration record (CDR PointCloud2) and push it to the point's stream; a record
+    that does not decode or that the stream refuses is counted by the stream and dropped."""
+    from loco_vib.monitor.stream import MalformedBlock
+    from loco_vib.topics import cdr
+    try:
+        try:
+            stamp_ns, _frame_id, t_rel, accel = cdr.decode_accel_block(raw)
+        except ValueError as exc:
+            raise stream.reject(exc) from None
+        session.push(point, stamp_ns, t_rel, accel)
+    except MalformedBlock:
+        pass
+
+
+class _BagRun:
+    """The state of one ``analyze_bag`` pass: a MonitorSession per namespace prefix (several axles
+    may share a bag) and the result entry of every point seen."""
+
+    def __init__(self, settings, catalogue, speed_rpm, baselines, keep_reports):
+        self.settings = settings
+        self.catalogue = catalogue
+        self.speed_rpm = speed_rpm
+        self.baselines = baselines
+        self.keep_reports = keep_reports
+        self.sessions = {}          # prefix -> MonitorSession
+        self.out = {}               # point name -> result entry
+        self.names = {}             # (prefix, point) -> point name
+        self.prefix_of = {}         # point name -> prefix
+        self.next_grid_s = None     # next sensor-status sample, s of data time
+
+    def session_of(self, prefix):
+        if prefix not in self.sessions:
+            from loco_vib.monitor.session import MonitorSession
+            self.sessions[prefix] = MonitorSession(self.settings, self.catalogue, fixed_speed_rpm=self.speed_rpm,
+                                                   baselines=_baselines_under(self.baselines, prefix))
+        return self.sessions[prefix]
+
+    def on_speed(self, prefix, raw):
+        """A shaft-speed record (CDR JointState) of the namespace ``prefix``."""
+        from loco_vib.topics import cdr
+        try:
+            js = cdr.decode_joint_state(raw)
+        except ValueError:
+            return
+        self.session_of(prefix).on_speed(js['stamp_ns'], js['name'], js['velocity'], js['position'])
+
+    def on_accel(self, prefix, point, raw):
+        """An acceleration record of ``point`` under ``prefix``: pushed, then every window it completes
+        collected and the sensor statuses sampled up to the newest data time."""
+        name = point if _is_root(prefix) else f'{prefix}{point}'
+        self.names[(prefix, point)] = name
+        session = self.session_of(prefix)
+        entry = self._entry(name)
+        self.prefix_of[name] = prefix
+        stream = session.stream(point)
+        _push_block(session, stream, point, raw)
+        entry['malformed'], entry['last_error'] = stream.malformed, stream.last_error
+        entry['inputs'] = session.inputs.get(point)
+        mon = stream.monitor
+        if mon is None:
+            return
+        self._collect_windows(mon, entry)
+        if mon.newest_t is not None:
+            self._sample_sensors(mon.newest_t)
+
+    def _entry(self, name):
+        if name not in self.out:
+            from loco_vib.monitor import Baseline
+            baseline = Baseline(self.settings.baseline_speed_step, self.settings.baseline_quantile)
+            self.out[name] = {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None, 'baseline': baseline,
+                              'sensor': []}
+        return self.out[name]
+
+    def _collect_windows(self, mon, entry):
+        """Every window report the point's monitor has ready, into its entry."""
+        while mon.ready:
+            r = mon.update(want_spectra=self.keep_reports)
+            if r is None:
+                break
+            entry['summaries'].append(r.summary())
+            if r.evaluated:
+                entry['baseline'].add(r.speed_rpm, r.bands)
+            if self.keep_reports:
+                entry['reports'].append(r)
+
+    def _sample_sensors(self, t_now):
         # the sensor status of every point on the update grid of data time (a dead point has no windows)
-        period = settings.update_period_s
-        if next_grid[0] is None:
-            next_grid[0] = math.ceil(t_now / period) * period
-        while t_now >= next_grid[0]:
-            for (prefix, point), name in names.items():
-                status = session_of(prefix).sensor_status(point)
+        period = self.settings.update_period_s
+        if self.next_grid_s is None:
+            self.next_grid_s = math.ceil(t_now / period) * period
+        while t_now >= self.next_grid_s:
+            for (prefix, point), name in self.names.items():
+                status = self.session_of(prefix).sensor_status(point)
                 if status is not None:
-                    out[name]['sensor'].append((next_grid[0], status))
-            next_grid[0] += period
+                    self.out[name]['sensor'].append((self.next_grid_s, status))
+            self.next_grid_s += period
 
-    with open_bag(path, warn=warn) as bag:
-        accel_topics = {}
-        speed_topics = {}
-        for name, info in bag.topics.items():
-            if ACCEL_MARK in name and info.msg_type == 'sensor_msgs/msg/PointCloud2':
-                prefix, point = name.split(ACCEL_MARK, 1)
-                if points is None or point in points:
-                    accel_topics[name] = (prefix, point)
-            elif name.endswith(SPEED_SUFFIX) and info.msg_type == 'sensor_msgs/msg/JointState':
-                speed_topics[name] = name[:-len(SPEED_SUFFIX)]
-        if not accel_topics:
-            raise ValueError(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)'
-                             + (f' for points {sorted(points)}' if points else ''))
-        for topic, _type, log_ns, raw in bag.messages(topics=list(accel_topics) + list(speed_topics)):
-            if topic in speed_topics:
-                try:
-                    js = cdr.decode_joint_state(raw)
-                except ValueError:
-                    continue
-                session_of(speed_topics[topic]).on_speed(js['stamp_ns'], js['name'], js['velocity'],
-                                                         js['position'])
-                continue
-            prefix, point = accel_topics[topic]
-            name = point if prefix in ('', '/') else f'{prefix}{point}'
-            names[(prefix, point)] = name
-            session = session_of(prefix)
-            entry = out.setdefault(name, {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None,
-                                          'baseline': Baseline(settings.baseline_speed_step, settings.baseline_quantile),
-                                          'sensor': []})
-            prefix_of[name] = prefix
-            stream = session.stream(point)
-            try:
-                try:
-                    stamp_ns, frame_id, t_rel, accel = cdr.decode_accel_block(raw)
-                except ValueError as exc:
-                    raise stream.reject(exc) from None
-                session.push(point, stamp_ns, t_rel, accel)
-            except MalformedBlock:
-                pass
-            entry['malformed'], entry['last_error'] = stream.malformed, stream.last_error
-            entry['inputs'] = session.inputs.get(point)
-            mon = stream.monitor
-            if mon is None:
-                continue
-            while mon.ready:
-                r = mon.update(want_spectra=keep_reports)
-                if r is None:
-                    break
-                entry['summaries'].append(r.summary())
-                if r.evaluated:
-                    entry['baseline'].add(r.speed_rpm, r.bands)
-                if keep_reports:
-                    entry['reports'].append(r)
-            if mon.newest_t is not None:
-                sample_sensors(mon.newest_t)
-    for name, entry in out.items():
-        entry['t_ref_ns'] = session_of(prefix_of[name]).t_ref_ns   # the reports' t_s count from this stamp
-    return out
+    def result(self):
+        """The entries by point name (analyze_bag's return value), each with the stamp (ns) its
+        reports' t_s count from."""
+        for name, entry in self.out.items():
+            entry['t_ref_ns'] = self.session_of(self.prefix_of[name]).t_ref_ns
+        return self.out
 
 
 def summarize_sensor(samples):
@@ -244,68 +308,93 @@ def _json_safe(o):
     return o
 
 
-def run(args):
-    from loco_vib.bag import BagError
+def _settings_from_args(args):
+    """MonitorSettings from the command line; a bad value is a CommandError naming it."""
     from loco_vib.cli import CommandError
     from loco_vib.monitor import MonitorSettings, parse_demod_band
-    if not os.path.exists(args.bag):
-        raise CommandError(f'{args.bag}: no such bag')
     try:
         demod = parse_demod_band(args.demod_band)
     except ValueError as exc:
         raise CommandError(f'--demod-band {exc}') from None
     try:
-        settings = MonitorSettings(window_s=args.window, update_period_s=args.update_period,
-                                   false_alarm_probability=args.pfa, axis=args.axis, demod_band=demod,
-                                   baseline_windows=args.baseline_windows)
+        return MonitorSettings(window_s=args.window, update_period_s=args.update_period,
+                               false_alarm_probability=args.pfa, axis=args.axis, demod_band=demod,
+                               baseline_windows=args.baseline_windows)
     except ValueError as exc:
         raise CommandError(str(exc)) from None
+
+
+def _read_baselines(path):
+    """{point: Baseline dict} of a --baseline JSON file."""
+    from loco_vib.cli import CommandError
+    try:
+        with open(path) as f:
+            return json.load(f)['points']
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise CommandError(f'--baseline {path}: {exc}') from None
+
+
+def _save_baselines(bag, result, path):
+    """Write the frozen baseline of every point of ``result`` (analyze_bag's) as --save-baseline JSON."""
+    doc = {'bag': os.path.abspath(bag), 'points': {}}
+    for p, e in result.items():
+        e['baseline'].freeze()
+        doc['points'][p] = e['baseline'].to_dict()
+    with open(path, 'w') as f:
+        json.dump(_json_safe(doc), f, indent=1)
+
+
+def _json_report(args, result, summary, warnings):
+    """The --json document: settings, the per-point summary, every window's level and the warnings."""
+    return {'bag': os.path.abspath(args.bag), 'false_alarm_probability': args.pfa, 'window_s': args.window,
+            'update_period_s': args.update_period, 'points': summary,
+            'windows': {p: [{'t_s': s['t_s'], 'level': s['level'], 'message': s['message']}
+                            for s in e['summaries']] for p, e in result.items()},
+            'warnings': warnings}
+
+
+def _write_plots(directory, result):
+    """Spectrum, envelope and spectrogram PNGs of every point with an evaluated window; returns the paths."""
+    from loco_vib import plots_monitor as pm
+    os.makedirs(directory, exist_ok=True)
+    written = []
+    for point, e in result.items():
+        reps = [r for r in e['reports'] if r.evaluated]
+        if not reps:
+            continue
+        safe = point.strip('/').replace('/', '_')
+        for kind, fig in (('spectrum', pm.spectrum_figure(point, reps, e['inputs'], fmax_hz=3000.0)),
+                          ('envelope', pm.envelope_figure(point, reps, e['inputs'])),
+                          ('spectrogram', pm.spectrogram_figure(point, reps, fmax_hz=3000.0))):
+            written.append(pm.save_figure(fig, os.path.join(directory, f'{safe}_{kind}.png')))
+    return written
+
+
+def run(args):
+    from loco_vib.bag import BagError
+    from loco_vib.cli import CommandError
+    if not os.path.exists(args.bag):
+        raise CommandError(f'{args.bag}: no such bag')
+    settings = _settings_from_args(args)
     points = set(p.strip() for p in args.points.split(',')) if args.points else None
     warnings = []
-    baselines = None
-    if args.baseline:
-        try:
-            with open(args.baseline) as f:
-                baselines = json.load(f)['points']
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise CommandError(f'--baseline {args.baseline}: {exc}') from None
+    baselines = _read_baselines(args.baseline) if args.baseline else None
     try:
         result = analyze_bag(args.bag, points=points, config=args.config, speed_rpm=args.speed_rpm, settings=settings,
                              keep_reports=bool(args.plot), warn=warnings.append, baselines=baselines)
     except (BagError, ValueError) as exc:
         raise CommandError(str(exc)) from None
     if args.save_baseline:
-        doc = {'bag': os.path.abspath(args.bag), 'points': {}}
-        for p, e in result.items():
-            e['baseline'].freeze()
-            doc['points'][p] = e['baseline'].to_dict()
-        with open(args.save_baseline, 'w') as f:
-            json.dump(_json_safe(doc), f, indent=1)
+        _save_baselines(args.bag, result, args.save_baseline)
     summary = {p: summarize(e) for p, e in result.items()}
     if args.json:
-        doc = {'bag': os.path.abspath(args.bag), 'false_alarm_probability': args.pfa, 'window_s': args.window,
-               'update_period_s': args.update_period, 'points': summary,
-               'windows': {p: [{'t_s': s['t_s'], 'level': s['level'], 'message': s['message']}
-                               for s in e['summaries']] for p, e in result.items()},
-               'warnings': warnings}
-        print(json.dumps(_json_safe(doc), indent=1))
+        print(json.dumps(_json_safe(_json_report(args, result, summary, warnings)), indent=1))
     else:
         print(format_table(args.bag, summary))
         for w in warnings:
             print(f'warning: {w}', file=sys.stderr)
     if args.plot:
-        from loco_vib import plots_monitor as pm
-        os.makedirs(args.plot, exist_ok=True)
-        written = []
-        for point, e in result.items():
-            reps = [r for r in e['reports'] if r.evaluated]
-            if not reps:
-                continue
-            safe = point.strip('/').replace('/', '_')
-            for kind, fig in (('spectrum', pm.spectrum_figure(point, reps, e['inputs'], fmax_hz=3000.0)),
-                              ('envelope', pm.envelope_figure(point, reps, e['inputs'])),
-                              ('spectrogram', pm.spectrogram_figure(point, reps, fmax_hz=3000.0))):
-                written.append(pm.save_figure(fig, os.path.join(args.plot, f'{safe}_{kind}.png')))
+        written = _write_plots(args.plot, result)
         if not args.json:
             print('\nplots: ' + ', '.join(written))
     return 0

@@ -114,6 +114,212 @@ def _impact_angles(theta_end, order, slip, mean_slip, rng, phase0=None):
     return ang[ang < theta_end]
 
 
+@dataclass(frozen=True)
+class _Drive:
+    """The drive's kinematics on the sample grid; every array has shape (n,)."""
+
+    t: np.ndarray               # sample times, s
+    t0: float                   # first sample time, s
+    fs: float                   # sample rate, Hz
+    rpm: np.ndarray             # motor speed, rpm
+    w_motor: np.ndarray         # motor shaft speed, rad/s
+    w_axle: np.ndarray          # axle speed, rad/s
+    theta: np.ndarray           # axle angle, rad, 0 at the first sample
+    theta_p: np.ndarray         # pinion (motor shaft) angle, rad
+
+
+def _motor_rpm(speed_rpm, t):
+    """Motor speed (rpm, shape (n,)) at the sample times ``t`` (s, shape (n,)) from a constant, a
+    callable rpm(t) or (t, rpm) arrays (linearly interpolated, held at the ends)."""
+    n = t.size
+    if callable(speed_rpm):
+        rpm = np.asarray(speed_rpm(t), dtype=float) * np.ones(n)
+    elif isinstance(speed_rpm, (tuple, list)) and len(speed_rpm) == 2 and np.ndim(speed_rpm[0]) == 1:
+        rpm = np.interp(t, np.asarray(speed_rpm[0], float), np.asarray(speed_rpm[1], float))
+    else:
+        rpm = np.full(n, float(speed_rpm))
+    if np.any(rpm <= 0):
+        raise ValueError('synthesize: the speed must stay positive')
+    return rpm
+
+
+def _drive(t, fs, t0, speed_rpm, axle_per_motor):
+    """_Drive for the sample times ``t`` (s, (n,)) at ``fs`` Hz; axle_per_motor: axle/motor speed."""
+    rpm = _motor_rpm(speed_rpm, t)
+    w_motor = rpm * 2 * math.pi / 60.0
+    w_axle = w_motor * axle_per_motor
+    theta = np.concatenate(([0.0], np.cumsum(0.5 * (w_axle[1:] + w_axle[:-1]) / fs)))
+    return _Drive(t=t, t0=t0, fs=fs, rpm=rpm, w_motor=w_motor, w_axle=w_axle, theta=theta,
+                  theta_p=theta / axle_per_motor)
+
+
+def _unit_energy(x):
+    """x / sqrt(Σ x²): the kernel's RMS over the signal then follows from the severity scaling alone."""
+    return x / np.sqrt(np.sum(x * x))
+
+
+def _mesh_harmonics(theta_p, z1, amplitudes, phases, amplitude_loss=0.0, phase_shift=0.0):
+    """Σ_m X_m (1 − amplitude_loss) cos(m z1 θ_p + φ_m + phase_shift), m = 1 … len(amplitudes).
+
+    theta_p: pinion angle, rad, (n,); amplitudes X_m: m/s²; phases: φ_m = phases[m], rad;
+    amplitude_loss, phase_shift (rad): scalars or (n,) arrays (a cracked tooth's modulation).
+    Returns m/s², (n,).
+    """
+    x = np.zeros(theta_p.size)
+    for m, X in enumerate(amplitudes, start=1):
+        x += X * (1 - amplitude_loss) * np.cos(m * z1 * theta_p + phases[m] + phase_shift)
+    return x
+
+
+def _tooth_window(theta_p, z1, tooth_angle):
+    """Hann window one tooth pitch wide centred on the pinion angle ``tooth_angle`` (rad), repeating
+    once per pinion revolution; theta_p: pinion angle, rad, (n,). Returns values in [0, 1], (n,)."""
+    pitch = 2 * math.pi / z1
+    psi = np.mod(theta_p - tooth_angle + 0.5 * pitch, 2 * math.pi) - 0.5 * pitch
+    return np.where(np.abs(psi) < 0.5 * pitch, 0.5 * (1 + np.cos(2 * math.pi * psi / pitch)), 0.0)
+
+
+def _gear_crack(fault, drive, inputs, mesh_amplitudes, phases, healthy_mesh):
+    """(vertical component, m/s², (n,); truth dict) of a cracked pinion tooth: the faulty minus the
+    healthy mesh signal (``healthy_mesh``, m/s², (n,)) from the onset on."""
+    alpha = fault.severity
+    beta = alpha if fault.phase_mod_rad is None else fault.phase_mod_rad
+    z1 = inputs.gear.pinion_teeth
+    w = _tooth_window(drive.theta_p, z1, phases[7])
+    faulty = _mesh_harmonics(drive.theta_p, z1, mesh_amplitudes, phases, alpha * w, beta * w)
+    comp = np.where(drive.t >= fault.onset_s, faulty - healthy_mesh, 0.0)
+    truth = {'kind': fault.kind, 'band': FAULT_BANDS[fault.kind], 'order': inputs.gear.pinion_order,
+             'severity': alpha, 'phase_mod_rad': beta, 'onset_s': fault.onset_s}
+    return comp, truth
+
+
+def _impact_order(kind, inputs):
+    """Impacts per axle revolution (axle orders) of an impact fault."""
+    # stated here from the kinematics rather than read from band_specs: a band given the wrong order
+    # in the catalogue then fails the tests that use this generator instead of moving the impacts
+    b = inputs.bearing
+    if kind == 'outer_race':
+        return b.bpfo_order
+    if kind == 'inner_race':
+        return b.bpfi_order
+    if kind == 'roller':
+        return 2 * b.bsf_order
+    if kind == 'cage':
+        return b.ftf_order
+    return float(inputs.wheel_impacts_per_rev)
+
+
+def _load_zone_amplitudes(fault, angles, ftf_order, rng):
+    """Relative impact amplitudes, shape of ``angles`` (axle angle of each impact, rad).
+
+    Only a defect that moves through the load zone is modulated: the inner race with the shaft, a
+    roller with the cage (ftf_order: cage orders). Draws the defect's random angle from ``rng``
+    for those two kinds whatever the load_zone.
+    """
+    if fault.kind == 'inner_race':
+        psi = angles + rng.uniform(0, 2 * math.pi)       # defect angle relative to the load zone
+    elif fault.kind == 'roller':
+        psi = ftf_order * angles + rng.uniform(0, 2 * math.pi)
+    else:
+        psi = None
+    if psi is None or fault.load_zone == 'none':
+        return np.ones(angles.size)
+    if fault.load_zone == 'cosine':
+        return 1.0 + fault.modulation_depth * np.cos(psi)
+    return _stribeck(psi)
+
+
+def _impact_times(fault, drive, inputs, rng):
+    """(order, impact times s, relative amplitudes) of an impact fault over the whole signal
+    (amplitudes zero before the onset)."""
+    order = _impact_order(fault.kind, inputs)
+    if fault.kind == 'wheel_flat':
+        angles = _impact_angles(drive.theta[-1], order, 0.0, 0.0, rng)     # a flat rolls without slip
+        amps = np.full(angles.size, 1.0)
+    else:
+        angles = _impact_angles(drive.theta[-1], order, fault.slip, fault.mean_slip, rng)
+        amps = _load_zone_amplitudes(fault, angles, inputs.bearing.ftf_order, rng)
+    times = np.interp(angles, drive.theta, drive.t)
+    return order, times, np.where(times >= fault.onset_s, amps, 0.0)
+
+
+def _wheel_flat_kernel(fs, modes_hz, damping_ratio):
+    """Unit-energy response (50 ms at ``fs`` Hz) of the structural modes (Hz) a wheel flat excites."""
+    duration_s = 7.0 / (damping_ratio * 2 * math.pi * 350)
+    return _unit_energy(sum(_impulse_response(fs, fm, damping_ratio, duration_s=duration_s)[:int(0.05 * fs)]
+                            for fm in modes_hz))
+
+
+def _impact_fault(fault, drive, inputs, kernel, rng):
+    """(vertical component, m/s², (n,); truth dict) of an impact fault: the impact train convolved
+    with ``kernel`` (unit energy) and scaled so its RMS from the onset on is the severity."""
+    n = drive.t.size
+    order, times, amps = _impact_times(fault, drive, inputs, rng)
+    comp = signal.oaconvolve(_place_impulses(n, drive.fs, times, amps, drive.t0), kernel)[:n]
+    active = drive.t >= fault.onset_s
+    rms = math.sqrt(np.mean(comp[active] ** 2)) if np.any(active) else 0.0
+    if rms > 0:
+        comp *= fault.severity / rms
+    flat = fault.kind == 'wheel_flat'
+    shown = times >= fault.onset_s
+    truth = {'kind': fault.kind, 'band': FAULT_BANDS[fault.kind], 'order': order, 'severity': fault.severity,
+             'slip': 0.0 if flat else fault.slip, 'mean_slip': 0.0 if flat else fault.mean_slip,
+             'onset_s': fault.onset_s, 'impact_times': times[shown], 'impact_amplitudes': amps[shown]}
+    return comp, truth
+
+
+def _shocks(rng, drive, duration_s, shocks_per_s, amplitude, kernel):
+    """Random single shocks (rail joints), m/s², (n,): a Poisson number of impacts at uniform times,
+    each ``amplitude`` × the unit-energy ``kernel``."""
+    n = drive.t.size
+    if not shocks_per_s > 0:
+        return np.zeros(n)
+    k = rng.poisson(shocks_per_s * duration_s)
+    times = rng.uniform(drive.t[0], drive.t[-1], k)
+    return signal.oaconvolve(_place_impulses(n, drive.fs, times, np.full(k, 1.0), drive.t0), kernel)[:n] * amplitude
+
+
+def _three_axes(vertical, noise):
+    """(n, 3) axial, lateral, vertical acceleration, m/s²: the vertical signal (n,) seen at 0.3, 0.5
+    and 1 on the three axes, plus each axis' column of ``noise`` (n, 3)."""
+    accel = np.empty((vertical.size, 3))
+    accel[:, 2] = vertical + noise[:, 2]
+    accel[:, 1] = 0.5 * vertical + noise[:, 1]
+    accel[:, 0] = 0.3 * vertical + noise[:, 0]
+    return accel
+
+
+def _speed_samples(drive, duration_s, speed_rate_hz):
+    """The shaft-speed stream at ``speed_rate_hz``: {'t' s, 'motor_shaft' rad/s, 'axle' rad/s,
+    'axle_angle' rad}, each (ns,), within the signal's span."""
+    ns = max(2, int(round(duration_s * speed_rate_hz)) + 1)
+    tsp = drive.t0 + np.arange(ns) / speed_rate_hz
+    tsp = tsp[tsp <= drive.t[-1] + 1e-12]
+    return {
+        't': tsp,
+        'motor_shaft': np.interp(tsp, drive.t, drive.w_motor),
+        'axle': np.interp(tsp, drive.t, drive.w_axle),
+        'axle_angle': np.interp(tsp, drive.t, drive.theta),
+    }
+
+
+def _truth(truth_faults, drive, noise_rms, p_fault):
+    """The signal's ground truth; adds freq_hz (at the mean axle speed) to each fault's dict.
+    noise_rms: m/s²; p_fault: mean square of the summed fault components, (m/s²)²."""
+    axle_hz = float(np.mean(drive.w_axle)) / (2 * math.pi)
+    for tf in truth_faults:
+        tf['freq_hz'] = tf['order'] * axle_hz
+    return {
+        'faults': truth_faults,
+        'noise_rms': noise_rms,
+        'fault_power': p_fault,
+        'snr_db': (10 * math.log10(p_fault / noise_rms ** 2) if p_fault > 0 and noise_rms > 0 else None),
+        'motor_rpm_mean': float(np.mean(drive.rpm)),
+        'axle_hz_mean': axle_hz,
+        'bands': sorted({tf['band'] for tf in truth_faults}),
+    }
+
+
 def synthesize(duration_s, sample_rate_hz=20000.0, speed_rpm=3200.0, faults=(), inputs=None, snr_db=None,
                noise_rms=0.5, mesh_amplitudes=(2.0, 0.8, 0.4), shaft_amplitudes=(0.3, 0.2),
                resonance_hz=None, damping_ratio=0.05, flat_modes_hz=(350.0, 900.0, 1228.0),
@@ -124,143 +330,37 @@ def synthesize(duration_s, sample_rate_hz=20000.0, speed_rpm=3200.0, faults=(), 
     freq_hz at the mean speed, severity, onset_s and, for impact faults, impact_times (s) and
     impact_amplitudes (relative); plus the noise rms, the realised snr_db and the mean speeds.
     """
+    # the random draws come in a fixed order (gear phases, each fault in turn, noise, shocks):
+    # a given seed gives the same signal
     rng = np.random.default_rng(seed)
     inputs = inputs or CatalogueInputs()
     faults = [f if isinstance(f, Fault) else Fault(**f) for f in faults]
     fs = float(sample_rate_hz)
-    n = int(round(duration_s * fs))
-    t = t0 + np.arange(n) / fs
-    if callable(speed_rpm):
-        rpm = np.asarray(speed_rpm(t), dtype=float) * np.ones(n)
-    elif isinstance(speed_rpm, (tuple, list)) and len(speed_rpm) == 2 and np.ndim(speed_rpm[0]) == 1:
-        rpm = np.interp(t, np.asarray(speed_rpm[0], float), np.asarray(speed_rpm[1], float))
-    else:
-        rpm = np.full(n, float(speed_rpm))
-    if np.any(rpm <= 0):
-        raise ValueError('synthesize: the speed must stay positive')
-    ratio = inputs.axle_per_motor
-    w_motor = rpm * 2 * math.pi / 60.0
-    w_axle = w_motor * ratio
-    theta = np.concatenate(([0.0], np.cumsum(0.5 * (w_axle[1:] + w_axle[:-1]) / fs)))
-    theta_p = theta / ratio
-    z1 = inputs.gear.pinion_teeth
-    b = inputs.bearing
+    t = t0 + np.arange(int(round(duration_s * fs))) / fs
+    drive = _drive(t, fs, t0, speed_rpm, inputs.axle_per_motor)
     f_res = inputs.bearing_resonance_hz if resonance_hz is None else float(resonance_hz)
-    h = _impulse_response(fs, f_res, damping_ratio)
-    h /= np.sqrt(np.sum(h * h) * 1.0)
+    h = _unit_energy(_impulse_response(fs, f_res, damping_ratio))
 
-    # healthy gear background
-    phis = rng.uniform(0, 2 * math.pi, 8)
-    gear = np.zeros(n)
-    for m, X in enumerate(mesh_amplitudes, start=1):
-        gear += X * np.cos(m * z1 * theta_p + phis[m])
-    gear += shaft_amplitudes[0] * np.cos(theta_p + phis[5]) + shaft_amplitudes[1] * np.cos(theta + phis[6])
-
-    components = []
-    truth_faults = []
+    phases = rng.uniform(0, 2 * math.pi, 8)
+    mesh = _mesh_harmonics(drive.theta_p, inputs.gear.pinion_teeth, mesh_amplitudes, phases)
+    background = mesh + (shaft_amplitudes[0] * np.cos(drive.theta_p + phases[5])
+                         + shaft_amplitudes[1] * np.cos(drive.theta + phases[6]))
+    components, truth_faults = [], []
     for f in faults:
-        band = FAULT_BANDS[f.kind]
-        active = t >= f.onset_s
         if f.kind == 'gear_crack':
-            alpha = f.severity
-            beta = alpha if f.phase_mod_rad is None else f.phase_mod_rad
-            pitch = 2 * math.pi / z1
-            psi = np.mod(theta_p - phis[7] + 0.5 * pitch, 2 * math.pi) - 0.5 * pitch
-            w = np.where(np.abs(psi) < 0.5 * pitch, 0.5 * (1 + np.cos(2 * math.pi * psi / pitch)), 0.0)
-            faulty = np.zeros(n)
-            for m, X in enumerate(mesh_amplitudes, start=1):
-                faulty += X * (1 - alpha * w) * np.cos(m * z1 * theta_p + phis[m] + beta * w)
-            healthy = np.zeros(n)
-            for m, X in enumerate(mesh_amplitudes, start=1):
-                healthy += X * np.cos(m * z1 * theta_p + phis[m])
-            comp = np.where(active, faulty - healthy, 0.0)
-            order = inputs.gear.pinion_order
-            components.append(comp)
-            truth_faults.append({'kind': f.kind, 'band': band, 'order': order, 'severity': alpha,
-                                 'phase_mod_rad': beta, 'onset_s': f.onset_s})
-            continue
-        if f.kind == 'wheel_flat':
-            order = float(inputs.wheel_impacts_per_rev)
-            ang = _impact_angles(theta[-1], order, 0.0, 0.0, rng)
-            times = np.interp(ang, theta, t)
-            amps = np.full(times.size, 1.0)
-            hs = sum(_impulse_response(fs, fm, damping_ratio, duration_s=7.0 / (damping_ratio * 2 * math.pi * 350))
-                     [:int(0.05 * fs)] for fm in flat_modes_hz)
-            hs /= np.sqrt(np.sum(hs * hs))
-            kernel = hs
+            comp, tf = _gear_crack(f, drive, inputs, mesh_amplitudes, phases, mesh)
         else:
-            if f.kind == 'outer_race':
-                order = b.bpfo_order
-            elif f.kind == 'inner_race':
-                order = b.bpfi_order
-            elif f.kind == 'roller':
-                order = 2 * b.bsf_order
-            else:
-                order = b.ftf_order
-            ang = _impact_angles(theta[-1], order, f.slip, f.mean_slip, rng)
-            times = np.interp(ang, theta, t)
-            if f.kind == 'inner_race':
-                psi = ang + rng.uniform(0, 2 * math.pi)       # defect angle relative to the load zone
-            elif f.kind == 'roller':
-                psi = b.ftf_order * ang + rng.uniform(0, 2 * math.pi)
-            else:
-                psi = None
-            if psi is None or f.load_zone == 'none':
-                amps = np.ones(times.size)
-            elif f.load_zone == 'cosine':
-                amps = 1.0 + f.modulation_depth * np.cos(psi)
-            else:
-                amps = _stribeck(psi)
-            kernel = h
-        amps = np.where(times >= f.onset_s, amps, 0.0)
-        train = _place_impulses(n, fs, times, amps, t0)
-        comp = signal.oaconvolve(train, kernel)[:n]
-        rms = math.sqrt(np.mean(comp[active] ** 2)) if np.any(active) else 0.0
-        if rms > 0:
-            comp *= f.severity / rms     # severity = rms of the fault component while active
+            kernel = _wheel_flat_kernel(fs, flat_modes_hz, damping_ratio) if f.kind == 'wheel_flat' else h
+            comp, tf = _impact_fault(f, drive, inputs, kernel, rng)
         components.append(comp)
-        truth_faults.append({'kind': f.kind, 'band': band, 'order': order, 'severity': f.severity,
-                             'slip': f.slip if f.kind != 'wheel_flat' else 0.0,
-                             'mean_slip': f.mean_slip if f.kind != 'wheel_flat' else 0.0, 'onset_s': f.onset_s,
-                             'impact_times': times[times >= f.onset_s], 'impact_amplitudes': amps[times >= f.onset_s]})
+        truth_faults.append(tf)
 
-    fault_sig = np.sum(components, axis=0) if components else np.zeros(n)
+    fault_sig = np.sum(components, axis=0) if components else np.zeros(t.size)
     p_fault = float(np.mean(fault_sig ** 2))
     if snr_db is not None and p_fault > 0:
         noise_rms = math.sqrt(p_fault / 10 ** (snr_db / 10.0))
-    noise = rng.standard_normal((n, 3)) * noise_rms
-    if shocks_per_s > 0:
-        k = rng.poisson(shocks_per_s * duration_s)
-        st = rng.uniform(t[0], t[-1], k)
-        shocks = signal.oaconvolve(_place_impulses(n, fs, st, np.full(k, 1.0), t0), h)[:n] * shock_amplitude
-    else:
-        shocks = np.zeros(n)
-    vert = gear + fault_sig + shocks
-    accel = np.empty((n, 3))
-    accel[:, 2] = vert + noise[:, 2]
-    accel[:, 1] = 0.5 * vert + noise[:, 1]
-    accel[:, 0] = 0.3 * vert + noise[:, 0]
-
-    # speed samples
-    ns = max(2, int(round(duration_s * speed_rate_hz)) + 1)
-    tsp = t0 + np.arange(ns) / speed_rate_hz
-    tsp = tsp[tsp <= t[-1] + 1e-12]
-    speeds = {
-        't': tsp,
-        'motor_shaft': np.interp(tsp, t, w_motor),
-        'axle': np.interp(tsp, t, w_axle),
-        'axle_angle': np.interp(tsp, t, theta),
-    }
-    axle_hz = float(np.mean(w_axle)) / (2 * math.pi)
-    for tf in truth_faults:
-        tf['freq_hz'] = tf['order'] * axle_hz
-    truth = {
-        'faults': truth_faults,
-        'noise_rms': noise_rms,
-        'fault_power': p_fault,
-        'snr_db': (10 * math.log10(p_fault / noise_rms ** 2) if p_fault > 0 and noise_rms > 0 else None),
-        'motor_rpm_mean': float(np.mean(rpm)),
-        'axle_hz_mean': axle_hz,
-        'bands': sorted({tf['band'] for tf in truth_faults}),
-    }
-    return SyntheticSignal(t=t, sample_rate_hz=fs, accel=accel, speeds=speeds, truth=truth)
+    noise = rng.standard_normal((t.size, 3)) * noise_rms
+    shocks = _shocks(rng, drive, duration_s, shocks_per_s, shock_amplitude, h)
+    accel = _three_axes(background + fault_sig + shocks, noise)
+    return SyntheticSignal(t=t, sample_rate_hz=fs, accel=accel, speeds=_speed_samples(drive, duration_s, speed_rate_hz),
+                           truth=_truth(truth_faults, drive, noise_rms, p_fault))
