@@ -20,7 +20,6 @@ SHORT = {'gear_mesh': 'GM', 'gear_mesh_2x': 'GM2', 'gear_mesh_3x': 'GM3', 'gear_
          'bearing_outer_race': 'BPFO', 'bearing_inner_race': 'BPFI', 'bearing_roller': 'BSF',
          'bearing_cage': 'FTF', 'bearing_resonance': 'RES', 'wheel_flat': 'FLAT'}
 MARK = {'ok': '.', 'warn': 'w', 'alarm': 'A'}
-LEVEL = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 
 
 def register(p):
@@ -38,46 +37,76 @@ def _bin(name):
     return path if os.path.exists(path) else shutil.which(name) or name
 
 
+def _level_name(level):
+    # imported here: cdr loads rosbags' typestore, which `loco-vib --help` (it imports every command) need not
+    from ..topics.cdr import DIAGNOSTIC_LEVELS
+    return DIAGNOSTIC_LEVELS.get(level, '?')
+
+
 def _table_line(elapsed, statuses, sim_status):
     parts = [f't={elapsed:5.1f}s']
     for point in sorted(statuses):
         st = statuses[point]
         flags = ''.join(MARK.get(st['values'].get(f'{b}.state', ''), '?') for b in SHORT)
-        parts.append(f'{point}:{LEVEL.get(st["level"], "?"):5s} {flags}')
+        parts.append(f'{point}:{_level_name(st["level"]):5s} {flags}')
     if sim_status:
         parts.append(sim_status)
     return '  '.join(parts)
 
 
-def run(args):
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.qos import qos_profile_sensor_data
+class _DiagnosticsBoard:
+    """What the demo shows of /diagnostics: the latest monitor status per point
+    ({point: {'level', 'values', 'message'}}) and the simulator's achieved real-time factor."""
 
-    from ..ros.param_client import ParamClient, ParamClientError
+    def __init__(self):
+        self.statuses = {}
+        self.sim_status = ''
+        self._last_printed = None
 
-    from ..config.limits import DEMO_DURATION_S
-    DEMO_DURATION_S.check('--duration', args.duration)
-    name, _, value = args.fault.partition('=')
+    def on_diagnostics(self, msg):
+        from ..ros.messages import diagnostic_level, diagnostic_values
+        for st in msg.status:
+            values, level = diagnostic_values(st), diagnostic_level(st)
+            if st.name.startswith('loco_vib_monitor: '):
+                self.statuses[st.name.split(': ', 1)[1]] = {'level': level, 'values': values, 'message': st.message}
+            elif st.name.endswith(': realtime') and 'loco_vib_simulator' in st.name:
+                try:
+                    self.sim_status = f'sim RTF {float(values.get("achieved_real_time_factor", "nan")):.2f}'
+                except ValueError:
+                    pass
+
+    def print_if_changed(self, elapsed):
+        """Print a table line when a point's level or band states differ from the last line printed;
+        the RTF is left out of the comparison, as it changes with every simulator status."""
+        key = tuple(sorted((p, s['level'], tuple(s['values'].get(f'{b}.state', '') for b in SHORT))
+                           for p, s in self.statuses.items()))
+        if self.statuses and key != self._last_printed:
+            self._last_printed = key
+            print(_table_line(elapsed, self.statuses, self.sim_status), flush=True)
+
+
+def _parse_fault(text):
+    """--fault 'parameter=value' -> (parameter, float value)."""
+    name, _, value = text.partition('=')
     try:
-        fault_value = float(value)
+        return name, float(value)
     except ValueError:
-        raise CommandError(f'--fault {args.fault!r}: expected parameter=value') from None
-    domain = args.domain_id if args.domain_id is not None else int(os.environ.get('ROS_DOMAIN_ID', '42'))
+        raise CommandError(f'--fault {text!r}: expected parameter=value') from None
+
+
+def _join_domain(domain_id):
+    """(domain, env of the child nodes); this process joins the same domain and discovery range
+    so that its subscription and parameter client see the nodes it starts."""
+    domain = domain_id if domain_id is not None else int(os.environ.get('ROS_DOMAIN_ID', '42'))
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.update({'ROS_DOMAIN_ID': str(domain),
                        'ROS_AUTOMATIC_DISCOVERY_RANGE': env['ROS_AUTOMATIC_DISCOVERY_RANGE']})
-    if os.path.exists(args.out):
-        shutil.rmtree(args.out)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    logs = {}
-    procs = {}
-    print(f'loco_vib demo on ROS_DOMAIN_ID={domain} ({env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}); '
-          f'fault {name}={fault_value:g} at t={args.fault_at:g} s; {args.duration:g} s in all')
-    print('legend: per point  LEVEL  ' + ' '.join(SHORT.values()) + '   (. ok  w warn  A alarm)')
-    commands = {
+    return domain, env
+
+
+def _node_commands(args):
+    return {
         'simulator': [_bin('simulator'), '--ros-args', '-p', 'publish_clock:=true'],
         # simulator-facing monitor settings: the resonance band (the kurtogram locks on a healthy
         # high-frequency band of the model) and a per-axle baseline learned over the healthy start
@@ -85,78 +114,67 @@ def run(args):
                     f'baseline_windows:={max(2, int(args.fault_at * 2) - 6)}'],
         'recorder': [_bin('recorder'), '--ros-args', '-p', f'output:={args.out}'],
     }
-    rclpy.init()
-    node = rclpy.create_node('loco_vib_demo')
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    statuses, sim_status = {}, ['']
-    last_printed = [None]
 
-    def on_diag(msg):
-        for st in msg.status:
-            values = {kv.key: kv.value for kv in st.values}
-            level = st.level[0] if isinstance(st.level, (bytes, bytearray)) else int(st.level)
-            if st.name.startswith('loco_vib_monitor: '):
-                statuses[st.name.split(': ', 1)[1]] = {'level': level, 'values': values, 'message': st.message}
-            elif st.name.endswith(': realtime') and 'loco_vib_simulator' in st.name:
-                try:
-                    sim_status[0] = f'sim RTF {float(values.get("achieved_real_time_factor", "nan")):.2f}'
-                except ValueError:
-                    pass
 
-    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
-    del qos_profile_sensor_data
+def _start_nodes(commands, env, log_dir, procs, logs):
+    """Start each command with its output in log_dir/demo_<key>.log; fills procs and logs as it goes
+    so that the caller can stop what did start when a later one fails."""
+    for key, cmd in commands.items():
+        logs[key] = open(os.path.join(log_dir, f'demo_{key}.log'), 'w')
+        procs[key] = subprocess.Popen(cmd, env=env, stdout=logs[key], stderr=subprocess.STDOUT)
+
+
+def _stop_nodes(procs, logs):
+    for key in ('recorder', 'monitor', 'simulator'):
+        p = procs.get(key)
+        if p is not None and p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    for p in procs.values():
+        try:
+            p.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+    for f in logs.values():
+        f.close()
+
+
+def _inject_fault(client, name, value, elapsed):
+    from ..ros.param_client import ParamClientError
     try:
-        for key, cmd in commands.items():
-            logs[key] = open(os.path.join(os.path.dirname(os.path.abspath(args.out)), f'demo_{key}.log'), 'w')
-            procs[key] = subprocess.Popen(cmd, env=env, stdout=logs[key], stderr=subprocess.STDOUT)
-        client = ParamClient(node, '/loco_vib_simulator', executor=executor, timeout_s=5.0)
-        t0 = time.monotonic()
-        if not client.wait(timeout_s=60.0):
-            raise CommandError('the simulator did not come up within 60 s (see bags/demo_simulator.log)')
-        t0 = time.monotonic()
-        injected = False
-        while True:
-            elapsed = time.monotonic() - t0
-            if elapsed >= args.duration:
-                break
-            for key, p in procs.items():
-                if p.poll() is not None:
-                    raise CommandError(f'{key} exited with code {p.returncode} (see its log next to {args.out})')
-            if not injected and elapsed >= args.fault_at:
-                try:
-                    res = client.set({name: fault_value})
-                except ParamClientError as exc:
-                    raise CommandError(str(exc)) from None
-                ok, reason = res[0][1], res[0][2]
-                print(f't={elapsed:5.1f}s  >>> set {name} = {fault_value:g}: '
-                      f'{"accepted" if ok else "refused: " + reason}')
-                injected = True
-            executor.spin_once(timeout_sec=0.1)
-            key = tuple(sorted((p, s['level'], tuple(s['values'].get(f'{b}.state', '') for b in SHORT))
-                               for p, s in statuses.items()))
-            if statuses and key != last_printed[0]:
-                last_printed[0] = key
-                print(_table_line(elapsed, statuses, sim_status[0]), flush=True)
-    finally:
-        for key in ('recorder', 'monitor', 'simulator'):
-            p = procs.get(key)
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGINT)
+        res = client.set({name: value})
+    except ParamClientError as exc:
+        raise CommandError(str(exc)) from None
+    ok, reason = res[0][1], res[0][2]
+    print(f't={elapsed:5.1f}s  >>> set {name} = {value:g}: '
+          f'{"accepted" if ok else "refused: " + reason}')
+
+
+def _watch(args, client, executor, procs, board, fault):
+    """Spin for --duration s from now: inject ``fault`` (name, value) once at --fault-at, print the
+    board on every change; CommandError as soon as a node exits."""
+    name, value = fault
+    t0 = time.monotonic()
+    injected = False
+    while True:
+        elapsed = time.monotonic() - t0
+        if elapsed >= args.duration:
+            break
         for key, p in procs.items():
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-        for f in logs.values():
-            f.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
+            if p.poll() is not None:
+                raise CommandError(f'{key} exited with code {p.returncode} (see its log next to {args.out})')
+        if not injected and elapsed >= args.fault_at:
+            _inject_fault(client, name, value, elapsed)
+            injected = True
+        executor.spin_once(timeout_sec=0.1)
+        board.print_if_changed(elapsed)
+
+
+def _print_summary(args, statuses, env):
     print('final monitor states:')
     for point in sorted(statuses):
         st = statuses[point]
-        print(f'  {point:14s} {LEVEL.get(st["level"], "?"):5s} {st["message"]}')
+        print(f'  {point:14s} {_level_name(st["level"]):5s} {st["message"]}')
     plots = args.out.rstrip('/') + '_plots'
     analyze = subprocess.run([_bin('loco-vib'), 'analyze', args.out, '--plot', plots, '--points', 'bearing_left'],
                              env=env, capture_output=True, text=True)
@@ -166,4 +184,43 @@ def run(args):
     print(f'replay it:    {_bin("loco-vib")} replay {args.out}            (here)')
     print(f'              ros2 bag play {args.out}                  (on a full ROS 2 install)')
     print(f'analyze it:   {_bin("loco-vib")} analyze {args.out}')
+
+
+def run(args):
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ..ros.param_client import ParamClient
+
+    from ..config.limits import DEMO_DURATION_S
+    DEMO_DURATION_S.check('--duration', args.duration)
+    name, fault_value = _parse_fault(args.fault)
+    domain, env = _join_domain(args.domain_id)
+    if os.path.exists(args.out):
+        shutil.rmtree(args.out)
+    log_dir = os.path.dirname(os.path.abspath(args.out))
+    os.makedirs(log_dir, exist_ok=True)
+    print(f'loco_vib demo on ROS_DOMAIN_ID={domain} ({env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}); '
+          f'fault {name}={fault_value:g} at t={args.fault_at:g} s; {args.duration:g} s in all')
+    print('legend: per point  LEVEL  ' + ' '.join(SHORT.values()) + '   (. ok  w warn  A alarm)')
+    commands = _node_commands(args)
+    rclpy.init()
+    node = rclpy.create_node('loco_vib_demo')
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    board = _DiagnosticsBoard()
+    node.create_subscription(DiagnosticArray, '/diagnostics', board.on_diagnostics, 50)
+    procs, logs = {}, {}
+    try:
+        _start_nodes(commands, env, log_dir, procs, logs)
+        client = ParamClient(node, '/loco_vib_simulator', executor=executor, timeout_s=5.0)
+        if not client.wait(timeout_s=60.0):
+            raise CommandError('the simulator did not come up within 60 s (see bags/demo_simulator.log)')
+        _watch(args, client, executor, procs, board, (name, fault_value))
+    finally:
+        _stop_nodes(procs, logs)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    _print_summary(args, board.statuses, env)
     return 0

@@ -200,68 +200,96 @@ def _common(n):
     return kw
 
 
+def _wheel(n, kind, kw):
+    c = S.WheelSpec(kind=kind, radius=n.get('radius', required=True, positive=True), **kw)
+    if c.mass <= 0:
+        raise ConfigError(f'{n.path}.mass: must be > 0 for a wheel, got {c.mass}')
+    return c
+
+
+def _gear(n, kind, kw):
+    return S.GearSpec(kind=kind, teeth=n.get('teeth', kind=int, required=True, limit=L.GEAR_TEETH),
+                      module=n.get('module', required=True, positive=True),
+                      face_width=n.get('face_width', required=True, positive=True),
+                      helix_angle_deg=n.get('helix_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
+                      pressure_angle_deg=n.get('pressure_angle_deg', default=20.0, minimum=10.0, maximum=35.0),
+                      eccentricity=n.get('eccentricity', default=0.0, nonneg=True), **kw)
+
+
+def _bearing(n, kind, kw):
+    c = S.BearingSpec(
+        kind=kind,
+        rollers=n.get('rollers', kind=int, required=True, limit=L.ROLLERS),
+        roller_diameter=n.get('roller_diameter', required=True, positive=True),
+        pitch_diameter=n.get('pitch_diameter', required=True, positive=True),
+        contact_angle_deg=n.get('contact_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
+        rows=n.get('rows', kind=int, default=1, choices=(1, 2)),
+        row_spacing=n.get('row_spacing', default=0.0, nonneg=True),
+        clearance=n.get('clearance', default=0.0),
+        contact_stiffness=n.get('contact_stiffness', required=True, positive=True),
+        contact_damping=n.get('contact_damping', default=0.0, nonneg=True),
+        housing_mass=n.get('housing_mass', default=0.0, nonneg=True),
+        housing_inertia=n.get('housing_inertia', default=0.0, nonneg=True),
+        support_stiffness=n.vector3('support_stiffness'),
+        support_damping=n.vector3('support_damping'),
+        support_rotational_stiffness=n.get('support_rotational_stiffness', default=0.0, nonneg=True),
+        **kw)
+    _check_bearing_geometry(n, c)
+    return c
+
+
+def _check_bearing_geometry(n, c):
+    """The rules between a bearing's fields (each field alone was checked as it was read)."""
+    if c.roller_diameter >= c.pitch_diameter:
+        raise ConfigError(f'{n.path}.roller_diameter: must be < pitch_diameter ({c.pitch_diameter}), '
+                          f'got {c.roller_diameter}')
+    if abs(c.clearance) > 0.1 * c.roller_diameter:
+        raise ConfigError(f'{n.path}.clearance: |clearance| must be < 10 % of the roller diameter, '
+                          f'got {c.clearance}')
+    if c.housing_mass > 0 and min(c.support_stiffness) <= 0:
+        raise ConfigError(f'{n.path}.support_stiffness: a housing with mass needs a support stiffness > 0 '
+                          f'in x, y and z, got {list(c.support_stiffness)}')
+    if c.rows == 2 and c.row_spacing <= 0:
+        raise ConfigError(f'{n.path}.row_spacing: must be > 0 for a two-row bearing')
+
+
+def _torsional_inertia(n, kind, kw):
+    c = S.Component(kind=kind, **kw)
+    if c.polar_inertia <= 0:
+        raise ConfigError(f'{n.path}.polar_inertia: must be > 0 for a torsional_inertia, got {c.polar_inertia}')
+    if c.mass or c.diametral_inertia:
+        raise ConfigError(f'{n.path}: a torsional_inertia carries only polar_inertia (it hangs on a '
+                          f'torque-only coupling); put mass on a disk component')
+    return c
+
+
+def _mass_component(n, kind, kw):
+    """A disk or point_mass: only the common fields, and it must weigh something."""
+    c = S.Component(kind=kind, **kw)
+    if c.mass <= 0:
+        raise ConfigError(f'{n.path}.mass: must be > 0 for a {kind}, got {c.mass}')
+    return c
+
+
+_COMPONENT_KINDS = {'wheel': _wheel, 'gear': _gear, 'bearing': _bearing, 'disk': _mass_component,
+                    'point_mass': _mass_component, 'torsional_inertia': _torsional_inertia}
+
+
+def _check_rigid_inertia(n, c):
+    if c.kind in ('wheel', 'gear', 'disk') and c.polar_inertia > 2.0 * c.diametral_inertia * (1 + 1e-6) \
+            and c.diametral_inertia > 0:
+        raise ConfigError(f'{n.path}.polar_inertia: a rigid body has I_p <= 2·I_d ({2 * c.diametral_inertia:g} '
+                          f'kg·m²), got {c.polar_inertia:g}; use a torsional_inertia for a coupled rotor')
+
+
 def _component(n, shaft_name, shaft_length):
-    kind = n.get('type', kind=str, required=True,
-                 choices=('wheel', 'gear', 'bearing', 'disk', 'point_mass', 'torsional_inertia'))
+    kind = n.get('type', kind=str, required=True, choices=tuple(_COMPONENT_KINDS))
     kw = _common(n)
     if kw['position'] > shaft_length + 1e-12:
         raise ConfigError(f'{n.path}.position: must be within the shaft length {shaft_length:g} m of '
                           f'{shaft_name}, got {kw["position"]:g}')
-    if kind == 'wheel':
-        c = S.WheelSpec(kind=kind, radius=n.get('radius', required=True, positive=True), **kw)
-        if c.mass <= 0:
-            raise ConfigError(f'{n.path}.mass: must be > 0 for a wheel, got {c.mass}')
-    elif kind == 'gear':
-        c = S.GearSpec(kind=kind, teeth=n.get('teeth', kind=int, required=True, limit=L.GEAR_TEETH),
-                       module=n.get('module', required=True, positive=True),
-                       face_width=n.get('face_width', required=True, positive=True),
-                       helix_angle_deg=n.get('helix_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
-                       pressure_angle_deg=n.get('pressure_angle_deg', default=20.0, minimum=10.0, maximum=35.0),
-                       eccentricity=n.get('eccentricity', default=0.0, nonneg=True), **kw)
-    elif kind == 'bearing':
-        c = S.BearingSpec(
-            kind=kind,
-            rollers=n.get('rollers', kind=int, required=True, limit=L.ROLLERS),
-            roller_diameter=n.get('roller_diameter', required=True, positive=True),
-            pitch_diameter=n.get('pitch_diameter', required=True, positive=True),
-            contact_angle_deg=n.get('contact_angle_deg', default=0.0, minimum=0.0, maximum=45.0),
-            rows=n.get('rows', kind=int, default=1, choices=(1, 2)),
-            row_spacing=n.get('row_spacing', default=0.0, nonneg=True),
-            clearance=n.get('clearance', default=0.0),
-            contact_stiffness=n.get('contact_stiffness', required=True, positive=True),
-            contact_damping=n.get('contact_damping', default=0.0, nonneg=True),
-            housing_mass=n.get('housing_mass', default=0.0, nonneg=True),
-            housing_inertia=n.get('housing_inertia', default=0.0, nonneg=True),
-            support_stiffness=n.vector3('support_stiffness'),
-            support_damping=n.vector3('support_damping'),
-            support_rotational_stiffness=n.get('support_rotational_stiffness', default=0.0, nonneg=True),
-            **kw)
-        if c.roller_diameter >= c.pitch_diameter:
-            raise ConfigError(f'{n.path}.roller_diameter: must be < pitch_diameter ({c.pitch_diameter}), '
-                              f'got {c.roller_diameter}')
-        if abs(c.clearance) > 0.1 * c.roller_diameter:
-            raise ConfigError(f'{n.path}.clearance: |clearance| must be < 10 % of the roller diameter, '
-                              f'got {c.clearance}')
-        if c.housing_mass > 0 and min(c.support_stiffness) <= 0:
-            raise ConfigError(f'{n.path}.support_stiffness: a housing with mass needs a support stiffness > 0 '
-                              f'in x, y and z, got {list(c.support_stiffness)}')
-        if c.rows == 2 and c.row_spacing <= 0:
-            raise ConfigError(f'{n.path}.row_spacing: must be > 0 for a two-row bearing')
-    elif kind == 'torsional_inertia':
-        c = S.Component(kind=kind, **kw)
-        if c.polar_inertia <= 0:
-            raise ConfigError(f'{n.path}.polar_inertia: must be > 0 for a torsional_inertia, got {c.polar_inertia}')
-        if c.mass or c.diametral_inertia:
-            raise ConfigError(f'{n.path}: a torsional_inertia carries only polar_inertia (it hangs on a '
-                              f'torque-only coupling); put mass on a disk component')
-    else:
-        c = S.Component(kind=kind, **kw)
-        if c.mass <= 0:
-            raise ConfigError(f'{n.path}.mass: must be > 0 for a {kind}, got {c.mass}')
-    if kind in ('wheel', 'gear', 'disk') and c.polar_inertia > 2.0 * c.diametral_inertia * (1 + 1e-6) \
-            and c.diametral_inertia > 0:
-        raise ConfigError(f'{n.path}.polar_inertia: a rigid body has I_p <= 2·I_d ({2 * c.diametral_inertia:g} '
-                          f'kg·m²), got {c.polar_inertia:g}; use a torsional_inertia for a coupled rotor')
+    c = _COMPONENT_KINDS[kind](n, kind, kw)
+    _check_rigid_inertia(n, c)
     n.check_unknown()
     return c
 
@@ -335,125 +363,159 @@ def _sensors(n, point_names):
     return out
 
 
-def parse_config(data, source=''):
-    """Validate a YAML-loaded dict and return a MachineConfig. Raises ConfigError."""
-    top = _Node(data, '')
-    mats = top.child('materials', required=True)
+def _materials(mats):
+    """``materials:`` mapping → {name: Material}; at least one."""
     materials = {}
     for key in list(mats.data):
         mats.used.add(key)
         materials[key] = _material(key, _Node(mats.data[key], f'materials.{field_name(key)}'))
     if not materials:
         raise ConfigError('materials: define at least one material')
-    shaft_nodes = top.items('shafts', required=True)
+    return materials
+
+
+def _shafts(shaft_nodes, materials):
+    """The shafts, within the count and total-element limits, with unique names."""
     _check(L.SHAFTS, 'shafts (count)', len(shaft_nodes))
     shafts = [_shaft(s, materials) for s in shaft_nodes]
     _check(L.TOTAL_ELEMENTS, 'shafts (elements of all segments)',
            sum(seg.elements for s in shafts for seg in s.segments))
-    names = {}
+    names = set()
     for i, s in enumerate(shafts):
         if s.name in names:
             raise ConfigError(f'shafts[{i}].name: duplicate shaft name {_show(s.name)}')
-        names[s.name] = s
+        names.add(s.name)
+    return shafts
+
+
+def _components_by_name(shafts):
+    """{component name: (shaft, component)} over all shafts; names must be unique machine-wide,
+    since meshes, wheel_rail and measurement points refer to components by name alone."""
     comp_names = {}
     for i, s in enumerate(shafts):
         for j, c in enumerate(s.components):
             if c.name in comp_names:
                 raise ConfigError(f'shafts[{i}].components[{j}].name: duplicate component name {_show(c.name)}')
             comp_names[c.name] = (s, c)
+    return comp_names
 
-    meshes = []
-    for m in top.items('meshes'):
-        shape_n = m.child('shape')
-        shape = S.MeshStiffnessShape()
-        if shape_n is not None:
-            shape = S.MeshStiffnessShape(
-                kind=shape_n.get('kind', kind=str, default='rectangular', choices=('rectangular', 'fourier', 'constant')),
-                contact_ratio=shape_n.get('contact_ratio', default=1.6, minimum=1.0, maximum=5.0),
-                amplitude=shape_n.get('amplitude', default=0.1, minimum=0.0, maximum=0.9),
-                harmonics=shape_n.numbers('harmonics', (1.0, 0.3, 0.1), L.MESH_HARMONICS),
-                smoothing_harmonics=shape_n.get('smoothing_harmonics', kind=int, default=15,
-                                                limit=L.SMOOTHING_HARMONICS))
-            shape_n.check_unknown()
-        mesh = S.GearMesh(name=m.get('name', kind=str, default=f'mesh{len(meshes)}'),
-                          pinion=m.get('pinion', kind=str, required=True),
-                          gear=m.get('gear', kind=str, required=True),
-                          mean_stiffness=m.get('mean_stiffness', required=True, positive=True),
-                          damping_ratio=m.get('damping_ratio', default=0.05, nonneg=True, maximum=1.0),
-                          damping=m.get('damping', nonneg=True),
-                          shape=shape,
-                          backlash=m.get('backlash', default=0.0, nonneg=True),
-                          transmission_error=m.get('transmission_error', default=0.0, nonneg=True))
-        for role in ('pinion', 'gear'):
-            cname = getattr(mesh, role)
-            if cname not in comp_names or comp_names[cname][1].kind != 'gear':
-                raise ConfigError(f'{m.path}.{role}: {_show(cname)} is not a gear component')
-        sp, p = comp_names[mesh.pinion]
-        sg, g = comp_names[mesh.gear]
-        if sp is sg:
-            raise ConfigError(f'{m.path}.gear: pinion and gear must sit on different shafts')
-        if abs(p.module - g.module) > 1e-12 or abs(p.helix_angle_deg - g.helix_angle_deg) > 1e-9 \
-                or abs(p.pressure_angle_deg - g.pressure_angle_deg) > 1e-9:
-            raise ConfigError(f'{m.path}: pinion and gear must share module, helix and pressure angle')
-        expected = -sp.speed_ratio * p.teeth / g.teeth
-        if abs(sg.speed_ratio - expected) > 1e-9 * max(1.0, abs(expected)):
-            raise ConfigError(f'shafts[{shafts.index(sg)}].speed_ratio: must be {expected:.10g} '
-                              f'(= -{sp.speed_ratio:g}·{p.teeth}/{g.teeth} through {mesh.name}), got {sg.speed_ratio}')
-        meshes.append(mesh)
-        m.check_unknown()
 
-    wheel_rail = None
-    wr = top.child('wheel_rail')
-    if wr is not None:
-        wheel_rail = S.WheelRail(wheels=wr.get('wheels', kind=list, required=True),
-                                 axle_load=wr.get('axle_load', required=True, positive=True),
-                                 hertz_G=wr.get('hertz_G', positive=True),
-                                 creep_longitudinal=wr.get('creep_longitudinal', default=0.0, nonneg=True),
-                                 creep_lateral=wr.get('creep_lateral', default=0.0, nonneg=True),
-                                 contact_damping=wr.get('contact_damping', default=0.0, nonneg=True))
-        for i, w in enumerate(wheel_rail.wheels):
-            if not isinstance(w, str) or w not in comp_names or comp_names[w][1].kind != 'wheel':
-                raise ConfigError(f'wheel_rail.wheels[{i}]: {_show(w)} is not a wheel component')
-        wr.check_unknown()
+def _optional(n, build, absent):
+    """``build(n)`` of an optional section, its unknown fields refused; ``absent`` when it is missing."""
+    if n is None:
+        return absent
+    value = build(n)
+    n.check_unknown()
+    return value
 
-    damping = S.Damping()
-    d = top.child('damping')
-    if d is not None:
-        damping = S.Damping(ratio=d.get('ratio', default=0.02, nonneg=True, maximum=0.5),
-                            f_low=d.get('f_low', default=50.0, positive=True),
-                            f_high=d.get('f_high', default=3000.0, positive=True))
-        if damping.f_high <= damping.f_low:
-            raise ConfigError(f'damping.f_high: must be > f_low ({damping.f_low}), got {damping.f_high}')
-        d.check_unknown()
 
-    excitation = S.Excitation()
-    e = top.child('excitation')
-    if e is not None:
-        excitation = S.Excitation(
-            random_force=e.get('random_force', default=500.0, nonneg=True),
-            random_force_bandwidth=e.get('random_force_bandwidth', default=2000.0, positive=True),
-            track_irregularity=e.get('track_irregularity', kind=str, default='none',
-                                     choices=('none', 'german_low', 'german_high')),
-            mesh_stiffness_variation=e.get('mesh_stiffness_variation', kind=bool, default=True),
-            roller_slip=e.get('roller_slip', default=0.015, nonneg=True, maximum=0.1))
-        e.check_unknown()
+def _mesh_shape(shape_n):
+    return S.MeshStiffnessShape(
+        kind=shape_n.get('kind', kind=str, default='rectangular', choices=('rectangular', 'fourier', 'constant')),
+        contact_ratio=shape_n.get('contact_ratio', default=1.6, minimum=1.0, maximum=5.0),
+        amplitude=shape_n.get('amplitude', default=0.1, minimum=0.0, maximum=0.9),
+        harmonics=shape_n.numbers('harmonics', (1.0, 0.3, 0.1), L.MESH_HARMONICS),
+        smoothing_harmonics=shape_n.get('smoothing_harmonics', kind=int, default=15,
+                                        limit=L.SMOOTHING_HARMONICS))
 
-    operating = S.Operating()
-    o = top.child('operating')
-    if o is not None:
-        operating = S.Operating(motor_speed_rpm=o.get('motor_speed_rpm', default=3200.0, nonneg=True, maximum=4500.0),
-                                torque=o.get('torque', default=2000.0, nonneg=True),
-                                gravity=o.get('gravity', default=9.81, nonneg=True))
-        o.check_unknown()
 
-    points = []
-    for p in top.items('measurement_points'):
-        mp = S.MeasurementPoint(name=p.get('name', kind=str, required=True),
-                                component=p.get('component', kind=str, required=True))
-        if mp.component not in comp_names or comp_names[mp.component][1].kind not in ('wheel', 'bearing'):
-            raise ConfigError(f'{p.path}.component: {_show(mp.component)} is not a wheel or bearing component')
-        points.append(mp)
-        p.check_unknown()
+def _check_mesh_pair(m, mesh, shafts, comp_names):
+    """Pinion and gear are gears on different shafts that can mesh, and the gear shaft's
+    speed_ratio follows from the pinion shaft's through the tooth counts."""
+    for role in ('pinion', 'gear'):
+        cname = getattr(mesh, role)
+        if cname not in comp_names or comp_names[cname][1].kind != 'gear':
+            raise ConfigError(f'{m.path}.{role}: {_show(cname)} is not a gear component')
+    sp, p = comp_names[mesh.pinion]
+    sg, g = comp_names[mesh.gear]
+    if sp is sg:
+        raise ConfigError(f'{m.path}.gear: pinion and gear must sit on different shafts')
+    if abs(p.module - g.module) > 1e-12 or abs(p.helix_angle_deg - g.helix_angle_deg) > 1e-9 \
+            or abs(p.pressure_angle_deg - g.pressure_angle_deg) > 1e-9:
+        raise ConfigError(f'{m.path}: pinion and gear must share module, helix and pressure angle')
+    expected = -sp.speed_ratio * p.teeth / g.teeth
+    if abs(sg.speed_ratio - expected) > 1e-9 * max(1.0, abs(expected)):
+        raise ConfigError(f'shafts[{shafts.index(sg)}].speed_ratio: must be {expected:.10g} '
+                          f'(= -{sp.speed_ratio:g}·{p.teeth}/{g.teeth} through {mesh.name}), got {sg.speed_ratio}')
+
+
+def _mesh(m, index, shafts, comp_names):
+    shape = _optional(m.child('shape'), _mesh_shape, S.MeshStiffnessShape())
+    mesh = S.GearMesh(name=m.get('name', kind=str, default=f'mesh{index}'),
+                      pinion=m.get('pinion', kind=str, required=True),
+                      gear=m.get('gear', kind=str, required=True),
+                      mean_stiffness=m.get('mean_stiffness', required=True, positive=True),
+                      damping_ratio=m.get('damping_ratio', default=0.05, nonneg=True, maximum=1.0),
+                      damping=m.get('damping', nonneg=True),
+                      shape=shape,
+                      backlash=m.get('backlash', default=0.0, nonneg=True),
+                      transmission_error=m.get('transmission_error', default=0.0, nonneg=True))
+    _check_mesh_pair(m, mesh, shafts, comp_names)
+    m.check_unknown()
+    return mesh
+
+
+def _wheel_rail(wr, comp_names):
+    wheel_rail = S.WheelRail(wheels=wr.get('wheels', kind=list, required=True),
+                             axle_load=wr.get('axle_load', required=True, positive=True),
+                             hertz_G=wr.get('hertz_G', positive=True),
+                             creep_longitudinal=wr.get('creep_longitudinal', default=0.0, nonneg=True),
+                             creep_lateral=wr.get('creep_lateral', default=0.0, nonneg=True),
+                             contact_damping=wr.get('contact_damping', default=0.0, nonneg=True))
+    for i, w in enumerate(wheel_rail.wheels):
+        if not isinstance(w, str) or w not in comp_names or comp_names[w][1].kind != 'wheel':
+            raise ConfigError(f'wheel_rail.wheels[{i}]: {_show(w)} is not a wheel component')
+    return wheel_rail
+
+
+def _damping(d):
+    damping = S.Damping(ratio=d.get('ratio', default=0.02, nonneg=True, maximum=0.5),
+                        f_low=d.get('f_low', default=50.0, positive=True),
+                        f_high=d.get('f_high', default=3000.0, positive=True))
+    if damping.f_high <= damping.f_low:
+        raise ConfigError(f'damping.f_high: must be > f_low ({damping.f_low}), got {damping.f_high}')
+    return damping
+
+
+def _excitation(e):
+    return S.Excitation(
+        random_force=e.get('random_force', default=500.0, nonneg=True),
+        random_force_bandwidth=e.get('random_force_bandwidth', default=2000.0, positive=True),
+        track_irregularity=e.get('track_irregularity', kind=str, default='none',
+                                 choices=('none', 'german_low', 'german_high')),
+        mesh_stiffness_variation=e.get('mesh_stiffness_variation', kind=bool, default=True),
+        roller_slip=e.get('roller_slip', default=0.015, nonneg=True, maximum=0.1))
+
+
+def _operating(o):
+    return S.Operating(motor_speed_rpm=o.get('motor_speed_rpm', default=3200.0, nonneg=True, maximum=4500.0),
+                       torque=o.get('torque', default=2000.0, nonneg=True),
+                       gravity=o.get('gravity', default=9.81, nonneg=True))
+
+
+def _measurement_point(p, comp_names):
+    mp = S.MeasurementPoint(name=p.get('name', kind=str, required=True),
+                            component=p.get('component', kind=str, required=True))
+    if mp.component not in comp_names or comp_names[mp.component][1].kind not in ('wheel', 'bearing'):
+        raise ConfigError(f'{p.path}.component: {_show(mp.component)} is not a wheel or bearing component')
+    p.check_unknown()
+    return mp
+
+
+def parse_config(data, source=''):
+    """Validate a YAML-loaded dict and return a MachineConfig. Raises ConfigError."""
+    top = _Node(data, '')
+    # dependency order (shafts name materials; meshes, wheel_rail and points name components),
+    # which also decides which of several errors in one file is reported
+    materials = _materials(top.child('materials', required=True))
+    shafts = _shafts(top.items('shafts', required=True), materials)
+    comp_names = _components_by_name(shafts)
+    meshes = [_mesh(m, i, shafts, comp_names) for i, m in enumerate(top.items('meshes'))]
+    wheel_rail = _optional(top.child('wheel_rail'), lambda wr: _wheel_rail(wr, comp_names), None)
+    damping = _optional(top.child('damping'), _damping, S.Damping())
+    excitation = _optional(top.child('excitation'), _excitation, S.Excitation())
+    operating = _optional(top.child('operating'), _operating, S.Operating())
+    points = [_measurement_point(p, comp_names) for p in top.items('measurement_points')]
     sensors = _sensors(top.child('sensors'), [p.name for p in points])
     top.check_unknown()
     return S.MachineConfig(materials=materials, shafts=shafts, meshes=meshes, wheel_rail=wheel_rail,
