@@ -62,7 +62,7 @@ def spectrogram(bag, out, z1=14, fs=20000.0):
 
 
 def verdicts(bag, out, point='bearing_left'):
-    from loco_vib.commands.analyze import analyze_bag
+    from loco_vib.monitor import analyze_bag
     from loco_vib.monitor import BAND_NAMES
     _, speed, truth = read_bag(bag, point)
     res = analyze_bag(str(bag), points={point})[point]

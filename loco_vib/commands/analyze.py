@@ -1,13 +1,10 @@
 """`loco-vib analyze BAG [--json] [--plot DIR]`: the monitor's core over a recorded bag (no ROS needed).
 
-Reads the acceleration blocks (``.../loco_vib/accel/<point>``, PointCloud2) and the shaft speeds
-(``.../loco_vib/shaft_speeds``, JointState) with loco_vib.bag, runs one PointMonitor per point in
-log-time order with the node's defaults, and prints per point and band: the characteristic
-frequency, median level and SNR over the windows, the fraction of windows with a detection, the
-final and the worst state.
+Runs loco_vib.monitor.bag_analysis.analyze_bag (one PointMonitor per point in log-time order, the
+node's defaults) and prints per point and band: the characteristic frequency, median level and SNR
+over the windows, the fraction of windows with a detection, the final and the worst state.
 """
 import json
-import math
 import os
 import sys
 
@@ -15,7 +12,6 @@ import numpy as np
 
 HELP = 'Run the condition monitor over a recorded bag and print a per-point, per-band table'
 
-from loco_vib.topics import ACCEL_MARK, SPEED_SUFFIX
 _RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 
 
@@ -40,177 +36,6 @@ def register(parser):
                         help='healthy baseline (JSON from --save-baseline): band states relative to it')
     parser.add_argument('--save-baseline', metavar='FILE',
                         help='write the band levels of this (healthy) bag as a baseline JSON per point')
-
-
-def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, keep_reports=False, warn=None,
-                baselines=None):
-    """Run the monitor over a bag. Returns {point: {'reports': [PointReport...] (if keep_reports),
-    'summaries': [report.summary()], 'malformed': n, 'inputs': CatalogueInputs, 'baseline': Baseline of
-    all evaluated windows, 'sensor': [(t_s, SensorStatus)] on the update grid of data time, 't_ref_ns':
-    the stamp (ns) the reports' t_s count from}}.
-    baselines: {point: Baseline dict} to judge the band states against."""
-    from loco_vib.bag import open_bag
-    from loco_vib.monitor import MonitorSettings
-    run = _BagRun(settings or MonitorSettings(), _config_catalogue(config), speed_rpm, baselines, keep_reports)
-    with open_bag(path, warn=warn) as bag:
-        accel_topics, speed_topics = _monitored_topics(bag.topics, path, points)
-        for topic, _type, _log_ns, raw in bag.messages(topics=list(accel_topics) + list(speed_topics)):
-            if topic in speed_topics:
-                run.on_speed(speed_topics[topic], raw)
-            else:
-                run.on_accel(*accel_topics[topic], raw)
-    return run.result()
-
-
-def _config_catalogue(config):
-    """point -> CatalogueInputs from the machine config at ``config`` (None: the package default);
-    a config that does not give one is the user's --config error."""
-    from loco_vib.monitor.session import catalogue_for
-
-    def catalogue(point):
-        try:
-            return catalogue_for(config, point)
-        except ValueError as exc:
-            from loco_vib.cli import CommandError
-            raise CommandError(f'--config {exc}') from exc
-    return catalogue
-
-
-def _is_root(prefix):
-    return prefix in ('', '/')
-
-
-def _baselines_under(baselines, prefix):
-    """{point: Baseline dict} of the points under one namespace prefix, keyed by the point's name
-    within it, from {point name as analyze_bag reports it: Baseline dict} (or None)."""
-    baselines = baselines or {}
-    return ({p: b for p, b in baselines.items() if _is_root(prefix) and '/' not in p}
-            | {p[len(prefix):]: b for p, b in baselines.items() if not _is_root(prefix) and p.startswith(prefix)})
-
-
-def _monitored_topics(topics, path, points):
-    """({accel topic: (namespace prefix, point)}, {shaft-speed topic: namespace prefix}) among a
-    bag's ``topics`` ({name: info}); points: the points to keep, None: all. Raises ValueError when
-    no acceleration topic is left."""
-    accel_topics = {}
-    speed_topics = {}
-    for name, info in topics.items():
-        if ACCEL_MARK in name and info.msg_type == 'sensor_msgs/msg/PointCloud2':
-            prefix, point = name.split(ACCEL_MARK, 1)
-            if points is None or point in points:
-                accel_topics[name] = (prefix, point)
-        elif name.endswith(SPEED_SUFFIX) and info.msg_type == 'sensor_msgs/msg/JointState':
-            speed_topics[name] = name[:-len(SPEED_SUFFIX)]
-    if not accel_topics:
-        raise ValueError(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)'
-                         + (f' for points {sorted(points)}' if points else ''))
-    return accel_topics, speed_topics
-
-
-def _push_block(session, stream, point, raw):
-    """Decode one acceleration record (CDR PointCloud2) and push it to the point's stream; a record
-    that does not decode or that the stream refuses is counted by the stream and dropped."""
-    from loco_vib.monitor.stream import MalformedBlock
-    from loco_vib.topics import cdr
-    try:
-        try:
-            stamp_ns, _frame_id, t_rel, accel = cdr.decode_accel_block(raw)
-        except ValueError as exc:
-            raise stream.reject(exc) from None
-        session.push(point, stamp_ns, t_rel, accel)
-    except MalformedBlock:
-        pass
-
-
-class _BagRun:
-    """The state of one ``analyze_bag`` pass: a MonitorSession per namespace prefix (several axles
-    may share a bag) and the result entry of every point seen."""
-
-    def __init__(self, settings, catalogue, speed_rpm, baselines, keep_reports):
-        self.settings = settings
-        self.catalogue = catalogue
-        self.speed_rpm = speed_rpm
-        self.baselines = baselines
-        self.keep_reports = keep_reports
-        self.sessions = {}          # prefix -> MonitorSession
-        self.out = {}               # point name -> result entry
-        self.names = {}             # (prefix, point) -> point name
-        self.prefix_of = {}         # point name -> prefix
-        self.next_grid_s = None     # next sensor-status sample, s of data time
-
-    def session_of(self, prefix):
-        if prefix not in self.sessions:
-            from loco_vib.monitor.session import MonitorSession
-            self.sessions[prefix] = MonitorSession(self.settings, self.catalogue, fixed_speed_rpm=self.speed_rpm,
-                                                   baselines=_baselines_under(self.baselines, prefix))
-        return self.sessions[prefix]
-
-    def on_speed(self, prefix, raw):
-        """A shaft-speed record (CDR JointState) of the namespace ``prefix``."""
-        from loco_vib.topics import cdr
-        try:
-            js = cdr.decode_joint_state(raw)
-        except ValueError:
-            return
-        self.session_of(prefix).on_speed(js['stamp_ns'], js['name'], js['velocity'], js['position'])
-
-    def on_accel(self, prefix, point, raw):
-        """An acceleration record of ``point`` under ``prefix``: pushed, then every window it completes
-        collected and the sensor statuses sampled up to the newest data time."""
-        name = point if _is_root(prefix) else f'{prefix}{point}'
-        self.names[(prefix, point)] = name
-        session = self.session_of(prefix)
-        entry = self._entry(name)
-        self.prefix_of[name] = prefix
-        stream = session.stream(point)
-        _push_block(session, stream, point, raw)
-        entry['malformed'], entry['last_error'] = stream.malformed, stream.last_error
-        entry['inputs'] = session.inputs.get(point)
-        mon = stream.monitor
-        if mon is None:
-            return
-        self._collect_windows(mon, entry)
-        if mon.newest_t is not None:
-            self._sample_sensors(mon.newest_t)
-
-    def _entry(self, name):
-        if name not in self.out:
-            from loco_vib.monitor import Baseline
-            baseline = Baseline(self.settings.baseline_speed_step, self.settings.baseline_quantile)
-            self.out[name] = {'reports': [], 'summaries': [], 'malformed': 0, 'inputs': None, 'baseline': baseline,
-                              'sensor': []}
-        return self.out[name]
-
-    def _collect_windows(self, mon, entry):
-        """Every window report the point's monitor has ready, into its entry."""
-        while mon.ready:
-            r = mon.update(want_spectra=self.keep_reports)
-            if r is None:
-                break
-            entry['summaries'].append(r.summary())
-            if r.evaluated:
-                entry['baseline'].add(r.speed_rpm, r.bands)
-            if self.keep_reports:
-                entry['reports'].append(r)
-
-    def _sample_sensors(self, t_now):
-        # the sensor status of every point on the update grid of data time (a dead point has no windows)
-        period = self.settings.update_period_s
-        if self.next_grid_s is None:
-            self.next_grid_s = math.ceil(t_now / period) * period
-        while t_now >= self.next_grid_s:
-            for (prefix, point), name in self.names.items():
-                status = self.session_of(prefix).sensor_status(point)
-                if status is not None:
-                    self.out[name]['sensor'].append((self.next_grid_s, status))
-            self.next_grid_s += period
-
-    def result(self):
-        """The entries by point name (analyze_bag's return value), each with the stamp (ns) its
-        reports' t_s count from."""
-        for name, entry in self.out.items():
-            entry['t_ref_ns'] = self.session_of(self.prefix_of[name]).t_ref_ns
-        return self.out
 
 
 def summarize_sensor(samples):
@@ -296,18 +121,6 @@ def format_table(path, summary):
     return '\n'.join(lines)
 
 
-def _json_safe(o):
-    if isinstance(o, dict):
-        return {k: _json_safe(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_json_safe(v) for v in o]
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, (np.floating, np.integer)):
-        return _json_safe(o.item())
-    return o
-
-
 def _settings_from_args(args):
     """MonitorSettings from the command line; a bad value is a CommandError naming it."""
     from loco_vib.cli import CommandError
@@ -325,23 +138,23 @@ def _settings_from_args(args):
 
 
 def _read_baselines(path):
-    """{point: Baseline dict} of a --baseline JSON file."""
+    """{point: Baseline dict} of a --baseline file."""
     from loco_vib.cli import CommandError
+    from loco_vib.monitor import BaselineFileError, read_baselines
     try:
-        with open(path) as f:
-            return json.load(f)['points']
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise CommandError(f'--baseline {path}: {exc}') from None
+        return read_baselines(path)
+    except BaselineFileError as exc:
+        raise CommandError(f'--baseline {exc}') from None
 
 
 def _save_baselines(bag, result, path):
-    """Write the frozen baseline of every point of ``result`` (analyze_bag's) as --save-baseline JSON."""
-    doc = {'bag': os.path.abspath(bag), 'points': {}}
-    for p, e in result.items():
-        e['baseline'].freeze()
-        doc['points'][p] = e['baseline'].to_dict()
-    with open(path, 'w') as f:
-        json.dump(_json_safe(doc), f, indent=1)
+    """Write the baseline of every point of ``result`` (analyze_bag's) as the --save-baseline file."""
+    from loco_vib.cli import CommandError
+    from loco_vib.monitor import BaselineFileError, write_baselines
+    try:
+        write_baselines(path, bag, {p: e['baseline'] for p, e in result.items()})
+    except BaselineFileError as exc:
+        raise CommandError(f'--save-baseline {exc}') from None
 
 
 def _json_report(args, result, summary, warnings):
@@ -373,6 +186,7 @@ def _write_plots(directory, result):
 def run(args):
     from loco_vib.bag import BagError
     from loco_vib.cli import CommandError
+    from loco_vib.monitor import ConfigCatalogueError, analyze_bag, json_safe
     if not os.path.exists(args.bag):
         raise CommandError(f'{args.bag}: no such bag')
     settings = _settings_from_args(args)
@@ -382,13 +196,15 @@ def run(args):
     try:
         result = analyze_bag(args.bag, points=points, config=args.config, speed_rpm=args.speed_rpm, settings=settings,
                              keep_reports=bool(args.plot), warn=warnings.append, baselines=baselines)
+    except ConfigCatalogueError as exc:
+        raise CommandError(f'--config {exc}') from None
     except (BagError, ValueError) as exc:
         raise CommandError(str(exc)) from None
     if args.save_baseline:
         _save_baselines(args.bag, result, args.save_baseline)
     summary = {p: summarize(e) for p, e in result.items()}
     if args.json:
-        print(json.dumps(_json_safe(_json_report(args, result, summary, warnings)), indent=1))
+        print(json.dumps(json_safe(_json_report(args, result, summary, warnings)), indent=1))
     else:
         print(format_table(args.bag, summary))
         for w in warnings:

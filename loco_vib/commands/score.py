@@ -37,19 +37,19 @@ def _baselines(args, truth):
     if args.baseline and args.healthy:
         raise CommandError('--baseline and --healthy: give one')
     if args.baseline:
+        from loco_vib.monitor import BaselineFileError, read_baselines
         try:
-            with open(args.baseline) as f:
-                return json.load(f)['points']
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise CommandError(f'--baseline {args.baseline}: {exc}') from None
+            return read_baselines(args.baseline)
+        except BaselineFileError as exc:
+            raise CommandError(f'--baseline {exc}') from None
     if args.healthy:
         return reference.baseline_from_bag(args.healthy, config=args.config)
     return reference.twin_baseline(truth, config=args.config)
 
 
 def run(args):
-    from loco_vib.commands.analyze import _json_safe as json_safe
     from loco_vib.bag import BagError
+    from loco_vib.monitor import ConfigCatalogueError, json_safe
     from loco_vib.score import REFERENCE_MAPPING, MappingError, TruthError, VerdictError, format_table, \
         load_mapping, read_truth, read_verdicts, score
     from loco_vib.score.reference import reference_verdicts
@@ -68,7 +68,9 @@ def run(args):
         if args.reference:
             try:
                 verdicts = reference_verdicts(truth, _baselines(args, truth), config=args.config)
-            except ValueError as exc:          # no acceleration topics, a broken config
+            except ConfigCatalogueError as exc:
+                raise CommandError(f'--config {exc}') from None
+            except ValueError as exc:          # no acceleration topics, a config the twin cannot load
                 raise CommandError(str(exc)) from None
         else:
             verdicts = read_verdicts(args.verdicts or args.truth, mapping, truth, warn=warnings.append)

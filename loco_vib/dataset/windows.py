@@ -17,7 +17,8 @@ first status without the fault).
 import numpy as np
 
 from ..bag import open_bag
-from ..topics import ACCEL_MARK, SPEED_SUFFIX, cdr
+from ..topics import cdr
+from ..topics.recorded import NoAccelerationTopics, recorded_streams
 from ..score.truth import TruthError, read_truth
 from ..sim.settings import FAULT_SEVERITY_SPECS, fault_kind
 
@@ -37,18 +38,17 @@ def _read(path):
     """Accel blocks per point and the (stamp ns, {shaft: rad/s}) speed samples of the bag."""
     blocks, speeds = {}, []
     with open_bag(path) as bag:
+        try:
+            accel_topics, speed_topics = recorded_streams(bag.topics, path)
+        except NoAccelerationTopics as exc:
+            raise ExportError(str(exc)) from None
         kinds = {}
-        for name, info in bag.topics.items():
-            if ACCEL_MARK in name and info.msg_type == 'sensor_msgs/msg/PointCloud2':
-                point = name.split(ACCEL_MARK, 1)[1]
-                if point in blocks:
-                    raise ExportError(f'{path}: two accel topics for point {point!r} (several simulators?)')
-                kinds[name] = point
-                blocks[point] = []
-            elif name.endswith(SPEED_SUFFIX) and info.msg_type == 'sensor_msgs/msg/JointState':
-                kinds[name] = None
-        if not blocks:
-            raise ExportError(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)')
+        for name, (_prefix, point) in accel_topics.items():
+            if point in blocks:
+                raise ExportError(f'{path}: two accel topics for point {point!r} (several simulators?)')
+            kinds[name] = point
+            blocks[point] = []
+        kinds.update(dict.fromkeys(speed_topics))
         for topic, _type, _log, raw in bag.messages(topics=list(kinds)):
             point = kinds[topic]
             if point is not None:

@@ -40,7 +40,7 @@ from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
 from loco_vib import topics
 from loco_vib.config.limits import GEAR_TEETH, ROLLERS, SAMPLE_RATE_HZ
-from loco_vib.monitor import BAND_NAMES, MonitorSettings, parse_demod_band
+from loco_vib.monitor import BAND_NAMES, BaselineFileError, MonitorSettings, parse_demod_band, read_baselines
 from loco_vib.monitor.session import MonitorSession, catalogue_for
 from loco_vib.monitor.stream import MalformedBlock
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
@@ -139,12 +139,10 @@ class MonitorNode(Node):
             raise StartupError(f'speed_rpm must be >= 0, got {self.speed_rpm}')
         self.baselines = {}
         if baseline_file:
-            import json
             try:
-                with open(baseline_file) as f:
-                    self.baselines = json.load(f)['points']
-            except (OSError, ValueError, KeyError, TypeError) as exc:
-                raise StartupError(f'baseline_file {baseline_file}: {exc}') from exc
+                self.baselines = read_baselines(baseline_file)
+            except BaselineFileError as exc:
+                raise StartupError(f'baseline_file {exc}') from exc
         self.session = MonitorSession(self.settings, self.inputs.__getitem__, fixed_speed_rpm=self.speed_rpm,
                                       baselines=self.baselines, rate_hz=v['sample_rate_hz'] or None)
         self.monitors = self.session.monitors

@@ -1,7 +1,7 @@
 """The reference monitor's verdicts on a truth bag, as a user would run it on simulator data.
 
 The monitor's core runs over the bag through the same path as `loco-vib analyze`
-(``loco_vib.commands.analyze.analyze_bag``, one PointMonitor per point in log-time order), with
+(``loco_vib.monitor.bag_analysis.analyze_bag``, one PointMonitor per point in log-time order), with
 ``demod_band='resonance'`` and a healthy baseline learnt from a *separate* healthy run: a baseline
 file, a healthy bag, or a healthy twin simulated here at the truth's speeds and excitation (other
 seed). Its windows become the statuses the monitor node would publish, read through
@@ -30,18 +30,15 @@ def reference_settings(**overrides):
 
 
 def _analyze(path, settings, config=None, baselines=None, points=None):
-    # the monitor's bag path; it lives with the analyze command
-    from loco_vib.commands.analyze import analyze_bag
+    from loco_vib.monitor import analyze_bag
     return analyze_bag(path, points=points, config=config, settings=settings, baselines=baselines)
 
 
 def baseline_from_bag(path, settings=None, config=None, points=None):
     """{point: baseline dict} learnt from every evaluated window of a healthy bag (as --save-baseline)."""
-    out = {}
-    for point, entry in _analyze(path, settings or reference_settings(), config, points=points).items():
-        entry['baseline'].freeze()
-        out[point] = entry['baseline'].to_dict()
-    return out
+    from loco_vib.monitor import frozen_baselines
+    result = _analyze(path, settings or reference_settings(), config, points=points)
+    return frozen_baselines({point: entry['baseline'] for point, entry in result.items()})
 
 
 def merge_baselines(parts):
