@@ -5,8 +5,6 @@ caller with its option or parameter name; the levels written are the quantiles w
 import json
 import math
 import os
-import subprocess
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 

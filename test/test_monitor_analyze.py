@@ -84,6 +84,21 @@ def test_user_errors(tmp_path, capsys):
     _ = np
 
 
+def test_broken_config_stops_the_run_with_one_line(bag, tmp_path, capsys):
+    """The catalogue is read when a point's first block arrives: a broken --config must end the
+    run with its error, not turn every block into a malformed one."""
+    from loco_vib.monitor import ConfigCatalogueError, analyze_bag
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('foo: [1\n')
+    with pytest.raises(ConfigCatalogueError, match=f'^config {broken}: {broken}: not valid YAML'):
+        analyze_bag(bag, config=str(broken))
+    assert cli.main(['analyze', bag, '--config', str(broken)]) == 2
+    out = capsys.readouterr()
+    assert out.out == ''
+    (line,) = out.err.strip().splitlines()
+    assert line.startswith(f'loco-vib analyze: --config config {broken}: {broken}: not valid YAML (line 2')
+
+
 def _sim_bag(out, depth, seconds, seed):
     from loco_vib.config.loader import default_config_path
     from loco_vib.sim.integrator import TransmissionSimulator

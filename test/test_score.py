@@ -182,12 +182,16 @@ def test_one_line_errors(tmp_path, mapping):
     broken.write_text('status_name: "x: {point}"\nfaults:\n  spall: {key: a}\n')
     nokey = tmp_path / 'nokey.yaml'
     nokey.write_text('status_name: "x: {point}"\nfaults:\n  roller: {warn: [w]}\n')
+    not_yaml = tmp_path / 'not_yaml.yaml'
+    not_yaml.write_text('foo: [1\n')
     cases = [([no_truth], 'no ground truth'),
              ([SAMPLE, '--verdicts', other, '--pipeline', mapping], "no status named 'my_pipe: {point}'"),
              ([SAMPLE], "no status named 'loco_vib_monitor: {point}'"),
              ([SAMPLE, '--pipeline', str(broken)], 'faults.spall: unknown fault kind'),
              ([SAMPLE, '--pipeline', str(nokey)], 'faults.roller.key: missing'),
-             ([str(tmp_path / 'nowhere')], 'no such bag')]
+             ([str(tmp_path / 'nowhere')], 'no such bag'),
+             ([SAMPLE, '--reference', '--healthy', SAMPLE, '--config', str(not_yaml)],
+              f'--config config {not_yaml}: {not_yaml}: not valid YAML')]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     for argv, text in cases:
         r = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'score', *argv], capture_output=True, text=True,

@@ -13,8 +13,11 @@ from loco_vib.monitor.stream import MalformedBlock
 from loco_vib.monitor.streaming import Baseline
 
 
-class ConfigCatalogueError(ValueError):
-    """The machine config given to analyze_bag does not give a point's catalogue: ``config <path>: <what>``."""
+class ConfigCatalogueError(Exception):
+    """The machine config given to analyze_bag does not give a point's catalogue: ``config <path>: <what>``.
+
+    Not a ValueError: it is raised while a block is pushed, where a ValueError means a malformed
+    block (counted and skipped), and a broken config must stop the run instead."""
 
 
 def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, keep_reports=False, warn=None,
@@ -26,8 +29,8 @@ def analyze_bag(path, points=None, config=None, speed_rpm=0.0, settings=None, ke
     points: the points to run (None: every acceleration topic); config: machine config YAML path (None:
     the package default); speed_rpm: motor speed to assume without shaft speeds; warn: callable for
     the bag reader's warnings; baselines: {point: Baseline dict} to judge the band states against.
-    Raises loco_vib.bag.BagError (an unreadable bag), and the ValueErrors NoAccelerationTopics (none
-    for ``points``) and ConfigCatalogueError (an explicit ``config`` that fails)."""
+    Raises loco_vib.bag.BagError (an unreadable bag), NoAccelerationTopics (a ValueError: none for
+    ``points``) and ConfigCatalogueError (an explicit ``config`` that fails)."""
     from loco_vib.bag import open_bag
     from loco_vib.topics.recorded import recorded_streams
     run = _BagRun(settings or MonitorSettings(), _config_catalogue(config), speed_rpm, baselines, keep_reports)
