@@ -7,7 +7,7 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export NUMBA_CACHE_DIR ?= $(abspath .numba_cache)
 export MPLBACKEND := Agg
 
-.PHONY: venv test bench demo colcon-check sample-bag calibrate clean
+.PHONY: venv test bench demo colcon-check sample-bag calibrate table1-gap clean
 
 # The Foxglove reading path for the bag compatibility test (test/test_foxglove_compat.py): npm packages
 # pinned by test/foxglove/package-lock.json.
@@ -54,6 +54,11 @@ bench: venv
 # default config holds the fitted values (loco_vib/analysis/calibration.py).
 calibrate: venv
 	OPENBLAS_NUM_THREADS=1 $(VPY) -m loco_vib.analysis.calibration --check
+
+# Search the assumed values' ranges for a point with no rotor mode between Table 1's modes 3 and 4 (its gap,
+# 90.24-141.97 Hz): the axle bending's extremes and the least intrusion into the gap (~15 min).
+table1-gap: venv
+	OPENBLAS_NUM_THREADS=1 $(VPY) -m loco_vib.analysis.table1_gap
 
 demo: venv
 	$(VENV)/bin/loco-vib demo

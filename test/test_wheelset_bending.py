@@ -17,6 +17,7 @@ import pytest
 import scipy.linalg as sla
 
 from loco_vib.analysis.modal import modal_analysis
+from loco_vib.analysis.table1_gap import axle_horizontal_bending
 from loco_vib.config import default_config_path, load_config, parse_config
 from loco_vib.model.assembly import build_model
 from loco_vib.model.static import solve_static
@@ -128,16 +129,9 @@ def test_wheelset_pinned_at_the_boxes_fe_matches_tmm(wheelset):
 
 
 def _horizontal_bending(model, op):
-    """The rotor-family mode at Table 1's speed with most axle kinetic energy in u_y and shafts' strain > 0.8."""
-    axle = model.shafts['axle']
-    uy = np.arange(axle.first_dof, axle.first_dof + 6 * len(axle.x), 6) + 1
-    best, share = None, 0.0
-    for m in modal_analysis(model, 374.0, count=8, operating_point=op, family='rotor'):
-        ke = np.real(np.conj(m.shape) * (model.M @ m.shape))
-        s = ke[uy].sum() / ke.sum()
-        if m.strain_energy['shafts'] > 0.8 and s > share:
-            best, share = m, s
-    return best
+    """The axle's first horizontal bending at Table 1's speed, picked by the package's own rule (its u_y shape
+    against a free-free first bending), the rule the Table 1 gap search uses."""
+    return axle_horizontal_bending(model, modal_analysis(model, 374.0, count=16, operating_point=op))
 
 
 def _variant(cfg, longitudinal=None, free=False, creep=True):
