@@ -122,7 +122,7 @@ def test_sizes_at_the_limit_still_load(tmp_path):
 def test_harmonics_entries_must_be_numbers():
     data = default_data()
     data['meshes'][0].setdefault('shape', {})['harmonics'] = [1.0, 'a lot']
-    assert error_of(data).startswith('meshes[0].shape.harmonics: must be a list of finite numbers')
+    assert error_of(data) == "meshes[0].shape.harmonics[1]: must be a number, got 'a lot'"
 
 
 @pytest.mark.parametrize('argv, needle', [
@@ -172,3 +172,201 @@ def test_node_parameter_ranges_come_from_the_limits():
 def test_yaml_dump_of_default_roundtrips():
     # guard for the helpers above: the default file parses after a YAML round trip
     parse_config(yaml_load(yaml.safe_dump(default_data())))
+
+
+# --- non-finite numbers ------------------------------------------------------------------------------
+# YAML reads .nan / .inf / -.inf as floats and 400 digits as an int beyond the float range; NaN passes
+# every < and > test, so each loader must refuse them by the one rule (limits.finite_number), naming
+# the field by its path in the file. Each case is the shipped file, one value replaced, written back
+# as YAML text (yaml.safe_dump spells NaN ``.nan``) and read by the loader's own file reader.
+
+NON_FINITE = {'nan': float('nan'), 'inf': float('inf'), '-inf': float('-inf')}
+HUGE_INT = 10 ** 400
+
+
+def _bearing_index(data):
+    return next(i for i, c in enumerate(data['shafts'][0]['components']) if c['type'] == 'bearing')
+
+
+def _load_mutated(tmp_path, mutate):
+    data = default_data()
+    where = mutate(data)
+    path = tmp_path / 'machine.yaml'
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError) as exc:
+        load_config(path)
+    return str(exc.value), where
+
+
+def _bearing_field(key, value):
+    def mutate(data):
+        i = _bearing_index(data)
+        data['shafts'][0]['components'][i][key] = value
+        return f'shafts[0].components[{i}].{key}'
+    return mutate
+
+
+@pytest.mark.parametrize('bad', NON_FINITE, ids=str)
+@pytest.mark.parametrize('field, entry', [
+    ('support_stiffness', lambda x: [x, 1e7, 1e6]),        # vector3, first entry
+    ('support_stiffness', lambda x: [1e8, 1e7, x]),        # vector3, last entry
+    ('support_damping', lambda x: [2e4, x, 2e4]),
+])
+def test_non_finite_vector3_entry_is_refused_naming_the_entry(tmp_path, bad, field, entry):
+    value = NON_FINITE[bad]
+    v = entry(value)
+    k = next(i for i, x in enumerate(v) if x is value)
+    msg, where = _load_mutated(tmp_path, _bearing_field(field, v))
+    assert msg == f'{where}[{k}]: must be finite, got {value!r}'
+
+
+@pytest.mark.parametrize('bad', NON_FINITE, ids=str)
+def test_non_finite_scalar_is_refused_naming_the_field(tmp_path, bad):
+    value = NON_FINITE[bad]
+    msg, where = _load_mutated(tmp_path, _bearing_field('support_damping', value))   # one number for x, y, z
+    assert msg == f'{where}: must be finite, got {value!r}'
+    msg, where = _load_mutated(tmp_path, _bearing_field('contact_stiffness', value))
+    assert msg == f'{where}: must be finite, got {value!r}'
+
+
+@pytest.mark.parametrize('bad', NON_FINITE, ids=str)
+def test_non_finite_list_entry_is_refused_naming_the_entry(tmp_path, bad):
+    value = NON_FINITE[bad]
+
+    def mutate(data):
+        data['meshes'][0].setdefault('shape', {})['harmonics'] = [1.0, 0.3, value]
+        return 'meshes[0].shape.harmonics[2]'
+    msg, where = _load_mutated(tmp_path, mutate)
+    assert msg == f'{where}: must be finite, got {value!r}'
+
+
+def test_integer_beyond_the_float_range_is_refused_not_a_crash(tmp_path):
+    """float(10**400) raises OverflowError, which escaped every loader as a traceback."""
+    cases = [_bearing_field('contact_stiffness', HUGE_INT), _bearing_field('support_damping', HUGE_INT),
+             _bearing_field('support_stiffness', [1e8, HUGE_INT, 1e8])]
+    for mutate in cases:
+        msg, where = _load_mutated(tmp_path, mutate)
+        assert msg.startswith(f'{where}') and 'must be finite (within ±1.8e+308), got an integer of about 401 ' \
+            'digits' in msg, msg
+
+    def elements(data):
+        data['shafts'][0]['segments'][0]['elements'] = HUGE_INT
+        return 'shafts[0].segments[0].elements'
+    msg, where = _load_mutated(tmp_path, elements)      # a SizeLimit field: the same rule, and its limit
+    assert msg.startswith(f'{where}: must be finite') and '(FE elements per segment)' in msg, msg
+
+
+def _numeric_leaves(tree, path=(), shown=''):
+    """(path tuple, path as the loaders print it, value) of every int/float leaf of a YAML tree."""
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _numeric_leaves(v, path + (k,), f'{shown}.{k}' if shown else str(k))
+    elif isinstance(tree, list):
+        for i, v in enumerate(tree):
+            yield from _numeric_leaves(v, path + (i,), f'{shown}[{i}]')
+    elif isinstance(tree, (int, float)) and not isinstance(tree, bool):
+        yield path, shown, tree
+
+
+def _replaced(data, path, value):
+    data = copy.deepcopy(data)
+    node = data
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    return data
+
+
+def _refusals(parse, error, data):
+    """For every numeric leaf of ``data`` and each non-finite value: the one-line message of
+    ``parse(data with that leaf replaced)``; asserts the message names the leaf and the limit."""
+    leaves = list(_numeric_leaves(data))
+    assert len(leaves) > 5
+    for path, shown, original in leaves:
+        for value in NON_FINITE.values():
+            with pytest.raises(error) as exc:
+                parse(_replaced(data, path, value))
+            msg = str(exc.value)
+            assert '\n' not in msg
+            integer = isinstance(original, int) and 'must be an integer' in msg     # e.g. elements, seed
+            assert msg.startswith(f'{shown}: ') and (integer or f'must be finite, got {value!r}' in msg), \
+                (shown, value, msg)
+
+
+def test_every_number_of_the_default_machine_refuses_nan_and_inf():
+    _refusals(parse_config, ConfigError, default_data())
+
+
+@pytest.mark.parametrize('name', ['outer_race_spall_growth', 'braking_wheel_flat'])
+def test_every_number_of_a_shipped_scenario_refuses_nan_and_inf(name):
+    from loco_vib.sim.scenario import ScenarioError, parse_scenario
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, 'config', 'scenarios', f'{name}.yaml')) as f:
+        _refusals(parse_scenario, ScenarioError, yaml_load(f))
+
+
+def test_every_number_of_the_example_dataset_spec_refuses_nan_and_inf():
+    from loco_vib.dataset.spec import SpecError, parse_spec
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, 'examples', 'dataset_outer_race.yaml')) as f:
+        _refusals(parse_spec, SpecError, yaml_load(f))
+
+
+@pytest.mark.parametrize('sweep, needle', [
+    ({'speed_rpm': {'start': 0, 'stop': float('inf'), 'step': 100}}, 'sweep.speed_rpm.stop: must be finite, got inf'),
+    ({'speed_rpm': {'start': float('nan'), 'stop': 100, 'num': 3}}, 'sweep.speed_rpm.start: must be finite, got nan'),
+    ({'speed_rpm': {'start': 0, 'stop': 100, 'step': float('nan')}}, 'sweep.speed_rpm.step: must be finite, got nan'),
+    ({'speed_rpm': {'start': -1e308, 'stop': 1e308, 'step': 1e-300}},   # stop - start overflows to inf
+     'sweep.speed_rpm: range gives more than 1000000 values (need 1..1000000)'),
+    ({'speed_rpm': {'start': 0, 'stop': 100, 'num': 10 ** 12}}, 'sweep.speed_rpm.num: must be <= 1000000'),
+])
+def test_dataset_sweep_ranges_refuse_non_finite_and_unbounded_values(tmp_path, sweep, needle):
+    from loco_vib.dataset.spec import SpecError, load_spec
+    path = tmp_path / 'spec.yaml'
+    path.write_text(yaml.safe_dump({'base': {'duration_s': 1.0}, 'sweep': sweep}))
+    with pytest.raises(SpecError) as exc:
+        load_spec(path)
+    assert str(exc.value).startswith(needle), str(exc.value)
+
+
+def test_dataset_seed_count_is_bounded():
+    """seeds: 10**30 made list(range(...)) raise OverflowError (and 10**9 would fill the memory)."""
+    from loco_vib.dataset.spec import SpecError, parse_spec
+    with pytest.raises(SpecError, match=r'^seeds: must be <= 1000000, got 10{30}$'):
+        parse_spec({'base': {'duration_s': 1.0}, 'seeds': 10 ** 30})
+
+
+def test_finite_number_rule():
+    assert L.finite_number('x', 3) == 3.0 and isinstance(L.finite_number('x', 3), float)
+    for bad, text in ((float('nan'), 'x: must be finite, got nan'), (float('-inf'), 'x: must be finite, got -inf'),
+                      ('3', "x: must be a number, got '3'"), (True, 'x: must be a number, got True'),
+                      (10 ** 400, 'x: must be finite (within ±1.8e+308), got an integer of about 401 digits'),
+                      (10 ** 5000, 'x: must be finite (within ±1.8e+308), got an integer of about 5001 digits')):
+        with pytest.raises(L.LimitError) as exc:
+            L.finite_number('x', bad)
+        assert str(exc.value) == text
+    with pytest.raises(L.LimitError, match=r"^x: must be a number in rpm \(motor\), got 'fast'$"):
+        L.finite_number('x', 'fast', kind='a number in rpm', note=' (motor)')
+    with pytest.raises(L.LimitError, match=r'^x: must be finite \(widgets\), got nan$'):
+        L.SizeLimit('widgets', 1, 10).check('x', float('nan'))
+
+
+def test_non_finite_setting_is_refused_by_the_settings_table():
+    from loco_vib.sim.settings import SettingError, validate_setting
+    for value in NON_FINITE.values():
+        with pytest.raises(SettingError) as exc:
+            validate_setting('speed_rpm', value)
+        assert str(exc.value) == f'speed_rpm: must be finite, got {value!r}'
+
+
+def test_non_finite_node_parameter_is_refused_by_the_same_rule():
+    """Node-only parameters (not in the settings table) go through ros.params.check_spec_value."""
+    from loco_vib.ros.params import check_spec_value
+    from loco_vib.ros.replay_node import REPLAY_SPECS
+    from loco_vib.sim.settings import SettingError
+    rate = next(s for s in REPLAY_SPECS if s.name == 'rate')
+    assert check_spec_value(rate, 2) == 2.0
+    for value in NON_FINITE.values():
+        with pytest.raises(SettingError) as exc:
+            check_spec_value(rate, value)
+        assert str(exc.value) == f'rate: must be finite, got {value!r}'

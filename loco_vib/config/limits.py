@@ -12,11 +12,44 @@ the FE model is dense, so a modal solve grows as (total elements)³ — the defa
 (33 elements) takes 4.6 s and 90 MB, 209 elements 84 s and 0.44 GB; 300 elements is a few minutes.
 """
 import math
+import reprlib
+import sys
 from dataclasses import dataclass
 
 
 class LimitError(ValueError):
     """A user-controlled size outside its range; the message is ``<field>: <limit>, got <value>``."""
+
+
+_SHOW = reprlib.Repr()
+_SHOW.maxstring, _SHOW.maxother, _SHOW.maxlist, _SHOW.maxdict = 60, 60, 6, 4
+
+
+def shown(value):
+    """repr of a value for an error message, shortened (a field may hold a 10 000-entry list)."""
+    return _SHOW.repr(value)
+
+
+def finite_number(field, value, kind='a number', note='', error=LimitError):
+    """``value`` as a float when it is a real number (int or float, not bool) within the float range
+    and finite, else LimitError naming ``field``. The one "finite number" rule of every file loader
+    (machine config, scenario, dataset SPEC) and the settings table: YAML reads ``.nan``/``.inf`` as
+    floats and 400 digits as an int that float() cannot hold, and NaN passes every ``<``/``>`` check.
+
+    kind: what the value must be, for the type message ('a number in rpm'); note: text after the
+    limit in both messages (' (FE elements per segment)'); error: the exception class raised (a
+    loader passes its own, e.g. ConfigError)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise error(f'{field}: must be {kind}{note}, got {shown(value)}')
+    try:
+        number = float(value)
+    except OverflowError:      # an int beyond ±1.8e308
+        digits = int(abs(value).bit_length() * math.log10(2)) + 1      # str() of it may be refused
+        raise error(f'{field}: must be finite (within ±{sys.float_info.max:.3g}){note}, got an integer '
+                         f'of about {digits} digits') from None
+    if not math.isfinite(number):
+        raise error(f'{field}: must be finite{note}, got {number!r}')
+    return number
 
 
 @dataclass(frozen=True)
@@ -39,12 +72,9 @@ class SizeLimit:
 
     def check(self, field, value):
         """value (as int or float) if it lies in [lo, hi], else LimitError naming field and limit."""
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise LimitError(f'{field}: must be a number ({self.what}), got {value!r}')
+        finite_number(field, value, note=f' ({self.what})')
         if self.integer and (isinstance(value, float) and not value.is_integer()):
             raise LimitError(f'{field}: must be a whole number ({self.what}), got {value!r}')
-        if not math.isfinite(value):
-            raise LimitError(f'{field}: must be finite ({self.what}), got {value!r}')
         if value < self.lo:
             raise LimitError(f'{field}: must be >= {self._fmt(self.lo)}{self._u()} ({self.what}), '
                              f'got {self._fmt(value)}')

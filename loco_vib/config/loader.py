@@ -1,8 +1,6 @@
 """Load and validate the YAML machine description; errors name the field path and the limit."""
-import math
 import os
 import re
-import reprlib
 
 import yaml
 
@@ -34,19 +32,13 @@ class ConfigError(ValueError):
 
 
 _PLAIN_KEY = re.compile(r'[A-Za-z0-9_.\-]+')
-_SHOW = reprlib.Repr()
-_SHOW.maxstring, _SHOW.maxother, _SHOW.maxlist, _SHOW.maxdict = 60, 60, 6, 4
+_show = L.shown
 
 
 def field_name(key):
     """A YAML key as it appears in an error path: plain names as they are, anything else quoted
     (a key holding a newline or 5000 characters must not break the one-line message)."""
-    return key if isinstance(key, str) and _PLAIN_KEY.fullmatch(key) else _SHOW.repr(key)
-
-
-def _show(value):
-    """repr of a value for an error message, shortened (a field may hold a 10 000-entry list)."""
-    return _SHOW.repr(value)
+    return key if isinstance(key, str) and _PLAIN_KEY.fullmatch(key) else _show(key)
 
 
 def _check(limit, path, value):
@@ -83,11 +75,7 @@ class _Node:
             return default
         v = self.data[key]
         if kind is float:
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ConfigError(f'{path}: must be a number, got {_show(v)}')
-            v = float(v)
-            if not math.isfinite(v):
-                raise ConfigError(f'{path}: must be finite, got {_show(v)}')
+            v = L.finite_number(path, v, error=ConfigError)
         elif kind is int:
             if isinstance(v, bool) or not isinstance(v, int):
                 raise ConfigError(f'{path}: must be an integer, got {_show(v)}')
@@ -124,13 +112,14 @@ class _Node:
         if v is None:
             return tuple(default)
         if isinstance(v, (int, float)) and not isinstance(v, bool):
-            v = [v, v, v]
+            v = [L.finite_number(path, v, error=ConfigError)] * 3
         if not isinstance(v, list) or len(v) != 3 or not all(
                 isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
             raise ConfigError(f'{path}: must be a number or a list of 3 numbers [x, y, z], got {_show(v)}')
+        v = [L.finite_number(f'{path}[{i}]', x, error=ConfigError) for i, x in enumerate(v)]
         if nonneg and any(x < 0 for x in v):
             raise ConfigError(f'{path}: entries must be >= 0, got {_show(v)}')
-        return tuple(float(x) for x in v)
+        return tuple(v)
 
     def child(self, key, required=False):
         self.used.add(key)
@@ -145,9 +134,7 @@ class _Node:
         v = self.get(key, kind=list, default=list(default))
         path = self._p(key)
         _check(limit, f'{path} (length)', len(v))
-        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v):
-            raise ConfigError(f'{path}: must be a list of finite numbers, got {_show(v)}')
-        return tuple(float(x) for x in v)
+        return tuple(L.finite_number(f'{path}[{i}]', x, error=ConfigError) for i, x in enumerate(v))
 
     def items(self, key, required=False):
         """List of _Node for a list-of-mappings field."""

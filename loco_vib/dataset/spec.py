@@ -26,6 +26,7 @@ import os
 from dataclasses import dataclass, field
 
 from ..config import ConfigError, default_config_path, parse_config
+from ..config.limits import finite_number, shown
 from ..config.loader import yaml_load
 from ..sim.integrator import config_settings
 from ..sim.settings import SPECS_BY_NAME, SettingError, fault_kind, validate_setting
@@ -41,15 +42,18 @@ class SpecError(ValueError):
     """A dataset SPEC that cannot be run; the message names the field and the limit."""
 
 
-def _number(where, value, *, minimum=None, above=None, integer=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (integer and not isinstance(value, int)):
-        raise SpecError(f'{where}: must be {"an integer" if integer else "a number"}, got {value!r}')
-    if value != value:
-        raise SpecError(f'{where}: must be a number, got NaN')
+def _number(where, value, *, minimum=None, above=None, maximum=None, integer=False):
+    """``value`` (an int when ``integer``) if it is a finite number within the bounds, else SpecError."""
+    kind = 'an integer' if integer else 'a number'
+    if integer and not isinstance(value, int):
+        raise SpecError(f'{where}: must be {kind}, got {shown(value)}')
+    finite_number(where, value, kind=kind, error=SpecError)
     if minimum is not None and value < minimum:
         raise SpecError(f'{where}: must be >= {minimum}, got {value!r}')
     if above is not None and not value > above:
         raise SpecError(f'{where}: must be > {above}, got {value!r}')
+    if maximum is not None and value > maximum:
+        raise SpecError(f'{where}: must be <= {maximum}, got {value!r}')
     return value
 
 
@@ -99,14 +103,15 @@ def _axis_values(name, value):
         start = _number(f'{where}.start', value['start'])
         stop = _number(f'{where}.stop', value['stop'])
         if 'num' in value:
-            num = _number(f'{where}.num', value['num'], minimum=1, integer=True)
+            num = _number(f'{where}.num', value['num'], minimum=1, maximum=MAX_RUNS, integer=True)
             values = [start + (stop - start) * k / (num - 1) for k in range(num)] if num > 1 else [start]
         else:
             step = _number(f'{where}.step', value['step'], above=0)
-            count = math.floor((stop - start) / step * (1 + 1e-12)) + 1 if stop >= start else 0
-            if count < 1 or count > MAX_RUNS:
+            span = (stop - start) / step * (1 + 1e-12)       # inf when stop - start overflows a float
+            if not 0 <= span < MAX_RUNS:
+                count = 0 if span < 0 else f'more than {MAX_RUNS}'
                 raise SpecError(f'{where}: range gives {count} values (need 1..{MAX_RUNS})')
-            values = [start + k * step for k in range(count)]
+            values = [start + k * step for k in range(math.floor(span) + 1)]
         if all(isinstance(x, int) for x in (value['start'], value['stop'], value.get('step', 1))) and \
                 all(float(v).is_integer() for v in values):
             values = [int(v) for v in values]
@@ -278,7 +283,7 @@ def parse_spec(data, path='SPEC'):
         if len(set(seeds)) != len(seeds) or not seeds:
             raise SpecError('seeds: a list of distinct integers >= 0')
     else:
-        seeds = list(range(_number('seeds', seeds, minimum=1, integer=True)))
+        seeds = list(range(_number('seeds', seeds, minimum=1, maximum=MAX_RUNS, integer=True)))
     outputs = data.get('outputs', ['bag'])
     outputs = [outputs] if isinstance(outputs, str) else outputs
     if not isinstance(outputs, list) or not outputs or any(o not in OUTPUTS for o in outputs):

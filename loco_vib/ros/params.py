@@ -10,11 +10,11 @@ The validation callback is registered *before* the parameters are declared, so s
 (``--ros-args -p``, ``--params-file``) are checked by the same rules as later ``set`` requests. A
 refused value comes back with a reason naming the parameter and the violated limit.
 """
-import math
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 
+from loco_vib.config.limits import finite_number
 from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, validate_setting
 
 _TYPE_OF = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
@@ -77,11 +77,7 @@ def check_spec_value(spec, value):
         if isinstance(value, bool) or not isinstance(value, int):
             raise SettingError(f'{name}: must be an integer, got {value!r}')
     elif ptype is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise SettingError(f'{name}: must be a number in {spec.unit or "1"}, got {value!r}')
-        value = float(value)
-        if math.isnan(value):
-            raise SettingError(f'{name}: must be a number, got NaN')
+        value = finite_number(name, value, kind=f'a number in {spec.unit or "1"}', error=SettingError)
     elif ptype is str:
         if not isinstance(value, str):
             raise SettingError(f'{name}: must be a string, got {value!r}')

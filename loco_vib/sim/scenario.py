@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 
 import yaml
 
+from ..config.limits import finite_number
 from ..config.loader import yaml_load
 from . import settings as settings_table
 
@@ -129,11 +130,7 @@ def _fmt(v):
 
 
 def _number(where, value, minimum=None, strict=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
-        raise ScenarioError(f'{where}: must be a number, got {value!r}')
-    value = float(value)
-    if math.isinf(value):
-        raise ScenarioError(f'{where}: must be finite, got {value!r}')
+    value = finite_number(where, value, error=ScenarioError)
     if minimum is not None and (value <= minimum if strict else value < minimum):
         raise ScenarioError(f'{where}: must be {">" if strict else ">="} {minimum:g}, got {value:g}')
     return value

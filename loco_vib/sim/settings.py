@@ -7,6 +7,8 @@ turns them into options; the integrator reads the validated ``SimulationSettings
 import re
 from dataclasses import dataclass, field, replace
 
+from ..config.limits import finite_number
+
 TRACK_IRREGULARITY_LEVELS = ('none', 'german_low', 'german_high')
 
 
@@ -127,11 +129,7 @@ def validate_setting(name, value):
             raise SettingError(f'{name}: must be true or false, got {value!r}')
         return value
     if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise SettingError(f'{name}: must be a number in {spec.unit or "1"}, got {value!r}')
-        value = float(value)
-        if value != value:
-            raise SettingError(f'{name}: must be a number, got NaN')
+        value = finite_number(name, value, kind=f'a number in {spec.unit or "1"}', error=SettingError)
         if spec.min is not None and value < spec.min:
             raise SettingError(f'{name}: {value:g} {spec.unit} is below the minimum {spec.min:g} {spec.unit}')
         if spec.max is not None and value > spec.max:
