@@ -20,6 +20,24 @@ SHORT = {'gear_mesh': 'GM', 'gear_mesh_2x': 'GM2', 'gear_mesh_3x': 'GM3', 'gear_
          'bearing_outer_race': 'BPFO', 'bearing_inner_race': 'BPFI', 'bearing_roller': 'BSF',
          'bearing_cage': 'FTF', 'bearing_resonance': 'RES', 'wheel_flat': 'FLAT'}
 MARK = {'ok': '.', 'warn': 'w', 'alarm': 'A'}
+SIMULATOR_TIMEOUT_S = 60.0
+
+
+def log_dir(out):
+    """The directory of the nodes' logs: the one that holds the bag directory ``out``."""
+    return os.path.dirname(os.path.abspath(out))
+
+
+def log_path(out, key):
+    """Where node ``key`` ('simulator', 'monitor', 'recorder') writes its output: demo_<key>.log
+    next to the bag directory ``out``."""
+    return os.path.join(log_dir(out), f'demo_{key}.log')
+
+
+def simulator_timeout_message(out):
+    """The error when the simulator's parameter service is not up within SIMULATOR_TIMEOUT_S."""
+    return (f'the simulator did not come up within {SIMULATOR_TIMEOUT_S:g} s '
+            f'(see {log_path(out, "simulator")})')
 
 
 def register(p):
@@ -116,11 +134,11 @@ def _node_commands(args):
     }
 
 
-def _start_nodes(commands, env, log_dir, procs, logs):
-    """Start each command with its output in log_dir/demo_<key>.log; fills procs and logs as it goes
+def _start_nodes(commands, env, out, procs, logs):
+    """Start each command with its output in ``log_path(out, key)``; fills procs and logs as it goes
     so that the caller can stop what did start when a later one fails."""
     for key, cmd in commands.items():
-        logs[key] = open(os.path.join(log_dir, f'demo_{key}.log'), 'w')
+        logs[key] = open(log_path(out, key), 'w')
         procs[key] = subprocess.Popen(cmd, env=env, stdout=logs[key], stderr=subprocess.STDOUT)
 
 
@@ -162,7 +180,7 @@ def _watch(args, client, executor, procs, board, fault):
             break
         for key, p in procs.items():
             if p.poll() is not None:
-                raise CommandError(f'{key} exited with code {p.returncode} (see its log next to {args.out})')
+                raise CommandError(f'{key} exited with code {p.returncode} (see {log_path(args.out, key)})')
         if not injected and elapsed >= args.fault_at:
             _inject_fault(client, name, value, elapsed)
             injected = True
@@ -199,8 +217,7 @@ def run(args):
     domain, env = _join_domain(args.domain_id)
     if os.path.exists(args.out):
         shutil.rmtree(args.out)
-    log_dir = os.path.dirname(os.path.abspath(args.out))
-    os.makedirs(log_dir, exist_ok=True)
+    os.makedirs(log_dir(args.out), exist_ok=True)
     print(f'loco_vib demo on ROS_DOMAIN_ID={domain} ({env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}); '
           f'fault {name}={fault_value:g} at t={args.fault_at:g} s; {args.duration:g} s in all')
     print('legend: per point  LEVEL  ' + ' '.join(SHORT.values()) + '   (. ok  w warn  A alarm)')
@@ -213,10 +230,10 @@ def run(args):
     node.create_subscription(DiagnosticArray, '/diagnostics', board.on_diagnostics, 50)
     procs, logs = {}, {}
     try:
-        _start_nodes(commands, env, log_dir, procs, logs)
+        _start_nodes(commands, env, args.out, procs, logs)
         client = ParamClient(node, '/loco_vib_simulator', executor=executor, timeout_s=5.0)
-        if not client.wait(timeout_s=60.0):
-            raise CommandError('the simulator did not come up within 60 s (see bags/demo_simulator.log)')
+        if not client.wait(timeout_s=SIMULATOR_TIMEOUT_S):
+            raise CommandError(simulator_timeout_message(args.out))
         _watch(args, client, executor, procs, board, (name, fault_value))
     finally:
         _stop_nodes(procs, logs)
