@@ -10,7 +10,6 @@ from loco_vib.cli import CommandError
 
 HELP = 'Print the /diagnostics statuses of the running nodes (level, name, message, key values)'
 
-LEVELS = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
 DEFAULT_KEYS = ('achieved_real_time_factor', 'overruns', 'cpu_percent_one_core', 'publish_jitter_p95_ms',
                 'sim_time_s', 'window_end_s', 'speed_rpm', 'torque_nm')
 
@@ -31,9 +30,12 @@ def register(parser):
 
 def format_status(status, keys, all_keys=False):
     """One line: LEVEL name: message [k=v ...] [hardware id, when it is not just /name]."""
-    level = LEVELS.get(int.from_bytes(status.level, 'little') if isinstance(status.level, bytes) else int(status.level),
-                       str(status.level))
-    values = {kv.key: kv.value for kv in status.values}
+    # imported here: the ROS message types and rosbags' typestore, which `loco-vib --help` (it imports
+    # every command) need not load
+    from loco_vib.ros.messages import diagnostic_level, diagnostic_values
+    from loco_vib.topics.cdr import DIAGNOSTIC_LEVELS
+    level = DIAGNOSTIC_LEVELS.get(diagnostic_level(status), str(status.level))
+    values = diagnostic_values(status)
     shown = values if all_keys else {k: values[k] for k in keys if k in values}
     tail = '  ' + ' '.join(f'{k}={v}' for k, v in shown.items()) if shown else ''
     hw = status.hardware_id
