@@ -3,10 +3,10 @@ file with one field replaced, deleted or added anywhere in its tree. Properties:
 or raises its own error type with a one-line message (never another exception), and the valid file
 loads normally after any of it.
 
-Each loader is one ``LoaderCase`` in ``LOADERS``; another loader (e.g. the scenario loader) joins
-every test here with one line::
+Each loader (machine config, scenario, dataset SPEC) is one ``LoaderCase`` in ``LOADERS``; another
+loader joins every test here with one line::
 
-    LoaderCase('scenario', load_scenario, ScenarioError, default_scenario_path),
+    LoaderCase('name', load_function, ItsError, lambda: path_of_a_valid_file),
 """
 import copy
 from dataclasses import dataclass
@@ -17,8 +17,14 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import os
+
 from loco_vib.config import ConfigError, default_config_path, load_config
 from loco_vib.config.loader import yaml_load
+from loco_vib.dataset.spec import SpecError, load_spec
+from loco_vib.sim.scenario import ScenarioError, load_scenario
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 @dataclass(frozen=True)
@@ -31,6 +37,9 @@ class LoaderCase:
 
 LOADERS = [
     LoaderCase('config', load_config, ConfigError, default_config_path),
+    LoaderCase('scenario', load_scenario, ScenarioError,
+               lambda: os.path.join(ROOT, 'config', 'scenarios', 'outer_race_spall_growth.yaml')),
+    LoaderCase('spec', load_spec, SpecError, lambda: os.path.join(ROOT, 'examples', 'dataset_outer_race.yaml')),
 ]
 
 FUZZ = settings(derandomize=True, deadline=None, max_examples=100, database=None,

@@ -106,10 +106,10 @@ def test_broken_scenarios_fail_with_one_line_naming_the_place(path, value, needl
 def test_file_errors_name_the_file_and_line(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('name: x\nduration_s: 10\nevents:\n  - {at_s: 0, set: {speed_rpm: 1}\n')
-    with pytest.raises(ScenarioError, match=r'bad\.yaml:\d+:\d+: not valid YAML') as err:
+    with pytest.raises(ScenarioError, match=r'bad\.yaml: not valid YAML \(line \d+, column \d+\)') as err:
         load_scenario(bad)
     assert '\n' not in str(err.value)
-    with pytest.raises(ScenarioError, match='missing.yaml: cannot read'):
+    with pytest.raises(ScenarioError, match='missing.yaml: file not found'):
         load_scenario(tmp_path / 'missing.yaml')
     bad.write_text(yaml.safe_dump(broken(('events', 3, 'ramp', 'fault.bearing_left.outer_race_depth_mm'), 2)))
     with pytest.raises(ScenarioError) as err:

@@ -85,7 +85,7 @@ class SizeLimit:
 
 
 # --- the machine (config file) ---------------------------------------------------------------------
-CONFIG_FILE_BYTES = SizeLimit('size of a YAML config or scenario file', 0, 4_000_000, 'bytes')
+CONFIG_FILE_BYTES = SizeLimit('size of a YAML machine, scenario or dataset SPEC file', 0, 4_000_000, 'bytes')
 ELEMENTS_PER_SEGMENT = SizeLimit('FE elements per segment', 1, 200)
 TOTAL_ELEMENTS = SizeLimit('FE elements of all shafts together; the model is dense', 1, 300)
 SEGMENTS_PER_SHAFT = SizeLimit('segments per shaft', 1, 100)

@@ -524,35 +524,43 @@ def _read_text(path):
     """The file's text (UTF-8), refused before reading it all when it exceeds the size limit."""
     with open(path, 'rb') as f:
         raw = f.read(L.CONFIG_FILE_BYTES.hi + 1)
-    _check(L.CONFIG_FILE_BYTES, path, len(raw))
+    L.CONFIG_FILE_BYTES.check(path, len(raw))
     return raw.decode('utf-8')
+
+
+def read_yaml_file(path, error=ConfigError):
+    """The YAML document of file ``path`` (this module's dialect: 1e-3 is a number), or ``error`` with
+    one line naming the file: not found, a directory, unreadable, over the size limit, not UTF-8, not
+    YAML, empty. The one reader of the machine file, scenario and dataset SPEC loaders."""
+    path = os.fspath(path)
+    try:
+        data = yaml_load(_read_text(path))
+    except L.LimitError as exc:
+        raise error(str(exc)) from None
+    except FileNotFoundError:
+        raise error(f'{path}: file not found') from None
+    except IsADirectoryError:
+        raise error(f'{path}: is a directory, not a YAML file') from None
+    except UnicodeDecodeError as exc:
+        raise error(f'{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset '
+                    f'{exc.start})') from None
+    except OSError as exc:
+        raise error(f'{path}: cannot read: {exc.strerror or exc}') from None
+    except yaml.YAMLError as exc:
+        raise error(f'{path}: not valid YAML{yaml_error_text(exc)}') from None
+    except RecursionError:
+        raise error(f'{path}: not valid YAML: nested too deeply') from None
+    except ValueError as exc:            # PyYAML's constructors (e.g. an integer of 5000 digits)
+        raise error(f'{path}: not valid YAML: ' + ' '.join(str(exc).split())) from None
+    if data is None:
+        raise error(f'{path}: file is empty')
+    return data
 
 
 def load_config(path):
     """Read and validate a YAML machine file. Raises ConfigError with the field path on any problem."""
     path = os.fspath(path)
-    try:
-        data = yaml_load(_read_text(path))
-    except ConfigError:
-        raise
-    except FileNotFoundError:
-        raise ConfigError(f'{path}: file not found') from None
-    except IsADirectoryError:
-        raise ConfigError(f'{path}: is a directory, not a YAML file') from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f'{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset '
-                          f'{exc.start})') from None
-    except OSError as exc:
-        raise ConfigError(f'{path}: cannot read: {exc.strerror or exc}') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: not valid YAML{yaml_error_text(exc)}') from None
-    except RecursionError:
-        raise ConfigError(f'{path}: not valid YAML: nested too deeply') from None
-    except ValueError as exc:            # PyYAML's constructors (e.g. an integer of 5000 digits)
-        raise ConfigError(f'{path}: not valid YAML: ' + ' '.join(str(exc).split())) from None
-    if data is None:
-        raise ConfigError(f'{path}: file is empty')
-    return parse_config(data, source=path)
+    return parse_config(read_yaml_file(path), source=path)
 
 
 def default_config_path():

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 from ..config import ConfigError, default_config_path, parse_config
 from ..config.limits import finite_number, shown
-from ..config.loader import yaml_load
+from ..config.loader import field_name, read_yaml_file
 from ..sim.integrator import config_settings
 from ..sim.settings import SPECS_BY_NAME, SettingError, fault_kind, validate_setting
 
@@ -93,7 +93,7 @@ def check_value(where, name, value):
 
 
 def _axis_values(name, value):
-    where = f'sweep.{name}'
+    where = f'sweep.{field_name(name)}'
     if name not in RUN_OPTIONS and name not in SPECS_BY_NAME:
         check_value(where, name, None)      # raises: unknown parameter (or scenario)
     if isinstance(value, dict):
@@ -155,15 +155,10 @@ def _config(path, spec_dir, where):
     """(parsed YAML data, display name) of a machine config; the data are hashed and sent to workers."""
     full = path if os.path.isabs(path) else os.path.join(spec_dir, path)
     try:
-        with open(full, encoding='utf-8') as f:
-            data = yaml_load(f)
+        data = read_yaml_file(full)
         parse_config(data, source=full)
-    except OSError as exc:
-        raise SpecError(f'{where}: {full}: {exc.strerror}') from None
     except ConfigError as exc:
         raise SpecError(f'{where}: {exc}') from None
-    except Exception as exc:  # YAML syntax
-        raise SpecError(f'{where}: {full}: not a valid machine YAML ({type(exc).__name__})') from None
     return data, full
 
 
@@ -192,8 +187,7 @@ def _scenario_file(path, spec_dir, cache):
     if full not in cache:
         try:
             load_scenario(full)
-            with open(full, encoding='utf-8') as f:
-                cache[full] = yaml_load(f)
+            cache[full] = read_yaml_file(full, ScenarioError)
         except ScenarioError as exc:
             raise SpecError(f'base.scenario: {exc}') from None
     return cache[full], full
@@ -268,11 +262,11 @@ def parse_spec(data, path='SPEC'):
         raise SpecError(f'{path}: must be a mapping with base, sweep, seeds')
     for k in data:
         if k not in TOP_KEYS:
-            raise SpecError(f'{k}: unknown key (one of {", ".join(TOP_KEYS)})')
+            raise SpecError(f'{field_name(k)}: unknown key (one of {", ".join(TOP_KEYS)})')
     base = data.get('base')
     if not isinstance(base, dict):
         raise SpecError(f'base: must be a mapping of run options and settings, got {base!r}')
-    base = {k: check_value(f'base.{k}', k, v) for k, v in base.items()}
+    base = {k: check_value(f'base.{field_name(k)}', k, v) for k, v in base.items()}
     sweep = data.get('sweep') or {}
     if not isinstance(sweep, dict):
         raise SpecError(f'sweep: must be a mapping of parameter -> values, got {sweep!r}')
@@ -312,14 +306,5 @@ def parse_spec(data, path='SPEC'):
 
 def load_spec(path):
     """Read a SPEC YAML file (see the module docstring) into a DatasetSpec."""
-    try:
-        with open(path, encoding='utf-8') as f:
-            data = yaml_load(f)
-    except OSError as exc:
-        raise SpecError(f'{path}: {exc.strerror}') from None
-    except Exception as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' (line {mark.line + 1})' if mark else ''
-        raise SpecError(f'{path}: not valid YAML{where}') from None
-    return parse_spec(data, os.path.abspath(path))
+    return parse_spec(read_yaml_file(path, SpecError), os.path.abspath(path))
 

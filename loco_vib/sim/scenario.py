@@ -26,10 +26,8 @@ continuously sample by sample and the integrator re-bases along the ramp.
 import math
 from dataclasses import dataclass, replace
 
-import yaml
-
 from ..config.limits import finite_number
-from ..config.loader import yaml_load
+from ..config.loader import field_name, read_yaml_file
 from . import settings as settings_table
 
 LAWS = ('linear', 'exponential')
@@ -142,7 +140,7 @@ def _setting(where, name, value, ramp=False):
         raise ScenarioError(f'{where}: setting names are strings, got {name!r}')
     spec = settings_table.SPECS_BY_NAME.get(name)
     if spec is None:
-        raise ScenarioError(f'{where}.{name}: unknown setting (see `loco-vib param list` or '
+        raise ScenarioError(f'{where}.{field_name(name)}: unknown setting (see `loco-vib param list` or '
                             'loco_vib/sim/settings.py)')
     if spec.read_only:
         raise ScenarioError(f'{where}.{name}: read-only (start-up) setting, cannot be scripted')
@@ -168,7 +166,7 @@ def parse_scenario(data, source=''):
         raise ScenarioError(f'top level: must be a mapping with name, duration_s, events, got {type(data).__name__}')
     for key in data:
         if key not in TOP_KEYS:
-            raise ScenarioError(f'{key}: unknown key (allowed: {", ".join(TOP_KEYS)})')
+            raise ScenarioError(f'{field_name(key)}: unknown key (allowed: {", ".join(TOP_KEYS)})')
     name = data.get('name')
     if not isinstance(name, str) or not name.strip():
         raise ScenarioError(f'name: required, a non-empty string, got {name!r}')
@@ -198,7 +196,7 @@ def _parse_event(i, e):
         raise ScenarioError(f'{where}: must be a mapping like {{at_s: 0, set: {{...}}}}, got {e!r}')
     for key in e:
         if key not in EVENT_KEYS:
-            raise ScenarioError(f'{where}.{key}: unknown key (allowed: {", ".join(EVENT_KEYS)})')
+            raise ScenarioError(f'{where}.{field_name(key)}: unknown key (allowed: {", ".join(EVENT_KEYS)})')
     if 'at_s' not in e:
         raise ScenarioError(f'{where}.at_s: required (scenario time of the event, s)')
     at = _number(f'{where}.at_s', e['at_s'], 0.0)
@@ -294,18 +292,7 @@ def _check_speed_rate(where, ramp):
 def load_scenario(path):
     """Read and validate a scenario YAML file; raises ScenarioError with one line naming the place."""
     path = str(path)
-    try:
-        with open(path, encoding='utf-8') as f:
-            data = yaml_load(f)              # the machine file's YAML dialect (1e-3 is a number)
-    except OSError as exc:
-        raise ScenarioError(f'{path}: cannot read: {exc.strerror or exc}') from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f':{mark.line + 1}:{mark.column + 1}' if mark is not None else ''
-        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
-        raise ScenarioError(f'{path}{where}: not valid YAML: {problem}') from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f'{path}: not UTF-8 text ({exc.reason} at byte {exc.start})') from None
+    data = read_yaml_file(path, ScenarioError)     # the machine file's reader and YAML dialect
     try:
         return parse_scenario(data, source=path)
     except ScenarioError as exc:
