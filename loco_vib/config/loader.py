@@ -1,8 +1,6 @@
 """Load and validate the YAML machine description; errors name the field path and the limit."""
-import math
 import os
 import re
-import reprlib
 
 import yaml
 
@@ -34,19 +32,13 @@ class ConfigError(ValueError):
 
 
 _PLAIN_KEY = re.compile(r'[A-Za-z0-9_.\-]+')
-_SHOW = reprlib.Repr()
-_SHOW.maxstring, _SHOW.maxother, _SHOW.maxlist, _SHOW.maxdict = 60, 60, 6, 4
+_show = L.shown
 
 
 def field_name(key):
     """A YAML key as it appears in an error path: plain names as they are, anything else quoted
     (a key holding a newline or 5000 characters must not break the one-line message)."""
-    return key if isinstance(key, str) and _PLAIN_KEY.fullmatch(key) else _SHOW.repr(key)
-
-
-def _show(value):
-    """repr of a value for an error message, shortened (a field may hold a 10 000-entry list)."""
-    return _SHOW.repr(value)
+    return key if isinstance(key, str) and _PLAIN_KEY.fullmatch(key) else _show(key)
 
 
 def _check(limit, path, value):
@@ -83,11 +75,7 @@ class _Node:
             return default
         v = self.data[key]
         if kind is float:
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ConfigError(f'{path}: must be a number, got {_show(v)}')
-            v = float(v)
-            if not math.isfinite(v):
-                raise ConfigError(f'{path}: must be finite, got {_show(v)}')
+            v = L.finite_number(path, v, error=ConfigError)
         elif kind is int:
             if isinstance(v, bool) or not isinstance(v, int):
                 raise ConfigError(f'{path}: must be an integer, got {_show(v)}')
@@ -124,13 +112,14 @@ class _Node:
         if v is None:
             return tuple(default)
         if isinstance(v, (int, float)) and not isinstance(v, bool):
-            v = [v, v, v]
+            v = [L.finite_number(path, v, error=ConfigError)] * 3
         if not isinstance(v, list) or len(v) != 3 or not all(
                 isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
             raise ConfigError(f'{path}: must be a number or a list of 3 numbers [x, y, z], got {_show(v)}')
+        v = [L.finite_number(f'{path}[{i}]', x, error=ConfigError) for i, x in enumerate(v)]
         if nonneg and any(x < 0 for x in v):
             raise ConfigError(f'{path}: entries must be >= 0, got {_show(v)}')
-        return tuple(float(x) for x in v)
+        return tuple(v)
 
     def child(self, key, required=False):
         self.used.add(key)
@@ -145,9 +134,7 @@ class _Node:
         v = self.get(key, kind=list, default=list(default))
         path = self._p(key)
         _check(limit, f'{path} (length)', len(v))
-        if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v):
-            raise ConfigError(f'{path}: must be a list of finite numbers, got {_show(v)}')
-        return tuple(float(x) for x in v)
+        return tuple(L.finite_number(f'{path}[{i}]', x, error=ConfigError) for i, x in enumerate(v))
 
     def items(self, key, required=False):
         """List of _Node for a list-of-mappings field."""
@@ -537,35 +524,43 @@ def _read_text(path):
     """The file's text (UTF-8), refused before reading it all when it exceeds the size limit."""
     with open(path, 'rb') as f:
         raw = f.read(L.CONFIG_FILE_BYTES.hi + 1)
-    _check(L.CONFIG_FILE_BYTES, path, len(raw))
+    L.CONFIG_FILE_BYTES.check(path, len(raw))
     return raw.decode('utf-8')
+
+
+def read_yaml_file(path, error=ConfigError):
+    """The YAML document of file ``path`` (this module's dialect: 1e-3 is a number), or ``error`` with
+    one line naming the file: not found, a directory, unreadable, over the size limit, not UTF-8, not
+    YAML, empty. The one reader of the machine file, scenario and dataset SPEC loaders."""
+    path = os.fspath(path)
+    try:
+        data = yaml_load(_read_text(path))
+    except L.LimitError as exc:
+        raise error(str(exc)) from None
+    except FileNotFoundError:
+        raise error(f'{path}: file not found') from None
+    except IsADirectoryError:
+        raise error(f'{path}: is a directory, not a YAML file') from None
+    except UnicodeDecodeError as exc:
+        raise error(f'{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset '
+                    f'{exc.start})') from None
+    except OSError as exc:
+        raise error(f'{path}: cannot read: {exc.strerror or exc}') from None
+    except yaml.YAMLError as exc:
+        raise error(f'{path}: not valid YAML{yaml_error_text(exc)}') from None
+    except RecursionError:
+        raise error(f'{path}: not valid YAML: nested too deeply') from None
+    except ValueError as exc:            # PyYAML's constructors (e.g. an integer of 5000 digits)
+        raise error(f'{path}: not valid YAML: ' + ' '.join(str(exc).split())) from None
+    if data is None:
+        raise error(f'{path}: file is empty')
+    return data
 
 
 def load_config(path):
     """Read and validate a YAML machine file. Raises ConfigError with the field path on any problem."""
     path = os.fspath(path)
-    try:
-        data = yaml_load(_read_text(path))
-    except ConfigError:
-        raise
-    except FileNotFoundError:
-        raise ConfigError(f'{path}: file not found') from None
-    except IsADirectoryError:
-        raise ConfigError(f'{path}: is a directory, not a YAML file') from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f'{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset '
-                          f'{exc.start})') from None
-    except OSError as exc:
-        raise ConfigError(f'{path}: cannot read: {exc.strerror or exc}') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: not valid YAML{yaml_error_text(exc)}') from None
-    except RecursionError:
-        raise ConfigError(f'{path}: not valid YAML: nested too deeply') from None
-    except ValueError as exc:            # PyYAML's constructors (e.g. an integer of 5000 digits)
-        raise ConfigError(f'{path}: not valid YAML: ' + ' '.join(str(exc).split())) from None
-    if data is None:
-        raise ConfigError(f'{path}: file is empty')
-    return parse_config(data, source=path)
+    return parse_config(read_yaml_file(path), source=path)
 
 
 def default_config_path():
