@@ -115,7 +115,8 @@ def test_bearing_resonance_matches_paper_within_5_percent(model_and_op):
 def test_table1_rotor_modes_in_rad_s_reading(model_and_op):
     """The first five rotor-family modes at Ω = 374 rad/s against Table 1 (rad/s → Hz): modes 1, 2, 4, 5 within
     5 %. Mode 3 (85.94 Hz) is the axle's horizontal bending, which no physical choice of the assumed values
-    brings below 97 Hz (README): it is asserted to stay in the measured gap, 30–50 % high."""
+    found brings below 97 Hz or out of Table 1's gap (README, test_table1_gap.py): it is asserted to stay in
+    the measured gap, 30–50 % high."""
     model, op = model_and_op
     modes = modal_analysis(model, TABLE1_SPEED, count=5, operating_point=op, family='rotor')
     f = np.array([m.frequency_hz for m in modes])

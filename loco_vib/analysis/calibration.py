@@ -34,9 +34,10 @@ TABLE1_MOTOR_SPEED = 374.0                                        # rad/s, paper
 BEARING_RESONANCE = 7717.0                                        # rad/s, ω_bn = √(k_yy/m_b), paper §4.2
 AXLE_BOXES = ('bearing_left', 'bearing_right')
 # Weights of ln(f_i/f_Table1,i). Mode 3 (85.94 Hz) is out of physical reach: the third rotor mode is the
-# axle's horizontal bending, which stays above 97 Hz even when the fit is given that mode alone (README),
-# so it gets weight 0 and cannot drag the four reachable modes off; mode 2, which sits at the 5 % edge
-# when all weigh alike, gets 2.
+# axle's horizontal bending, which stays above 97 Hz even when the fit is given that mode alone, and no
+# point of the ranges found leaves Table 1's gap between modes 3 and 4 free of rotor modes (table1_gap,
+# README), so it gets weight 0 and cannot drag the four reachable modes off; mode 2, which sits at the
+# 5 % edge when all weigh alike, gets 2.
 WEIGHTS = (1.0, 2.0, 0.0, 1.0, 1.0)
 BOX_MASS_RANGE = (60.0, 150.0)                                    # kg, cast axle box (derived, not fitted)
 
