@@ -153,3 +153,26 @@ def test_a_looping_replay_restarts_without_loss_and_a_duplicate_is_dropped():
     assert stream.push(*blocks[3]) == 'held'       # a duplicate of the newest block
     assert stream.push(*blocks[4]) == 'accepted'
     assert stream.malformed == 1 and stream.rewinds == 1
+
+
+def test_a_start_time_too_large_to_resolve_the_samples_is_malformed_and_the_stream_goes_on():
+    """At 9e14 s float64 steps are 0.125 s, coarser than a 1 kHz sample: such a block (found by the fuzz test
+    after four 1-sample blocks at t = 0) once reached the analysis with an empty window. Now it is refused
+    with its reason, and epoch-like times (1.8e9 s, steps of 2.4e-7 s) at 20 kHz still pass."""
+    stream = PointStream(lambda fs: PointMonitor(sample_rate_hz=fs, window_s=0.1, update_period_s=0.05))
+    for _ in range(4):
+        with pytest.raises(MalformedBlock, match='1-sample'):
+            stream.push(0.0, np.array([0.0]), np.zeros((1, 3)))
+    t_rel = np.arange(50) / 1000.0
+    for _ in range(2):
+        with pytest.raises(MalformedBlock, match=r'block start time 9\.0072e\+14 s is too large to resolve its '
+                                                 r'1000 Hz sample spacing \(float64 steps of 0\.125 s'):
+            stream.push(900719938895872.0, t_rel, np.zeros((50, 3)))
+    assert stream.malformed == 6 and stream.monitor is None
+    fs, n = 20000.0, 2000
+    t0 = 1.8e9
+    for i in range(3):
+        assert stream.push(t0 + i * n / fs, np.arange(n) / fs, np.ones((n, 3))) in ('accepted', 'held', 'relocked')
+    assert stream.rate_hz == fs and stream.monitor.ready
+    while stream.monitor.ready:
+        assert stream.monitor.update(want_spectra=False) is not None

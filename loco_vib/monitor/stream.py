@@ -34,6 +34,9 @@ RATE_TOLERANCE = 1e-3
 # before the block counts as irregular (a dropped sample is a 100 % jump).
 SPACING_TOLERANCE = 0.25
 VOTE_BLOCKS = 5
+# A block start time must be held by float64 to this fraction of a sample, so the window grid
+# (round((T − t_oldest)·fs)) lands on the right sample.
+MAX_STAMP_ULP_FRACTION = 0.1
 
 
 class MalformedBlock(ValueError):
@@ -162,6 +165,12 @@ class PointStream:
             fs = self.configured_rate_hz or self.rate_hz
             if fs is None:
                 raise MalformedBlock('cannot tell the sample rate from a 1-sample block')
+        if math.ulp(t0) > MAX_STAMP_ULP_FRACTION / fs:
+            # float64 seconds this far out cannot hold the sample times apart: the window grid would fall
+            # between samples (an epoch stamp, ~1.8e9 s, is 2.4e-7 s apart, 1/200 of a 20 kHz step)
+            raise MalformedBlock(f'block start time {t0:.6g} s is too large to resolve its {fs:.6g} Hz sample '
+                                 f'spacing (float64 steps of {math.ulp(t0):.3g} s there, must be <= '
+                                 f'{MAX_STAMP_ULP_FRACTION:g} of a sample)')
         elif self.configured_rate_hz is None:
             self._seq += 1
             self._votes.append(fs)
