@@ -61,3 +61,16 @@ def test_the_calibrated_point_has_its_axle_bending_in_the_gap():
     assert rotor[:5] == pytest.approx([m.frequency_hz for m in modes], rel=1e-4)
     assert box_mass == pytest.approx(cfg.component('bearing_left')[1].housing_mass, rel=1e-3)
     assert gap_intrusion(rotor) >= math.log(min(bend / GAP_HZ[0], GAP_HZ[1] / bend)) > 0.1
+
+
+def test_the_global_fits_objective_at_the_calibrated_point_is_mode_3s_error():
+    """The worst of the five |ln f/f_Table1| there is mode 3's +45.7 % (ln 1.457 = 0.376), as the modal
+    analysis and the README's table give it."""
+    from loco_vib.analysis.table1_gap import _Box, worst_table1_error
+    cfg = load_config(default_config_path())
+    z = _Box().unit(np.array([p.get(cfg) for p in PARAMETERS]))
+    model = build_model(cfg)
+    modes = modal_analysis(model, TABLE1_MOTOR_SPEED, count=5, operating_point=solve_static(model), family='rotor')
+    third = modes[2].frequency_hz
+    assert worst_table1_error(z, cfg) == pytest.approx(math.log(third / TABLE1_HZ[2]), rel=1e-4)
+    assert math.exp(worst_table1_error(z, cfg)) - 1 == pytest.approx(0.457, abs=0.002)

@@ -11,7 +11,8 @@ This module searches the calibration's own parameters and ranges
 the fit, points whose tied mass leaves its range rejected) for a point with the gap empty:
 a Latin-hypercube sample of the whole box; the lowest and highest axle horizontal bending
 (L-BFGS-B from the sample's extremes); and the least intrusion of any rotor mode into the gap
-(:func:`gap_intrusion`, Powell from the sample's best point). It is a numerical search of a
+(:func:`gap_intrusion`, Powell from the sample's best point); and, with ``--global-fit``, a fit of all
+five modes at equal weight by differential evolution (:func:`global_fit`). It is a numerical search of a
 19-dimensional box, not a proof. Run it with ``make table1-gap``
 (``python -m loco_vib.analysis.table1_gap``).
 """
@@ -20,7 +21,7 @@ import math
 import sys
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import differential_evolution, minimize
 from scipy.stats import qmc
 
 from ..config import default_config_path, load_config
@@ -140,6 +141,31 @@ def least_gap_intrusion(cfg, z0, maxfev=1500):
     return res.x, res.fun, evaluate(cfg, _Box().values(res.x))
 
 
+def worst_table1_error(z, cfg):
+    """max_i |ln(f_i/f_Table1,i)| over the first five rotor modes at unit point ``z`` (5 where fewer than five
+    or the static solve fails), plus the box-mass wall: what a fit of all five modes at equal weight must drive
+    below ln 1.05 = 0.0488 to meet the issue."""
+    try:
+        c, model, op = apply(cfg, _Box().values(z))
+    except StaticConvergenceError:
+        return 5.0
+    modes = modal_analysis(model, TABLE1_MOTOR_SPEED, count=5, operating_point=op, family='rotor')
+    if len(modes) < 5:
+        return 5.0
+    f = np.array([m.frequency_hz for m in modes])
+    return float(np.max(np.abs(np.log(f / TABLE1_HZ)))) + 10.0 * _box_mass_wall(
+        c.component(AXLE_BOXES[0])[1].housing_mass)
+
+
+def global_fit(cfg, popsize=10, maxiter=30, seed=5, workers=2):
+    """Differential evolution of :func:`worst_table1_error` over the whole box (no starting point, no weights).
+    Returns (unit point, worst error, evaluations)."""
+    res = differential_evolution(worst_table1_error, [(0.0, 1.0)] * len(PARAMETERS), args=(cfg,), popsize=popsize,
+                                 maxiter=maxiter, seed=seed, workers=workers, updating='deferred', polish=False,
+                                 tol=1e-4)
+    return res.x, float(res.fun), int(res.nfev)
+
+
 def _report_point(label, values, result, out):
     bend, mb, rotor = result
     print(f'{label}: axle horizontal bending {bend:.2f} Hz, box mass {mb:.1f} kg, first rotor modes '
@@ -155,6 +181,9 @@ def main(argv=None, out=sys.stdout):
     ap.add_argument('--samples', type=int, default=256, help='Latin-hypercube points over the parameter box')
     ap.add_argument('--maxiter', type=int, default=40, help='L-BFGS-B iterations per bending extreme')
     ap.add_argument('--maxfev', type=int, default=1500, help='Powell evaluations for the least gap intrusion')
+    ap.add_argument('--global-fit', type=int, default=0, metavar='GENERATIONS',
+                    help='also fit all five modes at equal weight by differential evolution over the whole box, '
+                         'this many generations of 190 points on 2 processes (30: about 12 min; default 0 = off)')
     args = ap.parse_args(argv)
     cfg = load_config(args.config or default_config_path())
     box = _Box()
@@ -176,6 +205,15 @@ def main(argv=None, out=sys.stdout):
     _report_point('highest bending', box.values(z_hi), high, out)
     z_gap, least, at_least = least_gap_intrusion(cfg, rows[int(np.argmin(intrusion))][0], args.maxfev)
     _report_point(f'least gap intrusion {least:.4f}', box.values(z_gap), at_least, out)
+    if args.global_fit:
+        z_fit, worst, nfev = global_fit(cfg, maxiter=args.global_fit)
+        _, model, op = apply(cfg, box.values(z_fit))
+        f = [m.frequency_hz for m in modal_analysis(model, TABLE1_MOTOR_SPEED, count=5, operating_point=op,
+                                                    family='rotor')]
+        print(f'global fit ({nfev} evaluations): worst mode {100 * (math.exp(worst) - 1):.1f} % off '
+              f'(5 % needed); rotor modes {np.round(f, 2).tolist()} Hz against {np.round(TABLE1_HZ, 2).tolist()}',
+              file=out)
+        _report_point('global fit', box.values(z_fit), evaluate(cfg, box.values(z_fit)), out)
     print(f'over the physical ranges the axle horizontal bending spans {low[0]:.2f} … {high[0]:.2f} Hz; the '
           f'least intrusion found is {least:.4f} (0 would leave the gap empty): '
           + ('Table 1 is out of reach of these ranges' if least > 0 else 'the gap can be emptied'), file=out)
