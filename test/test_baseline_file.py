@@ -28,6 +28,21 @@ SAMPLE = str(ROOT / 'bags' / 'sample')          # 4 s simulator bag with ground 
     (b'{"points": {"bearing_left": 3}}', 'points.bearing_left must be a baseline object, got a number'),
     (b'{"points": {"bearing_left": {"bins": {}}, "wheel_left": null}}',
      'points.wheel_left must be a baseline object, got null'),
+    # the contents, checked by Baseline.from_dict (the layout's one definition)
+    (b'{"points": {"p": {"speed_step": 0}}}', 'points.p.speed_step: must be > 0, got 0.0'),
+    (b'{"points": {"p": {"quantile": 1.5}}}', 'points.p.quantile: must be in (0, 1), got 1.5'),
+    (b'{"points": {"p": {"quantile": "high"}}}', "points.p.quantile: must be a number, got 'high'"),
+    (b'{"points": {"p": {"bins": [1]}}}', 'points.p.bins: must map speed bins to bands, got list'),
+    (b'{"points": {"p": {"bins": {"x": {}}}}}', "points.p.bins: 'x' is not a speed-bin number"),
+    (b'{"points": {"p": {"bins": {"165": 2}}}}', 'points.p.bins.165: must map band names to levels, got int'),
+    (b'{"points": {"p": {"bins": {"165": {"gear_mesh": {"n": 3}}}}}}',
+     "points.p.bins.165.gear_mesh: must be an object with a 'level', got {'n': 3}"),
+    (b'{"points": {"p": {"bins": {"165": {"gear_mesh": {"level": "a"}}}}}}',
+     "points.p.bins.165.gear_mesh.level: must be a number, got 'a'"),
+    (b'{"points": {"p": {"bins": {"165": {"gear_mesh": {"level": -1}}}}}}',
+     'points.p.bins.165.gear_mesh.level: must be >= 0, got -1.0'),
+    (b'{"points": {"p": {"bins": {"165": {"gear_mesh": {"level": 1e999}}}}}}',
+     'points.p.bins.165.gear_mesh.level: must be finite, got inf'),
 ])
 def test_broken_file_is_one_line_naming_it(tmp_path, content, what):
     path = tmp_path / 'baseline.json'
@@ -120,3 +135,11 @@ def test_monitor_node_refuses_a_broken_baseline_file(tmp_path):
     assert r.returncode == 2, r.stderr
     assert r.stderr.strip().splitlines() == [
         f"monitor: baseline_file {path}: 'points' must map point names to baseline objects, got a list"]
+
+
+def test_a_null_level_reads_as_nan_and_judges_nothing():
+    """json_safe writes a NaN level as null; read back it is NaN, and the band then has no baseline ratio."""
+    bl = Baseline.from_dict({'speed_step': 0.05, 'quantile': 0.9,
+                             'bins': {'165': {'gear_mesh': {'level': None, 'present': False, 'n': 0}}}})
+    entry = bl.lookup(3200.0, 'gear_mesh')
+    assert math.isnan(entry['level']) and not entry['level'] > 0

@@ -11,6 +11,8 @@ import os
 
 import numpy as np
 
+from loco_vib.monitor.streaming import Baseline
+
 
 class BaselineFileError(ValueError):
     """A baseline file that cannot be read or written: ``<path>: <what is wrong>``."""
@@ -53,7 +55,7 @@ def write_baselines(path, bag, baselines):
 def read_baselines(path):
     """{point: Baseline dict} of the baseline file at ``path``. Raises BaselineFileError (one line
     naming the file) when it is missing or unreadable, not JSON, or has no 'points' mapping of point
-    names to baseline objects."""
+    names to baseline objects, or a baseline whose contents Baseline.from_dict refuses."""
     doc = _load_json(path)
     if not isinstance(doc, dict):
         raise BaselineFileError(f"{path}: expected a JSON object with 'points', got {_kind(doc)}")
@@ -66,6 +68,10 @@ def read_baselines(path):
     for point, baseline in points.items():
         if not isinstance(baseline, dict):
             raise BaselineFileError(f'{path}: points.{point} must be a baseline object, got {_kind(baseline)}')
+        try:
+            Baseline.from_dict(baseline)          # the layout's one definition checks the contents
+        except ValueError as exc:
+            raise BaselineFileError(f'{path}: points.{point}.{exc}') from None
     return points
 
 

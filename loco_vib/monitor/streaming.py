@@ -10,6 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from loco_vib.config.limits import finite_number, shown
 from loco_vib.monitor import detection, order_tracking, spectra
 from loco_vib.monitor.bands import BAND_NAMES, DETERMINISTIC_BANDS, CatalogueInputs
 from loco_vib.monitor.pipeline import WindowAnalyzer
@@ -71,9 +72,41 @@ class Baseline:
 
     @classmethod
     def from_dict(cls, d):
-        bl = cls(d.get('speed_step', 0.05), d.get('quantile', 0.5))   # files from before the quantile: medians
-        bl.table = {int(b): v for b, v in d.get('bins', {}).items()}
+        """A frozen Baseline from :meth:`to_dict`'s mapping (as a baseline file holds it). Raises ValueError
+        naming the field (``bins.165.gear_mesh.level: must be >= 0, got -1``) when a value is not what to_dict
+        writes; a null level (a NaN written to JSON) reads as NaN, which judges nothing."""
+        speed_step = _baseline_number(d, 'speed_step', 0.05, lambda v: v > 0, '> 0')
+        quantile = _baseline_number(d, 'quantile', 0.5, lambda v: 0 < v < 1, 'in (0, 1)')   # older files: medians
+        bins = d.get('bins', {})
+        if not isinstance(bins, dict):
+            raise ValueError(f'bins: must map speed bins to bands, got {type(bins).__name__}')
+        bl = cls(speed_step, quantile)
+        for key, bands in bins.items():
+            try:
+                b = int(key)
+            except (TypeError, ValueError):
+                raise ValueError(f'bins: {shown(key)} is not a speed-bin number') from None
+            if not isinstance(bands, dict):
+                raise ValueError(f'bins.{key}: must map band names to levels, got {type(bands).__name__}')
+            bl.table[b] = {band: _baseline_entry(f'bins.{key}.{band}', entry) for band, entry in bands.items()}
         return bl
+
+
+def _baseline_number(d, name, default, ok, limit):
+    value = finite_number(name, d.get(name, default), error=ValueError)
+    if not ok(value):
+        raise ValueError(f'{name}: must be {limit}, got {shown(value)}')
+    return value
+
+
+def _baseline_entry(field, entry):
+    """One band's {'level', 'present', 'n'} of a baseline file, checked; level in the band's unit (m/s² or ratio)."""
+    if not isinstance(entry, dict) or 'level' not in entry:
+        raise ValueError(f"{field}: must be an object with a 'level', got {shown(entry)}")
+    level = math.nan if entry['level'] is None else finite_number(f'{field}.level', entry['level'], error=ValueError)
+    if level < 0:
+        raise ValueError(f'{field}.level: must be >= 0, got {shown(level)}')
+    return {**entry, 'level': level}
 
 
 def _level_severity(value, warn, alarm):
