@@ -209,6 +209,17 @@ def tie_box_mass(cfg, start_kg=100.0, tol=1e-10, max_iter=30):
     return model, solve_static(model)
 
 
+def box_mass(cfg):
+    """The axle-box mass (kg) of ``cfg`` (both boxes hold the same, tied by :func:`tie_box_mass`)."""
+    return cfg.component(AXLE_BOXES[0])[1].housing_mass
+
+
+def box_mass_wall(mass):
+    """The derived box mass must stay in ``BOX_MASS_RANGE``: a soft wall, zero inside, the log distance outside."""
+    lo, hi = BOX_MASS_RANGE
+    return max(0.0, math.log(lo / mass)) + max(0.0, math.log(mass / hi))
+
+
 def rotor_frequencies(model, op, count=5):
     """First ``count`` rotor-family damped natural frequencies (Hz) at Table 1's motor speed."""
     modes = modal_analysis(model, TABLE1_MOTOR_SPEED, count=count, operating_point=op, family='rotor')
@@ -232,11 +243,7 @@ def _residuals(logv, cfg, parameters, weights):
     f = rotor_frequencies(model, op)
     r = weights[:len(f)] * np.log(f / TABLE1_HZ[:len(f)]) if len(f) else np.zeros(0)
     r = np.concatenate([r, np.full(5 - len(f), 1.0)])
-    mb = c.component(AXLE_BOXES[0])[1].housing_mass
-    lo, hi = BOX_MASS_RANGE
-    # the derived box mass must stay in its range: a soft wall, zero inside
-    wall = 10.0 * (max(0.0, math.log(lo / mb)) + max(0.0, math.log(mb / hi)))
-    return np.append(r, wall)
+    return np.append(r, 10.0 * box_mass_wall(box_mass(c)))
 
 
 def fit(cfg, parameters=PARAMETERS, start=None, max_nfev=400, weights=None):
@@ -266,11 +273,11 @@ def report(values, cfg_fit, model, op, cfg_file=None, parameters=PARAMETERS, out
             worst = max(worst, abs(cv / v - 1))
             line = f'{p.name:44s} {v:11.4g} {p.low:11.4g} – {p.high:<10.4g} {cv:11.4g} {p.unit}'
         print(line, file=out)
-    mb = cfg_fit.component(AXLE_BOXES[0])[1].housing_mass
+    mb = box_mass(cfg_fit)
     line = f'{"axle-box mass (tied: √(k̄_zz/m_b) = 7717 rad/s)":44s} {mb:11.4g} {BOX_MASS_RANGE[0]:11.4g} – ' \
            f'{BOX_MASS_RANGE[1]:<10.4g}'
     if cfg_file is not None:
-        cv = cfg_file.component(AXLE_BOXES[0])[1].housing_mass
+        cv = box_mass(cfg_file)
         worst = max(worst, abs(cv / mb - 1))
         line += f' {cv:11.4g}'
     print(line + ' kg', file=out)

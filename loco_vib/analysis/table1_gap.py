@@ -26,11 +26,12 @@ from scipy.stats import qmc
 
 from ..config import default_config_path, load_config
 from ..model.static import StaticConvergenceError
-from .calibration import AXLE_BOXES, BOX_MASS_RANGE, PARAMETERS, TABLE1_HZ, TABLE1_MOTOR_SPEED, apply
+from .calibration import (BOX_MASS_RANGE, PARAMETERS, TABLE1_HZ, TABLE1_MOTOR_SPEED, apply, box_mass,
+                          box_mass_wall, rotor_frequencies)
 from .modal import modal_analysis
 
 TOLERANCE = 0.05                                                   # the issue's "within 5 %"
-GAP_HZ = (TABLE1_HZ[2] * (1 + TOLERANCE), TABLE1_HZ[3] * (1 - TOLERANCE))   # 90.24 … 141.98 Hz
+GAP_HZ = (TABLE1_HZ[2] * (1 + TOLERANCE), TABLE1_HZ[3] * (1 - TOLERANCE))   # 90.24 … 141.97 Hz
 SEARCH_HZ = (60.0, 250.0)             # where the first horizontal bending is looked for
 
 
@@ -52,8 +53,8 @@ def axle_horizontal_bending(model, modes):
             continue
         ke = np.real(np.conj(mode.shape) * (model.M @ mode.shape))
         share = ke[uy_dofs].sum() / max(ke.sum(), 1e-300)
-        u = np.real(mode.shape[uy_dofs] * np.exp(-1j * np.angle(mode.shape[uy_dofs][np.argmax(np.abs(
-            mode.shape[uy_dofs]))])))
+        v = mode.shape[uy_dofs]
+        u = np.real(v * np.exp(-1j * np.angle(v[np.argmax(np.abs(v))])))     # turned real at its largest entry
         mac = (template @ u) ** 2 / max((template @ template) * (u @ u), 1e-300)
         if share * mac > best_score:
             best, best_score = mode, share * mac
@@ -73,8 +74,7 @@ def evaluate(cfg, values):
     modes = modal_analysis(model, TABLE1_MOTOR_SPEED, count=16, operating_point=op)
     bend = axle_horizontal_bending(model, modes)
     rotor = [m.frequency_hz for m in modes if m.family == 'rotor']
-    box_mass = c.component(AXLE_BOXES[0])[1].housing_mass
-    return (bend.frequency_hz if bend is not None else math.nan), box_mass, rotor
+    return (bend.frequency_hz if bend is not None else math.nan), box_mass(c), rotor
 
 
 class _Box:
@@ -89,12 +89,6 @@ class _Box:
 
     def unit(self, values):
         return (np.log(values) - self.lo) / (self.hi - self.lo)
-
-
-def _box_mass_wall(mass):
-    """Zero inside the box-mass range, growing with the log distance outside it."""
-    lo, hi = BOX_MASS_RANGE
-    return max(0.0, math.log(lo / mass)) + max(0.0, math.log(mass / hi))
 
 
 def sample(cfg, n, seed=1):
@@ -120,7 +114,7 @@ def _objective(cfg, quantity):
         except StaticConvergenceError:
             return 10.0
         value = quantity(bend, rotor)
-        return (value if math.isfinite(value) else 10.0) + 10.0 * _box_mass_wall(mb)
+        return (value if math.isfinite(value) else 10.0) + 10.0 * box_mass_wall(mb)
     return f
 
 
@@ -149,12 +143,10 @@ def worst_table1_error(z, cfg):
         c, model, op = apply(cfg, _Box().values(z))
     except StaticConvergenceError:
         return 5.0
-    modes = modal_analysis(model, TABLE1_MOTOR_SPEED, count=5, operating_point=op, family='rotor')
-    if len(modes) < 5:
+    f = rotor_frequencies(model, op)
+    if len(f) < 5:
         return 5.0
-    f = np.array([m.frequency_hz for m in modes])
-    return float(np.max(np.abs(np.log(f / TABLE1_HZ)))) + 10.0 * _box_mass_wall(
-        c.component(AXLE_BOXES[0])[1].housing_mass)
+    return float(np.max(np.abs(np.log(f / TABLE1_HZ)))) + 10.0 * box_mass_wall(box_mass(c))
 
 
 def global_fit(cfg, popsize=10, maxiter=30, seed=5, workers=2):
@@ -193,7 +185,7 @@ def main(argv=None, out=sys.stdout):
     bend, _, rotor = evaluate(cfg, [p.get(cfg) for p in PARAMETERS])
     print(f'config: axle horizontal bending {bend:.2f} Hz; rotor modes in the gap '
           f'{[round(f, 2) for f in rotor if lo < f < hi]}', file=out)
-    rows = [r for r in sample(cfg, args.samples) if _box_mass_wall(r[2]) == 0.0]
+    rows = [r for r in sample(cfg, args.samples) if box_mass_wall(r[2]) == 0.0]
     bends = np.array([r[1] for r in rows])
     intrusion = np.array([gap_intrusion(r[3]) for r in rows])
     print(f'sample: {len(rows)} of {args.samples} points with the tied box mass in {BOX_MASS_RANGE} kg; axle '
@@ -207,12 +199,8 @@ def main(argv=None, out=sys.stdout):
     _report_point(f'least gap intrusion {least:.4f}', box.values(z_gap), at_least, out)
     if args.global_fit:
         z_fit, worst, nfev = global_fit(cfg, maxiter=args.global_fit)
-        _, model, op = apply(cfg, box.values(z_fit))
-        f = [m.frequency_hz for m in modal_analysis(model, TABLE1_MOTOR_SPEED, count=5, operating_point=op,
-                                                    family='rotor')]
-        print(f'global fit ({nfev} evaluations): worst mode {100 * (math.exp(worst) - 1):.1f} % off '
-              f'(5 % needed); rotor modes {np.round(f, 2).tolist()} Hz against {np.round(TABLE1_HZ, 2).tolist()}',
-              file=out)
+        print(f'global fit ({nfev} evaluations): worst mode {100 * (math.exp(worst) - 1):.1f} % off (5 % needed); '
+              f'Table 1 {np.round(TABLE1_HZ, 2).tolist()} Hz', file=out)
         _report_point('global fit', box.values(z_fit), evaluate(cfg, box.values(z_fit)), out)
     print(f'over the physical ranges the axle horizontal bending spans {low[0]:.2f} … {high[0]:.2f} Hz; the '
           f'least intrusion found is {least:.4f} (0 would leave the gap empty): '

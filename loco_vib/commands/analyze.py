@@ -137,8 +137,9 @@ def _settings_from_args(args):
         raise CommandError(str(exc)) from None
 
 
-def _read_baselines(path):
-    """{point: Baseline dict} of a --baseline file."""
+def read_baseline_option(path):
+    """{point: Baseline dict} of the --baseline file at ``path`` (analyze and score); a broken file is a
+    CommandError naming the option."""
     from loco_vib.cli import CommandError
     from loco_vib.monitor import BaselineFileError, read_baselines
     try:
@@ -192,7 +193,7 @@ def run(args):
     settings = _settings_from_args(args)
     points = set(p.strip() for p in args.points.split(',')) if args.points else None
     warnings = []
-    baselines = _read_baselines(args.baseline) if args.baseline else None
+    baselines = read_baseline_option(args.baseline) if args.baseline else None
     try:
         result = analyze_bag(args.bag, points=points, config=args.config, speed_rpm=args.speed_rpm, settings=settings,
                              keep_reports=bool(args.plot), warn=warnings.append, baselines=baselines)

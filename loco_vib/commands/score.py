@@ -37,11 +37,8 @@ def _baselines(args, truth):
     if args.baseline and args.healthy:
         raise CommandError('--baseline and --healthy: give one')
     if args.baseline:
-        from loco_vib.monitor import BaselineFileError, read_baselines
-        try:
-            return read_baselines(args.baseline)
-        except BaselineFileError as exc:
-            raise CommandError(f'--baseline {exc}') from None
+        from loco_vib.commands.analyze import read_baseline_option
+        return read_baseline_option(args.baseline)
     if args.healthy:
         return reference.baseline_from_bag(args.healthy, config=args.config)
     return reference.twin_baseline(truth, config=args.config)

@@ -63,8 +63,9 @@ def _baselines_under(baselines, prefix):
     """{point: Baseline dict} of the points under one namespace prefix, keyed by the point's name
     within it, from {point name as analyze_bag reports it: Baseline dict} (or None)."""
     baselines = baselines or {}
-    return ({p: b for p, b in baselines.items() if _is_root(prefix) and '/' not in p}
-            | {p[len(prefix):]: b for p, b in baselines.items() if not _is_root(prefix) and p.startswith(prefix)})
+    if _is_root(prefix):
+        return {p: b for p, b in baselines.items() if '/' not in p}
+    return {p[len(prefix):]: b for p, b in baselines.items() if p.startswith(prefix)}
 
 
 def _push_block(session, stream, point, raw):
@@ -94,7 +95,6 @@ class _BagRun:
         self.sessions = {}          # prefix -> MonitorSession
         self.out = {}               # point name -> result entry
         self.names = {}             # (prefix, point) -> point name
-        self.prefix_of = {}         # point name -> prefix
         self.next_grid_s = None     # next sensor-status sample, s of data time
 
     def session_of(self, prefix):
@@ -119,7 +119,6 @@ class _BagRun:
         self.names[(prefix, point)] = name
         session = self.session_of(prefix)
         entry = self._entry(name)
-        self.prefix_of[name] = prefix
         stream = session.stream(point)
         _push_block(session, stream, point, raw)
         entry['malformed'], entry['last_error'] = stream.malformed, stream.last_error
@@ -165,6 +164,6 @@ class _BagRun:
     def result(self):
         """The entries by point name (analyze_bag's return value), each with the stamp (ns) its
         reports' t_s count from."""
-        for name, entry in self.out.items():
-            entry['t_ref_ns'] = self.session_of(self.prefix_of[name]).t_ref_ns
+        for (prefix, _point), name in self.names.items():
+            self.out[name]['t_ref_ns'] = self.session_of(prefix).t_ref_ns
         return self.out
