@@ -1,9 +1,14 @@
 """`loco-vib demo` (the `make demo` main job): simulator + monitor + recorder, a fault injected live.
 
 Starts the three nodes as separate processes, injects a bearing outer-race fault through the
-simulator's parameter service after ``--fault-at`` seconds, prints the monitor's per-point band
-states whenever they change, stops after ``--duration`` seconds, then writes spectrum /
-envelope / spectrogram PNGs of the recorded bag with `loco-vib analyze`.
+simulator's parameter service at ``--fault-at`` seconds of simulation time (once the monitor has
+learnt its healthy baseline), prints the monitor's per-point band states whenever they change, stops
+at ``--duration`` seconds of simulation time, then writes spectrum / envelope / spectrogram PNGs of
+the recorded bag with `loco-vib analyze`.
+
+Times are the simulator's (its /clock), not the wall clock: on a first run the simulator spends
+seconds compiling its kernel before the first block, and a wall-clock schedule would inject the
+fault into the monitor's baseline, which then learns the spall as healthy.
 """
 import os
 import shutil
@@ -21,6 +26,8 @@ SHORT = {'gear_mesh': 'GM', 'gear_mesh_2x': 'GM2', 'gear_mesh_3x': 'GM3', 'gear_
          'bearing_cage': 'FTF', 'bearing_resonance': 'RES', 'wheel_flat': 'FLAT'}
 MARK = {'ok': '.', 'warn': 'w', 'alarm': 'A'}
 SIMULATOR_TIMEOUT_S = 60.0
+# the run may take this many times --duration of wall time (a slow, loaded machine) before it gives up
+WALL_TIME_FACTOR = 4.0
 
 
 def log_dir(out):
@@ -41,8 +48,11 @@ def simulator_timeout_message(out):
 
 
 def register(p):
-    p.add_argument('--duration', type=float, default=30.0, help='total run time, s (default 30)')
-    p.add_argument('--fault-at', type=float, default=10.0, help='inject the fault after this many seconds')
+    p.add_argument('--duration', type=float, default=30.0,
+                   help='run for this much simulation time, s (default 30)')
+    p.add_argument('--fault-at', type=float, default=10.0,
+                   help='inject the fault at this simulation time, s, or once the monitor has learnt its '
+                        'baseline if that is later (default 10)')
     p.add_argument('--fault', default='fault.bearing_left.outer_race_depth_mm=0.1',
                    help='simulator parameter=value to set at --fault-at (default: 0.1 mm outer-race spall, left box)')
     p.add_argument('--out', default='bags/demo', help='bag directory to (re)create (default bags/demo)')
@@ -73,25 +83,47 @@ def _table_line(elapsed, statuses, sim_status):
 
 
 class _DiagnosticsBoard:
-    """What the demo shows of /diagnostics: the latest monitor status per point
-    ({point: {'level', 'values', 'message'}}) and the simulator's achieved real-time factor."""
+    """What the demo shows of /diagnostics and /clock: the latest monitor status per point
+    ({point: {'level', 'values', 'message'}}), the simulator's achieved real-time factor and the
+    simulation time since its first sample."""
 
     def __init__(self):
         self.statuses = {}
         self.sim_status = ''
         self._last_printed = None
+        self._start_ns = self._clock_ns = None
 
     def on_diagnostics(self, msg):
         from ..ros.messages import diagnostic_level, diagnostic_values
+        from ..sim.run import origin_ns_from_realtime
         for st in msg.status:
             values, level = diagnostic_values(st), diagnostic_level(st)
             if st.name.startswith('loco_vib_monitor: '):
                 self.statuses[st.name.split(': ', 1)[1]] = {'level': level, 'values': values, 'message': st.message}
             elif st.name.endswith(': realtime') and 'loco_vib_simulator' in st.name:
+                origin = origin_ns_from_realtime(values)
+                if origin is not None:   # the node's two counters can race: the earliest is right
+                    self._start_ns = origin if self._start_ns is None else min(origin, self._start_ns)
                 try:
                     self.sim_status = f'sim RTF {float(values.get("achieved_real_time_factor", "nan")):.2f}'
                 except ValueError:
                     pass
+
+    def on_clock(self, msg):
+        from ..ros.messages import ns_from_time
+        self._clock_ns = ns_from_time(msg.clock)
+
+    def sim_time_s(self):
+        """Simulation time (s) since the simulator's first sample; 0 until it is known."""
+        if self._start_ns is None or self._clock_ns is None:
+            return 0.0
+        return max(0.0, (self._clock_ns - self._start_ns) * 1e-9)
+
+    def monitor_ready(self):
+        """Every point the monitor reports has data and has finished learning its baseline."""
+        from ..ros.messages import STALE
+        return bool(self.statuses) and all(
+            st['level'] != STALE and 'learning_baseline' not in st['values'] for st in self.statuses.values())
 
     def print_if_changed(self, elapsed):
         """Print a table line when a point's level or band states differ from the last line printed;
@@ -168,24 +200,40 @@ def _inject_fault(client, name, value, elapsed):
           f'{"accepted" if ok else "refused: " + reason}')
 
 
+def wall_time_limit_message(duration_s, reached_s, wall_s):
+    """The error when the simulator is too slow to reach --duration within the wall-time limit."""
+    return (f'--duration {duration_s:g} s of simulation time not reached in {wall_s:.0f} s of wall time '
+            f'(reached {reached_s:.1f} s; the limit is {WALL_TIME_FACTOR:g}x --duration + '
+            f'{SIMULATOR_TIMEOUT_S:g} s): is the machine overloaded?')
+
+
+def _check_nodes(procs, out):
+    for key, p in procs.items():
+        if p.poll() is not None:
+            raise CommandError(f'{key} exited with code {p.returncode} (see {log_path(out, key)})')
+
+
 def _watch(args, client, executor, procs, board, fault):
-    """Spin for --duration s from now: inject ``fault`` (name, value) once at --fault-at, print the
-    board on every change; CommandError as soon as a node exits."""
+    """Spin until --duration s of simulation time: inject ``fault`` (name, value) once at --fault-at s
+    of simulation time with the monitor's baseline learnt, print the board on every change;
+    CommandError as soon as a node exits or the wall-time limit passes."""
     name, value = fault
-    t0 = time.monotonic()
-    injected = False
-    while True:
-        elapsed = time.monotonic() - t0
-        if elapsed >= args.duration:
-            break
-        for key, p in procs.items():
-            if p.poll() is not None:
-                raise CommandError(f'{key} exited with code {p.returncode} (see {log_path(args.out, key)})')
-        if not injected and elapsed >= args.fault_at:
-            _inject_fault(client, name, value, elapsed)
-            injected = True
+    wall_start = time.monotonic()
+    wall_limit_s = WALL_TIME_FACTOR * args.duration + SIMULATOR_TIMEOUT_S
+    injected = waiting_said = False
+    while (now := board.sim_time_s()) < args.duration:
+        if time.monotonic() - wall_start > wall_limit_s:
+            raise CommandError(wall_time_limit_message(args.duration, now, time.monotonic() - wall_start))
+        _check_nodes(procs, args.out)
+        if not injected and now >= args.fault_at:
+            if board.monitor_ready():
+                _inject_fault(client, name, value, now)
+                injected = True
+            elif not waiting_said:
+                print(f't={now:5.1f}s  (the monitor is still learning its baseline: the fault waits for it)')
+                waiting_said = True
         executor.spin_once(timeout_sec=0.1)
-        board.print_if_changed(elapsed)
+        board.print_if_changed(now)
 
 
 def _print_summary(args, statuses, env):
@@ -207,9 +255,12 @@ def _print_summary(args, statuses, env):
 def run(args):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
     from rclpy.executors import SingleThreadedExecutor
 
+    from .. import topics
     from ..ros.param_client import ParamClient
+    from ..ros.topic_qos import rclpy_qos
 
     from ..config.limits import DEMO_DURATION_S
     DEMO_DURATION_S.check('--duration', args.duration)
@@ -219,7 +270,8 @@ def run(args):
         shutil.rmtree(args.out)
     os.makedirs(log_dir(args.out), exist_ok=True)
     print(f'loco_vib demo on ROS_DOMAIN_ID={domain} ({env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}); '
-          f'fault {name}={fault_value:g} at t={args.fault_at:g} s; {args.duration:g} s in all')
+          f'fault {name}={fault_value:g} at t={args.fault_at:g} s; {args.duration:g} s in all '
+          '(t: simulation time)')
     print('legend: per point  LEVEL  ' + ' '.join(SHORT.values()) + '   (. ok  w warn  A alarm)')
     commands = _node_commands(args)
     rclpy.init()
@@ -227,7 +279,8 @@ def run(args):
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     board = _DiagnosticsBoard()
-    node.create_subscription(DiagnosticArray, '/diagnostics', board.on_diagnostics, 50)
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS.name, board.on_diagnostics, 50)
+    node.create_subscription(Clock, topics.CLOCK.name, board.on_clock, rclpy_qos(topics.CLOCK))
     procs, logs = {}, {}
     try:
         _start_nodes(commands, env, args.out, procs, logs)

@@ -17,6 +17,7 @@ import numpy as np
 
 from loco_vib.bag import open_bag
 from loco_vib.topics import cdr
+from loco_vib.sim.run import origin_ns_from_realtime
 from loco_vib.sim.settings import GROUND_TRUTH_SETTINGS, SPECS_BY_NAME, fault_kind
 
 FAULTS_STATUS_SUFFIX = ': faults'
@@ -136,20 +137,6 @@ def _severity_key(values, label):
     return None
 
 
-def _origin_from_realtime(values):
-    """Stamp (ns) of simulation time 0 from a live node's realtime status, or None (offline bags).
-
-    The node stamps block k at start + k·block, and reports the end stamp of the last published block
-    with the count of published blocks."""
-    try:
-        end_s = float(values['sim_time_s'])
-        n = int(values['blocks_published'])
-        block_s = float(values['block_size']) / float(values['sample_rate_hz'])
-    except (KeyError, ValueError, ZeroDivisionError):
-        return None
-    return int(round((end_s - n * block_s) * 1e9))
-
-
 def read_truth(path, warn=None):
     """Read the ground truth of a bag (directory or .mcap). Raises TruthError or BagError."""
     statuses = []          # (log_ns, status dict) of the faults statuses
@@ -177,7 +164,7 @@ def read_truth(path, warn=None):
                     statuses.append((log_ns, st))
                     status_log_ns[stamp] = log_ns
                 elif st['name'].endswith(REALTIME_STATUS_SUFFIX) and 'sim_time_s' in st['values']:
-                    o = _origin_from_realtime(st['values'])
+                    o = origin_ns_from_realtime(st['values'])
                     if o is not None:
                         origins.append(o)
     if not statuses:

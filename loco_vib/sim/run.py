@@ -23,6 +23,21 @@ def block_stamp_ns(start_ns, k, block_size, sample_rate_hz):
     return start_ns + int(Fraction(k * block_size * NS_PER_S) / Fraction(sample_rate_hz))
 
 
+def origin_ns_from_realtime(values):
+    """Stamp (integer ns) of simulation time 0, the live node's first sample, from its realtime status
+    ``values`` ({key: string}: ``sim_time_s``, the end stamp of the last published block, s;
+    ``blocks_published``; ``block_size``; ``sample_rate_hz``), or None when they are missing or no
+    block is out yet. The node stamps block k at origin + ``block_stamp_ns(0, k, ...)``, so the end of
+    block n-1 less n blocks is the origin, to the µs that ``sim_time_s`` is printed to."""
+    try:
+        end_ns = round(float(values['sim_time_s']) * NS_PER_S)
+        blocks = int(values['blocks_published'])
+        block_size, fs = int(values['block_size']), float(values['sample_rate_hz'])
+        return end_ns - block_stamp_ns(0, blocks, block_size, fs) if blocks > 0 and fs > 0 else None
+    except (KeyError, ValueError, OverflowError):
+        return None
+
+
 def start_run(sim, player, seed, base=None, sensors=None):
     """Reset ``sim`` (and its SensorChain ``sensors``, if given) with ``seed`` to the static state where the
     scenario starts (over ``base``, default the simulator's settings), then set block 0's settings (a speed
