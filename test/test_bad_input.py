@@ -370,3 +370,85 @@ def test_non_finite_node_parameter_is_refused_by_the_same_rule():
         with pytest.raises(SettingError) as exc:
             check_spec_value(rate, value)
         assert str(exc.value) == f'rate: must be finite, got {value!r}'
+
+
+# --- numeric command-line flags --------------------------------------------------------------------
+# argparse's type=float reads 'nan', 'inf' and '-inf' as floats, and NaN passes every < and > test:
+# each numeric flag goes through the one rule (limits.number_in_range, on top of finite_number), with
+# the ordering checks of its range, and is refused before any model is built or node started.
+
+FRF = ['frf', '--input', 'axle:z', '--output', 'axle:z']
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['modal', '--speed', 'nan'], '--speed: must be finite and >= 0 rad/s (motor shaft speed), got nan'),
+    (['modal', '--speed=-inf'], '--speed: must be finite and >= 0 rad/s (motor shaft speed), got -inf'),
+    (['modal', '--speed=-1'], '--speed: must be >= 0 rad/s (motor shaft speed), got -1'),
+    (FRF + ['--speed', 'inf'], '--speed: must be finite and >= 0 rad/s (motor shaft speed), got inf'),
+    (FRF + ['--speed', '1', '--fmin', 'nan'], '--fmin: must be finite and > 0 Hz, got nan'),
+    (FRF + ['--speed', '1', '--fmin=-1'], '--fmin: must be > 0 Hz, got -1'),
+    (FRF + ['--speed', '1', '--fmin', '0'], '--fmin: must be > 0 Hz, got 0'),
+    (FRF + ['--speed', '1', '--fmax', 'inf'], '--fmax: must be finite and > 1 Hz (above --fmin), got inf'),
+    (FRF + ['--speed', '1', '--fmin', '10', '--fmax', '5'], '--fmax: must be > 10 Hz (above --fmin), got 5'),
+    (FRF + ['--speed', '1', '--fmin', '10', '--fmax', '10'], '--fmax: must be > 10 Hz (above --fmin), got 10'),
+    (['campbell', '--speeds', 'nan:100:3'], '--speeds A: must be finite and >= 0 rad/s (first motor speed), got nan'),
+    (['campbell', '--speeds=-1:100:3'], '--speeds A: must be >= 0 rad/s (first motor speed), got -1'),
+    (['campbell', '--speeds', '0:inf:3'], '--speeds B: must be finite and > 0 rad/s (above A), got inf'),
+    (['campbell', '--speeds', '0:nan:3'], '--speeds B: must be finite and > 0 rad/s (above A), got nan'),
+    (['campbell', '--speeds', '100:50:3'], '--speeds B: must be > 100 rad/s (above A), got 50'),
+    (['campbell', '--speeds', '50:50:3'], '--speeds B: must be > 50 rad/s (above A), got 50'),
+    (['replay', 'x.mcap', '--rate', 'inf'], '--rate: must be finite, >= 0.001 and <= 1000, got inf'),
+    (['replay', 'x.mcap', '--rate', '0'], '--rate: must be >= 0.001, got 0'),
+    (['replay', 'x.mcap', '--start-offset', 'nan'], '--start-offset: must be finite, >= 0 s and <= 1000000000 s, got nan'),
+    (['replay', 'x.mcap', '--start-offset=-1'], '--start-offset: must be >= 0 s, got -1'),
+    (['replay', 'x.mcap', '--clock', 'inf'], '--clock: must be finite, >= 0.1 Hz and <= 10000 Hz, got inf'),
+    (['replay', 'x.mcap', '--wait-for-subscribers', 'nan'],
+     '--wait-for-subscribers: must be finite, >= 0 s and <= 3600 s, got nan'),
+    (['record', '--out', '{tmp}/b', '--duration', 'inf'], '--duration: must be finite, > 0 s and <= 10000000 s, got inf'),
+    (['record', '--out', '{tmp}/b', '--max-rate', 'nan'], '--max-rate: must be finite, > 0 Hz and <= 1000000 Hz, got nan'),
+    (['record', '--out', '{tmp}/b', '--split-duration', '0'], '--split-duration: must be > 0 s, got 0'),
+    (['record', '--out', '{tmp}/b', '--min-free=-1'], '--min-free: must be >= 0 bytes, got -1'),
+    (['diag', '--duration', 'nan'], '--duration: must be finite and >= 0 s (0 = no limit), got nan'),
+    (['diag', '--timeout', 'inf'], '--timeout: must be finite and >= 0 s (0 = no limit), got inf'),
+    (['diag', '--count=-1'], '--count: must be >= 0 (0 = no limit), got -1'),
+    (['param', 'get', '/n', '--timeout', 'nan'], '--timeout: must be finite and > 0 s, got nan'),
+    (['param', 'get', '/n', '--timeout', '0'], '--timeout: must be > 0 s, got 0'),
+], ids=lambda v: ' '.join(v) if isinstance(v, list) else None)
+def test_numeric_flags_refuse_nan_inf_negative_and_reversed(tmp_path, argv, message):
+    argv = [a.replace('{tmp}', str(tmp_path)) for a in argv]
+    line = one_line_error(run_cli(*argv, timeout=60), argv[0])
+    assert line == f'loco-vib {argv[0]}: {message}'
+    assert not os.path.exists(tmp_path / 'b')
+
+
+def test_flag_range_is_the_node_parameter_range():
+    """replay and record check their flags against the node's own parameter specs (one range each)."""
+    from loco_vib.ros.params import check_flag
+    from loco_vib.ros.replay_node import REPLAY_SPECS
+    from loco_vib.sim.settings import SettingSpec
+    rate = next(s for s in REPLAY_SPECS if s.name == 'rate')
+    assert check_flag('--rate', rate, rate.max) == rate.max
+    with pytest.raises(L.LimitError, match=rf'^--rate: must be <= {rate.max:g}, got {2 * rate.max:g}$'):
+        check_flag('--rate', rate, 2 * rate.max, error=L.LimitError)
+    spec = SettingSpec('x_s', 0.0, 'test', 's', 0.0, 5.0)
+    assert check_flag('--x', spec, 0) == 0.0
+    with pytest.raises(L.LimitError, match=r'^--x: must be > 0 s, got 0$'):
+        check_flag('--x', spec, 0, lo_open=True, error=L.LimitError)
+
+
+def test_number_in_range_rule():
+    f = L.number_in_range
+    assert f('x', 0, lo=0) == 0.0 and f('x', 5, hi=5) == 5.0 and f('x', 1e300) == 1e300
+    for kwargs, bad, text in (
+            (dict(lo=0, lo_open=True, unit='Hz'), 0, 'x: must be > 0 Hz, got 0'),
+            (dict(lo=0, unit='Hz'), -0.5, 'x: must be >= 0 Hz, got -0.5'),
+            (dict(lo=1, hi=2, note=' (why)'), 3, 'x: must be <= 2 (why), got 3'),
+            (dict(lo=1, hi=2, note=' (why)'), 0, 'x: must be >= 1 (why), got 0'),
+            (dict(lo=1, hi=2, unit='s'), float('nan'), 'x: must be finite, >= 1 s and <= 2 s, got nan'),
+            (dict(lo=2.5, lo_open=True), float('-inf'), 'x: must be finite and > 2.5, got -inf'),
+            (dict(hi=2), float('inf'), 'x: must be finite and <= 2, got inf'),
+            ({}, float('nan'), 'x: must be finite, got nan'),
+            (dict(lo=0), '1', "x: must be a number and >= 0, got '1'")):
+        with pytest.raises(L.LimitError) as exc:
+            f('x', bad, **kwargs)
+        assert str(exc.value) == text

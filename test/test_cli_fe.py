@@ -102,16 +102,16 @@ def test_modal_table_and_family_filter(capsys):
 
 
 @pytest.mark.parametrize('args, needle', [
-    (['modal', '--speed', '-5'], '--speed: must be a finite motor speed >= 0'),
+    (['modal', '--speed', '-5'], '--speed: must be >= 0 rad/s (motor shaft speed), got -5'),
     (['modal', '--speed', '10', '--count', '0'], '--count: must be >= 1'),
     (['campbell', '--speeds', '0:100'], '--speeds: expected A:B:N'),
-    (['campbell', '--speeds', '100:0:5'], '--speeds: need 0 <= A < B'),
+    (['campbell', '--speeds', '100:0:5'], '--speeds B: must be > 100 rad/s (above A), got 0'),
     (['campbell', '--speeds', '0:100:1'], '--speeds N: must be >= 2'),
     (['frf', '--speed', '10', '--input', 'wheel_left', '--output', 'wheel_left:z'], '--input: expected POINT:DOF'),
     (['frf', '--speed', '10', '--input', 'wheel_left:z', '--output', 'nowhere:z'], "unknown point 'nowhere'"),
     (['frf', '--speed', '10', '--input', 'wheel_left:w', '--output', 'wheel_left:z'], "unknown DOF 'w'"),
     (['frf', '--speed', '10', '--input', 'wheel_left:z', '--output', 'wheel_left:z', '--fmin', '5', '--fmax', '1'],
-     '--fmin/--fmax: need 0 < fmin < fmax'),
+     '--fmax: must be > 5 Hz (above --fmin), got 1'),
 ])
 def test_user_errors_are_one_line_exit_2(capsys, args, needle):
     rc, out, err = cli(capsys, *args)

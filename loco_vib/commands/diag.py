@@ -45,9 +45,9 @@ def format_status(status, keys, all_keys=False):
 
 
 def run(args):
-    for name in ('count', 'duration', 'timeout'):
-        if getattr(args, name) < 0:
-            raise CommandError(f'--{name} must be >= 0, got {getattr(args, name):g}')
+    from loco_vib.config.limits import number_in_range
+    for name, unit in (('count', ''), ('duration', 's'), ('timeout', 's')):
+        number_in_range(f'--{name}', getattr(args, name), lo=0, unit=unit, note=' (0 = no limit)', error=CommandError)
     keys = [k for k in args.keys.split(',') if k]
 
     import rclpy

@@ -1,11 +1,10 @@
 """`loco-vib frf --config F --speed RAD_S --input POINT:DOF --output POINT:DOF [--plot out.png]`."""
 import json
-import math
 
 import numpy as np
 
 from loco_vib.cli import CommandError
-from loco_vib.config.limits import FRF_POINTS
+from loco_vib.config.limits import FRF_POINTS, number_in_range
 from loco_vib.commands.modal import add_config_argument, check_speed, load_model
 
 HELP = 'Frequency response between two DOFs: modal superposition checked against a direct solve'
@@ -35,8 +34,9 @@ def _peaks(f, mag, count=5):
 
 def run(args):
     check_speed(args.speed)
-    if not (math.isfinite(args.fmin) and math.isfinite(args.fmax)) or args.fmin <= 0 or args.fmax <= args.fmin:
-        raise CommandError(f'--fmin/--fmax: need 0 < fmin < fmax (Hz), got {args.fmin:g}, {args.fmax:g}')
+    number_in_range('--fmin', args.fmin, lo=0, lo_open=True, unit='Hz', error=CommandError)
+    number_in_range('--fmax', args.fmax, lo=args.fmin, lo_open=True, unit='Hz', note=' (above --fmin)',
+                    error=CommandError)
     FRF_POINTS.check('--points', args.points)
     if args.modes is not None and args.modes < 1:
         raise CommandError(f'--modes: must be >= 1, got {args.modes}')

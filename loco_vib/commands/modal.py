@@ -3,6 +3,7 @@ import json
 import math
 
 from loco_vib.cli import CommandError
+from loco_vib.config.limits import number_in_range
 
 HELP = 'Natural frequencies, damping, mode kind and whirl of the linearised transmission at a motor speed'
 
@@ -27,9 +28,8 @@ def load_model(config_path):
 
 
 def check_speed(value, name='--speed'):
-    if not math.isfinite(value) or value < 0:
-        raise CommandError(f'{name}: must be a finite motor speed >= 0 rad/s, got {value:g}')
-    return value
+    """A motor speed option (rad/s): finite and >= 0, else a CommandError naming ``name``."""
+    return number_in_range(name, value, lo=0, unit='rad/s', note=' (motor shaft speed)', error=CommandError)
 
 
 def register(parser):

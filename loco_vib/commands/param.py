@@ -22,8 +22,8 @@ def run(args):
         raise CommandError('set needs NODE NAME VALUE')
     if args.verb == 'list' and args.name is not None:
         raise CommandError('list takes only NODE')
-    if args.timeout <= 0:
-        raise CommandError(f'--timeout must be > 0 s, got {args.timeout:g}')
+    from loco_vib.config.limits import number_in_range
+    number_in_range('--timeout', args.timeout, lo=0, lo_open=True, unit='s', error=CommandError)
 
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

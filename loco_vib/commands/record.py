@@ -20,16 +20,20 @@ def register(parser):
 
 
 def run(args):
-    if args.min_free is not None and args.min_free < 0:
-        raise CommandError(f'--min-free must be >= 0 bytes, got {args.min_free}')
-    for name, value, unit in (('--duration', args.duration, 's'), ('--split-size', args.split_size, 'bytes'),
-                              ('--split-duration', args.split_duration, 's'), ('--max-size', args.max_size, 'bytes'),
-                              ('--max-rate', args.max_rate, 'Hz')):
-        if value is not None and not value > 0:
-            raise CommandError(f'{name} must be > 0 {unit}, got {value:g}')
     from rclpy.parameter import Parameter
 
-    from loco_vib.ros.recorder_node import run as run_recorder
+    from loco_vib.ros.params import check_flag
+    from loco_vib.ros.recorder_node import RECORDER_SPECS, run as run_recorder
+    spec = {s.name: s for s in RECORDER_SPECS}
+    # a flag given means "on": 0 is refused where the parameter's 0 means off
+    for flag, name, value in (('--duration', 'duration_s', args.duration),
+                              ('--split-size', 'split_max_bytes', args.split_size),
+                              ('--split-duration', 'split_max_duration_s', args.split_duration),
+                              ('--max-size', 'max_bag_bytes', args.max_size),
+                              ('--max-rate', 'max_rate_hz', args.max_rate),
+                              ('--min-free', 'min_free_bytes', args.min_free)):
+        if value is not None:
+            check_flag(flag, spec[name], value, lo_open=name != 'min_free_bytes', error=CommandError)
     overrides = [Parameter('output', value=args.out)]
     if args.topics:
         overrides.append(Parameter('topics', value=list(args.topics)))

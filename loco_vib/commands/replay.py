@@ -19,20 +19,21 @@ def register(parser):
 
 
 def run(args):
-    if not args.rate > 0:
-        raise CommandError(f'--rate must be > 0, got {args.rate:g}')
-    if args.start_offset < 0:
-        raise CommandError(f'--start-offset must be >= 0 s, got {args.start_offset:g}')
     from rclpy.parameter import Parameter
 
-    from loco_vib.ros.replay_node import run as run_replay
+    from loco_vib.ros.params import check_flag
+    from loco_vib.ros.replay_node import REPLAY_SPECS, run as run_replay
+    spec = {s.name: s for s in REPLAY_SPECS}
+    for flag, name, value in (('--rate', 'rate', args.rate), ('--start-offset', 'start_offset_s', args.start_offset),
+                              ('--wait-for-subscribers', 'wait_for_subscribers_s', args.wait_for_subscribers),
+                              ('--clock', 'clock_rate_hz', args.clock)):
+        if value is not None:
+            check_flag(flag, spec[name], value, error=CommandError)
     overrides = [Parameter('bag', value=args.bag), Parameter('rate', value=float(args.rate)),
                  Parameter('loop', value=bool(args.loop)), Parameter('start_offset_s', value=float(args.start_offset)),
                  Parameter('wait_for_subscribers_s', value=float(args.wait_for_subscribers))]
     if args.topics:
         overrides.append(Parameter('topics', value=list(args.topics)))
     if args.clock is not None:
-        if not args.clock > 0:
-            raise CommandError(f'--clock rate must be > 0 Hz, got {args.clock:g}')
         overrides += [Parameter('publish_clock', value=True), Parameter('clock_rate_hz', value=float(args.clock))]
     return run_replay(['loco-vib-replay', *args.ros_args], parameter_overrides=overrides, prog='loco-vib replay')

@@ -52,6 +52,32 @@ def finite_number(field, value, kind='a number', note='', error=LimitError):
     return number
 
 
+def _fmt(x):
+    """A limit or value for a message: whole numbers without a decimal point (200, not 200.0)."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f'{x:g}'
+
+
+def number_in_range(field, value, lo=None, hi=None, *, lo_open=False, unit='', note='', error=LimitError):
+    """``value`` as a float when finite_number accepts it and lo <= value <= hi (lo < value when
+    ``lo_open``; a bound of None is no bound), else ``error`` naming ``field`` and the violated limit::
+
+        --fmax: must be > 10 Hz (above --fmin), got 5
+        --speed: must be finite and >= 0 rad/s (motor shaft speed), got nan
+
+    unit: of the value and its limits; note: text after the limit (as for finite_number). The one
+    range rule of a command's numeric option and of SizeLimit."""
+    u = f' {unit}' if unit else ''
+    limits = ([f'{">" if lo_open else ">="} {_fmt(lo)}{u}'] if lo is not None else []) + \
+        ([f'<= {_fmt(hi)}{u}'] if hi is not None else [])
+    rule = {0: '', 1: ' and {}', 2: ', {} and {}'}[len(limits)].format(*limits)    # after 'must be finite'
+    number = finite_number(field, value, note=rule + note, error=error)
+    if lo is not None and (number <= lo if lo_open else number < lo):
+        raise error(f'{field}: must be {limits[0]}{note}, got {_fmt(value)}')
+    if hi is not None and number > hi:
+        raise error(f'{field}: must be {limits[-1]}{note}, got {_fmt(value)}')
+    return number
+
+
 @dataclass(frozen=True)
 class SizeLimit:
     """Closed range [lo, hi] of one user-controlled size. what: what is counted (for the message),
@@ -63,24 +89,12 @@ class SizeLimit:
     unit: str = ''
     integer: bool = True
 
-    def _u(self):
-        return f' {self.unit}' if self.unit else ''
-
-    @staticmethod
-    def _fmt(x):
-        return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f'{x:g}'
-
     def check(self, field, value):
         """value (as int or float) if it lies in [lo, hi], else LimitError naming field and limit."""
         finite_number(field, value, note=f' ({self.what})')
         if self.integer and (isinstance(value, float) and not value.is_integer()):
             raise LimitError(f'{field}: must be a whole number ({self.what}), got {value!r}')
-        if value < self.lo:
-            raise LimitError(f'{field}: must be >= {self._fmt(self.lo)}{self._u()} ({self.what}), '
-                             f'got {self._fmt(value)}')
-        if value > self.hi:
-            raise LimitError(f'{field}: must be <= {self._fmt(self.hi)}{self._u()} ({self.what}), '
-                             f'got {self._fmt(value)}')
+        number_in_range(field, value, self.lo, self.hi, unit=self.unit, note=f' ({self.what})')
         return int(value) if self.integer else float(value)
 
 

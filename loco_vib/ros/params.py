@@ -14,7 +14,7 @@ refused value comes back with a reason naming the parameter and the violated lim
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 
-from loco_vib.config.limits import finite_number
+from loco_vib.config.limits import finite_number, number_in_range
 from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, validate_setting
 
 _TYPE_OF = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
@@ -89,6 +89,14 @@ def check_spec_value(spec, value):
     if spec.max is not None and value > spec.max:
         raise SettingError(f'{name}: {value:g} {spec.unit} is above the maximum {spec.max:g} {spec.unit}'.rstrip())
     return value
+
+
+def check_flag(flag, spec, value, *, lo_open=False, error=SettingError):
+    """A command-line flag that becomes the numeric parameter ``spec``, checked against the spec's own
+    range before the node starts, the message naming the flag (``--rate: must be <= 1000, got 5000``).
+    lo_open: refuse spec.min itself (a flag given as 0 where the parameter's 0 means "off")."""
+    unit = '' if spec.unit in ('', '1') else spec.unit
+    return number_in_range(flag, value, spec.min, spec.max, lo_open=lo_open, unit=unit, error=error)
 
 
 def declare_specs(node, specs, on_change=None):
