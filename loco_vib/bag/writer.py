@@ -24,19 +24,46 @@ from . import msgdef
 from .metadata import BagError, FileStats, TopicInfo, bag_info_dict, write_metadata_yaml
 from .qos import dump_qos_profiles, dump_yaml, qos_profile
 
-# mcap 1.6 compresses chunks with zstandard.compress at level 3 (a new context per chunk); level 1
-# gives nearly the same ratio on accelerometer data (0.73 against 0.72 on bags/sample) in 40 % of the
-# time, and one compressor per thread saves a further 10 % (ZstdCompressor is not thread-safe).
+# mcap 1.6 compresses chunks with zstandard.compress at level 3 (a new context per chunk) and has no
+# option for the level (1.6.0 is the newest release). Level 1 gives nearly the same ratio on
+# accelerometer data (0.73 against 0.72 on bags/sample) in 40 % of the time, and one compressor per
+# thread saves a further 10 % (ZstdCompressor is not thread-safe). mcap.writer calls the module
+# global ``zstandard.compress``; it is replaced once by a shim that compresses at level 1 only while
+# a McapFile of this thread is closing a chunk (``_level1_chunks``), and otherwise is
+# ``zstandard.compress`` itself, so any other mcap Writer in the process writes what mcap writes.
 _compressors = threading.local()
 
 
-def _zstd_level1(data):
-    if not hasattr(_compressors, 'zstd'):
-        _compressors.zstd = zstandard.ZstdCompressor(level=1)
-    return _compressors.zstd.compress(data)
+class _ScopedZstd(types.ModuleType):
+    """Stand-in for the ``zstandard`` module in mcap.writer (which uses only ``compress``)."""
+
+    def __init__(self):
+        super().__init__('zstandard')
+
+    def __getattr__(self, name):
+        return getattr(zstandard, name)
+
+    @staticmethod
+    def compress(data, *args, **kwargs):
+        if getattr(_compressors, 'depth', 0) and not args and not kwargs:
+            if not hasattr(_compressors, 'zstd'):
+                _compressors.zstd = zstandard.ZstdCompressor(level=1)
+            return _compressors.zstd.compress(data)
+        return zstandard.compress(data, *args, **kwargs)
 
 
-mcap.writer.zstandard = types.SimpleNamespace(compress=_zstd_level1)
+@contextlib.contextmanager
+def _level1_chunks():
+    """Chunks closed by this thread inside the block are compressed at zstd level 1."""
+    _compressors.depth = getattr(_compressors, 'depth', 0) + 1
+    try:
+        yield
+    finally:
+        _compressors.depth -= 1
+
+
+if mcap.writer.zstandard is zstandard:    # once (a second import of this module finds the shim)
+    mcap.writer.zstandard = _ScopedZstd()
 
 
 class McapFile(Writer):
@@ -81,14 +108,16 @@ class McapFile(Writer):
 
     def flush(self):
         """Close the open chunk and flush the file to the OS."""
-        super().flush()
+        with _level1_chunks():
+            super().flush()
         self.on_disk, self.chunk_start, self.pending = self.message_count, math.inf, 0
 
     def close(self, info):
         """Write the open chunk, a ``rosbag2`` metadata record (info: metadata.yaml's dict), the summary."""
         self.flush()
         self.add_metadata('rosbag2', {'serialized_metadata': dump_yaml(info)})
-        self.finish()
+        with _level1_chunks():   # the chunk is empty after flush(); finish() would close any other
+            self.finish()
         self.stream.close()
 
     def abort(self):
