@@ -78,3 +78,60 @@ def test_cracked_tooth_makes_pinion_sidebands():
 def test_unknown_fault_kind_is_refused():
     with pytest.raises(ValueError, match='unknown fault kind'):
         Fault('spalled_axle')
+
+
+def _default_machine_yaml():
+    from loco_vib.config import default_config_path
+    from loco_vib.config.loader import yaml_load     # YAML 1.2 numbers (1.4715e5), no parsing into the model
+    with open(default_config_path()) as f:
+        return yaml_load(f)
+
+
+def _one_mass_on_hertz_hz(mass, axle_load, radius=None, hertz_g=None):
+    """Closed form: F = (δ/G)^1.5 → k = dF/dδ = 1.5 F^(1/3)/G at F = axle_load/2 (two wheels),
+    G = 4.57e-8·R^-0.149 m/N^(2/3) (Zhai 2020, eq. 2.18) unless given; f = √(k/m)/2π."""
+    g = hertz_g if hertz_g is not None else 4.57e-8 * radius ** -0.149
+    k = 1.5 * (axle_load / 2) ** (1 / 3) / g
+    return math.sqrt(k / mass) / (2 * math.pi)
+
+
+def _wheel(data, name='wheel_left'):
+    return next(c for s in data['shafts'] for c in s['components'] if c.get('name') == name)
+
+
+def test_wheel_contact_frequency_is_the_hertz_law_of_the_config(tmp_path):
+    import yaml
+    from loco_vib.monitor.synthetic import wheel_rail_contact_hz
+    data = _default_machine_yaml()
+    w = _wheel(data)
+    expected = _one_mass_on_hertz_hz(w['mass'], data['wheel_rail']['axle_load'], radius=w['radius'])
+    assert wheel_rail_contact_hz() == pytest.approx(expected, rel=1e-9)
+    assert wheel_rail_contact_hz() == pytest.approx(319.0, abs=0.5)     # 305 kg, R 0.46 m, 15 t axle
+    # another machine: heavier wheels, a lighter axle load and an explicit Hertz constant
+    for name in ('wheel_left', 'wheel_right'):
+        _wheel(data, name)['mass'] = 400.0
+    data['wheel_rail'].update(axle_load=1.2e5, hertz_G=6.0e-8)
+    path = tmp_path / 'machine.yaml'
+    path.write_text(yaml.safe_dump(data))
+    assert wheel_rail_contact_hz(str(path)) == pytest.approx(_one_mass_on_hertz_hz(400.0, 1.2e5, hertz_g=6.0e-8),
+                                                             rel=1e-9)
+
+
+def test_wheel_flat_rings_at_the_wheel_contact_frequency():
+    """One flat impact alone (no noise, no background; 50 ms < one wheel revolution of 84 ms): its
+    spectrum peaks at √(k_H/m_w)/2π below the axle-box and bearing modes, not at a fixed 350 Hz."""
+    sig = synthesize(1.0, FS, 3200, faults=[Fault('wheel_flat', 1.0)], noise_rms=0.0, mesh_amplitudes=(),
+                     shaft_amplitudes=(0, 0), seed=2)
+    t_hit = sig.truth['faults'][0]['impact_times'][1]
+    i = int(math.ceil((t_hit - sig.t[0]) * FS)) + 1
+    x = sig.accel[i:i + int(0.05 * FS), 2]
+    spec = np.abs(np.fft.rfft(x, n=int(FS)))           # zero-padded to 1 Hz bins
+    f = np.fft.rfftfreq(int(FS), 1 / FS)
+    data = _default_machine_yaml()
+    w = _wheel(data)
+    f_contact = _one_mass_on_hertz_hz(w['mass'], data['wheel_rail']['axle_load'], radius=w['radius'])
+    low = (f > 150) & (f < 600)
+    assert f[low][np.argmax(spec[low])] == pytest.approx(f_contact, rel=0.02)
+    for mode in (900.0, CatalogueInputs().bearing_resonance_hz):   # the other two modes ring too
+        near = (f > 0.9 * mode) & (f < 1.1 * mode)
+        assert spec[near].max() > 5 * np.median(spec[(f > 2500) & (f < 5000)])

@@ -11,7 +11,9 @@ Models (condition_monitoring.md §5; McFadden & Smith 1984; Antoni & Randall 200
   i.e. modulated at FTF), FTF (cage, one impact per cage revolution).
 * cracked pinion tooth: x_g = Σ_m X_m [1 + a(θ_p)] cos(m z1 θ_p + φ_m + b(θ_p)), a = −α·w, b = β·w,
   w a Hann window one tooth pitch wide, once per pinion revolution.
-* wheel flat: one impact per axle revolution (no slip) exciting several structural modes.
+* wheel flat: one impact per axle revolution (no slip) exciting the wheel on its wheel-rail contact
+  (√(k_H/m_w), from the machine config and the model's Hertz law: ``wheel_rail_contact_hz``), the
+  coupled axle-box mode (about 900 Hz) and the bearing resonance.
 * gear mesh harmonics 1–3× and shaft 1× lines (healthy background), white Gaussian noise,
   optional random single shocks (rail joints).
 
@@ -19,6 +21,7 @@ SNR convention: snr_db = 10·log10(P_fault / P_noise) on the vertical axis over 
 (0 … fs/2), P the mean square of the fault component alone (for the cracked tooth: of the
 difference between the faulty and the healthy gear signal) and of the white noise.
 """
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -243,9 +246,42 @@ def _impact_times(fault, drive, inputs, rng):
     return order, times, np.where(times >= fault.onset_s, amps, 0.0)
 
 
+# The coupled axle-box mode of the FE model: the healthy bearing spectrum's broad band near 900 Hz
+# (README, "loco-vib simulate"), the bending modes with 11-18 % of their strain energy in the bearings at
+# 857-914 Hz (`loco-vib modal --speed 335`), below the 1-DOF bearing resonance √(k/m_b) = 1228 Hz.
+AXLE_BOX_MODE_HZ = 900.0
+
+
+@functools.lru_cache(maxsize=8)
+def wheel_rail_contact_hz(config_path=None):
+    """The wheel's natural frequency on its wheel-rail contact, Hz: √(k_H/m_w)/2π, m_w the mass of
+    the machine's first wheel and k_H the tangent stiffness of the model's Hertz contact
+    (WheelRailContact.stiffness_at_load, with the model's G) at the static wheel load, axle_load
+    over the wheels. config_path: a machine YAML (default: the package's: 305 kg on 1.23 GN/m at
+    73.6 kN, 319 Hz).
+
+    The wheel's counterpart of the bearing resonance √(k_yy/m_b) (1228 Hz, paper §4.2), and like it
+    a one-mass estimate: the FE model's wheelset modes on the two contacts, in which the axle, gear
+    and boxes move with the wheels, lie lower (191 and 219 Hz at 3200 rpm, ``loco-vib modal``). The
+    rail of this model is rigid, so a flat excites no P2 resonance (the unsprung mass on the track
+    stiffness, 30-100 Hz on real track, Jenkins et al. 1974); k_H plays the role of the contact
+    spring of the P1 resonance (there with the rail's mass too, 500-1000+ Hz)."""
+    from loco_vib.config import default_config_path, load_config
+    from loco_vib.model.assembly import build_model
+    cfg = load_config(config_path or default_config_path())
+    contacts = build_model(cfg).wheel_rail
+    if not contacts:
+        raise ValueError(f'{config_path or default_config_path()}: no wheel_rail contacts')
+    contact = contacts[0]
+    _, wheel = cfg.component(contact.name)
+    k = contact.stiffness_at_load(cfg.wheel_rail.axle_load / len(cfg.wheel_rail.wheels))
+    return math.sqrt(k / wheel.mass) / (2 * math.pi)
+
+
 def _wheel_flat_kernel(fs, modes_hz, damping_ratio):
-    """Unit-energy response (50 ms at ``fs`` Hz) of the structural modes (Hz) a wheel flat excites."""
-    duration_s = 7.0 / (damping_ratio * 2 * math.pi * 350)
+    """Unit-energy response (50 ms at ``fs`` Hz, each mode cut where the lowest has decayed by e⁻⁷ or
+    at 50 ms, whichever comes first) of the structural modes (Hz) a wheel flat excites."""
+    duration_s = 7.0 / (damping_ratio * 2 * math.pi * min(modes_hz))
     return _unit_energy(sum(_impulse_response(fs, fm, damping_ratio, duration_s=duration_s)[:int(0.05 * fs)]
                             for fm in modes_hz))
 
@@ -322,13 +358,15 @@ def _truth(truth_faults, drive, noise_rms, p_fault):
 
 def synthesize(duration_s, sample_rate_hz=20000.0, speed_rpm=3200.0, faults=(), inputs=None, snr_db=None,
                noise_rms=0.5, mesh_amplitudes=(2.0, 0.8, 0.4), shaft_amplitudes=(0.3, 0.2),
-               resonance_hz=None, damping_ratio=0.05, flat_modes_hz=(350.0, 900.0, 1228.0),
+               resonance_hz=None, damping_ratio=0.05, flat_modes_hz=None,
                shocks_per_s=0.0, shock_amplitude=20.0, speed_rate_hz=100.0, t0=0.0, seed=0):
     """Generate a test signal. speed_rpm: motor speed, a constant, a callable rpm(t) or (t, rpm) arrays.
 
     Returns a SyntheticSignal whose ``truth`` holds, per fault: kind, band, order (axle orders),
     freq_hz at the mean speed, severity, onset_s and, for impact faults, impact_times (s) and
     impact_amplitudes (relative); plus the noise rms, the realised snr_db and the mean speeds.
+    resonance_hz: the bearing resonance (default: the catalogue's); flat_modes_hz: the modes (Hz) a
+    wheel flat rings, default (wheel_rail_contact_hz(), AXLE_BOX_MODE_HZ, the bearing resonance).
     """
     # the random draws come in a fixed order (gear phases, each fault in turn, noise, shocks):
     # a given seed gives the same signal
@@ -350,7 +388,8 @@ def synthesize(duration_s, sample_rate_hz=20000.0, speed_rpm=3200.0, faults=(), 
         if f.kind == 'gear_crack':
             comp, tf = _gear_crack(f, drive, inputs, mesh_amplitudes, phases, mesh)
         else:
-            kernel = _wheel_flat_kernel(fs, flat_modes_hz, damping_ratio) if f.kind == 'wheel_flat' else h
+            kernel = _wheel_flat_kernel(fs, flat_modes_hz or (wheel_rail_contact_hz(), AXLE_BOX_MODE_HZ, f_res),
+                                        damping_ratio) if f.kind == 'wheel_flat' else h
             comp, tf = _impact_fault(f, drive, inputs, kernel, rng)
         components.append(comp)
         truth_faults.append(tf)
