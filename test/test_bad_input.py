@@ -413,6 +413,11 @@ FRF = ['frf', '--input', 'axle:z', '--output', 'axle:z']
     (['diag', '--count=-1'], '--count: must be >= 0 (0 = no limit), got -1'),
     (['param', 'get', '/n', '--timeout', 'nan'], '--timeout: must be finite and > 0 s, got nan'),
     (['param', 'get', '/n', '--timeout', '0'], '--timeout: must be > 0 s, got 0'),
+    (['analyze', '{tmp}', '--window', 'inf'], 'window_s: must be finite and > 0 s, got inf'),     # MonitorSettings'
+    (['analyze', '{tmp}', '--update-period=-1'], 'update_period_s: must be > 0 s, got -1'),
+    (['analyze', '{tmp}', '--speed-rpm', 'nan'], '--speed-rpm: must be finite and >= 0 rpm (0 = none), got nan'),
+    (['export', '{tmp}', '--window-s', 'inf', '--out', '{tmp}/w.npz'], 'window_s: must be finite and > 0 s, got inf'),
+    (['export', '{tmp}', '--hop-s', 'nan', '--out', '{tmp}/w.npz'], 'hop_s: must be finite and > 0 s, got nan'),
 ], ids=lambda v: ' '.join(v) if isinstance(v, list) else None)
 def test_numeric_flags_refuse_nan_inf_negative_and_reversed(tmp_path, argv, message):
     argv = [a.replace('{tmp}', str(tmp_path)) for a in argv]

@@ -191,6 +191,8 @@ def run(args):
     if not os.path.exists(args.bag):
         raise CommandError(f'{args.bag}: no such bag')
     settings = _settings_from_args(args)
+    from loco_vib.config.limits import number_in_range
+    number_in_range('--speed-rpm', args.speed_rpm, lo=0, unit='rpm', note=' (0 = none)', error=CommandError)
     points = set(p.strip() for p in args.points.split(',')) if args.points else None
     warnings = []
     baselines = read_baseline_option(args.baseline) if args.baseline else None

@@ -17,6 +17,7 @@ first status without the fault).
 import numpy as np
 
 from ..bag import open_bag
+from ..config.limits import number_in_range
 from ..topics import cdr
 from ..topics.recorded import NoAccelerationTopics, recorded_streams
 from ..score.truth import TruthError, read_truth
@@ -123,11 +124,9 @@ def _labels(path, ts, te):
 
 def bag_windows(path, window_s=1.0, hop_s=None):
     """Windows of the bag at ``path`` (see the module docstring); returns a dict of numpy arrays."""
-    if not window_s > 0:
-        raise ExportError(f'window_s: must be > 0 s, got {window_s}')
-    hop_s = window_s if hop_s is None else hop_s
-    if not hop_s > 0:
-        raise ExportError(f'hop_s: must be > 0 s, got {hop_s}')
+    window_s = number_in_range('window_s', window_s, lo=0, lo_open=True, unit='s', error=ExportError)
+    hop_s = window_s if hop_s is None else number_in_range('hop_s', hop_s, lo=0, lo_open=True, unit='s',
+                                                           error=ExportError)
     blocks, speeds = _read(path)
     fs = _sample_rate(blocks)
     t0, signals = _signals(blocks, fs)
