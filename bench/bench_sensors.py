@@ -14,6 +14,12 @@ one sensor fault switched on at ONSET_S on one point, and through the monitor of
 and over every window of every point that ends before the onset: the check's false-alarm rate on
 healthy data (monitor P_fa = 1e-3 per band and window, baseline/reference over the first 4 windows).
 Also the chain's CPU per simulated second (4 points) against step_block's, in the same run.
+
+Then the other way round: MECHANICAL faults switched on in the FE simulator at ONSET_S with every
+sensor fine (MECH_TRIALS chain seeds each), all four points monitored: the windows lying wholly
+after the onset in which the check reports gain, noise or any sensor finding, with the gain rule
+before (broadband RMS against the reference, main at a7af5b4: ``_BroadbandGainCheck``) and after
+(every band by one factor, ``sensor_check.gain_finding``), in the same run on the same records.
 Run: python -m bench.bench_sensors
 """
 import time
@@ -31,33 +37,54 @@ FAULTS = [
     ('gain', 0.5), ('gain', 2.0), ('bias_m_s2', 2.0), ('extra_noise_m_s2', 1.0), ('time_offset_ms', 1.0), ('sign_flip', True),
 ]
 SEVERITY_TEXT = {'spike_rate_hz': '10 Hz of 200 m/s² spikes'}
+# the demo's spall, a smaller one, an inner-race spall, the tooth_crack_growth and
+# braking_wheel_flat scenarios' severities
+MECHANICAL = [('fault.bearing_left.outer_race_depth_mm', 0.1), ('fault.bearing_left.outer_race_depth_mm', 0.02),
+              ('fault.bearing_left.inner_race_depth_mm', 0.1), ('fault.gear.tooth_crack_loss', 0.5),
+              ('fault.wheel_left.flat_length_mm', 50.0)]
+MECH_TRIALS = 6
 
 
-def _record():
+def _record(mechanical=None):
+    """The FE record (cfg, simulator, blocks, its settings before ONSET_S); mechanical: (parameter,
+    value) switched on at ONSET_S, or None (healthy)."""
     from loco_vib.config import default_config_path, load_config
     from loco_vib.sim.integrator import TransmissionSimulator
     cfg = load_config(default_config_path())
     sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3)
-    blocks = [sim.step_block(BLOCK) for _ in range(int(RECORD_S * FS / BLOCK))]
+    healthy = sim.settings
+    blocks = []
+    for k in range(int(RECORD_S * FS / BLOCK)):
+        if mechanical and k == int(round(ONSET_S * FS / BLOCK)):
+            sim.apply_settings(healthy.updated(**{mechanical[0]: mechanical[1]}))
+        blocks.append(sim.step_block(BLOCK))
+    return cfg, sim, blocks, healthy
+
+
+def _step_cpu(sim):
+    """step_block's CPU per simulated second (s/s)."""
     c0 = time.process_time()
     for _ in range(20):
         sim.step_block(BLOCK)
-    step_cpu = (time.process_time() - c0) / (20 * BLOCK / FS)
-    return cfg, sim, blocks, step_cpu
+    return (time.process_time() - c0) / (20 * BLOCK / FS)
 
 
-def _trial(cfg, sim, blocks, kind, value, seed, check_enabled, points):
-    from dataclasses import replace
+def _sensor_fault(healthy, kind, value):
+    """The settings with sensor fault ``kind`` = value on POINT."""
+    return healthy.updated(**{f'sensor.{POINT}.{kind}': value,
+                              **({f'sensor.{POINT}.spike_amplitude_m_s2': 200.0} if kind == 'spike_rate_hz' else {})})
 
+
+def _trial(cfg, sim, blocks, healthy, faulty, seed, check_enabled, points):
+    """The monitor's rows {point: [(window end s, SensorStatus, any band not ok | None)]} of the
+    record ``blocks`` through a sensor chain (seed) with the sensor settings ``healthy`` before
+    ONSET_S and ``faulty`` from it on."""
     from loco_vib.monitor import MonitorSettings, SensorCheckSettings
     from loco_vib.monitor.session import MonitorSession, catalogue_for
     from loco_vib.sim.sensors import SensorChain
     chain = SensorChain(sim.points, cfg.sensors, FS, seed)
     settings = MonitorSettings(baseline_windows=4, sensor=SensorCheckSettings(enabled=check_enabled))
     session = MonitorSession(settings, lambda p: catalogue_for('', p))
-    healthy = sim.settings
-    faulty = healthy.updated(**{f'sensor.{POINT}.{kind}': value,
-                                **({f'sensor.{POINT}.spike_amplitude_m_s2': 200.0} if kind == 'spike_rate_hz' else {})})
     t0_ns = 1_700_000_000_000_000_000
     rows = {p: [] for p in points}
     for k, blk in enumerate(blocks):
@@ -90,7 +117,8 @@ def _trial(cfg, sim, blocks, kind, value, seed, check_enabled, points):
 def run():
     from loco_vib.monitor.sensor_check import EXPECTED_FINDING
     from loco_vib.sim.sensors import SensorChain
-    cfg, sim, blocks, step_cpu = _record()
+    cfg, sim, blocks, _ = _record()
+    step_cpu = _step_cpu(sim)
     chain = SensorChain(sim.points, cfg.sensors, FS, 0)
     c0 = time.process_time()
     for blk in blocks:
@@ -105,8 +133,9 @@ def run():
         detected, delays, wrong, wrong_n, before, after, active_n = 0, [], 0, 0, 0, 0, 0
         for trial in range(TRIALS):
             seed = 100 + trial
-            rows = _trial(cfg, sim, blocks, kind, value, seed, True, sim.points)
-            plain = _trial(cfg, sim, blocks, kind, value, seed, False, [POINT])[POINT]
+            faulty = _sensor_fault(sim.settings, kind, value)
+            rows = _trial(cfg, sim, blocks, sim.settings, faulty, seed, True, sim.points)
+            plain = _trial(cfg, sim, blocks, sim.settings, faulty, seed, False, [POINT])[POINT]
             first = None
             for p, rs in rows.items():
                 for t, st, _ in rs:
@@ -141,7 +170,68 @@ def run():
     results['healthy_windows'] = healthy_windows
     print(f'   healthy windows with a sensor finding: {healthy_flagged}/{healthy_windows} '
           f'({results["healthy_false_alarm_rate"]:.4f})')
+    results['mechanical'] = [_mechanical_row(parameter, value) for parameter, value in MECHANICAL]
     return results
+
+
+def _broadband_gain_check():
+    """SensorCheck with the gain rule before the band rule (main at a7af5b4), the "before" of the
+    mechanical rows: on an axis the noise rule leaves alone, gain = broadband RMS ratio against the
+    reference outside [1/gain_ratio, gain_ratio]. Kept here, as a baseline, not in the monitor."""
+    from loco_vib.monitor.sensor_check import SensorCheck, _levels
+
+    class BroadbandGainCheck(SensorCheck):
+        def _compare_reference(self, a, fs, rpm, found):
+            st = self.settings
+            b = self._speed_bin(rpm)
+            if self.learning or b is None:
+                return super()._compare_reference(a, fs, rpm, found)
+            ref = self._reference.get(b) or self._reference.get(b - 1) or self._reference.get(b + 1)
+            if not ref:
+                return
+            rms, hf, _ = _levels(a, fs, st)
+            g = rms / np.maximum(np.median([r[0] for r in ref], axis=0), 1e-300)
+            h = hf / np.maximum(np.median([r[1] for r in ref], axis=0), 1e-300)
+            for axis in range(3):
+                if h[axis] > st.noise_ratio * max(g[axis], 1.0):
+                    found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f}')
+                elif g[axis] > st.gain_ratio or g[axis] < 1.0 / st.gain_ratio:
+                    found.setdefault('gain', f'axis {axis}: level ×{g[axis]:.2f} of the reference')
+    return BroadbandGainCheck
+
+
+def _mechanical_row(parameter, value):
+    """Sensor findings on a mechanical fault with every sensor fine: per point and rule (before:
+    broadband gain, after: band gain), the share of windows wholly after the onset with gain, with
+    noise and with any sensor finding (MECH_TRIALS chain seeds, one FE record)."""
+    from contextlib import nullcontext
+    from unittest import mock
+
+    from loco_vib.monitor import streaming
+    cfg, sim, blocks, healthy = _record((parameter, value))
+    row = {'fault': parameter, 'value': value, 'trials': MECH_TRIALS, 'points': {}}
+    for rule in ('before', 'after'):
+        counts = {p: {'windows': 0, 'gain': 0, 'noise': 0, 'any': 0} for p in sim.points}
+        for trial in range(MECH_TRIALS):
+            with mock.patch.object(streaming, 'SensorCheck', _broadband_gain_check()) if rule == 'before' \
+                    else nullcontext():
+                rows = _trial(cfg, sim, blocks, healthy, healthy, 200 + trial, True, sim.points)
+            for p, rs in rows.items():
+                for t, st, bands in rs:
+                    if bands is None or t - 1.0 < ONSET_S:
+                        continue
+                    c = counts[p]
+                    c['windows'] += 1
+                    c['gain'] += 'gain' in st.faults
+                    c['noise'] += 'noise' in st.faults
+                    c['any'] += bool(st.faults)
+        for p, c in counts.items():
+            row['points'].setdefault(p, {})[rule] = c
+    for p, r in row['points'].items():
+        b, a = r['before'], r['after']
+        print(f"   {parameter}={value} {p}: windows {a['windows']}, gain {b['gain']} -> {a['gain']}, "
+              f"noise {b['noise']} -> {a['noise']}, any sensor finding {b['any']} -> {a['any']}")
+    return row
 
 
 if __name__ == '__main__':

@@ -16,9 +16,19 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   a DC level is electrical; an impulsive fault signal's 1-s mean is not exactly 0, hence the RMS part);
 - ``gain`` (warn) and ``noise`` (warn): against the point's own healthy reference, learned over the
   first ``reference_windows`` windows per 5 % speed bin (needs such a learning period; the node
-  and analyze learn it over ``baseline_windows``): broadband RMS ratio outside
-  [1/gain_ratio, gain_ratio] = gain; the high-frequency floor (median bin power in
-  ``hf_band_fraction`` of fs) up by more than ``noise_ratio`` beyond the broadband ratio = noise;
+  and analyze learn it over ``baseline_windows``). Per axis the window's power in octave bands
+  (``gain_bands``: octaves down from ``hf_band_fraction[0]``·fs to ``gain_band_low_hz``) is divided
+  by the reference's (median over the reference windows); of the bands holding at least
+  ``gain_band_min_share`` of the axis's reference power (≥ 3 of them, else gain is not judged),
+  gain = the median ratio outside [1/gain_ratio, gain_ratio] (amplitude) AND every one of those
+  bands within ±``gain_spread_db`` of that median. A sensitivity error scales the whole spectrum by
+  one factor; a machine that vibrates more (a spall lifts the resonance and high bands far more
+  than the mesh band, a wheel flat the low ones) changes its shape, which is not a sensor finding.
+  The limit: on healthy FE data at 3200 rpm the bands' largest deviation from their median was at
+  most 2.2 dB per window (4 points × 3 axes, 5 chain seeds), on the mechanical faults of
+  bench_sensors at least 7.4 dB wherever the median had moved beyond ±3 dB (README). Noise: the
+  high-frequency floor (median bin power in ``hf_band_fraction`` of fs) up by more than
+  ``noise_ratio`` beyond the broadband RMS ratio;
 - ``timing`` (warn): the point's block stamps are shifted against the median of the other points'
   by more than ``timing_tolerance_s`` (modulo the block period; the DAQ boards stamp the same
   block boundaries when their clocks agree).
@@ -64,6 +74,9 @@ class SensorCheckSettings:
     bias_rms_fraction: float = 0.1        # and above this fraction of the window's RMS
     reference_windows: int = 0            # 0: gain and noise not checked
     gain_ratio: float = 1.41              # ±3 dB
+    gain_spread_db: float = 5.0           # every judged band within this of the bands' median ratio
+    gain_band_min_share: float = 1e-3     # bands judged: ≥ this fraction of the axis's reference power
+    gain_band_low_hz: float = 20.0        # lowest octave band edge
     noise_ratio: float = 10.0             # +20 dB of HF floor beyond the broadband change
     hf_band_fraction: tuple = (0.35, 0.44)
     timing_tolerance_s: float = 2.0e-4
@@ -73,7 +86,7 @@ class SensorCheckSettings:
 
     def __post_init__(self):
         for name in ('dropout_timeout_s', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'noise_ratio',
-                     'timing_tolerance_s'):
+                     'timing_tolerance_s', 'gain_spread_db', 'gain_band_min_share', 'gain_band_low_hz'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f'sensor check {name}: must be a positive number, got {v!r}')
@@ -176,16 +189,49 @@ def window_findings(a, fs, st: SensorCheckSettings):
     return found
 
 
+def gain_bands(fs, st):
+    """Edges (Hz, ascending) of the octave bands the gain rule compares: octaves down from the noise
+    rule's high-frequency band (``hf_band_fraction[0]``·fs) while the lower edge stays ≥
+    ``gain_band_low_hz`` (20 kHz: 27.3, 54.7, …, 3500, 7000 Hz, eight bands)."""
+    top = st.hf_band_fraction[0] * fs
+    n = max(1, int(math.floor(math.log2(top / st.gain_band_low_hz))))
+    return top / 2.0 ** np.arange(n, -1, -1)
+
+
 def _levels(a, fs, st):
-    """(broadband RMS, high-frequency floor) per axis of a (3, n): the reference quantities. The floor
-    is the median bin power of the band (robust to the sparse lines and bursts a structure has up
-    there, which make the band's total power vary tenfold between windows; white noise lifts every bin)."""
-    x = a - a.mean(axis=1, keepdims=True)
-    spec = np.abs(np.fft.rfft(x, axis=1)) ** 2
-    f = np.fft.rfftfreq(a.shape[1], 1.0 / fs)
+    """The reference quantities of a window a (3, n) m/s² at fs Hz, per axis: broadband RMS (m/s²),
+    high-frequency floor and the power in each ``gain_bands`` octave ((3, n_bands), m²/s⁴). The
+    floor is the root of the median periodogram bin of ``hf_band_fraction`` of fs (robust to the
+    sparse lines and bursts a structure has up there, which make the band's total power vary
+    tenfold between windows; white noise lifts every bin)."""
+    from scipy import signal
+    a = np.asarray(a, dtype=float)
+    f, p = signal.periodogram(a, fs, detrend='constant', axis=1)
     lo, hi = st.hf_band_fraction
     sel = (f >= lo * fs) & (f <= hi * fs)
-    return x.std(axis=1), np.sqrt(np.median(spec[:, sel], axis=1) + 1e-300)
+    idx = np.searchsorted(f, gain_bands(fs, st))
+    cum = np.concatenate([np.zeros((3, 1)), np.cumsum(p, axis=1)], axis=1) * (f[1] - f[0])
+    bands = cum[:, idx[1:]] - cum[:, idx[:-1]]          # bins lo <= f < hi of each band
+    return a.std(axis=1), np.sqrt(np.median(p[:, sel], axis=1) + 1e-300), bands
+
+
+def gain_finding(band_power, ref_band_power, st):
+    """The gain rule on one axis: band_power, ref_band_power (n_bands,) m²/s⁴ of the window and of
+    the reference (``_levels``). Returns the detail text of a gain finding, or None when the judged
+    bands' median amplitude ratio is within [1/gain_ratio, gain_ratio], when one of them deviates
+    from that median by more than ``gain_spread_db`` (the spectrum changed shape: the machine, not
+    the sensor) or when fewer than 3 bands hold ``gain_band_min_share`` of the reference power."""
+    ref = np.maximum(np.asarray(ref_band_power, dtype=float), 1e-300)
+    judged = ref >= st.gain_band_min_share * ref.sum()
+    if np.count_nonzero(judged) < 3:
+        return None
+    ratio_db = 10.0 * np.log10(np.maximum(np.asarray(band_power, dtype=float)[judged], 1e-300) / ref[judged])
+    common_db = float(np.median(ratio_db))
+    spread_db = float(np.max(np.abs(ratio_db - common_db)))
+    factor = 10.0 ** (common_db / 20.0)
+    if 1.0 / st.gain_ratio <= factor <= st.gain_ratio or spread_db > st.gain_spread_db:
+        return None
+    return f'level ×{factor:.2f} of the reference in all {ratio_db.size} bands (within ±{spread_db:.1f} dB)'
 
 
 class SensorCheck:
@@ -198,7 +244,7 @@ class SensorCheck:
         self._gaps = []                 # data times (s) of stamp gaps
         self._silence = None            # detail text while no data arrives
         self._timing = None
-        self._reference = {}            # speed bin -> list of (rms (3,), hf (3,))
+        self._reference = {}            # speed bin -> list of _levels (rms (3,), hf (3,), bands (3, nb))
         self._reference_count = 0
         self._newest = None
         self._gap_memory_s = 1.0
@@ -241,27 +287,29 @@ class SensorCheck:
 
     def _compare_reference(self, a, fs, rpm, found):
         st = self.settings
-        rms, hf = _levels(a, fs, st)
+        levels = _levels(a, fs, st)
         b = self._speed_bin(rpm)
         if b is None:
             return
         if self.learning:
-            self._reference.setdefault(b, []).append((rms, hf))
+            self._reference.setdefault(b, []).append(levels)
             self._reference_count += 1
             return
         ref = self._reference.get(b) or self._reference.get(b - 1) or self._reference.get(b + 1)
         if not ref:
             return
-        ref_rms = np.median([r for r, _ in ref], axis=0)
-        ref_hf = np.median([h for _, h in ref], axis=0)
+        ref_rms, ref_hf, ref_bands = (np.median(np.array(q), axis=0) for q in zip(*ref))
+        rms, hf, bands = levels
         g = rms / np.maximum(ref_rms, 1e-300)
         h = hf / np.maximum(ref_hf, 1e-300)
         for axis in range(3):
             if h[axis] > st.noise_ratio * max(g[axis], 1.0):
                 found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f} of the reference '
                                           f'(broadband ×{g[axis]:.2f})')
-            elif g[axis] > st.gain_ratio or g[axis] < 1.0 / st.gain_ratio:
-                found.setdefault('gain', f'axis {axis}: level ×{g[axis]:.2f} of the reference')
+                continue
+            gain = gain_finding(bands[axis], ref_bands[axis], st)
+            if gain:
+                found.setdefault('gain', f'axis {axis}: {gain}')
 
     def set_silence(self, silent_s):
         """Time without data (s), from the owner's clock; None or below the timeout clears it."""
