@@ -19,7 +19,7 @@ Then the other way round: MECHANICAL faults switched on in the FE simulator at O
 sensor fine (MECH_TRIALS chain seeds each), all four points monitored: the windows lying wholly
 after the onset in which the check reports gain, noise or any sensor finding, with the gain rule
 before (broadband RMS against the reference, main at a7af5b4: ``_BroadbandGainCheck``) and after
-(every band by one factor, ``sensor_check.gain_finding``), in the same run on the same records.
+(every judged octave band by one factor, ``SensorCheck``), in the same run on the same records.
 Run: python -m bench.bench_sensors
 """
 import time
@@ -202,8 +202,8 @@ def _broadband_gain_check():
 
 def _mechanical_row(parameter, value):
     """Sensor findings on a mechanical fault with every sensor fine: per point and rule (before:
-    broadband gain, after: band gain), the share of windows wholly after the onset with gain, with
-    noise and with any sensor finding (MECH_TRIALS chain seeds, one FE record)."""
+    broadband gain, after: band gain), over the windows wholly after the onset (MECH_TRIALS chain
+    seeds, one FE record): how many, how many with any sensor finding, and the count per finding."""
     from contextlib import nullcontext
     from unittest import mock
 
@@ -211,7 +211,7 @@ def _mechanical_row(parameter, value):
     cfg, sim, blocks, healthy = _record((parameter, value))
     row = {'fault': parameter, 'value': value, 'trials': MECH_TRIALS, 'points': {}}
     for rule in ('before', 'after'):
-        counts = {p: {'windows': 0, 'gain': 0, 'noise': 0, 'any': 0} for p in sim.points}
+        counts = {p: {'windows': 0, 'any': 0, 'findings': {}} for p in sim.points}
         for trial in range(MECH_TRIALS):
             with mock.patch.object(streaming, 'SensorCheck', _broadband_gain_check()) if rule == 'before' \
                     else nullcontext():
@@ -222,15 +222,16 @@ def _mechanical_row(parameter, value):
                         continue
                     c = counts[p]
                     c['windows'] += 1
-                    c['gain'] += 'gain' in st.faults
-                    c['noise'] += 'noise' in st.faults
                     c['any'] += bool(st.faults)
+                    for f in st.faults:
+                        c['findings'][f] = c['findings'].get(f, 0) + 1
         for p, c in counts.items():
             row['points'].setdefault(p, {})[rule] = c
     for p, r in row['points'].items():
         b, a = r['before'], r['after']
-        print(f"   {parameter}={value} {p}: windows {a['windows']}, gain {b['gain']} -> {a['gain']}, "
-              f"noise {b['noise']} -> {a['noise']}, any sensor finding {b['any']} -> {a['any']}")
+        print(f"   {parameter}={value} {p}: windows {a['windows']}, gain {b['findings'].get('gain', 0)} -> "
+              f"{a['findings'].get('gain', 0)}, noise {b['findings'].get('noise', 0)} -> {a['findings'].get('noise', 0)}, "
+              f"any sensor finding {b['any']} -> {a['any']} (before {b['findings']}, after {a['findings']})")
     return row
 
 

@@ -215,23 +215,21 @@ def _levels(a, fs, st):
     return a.std(axis=1), np.sqrt(np.median(p[:, sel], axis=1) + 1e-300), bands
 
 
-def gain_finding(band_power, ref_band_power, st):
-    """The gain rule on one axis: band_power, ref_band_power (n_bands,) m²/s⁴ of the window and of
-    the reference (``_levels``). Returns the detail text of a gain finding, or None when the judged
-    bands' median amplitude ratio is within [1/gain_ratio, gain_ratio], when one of them deviates
-    from that median by more than ``gain_spread_db`` (the spectrum changed shape: the machine, not
-    the sensor) or when fewer than 3 bands hold ``gain_band_min_share`` of the reference power."""
+def common_band_factor(band_power, ref_band_power, min_share):
+    """How one axis's spectrum changed against its reference, per octave band: band_power and
+    ref_band_power (n_bands,) m²/s⁴ (``_levels``). The judged bands are those holding at least
+    min_share of the reference's total power (the others carry random low-frequency content or the
+    sensor's noise floor, whose window-to-window scatter is several dB). Returns (factor, spread_db,
+    n): the median of the judged bands' power ratios as an amplitude ratio, the largest deviation
+    (dB) of a judged band's ratio from that median, and the number of judged bands; None when fewer
+    than 3 bands are judged (no shape to compare)."""
     ref = np.maximum(np.asarray(ref_band_power, dtype=float), 1e-300)
-    judged = ref >= st.gain_band_min_share * ref.sum()
+    judged = ref >= min_share * ref.sum()
     if np.count_nonzero(judged) < 3:
         return None
     ratio_db = 10.0 * np.log10(np.maximum(np.asarray(band_power, dtype=float)[judged], 1e-300) / ref[judged])
     common_db = float(np.median(ratio_db))
-    spread_db = float(np.max(np.abs(ratio_db - common_db)))
-    factor = 10.0 ** (common_db / 20.0)
-    if 1.0 / st.gain_ratio <= factor <= st.gain_ratio or spread_db > st.gain_spread_db:
-        return None
-    return f'level ×{factor:.2f} of the reference in all {ratio_db.size} bands (within ±{spread_db:.1f} dB)'
+    return 10.0 ** (common_db / 20.0), float(np.max(np.abs(ratio_db - common_db))), int(ratio_db.size)
 
 
 class SensorCheck:
@@ -307,9 +305,14 @@ class SensorCheck:
                 found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f} of the reference '
                                           f'(broadband ×{g[axis]:.2f})')
                 continue
-            gain = gain_finding(bands[axis], ref_bands[axis], st)
-            if gain:
-                found.setdefault('gain', f'axis {axis}: {gain}')
+            common = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share)
+            if common is None:
+                continue
+            factor, spread_db, n = common
+            # one factor in every band: the sensitivity; a changed shape: the machine (no finding)
+            if not 1.0 / st.gain_ratio <= factor <= st.gain_ratio and spread_db <= st.gain_spread_db:
+                found.setdefault('gain', f'axis {axis}: level ×{factor:.2f} of the reference in all {n} judged '
+                                         f'octave bands (within ±{spread_db:.1f} dB)')
 
     def set_silence(self, silent_s):
         """Time without data (s), from the owner's clock; None or below the timeout clears it."""
