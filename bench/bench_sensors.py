@@ -20,6 +20,10 @@ sensor fine (MECH_TRIALS chain seeds each), all four points monitored: the windo
 after the onset in which the check reports gain, noise or any sensor finding, with the gain rule
 before (broadband RMS against the reference, main at a7af5b4: ``_BroadbandGainCheck``) and after
 (every judged octave band by one factor, ``SensorCheck``), in the same run on the same records.
+The gain rule's own numbers beside it: the largest deviation of a judged band's ratio from the
+bands' median (``common_band_factor``) over every healthy axis-window, and its smallest value on
+each mechanical fault wherever the median moved beyond ±3 dB (what its ±gain_spread_db limit
+has to separate).
 Run: python -m bench.bench_sensors
 """
 import time
@@ -170,8 +174,46 @@ def run():
     results['healthy_windows'] = healthy_windows
     print(f'   healthy windows with a sensor finding: {healthy_flagged}/{healthy_windows} '
           f'({results["healthy_false_alarm_rate"]:.4f})')
+    spreads = [x for trial in range(TRIALS) for x in _band_spreads(cfg, sim, blocks, sim.settings, 100 + trial)]
+    results['healthy_band_spread_db_max'] = max(s for _, _, s in spreads)
+    results['healthy_band_spread_n'] = len(spreads)
+    print(f'   gain rule, healthy: largest deviation of a judged band from the bands\' median '
+          f'{results["healthy_band_spread_db_max"]:.2f} dB over {len(spreads)} axis-windows '
+          f'(limit {_check_settings().gain_spread_db:g} dB)')
     results['mechanical'] = [_mechanical_row(parameter, value) for parameter, value in MECHANICAL]
     return results
+
+
+def _check_settings():
+    from loco_vib.monitor import SensorCheckSettings
+    return SensorCheckSettings()
+
+
+def _band_spreads(cfg, sim, blocks, healthy, seed):
+    """The gain rule's numbers on the record through a sensor chain (seed, every sensor fine): per
+    point, axis and 1 s window ending every 0.5 s after the reference (the first 4 windows, as the
+    monitor learns it), (window end s, common factor, spread dB) of ``common_band_factor``."""
+    from loco_vib.monitor.sensor_check import _levels, common_band_factor
+    from loco_vib.sim.sensors import SensorChain
+    st = _check_settings()
+    chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+    accel = {p: [] for p in sim.points}
+    for blk in blocks:
+        m = chain.measure(blk, healthy)
+        for p in sim.points:
+            accel[p].append(m.accel[p])
+    out = []
+    n = int(FS)
+    for p, parts in accel.items():
+        x = np.concatenate(parts).T
+        bands = [_levels(x[:, e - n:e], FS, st)[2] for e in range(n, x.shape[1] + 1, n // 2)]
+        ref = np.median(bands[:4], axis=0)
+        for k, b in enumerate(bands[4:], start=4):
+            for axis in range(3):
+                c = common_band_factor(b[axis], ref[axis], st.gain_band_min_share)
+                if c is not None:
+                    out.append((1.0 + 0.5 * k, c[0], c[1]))
+    return out
 
 
 def _broadband_gain_check():
@@ -210,6 +252,11 @@ def _mechanical_row(parameter, value):
     from loco_vib.monitor import streaming
     cfg, sim, blocks, healthy = _record((parameter, value))
     row = {'fault': parameter, 'value': value, 'trials': MECH_TRIALS, 'points': {}}
+    st = _check_settings()
+    moved = [s for trial in range(MECH_TRIALS) for t, f, s in _band_spreads(cfg, sim, blocks, healthy, 200 + trial)
+             if t - 1.0 >= ONSET_S and not 1.0 / st.gain_ratio <= f <= st.gain_ratio]
+    row['moved_axis_windows'] = len(moved)
+    row['moved_band_spread_db_min'] = min(moved) if moved else None
     for rule in ('before', 'after'):
         counts = {p: {'windows': 0, 'any': 0, 'findings': {}} for p in sim.points}
         for trial in range(MECH_TRIALS):
@@ -227,6 +274,8 @@ def _mechanical_row(parameter, value):
                         c['findings'][f] = c['findings'].get(f, 0) + 1
         for p, c in counts.items():
             row['points'].setdefault(p, {})[rule] = c
+    print(f"   {parameter}={value}: {len(moved)} axis-windows with the bands' median beyond ±3 dB, their smallest "
+          f"band spread {row['moved_band_spread_db_min']} dB")
     for p, r in row['points'].items():
         b, a = r['before'], r['after']
         print(f"   {parameter}={value} {p}: windows {a['windows']}, gain {b['findings'].get('gain', 0)} -> "
