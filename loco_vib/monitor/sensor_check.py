@@ -25,7 +25,7 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   one factor; a machine that vibrates more (a spall lifts the resonance and high bands far more
   than the mesh band, a wheel flat the low ones) changes its shape, which is not a sensor finding.
   The limit: on healthy FE data at 3200 rpm the bands' largest deviation from their median was at
-  most 2.2 dB per window (4 points × 3 axes, 5 chain seeds), on the mechanical faults of
+  most 2.22 dB per window (4 points × 3 axes, 6 chain seeds), on the mechanical faults of
   bench_sensors at least 7.4 dB wherever the median had moved beyond ±3 dB (README). Noise: the
   high-frequency floor (median bin power in ``hf_band_fraction`` of fs) up by more than
   ``noise_ratio`` beyond the broadband RMS ratio;
