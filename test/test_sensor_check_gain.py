@@ -121,3 +121,67 @@ def test_common_band_factor_on_hand_made_spectra():
     factor, spread, n = common_band_factor(tilted, ref, 1e-3)
     assert factor == pytest.approx(2.0) and spread == pytest.approx(10.0) and n == 5
     assert common_band_factor(ref, np.array([0.0, 1.0, 1e-6, 1.0]), 1e-3) is None   # two bands: no shape
+
+
+def test_simulate_then_analyze_blames_the_sensor_with_the_gain_only(tmp_path):
+    """The whole path (simulate → analyze, the node's MonitorSession), reference over the first 6
+    windows (to 3.5 s): the right wheel's sensor loses half its sensitivity at 4 s, the demo's spall
+    appears on the left box at 8 s. The gain is named on its point, the spall is seen as a bearing
+    fault and is no sensor finding anywhere."""
+    import json
+    import subprocess
+    import sys
+    out = tmp_path / 'bag'
+    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'simulate', '--duration', '12', '--quiet', '--out',
+                          str(out), '--start-time-ns', '1700000000000000000', '--set', 'sensor.wheel_right.gain=0.5@4',
+                          '--set', 'fault.bearing_left.outer_race_depth_mm=0.1@8'], capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr
+    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'analyze', str(out), '--json', '--baseline-windows', '6'],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    pts = json.loads(res.stdout)['points']
+    assert pts['bearing_left']['bands']['bearing_outer_race']['state_worst'] in ('warn', 'alarm')
+    for p in ('bearing_left', 'bearing_right', 'wheel_left'):
+        assert not pts[p]['sensor']['faults'], (p, pts[p]['sensor'])
+    gain = pts['wheel_right']['sensor']['faults']
+    assert set(gain) == {'gain'}, gain
+    # found within the two windows after the onset, long before the spall; once the spall has changed
+    # the wheel's spectrum too, a gain can no longer be told from it (README: what the rule cannot do)
+    assert 4.0 < gain['gain']['first_s'] <= 6.0 and _factor(gain['gain']['detail']) == pytest.approx(0.5, rel=0.1), gain
+
+
+@pytest.fixture(scope='module')
+def inner_race():
+    return _record(('fault.bearing_left.inner_race_depth_mm', 0.1))
+
+
+def test_impacts_that_lift_the_high_frequency_floor_are_not_noise(inner_race):
+    """An inner-race spall lifts the left box's high-frequency floor by more than 20 dB beyond its
+    broadband level (the floor condition of the noise rule holds: the test checks that it does), but
+    as bursts, not as Gaussian noise: no sensor finding in any window after the onset."""
+    from loco_vib.monitor.sensor_check import _levels
+    st = SensorCheckSettings(reference_windows=REFERENCE_WINDOWS)
+    x = inner_race['bearing_left']
+    ref = [_levels(w, FS, st) for w in _windows(x, 1.0 + 0.5 * np.arange(REFERENCE_WINDOWS))]
+    ref_rms, ref_hf = (np.median([r[i] for r in ref], axis=0) for i in (0, 1))
+    ends = 5.0 + 0.05 * np.arange(20)
+    floor_up = 0
+    chk = _learned(x)
+    for end, w in zip(ends, _windows(x, ends)):
+        rms, hf, _ = _levels(w, FS, st)
+        floor_up += bool(np.any(hf / ref_hf > st.noise_ratio * np.maximum(rms / ref_rms, 1.0)))
+        chk.on_window(end, w, FS, RPM)
+        assert chk.status().faults == (), (end, chk.status().message)
+    assert floor_up >= 3, floor_up
+
+
+def test_gaussian_noise_on_model_data_is_noise(healthy):
+    """White Gaussian noise of 1 m/s² RMS added to the healthy left box's signal (a loose mount or a
+    noisy cable): found as noise, not as gain."""
+    rng = np.random.default_rng(4)
+    chk = _learned(healthy['bearing_left'])
+    for end, w in zip((3.0, 3.5, 4.0), _windows(healthy['bearing_left'], (3.0, 3.5, 4.0))):
+        chk.on_window(end, w + rng.standard_normal(w.shape), FS, RPM)
+        assert chk.status().faults == ('noise',), chk.status().message
+        assert 'Gaussian' in chk.status().details['noise']

@@ -28,7 +28,10 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   most 2.22 dB per window (4 points × 3 axes, 6 chain seeds), on the mechanical faults of
   bench_sensors at least 7.4 dB wherever the median had moved beyond ±3 dB (README). Noise: the
   high-frequency floor (median bin power in ``hf_band_fraction`` of fs) up by more than
-  ``noise_ratio`` beyond the broadband RMS ratio;
+  ``noise_ratio`` beyond the broadband RMS ratio AND the signal in that band Gaussian (kurtosis ≤
+  ``noise_max_kurtosis``): added electrical or loose-mount noise is Gaussian there (kurtosis 2.9–3.1
+  in bench_sensors), a bearing spall's impacts lift the same floor as bursts (kurtosis ≥ 13 on
+  the faulty box's axes);
 - ``timing`` (warn): the point's block stamps are shifted against the median of the other points'
   by more than ``timing_tolerance_s`` (modulo the block period; the DAQ boards stamp the same
   block boundaries when their clocks agree).
@@ -78,6 +81,7 @@ class SensorCheckSettings:
     gain_band_min_share: float = 1e-3     # bands judged: ≥ this fraction of the axis's reference power
     gain_band_low_hz: float = 20.0        # lowest octave band edge
     noise_ratio: float = 10.0             # +20 dB of HF floor beyond the broadband change
+    noise_max_kurtosis: float = 4.0       # the HF band's kurtosis: Gaussian noise 3, impacts far above
     hf_band_fraction: tuple = (0.35, 0.44)
     timing_tolerance_s: float = 2.0e-4
     polarity_band_hz: tuple = (20.0, 2000.0)
@@ -86,7 +90,8 @@ class SensorCheckSettings:
 
     def __post_init__(self):
         for name in ('dropout_timeout_s', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'noise_ratio',
-                     'timing_tolerance_s', 'gain_spread_db', 'gain_band_min_share', 'gain_band_low_hz'):
+                     'timing_tolerance_s', 'gain_spread_db', 'gain_band_min_share', 'gain_band_low_hz',
+                     'noise_max_kurtosis'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f'sensor check {name}: must be a positive number, got {v!r}')
@@ -232,6 +237,15 @@ def common_band_factor(band_power, ref_band_power, min_share):
     return 10.0 ** (common_db / 20.0), float(np.max(np.abs(ratio_db - common_db))), int(ratio_db.size)
 
 
+def hf_kurtosis(x, fs, st):
+    """Kurtosis (Pearson, 3 for Gaussian) of x (n,) m/s² band-passed to ``hf_band_fraction`` of fs
+    (4th-order Butterworth, forward-backward): whether what lifted the high-frequency floor is noise
+    (Gaussian) or impacts (bursts)."""
+    from scipy import signal, stats
+    sos = signal.butter(4, [f * fs for f in st.hf_band_fraction], 'bandpass', fs=fs, output='sos')
+    return float(stats.kurtosis(signal.sosfiltfilt(sos, np.asarray(x, dtype=float) - np.mean(x)), fisher=False))
+
+
 class SensorCheck:
     """The sensor check of one point, fed by its PointMonitor (blocks, windows) and its owner (silence,
     timing). ``status()`` combines the latest window's findings with the stream findings."""
@@ -302,9 +316,11 @@ class SensorCheck:
         h = hf / np.maximum(ref_hf, 1e-300)
         for axis in range(3):
             if h[axis] > st.noise_ratio * max(g[axis], 1.0):
-                found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f} of the reference '
-                                          f'(broadband ×{g[axis]:.2f})')
-                continue
+                kurt = hf_kurtosis(a[axis], fs, st)
+                if kurt <= st.noise_max_kurtosis:
+                    found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f} of the reference '
+                                              f'(broadband ×{g[axis]:.2f}), Gaussian (kurtosis {kurt:.2f})')
+                continue          # Gaussian: noise; bursts: impacts lifted the floor, not a sensor finding
             common = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share)
             if common is None:
                 continue
