@@ -20,10 +20,12 @@ sensor fine (MECH_TRIALS chain seeds each), all four points monitored: the windo
 after the onset in which the check reports gain, noise or any sensor finding, with the gain rule
 before (broadband RMS against the reference, main at a7af5b4: ``_BroadbandGainCheck``) and after
 (every judged octave band by one factor, ``SensorCheck``), in the same run on the same records.
-The gain rule's own numbers beside it: the largest deviation of a judged band's ratio from the
-bands' median (``common_band_factor``) over every healthy axis-window, and its smallest value on
-each mechanical fault wherever the median moved beyond ±3 dB (what its ±gain_spread_db limit
-has to separate).
+The rules' own numbers beside it (``_rule_numbers``): the largest deviation of a judged band's ratio
+from the bands' median (``common_band_factor``) over every healthy axis-window, and its smallest
+value on each mechanical fault wherever the median moved beyond ±3 dB (what the ±gain_spread_db
+limit has to separate); the axis-windows in which the noise rule's floor condition holds, with the
+high band's kurtosis there, on the mechanical faults and on extra_noise (what noise_max_kurtosis
+separates). These use windows every 0.05 s: the monitor's 0.5 s grid is one alignment of many.
 Run: python -m bench.bench_sensors
 """
 import time
@@ -174,12 +176,20 @@ def run():
     results['healthy_windows'] = healthy_windows
     print(f'   healthy windows with a sensor finding: {healthy_flagged}/{healthy_windows} '
           f'({results["healthy_false_alarm_rate"]:.4f})')
-    spreads = [x for trial in range(TRIALS) for x in _band_spreads(cfg, sim, blocks, sim.settings, 100 + trial)]
-    results['healthy_band_spread_db_max'] = max(s for _, _, s in spreads)
+    spreads = [r for trial in range(TRIALS) for r in _rule_numbers(cfg, sim, blocks, sim.settings, sim.settings, 100 + trial)]
+    results['healthy_band_spread_db_max'] = float(np.nanmax([r[2] for r in spreads]))
     results['healthy_band_spread_n'] = len(spreads)
     print(f'   gain rule, healthy: largest deviation of a judged band from the bands\' median '
           f'{results["healthy_band_spread_db_max"]:.2f} dB over {len(spreads)} axis-windows '
           f'(limit {_check_settings().gain_spread_db:g} dB)')
+    noisy = [r for trial in range(TRIALS) for r in _rule_numbers(
+        cfg, sim, blocks, sim.settings, _sensor_fault(sim.settings, 'extra_noise_m_s2', 1.0), 100 + trial, 0.05)
+        if r[0] - 1.0 >= ONSET_S and r[3]]
+    results['extra_noise_floor_up_axis_windows'] = len(noisy)
+    results['extra_noise_hf_kurtosis_max'] = max(r[4] for r in noisy) if noisy else None
+    print(f'   noise rule, extra_noise 1.0 on {POINT}: {len(noisy)} axis-windows (every 0.05 s) with the floor '
+          f'condition, HF kurtosis at most {results["extra_noise_hf_kurtosis_max"]} (limit '
+          f'{_check_settings().noise_max_kurtosis:g})')
     results['mechanical'] = [_mechanical_row(parameter, value) for parameter, value in MECHANICAL]
     return results
 
@@ -189,30 +199,37 @@ def _check_settings():
     return SensorCheckSettings()
 
 
-def _band_spreads(cfg, sim, blocks, healthy, seed):
-    """The gain rule's numbers on the record through a sensor chain (seed, every sensor fine): per
-    point, axis and 1 s window ending every 0.5 s after the reference (the first 4 windows, as the
-    monitor learns it), (window end s, common factor, spread dB) of ``common_band_factor``."""
-    from loco_vib.monitor.sensor_check import _levels, common_band_factor
+def _rule_numbers(cfg, sim, blocks, healthy, faulty, seed, hop_s=0.5):
+    """The gain and noise rules' numbers on the record through a sensor chain (seed; sensor settings
+    ``healthy`` before ONSET_S, ``faulty`` from it on). The reference is the first 4 windows (1 s,
+    every 0.5 s, as the monitor learns it); then per point, axis and window ending every hop_s
+    (windows on other grids than the monitor's: the data's start need not be on its grid) a row
+    (window end s, common factor, band spread dB, floor condition of the noise rule, HF kurtosis
+    where that condition holds, else nan)."""
+    from loco_vib.monitor.sensor_check import _levels, common_band_factor, hf_kurtosis
     from loco_vib.sim.sensors import SensorChain
     st = _check_settings()
     chain = SensorChain(sim.points, cfg.sensors, FS, seed)
     accel = {p: [] for p in sim.points}
-    for blk in blocks:
-        m = chain.measure(blk, healthy)
+    for k, blk in enumerate(blocks):
+        m = chain.measure(blk, faulty if k * BLOCK / FS >= ONSET_S - 1e-9 else healthy)
         for p in sim.points:
             accel[p].append(m.accel[p])
     out = []
     n = int(FS)
     for p, parts in accel.items():
         x = np.concatenate(parts).T
-        bands = [_levels(x[:, e - n:e], FS, st)[2] for e in range(n, x.shape[1] + 1, n // 2)]
-        ref = np.median(bands[:4], axis=0)
-        for k, b in enumerate(bands[4:], start=4):
+        ref = [_levels(x[:, e - n:e], FS, st) for e in (n, 3 * n // 2, 2 * n, 5 * n // 2)]
+        ref_rms, ref_hf, ref_bands = (np.median(np.array(q), axis=0) for q in zip(*ref))
+        for e in np.arange(3.0, x.shape[1] / FS + 1e-9, hop_s):
+            w = x[:, int(round(e * FS)) - n:int(round(e * FS))]
+            rms, hf, bands = _levels(w, FS, st)
+            floor_up = hf / ref_hf > st.noise_ratio * np.maximum(rms / ref_rms, 1.0)
             for axis in range(3):
-                c = common_band_factor(b[axis], ref[axis], st.gain_band_min_share)
-                if c is not None:
-                    out.append((1.0 + 0.5 * k, c[0], c[1]))
+                c = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share)
+                kurt = hf_kurtosis(w[axis], FS, st) if floor_up[axis] else float('nan')
+                out.append((float(e), c[0] if c else float('nan'), c[1] if c else float('nan'),
+                            bool(floor_up[axis]), kurt))
     return out
 
 
@@ -253,10 +270,13 @@ def _mechanical_row(parameter, value):
     cfg, sim, blocks, healthy = _record((parameter, value))
     row = {'fault': parameter, 'value': value, 'trials': MECH_TRIALS, 'points': {}}
     st = _check_settings()
-    moved = [s for trial in range(MECH_TRIALS) for t, f, s in _band_spreads(cfg, sim, blocks, healthy, 200 + trial)
-             if t - 1.0 >= ONSET_S and not 1.0 / st.gain_ratio <= f <= st.gain_ratio]
-    row['moved_axis_windows'] = len(moved)
-    row['moved_band_spread_db_min'] = min(moved) if moved else None
+    numbers = [r for trial in range(MECH_TRIALS) for r in _rule_numbers(cfg, sim, blocks, healthy, healthy, 200 + trial, 0.05)
+               if r[0] - 1.0 >= ONSET_S]
+    moved = [r[2] for r in numbers if not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
+    floor_up = [r[4] for r in numbers if r[3]]
+    row.update(axis_windows=len(numbers), moved_axis_windows=len(moved),
+               moved_band_spread_db_min=min(moved) if moved else None,
+               floor_up_axis_windows=len(floor_up), floor_up_hf_kurtosis_min=min(floor_up) if floor_up else None)
     for rule in ('before', 'after'):
         counts = {p: {'windows': 0, 'any': 0, 'findings': {}} for p in sim.points}
         for trial in range(MECH_TRIALS):
@@ -274,8 +294,9 @@ def _mechanical_row(parameter, value):
                         c['findings'][f] = c['findings'].get(f, 0) + 1
         for p, c in counts.items():
             row['points'].setdefault(p, {})[rule] = c
-    print(f"   {parameter}={value}: {len(moved)} axis-windows with the bands' median beyond ±3 dB, their smallest "
-          f"band spread {row['moved_band_spread_db_min']} dB")
+    print(f"   {parameter}={value}: of {len(numbers)} axis-windows (every 0.05 s), {len(moved)} with the bands' median "
+          f"beyond ±3 dB, their smallest band spread {row['moved_band_spread_db_min']} dB; {len(floor_up)} with the "
+          f"noise rule's floor condition, their smallest HF kurtosis {row['floor_up_hf_kurtosis_min']}")
     for p, r in row['points'].items():
         b, a = r['before'], r['after']
         print(f"   {parameter}={value} {p}: windows {a['windows']}, gain {b['findings'].get('gain', 0)} -> "
