@@ -24,14 +24,16 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   bands within ±``gain_spread_db`` of that median. A sensitivity error scales the whole spectrum by
   one factor; a machine that vibrates more (a spall lifts the resonance and high bands far more
   than the mesh band, a wheel flat the low ones) changes its shape, which is not a sensor finding.
-  The limit: on healthy FE data at 3200 rpm the bands' largest deviation from their median was at
-  most 2.22 dB per window (4 points × 3 axes, 6 chain seeds), on the mechanical faults of
-  bench_sensors at least 7.4 dB wherever the median had moved beyond ±3 dB (README). Noise: the
+  The limit: in bench_sensors (README) the bands' largest deviation from their median was at most
+  2.22 dB in a healthy window (FE model at 3200 rpm, 4 points × 3 axes, 6 chain seeds) and at
+  least 6.1 dB on the mechanical faults wherever their median had moved beyond ±3 dB (windows
+  every 0.05 s); 4 dB lies about midway. Noise: the
   high-frequency floor (median bin power in ``hf_band_fraction`` of fs) up by more than
   ``noise_ratio`` beyond the broadband RMS ratio AND the signal in that band Gaussian (kurtosis ≤
-  ``noise_max_kurtosis``): added electrical or loose-mount noise is Gaussian there (kurtosis 2.9–3.1
-  in bench_sensors), a bearing spall's impacts lift the same floor as bursts (kurtosis ≥ 13 on
-  the faulty box's axes);
+  ``noise_max_kurtosis``): added loose-mount noise is Gaussian there (kurtosis ≤ 3.2 in
+  bench_sensors), a bearing spall's impacts lift the same floor as bursts (kurtosis ≥ 30 wherever
+  they met the floor condition). A window only half noisy has kurtosis ~6, so noise is found one
+  window later than the floor alone would find it;
 - ``timing`` (warn): the point's block stamps are shifted against the median of the other points'
   by more than ``timing_tolerance_s`` (modulo the block period; the DAQ boards stamp the same
   block boundaries when their clocks agree).
@@ -77,7 +79,7 @@ class SensorCheckSettings:
     bias_rms_fraction: float = 0.1        # and above this fraction of the window's RMS
     reference_windows: int = 0            # 0: gain and noise not checked
     gain_ratio: float = 1.41              # ±3 dB
-    gain_spread_db: float = 5.0           # every judged band within this of the bands' median ratio
+    gain_spread_db: float = 4.0           # every judged band within this of the bands' median ratio
     gain_band_min_share: float = 1e-3     # bands judged: ≥ this fraction of the axis's reference power
     gain_band_low_hz: float = 20.0        # lowest octave band edge
     noise_ratio: float = 10.0             # +20 dB of HF floor beyond the broadband change
