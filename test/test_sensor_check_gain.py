@@ -185,3 +185,19 @@ def test_gaussian_noise_on_model_data_is_noise(healthy):
         chk.on_window(end, w + rng.standard_normal(w.shape), FS, RPM)
         assert chk.status().faults == ('noise',), chk.status().message
         assert 'Gaussian' in chk.status().details['noise']
+
+
+def test_band_powers_are_scipys_periodogram_summed_over_each_octave(healthy):
+    """_levels' band powers against scipy.signal.periodogram (the independent definition), and the
+    octave edges at 20 kHz: 7000 Hz halved down to 27.3 Hz."""
+    from scipy import signal
+
+    from loco_vib.monitor.sensor_check import _levels, gain_bands
+    st = SensorCheckSettings()
+    edges = gain_bands(FS, st)
+    assert edges == pytest.approx(7000.0 / 2.0 ** np.arange(8, -1, -1))
+    (w,) = _windows(healthy['bearing_left'], (3.0,))
+    f, p = signal.periodogram(np.asarray(w, dtype=float), FS, detrend='constant', axis=1)
+    want = np.array([[p[a, (f >= lo) & (f < hi)].sum() * (f[1] - f[0]) for lo, hi in zip(edges[:-1], edges[1:])]
+                     for a in range(3)])
+    assert _levels(w, FS, st)[2] == pytest.approx(want, rel=1e-5)

@@ -207,19 +207,20 @@ def gain_bands(fs, st):
 
 def _levels(a, fs, st):
     """The reference quantities of a window a (3, n) m/s² at fs Hz, per axis: broadband RMS (m/s²),
-    high-frequency floor and the power in each ``gain_bands`` octave ((3, n_bands), m²/s⁴). The
-    floor is the root of the median periodogram bin of ``hf_band_fraction`` of fs (robust to the
-    sparse lines and bursts a structure has up there, which make the band's total power vary
-    tenfold between windows; white noise lifts every bin)."""
-    from scipy import signal
-    a = np.asarray(a, dtype=float)
-    f, p = signal.periodogram(a, fs, detrend='constant', axis=1)
+    high-frequency floor and the power in each ``gain_bands`` octave ((3, n_bands), m²/s⁴, from the
+    periodogram of the de-meaned window: numpy's rfft, which scipy.signal.periodogram wraps at 5×
+    the cost). The floor is the root of the median bin power of ``hf_band_fraction`` of fs (robust
+    to the sparse lines and bursts a structure has up there, which make the band's total power
+    vary tenfold between windows; white noise lifts every bin)."""
+    x = a - a.mean(axis=1, keepdims=True)
+    spec = np.abs(np.fft.rfft(x, axis=1)) ** 2
+    f = np.fft.rfftfreq(a.shape[1], 1.0 / fs)
     lo, hi = st.hf_band_fraction
     sel = (f >= lo * fs) & (f <= hi * fs)
     idx = np.searchsorted(f, gain_bands(fs, st))
-    cum = np.concatenate([np.zeros((3, 1)), np.cumsum(p, axis=1)], axis=1) * (f[1] - f[0])
-    bands = cum[:, idx[1:]] - cum[:, idx[:-1]]          # bins lo <= f < hi of each band
-    return a.std(axis=1), np.sqrt(np.median(p[:, sel], axis=1) + 1e-300), bands
+    cum = np.concatenate([np.zeros((3, 1)), np.cumsum(spec, axis=1, dtype=float)], axis=1)
+    bands = (cum[:, idx[1:]] - cum[:, idx[:-1]]) * (2.0 / (fs * a.shape[1]))   # bins lo <= f < hi
+    return x.std(axis=1), np.sqrt(np.median(spec[:, sel], axis=1) + 1e-300), bands
 
 
 def common_band_factor(band_power, ref_band_power, min_share):
