@@ -18,7 +18,7 @@ Also the chain's CPU per simulated second (4 points) against step_block's, in th
 Then the other way round: MECHANICAL faults switched on in the FE simulator at ONSET_S with every
 sensor fine (MECH_TRIALS chain seeds each), all four points monitored: the windows lying wholly
 after the onset in which the check reports gain, noise or any sensor finding, with the gain rule
-before (broadband RMS against the reference, main at a7af5b4: ``_BroadbandGainCheck``) and after
+before (broadband RMS against the reference, main at a7af5b4: ``_broadband_gain_check``) and after
 (every judged octave band by one factor, ``SensorCheck``), in the same run on the same records.
 The rules' own numbers beside it (``_rule_numbers``): the largest deviation of a judged band's ratio
 from the bands' median (``common_band_factor``) over every healthy axis-window, and its smallest
@@ -234,9 +234,10 @@ def _rule_numbers(cfg, sim, blocks, healthy, faulty, seed, hop_s=0.5):
 
 
 def _broadband_gain_check():
-    """SensorCheck with the gain rule before the band rule (main at a7af5b4), the "before" of the
-    mechanical rows: on an axis the noise rule leaves alone, gain = broadband RMS ratio against the
-    reference outside [1/gain_ratio, gain_ratio]. Kept here, as a baseline, not in the monitor."""
+    """SensorCheck with the gain and noise rules of main at a7af5b4, the "before" of the mechanical
+    rows: noise = the high-frequency floor condition alone (no kurtosis); on the other axes gain =
+    broadband RMS ratio against the reference outside [1/gain_ratio, gain_ratio]. Kept here, as a
+    baseline, not in the monitor."""
     from loco_vib.monitor.sensor_check import SensorCheck, _levels
 
     class BroadbandGainCheck(SensorCheck):
