@@ -120,7 +120,8 @@ def test_common_band_factor_on_hand_made_spectra():
     tilted = ref * np.array([1.0, 4.0, 4.0, 4.0, 4.0, 40.0, 1e4])  # one judged band 10 dB off the others
     factor, spread, n = common_band_factor(tilted, ref, 1e-3)
     assert factor == pytest.approx(2.0) and spread == pytest.approx(10.0) and n == 5
-    assert common_band_factor(ref, np.array([0.0, 1.0, 1e-6, 1.0]), 1e-3) is None   # two bands: no shape
+    two = np.array([0.0, 1.0, 1e-6, 1.0])
+    assert common_band_factor(3.0 * two, two, 1e-3) is None                   # two bands: no shape to compare
 
 
 def test_simulate_then_analyze_blames_the_sensor_with_the_gain_only(tmp_path):
