@@ -14,6 +14,18 @@ one sensor fault switched on at ONSET_S on one point, and through the monitor of
 and over every window of every point that ends before the onset: the check's false-alarm rate on
 healthy data (monitor P_fa = 1e-3 per band and window, baseline/reference over the first 4 windows).
 Also the chain's CPU per simulated second (4 points) against step_block's, in the same run.
+
+Then the other way round: MECHANICAL faults switched on in the FE simulator at ONSET_S with every
+sensor fine (MECH_TRIALS chain seeds each), all four points monitored: the windows lying wholly
+after the onset in which the check reports gain, noise or any sensor finding, with the gain rule
+before (broadband RMS against the reference, main at a7af5b4: ``_broadband_gain_check``) and after
+(every judged octave band by one factor, ``SensorCheck``), in the same run on the same records.
+The rules' own numbers beside it (``_rule_numbers``): the largest deviation of a judged band's ratio
+from the bands' median (``common_band_factor``) over every healthy axis-window, and its smallest
+value on each mechanical fault wherever the median moved beyond ±3 dB (what the ±gain_spread_db
+limit has to separate); the axis-windows in which the noise rule's floor condition holds, with the
+high band's kurtosis there, on the mechanical faults and on extra_noise (what noise_max_kurtosis
+separates). These use windows every 0.05 s: the monitor's 0.5 s grid is one alignment of many.
 Run: python -m bench.bench_sensors
 """
 import time
@@ -31,33 +43,54 @@ FAULTS = [
     ('gain', 0.5), ('gain', 2.0), ('bias_m_s2', 2.0), ('extra_noise_m_s2', 1.0), ('time_offset_ms', 1.0), ('sign_flip', True),
 ]
 SEVERITY_TEXT = {'spike_rate_hz': '10 Hz of 200 m/s² spikes'}
+# the demo's spall, a smaller one, an inner-race spall, the tooth_crack_growth and
+# braking_wheel_flat scenarios' severities
+MECHANICAL = [('fault.bearing_left.outer_race_depth_mm', 0.1), ('fault.bearing_left.outer_race_depth_mm', 0.02),
+              ('fault.bearing_left.inner_race_depth_mm', 0.1), ('fault.gear.tooth_crack_loss', 0.5),
+              ('fault.wheel_left.flat_length_mm', 50.0)]
+MECH_TRIALS = 6
 
 
-def _record():
+def _record(mechanical=None):
+    """The FE record (cfg, simulator, blocks, its settings before ONSET_S); mechanical: (parameter,
+    value) switched on at ONSET_S, or None (healthy)."""
     from loco_vib.config import default_config_path, load_config
     from loco_vib.sim.integrator import TransmissionSimulator
     cfg = load_config(default_config_path())
     sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3)
-    blocks = [sim.step_block(BLOCK) for _ in range(int(RECORD_S * FS / BLOCK))]
+    healthy = sim.settings
+    blocks = []
+    for k in range(int(RECORD_S * FS / BLOCK)):
+        if mechanical and k == int(round(ONSET_S * FS / BLOCK)):
+            sim.apply_settings(healthy.updated(**{mechanical[0]: mechanical[1]}))
+        blocks.append(sim.step_block(BLOCK))
+    return cfg, sim, blocks, healthy
+
+
+def _step_cpu(sim):
+    """step_block's CPU per simulated second (s/s)."""
     c0 = time.process_time()
     for _ in range(20):
         sim.step_block(BLOCK)
-    step_cpu = (time.process_time() - c0) / (20 * BLOCK / FS)
-    return cfg, sim, blocks, step_cpu
+    return (time.process_time() - c0) / (20 * BLOCK / FS)
 
 
-def _trial(cfg, sim, blocks, kind, value, seed, check_enabled, points):
-    from dataclasses import replace
+def _sensor_fault(healthy, kind, value):
+    """The settings with sensor fault ``kind`` = value on POINT."""
+    return healthy.updated(**{f'sensor.{POINT}.{kind}': value,
+                              **({f'sensor.{POINT}.spike_amplitude_m_s2': 200.0} if kind == 'spike_rate_hz' else {})})
 
+
+def _trial(cfg, sim, blocks, healthy, faulty, seed, check_enabled, points):
+    """The monitor's rows {point: [(window end s, SensorStatus, any band not ok | None)]} of the
+    record ``blocks`` through a sensor chain (seed) with the sensor settings ``healthy`` before
+    ONSET_S and ``faulty`` from it on."""
     from loco_vib.monitor import MonitorSettings, SensorCheckSettings
     from loco_vib.monitor.session import MonitorSession, catalogue_for
     from loco_vib.sim.sensors import SensorChain
     chain = SensorChain(sim.points, cfg.sensors, FS, seed)
     settings = MonitorSettings(baseline_windows=4, sensor=SensorCheckSettings(enabled=check_enabled))
     session = MonitorSession(settings, lambda p: catalogue_for('', p))
-    healthy = sim.settings
-    faulty = healthy.updated(**{f'sensor.{POINT}.{kind}': value,
-                                **({f'sensor.{POINT}.spike_amplitude_m_s2': 200.0} if kind == 'spike_rate_hz' else {})})
     t0_ns = 1_700_000_000_000_000_000
     rows = {p: [] for p in points}
     for k, blk in enumerate(blocks):
@@ -90,7 +123,8 @@ def _trial(cfg, sim, blocks, kind, value, seed, check_enabled, points):
 def run():
     from loco_vib.monitor.sensor_check import EXPECTED_FINDING
     from loco_vib.sim.sensors import SensorChain
-    cfg, sim, blocks, step_cpu = _record()
+    cfg, sim, blocks, _ = _record()
+    step_cpu = _step_cpu(sim)
     chain = SensorChain(sim.points, cfg.sensors, FS, 0)
     c0 = time.process_time()
     for blk in blocks:
@@ -105,8 +139,9 @@ def run():
         detected, delays, wrong, wrong_n, before, after, active_n = 0, [], 0, 0, 0, 0, 0
         for trial in range(TRIALS):
             seed = 100 + trial
-            rows = _trial(cfg, sim, blocks, kind, value, seed, True, sim.points)
-            plain = _trial(cfg, sim, blocks, kind, value, seed, False, [POINT])[POINT]
+            faulty = _sensor_fault(sim.settings, kind, value)
+            rows = _trial(cfg, sim, blocks, sim.settings, faulty, seed, True, sim.points)
+            plain = _trial(cfg, sim, blocks, sim.settings, faulty, seed, False, [POINT])[POINT]
             first = None
             for p, rs in rows.items():
                 for t, st, _ in rs:
@@ -141,7 +176,134 @@ def run():
     results['healthy_windows'] = healthy_windows
     print(f'   healthy windows with a sensor finding: {healthy_flagged}/{healthy_windows} '
           f'({results["healthy_false_alarm_rate"]:.4f})')
+    spreads = [r for trial in range(TRIALS) for r in _rule_numbers(cfg, sim, blocks, sim.settings, sim.settings, 100 + trial)]
+    results['healthy_band_spread_db_max'] = float(np.nanmax([r[2] for r in spreads]))
+    results['healthy_band_spread_n'] = len(spreads)
+    print(f'   gain rule, healthy: largest deviation of a judged band from the bands\' median '
+          f'{results["healthy_band_spread_db_max"]:.2f} dB over {len(spreads)} axis-windows '
+          f'(limit {_check_settings().gain_spread_db:g} dB)')
+    noisy = [r for trial in range(TRIALS) for r in _rule_numbers(
+        cfg, sim, blocks, sim.settings, _sensor_fault(sim.settings, 'extra_noise_m_s2', 1.0), 100 + trial, 0.05)
+        if r[0] - 1.0 >= ONSET_S and r[3]]
+    results['extra_noise_floor_up_axis_windows'] = len(noisy)
+    results['extra_noise_hf_kurtosis_max'] = max(r[4] for r in noisy) if noisy else None
+    print(f'   noise rule, extra_noise 1.0 on {POINT}: {len(noisy)} axis-windows (every 0.05 s) with the floor '
+          f'condition, HF kurtosis at most {results["extra_noise_hf_kurtosis_max"]} (limit '
+          f'{_check_settings().noise_max_kurtosis:g})')
+    results['mechanical'] = [_mechanical_row(parameter, value) for parameter, value in MECHANICAL]
     return results
+
+
+def _check_settings():
+    from loco_vib.monitor import SensorCheckSettings
+    return SensorCheckSettings()
+
+
+def _rule_numbers(cfg, sim, blocks, healthy, faulty, seed, hop_s=0.5):
+    """The gain and noise rules' numbers on the record through a sensor chain (seed; sensor settings
+    ``healthy`` before ONSET_S, ``faulty`` from it on). The reference is the first 4 windows (1 s,
+    every 0.5 s, as the monitor learns it); then per point, axis and window ending every hop_s
+    (windows on other grids than the monitor's: the data's start need not be on its grid) a row
+    (window end s, common factor, band spread dB, floor condition of the noise rule, HF kurtosis
+    where that condition holds, else nan)."""
+    from loco_vib.monitor.sensor_check import _levels, common_band_factor, hf_kurtosis
+    from loco_vib.sim.sensors import SensorChain
+    st = _check_settings()
+    chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+    accel = {p: [] for p in sim.points}
+    for k, blk in enumerate(blocks):
+        m = chain.measure(blk, faulty if k * BLOCK / FS >= ONSET_S - 1e-9 else healthy)
+        for p in sim.points:
+            accel[p].append(m.accel[p])
+    out = []
+    n = int(FS)
+    for p, parts in accel.items():
+        x = np.concatenate(parts).T
+        ref = [_levels(x[:, e - n:e], FS, st) for e in (n, 3 * n // 2, 2 * n, 5 * n // 2)]
+        ref_rms, ref_hf, ref_bands = (np.median(np.array(q), axis=0) for q in zip(*ref))
+        for e in np.arange(3.0, x.shape[1] / FS + 1e-9, hop_s):
+            w = x[:, int(round(e * FS)) - n:int(round(e * FS))]
+            rms, hf, bands = _levels(w, FS, st)
+            floor_up = hf / ref_hf > st.noise_ratio * np.maximum(rms / ref_rms, 1.0)
+            for axis in range(3):
+                c = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share)
+                kurt = hf_kurtosis(w[axis], FS, st) if floor_up[axis] else float('nan')
+                out.append((float(e), c[0] if c else float('nan'), c[1] if c else float('nan'),
+                            bool(floor_up[axis]), kurt))
+    return out
+
+
+def _broadband_gain_check():
+    """SensorCheck with the gain and noise rules of main at a7af5b4, the "before" of the mechanical
+    rows: noise = the high-frequency floor condition alone (no kurtosis); on the other axes gain =
+    broadband RMS ratio against the reference outside [1/gain_ratio, gain_ratio]. Kept here, as a
+    baseline, not in the monitor."""
+    from loco_vib.monitor.sensor_check import SensorCheck, _levels
+
+    class BroadbandGainCheck(SensorCheck):
+        def _compare_reference(self, a, fs, rpm, found):
+            st = self.settings
+            b = self._speed_bin(rpm)
+            if self.learning or b is None:
+                return super()._compare_reference(a, fs, rpm, found)
+            ref = self._reference.get(b) or self._reference.get(b - 1) or self._reference.get(b + 1)
+            if not ref:
+                return
+            rms, hf, _ = _levels(a, fs, st)
+            g = rms / np.maximum(np.median([r[0] for r in ref], axis=0), 1e-300)
+            h = hf / np.maximum(np.median([r[1] for r in ref], axis=0), 1e-300)
+            for axis in range(3):
+                if h[axis] > st.noise_ratio * max(g[axis], 1.0):
+                    found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f}')
+                elif g[axis] > st.gain_ratio or g[axis] < 1.0 / st.gain_ratio:
+                    found.setdefault('gain', f'axis {axis}: level ×{g[axis]:.2f} of the reference')
+    return BroadbandGainCheck
+
+
+def _mechanical_row(parameter, value):
+    """Sensor findings on a mechanical fault with every sensor fine: per point and rule (before:
+    broadband gain, after: band gain), over the windows wholly after the onset (MECH_TRIALS chain
+    seeds, one FE record): how many, how many with any sensor finding, and the count per finding."""
+    from contextlib import nullcontext
+    from unittest import mock
+
+    from loco_vib.monitor import streaming
+    cfg, sim, blocks, healthy = _record((parameter, value))
+    row = {'fault': parameter, 'value': value, 'trials': MECH_TRIALS, 'points': {}}
+    st = _check_settings()
+    numbers = [r for trial in range(MECH_TRIALS) for r in _rule_numbers(cfg, sim, blocks, healthy, healthy, 200 + trial, 0.05)
+               if r[0] - 1.0 >= ONSET_S]
+    moved = [r[2] for r in numbers if not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
+    floor_up = [r[4] for r in numbers if r[3]]
+    row.update(axis_windows=len(numbers), moved_axis_windows=len(moved),
+               moved_band_spread_db_min=min(moved) if moved else None,
+               floor_up_axis_windows=len(floor_up), floor_up_hf_kurtosis_min=min(floor_up) if floor_up else None)
+    for rule in ('before', 'after'):
+        counts = {p: {'windows': 0, 'any': 0, 'findings': {}} for p in sim.points}
+        for trial in range(MECH_TRIALS):
+            with mock.patch.object(streaming, 'SensorCheck', _broadband_gain_check()) if rule == 'before' \
+                    else nullcontext():
+                rows = _trial(cfg, sim, blocks, healthy, healthy, 200 + trial, True, sim.points)
+            for p, rs in rows.items():
+                for t, st, bands in rs:
+                    if bands is None or t - 1.0 < ONSET_S:
+                        continue
+                    c = counts[p]
+                    c['windows'] += 1
+                    c['any'] += bool(st.faults)
+                    for f in st.faults:
+                        c['findings'][f] = c['findings'].get(f, 0) + 1
+        for p, c in counts.items():
+            row['points'].setdefault(p, {})[rule] = c
+    print(f"   {parameter}={value}: of {len(numbers)} axis-windows (every 0.05 s), {len(moved)} with the bands' median "
+          f"beyond ±3 dB, their smallest band spread {row['moved_band_spread_db_min']} dB; {len(floor_up)} with the "
+          f"noise rule's floor condition, their smallest HF kurtosis {row['floor_up_hf_kurtosis_min']}")
+    for p, r in row['points'].items():
+        b, a = r['before'], r['after']
+        print(f"   {parameter}={value} {p}: windows {a['windows']}, gain {b['findings'].get('gain', 0)} -> "
+              f"{a['findings'].get('gain', 0)}, noise {b['findings'].get('noise', 0)} -> {a['findings'].get('noise', 0)}, "
+              f"any sensor finding {b['any']} -> {a['any']} (before {b['findings']}, after {a['findings']})")
+    return row
 
 
 if __name__ == '__main__':
