@@ -37,6 +37,21 @@ def test_gamma_and_f_thresholds():
     assert np.mean(num / den > T) == pytest.approx(0.01, abs=4 * math.sqrt(0.01 / 200_000))
 
 
+@pytest.mark.parametrize('n_num', [12, 150])
+def test_trimmed_f_threshold_matches_monte_carlo(n_num):
+    # mean of the n-1 smallest of n Exp(1), over the mean of 500 Exp(1): the wheel-flat statistic
+    rng = np.random.default_rng(11)
+    n_mc = 100_000
+    num = np.sort(rng.exponential(size=(n_mc, n_num)), axis=1)[:, :-1].mean(axis=1)
+    den = rng.exponential(size=(n_mc, 500)).mean(axis=1)
+    for pfa in (0.05, 2e-3):
+        T = detection.trimmed_f_threshold(n_num, 500, pfa)
+        rate = float(np.mean(num / den > T))
+        assert abs(rate - pfa) < 4 * math.sqrt(pfa * (1 - pfa) / n_mc) + 0.05 * pfa, (pfa, rate)
+    with pytest.raises(ValueError, match='n_num >= 2'):
+        detection.trimmed_f_threshold(1, 500, 0.01)
+
+
 def test_merge_windows():
     assert detection.merge_windows([(5, 7), (1, 2), (7, 9), (12, 12)]) == [(1, 2), (5, 9), (12, 12)]
 

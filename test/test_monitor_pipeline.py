@@ -267,3 +267,30 @@ def test_a_rough_stretch_of_the_healthy_run_is_not_flagged_later():
         assert not states['again'][0][0]
         assert states['again'][-1][1] == expect_again, (quantile, states['again'])
         assert states['worn'][-1][1] in ('warn', 'alarm')
+
+
+def _with_line(sig, order, amplitude):
+    """sig with a sinusoid at a fixed axle order added to every axis (constant speed)."""
+    axle_hz = float(np.mean(sig.speeds['axle'])) / (2 * math.pi)
+    sig.accel = sig.accel + amplitude * np.cos(2 * math.pi * order * axle_hz * sig.t)[:, None]
+    return sig
+
+
+def _flat_detections(sig):
+    _, reports = run_stream(sig)
+    return sum(r.bands['wheel_flat'].detected for r in reports), len(reports)
+
+
+def test_one_line_on_an_integer_order_is_not_a_wheel_flat():
+    # Beside an outer-race spall with pocket play, the cage harmonic 181·FTF of the default config's
+    # axle-box bearing (order 77.034) is a strong line; in a 1 s window it falls into the integer-order
+    # bin 77. A flat raises every integer order alike, so one line must not carry the flat test alone.
+    order = 77.034
+    sig = _with_line(synthesize(6.0, FS, 3200, seed=12), order, 0.3)
+    n_det, n = _flat_detections(sig)
+    assert n >= 10 and n_det == 0, (n_det, n)
+    # the same line does not hide a real flat
+    flat = _with_line(synthesize(6.0, FS, 3200, faults=[Fault('wheel_flat', 0.3)], snr_db=-12.0, seed=12),
+                      order, 0.3)
+    n_det, n = _flat_detections(flat)
+    assert n_det == n, (n_det, n)

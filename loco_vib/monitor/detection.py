@@ -77,6 +77,21 @@ def f_threshold(n_num, n_den, pfa):
     return float(stats.f.isf(pfa, 2 * int(n_num), 2 * int(n_den)))
 
 
+@lru_cache(maxsize=4096)
+def trimmed_f_threshold(n_num, n_den, pfa):
+    """Threshold on mean(num without its largest value)/mean(den), n_num and n_den iid exponentials.
+
+    By Rényi's representation the sum of the n − 1 smallest of n iid Exp(1) is Σ_{i=1}^{n−1}
+    w_i X_i, w_i = (n − i)/(n − i + 1), X_i iid Exp(1); it is matched by a Gamma law of its mean
+    μ = Σ w_i and variance Σ w_i² (shape k = μ²/Σ w_i²), so (sum/μ)/mean(den) ≈ F(2k, 2n_den)."""
+    n = int(n_num)
+    if n < 2:
+        raise ValueError(f'trimmed_f_threshold needs n_num >= 2, got {n_num!r}')
+    w = (n - np.arange(1, n)) / (n - np.arange(1, n) + 1.0)
+    mu, k = float(w.sum()), float(w.sum() ** 2 / (w * w).sum())
+    return float(mu / (n - 1) * stats.f.isf(pfa, 2 * k, 2 * int(n_den)))
+
+
 def merge_windows(windows):
     """Merge overlapping integer bin windows [(lo, hi), ...] (inclusive); keeps the order of lows."""
     ws = sorted((int(a), int(b)) for a, b in windows if b >= a)

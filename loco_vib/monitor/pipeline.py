@@ -591,11 +591,18 @@ class WindowAnalyzer:
         den_bins = region[den_mask]
         if den_bins.size < 50:
             return
+        # A flat's impact is broadband: it raises every integer order alike. The strongest order is
+        # left out, so that one line of other origin sitting on an integer order cannot carry the
+        # test alone (beside an outer-race spall: the pocket-play cage harmonic 181·FTF, 0.03
+        # orders from order 77, on the 914 Hz bending mode at 3200 rpm; README Known limits).
+        keep = np.ones(num_bins.size, bool)
+        keep[int(np.argmax(z[num_bins]))] = False
+        num_bins = num_bins[keep]
         zn = z[num_bins]
         zd = z[den_bins]
         cden = float(zd.mean())
         stat = float(zn.mean() / cden)
-        thr = detection.f_threshold(zn.size, zd.size, pfa)
+        thr = detection.trimmed_f_threshold(zn.size + 1, zd.size, pfa)
         br.evaluated = True
         br.statistic, br.threshold = stat, thr
         br.detected = bool(stat > thr)
