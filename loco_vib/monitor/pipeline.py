@@ -9,7 +9,9 @@ Per window (Randall & Antoni 2011, with calibrated decisions):
 3. local noise floor of |X|² (block medians over non-synchronous bins) → normalised powers z;
 4. gear bands on the order spectrum: mesh 1–3× (single-line test), sidebands m·GMF ± k·f for the
    pinion and the gear family (sum of line powers, Gamma law), wheel flat (coherent power on the
-   integer axle orders against the surrounding non-synchronous bins, F law);
+   integer axle orders against the surrounding non-synchronous bins, F law; the strongest order is
+   left out, as a flat raises every order alike and one line of other origin, such as an
+   outer-race spall's pocket-play cage harmonic on an integer order, must not carry the test);
 5. removal of the deterministic content: all bins at synchronous orders are zeroed (this is the
    DFT form of subtracting the time-synchronous average of both shafts), plus their neighbours
    where significantly above the floor (leakage of imperfectly tracked lines);
