@@ -597,14 +597,13 @@ class WindowAnalyzer:
         # left out, so that one line of other origin sitting on an integer order cannot carry the
         # test alone (beside an outer-race spall: the pocket-play cage harmonic 181·FTF, 0.03
         # orders from order 77, on the 914 Hz bending mode at 3200 rpm; README Known limits).
-        keep = np.ones(num_bins.size, bool)
-        keep[int(np.argmax(z[num_bins]))] = False
-        num_bins = num_bins[keep]
+        n_orders = num_bins.size
+        num_bins = np.delete(num_bins, int(np.argmax(z[num_bins])))
         zn = z[num_bins]
         zd = z[den_bins]
         cden = float(zd.mean())
         stat = float(zn.mean() / cden)
-        thr = detection.trimmed_f_threshold(zn.size + 1, zd.size, pfa)
+        thr = detection.trimmed_f_threshold(n_orders, zd.size, pfa)
         br.evaluated = True
         br.statistic, br.threshold = stat, thr
         br.detected = bool(stat > thr)
