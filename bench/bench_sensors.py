@@ -26,6 +26,11 @@ value on each mechanical fault wherever the median moved beyond ±3 dB (what the
 limit has to separate); the axis-windows in which the noise rule's floor condition holds, with the
 high band's kurtosis there, on the mechanical faults and on extra_noise (what noise_max_kurtosis
 separates). These use windows every 0.05 s: the monitor's 0.5 s grid is one alignment of many.
+The spikes rule likewise, before (isolated single-sample outliers of the second difference, main at
+397918e: ``_outlier_spike_count``) and after (one displaced sample, ``spike_count``): the
+mechanical rows' "before" pass uses it, the spike_rate_hz fault is run with it too, and
+``_spike_shares`` gives what the rule separates: the neighbours' share of −r at each sample the
+old rule flags, on the mechanical faults (true FE signal and through the chain) and on the spikes.
 Run: python -m bench.bench_sensors
 """
 import time
@@ -121,7 +126,6 @@ def _trial(cfg, sim, blocks, healthy, faulty, seed, check_enabled, points):
 
 
 def run():
-    from loco_vib.monitor.sensor_check import EXPECTED_FINDING
     from loco_vib.sim.sensors import SensorChain
     cfg, sim, blocks, _ = _record()
     step_cpu = _step_cpu(sim)
@@ -135,43 +139,18 @@ def run():
     results = {'chain_cpu_percent': 100 * chain_cpu, 'step_block_cpu_percent': 100 * step_cpu, 'faults': []}
     healthy_windows = healthy_flagged = 0
     for kind, value in FAULTS:
-        expected = EXPECTED_FINDING[kind]
-        detected, delays, wrong, wrong_n, before, after, active_n = 0, [], 0, 0, 0, 0, 0
-        for trial in range(TRIALS):
-            seed = 100 + trial
-            faulty = _sensor_fault(sim.settings, kind, value)
-            rows = _trial(cfg, sim, blocks, sim.settings, faulty, seed, True, sim.points)
-            plain = _trial(cfg, sim, blocks, sim.settings, faulty, seed, False, [POINT])[POINT]
-            first = None
-            for p, rs in rows.items():
-                for t, st, _ in rs:
-                    if t < ONSET_S:
-                        healthy_windows += 1
-                        healthy_flagged += bool(st.faults)
-                    elif p == POINT:
-                        if expected and expected in st.faults and first is None:
-                            first = t
-                    else:
-                        wrong_n += 1
-                        wrong += bool(st.faults)
-            if first is not None:
-                detected += 1
-                delays.append(first - ONSET_S)
-            # band false alarms while active: windows that lie wholly after the onset
-            win = [r for r in rows[POINT] if r[2] is not None and r[0] - 1.0 >= ONSET_S]
-            win_plain = [r for r in plain if r[2] is not None and r[0] - 1.0 >= ONSET_S]
-            after += sum(r[2] for r in win)
-            before += sum(r[2] for r in win_plain)
-            active_n += max(len(win_plain), 1)
-        row = {'fault': f'sensor.{POINT}.{kind}', 'value': value, 'expected': expected or 'not detectable',
-               'p_detect': detected / TRIALS if expected else None,
-               'delay_s_median': float(np.median(delays)) if delays else None,
-               'wrong_point_rate': wrong / max(wrong_n, 1),
-               'band_fa_before': before / active_n, 'band_fa_after': after / active_n, 'trials': TRIALS}
+        row, n_healthy, n_flagged = _fault_row(cfg, sim, blocks, kind, value)
+        healthy_windows += n_healthy
+        healthy_flagged += n_flagged
         results['faults'].append(row)
-        print(f"   {row['fault']}={value}: expect {row['expected']}, P_d {row['p_detect']}, delay "
-              f"{row['delay_s_median']}, wrong point {row['wrong_point_rate']:.3f}, band false alarms "
-              f"{row['band_fa_before']:.2f} -> {row['band_fa_after']:.2f}")
+    with _old_spike_rule():
+        row, _, _ = _fault_row(cfg, sim, blocks, 'spike_rate_hz', 10.0, ' (spikes rule of 397918e)')
+    results['spike_rate_hz_old_rule'] = row
+    shares = _spike_share_row(cfg, sim, blocks, sim.settings, _sensor_fault(sim.settings, 'spike_rate_hz', 10.0),
+                              [100 + t for t in range(TRIALS)])[POINT]['chain']
+    results['spike_rate_hz_shares'] = (min(shares), max(shares), len(shares)) if shares else None
+    print(f"   spike_rate_hz=10.0 on {POINT}: samples the old spikes rule flags, their neighbours' share of -r: "
+          f"{_share_text(shares)}")
     results['healthy_false_alarm_rate'] = healthy_flagged / max(healthy_windows, 1)
     results['healthy_windows'] = healthy_windows
     print(f'   healthy windows with a sensor finding: {healthy_flagged}/{healthy_windows} '
@@ -192,6 +171,50 @@ def run():
           f'{_check_settings().noise_max_kurtosis:g})')
     results['mechanical'] = [_mechanical_row(parameter, value) for parameter, value in MECHANICAL]
     return results
+
+
+def _fault_row(cfg, sim, blocks, kind, value, label=''):
+    """The row of one sensor fault over TRIALS chain seeds (see the module docstring), with the
+    healthy windows (before the onset, every point) and how many of them had a sensor finding."""
+    from loco_vib.monitor.sensor_check import EXPECTED_FINDING
+    healthy_windows = healthy_flagged = 0
+    expected = EXPECTED_FINDING[kind]
+    detected, delays, wrong, wrong_n, before, after, active_n = 0, [], 0, 0, 0, 0, 0
+    for trial in range(TRIALS):
+        seed = 100 + trial
+        faulty = _sensor_fault(sim.settings, kind, value)
+        rows = _trial(cfg, sim, blocks, sim.settings, faulty, seed, True, sim.points)
+        plain = _trial(cfg, sim, blocks, sim.settings, faulty, seed, False, [POINT])[POINT]
+        first = None
+        for p, rs in rows.items():
+            for t, st, _ in rs:
+                if t < ONSET_S:
+                    healthy_windows += 1
+                    healthy_flagged += bool(st.faults)
+                elif p == POINT:
+                    if expected and expected in st.faults and first is None:
+                        first = t
+                else:
+                    wrong_n += 1
+                    wrong += bool(st.faults)
+        if first is not None:
+            detected += 1
+            delays.append(first - ONSET_S)
+        # band false alarms while active: windows that lie wholly after the onset
+        win = [r for r in rows[POINT] if r[2] is not None and r[0] - 1.0 >= ONSET_S]
+        win_plain = [r for r in plain if r[2] is not None and r[0] - 1.0 >= ONSET_S]
+        after += sum(r[2] for r in win)
+        before += sum(r[2] for r in win_plain)
+        active_n += max(len(win_plain), 1)
+    row = {'fault': f'sensor.{POINT}.{kind}', 'value': value, 'expected': expected or 'not detectable',
+           'p_detect': detected / TRIALS if expected else None,
+           'delay_s_median': float(np.median(delays)) if delays else None,
+           'wrong_point_rate': wrong / max(wrong_n, 1),
+           'band_fa_before': before / active_n, 'band_fa_after': after / active_n, 'trials': TRIALS}
+    print(f"   {row['fault']}={value}{label}: expect {row['expected']}, P_d {row['p_detect']}, delay "
+          f"{row['delay_s_median']}, wrong point {row['wrong_point_rate']:.3f}, band false alarms "
+          f"{row['band_fa_before']:.2f} -> {row['band_fa_after']:.2f}")
+    return row, healthy_windows, healthy_flagged
 
 
 def _check_settings():
@@ -260,6 +283,70 @@ def _broadband_gain_check():
     return BroadbandGainCheck
 
 
+def _outlier_spike_count(x, k, tolerance=None):
+    """The spikes rule of main at 397918e, the "before" (tolerance unused): a sample with |r| >
+    k·σ that is ≥ 2× (the halves beside it excepted) and 3× further out every |r| within ±6."""
+    x = np.asarray(x, dtype=float)
+    r = np.zeros_like(x)
+    r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    a = np.abs(r)
+    sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    if x.size < 16 or not sigma > 0:
+        return 0, sigma
+    cand = np.flatnonzero(a > k * sigma)
+    cand = cand[(cand >= 7) & (cand < x.size - 7)]
+    count = sum(1 for i in cand if max(a[i - 1], a[i + 1]) <= 0.5 * a[i] * 1.05 and
+                max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3)
+    return count, sigma
+
+
+def _old_spike_rule():
+    from unittest import mock
+
+    from loco_vib.monitor import sensor_check
+    return mock.patch.object(sensor_check, 'spike_count', _outlier_spike_count)
+
+
+def _spike_shares(x, k):
+    """At each sample (index, axis) that the old rule counts in some 1-s window ending every 0.05 s
+    (x (n, 3) m/s², windows wholly after ONSET_S): the smaller of its two neighbours' r as a share
+    of −r (0.5 for one displaced sample). Returns the list of shares, one per distinct sample."""
+    n, hop = int(FS), int(0.05 * FS)
+    shares = {}
+    for start in range(int(ONSET_S * FS), x.shape[0] - n + 1, hop):
+        for axis in range(3):
+            w = x[start:start + n, axis]
+            r = np.zeros_like(w)
+            r[1:-1] = w[1:-1] - 0.5 * (w[:-2] + w[2:])
+            a = np.abs(r)
+            sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+            for i in np.flatnonzero(a > k * sigma):
+                if 7 <= i < n - 7 and max(a[i - 1], a[i + 1]) <= 0.525 * a[i] and \
+                        max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3:
+                    shares[(start + i, axis)] = float(min(-r[i - 1], -r[i + 1]) / r[i])
+    return list(shares.values())
+
+
+def _spike_share_row(cfg, sim, blocks, healthy, faulty, seeds):
+    """Per point: the shares (``_spike_shares``) on the true signal and through the chain (seeds),
+    sensor settings ``healthy`` before ONSET_S and ``faulty`` from it on. {point: {'true': [..],
+    'chain': [..]}}."""
+    from loco_vib.sim.sensors import SensorChain
+    k = _check_settings().spike_k
+    out = {p: {'true': _spike_shares(np.concatenate([b.accel[p] for b in blocks]), k), 'chain': []}
+           for p in sim.points}
+    for seed in seeds:
+        chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+        ms = [chain.measure(b, faulty if i * BLOCK / FS >= ONSET_S - 1e-9 else healthy) for i, b in enumerate(blocks)]
+        for p in sim.points:
+            out[p]['chain'] += _spike_shares(np.concatenate([m.accel[p] for m in ms]), k)
+    return out
+
+
+def _share_text(shares):
+    return f'{len(shares)} samples, share {min(shares):.3f} … {max(shares):.3f}' if shares else 'no samples'
+
+
 def _mechanical_row(parameter, value):
     """Sensor findings on a mechanical fault with every sensor fine: per point and rule (before:
     broadband gain, after: band gain), over the windows wholly after the onset (MECH_TRIALS chain
@@ -282,7 +369,7 @@ def _mechanical_row(parameter, value):
         counts = {p: {'windows': 0, 'any': 0, 'findings': {}} for p in sim.points}
         for trial in range(MECH_TRIALS):
             with mock.patch.object(streaming, 'SensorCheck', _broadband_gain_check()) if rule == 'before' \
-                    else nullcontext():
+                    else nullcontext(), _old_spike_rule() if rule == 'before' else nullcontext():
                 rows = _trial(cfg, sim, blocks, healthy, healthy, 200 + trial, True, sim.points)
             for p, rs in rows.items():
                 for t, st, bands in rs:
@@ -298,10 +385,16 @@ def _mechanical_row(parameter, value):
     print(f"   {parameter}={value}: of {len(numbers)} axis-windows (every 0.05 s), {len(moved)} with the bands' median "
           f"beyond ±3 dB, their smallest band spread {row['moved_band_spread_db_min']} dB; {len(floor_up)} with the "
           f"noise rule's floor condition, their smallest HF kurtosis {row['floor_up_hf_kurtosis_min']}")
+    shares = _spike_share_row(cfg, sim, blocks, healthy, healthy, [200 + t for t in range(MECH_TRIALS)])
+    row['spike_shares'] = {p: {w: (min(v), max(v), len(v)) if v else None for w, v in d.items()} for p, d in shares.items()}
+    for p, d in shares.items():
+        if d['true'] or d['chain']:
+            print(f"   {parameter}={value} {p}: samples the old spikes rule flags, their neighbours' share of -r: "
+                  f"true signal {_share_text(d['true'])}; through the chain {_share_text(d['chain'])}")
     for p, r in row['points'].items():
         b, a = r['before'], r['after']
         print(f"   {parameter}={value} {p}: windows {a['windows']}, gain {b['findings'].get('gain', 0)} -> "
-              f"{a['findings'].get('gain', 0)}, noise {b['findings'].get('noise', 0)} -> {a['findings'].get('noise', 0)}, "
+              f"{a['findings'].get('gain', 0)}, spikes {b['findings'].get('spikes', 0)} -> {a['findings'].get('spikes', 0)}, noise {b['findings'].get('noise', 0)} -> {a['findings'].get('noise', 0)}, "
               f"any sensor finding {b['any']} -> {a['any']} (before {b['findings']}, after {a['findings']})")
     return row
 

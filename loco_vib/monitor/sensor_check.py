@@ -75,6 +75,7 @@ class SensorCheckSettings:
     clip_samples: int = 5
     spike_k: float = 12.0
     spike_count: int = 2
+    spike_neighbour_tolerance: float = 0.15   # each neighbour's r within ±this·|r| of −r/2
     bias_limit_m_s2: float = 0.5
     bias_rms_fraction: float = 0.1        # and above this fraction of the window's RMS
     reference_windows: int = 0            # 0: gain and noise not checked
@@ -97,6 +98,9 @@ class SensorCheckSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f'sensor check {name}: must be a positive number, got {v!r}')
+        if not 0 < self.spike_neighbour_tolerance < 0.5:
+            raise ValueError('sensor check spike_neighbour_tolerance: must be in (0, 0.5), got '
+                             f'{self.spike_neighbour_tolerance!r}')
         if not 0 < self.flatline_min_s:
             raise ValueError(f'sensor check flatline_min_s: must be > 0 s, got {self.flatline_min_s!r}')
 
@@ -132,12 +136,16 @@ def _status(found, dead=False):
     return SensorStatus(state, faults, {f: found[f] for f in faults})
 
 
-def spike_count(x, k):
-    """Isolated single-sample outliers in x (n,). r = x[n] − (x[n−1] + x[n+1])/2 (a spike of height A
-    gives r = A there and −A/2 beside it); a spike is a sample with |r| > k·σ (σ = 1.4826·MAD of r)
-    that is at least twice every other |r| within ±6 samples, the two neighbours' halves excepted,
-    and three times those beyond them (a structural response rings over many samples; an EMI spike
-    or a bit error is one sample). Returns (count, σ)."""
+def spike_count(x, k, tolerance=0.15):
+    """Single displaced samples in x (n,): the electrical spike, told from a mechanical impact.
+    r = x[n] − (x[n−1] + x[n+1])/2 (σ = 1.4826·MAD of r). One sample displaced by A (an EMI spike or
+    a bit error, added after the anti-alias filter) gives r = (−A/2, A, −A/2) and nothing around;
+    a spike is a sample with |r| > k·σ whose two neighbours both have the opposite sign and lie
+    within ±tolerance·|r| of −r/2, and whose |r| is three times every |r| 2 … 6 samples away.
+    An impact through the structure and the chain's filters breaks the slope instead (r ≈ (0, c, 0)
+    or one-sided, (−c/2, c, 0), then rings): its neighbours' share of −r is ≤ 0.22 in bench_sensors
+    (wheel flat, inner-race spall; ≤ 0.04 through the IEPE chain), an injected spike's 0.50.
+    Returns (count, σ)."""
     x = np.asarray(x, dtype=float)
     if x.size < 16:
         return 0, 0.0
@@ -153,10 +161,10 @@ def spike_count(x, k):
     cand = cand[(cand >= 7) & (cand < x.size - 7)]
     count = 0
     for i in cand:
-        v = a[i]
-        near = max(a[i - 1], a[i + 1])
+        v = r[i]
+        halves = abs(r[i - 1] + 0.5 * v) <= tolerance * a[i] and abs(r[i + 1] + 0.5 * v) <= tolerance * a[i]
         far = max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max())
-        if near <= 0.5 * v * 1.05 and far <= v / 3:
+        if halves and far <= a[i] / 3:
             count += 1
     return count, sigma
 
@@ -186,7 +194,7 @@ def window_findings(a, fs, st: SensorCheckSettings):
         if max(at_max, at_min) >= st.clip_samples:
             level = x.max() if at_max >= at_min else x.min()
             found.setdefault('clipping', f'axis {axis}: {max(at_max, at_min)} samples at {level:.4g} m/s²')
-        n_sp, _ = spike_count(x, st.spike_k)
+        n_sp, _ = spike_count(x, st.spike_k, st.spike_neighbour_tolerance)
         if n_sp >= st.spike_count:
             found.setdefault('spikes', f'axis {axis}: {n_sp} single-sample spikes in {x.size / fs:.2g} s')
         mean = float(np.mean(x))
