@@ -283,21 +283,27 @@ def _broadband_gain_check():
     return BroadbandGainCheck
 
 
-def _outlier_spike_count(x, k, tolerance=None):
-    """The spikes rule of main at 397918e, the "before" (tolerance unused): a sample with |r| >
-    k·σ that is ≥ 2× (the halves beside it excepted) and 3× further out every |r| within ±6."""
+def _outlier_spikes(x, k):
+    """The spikes rule of main at 397918e, the "before": the samples of x (n,) with |r| > k·σ that
+    are ≥ 2× (the halves beside them excepted) and 3× further out every |r| within ±6. Returns
+    (indices, r, σ)."""
     x = np.asarray(x, dtype=float)
     r = np.zeros_like(x)
     r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
     a = np.abs(r)
     sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
     if x.size < 16 or not sigma > 0:
-        return 0, sigma
+        return [], r, sigma
     cand = np.flatnonzero(a > k * sigma)
     cand = cand[(cand >= 7) & (cand < x.size - 7)]
-    count = sum(1 for i in cand if max(a[i - 1], a[i + 1]) <= 0.5 * a[i] * 1.05 and
-                max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3)
-    return count, sigma
+    return [i for i in cand if max(a[i - 1], a[i + 1]) <= 0.5 * a[i] * 1.05 and
+            max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3], r, sigma
+
+
+def _outlier_spike_count(x, k, tolerance=None):
+    """``spike_count`` with the rule of 397918e (tolerance unused). Returns (count, σ)."""
+    found, _, sigma = _outlier_spikes(x, k)
+    return len(found), sigma
 
 
 def _old_spike_rule():
@@ -315,15 +321,9 @@ def _spike_shares(x, k):
     shares = {}
     for start in range(int(ONSET_S * FS), x.shape[0] - n + 1, hop):
         for axis in range(3):
-            w = x[start:start + n, axis]
-            r = np.zeros_like(w)
-            r[1:-1] = w[1:-1] - 0.5 * (w[:-2] + w[2:])
-            a = np.abs(r)
-            sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-            for i in np.flatnonzero(a > k * sigma):
-                if 7 <= i < n - 7 and max(a[i - 1], a[i + 1]) <= 0.525 * a[i] and \
-                        max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3:
-                    shares[(start + i, axis)] = float(min(-r[i - 1], -r[i + 1]) / r[i])
+            found, r, _ = _outlier_spikes(x[start:start + n, axis], k)
+            for i in found:
+                shares[(start + i, axis)] = float(min(-r[i - 1] / r[i], -r[i + 1] / r[i]))
     return list(shares.values())
 
 

@@ -9,8 +9,12 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   not repeat one 24-bit value for 1000 samples); the other statistics are then not judged;
 - ``clipping`` (warn): ≥ ``clip_samples`` samples of an axis sit exactly on its extreme value
   (a continuous signal reaches its maximum once; a clipped one plateaus there);
-- ``spikes`` (warn): ≥ ``spike_count`` isolated single-sample outliers of the second difference
-  (``spike_count`` below gives the rule);
+- ``spikes`` (warn): ≥ ``spike_count`` single displaced samples (``spike_count`` below gives the
+  rule): an electrical spike is added after the anti-alias filter and moves one sample off its
+  neighbours, so the second difference r shows (−A/2, A, −A/2); a mechanical impact (wheel flat,
+  spall) arrives through the structure and the chain's filters, breaks the slope at one sample and
+  rings, so its largest r has neighbours far from −r/2 (share of −r ≤ 0.22 on the FE faults in
+  bench_sensors, 0.50 for the chain's spikes). Impacts are the machine, not a sensor finding;
 - ``bias`` (warn): |window mean| of an axis above ``bias_limit_m_s2`` and above
   ``bias_rms_fraction`` of its RMS (after the AC coupling of an IEPE channel the true mean is ~0;
   a DC level is electrical; an impulsive fault signal's 1-s mean is not exactly 0, hence the RMS part);
