@@ -146,10 +146,11 @@ def spike_count(x, k, tolerance=0.15):
     a bit error, added after the anti-alias filter) gives r = (−A/2, A, −A/2) and nothing around;
     a spike is a sample with |r| > k·σ whose two neighbours both have the opposite sign and lie
     within ±tolerance·|r| of −r/2, and whose |r| is three times every |r| 2 … 6 samples away.
-    An impact through the structure and the chain's filters breaks the slope instead (r ≈ (0, c, 0)
-    or one-sided, (−c/2, c, 0), then rings): its neighbours' share of −r is ≤ 0.22 in bench_sensors
-    (wheel flat, inner-race spall; ≤ 0.04 through the IEPE chain), an injected spike's 0.50.
-    Returns (count, σ)."""
+    An impact through the structure and the chain's filters breaks the slope instead and rings:
+    its two neighbours are far from equal (one near 0 or of r's own sign). In bench_sensors the
+    smaller neighbour's share of −r was ≤ 0.22 on the wheel flat and inner-race spall (the FE
+    signal; ≤ 0.04 through the IEPE chain) and 0.498–0.502 for the chain's spikes; the default
+    tolerance 0.15 accepts 0.35–0.65, 0.35 about midway. Returns (count, σ)."""
     x = np.asarray(x, dtype=float)
     if x.size < 16:
         return 0, 0.0
