@@ -39,13 +39,14 @@ def graph():
 
 @pytest.fixture(scope='module')
 def played(graph, tmp_path_factory):
-    """The node playing SCENARIO (at factor 0.5: 6 s to set parameters in) with reliable streams."""
+    """The node playing SCENARIO (at factor 0.25: 12 s to set parameters in, and 4 s of wall time for
+    discovery before the 1.0 s status, which under load 0.5's 2 s did not always give) with reliable streams."""
     path = tmp_path_factory.mktemp('scen') / 'node_twin.yaml'
     path.write_text(yaml.safe_dump(SCENARIO))
     accel = graph.subscribe('/loco_vib/accel/bearing_left', PointCloud2, RELIABLE_QOS)
     diag = graph.subscribe('/diagnostics', DiagnosticArray, RELIABLE_QOS)
     proc = graph.start(['simulator', '--ros-args', '-p', f'scenario:={path}', '-p', 'reliable_streams:=true',
-                        '-p', 'seed:=1', '-p', 'real_time_factor:=0.5'], name='sim_scenario')
+                        '-p', 'seed:=1', '-p', 'real_time_factor:=0.25'], name='sim_scenario')
     graph.wait_for_topic('/loco_vib/accel/bearing_left', timeout=120, process=proc)
     graph.wait_for_service(f'{NODE}/set_parameters', timeout=60, process=proc)
     # refused while the scenario drives the parameter, accepted for one it does not drive
