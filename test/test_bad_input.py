@@ -413,8 +413,12 @@ FRF = ['frf', '--input', 'axle:z', '--output', 'axle:z']
     (['diag', '--count=-1'], '--count: must be >= 0 (0 = no limit), got -1'),
     (['param', 'get', '/n', '--timeout', 'nan'], '--timeout: must be finite and > 0 s, got nan'),
     (['param', 'get', '/n', '--timeout', '0'], '--timeout: must be > 0 s, got 0'),
-    (['analyze', '{tmp}', '--window', 'inf'], 'window_s: must be finite and > 0 s, got inf'),     # MonitorSettings'
-    (['analyze', '{tmp}', '--update-period=-1'], 'update_period_s: must be > 0 s, got -1'),
+    (['analyze', '{tmp}', '--window', 'inf'], 'window_s: must be finite (analysis window length), got inf'),
+    (['analyze', '{tmp}', '--update-period=-1'], 'update_period_s: must be >= 0.05 s (time between analyses), got -1'),
+    # MonitorSettings' range is the monitor node's parameter range; 1e300 used to analyse one degenerate window
+    (['analyze', '{tmp}', '--window', '1e300'], 'window_s: must be <= 60 s (analysis window length), got 1e+300'),
+    (['analyze', '{tmp}', '--update-period', '1e300'],
+     'update_period_s: must be <= 60 s (time between analyses), got 1e+300'),
     (['analyze', '{tmp}', '--speed-rpm', 'nan'], '--speed-rpm: must be finite and >= 0 rpm (0 = none), got nan'),
     (['export', '{tmp}', '--window-s', 'inf', '--out', '{tmp}/w.npz'], 'window_s: must be finite and > 0 s, got inf'),
     (['export', '{tmp}', '--hop-s', 'nan', '--out', '{tmp}/w.npz'], 'hop_s: must be finite and > 0 s, got nan'),
@@ -457,3 +461,18 @@ def test_number_in_range_rule():
         with pytest.raises(L.LimitError) as exc:
             f('x', bad, **kwargs)
         assert str(exc.value) == text
+
+
+def test_monitor_window_range_is_one_definition():
+    """The monitor node's window_s/update_period_s descriptors and MonitorSettings (analyze, score)
+    accept and refuse the same values: both read config.limits."""
+    from loco_vib.monitor import MonitorSettings
+    from loco_vib.ros.monitor_node import MONITOR_SPECS
+    specs = {s.name: s for s in MONITOR_SPECS}
+    for name, other in (('window_s', {'update_period_s': 0.5}), ('update_period_s', {'window_s': 1.0})):
+        spec = specs[name]
+        for ok in (spec.min, spec.max):
+            MonitorSettings(**{name: ok}, **other)
+        for bad in (spec.min * 0.99, spec.max * 1.01):
+            with pytest.raises(ValueError, match=rf'^{name}: must be '):
+                MonitorSettings(**{name: bad}, **other)

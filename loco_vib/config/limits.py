@@ -117,6 +117,12 @@ SIMULATE_DURATION_S = SizeLimit('simulated time of one offline run; 20 kHz fills
                                 1e-3, 3600.0, 's', integer=False)
 DEMO_DURATION_S = SizeLimit('run time of the demo graph', 1.0, 3600.0, 's', integer=False)
 
+# --- the monitor (node parameters and MonitorSettings: the node, analyze and score) ---------------------
+# a window or grid step far beyond a bag's length leaves one degenerate window whose end time float64
+# cannot place (1e300 s: zeros analysed as data), so both are bounded like the node's parameters
+MONITOR_WINDOW_S = SizeLimit('analysis window length', 0.1, 60.0, 's', integer=False)
+MONITOR_UPDATE_PERIOD_S = SizeLimit('time between analyses', 0.05, 60.0, 's', integer=False)
+
 # --- linear analyses -----------------------------------------------------------------------------------
 CAMPBELL_SPEEDS = SizeLimit('motor speeds of a Campbell diagram (one modal solve each)', 2, 200)
 MODE_COUNT = SizeLimit('modes to report or track', 1, 500)

@@ -4,7 +4,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from loco_vib.config.limits import number_in_range
+from loco_vib.config.limits import MONITOR_UPDATE_PERIOD_S, MONITOR_WINDOW_S
 from loco_vib.monitor import detection
 from loco_vib.monitor.bands import BAND_NAMES
 from loco_vib.monitor.sensor_check import SensorCheckSettings, SensorStatus
@@ -54,8 +54,8 @@ class MonitorSettings:
     def __post_init__(self):
         if not (0 < self.false_alarm_probability < 0.5):
             raise ValueError(f'false_alarm_probability must be in (0, 0.5), got {self.false_alarm_probability!r}')
-        for name in ('window_s', 'update_period_s'):
-            number_in_range(name, getattr(self, name), lo=0, lo_open=True, unit='s', error=ValueError)
+        MONITOR_WINDOW_S.check('window_s', self.window_s)
+        MONITOR_UPDATE_PERIOD_S.check('update_period_s', self.update_period_s)
         if not 0 < self.baseline_quantile < 1:
             raise ValueError(f'baseline_quantile must be in (0, 1), got {self.baseline_quantile!r}')
         if self.axis not in (0, 1, 2):

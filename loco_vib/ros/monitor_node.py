@@ -39,7 +39,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
 from loco_vib import topics
-from loco_vib.config.limits import GEAR_TEETH, ROLLERS, SAMPLE_RATE_HZ
+from loco_vib.config.limits import GEAR_TEETH, MONITOR_UPDATE_PERIOD_S, MONITOR_WINDOW_S, ROLLERS, SAMPLE_RATE_HZ
 from loco_vib.monitor import BAND_NAMES, BaselineFileError, MonitorSettings, parse_demod_band, read_baselines
 from loco_vib.monitor.session import MonitorSession, catalogue_for
 from loco_vib.monitor.stream import MalformedBlock
@@ -72,8 +72,9 @@ def _spec(name, default, description, unit='', lo=None, hi=None, choices=None):
 MONITOR_SPECS = (
     _spec('sample_rate_hz', 0.0, 'sample rate of the streams; blocks at another rate are malformed '
           '(0 = follow the majority of the recent blocks)', 'Hz', 0.0, SAMPLE_RATE_HZ.hi),
-    _spec('window_s', 1.0, 'analysis window length', 's', 0.1, 60.0),
-    _spec('update_period_s', 0.5, 'time between analyses (windows end on this data-time grid)', 's', 0.05, 60.0),
+    _spec('window_s', 1.0, MONITOR_WINDOW_S.what, 's', MONITOR_WINDOW_S.lo, MONITOR_WINDOW_S.hi),
+    _spec('update_period_s', 0.5, f'{MONITOR_UPDATE_PERIOD_S.what} (windows end on this data-time grid)', 's',
+          MONITOR_UPDATE_PERIOD_S.lo, MONITOR_UPDATE_PERIOD_S.hi),
     _spec('false_alarm_probability', 1e-3, 'false-alarm probability per band and window', '1', 1e-9, 0.5),
     _spec('speed_rpm', 0.0, 'motor speed to assume when no shaft speeds arrive (0 = none)', 'rpm', 0.0, 10000.0),
     _spec('axis', 2, 'analysed axis: 0 axial, 1 lateral, 2 vertical', '', 0, 2),
