@@ -287,15 +287,9 @@ def _outlier_spikes(x, k):
     """The spikes rule of main at 397918e, the "before": the samples of x (n,) with |r| > k·σ that
     are ≥ 2× (the halves beside them excepted) and 3× further out every |r| within ±6. Returns
     (indices, r, σ)."""
-    x = np.asarray(x, dtype=float)
-    r = np.zeros_like(x)
-    r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    from loco_vib.monitor.sensor_check import second_difference_outliers
+    r, sigma, cand = second_difference_outliers(x, k)
     a = np.abs(r)
-    sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-    if x.size < 16 or not sigma > 0:
-        return [], r, sigma
-    cand = np.flatnonzero(a > k * sigma)
-    cand = cand[(cand >= 7) & (cand < x.size - 7)]
     return [i for i in cand if max(a[i - 1], a[i + 1]) <= 0.5 * a[i] * 1.05 and
             max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3], r, sigma
 

@@ -140,6 +140,24 @@ def _status(found, dead=False):
     return SensorStatus(state, faults, {f: found[f] for f in faults})
 
 
+def second_difference_outliers(x, k):
+    """The candidates of the spikes rule in x (n,): (r, σ, indices). r (n,) = x[n] − (x[n−1] + x[n+1])/2
+    (0 at the ends), σ = 1.4826·MAD of r (its standard deviation when the MAD is 0), indices the
+    samples at least 7 from either end with |r| > k·σ (none when x has fewer than 16 samples or σ = 0)."""
+    x = np.asarray(x, dtype=float)
+    r = np.zeros_like(x)
+    if x.size < 16:
+        return r, 0.0, np.zeros(0, dtype=int)
+    r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+    if not sigma > 0:
+        sigma = float(np.std(r))
+    if not sigma > 0:
+        return r, sigma, np.zeros(0, dtype=int)
+    cand = np.flatnonzero(np.abs(r) > k * sigma)
+    return r, sigma, cand[(cand >= 7) & (cand < x.size - 7)]
+
+
 def spike_count(x, k, tolerance=0.15):
     """Single displaced samples in x (n,): the electrical spike, told from a mechanical impact.
     r = x[n] − (x[n−1] + x[n+1])/2 (σ = 1.4826·MAD of r). One sample displaced by A (an EMI spike or
@@ -151,19 +169,8 @@ def spike_count(x, k, tolerance=0.15):
     smaller neighbour's share of −r was ≤ 0.22 on the wheel flat and inner-race spall (the FE
     signal; ≤ 0.04 through the IEPE chain) and 0.498–0.502 for the chain's spikes; the default
     tolerance 0.15 accepts 0.35–0.65, 0.35 about midway. Returns (count, σ)."""
-    x = np.asarray(x, dtype=float)
-    if x.size < 16:
-        return 0, 0.0
-    r = np.zeros_like(x)
-    r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    r, sigma, cand = second_difference_outliers(x, k)
     a = np.abs(r)
-    sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-    if not sigma > 0:
-        sigma = float(np.std(r))
-    if not sigma > 0:
-        return 0, sigma
-    cand = np.flatnonzero(a > k * sigma)
-    cand = cand[(cand >= 7) & (cand < x.size - 7)]
     count = 0
     for i in cand:
         v = r[i]
