@@ -41,3 +41,61 @@ def test_the_named_log_is_the_file_the_node_output_goes_to(tmp_path):
         assert f.read() == 'simulator says hello\n'
     assert sorted(os.listdir(tmp_path)) == ['demo_monitor.log', 'demo_recorder.log', 'demo_simulator.log']
     assert all(isinstance(p, subprocess.Popen) and p.returncode == 0 for p in procs.values())
+
+
+class _Board:
+    """A stand-in for the demo's board: simulation time advancing by ``step_s`` per spin."""
+
+    def __init__(self, step_s, ready_from_s=0.0):
+        self.t, self.step_s, self.ready_from_s, self.printed = 0.0, step_s, ready_from_s, 0
+
+    def sim_time_s(self):
+        return self.t
+
+    def monitor_ready(self):
+        return self.t >= self.ready_from_s
+
+    def print_if_changed(self, now):
+        self.printed += 1
+
+
+class _Executor:
+    def __init__(self, board):
+        self.board = board
+
+    def spin_once(self, timeout_sec):
+        self.board.t += self.board.step_s
+
+
+class _Client:
+    def __init__(self, board):
+        self.board, self.calls = board, []
+
+    def set(self, values):
+        self.calls.append((self.board.t, dict(values)))
+        return [(next(iter(values)), True, '')]
+
+
+def _args(duration, fault_at):
+    import argparse
+    return argparse.Namespace(duration=duration, fault_at=fault_at, out='bags/demo')
+
+
+def test_fault_waits_for_the_baseline_and_is_injected_once(capsys):
+    board = _Board(step_s=0.5, ready_from_s=7.0)
+    client = _Client(board)
+    demo._watch(_args(10.0, 3.0), client, _Executor(board), {}, board, ('fault.x', 0.1))
+    assert client.calls == [(7.0, {'fault.x': 0.1})]       # at 3 s the monitor was still learning
+    out = capsys.readouterr().out
+    assert out.count('still learning its baseline') == 1 and '>>> set fault.x = 0.1: accepted' in out
+
+
+def test_a_simulator_that_does_not_advance_stops_the_demo(monkeypatch):
+    import pytest
+    from loco_vib.cli import CommandError
+    monkeypatch.setattr(demo, 'SIMULATOR_TIMEOUT_S', 0.2)
+    monkeypatch.setattr(demo, 'WALL_TIME_FACTOR', 0.1)
+    board = _Board(step_s=0.0)
+    with pytest.raises(CommandError, match=r'^--duration 2 s of simulation time not reached in \d+ s of wall time '
+                                           r'\(reached 0\.0 s; the limit is 0\.1x --duration \+ 0\.2 s\)'):
+        demo._watch(_args(2.0, 1.0), _Client(board), _Executor(board), {}, board, ('fault.x', 0.1))
