@@ -229,7 +229,7 @@ def _rule_numbers(cfg, sim, blocks, healthy, faulty, seed, hop_s=0.5):
     (windows on other grids than the monitor's: the data's start need not be on its grid) a row
     (window end s, common factor, band spread dB, floor condition of the noise rule, HF kurtosis
     where that condition holds, else nan)."""
-    from loco_vib.monitor.sensor_check import _levels, common_band_factor, hf_kurtosis
+    from loco_vib.monitor.sensor_check import _levels, common_band_factor, hf_kurtosis, median_levels
     from loco_vib.sim.sensors import SensorChain
     st = _check_settings()
     chain = SensorChain(sim.points, cfg.sensors, FS, seed)
@@ -243,7 +243,7 @@ def _rule_numbers(cfg, sim, blocks, healthy, faulty, seed, hop_s=0.5):
     for p, parts in accel.items():
         x = np.concatenate(parts).T
         ref = [_levels(x[:, e - n:e], FS, st) for e in (n, 3 * n // 2, 2 * n, 5 * n // 2)]
-        ref_rms, ref_hf, ref_bands = (np.median(np.array(q), axis=0) for q in zip(*ref))
+        ref_rms, ref_hf, ref_bands = median_levels(ref)
         for e in np.arange(3.0, x.shape[1] / FS + 1e-9, hop_s):
             w = x[:, int(round(e * FS)) - n:int(round(e * FS))]
             rms, hf, bands = _levels(w, FS, st)
@@ -269,12 +269,12 @@ def _broadband_gain_check():
             b = self._speed_bin(rpm)
             if self.learning or b is None:
                 return super()._compare_reference(a, fs, rpm, found)
-            ref = self._reference.get(b) or self._reference.get(b - 1) or self._reference.get(b + 1)
-            if not ref:
+            ref = self._reference_levels(b)
+            if ref is None:
                 return
             rms, hf, _ = _levels(a, fs, st)
-            g = rms / np.maximum(np.median([r[0] for r in ref], axis=0), 1e-300)
-            h = hf / np.maximum(np.median([r[1] for r in ref], axis=0), 1e-300)
+            g = rms / np.maximum(ref[0], 1e-300)
+            h = hf / np.maximum(ref[1], 1e-300)
             for axis in range(3):
                 if h[axis] > st.noise_ratio * max(g[axis], 1.0):
                     found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f}')

@@ -243,6 +243,12 @@ def _levels(a, fs, st):
     return x.std(axis=1), np.sqrt(np.median(spec[:, sel], axis=1) + 1e-300), bands
 
 
+def median_levels(windows_levels):
+    """The reference of a list of ``_levels`` results: the median over the windows of each quantity,
+    (rms (3,), hf (3,), bands (3, n_bands))."""
+    return tuple(np.median(np.array(q), axis=0) for q in zip(*windows_levels))
+
+
 def common_band_factor(band_power, ref_band_power, min_share):
     """How one axis's spectrum changed against its reference, per octave band: band_power and
     ref_band_power (n_bands,) m²/s⁴ (``_levels``). The judged bands are those holding at least
@@ -320,6 +326,13 @@ class SensorCheck:
             return None
         return int(round(math.log(rpm) / math.log1p(self.settings.speed_step)))
 
+    def _reference_levels(self, speed_bin):
+        """The reference of ``speed_bin`` (or of a neighbouring bin): ``median_levels`` of its
+        learned windows, or None when none was learned there."""
+        ref = (self._reference.get(speed_bin) or self._reference.get(speed_bin - 1)
+               or self._reference.get(speed_bin + 1))
+        return median_levels(ref) if ref else None
+
     def _compare_reference(self, a, fs, rpm, found):
         st = self.settings
         levels = _levels(a, fs, st)
@@ -330,10 +343,10 @@ class SensorCheck:
             self._reference.setdefault(b, []).append(levels)
             self._reference_count += 1
             return
-        ref = self._reference.get(b) or self._reference.get(b - 1) or self._reference.get(b + 1)
-        if not ref:
+        ref = self._reference_levels(b)
+        if ref is None:
             return
-        ref_rms, ref_hf, ref_bands = (np.median(np.array(q), axis=0) for q in zip(*ref))
+        ref_rms, ref_hf, ref_bands = ref
         rms, hf, bands = levels
         g = rms / np.maximum(ref_rms, 1e-300)
         h = hf / np.maximum(ref_hf, 1e-300)
