@@ -98,3 +98,24 @@ def test_bad_export_arguments_are_one_line(tmp_path):
     assert res.returncode == 2 and res.stderr.count('\n') == 1 and 'no such bag' in res.stderr
     with pytest.raises(ExportError, match='hop_s'):
         bag_windows(SAMPLE, 1.0, hop_s=0)
+
+
+def test_window_and_hop_below_one_sample_are_refused():
+    """A hop rounded to 0 samples crashed range() with a traceback; one sample (1/fs) is the limit."""
+    with pytest.raises(ExportError, match=r"hop_s: must be >= 5e-05 s \(one sample at the bag's 20000 Hz\), got 1e-09"):
+        bag_windows(SAMPLE, 1.0, hop_s=1e-9)
+    with pytest.raises(ExportError, match=r'window_s: must be >= 5e-05 s'):
+        bag_windows(SAMPLE, 1e-9)
+    w = bag_windows(SAMPLE, 1.0 / 20000, hop_s=0.5)      # exactly one sample is allowed
+    assert w['accel'].shape[2] == 1
+
+
+def test_export_larger_than_the_size_limit_is_refused_before_it_is_built(tmp_path):
+    """Every sample as a start of a 1 s window: W x 4 points x 20000 x 3 x 4 bytes, far past EXPORT_BYTES."""
+    res = subprocess.run([*CLI, 'export', str(SAMPLE), '--hop-s', '5e-5', '--out', str(tmp_path / 'w.npz')],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and res.stderr.count('\n') == 1, res.stderr
+    windows = 80000 - 20000 + 1                       # the 4 s sample bag at 20 kHz, a start at every sample
+    assert f'{windows} windows' in res.stderr
+    assert f'{windows * 4 * 20000 * 12 / 1e9:.3g} GB' in res.stderr and '<= 4 GB' in res.stderr
+    assert not (tmp_path / 'w.npz').exists()

@@ -122,6 +122,8 @@ DEMO_DURATION_S = SizeLimit('run time of the demo graph', 1.0, 3600.0, 's', inte
 # cannot place (1e300 s: zeros analysed as data), so both are bounded like the node's parameters
 MONITOR_WINDOW_S = SizeLimit('analysis window length', 0.1, 60.0, 's', integer=False)
 MONITOR_UPDATE_PERIOD_S = SizeLimit('time between analyses', 0.05, 60.0, 's', integer=False)
+EXPORT_BYTES = SizeLimit('accelerations of one windowed export (windows x points x samples x 3 axes x 4 bytes)',
+                         1, 4_000_000_000, 'bytes')
 
 # --- linear analyses -----------------------------------------------------------------------------------
 CAMPBELL_SPEEDS = SizeLimit('motor speeds of a Campbell diagram (one modal solve each)', 2, 200)

@@ -17,7 +17,7 @@ first status without the fault).
 import numpy as np
 
 from ..bag import open_bag
-from ..config.limits import number_in_range
+from ..config.limits import EXPORT_BYTES, number_in_range
 from ..topics import cdr
 from ..topics.recorded import NoAccelerationTopics, recorded_streams
 from ..score.truth import TruthError, read_truth
@@ -91,6 +91,24 @@ def _signals(blocks, fs):
     return t0, out
 
 
+def _window_samples(window_s, hop_s, fs):
+    """(window, hop) in samples at ``fs`` Hz; each of window_s, hop_s (s) must be at least one sample."""
+    one = 1.0 / fs
+    note = f" (one sample at the bag's {fs:g} Hz)"
+    for field, value in (('window_s', window_s), ('hop_s', hop_s)):
+        number_in_range(field, value, lo=one, unit='s', note=note, error=ExportError)
+    return int(round(window_s * fs)), int(round(hop_s * fs))
+
+
+def _check_export_size(windows, points, samples):
+    """ExportError when the (windows, points, samples, 3) float32 array would exceed EXPORT_BYTES."""
+    size = windows * points * samples * 3 * 4
+    if size > EXPORT_BYTES.hi:
+        raise ExportError(f'hop_s: {windows} windows of {samples} samples x {points} points would hold '
+                          f'{size / 1e9:.3g} GB of accelerations; must be <= {EXPORT_BYTES.hi / 1e9:g} GB '
+                          f'({EXPORT_BYTES.what}): raise hop_s or shorten window_s')
+
+
 def _episode_labels(episode, t0_s, t1_s, bag_end_s):
     """(largest severity, fraction of [t0_s, t1_s) with the fault present) of one FaultEpisode."""
     lo, hi = max(episode.onset_s, t0_s), min(bag_end_s if episode.end_s is None else episode.end_s, t1_s)
@@ -131,10 +149,11 @@ def bag_windows(path, window_s=1.0, hop_s=None):
     fs = _sample_rate(blocks)
     t0, signals = _signals(blocks, fs)
     points = sorted(signals)
-    n, hop = int(round(window_s * fs)), int(round(hop_s * fs))
+    n, hop = _window_samples(window_s, hop_s, fs)
     n_total = min(x.shape[0] for x in signals.values())
-    starts = [i for i in range(0, max(n_total - n + 1, 0), hop)
-              if not any(np.isnan(signals[p][i:i + n]).any() for p in points)]
+    candidates = range(0, max(n_total - n + 1, 0), hop)
+    _check_export_size(len(candidates), len(points), n)     # before the gap scan, which is as costly
+    starts = [i for i in candidates if not any(np.isnan(signals[p][i:i + n]).any() for p in points)]
     if not starts:
         raise ExportError(f'window_s: {window_s} s is longer than the bag\'s gap-free stretches '
                           f'({n_total / fs:.3f} s of samples)')
