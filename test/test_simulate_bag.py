@@ -24,14 +24,30 @@ def _decode_all(path):
 
 
 @pytest.fixture(scope='module')
-def simulated(tmp_path_factory):
-    out = tmp_path_factory.mktemp('sim') / 'run'
+def simulated_run(tmp_path_factory):
+    """(bag path, stdout) of `loco-vib simulate`, run in a fresh directory with a relative --out as the README does."""
+    cwd = tmp_path_factory.mktemp('sim')
     cmd = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))',
            'simulate', '--duration', '1.5', '--seed', '1', '--fault', 'inner_race@bearing_right:0.05@0.25',
-           '--start-time-ns', '1700000000000000000', '--quiet', '--out', str(out)]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+           '--start-time-ns', '1700000000000000000', '--quiet', '--out', 'bags/run']
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=cwd)
     assert res.returncode == 0, res.stderr
-    return out
+    return cwd / 'bags' / 'run', res.stdout
+
+
+@pytest.fixture(scope='module')
+def simulated(simulated_run):
+    return simulated_run[0]
+
+
+def test_simulate_prints_the_files_under_the_out_path_it_was_given(simulated_run):
+    """The summary names the bag's files as the user named the bag (README: `bags/readme_run/readme_run_0.mcap`),
+    not as absolute paths, and each named file is the bag's only MCAP file."""
+    path, stdout = simulated_run
+    lines = stdout.splitlines()
+    assert lines[0].startswith('wrote bags/run: 1.50 s simulated, ')
+    assert lines[1:] == ['  bags/run/run_0.mcap']
+    assert sorted(p.name for p in path.glob('*.mcap')) == ['run_0.mcap']
 
 
 def test_simulated_bag_decodes_with_rosbags(simulated):

@@ -157,6 +157,6 @@ def run(args):
     print(f'wrote {args.out}: {summary["duration_s"]:.2f} s simulated, {summary["messages"]} messages, '
           f'{summary["wall_s"]:.1f} s wall ({summary["real_time_factor"]:.2f}x real time)'
           + (f', scenario {scenario.name} seed {seed}' if from_file else ''))
-    for f in summary['files']:
-        print(f'  {f}')
+    for f in summary['files']:                 # as the user named the bag (the writer holds absolute paths)
+        print(f'  {os.path.join(args.out, os.path.basename(f))}')
     return 0
