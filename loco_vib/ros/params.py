@@ -44,16 +44,17 @@ def descriptor_for(spec):
     d = ParameterDescriptor(name=spec.name, type=_TYPE_OF[ptype], description=describe_spec(spec),
                             read_only=bool(spec.read_only))
     constraints = []
+    unit = '' if spec.unit == '1' else spec.unit      # '1' = dimensionless: '0 to 1000', not '0 to 1000 1'
     if ptype is float and spec.min is not None and spec.max is not None:
         d.floating_point_range = [FloatingPointRange(from_value=float(spec.min), to_value=float(spec.max), step=0.0)]
     if ptype is int and spec.min is not None and spec.max is not None:
         d.integer_range = [IntegerRange(from_value=int(spec.min), to_value=int(spec.max), step=1)]
     if spec.min is not None and spec.max is None:
-        constraints.append(f'>= {spec.min:g} {spec.unit}'.strip())
+        constraints.append(f'>= {spec.min:g} {unit}'.strip())
     if spec.max is not None and spec.min is None:
-        constraints.append(f'<= {spec.max:g} {spec.unit}'.strip())
+        constraints.append(f'<= {spec.max:g} {unit}'.strip())
     if spec.min is not None and spec.max is not None:
-        constraints.append(f'{spec.min:g} to {spec.max:g} {spec.unit}'.strip())
+        constraints.append(f'{spec.min:g} to {spec.max:g} {unit}'.strip())
     if spec.choices:
         constraints.append('one of: ' + '|'.join(spec.choices))
     d.additional_constraints = '; '.join(constraints)
