@@ -126,7 +126,7 @@ def test_a_setting_added_to_the_table_is_scriptable_at_once(monkeypatch):
     sc = parse_scenario({'name': 's', 'duration_s': 4, 'events': [
         {'at_s': 1, 'ramp': {'sensor.test_gain': 1.5}, 'over_s': 2}]})
     assert sc.events[0].values == {'sensor.test_gain': 1.5}
-    with pytest.raises(ScenarioError, match=r'events\[0\]\.ramp\.sensor\.test_gain: 3 1 is above the maximum 2'):
+    with pytest.raises(ScenarioError, match=r'events\[0\]\.ramp\.sensor\.test_gain: 3 is above the maximum 2$'):
         parse_scenario({'name': 's', 'duration_s': 4, 'events': [
             {'at_s': 1, 'ramp': {'sensor.test_gain': 3}, 'over_s': 2}]})
 

@@ -207,6 +207,19 @@ def test_bad_sensor_settings_are_refused_with_the_limit(name, value, reason):
     assert name in str(exc.value)
 
 
+@pytest.mark.parametrize('name, value, message', [
+    ('sensor.bearing_left.gain', -1, 'sensor.bearing_left.gain: -1 is below the minimum 0'),   # dimensionless
+    ('sensor.bearing_left.block_loss_probability', 1.5,
+     'sensor.bearing_left.block_loss_probability: 1.5 is above the maximum 1'),
+    ('sensor.bearing_left.time_offset_ms', 2000, 'sensor.bearing_left.time_offset_ms: 2000 ms is above the maximum 1000 ms'),
+])
+def test_a_refused_value_reads_as_a_sentence_without_a_unit_1(name, value, message):
+    """`simulate --set sensor.bearing_left.gain=-1` said 'gain: -1 1 is below the minimum 0 1' (unit '1')."""
+    with pytest.raises(SettingError) as exc:
+        validate_setting(name, value)
+    assert str(exc.value) == message
+
+
 def test_every_point_has_the_ten_sensor_settings():
     kinds = {'dropout', 'stuck', 'spike_rate_hz', 'spike_amplitude_m_s2', 'gain', 'bias_m_s2', 'extra_noise_m_s2',
              'block_loss_probability', 'time_offset_ms', 'sign_flip'}

@@ -130,10 +130,11 @@ def validate_setting(name, value):
         return value
     if isinstance(default, float):
         value = finite_number(name, value, kind=f'a number in {spec.unit or "1"}', error=SettingError)
+        unit = '' if spec.unit in ('', '1') else ' ' + spec.unit     # '1': dimensionless, no unit to show
         if spec.min is not None and value < spec.min:
-            raise SettingError(f'{name}: {value:g} {spec.unit} is below the minimum {spec.min:g} {spec.unit}')
+            raise SettingError(f'{name}: {value:g}{unit} is below the minimum {spec.min:g}{unit}')
         if spec.max is not None and value > spec.max:
-            raise SettingError(f'{name}: {value:g} {spec.unit} is above the maximum {spec.max:g} {spec.unit}')
+            raise SettingError(f'{name}: {value:g}{unit} is above the maximum {spec.max:g}{unit}')
         return value
     if isinstance(default, str):
         if not isinstance(value, str):
