@@ -29,3 +29,16 @@ def test_every_dimensionless_setting_shows_no_unit_and_the_range_of_its_spec():
             assert d.additional_constraints == f'{spec.min:g} to {spec.max:g}{unit}', spec.name
             (r,) = d.floating_point_range
             assert (r.from_value, r.to_value) == (spec.min, spec.max)
+
+
+@pytest.mark.parametrize('name, value, message', [
+    ('real_time_factor', 2000.0, 'real_time_factor: 2000 is above the maximum 1000'),   # unit '1'
+    ('block_size', 0, 'block_size: 0 samples is below the minimum 1 samples'),
+])
+def test_a_node_parameter_out_of_range_is_refused_with_the_limit(name, value, message):
+    """Node-only parameters (not in the settings table) are refused by the same rule and text."""
+    from loco_vib.ros.params import check_spec_value
+    from loco_vib.sim.settings import SettingError
+    with pytest.raises(SettingError) as exc:
+        check_spec_value(_node_spec(name), value)
+    assert str(exc.value) == message

@@ -15,7 +15,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 
 from loco_vib.config.limits import finite_number, number_in_range
-from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, validate_setting
+from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, check_limits, validate_setting
 
 _TYPE_OF = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
             float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -85,11 +85,7 @@ def check_spec_value(spec, value):
         if spec.choices and value not in spec.choices:
             raise SettingError(f'{name}: must be one of {"|".join(spec.choices)}, got {value!r}')
         return value
-    if spec.min is not None and value < spec.min:
-        raise SettingError(f'{name}: {value:g} {spec.unit} is below the minimum {spec.min:g} {spec.unit}'.rstrip())
-    if spec.max is not None and value > spec.max:
-        raise SettingError(f'{name}: {value:g} {spec.unit} is above the maximum {spec.max:g} {spec.unit}'.rstrip())
-    return value
+    return check_limits(spec, value)
 
 
 def check_flag(flag, spec, value, *, lo_open=False, error=SettingError):

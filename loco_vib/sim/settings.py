@@ -118,6 +118,17 @@ class SettingError(ValueError):
     """A setting value outside its limits or of the wrong type; the message names both."""
 
 
+def check_limits(spec, value):
+    """``value`` (a number) if it lies within the spec's min and max, else SettingError naming the limit
+    in the spec's unit (``torque_nm: -5 N*m is below the minimum 0 N*m``; a dimensionless '1' is not shown)."""
+    unit = '' if spec.unit in ('', '1') else ' ' + spec.unit
+    if spec.min is not None and value < spec.min:
+        raise SettingError(f'{spec.name}: {value:g}{unit} is below the minimum {spec.min:g}{unit}')
+    if spec.max is not None and value > spec.max:
+        raise SettingError(f'{spec.name}: {value:g}{unit} is above the maximum {spec.max:g}{unit}')
+    return value
+
+
 def validate_setting(name, value):
     """Return the value converted to the spec's type, or raise SettingError naming the limit."""
     spec = SPECS_BY_NAME.get(name)
@@ -130,12 +141,7 @@ def validate_setting(name, value):
         return value
     if isinstance(default, float):
         value = finite_number(name, value, kind=f'a number in {spec.unit or "1"}', error=SettingError)
-        unit = '' if spec.unit in ('', '1') else ' ' + spec.unit     # '1': dimensionless, no unit to show
-        if spec.min is not None and value < spec.min:
-            raise SettingError(f'{name}: {value:g}{unit} is below the minimum {spec.min:g}{unit}')
-        if spec.max is not None and value > spec.max:
-            raise SettingError(f'{name}: {value:g}{unit} is above the maximum {spec.max:g}{unit}')
-        return value
+        return check_limits(spec, value)
     if isinstance(default, str):
         if not isinstance(value, str):
             raise SettingError(f'{name}: must be a string, got {value!r}')
