@@ -230,6 +230,13 @@ def test_bad_scheduler_address_is_one_line(tmp_path):
     ({'base': {'duration_s': 0.5}, 'outputs': ['windows'], 'window_s': 1.0},
      'window_s: 1.0 s is longer than duration_s 0.5 s'),
     ({'base': {'duration_s': 1, 'config': 'nowhere.yaml'}}, 'config:'),
+    # the run options share the limits of `simulate` (config.limits): a 10 Hz run diverged in every worker,
+    # a 1e5 s run or a 1e8-sample block ran unbounded instead of being refused before anything ran
+    ({'base': {'duration_s': 1, 'sample_rate_hz': 10}}, 'base.sample_rate_hz: must be >= 100 Hz (output sample rate)'),
+    ({'base': {'duration_s': 1}, 'sweep': {'sample_rate_hz': [20000, 2e6]}},
+     'sweep.sample_rate_hz[1]: must be <= 1000000 Hz (output sample rate)'),
+    ({'base': {'duration_s': 1, 'block_size': 100_000_000}}, 'base.block_size: must be <= 100000 (samples per block)'),
+    ({'base': {'duration_s': 100_000}}, 'base.duration_s: must be <= 3600 s (simulated time of one offline run'),
 ])
 def test_bad_spec_names_the_field(spec, field):
     with pytest.raises(SpecError) as info:

@@ -26,7 +26,8 @@ import os
 from dataclasses import dataclass, field
 
 from ..config import ConfigError, default_config_path, parse_config
-from ..config.limits import finite_number, shown
+from ..config import limits
+from ..config.limits import LimitError, finite_number, shown
 from ..config.loader import field_name, read_yaml_file
 from ..sim.integrator import config_settings
 from ..sim.settings import SPECS_BY_NAME, SettingError, fault_kind, validate_setting
@@ -57,11 +58,21 @@ def _number(where, value, *, minimum=None, above=None, maximum=None, integer=Fal
     return value
 
 
+def _limited(limit):
+    """Check of a run option against its config.limits range (the one `loco-vib simulate` applies)."""
+    def check(where, value):
+        try:
+            return limit.check(where, value)
+        except LimitError as exc:
+            raise SpecError(str(exc)) from None
+    return check
+
+
 # Run options beside the settings table (the `loco-vib simulate` options a run needs): name -> check.
 RUN_OPTIONS = {
-    'duration_s': lambda w, v: float(_number(w, v, above=0)),
-    'sample_rate_hz': lambda w, v: float(_number(w, v, above=0)),
-    'block_size': lambda w, v: _number(w, v, minimum=1, integer=True),
+    'duration_s': _limited(limits.SIMULATE_DURATION_S),
+    'sample_rate_hz': _limited(limits.SAMPLE_RATE_HZ),
+    'block_size': _limited(limits.BLOCK_SIZE),
     'fault_onset_s': lambda w, v: float(_number(w, v, minimum=0)),
     'start_time_ns': lambda w, v: _number(w, v, minimum=0, integer=True),
     'config': lambda w, v: v if isinstance(v, str) and v else _raise(f'{w}: must be a path to a machine YAML'),
@@ -230,7 +241,8 @@ def _make_run(values, swept, seed, configs, spec_path, outputs, window_s, window
     if 'scenario' in values:
         scenario_data, scenario, onset, final = _scenario_run(
             values['scenario'], overrides, os.path.dirname(spec_path), configs.setdefault(('scenario files',), {}), where)
-        options.setdefault('duration_s', scenario.duration_s)
+        options.setdefault('duration_s', RUN_OPTIONS['duration_s'](f'{values["scenario"]}: duration_s',
+                                                                   scenario.duration_s))
         overrides = final
     if 'duration_s' not in options:
         raise SpecError('base.duration_s: required (simulated time per run, s)')
