@@ -9,7 +9,8 @@ of range is refused with one line naming the field and the limit::
 
 Upper bounds and what they cost (measured on the 2-core build machine, see the README):
 the FE model is dense, so a modal solve grows as (total elements)³ — the default machine
-(33 elements) takes 4.6 s and 90 MB, 209 elements 84 s and 0.44 GB; 300 elements is a few minutes.
+(35 elements in the file, 40 once a node is inserted at each component) takes 4.6 s and 90 MB,
+209 elements 84 s and 0.44 GB; 300 elements is a few minutes.
 """
 import math
 import reprlib
