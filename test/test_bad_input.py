@@ -3,6 +3,7 @@
 limit, exit code 2, no traceback, and promptly (the 100-million-element config grew to 13.5 GB)."""
 import copy
 import os
+import re
 import subprocess
 import sys
 
@@ -289,8 +290,9 @@ def _refusals(parse, error, data):
             msg = str(exc.value)
             assert '\n' not in msg
             integer = isinstance(original, int) and 'must be an integer' in msg     # e.g. elements, seed
-            assert msg.startswith(f'{shown}: ') and (integer or f'must be finite, got {value!r}' in msg), \
-                (shown, value, msg)
+            # a size limit names what it bounds: 'duration_s: must be finite (simulated time of ...), got nan'
+            finite = re.search(rf'must be finite( \([^()]*\))?, got {re.escape(repr(value))}', msg)
+            assert msg.startswith(f'{shown}: ') and (integer or finite), (shown, value, msg)
 
 
 def test_every_number_of_the_default_machine_refuses_nan_and_inf():
