@@ -229,6 +229,8 @@ def test_bad_scheduler_address_is_one_line(tmp_path):
     ({'base': {'scenario': 'no_such_scenario.yaml'}}, 'base.scenario: '),
     ({'base': {'duration_s': 0.5}, 'outputs': ['windows'], 'window_s': 1.0},
      'window_s: 1.0 s is longer than duration_s 0.5 s'),
+    ({'base': {'duration_s': 0.5, 'sample_rate_hz': 10000}, 'outputs': ['windows'], 'window_s': 1e-6},
+     'window_s: must be >= 0.0001 s (one sample at 10000 Hz), got 1e-06'),
     ({'base': {'duration_s': 1, 'config': 'nowhere.yaml'}}, 'config:'),
 ])
 def test_bad_spec_names_the_field(spec, field):

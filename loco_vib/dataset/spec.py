@@ -239,6 +239,9 @@ def _make_run(values, swept, seed, configs, spec_path, outputs, window_s, window
                         f'{options["duration_s"]} s (run {where})')
     if 'windows' in outputs and window_s > options['duration_s']:
         raise SpecError(f'window_s: {window_s} s is longer than duration_s {options["duration_s"]} s (run {where})')
+    if 'windows' in outputs and window_s * options['sample_rate_hz'] < 1:
+        raise SpecError(f'window_s: must be >= {1 / options["sample_rate_hz"]:g} s (one sample at '
+                        f'{options["sample_rate_hz"]:g} Hz), got {window_s:g} (run {where})')
     settings = config_settings(parse_config(data, source=config_name)).updated(**overrides)
     if scenario_data is None:
         faults = [(f['parameter'], f['value'], options['fault_onset_s']) for f in settings.active_faults()]
