@@ -294,3 +294,35 @@ def test_one_line_on_an_integer_order_is_not_a_wheel_flat():
                       order, 0.3)
     n_det, n = _flat_detections(flat)
     assert n_det == n, (n_det, n)
+
+
+def _mesh_3x_states(noisy_line_amplitude):
+    """gear_mesh_3x states over 8 s of 40× the healthy broadband noise, after a baseline learnt on a
+    healthy signal whose 3× mesh line is 0.03 m/s² (well above the healthy floor)."""
+    healthy = synthesize(6.0, FS, 3200, mesh_amplitudes=(2.0, 0.8, 0.03), seed=1)
+    noisy = synthesize(8.0, FS, 3200, mesh_amplitudes=(2.0, 0.8, noisy_line_amplitude), noise_rms=20.0, seed=2,
+                       t0=6.0)
+    mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=8)
+    out = []
+    for sig in (healthy, noisy):
+        for t0, blk, sp in sig.blocks(1000):
+            mon.push(t0, blk, sp)
+            if mon.ready:
+                r = mon.update(want_spectra=False)
+                if r.t_s > 7.0:                                   # windows wholly in the noisy signal
+                    out.append((r.bands['gear_mesh_3x'].detected, r.bands['gear_mesh_3x'].state))
+    return out
+
+
+def test_a_mesh_line_buried_in_a_raised_floor_is_not_flagged():
+    # The 3× mesh line keeps its healthy 0.03 m/s² while the broadband floor rises 40-fold (as beside an
+    # outer-race spall, whose impacts lift the floor at 3×GMF 100-fold, README demo): the line is no
+    # longer detected, and the level measured in its bin is noise. It is not judged, so no warn.
+    # Before, mesh bands were judged by that level whether detected or not, and this warned.
+    states = _mesh_3x_states(0.03)
+    assert not any(d for d, _ in states)
+    assert all(s == 'ok' for _, s in states), states
+    # the same floor with the line 50× stronger (detected): judged against the baseline, flagged
+    states = _mesh_3x_states(1.5)
+    assert all(d for d, _ in states)
+    assert states[-1][1] == 'alarm'

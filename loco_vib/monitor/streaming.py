@@ -452,9 +452,14 @@ class PointMonitor:
 
     def _raw_severity(self, name, r, rpm):
         st = self.settings
-        deterministic = name in DETERMINISTIC_BANDS
-        if not deterministic and not r.detected:
+        # A band whose line is not detected has no level to judge, the mesh harmonics included: their
+        # level is the excess of the line's bin over the local floor, which for a line below the
+        # detection threshold is noise and grows with the floor. Beside an outer-race spall the
+        # impacts lift the floor at 3×GMF (2240 Hz at 3200 rpm) 100-fold while the 3× mesh line stays
+        # at its healthy 5-7 mm/s², and gear_mesh_3x alarmed on noise in the demo (README, demo).
+        if not r.detected:
             return 0
+        deterministic = name in DETERMINISTIC_BANDS
         th = st.thresholds.get(name)
         if th:
             return _level_severity(r.level, th[0], th[1])
