@@ -23,6 +23,17 @@ def run_stream(sig, block=1000, **kwargs):
     return mon, reports
 
 
+def _reports(mon, *signals):
+    """mon's reports (no spectra) over the signals in turn, in 1000-sample blocks."""
+    out = []
+    for sig in signals:
+        for t0, blk, sp in sig.blocks(1000):
+            mon.push(t0, blk, sp)
+            if mon.ready:
+                out.append(mon.update(want_spectra=False))
+    return out
+
+
 FAULT_CASES = [
     # kind, severity, snr_db (full band, fault vs white noise), speed
     ('outer_race', 0.3, -10.0, 3200.0),
@@ -132,13 +143,8 @@ def test_states_from_thresholds_and_baseline():
     assert reps[-1].bands['gear_mesh'].state == 'warn'
     # learned baseline: the mesh level triples (+9.5 dB) after learning → warn (≥ 2×), not alarm (< 4×)
     mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=8)
-    states = []
-    for sig in (healthy, worn):
-        for t0, blk, sp in sig.blocks(1000):
-            mon.push(t0, blk, sp)
-            if mon.ready:
-                r = mon.update(want_spectra=False)
-                states.append((r.learning, r.bands['gear_mesh'].state, r.bands['gear_mesh_2x'].state))
+    states = [(r.learning, r.bands['gear_mesh'].state, r.bands['gear_mesh_2x'].state)
+              for r in _reports(mon, healthy, worn)]
     assert states[0][0] and not states[-1][0]
     assert all(s[1] == 'ok' for s in states[:8])
     assert states[-1][1] == 'warn' and states[-1][2] == 'ok'
@@ -303,15 +309,8 @@ def _mesh_3x_states(noisy_line_amplitude):
     noisy = synthesize(8.0, FS, 3200, mesh_amplitudes=(2.0, 0.8, noisy_line_amplitude), noise_rms=20.0, seed=2,
                        t0=6.0)
     mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=8)
-    out = []
-    for sig in (healthy, noisy):
-        for t0, blk, sp in sig.blocks(1000):
-            mon.push(t0, blk, sp)
-            if mon.ready:
-                r = mon.update(want_spectra=False)
-                if r.t_s > 7.0:                                   # windows wholly in the noisy signal
-                    out.append((r.bands['gear_mesh_3x'].detected, r.bands['gear_mesh_3x'].state))
-    return out
+    return [(r.bands['gear_mesh_3x'].detected, r.bands['gear_mesh_3x'].state) for r in _reports(mon, healthy, noisy)
+            if r.t_s > 7.0]                                       # windows wholly in the noisy signal
 
 
 def test_a_mesh_line_buried_in_a_raised_floor_is_not_flagged():
