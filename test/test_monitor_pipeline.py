@@ -314,8 +314,8 @@ def _mesh_3x_states(noisy_line_amplitude):
 
 
 def test_a_mesh_line_buried_in_a_raised_floor_is_not_flagged():
-    # The 3× mesh line keeps its healthy 0.03 m/s² while the broadband floor rises 40-fold (as beside an
-    # outer-race spall, whose impacts lift the floor at 3×GMF 100-fold, README demo): the line is no
+    # The 3× mesh line keeps its healthy 0.03 m/s² while the broadband noise rises 40-fold (as beside an
+    # outer-race spall, whose impacts lift the floor's amplitude at 3×GMF 100-fold, README demo): the line is no
     # longer detected, and the level measured in its bin is noise. It is not judged, so no warn.
     # Before, mesh bands were judged by that level whether detected or not, and this warned.
     states = _mesh_3x_states(0.03)

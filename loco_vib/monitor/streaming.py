@@ -455,8 +455,8 @@ class PointMonitor:
         # A band whose line is not detected has no level to judge, the mesh harmonics included: their
         # level is the excess of the line's bin over the local floor, which for a line below the
         # detection threshold is noise and grows with the floor. Beside an outer-race spall the
-        # impacts lift the floor at 3×GMF (2240 Hz at 3200 rpm) 100-fold while the 3× mesh line stays
-        # at its healthy 5-7 mm/s², and gear_mesh_3x alarmed on noise in the demo (README, demo).
+        # impacts lift the floor's amplitude at 3×GMF (2240 Hz at 3200 rpm) 100-fold while the 3× mesh
+        # line stays at its healthy 5-7 mm/s², and gear_mesh_3x alarmed on noise in the demo (README).
         if not r.detected:
             return 0
         deterministic = name in DETERMINISTIC_BANDS
