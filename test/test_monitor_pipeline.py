@@ -23,6 +23,17 @@ def run_stream(sig, block=1000, **kwargs):
     return mon, reports
 
 
+def _reports(mon, *signals):
+    """mon's reports (no spectra) over the signals in turn, in 1000-sample blocks."""
+    out = []
+    for sig in signals:
+        for t0, blk, sp in sig.blocks(1000):
+            mon.push(t0, blk, sp)
+            if mon.ready:
+                out.append(mon.update(want_spectra=False))
+    return out
+
+
 FAULT_CASES = [
     # kind, severity, snr_db (full band, fault vs white noise), speed
     ('outer_race', 0.3, -10.0, 3200.0),
@@ -132,13 +143,8 @@ def test_states_from_thresholds_and_baseline():
     assert reps[-1].bands['gear_mesh'].state == 'warn'
     # learned baseline: the mesh level triples (+9.5 dB) after learning → warn (≥ 2×), not alarm (< 4×)
     mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=8)
-    states = []
-    for sig in (healthy, worn):
-        for t0, blk, sp in sig.blocks(1000):
-            mon.push(t0, blk, sp)
-            if mon.ready:
-                r = mon.update(want_spectra=False)
-                states.append((r.learning, r.bands['gear_mesh'].state, r.bands['gear_mesh_2x'].state))
+    states = [(r.learning, r.bands['gear_mesh'].state, r.bands['gear_mesh_2x'].state)
+              for r in _reports(mon, healthy, worn)]
     assert states[0][0] and not states[-1][0]
     assert all(s[1] == 'ok' for s in states[:8])
     assert states[-1][1] == 'warn' and states[-1][2] == 'ok'
@@ -294,3 +300,28 @@ def test_one_line_on_an_integer_order_is_not_a_wheel_flat():
                       order, 0.3)
     n_det, n = _flat_detections(flat)
     assert n_det == n, (n_det, n)
+
+
+def _mesh_3x_states(noisy_line_amplitude):
+    """gear_mesh_3x states over 8 s of 40× the healthy broadband noise, after a baseline learnt on a
+    healthy signal whose 3× mesh line is 0.03 m/s² (well above the healthy floor)."""
+    healthy = synthesize(6.0, FS, 3200, mesh_amplitudes=(2.0, 0.8, 0.03), seed=1)
+    noisy = synthesize(8.0, FS, 3200, mesh_amplitudes=(2.0, 0.8, noisy_line_amplitude), noise_rms=20.0, seed=2,
+                       t0=6.0)
+    mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=8)
+    return [(r.bands['gear_mesh_3x'].detected, r.bands['gear_mesh_3x'].state) for r in _reports(mon, healthy, noisy)
+            if r.t_s > 7.0]                                       # windows wholly in the noisy signal
+
+
+def test_a_mesh_line_buried_in_a_raised_floor_is_not_flagged():
+    # The 3× mesh line keeps its healthy 0.03 m/s² while the broadband noise rises 40-fold (as beside an
+    # outer-race spall, whose impacts lift the floor's amplitude at 3×GMF 100-fold, README demo): the line is no
+    # longer detected, and the level measured in its bin is noise. It is not judged, so no warn.
+    # Before, mesh bands were judged by that level whether detected or not, and this warned.
+    states = _mesh_3x_states(0.03)
+    assert not any(d for d, _ in states)
+    assert all(s == 'ok' for _, s in states), states
+    # the same floor with the line 50× stronger (detected): judged against the baseline, flagged
+    states = _mesh_3x_states(1.5)
+    assert all(d for d, _ in states)
+    assert states[-1][1] == 'alarm'
