@@ -100,12 +100,31 @@ def test_range_clips_and_the_adc_quantises():
     assert np.allclose(y / q, np.round(y / q), atol=1e-9)
 
 
-def test_ac_coupling_removes_a_constant():
+def test_ac_coupling_removes_a_constant_with_its_time_constant():
+    """A constant switched on at t = 0 decays as the analogue first-order high-pass's step response,
+    A·exp(−2π f_hp (t − d)), d the FIR's group delay (the chain starts at rest)."""
     spec = SensorSpec(model='iepe', noise_density_m_s2_rthz=0.0, dc_offset_m_s2=0.0, sensitivity_tolerance=0.0)
     chain = SensorChain(POINTS, dict.fromkeys(POINTS, spec), FS, seed=0)
     y = _cat(_run(chain, lambda t: np.full((len(t), 3), 9.81), 60), 'wheel_left')[:, 2]
-    # first-order high-pass, settled on the first sample, fed a constant: the output is 0 (up to rounding)
-    assert np.abs(y).max() < 1e-3
+    d = (spec.antialias_taps - 1) // 2
+    t = (np.arange(len(y)) - d) / FS
+    late = t > 0.01                                   # past the FIR's ramp
+    expected = 9.81 * np.exp(-2 * np.pi * spec.highpass_hz * t[late])
+    np.testing.assert_allclose(y[late], expected, rtol=2e-3, atol=1e-3)
+    assert abs(y[-1]) < 1e-3                          # 3 s = 9.4 time constants
+
+
+def test_ac_coupling_starts_at_rest_not_on_the_first_sample():
+    """A vibration whose first sample is large (a cosine: x[0] = A) has no DC: every 0.1 s window mean
+    stays ~0. Settled on the first sample, the high-pass took x[0] for a DC level and put out
+    −A·exp(−t/τ), τ = 0.32 s: a window mean of −0.86 A over the first 0.1 s (the sensor check's bias)."""
+    spec = SensorSpec(model='iepe', noise_density_m_s2_rthz=0.0, dc_offset_m_s2=0.0, sensitivity_tolerance=0.0)
+    chain = SensorChain(POINTS, dict.fromkeys(POINTS, spec), FS, seed=0)
+    amp = 150.0
+    y = _cat(_run(chain, lambda t: amp * np.cos(2 * np.pi * 100.0 * t)[:, None] * np.ones(3), 10), 'bearing_left')
+    y = y[(spec.antialias_taps - 1) // 2:]             # windows of whole periods of the delayed cosine
+    means = y[:len(y) // 2000 * 2000].reshape(-1, 2000, 3).mean(axis=1)
+    assert np.abs(means).max() < 0.01 * amp, means
 
 
 def _faulted(point, **kinds):
@@ -292,13 +311,13 @@ def test_simulated_bag_honours_dropout_block_loss_and_time_offset(tmp_path):
 
 def test_block_filtering_equals_one_lfilter_pass_over_the_whole_signal():
     """The chain filters block by block (its FIR by np.convolve with the last taps−1 inputs carried); the
-    reference is scipy's lfilter run once over the concatenated signal, settled on its first sample."""
+    reference is scipy's lfilter run once over the concatenated signal, from rest."""
     from loco_vib.sim.sensors import _PointChain
     chain = _PointChain(IEPE, FS, np.random.SeedSequence(4))
     rng = np.random.default_rng(5)
     blocks = [rng.standard_normal((n, 3)) + 3.0 for n in (1000, 7, 64, 1000, 333)]
     got = np.concatenate([chain._filter(b) for b in blocks])
     x = np.concatenate(blocks)
-    y, _ = signal.lfilter(chain._fir, [1.0], x, axis=0, zi=signal.lfilter_zi(chain._fir, [1.0])[:, None] * x[0])
-    y, _ = signal.lfilter(*chain._hp, y, axis=0, zi=signal.lfilter_zi(*chain._hp)[:, None] * y[0])
+    y = signal.lfilter(chain._fir, [1.0], x, axis=0)
+    y = signal.lfilter(*chain._hp, y, axis=0)
     np.testing.assert_allclose(got, y, rtol=0, atol=1e-12 * np.abs(y).max())

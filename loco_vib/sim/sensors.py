@@ -91,23 +91,28 @@ class _PointChain:
         return 0 if self.ideal else (self.spec.antialias_taps - 1) // 2
 
     def _filter(self, x):
-        """Stages 5 and 6 on an (n, 3) block, state carried; settled on the first sample at start.
+        """Stages 5 and 6 on an (n, 3) block, state carried; at start every filter is at rest.
 
-        The FIR runs as np.convolve over the block with the last taps−1 inputs in front (0.05 ms per
-        point and block of 1000 against lfilter's 0.08 ms); its state is those inputs, and settled on a
-        constant x[0] it is that value repeated."""
+        At rest, not settled on the first sample: the simulator starts from the static state, whose
+        true acceleration is 0, as if the sensor had been powered long before. A vibration's first
+        sample is not its DC level: settled on it, the AC coupling turned that sample (−150 m/s² on
+        the left box when a run starts with a 0.1 mm spall) into a DC offset decaying with the
+        high-pass time constant (1/(2π·0.5 Hz) = 0.32 s), a window mean of +130 m/s² over the first
+        0.1 s, which the sensor check rightly called a bias. The FIR runs as np.convolve over the
+        block with the last taps−1 inputs in front (0.05 ms per point and block of 1000 against
+        lfilter's 0.08 ms); its state is those inputs, zeros at start."""
         if self._zi_fir is None:
-            self._zi_fir = np.repeat(x[:1], len(self._fir) - 1, axis=0)
+            self._zi_fir = np.zeros((len(self._fir) - 1, x.shape[1]))
             if self._sos_res is not None:
-                self._zi_res = signal.sosfilt_zi(self._sos_res)[:, :, None] * x[0]
+                self._zi_res = np.zeros((self._sos_res.shape[0], 2, x.shape[1]))
+            if self._hp is not None:
+                self._zi_hp = np.zeros((max(len(self._hp[0]), len(self._hp[1])) - 1, x.shape[1]))
         if self._sos_res is not None:
             x, self._zi_res = signal.sosfilt(self._sos_res, x, axis=0, zi=self._zi_res)
         padded = np.concatenate((self._zi_fir, x))
         self._zi_fir = padded[len(x):]
         x = np.stack([np.convolve(padded[:, j], self._fir, 'valid') for j in range(3)], axis=1)
         if self._hp is not None:
-            if self._zi_hp is None:
-                self._zi_hp = signal.lfilter_zi(*self._hp)[:, None] * x[0]
             x, self._zi_hp = signal.lfilter(*self._hp, x, axis=0, zi=self._zi_hp)
         return x
 
