@@ -31,7 +31,14 @@ The spikes rule likewise, before (isolated single-sample outliers of the second 
 mechanical rows' "before" pass uses it, the spike_rate_hz fault is run with it too, and
 ``_spike_shares`` gives what the rule separates: the neighbours' share of −r at each sample the
 old rule flags, on the mechanical faults (true FE signal and through the chain) and on the spikes.
-Run: python -m bench.bench_sensors
+Then the same away from that point (``run_operating_points``, ``python -m bench.bench_sensors
+operating``): OPERATING_POINTS (other speeds, a lower and a higher torque, two speed ramps; each
+its own FE record, OP_TRIALS chain seeds) with the FAULTS and OP_MECHANICAL: per point the healthy
+windows with a sensor finding, each sensor fault's detection and delay, the mechanical faults'
+windows with a sensor finding, and which speed bins the sensor reference was learnt in against
+the bins judged after the onset (the reference is keyed on 5 % motor-speed bins and looked up in
+the window's bin or a neighbour; a bin without one is not judged for gain, noise or polarity).
+Run: python -m bench.bench_sensors [operating]
 """
 import time
 
@@ -54,15 +61,32 @@ MECHANICAL = [('fault.bearing_left.outer_race_depth_mm', 0.1), ('fault.bearing_l
               ('fault.bearing_left.inner_race_depth_mm', 0.1), ('fault.gear.tooth_crack_loss', 0.5),
               ('fault.wheel_left.flat_length_mm', 50.0)]
 MECH_TRIALS = 6
+# (label, motor speed rpm at the start, torque N·m, ramp rpm/s from the start towards 4500 rpm, 0:
+# constant speed); the first is the point every figure above is measured at. The ramps: the
+# acceleration_run scenario's rate (4500 rpm over 75 s) at its traction torque, and the
+# simulator's default speed_ramp_rpm_per_s (a set-point change through the parameter service).
+DEFAULT_OP = ('3200 rpm, 2000 N·m', 3200.0, 2000.0, 0.0)
+OPERATING_POINTS = [DEFAULT_OP, ('1600 rpm', 1600.0, 2000.0, 0.0), ('2400 rpm', 2400.0, 2000.0, 0.0),
+                    ('4500 rpm', 4500.0, 2000.0, 0.0), ('3200 rpm, 500 N·m', 3200.0, 500.0, 0.0),
+                    ('3200 rpm, 4500 N·m', 3200.0, 4500.0, 0.0),
+                    ('ramp 2000 rpm + 60 rpm/s, 4500 N·m', 2000.0, 4500.0, 60.0),
+                    ('ramp 1600 rpm + 500 rpm/s', 1600.0, 2000.0, 500.0)]
+OP_MECHANICAL = [MECHANICAL[0], MECHANICAL[2], MECHANICAL[3], MECHANICAL[4]]
+OP_TRIALS = 3
 
 
-def _record(mechanical=None):
-    """The FE record (cfg, simulator, blocks, its settings before ONSET_S); mechanical: (parameter,
-    value) switched on at ONSET_S, or None (healthy)."""
+def _record(mechanical=None, op=DEFAULT_OP):
+    """The FE record (cfg, simulator, blocks, its settings before ONSET_S) at operating point ``op``
+    (OPERATING_POINTS); mechanical: (parameter, value) switched on at ONSET_S, or None (healthy)."""
     from loco_vib.config import default_config_path, load_config
-    from loco_vib.sim.integrator import TransmissionSimulator
+    from loco_vib.sim.integrator import TransmissionSimulator, config_settings
     cfg = load_config(default_config_path())
-    sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3)
+    _, rpm, torque, ramp = op
+    start = config_settings(cfg).updated(speed_rpm=rpm, torque_nm=torque)
+    sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3, settings=start)
+    if ramp:
+        sim.apply_settings(start.updated(speed_rpm=4500.0, speed_ramp_rpm_per_s=ramp))
+        sim.step_block(1)       # the ramp's set-point in force from the start (one sample, dropped)
     healthy = sim.settings
     blocks = []
     for k in range(int(RECORD_S * FS / BLOCK)):
@@ -86,10 +110,10 @@ def _sensor_fault(healthy, kind, value):
                               **({f'sensor.{POINT}.spike_amplitude_m_s2': 200.0} if kind == 'spike_rate_hz' else {})})
 
 
-def _trial(cfg, sim, blocks, healthy, faulty, seed, check_enabled, points):
+def _trial(cfg, sim, blocks, healthy, faulty, seed, check_enabled, points, sessions=None):
     """The monitor's rows {point: [(window end s, SensorStatus, any band not ok | None)]} of the
     record ``blocks`` through a sensor chain (seed) with the sensor settings ``healthy`` before
-    ONSET_S and ``faulty`` from it on."""
+    ONSET_S and ``faulty`` from it on. sessions: a list the MonitorSession is appended to, or None."""
     from loco_vib.monitor import MonitorSettings, SensorCheckSettings
     from loco_vib.monitor.session import MonitorSession, catalogue_for
     from loco_vib.sim.sensors import SensorChain
@@ -98,6 +122,8 @@ def _trial(cfg, sim, blocks, healthy, faulty, seed, check_enabled, points):
     session = MonitorSession(settings, lambda p: catalogue_for('', p))
     t0_ns = 1_700_000_000_000_000_000
     rows = {p: [] for p in points}
+    if sessions is not None:
+        sessions.append(session)
     for k, blk in enumerate(blocks):
         t = k * BLOCK / FS
         m = chain.measure(blk, faulty if t >= ONSET_S - 1e-9 else healthy)
@@ -173,24 +199,28 @@ def run():
     return results
 
 
-def _fault_row(cfg, sim, blocks, kind, value, label=''):
-    """The row of one sensor fault over TRIALS chain seeds (see the module docstring), with the
-    healthy windows (before the onset, every point) and how many of them had a sensor finding."""
+def _fault_row(cfg, sim, blocks, kind, value, label='', trials=TRIALS, bands=True, healthy_findings=None):
+    """The row of one sensor fault over ``trials`` chain seeds (see the module docstring), with the
+    healthy windows (before the onset, every point) and how many of them had a sensor finding.
+    bands False: the band false alarms are not measured (no run with the check disabled);
+    healthy_findings: a dict counting the healthy windows per finding name, or None."""
     from loco_vib.monitor.sensor_check import EXPECTED_FINDING
     healthy_windows = healthy_flagged = 0
     expected = EXPECTED_FINDING[kind]
     detected, delays, wrong, wrong_n, before, after, active_n = 0, [], 0, 0, 0, 0, 0
-    for trial in range(TRIALS):
+    for trial in range(trials):
         seed = 100 + trial
         faulty = _sensor_fault(sim.settings, kind, value)
         rows = _trial(cfg, sim, blocks, sim.settings, faulty, seed, True, sim.points)
-        plain = _trial(cfg, sim, blocks, sim.settings, faulty, seed, False, [POINT])[POINT]
+        plain = _trial(cfg, sim, blocks, sim.settings, faulty, seed, False, [POINT])[POINT] if bands else []
         first = None
         for p, rs in rows.items():
             for t, st, _ in rs:
                 if t < ONSET_S:
                     healthy_windows += 1
                     healthy_flagged += bool(st.faults)
+                    for f in st.faults if healthy_findings is not None else ():
+                        healthy_findings[f] = healthy_findings.get(f, 0) + 1
                 elif p == POINT:
                     if expected and expected in st.faults and first is None:
                         first = t
@@ -207,13 +237,15 @@ def _fault_row(cfg, sim, blocks, kind, value, label=''):
         before += sum(r[2] for r in win_plain)
         active_n += max(len(win_plain), 1)
     row = {'fault': f'sensor.{POINT}.{kind}', 'value': value, 'expected': expected or 'not detectable',
-           'p_detect': detected / TRIALS if expected else None,
+           'p_detect': detected / trials if expected else None,
            'delay_s_median': float(np.median(delays)) if delays else None,
            'wrong_point_rate': wrong / max(wrong_n, 1),
-           'band_fa_before': before / active_n, 'band_fa_after': after / active_n, 'trials': TRIALS}
+           'band_fa_before': before / active_n, 'band_fa_after': after / active_n, 'trials': trials}
+    if not bands:
+        row['band_fa_before'] = row['band_fa_after'] = None
+    fa = f"{row['band_fa_before']:.2f} -> {row['band_fa_after']:.2f}" if bands else 'not measured'
     print(f"   {row['fault']}={value}{label}: expect {row['expected']}, P_d {row['p_detect']}, delay "
-          f"{row['delay_s_median']}, wrong point {row['wrong_point_rate']:.3f}, band false alarms "
-          f"{row['band_fa_before']:.2f} -> {row['band_fa_after']:.2f}")
+          f"{row['delay_s_median']}, wrong point {row['wrong_point_rate']:.3f}, band false alarms {fa}", flush=True)
     return row, healthy_windows, healthy_flagged
 
 
@@ -393,5 +425,112 @@ def _mechanical_row(parameter, value):
     return row
 
 
+def _motor_rpm(blocks):
+    """Motor speed (rpm) at each block's first sample."""
+    return np.array([b.shaft_speed_rad_s['motor_shaft'][0] * 30 / np.pi for b in blocks])
+
+
+def _reference_bins(cfg, sim, blocks, healthy, seed):
+    """The speed bins the sensor reference of POINT was learnt in (one healthy trial) and the bins of
+    the windows that end after ONSET_S, each with whether a reference was found for it (its own bin
+    or a neighbour): (learnt {bin: windows}, [(bin, judged)])."""
+    sessions = []
+    rows = _trial(cfg, sim, blocks, healthy, healthy, seed, True, [POINT], sessions)
+    check = sessions[0].monitors[POINT].sensor
+    rpm = _motor_rpm(blocks)
+    judged = []
+    for t, _, bands in rows[POINT]:
+        if bands is None or t < ONSET_S:
+            continue
+        k = int(round(t * FS / BLOCK))
+        b = check._speed_bin(float(np.mean(rpm[max(k - int(FS / BLOCK), 0):k])))
+        judged.append((b, check._reference_levels(b) is not None))
+    return {b: len(v) for b, v in check._reference.items()}, judged
+
+
+def _mechanical_findings(cfg, sim, blocks, healthy, trials):
+    """Sensor findings with every sensor fine on the record ``blocks`` (a mechanical fault from
+    ONSET_S): per point, over the windows wholly after the onset of ``trials`` chain seeds,
+    {'windows': n, 'any': windows with a finding, 'findings': {name: windows}}."""
+    counts = {p: {'windows': 0, 'any': 0, 'findings': {}} for p in sim.points}
+    for trial in range(trials):
+        rows = _trial(cfg, sim, blocks, healthy, healthy, 200 + trial, True, sim.points)
+        for p, rs in rows.items():
+            for t, st, bands in rs:
+                if bands is None or t - 1.0 < ONSET_S:
+                    continue
+                c = counts[p]
+                c['windows'] += 1
+                c['any'] += bool(st.faults)
+                for f in st.faults:
+                    c['findings'][f] = c['findings'].get(f, 0) + 1
+    return counts
+
+
+def _op_rule_numbers(cfg, sim, blocks, healthy, trials, hop_s):
+    """The gain rule's numbers at a constant-speed point (``_rule_numbers``, reference over the first
+    1 s): the largest band spread over healthy axis-windows before ONSET_S and the smallest where the
+    bands' median moved beyond ±3 dB after it, with the count of such axis-windows; the noise rule's
+    floor condition after ONSET_S: axis-windows and the smallest HF kurtosis there."""
+    st = _check_settings()
+    rows = [r for trial in range(trials) for r in _rule_numbers(cfg, sim, blocks, healthy, healthy, 200 + trial, hop_s)]
+    before = [r for r in rows if r[0] <= ONSET_S]
+    after = [r for r in rows if r[0] - 1.0 >= ONSET_S]
+    moved = [r[2] for r in after if not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
+    floor = [r[4] for r in after if r[3]]
+    return {'spread_db_max_before_onset': float(np.nanmax([r[2] for r in before])) if before else None,
+            'moved_axis_windows': len(moved), 'moved_spread_db_min': min(moved) if moved else None,
+            'axis_windows': len(after), 'floor_up_axis_windows': len(floor),
+            'floor_up_kurtosis_min': min(floor) if floor else None}
+
+
+def run_operating_points(points=None, trials=OP_TRIALS, label=''):
+    """The sensor check away from the bench's one operating point (see the module docstring): per
+    operating point (OPERATING_POINTS, or ``points``) a dict with the speeds, the reference's bins,
+    the healthy windows with a finding, each FAULTS row and each OP_MECHANICAL fault's findings."""
+    out = []
+    for op in points or OPERATING_POINTS:
+        cfg, sim, blocks, healthy = _record(op=op)
+        rpm = _motor_rpm(blocks)
+        on = int(round(ONSET_S * FS / BLOCK))
+        res = {'op': op[0], 'rpm_start': float(rpm[0]), 'rpm_onset': float(rpm[on]), 'rpm_end': float(rpm[-1]),
+               'faults': [], 'mechanical': [], 'healthy_findings': {}}
+        learnt, judged = _reference_bins(cfg, sim, blocks, healthy, 100)
+        res.update(reference_bins=learnt, windows_after_onset=len(judged),
+                   windows_after_onset_judged=sum(j for _, j in judged))
+        print(f'{label}== {op[0]}: motor {rpm[0]:.0f} -> {rpm[on]:.0f} (onset) -> {rpm[-1]:.0f} rpm; sensor reference '
+              f'learnt in bins {learnt}; windows after the onset with a reference (bin or neighbour) '
+              f'{res["windows_after_onset_judged"]}/{len(judged)} (bins {sorted({b for b, _ in judged})})', flush=True)
+        n_healthy = n_flagged = 0
+        for kind, value in FAULTS:
+            row, nh, nf = _fault_row(cfg, sim, blocks, kind, value, f' [{op[0]}]', trials, False, res['healthy_findings'])
+            n_healthy += nh
+            n_flagged += nf
+            res['faults'].append(row)
+        res.update(healthy_windows=n_healthy, healthy_flagged=n_flagged)
+        print(f'   [{op[0]}] healthy windows with a sensor finding: {n_flagged}/{n_healthy} {res["healthy_findings"]}',
+              flush=True)
+        if not op[3]:
+            res['healthy_rule_numbers'] = _op_rule_numbers(cfg, sim, blocks, healthy, trials, 0.5)
+            print(f'   [{op[0]}] healthy: largest band spread {res["healthy_rule_numbers"]["spread_db_max_before_onset"]:.2f} dB '
+                  f'(reference the first 1 s, windows every 0.5 s)', flush=True)
+        for parameter, value in OP_MECHANICAL:
+            mcfg, msim, mblocks, mhealthy = _record((parameter, value), op)
+            counts = _mechanical_findings(mcfg, msim, mblocks, mhealthy, trials)
+            m = {'fault': parameter, 'value': value, 'points': counts}
+            if not op[3]:
+                m['rule_numbers'] = _op_rule_numbers(mcfg, msim, mblocks, mhealthy, trials, 0.25)
+            res['mechanical'].append(m)
+            text = ', '.join(f"{p} {c['any']}/{c['windows']} {c['findings'] or ''}" for p, c in counts.items())
+            print(f'   [{op[0]}] {parameter}={value}: windows with a sensor finding: {text}; {m.get("rule_numbers", "")}',
+                  flush=True)
+        out.append(res)
+    return out
+
+
 if __name__ == '__main__':
-    run()
+    import sys
+    if sys.argv[1:] == ['operating']:
+        run_operating_points()
+    else:
+        run()
