@@ -369,6 +369,43 @@ def _spike_share_row(cfg, sim, blocks, healthy, faulty, seeds):
     return out
 
 
+def _pattern_local_ratios(x, k):
+    """At each sample (index, axis) that passes the spikes rule without its local-σ condition in some
+    1-s window ending every 0.05 s from ONSET_S on (x (n, 3) m/s²): its |r| over the local σ
+    (``sensor_check.local_sigma``). Returns the list of ratios, one per distinct sample."""
+    from loco_vib.monitor.sensor_check import local_sigma, second_difference_outliers
+    st = _check_settings()
+    n, hop = int(FS), int(0.05 * FS)
+    ratios = {}
+    for start in range(int(ONSET_S * FS) - n + hop, x.shape[0] - n + 1, hop):
+        for axis in range(3):
+            r, _, cand = second_difference_outliers(x[start:start + n, axis], k)
+            a, tol = np.abs(r), st.spike_neighbour_tolerance
+            for i in cand:
+                if abs(r[i - 1] + 0.5 * r[i]) <= tol * a[i] and abs(r[i + 1] + 0.5 * r[i]) <= tol * a[i] and \
+                        max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3:
+                    ratios[(start + i, axis)] = float(a[i] / max(local_sigma(r, i, _local_half_width()), 1e-300))
+    return list(ratios.values())
+
+
+def _local_half_width():
+    from loco_vib.monitor.sensor_check import SPIKE_LOCAL_HALF_WIDTH
+    return SPIKE_LOCAL_HALF_WIDTH
+
+
+def _local_ratio_row(cfg, sim, blocks, kind, value, seeds):
+    """``_pattern_local_ratios`` of POINT through the chain (seeds) with sensor fault ``kind`` =
+    value from ONSET_S on (windows across and after the onset)."""
+    from loco_vib.sim.sensors import SensorChain
+    faulty = _sensor_fault(sim.settings, kind, value)
+    out = []
+    for seed in seeds:
+        chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+        ms = [chain.measure(b, faulty if i * BLOCK / FS >= ONSET_S - 1e-9 else sim.settings) for i, b in enumerate(blocks)]
+        out += _pattern_local_ratios(np.concatenate([m.accel[POINT] for m in ms]), _check_settings().spike_k)
+    return out
+
+
 def _share_text(shares):
     return f'{len(shares)} samples, share {min(shares):.3f} … {max(shares):.3f}' if shares else 'no samples'
 

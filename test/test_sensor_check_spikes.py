@@ -136,3 +136,59 @@ def test_inner_race_impacts_are_not_spikes(fe_records):
     for x in (true, _measured(cfg, sim, blocks, 7)['bearing_left']):
         for w in _windows(x):
             assert 'spikes' not in window_findings(w, FS, ST)
+
+
+def _measured_from(cfg, sim, blocks, seed, onset_s, **faults):
+    """As ``_measured``, with the sensor faults switched on at onset_s (s) instead of from the start."""
+    from loco_vib.sim.sensors import SensorChain
+    chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+    faulty = sim.settings.updated(**faults)
+    ms = [chain.measure(b, faulty if b.t0_s >= onset_s - 1e-9 else sim.settings) for b in blocks]
+    return {p: np.concatenate([m.accel[p] for m in ms]) for p in sim.points}
+
+
+def _pattern_count(x, k, tolerance):
+    """The displaced-sample pattern judged against the window's σ alone (the rule before the local σ),
+    written out here: |r| > k·1.4826·MAD(r), both neighbours within ±tolerance·|r| of −r/2, every |r|
+    2 … 6 samples away below a third."""
+    r = np.zeros_like(x)
+    r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    a = np.abs(r)
+    sigma = 1.4826 * np.median(np.abs(r - np.median(r)))
+    n = 0
+    for i in np.flatnonzero(a > k * sigma):
+        if 7 <= i < x.size - 7 and abs(r[i - 1] + r[i] / 2) <= tolerance * a[i] and \
+                abs(r[i + 1] + r[i] / 2) <= tolerance * a[i] and max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3:
+            n += 1
+    return n
+
+
+def test_noise_switched_on_within_the_window_is_not_spikes(fe_records):
+    """Loose-mount noise (extra_noise_m_s2 1.0) switched on half-way through the window: its loud half
+    has thousands of > 12 window-σ outliers of r, and Gaussian noise puts some of them into the
+    displaced-sample pattern by chance (counted here against the window's σ, as the rule did before
+    the local σ: ≥ 2 in some windows, enough for a finding that withheld the bands). Against the
+    noise around them they are ordinary: no spikes. The chain's 200 m/s² spikes on top of the same
+    noise are all still counted."""
+    cfg, recs = fe_records
+    sim, blocks = recs['healthy']
+    chance = 0
+    for seed in range(100, 112):
+        x = _measured_from(cfg, sim, blocks, seed, 1.5, **{'sensor.bearing_left.extra_noise_m_s2': 1.0})['bearing_left']
+        for end in (2 * N, 2 * N + N // 4):            # windows 1.0-2.0 s and 1.25-2.25 s: half noisy
+            w = x[end - N:end].T
+            chance = max(chance, max(_pattern_count(w[axis], ST.spike_k, ST.spike_neighbour_tolerance) for axis in range(3)))
+            assert all(spike_count(w[axis], ST.spike_k, ST.spike_neighbour_tolerance)[0] == 0 for axis in range(3))
+            assert 'spikes' not in window_findings(w, FS, ST)
+    assert chance >= ST.spike_count
+    fault = {'sensor.bearing_left.extra_noise_m_s2': 1.0, 'sensor.bearing_left.spike_rate_hz': 10.0,
+             'sensor.bearing_left.spike_amplitude_m_s2': 200.0}
+    noisy = _measured_from(cfg, sim, blocks, 5, 1.5, **{'sensor.bearing_left.extra_noise_m_s2': 1.0})['bearing_left']
+    spiked = _measured_from(cfg, sim, blocks, 5, 1.5, **fault)['bearing_left']
+    injected = np.flatnonzero(np.abs(spiked[:, 0] - noisy[:, 0]) > 1.0)
+    assert injected.size >= 5
+    w = spiked[2 * N - N:2 * N].T
+    inside = injected[(injected >= N + 7) & (injected < 2 * N - 7)]
+    isolated = inside[(np.abs(inside[:, None] - injected[None, :]) <= 7).sum(axis=1) == 1]
+    assert isolated.size >= 3
+    assert all(spike_count(w[axis], ST.spike_k)[0] == isolated.size for axis in range(3))

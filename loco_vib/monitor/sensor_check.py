@@ -64,6 +64,7 @@ import numpy as np
 STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing', 'polarity')
 WITHHOLDING = ('dropout', 'flatline', 'spikes', 'clipping')   # bands not evaluated while present
+SPIKE_LOCAL_HALF_WIDTH = 100     # samples each side of a spike candidate for its local σ (5 ms at 20 kHz)
 # which finding an injected simulator fault (loco_vib.sim.settings, sensor.<point>.<kind>) should
 # produce; sign_flip: none (see above)
 EXPECTED_FINDING = {'dropout': 'dropout', 'block_loss_probability': 'dropout', 'stuck': 'flatline',
@@ -158,17 +159,33 @@ def second_difference_outliers(x, k):
     return r, sigma, cand[(cand >= 7) & (cand < x.size - 7)]
 
 
-def spike_count(x, k, tolerance=0.15):
+def local_sigma(r, i, half_width):
+    """Robust σ (1.4826·MAD) of r (n,) within ±half_width samples of index i, the three samples
+    i−1 … i+1 left out (a spike's own pattern): the scale of the signal around one sample."""
+    seg = np.concatenate((r[max(i - half_width, 0):max(i - 1, 0)], r[i + 2:i + half_width + 1]))
+    return 1.4826 * float(np.median(np.abs(seg - np.median(seg)))) if seg.size else 0.0
+
+
+def spike_count(x, k, tolerance=0.15, local_half_width=SPIKE_LOCAL_HALF_WIDTH):
     """Single displaced samples in x (n,): the electrical spike, told from a mechanical impact.
     r = x[n] − (x[n−1] + x[n+1])/2 (σ = 1.4826·MAD of r). One sample displaced by A (an EMI spike or
     a bit error, added after the anti-alias filter) gives r = (−A/2, A, −A/2) and nothing around;
     a spike is a sample with |r| > k·σ whose two neighbours both have the opposite sign and lie
-    within ±tolerance·|r| of −r/2, and whose |r| is three times every |r| 2 … 6 samples away.
+    within ±tolerance·|r| of −r/2, and whose |r| is three times every |r| 2 … 6 samples away, and
+    above k times the robust σ of r within ±local_half_width samples (``local_sigma``).
     An impact through the structure and the chain's filters breaks the slope instead and rings:
     its two neighbours are far from equal (one near 0 or of r's own sign). In bench_sensors the
     smaller neighbour's share of −r was ≤ 0.22 on the wheel flat and inner-race spall (the FE
     signal; ≤ 0.04 through the IEPE chain) and 0.498–0.502 for the chain's spikes; the default
-    tolerance 0.15 accepts 0.35–0.65, 0.35 about midway. Returns (count, σ)."""
+    tolerance 0.15 accepts 0.35–0.65, 0.35 about midway.
+    The local σ: the window's σ presumes one level throughout. Where the level rises within the
+    window (loose-mount noise switched on, in bench_sensors) thousands of samples of the loud part
+    exceed k window-σ, and a few fall into the neighbour pattern by chance (Gaussian noise does: 3
+    in the window across the onset of ``extra_noise_m_s2`` 1.0 in 4 of 6 trials, which withheld its
+    bands); against the signal around them they are ordinary: 1.7–4.3 local σ (28 samples,
+    bench_sensors), the chain's 200 m/s² spikes 935–11260 local σ (984 samples). k = 12 lies 2.8×
+    above the first; on that loud noise itself a 200 m/s² spike is still about 170 σ.
+    Returns (count, σ)."""
     r, sigma, cand = second_difference_outliers(x, k)
     a = np.abs(r)
     count = 0
@@ -176,7 +193,7 @@ def spike_count(x, k, tolerance=0.15):
         v = r[i]
         halves = abs(r[i - 1] + 0.5 * v) <= tolerance * a[i] and abs(r[i + 1] + 0.5 * v) <= tolerance * a[i]
         far = max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max())
-        if halves and far <= a[i] / 3:
+        if halves and far <= a[i] / 3 and a[i] > k * local_sigma(r, i, local_half_width):
             count += 1
     return count, sigma
 
