@@ -31,6 +31,10 @@ The spikes rule likewise, before (isolated single-sample outliers of the second 
 mechanical rows' "before" pass uses it, the spike_rate_hz fault is run with it too, and
 ``_spike_shares`` gives what the rule separates: the neighbours' share of −r at each sample the
 old rule flags, on the mechanical faults (true FE signal and through the chain) and on the spikes.
+The spikes rule's local σ (n26) likewise: spike_rate_hz and extra_noise_m_s2 also with the rule of
+3f32eda (the pattern against the window's σ alone, ``_window_sigma_spike_rule``), and
+``_pattern_local_ratios``: |r| over the local σ at every sample in the pattern against the window σ
+(the noise's onset and the chain's spikes), what the local condition separates.
 Then the same away from that point (``run_operating_points``, ``python -m bench.bench_sensors
 operating``): OPERATING_POINTS (other speeds, a lower and a higher torque, two speed ramps; each
 its own FE record, OP_TRIALS chain seeds) with the FAULTS and OP_MECHANICAL: per point the healthy
@@ -172,6 +176,17 @@ def run():
     with _old_spike_rule():
         row, _, _ = _fault_row(cfg, sim, blocks, 'spike_rate_hz', 10.0, ' (spikes rule of 397918e)')
     results['spike_rate_hz_old_rule'] = row
+    with _window_sigma_spike_rule():
+        for kind, value in (('spike_rate_hz', 10.0), ('extra_noise_m_s2', 1.0)):
+            row, _, _ = _fault_row(cfg, sim, blocks, kind, value, ' (spikes rule of 3f32eda: window σ)')
+            results[f'{kind}_window_sigma_rule'] = row
+    results['local_sigma_ratios'] = {}
+    for kind, value in (('extra_noise_m_s2', 1.0), ('spike_rate_hz', 10.0)):
+        ratios = _local_ratio_row(cfg, sim, blocks, kind, value, [100 + t for t in range(TRIALS)])
+        results['local_sigma_ratios'][kind] = (min(ratios), max(ratios), len(ratios)) if ratios else None
+        print(f'   {kind}={value} on {POINT}: samples in the displaced-sample pattern against the window σ, '
+              f'|r| over the local σ: ' + (f'{min(ratios):.1f} … {max(ratios):.1f} ({len(ratios)} samples)'
+                                           if ratios else 'none'), flush=True)
     shares = _spike_share_row(cfg, sim, blocks, sim.settings, _sensor_fault(sim.settings, 'spike_rate_hz', 10.0),
                               [100 + t for t in range(TRIALS)])[POINT]['chain']
     results['spike_rate_hz_shares'] = (min(shares), max(shares), len(shares)) if shares else None
@@ -337,6 +352,19 @@ def _old_spike_rule():
 
     from loco_vib.monitor import sensor_check
     return mock.patch.object(sensor_check, 'spike_count', _outlier_spike_count)
+
+
+def _window_sigma_spike_rule():
+    """The spikes rule of 3f32eda (the neighbour pattern against the window's σ alone, no local σ):
+    ``spike_count`` with local_half_width 0, patched into the monitor."""
+    import functools
+    from unittest import mock
+
+    from loco_vib.monitor import sensor_check
+    return mock.patch.object(sensor_check, 'spike_count', functools.partial(sensor_check.spike_count, local_half_width=0))
+
+
+SPIKE_RULES = {'after': None, 'before (3f32eda, window σ)': _window_sigma_spike_rule}
 
 
 def _spike_shares(x, k):
@@ -513,7 +541,7 @@ def _op_rule_numbers(cfg, sim, blocks, healthy, trials, hop_s):
     rows = [r for trial in range(trials) for r in _rule_numbers(cfg, sim, blocks, healthy, healthy, 200 + trial, hop_s)]
     before = [r for r in rows if r[0] <= ONSET_S]
     after = [r for r in rows if r[0] - 1.0 >= ONSET_S]
-    moved = [r[2] for r in after if not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
+    moved = [r[2] for r in after if np.isfinite(r[1]) and not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
     floor = [r[4] for r in after if r[3]]
     return {'spread_db_max_before_onset': float(np.nanmax([r[2] for r in before])) if before else None,
             'moved_axis_windows': len(moved), 'moved_spread_db_min': min(moved) if moved else None,
@@ -521,46 +549,57 @@ def _op_rule_numbers(cfg, sim, blocks, healthy, trials, hop_s):
             'floor_up_kurtosis_min': min(floor) if floor else None}
 
 
-def run_operating_points(points=None, trials=OP_TRIALS, label=''):
+def run_operating_points(points=None, trials=OP_TRIALS, rules=None):
     """The sensor check away from the bench's one operating point (see the module docstring): per
     operating point (OPERATING_POINTS, or ``points``) a dict with the speeds, the reference's bins,
-    the healthy windows with a finding, each FAULTS row and each OP_MECHANICAL fault's findings."""
+    the gain rule's numbers (constant speed) and, per spikes rule (SPIKE_RULES, or ``rules``: names
+    to context factories, None for the monitor as it is), the healthy windows with a finding, each
+    FAULTS row and each OP_MECHANICAL fault's findings, on the same records."""
+    from contextlib import nullcontext
+    rules = SPIKE_RULES if rules is None else rules
     out = []
     for op in points or OPERATING_POINTS:
         cfg, sim, blocks, healthy = _record(op=op)
+        mech = {m: _record(m, op) for m in OP_MECHANICAL}
         rpm = _motor_rpm(blocks)
         on = int(round(ONSET_S * FS / BLOCK))
         res = {'op': op[0], 'rpm_start': float(rpm[0]), 'rpm_onset': float(rpm[on]), 'rpm_end': float(rpm[-1]),
-               'faults': [], 'mechanical': [], 'healthy_findings': {}}
+               'rules': {}}
         learnt, judged = _reference_bins(cfg, sim, blocks, healthy, 100)
         res.update(reference_bins=learnt, windows_after_onset=len(judged),
                    windows_after_onset_judged=sum(j for _, j in judged))
-        print(f'{label}== {op[0]}: motor {rpm[0]:.0f} -> {rpm[on]:.0f} (onset) -> {rpm[-1]:.0f} rpm; sensor reference '
+        print(f'== {op[0]}: motor {rpm[0]:.0f} -> {rpm[on]:.0f} (onset) -> {rpm[-1]:.0f} rpm; sensor reference '
               f'learnt in bins {learnt}; windows after the onset with a reference (bin or neighbour) '
               f'{res["windows_after_onset_judged"]}/{len(judged)} (bins {sorted({b for b, _ in judged})})', flush=True)
-        n_healthy = n_flagged = 0
-        for kind, value in FAULTS:
-            row, nh, nf = _fault_row(cfg, sim, blocks, kind, value, f' [{op[0]}]', trials, False, res['healthy_findings'])
-            n_healthy += nh
-            n_flagged += nf
-            res['faults'].append(row)
-        res.update(healthy_windows=n_healthy, healthy_flagged=n_flagged)
-        print(f'   [{op[0]}] healthy windows with a sensor finding: {n_flagged}/{n_healthy} {res["healthy_findings"]}',
-              flush=True)
         if not op[3]:
             res['healthy_rule_numbers'] = _op_rule_numbers(cfg, sim, blocks, healthy, trials, 0.5)
-            print(f'   [{op[0]}] healthy: largest band spread {res["healthy_rule_numbers"]["spread_db_max_before_onset"]:.2f} dB '
-                  f'(reference the first 1 s, windows every 0.5 s)', flush=True)
-        for parameter, value in OP_MECHANICAL:
-            mcfg, msim, mblocks, mhealthy = _record((parameter, value), op)
-            counts = _mechanical_findings(mcfg, msim, mblocks, mhealthy, trials)
-            m = {'fault': parameter, 'value': value, 'points': counts}
-            if not op[3]:
-                m['rule_numbers'] = _op_rule_numbers(mcfg, msim, mblocks, mhealthy, trials, 0.25)
-            res['mechanical'].append(m)
-            text = ', '.join(f"{p} {c['any']}/{c['windows']} {c['findings'] or ''}" for p, c in counts.items())
-            print(f'   [{op[0]}] {parameter}={value}: windows with a sensor finding: {text}; {m.get("rule_numbers", "")}',
-                  flush=True)
+            res['mechanical_rule_numbers'] = {m[0]: _op_rule_numbers(*mech[m], trials, 0.25) for m in OP_MECHANICAL}
+            print(f'   [{op[0]}] gain rule: healthy largest band spread '
+                  f'{res["healthy_rule_numbers"]["spread_db_max_before_onset"]:.2f} dB (reference the first 1 s, '
+                  f'windows every 0.5 s); mechanical (every 0.25 s): ' + '; '.join(
+                      f"{m.split('.')[-1]} {r['moved_axis_windows']} moved, smallest spread {r['moved_spread_db_min']}, "
+                      f"floor-up {r['floor_up_axis_windows']} (kurtosis >= {r['floor_up_kurtosis_min']})"
+                      for m, r in res['mechanical_rule_numbers'].items()), flush=True)
+        for name, factory in rules.items():
+            rr = {'faults': [], 'mechanical': [], 'healthy_findings': {}}
+            with factory() if factory else nullcontext():
+                n_healthy = n_flagged = 0
+                for kind, value in FAULTS:
+                    row, nh, nf = _fault_row(cfg, sim, blocks, kind, value, f' [{op[0]}; {name}]', trials, False,
+                                             rr['healthy_findings'])
+                    n_healthy += nh
+                    n_flagged += nf
+                    rr['faults'].append(row)
+                rr.update(healthy_windows=n_healthy, healthy_flagged=n_flagged)
+                print(f'   [{op[0]}; {name}] healthy windows with a sensor finding: {n_flagged}/{n_healthy} '
+                      f'{rr["healthy_findings"]}', flush=True)
+                for (parameter, value), (mcfg, msim, mblocks, mhealthy) in mech.items():
+                    counts = _mechanical_findings(mcfg, msim, mblocks, mhealthy, trials)
+                    rr['mechanical'].append({'fault': parameter, 'value': value, 'points': counts})
+                    text = ', '.join(f"{p} {c['any']}/{c['windows']}{' ' + str(c['findings']) if c['findings'] else ''}"
+                                     for p, c in counts.items())
+                    print(f'   [{op[0]}; {name}] {parameter}={value}: windows with a sensor finding: {text}', flush=True)
+            res['rules'][name] = rr
         out.append(res)
     return out
 

@@ -161,7 +161,8 @@ def second_difference_outliers(x, k):
 
 def local_sigma(r, i, half_width):
     """Robust σ (1.4826·MAD) of r (n,) within ±half_width samples of index i, the three samples
-    i−1 … i+1 left out (a spike's own pattern): the scale of the signal around one sample."""
+    i−1 … i+1 left out (a spike's own pattern): the scale of the signal around one sample; 0 when
+    no sample is left (half_width ≤ 1: no local condition, the rule of 3f32eda)."""
     seg = np.concatenate((r[max(i - half_width, 0):max(i - 1, 0)], r[i + 2:i + half_width + 1]))
     return 1.4826 * float(np.median(np.abs(seg - np.median(seg)))) if seg.size else 0.0
 
