@@ -275,7 +275,8 @@ def _rule_numbers(cfg, sim, blocks, healthy, faulty, seed, hop_s=0.5):
     every 0.5 s, as the monitor learns it); then per point, axis and window ending every hop_s
     (windows on other grids than the monitor's: the data's start need not be on its grid) a row
     (window end s, common factor, band spread dB, floor condition of the noise rule, HF kurtosis
-    where that condition holds, else nan)."""
+    where that condition holds, else nan, judged bands): factor and spread wherever ≥ 3 bands are
+    judged (the rule of 3f32eda; the rule now needs gain_min_bands, the last column tells)."""
     from loco_vib.monitor.sensor_check import _levels, common_band_factor, hf_kurtosis, median_levels
     from loco_vib.sim.sensors import SensorChain
     st = _check_settings()
@@ -296,10 +297,10 @@ def _rule_numbers(cfg, sim, blocks, healthy, faulty, seed, hop_s=0.5):
             rms, hf, bands = _levels(w, FS, st)
             floor_up = hf / ref_hf > st.noise_ratio * np.maximum(rms / ref_rms, 1.0)
             for axis in range(3):
-                c = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share)
+                c = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share, 3)
                 kurt = hf_kurtosis(w[axis], FS, st) if floor_up[axis] else float('nan')
                 out.append((float(e), c[0] if c else float('nan'), c[1] if c else float('nan'),
-                            bool(floor_up[axis]), kurt))
+                            bool(floor_up[axis]), kurt, c[2] if c else 0))
     return out
 
 
@@ -451,7 +452,7 @@ def _mechanical_row(parameter, value):
     st = _check_settings()
     numbers = [r for trial in range(MECH_TRIALS) for r in _rule_numbers(cfg, sim, blocks, healthy, healthy, 200 + trial, 0.05)
                if r[0] - 1.0 >= ONSET_S]
-    moved = [r[2] for r in numbers if not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
+    moved = [r[2] for r in numbers if r[5] >= st.gain_min_bands and not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
     floor_up = [r[4] for r in numbers if r[3]]
     row.update(axis_windows=len(numbers), moved_axis_windows=len(moved),
                moved_band_spread_db_min=min(moved) if moved else None,
@@ -488,6 +489,38 @@ def _mechanical_row(parameter, value):
               f"{a['findings'].get('gain', 0)}, spikes {b['findings'].get('spikes', 0)} -> {a['findings'].get('spikes', 0)}, noise {b['findings'].get('noise', 0)} -> {a['findings'].get('noise', 0)}, "
               f"any sensor finding {b['any']} -> {a['any']} (before {b['findings']}, after {a['findings']})")
     return row
+
+
+def _polarity_turn_speeds(cfg, sim, blocks, healthy, seed, hop_s=0.1):
+    """How close in speed the machine's own vertical correlations turn sign, on a healthy record
+    through a chain (seed): 1-s windows every hop_s, each with its mean motor speed and the pair
+    correlations of ``PolarityCheck``; over every two windows and pair with |r| ≥ polarity_min_r in
+    the first and the opposite sign at ≥ half that size in the second (what the rule counts as
+    turned), the smallest relative speed difference. Returns (that fraction or None, the largest
+    |Δr| between windows within ±polarity_speed_tolerance of each other)."""
+    from loco_vib.monitor.sensor_check import PolarityCheck
+    from loco_vib.sim.sensors import SensorChain
+    st = _check_settings()
+    chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+    ms = [chain.measure(b, healthy) for b in blocks]
+    x = {p: np.concatenate([m.accel[p] for m in ms]).T for p in sim.points}
+    rpm = np.repeat(_motor_rpm(blocks), BLOCK)
+    pc = PolarityCheck(st, FS)
+    n = int(FS)
+    wins = []
+    for e in np.arange(1.0, len(blocks) * BLOCK / FS + 1e-9, hop_s):
+        k = int(round(e * FS))
+        wins.append((float(np.mean(rpm[k - n:k])), pc._correlations({p: v[:, k - n:k] for p, v in x.items()})))
+    turn, near = None, 0.0
+    for i, (si, ri) in enumerate(wins):
+        for sj, rj in wins[i + 1:]:
+            d = abs(sj - si) / si
+            for key, v in ri.items():
+                if d <= st.polarity_speed_tolerance:
+                    near = max(near, abs(rj[key] - v))
+                if abs(v) >= st.polarity_min_r and rj[key] * v < 0 and abs(rj[key]) >= 0.5 * abs(v):
+                    turn = d if turn is None else min(turn, d)
+    return turn, near
 
 
 def _motor_rpm(blocks):
@@ -541,10 +574,13 @@ def _op_rule_numbers(cfg, sim, blocks, healthy, trials, hop_s):
     rows = [r for trial in range(trials) for r in _rule_numbers(cfg, sim, blocks, healthy, healthy, 200 + trial, hop_s)]
     before = [r for r in rows if r[0] <= ONSET_S]
     after = [r for r in rows if r[0] - 1.0 >= ONSET_S]
-    moved = [r[2] for r in after if np.isfinite(r[1]) and not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
+    moved = [r for r in after if np.isfinite(r[1]) and not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
+    judged = [r[2] for r in moved if r[5] >= st.gain_min_bands]
+    three = [r[2] for r in moved if r[5] < st.gain_min_bands]
     floor = [r[4] for r in after if r[3]]
     return {'spread_db_max_before_onset': float(np.nanmax([r[2] for r in before])) if before else None,
-            'moved_axis_windows': len(moved), 'moved_spread_db_min': min(moved) if moved else None,
+            'moved_axis_windows': len(judged), 'moved_spread_db_min': min(judged) if judged else None,
+            'moved_3_band_axis_windows': len(three), 'moved_3_band_spread_db_min': min(three) if three else None,
             'axis_windows': len(after), 'floor_up_axis_windows': len(floor),
             'floor_up_kurtosis_min': min(floor) if floor else None}
 
@@ -571,13 +607,19 @@ def run_operating_points(points=None, trials=OP_TRIALS, rules=None):
         print(f'== {op[0]}: motor {rpm[0]:.0f} -> {rpm[on]:.0f} (onset) -> {rpm[-1]:.0f} rpm; sensor reference '
               f'learnt in bins {learnt}; windows after the onset with a reference (bin or neighbour) '
               f'{res["windows_after_onset_judged"]}/{len(judged)} (bins {sorted({b for b, _ in judged})})', flush=True)
+        if op[3]:
+            res['polarity_turn'] = _polarity_turn_speeds(cfg, sim, blocks, healthy, 100)
+            print(f'   [{op[0]}] healthy: the machine\'s vertical correlations turned sign (as the polarity rule counts '
+                  f'it) {res["polarity_turn"][0]} apart in speed (fraction); largest change within ±'
+                  f'{_check_settings().polarity_speed_tolerance:g} of the speed {res["polarity_turn"][1]:.2f}', flush=True)
         if not op[3]:
             res['healthy_rule_numbers'] = _op_rule_numbers(cfg, sim, blocks, healthy, trials, 0.5)
             res['mechanical_rule_numbers'] = {m[0]: _op_rule_numbers(*mech[m], trials, 0.25) for m in OP_MECHANICAL}
             print(f'   [{op[0]}] gain rule: healthy largest band spread '
                   f'{res["healthy_rule_numbers"]["spread_db_max_before_onset"]:.2f} dB (reference the first 1 s, '
                   f'windows every 0.5 s); mechanical (every 0.25 s): ' + '; '.join(
-                      f"{m.split('.')[-1]} {r['moved_axis_windows']} moved, smallest spread {r['moved_spread_db_min']}, "
+                      f"{m.split('.')[-1]} {r['moved_axis_windows']} moved, smallest spread {r['moved_spread_db_min']} "
+                      f"(3 bands: {r['moved_3_band_axis_windows']}, {r['moved_3_band_spread_db_min']}), "
                       f"floor-up {r['floor_up_axis_windows']} (kurtosis >= {r['floor_up_kurtosis_min']})"
                       for m, r in res['mechanical_rule_numbers'].items()), flush=True)
         for name, factory in rules.items():

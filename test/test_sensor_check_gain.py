@@ -15,14 +15,14 @@ RPM = 3200.0
 REFERENCE_WINDOWS = 4
 
 
-def _record(fault=None):
-    """{point: (n, 3) m/s²} of the default FE model at 3200 rpm through the shipped IEPE chain with
+def _record(fault=None, rpm=RPM):
+    """{point: (n, 3) m/s²} of the default FE model at rpm (motor) through the shipped IEPE chain with
     every sensor fine; fault (parameter, value) switched on in the simulator at ONSET_S."""
     from loco_vib.config import default_config_path, load_config
-    from loco_vib.sim.integrator import TransmissionSimulator
+    from loco_vib.sim.integrator import TransmissionSimulator, config_settings
     from loco_vib.sim.sensors import SensorChain
     cfg = load_config(default_config_path())
-    sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3)
+    sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3, settings=config_settings(cfg).updated(speed_rpm=rpm))
     healthy = sim.settings
     chain = SensorChain(sim.points, cfg.sensors, FS, 7)
     out = {p: [] for p in sim.points}
@@ -56,11 +56,11 @@ def _windows(x, ends):
     return [x[int(round(e * FS)) - n:int(round(e * FS))].T for e in ends]
 
 
-def _learned(x):
+def _learned(x, rpm=RPM):
     """A SensorCheck that learned its reference on the record's first REFERENCE_WINDOWS windows."""
     chk = SensorCheck(SensorCheckSettings(reference_windows=REFERENCE_WINDOWS))
     for k, w in enumerate(_windows(x, 1.0 + 0.5 * np.arange(REFERENCE_WINDOWS))):
-        chk.on_window(1.0 + 0.5 * k, w, FS, RPM)
+        chk.on_window(1.0 + 0.5 * k, w, FS, rpm)
     assert not chk.learning
     return chk
 
@@ -113,6 +113,41 @@ def test_a_gain_error_on_top_of_the_spall_is_still_a_gain(spall):
     assert chk.status().faults == ('gain',) and _factor(chk.status().details['gain']) == pytest.approx(0.5, rel=0.1)
 
 
+def test_a_wheel_flat_at_1600_rpm_is_no_gain_a_gain_there_is():
+    """At 1600 rpm the left box's axial reference holds ≥ 0.1 % of its power in three octaves only. A
+    50 mm flat lifts those three by 31–38 dB along a slope (median ratio far beyond ±3 dB, spread
+    within ±4 dB: one factor to a three-band rule) and the other octaves by other amounts; it is no
+    sensor finding. A gain of 2 on the same record is still found (on the axes with ≥ 4 bands)."""
+    record = _record(('fault.wheel_left.flat_length_mm', 50.0), rpm=1600.0)
+    x = record['bearing_left']
+    ends = (5.0, 5.5, 6.0)
+    ref = np.median([_band_powers(w[0]) for w in _windows(x, 1.0 + 0.5 * np.arange(REFERENCE_WINDOWS))], axis=0)
+    chk = _learned(x, 1600.0)
+    st = chk.settings
+    for end, w in zip(ends, _windows(x, ends)):
+        chk.on_window(end, w, FS, 1600.0)
+        assert chk.status().faults == (), (end, chk.status().message)
+        three = common_band_factor(_band_powers(w[0]), ref, st.gain_band_min_share, 3)
+        assert three[2] == 3 and three[0] > 10.0 and three[1] < st.gain_spread_db    # a 3-band rule's gain
+        assert common_band_factor(_band_powers(w[0]), ref, st.gain_band_min_share) is None
+    healthy = _learned(x, 1600.0)
+    (w,) = _windows(x, (3.5,))
+    healthy.on_window(3.5, 2.0 * w, FS, 1600.0)
+    assert healthy.status().faults == ('gain',)
+    assert _factor(healthy.status().details['gain']) == pytest.approx(2.0, rel=0.1)
+
+
+def _band_powers(x):
+    """Power (m²/s⁴) of x (n,) in the gain rule's octaves from scipy.signal.periodogram (density × bin
+    width, bins lo ≤ f < hi): an independent route to the check's own band powers."""
+    from scipy import signal
+
+    from loco_vib.monitor.sensor_check import gain_bands
+    f, p = signal.periodogram(x, FS, detrend='constant')
+    edges = gain_bands(FS, SensorCheckSettings())
+    return np.array([p[(f >= lo) & (f < hi)].sum() * (f[1] - f[0]) for lo, hi in zip(edges[:-1], edges[1:])])
+
+
 def test_common_band_factor_on_hand_made_spectra():
     ref = np.array([1e-6, 0.1, 1.0, 10.0, 2.0, 0.5, 1e-5])       # the 1e-6 and 1e-5 bands are not judged
     factor, spread, n = common_band_factor(4.0 * ref, ref, 1e-3)
@@ -121,7 +156,10 @@ def test_common_band_factor_on_hand_made_spectra():
     factor, spread, n = common_band_factor(tilted, ref, 1e-3)
     assert factor == pytest.approx(2.0) and spread == pytest.approx(10.0) and n == 5
     two = np.array([0.0, 1.0, 1e-6, 1.0])
-    assert common_band_factor(3.0 * two, two, 1e-3) is None                   # two bands: no shape to compare
+    assert common_band_factor(3.0 * two, two, 1e-3, 3) is None                # two bands: no shape to compare
+    three = np.array([0.0, 1.0, 1e-6, 1.0, 1.0])
+    assert common_band_factor(3.0 * three, three, 1e-3) is None               # three: a slope looks flat
+    assert common_band_factor(3.0 * three, three, 1e-3, 3)[2] == 3
 
 
 def test_simulate_then_analyze_blames_the_sensor_with_the_gain_only(tmp_path):

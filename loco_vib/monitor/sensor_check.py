@@ -64,6 +64,7 @@ import numpy as np
 STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing', 'polarity')
 WITHHOLDING = ('dropout', 'flatline', 'spikes', 'clipping')   # bands not evaluated while present
+GAIN_MIN_BANDS = 4               # judged octave bands the gain rule needs (fewer: gain not judged)
 SPIKE_LOCAL_HALF_WIDTH = 100     # samples each side of a spike candidate for its local σ (5 ms at 20 kHz)
 # which finding an injected simulator fault (loco_vib.sim.settings, sensor.<point>.<kind>) should
 # produce; sign_flip: none (see above)
@@ -88,24 +89,28 @@ class SensorCheckSettings:
     gain_spread_db: float = 4.0           # every judged band within this of the bands' median ratio
     gain_band_min_share: float = 1e-3     # bands judged: ≥ this fraction of the axis's reference power
     gain_band_low_hz: float = 20.0        # lowest octave band edge
+    gain_min_bands: int = GAIN_MIN_BANDS  # judged bands needed (≥ 3: a shape to compare)
     noise_ratio: float = 10.0             # +20 dB of HF floor beyond the broadband change
     noise_max_kurtosis: float = 4.0       # the HF band's kurtosis: Gaussian noise 3, impacts far above
     hf_band_fraction: tuple = (0.35, 0.44)
     timing_tolerance_s: float = 2.0e-4
     polarity_band_hz: tuple = (20.0, 2000.0)
     polarity_min_r: float = 0.3
+    polarity_speed_tolerance: float = 0.005   # reference windows judged within ±this fraction of their speed
     speed_step: float = 0.05
 
     def __post_init__(self):
         for name in ('dropout_timeout_s', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'noise_ratio',
                      'timing_tolerance_s', 'gain_spread_db', 'gain_band_min_share', 'gain_band_low_hz',
-                     'noise_max_kurtosis'):
+                     'noise_max_kurtosis', 'polarity_speed_tolerance'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f'sensor check {name}: must be a positive number, got {v!r}')
         if not 0 < self.spike_neighbour_tolerance < 0.5:
             raise ValueError('sensor check spike_neighbour_tolerance: must be in (0, 0.5), got '
                              f'{self.spike_neighbour_tolerance!r}')
+        if not (isinstance(self.gain_min_bands, int) and self.gain_min_bands >= 3):
+            raise ValueError(f'sensor check gain_min_bands: must be an integer ≥ 3, got {self.gain_min_bands!r}')
         if not 0 < self.flatline_min_s:
             raise ValueError(f'sensor check flatline_min_s: must be > 0 s, got {self.flatline_min_s!r}')
 
@@ -267,17 +272,21 @@ def median_levels(windows_levels):
     return tuple(np.median(np.array(q), axis=0) for q in zip(*windows_levels))
 
 
-def common_band_factor(band_power, ref_band_power, min_share):
+def common_band_factor(band_power, ref_band_power, min_share, min_bands=GAIN_MIN_BANDS):
     """How one axis's spectrum changed against its reference, per octave band: band_power and
     ref_band_power (n_bands,) m²/s⁴ (``_levels``). The judged bands are those holding at least
     min_share of the reference's total power (the others carry random low-frequency content or the
     sensor's noise floor, whose window-to-window scatter is several dB). Returns (factor, spread_db,
     n): the median of the judged bands' power ratios as an amplitude ratio, the largest deviation
     (dB) of a judged band's ratio from that median, and the number of judged bands; None when fewer
-    than 3 bands are judged (no shape to compare)."""
+    than min_bands bands are judged. Why 4, not 3: of three bands the median is the middle one, so a
+    machine that lifts them along a slope shows only half the slope as spread: a 50 mm wheel flat at
+    1600 rpm lifts bearing_left's axial 219–1750 Hz octaves by 31, 35 and 38 dB (the other octaves
+    by 27–48 dB), a spread of 3.6 dB, inside the ±4 dB (a gain finding in every window,
+    bench_sensors); with ≥ 4 judged bands the least spread on the mechanical faults was 5.3 dB."""
     ref = np.maximum(np.asarray(ref_band_power, dtype=float), 1e-300)
     judged = ref >= min_share * ref.sum()
-    if np.count_nonzero(judged) < 3:
+    if np.count_nonzero(judged) < min_bands:
         return None
     ratio_db = 10.0 * np.log10(np.maximum(np.asarray(band_power, dtype=float)[judged], 1e-300) / ref[judged])
     common_db = float(np.median(ratio_db))
@@ -375,7 +384,7 @@ class SensorCheck:
                     found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f} of the reference '
                                               f'(broadband ×{g[axis]:.2f}), Gaussian (kurtosis {kurt:.2f})')
                 continue          # Gaussian: noise; bursts: impacts lifted the floor, not a sensor finding
-            common = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share)
+            common = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share, st.gain_min_bands)
             if common is None:
                 continue
             factor, spread_db, n = common
@@ -435,13 +444,15 @@ def timing_offsets(stamps_ns, period_ns):
 class PolarityCheck:
     """Cross-point sign check of the vertical axes (see the module docstring). Feed it the windows of
     all points that end at the same grid time; it learns the pair correlations over the first
-    ``reference_windows`` such sets per speed bin, then returns {point: detail} for flipped points."""
+    ``reference_windows`` such sets, each with its motor speed, then judges a window against the
+    reference windows within ±``polarity_speed_tolerance`` of its speed (none: not judged) and returns
+    {point: detail} for flipped points."""
 
     def __init__(self, settings: SensorCheckSettings, fs):
         from scipy import signal
         self.settings = settings
         self._sos = signal.butter(4, settings.polarity_band_hz, 'bandpass', fs=fs, output='sos')
-        self._reference = {}        # speed bin -> list of {(p, q): r}
+        self._reference = []        # [(motor rpm, {(p, q): r})], the learnt windows
         self._count = 0
 
     def _correlations(self, windows):
@@ -453,17 +464,19 @@ class PolarityCheck:
 
     def check(self, windows, rpm):
         """windows: point -> (3, n) window ending at the same time; rpm: motor speed. Returns
-        {point: detail} (empty while learning, without a reference or with fewer than 3 points)."""
+        {point: detail} (empty while learning, with fewer than 3 points, or without reference
+        windows within ±``polarity_speed_tolerance`` of rpm)."""
         st = self.settings
         if len(windows) < 3 or not st.reference_windows or not (rpm and math.isfinite(rpm) and rpm > 0):
             return {}
-        b = int(round(math.log(rpm) / math.log1p(st.speed_step)))
         r = self._correlations(windows)
         if self._count < st.reference_windows:
-            self._reference.setdefault(b, []).append(r)
+            self._reference.append((float(rpm), r))
             self._count += 1
             return {}
-        refs = self._reference.get(b) or self._reference.get(b - 1) or self._reference.get(b + 1)
+        # the machine's own correlations turn sign within a speed bin (a line crossing a mode): the
+        # reference holds only at the speeds it was learnt at
+        refs = [d for s, d in self._reference if abs(s - rpm) <= st.polarity_speed_tolerance * rpm]
         if not refs:
             return {}
         ref = {k: float(np.median([d[k] for d in refs if k in d])) for k in r if any(k in d for d in refs)}
