@@ -365,7 +365,57 @@ def _window_sigma_spike_rule():
     return mock.patch.object(sensor_check, 'spike_count', functools.partial(sensor_check.spike_count, local_half_width=0))
 
 
-SPIKE_RULES = {'after': None, 'before (3f32eda, window σ)': _window_sigma_spike_rule}
+def _rules_of_3f32eda():
+    """The sensor check with the rules of 3f32eda patched into the monitor (the "before" of the
+    operating-point axis): spikes against the window's σ alone (``_window_sigma_spike_rule``), gain
+    judged on ≥ 3 octave bands, polarity against the reference of the window's 5 % speed bin or a
+    neighbour's (``_speed_bin_polarity_check``)."""
+    import contextlib
+    from unittest import mock
+
+    from loco_vib.monitor import sensor_check, session
+    stack = contextlib.ExitStack()
+    stack.enter_context(_window_sigma_spike_rule())
+    factor = sensor_check.common_band_factor
+    stack.enter_context(mock.patch.object(sensor_check, 'common_band_factor',
+                                          lambda bands, ref, share, min_bands=3: factor(bands, ref, share, 3)))
+    stack.enter_context(mock.patch.object(session, 'PolarityCheck', _speed_bin_polarity_check()))
+    return stack
+
+
+def _speed_bin_polarity_check():
+    """PolarityCheck with the reference lookup of 3f32eda: the windows learnt in the window's 5 % speed
+    bin, else a neighbouring bin's. Kept here, as a baseline, not in the monitor."""
+    import math
+
+    from loco_vib.monitor.sensor_check import PolarityCheck
+
+    class SpeedBinPolarityCheck(PolarityCheck):
+        def check(self, windows, rpm):
+            st = self.settings
+            if len(windows) < 3 or not st.reference_windows or not (rpm and math.isfinite(rpm) and rpm > 0):
+                return {}
+            if self._count < st.reference_windows:
+                return super().check(windows, rpm)
+            b = int(round(math.log(rpm) / math.log1p(st.speed_step)))
+            bins = {}
+            for s, d in self._reference:
+                bins.setdefault(int(round(math.log(s) / math.log1p(st.speed_step))), []).append(d)
+            near = bins.get(b) or bins.get(b - 1) or bins.get(b + 1)
+            if not near:
+                return {}
+            saved = self._reference          # judge against exactly those windows, at this window's speed
+            self._reference = [(rpm, d) for d in near]
+            try:
+                return super().check(windows, rpm)
+            finally:
+                self._reference = saved
+    return SpeedBinPolarityCheck
+
+
+RULES = {'after': None, 'before (3f32eda)': _rules_of_3f32eda}
+# the sensor faults whose finding the n26 rule changes touch (the other rows are run once, as it is)
+CHANGED_RULE_FAULTS = ('spike_rate_hz', 'gain', 'extra_noise_m_s2', 'sign_flip')
 
 
 def _spike_shares(x, k):
@@ -588,11 +638,12 @@ def _op_rule_numbers(cfg, sim, blocks, healthy, trials, hop_s):
 def run_operating_points(points=None, trials=OP_TRIALS, rules=None):
     """The sensor check away from the bench's one operating point (see the module docstring): per
     operating point (OPERATING_POINTS, or ``points``) a dict with the speeds, the reference's bins,
-    the gain rule's numbers (constant speed) and, per spikes rule (SPIKE_RULES, or ``rules``: names
+    the gain rule's numbers (constant speed) and, per rule set (RULES, or ``rules``: names
     to context factories, None for the monitor as it is), the healthy windows with a finding, each
-    FAULTS row and each OP_MECHANICAL fault's findings, on the same records."""
+    FAULTS row (the "before" sets: the CHANGED_RULE_FAULTS rows only) and each OP_MECHANICAL fault's
+    findings, on the same records."""
     from contextlib import nullcontext
-    rules = SPIKE_RULES if rules is None else rules
+    rules = RULES if rules is None else rules
     out = []
     for op in points or OPERATING_POINTS:
         cfg, sim, blocks, healthy = _record(op=op)
@@ -626,7 +677,7 @@ def run_operating_points(points=None, trials=OP_TRIALS, rules=None):
             rr = {'faults': [], 'mechanical': [], 'healthy_findings': {}}
             with factory() if factory else nullcontext():
                 n_healthy = n_flagged = 0
-                for kind, value in FAULTS:
+                for kind, value in FAULTS if factory is None else [f for f in FAULTS if f[0] in CHANGED_RULE_FAULTS]:
                     row, nh, nf = _fault_row(cfg, sim, blocks, kind, value, f' [{op[0]}; {name}]', trials, False,
                                              rr['healthy_findings'])
                     n_healthy += nh
