@@ -508,20 +508,9 @@ def _mechanical_row(parameter, value):
                moved_band_spread_db_min=min(moved) if moved else None,
                floor_up_axis_windows=len(floor_up), floor_up_hf_kurtosis_min=min(floor_up) if floor_up else None)
     for rule in ('before', 'after'):
-        counts = {p: {'windows': 0, 'any': 0, 'findings': {}} for p in sim.points}
-        for trial in range(MECH_TRIALS):
-            with mock.patch.object(streaming, 'SensorCheck', _broadband_gain_check()) if rule == 'before' \
-                    else nullcontext(), _old_spike_rule() if rule == 'before' else nullcontext():
-                rows = _trial(cfg, sim, blocks, healthy, healthy, 200 + trial, True, sim.points)
-            for p, rs in rows.items():
-                for t, st, bands in rs:
-                    if bands is None or t - 1.0 < ONSET_S:
-                        continue
-                    c = counts[p]
-                    c['windows'] += 1
-                    c['any'] += bool(st.faults)
-                    for f in st.faults:
-                        c['findings'][f] = c['findings'].get(f, 0) + 1
+        with mock.patch.object(streaming, 'SensorCheck', _broadband_gain_check()) if rule == 'before' \
+                else nullcontext(), _old_spike_rule() if rule == 'before' else nullcontext():
+            counts = _mechanical_findings(cfg, sim, blocks, healthy, MECH_TRIALS)
         for p, c in counts.items():
             row['points'].setdefault(p, {})[rule] = c
     print(f"   {parameter}={value}: of {len(numbers)} axis-windows (every 0.05 s), {len(moved)} with the bands' median "

@@ -14,7 +14,9 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   neighbours, so the second difference r shows (−A/2, A, −A/2); a mechanical impact (wheel flat,
   spall) arrives through the structure and the chain's filters, breaks the slope at one sample and
   rings, so its largest r has neighbours far from −r/2 (share of −r ≤ 0.22 on the FE faults in
-  bench_sensors, 0.50 for the chain's spikes). Impacts are the machine, not a sensor finding;
+  bench_sensors, 0.50 for the chain's spikes). Impacts are the machine, not a sensor finding. The
+  spike must also stand k σ above the signal within ±``SPIKE_LOCAL_HALF_WIDTH`` samples (``local_sigma``):
+  a window whose level rises inside it otherwise has Gaussian samples in the pattern by chance;
 - ``bias`` (warn): |window mean| of an axis above ``bias_limit_m_s2`` and above
   ``bias_rms_fraction`` of its RMS (after the AC coupling of an IEPE channel the true mean is ~0;
   a DC level is electrical; an impulsive fault signal's 1-s mean is not exactly 0, hence the RMS part);
@@ -23,7 +25,8 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   and analyze learn it over ``baseline_windows``). Per axis the window's power in octave bands
   (``gain_bands``: octaves down from ``hf_band_fraction[0]``·fs to ``gain_band_low_hz``) is divided
   by the reference's (median over the reference windows); of the bands holding at least
-  ``gain_band_min_share`` of the axis's reference power (≥ 3 of them, else gain is not judged),
+  ``gain_band_min_share`` of the axis's reference power (≥ ``gain_min_bands`` = 4 of them, else
+  gain is not judged; ``common_band_factor`` says why not 3),
   gain = the median ratio outside [1/gain_ratio, gain_ratio] (amplitude) AND every one of those
   bands within ±``gain_spread_db`` of that median. A sensitivity error scales the whole spectrum by
   one factor; a machine that vibrates more (a spall lifts the resonance and high bands far more
@@ -52,9 +55,14 @@ What a band does while its sensor is faulty (the rule, documented in the README)
   the gain error.
 - ``polarity`` (warn, flagged): a sensor mounted upside down leaves every single-channel statistic
   unchanged, so it is judged across points (``PolarityCheck``): the correlation of the vertical
-  axes, 20–2000 Hz, of every pair of points is learned over the reference windows per speed bin;
+  axes, 20–2000 Hz, of every pair of points is learned over the reference windows, each with its
+  speed, and judged only within ±``polarity_speed_tolerance`` (0.5 %) of a reference window's speed;
   a point all of whose strongly correlated pairs (|r| ≥ 0.3) have turned sign, while most other
-  pairs kept theirs, is reported. Needs ≥ 3 points and the reference.
+  pairs kept theirs, is reported. Needs ≥ 3 points and the reference. Why not per 5 % bin like
+  gain and noise: the machine's own vertical correlations turn sign along a speed ramp (a line
+  sweeping across a mode): at 4500 N·m from 2000 rpm the strong pairs turned within 1.7 % of speed,
+  which the 5 % bin or its neighbour took for a flipped wheel_right; within ±0.5 % they moved by at
+  most 0.16 (bench_sensors), a turn needs ≥ 0.45.
 """
 import math
 from dataclasses import dataclass, field
