@@ -116,8 +116,9 @@ def test_a_gain_error_on_top_of_the_spall_is_still_a_gain(spall):
 def test_a_wheel_flat_at_1600_rpm_is_no_gain_a_gain_there_is():
     """At 1600 rpm the left box's axial reference holds ≥ 0.1 % of its power in three octaves only. A
     50 mm flat lifts those three by 31–38 dB along a slope (median ratio far beyond ±3 dB, spread
-    within ±4 dB: one factor to a three-band rule) and the other octaves by other amounts; it is no
-    sensor finding. A gain of 2 on the same record is still found (on the axes with ≥ 4 bands)."""
+    within the former ±4 dB: one factor to a three-band rule) and the other octaves by other
+    amounts; it is no sensor finding. A gain of 2 on the same record is still found (on the axes
+    with ≥ 4 bands)."""
     record = _record(('fault.wheel_left.flat_length_mm', 50.0), rpm=1600.0)
     x = record['bearing_left']
     ends = (5.0, 5.5, 6.0)
@@ -128,13 +129,37 @@ def test_a_wheel_flat_at_1600_rpm_is_no_gain_a_gain_there_is():
         chk.on_window(end, w, FS, 1600.0)
         assert chk.status().faults == (), (end, chk.status().message)
         three = common_band_factor(_band_powers(w[0]), ref, st.gain_band_min_share, 3)
-        assert three[2] == 3 and three[0] > 10.0 and three[1] < st.gain_spread_db    # a 3-band rule's gain
+        assert three[2] == 3 and three[0] > 10.0 and three[1] < 4.0    # 3f32eda's rule (3 bands, ±4 dB): a gain
         assert common_band_factor(_band_powers(w[0]), ref, st.gain_band_min_share) is None
     healthy = _learned(x, 1600.0)
     (w,) = _windows(x, (3.5,))
     healthy.on_window(3.5, 2.0 * w, FS, 1600.0)
     assert healthy.status().faults == ('gain',)
     assert _factor(healthy.status().details['gain']) == pytest.approx(2.0, rel=0.1)
+
+
+def test_a_cracked_tooth_at_4500_rpm_is_no_gain():
+    """At 4500 rpm a cracked tooth (stiffness loss 0.5) lifts the left box's octaves by nearly one
+    factor: in some windows the median ratio is beyond ±3 dB with every judged band (≥ 4) within
+    ±4 dB of it, which the former ±4 dB limit called a gain. The judged bands still spread by more
+    than ±3 dB (3.9 dB at the least in bench_sensors; a healthy or purely gained window at most
+    2.2 dB): no sensor finding."""
+    record = _record(('fault.gear.tooth_crack_loss', 0.5), rpm=4500.0)
+    ends = np.arange(5.0, RECORD_S + 1e-9, 0.1)
+    former = 0
+    for point in ('bearing_left', 'bearing_right'):
+        x = record[point]
+        ref = np.median([np.array([_band_powers(a) for a in w])
+                         for w in _windows(x, 1.0 + 0.5 * np.arange(REFERENCE_WINDOWS))], axis=0)
+        chk = _learned(x, 4500.0)
+        st = chk.settings
+        for end, w in zip(ends, _windows(x, ends)):
+            chk.on_window(end, w, FS, 4500.0)
+            assert chk.status().faults == (), (point, end, chk.status().message)
+            for axis in range(3):
+                c = common_band_factor(_band_powers(w[axis]), ref[axis], st.gain_band_min_share)
+                former += c is not None and not 1 / st.gain_ratio <= c[0] <= st.gain_ratio and c[1] <= 4.0
+    assert former >= 1           # the record does hold windows the ±4 dB rule took for a gain
 
 
 def _band_powers(x):

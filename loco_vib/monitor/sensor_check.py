@@ -32,9 +32,12 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   one factor; a machine that vibrates more (a spall lifts the resonance and high bands far more
   than the mesh band, a wheel flat the low ones) changes its shape, which is not a sensor finding.
   The limit: in bench_sensors (README) the bands' largest deviation from their median was at most
-  2.22 dB in a healthy window (FE model at 3200 rpm, 4 points × 3 axes, 6 chain seeds) and at
-  least 6.1 dB on the mechanical faults wherever their median had moved beyond ±3 dB (windows
-  every 0.05 s); 4 dB lies about midway. Noise: the
+  2.22 dB in a healthy window at 3200 rpm (4 points × 3 axes, 6 chain seeds) and 2.66 dB at
+  4500 rpm (the largest of the operating points measured; a pure gain of 0.5 or 2 leaves the same
+  spread), and on the mechanical faults wherever their median had moved beyond ±3 dB at least
+  6.1 dB at 3200 rpm but 3.95 dB for a cracked tooth at 4500 rpm (the former 4 dB called that a
+  gain in 2 of 16 windows). 3.3 dB lies midway between 2.66 and 3.95: a margin of only 0.65 dB
+  either side. Noise: the
   high-frequency floor (median bin power in ``hf_band_fraction`` of fs) up by more than
   ``noise_ratio`` beyond the broadband RMS ratio AND the signal in that band Gaussian (kurtosis ≤
   ``noise_max_kurtosis``): added loose-mount noise is Gaussian there (kurtosis ≤ 3.2 in
@@ -94,7 +97,7 @@ class SensorCheckSettings:
     bias_rms_fraction: float = 0.1        # and above this fraction of the window's RMS
     reference_windows: int = 0            # 0: gain and noise not checked
     gain_ratio: float = 1.41              # ±3 dB
-    gain_spread_db: float = 4.0           # every judged band within this of the bands' median ratio
+    gain_spread_db: float = 3.3           # every judged band within this of the bands' median ratio (dB)
     gain_band_min_share: float = 1e-3     # bands judged: ≥ this fraction of the axis's reference power
     gain_band_low_hz: float = 20.0        # lowest octave band edge
     gain_min_bands: int = GAIN_MIN_BANDS  # judged bands needed (≥ 3: a shape to compare)
@@ -290,8 +293,9 @@ def common_band_factor(band_power, ref_band_power, min_share, min_bands=GAIN_MIN
     than min_bands bands are judged. Why 4, not 3: of three bands the median is the middle one, so a
     machine that lifts them along a slope shows only half the slope as spread: a 50 mm wheel flat at
     1600 rpm lifts bearing_left's axial 219–1750 Hz octaves by 31, 35 and 38 dB (the other octaves
-    by 27–48 dB), a spread of 3.6 dB, inside the ±4 dB (a gain finding in every window,
-    bench_sensors); with ≥ 4 judged bands the least spread on the mechanical faults was 5.3 dB."""
+    by 27–48 dB), a spread of 3.6 dB, inside the former ±4 dB (a gain finding in every window,
+    bench_sensors; 0.3 dB above today's 3.3 dB); with ≥ 4 judged bands the least spread of the
+    mechanical faults at 1600 rpm was 5.7 dB."""
     ref = np.maximum(np.asarray(ref_band_power, dtype=float), 1e-300)
     judged = ref >= min_share * ref.sum()
     if np.count_nonzero(judged) < min_bands:
