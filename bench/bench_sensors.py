@@ -31,7 +31,18 @@ The spikes rule likewise, before (isolated single-sample outliers of the second 
 mechanical rows' "before" pass uses it, the spike_rate_hz fault is run with it too, and
 ``_spike_shares`` gives what the rule separates: the neighbours' share of −r at each sample the
 old rule flags, on the mechanical faults (true FE signal and through the chain) and on the spikes.
-Run: python -m bench.bench_sensors
+The spikes rule's local σ (n26) likewise: spike_rate_hz and extra_noise_m_s2 also with the rule of
+3f32eda (the pattern against the window's σ alone, ``_window_sigma_spike_rule``), and
+``_pattern_local_ratios``: |r| over the local σ at every sample in the pattern against the window σ
+(the noise's onset and the chain's spikes), what the local condition separates.
+Then the same away from that point (``run_operating_points``, ``python -m bench.bench_sensors
+operating``): OPERATING_POINTS (other speeds, a lower and a higher torque, two speed ramps; each
+its own FE record, OP_TRIALS chain seeds) with the FAULTS and OP_MECHANICAL: per point the healthy
+windows with a sensor finding, each sensor fault's detection and delay, the mechanical faults'
+windows with a sensor finding, and which speed bins the sensor reference was learnt in against
+the bins judged after the onset (the reference is keyed on 5 % motor-speed bins and looked up in
+the window's bin or a neighbour; a bin without one is not judged for gain, noise or polarity).
+Run: python -m bench.bench_sensors [operating]
 """
 import time
 
@@ -54,15 +65,32 @@ MECHANICAL = [('fault.bearing_left.outer_race_depth_mm', 0.1), ('fault.bearing_l
               ('fault.bearing_left.inner_race_depth_mm', 0.1), ('fault.gear.tooth_crack_loss', 0.5),
               ('fault.wheel_left.flat_length_mm', 50.0)]
 MECH_TRIALS = 6
+# (label, motor speed rpm at the start, torque N·m, ramp rpm/s from the start towards 4500 rpm, 0:
+# constant speed); the first is the point every figure above is measured at. The ramps: the
+# acceleration_run scenario's rate (4500 rpm over 75 s) at its traction torque, and the
+# simulator's default speed_ramp_rpm_per_s (a set-point change through the parameter service).
+DEFAULT_OP = ('3200 rpm, 2000 N·m', 3200.0, 2000.0, 0.0)
+OPERATING_POINTS = [DEFAULT_OP, ('1600 rpm', 1600.0, 2000.0, 0.0), ('2400 rpm', 2400.0, 2000.0, 0.0),
+                    ('4500 rpm', 4500.0, 2000.0, 0.0), ('3200 rpm, 500 N·m', 3200.0, 500.0, 0.0),
+                    ('3200 rpm, 4500 N·m', 3200.0, 4500.0, 0.0),
+                    ('ramp 2000 rpm + 60 rpm/s, 4500 N·m', 2000.0, 4500.0, 60.0),
+                    ('ramp 1600 rpm + 500 rpm/s', 1600.0, 2000.0, 500.0)]
+OP_MECHANICAL = [MECHANICAL[0], MECHANICAL[2], MECHANICAL[3], MECHANICAL[4]]
+OP_TRIALS = 3
 
 
-def _record(mechanical=None):
-    """The FE record (cfg, simulator, blocks, its settings before ONSET_S); mechanical: (parameter,
-    value) switched on at ONSET_S, or None (healthy)."""
+def _record(mechanical=None, op=DEFAULT_OP):
+    """The FE record (cfg, simulator, blocks, its settings before ONSET_S) at operating point ``op``
+    (OPERATING_POINTS); mechanical: (parameter, value) switched on at ONSET_S, or None (healthy)."""
     from loco_vib.config import default_config_path, load_config
-    from loco_vib.sim.integrator import TransmissionSimulator
+    from loco_vib.sim.integrator import TransmissionSimulator, config_settings
     cfg = load_config(default_config_path())
-    sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3)
+    _, rpm, torque, ramp = op
+    start = config_settings(cfg).updated(speed_rpm=rpm, torque_nm=torque)
+    sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3, settings=start)
+    if ramp:
+        sim.apply_settings(start.updated(speed_rpm=4500.0, speed_ramp_rpm_per_s=ramp))
+        sim.step_block(1)       # the ramp's set-point in force from the start (one sample, dropped)
     healthy = sim.settings
     blocks = []
     for k in range(int(RECORD_S * FS / BLOCK)):
@@ -86,10 +114,10 @@ def _sensor_fault(healthy, kind, value):
                               **({f'sensor.{POINT}.spike_amplitude_m_s2': 200.0} if kind == 'spike_rate_hz' else {})})
 
 
-def _trial(cfg, sim, blocks, healthy, faulty, seed, check_enabled, points):
+def _trial(cfg, sim, blocks, healthy, faulty, seed, check_enabled, points, sessions=None):
     """The monitor's rows {point: [(window end s, SensorStatus, any band not ok | None)]} of the
     record ``blocks`` through a sensor chain (seed) with the sensor settings ``healthy`` before
-    ONSET_S and ``faulty`` from it on."""
+    ONSET_S and ``faulty`` from it on. sessions: a list the MonitorSession is appended to, or None."""
     from loco_vib.monitor import MonitorSettings, SensorCheckSettings
     from loco_vib.monitor.session import MonitorSession, catalogue_for
     from loco_vib.sim.sensors import SensorChain
@@ -98,6 +126,8 @@ def _trial(cfg, sim, blocks, healthy, faulty, seed, check_enabled, points):
     session = MonitorSession(settings, lambda p: catalogue_for('', p))
     t0_ns = 1_700_000_000_000_000_000
     rows = {p: [] for p in points}
+    if sessions is not None:
+        sessions.append(session)
     for k, blk in enumerate(blocks):
         t = k * BLOCK / FS
         m = chain.measure(blk, faulty if t >= ONSET_S - 1e-9 else healthy)
@@ -146,6 +176,17 @@ def run():
     with _old_spike_rule():
         row, _, _ = _fault_row(cfg, sim, blocks, 'spike_rate_hz', 10.0, ' (spikes rule of 397918e)')
     results['spike_rate_hz_old_rule'] = row
+    with _window_sigma_spike_rule():
+        for kind, value in (('spike_rate_hz', 10.0), ('extra_noise_m_s2', 1.0)):
+            row, _, _ = _fault_row(cfg, sim, blocks, kind, value, ' (spikes rule of 3f32eda: window σ)')
+            results[f'{kind}_window_sigma_rule'] = row
+    results['local_sigma_ratios'] = {}
+    for kind, value in (('extra_noise_m_s2', 1.0), ('spike_rate_hz', 10.0)):
+        ratios = _local_ratio_row(cfg, sim, blocks, kind, value, [100 + t for t in range(TRIALS)])
+        results['local_sigma_ratios'][kind] = (min(ratios), max(ratios), len(ratios)) if ratios else None
+        print(f'   {kind}={value} on {POINT}: samples in the displaced-sample pattern against the window σ, '
+              f'|r| over the local σ: ' + (f'{min(ratios):.1f} … {max(ratios):.1f} ({len(ratios)} samples)'
+                                           if ratios else 'none'), flush=True)
     shares = _spike_share_row(cfg, sim, blocks, sim.settings, _sensor_fault(sim.settings, 'spike_rate_hz', 10.0),
                               [100 + t for t in range(TRIALS)])[POINT]['chain']
     results['spike_rate_hz_shares'] = (min(shares), max(shares), len(shares)) if shares else None
@@ -173,24 +214,28 @@ def run():
     return results
 
 
-def _fault_row(cfg, sim, blocks, kind, value, label=''):
-    """The row of one sensor fault over TRIALS chain seeds (see the module docstring), with the
-    healthy windows (before the onset, every point) and how many of them had a sensor finding."""
+def _fault_row(cfg, sim, blocks, kind, value, label='', trials=TRIALS, bands=True, healthy_findings=None):
+    """The row of one sensor fault over ``trials`` chain seeds (see the module docstring), with the
+    healthy windows (before the onset, every point) and how many of them had a sensor finding.
+    bands False: the band false alarms are not measured (no run with the check disabled);
+    healthy_findings: a dict counting the healthy windows per finding name, or None."""
     from loco_vib.monitor.sensor_check import EXPECTED_FINDING
     healthy_windows = healthy_flagged = 0
     expected = EXPECTED_FINDING[kind]
     detected, delays, wrong, wrong_n, before, after, active_n = 0, [], 0, 0, 0, 0, 0
-    for trial in range(TRIALS):
+    for trial in range(trials):
         seed = 100 + trial
         faulty = _sensor_fault(sim.settings, kind, value)
         rows = _trial(cfg, sim, blocks, sim.settings, faulty, seed, True, sim.points)
-        plain = _trial(cfg, sim, blocks, sim.settings, faulty, seed, False, [POINT])[POINT]
+        plain = _trial(cfg, sim, blocks, sim.settings, faulty, seed, False, [POINT])[POINT] if bands else []
         first = None
         for p, rs in rows.items():
             for t, st, _ in rs:
                 if t < ONSET_S:
                     healthy_windows += 1
                     healthy_flagged += bool(st.faults)
+                    for f in st.faults if healthy_findings is not None else ():
+                        healthy_findings[f] = healthy_findings.get(f, 0) + 1
                 elif p == POINT:
                     if expected and expected in st.faults and first is None:
                         first = t
@@ -207,13 +252,15 @@ def _fault_row(cfg, sim, blocks, kind, value, label=''):
         before += sum(r[2] for r in win_plain)
         active_n += max(len(win_plain), 1)
     row = {'fault': f'sensor.{POINT}.{kind}', 'value': value, 'expected': expected or 'not detectable',
-           'p_detect': detected / TRIALS if expected else None,
+           'p_detect': detected / trials if expected else None,
            'delay_s_median': float(np.median(delays)) if delays else None,
            'wrong_point_rate': wrong / max(wrong_n, 1),
-           'band_fa_before': before / active_n, 'band_fa_after': after / active_n, 'trials': TRIALS}
+           'band_fa_before': before / active_n, 'band_fa_after': after / active_n, 'trials': trials}
+    if not bands:
+        row['band_fa_before'] = row['band_fa_after'] = None
+    fa = f"{row['band_fa_before']:.2f} -> {row['band_fa_after']:.2f}" if bands else 'not measured'
     print(f"   {row['fault']}={value}{label}: expect {row['expected']}, P_d {row['p_detect']}, delay "
-          f"{row['delay_s_median']}, wrong point {row['wrong_point_rate']:.3f}, band false alarms "
-          f"{row['band_fa_before']:.2f} -> {row['band_fa_after']:.2f}")
+          f"{row['delay_s_median']}, wrong point {row['wrong_point_rate']:.3f}, band false alarms {fa}", flush=True)
     return row, healthy_windows, healthy_flagged
 
 
@@ -228,7 +275,8 @@ def _rule_numbers(cfg, sim, blocks, healthy, faulty, seed, hop_s=0.5):
     every 0.5 s, as the monitor learns it); then per point, axis and window ending every hop_s
     (windows on other grids than the monitor's: the data's start need not be on its grid) a row
     (window end s, common factor, band spread dB, floor condition of the noise rule, HF kurtosis
-    where that condition holds, else nan)."""
+    where that condition holds, else nan, judged bands): factor and spread wherever ≥ 3 bands are
+    judged (the rule of 3f32eda; the rule now needs gain_min_bands, the last column tells)."""
     from loco_vib.monitor.sensor_check import _levels, common_band_factor, hf_kurtosis, median_levels
     from loco_vib.sim.sensors import SensorChain
     st = _check_settings()
@@ -249,10 +297,10 @@ def _rule_numbers(cfg, sim, blocks, healthy, faulty, seed, hop_s=0.5):
             rms, hf, bands = _levels(w, FS, st)
             floor_up = hf / ref_hf > st.noise_ratio * np.maximum(rms / ref_rms, 1.0)
             for axis in range(3):
-                c = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share)
+                c = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share, 3)
                 kurt = hf_kurtosis(w[axis], FS, st) if floor_up[axis] else float('nan')
                 out.append((float(e), c[0] if c else float('nan'), c[1] if c else float('nan'),
-                            bool(floor_up[axis]), kurt))
+                            bool(floor_up[axis]), kurt, c[2] if c else 0))
     return out
 
 
@@ -307,6 +355,69 @@ def _old_spike_rule():
     return mock.patch.object(sensor_check, 'spike_count', _outlier_spike_count)
 
 
+def _window_sigma_spike_rule():
+    """The spikes rule of 3f32eda (the neighbour pattern against the window's σ alone, no local σ):
+    ``spike_count`` with local_half_width 0, patched into the monitor."""
+    import functools
+    from unittest import mock
+
+    from loco_vib.monitor import sensor_check
+    return mock.patch.object(sensor_check, 'spike_count', functools.partial(sensor_check.spike_count, local_half_width=0))
+
+
+def _rules_of_3f32eda():
+    """The sensor check with the rules of 3f32eda patched into the monitor (the "before" of the
+    operating-point axis): spikes against the window's σ alone (``_window_sigma_spike_rule``), gain
+    judged on ≥ 3 octave bands, polarity against the reference of the window's 5 % speed bin or a
+    neighbour's (``_speed_bin_polarity_check``)."""
+    import contextlib
+    from unittest import mock
+
+    from loco_vib.monitor import sensor_check, session
+    stack = contextlib.ExitStack()
+    stack.enter_context(_window_sigma_spike_rule())
+    factor = sensor_check.common_band_factor
+    stack.enter_context(mock.patch.object(sensor_check, 'common_band_factor',
+                                          lambda bands, ref, share, min_bands=3: factor(bands, ref, share, 3)))
+    stack.enter_context(mock.patch.object(session, 'PolarityCheck', _speed_bin_polarity_check()))
+    return stack
+
+
+def _speed_bin_polarity_check():
+    """PolarityCheck with the reference lookup of 3f32eda: the windows learnt in the window's 5 % speed
+    bin, else a neighbouring bin's. Kept here, as a baseline, not in the monitor."""
+    import math
+
+    from loco_vib.monitor.sensor_check import PolarityCheck
+
+    class SpeedBinPolarityCheck(PolarityCheck):
+        def check(self, windows, rpm):
+            st = self.settings
+            if len(windows) < 3 or not st.reference_windows or not (rpm and math.isfinite(rpm) and rpm > 0):
+                return {}
+            if self._count < st.reference_windows:
+                return super().check(windows, rpm)
+            b = int(round(math.log(rpm) / math.log1p(st.speed_step)))
+            bins = {}
+            for s, d in self._reference:
+                bins.setdefault(int(round(math.log(s) / math.log1p(st.speed_step))), []).append(d)
+            near = bins.get(b) or bins.get(b - 1) or bins.get(b + 1)
+            if not near:
+                return {}
+            saved = self._reference          # judge against exactly those windows, at this window's speed
+            self._reference = [(rpm, d) for d in near]
+            try:
+                return super().check(windows, rpm)
+            finally:
+                self._reference = saved
+    return SpeedBinPolarityCheck
+
+
+RULES = {'after': None, 'before (3f32eda)': _rules_of_3f32eda}
+# the sensor faults whose finding the n26 rule changes touch (the other rows are run once, as it is)
+CHANGED_RULE_FAULTS = ('spike_rate_hz', 'gain', 'extra_noise_m_s2', 'sign_flip')
+
+
 def _spike_shares(x, k):
     """At each sample (index, axis) that the old rule counts in some 1-s window ending every 0.05 s
     (x (n, 3) m/s², windows wholly after ONSET_S): the smaller of its two neighbours' r as a share
@@ -337,6 +448,43 @@ def _spike_share_row(cfg, sim, blocks, healthy, faulty, seeds):
     return out
 
 
+def _pattern_local_ratios(x, k):
+    """At each sample (index, axis) that passes the spikes rule without its local-σ condition in some
+    1-s window ending every 0.05 s from ONSET_S on (x (n, 3) m/s²): its |r| over the local σ
+    (``sensor_check.local_sigma``). Returns the list of ratios, one per distinct sample."""
+    from loco_vib.monitor.sensor_check import local_sigma, second_difference_outliers
+    st = _check_settings()
+    n, hop = int(FS), int(0.05 * FS)
+    ratios = {}
+    for start in range(int(ONSET_S * FS) - n + hop, x.shape[0] - n + 1, hop):
+        for axis in range(3):
+            r, _, cand = second_difference_outliers(x[start:start + n, axis], k)
+            a, tol = np.abs(r), st.spike_neighbour_tolerance
+            for i in cand:
+                if abs(r[i - 1] + 0.5 * r[i]) <= tol * a[i] and abs(r[i + 1] + 0.5 * r[i]) <= tol * a[i] and \
+                        max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3:
+                    ratios[(start + i, axis)] = float(a[i] / max(local_sigma(r, i, _local_half_width()), 1e-300))
+    return list(ratios.values())
+
+
+def _local_half_width():
+    from loco_vib.monitor.sensor_check import SPIKE_LOCAL_HALF_WIDTH
+    return SPIKE_LOCAL_HALF_WIDTH
+
+
+def _local_ratio_row(cfg, sim, blocks, kind, value, seeds):
+    """``_pattern_local_ratios`` of POINT through the chain (seeds) with sensor fault ``kind`` =
+    value from ONSET_S on (windows across and after the onset)."""
+    from loco_vib.sim.sensors import SensorChain
+    faulty = _sensor_fault(sim.settings, kind, value)
+    out = []
+    for seed in seeds:
+        chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+        ms = [chain.measure(b, faulty if i * BLOCK / FS >= ONSET_S - 1e-9 else sim.settings) for i, b in enumerate(blocks)]
+        out += _pattern_local_ratios(np.concatenate([m.accel[POINT] for m in ms]), _check_settings().spike_k)
+    return out
+
+
 def _share_text(shares):
     return f'{len(shares)} samples, share {min(shares):.3f} … {max(shares):.3f}' if shares else 'no samples'
 
@@ -354,26 +502,15 @@ def _mechanical_row(parameter, value):
     st = _check_settings()
     numbers = [r for trial in range(MECH_TRIALS) for r in _rule_numbers(cfg, sim, blocks, healthy, healthy, 200 + trial, 0.05)
                if r[0] - 1.0 >= ONSET_S]
-    moved = [r[2] for r in numbers if not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
+    moved = [r[2] for r in numbers if r[5] >= st.gain_min_bands and not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
     floor_up = [r[4] for r in numbers if r[3]]
     row.update(axis_windows=len(numbers), moved_axis_windows=len(moved),
                moved_band_spread_db_min=min(moved) if moved else None,
                floor_up_axis_windows=len(floor_up), floor_up_hf_kurtosis_min=min(floor_up) if floor_up else None)
     for rule in ('before', 'after'):
-        counts = {p: {'windows': 0, 'any': 0, 'findings': {}} for p in sim.points}
-        for trial in range(MECH_TRIALS):
-            with mock.patch.object(streaming, 'SensorCheck', _broadband_gain_check()) if rule == 'before' \
-                    else nullcontext(), _old_spike_rule() if rule == 'before' else nullcontext():
-                rows = _trial(cfg, sim, blocks, healthy, healthy, 200 + trial, True, sim.points)
-            for p, rs in rows.items():
-                for t, st, bands in rs:
-                    if bands is None or t - 1.0 < ONSET_S:
-                        continue
-                    c = counts[p]
-                    c['windows'] += 1
-                    c['any'] += bool(st.faults)
-                    for f in st.faults:
-                        c['findings'][f] = c['findings'].get(f, 0) + 1
+        with mock.patch.object(streaming, 'SensorCheck', _broadband_gain_check()) if rule == 'before' \
+                else nullcontext(), _old_spike_rule() if rule == 'before' else nullcontext():
+            counts = _mechanical_findings(cfg, sim, blocks, healthy, MECH_TRIALS)
         for p, c in counts.items():
             row['points'].setdefault(p, {})[rule] = c
     print(f"   {parameter}={value}: of {len(numbers)} axis-windows (every 0.05 s), {len(moved)} with the bands' median "
@@ -393,5 +530,165 @@ def _mechanical_row(parameter, value):
     return row
 
 
+def _polarity_turn_speeds(cfg, sim, blocks, healthy, seed, hop_s=0.1):
+    """How close in speed the machine's own vertical correlations turn sign, on a healthy record
+    through a chain (seed): 1-s windows every hop_s, each with its mean motor speed and the pair
+    correlations of ``PolarityCheck``; over every two windows and pair with |r| ≥ polarity_min_r in
+    the first and the opposite sign at ≥ half that size in the second (what the rule counts as
+    turned), the smallest relative speed difference. Returns (that fraction or None, the largest
+    |Δr| between windows within ±polarity_speed_tolerance of each other)."""
+    from loco_vib.monitor.sensor_check import PolarityCheck
+    from loco_vib.sim.sensors import SensorChain
+    st = _check_settings()
+    chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+    ms = [chain.measure(b, healthy) for b in blocks]
+    x = {p: np.concatenate([m.accel[p] for m in ms]).T for p in sim.points}
+    rpm = np.repeat(_motor_rpm(blocks), BLOCK)
+    pc = PolarityCheck(st, FS)
+    n = int(FS)
+    wins = []
+    for e in np.arange(1.0, len(blocks) * BLOCK / FS + 1e-9, hop_s):
+        k = int(round(e * FS))
+        wins.append((float(np.mean(rpm[k - n:k])), pc._correlations({p: v[:, k - n:k] for p, v in x.items()})))
+    turn, near = None, 0.0
+    for i, (si, ri) in enumerate(wins):
+        for sj, rj in wins[i + 1:]:
+            d = abs(sj - si) / si
+            for key, v in ri.items():
+                if d <= st.polarity_speed_tolerance:
+                    near = max(near, abs(rj[key] - v))
+                if abs(v) >= st.polarity_min_r and rj[key] * v < 0 and abs(rj[key]) >= 0.5 * abs(v):
+                    turn = d if turn is None else min(turn, d)
+    return turn, near
+
+
+def _motor_rpm(blocks):
+    """Motor speed (rpm) at each block's first sample."""
+    return np.array([b.shaft_speed_rad_s['motor_shaft'][0] * 30 / np.pi for b in blocks])
+
+
+def _reference_bins(cfg, sim, blocks, healthy, seed):
+    """The speed bins the sensor reference of POINT was learnt in (one healthy trial) and the bins of
+    the windows that end after ONSET_S, each with whether a reference was found for it (its own bin
+    or a neighbour): (learnt {bin: windows}, [(bin, judged)])."""
+    sessions = []
+    rows = _trial(cfg, sim, blocks, healthy, healthy, seed, True, [POINT], sessions)
+    check = sessions[0].monitors[POINT].sensor
+    rpm = _motor_rpm(blocks)
+    judged = []
+    for t, _, bands in rows[POINT]:
+        if bands is None or t < ONSET_S:
+            continue
+        k = int(round(t * FS / BLOCK))
+        b = check._speed_bin(float(np.mean(rpm[max(k - int(FS / BLOCK), 0):k])))
+        judged.append((b, check._reference_levels(b) is not None))
+    return {b: len(v) for b, v in check._reference.items()}, judged
+
+
+def _mechanical_findings(cfg, sim, blocks, healthy, trials):
+    """Sensor findings with every sensor fine on the record ``blocks`` (a mechanical fault from
+    ONSET_S): per point, over the windows wholly after the onset of ``trials`` chain seeds,
+    {'windows': n, 'any': windows with a finding, 'findings': {name: windows}}."""
+    counts = {p: {'windows': 0, 'any': 0, 'findings': {}} for p in sim.points}
+    for trial in range(trials):
+        rows = _trial(cfg, sim, blocks, healthy, healthy, 200 + trial, True, sim.points)
+        for p, rs in rows.items():
+            for t, st, bands in rs:
+                if bands is None or t - 1.0 < ONSET_S:
+                    continue
+                c = counts[p]
+                c['windows'] += 1
+                c['any'] += bool(st.faults)
+                for f in st.faults:
+                    c['findings'][f] = c['findings'].get(f, 0) + 1
+    return counts
+
+
+def _op_rule_numbers(cfg, sim, blocks, healthy, trials, hop_s):
+    """The gain rule's numbers at a constant-speed point (``_rule_numbers``, reference over the first
+    1 s): the largest band spread over healthy axis-windows before ONSET_S and the smallest where the
+    bands' median moved beyond ±3 dB after it, with the count of such axis-windows; the noise rule's
+    floor condition after ONSET_S: axis-windows and the smallest HF kurtosis there."""
+    st = _check_settings()
+    rows = [r for trial in range(trials) for r in _rule_numbers(cfg, sim, blocks, healthy, healthy, 200 + trial, hop_s)]
+    before = [r for r in rows if r[0] <= ONSET_S]
+    after = [r for r in rows if r[0] - 1.0 >= ONSET_S]
+    moved = [r for r in after if np.isfinite(r[1]) and not 1.0 / st.gain_ratio <= r[1] <= st.gain_ratio]
+    judged = [r[2] for r in moved if r[5] >= st.gain_min_bands]
+    three = [r[2] for r in moved if r[5] < st.gain_min_bands]
+    floor = [r[4] for r in after if r[3]]
+    return {'spread_db_max_before_onset': float(np.nanmax([r[2] for r in before])) if before else None,
+            'moved_axis_windows': len(judged), 'moved_spread_db_min': min(judged) if judged else None,
+            'moved_3_band_axis_windows': len(three), 'moved_3_band_spread_db_min': min(three) if three else None,
+            'axis_windows': len(after), 'floor_up_axis_windows': len(floor),
+            'floor_up_kurtosis_min': min(floor) if floor else None}
+
+
+def run_operating_points(points=None, trials=OP_TRIALS, rules=None):
+    """The sensor check away from the bench's one operating point (see the module docstring): per
+    operating point (OPERATING_POINTS, or ``points``) a dict with the speeds, the reference's bins,
+    the gain rule's numbers (constant speed) and, per rule set (RULES, or ``rules``: names
+    to context factories, None for the monitor as it is), the healthy windows with a finding, each
+    FAULTS row (the "before" sets: the CHANGED_RULE_FAULTS rows only) and each OP_MECHANICAL fault's
+    findings, on the same records."""
+    from contextlib import nullcontext
+    rules = RULES if rules is None else rules
+    out = []
+    for op in points or OPERATING_POINTS:
+        cfg, sim, blocks, healthy = _record(op=op)
+        mech = {m: _record(m, op) for m in OP_MECHANICAL}
+        rpm = _motor_rpm(blocks)
+        on = int(round(ONSET_S * FS / BLOCK))
+        res = {'op': op[0], 'rpm_start': float(rpm[0]), 'rpm_onset': float(rpm[on]), 'rpm_end': float(rpm[-1]),
+               'rules': {}}
+        learnt, judged = _reference_bins(cfg, sim, blocks, healthy, 100)
+        res.update(reference_bins=learnt, windows_after_onset=len(judged),
+                   windows_after_onset_judged=sum(j for _, j in judged))
+        print(f'== {op[0]}: motor {rpm[0]:.0f} -> {rpm[on]:.0f} (onset) -> {rpm[-1]:.0f} rpm; sensor reference '
+              f'learnt in bins {learnt}; windows after the onset with a reference (bin or neighbour) '
+              f'{res["windows_after_onset_judged"]}/{len(judged)} (bins {sorted({b for b, _ in judged})})', flush=True)
+        if op[3]:
+            res['polarity_turn'] = _polarity_turn_speeds(cfg, sim, blocks, healthy, 100)
+            print(f'   [{op[0]}] healthy: the machine\'s vertical correlations turned sign (as the polarity rule counts '
+                  f'it) {res["polarity_turn"][0]} apart in speed (fraction); largest change within ±'
+                  f'{_check_settings().polarity_speed_tolerance:g} of the speed {res["polarity_turn"][1]:.2f}', flush=True)
+        if not op[3]:
+            res['healthy_rule_numbers'] = _op_rule_numbers(cfg, sim, blocks, healthy, trials, 0.5)
+            res['mechanical_rule_numbers'] = {m[0]: _op_rule_numbers(*mech[m], trials, 0.25) for m in OP_MECHANICAL}
+            print(f'   [{op[0]}] gain rule: healthy largest band spread '
+                  f'{res["healthy_rule_numbers"]["spread_db_max_before_onset"]:.2f} dB (reference the first 1 s, '
+                  f'windows every 0.5 s); mechanical (every 0.25 s): ' + '; '.join(
+                      f"{m.split('.')[-1]} {r['moved_axis_windows']} moved, smallest spread {r['moved_spread_db_min']} "
+                      f"(3 bands: {r['moved_3_band_axis_windows']}, {r['moved_3_band_spread_db_min']}), "
+                      f"floor-up {r['floor_up_axis_windows']} (kurtosis >= {r['floor_up_kurtosis_min']})"
+                      for m, r in res['mechanical_rule_numbers'].items()), flush=True)
+        for name, factory in rules.items():
+            rr = {'faults': [], 'mechanical': [], 'healthy_findings': {}}
+            with factory() if factory else nullcontext():
+                n_healthy = n_flagged = 0
+                for kind, value in FAULTS if factory is None else [f for f in FAULTS if f[0] in CHANGED_RULE_FAULTS]:
+                    row, nh, nf = _fault_row(cfg, sim, blocks, kind, value, f' [{op[0]}; {name}]', trials, False,
+                                             rr['healthy_findings'])
+                    n_healthy += nh
+                    n_flagged += nf
+                    rr['faults'].append(row)
+                rr.update(healthy_windows=n_healthy, healthy_flagged=n_flagged)
+                print(f'   [{op[0]}; {name}] healthy windows with a sensor finding: {n_flagged}/{n_healthy} '
+                      f'{rr["healthy_findings"]}', flush=True)
+                for (parameter, value), (mcfg, msim, mblocks, mhealthy) in mech.items():
+                    counts = _mechanical_findings(mcfg, msim, mblocks, mhealthy, trials)
+                    rr['mechanical'].append({'fault': parameter, 'value': value, 'points': counts})
+                    text = ', '.join(f"{p} {c['any']}/{c['windows']}{' ' + str(c['findings']) if c['findings'] else ''}"
+                                     for p, c in counts.items())
+                    print(f'   [{op[0]}; {name}] {parameter}={value}: windows with a sensor finding: {text}', flush=True)
+            res['rules'][name] = rr
+        out.append(res)
+    return out
+
+
 if __name__ == '__main__':
-    run()
+    import sys
+    if sys.argv[1:] == ['operating']:
+        run_operating_points()
+    else:
+        run()

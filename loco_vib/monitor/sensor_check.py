@@ -14,7 +14,9 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   neighbours, so the second difference r shows (−A/2, A, −A/2); a mechanical impact (wheel flat,
   spall) arrives through the structure and the chain's filters, breaks the slope at one sample and
   rings, so its largest r has neighbours far from −r/2 (share of −r ≤ 0.22 on the FE faults in
-  bench_sensors, 0.50 for the chain's spikes). Impacts are the machine, not a sensor finding;
+  bench_sensors, 0.50 for the chain's spikes). Impacts are the machine, not a sensor finding. The
+  spike must also stand k σ above the signal within ±``SPIKE_LOCAL_HALF_WIDTH`` samples (``local_sigma``):
+  a window whose level rises inside it otherwise has Gaussian samples in the pattern by chance;
 - ``bias`` (warn): |window mean| of an axis above ``bias_limit_m_s2`` and above
   ``bias_rms_fraction`` of its RMS (after the AC coupling of an IEPE channel the true mean is ~0;
   a DC level is electrical; an impulsive fault signal's 1-s mean is not exactly 0, hence the RMS part);
@@ -23,15 +25,19 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   and analyze learn it over ``baseline_windows``). Per axis the window's power in octave bands
   (``gain_bands``: octaves down from ``hf_band_fraction[0]``·fs to ``gain_band_low_hz``) is divided
   by the reference's (median over the reference windows); of the bands holding at least
-  ``gain_band_min_share`` of the axis's reference power (≥ 3 of them, else gain is not judged),
+  ``gain_band_min_share`` of the axis's reference power (≥ ``gain_min_bands`` = 4 of them, else
+  gain is not judged; ``common_band_factor`` says why not 3),
   gain = the median ratio outside [1/gain_ratio, gain_ratio] (amplitude) AND every one of those
   bands within ±``gain_spread_db`` of that median. A sensitivity error scales the whole spectrum by
   one factor; a machine that vibrates more (a spall lifts the resonance and high bands far more
   than the mesh band, a wheel flat the low ones) changes its shape, which is not a sensor finding.
   The limit: in bench_sensors (README) the bands' largest deviation from their median was at most
-  2.22 dB in a healthy window (FE model at 3200 rpm, 4 points × 3 axes, 6 chain seeds) and at
-  least 6.1 dB on the mechanical faults wherever their median had moved beyond ±3 dB (windows
-  every 0.05 s); 4 dB lies about midway. Noise: the
+  2.22 dB in a healthy window at 3200 rpm (4 points × 3 axes, 6 chain seeds) and 2.66 dB at
+  4500 rpm (the largest of the operating points measured; a pure gain of 0.5 or 2 leaves the same
+  spread), and on the mechanical faults wherever their median had moved beyond ±3 dB at least
+  6.1 dB at 3200 rpm but 3.95 dB for a cracked tooth at 4500 rpm (the former 4 dB called that a
+  gain in 2 of 16 windows). 3.3 dB lies midway between 2.66 and 3.95: a margin of only 0.65 dB
+  either side. Noise: the
   high-frequency floor (median bin power in ``hf_band_fraction`` of fs) up by more than
   ``noise_ratio`` beyond the broadband RMS ratio AND the signal in that band Gaussian (kurtosis ≤
   ``noise_max_kurtosis``): added loose-mount noise is Gaussian there (kurtosis ≤ 3.2 in
@@ -52,9 +58,14 @@ What a band does while its sensor is faulty (the rule, documented in the README)
   the gain error.
 - ``polarity`` (warn, flagged): a sensor mounted upside down leaves every single-channel statistic
   unchanged, so it is judged across points (``PolarityCheck``): the correlation of the vertical
-  axes, 20–2000 Hz, of every pair of points is learned over the reference windows per speed bin;
+  axes, 20–2000 Hz, of every pair of points is learned over the reference windows, each with its
+  speed, and judged only within ±``polarity_speed_tolerance`` (0.5 %) of a reference window's speed;
   a point all of whose strongly correlated pairs (|r| ≥ 0.3) have turned sign, while most other
-  pairs kept theirs, is reported. Needs ≥ 3 points and the reference.
+  pairs kept theirs, is reported. Needs ≥ 3 points and the reference. Why not per 5 % bin like
+  gain and noise: the machine's own vertical correlations turn sign along a speed ramp (a line
+  sweeping across a mode): at 4500 N·m from 2000 rpm the strong pairs turned within 1.7 % of speed,
+  which the 5 % bin or its neighbour took for a flipped wheel_right; within ±0.5 % they moved by at
+  most 0.16 (bench_sensors), a turn needs ≥ 0.45.
 """
 import math
 from dataclasses import dataclass, field
@@ -64,6 +75,8 @@ import numpy as np
 STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing', 'polarity')
 WITHHOLDING = ('dropout', 'flatline', 'spikes', 'clipping')   # bands not evaluated while present
+GAIN_MIN_BANDS = 4               # judged octave bands the gain rule needs (fewer: gain not judged)
+SPIKE_LOCAL_HALF_WIDTH = 100     # samples each side of a spike candidate for its local σ (5 ms at 20 kHz)
 # which finding an injected simulator fault (loco_vib.sim.settings, sensor.<point>.<kind>) should
 # produce; sign_flip: none (see above)
 EXPECTED_FINDING = {'dropout': 'dropout', 'block_loss_probability': 'dropout', 'stuck': 'flatline',
@@ -84,27 +97,31 @@ class SensorCheckSettings:
     bias_rms_fraction: float = 0.1        # and above this fraction of the window's RMS
     reference_windows: int = 0            # 0: gain and noise not checked
     gain_ratio: float = 1.41              # ±3 dB
-    gain_spread_db: float = 4.0           # every judged band within this of the bands' median ratio
+    gain_spread_db: float = 3.3           # every judged band within this of the bands' median ratio (dB)
     gain_band_min_share: float = 1e-3     # bands judged: ≥ this fraction of the axis's reference power
     gain_band_low_hz: float = 20.0        # lowest octave band edge
+    gain_min_bands: int = GAIN_MIN_BANDS  # judged bands needed (≥ 3: a shape to compare)
     noise_ratio: float = 10.0             # +20 dB of HF floor beyond the broadband change
     noise_max_kurtosis: float = 4.0       # the HF band's kurtosis: Gaussian noise 3, impacts far above
     hf_band_fraction: tuple = (0.35, 0.44)
     timing_tolerance_s: float = 2.0e-4
     polarity_band_hz: tuple = (20.0, 2000.0)
     polarity_min_r: float = 0.3
+    polarity_speed_tolerance: float = 0.005   # reference windows judged within ±this fraction of their speed
     speed_step: float = 0.05
 
     def __post_init__(self):
         for name in ('dropout_timeout_s', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'noise_ratio',
                      'timing_tolerance_s', 'gain_spread_db', 'gain_band_min_share', 'gain_band_low_hz',
-                     'noise_max_kurtosis'):
+                     'noise_max_kurtosis', 'polarity_speed_tolerance'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f'sensor check {name}: must be a positive number, got {v!r}')
         if not 0 < self.spike_neighbour_tolerance < 0.5:
             raise ValueError('sensor check spike_neighbour_tolerance: must be in (0, 0.5), got '
                              f'{self.spike_neighbour_tolerance!r}')
+        if not (isinstance(self.gain_min_bands, int) and self.gain_min_bands >= 3):
+            raise ValueError(f'sensor check gain_min_bands: must be an integer ≥ 3, got {self.gain_min_bands!r}')
         if not 0 < self.flatline_min_s:
             raise ValueError(f'sensor check flatline_min_s: must be > 0 s, got {self.flatline_min_s!r}')
 
@@ -158,17 +175,34 @@ def second_difference_outliers(x, k):
     return r, sigma, cand[(cand >= 7) & (cand < x.size - 7)]
 
 
-def spike_count(x, k, tolerance=0.15):
+def local_sigma(r, i, half_width):
+    """Robust σ (1.4826·MAD) of r (n,) within ±half_width samples of index i, the three samples
+    i−1 … i+1 left out (a spike's own pattern): the scale of the signal around one sample; 0 when
+    no sample is left (half_width ≤ 1: no local condition, the rule of 3f32eda)."""
+    seg = np.concatenate((r[max(i - half_width, 0):max(i - 1, 0)], r[i + 2:i + half_width + 1]))
+    return 1.4826 * float(np.median(np.abs(seg - np.median(seg)))) if seg.size else 0.0
+
+
+def spike_count(x, k, tolerance=0.15, local_half_width=SPIKE_LOCAL_HALF_WIDTH):
     """Single displaced samples in x (n,): the electrical spike, told from a mechanical impact.
     r = x[n] − (x[n−1] + x[n+1])/2 (σ = 1.4826·MAD of r). One sample displaced by A (an EMI spike or
     a bit error, added after the anti-alias filter) gives r = (−A/2, A, −A/2) and nothing around;
     a spike is a sample with |r| > k·σ whose two neighbours both have the opposite sign and lie
-    within ±tolerance·|r| of −r/2, and whose |r| is three times every |r| 2 … 6 samples away.
+    within ±tolerance·|r| of −r/2, and whose |r| is three times every |r| 2 … 6 samples away, and
+    above k times the robust σ of r within ±local_half_width samples (``local_sigma``).
     An impact through the structure and the chain's filters breaks the slope instead and rings:
     its two neighbours are far from equal (one near 0 or of r's own sign). In bench_sensors the
     smaller neighbour's share of −r was ≤ 0.22 on the wheel flat and inner-race spall (the FE
     signal; ≤ 0.04 through the IEPE chain) and 0.498–0.502 for the chain's spikes; the default
-    tolerance 0.15 accepts 0.35–0.65, 0.35 about midway. Returns (count, σ)."""
+    tolerance 0.15 accepts 0.35–0.65, 0.35 about midway.
+    The local σ: the window's σ presumes one level throughout. Where the level rises within the
+    window (loose-mount noise switched on, in bench_sensors) thousands of samples of the loud part
+    exceed k window-σ, and a few fall into the neighbour pattern by chance (Gaussian noise does: 3
+    in the window across the onset of ``extra_noise_m_s2`` 1.0 in 4 of 6 trials, which withheld its
+    bands); against the signal around them they are ordinary: 1.7–4.3 local σ (28 samples,
+    bench_sensors), the chain's 200 m/s² spikes 935–11260 local σ (984 samples). k = 12 lies 2.8×
+    above the first; on that loud noise itself a 200 m/s² spike is still about 170 σ.
+    Returns (count, σ)."""
     r, sigma, cand = second_difference_outliers(x, k)
     a = np.abs(r)
     count = 0
@@ -176,7 +210,7 @@ def spike_count(x, k, tolerance=0.15):
         v = r[i]
         halves = abs(r[i - 1] + 0.5 * v) <= tolerance * a[i] and abs(r[i + 1] + 0.5 * v) <= tolerance * a[i]
         far = max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max())
-        if halves and far <= a[i] / 3:
+        if halves and far <= a[i] / 3 and a[i] > k * local_sigma(r, i, local_half_width):
             count += 1
     return count, sigma
 
@@ -249,17 +283,22 @@ def median_levels(windows_levels):
     return tuple(np.median(np.array(q), axis=0) for q in zip(*windows_levels))
 
 
-def common_band_factor(band_power, ref_band_power, min_share):
+def common_band_factor(band_power, ref_band_power, min_share, min_bands=GAIN_MIN_BANDS):
     """How one axis's spectrum changed against its reference, per octave band: band_power and
     ref_band_power (n_bands,) m²/s⁴ (``_levels``). The judged bands are those holding at least
     min_share of the reference's total power (the others carry random low-frequency content or the
     sensor's noise floor, whose window-to-window scatter is several dB). Returns (factor, spread_db,
     n): the median of the judged bands' power ratios as an amplitude ratio, the largest deviation
     (dB) of a judged band's ratio from that median, and the number of judged bands; None when fewer
-    than 3 bands are judged (no shape to compare)."""
+    than min_bands bands are judged. Why 4, not 3: of three bands the median is the middle one, so a
+    machine that lifts them along a slope shows only half the slope as spread: a 50 mm wheel flat at
+    1600 rpm lifts bearing_left's axial 219–1750 Hz octaves by 31, 35 and 38 dB (the other octaves
+    by 27–48 dB), a spread of 3.6 dB, inside the former ±4 dB (a gain finding in every window,
+    bench_sensors; 0.3 dB above today's 3.3 dB); with ≥ 4 judged bands the least spread of the
+    mechanical faults at 1600 rpm was 5.7 dB."""
     ref = np.maximum(np.asarray(ref_band_power, dtype=float), 1e-300)
     judged = ref >= min_share * ref.sum()
-    if np.count_nonzero(judged) < 3:
+    if np.count_nonzero(judged) < min_bands:
         return None
     ratio_db = 10.0 * np.log10(np.maximum(np.asarray(band_power, dtype=float)[judged], 1e-300) / ref[judged])
     common_db = float(np.median(ratio_db))
@@ -357,7 +396,7 @@ class SensorCheck:
                     found.setdefault('noise', f'axis {axis}: high-frequency floor ×{h[axis]:.2f} of the reference '
                                               f'(broadband ×{g[axis]:.2f}), Gaussian (kurtosis {kurt:.2f})')
                 continue          # Gaussian: noise; bursts: impacts lifted the floor, not a sensor finding
-            common = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share)
+            common = common_band_factor(bands[axis], ref_bands[axis], st.gain_band_min_share, st.gain_min_bands)
             if common is None:
                 continue
             factor, spread_db, n = common
@@ -417,13 +456,15 @@ def timing_offsets(stamps_ns, period_ns):
 class PolarityCheck:
     """Cross-point sign check of the vertical axes (see the module docstring). Feed it the windows of
     all points that end at the same grid time; it learns the pair correlations over the first
-    ``reference_windows`` such sets per speed bin, then returns {point: detail} for flipped points."""
+    ``reference_windows`` such sets, each with its motor speed, then judges a window against the
+    reference windows within ±``polarity_speed_tolerance`` of its speed (none: not judged) and returns
+    {point: detail} for flipped points."""
 
     def __init__(self, settings: SensorCheckSettings, fs):
         from scipy import signal
         self.settings = settings
         self._sos = signal.butter(4, settings.polarity_band_hz, 'bandpass', fs=fs, output='sos')
-        self._reference = {}        # speed bin -> list of {(p, q): r}
+        self._reference = []        # [(motor rpm, {(p, q): r})], the learnt windows
         self._count = 0
 
     def _correlations(self, windows):
@@ -435,17 +476,19 @@ class PolarityCheck:
 
     def check(self, windows, rpm):
         """windows: point -> (3, n) window ending at the same time; rpm: motor speed. Returns
-        {point: detail} (empty while learning, without a reference or with fewer than 3 points)."""
+        {point: detail} (empty while learning, with fewer than 3 points, or without reference
+        windows within ±``polarity_speed_tolerance`` of rpm)."""
         st = self.settings
         if len(windows) < 3 or not st.reference_windows or not (rpm and math.isfinite(rpm) and rpm > 0):
             return {}
-        b = int(round(math.log(rpm) / math.log1p(st.speed_step)))
         r = self._correlations(windows)
         if self._count < st.reference_windows:
-            self._reference.setdefault(b, []).append(r)
+            self._reference.append((float(rpm), r))
             self._count += 1
             return {}
-        refs = self._reference.get(b) or self._reference.get(b - 1) or self._reference.get(b + 1)
+        # the machine's own correlations turn sign within a speed bin (a line crossing a mode): the
+        # reference holds only at the speeds it was learnt at
+        refs = [d for s, d in self._reference if abs(s - rpm) <= st.polarity_speed_tolerance * rpm]
         if not refs:
             return {}
         ref = {k: float(np.median([d[k] for d in refs if k in d])) for k in r if any(k in d for d in refs)}
