@@ -99,3 +99,14 @@ def test_a_simulator_that_does_not_advance_stops_the_demo(monkeypatch):
     with pytest.raises(CommandError, match=r'^--duration 2 s of simulation time not reached in \d+ s of wall time '
                                            r'\(reached 0\.0 s; the limit is 0\.1x --duration \+ 0\.2 s\)'):
         demo._watch(_args(2.0, 1.0), _Client(board), _Executor(board), {}, board, ('fault.x', 0.1))
+
+
+def test_printed_commands_are_relative_below_the_working_directory(monkeypatch, tmp_path):
+    """`replay it: .venv/bin/loco-vib replay …` in a clone; an absolute path from anywhere else."""
+    _bin = demo._bin
+    bin_dir = os.path.dirname(sys.executable)
+    assert os.path.exists(os.path.join(bin_dir, 'loco-vib'))          # installed beside this Python
+    monkeypatch.chdir(os.path.dirname(bin_dir))
+    assert _bin('loco-vib') == os.path.join(os.path.basename(bin_dir), 'loco-vib')
+    monkeypatch.chdir(tmp_path)
+    assert _bin('loco-vib') == os.path.join(bin_dir, 'loco-vib')

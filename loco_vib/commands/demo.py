@@ -61,8 +61,15 @@ def register(p):
 
 
 def _bin(name):
+    """The command ``name`` beside this Python (else on PATH), relative to the working directory when
+    it lies below it (``.venv/bin/loco-vib`` in a clone), so the printed lines can be pasted there."""
     path = os.path.join(os.path.dirname(sys.executable), name)
-    return path if os.path.exists(path) else shutil.which(name) or name
+    path = path if os.path.exists(path) else shutil.which(name) or name
+    if os.path.isabs(path):
+        rel = os.path.relpath(path)
+        if not rel.startswith(os.pardir):
+            return rel
+    return path
 
 
 def _level_name(level):
