@@ -42,7 +42,14 @@ windows with a sensor finding, each sensor fault's detection and delay, the mech
 windows with a sensor finding, and which speed bins the sensor reference was learnt in against
 the bins judged after the onset (the reference is keyed on 5 % motor-speed bins and looked up in
 the window's bin or a neighbour; a bin without one is not judged for gain, noise or polarity).
-Run: python -m bench.bench_sensors [operating]
+The drive-cycle round (n29): ``_vouched_learning_check`` is the per-bin learning that was tried
+(each bin learns its own reference from windows a learnt bin nearby vouches for) and kept out of the
+monitor: it failed its measurements (README). Its numbers: ``TRIED_RULES`` against the monitor as it
+is on the ramps (``run_operating_points(rules=TRIED_RULES)``), on recorded drive cycles
+(``run_drive_cycle``: ``loco-vib simulate --scenario config/scenarios/acceleration_run.yaml`` bags
+through ``analyze_bag``, the path of ``loco-vib analyze``), and how the judged quantities change
+from one speed bin to the next on healthy ramps (``_bin_step_numbers``, ``_bin_step_table``).
+Run: python -m bench.bench_sensors [operating | drive BAG [BAG …]]
 """
 import time
 
@@ -413,7 +420,66 @@ def _speed_bin_polarity_check():
     return SpeedBinPolarityCheck
 
 
+def _vouched_learning_check(reach_bins=1, learn_db=1.5):
+    """The design tried in the drive-cycle round (n29) and kept out of the monitor (it failed its
+    measurements, README "The sensor check away from one operating point"): after the first
+    ``reference_windows`` windows (learnt as in the monitor), each 5 % speed bin learns its own
+    reference, up to ``reference_windows`` windows, from windows that the check judged against the
+    nearest learnt bin within ±reach_bins and that vouch for themselves: no finding, no lost blocks,
+    and consistent with that reference — on each axis the bands' common factor
+    (``common_band_factor``, or the broadband RMS ratio where gain is not judged) within ±learn_db
+    (dB, amplitude) and the noise rule's floor condition on none (the window that straddles a gain
+    step's onset raises no finding, its bands no longer being one factor; without the consistency
+    condition it was learnt and the gain absorbed). A SensorCheck subclass for the bench only."""
+    import math
+
+    from loco_vib.monitor.sensor_check import SensorCheck, _levels, common_band_factor, median_levels
+
+    class VouchedLearningCheck(SensorCheck):
+        def _reference_levels(self, speed_bin):
+            for d in range(reach_bins + 1):
+                ref = self._reference.get(speed_bin - d) or self._reference.get(speed_bin + d)
+                if ref:
+                    return median_levels(ref)
+            return None
+
+        def _compare_reference(self, a, fs, rpm, found):
+            b = self._speed_bin(rpm)
+            if self.learning or b is None:
+                return super()._compare_reference(a, fs, rpm, found)
+            ref = self._reference_levels(b)
+            if ref is None:
+                return
+            super()._compare_reference(a, fs, rpm, found)      # the monitor's gain and noise rules
+            st = self.settings
+            levels = _levels(a, fs, st)
+            g = levels[0] / np.maximum(ref[0], 1e-300)
+            h = levels[1] / np.maximum(ref[1], 1e-300)
+            consistent = True
+            for axis in range(3):
+                common = common_band_factor(levels[2][axis], ref[2][axis], st.gain_band_min_share, st.gain_min_bands)
+                factor = common[0] if common else g[axis]
+                consistent = consistent and abs(20 * math.log10(max(factor, 1e-300))) <= learn_db \
+                    and not h[axis] > st.noise_ratio * max(g[axis], 1.0)
+            if consistent and not found and not self._gaps and \
+                    len(self._reference.get(b, ())) < st.reference_windows:
+                self._reference.setdefault(b, []).append(levels)
+    return VouchedLearningCheck
+
+
+def _vouched_rule(reach_bins=1, learn_db=1.5):
+    """``_vouched_learning_check`` patched into the monitor (the bench's "tried" rows)."""
+    from unittest import mock
+
+    from loco_vib.monitor import streaming
+    return lambda: mock.patch.object(streaming, 'SensorCheck', _vouched_learning_check(reach_bins, learn_db))
+
+
 RULES = {'after': None, 'before (3f32eda)': _rules_of_3f32eda}
+# the drive-cycle round (n29): the monitor as it is against the tried per-bin learning, reach ±1 bin
+# (the monitor's lookup) and ±4 bins, consistency ±1.5 dB and ±3 dB (the gain rule's own limit)
+TRIED_RULES = {'as it is (4208355)': None, 'tried ±1 bin, 1.5 dB': _vouched_rule(1, 1.5),
+               'tried ±4 bins, 3 dB': _vouched_rule(4, 3.0), 'tried ±8 bins, 3 dB': _vouched_rule(8, 3.0)}
 # the sensor faults whose finding the n26 rule changes touch (the other rows are run once, as it is)
 CHANGED_RULE_FAULTS = ('spike_rate_hz', 'gain', 'extra_noise_m_s2', 'sign_flip')
 
@@ -562,6 +628,66 @@ def _polarity_turn_speeds(cfg, sim, blocks, healthy, seed, hop_s=0.1):
     return turn, near
 
 
+def _bin_step_numbers(cfg, sim, blocks, healthy, seeds, max_bins=4):
+    """How the quantities the gain and noise rules judge change from one speed bin to the next on a
+    healthy ramp (what lets a learnt bin vouch for a neighbour's windows): per point, 1-s windows on
+    the monitor's 0.5 s grid through a chain (each seed), each with its mean motor speed and 5 % bin;
+    for every two windows d = 1 … max_bins bins apart, per axis, the later window judged against the
+    earlier one alone (``common_band_factor``: |median band ratio| dB and spread where ≥
+    gain_min_bands bands are judged; the noise rule's floor ratio over max(broadband ratio, 1)).
+    Returns [(d, earlier window's rpm, |median| dB or nan, spread dB or nan, floor ratio)]."""
+    from loco_vib.monitor.sensor_check import SensorCheck, _levels, common_band_factor
+    from loco_vib.sim.sensors import SensorChain
+    st = _check_settings()
+    speed_bin = SensorCheck(st)._speed_bin
+    rpm = np.repeat(_motor_rpm(blocks), BLOCK)
+    n = int(FS)
+    out = []
+    for seed in seeds:
+        chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+        ms = [chain.measure(b, healthy) for b in blocks]
+        for p in sim.points:
+            x = np.concatenate([m.accel[p] for m in ms]).T
+            wins = []
+            for e in np.arange(1.0, len(blocks) * BLOCK / FS + 1e-9, 0.5):
+                k = int(round(e * FS))
+                s = float(np.mean(rpm[k - n:k]))
+                wins.append((s, speed_bin(s), _levels(x[:, k - n:k], FS, st)))
+            for i, (si, bi, li) in enumerate(wins):
+                for sj, bj, lj in wins[i + 1:]:
+                    d = abs(bj - bi)
+                    if not 1 <= d <= max_bins:
+                        continue
+                    g = lj[0] / np.maximum(li[0], 1e-300)
+                    h = lj[1] / np.maximum(li[1], 1e-300)
+                    for axis in range(3):
+                        c = common_band_factor(lj[2][axis], li[2][axis], st.gain_band_min_share, st.gain_min_bands)
+                        out.append((d, si, abs(20 * np.log10(c[0])) if c else float('nan'),
+                                    c[1] if c else float('nan'), float(h[axis] / max(g[axis], 1.0))))
+    return out
+
+
+def _bin_step_table(rows, edges=(0, 300, 1000, 2500, 5000)):
+    """``_bin_step_numbers`` rows summarised per bin distance and speed band: {(d, lo, hi): (pairs,
+    pairs with ≥ gain_min_bands judged bands, the largest |median| dB among those within the spread
+    limit, how many of those a gain finding (|median| beyond ±gain_ratio), the largest floor ratio,
+    how many beyond noise_ratio)}: what a healthy window judged against a bin d away would raise."""
+    st = _check_settings()
+    limit_db = 20 * np.log10(st.gain_ratio)
+    out = {}
+    for d in sorted({r[0] for r in rows}):
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            sel = [r for r in rows if r[0] == d and lo <= r[1] < hi]
+            if not sel:
+                continue
+            judged = [r for r in sel if np.isfinite(r[2])]
+            tight = [r[2] for r in judged if r[3] <= st.gain_spread_db]
+            floor = [r[4] for r in sel]
+            out[(d, lo, hi)] = (len(sel), len(judged), max(tight) if tight else float('nan'),
+                                sum(m > limit_db for m in tight), max(floor), sum(f > st.noise_ratio for f in floor))
+    return out
+
+
 def _motor_rpm(blocks):
     """Motor speed (rpm) at each block's first sample."""
     return np.array([b.shaft_speed_rad_s['motor_shaft'][0] * 30 / np.pi for b in blocks])
@@ -686,9 +812,70 @@ def run_operating_points(points=None, trials=OP_TRIALS, rules=None):
     return out
 
 
+DRIVE_CYCLE_BASELINE_WINDOWS = 4
+
+
+def run_drive_cycle(bags, rules=None, fault_onset_s=None, baseline_windows=DRIVE_CYCLE_BASELINE_WINDOWS):
+    """The sensor check over recorded drive cycles (``loco-vib simulate --scenario …`` bags, e.g.
+    acceleration_run) through ``analyze_bag``, the path of ``loco-vib analyze --baseline-windows``:
+    per bag and rule set (RULES, or ``rules``), per point the windows after the reference's learning
+    period, how many of them were judged against a reference (one found for the window's bin), the
+    speed bins learnt, and the windows per finding on the sensor grid; fault_onset_s: {bag: s} for
+    the first time ≥ the onset that each finding appeared on POINT. Returns {bag: {rule: {...}}}."""
+    from contextlib import nullcontext
+    from unittest import mock
+
+    from loco_vib.monitor import MonitorSettings, sensor_check
+    from loco_vib.monitor.bag_analysis import analyze_bag
+    rules = RULES if rules is None else rules
+    out = {}
+    for bag in bags:
+        out[bag] = {}
+        for name, factory in rules.items():
+            judged, checks = {}, []
+            on_window, init = sensor_check.SensorCheck.on_window, sensor_check.SensorCheck.__init__
+
+            def counting_on_window(self, t_end_s, a, fs, rpm, _on_window=on_window):
+                was_learning = self.learning
+                _on_window(self, t_end_s, a, fs, rpm)
+                b = self._speed_bin(rpm)
+                if not (was_learning or b is None or set(self._window) & set(sensor_check.WITHHOLDING)
+                        or self._reference_levels(b) is None):
+                    judged[id(self)] = judged.get(id(self), 0) + 1
+
+            def keeping_init(self, *a, _init=init, **k):
+                _init(self, *a, **k)
+                checks.append(self)
+            with factory() if factory else nullcontext(), \
+                    mock.patch.object(sensor_check.SensorCheck, 'on_window', counting_on_window), \
+                    mock.patch.object(sensor_check.SensorCheck, '__init__', keeping_init):
+                res = analyze_bag(bag, settings=MonitorSettings(baseline_windows=baseline_windows))
+            rr = {}
+            for point, entry in res.items():
+                findings, first = {}, {}
+                for t, st in entry['sensor']:
+                    for f in st.faults:
+                        findings[f] = findings.get(f, 0) + 1
+                        onset = (fault_onset_s or {}).get(bag)
+                        if onset is not None and t >= onset and f not in first:
+                            first[f] = t
+                rr[point] = {'windows': len(entry['summaries']), 'findings': findings, 'first_after_onset': first}
+            rr['_judged_per_check'] = sorted(judged.values())
+            rr['_bins_per_check'] = sorted(len([b for b, v in c._reference.items() if v]) for c in checks)
+            out[bag][name] = rr
+            print(f'== {bag} [{name}]: windows judged per point {rr["_judged_per_check"]} (of about '
+                  f'{max(v["windows"] for k, v in rr.items() if not k.startswith("_"))}), bins learnt per point '
+                  f'{rr["_bins_per_check"]}; ' + '; '.join(
+                      f'{p} {v["findings"]} first after onset {v["first_after_onset"]}'
+                      for p, v in rr.items() if not p.startswith('_')), flush=True)
+    return out
+
+
 if __name__ == '__main__':
     import sys
     if sys.argv[1:] == ['operating']:
         run_operating_points()
+    elif sys.argv[1:2] == ['drive']:
+        run_drive_cycle(sys.argv[2:], TRIED_RULES)
     else:
         run()
