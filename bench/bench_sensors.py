@@ -860,7 +860,7 @@ def run_drive_cycle(bags, rules=None, fault_onset_s=None, baseline_windows=DRIVE
                         if onset is not None and t >= onset and f not in first:
                             first[f] = t
                 rr[point] = {'windows': len(entry['summaries']), 'findings': findings, 'first_after_onset': first}
-            rr['_judged_per_check'] = sorted(judged.values())
+            rr['_judged_per_check'] = sorted(judged.get(id(c), 0) for c in checks)
             rr['_bins_per_check'] = sorted(len([b for b, v in c._reference.items() if v]) for c in checks)
             out[bag][name] = rr
             print(f'== {bag} [{name}]: windows judged per point {rr["_judged_per_check"]} (of about '
