@@ -316,18 +316,12 @@ def _broadband_gain_check():
     rows: noise = the high-frequency floor condition alone (no kurtosis); on the other axes gain =
     broadband RMS ratio against the reference outside [1/gain_ratio, gain_ratio]. Kept here, as a
     baseline, not in the monitor."""
-    from loco_vib.monitor.sensor_check import SensorCheck, _levels
+    from loco_vib.monitor.sensor_check import SensorCheck
 
     class BroadbandGainCheck(SensorCheck):
-        def _compare_reference(self, a, fs, rpm, found):
+        def _judge_levels(self, a, fs, speed_bin, levels, ref, found):
             st = self.settings
-            b = self._speed_bin(rpm)
-            if self.learning or b is None:
-                return super()._compare_reference(a, fs, rpm, found)
-            ref = self._reference_levels(b)
-            if ref is None:
-                return
-            rms, hf, _ = _levels(a, fs, st)
+            rms, hf, _ = levels
             g = rms / np.maximum(ref[0], 1e-300)
             h = hf / np.maximum(ref[1], 1e-300)
             for axis in range(3):
@@ -433,7 +427,7 @@ def _vouched_learning_check(reach_bins=1, learn_db=1.5):
     condition it was learnt and the gain absorbed). A SensorCheck subclass for the bench only."""
     import math
 
-    from loco_vib.monitor.sensor_check import SensorCheck, _levels, common_band_factor, median_levels
+    from loco_vib.monitor.sensor_check import SensorCheck, common_band_factor, median_levels
 
     class VouchedLearningCheck(SensorCheck):
         def _reference_levels(self, speed_bin):
@@ -443,16 +437,10 @@ def _vouched_learning_check(reach_bins=1, learn_db=1.5):
                     return median_levels(ref)
             return None
 
-        def _compare_reference(self, a, fs, rpm, found):
-            b = self._speed_bin(rpm)
-            if self.learning or b is None:
-                return super()._compare_reference(a, fs, rpm, found)
-            ref = self._reference_levels(b)
-            if ref is None:
-                return
-            super()._compare_reference(a, fs, rpm, found)      # the monitor's gain and noise rules
+        def _judge_levels(self, a, fs, speed_bin, levels, ref, found):
+            super()._judge_levels(a, fs, speed_bin, levels, ref, found)     # the monitor's gain and noise rules
             st = self.settings
-            levels = _levels(a, fs, st)
+            b = speed_bin
             g = levels[0] / np.maximum(ref[0], 1e-300)
             h = levels[1] / np.maximum(ref[1], 1e-300)
             consistent = True

@@ -383,8 +383,13 @@ class SensorCheck:
             self._reference_count += 1
             return
         ref = self._reference_levels(b)
-        if ref is None:
-            return
+        if ref is not None:
+            self._judge_levels(a, fs, b, levels, ref, found)
+
+    def _judge_levels(self, a, fs, speed_bin, levels, ref, found):
+        """The gain and noise rules: the window's (rms, hf, bands) ``levels`` of ``a`` (3, n) at ``fs`` Hz,
+        in ``speed_bin``, against the reference levels ``ref``; findings go into ``found``."""
+        st = self.settings
         ref_rms, ref_hf, ref_bands = ref
         rms, hf, bands = levels
         g = rms / np.maximum(ref_rms, 1e-300)
