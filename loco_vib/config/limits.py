@@ -79,6 +79,14 @@ def number_in_range(field, value, lo=None, hi=None, *, lo_open=False, unit='', n
     return number
 
 
+def at_least_one_sample(field, value_s, fs, where='', error=LimitError):
+    """``value_s`` (s) if it spans at least one sample at ``fs`` Hz, else ``error`` naming ``field``
+    (``window_s: must be >= 5e-05 s (one sample at the bag's 20000 Hz), got 1e-09``): the rule for
+    a window or hop of an export (``where``: "the bag's ") and of a dataset SPEC (the run's rate)."""
+    return number_in_range(field, value_s, lo=1.0 / fs, unit='s', note=f' (one sample at {where}{fs:g} Hz)',
+                           error=error)
+
+
 @dataclass(frozen=True)
 class SizeLimit:
     """Closed range [lo, hi] of one user-controlled size. what: what is counted (for the message),

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 from ..config import ConfigError, default_config_path, parse_config
 from ..config import limits
-from ..config.limits import LimitError, finite_number, shown
+from ..config.limits import LimitError, at_least_one_sample, finite_number, shown
 from ..config.loader import field_name, read_yaml_file
 from ..sim.integrator import config_settings
 from ..sim.settings import SPECS_BY_NAME, SettingError, fault_kind, validate_setting
@@ -251,9 +251,8 @@ def _make_run(values, swept, seed, configs, spec_path, outputs, window_s, window
                         f'{options["duration_s"]} s (run {where})')
     if 'windows' in outputs and window_s > options['duration_s']:
         raise SpecError(f'window_s: {window_s} s is longer than duration_s {options["duration_s"]} s (run {where})')
-    if 'windows' in outputs and window_s * options['sample_rate_hz'] < 1:
-        raise SpecError(f'window_s: must be >= {1 / options["sample_rate_hz"]:g} s (one sample at '
-                        f'{options["sample_rate_hz"]:g} Hz), got {window_s:g} (run {where})')
+    if 'windows' in outputs:
+        at_least_one_sample('window_s', window_s, options['sample_rate_hz'], error=SpecError)
     settings = config_settings(parse_config(data, source=config_name)).updated(**overrides)
     if scenario_data is None:
         faults = [(f['parameter'], f['value'], options['fault_onset_s']) for f in settings.active_faults()]

@@ -17,7 +17,7 @@ first status without the fault).
 import numpy as np
 
 from ..bag import open_bag
-from ..config.limits import EXPORT_BYTES, number_in_range
+from ..config.limits import EXPORT_BYTES, at_least_one_sample, number_in_range
 from ..topics import cdr
 from ..topics.recorded import NoAccelerationTopics, recorded_streams
 from ..score.truth import TruthError, read_truth
@@ -93,10 +93,8 @@ def _signals(blocks, fs):
 
 def _window_samples(window_s, hop_s, fs):
     """(window, hop) in samples at ``fs`` Hz; each of window_s, hop_s (s) must be at least one sample."""
-    one = 1.0 / fs
-    note = f" (one sample at the bag's {fs:g} Hz)"
     for field, value in (('window_s', window_s), ('hop_s', hop_s)):
-        number_in_range(field, value, lo=one, unit='s', note=note, error=ExportError)
+        at_least_one_sample(field, value, fs, where="the bag's ", error=ExportError)
     return int(round(window_s * fs)), int(round(hop_s * fs))
 
 

@@ -76,6 +76,7 @@ STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing', 'polarity')
 WITHHOLDING = ('dropout', 'flatline', 'spikes', 'clipping')   # bands not evaluated while present
 GAIN_MIN_BANDS = 4               # judged octave bands the gain rule needs (fewer: gain not judged)
+SPIKE_NEIGHBOUR_TOLERANCE = 0.15  # each neighbour's r within ±this·|r| of −r/2 (spike_count)
 SPIKE_LOCAL_HALF_WIDTH = 100     # samples each side of a spike candidate for its local σ (5 ms at 20 kHz)
 # which finding an injected simulator fault (loco_vib.sim.settings, sensor.<point>.<kind>) should
 # produce; sign_flip: none (see above)
@@ -92,7 +93,7 @@ class SensorCheckSettings:
     clip_samples: int = 5
     spike_k: float = 12.0
     spike_count: int = 2
-    spike_neighbour_tolerance: float = 0.15   # each neighbour's r within ±this·|r| of −r/2
+    spike_neighbour_tolerance: float = SPIKE_NEIGHBOUR_TOLERANCE
     bias_limit_m_s2: float = 0.5
     bias_rms_fraction: float = 0.1        # and above this fraction of the window's RMS
     reference_windows: int = 0            # 0: gain and noise not checked
@@ -183,7 +184,7 @@ def local_sigma(r, i, half_width):
     return 1.4826 * float(np.median(np.abs(seg - np.median(seg)))) if seg.size else 0.0
 
 
-def spike_count(x, k, tolerance=0.15, local_half_width=SPIKE_LOCAL_HALF_WIDTH):
+def spike_count(x, k, tolerance=SPIKE_NEIGHBOUR_TOLERANCE, local_half_width=SPIKE_LOCAL_HALF_WIDTH):
     """Single displaced samples in x (n,): the electrical spike, told from a mechanical impact.
     r = x[n] − (x[n−1] + x[n+1])/2 (σ = 1.4826·MAD of r). One sample displaced by A (an EMI spike or
     a bit error, added after the anti-alias filter) gives r = (−A/2, A, −A/2) and nothing around;

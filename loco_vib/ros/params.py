@@ -44,7 +44,7 @@ def descriptor_for(spec):
     d = ParameterDescriptor(name=spec.name, type=_TYPE_OF[ptype], description=describe_spec(spec),
                             read_only=bool(spec.read_only))
     constraints = []
-    unit = '' if spec.unit == '1' else spec.unit      # '1' = dimensionless: '0 to 1000', not '0 to 1000 1'
+    unit = spec.shown_unit
     if ptype is float and spec.min is not None and spec.max is not None:
         d.floating_point_range = [FloatingPointRange(from_value=float(spec.min), to_value=float(spec.max), step=0.0)]
     if ptype is int and spec.min is not None and spec.max is not None:
@@ -92,8 +92,7 @@ def check_flag(flag, spec, value, *, lo_open=False, error=SettingError):
     """A command-line flag that becomes the numeric parameter ``spec``, checked against the spec's own
     range before the node starts, the message naming the flag (``--rate: must be <= 1000, got 5000``).
     lo_open: refuse spec.min itself (a flag given as 0 where the parameter's 0 means "off")."""
-    unit = '' if spec.unit in ('', '1') else spec.unit
-    return number_in_range(flag, value, spec.min, spec.max, lo_open=lo_open, unit=unit, error=error)
+    return number_in_range(flag, value, spec.min, spec.max, lo_open=lo_open, unit=spec.shown_unit, error=error)
 
 
 def declare_specs(node, specs, on_change=None):

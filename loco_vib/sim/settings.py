@@ -23,6 +23,12 @@ class SettingSpec:
     choices: tuple = None
     read_only: bool = False
 
+    @property
+    def shown_unit(self):
+        """The unit as messages and descriptors show it: '' for none and for the dimensionless '1'
+        ('0 to 1000', not '0 to 1000 1')."""
+        return '' if self.unit in ('', '1') else self.unit
+
 
 # Fault parameters: fault.<point>.<kind>; severity in physical units, 0 = no fault.
 FAULT_SPECS = (
@@ -121,7 +127,7 @@ class SettingError(ValueError):
 def check_limits(spec, value):
     """``value`` (a number) if it lies within the spec's min and max, else SettingError naming the limit
     in the spec's unit (``torque_nm: -5 N*m is below the minimum 0 N*m``; a dimensionless '1' is not shown)."""
-    unit = '' if spec.unit in ('', '1') else ' ' + spec.unit
+    unit = f' {spec.shown_unit}' if spec.shown_unit else ''
     if spec.min is not None and value < spec.min:
         raise SettingError(f'{spec.name}: {value:g}{unit} is below the minimum {spec.min:g}{unit}')
     if spec.max is not None and value > spec.max:
