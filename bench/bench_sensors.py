@@ -389,7 +389,7 @@ def _speed_bin_polarity_check():
     bin, else a neighbouring bin's. Kept here, as a baseline, not in the monitor."""
     import math
 
-    from loco_vib.monitor.sensor_check import PolarityCheck
+    from loco_vib.monitor.sensor_check import PolarityCheck, speed_bin
 
     class SpeedBinPolarityCheck(PolarityCheck):
         def check(self, windows, rpm):
@@ -398,10 +398,10 @@ def _speed_bin_polarity_check():
                 return {}
             if self._count < st.reference_windows:
                 return super().check(windows, rpm)
-            b = int(round(math.log(rpm) / math.log1p(st.speed_step)))
+            b = speed_bin(rpm, st.speed_step)
             bins = {}
             for s, d in self._reference:
-                bins.setdefault(int(round(math.log(s) / math.log1p(st.speed_step))), []).append(d)
+                bins.setdefault(speed_bin(s, st.speed_step), []).append(d)
             near = bins.get(b) or bins.get(b - 1) or bins.get(b + 1)
             if not near:
                 return {}
@@ -506,18 +506,16 @@ def _pattern_local_ratios(x, k):
     """At each sample (index, axis) that passes the spikes rule without its local-σ condition in some
     1-s window ending every 0.05 s from ONSET_S on (x (n, 3) m/s²): its |r| over the local σ
     (``sensor_check.local_sigma``). Returns the list of ratios, one per distinct sample."""
-    from loco_vib.monitor.sensor_check import local_sigma, second_difference_outliers
+    from loco_vib.monitor.sensor_check import displaced_sample, local_sigma, second_difference_outliers
     st = _check_settings()
     n, hop = int(FS), int(0.05 * FS)
     ratios = {}
     for start in range(int(ONSET_S * FS) - n + hop, x.shape[0] - n + 1, hop):
         for axis in range(3):
             r, _, cand = second_difference_outliers(x[start:start + n, axis], k)
-            a, tol = np.abs(r), st.spike_neighbour_tolerance
             for i in cand:
-                if abs(r[i - 1] + 0.5 * r[i]) <= tol * a[i] and abs(r[i + 1] + 0.5 * r[i]) <= tol * a[i] and \
-                        max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max()) <= a[i] / 3:
-                    ratios[(start + i, axis)] = float(a[i] / max(local_sigma(r, i, _local_half_width()), 1e-300))
+                if displaced_sample(r, i, st.spike_neighbour_tolerance):
+                    ratios[(start + i, axis)] = float(abs(r[i]) / max(local_sigma(r, i, _local_half_width()), 1e-300))
     return list(ratios.values())
 
 

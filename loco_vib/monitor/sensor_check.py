@@ -158,6 +158,13 @@ def _status(found, dead=False):
     return SensorStatus(state, faults, {f: found[f] for f in faults})
 
 
+def speed_bin(rpm, step):
+    """The speed bin of a motor speed ``rpm`` > 0 on a logarithmic grid of relative width ``step``
+    (0.05: 5 % bins): round(ln rpm / ln(1 + step)). The one bin rule of the sensor reference, the
+    band baseline and the scoring twins."""
+    return int(round(math.log(rpm) / math.log1p(step)))
+
+
 def second_difference_outliers(x, k):
     """The candidates of the spikes rule in x (n,): (r, σ, indices). r (n,) = x[n] − (x[n−1] + x[n+1])/2
     (0 at the ends), σ = 1.4826·MAD of r (its standard deviation when the MAD is 0), indices the
@@ -205,15 +212,18 @@ def spike_count(x, k, tolerance=SPIKE_NEIGHBOUR_TOLERANCE, local_half_width=SPIK
     above the first; on that loud noise itself a 200 m/s² spike is still about 170 σ.
     Returns (count, σ)."""
     r, sigma, cand = second_difference_outliers(x, k)
-    a = np.abs(r)
-    count = 0
-    for i in cand:
-        v = r[i]
-        halves = abs(r[i - 1] + 0.5 * v) <= tolerance * a[i] and abs(r[i + 1] + 0.5 * v) <= tolerance * a[i]
-        far = max(a[i - 6:i - 1].max(), a[i + 2:i + 7].max())
-        if halves and far <= a[i] / 3 and a[i] > k * local_sigma(r, i, local_half_width):
-            count += 1
+    count = sum(1 for i in cand if displaced_sample(r, i, tolerance)
+                and abs(r[i]) > k * local_sigma(r, i, local_half_width))
     return count, sigma
+
+
+def displaced_sample(r, i, tolerance=SPIKE_NEIGHBOUR_TOLERANCE):
+    """Whether the second difference r (n,) has one displaced sample's pattern at i (6 < i < n − 7):
+    both neighbours within ±tolerance·|r[i]| of −r[i]/2, and every |r| 2 … 6 samples away at most
+    |r[i]|/3 (``spike_count`` without its k σ conditions)."""
+    v, a = r[i], abs(r[i])
+    halves = abs(r[i - 1] + 0.5 * v) <= tolerance * a and abs(r[i + 1] + 0.5 * v) <= tolerance * a
+    return bool(halves and max(np.abs(r[i - 6:i - 1]).max(), np.abs(r[i + 2:i + 7]).max()) <= a / 3)
 
 
 def _longest_constant_run(x):
@@ -364,7 +374,7 @@ class SensorCheck:
     def _speed_bin(self, rpm):
         if not (rpm and math.isfinite(rpm) and rpm > 0):
             return None
-        return int(round(math.log(rpm) / math.log1p(self.settings.speed_step)))
+        return speed_bin(rpm, self.settings.speed_step)
 
     def _reference_levels(self, speed_bin):
         """The reference of ``speed_bin`` (or of a neighbouring bin): ``median_levels`` of its

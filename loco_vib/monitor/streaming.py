@@ -15,11 +15,11 @@ from loco_vib.monitor import detection, order_tracking, spectra
 from loco_vib.monitor.bands import BAND_NAMES, DETERMINISTIC_BANDS, CatalogueInputs
 from loco_vib.monitor.pipeline import WindowAnalyzer
 from loco_vib.monitor.report import STATE_LEVEL, MonitorSettings, PointReport
-from loco_vib.monitor.sensor_check import SensorCheck
+from loco_vib.monitor.sensor_check import SensorCheck, speed_bin
 
 
 def _speed_bin(rpm, step):
-    return int(round(math.log(max(rpm, 1e-3)) / math.log1p(step)))
+    return speed_bin(max(rpm, 1e-3), step)
 
 
 class Baseline:

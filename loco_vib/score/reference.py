@@ -7,10 +7,10 @@ file, a healthy bag, or a healthy twin simulated here at the truth's speeds and 
 seed). Its windows become the statuses the monitor node would publish, read through
 REFERENCE_MAPPING like any other pipeline's.
 """
-import math
 import os
 import tempfile
 
+from loco_vib.monitor.sensor_check import speed_bin
 from loco_vib.score.mapping import REFERENCE_MAPPING
 from loco_vib.score.verdicts import Verdicts, timelines_from_statuses
 
@@ -73,7 +73,7 @@ def twin_operating_points(operating, speed_step=SPEED_STEP, max_twins=MAX_TWINS,
     for op in operating:
         rpm = op.get('speed_rpm', 0.0)
         if rpm >= min_rpm:
-            by_bin.setdefault(int(round(math.log(rpm) / math.log1p(speed_step))), op)
+            by_bin.setdefault(speed_bin(rpm, speed_step), op)
     bins = sorted(by_bin)
     if len(bins) > max_twins:
         bins = [bins[round(i * (len(bins) - 1) / (max_twins - 1))] for i in range(max_twins)]
