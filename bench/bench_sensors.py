@@ -589,7 +589,7 @@ def _polarity_turn_speeds(cfg, sim, blocks, healthy, seed, hop_s=0.1):
     the first and the opposite sign at ≥ half that size in the second (what the rule counts as
     turned), the smallest relative speed difference. Returns (that fraction or None, the largest
     |Δr| between windows within ±polarity_speed_tolerance of each other)."""
-    from loco_vib.monitor.sensor_check import PolarityCheck
+    from loco_vib.monitor.sensor_check import PolarityCheck, correlation_turned
     from loco_vib.sim.sensors import SensorChain
     st = _check_settings()
     chain = SensorChain(sim.points, cfg.sensors, FS, seed)
@@ -609,7 +609,7 @@ def _polarity_turn_speeds(cfg, sim, blocks, healthy, seed, hop_s=0.1):
             for key, v in ri.items():
                 if d <= st.polarity_speed_tolerance:
                     near = max(near, abs(rj[key] - v))
-                if abs(v) >= st.polarity_min_r and rj[key] * v < 0 and abs(rj[key]) >= 0.5 * abs(v):
+                if abs(v) >= st.polarity_min_r and correlation_turned(rj[key], v):
                     turn = d if turn is None else min(turn, d)
     return turn, near
 

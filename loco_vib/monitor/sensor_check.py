@@ -469,6 +469,13 @@ def timing_offsets(stamps_ns, period_ns):
     return out
 
 
+def correlation_turned(now, ref):
+    """Whether a pair's vertical correlation ``now`` has turned sign against its reference ``ref``
+    (a strong pair, |ref| ≥ polarity_min_r, is the caller's to pick): opposite sign and at least half
+    the reference's size."""
+    return now * ref < 0 and abs(now) >= 0.5 * abs(ref)
+
+
 class PolarityCheck:
     """Cross-point sign check of the vertical axes (see the module docstring). Feed it the windows of
     all points that end at the same grid time; it learns the pair correlations over the first
@@ -509,7 +516,7 @@ class PolarityCheck:
             return {}
         ref = {k: float(np.median([d[k] for d in refs if k in d])) for k in r if any(k in d for d in refs)}
         strong = {k: v for k, v in ref.items() if abs(v) >= st.polarity_min_r}
-        turned = {k for k, v in strong.items() if r[k] * v < 0 and abs(r[k]) >= 0.5 * abs(v)}
+        turned = {k for k, v in strong.items() if correlation_turned(r[k], v)}
         out = {}
         for p in windows:
             mine = [k for k in strong if p in k]
