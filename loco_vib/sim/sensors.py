@@ -74,6 +74,12 @@ class _PointChain:
         if s.highpass_hz > 0:
             # first order: one (b, a) pair through lfilter (sosfilt's axis handling cost three times its filtering)
             self._hp = signal.butter(1, s.highpass_hz, 'highpass', fs=fs)
+        # every filter starts at rest (see _filter), three axes
+        self._zi_fir = np.zeros((len(self._fir) - 1, 3))
+        if self._sos_res is not None:
+            self._zi_res = np.zeros((self._sos_res.shape[0], 2, 3))
+        if self._hp is not None:
+            self._zi_hp = np.zeros((max(len(self._hp[0]), len(self._hp[1])) - 1, 3))
 
     def _prewarped_resonance(self, w, fs):
         """Analog ω²/(s² + 2ζωs + ω²) by the bilinear transform, pre-warped so the peak stays at ω."""
@@ -91,7 +97,7 @@ class _PointChain:
         return 0 if self.ideal else (self.spec.antialias_taps - 1) // 2
 
     def _filter(self, x):
-        """Stages 5 and 6 on an (n, 3) block, state carried; at start every filter is at rest.
+        """Stages 5 and 6 on an (n, 3) block, state carried; at start every filter is at rest (_design).
 
         At rest, not settled on the first sample: the simulator starts from the static state, whose
         true acceleration is 0, as if the sensor had been powered long before. A vibration's first
@@ -101,12 +107,6 @@ class _PointChain:
         0.1 s, which the sensor check rightly called a bias. The FIR runs as np.convolve over the
         block with the last taps−1 inputs in front (0.05 ms per point and block of 1000 against
         lfilter's 0.08 ms); its state is those inputs, zeros at start."""
-        if self._zi_fir is None:
-            self._zi_fir = np.zeros((len(self._fir) - 1, x.shape[1]))
-            if self._sos_res is not None:
-                self._zi_res = np.zeros((self._sos_res.shape[0], 2, x.shape[1]))
-            if self._hp is not None:
-                self._zi_hp = np.zeros((max(len(self._hp[0]), len(self._hp[1])) - 1, x.shape[1]))
         if self._sos_res is not None:
             x, self._zi_res = signal.sosfilt(self._sos_res, x, axis=0, zi=self._zi_res)
         padded = np.concatenate((self._zi_fir, x))
