@@ -857,11 +857,312 @@ def run_drive_cycle(bags, rules=None, fault_onset_s=None, baseline_windows=DRIVE
     return out
 
 
+
+# -- the cross-point round (n31): gain judged across one axle's points, tried, kept out of the monitor --
+CROSS_POINT_GAIN_DB = 20 * np.log10(1.41)     # the gain rule's ±3 dB (SensorCheckSettings.gain_ratio)
+CROSS_POINT_SPREAD_DB = 3.3                   # and its one-factor limit (gain_spread_db)
+GAIN_MIN_BANDS_CROSS = 4                      # judged cells needed, as the gain rule's gain_min_bands
+
+
+def cross_point_ratios(levels):
+    """The cross-point quantity of one window set: ``levels`` {point: ``sensor_check._levels`` of
+    its window} (≥ 2 points). Returns (points sorted, D (P, 3, n_bands) dB, share (P, 3, n_bands)):
+    D = each point's octave-band power (dB) minus the mean of the other points' on the same axis
+    and band (a sensitivity error g on one point moves its D by 20·log10 g in every band and every
+    other point's by −20·log10 g / (P − 1); anything that scales every point alike cancels), share
+    = each band's fraction of its axis's total power."""
+    names = sorted(levels)
+    power = np.array([levels[p][2] for p in names], dtype=float)
+    db = 10.0 * np.log10(np.maximum(power, 1e-300))
+    others = (db.sum(axis=0, keepdims=True) - db) / (len(names) - 1)
+    return names, db - others, power / np.maximum(power.sum(axis=2, keepdims=True), 1e-300)
+
+
+def cross_point_shift(d, ref_d, judged):
+    """Per point, how its cross-point ratios moved against a reference: d and ref_d (P, 3, n_bands)
+    dB (``cross_point_ratios``), judged (3, n_bands) bool. Returns (shift (P,), spread (P,)) dB:
+    the median over the judged (axis, band) cells of d − ref_d, and the largest deviation of a
+    judged cell from that median (a pure gain on one point: its shift the gain, spread what the
+    machine changed)."""
+    delta = (np.asarray(d) - np.asarray(ref_d))[:, judged]
+    shift = np.median(delta, axis=1)
+    return shift, np.max(np.abs(delta - shift[:, None]), axis=1)
+
+
+def cross_point_judged(ref_share, min_share=1e-3):
+    """The (axis, band) cells a cross-point reference judges: those holding ≥ min_share of the axis's
+    reference power on every point (the gain rule's ``gain_band_min_share``); (3, n_bands) bool."""
+    return np.all(np.asarray(ref_share) >= min_share, axis=0)
+
+
+def _cross_point_tried(rows, reference_windows=4, spread_db=CROSS_POINT_SPREAD_DB, limit_db=CROSS_POINT_GAIN_DB):
+    """The cross-point gain rule that was tried (n31), on window sets ``rows`` [(t_end s, rpm,
+    {point: levels})]: the reference is the median cross-point ratio over the first
+    ``reference_windows`` sets with a speed (as the monitor learns its own, one reference for every
+    speed: a ratio that did not depend on speed would need no bins); a point is a gain finding where
+    its shift is beyond ±limit_db, every judged cell within ±spread_db of it (None: not required)
+    and the other points' shifts at most half its size (a gain on one of P points moves the others
+    by 1/(P − 1) of it). Returns ([(t, rpm, point, shift dB, spread dB)], the judged cells)."""
+    with_speed = [(t, lv) for t, rpm, lv in rows if rpm > 0]
+    if len(with_speed) <= reference_windows:
+        return [], None
+    ref = [cross_point_ratios(lv) for _, lv in with_speed[:reference_windows]]
+    names = ref[0][0]
+    ref_d = np.median([r[1] for r in ref], axis=0)
+    judged = cross_point_judged(np.median([r[2] for r in ref], axis=0))
+    if np.count_nonzero(judged) < GAIN_MIN_BANDS_CROSS:
+        return [], judged
+    rpm_at = {t: rpm for t, rpm, _ in rows}
+    out = []
+    for t, lv in with_speed[reference_windows:]:
+        shift, spread = cross_point_shift(cross_point_ratios(lv)[1], ref_d, judged)
+        for i, p in enumerate(names):
+            others = np.delete(np.abs(shift), i)
+            if abs(shift[i]) > limit_db and (spread_db is None or spread[i] <= spread_db) and \
+                    others.max() <= 0.5 * abs(shift[i]):
+                out.append((t, rpm_at[t], p, float(shift[i]), float(spread[i])))
+    return out, judged
+
+
+def _cross_point_step_numbers(rows, seconds_apart=(1.0, 2.0), torque_phases=None):
+    """How a healthy machine's cross-point ratios move between two window sets ``seconds_apart`` (s)
+    and how far apart in 5 % speed bins (``rows`` [(t_end, rpm, {point: levels})], sets with a
+    speed): per point the |shift| and spread of the later set against the earlier one alone
+    (``cross_point_shift``, cells judged on the earlier), beside the gain rule's absolute quantity
+    (per point and axis, |``common_band_factor``| of the later window's bands against the earlier's).
+    torque_phases: {name: (t_from, t_to)} to keep pairs within one phase (None: the whole record).
+    Returns {(phase, 'bins', d) or (phase, 'seconds', s): {'cross': [|shift|], 'spread': [...],
+    'absolute': [|dB|]}}."""
+    from loco_vib.monitor.sensor_check import common_band_factor, speed_bin
+    st = _check_settings()
+    sets = [(t, rpm, cross_point_ratios(lv), lv) for t, rpm, lv in rows if rpm > 0]
+    phases = torque_phases or {'all': (-np.inf, np.inf)}
+    out = {}
+    for name, (lo, hi) in phases.items():
+        inside = [s for s in sets if lo <= s[0] - 1.0 and s[0] <= hi]
+        for i, (ti, si, (names, di, sh), lvi) in enumerate(inside):
+            for tj, sj, (_, dj, _), lvj in inside[i + 1:]:
+                keys = [(name, 'bins', min(abs(speed_bin(sj, st.speed_step) - speed_bin(si, st.speed_step)), 99))]
+                keys += [(name, 'seconds', s) for s in seconds_apart if abs(tj - ti - s) < 1e-6]
+                judged = cross_point_judged(sh, st.gain_band_min_share)
+                if np.count_nonzero(judged) < GAIN_MIN_BANDS_CROSS:
+                    continue
+                shift, spread = cross_point_shift(dj, di, judged)
+                absolute = []
+                for p in names:
+                    for axis in range(3):
+                        c = common_band_factor(lvj[p][2][axis], lvi[p][2][axis], st.gain_band_min_share, st.gain_min_bands)
+                        if c:
+                            absolute.append(abs(20 * np.log10(c[0])))
+                for key in keys:
+                    acc = out.setdefault(key, {'cross': [], 'spread': [], 'absolute': []})
+                    acc['cross'] += list(np.abs(shift))
+                    acc['spread'] += list(spread)
+                    acc['absolute'] += absolute
+    return out
+
+
+def _grid_window_sets(cfg, sim, blocks, healthy, seed):
+    """The window sets of an FE record through a chain (seed, sensor settings ``healthy``): 1-s
+    windows on the monitor's 0.5 s grid, [(t_end s, mean motor rpm, {point: levels})]."""
+    from loco_vib.monitor.sensor_check import _levels
+    from loco_vib.sim.sensors import SensorChain
+    st = _check_settings()
+    chain = SensorChain(sim.points, cfg.sensors, FS, seed)
+    ms = [chain.measure(b, healthy) for b in blocks]
+    x = {p: np.concatenate([m.accel[p] for m in ms]).T for p in sim.points}
+    rpm = np.repeat(_motor_rpm(blocks), BLOCK)
+    n = int(FS)
+    out = []
+    for e in np.arange(1.0, len(blocks) * BLOCK / FS + 1e-9, 0.5):
+        k = int(round(e * FS))
+        out.append((float(e), float(np.mean(rpm[k - n:k])), {p: _levels(v[:, k - n:k], FS, st) for p, v in x.items()}))
+    return out
+
+
+# the cross-point round's records: the operating axis's points and ramps, a 2000 N·m and a 4500 N·m
+# row at 1600, 3200 and 4500 rpm, and the start of acceleration_run (from 30 rpm at 60 rpm/s)
+CROSS_POINT_OPS = OPERATING_POINTS + [('1600 rpm, 4500 N·m', 1600.0, 4500.0, 0.0),
+                                      ('4500 rpm, 4500 N·m', 4500.0, 4500.0, 0.0),
+                                      ('ramp 30 rpm + 60 rpm/s, 4500 N·m', 30.0, 4500.0, 60.0)]
+
+
+def _percentiles(v):
+    v = np.asarray(v, dtype=float)
+    return (f'p50 {np.percentile(v, 50):.2f}, p95 {np.percentile(v, 95):.2f}, max {v.max():.2f} dB (n {v.size})'
+            if v.size else 'none')
+
+
+def run_cross_point_records(ops=None, seeds=(100, 101)):
+    """The cross-point measurement on FE records (CROSS_POINT_OPS, or ``ops``): for every ordered
+    pair of constant-speed points, the reference (first 4 windows of the first seed) judged on the
+    other point's windows (second seed): the largest |cross-point shift| (the quantity the tried rule
+    compares with ±3 dB), the median and smallest band spread, and the gain rule's largest absolute
+    |common factor|; on each ramp the per-bin-distance table (``_cross_point_step_numbers``).
+    Returns {'pairs': {(ref op, judged op): (...)}, 'ramps': {op: {key: percentiles}}}."""
+    st = _check_settings()
+    sets = {}
+    for op in ops or CROSS_POINT_OPS:
+        cfg, sim, blocks, healthy = _record(op=op)
+        sets[op] = [_grid_window_sets(cfg, sim, blocks, healthy, s) for s in seeds]
+        print(f'   [cross-point] recorded {op[0]}', flush=True)
+    out = {'pairs': {}, 'ramps': {}}
+    steady = [op for op in sets if not op[3]]
+    for a in steady:
+        ref = [cross_point_ratios(lv) for _, _, lv in sets[a][0][:4]]
+        ref_d = np.median([r[1] for r in ref], axis=0)
+        judged = cross_point_judged(np.median([r[2] for r in ref], axis=0), st.gain_band_min_share)
+        ref_bands = {p: np.median([lv[p][2] for _, _, lv in sets[a][0][:4]], axis=0) for p in ref[0][0]}
+        for b in steady:
+            rows = sets[b][1][4:] if a == b else sets[b][1]
+            shifts, spreads, absolute = [], [], []
+            for _, _, lv in rows:
+                shift, spread = cross_point_shift(cross_point_ratios(lv)[1], ref_d, judged)
+                shifts += list(np.abs(shift))
+                spreads += list(spread)
+                absolute += _absolute_factors(lv, ref_bands, st)
+            out['pairs'][(a[0], b[0])] = (max(shifts), float(np.median(spreads)), min(spreads), max(absolute))
+            print(f'   [cross-point] reference {a[0]} -> {b[0]}: |shift| max {max(shifts):.1f} dB, spread median '
+                  f'{np.median(spreads):.1f} / least {min(spreads):.1f} dB; absolute |factor| max {max(absolute):.1f} dB',
+                  flush=True)
+    for op in sets:
+        if not op[3]:
+            continue
+        table = {}
+        for seed_sets in sets[op]:
+            for key, acc in _cross_point_step_numbers(seed_sets).items():
+                for q, v in acc.items():
+                    table.setdefault(key, {'cross': [], 'spread': [], 'absolute': []})[q] += v
+        out['ramps'][op[0]] = table
+        rpm = [r[1] for r in sets[op][0]]
+        for key in sorted(table, key=lambda k: (k[1], k[2])):
+            acc = table[key]
+            print(f'   [cross-point] {op[0]} ({rpm[0]:.0f}-{rpm[-1]:.0f} rpm), {key[2]} {key[1]} apart: cross '
+                  f'|shift| {_percentiles(acc["cross"])}; spread {_percentiles(acc["spread"])}; absolute '
+                  f'|factor| {_percentiles(acc["absolute"])}', flush=True)
+    return out
+
+
+def _absolute_factors(levels, ref_bands, st):
+    """The gain rule's |common factor| (dB) of every point and axis of one window set against
+    reference band powers {point: (3, n_bands)} (where ≥ gain_min_bands bands are judged)."""
+    from loco_vib.monitor.sensor_check import common_band_factor
+    out = []
+    for p, bands in ref_bands.items():
+        for axis in range(3):
+            c = common_band_factor(levels[p][2][axis], bands[axis], st.gain_band_min_share, st.gain_min_bands)
+            if c:
+                out.append(abs(20 * np.log10(c[0])))
+    return out
+
+
+def _drive_cycle_window_sets(bag, onset_s=None):
+    """``run_drive_cycle`` on one bag (the monitor as it is), with every grid window set the session
+    checks recorded: (its result, [(t_end s, rpm, {point: levels})])."""
+    from unittest import mock
+
+    from loco_vib.monitor import session
+    from loco_vib.monitor.sensor_check import _levels
+    st = _check_settings()
+    rows = []
+    check_polarity = session.MonitorSession._check_polarity
+
+    def recording(self, _orig=check_polarity):
+        k = self._polarity_k
+        _orig(self)
+        if self._polarity_k != k:
+            same = {p: m.last_window for p, m in self.monitors.items()
+                    if m.last_window is not None and m.last_window[0] == self._polarity_k}
+            mon = next(iter(self.monitors.values()))
+            rpms = [w[2] for w in same.values() if w[2] == w[2]]
+            rows.append((self._polarity_k * self.settings.update_period_s, float(np.median(rpms)) if rpms else 0.0,
+                         {p: _levels(w[1], mon.fs, st) for p, w in same.items()}))
+    with mock.patch.object(session.MonitorSession, '_check_polarity', recording):
+        res = run_drive_cycle([bag], {'as it is': None}, {bag: onset_s} if onset_s is not None else None)
+    return res[bag]['as it is'], [r for r in rows if len(r[2]) == 4]
+
+
+# the drive cycle's torque phases (acceleration_run: traction 4500 N·m while accelerating, 1500 N·m
+# cruising at 4500 rpm, 0 N·m coasting down)
+ACCELERATION_RUN_PHASES = {'accelerating, 4500 N·m': (2.0, 77.0), 'cruise, 1500 N·m': (77.0, 120.0),
+                           'coasting, 0 N·m': (120.0, 180.0)}
+
+
+def run_cross_point_drive_cycle(bags, phases=ACCELERATION_RUN_PHASES):
+    """The cross-point measurement on recorded drive cycles, ``bags`` [(bag, fault onset s or None
+    for a healthy one)]: the monitor as it is (``run_drive_cycle``: windows judged, findings, the
+    first after the onset), the healthy ones' per-phase table of how the cross-point ratios move
+    (``_cross_point_step_numbers``), and the tried rule (``_cross_point_tried``, with and without
+    its one-factor condition) on every bag: its findings before and after the onset, on POINT and
+    elsewhere; the noise quantity across points (each point's high-frequency floor against the
+    median of the others', dB, largest over the axes). Returns {bag: {...}}."""
+    out = {}
+    for bag, onset in bags:
+        monitor, rows = _drive_cycle_window_sets(bag, onset)
+        res = {'monitor': monitor, 'window_sets': len(rows)}
+        if onset is None:
+            table = _cross_point_step_numbers(rows, torque_phases=phases)
+            res['steps'] = {k: {q: (float(np.percentile(v, 50)), float(np.percentile(v, 95)), float(max(v)), len(v))
+                                for q, v in acc.items() if v} for k, acc in table.items()}
+            for key in sorted(table, key=lambda k: (k[0], k[1], k[2])):
+                if key[1] == 'bins' and key[2] not in (0, 1, 2, 4, 8, 16, 32):
+                    continue
+                acc = table[key]
+                print(f'   [cross-point] {bag} {key[0]}, {key[2]} {key[1]} apart: cross |shift| '
+                      f'{_percentiles(acc["cross"])}; spread {_percentiles(acc["spread"])}; absolute |factor| '
+                      f'{_percentiles(acc["absolute"])}', flush=True)
+        for label, spread in (('one factor (spread ≤ 3.3 dB)', CROSS_POINT_SPREAD_DB), ('shift alone', None)):
+            found, judged = _cross_point_tried(rows, spread_db=spread)
+            after = [f for f in found if onset is not None and f[0] - 1.0 >= onset]
+            on_point = [f for f in after if f[2] == POINT]
+            n_after = sum(1 for r in rows if onset is not None and r[0] - 1.0 >= onset)
+            res[label] = {'findings': len(found), 'sets': len(rows), 'after_onset_on_point': len(on_point),
+                          'sets_after_onset': n_after,
+                          'before_onset_or_elsewhere': len(found) - len(on_point),
+                          'first_on_point_s': on_point[0][0] if on_point else None,
+                          'judged_cells': int(np.count_nonzero(judged)) if judged is not None else 0}
+            print(f'   [cross-point] {bag} tried rule, {label}: {len(found)} findings over {len(rows)} window sets; '
+                  f'on {POINT} in {len(on_point)}/{n_after} sets wholly after the onset (first '
+                  f'{res[label]["first_on_point_s"]}); elsewhere or before {len(found) - len(on_point)}; judged cells '
+                  f'{res[label]["judged_cells"]}', flush=True)
+        floor = _cross_point_floor(rows)
+        res['floor_db'] = {p: (float(np.min(v)), float(np.max(v))) for p, v in floor.items()}
+        after_floor = _cross_point_floor([r for r in rows if onset is not None and r[0] - 1.0 >= onset])
+        res['floor_db_after_onset'] = {p: (float(np.min(v)), float(np.max(v))) for p, v in after_floor.items()}
+        print(f'   [cross-point] {bag} high-frequency floor against the median of the other points (dB, over the '
+              f'axes the largest): ' + '; '.join(f'{p} {lo:+.1f} … {hi:+.1f}' for p, (lo, hi) in res['floor_db'].items())
+              + ('; wholly after the onset: ' + '; '.join(f'{p} {lo:+.1f} … {hi:+.1f}' for p, (lo, hi)
+                                                        in res['floor_db_after_onset'].items()) if onset else ''),
+              flush=True)
+        out[bag] = res
+    return out
+
+
+def _cross_point_floor(rows):
+    """Per point, over window sets [(t, rpm, {point: levels})] with a speed: its high-frequency floor
+    (``_levels``) against the median of the other points' on the same axis, dB, the largest of the
+    three axes; {point: [dB per set]}."""
+    out = {}
+    for _, rpm, lv in rows:
+        if not rpm > 0:
+            continue
+        names = sorted(lv)
+        hf = np.array([20 * np.log10(np.maximum(lv[p][1], 1e-300)) for p in names])
+        for i, p in enumerate(names):
+            out.setdefault(p, []).append(float(np.max(hf[i] - np.median(np.delete(hf, i, axis=0), axis=0))))
+    return out
+
+
 if __name__ == '__main__':
     import sys
     if sys.argv[1:] == ['operating']:
         run_operating_points()
     elif sys.argv[1:2] == ['drive']:
         run_drive_cycle(sys.argv[2:], TRIED_RULES)
+    elif sys.argv[1:2] == ['cross']:
+        # cross [BAG[@ONSET_S] …]: the FE records, then each drive-cycle bag (with a fault from ONSET_S)
+        run_cross_point_records()
+        run_cross_point_drive_cycle([(b.split('@')[0], float(b.split('@')[1]) if '@' in b else None)
+                                     for b in sys.argv[2:]])
     else:
         run()
