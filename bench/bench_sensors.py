@@ -49,7 +49,7 @@ is on the ramps (``run_operating_points(rules=TRIED_RULES)``), on recorded drive
 (``run_drive_cycle``: ``loco-vib simulate --scenario config/scenarios/acceleration_run.yaml`` bags
 through ``analyze_bag``, the path of ``loco-vib analyze``), and how the judged quantities change
 from one speed bin to the next on healthy ramps (``_bin_step_numbers``, ``_bin_step_table``).
-Run: python -m bench.bench_sensors [operating | drive BAG [BAG …]]
+Run: python -m bench.bench_sensors [operating | drive BAG [BAG …] | cross [BAG[@ONSET_S] …] | cross-noise]
 """
 import time
 
@@ -1153,12 +1153,62 @@ def _cross_point_floor(rows):
     return out
 
 
+
+def _without_cross_point_noise():
+    """The monitor of f235b7c for the noise rule (no judgement across points where a window's speed
+    has no reference): ``cross_point_noise`` patched out of the session."""
+    from unittest import mock
+
+    from loco_vib.monitor import session
+    return mock.patch.object(session, 'cross_point_noise', lambda *a, **k: {})
+
+
+CROSS_NOISE_RULES = {'after': None, 'before (f235b7c)': _without_cross_point_noise}
+CROSS_NOISE_OPS = OPERATING_POINTS + [CROSS_POINT_OPS[-1]]       # and the ramp from 30 rpm
+
+
+def run_cross_noise_operating(ops=None, trials=2, rules=None):
+    """The cross-point noise judgement on the operating axis (CROSS_NOISE_OPS, or ``ops``), before
+    and after on the same records and seeds: per operating point the ``extra_noise_m_s2`` 1.0 row
+    (``_fault_row``: detection, delay, wrong-point rate; the healthy windows before its onset, every
+    point, with a finding) and, on the ramps (where windows lack a reference), the OP_MECHANICAL
+    faults' windows with a noise or any sensor finding (``_mechanical_findings``). Returns
+    {op: {rule: {...}}}."""
+    from contextlib import nullcontext
+    rules = CROSS_NOISE_RULES if rules is None else rules
+    out = {}
+    for op in ops or CROSS_NOISE_OPS:
+        cfg, sim, blocks, healthy = _record(op=op)
+        mech = {m: _record(m, op) for m in OP_MECHANICAL} if op[3] else {}
+        out[op[0]] = {}
+        for name, factory in rules.items():
+            with factory() if factory else nullcontext():
+                findings = {}
+                row, n_healthy, n_flagged = _fault_row(cfg, sim, blocks, 'extra_noise_m_s2', 1.0, f' [{op[0]}; {name}]',
+                                                       trials, False, findings)
+                rr = {'noise_row': row, 'healthy_windows': n_healthy, 'healthy_flagged': n_flagged,
+                      'healthy_findings': findings, 'mechanical': {}}
+                for (parameter, value), rec in mech.items():
+                    counts = _mechanical_findings(*rec, trials)
+                    rr['mechanical'][parameter] = counts
+                    print(f'   [{op[0]}; {name}] {parameter}={value}: windows with a noise finding '
+                          f'{sum(c["findings"].get("noise", 0) for c in counts.values())}, any sensor finding '
+                          f'{sum(c["any"] for c in counts.values())} of {sum(c["windows"] for c in counts.values())} '
+                          f'(4 points) {[c["findings"] for c in counts.values()]}', flush=True)
+            print(f'   [{op[0]}; {name}] healthy windows with a sensor finding: {n_flagged}/{n_healthy} {findings}',
+                  flush=True)
+            out[op[0]][name] = rr
+    return out
+
+
 if __name__ == '__main__':
     import sys
     if sys.argv[1:] == ['operating']:
         run_operating_points()
     elif sys.argv[1:2] == ['drive']:
         run_drive_cycle(sys.argv[2:], TRIED_RULES)
+    elif sys.argv[1:] == ['cross-noise']:
+        run_cross_noise_operating()
     elif sys.argv[1:2] == ['cross']:
         # cross [BAG[@ONSET_S] …]: the FE records, then each drive-cycle bag (with a fault from ONSET_S)
         run_cross_point_records()

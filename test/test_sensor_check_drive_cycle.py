@@ -8,7 +8,9 @@ gain is found only where the window's 5 % speed bin (or a neighbour) has a learn
 rule can judge the spectrum; and the ratio of one point's octave-band levels to the other points'
 (which cancels whatever scales all points alike) moves beyond the ±3 dB gain limit within one 5 %
 bin of speed, so a reference of those ratios learnt at one speed cannot judge a ±3 dB gain at
-another.
+another. The noise rule there is judged across points instead (``cross_point_noise``): loose-mount
+noise on one point lifts its high-frequency floor far above the other points', which the machine's
+own floor does not do.
 
 References: the octave-band powers from scipy.signal.periodogram summed over each octave (not the
 check's own code), the dB arithmetic of a factor applied to one point's samples (a closed form), the
@@ -21,7 +23,7 @@ from scipy import signal
 
 from bench.bench_sensors import cross_point_judged, cross_point_ratios, cross_point_shift
 from loco_vib.monitor.sensor_check import (SensorCheck, SensorCheckSettings, _levels, common_band_factor,
-                                           gain_bands, median_levels, speed_bin)
+                                           cross_point_noise, gain_bands, median_levels, speed_bin)
 from test_sensor_check_polarity import ramp  # noqa: F401  (the FE ramp fixture, one definition)
 
 FS = 20000.0
@@ -132,3 +134,74 @@ def test_a_healthy_ramp_raises_nothing_and_a_gain_is_judged_only_within_the_lear
     for axis in range(3):
         assert np.count_nonzero(scipy_power[axis] >= ST.gain_band_min_share * scipy_power[axis].sum()) < ST.gain_min_bands
         assert common_band_factor(ref_power[axis], ref_power[axis], ST.gain_band_min_share, ST.gain_min_bands) is None
+
+
+def _floor_db(w):
+    """The noise rule's floor of one point's window (3, n), from scipy's periodogram: the root of the
+    median bin power in 0.35–0.44·fs (dB re 1, per axis; the scaling cancels in a difference)."""
+    f, p = signal.periodogram(np.asarray(w, dtype=float), FS, detrend='constant', axis=1)
+    sel = (f >= ST.hf_band_fraction[0] * FS) & (f <= ST.hf_band_fraction[1] * FS)
+    return 10 * np.log10(np.median(p[:, sel], axis=1))
+
+
+def test_noise_on_one_point_is_found_across_points_where_no_reference_exists(ramp):  # noqa: F811
+    """From 5.5 s the ramp is in bin 159, which has no reference (above): the per-bin rule judges
+    nothing there. Gaussian noise of 1 m/s² RMS added to bearing_left's recorded window is found there
+    against the other points (its floor, by scipy, lies more than cross_noise_db above their median),
+    on bearing_left only; the healthy windows and a windows with a reference raise nothing."""
+    x, rpm = ramp
+    rng = np.random.default_rng(5)
+    checks = {p: SensorCheck(SensorCheckSettings(reference_windows=len(REFERENCE_ENDS))) for p in x}
+    for end in REFERENCE_ENDS:
+        w, speed = _window(x, rpm, end)
+        for p, chk in checks.items():
+            chk.on_window(end, w[p], FS, speed)
+    for end in (3.0, 5.5, 6.0):
+        w, speed = _window(x, rpm, end)
+        noisy = dict(w, bearing_left=w['bearing_left'] + rng.standard_normal(w['bearing_left'].shape))
+        for windows, noise_on in ((w, False), (noisy, True)):
+            for p, chk in checks.items():
+                chk.on_window(end, windows[p], FS, speed)
+            found = cross_point_noise(checks, windows, FS, ST)
+            floor = {p: _floor_db(v) for p, v in windows.items()}
+            above = floor['bearing_left'] - np.median([floor[p] for p in floor if p != 'bearing_left'], axis=0)
+            if end < 5.5:            # a reference exists (bin 157): the per-bin rule's window, not this one's
+                assert found == {} and not checks['bearing_left'].unreferenced, (end, found)
+                continue
+            assert checks['bearing_left'].unreferenced
+            if noise_on:
+                assert above.max() > ST.cross_noise_db, above
+                assert list(found) == ['bearing_left'] and 'Gaussian' in found['bearing_left'], found
+                checks['bearing_left'].set_cross_noise(found['bearing_left'])
+                assert checks['bearing_left'].status().faults == ('noise',)
+            else:
+                assert found == {}, (end, found)
+
+
+def test_simulate_then_analyze_finds_noise_on_a_ramp_beyond_the_learnt_speeds(tmp_path):
+    """The whole path (simulate → analyze, the node's MonitorSession): from 2000 rpm at 60 rpm/s under
+    4500 N·m, reference over the first 4 windows (bins 156–157), loose-mount noise of 1 m/s² on
+    bearing_left from 5 s, where every window lies in bin 159 or above (no reference: before this
+    rule nothing was judged there). The noise is found on bearing_left within the two windows after
+    the onset; no other point has a noise finding."""
+    import json
+    import subprocess
+    import sys
+    scenario = tmp_path / 'ramp_noise.yaml'
+    scenario.write_text('name: ramp_noise\nduration_s: 8\nseed: 1\ninitial:\n  speed_rpm: 2000\n  torque_nm: 4500\n'
+                        'events:\n  - {at_s: 0, ramp: {speed_rpm: 2480}, over_s: 8, label: accelerate}\n'
+                        '  - {at_s: 5, set: {sensor.bearing_left.extra_noise_m_s2: 1.0}, label: loose mount}\n')
+    out = tmp_path / 'bag'
+    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'simulate', '--scenario', str(scenario), '--quiet',
+                          '--out', str(out), '--start-time-ns', '1700000000000000000'],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'analyze', str(out), '--json', '--baseline-windows', '4'],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    pts = json.loads(res.stdout)['points']
+    for p in ('bearing_right', 'wheel_left', 'wheel_right'):
+        assert 'noise' not in pts[p]['sensor']['faults'], (p, pts[p]['sensor'])
+    noise = pts['bearing_left']['sensor']['faults']
+    assert 'noise' in noise and 5.0 < noise['noise']['first_s'] <= 7.0, noise
+    assert 'other points' in noise['noise']['detail'], noise

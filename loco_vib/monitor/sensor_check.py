@@ -105,6 +105,7 @@ class SensorCheckSettings:
     noise_ratio: float = 10.0             # +20 dB of HF floor beyond the broadband change
     noise_max_kurtosis: float = 4.0       # the HF band's kurtosis: Gaussian noise 3, impacts far above
     hf_band_fraction: tuple = (0.35, 0.44)
+    cross_noise_db: float = 32.0          # where no reference: HF floor this far above the other points' median
     timing_tolerance_s: float = 2.0e-4
     polarity_band_hz: tuple = (20.0, 2000.0)
     polarity_min_r: float = 0.3
@@ -114,7 +115,7 @@ class SensorCheckSettings:
     def __post_init__(self):
         for name in ('dropout_timeout_s', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'noise_ratio',
                      'timing_tolerance_s', 'gain_spread_db', 'gain_band_min_share', 'gain_band_low_hz',
-                     'noise_max_kurtosis', 'polarity_speed_tolerance'):
+                     'noise_max_kurtosis', 'polarity_speed_tolerance', 'cross_noise_db'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
                 raise ValueError(f'sensor check {name}: must be a positive number, got {v!r}')
@@ -340,6 +341,9 @@ class SensorCheck:
         self._newest = None
         self._gap_memory_s = 1.0
         self._polarity = None
+        self._cross_noise = None
+        self.last_levels = None         # ``_levels`` of the latest window, when it was computed
+        self.unreferenced = False       # the latest window: learnt out, speed known, no reference for it
 
     def _gap_finding(self):
         if not self._gaps:
@@ -367,6 +371,7 @@ class SensorCheck:
         st = self.settings
         found = window_findings(a, fs, st)
         self._gap_memory_s = a.shape[1] / fs
+        self.last_levels, self.unreferenced = None, False
         if st.reference_windows and not (set(found) & set(WITHHOLDING)):
             self._compare_reference(a, fs, rpm, found)
         self._window = found
@@ -386,6 +391,7 @@ class SensorCheck:
     def _compare_reference(self, a, fs, rpm, found):
         st = self.settings
         levels = _levels(a, fs, st)
+        self.last_levels = levels
         b = self._speed_bin(rpm)
         if b is None:
             return
@@ -396,6 +402,8 @@ class SensorCheck:
         ref = self._reference_levels(b)
         if ref is not None:
             self._judge_levels(a, fs, b, levels, ref, found)
+        else:
+            self.unreferenced = True     # judged across points instead (cross_point_noise)
 
     def _judge_levels(self, a, fs, speed_bin, levels, ref, found):
         """The gain and noise rules: the window's (rms, hf, bands) ``levels`` of ``a`` (3, n) at ``fs`` Hz,
@@ -436,6 +444,10 @@ class SensorCheck:
         """The cross-point polarity finding (text), or None."""
         self._polarity = detail
 
+    def set_cross_noise(self, detail):
+        """The cross-point noise finding (text, ``cross_point_noise``), or None."""
+        self._cross_noise = detail
+
     def status(self):
         if not self.settings.enabled:
             return SensorStatus()
@@ -449,6 +461,8 @@ class SensorCheck:
             found['timing'] = self._timing
         if self._polarity:
             found['polarity'] = self._polarity
+        if self._cross_noise and 'noise' not in found and 'dropout' not in found:
+            found['noise'] = self._cross_noise
         return _status(found, dead=bool(self._silence))
 
 
@@ -474,6 +488,44 @@ def correlation_turned(now, ref):
     (a strong pair, |ref| ≥ polarity_min_r, is the caller's to pick): opposite sign and at least half
     the reference's size."""
     return now * ref < 0 and abs(now) >= 0.5 * abs(ref)
+
+
+def cross_point_noise(checks, windows, fs, settings):
+    """The noise rule where a point has no reference for the window's speed (a ramp beyond the learnt
+    bins: the per-bin rule judges nothing there), judged against the other points instead: checks
+    {point: SensorCheck} whose latest windows ``windows`` {point: (3, n) m/s²} end at the same grid
+    time, fs Hz. A point whose latest window was ``unreferenced`` is a noise finding where on some
+    axis its high-frequency floor (``_levels``) lies more than ``cross_noise_db`` above the median of
+    the other points' floors on that axis AND the signal in that band is Gaussian (kurtosis ≤
+    ``noise_max_kurtosis``, as the per-bin rule). Needs ≥ 3 points with levels. Returns
+    {point: detail}.
+
+    Why the other points' floor: added loose-mount noise is one channel's, the machine's own floor
+    at 7–8.8 kHz rises and falls with speed and torque at every point of the axle. Healthy, a point's
+    floor lay at most 24.3 dB above the others' median over acceleration_run after its learning
+    windows (wheel_right at 4355 rpm under 4500 N·m) and 20.8 dB on the operating axis's records
+    (bench_sensors ``cross``); with ``extra_noise_m_s2`` 1.0 on bearing_left during acceleration_run
+    it lay 39.6 dB above in 95 % of the windows after the onset (median 46.1 dB). 32 dB is about
+    midway. The learning windows at 10 rpm reached 32 dB on the wheels: one displaced sample at a
+    re-basing (README Known limits), an impulse whose band kurtosis is far above 4. The same-bin
+    rule keeps the windows that have a reference: it is 12 dB more sensitive (+20 dB against the
+    point's own floor)."""
+    names = [p for p in sorted(checks) if checks[p].last_levels is not None]
+    if len(names) < 3:
+        return {}
+    floor_db = np.array([20.0 * np.log10(np.maximum(checks[p].last_levels[1], 1e-300)) for p in names])
+    out = {}
+    for i, p in enumerate(names):
+        if not checks[p].unreferenced:
+            continue
+        above = floor_db[i] - np.median(np.delete(floor_db, i, axis=0), axis=0)
+        for axis in np.flatnonzero(above > settings.cross_noise_db):
+            kurt = hf_kurtosis(windows[p][axis], fs, settings)
+            if kurt <= settings.noise_max_kurtosis:
+                out[p] = (f'axis {axis}: high-frequency floor {above[axis]:+.1f} dB against the other points\' '
+                          f'median (no reference at this speed), Gaussian (kurtosis {kurt:.2f})')
+                break
+    return out
 
 
 class PolarityCheck:

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from loco_vib.monitor.bands import BearingGeometry, CatalogueInputs, GearGeometry, catalogue_inputs_from_config
-from loco_vib.monitor.sensor_check import PolarityCheck, timing_offsets
+from loco_vib.monitor.sensor_check import PolarityCheck, cross_point_noise, timing_offsets
 from loco_vib.monitor.stream import PointStream, StampClock
 from loco_vib.monitor.streaming import PointMonitor
 
@@ -151,7 +151,8 @@ class MonitorSession:
         return verdict
 
     def _check_polarity(self):
-        """Run the cross-point polarity check on the newest grid window all live points share."""
+        """Run the cross-point checks (polarity; noise where a point has no reference at the speed) on
+        the newest grid window all live points share."""
         wins = {p: m.last_window for p, m in self.monitors.items() if m.last_window is not None}
         if len(wins) < 3:
             return
@@ -165,8 +166,11 @@ class MonitorSession:
             self._polarity = PolarityCheck(mon.sensor.settings, mon.fs)
         rpms = [w[2] for w in same.values() if w[2] == w[2]]
         found = self._polarity.check({p: w[1] for p, w in same.items()}, float(np.median(rpms)) if rpms else 0.0)
+        noise = cross_point_noise({p: self.monitors[p].sensor for p in same}, {p: w[1] for p, w in same.items()},
+                                  mon.fs, mon.sensor.settings)
         for p, m in self.monitors.items():
             m.sensor.set_polarity(found.get(p))
+            m.sensor.set_cross_noise(noise.get(p))
 
     def sensor_status(self, point, silent_s=None):
         """The point's sensor status, with its stamp shift against the other points; ``silent_s``:
