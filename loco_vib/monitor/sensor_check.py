@@ -43,7 +43,9 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   ``noise_max_kurtosis``): added loose-mount noise is Gaussian there (kurtosis ≤ 3.2 in
   bench_sensors), a bearing spall's impacts lift the same floor as bursts (kurtosis ≥ 30 wherever
   they met the floor condition). A window only half noisy has kurtosis ~6, so noise is found one
-  window later than the floor alone would find it;
+  window later than the floor alone would find it. Where the window's speed has no reference (a
+  ramp beyond the learnt bins), noise is judged across points instead (``cross_point_noise``: the
+  floor more than ``cross_noise_db`` above the other points' median, and Gaussian);
 - ``timing`` (warn): the point's block stamps are shifted against the median of the other points'
   by more than ``timing_tolerance_s`` (modulo the block period; the DAQ boards stamp the same
   block boundaries when their clocks agree).
