@@ -49,6 +49,13 @@ is on the ramps (``run_operating_points(rules=TRIED_RULES)``), on recorded drive
 (``run_drive_cycle``: ``loco-vib simulate --scenario config/scenarios/acceleration_run.yaml`` bags
 through ``analyze_bag``, the path of ``loco-vib analyze``), and how the judged quantities change
 from one speed bin to the next on healthy ramps (``_bin_step_numbers``, ``_bin_step_table``).
+The cross-point round (n31, ``cross``): the gain judged across one axle's points (each point's
+octave-band levels against the other points', ``cross_point_ratios``) measured on FE records
+(``run_cross_point_records``) and drive-cycle bags (``run_cross_point_drive_cycle``, with the rule
+that was tried, ``_cross_point_tried``, kept out of the monitor: the ratios move with speed as the
+transfer functions do), and the noise judged across points that went into the monitor
+(``sensor_check.cross_point_noise``), before and after on the operating axis (``cross-noise``,
+``run_cross_noise_operating``).
 Run: python -m bench.bench_sensors [operating | drive BAG [BAG …] | cross [BAG[@ONSET_S] …] | cross-noise]
 """
 import time
