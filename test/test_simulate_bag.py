@@ -84,3 +84,59 @@ def test_committed_sample_bag_decodes_with_rosbags():
     assert len(msgs['/loco_vib/accel/bearing_left']) == 80    # 4 s
     truth = [s.message for _, d, _ in msgs['/diagnostics'] for s in d.status if s.name.endswith(': faults')]
     assert truth[0] == 'no faults' and 'bearing_left.outer_race_depth_mm=0.1' in truth[-1]
+
+
+def _sample_bag_recipe():
+    """The `loco-vib simulate` arguments of the Makefile's sample-bag target, without its --out (one definition)."""
+    import shlex
+    text = (ROOT / 'Makefile').read_text().replace('\\\n', ' ')
+    recipe = text.split('\nsample-bag:', 1)[1].splitlines()[1:]
+    (cmd,) = [line for line in recipe if ' simulate ' in line]
+    argv = shlex.split(cmd)
+    argv = argv[argv.index('simulate'):]
+    i = argv.index('--out')
+    return argv[:i] + argv[i + 2:]
+
+
+def test_committed_sample_bag_is_what_make_sample_bag_makes_now(tmp_path):
+    """bags/sample is the output of `make sample-bag` on the current code: a model, slip or sensor change
+    that alters the samples fails here (rebuild it, then re-run the README's bags/sample commands).
+
+    Two runs of the recipe are not always bit-identical: a process that compiles the numba kernel
+    (kernel.advance_block) and one that loads it from numba's on-disk cache differ by rounding, which
+    moves under 1 % of the samples by one ADC step (2·range/2^bits). So the samples are compared to
+    within one step, with the share of moved samples bounded; the ground truth and the speeds exactly."""
+    from loco_vib.config.loader import default_config_path, load_config
+    from loco_vib.sim.sensors import G
+    out = tmp_path / 'sample'
+    cmd = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))',
+           *_sample_bag_recipe(), '--out', str(out)]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    fresh, committed = _decode_all(out), _decode_all(ROOT / 'bags' / 'sample')
+    assert set(fresh) == set(committed) == TOPICS
+    sensors = load_config(default_config_path()).sensors
+    for topic in sorted(t for t in TOPICS if t.startswith('/loco_vib/accel/')):
+        spec = sensors[topic.rsplit('/', 1)[1]]
+        step = 2.0 * spec.range_g * G / 2.0 ** spec.adc_bits
+        a, b = ([(m.header.stamp.sec, m.header.stamp.nanosec,
+                  np.frombuffer(m.data.tobytes(), dtype='<f4').reshape(m.width, 4)) for _, m, _ in msgs[topic]]
+                for msgs in (fresh, committed))
+        assert [x[:2] for x in a] == [x[:2] for x in b], topic
+        xa, xb = (np.concatenate([x[2] for x in v]).astype(np.float64) for v in (a, b))
+        assert np.array_equal(xa[:, 0], xb[:, 0]), topic
+        diff = np.abs(xa[:, 1:] - xb[:, 1:])
+        moved = np.count_nonzero(diff) / diff.size
+        # one ADC step, plus the float32 rounding of the two stored values
+        bound = step + 2.0 * np.spacing(np.abs(xb[:, 1:]).astype(np.float32)).astype(np.float64)
+        assert np.all(diff <= bound) and moved < 0.02, \
+            f'{topic}: bags/sample is stale (max |diff| {diff.max():.3g} m/s², {100 * moved:.2f} % of the ' \
+            f'samples differ; one ADC step is {step:.3g} m/s²): run `make sample-bag`'
+    speeds = [[(tuple(m.name), m.velocity.tolist()) for _, m, _ in msgs['/loco_vib/shaft_speeds']]
+              for msgs in (fresh, committed)]
+    assert speeds[0] == speeds[1]
+    clocks = [[(m.clock.sec, m.clock.nanosec) for _, m, _ in msgs['/clock']] for msgs in (fresh, committed)]
+    assert clocks[0] == clocks[1]
+    truths = [[(s.message, [(kv.key, kv.value) for kv in s.values]) for _, d, _ in msgs['/diagnostics']
+               for s in d.status if s.name.endswith(': faults')] for msgs in (fresh, committed)]
+    assert truths[0] == truths[1] and 'bearing_left.outer_race_depth_mm=0.1' in truths[1][-1][0]
