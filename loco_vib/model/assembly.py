@@ -105,14 +105,18 @@ class TransmissionModel:
             add_block(C, m.dofs, m.C())
         return K, C
 
-    def creep_damping(self, motor_speed):
-        """Kalker linear creep damping matrix at a motor speed (rad/s); rolling speed floored at 1 m/s."""
+    def rolling_speed(self, motor_speed):
+        """The speed (m/s) the Kalker creep damping divides by at motor speed(s) ``motor_speed`` (rad/s,
+        scalar or array): the wheels' rolling speed, floored at 1 m/s (1 without wheels)."""
         axle_ratio = abs(self.config.shafts[-1].speed_ratio) if self.config.shafts else 1.0
-        wheels = self.wheel_rail
-        if not wheels:
+        radius = self.wheel_rail[0].radius if self.wheel_rail else 0.0
+        return np.maximum(np.abs(motor_speed) * axle_ratio * radius, 1.0)
+
+    def creep_damping(self, motor_speed):
+        """Kalker linear creep damping matrix at a motor speed (rad/s): C_creep_unit / rolling_speed."""
+        if not self.wheel_rail:
             return np.zeros_like(self.M)
-        V = max(abs(motor_speed) * axle_ratio * wheels[0].radius, 1.0)
-        return self.C_creep_unit / V
+        return self.C_creep_unit / float(self.rolling_speed(motor_speed))
 
 
 def _shaft_nodes(shaft):

@@ -7,9 +7,13 @@ BearingContact (defects, roller offsets, cage angle incl. slip phase), the wheel
 WheelRailContact (flat, rail height, loss of contact) and the mesh law of gear_mesh.Mesh.force
 (k_m(t), transmission error, backlash, cracked tooth). Nothing here calls the integrator's kernel,
 so a solve_ivp run of these equations is an independent check of the whole simulation chain
-(sim/reference.py). Constant motor speed; state X = (q − q_s, q̇) about a reference point q_s.
+(sim/reference.py). The motor speed Ω(t) is constant or ramps linearly to a set-point (``Inputs``); the
+creep damping C_creep(Ω(t)) (Kalker coefficient over the rolling speed) and the gyroscopic term Ω(t)·G
+follow it. State X = (q − q_s, q̇) about a reference point q_s.
 """
 from dataclasses import dataclass, field
+
+import math
 
 import numpy as np
 
@@ -17,7 +21,8 @@ import numpy as np
 
 @dataclass
 class Inputs:
-    """Known inputs of a run at constant motor speed ``speed`` (rad/s)."""
+    """Known inputs of a run starting at motor speed ``speed`` (rad/s): constant, or moving towards
+    ``target_speed`` (rad/s) at ``ramp_rate`` (rad/s²) and held there (the simulator's speed set-point)."""
     speed: float
     torque: float                                     # N·m, motor
     theta0: tuple = (0.0, 0.0)                        # (motor, axle) angles at t = 0, rad
@@ -28,19 +33,46 @@ class Inputs:
     flats: dict = field(default_factory=dict)         # wheel name -> flat length, m
     crack_loss: float = 0.0
     mesh_variation: bool = True                       # k_m(t) and transmission error on
+    target_speed: float = None                        # rad/s (None: the speed stays constant)
+    ramp_rate: float = 0.0                            # rad/s², > 0 with a target_speed
+
+    def _ramp(self):
+        """(signed rate rad/s², time s at which the target is reached)."""
+        if self.target_speed is None or self.target_speed == self.speed or self.ramp_rate <= 0:
+            return 0.0, 0.0
+        gap = self.target_speed - self.speed
+        return math.copysign(self.ramp_rate, gap), abs(gap) / self.ramp_rate
+
+    def motor_speed(self, t):
+        """Motor speed (rad/s) at time t (s)."""
+        a, t1 = self._ramp()
+        return self.speed + a * min(t, t1)
+
+    def motor_turn(self, t):
+        """Motor shaft angle turned since t = 0 (rad): the integral of motor_speed."""
+        a, t1 = self._ramp()
+        tr = min(t, t1)
+        return self.speed * t + 0.5 * a * tr * tr + a * t1 * (t - tr)
 
 
 class Equations:
-    """rhs(t, X) and jac(t, X) for scipy.integrate.solve_ivp; ``acceleration(t, X)`` at given DOFs."""
+    """rhs(t, X) and jac(t, X) for scipy.integrate.solve_ivp.
 
-    def __init__(self, model, C, inputs, q_ref):
+    C0: the damping that does not depend on speed (N·s/m, n × n); the creep damping is the model's at the
+    speed of the moment (model.creep_damping), the gyroscopic term that speed times model.G."""
+
+    def __init__(self, model, C0, inputs, q_ref):
         self.model, self.inp, self.q_ref = model, inputs, np.asarray(q_ref, float)
         self.n = model.ndof
         self.Minv = np.linalg.inv(model.M)
         self.K = model.K
-        self.D = C + inputs.speed * model.G
+        self.ramp = inputs._ramp()[0] != 0.0
+        D = C0 + model.creep_damping(inputs.speed) + inputs.speed * model.G
         self.f_ext = model.external_static_force(inputs.torque)
-        self.MinvK, self.MinvD = self.Minv @ self.K, self.Minv @ self.D
+        self.MinvK, self.MinvD = self.Minv @ self.K, self.Minv @ D
+        if self.ramp:        # D(t) = C0 + C_creep_unit / V(Ω(t)) + Ω(t)·G
+            self.MinvC0 = self.Minv @ C0
+            self.MinvCu, self.MinvG = self.Minv @ model.C_creep_unit, self.Minv @ model.G
         self.a_ext = self.Minv @ self.f_ext
         nz = set()                                    # DOFs the nonlinear forces act on
         for bc in model.bearings:
@@ -63,8 +95,15 @@ class Equations:
                                  0 if shaft.speed_ratio > 0 else 1))
 
     def angles(self, t):
-        w = self.inp.speed
-        return np.array([self.inp.theta0[0] + w * t, self.inp.theta0[1] + self.inp.axle_ratio * w * t])
+        turn = self.inp.motor_turn(t)
+        return np.array([self.inp.theta0[0] + turn, self.inp.theta0[1] + self.inp.axle_ratio * turn])
+
+    def damping_over_mass(self, t):
+        """M⁻¹(C0 + C_creep(Ω(t)) + Ω(t)·G) (n × n, 1/s)."""
+        if not self.ramp:
+            return self.MinvD
+        w = self.inp.motor_speed(t)
+        return self.MinvC0 + self.MinvCu / float(self.model.rolling_speed(w)) + w * self.MinvG
 
     def forces(self, t, q, tangent=False):
         """Nonlinear forces f_nl(q, t) (N) and, if asked, their tangent −∂f_nl/∂q."""
@@ -100,7 +139,7 @@ class Equations:
                 dF = (mesh.force(Aq + h, theta[0], inp.crack_loss, variation=inp.mesh_variation) - F) / h
                 Kt -= dF * np.outer(mesh.A, mesh.A)
         for dofs, me, sh in self.ecc:
-            w = inp.speed * (1.0 if sh == 0 else inp.axle_ratio)
+            w = inp.motor_speed(t) * (1.0 if sh == 0 else inp.axle_ratio)
             f[dofs[1]] += me * w * w * np.cos(theta[sh])
             f[dofs[2]] += me * w * w * np.sin(theta[sh])
         return f, Kt
@@ -111,7 +150,7 @@ class Equations:
         q = self.q_ref + x
         fnl, _ = self.forces(t, q)
         nz = self.nz
-        a = self.a_ext + self.Minv[:, nz] @ fnl[nz] - self.MinvK @ q - self.MinvD @ v
+        a = self.a_ext + self.Minv[:, nz] @ fnl[nz] - self.MinvK @ q - self.damping_over_mass(t) @ v
         return np.concatenate([v, a])
 
     def jac(self, t, X):
@@ -122,5 +161,5 @@ class Equations:
         nz = self.nz
         J[n:, :n] = -self.MinvK
         J[n:, nz] -= self.Minv[:, nz] @ Kt[np.ix_(nz, nz)]
-        J[n:, n:] = -self.MinvD
+        J[n:, n:] = -self.damping_over_mass(t)
         return J

@@ -77,7 +77,9 @@ class TransmissionSimulator:
     channel's residual is represented (0: the mesh channel is an ordinary channel; see kernel.advance_block's
     mesh split). adaptive_step: redo a block with a contact far from its linearisation at half the step
     (step_block). prefetch_bases: compute the basis a speed ramp needs next on the basis cache's worker
-    thread while this one integrates (_prefetch_basis; the samples are the same either way). The defaults (1 substep at 20 kHz, 2 mesh sub-intervals, order 4) keep the error against
+    thread while this one integrates (_prefetch_basis; the samples are the same either way). creep_follows_speed:
+    the creep damping follows the true speed between re-basings (_creep_offsets; False: it is the basis
+    speed's, the method before, which leaves one displaced sample at each re-basing at low speed). The defaults (1 substep at 20 kHz, 2 mesh sub-intervals, order 4) keep the error against
     the reference within 1 % at 1.6× the speed of 2 substeps without the split (README, Measured performance).
     precision: arithmetic of the modal (linear) part, 'float32' or 'float64'
     (the contact laws and outputs are always float64). bases: a loco_vib.sim.bases.BasisCache shared with other simulators of the
@@ -89,7 +91,8 @@ class TransmissionSimulator:
 
     def __init__(self, config, sample_rate_hz=20000.0, seed=0, substeps=None, cutoff_hz=None, order=4,
                  static_correction=True, rebasis_fraction=0.05, settings=None, bases=None, precision='float32',
-                 reduction_span=REDUCTION_SPAN, mesh_subnodes=2, adaptive_step=True, prefetch_bases=True):
+                 reduction_span=REDUCTION_SPAN, mesh_subnodes=2, adaptive_step=True, prefetch_bases=True,
+                 creep_follows_speed=True):
         self.config = config
         self.model = build_model(config)
         self.sample_rate_hz = float(sample_rate_hz)
@@ -106,6 +109,7 @@ class TransmissionSimulator:
         self.mesh_subnodes = int(mesh_subnodes)
         self.adaptive_step = bool(adaptive_step)
         self.prefetch_bases = bool(prefetch_bases)
+        self.creep_follows_speed = bool(creep_follows_speed)
         self._prefetch_asked = None          # (basis, block size, speed set-point, ramp) last predicted for
         self._bases = bases if bases is not None else BasisCache()
         self.points = list(self.model.measurement_points)
@@ -129,7 +133,8 @@ class TransmissionSimulator:
 
     # ---------------------------------------------------------------- set-up
     def _channels(self):
-        """Residual channels: 5 per bearing, 1 per wheel, 1 per mesh, 2 per eccentric gear, 1 drive torque."""
+        """Residual channels: 5 per bearing, 1 per wheel, 1 per mesh, 2 per eccentric gear, 1 drive torque,
+        and the creep channels (_creep_channels)."""
         m = self.model
         cols, self._bearing_ch, self._wheel_ch = [], [], []
         for bc in m.bearings:
@@ -165,11 +170,32 @@ class TransmissionSimulator:
         if m.torque_input_dof is not None:
             self._torque_ch = len(cols)
             cols.append(m.external_static_force(1.0) - m.external_static_force(0.0))
+        self._creep_ch = len(cols)
+        shapes, coefficients = self._creep_channels()
+        cols.extend(shapes)
+        self._creep_params = np.array([[self._creep_ch + i, c] for i, c in enumerate(coefficients)],
+                                      float).reshape(-1, 2)
         self.B = np.array(cols).T
         out = []
         for p in self.points:
             out.extend(self.model.measurement_points[p][:3])
         self._out_dofs = np.array(out)
+
+    def _creep_channels(self):
+        """(unit DOF patterns (n,), coefficients N) with Σ c·v vᵀ = the model's C_creep_unit: each wheel's
+        Kalker creep damping × V (wheel_rail.C_creep_unit) by its eigen-decomposition (its slip directions:
+        longitudinal u_y + R θ_x, lateral u_x). Along them the kernel carries the creep damping beyond the
+        basis's (advance_block's creep channels)."""
+        m = self.model
+        shapes, coefficients = [], []
+        for w in m.wheel_rail:
+            c, V = np.linalg.eigh(w.C_creep_unit())
+            for j in np.flatnonzero(c > 1e-12 * max(c.max(), 0.0)):
+                v = np.zeros(m.ndof)
+                v[w.dofs] = V[:, j]
+                shapes.append(v)
+                coefficients.append(float(c[j]))
+        return shapes, coefficients
 
     def _linearise(self, torque):
         """Static point at ``torque`` (N·m) and its pseudo-modal reduction (sim/modal_basis.py): everything
@@ -179,7 +205,7 @@ class TransmissionSimulator:
         K = op.K_tangent
         # the speed-dependent damping (creep) acts on a few DOFs: unit loads there add its static shapes
         creep_dofs = np.flatnonzero(np.abs(m.creep_damping(0.0)).sum(axis=0))
-        loads = np.hstack([self.B, np.eye(m.ndof)[:, creep_dofs]])
+        loads = np.hstack([self.B[:, :self._creep_ch], np.eye(m.ndof)[:, creep_dofs]])   # (creep channels in their span)
         red = PseudoModalReduction(m.M, K, self._fixed_damping(K), m.G, m.creep_damping, self.B, self._out_dofs,
                                    self.reduction_span * self.cutoff_hz, shape_loads=loads,
                                    regularised_dofs=m.torque_output_dofs or [])
@@ -226,7 +252,8 @@ class TransmissionSimulator:
         for the fine step (FINE_STEP_DIVISOR times shorter); reads no other state."""
         h = 1.0 / (self.sample_rate_hz * self.substeps)
         return complex_modal_basis(red, speed, self.cutoff_hz, h, self.order, self._state_channels, self.precision,
-                                   self.static_correction, self._mesh_ch, self.mesh_subnodes, FINE_STEP_DIVISOR)
+                                   self.static_correction, self._mesh_ch, self.mesh_subnodes, FINE_STEP_DIVISOR,
+                                   velocity_channels=self._creep_params[:, 0].astype(int))
 
     def _bearing_static(self, b, bc, d):
         """(forces, roller loads, roller angles) of bearing b at the static point: cached per static
@@ -370,11 +397,14 @@ class TransmissionSimulator:
         """Contact-force outputs of the kernel: one per bearing and wheel, and the mesh."""
         return len(self.model.bearings) + len(self.model.wheel_rail) + 1
 
-    def _hold_history(self, r, y_mesh=0.0):
-        """Input history with the channel residual ``r`` and mesh deflection channel ``y_mesh`` (m) at every
-        node (a multistep start)."""
+    def _hold_history(self, r, y_mesh=0.0, v_creep=None):
+        """Input history with the channel residual ``r``, mesh deflection channel ``y_mesh`` (m) and creep
+        channel velocities ``v_creep`` (default 0) at every node (a multistep start)."""
         self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
         self._yh = np.full(self.order, float(y_mesh))
+        nv = len(self._creep_params)
+        v = np.zeros(nv) if v_creep is None else np.asarray(v_creep, float)
+        self._vh = np.ascontiguousarray(np.repeat(v[None, :], self.order, axis=0))
         self._fine = False                 # the normal step (a constant history holds at any node spacing)
         self._root = np.zeros((len(self.model.bearings), 2, self._params[6].shape[2]))   # rollers' δ^(1/9): none yet
         self._set_history()
@@ -454,7 +484,29 @@ class TransmissionSimulator:
             self._params = self._kernel_params()
             self._restart_history()
         else:
+            self._rebase_creep_history(old['speed'], basis['speed'])
             self._set_history()
+
+    def _creep_offsets(self, w_motor):
+        """The creep channels' factor 1/V(t) − 1/V_basis (s/m) at motor speeds ``w_motor`` (rad/s, array):
+        the Kalker creep damping at the true rolling speed less the basis's is C_creep_unit times it
+        (model.rolling_speed), carried by the kernel's creep channels; zeros without creep_follows_speed."""
+        if not self.creep_follows_speed:
+            return np.zeros(np.shape(w_motor))
+        m = self.model
+        return 1.0 / m.rolling_speed(w_motor) - 1.0 / m.rolling_speed(self._basis['speed'])
+
+    def _rebase_creep_history(self, old_speed, new_speed):
+        """The creep channels' input history in a basis at ``new_speed`` instead of ``old_speed`` (rad/s): the
+        basis holds c/V_new instead of c/V_old, so each node's residual −c·(1/V − 1/V_basis)·v moves by
+        c·(1/V_new − 1/V_old)·v (v from the kernel's velocity history): the effective damping, and with it
+        the input the new basis sees, stays what it was (no jump at the re-basing)."""
+        if not self.creep_follows_speed or not len(self._creep_params):
+            return
+        V = self.model.rolling_speed
+        ds = float(1.0 / V(new_speed) - 1.0 / V(old_speed))
+        ch, c = self._creep_params[:, 0].astype(int), self._creep_params[:, 1]
+        self._rh[:, ch] += ds * c * self._vh
 
     def _damping(self, speed):
         """Full damping matrix (n × n, without the gyroscopic term) at motor speed ``speed``: the reference's C."""
@@ -472,11 +524,16 @@ class TransmissionSimulator:
         r = np.zeros(nc)
         fo = np.zeros(self._n_forces)
         y = np.zeros(nc)
+        kern = b['kernel']
+        v = np.real((kern[-2].astype(float) + 1j * kern[-1]) @ self._z)     # creep channels' velocities
+        ch, c = self._creep_params[:, 0].astype(int), self._creep_params[:, 1]
+        creep = -c * self._creep_offsets(omega[0, 0]) * v
         for _ in range(3):                    # y = Re(Cy z) + Dy r(y): the static correction's fixed point
             y[:ny] = np.real(Cy @ self._z) + Dy @ r
             residual(y, 0, theta, omega, rail, frand, *self._params, r, fo)
+            r[ch] = creep
         self._order_state[0] = self.order + 1
-        self._hold_history(r, y[self._mesh_ch])
+        self._hold_history(r, y[self._mesh_ch], v)
 
     def _lag_limit(self, ref):
         """Largest speed difference (rad/s) between the true and the basis speed near basis speed ``ref``."""
@@ -593,6 +650,7 @@ class TransmissionSimulator:
                         T[j, i] *= (-j * ratio - old[m]) / (old[i] - old[m])
         self._rh = np.ascontiguousarray(T @ self._rh)
         self._yh = np.ascontiguousarray(T @ self._yh)
+        self._vh = np.ascontiguousarray(T @ self._vh)
         self._fine = fine
         self._set_history()
         if not fine:
@@ -607,9 +665,10 @@ class TransmissionSimulator:
         acc = np.zeros((n, len(self._out_dofs)))
         forces = np.zeros((n, self._n_forces))
         kernel = self._basis['kernel_fine' if self._fine else 'kernel']
-        done, calm = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *kernel, ns, n, *grid,
-                                   *self._params, acc, forces, self._order_state, self._yh, self._root, mode,
-                                   MAX_ACCELERATION)
+        creep = self._creep_offsets(grid[1][0])
+        done, calm = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *kernel, ns, n, *grid, creep,
+                                   *self._params, self._creep_params, acc, forces, self._order_state, self._yh,
+                                   self._root, self._vh, mode, MAX_ACCELERATION)
         return grid, ns, acc, forces, done, calm
 
     def step_block(self, n):

@@ -376,8 +376,8 @@ def _mesh_subnodes(tab, yh, y_new, th0, th1, mp, f0, f_end, fsub):
 
 @numba.njit(cache=True, nogil=True)
 def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy,
-                  Car, Cai, Da, Wmr, Wmi, nsub, nout, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin,
-                  out_acc, out_forces, state, yh, root, mode, max_acc):
+                  Car, Cai, Da, Wmr, Wmi, Cvr, Cvi, nsub, nout, theta, omega, rail, frand, creep, bp, bdef, Kt, wp, mp,
+                  ep, btab, cin, cvp, out_acc, out_forces, state, yh, root, vh, mode, max_acc):
     """Advance nout output samples of nsub internal steps each. Returns (samples done, calm).
 
     mode 0: run all samples; done = −1 if the state went bad (|output| above ``max_acc``, not finite, or a
@@ -404,6 +404,13 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     through its node values yh (q,) (predictor: extrapolated from yh; corrector: through the predicted
     new value too). yh is updated in place; unused (any values) without the split. root: the rollers'
     δ^(1/9) carried from step to step (see _roller_sums; zeros at a start), updated in place.
+
+    Creep channels (cvp rows [ch, c]: channel, Kalker coefficient × rolling speed, N): the creep damping
+    beyond the basis's, r_ch = −c·creep[k]·v with v = Re(Cv z) the channel's velocity (m/s or rad/s) at
+    the predicted state and creep (n,) = 1/V(t) − 1/V_basis (s/m) on the grid, so the effective creep
+    damping follows the true rolling speed V(t) while the basis holds it at its own. vh (q, nv): v at the
+    history nodes (row 0 the newest), updated in place (the caller re-expresses the creep channels' history
+    in a new basis from it).
     Precision: z, gh, E, W*, L, Cy and Ca may be float32 (all of one type; the linear part's arithmetic
     then runs at twice the SIMD width on half the cache traffic); rh, Dy, Da, the contact laws and the
     outputs stay float64.
@@ -429,6 +436,10 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     gni = np.empty_like(zr)
     rn_modal = np.empty(nc, Lr.dtype)
     accv = np.empty(out_acc.shape[1])
+    nv = cvp.shape[0]
+    vel = np.empty(nv)
+    no_feed = np.zeros((nv, 0))
+    no_r = np.zeros(0)
     fo = np.empty(out_forces.shape[1])
     ex = np.empty(q)
     for j in range(q):
@@ -451,6 +462,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     crh = rh.copy()
     cyh = yh.copy()
     croot = root.copy()
+    cvh = vh.copy()
     k = 0
     for n in range(nout):
         _project_out(Car, Cai, zr, zi, Da, rh[0], accv)
@@ -477,6 +489,9 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
             lost = residual_into(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo,
                                  scratch, root)
+            _project_out(Cvr, Cvi, zpr, zpi, no_feed, no_r, vel)
+            for i in range(nv):
+                rn[int(cvp[i, 0])] = -cvp[i, 1] * creep[k + 1] * vel[i]
             for i in range(nc):
                 rn_modal[i] = rn[i]
             _project_in(Lr, Li, rn_modal, gnr, gni)
@@ -504,6 +519,11 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
                     rh[j, i] = rh[j - 1, i]
             for i in range(nc):
                 rh[0, i] = rn[i]
+            for j in range(q - 1, 0, -1):
+                for i in range(nv):
+                    vh[j, i] = vh[j - 1, i]
+            for i in range(nv):
+                vh[0, i] = vel[i]
             k += 1
         for i in range(fo.shape[0]):
             out_forces[n, i] = fo[i]
@@ -518,6 +538,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
             rh[:] = crh
             yh[:] = cyh
             root[:] = croot
+            vh[:] = cvh
             state[0] = c0
             state[1] = c1
             return (0 if mode == 1 else -1), 0

@@ -59,13 +59,14 @@ def subnode_weights(lam, h, subnodes, degree=2):
     return W
 
 
-def pack_kernel(lam, h, order, L, Cy, Dy, Ca, Da, precision, mesh_channel=None, mesh_subnodes=0):
+def pack_kernel(lam, h, order, L, Cy, Dy, Ca, Da, precision, mesh_channel=None, mesh_subnodes=0, Cv=None):
     """The ``kernel`` tuple of a basis for advance_block.
 
     lam (nm,) kept eigenvalues (rad/s); h internal step (s); order: of the exponential Adams method; L (nm, nc) modal input projection; Cy (ny, nm), Dy (ny, nc) the state
     channels' output projection and static correction; Ca (no, nm), Da (no, nc) the accelerations'. precision:
     'float32' or 'float64' for the modal part. mesh_subnodes > 0: the mesh channel ``mesh_channel`` enters
-    through sub-node weights (see advance_block's mesh split) and its column of L is zeroed.
+    through sub-node weights (see advance_block's mesh split) and its column of L is zeroed. Cv (nv, nm): the
+    creep channels' velocity projection (advance_block's creep channels; None: none).
     """
     Wp, Wc = exponential_adams_weights(lam, h, order)
     low = min(2, order)
@@ -83,6 +84,7 @@ def pack_kernel(lam, h, order, L, Cy, Dy, Ca, Da, precision, mesh_channel=None, 
         Lin[:, mesh_channel] = 0.0
     else:
         Wm = np.zeros((1, len(lam)), complex)
+    Cv = np.zeros((0, len(lam)), complex) if Cv is None else Cv
     return (c(E.real), c(E.imag), c(Wp.T.real), c(Wp.T.imag), c(Wc.T.real), c(Wc.T.imag),
             c(Wp2.T.real), c(Wp2.T.imag), c(Wc2.T.real), c(Wc2.T.imag), c(Lin.T.real), c(Lin.T.imag),
-            c(Cy.real), c(Cy.imag), f64(Dy), c(Ca.real), c(Ca.imag), f64(Da), c(Wm.real), c(Wm.imag))
+            c(Cy.real), c(Cy.imag), f64(Dy), c(Ca.real), c(Ca.imag), f64(Da), c(Wm.real), c(Wm.imag), c(Cv.real), c(Cv.imag))

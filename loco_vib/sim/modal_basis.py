@@ -128,7 +128,8 @@ def _left_rows(lam, Psi, keep):
 
 
 def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, precision='float32',
-                        static_correction=True, mesh_channel=None, mesh_subnodes=0, fine_divisor=2):
+                        static_correction=True, mesh_channel=None, mesh_subnodes=0, fine_divisor=2,
+                        velocity_channels=()):
     """The integrator's basis at motor speed ``speed`` (rad/s) on the reduction ``red``.
 
     Complex modes of the reduced first-order system with |λ| < 2π·cutoff_hz (one of each conjugate
@@ -136,7 +137,9 @@ def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, pr
     ``step_s`` seconds, and the channel and output matrices. Returns a dict: speed, lam, L (nm × nc), Psi
     (2r × nm) and Li (nm × 2r) in reduced coordinates with the modal weights w, the reduction, and
     ``kernel`` / ``kernel_fine``: the arrays advance_block takes (kernel_arrays.pack_kernel) for steps of
-    ``step_s`` and ``step_s / fine_divisor``; mesh_channel, mesh_subnodes: the mesh split (pack_kernel).
+    ``step_s`` and ``step_s / fine_divisor``; mesh_channel, mesh_subnodes: the mesh split (pack_kernel);
+    velocity_channels: the channels (indices into B's columns) whose velocities the kernel reads (Cv, the
+    creep channels of advance_block).
     """
     r, nc = red.size, red.B.shape[1]
     A = np.zeros((2 * r, 2 * r))
@@ -152,6 +155,7 @@ def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, pr
     L = Li[:, r:] @ red.B                                          # (nm, nc): ΦᵀB enters the velocity rows
     Cy = (red.B.T @ Psi_k[:r, :]) * w                              # (nc, nm)
     V_out = (red.out_shapes @ Psi_k[r:, :]) * w                    # (no, nm) output velocities
+    Cv = (red.B[:, list(velocity_channels)].T @ Psi_k[r:, :]) * w     # (nv, nm) channel velocities
     Ca = V_out * lam_k
     Da = np.real(V_out @ L)
     Dy = np.zeros((nc, nc))
@@ -161,6 +165,6 @@ def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, pr
     ny = state_channels
 
     def pack(h):
-        return pack_kernel(lam_k, h, order, L, Cy[:ny], Dy[:ny], Ca, Da, precision, mesh_channel, mesh_subnodes)
+        return pack_kernel(lam_k, h, order, L, Cy[:ny], Dy[:ny], Ca, Da, precision, mesh_channel, mesh_subnodes, Cv)
     return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li, reduction=red,
                 kernel=pack(step_s), kernel_fine=pack(step_s / fine_divisor))

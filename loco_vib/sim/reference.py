@@ -4,7 +4,9 @@ The reference does not call the kernel: it integrates the full (untruncated) phy
 the contact and mesh laws of loco_vib/model, from the simulator's static point, with the same inputs
 (the random force from the same spline knots, the same faults, roller offsets and cage slip). Its
 agreement with the simulator therefore checks the whole chain (modal truncation, static correction,
-exponential multistep stepping, the kernel's compiled laws and their parameter packing).
+exponential multistep stepping, the kernel's compiled laws and their parameter packing). On a speed ramp
+it integrates the damping of the true speed of each moment (creep and gyroscopic terms), not of the
+simulator's basis speed.
 """
 import copy
 import math
@@ -39,25 +41,30 @@ class FrozenSpline:
         return self.amplitude * self.spline(t)
 
 
-def equations_of(sim, horizon_s):
-    """The model's Equations with the inputs of a freshly reset simulator ``sim`` (constant speed)."""
+def equations_of(sim, horizon_s, target_rpm=None, ramp_rpm_per_s=0.0):
+    """The model's Equations with the inputs of a freshly reset simulator ``sim``: constant speed, or from its
+    speed towards ``target_rpm`` at ``ramp_rpm_per_s`` (the settings the simulator is then given)."""
     st = sim.settings
     inputs = Inputs(
-        speed=sim._speed, torque=sim._torque, theta0=tuple(sim._theta), axle_ratio=sim._axle[0].speed_ratio,
+        speed=sim._speed_now, torque=sim._torque,
+        target_speed=None if target_rpm is None else target_rpm * math.pi / 30,
+        ramp_rate=ramp_rpm_per_s * math.pi / 30, theta0=tuple(sim._theta), axle_ratio=sim._axle[0].speed_ratio,
         random_force=FrozenSpline(sim._random, horizon_s) if sim._random.amplitude > 0 else None,
         cage_phase=sim.cage_slip_reference(horizon_s),
         defects={bc.name: sim.bearing_defects(bc, sim._op.bearing_loads[bc.name]) for bc in sim.model.bearings},
         flats={w.name: st.values.get(f'fault.{w.name}.flat_length_mm', 0.0) * 1e-3 for w in sim.model.wheel_rail},
         crack_loss=st['fault.gear.tooth_crack_loss'], mesh_variation=st['excitation.mesh_stiffness_variation'])
-    return Equations(sim.model, sim._C, inputs, sim._op.q)
+    return Equations(sim.model, sim._basis['reduction'].fixed_damping, inputs, sim._op.q)
 
 
-def reference_accelerations(sim, duration_s, method='LSODA', rtol=1e-9, atol_disp=1e-14, atol_vel=1e-11):
+def reference_accelerations(sim, duration_s, method='LSODA', rtol=1e-9, atol_disp=1e-14, atol_vel=1e-11,
+                            target_rpm=None, ramp_rpm_per_s=0.0):
     """Accelerations (n_samples, n_outputs) at the output grid from solve_ivp, from the static state.
 
-    ``sim`` must be freshly reset (time 0, static state) and is not advanced. Returns (acc, wall_s).
+    ``sim`` must be freshly reset (time 0, static state) and is not advanced. target_rpm, ramp_rpm_per_s: a
+    speed ramp from the simulator's speed (equations_of). Returns (acc, wall_s).
     """
-    eq = equations_of(sim, duration_s + 0.01)
+    eq = equations_of(sim, duration_s + 0.01, target_rpm, ramp_rpm_per_s)
     n = sim.model.ndof
     fs = sim.sample_rate_hz
     t_eval = np.arange(int(round(duration_s * fs))) / fs

@@ -1,0 +1,89 @@
+"""Re-basing along a low-speed ramp: the creep damping follows the true speed, so nothing jumps at a switch.
+
+The Kalker creep damping (coefficient / rolling speed) is stiff below ~500 rpm: the wheels' creep motion
+settles within one 50 µs sample. A basis holds it at the basis speed; the kernel's creep channels carry
+the difference to the true speed (integrator._creep_offsets). Held at the basis speed instead
+(creep_follows_speed=False, the method before), each re-basing left one displaced sample on the wheels.
+"""
+import numpy as np
+import pytest
+
+from loco_vib.config import default_config_path, load_config
+from loco_vib.monitor.sensor_check import SensorCheckSettings, SPIKE_LOCAL_HALF_WIDTH, displaced_sample, \
+    local_sigma
+from loco_vib.sim.integrator import TransmissionSimulator
+
+FS = 20000.0
+BLOCK = 200
+
+
+@pytest.fixture(scope='module')
+def cfg():
+    return load_config(default_config_path())
+
+
+def _low_speed_ramp(cfg, seconds=0.3, rate=1000.0, **kw):
+    """150 rpm settled, then towards 400 rpm at ``rate`` rpm/s under 4500 N·m: (accelerations (n, 12),
+    sample indices of the re-basings, axis names)."""
+    sim = TransmissionSimulator(cfg, seed=1, **kw)
+    sim.apply_settings(sim.settings.updated(speed_rpm=150.0, torque_nm=4500.0))
+    sim.reset()
+    sim.step_block(2000)
+    sim.apply_settings(sim.settings.updated(speed_rpm=400.0, speed_ramp_rpm_per_s=rate))
+    acc, rebased = [], []
+    for k in range(int(seconds * FS / BLOCK)):
+        before = sim._basis
+        blk = sim.step_block(BLOCK)
+        if sim._basis is not before:
+            rebased.append(k * BLOCK)
+        acc.append(np.hstack([blk.accel[p] for p in sim.points]))
+    return np.vstack(acc), rebased, [f'{p}.{a}' for p in sim.points for a in 'xyz']
+
+
+def _displaced_at(x, samples, k):
+    """[(sample, |r| / local σ)] of the samples (±1) that the sensor check's spikes pattern finds in x."""
+    r = np.zeros_like(x)
+    r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    found = []
+    for i0 in samples:
+        for i in (i0 - 1, i0, i0 + 1):
+            ratio = abs(r[i]) / local_sigma(r, i, SPIKE_LOCAL_HALF_WIDTH)
+            if 7 <= i < len(x) - 7 and displaced_sample(r, i) and ratio > k:
+                found.append((i, round(float(ratio), 1)))
+    return found
+
+
+@pytest.mark.parametrize('follows', [True, False])
+def test_no_displaced_sample_on_the_wheels_at_a_low_speed_rebasing(cfg, follows):
+    """Through 150-400 rpm (about 15 re-basings), no wheel axis has the one-displaced-sample pattern of the
+    sensor check's spikes rule (neighbours at −r/2, above k = 12 local σ) at a re-basing. With the creep
+    damping held at the basis speed it had some 10 (18-100 local σ, the README's Known limits)."""
+    acc, rebased, axes = _low_speed_ramp(cfg, creep_follows_speed=follows)
+    assert len(rebased) >= 10
+    k = SensorCheckSettings().spike_k
+    found = {a: _displaced_at(acc[:, i], [s for s in rebased if s >= 10], k)
+             for i, a in enumerate(axes) if a.startswith('wheel')}
+    hits = {a: f for a, f in found.items() if f}
+    if follows:
+        assert not hits, f'displaced samples at re-basings: {hits}'
+    else:                                    # the method before: the test finds what it is meant to find
+        assert sum(len(f) for f in hits.values()) >= 5
+
+
+def test_the_creep_damping_follows_the_true_speed_between_rebasings(cfg):
+    """Second method: re-basing at every 1 % of speed keeps the basis speed (creep and gyroscopic terms)
+    within 0.5 % of the true speed. Bases 40 % apart (rebasis_fraction 0.4) with the creep damping at the
+    true speed are close to it; held at their basis speed (up to 20 % off) they are several times further
+    off: the creep channels carry the difference with the right size and sign."""
+    fine, _, axes = _low_speed_ramp(cfg, seconds=0.2, rebasis_fraction=0.01)
+    wheels = [i for i, a in enumerate(axes) if a.startswith('wheel')]
+
+    def error(**kw):
+        coarse, rebased, _ = _low_speed_ramp(cfg, seconds=0.2, rebasis_fraction=0.4, **kw)
+        d = coarse[:, wheels] - fine[:, wheels]
+        return np.sqrt((d ** 2).mean()) / np.sqrt((fine[:, wheels] ** 2).mean()), len(rebased)
+
+    follows, n_follows = error()
+    held, n_held = error(creep_follows_speed=False)
+    assert n_follows == n_held >= 1
+    assert follows < 0.2 * held, (follows, held)
