@@ -53,6 +53,7 @@ PREFETCH_BLOCKS = 2000                           # how many blocks ahead a ramp'
 MAX_INTERNAL_STEP_S = 5.0e-5                     # default substeps: internal steps of at most 50 µs (1 at 20 kHz)
 FINE_STEP_DIVISOR = 2                            # the step of a block with a contact far from its linearisation
 MAX_ACCELERATION = 1.0e6                         # m/s²: beyond this a block counts as diverged
+MAX_CREEP_OFFSET = 0.1                           # the creep channels carry at most ±this fraction of the basis's creep damping
 TRACK_TRANSITION_M = 20.0                        # a new track irregularity level blends in over this length
 
 
@@ -490,11 +491,18 @@ class TransmissionSimulator:
     def _creep_offsets(self, w_motor):
         """The creep channels' factor 1/V(t) − 1/V_basis (s/m) at motor speeds ``w_motor`` (rad/s, array):
         the Kalker creep damping at the true rolling speed less the basis's is C_creep_unit times it
-        (model.rolling_speed), carried by the kernel's creep channels; zeros without creep_follows_speed."""
+        (model.rolling_speed), carried by the kernel's creep channels; zeros without creep_follows_speed.
+
+        The kernel treats it explicitly, a part of a stiff damping term (below ~500 rpm the creep motion
+        settles within a step), so it is clipped to ±MAX_CREEP_OFFSET of the basis's 1/V_basis: with the
+        default re-basing step it stays within about 8 % (half a step, plus a block of ramp near the 1 m/s
+        floor), and a 20 % part (rebasis_fraction 0.4) made a transient of several times the signal that
+        decayed only as the speed neared the basis speed (test_integrator_rebasing)."""
         if not self.creep_follows_speed:
             return np.zeros(np.shape(w_motor))
         m = self.model
-        return 1.0 / m.rolling_speed(w_motor) - 1.0 / m.rolling_speed(self._basis['speed'])
+        basis = 1.0 / m.rolling_speed(self._basis['speed'])
+        return np.clip(1.0 / m.rolling_speed(w_motor) - basis, -MAX_CREEP_OFFSET * basis, MAX_CREEP_OFFSET * basis)
 
     def _rebase_creep_history(self, old_speed, new_speed):
         """The creep channels' input history in a basis at ``new_speed`` instead of ``old_speed`` (rad/s): the
