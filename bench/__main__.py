@@ -9,7 +9,8 @@ for var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS', 'NUMBA
     os.environ.setdefault(var, '1')
 
 MODULES = ['bench_integrator', 'bench_simulator_node', 'bench_multi_axle', 'bench_memory', 'bench_monitor', 'bench_bag',
-           'bench_record', 'bench_scores', 'bench_soak', 'bench_scenario', 'bench_dataset', 'bench_sensors']
+           'bench_record', 'bench_scores', 'bench_soak', 'bench_scenario', 'bench_dataset', 'bench_sensors',
+           'bench_rebasing']
 
 
 def main(names):

@@ -95,3 +95,36 @@ def test_the_creep_damping_follows_the_true_speed_between_rebasings(cfg):
         held, n_held = error(fraction, creep_follows_speed=False)
         assert n_follows == n_held >= 2
         assert follows < factor * held, (fraction, follows, held)
+
+
+@pytest.mark.slow
+def test_low_speed_ramp_against_the_models_own_equations_with_the_true_speeds_creep(cfg):
+    """The independent reference (LSODA on model/dynamics.py, the creep and gyroscopic damping of the true
+    speed at each moment, no kernel code) on a 200 -> 300 rpm ramp at 2000 rpm/s, 30 ms, three re-basings
+    (about a minute for the reference). Relative RMS error of the 12 accelerations after 10 ms: 0.16 % at
+    most with the creep damping following the true speed; held at the basis speed the wheels' lateral axes
+    were 12.4 % and 12.7 % off. Bounds 1 % and 5 %."""
+    from loco_vib.sim.reference import reference_accelerations, relative_rms_error
+    w0, w1, rate, duration, block = 200.0, 300.0, 2000.0, 0.03, 100
+
+    def fresh(**kw):
+        sim = TransmissionSimulator(cfg, seed=5, **kw)
+        sim.apply_settings(sim.settings.updated(speed_rpm=w0))
+        sim.reset()
+        return sim
+    ref, _ = reference_accelerations(fresh(), duration, method='LSODA', rtol=1e-6, atol_disp=1e-11, atol_vel=1e-8,
+                                     target_rpm=w1, ramp_rpm_per_s=rate)
+    errors = {}
+    for follows in (True, False):
+        sim = fresh(creep_follows_speed=follows)
+        sim.apply_settings(sim.settings.updated(speed_rpm=w1, speed_ramp_rpm_per_s=rate))
+        bases = {id(sim._basis)}
+        acc = []
+        for _ in range(int(round(duration * FS / block))):
+            blk = sim.step_block(block)
+            bases.add(id(sim._basis))
+            acc.append(np.hstack([blk.accel[p] for p in sim.points]))
+        assert len(bases) >= 3
+        errors[follows] = relative_rms_error(np.vstack(acc), ref, skip=int(0.01 * FS))
+    assert errors[True].max() <= 0.01, f'relative RMS errors {np.round(100 * errors[True], 3)} %'
+    assert errors[False].max() >= 0.05, f'relative RMS errors {np.round(100 * errors[False], 3)} %'

@@ -14,8 +14,15 @@ The mesh channel, whose stiffness variation k_m(t) is much faster than the other
 represented by its values at ``mesh_subnodes`` sub-intervals of each step (the known k_m(t) times the
 interpolated mesh deflection), so one internal step per output sample suffices.
 
-Speed changes: the basis speed sets the gyroscopic and creep-damping terms only (shaft angles, mesh
-phase and cage follow the true speed). The reduction belongs to the static point and does not depend
+Speed changes: the basis speed sets the gyroscopic and creep-damping terms of the linear part only (shaft
+angles, mesh phase and cage follow the true speed). The creep damping itself follows the true speed:
+its difference from the basis's, C_creep_unit·(1/V(t) − 1/V_basis), acts as a residual force −ΔC·v on the
+creep channels (the wheels' slip directions, _creep_channels), v their velocity projected from the modal
+state; at a re-basing their input history is re-expressed in the new basis (_rebase_creep_history), so
+the effective creep damping does not jump. Below ~500 rpm the creep motion settles within one sample,
+and the jump of the basis's creep damping (the re-basing step, ~5 %) used to displace the sample after
+each re-basing on the wheels (README, Known limits). At a steady speed with the basis at it the creep
+channels are idle (exactly 0). The gyroscopic term stays at the basis speed. The reduction belongs to the static point and does not depend
 on speed, so a basis at a new speed is the eigen-decomposition of the small reduced system (about
 40 ms of CPU for the default model, against 0.2 s for the full one). It is rebuilt synchronously at a
 block start when the true speed is more than half a re-basing step (``rebasis_fraction`` of the speed,
@@ -135,7 +142,7 @@ class TransmissionSimulator:
     # ---------------------------------------------------------------- set-up
     def _channels(self):
         """Residual channels: 5 per bearing, 1 per wheel, 1 per mesh, 2 per eccentric gear, 1 drive torque,
-        and the creep channels (_creep_channels)."""
+        and the creep channels (_creep_channels: input-only, their velocities read by the kernel)."""
         m = self.model
         cols, self._bearing_ch, self._wheel_ch = [], [], []
         for bc in m.bearings:
@@ -673,10 +680,13 @@ class TransmissionSimulator:
         acc = np.zeros((n, len(self._out_dofs)))
         forces = np.zeros((n, self._n_forces))
         kernel = self._basis['kernel_fine' if self._fine else 'kernel']
-        creep = self._creep_offsets(grid[1][0])
+        w_motor = grid[1][0]
+        creep = self._creep_offsets(w_motor)
+        # at a steady speed with the basis at it the creep channels are idle and their velocities not needed
+        velocities = int(bool(np.any(creep)) or w_motor[0] != w_motor[-1])
         done, calm = advance_block(self._zr, self._zi, self._ghr, self._ghi, self._rh, *kernel, ns, n, *grid, creep,
                                    *self._params, self._creep_params, acc, forces, self._order_state, self._yh,
-                                   self._root, self._vh, mode, MAX_ACCELERATION)
+                                   self._root, self._vh, velocities, mode, MAX_ACCELERATION)
         return grid, ns, acc, forces, done, calm
 
     def step_block(self, n):

@@ -8,7 +8,8 @@ W = ∫₀ʰ e^{λ(h−s)} ℓ_j(s) ds (Lagrange basis ℓ_j), one corrector aft
 at the predicted state (PEC); order 2 while a contact is far from its linearisation (impacts, loss
 of contact, backlash) and for q steps after. g = L·r is the modal projection of the residual channel forces r:
 everything the linear part does not already hold — roller contacts beyond their linearisation,
-the wheel-rail Hertz law, the mesh-stiffness variation, defects, random force, eccentricity.
+the wheel-rail Hertz law, the mesh-stiffness variation, defects, random force, eccentricity, and the
+creep damping at the true speed beyond the basis's (creep channels, from the predicted state's velocities).
 The mesh channel is split off (advance_block): its input over a step comes from its values at sub-nodes,
 the known k_m(t) times the interpolated mesh deflection, so one step per 20 kHz sample suffices.
 The contact laws compiled here are defined in loco_vib/model (bearing_contact, wheel_rail, gear_mesh);
@@ -377,7 +378,7 @@ def _mesh_subnodes(tab, yh, y_new, th0, th1, mp, f0, f_end, fsub):
 @numba.njit(cache=True, nogil=True)
 def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy,
                   Car, Cai, Da, Wmr, Wmi, Cvr, Cvi, nsub, nout, theta, omega, rail, frand, creep, bp, bdef, Kt, wp, mp,
-                  ep, btab, cin, cvp, out_acc, out_forces, state, yh, root, vh, mode, max_acc):
+                  ep, btab, cin, cvp, out_acc, out_forces, state, yh, root, vh, velocities, mode, max_acc):
     """Advance nout output samples of nsub internal steps each. Returns (samples done, calm).
 
     mode 0: run all samples; done = −1 if the state went bad (|output| above ``max_acc``, not finite, or a
@@ -410,7 +411,8 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     the predicted state and creep (n,) = 1/V(t) − 1/V_basis (s/m) on the grid, so the effective creep
     damping follows the true rolling speed V(t) while the basis holds it at its own. vh (q, nv): v at the
     history nodes (row 0 the newest), updated in place (the caller re-expresses the creep channels' history
-    in a new basis from it).
+    in a new basis from it). velocities 0: creep is 0 throughout and the speed constant (no re-basing can
+    need vh), so v is not projected and taken as 0.
     Precision: z, gh, E, W*, L, Cy and Ca may be float32 (all of one type; the linear part's arithmetic
     then runs at twice the SIMD width on half the cache traffic); rh, Dy, Da, the contact laws and the
     outputs stay float64.
@@ -437,7 +439,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     rn_modal = np.empty(nc, Lr.dtype)
     accv = np.empty(out_acc.shape[1])
     nv = cvp.shape[0]
-    vel = np.empty(nv)
+    vel = np.zeros(nv)
     no_feed = np.zeros((nv, 0))
     no_r = np.zeros(0)
     fo = np.empty(out_forces.shape[1])
@@ -489,7 +491,8 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
             lost = residual_into(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo,
                                  scratch, root)
-            _project_out(Cvr, Cvi, zpr, zpi, no_feed, no_r, vel)
+            if velocities:
+                _project_out(Cvr, Cvi, zpr, zpi, no_feed, no_r, vel)
             for i in range(nv):
                 rn[int(cvp[i, 0])] = -cvp[i, 1] * creep[k + 1] * vel[i]
             for i in range(nc):

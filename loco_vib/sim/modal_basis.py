@@ -21,7 +21,9 @@ speed-independent damping and G are projected once. At a speed, the reduced stat
 40 ms of CPU against 0.2 s, so bases are installed synchronously along a ramp (computed ahead on a
 worker thread when the ramp lets the integrator predict them, sim/bases.py prefetch). The modes kept by the integrator (|λ| below the cutoff) agree with those of the full
 system to 3e-6 of |λ| from standstill to 4500 rpm (test_modal_basis.py), and the static correction
-uses the full flexibility BᵀK⁻¹B, so it is exact whatever the reduction.
+uses the full flexibility BᵀK⁻¹B, so it is exact whatever the reduction. The basis also projects the
+velocities of some channels (``velocity_channels``, Cv: the integrator's creep channels, whose residual
+carries the creep damping between the basis speed and the true speed).
 """
 import math
 
