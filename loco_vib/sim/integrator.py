@@ -384,7 +384,6 @@ class TransmissionSimulator:
         self._torque = self.settings['torque_nm']
         self._torque_moved = False
         self._op, _, self._basis = self._shared_basis(self._speed, self._torque)
-        self._C = self._damping(self._basis['speed'])
         self._params = self._kernel_params()
         self._random = RandomWheelForce(self.settings['excitation.random_force_n'],
                                         self.config.excitation.random_force_bandwidth, self._rng_force,
@@ -486,7 +485,6 @@ class TransmissionSimulator:
                 X[:self.model.ndof] += self._op.q - op.q
             x = red.from_physical(X)
         self._op, self._basis, self._speed = op, basis, basis['speed']
-        self._C = self._damping(basis['speed'])
         self._z = basis['Li'] @ x
         if new_point:
             self._params = self._kernel_params()
@@ -515,17 +513,14 @@ class TransmissionSimulator:
         """The creep channels' input history in a basis at ``new_speed`` instead of ``old_speed`` (rad/s): the
         basis holds c/V_new instead of c/V_old, so each node's residual −c·(1/V − 1/V_basis)·v moves by
         c·(1/V_new − 1/V_old)·v (v from the kernel's velocity history): the effective damping, and with it
-        the input the new basis sees, stays what it was (no jump at the re-basing)."""
+        the input the new basis sees, stays what it was (no jump at the re-basing). Exact while the offsets
+        are within MAX_CREEP_OFFSET (always with the default step); beyond, approximate."""
         if not self.creep_follows_speed or not len(self._creep_params):
             return
         V = self.model.rolling_speed
         ds = float(1.0 / V(new_speed) - 1.0 / V(old_speed))
         ch, c = self._creep_params[:, 0].astype(int), self._creep_params[:, 1]
         self._rh[:, ch] += ds * c * self._vh
-
-    def _damping(self, speed):
-        """Full damping matrix (n × n, without the gyroscopic term) at motor speed ``speed``: the reference's C."""
-        return self._basis['reduction'].fixed_damping + self.model.creep_damping(speed)
 
     def _restart_history(self):
         """Input history after a new linearisation: the residual at the current state, held constant,
