@@ -508,8 +508,8 @@ def cross_point_noise(checks, windows, fs, settings):
     windows (wheel_right at 4355 rpm under 4500 N·m) and 20.8 dB on the operating axis's records
     (bench_sensors ``cross``); with ``extra_noise_m_s2`` 1.0 on bearing_left during acceleration_run
     it lay 39.6 dB above in 95 % of the windows after the onset (median 46.1 dB). 32 dB is about
-    midway. The learning windows at 10 rpm reached 32 dB on the wheels: one displaced sample at a
-    re-basing (README Known limits), an impulse whose band kurtosis is far above 4. The same-bin
+    midway. The learning windows at 10 rpm reached 32 dB on the wheels (measured before 374c5fc): one
+    displaced sample at a re-basing (README Known limits), an impulse whose band kurtosis is far above 4. The same-bin
     rule keeps the windows that have a reference: it is 12 dB more sensitive (+20 dB against the
     point's own floor)."""
     names = [p for p in sorted(checks) if checks[p].last_levels is not None]
