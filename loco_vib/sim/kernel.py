@@ -21,8 +21,12 @@ import numba
 import numpy as np
 
 TWO_PI = 2.0 * math.pi
-_APPROX = {'afn', 'contract'}     # faster log/exp/trig in the contact laws (~1 ulp); keeps NaN/inf semantics
-_FAST = {'reassoc', 'contract'}   # lets LLVM vectorise the reductions; keeps NaN/inf semantics
+# No 'contract' in either set: with it the fused multiply-adds, and so the rounding, differed between a
+# process that compiled the kernels and one that loaded them from numba's cache, and one seed gave two
+# bags (one ADC step on ~1 % of the samples at constant speed, up to 0.7 m/s² on a scenario where a
+# fine-step decision flipped; test_reproducibility.py). Without it the kernels cost ~3-5 % more CPU.
+_APPROX = {'afn'}      # faster log/exp/trig in the contact laws (~1 ulp); keeps NaN/inf semantics
+_FAST = {'reassoc'}    # lets LLVM vectorise the reductions; keeps NaN/inf semantics
 
 
 @numba.njit(cache=True, nogil=True)
