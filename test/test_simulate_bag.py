@@ -102,10 +102,12 @@ def test_committed_sample_bag_is_what_make_sample_bag_makes_now(tmp_path):
     """bags/sample is the output of `make sample-bag` on the current code: a model, slip or sensor change
     that alters the samples fails here (rebuild it, then re-run the README's bags/sample commands).
 
-    Two runs of the recipe are not always bit-identical: a process that compiles the numba kernel
-    (kernel.advance_block) and one that loads it from numba's on-disk cache differ by rounding, which
-    moves under 1 % of the samples by one ADC step (2·range/2^bits). So the samples are compared to
-    within one step, with the share of moved samples bounded; the ground truth and the speeds exactly."""
+    On this machine class two runs of the recipe are bit-identical, compiled or cache-loaded kernels
+    alike (test_reproducibility.py). Another CPU may vectorise the kernels' reductions differently
+    and round differently, as a compiling and a cache-loading process did before the kernels dropped
+    fused multiply-adds (under 1 % of the samples moved by one ADC step, 2·range/2^bits). So the
+    samples are compared to within one step, with the share of moved samples bounded; the ground
+    truth and the speeds exactly."""
     from loco_vib.config.loader import default_config_path, load_config
     from loco_vib.sim.sensors import G
     out = tmp_path / 'sample'
