@@ -70,9 +70,11 @@ What a band does while its sensor is faulty (the rule, documented in the README)
   most 0.16 (bench_sensors), a turn needs ≥ 0.45.
 """
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
+
+from loco_vib.sim.settings import SettingSpec, check_spec_value
 
 STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing', 'polarity')
@@ -87,8 +89,67 @@ EXPECTED_FINDING = {'dropout': 'dropout', 'block_loss_probability': 'dropout', '
                     'time_offset_ms': 'timing', 'sign_flip': 'polarity'}
 
 
+SENSOR_CHECK_PREFIX = 'sensor_check.'
+
+
+def _limit(field_name, default, description, unit='', lo=None, hi=None):
+    return SettingSpec(SENSOR_CHECK_PREFIX + field_name, default, description, unit, lo, hi)
+
+
+# The sensor check's limits a user tunes to their sensors: the monitor node's ``sensor_check.<field>``
+# parameters (start-up only) and the validation of SensorCheckSettings, one table. The ranges are
+# physical: a limit beyond them finds nothing or everything (a kurtosis below Gaussian 3, a gain
+# ratio of 1, a correlation |r| of 1).
+SENSOR_CHECK_SPECS = (
+    _limit('enabled', True, 'run the sensor check (false: every point ok, bands never withheld)'),
+    _limit('dropout_timeout_s', 1.0, 'dropout alarm after this long without a block while the other points go on',
+           's', 0.05, 60.0),
+    _limit('flatline_min_s', 0.05, 'flatline alarm when an axis repeats one value for this long', 's',
+           0.001, 10.0),
+    _limit('clip_samples', 5, 'clipping warn at this many samples of an axis exactly on its extreme value', '',
+           2, 100000),
+    _limit('spike_k', 12.0, 'a spike stands this many robust sigmas above its local signal (second difference)',
+           '1', 3.0, 100.0),
+    _limit('spike_count', 2, 'spikes warn at this many displaced single samples per window', '', 1, 100000),
+    _limit('bias_limit_m_s2', 0.5, 'bias warn when an axis\'s window mean exceeds this (and bias_rms_fraction '
+           'of its RMS)', 'm/s^2', 0.001, 1000.0),
+    _limit('bias_rms_fraction', 0.1, 'bias warn only when the mean also exceeds this fraction of the RMS', '1',
+           0.0, 10.0),
+    _limit('gain_ratio', 1.41, 'gain warn when the median band-power ratio (amplitude) to the healthy reference '
+           'is outside [1/this, this]', '1', 1.01, 10.0),
+    _limit('gain_spread_db', 3.3, 'gain judged only when every judged band lies within this of the bands\' '
+           'median ratio', 'dB', 0.1, 40.0),
+    _limit('noise_ratio', 10.0, 'noise warn when the high-frequency floor rose by this factor beyond the '
+           'broadband change (power)', '1', 1.01, 1.0e4),
+    _limit('noise_max_kurtosis', 4.0, 'noise only when the high-frequency band is Gaussian: kurtosis at most '
+           'this (Gaussian 3, impacts far above)', '1', 3.0, 1000.0),
+    _limit('cross_noise_db', 32.0, 'where no reference: noise warn when the floor is this far above the other '
+           'points\' median', 'dB', 1.0, 100.0),
+    _limit('timing_tolerance_s', 2.0e-4, 'timing warn when the block stamps are shifted by more than this '
+           'against the other points', 's', 1.0e-6, 1.0),
+    _limit('polarity_min_r', 0.3, 'polarity judged on point pairs whose reference correlation |r| is at least '
+           'this', '1', 0.05, 0.99),
+    _limit('polarity_speed_tolerance', 0.005, 'polarity judged against reference windows within this fraction '
+           'of the window\'s speed', '1', 1.0e-4, 0.5),
+)
+
+# Limits of the check's internals (not parameters: their values are argued in the docstring above),
+# validated by the same rule.
+_INTERNAL_SPECS = (
+    _limit('spike_neighbour_tolerance', SPIKE_NEIGHBOUR_TOLERANCE, 'spike neighbours within this of -r/2', '1',
+           0.01, 0.45),
+    _limit('gain_band_min_share', 1e-3, 'octave bands judged hold this share of the reference power', '1',
+           1e-9, 0.5),
+    _limit('gain_band_low_hz', 20.0, 'lowest octave band edge', 'Hz', 1.0, 10000.0),
+    _limit('gain_min_bands', GAIN_MIN_BANDS, 'judged bands the gain rule needs', '', 3, 30),
+)
+
+
 @dataclass
 class SensorCheckSettings:
+    """The sensor check's limits; the fields named in SENSOR_CHECK_SPECS (and _INTERNAL_SPECS) are
+    checked against those ranges (SettingError, a ValueError, naming ``sensor_check.<field>`` and the
+    limit). Defaults are the specs' defaults."""
     enabled: bool = True                  # False: always ok, never withholds (the bench's "before")
     dropout_timeout_s: float = 1.0
     flatline_min_s: float = 0.05
@@ -115,19 +176,18 @@ class SensorCheckSettings:
     speed_step: float = 0.05
 
     def __post_init__(self):
-        for name in ('dropout_timeout_s', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'noise_ratio',
-                     'timing_tolerance_s', 'gain_spread_db', 'gain_band_min_share', 'gain_band_low_hz',
-                     'noise_max_kurtosis', 'polarity_speed_tolerance', 'cross_noise_db'):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
-                raise ValueError(f'sensor check {name}: must be a positive number, got {v!r}')
-        if not 0 < self.spike_neighbour_tolerance < 0.5:
-            raise ValueError('sensor check spike_neighbour_tolerance: must be in (0, 0.5), got '
-                             f'{self.spike_neighbour_tolerance!r}')
-        if not (isinstance(self.gain_min_bands, int) and self.gain_min_bands >= 3):
-            raise ValueError(f'sensor check gain_min_bands: must be an integer ≥ 3, got {self.gain_min_bands!r}')
-        if not 0 < self.flatline_min_s:
-            raise ValueError(f'sensor check flatline_min_s: must be > 0 s, got {self.flatline_min_s!r}')
+        for spec in SENSOR_CHECK_SPECS + _INTERNAL_SPECS:
+            name = spec.name[len(SENSOR_CHECK_PREFIX):]
+            setattr(self, name, check_spec_value(spec, getattr(self, name)))
+
+    @classmethod
+    def from_parameters(cls, values, **others):
+        """Settings from {``sensor_check.<field>``: value} (the monitor node's parameters; names
+        without the prefix are ignored) and ``others`` by field name."""
+        names = {f.name for f in fields(cls)}
+        mine = {k[len(SENSOR_CHECK_PREFIX):]: v for k, v in values.items() if k.startswith(SENSOR_CHECK_PREFIX)
+                and k[len(SENSOR_CHECK_PREFIX):] in names}
+        return cls(**mine, **others)
 
 
 @dataclass

@@ -41,6 +41,7 @@ from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 from loco_vib import topics
 from loco_vib.config.limits import GEAR_TEETH, MONITOR_UPDATE_PERIOD_S, MONITOR_WINDOW_S, ROLLERS, SAMPLE_RATE_HZ
 from loco_vib.monitor import BAND_NAMES, BaselineFileError, MonitorSettings, parse_demod_band, read_baselines
+from loco_vib.monitor.sensor_check import SENSOR_CHECK_SPECS, SensorCheckSettings
 from loco_vib.monitor.session import MonitorSession, catalogue_for
 from loco_vib.monitor.stream import MalformedBlock
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
@@ -96,7 +97,8 @@ MONITOR_SPECS = (
     _spec('gear.pinion_teeth', 0, 'pinion teeth (0 = from the config)', '', 0, GEAR_TEETH.hi),
     _spec('gear.gear_teeth', 0, 'gear teeth (0 = from the config)', '', 0, GEAR_TEETH.hi),
 ) + tuple(_spec(f'thresholds.{band}.{lvl}', 0.0, f'{lvl} threshold of {band} level (0 = statistical decision only)',
-                'm/s^2', 0.0, 1e6) for band in BAND_NAMES for lvl in ('warn', 'alarm'))
+                'm/s^2', 0.0, 1e6) for band in BAND_NAMES for lvl in ('warn', 'alarm')) + tuple(
+    _spec(s.name, s.default, s.description, s.unit, s.min, s.max) for s in SENSOR_CHECK_SPECS)   # sensor_check.*
 
 
 class MonitorNode(Node):
@@ -131,7 +133,8 @@ class MonitorNode(Node):
             self.settings = MonitorSettings(window_s=window_s, update_period_s=update_period_s,
                                             false_alarm_probability=pfa, axis=axis, demod_band=demod_band,
                                             slip_tolerance=slip, persistence_k=pk, persistence_n=pn,
-                                            thresholds=thresholds, baseline_windows=baseline_windows)
+                                            thresholds=thresholds, baseline_windows=baseline_windows,
+                                            sensor=SensorCheckSettings.from_parameters(v))
             self.inputs = {p: catalogue_for(config, p, geo, z1, z2, bearing_resonance_hz=res_hz,
                                             resonance_bandwidth_hz=res_bw) for p in self.points}
         except (ValueError, OSError, KeyError, TypeError) as exc:

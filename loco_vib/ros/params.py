@@ -14,8 +14,9 @@ refused value comes back with a reason naming the parameter and the violated lim
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 
-from loco_vib.config.limits import finite_number, number_in_range
-from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, check_limits, validate_setting
+from loco_vib.config.limits import number_in_range
+from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, validate_setting
+from loco_vib.sim.settings import check_spec_value as check_value
 
 _TYPE_OF = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
             float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -65,27 +66,11 @@ def check_spec_value(spec, value):
     """Return ``value`` converted to the spec's type, or raise SettingError naming the limit.
 
     Names in the simulator's SETTING_SPECS table go through ``validate_setting`` (the single source of
-    truth); other specs (node-only parameters) follow the same rules here.
+    truth); other specs (node-only parameters) follow the same rules (``settings.check_spec_value``).
     """
     if SPECS_BY_NAME.get(spec.name) is spec:
         return validate_setting(spec.name, value)
-    name, ptype = spec.name, _python_type(spec)
-    if ptype is bool:
-        if not isinstance(value, bool):
-            raise SettingError(f'{name}: must be true or false, got {value!r}')
-        return value
-    if ptype is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise SettingError(f'{name}: must be an integer, got {value!r}')
-    elif ptype is float:
-        value = finite_number(name, value, kind=f'a number in {spec.unit or "1"}', error=SettingError)
-    elif ptype is str:
-        if not isinstance(value, str):
-            raise SettingError(f'{name}: must be a string, got {value!r}')
-        if spec.choices and value not in spec.choices:
-            raise SettingError(f'{name}: must be one of {"|".join(spec.choices)}, got {value!r}')
-        return value
-    return check_limits(spec, value)
+    return check_value(spec, value)
 
 
 def check_flag(flag, spec, value, *, lo_open=False, error=SettingError):

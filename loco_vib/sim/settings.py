@@ -135,6 +135,33 @@ def check_limits(spec, value):
     return value
 
 
+def check_spec_value(spec, value):
+    """``value`` converted to the type of ``spec.default`` (bool, int, float, str) and within its
+    min/max and choices, else SettingError naming the spec and the limit. The one rule of every
+    SettingSpec table: the simulator's settings, the nodes' own parameters and the monitor's sensor
+    check (``loco_vib.monitor.sensor_check.SENSOR_CHECK_SPECS``) whether set as a ROS parameter or
+    in code."""
+    name, default = spec.name, spec.default
+    if isinstance(default, bool):   # before int: bool is an int subclass
+        if not isinstance(value, bool):
+            raise SettingError(f'{name}: must be true or false, got {value!r}')
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SettingError(f'{name}: must be an integer, got {value!r}')
+    elif isinstance(default, float):
+        value = finite_number(name, value, kind=f'a number in {spec.unit or "1"}', error=SettingError)
+    elif isinstance(default, str):
+        if not isinstance(value, str):
+            raise SettingError(f'{name}: must be a string, got {value!r}')
+        if spec.choices and value not in spec.choices:
+            raise SettingError(f'{name}: must be one of {"|".join(spec.choices)}, got {value!r}')
+        return value
+    else:
+        raise SettingError(f'{name}: unsupported type')
+    return check_limits(spec, value)
+
+
 def validate_setting(name, value):
     """Return the value converted to the spec's type, or raise SettingError naming the limit."""
     spec = SPECS_BY_NAME.get(name)
