@@ -17,6 +17,24 @@ TUNABLE = ('enabled', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'gain_spread_d
            'polarity_speed_tolerance')
 
 
+# SensorCheckSettings' defaults at 7b88c49, before they became the specs' (the task: unchanged), with
+# the README's sensor-check table stating the same rules (12 σ, 0.5 m/s², ±3 dB, 3.3 dB, 20 dB, ...)
+DEFAULTS_BEFORE = {'enabled': True, 'dropout_timeout_s': 1.0, 'flatline_min_s': 0.05, 'clip_samples': 5,
+                   'spike_k': 12.0, 'spike_count': 2, 'spike_neighbour_tolerance': 0.15, 'bias_limit_m_s2': 0.5,
+                   'bias_rms_fraction': 0.1, 'reference_windows': 0, 'gain_ratio': 1.41, 'gain_spread_db': 3.3,
+                   'gain_band_min_share': 1e-3, 'gain_band_low_hz': 20.0, 'gain_min_bands': 4, 'noise_ratio': 10.0,
+                   'noise_max_kurtosis': 4.0, 'hf_band_fraction': (0.35, 0.44), 'cross_noise_db': 32.0,
+                   'timing_tolerance_s': 2.0e-4, 'polarity_band_hz': (20.0, 2000.0), 'polarity_min_r': 0.3,
+                   'polarity_speed_tolerance': 0.005, 'speed_step': 0.05}
+
+
+def test_defaults_are_unchanged():
+    st = SensorCheckSettings()
+    got = {name: getattr(st, name) for name in FIELDS}
+    assert got == DEFAULTS_BEFORE
+    assert all(type(got[k]) is type(v) for k, v in DEFAULTS_BEFORE.items())
+
+
 def _field(spec):
     assert spec.name.startswith('sensor_check.')
     return spec.name[len('sensor_check.'):]
@@ -40,14 +58,19 @@ def test_spec_default_is_the_dataclass_default_and_inside_its_range(spec):
     SensorCheckSettings(**{_field(spec): spec.max if spec.max is not None else spec.default})
 
 
+def _refusal(spec, word, limit):
+    """The check_limits message for a value of ``spec`` beyond ``limit``, as a regex."""
+    unit = f' {spec.shown_unit}' if spec.shown_unit else ''
+    return rf'^{re.escape(spec.name)}: \S+{re.escape(unit)} is {word} {re.escape(f"{limit:g}{unit}")}$'
+
+
 @pytest.mark.parametrize('spec', [s for s in SENSOR_CHECK_SPECS if s.min is not None], ids=lambda s: s.name)
 def test_a_value_outside_the_range_is_refused_naming_the_field_and_limit(spec):
     below = spec.min - 1 if isinstance(spec.default, int) else spec.min - max(abs(spec.min), 1e-3) * 0.5
-    unit = f' {spec.shown_unit}' if spec.shown_unit else ''
-    with pytest.raises(SettingError, match=rf'^{re.escape(spec.name)}: \S+{re.escape(unit)} is below the minimum {re.escape(f"{spec.min:g}{unit}")}$'):
+    with pytest.raises(SettingError, match=_refusal(spec, 'below the minimum', spec.min)):
         SensorCheckSettings(**{_field(spec): below})
     above = spec.max + 1 if isinstance(spec.default, int) else spec.max * 2
-    with pytest.raises(SettingError, match=rf'^{re.escape(spec.name)}: \S+{re.escape(unit)} is above the maximum {re.escape(f"{spec.max:g}{unit}")}$'):
+    with pytest.raises(SettingError, match=_refusal(spec, 'above the maximum', spec.max)):
         SensorCheckSettings(**{_field(spec): above})
 
 

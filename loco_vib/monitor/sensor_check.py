@@ -144,35 +144,37 @@ _INTERNAL_SPECS = (
     _limit('gain_min_bands', GAIN_MIN_BANDS, 'judged bands the gain rule needs', '', 3, 30),
 )
 
+_DEFAULT = {s.name[len(SENSOR_CHECK_PREFIX):]: s.default for s in SENSOR_CHECK_SPECS + _INTERNAL_SPECS}
+
 
 @dataclass
 class SensorCheckSettings:
     """The sensor check's limits; the fields named in SENSOR_CHECK_SPECS (and _INTERNAL_SPECS) are
     checked against those ranges (SettingError, a ValueError, naming ``sensor_check.<field>`` and the
-    limit). Defaults are the specs' defaults."""
-    enabled: bool = True                  # False: always ok, never withholds (the bench's "before")
-    dropout_timeout_s: float = 1.0
-    flatline_min_s: float = 0.05
-    clip_samples: int = 5
-    spike_k: float = 12.0
-    spike_count: int = 2
-    spike_neighbour_tolerance: float = SPIKE_NEIGHBOUR_TOLERANCE
-    bias_limit_m_s2: float = 0.5
-    bias_rms_fraction: float = 0.1        # and above this fraction of the window's RMS
-    reference_windows: int = 0            # 0: gain and noise not checked
-    gain_ratio: float = 1.41              # ±3 dB
-    gain_spread_db: float = 3.3           # every judged band within this of the bands' median ratio (dB)
-    gain_band_min_share: float = 1e-3     # bands judged: ≥ this fraction of the axis's reference power
-    gain_band_low_hz: float = 20.0        # lowest octave band edge
-    gain_min_bands: int = GAIN_MIN_BANDS  # judged bands needed (≥ 3: a shape to compare)
-    noise_ratio: float = 10.0             # +20 dB of HF floor beyond the broadband change
-    noise_max_kurtosis: float = 4.0       # the HF band's kurtosis: Gaussian noise 3, impacts far above
+    limit); their defaults are the specs' (one definition)."""
+    enabled: bool = _DEFAULT['enabled']        # False: always ok, never withholds (the bench's "before")
+    dropout_timeout_s: float = _DEFAULT['dropout_timeout_s']
+    flatline_min_s: float = _DEFAULT['flatline_min_s']
+    clip_samples: int = _DEFAULT['clip_samples']
+    spike_k: float = _DEFAULT['spike_k']
+    spike_count: int = _DEFAULT['spike_count']
+    spike_neighbour_tolerance: float = _DEFAULT['spike_neighbour_tolerance']
+    bias_limit_m_s2: float = _DEFAULT['bias_limit_m_s2']
+    bias_rms_fraction: float = _DEFAULT['bias_rms_fraction']
+    reference_windows: int = 0                 # 0: gain and noise not checked
+    gain_ratio: float = _DEFAULT['gain_ratio']  # 1.41: ±3 dB
+    gain_spread_db: float = _DEFAULT['gain_spread_db']
+    gain_band_min_share: float = _DEFAULT['gain_band_min_share']
+    gain_band_low_hz: float = _DEFAULT['gain_band_low_hz']
+    gain_min_bands: int = _DEFAULT['gain_min_bands']   # ≥ 3: a shape to compare
+    noise_ratio: float = _DEFAULT['noise_ratio']       # 10: +20 dB of HF floor beyond the broadband change
+    noise_max_kurtosis: float = _DEFAULT['noise_max_kurtosis']
     hf_band_fraction: tuple = (0.35, 0.44)
-    cross_noise_db: float = 32.0          # where no reference: HF floor this far above the other points' median
-    timing_tolerance_s: float = 2.0e-4
+    cross_noise_db: float = _DEFAULT['cross_noise_db']
+    timing_tolerance_s: float = _DEFAULT['timing_tolerance_s']
     polarity_band_hz: tuple = (20.0, 2000.0)
-    polarity_min_r: float = 0.3
-    polarity_speed_tolerance: float = 0.005   # reference windows judged within ±this fraction of their speed
+    polarity_min_r: float = _DEFAULT['polarity_min_r']
+    polarity_speed_tolerance: float = _DEFAULT['polarity_speed_tolerance']
     speed_step: float = 0.05
 
     def __post_init__(self):

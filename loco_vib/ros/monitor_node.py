@@ -14,7 +14,9 @@ stopped (no block for ``stale_timeout_s``) or never started; message = the flagg
 sensor.fault (loco_vib.monitor.sensor_check), speed_rpm, rms, peak, crest_factor, kurtosis and
 B.freq_hz, B.level, B.snr_db, B.detected, B.state for each band B, plus malformed_blocks, gaps,
 window_end_s, demod_band_hz. Catalogue, time origin, speeds and the cross-point sensor checks are
-the shared MonitorSession of loco_vib.monitor.session (also behind ``loco-vib analyze``).
+the shared MonitorSession of loco_vib.monitor.session (also behind ``loco-vib analyze``). The
+sensor check's limits are the ``sensor_check.<field>`` parameters, declared from
+loco_vib.monitor.sensor_check.SENSOR_CHECK_SPECS (the table that also validates SensorCheckSettings).
 A malformed block is counted, skipped and reported with (at least) WARN on the next status.
 The sample rate is the ``sample_rate_hz`` parameter's, or (0, the default) the majority rate of the
 recent blocks (loco_vib.monitor.stream.PointStream): one bad block cannot lock a point out of its
