@@ -144,3 +144,20 @@ def test_simulator_fault_against_its_healthy_twin(tmp_path, capsys):
     assert left['bearing_outer_race']['state_final'] == 'alarm'
     assert left['bearing_outer_race']['freq_hz'] == pytest.approx(85.75, rel=0.01)
     assert left['bearing_outer_race']['level'] > 4 * ok['bearing_left']['bands']['bearing_outer_race']['level']
+
+
+def test_sensor_check_limits_from_the_command_line(bag, capsys):
+    """--sensor-check LIMIT=VALUE sets the node's sensor_check.<LIMIT> in analyze: with the check off
+    the truncated record's dropout warn on bearing_right is gone; a value out of range ends the run
+    with one line naming the option, the parameter and the limit."""
+    assert cli.main(['analyze', bag, '--json', '--points', 'bearing_right', '--sensor-check', 'enabled=false']) == 0
+    right = json.loads(capsys.readouterr().out)['points']['bearing_right']
+    assert right['sensor']['faults'] == {} and right['level_worst'] == 'ok' and right['malformed_blocks'] == 1
+    for item, message in (('spike_k=1', '--sensor-check sensor_check.spike_k: 1 is below the minimum 3'),
+                          ('gain_ratio=true', '--sensor-check sensor_check.gain_ratio: must be a number in 1, got True'),
+                          ('spike_k', "--sensor-check 'spike_k': need LIMIT=VALUE, LIMIT one of "),
+                          ('hf_band_fraction=0.3', "--sensor-check 'hf_band_fraction=0.3': need LIMIT=VALUE")):
+        assert cli.main(['analyze', bag, '--sensor-check', item]) == 2
+        out = capsys.readouterr()
+        (line,) = out.err.strip().splitlines()
+        assert out.out == '' and line.startswith(f'loco-vib analyze: {message}'), line
