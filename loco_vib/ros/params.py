@@ -15,8 +15,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 
 from loco_vib.config.limits import number_in_range
-from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, validate_setting
-from loco_vib.sim.settings import check_spec_value as check_value
+from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, check_spec_value
 
 _TYPE_OF = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
             float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
@@ -60,17 +59,6 @@ def descriptor_for(spec):
         constraints.append('one of: ' + '|'.join(spec.choices))
     d.additional_constraints = '; '.join(constraints)
     return d
-
-
-def check_spec_value(spec, value):
-    """Return ``value`` converted to the spec's type, or raise SettingError naming the limit.
-
-    Names in the simulator's SETTING_SPECS table go through ``validate_setting`` (the single source of
-    truth); other specs (node-only parameters) follow the same rules (``settings.check_spec_value``).
-    """
-    if SPECS_BY_NAME.get(spec.name) is spec:
-        return validate_setting(spec.name, value)
-    return check_value(spec, value)
 
 
 def check_flag(flag, spec, value, *, lo_open=False, error=SettingError):

@@ -167,21 +167,7 @@ def validate_setting(name, value):
     spec = SPECS_BY_NAME.get(name)
     if spec is None:
         raise SettingError(f'{name}: unknown setting')
-    default = spec.default
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise SettingError(f'{name}: must be true or false, got {value!r}')
-        return value
-    if isinstance(default, float):
-        value = finite_number(name, value, kind=f'a number in {spec.unit or "1"}', error=SettingError)
-        return check_limits(spec, value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise SettingError(f'{name}: must be a string, got {value!r}')
-        if spec.choices and value not in spec.choices:
-            raise SettingError(f'{name}: must be one of {"|".join(spec.choices)}, got {value!r}')
-        return value
-    raise SettingError(f'{name}: unsupported type')
+    return check_spec_value(spec, value)
 
 
 @dataclass(frozen=True)
