@@ -115,12 +115,12 @@ SENSOR_CHECK_SPECS = (
            'of its RMS)', 'm/s^2', 0.001, 1000.0),
     _limit('bias_rms_fraction', 0.1, 'bias warn only when the mean also exceeds this fraction of the RMS', '1',
            0.0, 10.0),
-    _limit('gain_ratio', 1.41, 'gain warn when the median band-power ratio (amplitude) to the healthy reference '
-           'is outside [1/this, this]', '1', 1.01, 10.0),
+    _limit('gain_ratio', 1.41, 'gain warn when the octave bands\' median ratio (amplitude) to the healthy '
+           'reference is outside [1/this, this] (1.41: 3 dB)', '1', 1.01, 10.0),
     _limit('gain_spread_db', 3.3, 'gain judged only when every judged band lies within this of the bands\' '
            'median ratio', 'dB', 0.1, 40.0),
-    _limit('noise_ratio', 10.0, 'noise warn when the high-frequency floor rose by this factor beyond the '
-           'broadband change (power)', '1', 1.01, 1.0e4),
+    _limit('noise_ratio', 10.0, 'noise warn when the high-frequency floor (amplitude) rose by this factor beyond '
+           'the broadband RMS change (10: 20 dB)', '1', 1.01, 1.0e4),
     _limit('noise_max_kurtosis', 4.0, 'noise only when the high-frequency band is Gaussian: kurtosis at most '
            'this (Gaussian 3, impacts far above)', '1', 3.0, 1000.0),
     _limit('cross_noise_db', 32.0, 'where no reference: noise warn when the floor is this far above the other '
@@ -183,13 +183,12 @@ class SensorCheckSettings:
             setattr(self, name, check_spec_value(spec, getattr(self, name)))
 
     @classmethod
-    def from_parameters(cls, values, **others):
-        """Settings from {``sensor_check.<field>``: value} (the monitor node's parameters; names
-        without the prefix are ignored) and ``others`` by field name."""
+    def from_parameters(cls, values):
+        """Settings from {``sensor_check.<field>``: value} (the monitor node's parameters, the
+        ``analyze --sensor-check`` options); other names are ignored, the rest keep their defaults."""
         names = {f.name for f in fields(cls)}
-        mine = {k[len(SENSOR_CHECK_PREFIX):]: v for k, v in values.items() if k.startswith(SENSOR_CHECK_PREFIX)
-                and k[len(SENSOR_CHECK_PREFIX):] in names}
-        return cls(**mine, **others)
+        n = len(SENSOR_CHECK_PREFIX)
+        return cls(**{k[n:]: v for k, v in values.items() if k.startswith(SENSOR_CHECK_PREFIX) and k[n:] in names})
 
 
 @dataclass
