@@ -154,7 +154,7 @@ def test_sensor_check_limits_from_the_command_line(bag, capsys):
     right = json.loads(capsys.readouterr().out)['points']['bearing_right']
     assert right['sensor']['faults'] == {} and right['level_worst'] == 'ok' and right['malformed_blocks'] == 1
     for item, message in (('spike_k=1', '--sensor-check sensor_check.spike_k: 1 is below the minimum 3'),
-                          ('gain_ratio=true', '--sensor-check sensor_check.gain_ratio: must be a number in 1, got True'),
+                          ('gain_ratio=true', '--sensor-check sensor_check.gain_ratio: must be a number, got True'),
                           ('spike_k', "--sensor-check 'spike_k': need LIMIT=VALUE, LIMIT one of "),
                           ('hf_band_fraction=0.3', "--sensor-check 'hf_band_fraction=0.3': need LIMIT=VALUE")):
         assert cli.main(['analyze', bag, '--sensor-check', item]) == 2

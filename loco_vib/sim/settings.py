@@ -150,7 +150,8 @@ def check_spec_value(spec, value):
         if isinstance(value, bool) or not isinstance(value, int):
             raise SettingError(f'{name}: must be an integer, got {value!r}')
     elif isinstance(default, float):
-        value = finite_number(name, value, kind=f'a number in {spec.unit or "1"}', error=SettingError)
+        kind = f'a number in {spec.shown_unit}' if spec.shown_unit else 'a number'
+        value = finite_number(name, value, kind=kind, error=SettingError)
     elif isinstance(default, str):
         if not isinstance(value, str):
             raise SettingError(f'{name}: must be a string, got {value!r}')
