@@ -4,8 +4,6 @@ limit, exit code 2, no traceback, and promptly (the 100-million-element config g
 import copy
 import os
 import re
-import subprocess
-import sys
 
 import pytest
 import yaml
@@ -14,12 +12,11 @@ from loco_vib.config import ConfigError, default_config_path, load_config, parse
 from loco_vib.config import limits as L
 from loco_vib.config.loader import yaml_load
 from paper_shaft import MINIMAL_YAML
+import cli_process
 
 
 def run_cli(*args, timeout=120):
-    env = dict(os.environ, MPLBACKEND='Agg')
-    return subprocess.run([sys.executable, '-m', 'loco_vib.cli', *args], capture_output=True, text=True,
-                          env=env, timeout=timeout)
+    return cli_process.run_cli(*args, timeout=timeout)
 
 
 def one_line_error(r, command):

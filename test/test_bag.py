@@ -17,6 +17,7 @@ from loco_vib.bag.qos import dump_qos_profiles, parse_qos_profiles, qos_profile
 from mcap.reader import make_reader  # noqa: E402
 from rosbags.rosbag2 import Reader as RosbagsReader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+from cli_process import CLI
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 TYPES = ['sensor_msgs/msg/PointCloud2', 'sensor_msgs/msg/JointState', 'rosgraph_msgs/msg/Clock',
@@ -518,8 +519,7 @@ def test_cli_info_and_repair(tmp_path):
     stream = _stream(n_blocks=20)
     _killed_bag(tmp_path / 'k', stream)
     env = dict(os.environ)
-    # not `-m loco_vib.cli`: that runs cli.py twice (as __main__ too) and CommandError stops matching
-    cmd = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main())', 'bag']
+    cmd = [*CLI, 'bag']
     res = subprocess.run(cmd + ['info', str(tmp_path / 'k')], capture_output=True, text=True, env=env, timeout=60)
     assert res.returncode == 0, res.stderr
     assert 'incomplete' in res.stdout and 'warning: ' in res.stderr

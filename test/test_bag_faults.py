@@ -6,7 +6,6 @@ import random
 import re
 import shutil
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,8 +16,9 @@ from rosbags.rosbag2 import Reader as RosbagsReader
 from loco_vib.bag import BagError, BagWriter, open_bag, repair_bag
 from loco_vib.topics import cdr
 from loco_vib.bag import writer as writer_module
+import cli_process
 
-CLI = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main())', 'bag']
+CLI = [*cli_process.CLI, 'bag']
 T0 = 1_765_000_000_000_000_000
 
 

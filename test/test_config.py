@@ -1,13 +1,12 @@
 """YAML machine config: the minimal file of issue 2 loads; broken files fail with the field path."""
 import os
-import subprocess
-import sys
 
 import pytest
 
 from loco_vib.config import ConfigError, default_config_path, load_config, parse_config
 from loco_vib.config.loader import yaml_load
 from paper_shaft import MINIMAL_YAML
+import cli_process
 
 MINIMAL = MINIMAL_YAML
 
@@ -149,9 +148,7 @@ def test_missing_and_empty_files(tmp_path):
 
 
 def run_cli(*args):
-    env = dict(os.environ, MPLBACKEND='Agg')
-    return subprocess.run([sys.executable, '-m', 'loco_vib.cli', *args], capture_output=True, text=True,
-                          env=env, timeout=120)
+    return cli_process.run_cli(*args, timeout=120)
 
 
 @pytest.mark.parametrize('text, needle', [

@@ -5,7 +5,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -17,9 +16,9 @@ from rosbags.typesys import Stores, get_typestore
 
 from loco_vib.dataset.spec import SpecError, parse_spec
 from loco_vib.sim.settings import FAULT_SPECS, fault_kind
+from cli_process import CLI
 
 ROOT = Path(__file__).resolve().parents[1]
-CLI = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))']
 FAULT = 'fault.bearing_left.outer_race_depth_mm'
 
 

@@ -1,6 +1,5 @@
 """`loco-vib export`: windows of the committed sample bag checked against rosbags' decoding of it."""
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +10,10 @@ from rosbags.typesys import Stores, get_typestore
 
 from loco_vib.dataset.windows import ExportError, bag_windows
 from loco_vib.sim.settings import FAULT_SPECS
+from cli_process import CLI
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / 'bags' / 'sample'      # 4 s; outer race 0.1 mm on bearing_left from 2 s
-CLI = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))']
 FAULT = 'fault.bearing_left.outer_race_depth_mm'
 
 

@@ -4,10 +4,10 @@ The JS side (test/foxglove/read_bag.js) is the app's parseChannel for cdr + ros2
 reference it is compared with. The recorder's bag is checked in test_record_replay.py.
 """
 import subprocess
-import sys
 from pathlib import Path
 
 from foxglove_reader import check_against_rosbags, foxglove_read
+from cli_process import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -20,10 +20,8 @@ def test_committed_sample_bag_in_foxglove():
 
 def test_simulate_bag_in_foxglove(tmp_path):
     out = tmp_path / 'run'
-    cmd = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))',
-           'simulate', '--duration', '0.5', '--seed', '3', '--start-time-ns', '1700000000123456789', '--quiet',
-           '--out', str(out)]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    res = run_cli('simulate', '--duration', '0.5', '--seed', '3', '--start-time-ns', '1700000000123456789', '--quiet',
+                  '--out', out, timeout=300)
     assert res.returncode == 0, res.stderr
     report = check_against_rosbags(out)
     stamps = [int(s) for s in report['/loco_vib/accel/wheel_left']['stamps_ns']]

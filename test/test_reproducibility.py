@@ -4,12 +4,11 @@ run loads). Before, LLVM's floating-point contraction in the vectorised kernels 
 rounding, which moved ~1 % of the samples by one ADC step at constant speed and up to 0.7 m/s² on a
 scenario (a contact's fine-step decision flipped), so the same seed did not give the same bag."""
 import os
-import subprocess
-import sys
 
 import numpy as np
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
+from cli_process import run_cli
 
 # a low-speed ramp through re-basings (creep), an outer-race spall and a wheel flat (fine steps)
 RUN = ['simulate', '--duration', '1.5', '--speed-rpm', '300', '--set', 'speed_ramp_rpm_per_s=2000',
@@ -18,10 +17,7 @@ RUN = ['simulate', '--duration', '1.5', '--speed-rpm', '300', '--set', 'speed_ra
 
 
 def _simulate(out, numba_cache):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(numba_cache))
-    cmd = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))',
-           *RUN, '--out', str(out)]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
+    res = run_cli(*RUN, '--out', out, timeout=900, env=dict(os.environ, NUMBA_CACHE_DIR=str(numba_cache)))
     assert res.returncode == 0, res.stderr
 
 

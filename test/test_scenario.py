@@ -3,8 +3,6 @@ forms, offline runs that follow the script (speeds from the bag's JointState, fa
 faults status), bit-reproducibility, and a shortened copy of each shipped scenario."""
 import copy
 import math
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,6 +15,7 @@ from rosbags.typesys import Stores, get_typestore
 from loco_vib.sim import settings as settings_table
 from loco_vib.sim.scenario import ScenarioError, ScenarioPlayer, load_scenario, parse_scenario
 from loco_vib.sim.settings import SettingSpec, SimulationSettings
+from cli_process import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / 'config' / 'scenarios'
@@ -276,9 +275,7 @@ def test_simulate_scenario_bag_follows_the_ramps_and_faults_and_is_bit_reproduci
                     'law': 'exponential'}]}))
 
     def simulate(out, *extra):
-        cmd = [sys.executable, '-m', 'loco_vib.cli', 'simulate', '--scenario', str(scenario), '--quiet',
-               '--start-time-ns', '0', '--out', str(out), *extra]
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        res = run_cli('simulate', '--scenario', scenario, '--quiet', '--start-time-ns', '0', '--out', out, *extra)
         assert res.returncode == 0, res.stderr
         return res.stdout
 
@@ -319,13 +316,12 @@ def test_simulate_scenario_bag_follows_the_ramps_and_faults_and_is_bit_reproduci
 def test_simulate_refuses_a_broken_scenario_and_mixed_options(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text(yaml.safe_dump(broken(('events', 3, 'ramp', 'fault.bearing_left.outer_race_depth_mm'), 2)))
-    base = [sys.executable, '-m', 'loco_vib.cli', 'simulate', '--quiet', '--out', str(tmp_path / 'o')]
-    res = subprocess.run(base + ['--scenario', str(bad)], capture_output=True, text=True, timeout=120)
+    res = run_cli('simulate', '--quiet', '--out', tmp_path / 'o', '--scenario', bad, timeout=120)
     assert res.returncode != 0
     assert res.stderr.strip().splitlines()[-1].endswith(
         'events[3].ramp.fault.bearing_left.outer_race_depth_mm: 2 mm is above the maximum 0.5 mm')
-    res = subprocess.run(base + ['--scenario', str(SCENARIOS / 'acceleration_run.yaml'), '--speed-rpm', '100'],
-                         capture_output=True, text=True, timeout=120)
+    res = run_cli('simulate', '--quiet', '--out', tmp_path / 'o', '--scenario', SCENARIOS / 'acceleration_run.yaml',
+                  '--speed-rpm', '100', timeout=120)
     assert res.returncode != 0 and '--speed-rpm: cannot be combined with --scenario' in res.stderr
     assert not (tmp_path / 'o').exists()
 

@@ -10,6 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import PointCloud2
 
 from ros_harness import RELIABLE_QOS, RosGraph
+from cli_process import run_cli
 
 DOMAIN = 84
 NODE = '/loco_vib_simulator'
@@ -79,14 +80,11 @@ def test_live_blocks_equal_the_offline_command_block_by_block(played):
     assert len([k for k in live if k < 60]) >= 30     # discovery can cost the first blocks; most of the rest
 
     # the offline command in its own process, as a user runs it (no state shared with this test process)
-    import subprocess
-    import sys
     from loco_vib.bag import open_bag
     from loco_vib.topics import cdr
     out = played['path'].parent / 'offline_bag'
-    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'simulate', '--scenario', str(played['path']),
-                          '--quiet', '--start-time-ns', '0', '--block-size', str(BLOCK), '--out', str(out)],
-                         capture_output=True, text=True, timeout=600)
+    res = run_cli('simulate', '--scenario', played['path'], '--quiet', '--start-time-ns', '0', '--block-size', BLOCK,
+                  '--out', out)
     assert res.returncode == 0, res.stderr
     offline_blocks = {}
     with open_bag(str(out)) as bag:

@@ -3,8 +3,6 @@ file, detections and false alarms. Expected numbers are worked out by hand from 
 write (stamps, onsets, the states' switching times), not captured from the scorer."""
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -12,6 +10,7 @@ import pytest
 from loco_vib.bag import BagWriter
 from loco_vib.topics import cdr
 from loco_vib.cli import main as cli_main
+from cli_process import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = str(ROOT / 'bags' / 'sample')          # 4 s, outer race 0.1 mm on bearing_left from 2.0 s
@@ -194,8 +193,7 @@ def test_one_line_errors(tmp_path, mapping):
               f'--config config {not_yaml}: {not_yaml}: not valid YAML')]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     for argv, text in cases:
-        r = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'score', *argv], capture_output=True, text=True,
-                           env=env, timeout=120)
+        r = run_cli('score', *argv, env=env, timeout=120)
         assert r.returncode == 2, (argv, r.stdout, r.stderr)
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith('loco-vib score: ') and text in lines[0], (argv, r.stderr)

@@ -2,8 +2,6 @@
 sensor chain), the band rule (withheld / flagged), and the whole path simulate → analyze, where the
 fault is named on the right point only."""
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -12,6 +10,7 @@ from loco_vib.monitor import CatalogueInputs, MonitorSettings, PointMonitor
 from loco_vib.monitor.sensor_check import (EXPECTED_FINDING, SensorCheck, SensorCheckSettings, spike_count,
                                            timing_offsets, window_findings)
 from loco_vib.monitor.synthetic import Fault, synthesize
+from cli_process import run_cli
 
 FS = 20000.0
 ST = SensorCheckSettings()
@@ -132,17 +131,15 @@ def test_every_injectable_sensor_fault_has_an_expected_finding():
 @pytest.fixture(scope='module')
 def faulty_bag(tmp_path_factory):
     out = tmp_path_factory.mktemp('sc') / 'bag'
-    cmd = [sys.executable, '-m', 'loco_vib.cli', 'simulate', '--duration', '5', '--quiet', '--out', str(out),
-           '--set', 'sensor.bearing_left.spike_rate_hz=20@1.5', '--set', 'sensor.wheel_right.stuck=true@2',
-           '--set', 'sensor.bearing_right.time_offset_ms=2@1', '--set', 'sensor.wheel_left.bias_m_s2=3@1.5']
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    res = run_cli('simulate', '--duration', '5', '--quiet', '--out', out,
+                  '--set', 'sensor.bearing_left.spike_rate_hz=20@1.5', '--set', 'sensor.wheel_right.stuck=true@2',
+                  '--set', 'sensor.bearing_right.time_offset_ms=2@1', '--set', 'sensor.wheel_left.bias_m_s2=3@1.5')
     assert res.returncode == 0, res.stderr
     return out
 
 
 def test_simulate_then_analyze_names_each_fault_on_its_point(faulty_bag):
-    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'analyze', str(faulty_bag), '--json'],
-                         capture_output=True, text=True, timeout=600)
+    res = run_cli('analyze', faulty_bag, '--json')
     assert res.returncode == 0, res.stderr
     pts = json.loads(res.stdout)['points']
     want = {'bearing_left': ('spikes', 'warn'), 'wheel_right': ('flatline', 'alarm'),
@@ -197,8 +194,7 @@ def test_sensor_faults_from_a_scenario_file_reach_the_truth_and_the_check(tmp_pa
                         '  - {at_s: 1.5, set: {sensor.bearing_left.spike_rate_hz: 20}}\n'
                         '  - {at_s: 2.0, set: {sensor.wheel_right.stuck: true}}\n')
     out = tmp_path / 'bag'
-    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'simulate', '--scenario', str(scenario), '--quiet',
-                          '--start-time-ns', str(START_NS), '--out', str(out)], capture_output=True, text=True, timeout=600)
+    res = run_cli('simulate', '--scenario', scenario, '--quiet', '--start-time-ns', START_NS, '--out', out)
     assert res.returncode == 0, res.stderr
     truth = []                                   # (stamp s from the first status, spike rate, stuck)
     with open_bag(str(out)) as bag:
@@ -213,8 +209,7 @@ def test_sensor_faults_from_a_scenario_file_reach_the_truth_and_the_check(tmp_pa
         t = (stamp - START_NS) * 1e-9             # simulation time of the status (end of its block)
         assert rate == (20.0 if t > 1.5 + 1e-9 else 0.0), (t, rate)
         assert stuck == ('true' if t > 2.0 + 1e-9 else 'false'), (t, stuck)
-    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'analyze', str(out), '--json'],
-                         capture_output=True, text=True, timeout=600)
+    res = run_cli('analyze', out, '--json')
     assert res.returncode == 0, res.stderr
     pts = json.loads(res.stdout)['points']
     assert set(pts['bearing_left']['sensor']['faults']) == {'spikes'}, pts['bearing_left']['sensor']

@@ -25,6 +25,7 @@ from bench.bench_sensors import cross_point_judged, cross_point_ratios, cross_po
 from loco_vib.monitor.sensor_check import (SensorCheck, SensorCheckSettings, _levels, common_band_factor,
                                            cross_point_noise, gain_bands, median_levels, speed_bin)
 from test_sensor_check_polarity import ramp  # noqa: F401  (the FE ramp fixture, one definition)
+from cli_process import run_cli
 
 FS = 20000.0
 N = int(FS)
@@ -185,19 +186,14 @@ def test_simulate_then_analyze_finds_noise_on_a_ramp_beyond_the_learnt_speeds(tm
     rule nothing was judged there). The noise is found on bearing_left within the two windows after
     the onset; no other point has a noise finding."""
     import json
-    import subprocess
-    import sys
     scenario = tmp_path / 'ramp_noise.yaml'
     scenario.write_text('name: ramp_noise\nduration_s: 8\nseed: 1\ninitial:\n  speed_rpm: 2000\n  torque_nm: 4500\n'
                         'events:\n  - {at_s: 0, ramp: {speed_rpm: 2480}, over_s: 8, label: accelerate}\n'
                         '  - {at_s: 5, set: {sensor.bearing_left.extra_noise_m_s2: 1.0}, label: loose mount}\n')
     out = tmp_path / 'bag'
-    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'simulate', '--scenario', str(scenario), '--quiet',
-                          '--out', str(out), '--start-time-ns', '1700000000000000000'],
-                         capture_output=True, text=True, timeout=600)
+    res = run_cli('simulate', '--scenario', scenario, '--quiet', '--out', out, '--start-time-ns', '1700000000000000000')
     assert res.returncode == 0, res.stderr
-    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'analyze', str(out), '--json', '--baseline-windows', '4'],
-                         capture_output=True, text=True, timeout=600)
+    res = run_cli('analyze', out, '--json', '--baseline-windows', '4')
     assert res.returncode == 0, res.stderr
     pts = json.loads(res.stdout)['points']
     for p in ('bearing_right', 'wheel_left', 'wheel_right'):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from loco_vib.monitor.sensor_check import SensorCheck, SensorCheckSettings, common_band_factor
+from cli_process import run_cli
 
 FS = 20000.0
 BLOCK = 1000
@@ -193,16 +194,11 @@ def test_simulate_then_analyze_blames_the_sensor_with_the_gain_only(tmp_path):
     appears on the left box at 8 s. The gain is named on its point, the spall is seen as a bearing
     fault and is no sensor finding anywhere."""
     import json
-    import subprocess
-    import sys
     out = tmp_path / 'bag'
-    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'simulate', '--duration', '12', '--quiet', '--out',
-                          str(out), '--start-time-ns', '1700000000000000000', '--set', 'sensor.wheel_right.gain=0.5@4',
-                          '--set', 'fault.bearing_left.outer_race_depth_mm=0.1@8'], capture_output=True, text=True,
-                         timeout=600)
+    res = run_cli('simulate', '--duration', '12', '--quiet', '--out', out, '--start-time-ns', '1700000000000000000',
+                  '--set', 'sensor.wheel_right.gain=0.5@4', '--set', 'fault.bearing_left.outer_race_depth_mm=0.1@8')
     assert res.returncode == 0, res.stderr
-    res = subprocess.run([sys.executable, '-m', 'loco_vib.cli', 'analyze', str(out), '--json', '--baseline-windows', '6'],
-                         capture_output=True, text=True, timeout=600)
+    res = run_cli('analyze', out, '--json', '--baseline-windows', '6')
     assert res.returncode == 0, res.stderr
     pts = json.loads(res.stdout)['points']
     assert pts['bearing_left']['bands']['bearing_outer_race']['state_worst'] in ('warn', 'alarm')

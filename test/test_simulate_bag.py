@@ -1,6 +1,4 @@
 """Bags written by `loco-vib simulate` are rosbag2 bags an independent reader (rosbags) decodes fully."""
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -8,6 +6,7 @@ import pytest
 from rosbags.rosbag2 import Reader
 from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.typesys import Stores, get_typestore
+from cli_process import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 TOPICS = {'/loco_vib/accel/bearing_left', '/loco_vib/accel/bearing_right', '/loco_vib/accel/wheel_left',
@@ -27,10 +26,8 @@ def _decode_all(path):
 def simulated_run(tmp_path_factory):
     """(bag path, stdout) of `loco-vib simulate`, run in a fresh directory with a relative --out as the README does."""
     cwd = tmp_path_factory.mktemp('sim')
-    cmd = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))',
-           'simulate', '--duration', '1.5', '--seed', '1', '--fault', 'inner_race@bearing_right:0.05@0.25',
-           '--start-time-ns', '1700000000000000000', '--quiet', '--out', 'bags/run']
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=cwd)
+    res = run_cli('simulate', '--duration', '1.5', '--seed', '1', '--fault', 'inner_race@bearing_right:0.05@0.25',
+                  '--start-time-ns', '1700000000000000000', '--quiet', '--out', 'bags/run', timeout=300, cwd=cwd)
     assert res.returncode == 0, res.stderr
     return cwd / 'bags' / 'run', res.stdout
 
@@ -111,9 +108,7 @@ def test_committed_sample_bag_is_what_make_sample_bag_makes_now(tmp_path):
     from loco_vib.config.loader import default_config_path, load_config
     from loco_vib.sim.sensors import G
     out = tmp_path / 'sample'
-    cmd = [sys.executable, '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))',
-           *_sample_bag_recipe(), '--out', str(out)]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    res = run_cli(*_sample_bag_recipe(), '--out', out)
     assert res.returncode == 0, res.stderr
     fresh, committed = _decode_all(out), _decode_all(ROOT / 'bags' / 'sample')
     assert set(fresh) == set(committed) == TOPICS
