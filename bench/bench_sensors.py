@@ -1072,19 +1072,19 @@ def _drive_cycle_window_sets(bag, onset_s=None):
     from loco_vib.monitor.sensor_check import _levels
     st = _check_settings()
     rows = []
-    check_polarity = session.MonitorSession._check_polarity
+    cross_point_checks = session.MonitorSession._cross_point_checks
 
-    def recording(self, _orig=check_polarity):
-        k = self._polarity_k
+    def recording(self, _orig=cross_point_checks):
+        k = self._cross_point_k
         _orig(self)
-        if self._polarity_k != k:
+        if self._cross_point_k != k:
             same = {p: m.last_window for p, m in self.monitors.items()
-                    if m.last_window is not None and m.last_window[0] == self._polarity_k}
+                    if m.last_window is not None and m.last_window[0] == self._cross_point_k}
             mon = next(iter(self.monitors.values()))
             rpms = [w[2] for w in same.values() if w[2] == w[2]]
-            rows.append((self._polarity_k * self.settings.update_period_s, float(np.median(rpms)) if rpms else 0.0,
+            rows.append((self._cross_point_k * self.settings.update_period_s, float(np.median(rpms)) if rpms else 0.0,
                          {p: _levels(w[1], mon.fs, st) for p, w in same.items()}))
-    with mock.patch.object(session.MonitorSession, '_check_polarity', recording):
+    with mock.patch.object(session.MonitorSession, '_cross_point_checks', recording):
         res = run_drive_cycle([bag], {'as it is': None}, {bag: onset_s} if onset_s is not None else None)
     return res[bag]['as it is'], [r for r in rows if len(r[2]) == 4]
 

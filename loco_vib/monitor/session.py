@@ -92,7 +92,7 @@ class MonitorSession:
         self._speeds = []                # (t_s, motor, axle, angle), for monitors created later
         self._stamps = {}                # point -> (newest block stamp ns, block period ns, newest data t)
         self._polarity = None
-        self._polarity_k = None          # grid index of the last window set checked
+        self._cross_point_k = None       # grid index of the last window set checked
 
     @property
     def t_ref_ns(self):
@@ -150,7 +150,7 @@ class MonitorSession:
             self._stamps[point] = (int(stamp_ns), period_ns, mon.newest_t)
         return verdict
 
-    def _check_polarity(self):
+    def _cross_point_checks(self):
         """Run the cross-point checks (polarity; noise where a point has no reference at the speed) on
         the newest grid window all live points share."""
         wins = {p: m.last_window for p, m in self.monitors.items() if m.last_window is not None}
@@ -158,16 +158,16 @@ class MonitorSession:
             return
         k = max(w[0] for w in wins.values())
         same = {p: w for p, w in wins.items() if w[0] == k}
-        if len(same) < 3 or k == self._polarity_k:
+        if len(same) < 3 or k == self._cross_point_k:
             return
-        self._polarity_k = k
+        self._cross_point_k = k
         mon = next(iter(self.monitors.values()))
         if self._polarity is None:
             self._polarity = PolarityCheck(mon.sensor.settings, mon.fs)
         rpms = [w[2] for w in same.values() if w[2] == w[2]]
-        found = self._polarity.check({p: w[1] for p, w in same.items()}, float(np.median(rpms)) if rpms else 0.0)
-        noise = cross_point_noise({p: self.monitors[p].sensor for p in same}, {p: w[1] for p, w in same.items()},
-                                  mon.fs, mon.sensor.settings)
+        windows = {p: w[1] for p, w in same.items()}
+        found = self._polarity.check(windows, float(np.median(rpms)) if rpms else 0.0)
+        noise = cross_point_noise({p: self.monitors[p].sensor for p in same}, windows, mon.fs, mon.sensor.settings)
         for p, m in self.monitors.items():
             m.sensor.set_polarity(found.get(p))
             m.sensor.set_cross_noise(noise.get(p))
@@ -179,7 +179,7 @@ class MonitorSession:
         mon = self.monitors.get(point)
         if mon is None:
             return None
-        self._check_polarity()
+        self._cross_point_checks()
         if silent_s is None and self._stamps:
             newest = max(v[2] for v in self._stamps.values() if v[2] is not None)
             own = self._stamps.get(point, (None, None, None))[2]

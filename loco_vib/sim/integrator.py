@@ -183,6 +183,8 @@ class TransmissionSimulator:
         cols.extend(shapes)
         self._creep_params = np.array([[self._creep_ch + i, c] for i, c in enumerate(coefficients)],
                                       float).reshape(-1, 2)
+        self._creep_idx = self._creep_params[:, 0].astype(int)      # the creep channels (columns of B)
+        self._creep_coef = self._creep_params[:, 1]                 # their Kalker coefficient × speed, N
         self.B = np.array(cols).T
         out = []
         for p in self.points:
@@ -261,7 +263,7 @@ class TransmissionSimulator:
         h = 1.0 / (self.sample_rate_hz * self.substeps)
         return complex_modal_basis(red, speed, self.cutoff_hz, h, self.order, self._state_channels, self.precision,
                                    self.static_correction, self._mesh_ch, self.mesh_subnodes, FINE_STEP_DIVISOR,
-                                   velocity_channels=self._creep_params[:, 0].astype(int))
+                                   velocity_channels=self._creep_idx)
 
     def _bearing_static(self, b, bc, d):
         """(forces, roller loads, roller angles) of bearing b at the static point: cached per static
@@ -519,7 +521,7 @@ class TransmissionSimulator:
             return
         V = self.model.rolling_speed
         ds = float(1.0 / V(new_speed) - 1.0 / V(old_speed))
-        ch, c = self._creep_params[:, 0].astype(int), self._creep_params[:, 1]
+        ch, c = self._creep_idx, self._creep_coef
         self._rh[:, ch] += ds * c * self._vh
 
     def _restart_history(self):
@@ -536,7 +538,7 @@ class TransmissionSimulator:
         y = np.zeros(nc)
         kern = b['kernel']
         v = np.real((kern[-2].astype(float) + 1j * kern[-1]) @ self._z)     # creep channels' velocities
-        ch, c = self._creep_params[:, 0].astype(int), self._creep_params[:, 1]
+        ch, c = self._creep_idx, self._creep_coef
         creep = -c * self._creep_offsets(omega[0, 0]) * v
         for _ in range(3):                    # y = Re(Cy z) + Dy r(y): the static correction's fixed point
             y[:ny] = np.real(Cy @ self._z) + Dy @ r
