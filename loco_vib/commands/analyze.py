@@ -10,6 +10,8 @@ import sys
 
 import numpy as np
 
+from loco_vib.commands.sensor_check_option import add_sensor_check_option, sensor_check_from_args
+
 HELP = 'Run the condition monitor over a recorded bag and print a per-point, per-band table'
 
 _RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
@@ -36,9 +38,7 @@ def register(parser):
                         help='healthy baseline (JSON from --save-baseline): band states relative to it')
     parser.add_argument('--save-baseline', metavar='FILE',
                         help='write the band levels of this (healthy) bag as a baseline JSON per point')
-    parser.add_argument('--sensor-check', metavar='LIMIT=VALUE', action='append', default=[],
-                        help='a sensor-check limit, as the monitor node\'s sensor_check.<LIMIT> parameter '
-                             '(e.g. spike_k=20, enabled=false; repeatable)')
+    add_sensor_check_option(parser)
 
 
 def summarize_sensor(samples):
@@ -132,37 +132,13 @@ def _settings_from_args(args):
         demod = parse_demod_band(args.demod_band)
     except ValueError as exc:
         raise CommandError(f'--demod-band {exc}') from None
-    sensor = _sensor_check_from_args(args.sensor_check)
+    sensor = sensor_check_from_args(args.sensor_check)
     try:
         return MonitorSettings(window_s=args.window, update_period_s=args.update_period,
                                false_alarm_probability=args.pfa, axis=args.axis, demod_band=demod,
                                baseline_windows=args.baseline_windows, sensor=sensor)
     except ValueError as exc:
         raise CommandError(str(exc)) from None
-
-
-def _sensor_check_from_args(items):
-    """SensorCheckSettings from the --sensor-check LIMIT=VALUE options (VALUE read as YAML, as ROS reads
-    ``-p sensor_check.LIMIT:=VALUE``); a bad one is a CommandError naming the option and the limit."""
-    import yaml
-
-    from loco_vib.cli import CommandError
-    from loco_vib.config.loader import yaml_load
-    from loco_vib.monitor.sensor_check import SENSOR_CHECK_PREFIX, SENSOR_CHECK_SPECS, SensorCheckSettings
-    known = {s.name[len(SENSOR_CHECK_PREFIX):] for s in SENSOR_CHECK_SPECS}
-    values = {}
-    for item in items:
-        name, sep, text = item.partition('=')
-        if not sep or name not in known:
-            raise CommandError(f'--sensor-check {item!r}: need LIMIT=VALUE, LIMIT one of {", ".join(sorted(known))}')
-        try:
-            values[SENSOR_CHECK_PREFIX + name] = yaml_load(text)
-        except yaml.YAMLError:
-            raise CommandError(f'--sensor-check {item!r}: the value is not readable YAML') from None
-    try:
-        return SensorCheckSettings.from_parameters(values)
-    except ValueError as exc:
-        raise CommandError(f'--sensor-check {exc}') from None
 
 
 def read_baseline_option(path):
