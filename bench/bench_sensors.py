@@ -396,7 +396,8 @@ def _speed_bin_polarity_check():
     bin, else a neighbouring bin's. Kept here, as a baseline, not in the monitor."""
     import math
 
-    from loco_vib.monitor.sensor_check import PolarityCheck, speed_bin
+    from bench.polarity_correlation import PolarityCheck
+    from loco_vib.monitor.sensor_check import speed_bin
 
     class SpeedBinPolarityCheck(PolarityCheck):
         def check(self, windows, rpm):
@@ -592,11 +593,11 @@ def _mechanical_row(parameter, value):
 def _polarity_turn_speeds(cfg, sim, blocks, healthy, seed, hop_s=0.1):
     """How close in speed the machine's own vertical correlations turn sign, on a healthy record
     through a chain (seed): 1-s windows every hop_s, each with its mean motor speed and the pair
-    correlations of ``PolarityCheck``; over every two windows and pair with |r| ≥ polarity_min_r in
-    the first and the opposite sign at ≥ half that size in the second (what the rule counts as
-    turned), the smallest relative speed difference. Returns (that fraction or None, the largest
-    |Δr| between windows within ±polarity_speed_tolerance of each other)."""
-    from loco_vib.monitor.sensor_check import PolarityCheck, correlation_turned
+    correlations of the former rule (``bench.polarity_correlation``); over every two windows and pair
+    with |r| ≥ MIN_R in the first and the opposite sign at ≥ half that size in the second (what that
+    rule counted as turned), the smallest relative speed difference. Returns (that fraction or None,
+    the largest |Δr| between windows within ±SPEED_TOLERANCE of each other)."""
+    from bench.polarity_correlation import MIN_R, SPEED_TOLERANCE, PolarityCheck, correlation_turned
     from loco_vib.sim.sensors import SensorChain
     st = _check_settings()
     chain = SensorChain(sim.points, cfg.sensors, FS, seed)
@@ -614,9 +615,9 @@ def _polarity_turn_speeds(cfg, sim, blocks, healthy, seed, hop_s=0.1):
         for sj, rj in wins[i + 1:]:
             d = abs(sj - si) / si
             for key, v in ri.items():
-                if d <= st.polarity_speed_tolerance:
+                if d <= SPEED_TOLERANCE:
                     near = max(near, abs(rj[key] - v))
-                if abs(v) >= st.polarity_min_r and correlation_turned(rj[key], v):
+                if abs(v) >= MIN_R and correlation_turned(rj[key], v):
                     turn = d if turn is None else min(turn, d)
     return turn, near
 
@@ -770,7 +771,7 @@ def run_operating_points(points=None, trials=OP_TRIALS, rules=None):
             res['polarity_turn'] = _polarity_turn_speeds(cfg, sim, blocks, healthy, 100)
             print(f'   [{op[0]}] healthy: the machine\'s vertical correlations turned sign (as the polarity rule counts '
                   f'it) {res["polarity_turn"][0]} apart in speed (fraction); largest change within ±'
-                  f'{_check_settings().polarity_speed_tolerance:g} of the speed {res["polarity_turn"][1]:.2f}', flush=True)
+                  f'0.005 of the speed {res["polarity_turn"][1]:.2f}', flush=True)
         if not op[3]:
             res['healthy_rule_numbers'] = _op_rule_numbers(cfg, sim, blocks, healthy, trials, 0.5)
             res['mechanical_rule_numbers'] = {m[0]: _op_rule_numbers(*mech[m], trials, 0.25) for m in OP_MECHANICAL}

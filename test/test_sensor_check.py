@@ -157,7 +157,11 @@ def test_simulate_then_analyze_names_each_fault_on_its_point(faulty_bag):
 
 
 def test_polarity_check_finds_the_flipped_point_only():
-    from loco_vib.monitor.sensor_check import PolarityCheck
+    """Four points sharing one broadband source on their vertical axes (gains of either sign) plus
+    independent noise: coherence (1/(1 + 0.04/g²))² ≥ 0.8 for every pair. A point with its lateral and
+    vertical axes negated is found, on that point only, at any speed (the phase is not keyed on it);
+    the others never."""
+    from loco_vib.monitor.polarity import PolarityCheck
     rng = np.random.default_rng(8)
     signs = {'a': 1.0, 'b': -1.0, 'c': 1.0, 'd': 0.7}
     check = PolarityCheck(SensorCheckSettings(reference_windows=3), FS)
@@ -166,7 +170,7 @@ def test_polarity_check_finds_the_flipped_point_only():
         common = rng.standard_normal(20000)
         out = {}
         for p, g in signs.items():
-            w = rng.standard_normal((3, 20000)) * 0.5
+            w = rng.standard_normal((3, 20000)) * 0.2
             w[2] += g * common
             if p == flip:
                 w[1:] *= -1.0
@@ -176,9 +180,10 @@ def test_polarity_check_finds_the_flipped_point_only():
         assert check.check(windows(), 3200.0) == {}          # learning
     assert check.check(windows(), 3200.0) == {}
     found = check.check(windows(flip='c'), 3200.0)
-    assert list(found) == ['c'] and 'turned sign' in found['c']
-    assert check.check(windows(), 3000.0) == {}               # same speed bin neighbourhood, healthy
-    assert check.check(windows(flip='a'), 4000.0) == {}       # no reference at this speed
+    assert list(found) == ['c'] and found['c'].startswith('vertical turned sign'), found
+    assert check.check(windows(), 3000.0) == {}               # healthy
+    found = check.check(windows(flip='a'), 4000.0)            # far from the learnt speed: still judged
+    assert list(found) == ['a']
     three = PolarityCheck(SensorCheckSettings(reference_windows=0), FS)
     assert three.check(windows(flip='a'), 3200.0) == {}       # without a reference: not judged
 

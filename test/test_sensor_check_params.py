@@ -13,19 +13,21 @@ from loco_vib.sim.settings import SettingError
 FIELDS = {f.name: f for f in dataclasses.fields(SensorCheckSettings)}
 # the limits a user tunes to their sensors (the task's list): each must be a parameter
 TUNABLE = ('enabled', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'gain_spread_db', 'noise_ratio',
-           'noise_max_kurtosis', 'cross_noise_db', 'timing_tolerance_s', 'polarity_min_r',
-           'polarity_speed_tolerance')
+           'noise_max_kurtosis', 'cross_noise_db', 'timing_tolerance_s', 'polarity_coherence',
+           'polarity_agreement')
 
 
 # SensorCheckSettings' defaults at 7b88c49, before they became the specs' (the task: unchanged), with
-# the README's sensor-check table stating the same rules (12 σ, 0.5 m/s², ±3 dB, 3.3 dB, 20 dB, ...)
+# the README's sensor-check table stating the same rules (12 σ, 0.5 m/s², ±3 dB, 3.3 dB, 20 dB, ...);
+# the polarity rule's own limits are those of its cross-spectral rule (n36: the former polarity_min_r and
+# polarity_speed_tolerance of the correlation rule are gone with it)
 DEFAULTS_BEFORE = {'enabled': True, 'dropout_timeout_s': 1.0, 'flatline_min_s': 0.05, 'clip_samples': 5,
                    'spike_k': 12.0, 'spike_count': 2, 'spike_neighbour_tolerance': 0.15, 'bias_limit_m_s2': 0.5,
                    'bias_rms_fraction': 0.1, 'reference_windows': 0, 'gain_ratio': 1.41, 'gain_spread_db': 3.3,
                    'gain_band_min_share': 1e-3, 'gain_band_low_hz': 20.0, 'gain_min_bands': 4, 'noise_ratio': 10.0,
                    'noise_max_kurtosis': 4.0, 'hf_band_fraction': (0.35, 0.44), 'cross_noise_db': 32.0,
-                   'timing_tolerance_s': 2.0e-4, 'polarity_band_hz': (20.0, 2000.0), 'polarity_min_r': 0.3,
-                   'polarity_speed_tolerance': 0.005, 'speed_step': 0.05}
+                   'timing_tolerance_s': 2.0e-4, 'polarity_band_hz': (20.0, 5000.0), 'polarity_coherence': 0.8,
+                   'polarity_agreement': -0.15, 'speed_step': 0.05}
 
 
 def test_defaults_are_unchanged():

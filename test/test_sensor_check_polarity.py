@@ -1,15 +1,20 @@
-"""The sensor check's cross-point polarity rule on the finite-element model during a speed ramp: the
-machine's own vertical correlations between points turn sign within a few per cent of speed (a
-line sweeping across a mode), so a reference learnt at one speed says nothing a bin further on; a
-flipped sensor is still found at the speed the reference was learnt at.
+"""The sensor check's cross-point polarity rule (loco_vib.monitor.polarity) on the finite-element model
+during a speed ramp. The machine's own broadband vertical correlations between points turn sign
+within a few per cent of speed (a line sweeping across a mode; the former rule could only be judged
+within ±0.5 % of a reference speed), while the cross-spectral phase at the coherent frequencies is
+the structure's: a sensor's axes negated in a recorded window are found on that point only, at
+every speed of the ramp, and the healthy ramp gives nothing.
 
-Reference: the pair correlations computed here from scipy's Butterworth band-pass and numpy's
-corrcoef (not the check's own code), and the speed from the simulator's shaft."""
+References: the pair correlations computed here from scipy's Butterworth band-pass and numpy's
+corrcoef (not the check's own code), the cross-spectra and coherence from scipy.signal.csd and
+scipy.signal.coherence, the negation applied here to the recorded window, and the speed from the
+simulator's shaft."""
 import numpy as np
 import pytest
 from scipy import signal
 
-from loco_vib.monitor.sensor_check import PolarityCheck, SensorCheckSettings
+from loco_vib.monitor.polarity import PolarityCheck, coherent_phasors, segment_length
+from loco_vib.monitor.sensor_check import SensorCheckSettings
 
 FS = 20000.0
 BLOCK = 1000
@@ -47,16 +52,24 @@ def _vertical_r(w, p, q):
     return float(np.corrcoef(signal.sosfiltfilt(sos, w[p][2]), signal.sosfiltfilt(sos, w[q][2]))[0, 1])
 
 
-def test_the_machines_own_sign_change_along_a_ramp_is_no_polarity_finding(ramp):
-    x, rpm = ramp
+def _learnt(x, rpm):
     check = PolarityCheck(SensorCheckSettings(reference_windows=len(REFERENCE_ENDS)), FS)
     for end in REFERENCE_ENDS:
         assert check.check(*_window(x, rpm, end)) == {}          # learning
+    return check
+
+
+LATER_ENDS = np.arange(3.0, 6.01, 0.5)
+
+
+def test_the_machines_own_sign_change_along_a_ramp_is_no_polarity_finding(ramp):
+    x, rpm = ramp
+    check = _learnt(x, rpm)
     ref_w, ref_rpm = _window(x, rpm, REFERENCE_ENDS[-1])
     turned = 0
-    for end in np.arange(3.0, 6.01, 0.5):
+    for end in LATER_ENDS:
         w, speed = _window(x, rpm, end)
-        assert 1.0 < speed / ref_rpm < 1.10                      # in the reference's 5 % speed bin or the next
+        assert 1.005 < speed / ref_rpm < 1.10                    # beyond the former rule's ±0.5 %
         assert check.check(w, speed) == {}, end
         # ... while the healthy machine's correlations of wheel_right with both bearings have turned
         turned += all(_vertical_r(ref_w, p, 'wheel_right') * _vertical_r(w, p, 'wheel_right') < 0 and
@@ -64,13 +77,47 @@ def test_the_machines_own_sign_change_along_a_ramp_is_no_polarity_finding(ramp):
     assert turned >= 3
 
 
-def test_a_flipped_sensor_is_found_at_the_reference_speed(ramp):
+@pytest.mark.parametrize('point', ['bearing_left', 'bearing_right', 'wheel_left', 'wheel_right'])
+def test_a_sensor_upside_down_is_found_on_that_point_only_along_the_ramp(ramp, point):
+    """Lateral and vertical negated (a 180° rotation about the axle, the simulator's sign_flip) in
+    every window after the reference, 0.5–7 % above its speed: found on that point in every window,
+    naming those two axes (the axial one, unchanged, is not named). Fails on the former rule, which
+    had no reference window within ±0.5 % of these speeds."""
     x, rpm = ramp
-    check = PolarityCheck(SensorCheckSettings(reference_windows=len(REFERENCE_ENDS)), FS)
-    for end in REFERENCE_ENDS:
-        check.check(*_window(x, rpm, end))
-    w, speed = _window(x, rpm, REFERENCE_ENDS[-1])
-    flipped = dict(w, wheel_left=w['wheel_left'] * np.array([[1.0], [-1.0], [-1.0]]))
-    found = check.check(flipped, speed)
-    assert list(found) == ['wheel_left'] and 'turned sign' in found['wheel_left']
-    assert check.check(w, speed) == {}
+    check = _learnt(x, rpm)
+    for end in LATER_ENDS:
+        w, speed = _window(x, rpm, end)
+        flipped = dict(w, **{point: w[point] * np.array([[1.0], [-1.0], [-1.0]])})
+        found = check.check(flipped, speed)
+        assert list(found) == [point], (end, found)
+        assert found[point].startswith('lateral and vertical turned sign'), found[point]
+
+
+def test_one_negated_axis_is_named_alone(ramp):
+    x, rpm = ramp
+    check = _learnt(x, rpm)
+    w, speed = _window(x, rpm, 5.0)
+    found = check.check(dict(w, wheel_left=w['wheel_left'] * np.array([[-1.0], [1.0], [1.0]])), speed)
+    assert list(found) == ['wheel_left'] and found['wheel_left'].startswith('axial turned sign'), found
+
+
+def test_the_cross_spectral_phasors_and_coherence_are_scipys(ramp):
+    """coherent_phasors writes scipy.signal.csd out once for all channel pairs: the unit phasors equal
+    csd/|csd| and the bins kept are those where scipy.signal.coherence ≥ the limit."""
+    from scipy import signal
+    x, rpm = ramp
+    w, _ = _window(x, rpm, 4.0)
+    ch = np.concatenate([w[p] for p in sorted(w)])
+    band = (20.0, 5000.0)
+    nfft = segment_length(FS, N)
+    assert nfft == 2048
+    unit, f = coherent_phasors(ch, FS, band, 0.0)
+    kept, _ = coherent_phasors(ch, FS, band, 0.8)
+    for i, j in ((2, 5), (2, 11), (1, 7), (0, 9)):
+        ff, pxy = signal.csd(ch[i], ch[j], FS, window='hann', nperseg=nfft, noverlap=nfft // 2)
+        _, coh = signal.coherence(ch[i], ch[j], FS, window='hann', nperseg=nfft, noverlap=nfft // 2)
+        sel = (ff >= band[0]) & (ff <= band[1])
+        np.testing.assert_allclose(f, ff[sel])
+        np.testing.assert_allclose(unit[i, j], pxy[sel] / np.abs(pxy[sel]), atol=1e-9)
+        assert np.array_equal(kept[i, j] != 0, coh[sel] >= 0.8)
+        assert np.count_nonzero(kept[i, j]) >= 5          # the FE ramp has coherent bins on these pairs

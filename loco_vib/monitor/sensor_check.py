@@ -59,15 +59,10 @@ What a band does while its sensor is faulty (the rule, documented in the README)
   ``sensor.state`` says so next to them, and levels judged against thresholds or a baseline carry
   the gain error.
 - ``polarity`` (warn, flagged): a sensor mounted upside down leaves every single-channel statistic
-  unchanged, so it is judged across points (``PolarityCheck``): the correlation of the vertical
-  axes, 20–2000 Hz, of every pair of points is learned over the reference windows, each with its
-  speed, and judged only within ±``polarity_speed_tolerance`` (0.5 %) of a reference window's speed;
-  a point all of whose strongly correlated pairs (|r| ≥ 0.3) have turned sign, while most other
-  pairs kept theirs, is reported. Needs ≥ 3 points and the reference. Why not per 5 % bin like
-  gain and noise: the machine's own vertical correlations turn sign along a speed ramp (a line
-  sweeping across a mode): at 4500 N·m from 2000 rpm the strong pairs turned within 1.7 % of speed,
-  which the 5 % bin or its neighbour took for a flipped wheel_right; within ±0.5 % they moved by at
-  most 0.16 (bench_sensors), a turn needs ≥ 0.45.
+  unchanged, so it is judged across points, by the cross-spectral phase at the frequencies where
+  two points' axes are coherent, against a reference of those phases that is not keyed on speed
+  (``loco_vib.monitor.polarity``, where the rule and its numbers are). Needs ≥ 3 points and the
+  reference.
 """
 import math
 from dataclasses import dataclass, field, fields
@@ -127,10 +122,10 @@ SENSOR_CHECK_SPECS = (
            'points\' median', 'dB', 1.0, 100.0),
     _limit('timing_tolerance_s', 2.0e-4, 'timing warn when the block stamps are shifted by more than this '
            'against the other points', 's', 1.0e-6, 1.0),
-    _limit('polarity_min_r', 0.3, 'polarity judged on point pairs whose reference correlation |r| is at least '
-           'this', '1', 0.05, 0.99),
-    _limit('polarity_speed_tolerance', 0.005, 'polarity judged against reference windows within this fraction '
-           'of the window\'s speed', '1', 1.0e-4, 0.5),
+    _limit('polarity_coherence', 0.8, 'polarity judged at the frequencies where two points\' axes have at least '
+           'this coherence (gamma^2), in the window and the reference', '1', 0.3, 0.99),
+    _limit('polarity_agreement', -0.15, 'polarity warn when an axis\'s cross-spectral phase agreement with every other '
+           'point is below this (mean cosine of the phase change: healthy +1, turned -1)', '1', -0.95, 0.95),
 )
 
 # Limits of the check's internals (not parameters: their values are argued in the docstring above),
@@ -172,9 +167,9 @@ class SensorCheckSettings:
     hf_band_fraction: tuple = (0.35, 0.44)
     cross_noise_db: float = _DEFAULT['cross_noise_db']
     timing_tolerance_s: float = _DEFAULT['timing_tolerance_s']
-    polarity_band_hz: tuple = (20.0, 2000.0)
-    polarity_min_r: float = _DEFAULT['polarity_min_r']
-    polarity_speed_tolerance: float = _DEFAULT['polarity_speed_tolerance']
+    polarity_band_hz: tuple = (20.0, 5000.0)
+    polarity_coherence: float = _DEFAULT['polarity_coherence']
+    polarity_agreement: float = _DEFAULT['polarity_agreement']
     speed_step: float = 0.05
 
     def __post_init__(self):
@@ -546,13 +541,6 @@ def timing_offsets(stamps_ns, period_ns):
     return out
 
 
-def correlation_turned(now, ref):
-    """Whether a pair's vertical correlation ``now`` has turned sign against its reference ``ref``
-    (a strong pair, |ref| ≥ polarity_min_r, is the caller's to pick): opposite sign and at least half
-    the reference's size."""
-    return now * ref < 0 and abs(now) >= 0.5 * abs(ref)
-
-
 def cross_point_noise(checks, windows, fs, settings):
     """The noise rule where a point has no reference for the window's speed (a ramp beyond the learnt
     bins: the per-bin rule judges nothing there), judged against the other points instead: checks
@@ -589,55 +577,3 @@ def cross_point_noise(checks, windows, fs, settings):
                           f'median (no reference at this speed), Gaussian (kurtosis {kurt:.2f})')
                 break
     return out
-
-
-class PolarityCheck:
-    """Cross-point sign check of the vertical axes (see the module docstring). Feed it the windows of
-    all points that end at the same grid time; it learns the pair correlations over the first
-    ``reference_windows`` such sets, each with its motor speed, then judges a window against the
-    reference windows within ±``polarity_speed_tolerance`` of its speed (none: not judged) and returns
-    {point: detail} for flipped points."""
-
-    def __init__(self, settings: SensorCheckSettings, fs):
-        from scipy import signal
-        self.settings = settings
-        self._sos = signal.butter(4, settings.polarity_band_hz, 'bandpass', fs=fs, output='sos')
-        self._reference = []        # [(motor rpm, {(p, q): r})], the learnt windows
-        self._count = 0
-
-    def _correlations(self, windows):
-        from scipy import signal
-        names = sorted(windows)
-        x = np.array([signal.sosfiltfilt(self._sos, windows[p][2]) for p in names])
-        c = np.corrcoef(x)
-        return {(names[i], names[j]): float(c[i, j]) for i in range(len(names)) for j in range(i + 1, len(names))}
-
-    def check(self, windows, rpm):
-        """windows: point -> (3, n) window ending at the same time; rpm: motor speed. Returns
-        {point: detail} (empty while learning, with fewer than 3 points, or without reference
-        windows within ±``polarity_speed_tolerance`` of rpm)."""
-        st = self.settings
-        if len(windows) < 3 or not st.reference_windows or not (rpm and math.isfinite(rpm) and rpm > 0):
-            return {}
-        r = self._correlations(windows)
-        if self._count < st.reference_windows:
-            self._reference.append((float(rpm), r))
-            self._count += 1
-            return {}
-        # the machine's own correlations turn sign within a speed bin (a line crossing a mode): the
-        # reference holds only at the speeds it was learnt at
-        refs = [d for s, d in self._reference if abs(s - rpm) <= st.polarity_speed_tolerance * rpm]
-        if not refs:
-            return {}
-        ref = {k: float(np.median([d[k] for d in refs if k in d])) for k in r if any(k in d for d in refs)}
-        strong = {k: v for k, v in ref.items() if abs(v) >= st.polarity_min_r}
-        turned = {k for k, v in strong.items() if correlation_turned(r[k], v)}
-        out = {}
-        for p in windows:
-            mine = [k for k in strong if p in k]
-            others = [k for k in strong if p not in k]
-            if len(mine) >= 2 and all(k in turned for k in mine) and \
-                    sum(k in turned for k in others) <= len(others) // 2:
-                out[p] = (f'vertical correlation with {len(mine)} other points turned sign '
-                          f'(e.g. {"-".join(mine[0])}: {r[mine[0]]:+.2f}, reference {ref[mine[0]]:+.2f})')
-        return out
