@@ -10,6 +10,8 @@ bearing_left from 4 s (P_detect, median delay, the share of the windows wholly a
 with a ``polarity`` finding there, ``polarity`` on another point), and the windows wholly after
 the onset of each mechanical fault with a ``polarity`` finding (4 points).
 
+``python -m bench.bench_polarity cost``: CPU per judged window set of each rule, interleaved.
+
 ``python -m bench.bench_polarity drive BAG[@ONSET_S[@POINT]] …``: ``loco-vib simulate --scenario``
 bags through ``analyze_bag`` with 4 baseline windows: per point the windows with a ``polarity``
 finding before and after the onset and the first one after it.
@@ -134,8 +136,9 @@ def _fmt(v):
     return 'n/a' if v is None else f'{v:+.2f}'
 
 
-def run_operating(ops=None, seeds=(100, 101), rules=None):
-    """Per operating point and rule: healthy findings, the sign_flip row, mechanical polarity findings."""
+def run_operating(ops=None, seeds=(100, 101), rules=None, mech_seeds=None):
+    """Per operating point and rule: healthy findings, the sign_flip row, mechanical polarity findings
+    (chain seeds ``mech_seeds``, default ``seeds``; bench_sensors' mechanical rows use 200, 201, ...)."""
     rules = RULES if rules is None else rules
     out = {}
     for op in ops or OPS:
@@ -162,7 +165,7 @@ def run_operating(ops=None, seeds=(100, 101), rules=None):
                 for (parameter, value), (mcfg, msim, mblocks, mhealthy) in mech.items():
                     mn = mp = 0
                     where = {}
-                    for seed in seeds:
+                    for seed in mech_seeds or seeds:
                         with recording_agreements() as rec:
                             rows = bs._trial(mcfg, msim, mblocks, mhealthy, mhealthy, seed, True, msim.points)
                         agree.append(agreement_extremes(rec)[0])
@@ -224,12 +227,41 @@ def run_drive(bags, rules=None, baseline_windows=bs.DRIVE_CYCLE_BASELINE_WINDOWS
     return out
 
 
+def run_cost(repeats=40):
+    """CPU per judged window set (4 points × 3 axes, 1 s at 20 kHz) of the two rules, interleaved in
+    the same run: (before s, after s)."""
+    import time
+
+    from bench.polarity_correlation import PolarityCheck as Before
+    from loco_vib.monitor.polarity import PolarityCheck as After
+    from loco_vib.monitor.sensor_check import SensorCheckSettings
+    rng = np.random.default_rng(1)
+    st = SensorCheckSettings(reference_windows=1)
+    common = rng.standard_normal(int(bs.FS))
+    sets = [{p: rng.standard_normal((3, int(bs.FS))) * 0.2 + common for p in ('a', 'b', 'c', 'd')}
+            for _ in range(4)]
+    checks = {'before': Before(st, bs.FS), 'after': After(st, bs.FS)}
+    for c in checks.values():
+        c.check(sets[0], 3200.0)                  # learnt
+    cpu = {k: 0.0 for k in checks}
+    for i in range(repeats):
+        for k, c in checks.items():
+            t0 = time.process_time()
+            c.check(sets[i % 4], 3200.0)
+            cpu[k] += time.process_time() - t0
+    print(f'polarity CPU per window set: before {cpu["before"] / repeats * 1e3:.1f} ms, after '
+          f'{cpu["after"] / repeats * 1e3:.1f} ms (x{cpu["after"] / cpu["before"]:.2f})', flush=True)
+    return cpu['before'] / repeats, cpu['after'] / repeats
+
+
 if __name__ == '__main__':
     import sys
     if sys.argv[1:2] == ['operating']:
         seeds = tuple(int(s) for s in sys.argv[2].split(',')) if len(sys.argv) > 2 else (100, 101)
         names = sys.argv[3].split(';') if len(sys.argv) > 3 else None
         run_operating([op for op in OPS if names is None or op[0] in names], seeds)
+    elif sys.argv[1:2] == ['cost']:
+        run_cost()
     elif sys.argv[1:2] == ['drive']:
         parts = [b.split('@') for b in sys.argv[2:]]
         run_drive([(x[0], float(x[1]) if len(x) > 1 else None, x[2] if len(x) > 2 else None) for x in parts])

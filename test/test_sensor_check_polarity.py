@@ -9,6 +9,8 @@ References: the pair correlations computed here from scipy's Butterworth band-pa
 corrcoef (not the check's own code), the cross-spectra and coherence from scipy.signal.csd and
 scipy.signal.coherence, the negation applied here to the recorded window, and the speed from the
 simulator's shaft."""
+import functools
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -22,20 +24,26 @@ N = int(FS)
 REFERENCE_ENDS = (1.0, 1.5, 2.0, 2.5)
 
 
-@pytest.fixture(scope='module')
-def ramp():
+@functools.lru_cache(maxsize=1)
+def _ramp_record():
     """6 s of the default FE model from 2000 rpm towards 4500 rpm at 60 rpm/s (the acceleration_run
-    scenario's rate) under its 4500 N·m, through the shipped IEPE chain, every sensor fine:
-    ({point: (3, n) m/s²}, motor rpm per sample)."""
+    scenario's rate) under its 4500 N·m: (cfg, simulator, blocks of BLOCK samples)."""
     from loco_vib.config import default_config_path, load_config
     from loco_vib.sim.integrator import TransmissionSimulator, config_settings
-    from loco_vib.sim.sensors import SensorChain
     cfg = load_config(default_config_path())
     start = config_settings(cfg).updated(speed_rpm=2000.0, torque_nm=4500.0)
     sim = TransmissionSimulator(cfg, sample_rate_hz=FS, seed=3, settings=start)
     sim.apply_settings(start.updated(speed_rpm=4500.0, speed_ramp_rpm_per_s=60.0))
+    return cfg, sim, [sim.step_block(BLOCK) for _ in range(int(6.0 * FS / BLOCK))]
+
+
+@pytest.fixture(scope='module')
+def ramp():
+    """The FE ramp (``_ramp_record``) through the shipped IEPE chain, every sensor fine:
+    ({point: (3, n) m/s²}, motor rpm per sample)."""
+    from loco_vib.sim.sensors import SensorChain
+    cfg, sim, blocks = _ramp_record()
     chain = SensorChain(sim.points, cfg.sensors, FS, 100)
-    blocks = [sim.step_block(BLOCK) for _ in range(int(6.0 * FS / BLOCK))]
     ms = [chain.measure(b, sim.settings) for b in blocks]
     x = {p: np.concatenate([m.accel[p] for m in ms]).T for p in sim.points}
     rpm = np.concatenate([b.shaft_speed_rad_s['motor_shaft'] for b in blocks]) * 30 / np.pi
@@ -121,3 +129,29 @@ def test_the_cross_spectral_phasors_and_coherence_are_scipys(ramp):
         np.testing.assert_allclose(unit[i, j], pxy[sel] / np.abs(pxy[sel]), atol=1e-9)
         assert np.array_equal(kept[i, j] != 0, coh[sel] >= 0.8)
         assert np.count_nonzero(kept[i, j]) >= 5          # the FE ramp has coherent bins on these pairs
+
+
+def test_the_simulators_sign_flip_on_the_ramp_is_found_through_the_monitor_session():
+    """The simulator's own sign_flip (sensor.bearing_left.sign_flip from 3 s, its chain) through the
+    monitor session (bench_sensors._trial: reference over the 4 windows up to 2.5 s, the node's
+    cross-point step): polarity on bearing_left in the windows wholly after the onset (from 4.0 s)
+    but the first (reported one window later; the last, 6.0 s, likewise not yet), nowhere before it
+    or on another point. The former rule (bench.polarity_correlation)
+    finds nothing there: no reference window within ±0.5 % of those speeds."""
+    from unittest import mock
+
+    from bench import bench_sensors as bs
+    from bench.polarity_correlation import PolarityCheck as Former
+    from loco_vib.monitor import session
+    cfg, sim, blocks = _ramp_record()
+    faulty = sim.settings.updated(**{'sensor.bearing_left.sign_flip': True})
+
+    def polarity(rows):
+        return {p: [t for t, st, bands in rs if bands is not None and 'polarity' in st.faults] for p, rs in rows.items()}
+    with mock.patch.object(bs, 'ONSET_S', 3.0):
+        found = polarity(bs._trial(cfg, sim, blocks, sim.settings, faulty, 100, True, sim.points))
+        with mock.patch.object(session, 'PolarityCheck', Former):
+            former = polarity(bs._trial(cfg, sim, blocks, sim.settings, faulty, 100, True, sim.points))
+    assert found['bearing_left'] == pytest.approx([4.5, 5.0, 5.5], abs=1e-3)
+    assert not any(found[p] for p in found if p != 'bearing_left')
+    assert not any(former.values())
