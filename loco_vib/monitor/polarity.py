@@ -10,16 +10,21 @@ sweeping across a mode turned the machine's own correlations within 1.7 % of spe
 could only be judged within ±0.5 % of a reference speed (missing every ramp). The phase of the
 cross-spectrum at one frequency is, for the excitation the bins are coherent on, the phase of the
 ratio of two transfer functions at that frequency: a property of the structure, not of the speed
-(``bench_sensors polarity``: against a reference learnt at any operating point, including the
-first seconds of a ramp from 30 rpm, a healthy axis kept an agreement of at least +0.55 with every
-other point, a flipped one at most −0.62, README).
+(README "polarity by cross-spectral phase": against a reference learnt at any operating point,
+including the first seconds of a ramp from 30 rpm, a healthy point kept an agreement of at least
++0.55 with the other points, a flipped one at most −0.62). A sign cannot be judged without a
+reference: negating a channel leaves every product of correlations around a closed loop of
+channels unchanged.
 
 The rule, per point p and axis a (axial, lateral, vertical) of p: over the bins of
 ``polarity_band_hz`` where the window's coherence γ² between (p, a) and an axis of another point q
 is ≥ ``polarity_coherence`` and the reference holds a phase there, the agreement
 mean cos(φ_window − φ_reference); axis a is turned when the agreement is below
-``polarity_agreement`` (0: more against the reference than with it) against EVERY other point with at least POLARITY_MIN_BINS such bins (at
-least 2 of them, so ≥ 3 points). A point with a turned axis is a ``polarity`` finding naming the
+``polarity_agreement`` (−0.15) against EVERY other point with at least POLARITY_MIN_BINS such bins
+(at least 2 of them, so ≥ 3 points). The limit (``bench.bench_polarity``, tuning seeds): the rule's
+decisive number (an axis's largest agreement over the other points) was at least +0.26 on a healthy
+axis (acceleration_run with another point flipped; +0.32 healthy; ≥ +0.61 on the FE records) and at
+most −0.56 on a flipped one; −0.15 is midway. A point with a turned axis is a ``polarity`` finding naming the
 axes: a triaxial accelerometer mounted upside down is rotated by 180° about a horizontal axis,
 which negates two of its axes and keeps the third (the simulator's ``sign_flip``: about the axle,
 lateral and vertical negated, axial kept); a single negated axis (a swapped wire) is found the
