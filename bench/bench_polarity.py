@@ -254,6 +254,13 @@ def run_cost(repeats=40):
     return cpu['before'] / repeats, cpu['after'] / repeats
 
 
+def run():
+    """``python -m bench bench_polarity``: the CPU of the two rules (the record and bag runs take an
+    hour on the shared machine: run them by their own commands)."""
+    before, after = run_cost()
+    return {'cpu_s_per_window_set_before': before, 'cpu_s_per_window_set_after': after}
+
+
 if __name__ == '__main__':
     import sys
     if sys.argv[1:2] == ['operating']:

@@ -41,7 +41,8 @@ its own FE record, OP_TRIALS chain seeds) with the FAULTS and OP_MECHANICAL: per
 windows with a sensor finding, each sensor fault's detection and delay, the mechanical faults'
 windows with a sensor finding, and which speed bins the sensor reference was learnt in against
 the bins judged after the onset (the reference is keyed on 5 % motor-speed bins and looked up in
-the window's bin or a neighbour; a bin without one is not judged for gain, noise or polarity).
+the window's bin or a neighbour; a bin without one is not judged for gain, and for noise only across
+points; polarity is not keyed on speed since n36, see bench_polarity).
 The drive-cycle round (n29): ``_vouched_learning_check`` is the per-bin learning that was tried
 (each bin learns its own reference from windows a learnt bin nearby vouches for) and kept out of the
 monitor: it failed its measurements (README). Its numbers: ``TRIED_RULES`` against the monitor as it
