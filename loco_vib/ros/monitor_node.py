@@ -103,52 +103,65 @@ MONITOR_SPECS = (
     _spec(s.name, s.default, s.description, s.unit, s.min, s.max) for s in SENSOR_CHECK_SPECS)   # sensor_check.*
 
 
+def _monitor_settings(v):
+    """MonitorSettings from the declared parameter values ``v`` (name -> value); a band's threshold pair
+    is kept when either of its warn/alarm values is > 0 (0 = the statistical threshold). Raises
+    ValueError naming the setting."""
+    thresholds = {}
+    for band in BAND_NAMES:
+        w, a = v[f'thresholds.{band}.warn'], v[f'thresholds.{band}.alarm']
+        if w > 0 or a > 0:
+            thresholds[band] = (w if w > 0 else a, a if a > 0 else float('inf'))
+    try:
+        demod_band = parse_demod_band(v['demod_band'])
+    except ValueError as exc:
+        raise ValueError(f'demod_band {exc}') from None
+    return MonitorSettings(window_s=v['window_s'], update_period_s=v['update_period_s'],
+                           false_alarm_probability=v['false_alarm_probability'], axis=v['axis'],
+                           demod_band=demod_band, slip_tolerance=v['slip_tolerance'],
+                           persistence_k=v['persistence_k'], persistence_n=v['persistence_n'],
+                           thresholds=thresholds, baseline_windows=v['baseline_windows'],
+                           sensor=SensorCheckSettings.from_parameters(v))
+
+
+def _catalogue_inputs(v, point):
+    """The band catalogue's inputs for ``point``: from the ``config`` file ('' = the package default) with
+    the bearing.* and gear.* parameters as overrides (0 = keep; see catalogue_for)."""
+    geo = {k: v[f'bearing.{k}'] for k in ('rollers', 'roller_diameter', 'pitch_diameter', 'contact_angle_deg')}
+    return catalogue_for(v['config'], point, geo, v['gear.pinion_teeth'], v['gear.gear_teeth'],
+                         bearing_resonance_hz=v['bearing_resonance_hz'],
+                         resonance_bandwidth_hz=v['resonance_bandwidth_hz'])
+
+
+def _baselines(path):
+    """The learnt baselines of ``baseline_file`` ({} when not set); a bad file is a StartupError."""
+    if not path:
+        return {}
+    try:
+        return read_baselines(path)
+    except BaselineFileError as exc:
+        raise StartupError(f'baseline_file {exc}') from exc
+
+
 class MonitorNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME)
         points_desc = ParameterDescriptor(description='measurement points to monitor (topic loco_vib/accel/<point>), '
                                           'start-up only', read_only=True)
         self.points = list(self.declare_parameter('points', DEFAULT_POINTS, points_desc).value)
-        v = declare_specs(self, MONITOR_SPECS)
-        window_s, update_period_s = v['window_s'], v['update_period_s']
-        pfa, self.speed_rpm, axis = v['false_alarm_probability'], v['speed_rpm'], v['axis']
-        config, demod, slip = v['config'], v['demod_band'], v['slip_tolerance']
-        pk, pn, baseline_windows = v['persistence_k'], v['persistence_n'], v['baseline_windows']
-        self.stale_timeout_s, self.publish_spectra = v['stale_timeout_s'], v['publish_spectra']
-        baseline_file, res_hz, res_bw = v['baseline_file'], v['bearing_resonance_hz'], v['resonance_bandwidth_hz']
-        geo = {k: v[f'bearing.{k}'] for k in ('rollers', 'roller_diameter', 'pitch_diameter', 'contact_angle_deg')}
-        z1, z2 = v['gear.pinion_teeth'], v['gear.gear_teeth']
-        d = v.__getitem__
-        thresholds = {}
-        for band in BAND_NAMES:
-            w = d(f'thresholds.{band}.warn')
-            a = d(f'thresholds.{band}.alarm')
-            if w > 0 or a > 0:
-                thresholds[band] = (w if w > 0 else a, a if a > 0 else float('inf'))
         if not self.points or any(not p or '/' in p for p in self.points):
             raise StartupError(f'points must be non-empty names without "/", got {self.points!r}')
-        try:
-            demod_band = parse_demod_band(demod)
-        except ValueError as exc:
-            raise StartupError(f'demod_band {exc}') from None
-        try:
-            self.settings = MonitorSettings(window_s=window_s, update_period_s=update_period_s,
-                                            false_alarm_probability=pfa, axis=axis, demod_band=demod_band,
-                                            slip_tolerance=slip, persistence_k=pk, persistence_n=pn,
-                                            thresholds=thresholds, baseline_windows=baseline_windows,
-                                            sensor=SensorCheckSettings.from_parameters(v))
-            self.inputs = {p: catalogue_for(config, p, geo, z1, z2, bearing_resonance_hz=res_hz,
-                                            resonance_bandwidth_hz=res_bw) for p in self.points}
-        except (ValueError, OSError, KeyError, TypeError) as exc:
-            raise StartupError(str(exc)) from exc
+        v = declare_specs(self, MONITOR_SPECS)
+        self.speed_rpm = v['speed_rpm']
         if self.speed_rpm < 0:
             raise StartupError(f'speed_rpm must be >= 0, got {self.speed_rpm}')
-        self.baselines = {}
-        if baseline_file:
-            try:
-                self.baselines = read_baselines(baseline_file)
-            except BaselineFileError as exc:
-                raise StartupError(f'baseline_file {exc}') from exc
+        self.stale_timeout_s, self.publish_spectra = v['stale_timeout_s'], v['publish_spectra']
+        try:
+            self.settings = _monitor_settings(v)
+            self.inputs = {p: _catalogue_inputs(v, p) for p in self.points}
+        except (ValueError, OSError, KeyError, TypeError) as exc:
+            raise StartupError(str(exc)) from exc
+        self.baselines = _baselines(v['baseline_file'])
         self.session = MonitorSession(self.settings, self.inputs.__getitem__, fixed_speed_rpm=self.speed_rpm,
                                       baselines=self.baselines, rate_hz=v['sample_rate_hz'] or None)
         self.monitors = self.session.monitors
@@ -159,6 +172,17 @@ class MonitorNode(Node):
         self.last_status = {}
         self._last_report = {}         # point -> wall time of its last window report
         self._speed_msgs = 0
+        self._make_interfaces()
+        self._last_publish = 0.0
+        update_period_s = self.settings.update_period_s
+        self._timer = self.create_timer(max(0.02, update_period_s / 5.0), self._on_timer)
+        self.get_logger().info(f'monitoring {", ".join(self.points)}: window {self.settings.window_s:g} s, update '
+                               f'{update_period_s:g} s, P_fa {self.settings.false_alarm_probability:g} per band '
+                               f'and window')
+
+    def _make_interfaces(self):
+        """Subscriptions (per-point acceleration blocks, shaft speeds; sensor QoS), /diagnostics, and the
+        spectrum publishers when publish_spectra is set."""
         self._subs = [self.create_subscription(PointCloud2, topics.ACCEL.format(p),
                                                lambda msg, p=p: self._on_accel(p, msg), rclpy_qos(topics.ACCEL))
                       for p in self.points]
@@ -172,10 +196,6 @@ class MonitorNode(Node):
                     self.create_publisher(Float32MultiArray, topics.SPECTRUM.format(p), rclpy_qos(topics.SPECTRUM)),
                     self.create_publisher(Float32MultiArray, topics.ENVELOPE_SPECTRUM.format(p),
                                           rclpy_qos(topics.ENVELOPE_SPECTRUM)))
-        self._last_publish = 0.0
-        self._timer = self.create_timer(max(0.02, update_period_s / 5.0), self._on_timer)
-        self.get_logger().info(f'monitoring {", ".join(self.points)}: window {window_s:g} s, update '
-                               f'{update_period_s:g} s, P_fa {pfa:g} per band and window')
 
     # -- input -------------------------------------------------------------------------------
     def _bad_block(self, point, why):
@@ -220,62 +240,74 @@ class MonitorNode(Node):
         now = time.monotonic()
         changed = False
         for p in self.points:
-            mon = self.monitors.get(p)
             rx = self.last_rx_wall[p]
             if rx is None or now - rx > self.stale_timeout_s:
-                msg = 'no data received' if rx is None else f'no data for {now - rx:.1f} s'
-                st = diagnostic_status(f'{NODE_NAME}: {p}', STALE, msg + '; sensor alarm: dropout', hardware_id=p,
-                                       values={'malformed_blocks': self.streams[p].malformed, 'sensor.state': 'alarm',
-                                               'sensor.fault': 'dropout'})
-                prev = self.last_status.get(p)
-                if prev is None or prev.level != st.level or prev.message != st.message:
-                    changed = True
-                self.last_status[p] = st
+                changed |= self._set_status(p, self._stale_status(p, rx, now))
                 continue
             # silence judged on data time against the other points; wall-clock silence is STALE above
             sensor = self.session.sensor_status(p)   # also sets the timing finding for the windows
+            mon = self.monitors.get(p)
             if mon is not None and mon.ready:
-                report = None
-                try:
-                    while mon.ready:         # every grid window, in order (a replay may deliver faster)
-                        report = mon.update(want_spectra=self.publish_spectra)
-                except Exception as exc:  # noqa: BLE001 - report it, keep monitoring the other points
-                    self.errors[p] += 1
-                    self.get_logger().error(f'{p}: analysis failed ({type(exc).__name__}: {exc}); window skipped',
-                                            throttle_duration_sec=5.0)
-                    continue
-                if report is None:
-                    continue
-                self.last_status[p] = self._status(p, report)
-                self._last_report[p] = now
-                changed = True
-                if self.publish_spectra and report.spectrum is not None:
-                    pub_s, pub_e = self._spec_pubs[p]
-                    pub_s.publish(_float_array_msg(report.spectrum_hz, report.spectrum))
-                    if report.envelope is not None:
-                        pub_e.publish(_float_array_msg(report.envelope_hz, report.envelope))
+                changed |= self._analyse_ready_windows(p, mon, now)
             elif p not in self.last_status or self.streams[p].malformed != self.malformed_reported[p] or \
                     (sensor is not None and sensor.faults
                      and now - self._last_report.get(p, 0.0) > 2 * self.settings.update_period_s):
-                # no window yet (or none fills: blocks lost): the stream's sensor findings still count
-                n = self.streams[p].malformed
-                level = WARN if n != self.malformed_reported[p] else OK
-                text = f'{n} malformed block(s) skipped' if n else 'waiting for a full window'
-                values = {'malformed_blocks': n}
-                if sensor is not None:
-                    values.update({'sensor.state': sensor.state, 'sensor.fault': sensor.fault_text})
-                    if sensor.faults:
-                        level = max(level, LEVEL_OF_STATE[sensor.state])
-                        text += f'; sensor {sensor.state}: {sensor.message}'
-                st = diagnostic_status(f'{NODE_NAME}: {p}', level, text, hardware_id=p, values=values)
-                prev = self.last_status.get(p)
-                if prev is None or prev.level != st.level or prev.message != st.message:
-                    changed = True
-                self.last_status[p] = st
-                self.malformed_reported[p] = n
+                changed |= self._set_status(p, self._waiting_status(p, sensor))
+                self.malformed_reported[p] = self.streams[p].malformed
         if changed or now - self._last_publish >= self.settings.update_period_s:
             self._publish()
             self._last_publish = now
+
+    def _set_status(self, point, status):
+        """Keep ``status`` as the point's; True when its level or message changed."""
+        prev = self.last_status.get(point)
+        self.last_status[point] = status
+        return prev is None or prev.level != status.level or prev.message != status.message
+
+    def _stale_status(self, point, rx, now):
+        """STALE, with a sensor dropout alarm: nothing received for stale_timeout_s of wall time."""
+        msg = 'no data received' if rx is None else f'no data for {now - rx:.1f} s'
+        return diagnostic_status(f'{NODE_NAME}: {point}', STALE, msg + '; sensor alarm: dropout', hardware_id=point,
+                                 values={'malformed_blocks': self.streams[point].malformed, 'sensor.state': 'alarm',
+                                         'sensor.fault': 'dropout'})
+
+    def _analyse_ready_windows(self, point, mon, now):
+        """Analyse every full grid window in order (a replay may deliver faster than real time) and take
+        the last report as the point's status (publishing its spectra if asked). An analysis error is
+        logged and counted, and the other points go on. Returns True when a report was made."""
+        report = None
+        try:
+            while mon.ready:
+                report = mon.update(want_spectra=self.publish_spectra)
+        except Exception as exc:  # noqa: BLE001 - report it, keep monitoring the other points
+            self.errors[point] += 1
+            self.get_logger().error(f'{point}: analysis failed ({type(exc).__name__}: {exc}); window skipped',
+                                    throttle_duration_sec=5.0)
+            return False
+        if report is None:
+            return False
+        self.last_status[point] = self._status(point, report)
+        self._last_report[point] = now
+        if self.publish_spectra and report.spectrum is not None:
+            pub_s, pub_e = self._spec_pubs[point]
+            pub_s.publish(_float_array_msg(report.spectrum_hz, report.spectrum))
+            if report.envelope is not None:
+                pub_e.publish(_float_array_msg(report.envelope_hz, report.envelope))
+        return True
+
+    def _waiting_status(self, point, sensor):
+        """No window yet (or none fills: blocks lost): malformed blocks and the stream's sensor findings
+        still count."""
+        n = self.streams[point].malformed
+        level = WARN if n != self.malformed_reported[point] else OK
+        text = f'{n} malformed block(s) skipped' if n else 'waiting for a full window'
+        values = {'malformed_blocks': n}
+        if sensor is not None:
+            values.update({'sensor.state': sensor.state, 'sensor.fault': sensor.fault_text})
+            if sensor.faults:
+                level = max(level, LEVEL_OF_STATE[sensor.state])
+                text += f'; sensor {sensor.state}: {sensor.message}'
+        return diagnostic_status(f'{NODE_NAME}: {point}', level, text, hardware_id=point, values=values)
 
     def _status(self, point, report):
         level = LEVEL_OF_STATE[report.level]

@@ -144,6 +144,18 @@ class _Stats:
         self.sim_end_ns = None
 
 
+class _Pace:
+    """The publish schedule's anchor: at wall time ``wall`` (monotonic, s) simulation time stood at the
+    start of block ``k``, paced at real-time factor ``rtf``; ``last_publish_wall`` the last publish."""
+
+    def __init__(self):
+        self.wall = self.k = self.rtf = None
+        self.last_publish_wall = None
+
+    def anchor(self, wall, k, rtf):
+        self.wall, self.k, self.rtf = wall, k, rtf
+
+
 class SimulatorNode(Node):
     """The simulator node; call start() after construction and stop() before destroy_node().
 
@@ -165,42 +177,64 @@ class SimulatorNode(Node):
         self._publish_clock = bool(node_values['publish_clock'])
         self.config_path = str(node_values['config'])
         self._scenario_loop = bool(node_values['scenario_loop'])
-        self.scenario = None
-        if node_values['scenario']:
-            try:
-                self.scenario = load_scenario(node_values['scenario'])
-            except ScenarioError as exc:
-                raise StartupError(f'scenario: {exc}') from None
-            if self.scenario.seed is not None:
-                self._seed = self.scenario.seed       # the file's seed: the same samples as offline
-
-        cls = simulator_class or load_simulator_class()
-        try:
-            shared = {'bases': bases} if bases is not None else {}
-            self.sim = cls.from_config_file(self.config_path, sample_rate_hz=self.sample_rate_hz, seed=self._seed,
-                                            **shared)
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise StartupError(f'config {self.config_path}: {type(exc).__name__}: {exc}') from exc
+        self.scenario = self._load_scenario(node_values['scenario'])
+        if self.scenario is not None and self.scenario.seed is not None:
+            self._seed = self.scenario.seed           # the file's seed: the same samples as offline
+        self.sim = self._build_simulator(simulator_class, bases)
         self._settings = settings_from_values(self._settings_values, self.sim.settings)
         self._player = None
         self._scenario_state = None           # (block index in the scenario, pass, playing) of the compute thread
-        if self.scenario is None:
-            self.sim.apply_settings(self._settings)
-            self.sim.reset(seed=self._seed)   # start at the configured operating point, not ramping towards it
-        else:
-            try:
-                self._player = ScenarioPlayer(self.scenario, self._settings, self.sample_rate_hz, self.block_size)
-            except ScenarioError as exc:
-                raise StartupError(f'scenario: {self.scenario.source}: {exc}') from None
-            start_run(self.sim, self._player, self._seed)
-            self._settings = self._player.settings_for_block(0, self._settings)
-            self._scenario_state = (0, 0, True)
-            self.add_on_set_parameters_callback(self._refuse_driven)
+        self._start_run()
         self.sensors = SensorChain.for_simulator(self.sim, self._seed)   # accelerometers + DAQ after the model
         self.points = list(self.sim.points)
         self.shaft_names = list(self.sim.shaft_names)
+        self._make_interfaces(bool(node_values['reliable_streams']))
+        self._make_threads_state()
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
-        if node_values['reliable_streams']:
+    # --- start-up steps -----------------------------------------------------------------------
+    @staticmethod
+    def _load_scenario(path):
+        """The scenario file named by the ``scenario`` parameter, or None; a bad file is a StartupError."""
+        if not path:
+            return None
+        try:
+            return load_scenario(path)
+        except ScenarioError as exc:
+            raise StartupError(f'scenario: {exc}') from None
+
+    def _build_simulator(self, simulator_class, bases):
+        """The simulator core for the ``config`` file (the FE model and its integrator); a file that does
+        not load is a StartupError naming it."""
+        cls = simulator_class or load_simulator_class()
+        try:
+            shared = {'bases': bases} if bases is not None else {}
+            return cls.from_config_file(self.config_path, sample_rate_hz=self.sample_rate_hz, seed=self._seed,
+                                        **shared)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise StartupError(f'config {self.config_path}: {type(exc).__name__}: {exc}') from exc
+
+    def _start_run(self):
+        """Put the core at its first block: the configured operating point, or the scenario's start (then
+        the settings the scenario drives are refused while it plays)."""
+        if self.scenario is None:
+            self.sim.apply_settings(self._settings)
+            self.sim.reset(seed=self._seed)   # start at the configured operating point, not ramping towards it
+            return
+        try:
+            self._player = ScenarioPlayer(self.scenario, self._settings, self.sample_rate_hz, self.block_size)
+        except ScenarioError as exc:
+            raise StartupError(f'scenario: {self.scenario.source}: {exc}') from None
+        start_run(self.sim, self._player, self._seed)
+        self._settings = self._player.settings_for_block(0, self._settings)
+        self._scenario_state = (0, 0, True)
+        self.add_on_set_parameters_callback(self._refuse_driven)
+
+    def _make_interfaces(self, reliable_streams):
+        """Publishers (per-point acceleration blocks, shaft speeds, /clock if asked, /diagnostics) and the
+        pause and reset services. reliable_streams: RELIABLE streams for a lossless recording, else the
+        sensor QoS of topics.ACCEL."""
+        if reliable_streams:
             stream_qos = QoSProfile(depth=RELIABLE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                                     history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
         else:
@@ -216,6 +250,9 @@ class SimulatorNode(Node):
         self.create_service(SetBool, '~/pause', self._on_pause)
         self.create_service(Trigger, '~/reset', self._on_reset)
 
+    def _make_threads_state(self):
+        """The compute → publish queue and the events and counters the two threads share (started by
+        start())."""
         self._queue = queue.Queue(maxsize=QUEUE_BLOCKS)
         self._stop = threading.Event()
         self._resume = threading.Event()
@@ -228,7 +265,6 @@ class SimulatorNode(Node):
         self._threads = []
         self.fatal_error = None
         self._diag_window_start = (time.monotonic(), time.process_time())
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
     # --- parameters and services (executor thread) ------------------------------------------
     def _refuse_driven(self, parameters):
@@ -399,9 +435,7 @@ class SimulatorNode(Node):
         return None
 
     def _publish_loop(self):
-        anchor_wall = anchor_k = None   # wall time (monotonic) at which sim time = start of block anchor_k
-        anchor_rtf = None
-        last_pub_wall = None
+        pace = _Pace()
         next_truth_s = 0.0              # simulation time (since start) of the next faults/scenario status
         while not self._stop.is_set():
             item = self._next_block()
@@ -410,52 +444,53 @@ class SimulatorNode(Node):
             k, blk, settings, scenario_status = item
             if self.start_ns is None:
                 self.start_ns = self.get_clock().now().nanoseconds
-                anchor_wall, anchor_k, anchor_rtf = time.monotonic(), 0, self._rtf
-            while not self._stop.is_set():
-                self._wake.clear()   # before reading the state it announces, so no change is missed
-                if self.paused:
-                    self._resume.wait()
-                    anchor_wall, anchor_k, anchor_rtf = time.monotonic(), k, self._rtf
-                    continue
-                rtf = self._rtf
-                if rtf <= 0:
-                    late, anchor_rtf = None, rtf
-                    break
-                if rtf != anchor_rtf:
-                    if last_pub_wall is None:
-                        anchor_wall, anchor_k = time.monotonic(), k
-                    else:
-                        anchor_wall, anchor_k = last_pub_wall, k
-                    anchor_rtf = rtf
-                period = self.block_period_s / rtf
-                due = anchor_wall + (k - anchor_k + 1) * period
-                delay = due - time.monotonic()
-                if delay > 0:
-                    if self._wake.wait(delay):
-                        continue   # pause or real-time factor changed while waiting: re-evaluate
-                    now = time.monotonic()
-                else:
-                    now = time.monotonic()
-                late = now - due
-                if late > OVERRUN_FRACTION * period:
-                    # Behind schedule: let simulation time slip (re-anchor on now) instead of skipping.
-                    anchor_wall, anchor_k = now - period, k
-                    with self._lock:
-                        self._stats.overruns += 1
-                        self._stats.window_overruns += 1
-                break
+                pace.anchor(time.monotonic(), 0, self._rtf)
+            late = self._wait_until_due(k, pace)
             if self._stop.is_set():
                 return
             self._publish_block(k, blk)
             if (k + 1) * self.block_period_s >= next_truth_s - 1e-12:
                 next_truth_s += DIAGNOSTICS_PERIOD_S
                 self._publish_truth(k, blk, settings, scenario_status)
-            last_pub_wall = time.monotonic()
+            pace.last_publish_wall = time.monotonic()
             with self._lock:
                 self._stats.blocks_published += 1
                 self._stats.window_blocks += 1
                 if late is not None:
                     self._stats.lateness_s.append(late)
+
+    def _wait_until_due(self, k, pace):
+        """Wait until block k is due at the current real-time factor; returns how late it is then (s), or
+        None when unpaced (real_time_factor ≤ 0) or stopped. A pause, or a change of the factor, re-anchors
+        the schedule; more than OVERRUN_FRACTION of a period behind, it counts an overrun and lets
+        simulation time slip (re-anchors on now) instead of skipping blocks."""
+        while not self._stop.is_set():
+            self._wake.clear()   # before reading the state it announces, so no change is missed
+            if self.paused:
+                self._resume.wait()
+                pace.anchor(time.monotonic(), k, self._rtf)
+                continue
+            rtf = self._rtf
+            if rtf <= 0:
+                pace.rtf = rtf
+                return None
+            if rtf != pace.rtf:
+                since = time.monotonic() if pace.last_publish_wall is None else pace.last_publish_wall
+                pace.anchor(since, k, rtf)
+            period = self.block_period_s / rtf
+            due = pace.wall + (k - pace.k + 1) * period
+            delay = due - time.monotonic()
+            if delay > 0 and self._wake.wait(delay):
+                continue   # pause or real-time factor changed while waiting: re-evaluate
+            now = time.monotonic()
+            late = now - due
+            if late > OVERRUN_FRACTION * period:
+                pace.anchor(now - period, k, rtf)
+                with self._lock:
+                    self._stats.overruns += 1
+                    self._stats.window_overruns += 1
+            return late
+        return None
 
     def _publish_block(self, k, blk):
         stamp = self.stamp_ns(k)
@@ -477,29 +512,46 @@ class SimulatorNode(Node):
 
     # --- diagnostics (executor thread) ------------------------------------------------------
     def _publish_diagnostics(self):
+        """The ``<node>: realtime`` status on /diagnostics: pace, compute load, jitter and divergences over
+        the window since the last call (DIAGNOSTICS_PERIOD_S)."""
         now_wall, now_cpu = time.monotonic(), time.process_time()
         start_wall, start_cpu = self._diag_window_start
         self._diag_window_start = (now_wall, now_cpu)
         window = max(now_wall - start_wall, 1e-9)
+        st = self._take_window_stats()
+        achieved = st['blocks'] * self.block_period_s / window
+        values = self._realtime_values(st, achieved, 100.0 * (now_cpu - start_cpu) / window)
+        level, message = self._realtime_level(st, achieved, window, now_wall)
+        realtime = messages.diagnostic_status(f'{self.get_name()}: realtime', level, message,
+                                              self.get_fully_qualified_name(), values)
+        self._diag_pub.publish(messages.diagnostic_array(self.get_clock().now().nanoseconds, [realtime]))
+
+    def _take_window_stats(self):
+        """A consistent copy of the threads' counters (lateness, compute times in s), and the window's
+        block and overrun counts reset to 0."""
         with self._lock:
             st = self._stats
-            blocks, overruns_w = st.window_blocks, st.window_overruns
+            snap = {'blocks': st.window_blocks, 'overruns_window': st.window_overruns,
+                    'n_late': len(st.lateness_s),
+                    'lateness': np.array(st.lateness_s) if st.lateness_s else np.zeros(1),
+                    'compute': np.array(st.compute_s) if st.compute_s else np.zeros(1),
+                    'compute_cpu': np.array(st.compute_cpu_s) if st.compute_cpu_s else np.zeros(1),
+                    'last_divergence': st.last_divergence_wall, 'divergence_msg': st.last_divergence_msg,
+                    'divergences': st.divergences, 'overruns': st.overruns,
+                    'published': st.blocks_published, 'sim_end_ns': st.sim_end_ns}
             st.window_blocks = st.window_overruns = 0
-            n_late = len(st.lateness_s)
-            lateness = np.array(st.lateness_s) if n_late else np.zeros(1)
-            compute = np.array(st.compute_s) if st.compute_s else np.zeros(1)
-            compute_cpu = np.array(st.compute_cpu_s) if st.compute_cpu_s else np.zeros(1)
-            last_div, div_msg, divergences = st.last_divergence_wall, st.last_divergence_msg, st.divergences
-            overruns, published, sim_end = st.overruns, st.blocks_published, st.sim_end_ns
-        rtf = self._rtf
-        achieved = blocks * self.block_period_s / window
-        cpu_percent = 100.0 * (now_cpu - start_cpu) / window
+        return snap
+
+    def _realtime_values(self, st, achieved, cpu_percent):
+        """The realtime status's key-value pairs (times in ms, factors dimensionless)."""
+        lateness, compute, compute_cpu = st['lateness'], st['compute'], st['compute_cpu']
+        sim_end = st['sim_end_ns']
         values = {
-            'target_real_time_factor': rtf,
+            'target_real_time_factor': self._rtf,
             'achieved_real_time_factor': achieved,
-            'overruns': overruns,
-            'overruns_in_window': overruns_w,
-            'blocks_published': published,
+            'overruns': st['overruns'],
+            'overruns_in_window': st['overruns_window'],
+            'blocks_published': st['published'],
             'sim_time_s': f'{sim_end / NS_PER_S:.6f}' if sim_end is not None else '',
             'paused': self.paused,
             'cpu_percent_one_core': cpu_percent,
@@ -510,33 +562,33 @@ class SimulatorNode(Node):
             'compute_ms_per_block_max': 1e3 * float(np.max(compute)),
             'compute_cpu_ms_per_block_mean': 1e3 * float(np.mean(compute_cpu)),
             'compute_load_percent': 100.0 * float(np.mean(compute_cpu)) / self.block_period_s,
-            'jitter_window_blocks': n_late,
+            'jitter_window_blocks': st['n_late'],
             'block_period_ms': 1e3 * self.block_period_s,
             'sample_rate_hz': self.sample_rate_hz,
             'block_size': self.block_size,
             'queue_blocks': self._queue.qsize(),
-            'divergences': divergences,
+            'divergences': st['divergences'],
         }
         cache = getattr(self.sim, 'basis_cache', None)
         if cache is not None:      # shared by the axles of one locomotive (loco_vib.ros.multi_axle)
             values['bases_computed'] = cache.computed
             values['bases_requested'] = cache.requests
-        name = self.get_name()
+        return values
+
+    def _realtime_level(self, st, achieved, window, now_wall):
+        """(level, message): ERROR for ERROR_HOLD_S after a divergence, WARN on overruns in the window."""
+        rtf = self._rtf
+        last_div = st['last_divergence']
         if last_div is not None and now_wall - last_div < ERROR_HOLD_S:
-            level = messages.ERROR
-            message = f'integrator diverged ({divergences} total), reset to the static state: {div_msg}'
-        elif self.paused:
-            level, message = messages.OK, 'paused'
-        elif overruns_w > 0:
-            level = messages.WARN
-            message = (f'cannot keep real-time factor {rtf:g}: achieved {achieved:.3g}, '
-                       f'{overruns_w} overruns in the last {window:.1f} s')
-        else:
-            level = messages.OK
-            message = 'as fast as possible' if rtf <= 0 else f'real-time factor {achieved:.3g} (target {rtf:g})'
-        realtime = messages.diagnostic_status(f'{name}: realtime', level, message,
-                                              self.get_fully_qualified_name(), values)
-        self._diag_pub.publish(messages.diagnostic_array(self.get_clock().now().nanoseconds, [realtime]))
+            return messages.ERROR, (f'integrator diverged ({st["divergences"]} total), reset to the static state: '
+                                    f'{st["divergence_msg"]}')
+        if self.paused:
+            return messages.OK, 'paused'
+        if st['overruns_window'] > 0:
+            return messages.WARN, (f'cannot keep real-time factor {rtf:g}: achieved {achieved:.3g}, '
+                                   f'{st["overruns_window"]} overruns in the last {window:.1f} s')
+        return messages.OK, ('as fast as possible' if rtf <= 0 else
+                             f'real-time factor {achieved:.3g} (target {rtf:g})')
 
     def _publish_truth(self, k, blk, settings, scenario_status):
         """Ground truth of block k as simulated (faults' current values; the scenario's time and event),
