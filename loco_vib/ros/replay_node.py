@@ -126,50 +126,22 @@ class ReplayNode(Node):
         v = declare_specs(self, REPLAY_SPECS)
         self.declare_parameter('topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
             description='topics to play (empty = all), start-up only', read_only=True))
-        path = v['bag']
         self.rate = v['rate']
         self.loop = v['loop']
         self.start_offset_ns = int(v['start_offset_s'] * NS_PER_S)
-        topics = [t if t.startswith('/') else '/' + t for t in _string_array(self, 'topics') if t]
         self.publish_clock = v['publish_clock']
-        clock_rate = v['clock_rate_hz']
         self.wait_for_subscribers_s = v['wait_for_subscribers_s']
-        depth = v['queue_depth']
         self.report_file = v['report_file']
-        if not path:
-            raise StartupError('bag: the bag to play is required (-p bag:=PATH)')
         self.bag_warnings = []
-        try:
-            self.bag = open_bag(path, warn=self._bag_warning)
-        except BagError as exc:
-            raise StartupError(str(exc)) from None
-        if not self.bag.topics:
-            raise StartupError(f'{path}: the bag has no topics')
-        if topics:
-            missing = [t for t in topics if t not in self.bag.topics]
-            if missing:
-                raise StartupError(f'topics: {", ".join(missing)} not in the bag (it has '
-                                   f'{", ".join(sorted(self.bag.topics))})')
-        selected = topics or sorted(self.bag.topics)
-        if self.publish_clock:
-            selected = [t for t in selected if t != CLOCK.name]
-        self._pubs = {}
-        for name in selected:
-            info = self.bag.topics[name]
-            try:
-                cls = import_message_type(info.msg_type)
-            except LookupError as exc:  # only installed interfaces are imported, whatever the bag says
-                self.get_logger().warning(f'{name}: not played ({exc})')
-                continue
-            self._pubs[name] = self.create_publisher(cls, name, playback_qos(info.qos_profiles, depth))
-        if not self._pubs:
-            raise StartupError(f'{path}: none of the selected topics has an installed message type')
+        self.bag = self._open_bag(v['bag'])
+        topics = [t if t.startswith('/') else '/' + t for t in _string_array(self, 'topics') if t]
+        self._pubs = self._make_topic_publishers(v['bag'], self._selected_topics(topics), v['queue_depth'])
         self._clock_pub = None
         if self.publish_clock:
             from rosgraph_msgs.msg import Clock
             self._clock_pub = self.create_publisher(Clock, CLOCK.name, QoSProfile(
                 depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
-            self._clock_period_s = 1.0 / clock_rate
+            self._clock_period_s = 1.0 / v['clock_rate_hz']
             encode_clock(0)  # builds rosbags' typestore now, not at the first /clock of the playback
         gc.freeze()  # start-up objects stay: no full collector passes over them during playback
         self.create_service(Trigger, '~/pause', self._on_pause)
@@ -189,6 +161,46 @@ class ReplayNode(Node):
         self.get_logger().info(f'playing {self.bag.path}: {len(self._pubs)} topics, {self.bag.message_count} '
                                f'messages, {self.bag.duration_ns / NS_PER_S:.3f} s at rate {self.rate:g}'
                                + (' (loop)' if self.loop else ''))
+
+    def _open_bag(self, path):
+        """The bag at ``path`` (required), with at least one topic; any problem is a StartupError."""
+        if not path:
+            raise StartupError('bag: the bag to play is required (-p bag:=PATH)')
+        try:
+            bag = open_bag(path, warn=self._bag_warning)
+        except BagError as exc:
+            raise StartupError(str(exc)) from None
+        if not bag.topics:
+            raise StartupError(f'{path}: the bag has no topics')
+        return bag
+
+    def _selected_topics(self, topics):
+        """The topics to play: ``topics`` (each must be in the bag) or all of the bag's, without /clock
+        when the node publishes its own."""
+        missing = [t for t in topics if t not in self.bag.topics]
+        if missing:
+            raise StartupError(f'topics: {", ".join(missing)} not in the bag (it has '
+                               f'{", ".join(sorted(self.bag.topics))})')
+        selected = topics or sorted(self.bag.topics)
+        if self.publish_clock:
+            selected = [t for t in selected if t != CLOCK.name]
+        return selected
+
+    def _make_topic_publishers(self, path, selected, depth):
+        """A publisher per selected topic with an installed message type, at the QoS the bag recorded
+        (history ``depth``); a topic without one is skipped with a warning, none at all a StartupError."""
+        pubs = {}
+        for name in selected:
+            info = self.bag.topics[name]
+            try:
+                cls = import_message_type(info.msg_type)
+            except LookupError as exc:  # only installed interfaces are imported, whatever the bag says
+                self.get_logger().warning(f'{name}: not played ({exc})')
+                continue
+            pubs[name] = self.create_publisher(cls, name, playback_qos(info.qos_profiles, depth))
+        if not pubs:
+            raise StartupError(f'{path}: none of the selected topics has an installed message type')
+        return pubs
 
     def _bag_warning(self, text):
         self.bag_warnings.append(text)
