@@ -55,15 +55,7 @@ def solve_static(model, torque=None, tol=1e-9, max_iter=100):
     Kmesh, _ = model.mesh_matrices()
     K_lin = model.K + Kmesh
     f_ext = model.external_static_force(torque)
-    K_reg = np.zeros_like(K_lin)
-    scale = max(np.abs(np.diag(K_lin)).max(), 1.0)
-    for d in model.torque_output_dofs or [model.shafts[s].first_dof + 3 for s in model.shafts]:
-        K_reg[d, d] = 1e-9 * scale
-    # also regularise every shaft's torsion when there is no torque path (e.g. a lone shaft)
-    if not model.torque_output_dofs:
-        for sn in model.shafts.values():
-            K_reg[sn.first_dof + 3, sn.first_dof + 3] = 1e-9 * scale
-    K_lin_r = K_lin + K_reg
+    K_lin_r = K_lin + _torsion_regularisation(model, K_lin)
     ref = max(np.linalg.norm(f_ext), 1.0)
 
     if not model.bearings and not model.wheel_rail:
@@ -71,45 +63,74 @@ def solve_static(model, torque=None, tol=1e-9, max_iter=100):
         # supports (the free-free shaft) has no equilibrium under gravity; take the minimum-norm
         # least-squares displacement so modal analysis still runs.
         q = np.linalg.lstsq(K_lin_r, f_ext, rcond=None)[0]
-        mesh_force = {m.name: m.stiffness.mean * float(m.A @ q) for m in model.meshes}
-        return OperatingPoint(q=q, K_tangent=K_lin.copy(), bearing_loads={}, bearing_stiffness={}, wheel_loads={},
-                              wheel_stiffness={}, mesh_force=mesh_force, torque=torque, iterations=0)
+        return _operating_point(model, q, K_lin, torque, 0, contacts=False)
 
-    q = np.zeros(model.ndof)
-    # first guess: contacts as springs at a typical approach, so every roller/wheel is loaded
+    q = np.zeros(model.ndof)   # every contact unloaded: the first step's tangent is floored (below)
     for it in range(max_iter):
         # the floor regularises only the first step (all rollers unloaded at q = 0); afterwards the
         # exact tangent keeps Newton quadratic (a floored δ^(1/9) tangent is far from exact)
-        fc, Kc, info = contact_forces(model, q, stiffness_floor=1e-6 if it == 0 else 0.0)
+        fc, Kc, _ = contact_forces(model, q, stiffness_floor=1e-6 if it == 0 else 0.0)
         r = K_lin_r @ q - fc - f_ext
         rn = np.linalg.norm(r)
         if rn < tol * ref and it > 0:
             break
-        try:
-            dq = np.linalg.solve(K_lin_r + Kc, -r)
-        except np.linalg.LinAlgError:
-            try:
-                _, Kc, _ = contact_forces(model, q, stiffness_floor=1e-6)
-                dq = np.linalg.solve(K_lin_r + Kc, -r)
-            except np.linalg.LinAlgError:
-                raise StaticConvergenceError(f'static equilibrium: singular tangent at iteration {it} '
-                                             f'(a component without support?)') from None
-        step = 1.0
-        for _ in range(30):
-            qn = q + step * dq
-            fcn, _, _ = contact_forces(model, qn)
-            rnn = np.linalg.norm(K_lin_r @ qn - fcn - f_ext)
-            if rnn < rn or it == 0:
-                break
-            step *= 0.5
-        q = qn
+        dq = _newton_direction(model, q, K_lin_r, Kc, r, it)
+        q = _line_search(model, q, dq, K_lin_r, f_ext, rn, accept_any=it == 0)
     else:
         raise StaticConvergenceError(f'static equilibrium: no convergence in {max_iter} Newton iterations '
                                      f'(relative residual {rn / ref:.2e} > {tol:.0e}); check contact stiffness, '
                                      f'clearance and loads')
-    fc, Kc, info = contact_forces(model, q)
+    return _operating_point(model, q, K_lin, torque, it)
+
+
+def _torsion_regularisation(model, K_lin):
+    """A grounded torsional spring of 1e-9 × the largest diagonal stiffness at each torque output (at
+    every shaft's torsion when the model has no torque path, e.g. a lone shaft): removes the drive
+    line's free rotation from the static problem. (ndof, ndof), N·m/rad on the torsion DOFs."""
+    K_reg = np.zeros_like(K_lin)
+    scale = max(np.abs(np.diag(K_lin)).max(), 1.0)
+    dofs = model.torque_output_dofs or [sn.first_dof + 3 for sn in model.shafts.values()]
+    for d in dofs:
+        K_reg[d, d] = 1e-9 * scale
+    return K_reg
+
+
+def _newton_direction(model, q, K_lin_r, Kc, r, it):
+    """The Newton step dq (m, rad) solving (K + K_c) dq = −r; on a singular tangent retried once with the
+    contact stiffness floored, then StaticConvergenceError."""
+    try:
+        return np.linalg.solve(K_lin_r + Kc, -r)
+    except np.linalg.LinAlgError:
+        try:
+            _, Kc, _ = contact_forces(model, q, stiffness_floor=1e-6)
+            return np.linalg.solve(K_lin_r + Kc, -r)
+        except np.linalg.LinAlgError:
+            raise StaticConvergenceError(f'static equilibrium: singular tangent at iteration {it} '
+                                         f'(a component without support?)') from None
+
+
+def _line_search(model, q, dq, K_lin_r, f_ext, rn, accept_any):
+    """q + s·dq with s halved (up to 30 times) until the residual norm falls below ``rn``; the full step
+    when ``accept_any`` (the first iteration, from the unloaded state)."""
+    step = 1.0
+    for _ in range(30):
+        qn = q + step * dq
+        fcn, _, _ = contact_forces(model, qn)
+        if accept_any or np.linalg.norm(K_lin_r @ qn - fcn - f_ext) < rn:
+            break
+        step *= 0.5
+    return qn
+
+
+def _operating_point(model, q, K_lin, torque, iterations, contacts=True):
+    """The OperatingPoint at the equilibrium q: the tangent stiffness K + K_mesh + K_c and the contact
+    loads and stiffnesses (none when ``contacts`` is False), the mean mesh forces (N)."""
     mesh_force = {m.name: m.stiffness.mean * float(m.A @ q) for m in model.meshes}
+    if not contacts:
+        return OperatingPoint(q=q, K_tangent=K_lin.copy(), bearing_loads={}, bearing_stiffness={}, wheel_loads={},
+                              wheel_stiffness={}, mesh_force=mesh_force, torque=torque, iterations=iterations)
+    _, Kc, info = contact_forces(model, q)
     return OperatingPoint(q=q, K_tangent=K_lin + Kc, bearing_loads=info['bearing_loads'],
                           bearing_stiffness=info['bearing_stiffness'], wheel_loads=info['wheel_loads'],
                           wheel_stiffness=info['wheel_stiffness'], mesh_force=mesh_force, torque=torque,
-                          iterations=it)
+                          iterations=iterations)
