@@ -139,34 +139,9 @@ def _severity_key(values, label):
 
 def read_truth(path, warn=None):
     """Read the ground truth of a bag (directory or .mcap). Raises TruthError or BagError."""
-    statuses = []          # (log_ns, status dict) of the faults statuses
-    status_log_ns = {}
-    origins = []
-    accel_log, accel_stamp = [], []
     with open_bag(path, warn=warn) as bag:
-        diag_topics = [n for n, t in bag.topics.items() if t.msg_type == DIAGNOSTICS_TYPE]
-        accel_topics = sorted(n for n, t in bag.topics.items() if t.msg_type == ACCEL_TYPE and '/accel/' in n)
-        clock_topic = accel_topics[:1]
-        for topic, _type, log_ns, raw in bag.messages(topics=diag_topics + clock_topic):
-            if topic in clock_topic:
-                try:
-                    accel_stamp.append(cdr.decode_header(raw)[0])
-                    accel_log.append(log_ns)
-                except ValueError:
-                    pass
-                continue
-            try:
-                stamp, sts = cdr.decode_diagnostic_array(raw)
-            except ValueError:
-                continue
-            for st in sts:
-                if st['name'].endswith(FAULTS_STATUS_SUFFIX) and any(k.startswith('fault.') for k in st['values']):
-                    statuses.append((log_ns, st))
-                    status_log_ns[stamp] = log_ns
-                elif st['name'].endswith(REALTIME_STATUS_SUFFIX) and 'sim_time_s' in st['values']:
-                    o = origin_ns_from_realtime(st['values'])
-                    if o is not None:
-                        origins.append(o)
+        scan = _scan_bag(bag)
+    statuses, accel_stamp = scan.statuses, scan.accel_stamp
     if not statuses:
         raise TruthError(f'{path}: no ground truth (no "{SIMULATOR_NODE}: faults" status on a /diagnostics topic)')
     sims = sorted({st['hardware_id'] or st['name'] for _, st in statuses})
@@ -175,23 +150,71 @@ def read_truth(path, warn=None):
                          'score one axle at a time')
     block_ns = int(np.median(np.diff(accel_stamp))) if len(accel_stamp) > 1 else 0
     end_stamps = [s + block_ns for s in accel_stamp]
-    # A live node reports its origin (the race between its counters only ever makes it look later:
-    # take the earliest); an offline bag starts at simulation time 0.
-    if origins:
-        origin = min(origins)
-    elif accel_stamp:
-        origin = min(accel_stamp)
-    else:
-        origin = min(log for log, _ in statuses)
-    clock = LogClock(accel_log, end_stamps, origin)
+    origin = _origin_ns(scan)
+    clock = LogClock(scan.accel_log, end_stamps, origin)
     if accel_stamp:
         start_s, end_s = (min(accel_stamp) - origin) * 1e-9, (max(end_stamps) - origin) * 1e-9
     else:
         start_s, end_s = clock.data_s(statuses[0][0]), clock.data_s(statuses[-1][0])
     return Truth(path=str(path), origin_ns=origin, start_s=start_s, end_s=end_s,
                  episodes=_episodes(statuses, clock), clock=clock, simulator=sims[0],
-                 clock_topics=tuple(clock_topic), block_ns=block_ns, status_log_ns=status_log_ns,
+                 clock_topics=tuple(scan.clock_topic), block_ns=block_ns, status_log_ns=scan.status_log_ns,
                  operating=[_operating(st['values']) for _, st in statuses])
+
+
+@dataclass
+class _BagScan:
+    """What read_truth takes from a bag: the faults statuses (log time ns, status dict) and the
+    simulator's status stamp → log time; the origins the realtime statuses report (ns); the log times and
+    header stamps (ns) of the first acceleration topic, the clock that maps log time to data time."""
+
+    statuses: list = field(default_factory=list)
+    status_log_ns: dict = field(default_factory=dict)
+    origins: list = field(default_factory=list)
+    accel_log: list = field(default_factory=list)
+    accel_stamp: list = field(default_factory=list)
+    clock_topic: list = field(default_factory=list)
+
+
+def _scan_bag(bag):
+    """One pass over the bag's /diagnostics and its first acceleration topic (undecodable messages are
+    skipped: the bag layer has reported them)."""
+    scan = _BagScan()
+    diag_topics = [n for n, t in bag.topics.items() if t.msg_type == DIAGNOSTICS_TYPE]
+    accel_topics = sorted(n for n, t in bag.topics.items() if t.msg_type == ACCEL_TYPE and '/accel/' in n)
+    scan.clock_topic = accel_topics[:1]
+    for topic, _type, log_ns, raw in bag.messages(topics=diag_topics + scan.clock_topic):
+        if topic in scan.clock_topic:
+            try:
+                scan.accel_stamp.append(cdr.decode_header(raw)[0])
+                scan.accel_log.append(log_ns)
+            except ValueError:
+                pass
+            continue
+        try:
+            stamp, sts = cdr.decode_diagnostic_array(raw)
+        except ValueError:
+            continue
+        for st in sts:
+            if st['name'].endswith(FAULTS_STATUS_SUFFIX) and any(k.startswith('fault.') for k in st['values']):
+                scan.statuses.append((log_ns, st))
+                scan.status_log_ns[stamp] = log_ns
+            elif st['name'].endswith(REALTIME_STATUS_SUFFIX) and 'sim_time_s' in st['values']:
+                o = origin_ns_from_realtime(st['values'])
+                if o is not None:
+                    scan.origins.append(o)
+    return scan
+
+
+def _origin_ns(scan):
+    """Data time 0 (ns of header stamp). A live node reports its origin (the race between its counters
+    only ever makes it look later: take the earliest); an offline bag starts at simulation time 0 (its
+    first block's stamp), and a bag without acceleration at its first faults status."""
+    if scan.origins:
+        return min(scan.origins)
+    if scan.accel_stamp:
+        return min(scan.accel_stamp)
+    return min(log for log, _ in scan.statuses)
 
 
 def _operating(values):
