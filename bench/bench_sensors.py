@@ -1208,12 +1208,162 @@ def run_cross_noise_operating(ops=None, trials=2, rules=None):
     return out
 
 
+
+# -- the transmissibility round (n35): gain judged across points by frequency, where no bin has a reference --
+def _without_transfer_gain():
+    """The monitor of e2ad42c for the gain rule (nothing judged where a window's speed has no reference):
+    ``TransferGainCheck.check`` patched to find nothing."""
+    from unittest import mock
+
+    from loco_vib.monitor import transfer_check
+    return mock.patch.object(transfer_check.TransferGainCheck, 'check', lambda self, *a, **k: {})
+
+
+TRANSFER_RULES = {'after': None, 'before (e2ad42c)': _without_transfer_gain}
+# the two ramps of the operating table and the ramp from 30 rpm (the start of acceleration_run)
+TRANSFER_OPS = [OPERATING_POINTS[6], OPERATING_POINTS[7], CROSS_POINT_OPS[-1]]
+
+
+def _recording_point_shifts(sink):
+    """A context in which every ``transfer_check.pair_shifts`` the monitor computes is appended to
+    ``sink`` as its ``point_shifts`` {point: (own dB, others dB, agreeing share, pairs)}."""
+    from unittest import mock
+
+    from loco_vib.monitor import transfer_check
+    pair_shifts = transfer_check.pair_shifts
+
+    def recording(*a, _orig=pair_shifts, **k):
+        out = _orig(*a, **k)
+        sink.append(transfer_check.point_shifts(out))
+        return out
+    return mock.patch.object(transfer_check, 'pair_shifts', recording)
+
+
+def _shift_summary(sink):
+    """Largest |own shift| (dB), largest 'others' and smallest agreeing share over recorded
+    ``point_shifts``, and how many (set, point) entries."""
+    v = [x for d in sink for x in d.values()]
+    if not v:
+        return None
+    return {'own_db_max': max(abs(x[0]) for x in v), 'others_db_max': float(np.nanmax([x[1] for x in v])),
+            'agreeing_min': min(x[2] for x in v), 'n': len(v)}
+
+
+def _gain_counts(rows, onset_s, point=POINT):
+    """From ``_trial`` (or analyze) rows {point: [(t_end s, SensorStatus, bands)]}: the windows on
+    ``point`` lying wholly after the onset, those with a gain finding, the first such time, the windows
+    of the other points after the onset with any finding, and the windows before the onset (every
+    point) with any finding."""
+    after = [(t, st) for t, st, b in rows[point] if b is not None and t - 1.0 >= onset_s]
+    gained = [t for t, st in after if 'gain' in st.faults]
+    first = min((t for t, st, _ in rows[point] if t >= onset_s and 'gain' in st.faults), default=None)
+    wrong = [(p, t, st.faults) for p, rs in rows.items() if p != point for t, st, b in rs
+             if b is not None and t >= onset_s and st.faults]
+    before = [(p, t, st.faults) for p, rs in rows.items() for t, st, b in rs if b is not None and t < onset_s and st.faults]
+    return {'after': len(after), 'gain_after': len(gained), 'first_s': first, 'wrong': wrong, 'before_onset': before}
+
+
+def run_transfer_gain_operating(ops=None, seeds=(100, 101), rules=None):
+    """The transmissibility gain rule on the ramps (TRANSFER_OPS, or ``ops``), before and after on the
+    same records and chain seeds: per rule a healthy run per seed (every window of every point: those
+    with a finding), gain 0.5 and 2.0 on POINT from ONSET_S (``_gain_counts``: P_detect, the first
+    finding's delay, the share of the windows wholly after the onset found), and on the ramps with a
+    rate the OP_MECHANICAL faults' windows with a sensor finding (``_mechanical_findings``, its own
+    seeds 200…); with 'after' also the rule's quantities on the healthy runs (``_shift_summary``).
+    Returns {op: {rule: {...}}}."""
+    from contextlib import nullcontext
+    rules = TRANSFER_RULES if rules is None else rules
+    out = {}
+    for op in ops or TRANSFER_OPS:
+        cfg, sim, blocks, healthy = _record(op=op)
+        mech = {m: _record(m, op) for m in OP_MECHANICAL} if op in OPERATING_POINTS else {}
+        out[op[0]] = {}
+        for name, factory in rules.items():
+            rr = {'healthy': [], 'gain': {}, 'mechanical': {}}
+            sink = []
+            with factory() if factory else _recording_point_shifts(sink):
+                for seed in seeds:
+                    rows = _trial(cfg, sim, blocks, healthy, healthy, seed, True, sim.points)
+                    rr['healthy'].append((sum(b is not None for rs in rows.values() for _, _, b in rs),
+                                          [(p, t, st.faults) for p, rs in rows.items() for t, st, b in rs
+                                           if b is not None and st.faults]))
+                rr['healthy_shifts'] = _shift_summary(sink)
+                for value in (0.5, 2.0):
+                    rr['gain'][value] = [_gain_counts(_trial(cfg, sim, blocks, healthy,
+                                                             _sensor_fault(healthy, 'gain', value), seed, True,
+                                                             sim.points), ONSET_S) for seed in seeds]
+                for (parameter, value), rec in mech.items():
+                    rr['mechanical'][parameter] = _mechanical_findings(*rec, len(seeds))
+            out[op[0]][name] = rr
+            n_h = sum(n for n, _ in rr['healthy'])
+            f_h = [f for _, fs in rr['healthy'] for f in fs]
+            print(f'   [transfer; {op[0]}; {name}] healthy windows with a finding {len(f_h)}/{n_h} {f_h[:6]}; '
+                  f'rule quantities on the healthy runs {rr["healthy_shifts"]}', flush=True)
+            for value, trials in rr['gain'].items():
+                found = [c for c in trials if c['first_s'] is not None]
+                print(f'   [transfer; {op[0]}; {name}] gain {value}: P_detect {len(found)}/{len(trials)}, delay median '
+                      f'{np.median([c["first_s"] - ONSET_S for c in found]) if found else None} s, windows wholly after '
+                      f'the onset with gain {sum(c["gain_after"] for c in trials)}/{sum(c["after"] for c in trials)}; '
+                      f'other points after the onset with a finding {sum(len(c["wrong"]) for c in trials)} '
+                      f'{[w for c in trials for w in c["wrong"]][:4]}; before the onset '
+                      f'{sum(len(c["before_onset"]) for c in trials)}', flush=True)
+            for parameter, counts in rr['mechanical'].items():
+                print(f'   [transfer; {op[0]}; {name}] {parameter}: windows with a sensor finding '
+                      f'{sum(c["any"] for c in counts.values())}/{sum(c["windows"] for c in counts.values())} '
+                      f'{ {p: c["findings"] for p, c in counts.items() if c["findings"]} }', flush=True)
+    return out
+
+
+def run_transfer_gain_drive_cycle(bags, rules=None, baseline_windows=DRIVE_CYCLE_BASELINE_WINDOWS):
+    """The transmissibility gain rule on recorded drive cycles, ``bags`` [(bag, gain onset s on POINT,
+    or None for a healthy one)], through ``analyze_bag`` (the path of ``loco-vib analyze
+    --baseline-windows 4``), before and after (TRANSFER_RULES): per bag and rule the windows with a
+    finding (by name and point; on a faulty bag those before the onset and those on the other
+    points), and for a fault ``_gain_counts`` on POINT; with 'after' on a healthy bag the rule's
+    quantities (``_shift_summary``). Returns {bag: {rule: {...}}}."""
+    from contextlib import nullcontext
+
+    from loco_vib.monitor import MonitorSettings
+    from loco_vib.monitor.bag_analysis import analyze_bag
+    rules = TRANSFER_RULES if rules is None else rules
+    out = {}
+    for bag, onset in bags:
+        out[bag] = {}
+        for name, factory in rules.items():
+            sink = []
+            with factory() if factory else _recording_point_shifts(sink):
+                res = analyze_bag(bag, settings=MonitorSettings(baseline_windows=baseline_windows))
+            rows = {p: [(t, st, True) for t, st in e['sensor']] for p, e in res.items()}
+            findings = {}
+            for p, rs in rows.items():
+                for t, st, _ in rs:
+                    for f in st.faults:
+                        key = (p, f, 'after onset' if onset is not None and t >= onset else 'before onset')
+                        findings[key] = findings.get(key, 0) + 1
+            rr = {'windows': {p: len(rs) for p, rs in rows.items()}, 'findings': findings}
+            if onset is not None:
+                rr['gain'] = _gain_counts(rows, onset)
+            rr['shifts'] = _shift_summary(sink) if onset is None else None     # a faulty bag's carry the gain
+            out[bag][name] = rr
+            g = rr.get('gain')
+            print(f'   [transfer; {bag}; {name}] windows {rr["windows"]}; findings {findings}' +
+                  (f'; gain on {POINT}: windows wholly after the onset {g["gain_after"]}/{g["after"]}, first '
+                   f'{g["first_s"]} s' if g else '') + f'; rule quantities {rr["shifts"]}', flush=True)
+    return out
+
+
 if __name__ == '__main__':
     import sys
     if sys.argv[1:] == ['operating']:
         run_operating_points()
     elif sys.argv[1:2] == ['drive']:
         run_drive_cycle(sys.argv[2:], TRIED_RULES)
+    elif sys.argv[1:] == ['transfer']:
+        run_transfer_gain_operating()
+    elif sys.argv[1:2] == ['transfer-drive']:
+        # transfer-drive BAG[@ONSET_S] …: acceleration_run bags, healthy or with a gain on POINT from ONSET_S
+        run_transfer_gain_drive_cycle([(b.split('@')[0], float(b.split('@')[1]) if '@' in b else None)
+                                       for b in sys.argv[2:]])
     elif sys.argv[1:] == ['cross-noise']:
         run_cross_noise_operating()
     elif sys.argv[1:2] == ['cross']:

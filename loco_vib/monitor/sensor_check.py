@@ -125,6 +125,14 @@ SENSOR_CHECK_SPECS = (
            'this (Gaussian 3, impacts far above)', '1', 3.0, 1000.0),
     _limit('cross_noise_db', 32.0, 'where no reference: noise warn when the floor is this far above the other '
            'points\' median', 'dB', 1.0, 100.0),
+    _limit('cross_gain_db', 3.0, 'where no reference: gain warn when a point\'s transmissibility to the other points '
+           '(coherent frequencies) moved by more than this', 'dB', 0.1, 40.0),
+    _limit('cross_gain_min_coherence', 0.9, 'where no reference: the gain across points judges the frequencies '
+           'with at least this coherence, in the reference and the window', '1', 0.1, 0.999),
+    _limit('cross_gain_min_cells', 8, 'where no reference: a point pair is judged on at least this many coherent '
+           '(axis, frequency) cells', '', 1, 10000),
+    _limit('cross_gain_min_agreement', 0.5, 'where no reference: gain across points only when at least this share '
+           'of the point\'s coherent cells moved with its median shift (within 3 dB)', '1', 0.05, 1.0),
     _limit('timing_tolerance_s', 2.0e-4, 'timing warn when the block stamps are shifted by more than this '
            'against the other points', 's', 1.0e-6, 1.0),
     _limit('polarity_min_r', 0.3, 'polarity judged on point pairs whose reference correlation |r| is at least '
@@ -171,6 +179,10 @@ class SensorCheckSettings:
     noise_max_kurtosis: float = _DEFAULT['noise_max_kurtosis']
     hf_band_fraction: tuple = (0.35, 0.44)
     cross_noise_db: float = _DEFAULT['cross_noise_db']
+    cross_gain_db: float = _DEFAULT['cross_gain_db']
+    cross_gain_min_coherence: float = _DEFAULT['cross_gain_min_coherence']
+    cross_gain_min_cells: int = _DEFAULT['cross_gain_min_cells']
+    cross_gain_min_agreement: float = _DEFAULT['cross_gain_min_agreement']
     timing_tolerance_s: float = _DEFAULT['timing_tolerance_s']
     polarity_band_hz: tuple = (20.0, 2000.0)
     polarity_min_r: float = _DEFAULT['polarity_min_r']
@@ -405,6 +417,7 @@ class SensorCheck:
         self._gap_memory_s = 1.0
         self._polarity = None
         self._cross_noise = None
+        self._cross_gain = None
         self.last_levels = None         # ``_levels`` of the latest window, when it was computed
         self.unreferenced = False       # the latest window: learnt out, speed known, no reference for it
 
@@ -511,6 +524,10 @@ class SensorCheck:
         """The cross-point noise finding (text, ``cross_point_noise``), or None."""
         self._cross_noise = detail
 
+    def set_cross_gain(self, detail):
+        """The cross-point gain finding (text, ``transfer_check.TransferGainCheck``), or None."""
+        self._cross_gain = detail
+
     def status(self):
         if not self.settings.enabled:
             return SensorStatus()
@@ -526,6 +543,8 @@ class SensorCheck:
             found['polarity'] = self._polarity
         if self._cross_noise and 'noise' not in found and 'dropout' not in found:
             found['noise'] = self._cross_noise
+        if self._cross_gain and 'gain' not in found and 'dropout' not in found:
+            found['gain'] = self._cross_gain
         return _status(found, dead=bool(self._silence))
 
 

@@ -14,6 +14,7 @@ import numpy as np
 from loco_vib.monitor.bands import BearingGeometry, CatalogueInputs, GearGeometry, catalogue_inputs_from_config
 from loco_vib.monitor.sensor_check import PolarityCheck, cross_point_noise, timing_offsets
 from loco_vib.monitor.stream import PointStream, StampClock
+from loco_vib.monitor.transfer_check import TransferGainCheck
 from loco_vib.monitor.streaming import PointMonitor
 
 SPEED_HISTORY = 2000
@@ -92,6 +93,7 @@ class MonitorSession:
         self._speeds = []                # (t_s, motor, axle, angle), for monitors created later
         self._stamps = {}                # point -> (newest block stamp ns, block period ns, newest data t)
         self._polarity = None
+        self._transfer_gain = None
         self._cross_point_k = None       # grid index of the last window set checked
 
     @property
@@ -151,7 +153,7 @@ class MonitorSession:
         return verdict
 
     def _cross_point_checks(self):
-        """Run the cross-point checks (polarity; noise where a point has no reference at the speed) on
+        """Run the cross-point checks (polarity; noise and gain where a point has no reference at the speed) on
         the newest grid window all live points share."""
         wins = {p: m.last_window for p, m in self.monitors.items() if m.last_window is not None}
         if len(wins) < 3:
@@ -168,9 +170,19 @@ class MonitorSession:
         windows = {p: w[1] for p, w in same.items()}
         found = self._polarity.check(windows, float(np.median(rpms)) if rpms else 0.0)
         noise = cross_point_noise({p: self.monitors[p].sensor for p in same}, windows, mon.fs, mon.sensor.settings)
+        gain = self._cross_point_gain(same, windows, rpms)
         for p, m in self.monitors.items():
             m.sensor.set_polarity(found.get(p))
             m.sensor.set_cross_noise(noise.get(p))
+            m.sensor.set_cross_gain(gain.get(p))
+
+    def _cross_point_gain(self, same, windows, rpms):
+        """The gain judged across points by frequency (``TransferGainCheck``) on one window set."""
+        mon = next(iter(self.monitors.values()))
+        if self._transfer_gain is None:
+            self._transfer_gain = TransferGainCheck(mon.sensor.settings, mon.fs)
+        return self._transfer_gain.check({p: self.monitors[p].sensor for p in same}, windows,
+                                         float(np.median(rpms)) if rpms else 0.0)
 
     def sensor_status(self, point, silent_s=None):
         """The point's sensor status, with its stamp shift against the other points; ``silent_s``:

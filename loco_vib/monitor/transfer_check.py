@@ -1,0 +1,164 @@
+"""The sensor check's gain judged across points by frequency (transmissibility), where the per-bin
+rule has no reference for the window's speed.
+
+A window set is the windows of the axle's points that end at the same grid time. Per pair of points
+(i, j) and axis, the Welch auto-spectra P_ii, P_jj and cross-spectrum P_ij (scipy.signal.welch, csd)
+give the coherence γ² = |P_ij|² / (P_ii P_jj) and the log transmissibility
+T_ij(f) = 10·log10(P_ii(f) / P_jj(f)) dB: the square of the geometric mean of the H1 (P_ij/P_jj)
+and H2 (P_ii/P_ji) estimates of the transfer from j to i. Where the coherence is near 1 one source
+(or one fixed mix of sources) drives both points at that frequency, and T_ij(f) is the ratio of the
+two points' transfer functions from it: a property of the structure at that frequency, not of the
+speed that put excitation there. A sensitivity error g on point i adds 20·log10 g to T_ij at every
+frequency for every j, and changes no coherence (a scale is linear).
+
+The rule (``TransferGainCheck``) learns the reference T_ij(f) and γ²(f) over the first
+``reference_windows`` window sets with a speed (the same learning period as the per-bin reference),
+and judges a later set on the (axis, frequency) cells coherent (γ² ≥ ``transfer_min_coherence``) in
+both the reference and the window: per pair the median shift d_ij of T_ij against the reference over
+those cells (needs ``transfer_min_cells`` of them). Point i is a gain finding when every judged pair
+with i has moved the same way beyond ±``transfer_gain_db`` and no judged pair without i has moved by
+more than half of that (a gain on one point moves only its own pairs). Only points whose per-bin rule
+had no reference for the window's speed (``SensorCheck.unreferenced``) are reported, so constant-speed
+behaviour is the per-bin rule's. The numbers behind the limits: README, "The sensor check away from
+one operating point", and bench_sensors ``transfer``.
+"""
+from itertools import combinations
+
+import numpy as np
+
+TRANSFER_NPERSEG = 1024          # Welch segment (samples): 19.5 Hz at 20 kHz, 38 segments (50 % overlap) in 1 s
+CROSS_GAIN_OTHERS_FRACTION = 0.5  # the pairs without the point may move by at most this share of its shift
+CROSS_GAIN_CELL_TOLERANCE_DB = 3.0  # a cell agrees with its pair's shift within this (the gain rule's ±3 dB)
+
+
+def transfer_spectra(windows, fs, nperseg=TRANSFER_NPERSEG):
+    """The transmissibility quantities of one window set: ``windows`` {point: (3, n) m/s²} of equal
+    length, fs Hz. Returns (points sorted, pairs [(i, j)] indices into points with i < j, T (pairs, 3,
+    F) dB = 10·log10(P_ii / P_jj), coherence (pairs, 3, F) in [0, 1], f (F,) Hz), from Welch estimates
+    (Hann, ``nperseg`` samples, 50 % overlap, de-meaned segments)."""
+    from scipy import signal
+    names = sorted(windows)
+    x = np.array([np.asarray(windows[p], dtype=float) for p in names])         # (P, 3, n)
+    seg = min(nperseg, x.shape[-1])
+    f, pxx = signal.welch(x, fs, nperseg=seg, axis=-1)
+    pxx = np.maximum(pxx, 1e-300)
+    pairs = list(combinations(range(len(names)), 2))
+    if not pairs:
+        return names, pairs, np.zeros((0, 3, f.size)), np.zeros((0, 3, f.size)), f
+    _, pxy = signal.csd(x[[i for i, _ in pairs]], x[[j for _, j in pairs]], fs, nperseg=seg, axis=-1)
+    pi, pj = pxx[[i for i, _ in pairs]], pxx[[j for _, j in pairs]]
+    coherence = np.clip(np.abs(pxy) ** 2 / (pi * pj), 0.0, 1.0)
+    return names, pairs, 10.0 * np.log10(pi / pj), coherence, f
+
+
+def transfer_reference(sets):
+    """The reference of the learnt window sets ``sets`` [(points, pairs, T, coherence, f)] (from
+    ``transfer_spectra``, the same points in each): {(p, q): (T (3, F) dB, coherence (3, F))}, the
+    median over the sets of each cell, p < q by name."""
+    out = {}
+    names, pairs = sets[0][0], sets[0][1]
+    for k, (i, j) in enumerate(pairs):
+        out[(names[i], names[j])] = (np.median([s[2][k] for s in sets], axis=0),
+                                     np.median([s[3][k] for s in sets], axis=0))
+    return out
+
+
+def pair_shifts(spectra, reference, min_coherence, min_cells, tolerance_db=CROSS_GAIN_CELL_TOLERANCE_DB):
+    """How each pair's transmissibility moved against the reference: ``spectra`` one window set's
+    ``transfer_spectra``, ``reference`` a ``transfer_reference``. The judged cells of a pair are the
+    (axis, frequency) cells with coherence ≥ min_coherence in the reference AND in the window (a
+    scale changes no coherence; a source added at one point, e.g. a bearing's impacts, lowers it where
+    that source dominates). Returns {(p, q): (shift dB, judged cells, agreeing cells)}: the median over
+    the judged cells of T − T_ref, for pairs with at least min_cells of them, and how many cells lie
+    within ±tolerance_db of it (a gain moves every cell alike; a new source only where it dominates)."""
+    names, pairs, T, coherence, _ = spectra
+    out = {}
+    for k, (i, j) in enumerate(pairs):
+        key = (names[i], names[j])
+        if key not in reference:
+            continue
+        ref_t, ref_c = reference[key]
+        cells = (ref_c >= min_coherence) & (coherence[k] >= min_coherence)
+        n = int(np.count_nonzero(cells))
+        if n >= min_cells:
+            delta = (T[k] - ref_t)[cells]
+            shift = float(np.median(delta))
+            out[key] = (shift, n, int(np.count_nonzero(np.abs(delta - shift) <= tolerance_db)))
+    return out
+
+
+def point_shifts(shifts):
+    """Per point, from ``pair_shifts``: the median of its judged pairs' shifts oriented towards it (a
+    gain g on point p adds 20·log10 g to every (p, q) and subtracts it from every (q, p)), the median
+    |shift| of the judged pairs without it, the share of its pairs' judged cells that agree with their
+    pair's shift, and the number of its pairs: {point: (own dB, others dB or nan, agreeing share,
+    pairs)}, for points in at least 2 judged pairs."""
+    points = sorted({p for k in shifts for p in k})
+    out = {}
+    for p in points:
+        mine = [(d if k[0] == p else -d, n, a) for k, (d, n, a) in shifts.items() if p in k]
+        others = [abs(d) for k, (d, _, _) in shifts.items() if p not in k]
+        if len(mine) >= 2:
+            out[p] = (float(np.median([d for d, _, _ in mine])), float(np.median(others)) if others else float('nan'),
+                      sum(a for _, _, a in mine) / sum(n for _, n, _ in mine), len(mine))
+    return out
+
+
+def gain_verdicts(shifts, settings):
+    """The points of one window set's ``pair_shifts`` that are a gain finding, with their
+    ``point_shifts`` entry: the point's own shift beyond ±``cross_gain_db`` (one point's sensitivity
+    moves its own pairs), the pairs without it at most CROSS_GAIN_OTHERS_FRACTION of that (a change
+    of the structure or of the sources moves them too), and at least ``cross_gain_min_agreement`` of
+    its cells within ±CROSS_GAIN_CELL_TOLERANCE_DB of their pair's shift (a gain moves every
+    frequency alike, a spall's impacts only the cells they dominate)."""
+    st = settings
+    return {p: v for p, v in point_shifts(shifts).items()
+            if abs(v[0]) > st.cross_gain_db and not v[1] > CROSS_GAIN_OTHERS_FRACTION * abs(v[0])
+            and v[2] >= st.cross_gain_min_agreement}
+
+
+class TransferGainCheck:
+    """The cross-point gain rule by frequency (module docstring). Feed it, per grid time, the points'
+    SensorChecks and their windows ending then; it learns over the first ``reference_windows`` window
+    sets with a speed and ≥ 3 usable points, then returns {point: detail} for the points the per-bin
+    rule could not judge (``unreferenced``) whose transmissibility to the others moved by one factor.
+    A point is usable when its check computed levels for the window (none when a withholding finding
+    — spikes, dropout, flatline, clipping — was raised, or gain is not checked)."""
+
+    def __init__(self, settings, fs):
+        self.settings = settings
+        self.fs = fs
+        self._learnt = []            # transfer_spectra of the learnt window sets
+        self._reference = None
+
+    @property
+    def learning(self):
+        return self._reference is None
+
+    def check(self, checks, windows, rpm):
+        """checks {point: SensorCheck}, windows {point: (3, n) m/s²} ending at the same grid time,
+        rpm: the motor speed. Returns {point: detail} (empty while learning)."""
+        st = self.settings
+        usable = {p: windows[p] for p in sorted(checks) if checks[p].last_levels is not None and p in windows}
+        if len(usable) < 3 or not st.reference_windows or not (rpm and np.isfinite(rpm) and rpm > 0):
+            return {}
+        if self.learning:
+            spectra = transfer_spectra(usable, self.fs)
+            if self._learnt and spectra[0] != self._learnt[0][0]:
+                return {}            # another set of points than the first learnt one: not learnt from
+            self._learnt.append(spectra)
+            if len(self._learnt) >= st.reference_windows:
+                self._reference, self._learnt = transfer_reference(self._learnt), []
+            return {}
+        if not any(checks[p].unreferenced for p in usable):
+            return {}
+        shifts = pair_shifts(transfer_spectra(usable, self.fs), self._reference, st.cross_gain_min_coherence,
+                             st.cross_gain_min_cells)
+        out = {}
+        for p, (own, others, agreeing, n) in gain_verdicts(shifts, st).items():
+            if checks[p].unreferenced:
+                out[p] = (f'transmissibility to {n} other points {own:+.1f} dB against the reference (median over '
+                          f'their coherent frequencies, {100 * agreeing:.0f} % of them within '
+                          f'±{CROSS_GAIN_CELL_TOLERANCE_DB:g} dB; the pairs without it {others:.1f} dB; no reference '
+                          f'at this speed), ×{10 ** (own / 20):.2f}')
+        return out
