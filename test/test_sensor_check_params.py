@@ -14,7 +14,8 @@ FIELDS = {f.name: f for f in dataclasses.fields(SensorCheckSettings)}
 # the limits a user tunes to their sensors (the task's list): each must be a parameter
 TUNABLE = ('enabled', 'spike_k', 'bias_limit_m_s2', 'gain_ratio', 'gain_spread_db', 'noise_ratio',
            'noise_max_kurtosis', 'cross_noise_db', 'timing_tolerance_s', 'polarity_min_r',
-           'polarity_speed_tolerance')
+           'polarity_speed_tolerance', 'cross_gain_db', 'cross_gain_min_coherence', 'cross_gain_min_cells',
+           'cross_gain_min_agreement')
 
 
 # SensorCheckSettings' defaults at 7b88c49, before they became the specs' (the task: unchanged), with
@@ -28,11 +29,17 @@ DEFAULTS_BEFORE = {'enabled': True, 'dropout_timeout_s': 1.0, 'flatline_min_s': 
                    'polarity_speed_tolerance': 0.005, 'speed_step': 0.05}
 
 
+# added since, each with the README's sensor-check table and parameter row: the gain judged across
+# points by frequency where no reference exists (n35: ±3 dB as gain_ratio, coherence 0.9, 8 cells, half agreeing)
+ADDED_SINCE = {'cross_gain_db': 3.0, 'cross_gain_min_coherence': 0.9, 'cross_gain_min_cells': 8,
+               'cross_gain_min_agreement': 0.5}
+
+
 def test_defaults_are_unchanged():
     st = SensorCheckSettings()
     got = {name: getattr(st, name) for name in FIELDS}
-    assert got == DEFAULTS_BEFORE
-    assert all(type(got[k]) is type(v) for k, v in DEFAULTS_BEFORE.items())
+    assert got == {**DEFAULTS_BEFORE, **ADDED_SINCE}
+    assert all(type(got[k]) is type(v) for k, v in {**DEFAULTS_BEFORE, **ADDED_SINCE}.items())
 
 
 def _field(spec):
