@@ -179,23 +179,30 @@ def test_noise_on_one_point_is_found_across_points_where_no_reference_exists(ram
                 assert found == {}, (end, found)
 
 
+def analyze_ramp_with_sensor_fault(tmp_path, setting):
+    """``loco-vib simulate`` 8 s from 2000 rpm towards 2480 rpm (60 rpm/s) under 4500 N·m with the
+    sensor ``setting`` ('sensor.<point>.<kind>: value') from 5 s, then ``loco-vib analyze --json
+    --baseline-windows 4``: its points."""
+    import json
+    scenario = tmp_path / 'ramp_fault.yaml'
+    scenario.write_text('name: ramp_fault\nduration_s: 8\nseed: 1\ninitial:\n  speed_rpm: 2000\n  torque_nm: 4500\n'
+                        'events:\n  - {at_s: 0, ramp: {speed_rpm: 2480}, over_s: 8, label: accelerate}\n'
+                        f'  - {{at_s: 5, set: {{{setting}}}, label: sensor fault}}\n')
+    out = tmp_path / 'bag'
+    res = run_cli('simulate', '--scenario', scenario, '--quiet', '--out', out, '--start-time-ns', '1700000000000000000')
+    assert res.returncode == 0, res.stderr
+    res = run_cli('analyze', out, '--json', '--baseline-windows', '4')
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout)['points']
+
+
 def test_simulate_then_analyze_finds_noise_on_a_ramp_beyond_the_learnt_speeds(tmp_path):
     """The whole path (simulate → analyze, the node's MonitorSession): from 2000 rpm at 60 rpm/s under
     4500 N·m, reference over the first 4 windows (bins 156–157), loose-mount noise of 1 m/s² on
     bearing_left from 5 s, where every window lies in bin 159 or above (no reference: before this
     rule nothing was judged there). The noise is found on bearing_left within the two windows after
     the onset; no other point has a noise finding."""
-    import json
-    scenario = tmp_path / 'ramp_noise.yaml'
-    scenario.write_text('name: ramp_noise\nduration_s: 8\nseed: 1\ninitial:\n  speed_rpm: 2000\n  torque_nm: 4500\n'
-                        'events:\n  - {at_s: 0, ramp: {speed_rpm: 2480}, over_s: 8, label: accelerate}\n'
-                        '  - {at_s: 5, set: {sensor.bearing_left.extra_noise_m_s2: 1.0}, label: loose mount}\n')
-    out = tmp_path / 'bag'
-    res = run_cli('simulate', '--scenario', scenario, '--quiet', '--out', out, '--start-time-ns', '1700000000000000000')
-    assert res.returncode == 0, res.stderr
-    res = run_cli('analyze', out, '--json', '--baseline-windows', '4')
-    assert res.returncode == 0, res.stderr
-    pts = json.loads(res.stdout)['points']
+    pts = analyze_ramp_with_sensor_fault(tmp_path, 'sensor.bearing_left.extra_noise_m_s2: 1.0')
     for p in ('bearing_right', 'wheel_left', 'wheel_right'):
         assert 'noise' not in pts[p]['sensor']['faults'], (p, pts[p]['sensor'])
     noise = pts['bearing_left']['sensor']['faults']

@@ -6,18 +6,17 @@ References: a known linear filter between two signals (its frequency response by
 coherence 1), scipy.signal.welch and scipy.signal.coherence per pair (not the module's assembly), the
 dB of a factor applied to one point's recorded samples (a closed form), and the whole path (simulate →
 analyze) on a speed ramp beyond the learnt speeds, where the monitor of e2ad42c judged no gain."""
-import json
 import math
 
 import numpy as np
 import pytest
 from scipy import signal
 
-from cli_process import run_cli
 from loco_vib.monitor.sensor_check import SensorCheck, SensorCheckSettings, speed_bin
 from loco_vib.monitor.transfer_check import (CROSS_GAIN_CELL_TOLERANCE_DB, TRANSFER_NPERSEG, TransferGainCheck,
                                              gain_verdicts, pair_shifts, point_shifts, transfer_reference,
                                              transfer_spectra)
+from test_sensor_check_drive_cycle import analyze_ramp_with_sensor_fault
 from test_sensor_check_polarity import ramp  # noqa: F401  (the FE ramp fixture, one definition)
 
 FS = 20000.0
@@ -168,16 +167,7 @@ def test_simulate_then_analyze_finds_a_gain_on_a_ramp_beyond_the_learnt_speeds(t
     4500 N·m with the reference over the first 4 windows: a gain 0.5 on bearing_left from 5 s, where
     every window lies beyond the learnt bins. The monitor of e2ad42c judged no gain there (README);
     now it is found on bearing_left within 2 s of the onset, and on no other point."""
-    scenario = tmp_path / 'ramp_gain.yaml'
-    scenario.write_text('name: ramp_gain\nduration_s: 8\nseed: 1\ninitial:\n  speed_rpm: 2000\n  torque_nm: 4500\n'
-                        'events:\n  - {at_s: 0, ramp: {speed_rpm: 2480}, over_s: 8, label: accelerate}\n'
-                        '  - {at_s: 5, set: {sensor.bearing_left.gain: 0.5}, label: charge amplifier}\n')
-    out = tmp_path / 'bag'
-    res = run_cli('simulate', '--scenario', scenario, '--quiet', '--out', out, '--start-time-ns', '1700000000000000000')
-    assert res.returncode == 0, res.stderr
-    res = run_cli('analyze', out, '--json', '--baseline-windows', '4')
-    assert res.returncode == 0, res.stderr
-    pts = json.loads(res.stdout)['points']
+    pts = analyze_ramp_with_sensor_fault(tmp_path, 'sensor.bearing_left.gain: 0.5')
     for p in ('bearing_right', 'wheel_left', 'wheel_right'):
         assert 'gain' not in pts[p]['sensor']['faults'], (p, pts[p]['sensor'])
     gain = pts['bearing_left']['sensor']['faults']

@@ -45,7 +45,9 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   they met the floor condition). A window only half noisy has kurtosis ~6, so noise is found one
   window later than the floor alone would find it. Where the window's speed has no reference (a
   ramp beyond the learnt bins), noise is judged across points instead (``cross_point_noise``: the
-  floor more than ``cross_noise_db`` above the other points' median, and Gaussian);
+  floor more than ``cross_noise_db`` above the other points' median, and Gaussian), and so is gain
+  (``transfer_check.TransferGainCheck``: a point's transmissibility to the other points, at the
+  frequencies coherent in the reference and the window, moved by more than ``cross_gain_db``);
 - ``timing`` (warn): the point's block stamps are shifted against the median of the other points'
   by more than ``timing_tolerance_s`` (modulo the block period; the DAQ boards stamp the same
   block boundaries when their clocks agree).

@@ -34,19 +34,23 @@ CROSS_GAIN_CELL_TOLERANCE_DB = 3.0  # a cell agrees with its pair's shift within
 def transfer_spectra(windows, fs, nperseg=TRANSFER_NPERSEG):
     """The transmissibility quantities of one window set: ``windows`` {point: (3, n) m/s²} of equal
     length, fs Hz. Returns (points sorted, pairs [(i, j)] indices into points with i < j, T (pairs, 3,
-    F) dB = 10·log10(P_ii / P_jj), coherence (pairs, 3, F) in [0, 1], f (F,) Hz), from Welch estimates
-    (Hann, ``nperseg`` samples, 50 % overlap, de-meaned segments)."""
+    F) dB = 10·log10(P_ii / P_jj), coherence (pairs, 3, F) in [0, 1], f (F,) Hz). The spectra are
+    Welch's (Hann, ``nperseg`` samples, 50 % overlap, de-meaned segments: what scipy.signal.welch and
+    csd average), from one scipy.signal.stft per channel: welch and csd would transform each channel
+    once per pair it is in (4 × the FFTs for 4 points); the scaling cancels in T and the coherence."""
     from scipy import signal
     names = sorted(windows)
     x = np.array([np.asarray(windows[p], dtype=float) for p in names])         # (P, 3, n)
     seg = min(nperseg, x.shape[-1])
-    f, pxx = signal.welch(x, fs, nperseg=seg, axis=-1)
-    pxx = np.maximum(pxx, 1e-300)
+    f, _, z = signal.stft(x, fs, window='hann', nperseg=seg, noverlap=seg // 2, detrend='constant',
+                          boundary=None, padded=False, axis=-1)                 # (P, 3, F, segments)
+    pxx = np.maximum(np.mean(np.abs(z) ** 2, axis=-1), 1e-300)
     pairs = list(combinations(range(len(names)), 2))
     if not pairs:
         return names, pairs, np.zeros((0, 3, f.size)), np.zeros((0, 3, f.size)), f
-    _, pxy = signal.csd(x[[i for i, _ in pairs]], x[[j for _, j in pairs]], fs, nperseg=seg, axis=-1)
-    pi, pj = pxx[[i for i, _ in pairs]], pxx[[j for _, j in pairs]]
+    first, second = [i for i, _ in pairs], [j for _, j in pairs]
+    pxy = np.mean(z[first] * np.conj(z[second]), axis=-1)
+    pi, pj = pxx[first], pxx[second]
     coherence = np.clip(np.abs(pxy) ** 2 / (pi * pj), 0.0, 1.0)
     return names, pairs, 10.0 * np.log10(pi / pj), coherence, f
 
