@@ -56,7 +56,13 @@ that was tried, ``_cross_point_tried``, kept out of the monitor: the ratios move
 transfer functions do), and the noise judged across points that went into the monitor
 (``sensor_check.cross_point_noise``), before and after on the operating axis (``cross-noise``,
 ``run_cross_noise_operating``).
-Run: python -m bench.bench_sensors [operating | drive BAG [BAG …] | cross [BAG[@ONSET_S] …] | cross-noise]
+The transmissibility round (n35, ``transfer``, ``transfer-drive``): the gain judged across points by
+frequency where no bin has a reference (``transfer_check.TransferGainCheck``, in the monitor), before
+(``_without_transfer_gain``: the monitor of e2ad42c) and after on the ramps (``run_transfer_gain_operating``)
+and on acceleration_run bags (``run_transfer_gain_drive_cycle``), with the rule's own quantities on
+the healthy runs (``_shift_summary``).
+Run: python -m bench.bench_sensors [operating | drive BAG [BAG …] | cross [BAG[@ONSET_S] …] | cross-noise |
+transfer | transfer-drive BAG[@ONSET_S] …]
 """
 import time
 
