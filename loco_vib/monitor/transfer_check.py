@@ -19,8 +19,12 @@ those cells (needs ``transfer_min_cells`` of them). Point i is a gain finding wh
 with i has moved the same way beyond ±``transfer_gain_db`` and no judged pair without i has moved by
 more than half of that (a gain on one point moves only its own pairs). Only points whose per-bin rule
 had no reference for the window's speed (``SensorCheck.unreferenced``) are reported, so constant-speed
-behaviour is the per-bin rule's. The numbers behind the limits: README, "The sensor check away from
-one operating point", and bench_sensors ``transfer``.
+behaviour is the per-bin rule's. The numbers behind the limits (bench_sensors ``transfer``,
+``transfer-drive``; README, "The sensor check away from one operating point"): a healthy point's
+shift was at most 2.02 dB over acceleration_run (learnt at 3–79 rpm, judged up to 4500 rpm and
+back) and 0.46 dB on the ramps, against 6.02 dB for a gain 0.5 or 2; the one mechanical fault that
+moved a point beyond 3 dB (an inner-race spall on a ramp, +4.08 dB) had 41 % of its cells within
+±3 dB of the shift, healthy windows at least 49 %: ``cross_gain_min_agreement`` 0.5.
 """
 from itertools import combinations
 
