@@ -2,29 +2,31 @@
 rule has no reference for the window's speed.
 
 A window set is the windows of the axle's points that end at the same grid time. Per pair of points
-(i, j) and axis, the Welch auto-spectra P_ii, P_jj and cross-spectrum P_ij (scipy.signal.welch, csd)
-give the coherence γ² = |P_ij|² / (P_ii P_jj) and the log transmissibility
-T_ij(f) = 10·log10(P_ii(f) / P_jj(f)) dB: the square of the geometric mean of the H1 (P_ij/P_jj)
-and H2 (P_ii/P_ji) estimates of the transfer from j to i. Where the coherence is near 1 one source
-(or one fixed mix of sources) drives both points at that frequency, and T_ij(f) is the ratio of the
-two points' transfer functions from it: a property of the structure at that frequency, not of the
-speed that put excitation there. A sensitivity error g on point i adds 20·log10 g to T_ij at every
-frequency for every j, and changes no coherence (a scale is linear).
+(i, j) and axis, Welch's auto-spectra P_ii, P_jj and cross-spectrum P_ij give the coherence
+γ² = |P_ij|² / (P_ii P_jj) and the log transmissibility T_ij(f) = 10·log10(P_ii(f) / P_jj(f)) dB:
+the square of the geometric mean of the H1 (P_ij/P_jj) and H2 (P_ii/P_ji) estimates of the transfer
+from j to i. Where the coherence is near 1 one source (or one fixed mix of sources) drives both
+points at that frequency, and T_ij(f) is the ratio of the two points' transfer functions from it: a
+property of the structure at that frequency, not of the speed that put excitation there. A
+sensitivity error g on point i adds 20·log10 g to T_ij at every frequency for every j, and changes no
+coherence (a scale is linear).
 
-The rule (``TransferGainCheck``) learns the reference T_ij(f) and γ²(f) over the first
+The rule (``TransferGainCheck``) learns the reference T_ij(f) and γ²(f) (medians) over the first
 ``reference_windows`` window sets with a speed (the same learning period as the per-bin reference),
-and judges a later set on the (axis, frequency) cells coherent (γ² ≥ ``transfer_min_coherence``) in
-both the reference and the window: per pair the median shift d_ij of T_ij against the reference over
-those cells (needs ``transfer_min_cells`` of them). Point i is a gain finding when every judged pair
-with i has moved the same way beyond ±``transfer_gain_db`` and no judged pair without i has moved by
-more than half of that (a gain on one point moves only its own pairs). Only points whose per-bin rule
-had no reference for the window's speed (``SensorCheck.unreferenced``) are reported, so constant-speed
-behaviour is the per-bin rule's. The numbers behind the limits (bench_sensors ``transfer``,
+and judges a later set on the (axis, frequency) cells coherent (γ² ≥ ``cross_gain_min_coherence``)
+in both the reference and the window: per pair the median shift d_ij of T_ij against the reference
+over those cells (``pair_shifts``; a pair needs ``cross_gain_min_cells`` of them). Point i is a gain
+finding (``gain_verdicts``) when the median of its pairs' shifts, oriented towards it, lies beyond
+±``cross_gain_db``, the median |shift| of the pairs without it is at most CROSS_GAIN_OTHERS_FRACTION
+of that (a gain on one point moves only its own pairs), and at least ``cross_gain_min_agreement`` of
+its cells lie within ±CROSS_GAIN_CELL_TOLERANCE_DB of their pair's shift. Only points whose per-bin
+rule had no reference for the window's speed (``SensorCheck.unreferenced``) are reported, so
+constant-speed behaviour is the per-bin rule's. The numbers behind the limits (bench_sensors ``transfer``,
 ``transfer-drive``; README, "The sensor check away from one operating point"): a healthy point's
 shift was at most 2.02 dB over acceleration_run (learnt at 3–79 rpm, judged up to 4500 rpm and
 back) and 0.46 dB on the ramps, against 6.02 dB for a gain 0.5 or 2; the one mechanical fault that
-moved a point beyond 3 dB (an inner-race spall on a ramp, +4.08 dB) had 41 % of its cells within
-±3 dB of the shift, healthy windows at least 49 %: ``cross_gain_min_agreement`` 0.5.
+moved a point beyond 3 dB (an inner-race spall on a ramp, +4.08 dB) had 37 % of its cells within
+±3 dB of their pair's shift, healthy window sets at least 53 %: ``cross_gain_min_agreement`` 0.5.
 """
 from itertools import combinations
 
