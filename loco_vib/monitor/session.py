@@ -14,8 +14,8 @@ import numpy as np
 from loco_vib.monitor.bands import BearingGeometry, CatalogueInputs, GearGeometry, catalogue_inputs_from_config
 from loco_vib.monitor.sensor_check import PolarityCheck, cross_point_noise, timing_offsets
 from loco_vib.monitor.stream import PointStream, StampClock
-from loco_vib.monitor.transfer_check import TransferGainCheck
 from loco_vib.monitor.streaming import PointMonitor
+from loco_vib.monitor.transfer_check import TransferGainCheck
 
 SPEED_HISTORY = 2000
 
