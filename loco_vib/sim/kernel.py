@@ -88,8 +88,80 @@ def _roller_sums(delta, tc, ts, N, root):
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def _cosine_dent(offset, depth, halfwidth):
+    """Depth (m) of a raised-cosine dent, ``depth`` (m) deep at its centre and ``halfwidth`` wide on either side,
+    at ``offset`` from the centre (rad or m, as halfwidth); 0 outside. The shape of every defect here: race
+    spalls, a roller's spall, a wheel flat, the relative stiffness loss of a cracked tooth."""
+    if abs(offset) < halfwidth:
+        return depth * 0.5 * (1.0 + math.cos(math.pi * offset / halfwidth))
+    return 0.0
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def _subtract_defects(delta, b, row, N, cage, theta_inner, bdef, btab):
+    """Take the depth of bearing b's defects under each roller off its deflection delta[0, :N] (m) in row ``row``.
+
+    cage, theta_inner: cage and inner-ring (shaft) angle (rad). An outer-race spall sits at a fixed angle, an
+    inner-race one turns with the shaft, a roller spall (row 0, roller bdef[b, 7]) meets the outer race at spin
+    angle 0 and the inner at π. bdef row layout: see bearing_residual."""
+    od, oa, ohw = bdef[b, 0], bdef[b, 1], bdef[b, 2]
+    idp, ia0, ihw = bdef[b, 3], bdef[b, 4], bdef[b, 5]
+    rd, rj, rhw, rspin = bdef[b, 6], int(bdef[b, 7]), bdef[b, 8], bdef[b, 9]
+    for j in range(N):
+        phi = cage + btab[b, 2, j]
+        if od > 0.0:
+            delta[0, j] -= _cosine_dent(_wrap(phi - oa), od, ohw)
+        if idp > 0.0:
+            delta[0, j] -= _cosine_dent(_wrap(phi - ia0 - theta_inner), idp, ihw)
+        if rd > 0.0 and j == rj and row == 0:
+            spin = rspin * (theta_inner - cage)
+            for face in range(2):
+                delta[0, j] -= _cosine_dent(_wrap(spin - face * math.pi), rd, rhw)
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def _row_load(b, row, ux, uy, uz, ry, rz, C, S, cage, theta_inner, bp, bdef, btab, delta, root):
+    """Contact load of the rollers of one row of bearing b on its inner ring, as
+    (K_b Σq sinα·σ N, cosα·K_b Σq cosφ N, cosα·K_b Σq sinφ N, e·K_b Σq sinφ N·m, e·K_b Σq cosφ N·m):
+    the caller subtracts them from (f_x, f_y, f_z), adds/subtracts for (m_y, m_z).
+
+    ux … rz: the ring's relative motion u_x, u_y, u_z (m), θ_y, θ_z (rad) with the static part; C, S: cos and
+    sin of the cage angle ``cage``. Row 0 has σ = +1, row 1 σ = −1, offset ±spacing/2 along the axis (e: the
+    moment arm of the tilt). See bearing_residual for the deflection, _roller_sums for q = δ^(10/9)."""
+    N = int(bp[b, 0])
+    ca = bp[b, 21]
+    sa = bp[b, 22]
+    R = bp[b, 4]
+    sigma = 1.0 if row == 0 else -1.0
+    a = 0.0
+    if int(bp[b, 1]) == 2:
+        a = 0.5 * bp[b, 3] if row == 0 else -0.5 * bp[b, 3]
+    e = a * ca - R * sigma * sa
+    base = sigma * sa * ux - bp[b, 6] * ca
+    A = ca * uy + e * rz
+    B = ca * uz - e * ry
+    P = A * C + B * S                                  # the radial/tilt terms in the cage frame
+    Q = B * C - A * S
+    tc = btab[b, 0]
+    ts = btab[b, 1]
+    for j in range(N):
+        delta[0, j] = base + P * tc[j] + Q * ts[j]
+    if bdef[b, 0] > 0.0 or bdef[b, 3] > 0.0 or bdef[b, 6] > 0.0:
+        _subtract_defects(delta, b, row, N, cage, theta_inner, bdef, btab)
+    sq, sc, ss = _roller_sums(delta, tc, ts, N, root[b, row])
+    Kb = bp[b, 5]
+    qc = Kb * (C * sc - S * ss)                        # Σ q cos φ_j
+    qs = Kb * (S * sc + C * ss)                        # Σ q sin φ_j
+    return Kb * sq * sigma * sa, ca * qc, ca * qs, e * qs, e * qc
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
 def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, forces_out, root):
     """Residual force (5 channels: u_x, u_y, u_z, θ_y, θ_z on the inner ring) of bearing b into r.
+
+    Adds the rollers' contact force (N, N·m) less the static one to r[ch:ch + 5] and its vertical part (N) to
+    forces_out[b]; returns 1 when the radial force moved by more than 30 % of the static load (an impact: far
+    from the linearisation), else 0. y: channel displacements (m, rad).
 
     bp row layout: [N, rows, alpha, row_spacing, pitch_radius, K_b, clearance, ch0,
                     ds_x, ds_y, ds_z, ds_ry, ds_rz, fs_x, fs_y, fs_z, fs_ry, fs_rz, roller_diameter,
@@ -106,74 +178,28 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
         δ_j = σ sinα u_x − c cosα + cosα (cosφ_j u_y + sinφ_j u_z) + e (cosφ_j θ_z − sinφ_j θ_y)
             = base + P cos(j·2π/N) + Q sin(j·2π/N)
     (P, Q: the radial/tilt terms rotated into the cage frame), so the roller loop needs no trigonometry
-    and its sums Σq, Σq cos, Σq sin rotate back with the cage angle.
+    and its sums Σq, Σq cos, Σq sin rotate back with the cage angle (_row_load).
     """
-    N = int(bp[b, 0])
-    rows = int(bp[b, 1])
-    spacing = bp[b, 3]
-    R = bp[b, 4]
-    Kb = bp[b, 5]
-    clr = bp[b, 6]
     ch = int(bp[b, 7])
-    ca = bp[b, 21]
-    sa = bp[b, 22]
     ux = bp[b, 8] + y[ch]
     uy = bp[b, 9] + y[ch + 1]
     uz = bp[b, 10] + y[ch + 2]
     ry = bp[b, 11] + y[ch + 3]
     rz = bp[b, 12] + y[ch + 4]
-    tc = btab[b, 0]
-    ts = btab[b, 1]
-    od, oa, ohw = bdef[b, 0], bdef[b, 1], bdef[b, 2]
-    idp, ia0, ihw = bdef[b, 3], bdef[b, 4], bdef[b, 5]
-    rd, rj, rhw, rspin = bdef[b, 6], int(bdef[b, 7]), bdef[b, 8], bdef[b, 9]
-    defects = od > 0.0 or idp > 0.0 or rd > 0.0
     fx = 0.0
     fy = 0.0
     fz = 0.0
     my = 0.0
     mz = 0.0
     qsum_z = 0.0
-    for i in range(rows):
-        sigma = 1.0 if i == 0 else -1.0
-        a = 0.0
-        if rows == 2:
-            a = 0.5 * spacing if i == 0 else -0.5 * spacing
-        e = a * ca - R * sigma * sa
-        base = sigma * sa * ux - clr * ca
-        A = ca * uy + e * rz
-        B = ca * uz - e * ry
-        P = A * C + B * S
-        Q = B * C - A * S
-        for j in range(N):
-            delta[0, j] = base + P * tc[j] + Q * ts[j]
-        if defects:
-            for j in range(N):
-                phi = cage + btab[b, 2, j]
-                if od > 0.0:
-                    dd = _wrap(phi - oa)
-                    if abs(dd) < ohw:
-                        delta[0, j] -= od * 0.5 * (1.0 + math.cos(math.pi * dd / ohw))
-                if idp > 0.0:
-                    dd = _wrap(phi - ia0 - theta_inner)
-                    if abs(dd) < ihw:
-                        delta[0, j] -= idp * 0.5 * (1.0 + math.cos(math.pi * dd / ihw))
-                if rd > 0.0 and j == rj and i == 0:
-                    # the defect on the roller faces the outer race at spin angle 0 and the inner at π
-                    spin = rspin * (theta_inner - cage)
-                    for face in range(2):
-                        dd = _wrap(spin - face * math.pi)
-                        if abs(dd) < rhw:
-                            delta[0, j] -= rd * 0.5 * (1.0 + math.cos(math.pi * dd / rhw))
-        sq, sc, ss = _roller_sums(delta, tc, ts, N, root[b, i])
-        qc = Kb * (C * sc - S * ss)                        # Σ q cos φ_j
-        qs = Kb * (S * sc + C * ss)                        # Σ q sin φ_j
-        fx -= Kb * sq * sigma * sa
-        fy -= ca * qc
-        fz -= ca * qs
-        my += e * qs
-        mz -= e * qc
-        qsum_z += ca * qs
+    for row in range(int(bp[b, 1])):
+        lx, ly, lz, ly_m, lz_m = _row_load(b, row, ux, uy, uz, ry, rz, C, S, cage, theta_inner, bp, bdef, btab, delta, root)
+        fx -= lx
+        fy -= ly
+        fz -= lz
+        my += ly_m
+        mz -= lz_m
+        qsum_z += lz
     r[ch] += fx - bp[b, 13]
     r[ch + 1] += fy - bp[b, 14]
     r[ch + 2] += fz - bp[b, 15]
@@ -190,6 +216,72 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
     """residual_into with its own roller scratch (see there)."""
     return residual_into(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, r, forces_out,
                          np.empty((2, btab.shape[2])), np.zeros((bp.shape[0], 2, btab.shape[2])))
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def _bearings_into(y, k, theta, bp, bdef, Kt, btab, r, forces_out, delta, root):
+    """Every bearing's residual into r: its roller force less the static one (bearing_residual) less the
+    linear part −Kt·y that the basis already holds (Kt (nb, 5, 5), N/m and N·m/rad). Returns 1 when one is far
+    from its linearisation. The cage angle is the shaft's times the cage ratio plus the bearing's slip phase
+    (theta row 2 + b, when present)."""
+    lost = 0
+    cage_prev = math.nan
+    C = S = 0.0
+    for b in range(bp.shape[0]):
+        sh = int(bp[b, 19])
+        cage = bp[b, 20] * theta[sh, k]
+        if theta.shape[0] > 2 + b:
+            cage += theta[2 + b, k]        # roller slip: the cage's random phase
+        if cage != cage_prev:              # bearings of one shaft share the cage angle
+            C, S = math.cos(cage), math.sin(cage)
+            cage_prev = cage
+        lost |= bearing_residual(b, y, cage, C, S, theta[sh, k], bp, bdef, btab, delta, r, forces_out, root)
+        ch = int(bp[b, 7])
+        for i in range(5):
+            acc = 0.0
+            for j in range(5):
+                acc += Kt[b, i, j] * y[ch + j]
+            r[ch + i] += acc
+    return lost
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def _wheels_into(y, k, theta, rail, frand, wp, r, forces_out, first):
+    """The wheel-rail Hertz residual F(δ) − F_s + k_t·y plus the random force (N) of each wheel into r, its
+    contact force into forces_out[first + w]; returns 1 when a wheel is off the rail or in a hard impact
+    (force outside 0.7-1.3 of static). δ = rail height − wheel height − flat depth (m); wp: see residual_into."""
+    lost = 0
+    for w in range(wp.shape[0]):
+        ch = int(wp[w, 0])
+        G = wp[w, 1]
+        uz = wp[w, 2] + y[ch]
+        flat = 0.0
+        if wp[w, 6] > 0.0:
+            flat = _cosine_dent(wp[w, 5] * _wrap(theta[1, k] - wp[w, 8]), wp[w, 6], 0.5 * wp[w, 7])
+        dw = rail[w, k] - uz - flat
+        F = 0.0
+        if dw > 0.0:
+            x = dw / G
+            F = x * math.sqrt(x)
+        if F < 0.7 * wp[w, 3] or F > 1.3 * wp[w, 3]:
+            lost = 1                    # far from the linearisation: contact lost or a hard impact
+        r[ch] += F - wp[w, 3] + wp[w, 4] * y[ch] + frand[w, k]
+        forces_out[first + w] = F + frand[w, k]
+    return lost
+
+
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+def _input_forces_into(k, theta, omega, ep, cin, r):
+    """The state-independent channel forces into r: each eccentric gear's unbalance m·e·ω² (N) along its
+    rotating direction, and the constant inputs cin (a torque set-point beyond the linearisation's)."""
+    for i in range(ep.shape[0]):
+        sh = int(ep[i, 3])
+        ang = theta[sh, k] + ep[i, 4]
+        f = ep[i, 2] * omega[sh, k] * omega[sh, k]
+        r[int(ep[i, 0])] += f * math.cos(ang)
+        r[int(ep[i, 1])] += f * math.sin(ang)
+    for i in range(cin.shape[0]):
+        r[int(cin[i, 0])] += cin[i, 1]
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
@@ -210,60 +302,19 @@ def residual_into(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, bta
     torque beyond the linearisation's while a new static point is being prepared); delta: roller scratch
     (2, btab.shape[2]) (allocated once by the caller); root (nb, 2, btab.shape[2]): the rollers' δ^(1/9) of the
     last evaluation (zeros: none; see _roller_sums).
+    forces_out (nb + nw + 1,): each bearing's vertical roller load, each wheel's normal force, the mesh force (N).
     """
     nb = bp.shape[0]
-    lost = 0
     for i in range(r.shape[0]):
         r[i] = 0.0
-    cage_prev = math.nan
-    C = S = 0.0
-    for b in range(nb):
-        sh = int(bp[b, 19])
-        cage = bp[b, 20] * theta[sh, k]
-        if theta.shape[0] > 2 + b:
-            cage += theta[2 + b, k]        # roller slip: the cage's random phase
-        if cage != cage_prev:              # bearings of one shaft share the cage angle
-            C, S = math.cos(cage), math.sin(cage)
-            cage_prev = cage
-        lost |= bearing_residual(b, y, cage, C, S, theta[sh, k], bp, bdef, btab, delta, r, forces_out, root)
-        ch = int(bp[b, 7])
-        for i in range(5):
-            acc = 0.0
-            for j in range(5):
-                acc += Kt[b, i, j] * y[ch + j]
-            r[ch + i] += acc
-    for w in range(wp.shape[0]):
-        ch = int(wp[w, 0])
-        G = wp[w, 1]
-        uz = wp[w, 2] + y[ch]
-        flat = 0.0
-        if wp[w, 6] > 0.0:
-            s = wp[w, 5] * _wrap(theta[1, k] - wp[w, 8])
-            half = 0.5 * wp[w, 7]
-            if abs(s) < half:
-                flat = 0.5 * wp[w, 6] * (1.0 + math.cos(math.pi * s / half))
-        dw = rail[w, k] - uz - flat
-        F = 0.0
-        if dw > 0.0:
-            x = dw / G
-            F = x * math.sqrt(x)
-        if F < 0.7 * wp[w, 3] or F > 1.3 * wp[w, 3]:
-            lost = 1                    # far from the linearisation: contact lost or a hard impact
-        r[ch] += F - wp[w, 3] + wp[w, 4] * y[ch] + frand[w, k]
-        forces_out[nb + w] = F + frand[w, k]
+    lost = _bearings_into(y, k, theta, bp, bdef, Kt, btab, r, forces_out, delta, root)
+    lost |= _wheels_into(y, k, theta, rail, frand, wp, r, forces_out, nb)
     ch = int(mp[0])
     rm, F, lm = mesh_residual(y[ch], theta[0, k], mp)
     r[ch] += rm
     lost |= lm
     forces_out[nb + wp.shape[0]] = F
-    for i in range(ep.shape[0]):
-        sh = int(ep[i, 3])
-        ang = theta[sh, k] + ep[i, 4]
-        f = ep[i, 2] * omega[sh, k] * omega[sh, k]
-        r[int(ep[i, 0])] += f * math.cos(ang)
-        r[int(ep[i, 1])] += f * math.sin(ang)
-    for i in range(cin.shape[0]):
-        r[int(cin[i, 0])] += cin[i, 1]
+    _input_forces_into(k, theta, omega, ep, cin, r)
     return lost
 
 
@@ -283,9 +334,7 @@ def mesh_residual(y_mesh, theta_pinion, mp):
         rel += mp[9 + h] * ch_ + mp[9 + H + h] * sh_
         ch_, sh_ = ch_ * c1 - sh_ * s1, sh_ * c1 + ch_ * s1
     if mp[4] > 0.0:
-        dd = _wrap(theta_pinion - mp[5])
-        if abs(dd) < mp[6]:
-            rel *= 1.0 - mp[4] * 0.5 * (1.0 + math.cos(math.pi * dd / mp[6]))
+        rel *= 1.0 - _cosine_dent(_wrap(theta_pinion - mp[5]), mp[4], mp[6])   # a cracked tooth in mesh
     km = kmean * rel
     d = Aq - mp[7] * s1                    # mesh deflection along the line of action (minus the transmission error)
     g = d
@@ -399,7 +448,8 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     (extrapolated for the static correction Dy). All updated in place. Weights are stored (q, nm).
     W*2: second-order weights (padded with zeros to q rows), used while a contact is lost and for
     q steps after (a non-smooth residual defeats high-order extrapolation); state[0] counts them down.
-    out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps).
+    out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps); out_forces
+    (nout, nb + nw + 1) the contact forces of its last step (residual_into).
 
     Mesh split (Wm of M + 1 > 1 rows): the mesh channel's residual −(k_m(t) − k_mean)(A q) + k_m e varies
     with the mesh harmonics much faster than the other inputs, so it is left out of L (its column is zero
@@ -420,33 +470,126 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     Precision: z, gh, E, W*, L, Cy and Ca may be float32 (all of one type; the linear part's arithmetic
     then runs at twice the SIMD width on half the cache traffic); rh, Dy, Da, the contact laws and the
     outputs stay float64.
+
+    The step itself is _internal_step; the arrays travel there in four tuples (basis, inputs, params,
+    history) named as here, and the work arrays of _work_arrays.
     """
-    nm = zr.shape[0]
-    nc = rh.shape[1]
-    ny = Cyr.shape[0]            # channels whose residual depends on the state (input-only ones last)
+    basis = (Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy, Wmr, Wmi, Cvr, Cvi)
+    inputs = (theta, omega, rail, frand, creep)
+    params = (bp, bdef, Kt, wp, mp, ep, btab, cin, cvp)
+    history = (zr, zi, ghr, ghi, rh, yh, vh, root)
+    work = _work_arrays(zr, Lr, rh.shape[1], ghr.shape[0], Wmr.shape[0] - 1, btab.shape[2], cvp.shape[0])
+    start = _copy_history(history)     # the block's start, put back when an attempt stops early
+    c0 = state[0]
+    c1 = state[1]
+    k = 0
+    for n in range(nout):
+        bad = _output_sample(Car, Cai, zr, zi, Da, rh[0], out_acc[n], max_acc)
+        for _ in range(nsub):
+            _internal_step(k, history, basis, inputs, params, work, state, velocities, out_forces[n])
+            k += 1
+        bad |= _runaway(zr, zi)
+        if bad or (mode == 1 and state[1] > c1):
+            _restore_history(history, start)
+            state[0] = c0
+            state[1] = c1
+            return (0 if mode == 1 else -1), 0
+    return nout, 1 if state[1] == c1 else 0
+
+
+@numba.njit(cache=True, nogil=True)
+def _internal_step(k, history, basis, inputs, params, work, state, velocities, forces_out):
+    """One predictor-corrector step from grid node k to k + 1, all of ``history`` updated in place.
+
+    Predict the modal state from the input history, evaluate the residual channel forces at the predicted
+    state (contact laws, creep channels, mesh sub-nodes), correct with them, push them onto the histories.
+    The order drops to 2 for q + 1 steps from a step in which a contact left its linearisation (state[0]
+    counts down, state[1] counts such steps). Tuples as advance_block builds them; forces_out (nb + nw + 1,)
+    gets the step's contact forces (N)."""
+    zr, zi, ghr, ghi, rh, yh, vh, root = history
+    Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy, Wmr, Wmi, Cvr, Cvi = basis
+    theta, omega, rail, frand, creep = inputs
+    bp, bdef, Kt, wp, mp, ep, btab, cin, cvp = params
+    tab, fsub, scratch, y, rp, rn, rn_modal, zpr, zpi, zcr, zci, gnr, gni, vel, no_feed, ex, ex2 = work
     q = ghr.shape[0]
-    M = Wmr.shape[0] - 1
-    split = M > 0
+    q2 = min(2, q)                     # history rows the order-2 weights use (the rest of theirs are zeros)
+    split = Wmr.shape[0] > 1
     mch = int(mp[0])
+    low = state[0] > 0
+    if low:
+        _predict(zr, zi, Er, Ei, Wpr2, Wpi2, Wcr2, Wci2, ghr, ghi, zpr, zpi, zcr, zci, q2)
+        _extrapolate(ex2, rh, rp)
+    else:
+        _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci, q)
+        _extrapolate(ex, rh, rp)
+    if split:
+        rp[mch], _ = _mesh_subnodes(tab[2 if low else 0], yh, math.nan, theta[0, k], theta[0, k + 1], mp,
+                                    rh[0, mch], math.nan, fsub)
+        _add_mesh_input(zpr, zpi, Wmr, Wmi, fsub)
+    lost = _residual_at(k + 1, zpr, zpi, rp, Cyr, Cyi, Dy, Cvr, Cvi, theta, omega, rail, frand, creep, bp, bdef,
+                        Kt, wp, mp, ep, btab, cin, cvp, velocities, y, rn, forces_out, scratch, root, vel, no_feed)
+    for i in range(rn.shape[0]):
+        rn_modal[i] = rn[i]
+    _project_in(Lr, Li, rn_modal, gnr, gni)
+    if split:
+        _, lm = _mesh_subnodes(tab[3 if low else 1], yh, y[mch], theta[0, k], theta[0, k + 1], mp,
+                               rh[0, mch], rn[mch], fsub)
+        lost |= lm
+    if lost:
+        state[0] = q + 1
+        state[1] += 1
+    if state[0] > 0:
+        if not low:               # the corrector's known part was summed with the high-order weights
+            _history_sum(zr, zi, Er, Ei, Wcr2, Wci2, ghr, ghi, zcr, zci, q2)
+        _correct(zr, zi, Wcr2, Wci2, ghr, ghi, gnr, gni, zcr, zci)
+        state[0] -= 1
+    else:
+        _correct(zr, zi, Wcr, Wci, ghr, ghi, gnr, gni, zcr, zci)
+    if split:
+        _add_mesh_input(zr, zi, Wmr, Wmi, fsub)
+        _push(yh, y[mch])
+    _push_row(rh, rn)
+    _push_row(vh, vel)
+
+
+@numba.njit(cache=True, nogil=True)
+def _residual_at(k, zpr, zpi, rp, Cyr, Cyi, Dy, Cvr, Cvi, theta, omega, rail, frand, creep, bp, bdef, Kt, wp, mp,
+                 ep, btab, cin, cvp, velocities, y, rn, forces_out, scratch, root, vel, no_feed):
+    """Residual channel forces rn (nc,) at grid node k for the predicted modal state zp; returns lost
+    (residual_into). The state channels' displacements y = Re(Cy zp) + Dy·rp (m, rad: the modes kept plus
+    the static correction of those dropped, with rp the residual extrapolated to node k); the creep channels'
+    r = −c·creep[k]·v, v = Re(Cv zp) into vel (m/s, rad/s; 0 without ``velocities``). no_feed: an empty
+    feedthrough (nv, 0), so v has no D·r part."""
+    ny = Cyr.shape[0]
+    _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
+    lost = residual_into(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, forces_out,
+                         scratch, root)
+    if velocities:
+        _project_out(Cvr, Cvi, zpr, zpi, no_feed, rp[:0], vel)
+    for i in range(cvp.shape[0]):
+        rn[int(cvp[i, 0])] = -cvp[i, 1] * creep[k] * vel[i]
+    return lost
+
+
+@numba.njit(cache=True, nogil=True)
+def _work_arrays(zr, Lr, nc, q, M, n_rollers, nv):
+    """Scratch of _internal_step, allocated once per block: (sub-node interpolation tables, sub-node inputs,
+    roller scratch, channel displacements y, extrapolated residual rp, new residual rn and its copy in the
+    modal precision, predicted state zp, the corrector's known part zc, new projected input gn, creep channel
+    velocities, an empty feedthrough for them, extrapolation weights of order q and 2). Modal arrays in the state's precision."""
     tab = _subnode_tables(max(M, 1), q)
     fsub = np.zeros(max(M + 1, 1), Lr.dtype)
-    scratch = np.empty((2, btab.shape[2]))
-    y = np.zeros(nc)
-    rp = np.empty(nc)
-    rn = np.empty(nc)
-    zpr = np.empty_like(zr)            # modal work arrays in the state's precision (float32 or float64)
-    zpi = np.empty_like(zr)
-    zcr = np.empty_like(zr)
-    zci = np.empty_like(zr)
-    gnr = np.empty_like(zr)
-    gni = np.empty_like(zr)
-    rn_modal = np.empty(nc, Lr.dtype)
-    accv = np.empty(out_acc.shape[1])
-    nv = cvp.shape[0]
-    vel = np.zeros(nv)
-    no_feed = np.zeros((nv, 0))
-    no_r = np.zeros(0)
-    fo = np.empty(out_forces.shape[1])
+    ex, ex2 = _extrapolation_weights(q)
+    return (tab, fsub, np.empty((2, n_rollers)), np.zeros(nc), np.empty(nc), np.empty(nc), np.empty(nc, Lr.dtype),
+            np.empty_like(zr), np.empty_like(zr), np.empty_like(zr), np.empty_like(zr), np.empty_like(zr),
+            np.empty_like(zr), np.zeros(nv), np.zeros((nv, 0)), ex, ex2)
+
+
+@numba.njit(cache=True, nogil=True)
+def _extrapolation_weights(q):
+    """Weights (q,) on the history rows (newest first, one step apart) that extrapolate a sequence one step
+    ahead: the polynomial through all q nodes (order q), and the line through the newest two (order 2, the
+    rest zeros). They give the residual at the predicted state's node, for its static correction."""
     ex = np.empty(q)
     for j in range(q):
         v = 1.0
@@ -454,102 +597,82 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
             if m != j:
                 v *= (1.0 + m) / (m - j)
         ex[j] = v
-    q2 = min(2, q)                     # history rows the order-2 weights use (the rest of theirs are zeros)
-    ex2 = np.zeros(q)                  # linear extrapolation for the low-order steps
+    ex2 = np.zeros(q)
     ex2[0] = 2.0
     if q > 1:
         ex2[1] = -1.0
-    c0 = state[0]                      # the block's start, put back when an attempt stops early
-    c1 = state[1]
-    czr = zr.copy()
-    czi = zi.copy()
-    cghr = ghr.copy()
-    cghi = ghi.copy()
-    crh = rh.copy()
-    cyh = yh.copy()
-    croot = root.copy()
-    cvh = vh.copy()
-    k = 0
-    for n in range(nout):
-        _project_out(Car, Cai, zr, zi, Da, rh[0], accv)
-        bad = False
-        for i in range(accv.shape[0]):
-            out_acc[n, i] = accv[i]
-            if not abs(accv[i]) <= max_acc:
-                bad = True
-        for s in range(nsub):
-            low = state[0] > 0
-            if low:
-                _predict(zr, zi, Er, Ei, Wpr2, Wpi2, Wcr2, Wci2, ghr, ghi, zpr, zpi, zcr, zci, q2)
-            else:
-                _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci, q)
-            for i in range(nc):
-                acc = 0.0
-                for j in range(q):
-                    acc += (ex2[j] if low else ex[j]) * rh[j, i]
-                rp[i] = acc
-            if split:
-                rp[mch], _ = _mesh_subnodes(tab[2 if low else 0], yh, math.nan, theta[0, k], theta[0, k + 1], mp,
-                                            rh[0, mch], math.nan, fsub)
-                _add_mesh_input(zpr, zpi, Wmr, Wmi, fsub)
-            _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
-            lost = residual_into(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, fo,
-                                 scratch, root)
-            if velocities:
-                _project_out(Cvr, Cvi, zpr, zpi, no_feed, no_r, vel)
-            for i in range(nv):
-                rn[int(cvp[i, 0])] = -cvp[i, 1] * creep[k + 1] * vel[i]
-            for i in range(nc):
-                rn_modal[i] = rn[i]
-            _project_in(Lr, Li, rn_modal, gnr, gni)
-            if split:
-                _, lm = _mesh_subnodes(tab[3 if low else 1], yh, y[mch], theta[0, k], theta[0, k + 1], mp,
-                                       rh[0, mch], rn[mch], fsub)
-                lost |= lm
-            if lost:
-                state[0] = q + 1
-                state[1] += 1
-            if state[0] > 0:
-                if not low:               # the corrector's history sum was prepared with the high order
-                    _history_sum(zr, zi, Er, Ei, Wcr2, Wci2, ghr, ghi, zcr, zci, q2)
-                _correct(zr, zi, Wcr2, Wci2, ghr, ghi, gnr, gni, zcr, zci)
-                state[0] -= 1
-            else:
-                _correct(zr, zi, Wcr, Wci, ghr, ghi, gnr, gni, zcr, zci)
-            if split:
-                _add_mesh_input(zr, zi, Wmr, Wmi, fsub)
-                for j in range(q - 1, 0, -1):
-                    yh[j] = yh[j - 1]
-                yh[0] = y[mch]
-            for j in range(q - 1, 0, -1):
-                for i in range(nc):
-                    rh[j, i] = rh[j - 1, i]
-            for i in range(nc):
-                rh[0, i] = rn[i]
-            for j in range(q - 1, 0, -1):
-                for i in range(nv):
-                    vh[j, i] = vh[j - 1, i]
-            for i in range(nv):
-                vh[0, i] = vel[i]
-            k += 1
-        for i in range(fo.shape[0]):
-            out_forces[n, i] = fo[i]
-        for m in range(nm):
-            if not (abs(zr[m]) < 1e30 and abs(zi[m]) < 1e30):
-                bad = True
-        if bad or (mode == 1 and state[1] > c1):
-            zr[:] = czr
-            zi[:] = czi
-            ghr[:] = cghr
-            ghi[:] = cghi
-            rh[:] = crh
-            yh[:] = cyh
-            root[:] = croot
-            vh[:] = cvh
-            state[0] = c0
-            state[1] = c1
-            return (0 if mode == 1 else -1), 0
-    return nout, 1 if state[1] == c1 else 0
+    return ex, ex2
+
+
+@numba.njit(cache=True, nogil=True)
+def _extrapolate(weights, h, out):
+    """out = Σ_j weights[j]·h[j] over the rows of the history h (q, n) (the sum in row order, for bit-stable results)."""
+    for i in range(h.shape[1]):
+        acc = 0.0
+        for j in range(h.shape[0]):
+            acc += weights[j] * h[j, i]
+        out[i] = acc
+
+
+@numba.njit(cache=True, nogil=True)
+def _push_row(h, row):
+    """The history h (q, n) moves down one row (the oldest drops off) and ``row`` becomes row 0."""
+    for j in range(h.shape[0] - 1, 0, -1):
+        for i in range(h.shape[1]):
+            h[j, i] = h[j - 1, i]
+    for i in range(h.shape[1]):
+        h[0, i] = row[i]
+
+
+@numba.njit(cache=True, nogil=True)
+def _push(h, value):
+    """The history h (q,) moves down one place and ``value`` becomes h[0]."""
+    for j in range(h.shape[0] - 1, 0, -1):
+        h[j] = h[j - 1]
+    h[0] = value
+
+
+@numba.njit(cache=True, nogil=True)
+def _output_sample(Car, Cai, zr, zi, Da, r, out, max_acc):
+    """Output accelerations out = Re(Ca z) + Da·r (m/s²) of the current state, r the newest channel residual;
+    returns True when one is above max_acc or not finite (the state went bad)."""
+    _project_out(Car, Cai, zr, zi, Da, r, out)
+    bad = False
+    for i in range(out.shape[0]):
+        if not abs(out[i]) <= max_acc:
+            bad = True
+    return bad
+
+
+@numba.njit(cache=True, nogil=True)
+def _runaway(zr, zi):
+    """True when a modal coordinate is not finite or beyond 1e30 (a diverging state, before it overflows)."""
+    for m in range(zr.shape[0]):
+        if not (abs(zr[m]) < 1e30 and abs(zi[m]) < 1e30):
+            return True
+    return False
+
+
+@numba.njit(cache=True, nogil=True)
+def _copy_history(history):
+    """Copies of the arrays of ``history`` (zr, zi, ghr, ghi, rh, yh, vh, root): a block's start."""
+    zr, zi, ghr, ghi, rh, yh, vh, root = history
+    return zr.copy(), zi.copy(), ghr.copy(), ghi.copy(), rh.copy(), yh.copy(), vh.copy(), root.copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _restore_history(history, saved):
+    """Put the arrays of ``history`` back to ``saved`` (_copy_history), in place."""
+    zr, zi, ghr, ghi, rh, yh, vh, root = history
+    szr, szi, sghr, sghi, srh, syh, svh, sroot = saved
+    zr[:] = szr
+    zi[:] = szi
+    ghr[:] = sghr
+    ghi[:] = sghi
+    rh[:] = srh
+    yh[:] = syh
+    vh[:] = svh
+    root[:] = sroot
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_FAST)
