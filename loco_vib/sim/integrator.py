@@ -141,43 +141,24 @@ class TransmissionSimulator:
 
     # ---------------------------------------------------------------- set-up
     def _channels(self):
-        """Residual channels: 5 per bearing, 1 per wheel, 1 per mesh, 2 per eccentric gear, 1 drive torque,
-        and the creep channels (_creep_channels: input-only, their velocities read by the kernel)."""
-        m = self.model
-        cols, self._bearing_ch, self._wheel_ch = [], [], []
-        for bc in m.bearings:
-            self._bearing_ch.append(len(cols))
-            for k in BEARING_CHANNEL_DOFS:
-                v = np.zeros(m.ndof)
-                v[bc.inner_dofs[k]] = 1.0
-                if bc.outer_dofs is not None:
-                    v[bc.outer_dofs[k]] = -1.0
-                cols.append(v)
-        for w in m.wheel_rail:
+        """Residual channels, the columns of B (ndof × nc): 5 per bearing, 1 per wheel, 1 per mesh (the state
+        channels, whose residual depends on the state), then the input-only ones: 2 per eccentric gear, 1
+        drive torque, and the creep channels (_creep_channels: their velocities read by the kernel)."""
+        cols = []
+        self._bearing_ch = [self._add_bearing_channels(cols, bc) for bc in self.model.bearings]
+        self._wheel_ch = []
+        for w in self.model.wheel_rail:
             self._wheel_ch.append(len(cols))
-            v = np.zeros(m.ndof)
-            v[w.wheel_dofs[2]] = 1.0
-            cols.append(v)
+            cols.append(self._unit_load(w.wheel_dofs[2]))
         self._mesh_ch = len(cols)
-        mesh = m.meshes[0]
-        cols.append(mesh.A.copy())
+        cols.append(self.model.meshes[0].A.copy())
         self._state_channels = len(cols)          # eccentricity channels below are input-only
-        self._ecc = []
-        for gear, dofs in ((mesh.pinion, mesh.pinion_dofs), (mesh.gear, mesh.gear_dofs)):
-            shaft, _ = self.config.component(gear.name)
-            if gear.eccentricity > 0:
-                ch = len(cols)
-                for k in (1, 2):
-                    v = np.zeros(m.ndof)
-                    v[dofs[k]] = 1.0
-                    cols.append(v)
-                mass = m.M[dofs[1], dofs[1]]
-                self._ecc.append([ch, ch + 1, mass * gear.eccentricity, 0 if shaft.speed_ratio > 0 else 1, 0.0])
+        self._ecc = self._add_eccentricity_channels(cols)
         # drive torque beyond the linearisation's (a set-point change until the new static point is in)
         self._torque_ch = None
-        if m.torque_input_dof is not None:
+        if self.model.torque_input_dof is not None:
             self._torque_ch = len(cols)
-            cols.append(m.external_static_force(1.0) - m.external_static_force(0.0))
+            cols.append(self.model.external_static_force(1.0) - self.model.external_static_force(0.0))
         self._creep_ch = len(cols)
         shapes, coefficients = self._creep_channels()
         cols.extend(shapes)
@@ -190,6 +171,36 @@ class TransmissionSimulator:
         for p in self.points:
             out.extend(self.model.measurement_points[p][:3])
         self._out_dofs = np.array(out)
+
+    def _unit_load(self, dof, minus=None):
+        """A channel's DOF pattern (ndof,): +1 at ``dof``, −1 at ``minus`` (the other ring of a bearing)."""
+        v = np.zeros(self.model.ndof)
+        v[dof] = 1.0
+        if minus is not None:
+            v[minus] = -1.0
+        return v
+
+    def _add_bearing_channels(self, cols, bc):
+        """Append bearing ``bc``'s 5 channels (BEARING_CHANNEL_DOFS of the inner ring relative to the outer,
+        or to ground) to cols; returns the first one's index."""
+        first = len(cols)
+        for k in BEARING_CHANNEL_DOFS:
+            cols.append(self._unit_load(bc.inner_dofs[k], bc.outer_dofs[k] if bc.outer_dofs is not None else None))
+        return first
+
+    def _add_eccentricity_channels(self, cols):
+        """Append the lateral and vertical channels (u_y, u_z) of each eccentric gear of the mesh to cols;
+        returns the kernel's ep rows [ch_y, ch_z, m·e (kg·m), shaft (0 motor, 1 axle), phase (rad)]."""
+        mesh = self.model.meshes[0]
+        rows = []
+        for gear, dofs in ((mesh.pinion, mesh.pinion_dofs), (mesh.gear, mesh.gear_dofs)):
+            shaft, _ = self.config.component(gear.name)
+            if gear.eccentricity > 0:
+                ch = len(cols)
+                cols.extend(self._unit_load(dofs[k]) for k in (1, 2))
+                mass = self.model.M[dofs[1], dofs[1]]
+                rows.append([ch, ch + 1, mass * gear.eccentricity, 0 if shaft.speed_ratio > 0 else 1, 0.0])
+        return rows
 
     def _creep_channels(self):
         """(unit DOF patterns (n,), coefficients N) with Σ c·v vᵀ = the model's C_creep_unit: each wheel's
@@ -309,18 +320,29 @@ class TransmissionSimulator:
                           roller_depth=st.get(key + 'roller_depth_mm', 0.0) * 1e-3, load_angle=load_angle)
 
     def _kernel_params(self):
-        """Contact, mesh and fault parameter arrays for the kernel from the current settings."""
-        m, op, st = self.model, self._op, self.settings
-        q_s = op.q
+        """Contact, mesh and fault parameter arrays for the kernel from the current settings:
+        (bp, bdef, Kt, wp, mp, ep, btab, cin) as kernel.residual_into takes them."""
+        bp, bdef, Kt = self._bearing_params()
+        ep = np.array(self._ecc, float).reshape(-1, 5)
+        cin = np.zeros((0, 2))
+        if self._torque_ch is not None:                # the torque set-point beyond the linearisation's
+            cin = np.array([[self._torque_ch, self._torque - self._op.torque]])
+        return bp, bdef, Kt, self._wheel_params(), self._mesh_params(), ep, self._roller_table(), cin
+
+    def _bearing_params(self):
+        """(bp (nb, 23), bdef (nb, 10), Kt (nb, 5, 5)) of the bearings at the static point: geometry, static
+        ring deflection and force, defects at the current settings, and the linear tangent (N/m, N·m/rad);
+        row layouts in kernel.bearing_residual."""
+        m, op = self.model, self._op
         nb = len(m.bearings)
         bp = np.zeros((nb, 23))
         bdef = np.zeros((nb, 10))
         Kt = np.zeros((nb, 5, 5))
+        idx = list(BEARING_CHANNEL_DOFS)
         for b, bc in enumerate(m.bearings):
-            d = q_s[bc.inner_dofs] - (q_s[bc.outer_dofs] if bc.outer_dofs is not None else 0.0)
+            d = op.q[bc.inner_dofs] - (op.q[bc.outer_dofs] if bc.outer_dofs is not None else 0.0)
             f, Q, _ = self._bearing_static(b, bc, d)
-            idx = list(BEARING_CHANNEL_DOFS)
-            shaft, spec = self.config.component(bc.name)
+            shaft, _ = self.config.component(bc.name)
             bp[b, :8] = [bc.rollers, bc.rows, bc.contact_angle, bc.row_spacing, bc.pitch_radius,
                          bc.contact_stiffness, bc.clearance, self._bearing_ch[b]]
             bp[b, 8:13] = d[idx]
@@ -334,37 +356,49 @@ class TransmissionSimulator:
             bdef[b] = [dfx.outer_depth, dfx.outer_angle, dfx.outer_halfwidth, dfx.inner_depth, dfx.inner_angle,
                        dfx.inner_halfwidth, dfx.roller_depth, dfx.roller_index, dfx.roller_halfwidth,
                        dfx.roller_spin_ratio]
-        wp = np.zeros((len(m.wheel_rail), 9))
-        for w, wr in enumerate(m.wheel_rail):
-            uz = q_s[wr.wheel_dofs[2]]
+        return bp, bdef, Kt
+
+    def _wheel_params(self):
+        """wp (nw, 9) of the wheel-rail contacts at the static point, with the wheel flats of the current settings
+        (depth l²/16R for a flat of length l on a wheel of radius R); row layout in kernel.residual_into."""
+        wp = np.zeros((len(self.model.wheel_rail), 9))
+        for w, wr in enumerate(self.model.wheel_rail):
+            uz = self._op.q[wr.wheel_dofs[2]]
             F, k = wr.force_and_tangent(uz)
-            flat_len = st.values.get(f'fault.{wr.name}.flat_length_mm', 0.0) * 1e-3
+            flat_len = self.settings.values.get(f'fault.{wr.name}.flat_length_mm', 0.0) * 1e-3
             wp[w] = [self._wheel_ch[w], wr.hertz_G, uz, F, k, wr.radius, flat_len ** 2 / (16 * wr.radius), flat_len,
                      0.0]
-        mesh = m.meshes[0]
+        return wp
+
+    def _mesh_params(self):
+        """mp (10 + 2H,) of the gear mesh: mean stiffness, static deflection, the stiffness harmonics and the
+        transmission error (zero without excitation.mesh_stiffness_variation), a tooth crack (its relative
+        stiffness loss spread over the contact ratio) and the backlash; layout in kernel.residual_into."""
+        mesh, st = self.model.meshes[0], self.settings
         H = mesh.stiffness.harmonics
         mp = np.zeros(10 + 2 * H)
-        crack = st['fault.gear.tooth_crack_loss']
         eps = self.config.meshes[0].shape.contact_ratio
-        mp[:9] = [self._mesh_ch, mesh.stiffness.mean, float(mesh.A @ q_s), mesh.pinion_teeth, crack / eps, 0.0,
-                  eps * math.pi / mesh.pinion_teeth, mesh.transmission_error, H]
+        mp[:9] = [self._mesh_ch, mesh.stiffness.mean, float(mesh.A @ self._op.q), mesh.pinion_teeth,
+                  st['fault.gear.tooth_crack_loss'] / eps, 0.0, eps * math.pi / mesh.pinion_teeth,
+                  mesh.transmission_error, H]
         if st['excitation.mesh_stiffness_variation']:
             mp[9:9 + H] = mesh.stiffness.cos_coeffs
             mp[9 + H:9 + 2 * H] = mesh.stiffness.sin_coeffs
         else:
             mp[7] = 0.0
         mp[9 + 2 * H] = mesh.backlash
-        ep = np.array(self._ecc, float).reshape(-1, 5)
-        n_max = max((bc.rollers for bc in m.bearings), default=1)
-        btab = np.zeros((nb, 3, n_max))
-        for b, bc in enumerate(m.bearings):
-            phi = bc.roller_angles(0.0)                         # nominal pitch + the roller's slip offset
+        return mp
+
+    def _roller_table(self):
+        """btab (nb, 3, N_max): cos, sin and angle (rad) of each roller's position relative to the cage, the
+        nominal pitch plus the roller's slip offset (zeros beyond a bearing's rollers)."""
+        bearings = self.model.bearings
+        btab = np.zeros((len(bearings), 3, max((bc.rollers for bc in bearings), default=1)))
+        for b, bc in enumerate(bearings):
+            phi = bc.roller_angles(0.0)
             btab[b, 0, :bc.rollers], btab[b, 1, :bc.rollers] = np.cos(phi), np.sin(phi)
             btab[b, 2, :bc.rollers] = phi
-        cin = np.zeros((0, 2))
-        if self._torque_ch is not None:
-            cin = np.array([[self._torque_ch, self._torque - op.torque]])
-        return bp, bdef, Kt, wp, mp, ep, btab, cin
+        return btab
 
     # ---------------------------------------------------------------- state
     def reset(self, seed=None):
