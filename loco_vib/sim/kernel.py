@@ -87,7 +87,7 @@ def _roller_sums(delta, tc, ts, N, root):
     return sq, sc, ss
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX, inline='always')
 def _cosine_dent(offset, depth, halfwidth):
     """Depth (m) of a raised-cosine dent, ``depth`` (m) deep at its centre and ``halfwidth`` wide on either side,
     at ``offset`` from the centre (rad or m, as halfwidth); 0 outside. The shape of every defect here: race
@@ -97,7 +97,7 @@ def _cosine_dent(offset, depth, halfwidth):
     return 0.0
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX, inline='always')
 def _subtract_defects(delta, b, row, N, cage, theta_inner, bdef, btab):
     """Take the depth of bearing b's defects under each roller off its deflection delta[0, :N] (m) in row ``row``.
 
@@ -119,7 +119,7 @@ def _subtract_defects(delta, b, row, N, cage, theta_inner, bdef, btab):
                 delta[0, j] -= _cosine_dent(_wrap(spin - face * math.pi), rd, rhw)
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX, inline='always')
 def _row_load(b, row, ux, uy, uz, ry, rz, C, S, cage, theta_inner, bp, bdef, btab, delta, root):
     """Contact load of the rollers of one row of bearing b on its inner ring, as
     (K_b Σq sinα·σ N, cosα·K_b Σq cosφ N, cosα·K_b Σq sinφ N, e·K_b Σq sinφ N·m, e·K_b Σq cosφ N·m):
@@ -218,7 +218,7 @@ def residual(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, ci
                          np.empty((2, btab.shape[2])), np.zeros((bp.shape[0], 2, btab.shape[2])))
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX, inline='always')
 def _bearings_into(y, k, theta, bp, bdef, Kt, btab, r, forces_out, delta, root):
     """Every bearing's residual into r: its roller force less the static one (bearing_residual) less the
     linear part −Kt·y that the basis already holds (Kt (nb, 5, 5), N/m and N·m/rad). Returns 1 when one is far
@@ -245,7 +245,7 @@ def _bearings_into(y, k, theta, bp, bdef, Kt, btab, r, forces_out, delta, root):
     return lost
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX, inline='always')
 def _wheels_into(y, k, theta, rail, frand, wp, r, forces_out, first):
     """The wheel-rail Hertz residual F(δ) − F_s + k_t·y plus the random force (N) of each wheel into r, its
     contact force into forces_out[first + w]; returns 1 when a wheel is off the rail or in a hard impact
@@ -270,7 +270,7 @@ def _wheels_into(y, k, theta, rail, frand, wp, r, forces_out, first):
     return lost
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX, inline='always')
 def _input_forces_into(k, theta, omega, ep, cin, r):
     """The state-independent channel forces into r: each eccentric gear's unbalance m·e·ω² (N) along its
     rotating direction, and the constant inputs cin (a torque set-point beyond the linearisation's)."""
@@ -471,14 +471,18 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     then runs at twice the SIMD width on half the cache traffic); rh, Dy, Da, the contact laws and the
     outputs stay float64.
 
-    The step itself is _internal_step; the arrays travel there in four tuples (basis, inputs, params,
-    history) named as here, and the work arrays of _work_arrays.
+    The small phases of a step are helpers inlined here (inline='always': compiled as part of this function,
+    so with its floating-point flags, none, and the same rounding as written out in place; not inlined they
+    cost ~10 %). The rest of the step stays in the loop: each array a helper takes costs a reference count
+    increment and decrement per call once inlined, so helpers taking the whole state and basis (as tuples,
+    or the predictor's and corrector's 15-20 arrays) made the step 5-15 % slower (measured on 2 loaded cores).
     """
-    basis = (Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy, Wmr, Wmi, Cvr, Cvi)
-    inputs = (theta, omega, rail, frand, creep)
-    params = (bp, bdef, Kt, wp, mp, ep, btab, cin, cvp)
+    q = ghr.shape[0]
+    split = Wmr.shape[0] > 1
+    mch = int(mp[0])
+    tab, fsub, scratch, y, rp, rn, rn_modal, zpr, zpi, zcr, zci, gnr, gni, vel, no_feed, ex, ex2 = \
+        _work_arrays(zr, Lr, rh.shape[1], q, Wmr.shape[0] - 1, btab.shape[2], cvp.shape[0])
     history = (zr, zi, ghr, ghi, rh, yh, vh, root)
-    work = _work_arrays(zr, Lr, rh.shape[1], ghr.shape[0], Wmr.shape[0] - 1, btab.shape[2], cvp.shape[0])
     start = _copy_history(history)     # the block's start, put back when an attempt stops early
     c0 = state[0]
     c1 = state[1]
@@ -486,7 +490,46 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     for n in range(nout):
         bad = _output_sample(Car, Cai, zr, zi, Da, rh[0], out_acc[n], max_acc)
         for _ in range(nsub):
-            _internal_step(k, history, basis, inputs, params, work, state, velocities, out_forces[n])
+            # predictor: the modal state at node k + 1, the residual extrapolated there (for the static correction)
+            low = state[0] > 0
+            if low:
+                _predict(zr, zi, Er, Ei, Wpr2, Wpi2, Wcr2, Wci2, ghr, ghi, zpr, zpi, zcr, zci, min(2, q))
+            else:
+                _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci, q)
+            _extrapolate(ex2 if low else ex, rh, rp)
+            if split:                  # the mesh channel's input over the step, its deflection extrapolated
+                rp[mch], _ = _mesh_subnodes(tab[2 if low else 0], yh, math.nan, theta[0, k], theta[0, k + 1], mp,
+                                            rh[0, mch], math.nan, fsub)
+                _add_mesh_input(zpr, zpi, Wmr, Wmi, fsub)
+            # the residual channel forces at the predicted state (channel displacements y with static correction)
+            _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:Cyr.shape[0]])
+            lost = residual_into(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn,
+                                 out_forces[n], scratch, root)
+            _creep_into(creep[k + 1], cvp, Cvr, Cvi, zpr, zpi, no_feed, rp[:0], velocities, vel, rn)
+            for i in range(rn.shape[0]):
+                rn_modal[i] = rn[i]
+            _project_in(Lr, Li, rn_modal, gnr, gni)
+            if split:                  # the mesh sub-nodes again, through the predicted deflection
+                _, lm = _mesh_subnodes(tab[3 if low else 1], yh, y[mch], theta[0, k], theta[0, k + 1], mp,
+                                       rh[0, mch], rn[mch], fsub)
+                lost |= lm
+            # corrector, then the new inputs onto the histories. A contact far from its linearisation starts
+            # q + 1 order-2 steps (a non-smooth residual defeats the high-order extrapolation)
+            if lost:
+                state[0] = q + 1
+                state[1] += 1
+            if state[0] > 0:
+                if not low:           # the corrector's known part was summed with the high-order weights
+                    _history_sum(zr, zi, Er, Ei, Wcr2, Wci2, ghr, ghi, zcr, zci, min(2, q))
+                _correct(zr, zi, Wcr2, Wci2, ghr, ghi, gnr, gni, zcr, zci)
+                state[0] -= 1
+            else:
+                _correct(zr, zi, Wcr, Wci, ghr, ghi, gnr, gni, zcr, zci)
+            if split:
+                _add_mesh_input(zr, zi, Wmr, Wmi, fsub)
+                _push(yh, y[mch])
+            _push_row(rh, rn)
+            _push_row(vh, vel)
             k += 1
         bad |= _runaway(zr, zi)
         if bad or (mode == 1 and state[1] > c1):
@@ -497,83 +540,21 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     return nout, 1 if state[1] == c1 else 0
 
 
-@numba.njit(cache=True, nogil=True)
-def _internal_step(k, history, basis, inputs, params, work, state, velocities, forces_out):
-    """One predictor-corrector step from grid node k to k + 1, all of ``history`` updated in place.
-
-    Predict the modal state from the input history, evaluate the residual channel forces at the predicted
-    state (contact laws, creep channels, mesh sub-nodes), correct with them, push them onto the histories.
-    The order drops to 2 for q + 1 steps from a step in which a contact left its linearisation (state[0]
-    counts down, state[1] counts such steps). Tuples as advance_block builds them; forces_out (nb + nw + 1,)
-    gets the step's contact forces (N)."""
-    zr, zi, ghr, ghi, rh, yh, vh, root = history
-    Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, Wcr2, Wci2, Lr, Li, Cyr, Cyi, Dy, Wmr, Wmi, Cvr, Cvi = basis
-    theta, omega, rail, frand, creep = inputs
-    bp, bdef, Kt, wp, mp, ep, btab, cin, cvp = params
-    tab, fsub, scratch, y, rp, rn, rn_modal, zpr, zpi, zcr, zci, gnr, gni, vel, no_feed, ex, ex2 = work
-    q = ghr.shape[0]
-    q2 = min(2, q)                     # history rows the order-2 weights use (the rest of theirs are zeros)
-    split = Wmr.shape[0] > 1
-    mch = int(mp[0])
-    low = state[0] > 0
-    if low:
-        _predict(zr, zi, Er, Ei, Wpr2, Wpi2, Wcr2, Wci2, ghr, ghi, zpr, zpi, zcr, zci, q2)
-        _extrapolate(ex2, rh, rp)
-    else:
-        _predict(zr, zi, Er, Ei, Wpr, Wpi, Wcr, Wci, ghr, ghi, zpr, zpi, zcr, zci, q)
-        _extrapolate(ex, rh, rp)
-    if split:
-        rp[mch], _ = _mesh_subnodes(tab[2 if low else 0], yh, math.nan, theta[0, k], theta[0, k + 1], mp,
-                                    rh[0, mch], math.nan, fsub)
-        _add_mesh_input(zpr, zpi, Wmr, Wmi, fsub)
-    lost = _residual_at(k + 1, zpr, zpi, rp, Cyr, Cyi, Dy, Cvr, Cvi, theta, omega, rail, frand, creep, bp, bdef,
-                        Kt, wp, mp, ep, btab, cin, cvp, velocities, y, rn, forces_out, scratch, root, vel, no_feed)
-    for i in range(rn.shape[0]):
-        rn_modal[i] = rn[i]
-    _project_in(Lr, Li, rn_modal, gnr, gni)
-    if split:
-        _, lm = _mesh_subnodes(tab[3 if low else 1], yh, y[mch], theta[0, k], theta[0, k + 1], mp,
-                               rh[0, mch], rn[mch], fsub)
-        lost |= lm
-    if lost:
-        state[0] = q + 1
-        state[1] += 1
-    if state[0] > 0:
-        if not low:               # the corrector's known part was summed with the high-order weights
-            _history_sum(zr, zi, Er, Ei, Wcr2, Wci2, ghr, ghi, zcr, zci, q2)
-        _correct(zr, zi, Wcr2, Wci2, ghr, ghi, gnr, gni, zcr, zci)
-        state[0] -= 1
-    else:
-        _correct(zr, zi, Wcr, Wci, ghr, ghi, gnr, gni, zcr, zci)
-    if split:
-        _add_mesh_input(zr, zi, Wmr, Wmi, fsub)
-        _push(yh, y[mch])
-    _push_row(rh, rn)
-    _push_row(vh, vel)
-
-
-@numba.njit(cache=True, nogil=True)
-def _residual_at(k, zpr, zpi, rp, Cyr, Cyi, Dy, Cvr, Cvi, theta, omega, rail, frand, creep, bp, bdef, Kt, wp, mp,
-                 ep, btab, cin, cvp, velocities, y, rn, forces_out, scratch, root, vel, no_feed):
-    """Residual channel forces rn (nc,) at grid node k for the predicted modal state zp; returns lost
-    (residual_into). The state channels' displacements y = Re(Cy zp) + Dy·rp (m, rad: the modes kept plus
-    the static correction of those dropped, with rp the residual extrapolated to node k); the creep channels'
-    r = −c·creep[k]·v, v = Re(Cv zp) into vel (m/s, rad/s; 0 without ``velocities``). no_feed: an empty
-    feedthrough (nv, 0), so v has no D·r part."""
-    ny = Cyr.shape[0]
-    _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:ny])
-    lost = residual_into(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn, forces_out,
-                         scratch, root)
+@numba.njit(cache=True, nogil=True, inline='always')
+def _creep_into(creep_k, cvp, Cvr, Cvi, zpr, zpi, no_feed, no_r, velocities, vel, rn):
+    """The creep channels' residual rn[ch] = −c·creep_k·v (N) at the predicted state: the Kalker damping at the
+    true rolling speed beyond the basis's (creep_k = 1/V − 1/V_basis, s/m; cvp rows [ch, c]), with the channel
+    velocities v = Re(Cv zp) (m/s, rad/s) into vel when ``velocities`` (else vel stays 0). no_feed (nv, 0),
+    no_r (0,): an empty feedthrough, so v has no D·r part."""
     if velocities:
-        _project_out(Cvr, Cvi, zpr, zpi, no_feed, rp[:0], vel)
+        _project_out(Cvr, Cvi, zpr, zpi, no_feed, no_r, vel)
     for i in range(cvp.shape[0]):
-        rn[int(cvp[i, 0])] = -cvp[i, 1] * creep[k] * vel[i]
-    return lost
+        rn[int(cvp[i, 0])] = -cvp[i, 1] * creep_k * vel[i]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def _work_arrays(zr, Lr, nc, q, M, n_rollers, nv):
-    """Scratch of _internal_step, allocated once per block: (sub-node interpolation tables, sub-node inputs,
+    """Scratch of advance_block's steps, allocated once per block: (sub-node interpolation tables, sub-node inputs,
     roller scratch, channel displacements y, extrapolated residual rp, new residual rn and its copy in the
     modal precision, predicted state zp, the corrector's known part zc, new projected input gn, creep channel
     velocities, an empty feedthrough for them, extrapolation weights of order q and 2). Modal arrays in the state's precision."""
@@ -585,7 +566,7 @@ def _work_arrays(zr, Lr, nc, q, M, n_rollers, nv):
             np.empty_like(zr), np.zeros(nv), np.zeros((nv, 0)), ex, ex2)
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def _extrapolation_weights(q):
     """Weights (q,) on the history rows (newest first, one step apart) that extrapolate a sequence one step
     ahead: the polynomial through all q nodes (order q), and the line through the newest two (order 2, the
@@ -604,7 +585,7 @@ def _extrapolation_weights(q):
     return ex, ex2
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def _extrapolate(weights, h, out):
     """out = Σ_j weights[j]·h[j] over the rows of the history h (q, n) (the sum in row order, for bit-stable results)."""
     for i in range(h.shape[1]):
@@ -614,7 +595,7 @@ def _extrapolate(weights, h, out):
         out[i] = acc
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def _push_row(h, row):
     """The history h (q, n) moves down one row (the oldest drops off) and ``row`` becomes row 0."""
     for j in range(h.shape[0] - 1, 0, -1):
@@ -624,7 +605,7 @@ def _push_row(h, row):
         h[0, i] = row[i]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def _push(h, value):
     """The history h (q,) moves down one place and ``value`` becomes h[0]."""
     for j in range(h.shape[0] - 1, 0, -1):
@@ -632,7 +613,7 @@ def _push(h, value):
     h[0] = value
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def _output_sample(Car, Cai, zr, zi, Da, r, out, max_acc):
     """Output accelerations out = Re(Ca z) + Da·r (m/s²) of the current state, r the newest channel residual;
     returns True when one is above max_acc or not finite (the state went bad)."""
@@ -644,7 +625,7 @@ def _output_sample(Car, Cai, zr, zi, Da, r, out, max_acc):
     return bad
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def _runaway(zr, zi):
     """True when a modal coordinate is not finite or beyond 1e30 (a diverging state, before it overflows)."""
     for m in range(zr.shape[0]):
@@ -653,14 +634,14 @@ def _runaway(zr, zi):
     return False
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def _copy_history(history):
     """Copies of the arrays of ``history`` (zr, zi, ghr, ghi, rh, yh, vh, root): a block's start."""
     zr, zi, ghr, ghi, rh, yh, vh, root = history
     return zr.copy(), zi.copy(), ghr.copy(), ghi.copy(), rh.copy(), yh.copy(), vh.copy(), root.copy()
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, inline='always')
 def _restore_history(history, saved):
     """Put the arrays of ``history`` back to ``saved`` (_copy_history), in place."""
     zr, zi, ghr, ghi, rh, yh, vh, root = history
