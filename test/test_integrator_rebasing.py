@@ -58,15 +58,15 @@ def test_no_displaced_sample_on_the_wheels_at_a_low_speed_rebasing(cfg, follows)
     """Through 150-400 rpm (15 re-basings), no wheel axis has the one-displaced-sample pattern of the
     sensor check's spikes rule (neighbours at −r/2, above k = 12 local σ) at a re-basing. With the creep
     damping held at the basis speed it had 9 at these (18-100 local σ, the README's Known limits).
-    Left out: the one re-basing at which a mode enters the kept set (106 -> 107 modes; its sample is
-    displaced by 0.049 m/s², 13.8 local σ, against 0.067 m/s² held at the basis speed: the state's
-    projection onto a different set of modes, README)."""
+    That includes the re-basing at which a mode enters the kept set (106 -> 107 modes): before the
+    entering mode took over its quasi-static share from the static correction (_static_handover), its
+    sample was displaced by 0.049 m/s², 13.8 local σ."""
     acc, rebased, axes = _low_speed_ramp(cfg, creep_follows_speed=follows)
     assert len(rebased) >= 10
-    same_modes = [i for i, same in rebased if same and i >= 10]
-    assert len(same_modes) >= len(rebased) - 2
+    assert any(not same for _, same in rebased), 'no re-basing changed the kept modes'
+    at = [i for i, _ in rebased if i >= 10]
     k = SensorCheckSettings().spike_k
-    found = {a: _displaced_at(acc[:, i], same_modes, k) for i, a in enumerate(axes) if a.startswith('wheel')}
+    found = {a: _displaced_at(acc[:, i], at, k) for i, a in enumerate(axes) if a.startswith('wheel')}
     hits = {a: f for a, f in found.items() if f}
     if follows:
         assert not hits, f'displaced samples at re-basings: {hits}'

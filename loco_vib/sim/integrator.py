@@ -515,6 +515,8 @@ class TransmissionSimulator:
         old = self._basis
         x = np.real((old['Psi'] * old['w']) @ self._z)               # reduced state of the old basis
         new_point = op is not self._op
+        if red is old['reduction']:
+            x += self._static_handover(old, basis)
         if red is not old['reduction']:
             X = old['reduction'].to_physical(x)
             if new_point:
@@ -528,6 +530,20 @@ class TransmissionSimulator:
         else:
             self._rebase_creep_history(old['speed'], basis['speed'])
             self._set_history()
+
+    def _static_handover(self, old, new):
+        """The change (2r,) of the reduced state the kept modes must hold when the basis ``old`` gives way to ``new``
+        on the same reduction, so the physical state, modes plus static correction, stays what it was.
+
+        The static correction carries the quasi-static response of the modes left out to the channel residual r
+        (the newest, rh[0]); the kept modes carry the rest. A mode entering the kept set takes over its share,
+        −L_m r / λ_m in modal terms. The one that enters along a low-speed ramp is an overdamped creep mode
+        (real λ ≈ −5.9e4 1/s at 225 rpm: its |λ| ∝ the creep damping ∝ 1/V falls below the cutoff as the speed
+        rises); projected from the old modes alone it started at 0 instead and relaxed to its quasi-static value
+        within its 17 µs time constant, displacing one output sample (0.049 m/s² on a wheel, README Known
+        limits). For the same set of modes the change is small (the quasi-static shapes move with the speed)."""
+        r = self._rh[0]
+        return (new['static_state'] - old['static_state']) @ r
 
     def _creep_offsets(self, w_motor):
         """The creep channels' factor 1/V(t) − 1/V_basis (s/m) at motor speeds ``w_motor`` (rad/s, array):

@@ -137,7 +137,9 @@ def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, pr
     Complex modes of the reduced first-order system with |λ| < 2π·cutoff_hz (one of each conjugate
     pair; real ones once), exponential Adams weights of ``order`` (and 2) for internal steps of
     ``step_s`` seconds, and the channel and output matrices. Returns a dict: speed, lam, L (nm × nc), Psi
-    (2r × nm) and Li (nm × 2r) in reduced coordinates with the modal weights w, the reduction, and
+    (2r × nm) and Li (nm × 2r) in reduced coordinates with the modal weights w, the reduction, static_state
+    (2r × nc: the reduced state [η; η̇] per unit channel residual that the kept modes hold at rest, zeros
+    without the static correction: the rest of the static response is the correction's), and
     ``kernel`` / ``kernel_fine``: the arrays advance_block takes (kernel_arrays.pack_kernel) for steps of
     ``step_s`` and ``step_s / fine_divisor``; mesh_channel, mesh_subnodes: the mesh split (pack_kernel);
     velocity_channels: the channels (indices into B's columns) whose velocities the kernel reads (Cv, the
@@ -161,12 +163,16 @@ def complex_modal_basis(red, speed, cutoff_hz, step_s, order, state_channels, pr
     Ca = V_out * lam_k
     Da = np.real(V_out @ L)
     Dy = np.zeros((nc, nc))
+    static_state = np.zeros((2 * r, nc))
     if static_correction:
         nz = np.abs(lam_k) > 1e-6
         Dy = red.flexibility - np.real((Cy[:, nz] / (-lam_k[nz])) @ L[nz, :])
+        # the kept modes' quasi-static state per unit channel residual, Re Σ ψ w (−L/λ): Dy is the full static
+        # compliance less its channel rows; a mode entering the kept set at a re-basing takes over its share
+        static_state = np.real((Psi_k[:, nz] * w[nz]) @ (L[nz, :] / -lam_k[nz, None]))
     ny = state_channels
 
     def pack(h):
         return pack_kernel(lam_k, h, order, L, Cy[:ny], Dy[:ny], Ca, Da, precision, mesh_channel, mesh_subnodes, Cv)
-    return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li, reduction=red,
+    return dict(speed=speed, lam=lam_k, L=L, Psi=Psi_k, w=w, Li=Li, reduction=red, static_state=static_state,
                 kernel=pack(step_s), kernel_fine=pack(step_s / fine_divisor))
