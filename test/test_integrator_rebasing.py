@@ -128,3 +128,33 @@ def test_low_speed_ramp_against_the_models_own_equations_with_the_true_speeds_cr
         errors[follows] = relative_rms_error(np.vstack(acc), ref, skip=int(0.01 * FS))
     assert errors[True].max() <= 0.01, f'relative RMS errors {np.round(100 * errors[True], 3)} %'
     assert errors[False].max() >= 0.05, f'relative RMS errors {np.round(100 * errors[False], 3)} %'
+
+
+def _outputs_now(sim):
+    """The output accelerations (m/s²) the simulator's current state gives: Re(Ca z) + Da r (r the newest residual)."""
+    kern = sim._basis['kernel']
+    return np.real((kern[15].astype(float) + 1j * kern[16]) @ sim._z) + kern[17] @ sim._rh[0]
+
+
+def test_the_outputs_do_not_jump_when_a_mode_enters_the_kept_set(cfg):
+    """The accelerations of one instant do not depend on the basis that holds the state: at each re-basing of
+    the 150 -> 400 rpm ramp they agree before and after the install to 0.01 m/s² on all 12 axes, the re-basing
+    at which an overdamped creep mode enters the kept set (106 -> 107 modes) included. Before the entering mode
+    took over its quasi-static share from the static correction (_static_handover) they jumped by 0.049 m/s²
+    there (the mode started at 0 and relaxed within its 17 µs), elsewhere by 0.0001-0.0018 m/s²; now 0.0022 at
+    most (what the state loses to the modes left out at the new speed)."""
+    sim = TransmissionSimulator(cfg, seed=1)
+    sim.apply_settings(sim.settings.updated(speed_rpm=150.0, torque_nm=4500.0))
+    sim.reset()
+    sim.step_block(2000)
+    sim.apply_settings(sim.settings.updated(speed_rpm=400.0, speed_ramp_rpm_per_s=1000.0))
+    jumps = []
+    for _ in range(15):
+        sim._apply_pending()
+        before, a0 = sim._basis, _outputs_now(sim)
+        sim._update_basis(BLOCK)
+        if sim._basis is not before:
+            jumps.append((len(before['lam']) != len(sim._basis['lam']), float(np.abs(_outputs_now(sim) - a0).max())))
+        sim.step_block(BLOCK)
+    assert any(changed for changed, _ in jumps), 'no re-basing changed the kept modes'
+    assert max(j for _, j in jumps) < 0.01, jumps
