@@ -97,7 +97,7 @@ def _cosine_dent(offset, depth, halfwidth):
     return 0.0
 
 
-@numba.njit(cache=True, nogil=True, fastmath=_APPROX, inline='always')
+@numba.njit(cache=True, nogil=True, fastmath=_APPROX)
 def _subtract_defects(delta, b, row, N, cage, theta_inner, bdef, btab):
     """Take the depth of bearing b's defects under each roller off its deflection delta[0, :N] (m) in row ``row``.
 
@@ -117,42 +117,6 @@ def _subtract_defects(delta, b, row, N, cage, theta_inner, bdef, btab):
             spin = rspin * (theta_inner - cage)
             for face in range(2):
                 delta[0, j] -= _cosine_dent(_wrap(spin - face * math.pi), rd, rhw)
-
-
-@numba.njit(cache=True, nogil=True, fastmath=_APPROX, inline='always')
-def _row_load(b, row, ux, uy, uz, ry, rz, C, S, cage, theta_inner, bp, bdef, btab, delta, root):
-    """Contact load of the rollers of one row of bearing b on its inner ring, as
-    (K_b Σq sinα·σ N, cosα·K_b Σq cosφ N, cosα·K_b Σq sinφ N, e·K_b Σq sinφ N·m, e·K_b Σq cosφ N·m):
-    the caller subtracts them from (f_x, f_y, f_z), adds/subtracts for (m_y, m_z).
-
-    ux … rz: the ring's relative motion u_x, u_y, u_z (m), θ_y, θ_z (rad) with the static part; C, S: cos and
-    sin of the cage angle ``cage``. Row 0 has σ = +1, row 1 σ = −1, offset ±spacing/2 along the axis (e: the
-    moment arm of the tilt). See bearing_residual for the deflection, _roller_sums for q = δ^(10/9)."""
-    N = int(bp[b, 0])
-    ca = bp[b, 21]
-    sa = bp[b, 22]
-    R = bp[b, 4]
-    sigma = 1.0 if row == 0 else -1.0
-    a = 0.0
-    if int(bp[b, 1]) == 2:
-        a = 0.5 * bp[b, 3] if row == 0 else -0.5 * bp[b, 3]
-    e = a * ca - R * sigma * sa
-    base = sigma * sa * ux - bp[b, 6] * ca
-    A = ca * uy + e * rz
-    B = ca * uz - e * ry
-    P = A * C + B * S                                  # the radial/tilt terms in the cage frame
-    Q = B * C - A * S
-    tc = btab[b, 0]
-    ts = btab[b, 1]
-    for j in range(N):
-        delta[0, j] = base + P * tc[j] + Q * ts[j]
-    if bdef[b, 0] > 0.0 or bdef[b, 3] > 0.0 or bdef[b, 6] > 0.0:
-        _subtract_defects(delta, b, row, N, cage, theta_inner, bdef, btab)
-    sq, sc, ss = _roller_sums(delta, tc, ts, N, root[b, row])
-    Kb = bp[b, 5]
-    qc = Kb * (C * sc - S * ss)                        # Σ q cos φ_j
-    qs = Kb * (S * sc + C * ss)                        # Σ q sin φ_j
-    return Kb * sq * sigma * sa, ca * qc, ca * qs, e * qs, e * qc
 
 
 @numba.njit(cache=True, nogil=True, fastmath=_APPROX)
@@ -178,7 +142,7 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
         δ_j = σ sinα u_x − c cosα + cosα (cosφ_j u_y + sinφ_j u_z) + e (cosφ_j θ_z − sinφ_j θ_y)
             = base + P cos(j·2π/N) + Q sin(j·2π/N)
     (P, Q: the radial/tilt terms rotated into the cage frame), so the roller loop needs no trigonometry
-    and its sums Σq, Σq cos, Σq sin rotate back with the cage angle (_row_load).
+    and its sums Σq, Σq cos, Σq sin rotate back with the cage angle.
     """
     ch = int(bp[b, 7])
     ux = bp[b, 8] + y[ch]
@@ -192,14 +156,41 @@ def bearing_residual(b, y, cage, C, S, theta_inner, bp, bdef, btab, delta, r, fo
     my = 0.0
     mz = 0.0
     qsum_z = 0.0
-    for row in range(int(bp[b, 1])):
-        lx, ly, lz, ly_m, lz_m = _row_load(b, row, ux, uy, uz, ry, rz, C, S, cage, theta_inner, bp, bdef, btab, delta, root)
-        fx -= lx
-        fy -= ly
-        fz -= lz
-        my += ly_m
-        mz -= lz_m
-        qsum_z += lz
+    N = int(bp[b, 0])
+    rows = int(bp[b, 1])
+    R = bp[b, 4]
+    Kb = bp[b, 5]
+    ca = bp[b, 21]
+    sa = bp[b, 22]
+    tc = btab[b, 0]
+    ts = btab[b, 1]
+    defects = bdef[b, 0] > 0.0 or bdef[b, 3] > 0.0 or bdef[b, 6] > 0.0
+    # the row loop stays here, not in a helper per row: that one's arrays cost a reference-count pair per
+    # call (8 per step), ~5 % of the step at 3200 rpm
+    for row in range(rows):
+        sigma = 1.0 if row == 0 else -1.0
+        a = 0.0
+        if rows == 2:
+            a = 0.5 * bp[b, 3] if row == 0 else -0.5 * bp[b, 3]
+        e = a * ca - R * sigma * sa               # the row's moment arm for the tilt
+        base = sigma * sa * ux - bp[b, 6] * ca
+        A = ca * uy + e * rz
+        B = ca * uz - e * ry
+        P = A * C + B * S                          # the radial/tilt terms in the cage frame
+        Q = B * C - A * S
+        for j in range(N):
+            delta[0, j] = base + P * tc[j] + Q * ts[j]
+        if defects:
+            _subtract_defects(delta, b, row, N, cage, theta_inner, bdef, btab)
+        sq, sc, ss = _roller_sums(delta, tc, ts, N, root[b, row])
+        qc = Kb * (C * sc - S * ss)                # Σ q cos φ_j
+        qs = Kb * (S * sc + C * ss)                # Σ q sin φ_j
+        fx -= Kb * sq * sigma * sa
+        fy -= ca * qc
+        fz -= ca * qs
+        my += e * qs
+        mz -= e * qc
+        qsum_z += ca * qs
     r[ch] += fx - bp[b, 13]
     r[ch + 1] += fy - bp[b, 14]
     r[ch + 2] += fz - bp[b, 15]
