@@ -21,7 +21,8 @@ creep channels (the wheels' slip directions, _creep_channels), v their velocity 
 state; at a re-basing their input history is re-expressed in the new basis (_rebase_creep_history), so
 the effective creep damping does not jump. Below ~500 rpm the creep motion settles within one sample,
 and the jump of the basis's creep damping (the re-basing step, ~5 %) used to displace the sample after
-each re-basing on the wheels (README, Known limits). At a steady speed with the basis at it the creep
+each re-basing on the wheels (README, Known limits); a mode that enters the kept set at a re-basing takes
+over its quasi-static share from the static correction (_static_handover). At a steady speed with the basis at it the creep
 channels are idle (exactly 0). The gyroscopic term stays at the basis speed. The reduction belongs to the static point and does not depend
 on speed, so a basis at a new speed is the eigen-decomposition of the small reduced system (about
 40 ms of CPU for the default model, against 0.2 s for the full one). It is rebuilt synchronously at a
@@ -509,7 +510,8 @@ class TransmissionSimulator:
         """Switch to a new basis (and static point), carrying the physical state over.
 
         The modal state carries the displacements and velocities: on the same reduction through its
-        reduced coordinates, else through the physical state. A new static point (torque change)
+        reduced coordinates (with the quasi-static share the static correction hands over to the kept modes,
+        _static_handover), else through the physical state. A new static point (torque change)
         shifts the deviation by q_old − q_new and restarts the input history in the new linearisation.
         """
         old = self._basis
