@@ -58,15 +58,15 @@ def test_no_displaced_sample_on_the_wheels_at_a_low_speed_rebasing(cfg, follows)
     """Through 150-400 rpm (15 re-basings), no wheel axis has the one-displaced-sample pattern of the
     sensor check's spikes rule (neighbours at −r/2, above k = 12 local σ) at a re-basing. With the creep
     damping held at the basis speed it had 9 at these (18-100 local σ, the README's Known limits).
-    Left out: the one re-basing at which a mode enters the kept set (106 -> 107 modes; its sample is
-    displaced by 0.049 m/s², 13.8 local σ, against 0.067 m/s² held at the basis speed: the state's
-    projection onto a different set of modes, README)."""
+    That includes the re-basing at which a mode enters the kept set (106 -> 107 modes): before the
+    entering mode took over its quasi-static share from the static correction (_static_handover), its
+    sample was displaced by 0.049 m/s², 13.8 local σ."""
     acc, rebased, axes = _low_speed_ramp(cfg, creep_follows_speed=follows)
     assert len(rebased) >= 10
-    same_modes = [i for i, same in rebased if same and i >= 10]
-    assert len(same_modes) >= len(rebased) - 2
+    assert any(not same for _, same in rebased), 'no re-basing changed the kept modes'
+    at = [i for i, _ in rebased if i >= 10]
     k = SensorCheckSettings().spike_k
-    found = {a: _displaced_at(acc[:, i], same_modes, k) for i, a in enumerate(axes) if a.startswith('wheel')}
+    found = {a: _displaced_at(acc[:, i], at, k) for i, a in enumerate(axes) if a.startswith('wheel')}
     hits = {a: f for a, f in found.items() if f}
     if follows:
         assert not hits, f'displaced samples at re-basings: {hits}'
@@ -128,3 +128,33 @@ def test_low_speed_ramp_against_the_models_own_equations_with_the_true_speeds_cr
         errors[follows] = relative_rms_error(np.vstack(acc), ref, skip=int(0.01 * FS))
     assert errors[True].max() <= 0.01, f'relative RMS errors {np.round(100 * errors[True], 3)} %'
     assert errors[False].max() >= 0.05, f'relative RMS errors {np.round(100 * errors[False], 3)} %'
+
+
+def _outputs_now(sim):
+    """The output accelerations (m/s²) the simulator's current state gives: Re(Ca z) + Da r (r the newest residual)."""
+    kern = sim._basis['kernel']
+    return np.real((kern[15].astype(float) + 1j * kern[16]) @ sim._z) + kern[17] @ sim._rh[0]
+
+
+def test_the_outputs_do_not_jump_when_a_mode_enters_the_kept_set(cfg):
+    """The accelerations of one instant do not depend on the basis that holds the state: at each re-basing of
+    the 150 -> 400 rpm ramp they agree before and after the install to 0.01 m/s² on all 12 axes, the re-basing
+    at which an overdamped creep mode enters the kept set (106 -> 107 modes) included. Before the entering mode
+    took over its quasi-static share from the static correction (_static_handover) they jumped by 0.049 m/s²
+    there (the mode started at 0 and relaxed within its 17 µs), elsewhere by 0.0001-0.0018 m/s²; now 0.0022 at
+    most (what the state loses to the modes left out at the new speed)."""
+    sim = TransmissionSimulator(cfg, seed=1)
+    sim.apply_settings(sim.settings.updated(speed_rpm=150.0, torque_nm=4500.0))
+    sim.reset()
+    sim.step_block(2000)
+    sim.apply_settings(sim.settings.updated(speed_rpm=400.0, speed_ramp_rpm_per_s=1000.0))
+    jumps = []
+    for _ in range(15):
+        sim._apply_pending()
+        before, a0 = sim._basis, _outputs_now(sim)
+        sim._update_basis(BLOCK)
+        if sim._basis is not before:
+            jumps.append((len(before['lam']) != len(sim._basis['lam']), float(np.abs(_outputs_now(sim) - a0).max())))
+        sim.step_block(BLOCK)
+    assert any(changed for changed, _ in jumps), 'no re-basing changed the kept modes'
+    assert max(j for _, j in jumps) < 0.01, jumps
