@@ -60,18 +60,15 @@ def coherent_phasors(x, fs, band_hz, coherence):
     """x (C, n) channels (m/s²) at fs Hz → (C, C, nf) unit cross-spectral phasors S_cd/|S_cd| over the
     bins of band_hz (at most 0.45·fs), 0 where the coherence |S_cd|²/(S_cc·S_dd) is below
     ``coherence``; and the bins' frequencies (nf,) Hz. The estimate is scipy.signal.csd's (Welch,
-    periodic Hann, 50 % overlap, each segment's mean removed; segment length ``segment_length``)
-    written out once for all channel pairs: one FFT per channel and segment instead of two per pair
-    (66 pairs for 4 points × 3 axes; test_sensor_check_polarity checks it against scipy)."""
-    from scipy import signal
+    segment length ``segment_length``) from ``welch.segment_spectra``: one transform per channel
+    instead of two per pair (66 pairs for 4 points × 3 axes; test_sensor_check_polarity checks it
+    against scipy.signal.csd and coherence)."""
+    from loco_vib.monitor.welch import segment_spectra
     x = np.asarray(x, dtype=float)
-    nfft = segment_length(fs, x.shape[1])
-    segs = np.lib.stride_tricks.sliding_window_view(x, nfft, axis=1)[:, ::nfft // 2]
-    segs = segs - segs.mean(axis=2, keepdims=True)
-    f = np.fft.rfftfreq(nfft, 1.0 / fs)
+    f, z = segment_spectra(x, fs, segment_length(fs, x.shape[1]))            # (C, F, K)
     keep = (f >= band_hz[0]) & (f <= min(band_hz[1], 0.45 * fs))
-    spec = np.fft.rfft(segs * signal.get_window('hann', nfft), axis=2)[:, :, keep]
-    s = np.einsum('isf,jsf->jif', spec, spec.conj()) / spec.shape[1]
+    z = z[:, keep]
+    s = np.einsum('ifk,jfk->ijf', z.conj(), z) / z.shape[-1]                  # csd(x_i, x_j) = conj(X_i)·X_j
     auto = np.real(np.einsum('iif->if', s))
     mag = np.abs(s)
     g2 = mag ** 2 / np.maximum(auto[:, None] * auto[None, :], 1e-300)

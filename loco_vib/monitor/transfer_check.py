@@ -44,12 +44,11 @@ def transfer_spectra(windows, fs, nperseg=TRANSFER_NPERSEG):
     Welch's (Hann, ``nperseg`` samples, 50 % overlap, de-meaned segments: what scipy.signal.welch and
     csd average), from one scipy.signal.stft per channel: welch and csd would transform each channel
     once per pair it is in (4 × the FFTs for 4 points); the scaling cancels in T and the coherence."""
-    from scipy import signal
+    from loco_vib.monitor.welch import segment_spectra
     names = sorted(windows)
     x = np.array([np.asarray(windows[p], dtype=float) for p in names])         # (P, 3, n)
     seg = min(nperseg, x.shape[-1])
-    f, _, z = signal.stft(x, fs, window='hann', nperseg=seg, noverlap=seg // 2, detrend='constant',
-                          boundary=None, padded=False, axis=-1)                 # (P, 3, F, segments)
+    f, z = segment_spectra(x, fs, seg)                                          # (P, 3, F, segments)
     pxx = np.maximum(np.mean(np.abs(z) ** 2, axis=-1), 1e-300)
     pairs = list(combinations(range(len(names)), 2))
     if not pairs:
