@@ -225,40 +225,15 @@ def catalogue_inputs_from_config(machine_config, bearing=None, **overrides):
     shafts = list(_get(machine_config, 'shafts', []) or [])
     if not shafts:
         raise ValueError('machine config has no shafts')
-
-    def comps(shaft):
-        return list(_get(shaft, 'components', []) or [])
-
-    def find(name):
-        for sh in shafts:
-            for c in comps(sh):
-                if _get(c, 'name') == name:
-                    return sh, c
-        return None, None
-
     meshes = list(_get(machine_config, 'meshes', []) or [])
-    pinion = gear = None
+    pinion = gear = gear_shaft = None
     if meshes:
-        _, pinion = find(_get(meshes[0], 'pinion'))
-        gear_shaft, gear = find(_get(meshes[0], 'gear'))
-    else:
-        gear_shaft = None
-    axle = next((sh for sh in shafts if any(_get(c, 'kind') == 'wheel' for c in comps(sh))), gear_shaft)
+        _, pinion = _find_component(shafts, _get(meshes[0], 'pinion'))
+        gear_shaft, gear = _find_component(shafts, _get(meshes[0], 'gear'))
+    axle = next((sh for sh in shafts if any(_get(c, 'kind') == 'wheel' for c in _components(sh))), gear_shaft)
     if axle is None:
         raise ValueError('machine config: no shaft carries a wheel or the mesh gear (cannot tell the axle)')
-    name = bearing
-    if name is not None:
-        for mp in _get(machine_config, 'measurement_points', []) or []:
-            if _get(mp, 'name') == name:
-                name = _get(mp, 'component')
-                break
-        _, comp = find(name)
-        if comp is None or _get(comp, 'kind') != 'bearing':
-            raise ValueError(f'machine config: no bearing component named {bearing!r}')
-    else:
-        comp = next((c for c in comps(axle) if _get(c, 'kind') == 'bearing'), None)
-        if comp is None:
-            raise ValueError('machine config: the axle carries no bearing component')
+    comp = _monitored_bearing(machine_config, shafts, axle, bearing)
     geom = BearingGeometry(rollers=int(_get(comp, 'rollers')), roller_diameter_m=float(_get(comp, 'roller_diameter')),
                            pitch_diameter_m=float(_get(comp, 'pitch_diameter')),
                            contact_angle_deg=float(_get(comp, 'contact_angle_deg', 0.0) or 0.0),
@@ -274,3 +249,35 @@ def catalogue_inputs_from_config(machine_config, bearing=None, **overrides):
         fields['motor_to_axle_ratio'] = ratio
     fields.update(overrides)
     return CatalogueInputs(**fields)
+
+
+def _components(shaft):
+    return list(_get(shaft, 'components', []) or [])
+
+
+def _find_component(shafts, name):
+    """(shaft, component) of the component called ``name``, or (None, None)."""
+    for sh in shafts:
+        for c in _components(sh):
+            if _get(c, 'name') == name:
+                return sh, c
+    return None, None
+
+
+def _monitored_bearing(machine_config, shafts, axle, bearing):
+    """The bearing component to monitor: ``bearing`` by component or measurement-point name, or the
+    axle's first bearing when None; ValueError when there is none."""
+    if bearing is None:
+        comp = next((c for c in _components(axle) if _get(c, 'kind') == 'bearing'), None)
+        if comp is None:
+            raise ValueError('machine config: the axle carries no bearing component')
+        return comp
+    name = bearing
+    for mp in _get(machine_config, 'measurement_points', []) or []:
+        if _get(mp, 'name') == name:
+            name = _get(mp, 'component')
+            break
+    _, comp = _find_component(shafts, name)
+    if comp is None or _get(comp, 'kind') != 'bearing':
+        raise ValueError(f'machine config: no bearing component named {bearing!r}')
+    return comp
