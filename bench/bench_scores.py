@@ -5,7 +5,8 @@
 
 With bags (any truth bags: scenario runs, recordings), each is scored. Without, it first simulates
 the constant-speed fault runs (motor 3200 rpm, 2000 N·m, default excitation): one per fault kind,
-healthy for ONSET_S and then faulty, plus a longer healthy run for the false-alarm rate.
+healthy for ONSET_S and then faulty, plus a longer healthy run for the false-alarm rate, and two
+compounds: an outer-race spall with an inner-race or a roller spall in the same box.
 
 With --scenarios, it plays each shipped scenario (config/scenarios/*.yaml, or the names given) in
 full with `loco-vib simulate --scenario` at its own seed, and a healthy twin of it: the same file
@@ -38,15 +39,21 @@ FAULT_RUNS = (            # (name, --fault): moderate severities, each kind on i
     ('roller', 'roller@bearing_left:0.1'),
     ('tooth_crack', 'tooth_crack@gear:0.5'),
     ('flat', 'flat@wheel_left:40'),
+    # compounds: a second spall in the box of an outer-race spall, both from the onset
+    ('outer_inner', ('outer_race@bearing_left:0.1', 'inner_race@bearing_left:0.1')),
+    ('outer_roller', ('outer_race@bearing_left:0.1', 'roller@bearing_left:0.1')),
 )
 
 
 def generate(out_dir, duration_s=DURATION_S, healthy_s=HEALTHY_DURATION_S, onset_s=ONSET_S, seed=21):
     """Simulate the healthy run and the constant-speed fault runs into out_dir; returns the bag paths."""
-    runs = [('healthy', None, healthy_s)] + [(name, f'{fault}@{onset_s:g}', duration_s) for name, fault in FAULT_RUNS]
+    runs = [('healthy', (), healthy_s)] + [(name, (faults,) if isinstance(faults, str) else faults, duration_s)
+                                            for name, faults in FAULT_RUNS]
     paths = []
-    for i, (name, fault, dur) in enumerate(runs):
-        argv = ['simulate', '--duration', f'{dur:g}', '--seed', str(seed + i)] + (['--fault', fault] if fault else [])
+    for i, (name, faults, dur) in enumerate(runs):
+        argv = ['simulate', '--duration', f'{dur:g}', '--seed', str(seed + i)]
+        for fault in faults:
+            argv += ['--fault', f'{fault}@{onset_s:g}']
         paths.append(_simulate(argv, os.path.join(out_dir, name)))
     return paths
 
@@ -120,24 +127,24 @@ def generate_scenarios(out_dir, names=None, seed_offset=0):
     return pairs
 
 
-def score_with_healthy(path, healthy_path):
+def score_with_healthy(path, healthy_path, settings=None):
     """The score document of one truth bag, baseline learnt from the healthy bag (score --reference --healthy)."""
     from loco_vib.score import read_truth, score
     from loco_vib.score.reference import baseline_from_bag, reference_verdicts
     truth = read_truth(path)
-    verdicts = reference_verdicts(truth, baseline_from_bag(healthy_path))
+    verdicts = reference_verdicts(truth, baseline_from_bag(healthy_path, settings), settings)
     return score(truth, verdicts, pipeline='reference monitor core')
 
 
-def score_bag(path, baseline_cache):
+def score_bag(path, baseline_cache, settings=None):
     """The score document of one truth bag for the reference monitor (twin baselines cached by operating point)."""
     from loco_vib.score import read_truth, score
     from loco_vib.score.reference import reference_verdicts, twin_baseline
     truth = read_truth(path)
     key = json.dumps(truth.operating_points(), sort_keys=True)
     if key not in baseline_cache:
-        baseline_cache[key] = twin_baseline(truth)
-    verdicts = reference_verdicts(truth, baseline_cache[key])
+        baseline_cache[key] = twin_baseline(truth, settings)
+    verdicts = reference_verdicts(truth, baseline_cache[key], settings)
     return score(truth, verdicts, pipeline='reference monitor core')
 
 
@@ -192,8 +199,13 @@ def format_summaries(rows):
 
 
 def run(bags=None, out_dir=None, json_path=None, duration_s=DURATION_S, healthy_s=HEALTHY_DURATION_S,
-        scenarios=None, seed_offset=0):
-    """Score the bags given, or the constant-speed runs, or (scenarios: a list, [] = all) the scenario runs."""
+        scenarios=None, seed_offset=0, long_record_windows=None):
+    """Score the bags given, or the constant-speed runs, or (scenarios: a list, [] = all) the scenario runs.
+    long_record_windows: the monitor's long_record.windows (None: its default; 0: off, the 1 s windows alone)."""
+    from loco_vib.monitor.long_record import LongRecordSettings
+    from loco_vib.score.reference import reference_settings
+    settings = None if long_record_windows is None else reference_settings(
+        long_record=LongRecordSettings(windows=long_record_windows))
     t0 = time.perf_counter()
     tmp = None
     if not bags and out_dir is None:
@@ -203,11 +215,11 @@ def run(bags=None, out_dir=None, json_path=None, duration_s=DURATION_S, healthy_
         os.makedirs(out_dir, exist_ok=True)
     if scenarios is not None:
         pairs = generate_scenarios(out_dir, scenarios, seed_offset)
-        docs = [score_with_healthy(b, h) for b, h in pairs]
+        docs = [score_with_healthy(b, h, settings) for b, h in pairs]
     else:
         bags = bags or generate(out_dir, duration_s, healthy_s, seed=21 + seed_offset)
         cache = {}
-        docs = [score_bag(b, cache) for b in bags]
+        docs = [score_bag(b, cache, settings) for b in bags]
     rows = [summary(d) for d in docs]
     print(format_summaries(rows))
     print(f'({len(docs)} bags, {time.perf_counter() - t0:.0f} s)')
@@ -229,10 +241,12 @@ def main(argv=None):
     p.add_argument('--json', help='write the summaries and full score documents here')
     p.add_argument('--duration', type=float, default=DURATION_S, help='fault run length, s')
     p.add_argument('--healthy-duration', type=float, default=HEALTHY_DURATION_S, help='healthy run length, s')
+    p.add_argument('--long-record-windows', type=int, metavar='N',
+                   help="the monitor's long_record.windows (default: its default; 0: off, for a before/after)")
     a = p.parse_args(argv)
     if a.scenarios is not None and a.bags:
         p.error('--scenarios simulates its own runs: no BAG with it')
-    run(a.bags, a.out, a.json, a.duration, a.healthy_duration, a.scenarios, a.seed_offset)
+    run(a.bags, a.out, a.json, a.duration, a.healthy_duration, a.scenarios, a.seed_offset, a.long_record_windows)
     return 0
 
 

@@ -191,7 +191,8 @@ class WindowAnalyzer:
             res['note'] = 'demodulation band too narrow at this speed'
             return res
         env, ses_margins = self._envelope_bands(o, Xr, d0, dw, bands)    # 8
-        self._impact_combs(o, d0, dw, bands, ses_margins)            # 8b
+        res['ses_z'], res['ses_bins_per_order'] = env[3], o.n_rev     # for the long-record evidence
+        res['comb_only'] = self._impact_combs(o, d0, dw, bands, ses_margins)   # 8b
         if want_spectra:
             self._plot_spectra(o, env, res)
         return res
@@ -378,7 +379,8 @@ class WindowAnalyzer:
     def _envelope_bands(self, o, Xr, d0, dw, bands):
         """8: squared-envelope spectrum of the demodulation band and every bearing band on it (sum of
         the maximum normalised powers within the slip tolerance of its lines), then "explained away".
-        Returns the SES pieces the plots need: (S, band mean square, k_max)."""
+        Returns the SES pieces the plots need, (S, band mean square, k_max, normalised SES z of
+        bins 0..k_max: NaN outside 1..k_max), and the margins of the detections that stand."""
         st = self.settings
         pfa = o.pfa
         env_lines = {}
@@ -407,7 +409,7 @@ class WindowAnalyzer:
             if br.detected:
                 self._measured_frequency(br, wins, zs, n_ses, o.axle_hz)
         margins = self._explain_away(bands, env_lines, zs, n_ses, k_max, pfa)
-        return (S_, band_ms, k_max), margins
+        return (S_, band_ms, k_max, zs[:k_max + 1]), margins
 
     @staticmethod
     def _measured_frequency(br, wins, zs, n_ses, axle_hz):
@@ -428,16 +430,20 @@ class WindowAnalyzer:
         them. Test the lines themselves in the order spectrum (before the removal of the synchronous
         content, synchronous bins excluded). The band's P_fa is split: 3/4 for the SES test, 1/4 for
         the comb test (Bonferroni). ``ses_margins``: {band: statistic / threshold} of the envelope
-        detections that stand (``_explain_away``)."""
+        detections that stand (``_explain_away``). Returns the bands detected by their comb alone."""
         comb_hits = {}
         for name in COMB_BANDS:
             hit = self._comb_test(o, name, d0, dw, bands[name])
             if hit is not None:
                 comb_hits[name] = hit
         self._explain_combs(o, d0, dw, bands, comb_hits, ses_margins)
+        comb_only = set()
         for name in COMB_BANDS:
             if bands[name].severity == -1:
                 bands[name].severity = 0
+                if bands[name].detected:
+                    comb_only.add(name)
+        return comb_only
 
     def _comb_test(self, o, name, d0, dw, br):
         """The comb test of one bearing band; (margin, significant line bins) when it fires."""
@@ -509,6 +515,29 @@ class WindowAnalyzer:
                     bands[nb_].explained_by = na
                     break
 
+    def own_line_bins(self, name, n_ses, k_max, other, other_order=None):
+        """[bin indices]: one group per merged SES window (``n_ses`` bins per axle order, bins 1..k_max)
+        of bearing band ``name``'s lines (harmonics and sidebands within the slip tolerance), without
+        the bins that a line of band ``other``'s family (``_line_family``) reaches. What is left holds
+        lines only ``name`` itself makes: beside an outer-race spall, 3×BPFI's window holds 4×BPFO
+        (1.2 % away), and the window of the roller's 2×BSF + FTF sideband reaches BPFO. With
+        ``other_order``, the measured fundamental of ``other`` (axle orders), a line reaches 1.5 bins
+        of leakage plus the measurement's half bin times its harmonic number; without, the slip
+        tolerance and 1.5 bins. Empty groups are dropped."""
+        spec = self.specs[name]
+        tol = self.settings.slip_tolerance
+        wins = _term_windows(spec.terms, spec.order, n_ses, tol, 1, k_max)
+        k = np.arange(k_max + 1)
+        free = np.ones(k_max + 1, bool)
+        for line in self._line_family(other, 0, n_ses, o_max=k_max / n_ses, measured_carrier=other_order):
+            if other_order:
+                reach = 1.5 + 0.5 * line / other_order
+            else:
+                reach = tol * line * n_ses + 1.5
+            free &= np.abs(k - line * n_ses) > reach
+        groups = [np.arange(a, b + 1) for a, b in detection.merge_windows([(a, b) for a, b, _ in wins])]
+        return [g[free[g]] for g in groups if free[g].any()]
+
     def _covered(self, name, orders, n_rev, o_max):
         """Every order of ``orders`` lies within max(1.5 bins, slip tolerance) of a line of band
         ``name``'s signal model (``_line_family`` up to o_max)."""
@@ -519,16 +548,17 @@ class WindowAnalyzer:
     def _plot_spectra(self, o, env, res):
         """The envelope spectrum and the order spectrum, max-hold decimated for plotting."""
         st = self.settings
-        S_, band_ms, k_max = env
+        S_, band_ms, k_max, _z = env
         kk = np.arange(1, k_max + 1)
         ses = band_ms * np.abs(S_[kk]) / max(float(S_[0].real), 1e-300)
         res['envelope_hz'], res['envelope'] = spectra.max_hold(kk * o.hz_per_bin, ses, st.max_plot_points)
         oo, aa = spectra.max_hold(np.arange(o.nb) / o.n_rev, o.amp, 4 * st.max_plot_points)
         res['order_spectrum'] = {'order': oo, 'amplitude': aa}
 
-    def _line_family(self, name, k_max, n_rev, o_max=None):
+    def _line_family(self, name, k_max, n_rev, o_max=None, measured_carrier=None):
         """Orders of all lines the signal model of bearing band ``name`` predicts up to k_max bins
-        (or up to the order o_max): carrier harmonics and their modulation sidebands."""
+        (or up to the order o_max): carrier harmonics and their modulation sidebands; with
+        ``measured_carrier`` (axle orders) that carrier instead of the catalogue's."""
         b = self.inputs.bearing
         o_max = k_max / n_rev if o_max is None else o_max
         if name == 'bearing_outer_race':
@@ -539,6 +569,7 @@ class WindowAnalyzer:
             carrier, mod = 2 * b.bsf_order, b.ftf_order       # load zone at cage rate
         else:
             carrier, mod = b.ftf_order, None                  # cage: a comb of FTF harmonics
+        carrier = measured_carrier or carrier
         lines = [h * carrier for h in range(1, int(o_max / carrier) + 2)]
         if name == 'bearing_roller':
             lines += [(h + 0.5) * carrier for h in range(0, int(o_max / carrier) + 1)]   # odd BSF

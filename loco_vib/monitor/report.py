@@ -7,6 +7,7 @@ import numpy as np
 from loco_vib.config.limits import MONITOR_UPDATE_PERIOD_S, MONITOR_WINDOW_S
 from loco_vib.monitor import detection
 from loco_vib.monitor.bands import BAND_NAMES
+from loco_vib.monitor.long_record import LongRecordSettings
 from loco_vib.monitor.sensor_check import SensorCheckSettings, SensorStatus
 
 STATE_LEVEL = {'ok': 0, 'warn': 1, 'alarm': 2}
@@ -50,6 +51,7 @@ class MonitorSettings:
     baseline_quantile: float = 0.9              # a band's baseline level: this quantile of its healthy levels
     max_plot_points: int = 2048
     sensor: SensorCheckSettings = field(default_factory=SensorCheckSettings)
+    long_record: LongRecordSettings = field(default_factory=LongRecordSettings)   # a second spall beside the outer race
 
     def __post_init__(self):
         if not (0 < self.false_alarm_probability < 0.5):

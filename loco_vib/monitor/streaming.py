@@ -13,6 +13,7 @@ import numpy as np
 from loco_vib.config.limits import finite_number, shown
 from loco_vib.monitor import detection, order_tracking, spectra
 from loco_vib.monitor.bands import BAND_NAMES, DETERMINISTIC_BANDS, CatalogueInputs
+from loco_vib.monitor.long_record import EXPLAINING_BAND, LongRecordEvidence
 from loco_vib.monitor.pipeline import WindowAnalyzer
 from loco_vib.monitor.report import STATE_LEVEL, MonitorSettings, PointReport
 from loco_vib.monitor.sensor_check import SensorCheck, speed_bin
@@ -150,6 +151,7 @@ class PointMonitor:
         self.fs = float(sample_rate_hz)
         self.fixed_speed_rpm = fixed_speed_rpm
         self.analyzer = WindowAnalyzer(self.inputs, settings)
+        self.long_record = LongRecordEvidence(self.analyzer, settings)
         self.n_window = int(round(settings.window_s * self.fs))
         if self.n_window < 64:
             raise ValueError(f'window of {self.n_window} samples is too short')
@@ -229,6 +231,7 @@ class PointMonitor:
         self._blocks.clear()
         self._buffered = 0
         self._last_k = None
+        self.long_record.reset()
 
     def _push_speeds(self, speeds, t0, t1):
         if isinstance(speeds, dict):
@@ -375,6 +378,7 @@ class PointMonitor:
                 rpm = res['axle_hz'] / self.inputs.axle_per_motor * 60.0
         bands = res['bands']
         if res['evaluated']:
+            self._judge_long_record(t, res, rpm)
             self._apply_states(bands, rpm)
         else:   # not evaluated (or withheld): the states stay what they were on trusted data
             for name, b in bands.items():
@@ -433,6 +437,20 @@ class PointMonitor:
                 self._sk_avg[k] = v if old is None else (1 - lam) * old + lam * v
         if len(self._sk_avg) > 5000:
             self._sk_avg.clear()
+
+    def _judge_long_record(self, t, res, rpm):
+        """The window's envelope spectrum into the long-record evidence; then, beside a flagged outer
+        race (in warn or alarm, or at warn or above in this window), an inner-race or roller detection
+        by the comb test alone stands only on its own long-record evidence (``long_record``). Not beside a mere outer-race
+        detection: the healthy bearing's varying compliance makes a BPFO line that the envelope test
+        detects in many healthy windows (bench_scores, tuning seeds), judged ok by its level."""
+        bands = res['bands']
+        outer = bands[EXPLAINING_BAND]
+        self.long_record.add(float(t[0]), float(t[-1]), res['axle_hz'], res.get('ses_z'),
+                             res.get('ses_bins_per_order', 0), outer.freq_hz / res['axle_hz'] if outer.detected else None)
+        flagged = self.persistence[EXPLAINING_BAND].state != 'ok' or (
+            outer.evaluated and self._raw_severity(EXPLAINING_BAND, outer, rpm) > 0)
+        self.long_record.judge(float(t[-1]), bands, res.get('comb_only', ()), flagged)
 
     def _apply_states(self, bands, rpm):
         st = self.settings

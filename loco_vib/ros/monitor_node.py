@@ -16,7 +16,9 @@ B.freq_hz, B.level, B.snr_db, B.detected, B.state for each band B, plus malforme
 window_end_s, demod_band_hz. Catalogue, time origin, speeds and the cross-point sensor checks are
 the shared MonitorSession of loco_vib.monitor.session (also behind ``loco-vib analyze``). The
 sensor check's limits are the ``sensor_check.<field>`` parameters, declared from
-loco_vib.monitor.sensor_check.SENSOR_CHECK_SPECS (the table that also validates SensorCheckSettings).
+loco_vib.monitor.sensor_check.SENSOR_CHECK_SPECS (the table that also validates SensorCheckSettings);
+the long-record test's (a second bearing fault beside an outer-race one) the ``long_record.<field>``
+parameters, from loco_vib.monitor.long_record.LONG_RECORD_SPECS.
 A malformed block is counted, skipped and reported with (at least) WARN on the next status.
 The sample rate is the ``sample_rate_hz`` parameter's, or (0, the default) the majority rate of the
 recent blocks (loco_vib.monitor.stream.PointStream): one bad block cannot lock a point out of its
@@ -43,6 +45,7 @@ from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 from loco_vib import topics
 from loco_vib.config.limits import GEAR_TEETH, MONITOR_UPDATE_PERIOD_S, MONITOR_WINDOW_S, ROLLERS, SAMPLE_RATE_HZ
 from loco_vib.monitor import BAND_NAMES, BaselineFileError, MonitorSettings, parse_demod_band, read_baselines
+from loco_vib.monitor.long_record import LONG_RECORD_SPECS, LongRecordSettings
 from loco_vib.monitor.sensor_check import SENSOR_CHECK_SPECS, SensorCheckSettings
 from loco_vib.monitor.session import MonitorSession, catalogue_for
 from loco_vib.monitor.stream import MalformedBlock
@@ -100,7 +103,8 @@ MONITOR_SPECS = (
     _spec('gear.gear_teeth', 0, 'gear teeth (0 = from the config)', '', 0, GEAR_TEETH.hi),
 ) + tuple(_spec(f'thresholds.{band}.{lvl}', 0.0, f'{lvl} threshold of {band} level (0 = statistical decision only)',
                 'm/s^2', 0.0, 1e6) for band in BAND_NAMES for lvl in ('warn', 'alarm')) + tuple(
-    _spec(s.name, s.default, s.description, s.unit, s.min, s.max) for s in SENSOR_CHECK_SPECS)   # sensor_check.*
+    _spec(s.name, s.default, s.description, s.unit, s.min, s.max) for s in SENSOR_CHECK_SPECS) + tuple(  # sensor_check.*
+    _spec(s.name, s.default, s.description, s.unit, s.min, s.max) for s in LONG_RECORD_SPECS)    # long_record.*
 
 
 class MonitorNode(Node):
@@ -136,7 +140,8 @@ class MonitorNode(Node):
                                             false_alarm_probability=pfa, axis=axis, demod_band=demod_band,
                                             slip_tolerance=slip, persistence_k=pk, persistence_n=pn,
                                             thresholds=thresholds, baseline_windows=baseline_windows,
-                                            sensor=SensorCheckSettings.from_parameters(v))
+                                            sensor=SensorCheckSettings.from_parameters(v),
+                                            long_record=LongRecordSettings.from_parameters(v))
             self.inputs = {p: catalogue_for(config, p, geo, z1, z2, bearing_resonance_hz=res_hz,
                                             resonance_bandwidth_hz=res_bw) for p in self.points}
         except (ValueError, OSError, KeyError, TypeError) as exc:

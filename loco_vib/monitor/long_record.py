@@ -1,0 +1,186 @@
+"""Long-record evidence for a second bearing fault beside an outer-race spall.
+
+Next to a strong outer-race spall the slip-free comb test raises the inner-race and roller bands
+too: the spall's own cage harmonics k·FTF, spread by the cage-phase jitter over the rotor's bending
+modes, fill their comb windows (README, Known limits, *Cross-talk between bearing bands*). In one
+1 s window nothing tells that from a genuine second spall in the same box. Over several windows
+the second spall's own envelope lines add up: averaged over non-overlapping windows, the
+normalised squared-envelope powers at BPFI, 2×BPFI and their ±1-order sidebands stand well above
+their null mean in an outer + inner compound and not beside the outer race alone.
+
+``LongRecordEvidence`` keeps the normalised SES z (``WindowAnalyzer.analyze``'s ``ses_z``) of the
+last N non-overlapping windows at a near-constant speed. The evidence for band B is, for each of
+the n = 1..N most recent windows, S_n = Σ over B's lines of the maximum, within the slip tolerance,
+of z averaged over the n windows; the bins an outer-race line reaches are left out
+(``WindowAnalyzer.own_line_bins``; around the BPFO harmonics measured in the windows held, else
+their slip windows). Under the null each averaged bin is Gamma(n, 1/n), so S_n
+is a sum of maxima with the threshold of ``detection.max_sum_threshold(..., n_avg=n)``; the N
+values of n share the monitor's P_fa (Bonferroni). The evidence stands when one S_n is above its
+threshold: a strong second spall is confirmed within a window or two, a weak one after more.
+
+In a window in which the outer race is flagged (warn or alarm, or at warn or above in this
+window), an inner-race or roller detection by the comb test alone stands only with its own
+long-record evidence; otherwise it is explained away by the outer race (``BandResult.explained_by``).
+The cross-talk is comb-only: beside the outer-race spall alone every inner-race and roller detection
+was (bench_scores, tuning seeds), while a roller spall's first detections were envelope detections
+that stand after ``_explain_away``; those are kept. Elsewhere the bands are judged as before.
+"""
+from collections import deque
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from loco_vib.monitor import detection
+from loco_vib.sim.settings import SettingSpec, check_spec_value
+
+LONG_RECORD_PREFIX = 'long_record.'
+EXPLAINING_BAND = 'bearing_outer_race'
+GATED_BANDS = ('bearing_inner_race', 'bearing_roller')
+
+
+def _limit(field_name, default, description, unit='', lo=None, hi=None):
+    return SettingSpec(LONG_RECORD_PREFIX + field_name, default, description, unit, lo, hi)
+
+
+# The long-record test's limits: the monitor node's ``long_record.<field>`` parameters (start-up
+# only) and the validation of LongRecordSettings, one table.
+LONG_RECORD_SPECS = (
+    _limit('windows', 8, 'non-overlapping windows whose envelope spectra are averaged to confirm an inner-race or '
+           'roller detection beside an outer-race one (0 = off: such detections stand as in a 1 s window)', '',
+           0, 64),
+    _limit('speed_tolerance', 0.02, 'windows enter one average only while the axle speed stays within this '
+           'fraction of the first one\'s', '1', 0.001, 0.2),
+)
+
+_DEFAULT = {s.name[len(LONG_RECORD_PREFIX):]: s.default for s in LONG_RECORD_SPECS}
+
+
+@dataclass(frozen=True)
+class LongRecordSettings:
+    """The long-record test's limits, checked against LONG_RECORD_SPECS (SettingError naming
+    ``long_record.<field>`` and the limit); defaults from the specs."""
+    windows: int = _DEFAULT['windows']
+    speed_tolerance: float = _DEFAULT['speed_tolerance']
+
+    def __post_init__(self):
+        for spec in LONG_RECORD_SPECS:
+            name = spec.name[len(LONG_RECORD_PREFIX):]
+            object.__setattr__(self, name, check_spec_value(spec, getattr(self, name)))
+
+    @classmethod
+    def from_parameters(cls, values):
+        """Settings from {``long_record.<field>``: value} (the monitor node's parameters); other names are
+        ignored, the rest keep their defaults."""
+        names = {f.name for f in fields(cls)}
+        n = len(LONG_RECORD_PREFIX)
+        return cls(**{k[n:]: v for k, v in values.items() if k.startswith(LONG_RECORD_PREFIX) and k[n:] in names})
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """The long-record test of one band: the best n (windows averaged), its statistic and threshold,
+    and whether the band's own envelope detection stood in a window of the record."""
+    windows: int
+    statistic: float
+    threshold: float
+    envelope_detected: bool = False
+
+    @property
+    def stands(self):
+        return self.envelope_detected or self.statistic > self.threshold
+
+
+class LongRecordEvidence:
+    """The normalised SES of the last ``settings.long_record.windows`` non-overlapping windows of one
+    point at a near-constant speed, and the gate on the inner-race and roller detections.
+
+    analyzer: the point's ``WindowAnalyzer`` (catalogue, slip tolerance, line families)."""
+
+    def __init__(self, analyzer, settings):
+        self.analyzer = analyzer
+        self.settings = settings.long_record
+        self.pfa = settings.false_alarm_probability
+        self._z = deque(maxlen=max(self.settings.windows, 1))
+        self._outer_orders = deque(maxlen=max(self.settings.windows, 1))   # measured BPFO per window (or None)
+        self._key = None            # (bins per order, SES length) of the windows held
+        self._axle_hz = None        # speed of the first window held
+        self._last_end = None       # end time (s) of the last window taken
+        self._starts = deque(maxlen=max(self.settings.windows, 1))   # start times (s) of the windows held
+        self._envelope_t = {}       # band -> end time (s) of its last envelope detection that stood
+
+    def reset(self):
+        self._z.clear()
+        self._outer_orders.clear()
+        self._starts.clear()
+        self._envelope_t = {}
+        self._key = self._axle_hz = self._last_end = None
+
+    def add(self, t_start_s, t_end_s, axle_hz, ses_z, bins_per_order, outer_order=None):
+        """Take one analysed window's normalised SES (bins 0..k_max) if it does not overlap the last
+        window taken; a change of speed beyond the tolerance, of resolution or of SES length starts a
+        new record. outer_order: the outer race's measured fundamental in this window (axle orders;
+        None when not detected). Returns True if the window was taken."""
+        if ses_z is None or not np.isfinite(axle_hz) or axle_hz <= 0:
+            return False
+        key = (int(bins_per_order), int(np.size(ses_z)))
+        if (key != self._key or abs(axle_hz / self._axle_hz - 1.0) > self.settings.speed_tolerance):
+            self.reset()
+            self._key, self._axle_hz = key, float(axle_hz)
+        elif self._last_end is not None and t_start_s <= self._last_end:
+            return False
+        self._z.append(np.asarray(ses_z, dtype=float))
+        self._starts.append(float(t_start_s))
+        self._outer_orders.append(outer_order)
+        self._last_end = float(t_end_s)
+        return True
+
+    def evidence(self, name):
+        """The long-record test of bearing band ``name`` on the windows held (None: none held or no line
+        of its own in the SES): the n of the best margin, S_n and its threshold at P_fa / N."""
+        if not self._z:
+            return None
+        n_ses, size = self._key
+        seen = self._envelope_t.get(name)
+        envelope = seen is not None and seen >= self._starts[0]
+        measured = [o for o in self._outer_orders if o]
+        groups = self.analyzer.own_line_bins(name, n_ses, size - 1, EXPLAINING_BAND,
+                                             float(np.median(measured)) if measured else None)
+        if not groups:
+            return None
+        ns = [g.size for g in groups]
+        pfa = self.pfa / self.settings.windows
+        best = None
+        total = np.zeros(size)
+        recent = list(self._z)[::-1]
+        for n, z in enumerate(recent, start=1):
+            total += np.nan_to_num(z)
+            mean = total / n
+            stat = sum(float(np.max(mean[g])) for g in groups)
+            ev = Evidence(n, stat, detection.max_sum_threshold(ns, pfa, n_avg=n), envelope)
+            if best is None or ev.statistic / ev.threshold > best.statistic / best.threshold:
+                best = ev
+        return best
+
+    def judge(self, t_end_s, bands, comb_only, outer_active):
+        """Explain away the comb-only inner-race and roller detections of this window (``comb_only``: the
+        bands their comb test alone detected) that lack their own evidence over the record, when the
+        outer race is flagged (``outer_active``). An envelope detection that stands beside the outer
+        race is kept: its significant lines are not all the outer race's (``WindowAnalyzer._explain_away``),
+        and it counts as the band's own evidence for the record's span. Returns {band: Evidence or
+        None} of the bands judged."""
+        for name in GATED_BANDS:
+            if bands[name].detected and name not in comb_only:
+                self._envelope_t[name] = float(t_end_s)
+        if self.settings.windows == 0 or not outer_active:
+            return {}
+        out = {}
+        for name in GATED_BANDS:
+            br = bands[name]
+            if not (br.detected and name in comb_only):
+                continue
+            ev = self.evidence(name)
+            out[name] = ev
+            if ev is None or not ev.stands:
+                br.detected = False
+                br.explained_by = EXPLAINING_BAND
+        return out
