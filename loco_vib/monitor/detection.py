@@ -46,10 +46,14 @@ def _max_sum_threshold(ns, pfa, n_avg=1):
     xmax = len(ns) * (math.log(max(ns)) + 2.0) - math.log(pfa) + 25.0
     dx = 0.01
     x = np.arange(0.0, xmax, dx)
+    # averaged bins have a narrow law: their masses are centred on the grid points (a mass at the
+    # upper end of its cell would bias the sum of len(ns) maxima by len(ns)·dx/2, several per cent
+    # of the false-alarm rate at T; checked against Monte Carlo in test_monitor_detection.py)
+    edge = x if n_avg == 1 else x + 0.5 * dx
     pdf = None
     for n in ns:
         # pdf of the maximum of n bins, as probability masses on the grid
-        mass = np.diff(np.concatenate(([0.0], _max_cdf(x, n, n_avg))))
+        mass = np.diff(np.concatenate(([0.0], _max_cdf(edge, n, n_avg))))
         mass = np.clip(mass, 0.0, None)
         if pdf is None:
             pdf = mass

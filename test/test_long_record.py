@@ -1,0 +1,215 @@
+"""The long-record evidence for a second bearing fault beside an outer-race one (loco_vib.monitor.long_record):
+its false-alarm rate on noise against the set P_fa (binomial bound), a genuine second signature found
+over several windows that no single window shows, cross-talk at the outer race's lines left out, the
+gate in the streaming monitor (a test that fails on the code before it), and its settings as
+parameters with ranges (one table)."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from loco_vib.monitor import MonitorSettings, PointMonitor
+from loco_vib.monitor.long_record import (LONG_RECORD_SPECS, EXPLAINING_BAND, LongRecordEvidence,
+                                          LongRecordSettings)
+from loco_vib.monitor.detection import merge_windows
+from loco_vib.monitor.pipeline import WindowAnalyzer, _term_windows
+from loco_vib.sim.settings import SettingError
+
+N_SES = 10            # SES bins per axle order (10 axle revolutions in a 1 s window at 3200 rpm)
+K_MAX = 506           # SES bins of the resonance band's envelope at 3200 rpm
+AXLE_HZ = 3200 / 60 * 14 / 63
+
+
+def evidence_of(settings):
+    return LongRecordEvidence(WindowAnalyzer(settings=settings), settings)
+
+
+def bin_of(order):
+    return int(round(order * N_SES))
+
+
+def inner_race_bins(analyzer):
+    """Bins of BPFI, 2×BPFI and their ±1-order sidebands: the inner race's own lines."""
+    f = analyzer.inputs.bearing.bpfi_order
+    return [bin_of(h * f + s) for h in (1, 2) for s in (-1, 0, 1)]
+
+
+def outer_race_bins(analyzer, k_max=K_MAX):
+    f = analyzer.inputs.bearing.bpfo_order
+    return [bin_of(h * f) for h in range(1, int(k_max / N_SES / f) + 1)]
+
+
+def noise_windows(rng, n, lines=(), power=1.0):
+    """n windows of normalised SES z (Exp(1) noise) with ``lines`` (bins) of mean normalised power
+    ``power`` (a line of random phase in noise: z exponential with that mean)."""
+    zs = rng.exponential(size=(n, K_MAX + 1))
+    for k in lines:
+        zs[:, k] = rng.exponential(power, size=n)
+    zs[:, 0] = np.nan
+    return zs
+
+
+def fill(ev, zs, first=0):
+    """Add the windows zs as consecutive non-overlapping 1 s windows, the first starting at ``first`` s."""
+    for i, z in enumerate(zs, start=first):
+        assert ev.add(float(i), i + 1.0 - 1e-3, AXLE_HZ, z, N_SES)
+
+
+def test_false_alarm_rate_on_noise_is_within_the_set_probability():
+    """Noise only: over the scan of n = 1..N windows (Bonferroni) the evidence stands at most at P_fa."""
+    pfa = 0.05
+    settings = MonitorSettings(false_alarm_probability=pfa, long_record=LongRecordSettings(windows=8))
+    rng = np.random.default_rng(3)
+    trials, hits = 600, 0
+    for _ in range(trials):
+        ev = evidence_of(settings)
+        fill(ev, noise_windows(rng, 8))
+        hits += ev.evidence('bearing_inner_race').stands
+    # binomial: the rate is at most pfa (4 σ above it would fail); Bonferroni makes it lower
+    assert hits / trials < pfa + 4 * np.sqrt(pfa * (1 - pfa) / trials)
+
+
+def test_a_second_signature_too_weak_for_one_window_stands_over_the_record():
+    """Inner-race lines at 3× the floor: no single window shows them; 8 windows averaged do."""
+    settings = MonitorSettings(long_record=LongRecordSettings(windows=8))
+    rng = np.random.default_rng(5)
+    one, eight = 0, 0
+    for _ in range(40):
+        ev = evidence_of(settings)
+        zs = noise_windows(rng, 8, inner_race_bins(ev.analyzer), power=3.0)
+        fill(ev, zs[:1])
+        one += ev.evidence('bearing_inner_race').stands
+        fill(ev, zs[1:], first=1)
+        got = ev.evidence('bearing_inner_race')
+        eight += got.stands
+    assert one <= 6 and eight >= 36            # 40 records: one window finds at most 15 %, eight 90 %
+    assert got.windows >= 4                      # found by the average, not by one window
+
+
+def test_lines_of_the_outer_race_are_not_evidence_for_the_inner_race():
+    """Beside an outer-race spall its harmonics are strong; 4×BPFO lies 1.2 % below 3×BPFI, inside its slip
+    window. Left out, strong BPFO harmonics give no inner-race evidence; counted, they would."""
+    settings = MonitorSettings(long_record=LongRecordSettings(windows=8))
+    rng = np.random.default_rng(9)
+    ev = evidence_of(settings)
+    outer = outer_race_bins(ev.analyzer)
+    fill(ev, noise_windows(rng, 8, outer, power=40.0))
+    got = ev.evidence('bearing_inner_race')
+    assert not got.stands
+    # the same record with every slip window of the inner race's lines searched (nothing left out)
+    spec, wa = ev.analyzer.specs['bearing_inner_race'], ev.analyzer
+    windows = _term_windows(spec.terms, spec.order, N_SES, wa.settings.slip_tolerance, 1, K_MAX)
+    mean = np.array(list(ev._z)).mean(axis=0)
+    assert sum(float(np.max(mean[a:b + 1])) for a, b in merge_windows([(a, b) for a, b, _ in windows])) \
+        > 2 * got.threshold
+
+
+def test_the_measured_bpfo_places_the_mask():
+    """With the outer race's measured fundamental the bins next to its harmonics are left out (1.5 bins of
+    leakage and half a bin per harmonic number), not its whole slip window."""
+    wa = WindowAnalyzer()
+    f = wa.inputs.bearing.bpfo_order
+    free = np.concatenate(wa.own_line_bins('bearing_roller', N_SES, K_MAX, EXPLAINING_BAND, f))
+    near = free[np.abs(free - f * N_SES) < 2.0]
+    assert near.size == 0
+    slip = np.concatenate(wa.own_line_bins('bearing_roller', N_SES, K_MAX, EXPLAINING_BAND))
+    assert set(slip) < set(free)                 # the slip window leaves out more
+
+
+def test_speed_change_and_overlap_start_or_skip():
+    settings = MonitorSettings(long_record=LongRecordSettings(windows=8, speed_tolerance=0.02))
+    ev = evidence_of(settings)
+    z = np.ones(K_MAX + 1)
+    assert ev.add(0.0, 1.0, AXLE_HZ, z, N_SES)
+    assert not ev.add(0.5, 1.5, AXLE_HZ, z, N_SES)           # overlaps the window taken
+    assert ev.add(1.0 + 5e-5, 2.0, AXLE_HZ * 1.01, z, N_SES)
+    assert len(ev._z) == 2
+    assert ev.add(2.0 + 5e-5, 3.0, AXLE_HZ * 1.05, z, N_SES)  # 5 % faster: a new record
+    assert len(ev._z) == 1
+    assert ev.add(3.0 + 5e-5, 4.0, AXLE_HZ * 1.05, z[:400], N_SES)   # another SES length: a new record
+    assert len(ev._z) == 1
+
+
+# -- the gate in the streaming monitor ---------------------------------------------------------
+
+def _monitor(windows):
+    settings = MonitorSettings(window_s=1.0, update_period_s=0.5, long_record=LongRecordSettings(windows=windows),
+                               thresholds={EXPLAINING_BAND: (1.0, 2.0), 'bearing_inner_race': (1.0, 2.0)})
+    return PointMonitor(sample_rate_hz=2000.0, settings=settings, fixed_speed_rpm=3200.0)
+
+
+def _run(mon, inner_lines_power, comb_only=True, outer_level=5.0, n_windows=12, seed=1):
+    """Windows whose analysis says: outer race detected at ``outer_level`` (its warn 1, alarm 2 m/s²), inner
+    race detected by its comb (level 5: alarm), and an envelope spectrum of noise with the inner race's own
+    lines at ``inner_lines_power`` (0: none). Returns the inner race's states."""
+    rng = np.random.default_rng(seed)
+    real = mon.analyzer.analyze
+
+    def analyze(x, fs, theta, want_spectra=True, sk_prior=None):
+        res = real(x, fs, theta, want_spectra=False, sk_prior=sk_prior)
+        bands = res['bands']
+        for name, level in ((EXPLAINING_BAND, outer_level), ('bearing_inner_race', 5.0)):
+            b = bands[name]
+            b.evaluated, b.detected, b.level, b.explained_by = True, True, level, ''
+        lines = inner_race_bins(mon.analyzer) if inner_lines_power else ()
+        res.update(evaluated=True, axle_hz=AXLE_HZ, ses_bins_per_order=N_SES,
+                   ses_z=noise_windows(rng, 1, lines, inner_lines_power or 1.0)[0],
+                   comb_only={'bearing_inner_race'} if comb_only else set())
+        return res
+    mon.analyzer.analyze = analyze
+    states = []
+    noise = np.random.default_rng(seed)
+    t = 0.0
+    while len(states) < n_windows:
+        mon.push(t, noise.standard_normal((100, 3)))
+        t += 0.05
+        while mon.ready:
+            r = mon.update(want_spectra=False)
+            states.append((r.bands['bearing_inner_race'].state, r.bands['bearing_inner_race'].explained_by))
+    return states
+
+
+def test_comb_only_cross_talk_beside_an_outer_race_alarm_is_explained_away():
+    """Fails on the code before the long-record test: there the inner race alarmed beside the outer race on
+    its comb alone, as in bench_scores' outer-race run."""
+    states = _run(_monitor(8), inner_lines_power=0)
+    assert [s for s, _ in states] == ['ok'] * len(states)
+    assert all(by == EXPLAINING_BAND for _, by in states[1:])
+
+
+def test_a_second_spall_with_its_own_envelope_lines_is_kept():
+    states = _run(_monitor(8), inner_lines_power=6.0)
+    assert states[-1] == ('alarm', '')
+
+
+def test_off_and_without_a_flagged_outer_race_the_comb_stands_as_before():
+    assert _run(_monitor(0), inner_lines_power=0)[-1] == ('alarm', '')
+    # the outer race detected but at its healthy level (below warn): not flagged, nothing explained
+    assert _run(_monitor(8), inner_lines_power=0, outer_level=0.5)[-1] == ('alarm', '')
+    # an envelope detection (not comb-only) beside the flagged outer race stands
+    assert _run(_monitor(8), inner_lines_power=0, comb_only=False)[-1] == ('alarm', '')
+
+
+# -- settings: one table --------------------------------------------------------------------
+
+def test_settings_come_from_the_specs_and_are_refused_outside_their_range():
+    fields = {f.name: f.default for f in dataclasses.fields(LongRecordSettings)}
+    for spec in LONG_RECORD_SPECS:
+        name = spec.name[len('long_record.'):]
+        assert fields[name] == spec.default and spec.min <= spec.default <= spec.max
+        assert spec.description
+    with pytest.raises(SettingError, match=r'^long_record.windows: 65 is above the maximum 64$'):
+        LongRecordSettings(windows=65)
+    with pytest.raises(SettingError, match=r'^long_record.speed_tolerance: 0.5 is above the maximum 0.2$'):
+        LongRecordSettings(speed_tolerance=0.5)
+    with pytest.raises(SettingError, match=r'^long_record.windows: must be an integer, got 2.5$'):
+        LongRecordSettings(windows=2.5)
+    assert LongRecordSettings.from_parameters({'long_record.windows': 3, 'other': 1}).windows == 3
+
+
+def test_the_monitor_node_declares_the_specs():
+    from loco_vib.ros.monitor_node import MONITOR_SPECS
+    declared = {s.name: s for s in MONITOR_SPECS}
+    for spec in LONG_RECORD_SPECS:
+        d = declared[spec.name]
+        assert (d.default, d.min, d.max, d.unit, d.read_only) == (spec.default, spec.min, spec.max, spec.unit, True)
