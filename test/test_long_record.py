@@ -213,3 +213,23 @@ def test_the_monitor_node_declares_the_specs():
     for spec in LONG_RECORD_SPECS:
         d = declared[spec.name]
         assert (d.default, d.min, d.max, d.unit, d.read_only) == (spec.default, spec.min, spec.max, spec.unit, True)
+
+
+@pytest.mark.ros
+def test_monitor_node_takes_and_refuses_long_record_parameters():
+    from rcl_interfaces.msg import ParameterType
+    from ros_harness import RosGraph
+    with RosGraph(domain_id=71) as g:
+        node = g.start(['monitor', '--ros-args', '-p', 'long_record.windows:=4'])
+        g.wait_for_node('/loco_vib_monitor', timeout=30, process=node)
+        got = g.get_parameters('/loco_vib_monitor', ['long_record.windows', 'long_record.speed_tolerance'])
+        assert got == {'long_record.windows': 4, 'long_record.speed_tolerance': 0.02}
+        (d,) = g.describe_parameters('/loco_vib_monitor', ['long_record.windows'])
+        (r,) = d.integer_range
+        assert (d.type, d.read_only, r.from_value, r.to_value) == (ParameterType.PARAMETER_INTEGER, True, 0, 64)
+        assert node.stop() == 0, node.stderr
+        r = g.run(['monitor', '--ros-args', '-p', 'long_record.windows:=100'], timeout=60)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and 'Traceback' not in r.stderr, r.stderr
+    assert lines[0].startswith('monitor: refused parameter: ') and 'long_record.windows' in lines[0], lines[0]
