@@ -2,6 +2,7 @@
 
     python -m bench.bench_scores [BAG ...] [--json FILE] [--out DIR] [--duration S] [--healthy-duration S]
     python -m bench.bench_scores --scenarios [NAME ...] --out DIR [--seed-offset N] [--json FILE]
+    ... [--long-record-windows N]    the monitor's long_record.windows (0: off; a before/after on the same bags)
 
 With bags (any truth bags: scenario runs, recordings), each is scored. Without, it first simulates
 the constant-speed fault runs (motor 3200 rpm, 2000 N·m, default excitation): one per fault kind,
