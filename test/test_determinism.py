@@ -10,9 +10,10 @@ from ros_harness import RELIABLE_QOS, RosGraph
 BANDS = ('gear_mesh', 'gear_mesh_2x', 'gear_mesh_3x', 'gear_sidebands', 'bearing_outer_race', 'bearing_inner_race',
          'bearing_roller', 'bearing_cage', 'bearing_resonance', 'wheel_flat')
 MONITOR = ['monitor', '--ros-args', '-p', 'demod_band:=resonance', '-p', 'points:=[bearing_left,wheel_left]']
-LIVE_S = 9.0
+LIVE_S = 16.0
 PERSISTENCE_N = 5          # the monitor's default k-of-n persistence length, windows
 UPDATE_PERIOD_S = 0.5      # its default update period
+LONG_RECORD_S = 8.0        # its default long_record.windows × window_s: the history of the long-record test
 
 
 def _decisions(collector):
@@ -63,13 +64,14 @@ def test_replayed_recording_gives_the_live_band_states(tmp_path):
         mon2.stop()
         replay_dec = _decisions(replayed)
 
-    # A monitor's state depends on its last PERSISTENCE_N windows (k-of-n persistence), and the live
-    # monitor and the recorder may start with different blocks (DDS matching): compare the windows
-    # after both monitors have PERSISTENCE_N windows of history.
+    # A monitor's state depends on its last PERSISTENCE_N windows (k-of-n persistence), and those on the
+    # long-record evidence of up to LONG_RECORD_S before them (beside the flagged outer race), while the
+    # live monitor and the recorder may start with different blocks (DDS matching): compare the windows
+    # after both monitors have that much history.
     common = []
     for point in ('bearing_left', 'wheel_left'):
         first = max(min(k[1] for k in d if k[0] == point) for d in (live_dec, replay_dec))
-        start = first + PERSISTENCE_N * UPDATE_PERIOD_S
+        start = first + LONG_RECORD_S + PERSISTENCE_N * UPDATE_PERIOD_S
         common += sorted(k for k in set(live_dec) & set(replay_dec) if k[0] == point and k[1] >= start - 1e-6)
     assert len(common) >= 8, (len(live_dec), len(replay_dec))
     differing = [(k, {b: (live_dec[k][b], replay_dec[k][b]) for b in BANDS if live_dec[k][b] != replay_dec[k][b]})

@@ -152,6 +152,11 @@ class PointMonitor:
         self.fixed_speed_rpm = fixed_speed_rpm
         self.analyzer = WindowAnalyzer(self.inputs, settings)
         self.long_record = LongRecordEvidence(self.analyzer, settings)
+        # the long record takes the windows that end on multiples of the window length (grid index k a
+        # multiple of this step): non-overlapping, and the same windows live, in a replay and offline
+        # whatever block each started with; None when window_s is not a whole number of update periods
+        step = settings.window_s / settings.update_period_s
+        self._record_step = int(round(step)) if abs(step - round(step)) < 1e-9 else None
         self.n_window = int(round(settings.window_s * self.fs))
         if self.n_window < 64:
             raise ValueError(f'window of {self.n_window} samples is too short')
@@ -446,8 +451,10 @@ class PointMonitor:
         detects in many healthy windows (bench_scores, tuning seeds), judged ok by its level."""
         bands = res['bands']
         outer = bands[EXPLAINING_BAND]
-        self.long_record.add(float(t[0]), float(t[-1]), res['axle_hz'], res.get('ses_z'),
-                             res.get('ses_bins_per_order', 0), outer.freq_hz / res['axle_hz'] if outer.detected else None)
+        if self._record_step is None or self._last_k % self._record_step == 0:
+            self.long_record.add(float(t[0]), float(t[-1]), res['axle_hz'], res.get('ses_z'),
+                                 res.get('ses_bins_per_order', 0),
+                                 outer.freq_hz / res['axle_hz'] if outer.detected else None)
         flagged = self.persistence[EXPLAINING_BAND].state != 'ok' or (
             outer.evaluated and self._raw_severity(EXPLAINING_BAND, outer, rpm) > 0)
         self.long_record.judge(float(t[-1]), bands, res.get('comb_only', ()), flagged)
