@@ -29,12 +29,12 @@ detections without them put the roller's warn at 5.0 s instead of 2.0 s. Elsewhe
 judged as before.
 """
 from collections import deque
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
 from loco_vib.monitor import detection
-from loco_vib.sim.settings import SettingSpec, check_spec_value
+from loco_vib.sim.settings import SettingSpec, SpecLimits
 
 LONG_RECORD_PREFIX = 'long_record.'
 EXPLAINING_BAND = 'bearing_outer_race'
@@ -59,24 +59,14 @@ _DEFAULT = {s.name[len(LONG_RECORD_PREFIX):]: s.default for s in LONG_RECORD_SPE
 
 
 @dataclass(frozen=True)
-class LongRecordSettings:
+class LongRecordSettings(SpecLimits):
     """The long-record test's limits, checked against LONG_RECORD_SPECS (SettingError naming
     ``long_record.<field>`` and the limit); defaults from the specs."""
+    PREFIX = LONG_RECORD_PREFIX
+    SPECS = LONG_RECORD_SPECS
+
     windows: int = _DEFAULT['windows']
     speed_tolerance: float = _DEFAULT['speed_tolerance']
-
-    def __post_init__(self):
-        for spec in LONG_RECORD_SPECS:
-            name = spec.name[len(LONG_RECORD_PREFIX):]
-            object.__setattr__(self, name, check_spec_value(spec, getattr(self, name)))
-
-    @classmethod
-    def from_parameters(cls, values):
-        """Settings from {``long_record.<field>``: value} (the monitor node's parameters); other names are
-        ignored, the rest keep their defaults."""
-        names = {f.name for f in fields(cls)}
-        n = len(LONG_RECORD_PREFIX)
-        return cls(**{k[n:]: v for k, v in values.items() if k.startswith(LONG_RECORD_PREFIX) and k[n:] in names})
 
 
 @dataclass(frozen=True)

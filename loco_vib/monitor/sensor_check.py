@@ -67,11 +67,11 @@ What a band does while its sensor is faulty (the rule, documented in the README)
   reference.
 """
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from loco_vib.sim.settings import SettingSpec, check_spec_value
+from loco_vib.sim.settings import SettingSpec, SpecLimits
 
 STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 FAULT_NAMES = ('dropout', 'flatline', 'spikes', 'clipping', 'gain', 'bias', 'noise', 'timing', 'polarity')
@@ -153,10 +153,13 @@ _DEFAULT = {s.name[len(SENSOR_CHECK_PREFIX):]: s.default for s in SENSOR_CHECK_S
 
 
 @dataclass
-class SensorCheckSettings:
+class SensorCheckSettings(SpecLimits):
     """The sensor check's limits; the fields named in SENSOR_CHECK_SPECS (and _INTERNAL_SPECS) are
     checked against those ranges (SettingError, a ValueError, naming ``sensor_check.<field>`` and the
     limit); their defaults are the specs' (one definition)."""
+    PREFIX = SENSOR_CHECK_PREFIX
+    SPECS = SENSOR_CHECK_SPECS + _INTERNAL_SPECS
+
     enabled: bool = _DEFAULT['enabled']        # False: always ok, never withholds (the bench's "before")
     dropout_timeout_s: float = _DEFAULT['dropout_timeout_s']
     flatline_min_s: float = _DEFAULT['flatline_min_s']
@@ -185,20 +188,6 @@ class SensorCheckSettings:
     polarity_coherence: float = _DEFAULT['polarity_coherence']
     polarity_agreement: float = _DEFAULT['polarity_agreement']
     speed_step: float = 0.05
-
-    def __post_init__(self):
-        for spec in SENSOR_CHECK_SPECS + _INTERNAL_SPECS:
-            name = spec.name[len(SENSOR_CHECK_PREFIX):]
-            setattr(self, name, check_spec_value(spec, getattr(self, name)))
-
-    @classmethod
-    def from_parameters(cls, values):
-        """Settings from {``sensor_check.<field>``: value} (the monitor node's parameters, the
-        ``analyze --sensor-check`` options); other names are ignored, the rest keep their defaults."""
-        names = {f.name for f in fields(cls)}
-        n = len(SENSOR_CHECK_PREFIX)
-        return cls(**{k[n:]: v for k, v in values.items() if k.startswith(SENSOR_CHECK_PREFIX) and k[n:] in names})
-
 
 @dataclass
 class SensorStatus:

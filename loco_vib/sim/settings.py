@@ -163,6 +163,32 @@ def check_spec_value(spec, value):
     return check_limits(spec, value)
 
 
+class SpecLimits:
+    """Base of a dataclass of limits whose fields are the SettingSpecs ``SPECS`` named ``PREFIX<field>``
+    (the monitor's ``sensor_check.*`` and ``long_record.*``): each spec'd field is checked by
+    check_spec_value at construction (SettingError naming ``PREFIX<field>`` and the limit; frozen
+    dataclasses too), and ``from_parameters`` builds one from ROS-style parameter values. One rule
+    for every such table, whether set as a parameter or in code."""
+
+    PREFIX = ''
+    SPECS = ()
+
+    def __post_init__(self):
+        n = len(self.PREFIX)
+        for spec in self.SPECS:
+            name = spec.name[n:]
+            object.__setattr__(self, name, check_spec_value(spec, getattr(self, name)))
+
+    @classmethod
+    def from_parameters(cls, values):
+        """Settings from {``PREFIX<field>``: value} (a node's parameters, a command's options); other
+        names are ignored, the rest keep their defaults."""
+        from dataclasses import fields
+        names = {f.name for f in fields(cls)}
+        n = len(cls.PREFIX)
+        return cls(**{k[n:]: v for k, v in values.items() if k.startswith(cls.PREFIX) and k[n:] in names})
+
+
 def validate_setting(name, value):
     """Return the value converted to the spec's type, or raise SettingError naming the limit."""
     spec = SPECS_BY_NAME.get(name)
