@@ -85,6 +85,7 @@ RELIABLE_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
 
 _POLL_S = 0.05
+MAX_DOMAIN_ID = 232   # Fast DDS: the highest domain whose ports (7400 + 250·domain + offsets) fit in 16 bits
 
 
 class ProcessDied(AssertionError):
@@ -195,6 +196,9 @@ class RosGraph:
     def __init__(self, domain_id, env=None, log_dir=None, probe_name=None):
         # LOCO_VIB_TEST_DOMAIN_OFFSET lets two checkouts run the ROS tests at once on one machine.
         self.domain_id = int(domain_id) + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
+        if not 0 <= self.domain_id <= MAX_DOMAIN_ID:   # beyond it Fast DDS aborts the test process itself
+            raise ValueError(f'ROS domain {self.domain_id} (test domain {domain_id} + LOCO_VIB_TEST_DOMAIN_OFFSET) '
+                             f'is outside 0–{MAX_DOMAIN_ID}')
         self._own_log_dir = log_dir is None
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f'ros_harness_{self.domain_id}_'))
         self.env = dict(os.environ)
