@@ -157,8 +157,8 @@ class MonitorSession:
         """Run the cross-point checks (polarity; noise and gain where a point has no reference at the speed) on
         the newest grid window all live points share."""
         wins = {p: m.last_window for p, m in self.monitors.items() if m.last_window is not None}
-        if len(wins) < 3:
-            return
+        if len(wins) < 3 or not next(iter(self.monitors.values())).sensor.settings.enabled:
+            return        # disabled: every point ok whatever they find, so nothing to compute
         k = max(w[0] for w in wins.values())
         same = {p: w for p, w in wins.items() if w[0] == k}
         if len(same) < 3 or k == self._cross_point_k:
