@@ -99,7 +99,7 @@ def test_lines_of_the_outer_race_are_not_evidence_for_the_inner_race():
     # the same record with every slip window of the inner race's lines searched (nothing left out)
     spec, wa = ev.analyzer.specs['bearing_inner_race'], ev.analyzer
     windows = _term_windows(spec.terms, spec.order, N_SES, wa.settings.slip_tolerance, 1, K_MAX)
-    mean = np.array(list(ev._z)).mean(axis=0)
+    mean = np.array(ev.spectra).mean(axis=0)
     assert sum(float(np.max(mean[a:b + 1])) for a, b in merge_windows([(a, b) for a, b, _ in windows])) \
         > 2 * got.threshold
 
@@ -123,11 +123,11 @@ def test_speed_change_and_overlap_start_or_skip():
     assert ev.add(0.0, 1.0, AXLE_HZ, z, N_SES)
     assert not ev.add(0.5, 1.5, AXLE_HZ, z, N_SES)           # overlaps the window taken
     assert ev.add(1.0 + 5e-5, 2.0, AXLE_HZ * 1.01, z, N_SES)
-    assert len(ev._z) == 2
+    assert len(ev.spectra) == 2
     assert ev.add(2.0 + 5e-5, 3.0, AXLE_HZ * 1.05, z, N_SES)  # 5 % faster: a new record
-    assert len(ev._z) == 1
+    assert len(ev.spectra) == 1
     assert ev.add(3.0 + 5e-5, 4.0, AXLE_HZ * 1.05, z[:400], N_SES)   # another SES length: a new record
-    assert len(ev._z) == 1
+    assert len(ev.spectra) == 1
 
 
 # -- the gate in the streaming monitor ---------------------------------------------------------

@@ -93,18 +93,20 @@ class LongRecordEvidence:
         self.analyzer = analyzer
         self.settings = settings.long_record
         self.pfa = settings.false_alarm_probability
-        self._z = deque(maxlen=max(self.settings.windows, 1))
-        self._outer_orders = deque(maxlen=max(self.settings.windows, 1))   # measured BPFO per window (or None)
+        # the windows held: (start time s, normalised SES, measured BPFO in axle orders or None)
+        self._held = deque(maxlen=max(self.settings.windows, 1))
         self._key = None            # (bins per order, SES length) of the windows held
         self._axle_hz = None        # speed of the first window held
         self._last_end = None       # end time (s) of the last window taken
-        self._starts = deque(maxlen=max(self.settings.windows, 1))   # start times (s) of the windows held
         self._envelope_t = {}       # band -> end time (s) of its last envelope detection that stood
 
+    @property
+    def spectra(self):
+        """[normalised SES (bins 0..k_max)] of the windows held, oldest first."""
+        return [z for _, z, _ in self._held]
+
     def reset(self):
-        self._z.clear()
-        self._outer_orders.clear()
-        self._starts.clear()
+        self._held.clear()
         self._envelope_t = {}
         self._key = self._axle_hz = self._last_end = None
 
@@ -121,21 +123,19 @@ class LongRecordEvidence:
             self._key, self._axle_hz = key, float(axle_hz)
         elif self._last_end is not None and t_start_s <= self._last_end:
             return False
-        self._z.append(np.asarray(ses_z, dtype=float))
-        self._starts.append(float(t_start_s))
-        self._outer_orders.append(outer_order)
+        self._held.append((float(t_start_s), np.asarray(ses_z, dtype=float), outer_order))
         self._last_end = float(t_end_s)
         return True
 
     def evidence(self, name):
         """The long-record test of bearing band ``name`` on the windows held (None: none held or no line
         of its own in the SES): the n of the best margin, S_n and its threshold at P_fa / N."""
-        if not self._z:
+        if not self._held:
             return None
         n_ses, size = self._key
         seen = self._envelope_t.get(name)
-        envelope = seen is not None and seen >= self._starts[0]
-        measured = [o for o in self._outer_orders if o]
+        envelope = seen is not None and seen >= self._held[0][0]
+        measured = [o for _, _, o in self._held if o]
         groups = self.analyzer.own_line_bins(name, n_ses, size - 1, EXPLAINING_BAND,
                                              float(np.median(measured)) if measured else None)
         if not groups:
@@ -144,8 +144,7 @@ class LongRecordEvidence:
         pfa = self.pfa / self.settings.windows
         best = None
         total = np.zeros(size)
-        recent = list(self._z)[::-1]
-        for n, z in enumerate(recent, start=1):
+        for n, (_, z, _) in enumerate(reversed(self._held), start=1):
             total += np.nan_to_num(z)
             mean = total / n
             stat = sum(float(np.max(mean[g])) for g in groups)

@@ -157,33 +157,30 @@ class MonitorSession:
         """Run the cross-point checks (polarity; noise and gain where a point has no reference at the speed) on
         the newest grid window all live points share."""
         wins = {p: m.last_window for p, m in self.monitors.items() if m.last_window is not None}
-        if len(wins) < 3 or not next(iter(self.monitors.values())).sensor.settings.enabled:
+        if len(wins) < 3:
+            return
+        mon = next(iter(self.monitors.values()))
+        if not mon.sensor.settings.enabled:
             return        # disabled: every point ok whatever they find, so nothing to compute
         k = max(w[0] for w in wins.values())
         same = {p: w for p, w in wins.items() if w[0] == k}
         if len(same) < 3 or k == self._cross_point_k:
             return
         self._cross_point_k = k
-        mon = next(iter(self.monitors.values()))
         if self._polarity is None:
             self._polarity = PolarityCheck(mon.sensor.settings, mon.fs)
+            self._transfer_gain = TransferGainCheck(mon.sensor.settings, mon.fs)
         rpms = [w[2] for w in same.values() if w[2] == w[2]]
+        rpm = float(np.median(rpms)) if rpms else 0.0
         windows = {p: w[1] for p, w in same.items()}
-        found = self._polarity.check(windows, float(np.median(rpms)) if rpms else 0.0)
-        noise = cross_point_noise({p: self.monitors[p].sensor for p in same}, windows, mon.fs, mon.sensor.settings)
-        gain = self._cross_point_gain(same, windows, rpms)
+        sensors = {p: self.monitors[p].sensor for p in same}
+        found = self._polarity.check(windows, rpm)
+        noise = cross_point_noise(sensors, windows, mon.fs, mon.sensor.settings)
+        gain = self._transfer_gain.check(sensors, windows, rpm)
         for p, m in self.monitors.items():
             m.sensor.set_polarity(found.get(p))
             m.sensor.set_cross_noise(noise.get(p))
             m.sensor.set_cross_gain(gain.get(p))
-
-    def _cross_point_gain(self, same, windows, rpms):
-        """The gain judged across points by frequency (``TransferGainCheck``) on one window set."""
-        mon = next(iter(self.monitors.values()))
-        if self._transfer_gain is None:
-            self._transfer_gain = TransferGainCheck(mon.sensor.settings, mon.fs)
-        return self._transfer_gain.check({p: self.monitors[p].sensor for p in same}, windows,
-                                         float(np.median(rpms)) if rpms else 0.0)
 
     def sensor_status(self, point, silent_s=None):
         """The point's sensor status, with its stamp shift against the other points; ``silent_s``:
