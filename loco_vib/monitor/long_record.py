@@ -115,8 +115,8 @@ class LongRecordEvidence:
         window taken; a change of speed beyond the tolerance, of resolution or of SES length starts a
         new record. outer_order: the outer race's measured fundamental in this window (axle orders;
         None when not detected). Returns True if the window was taken."""
-        if ses_z is None or not np.isfinite(axle_hz) or axle_hz <= 0:
-            return False
+        if self.settings.windows == 0 or ses_z is None or not np.isfinite(axle_hz) or axle_hz <= 0:
+            return False           # off (long_record.windows 0): nothing is judged, so nothing is kept
         key = (int(bins_per_order), int(np.size(ses_z)))
         if (key != self._key or abs(axle_hz / self._axle_hz - 1.0) > self.settings.speed_tolerance):
             self.reset()
