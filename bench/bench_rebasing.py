@@ -1,4 +1,4 @@
-"""Displaced samples at the integrator's re-basings along a low-speed ramp (README Known limits).
+"""Displaced samples at the integrator's re-basings along a low-speed ramp (README, Known limits; docs/known_limits.md).
 
 The first 10 s of ``acceleration_run`` (standstill, then 60 rpm/s from 2 s: 0 -> 480 rpm), seed 1, on the
 model's own accelerations (what the ``ideal`` sensor chain passes on unchanged), for the 12 axes of the

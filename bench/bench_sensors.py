@@ -45,7 +45,7 @@ the window's bin or a neighbour; a bin without one is not judged for gain, and f
 points; polarity is not keyed on speed since n36, see bench_polarity).
 The drive-cycle round (n29): ``_vouched_learning_check`` is the per-bin learning that was tried
 (each bin learns its own reference from windows a learnt bin nearby vouches for) and kept out of the
-monitor: it failed its measurements (README). Its numbers: ``TRIED_RULES`` against the monitor as it
+monitor: it failed its measurements (docs/sensor_check.md). Its numbers: ``TRIED_RULES`` against the monitor as it
 is on the ramps (``run_operating_points(rules=TRIED_RULES)``), on recorded drive cycles
 (``run_drive_cycle``: ``loco-vib simulate --scenario config/scenarios/acceleration_run.yaml`` bags
 through ``analyze_bag``, the path of ``loco-vib analyze``), and how the judged quantities change
@@ -431,7 +431,7 @@ def _speed_bin_polarity_check():
 
 def _vouched_learning_check(reach_bins=1, learn_db=1.5):
     """The design tried in the drive-cycle round (n29) and kept out of the monitor (it failed its
-    measurements, README "The sensor check away from one operating point"): after the first
+    measurements, docs/sensor_check.md "The sensor check away from one operating point"): after the first
     ``reference_windows`` windows (learnt as in the monitor), each 5 % speed bin learns its own
     reference, up to ``reference_windows`` windows, from windows that the check judged against the
     nearest learnt bin within ±reach_bins and that vouch for themselves: no finding, no lost blocks,

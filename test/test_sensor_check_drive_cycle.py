@@ -1,5 +1,5 @@
 """The sensor check's gain rule along a speed ramp, and the cross-point quantity that was measured as
-its replacement on drive cycles (bench_sensors ``cross``, README "The sensor check away from one
+its replacement on drive cycles (bench_sensors ``cross``, docs/sensor_check.md "The sensor check away from one
 operating point") and kept out of the monitor.
 
 On the finite-element model from 2000 rpm at 60 rpm/s under 4500 N·m (acceleration_run's rate and

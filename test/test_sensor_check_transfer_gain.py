@@ -1,5 +1,5 @@
 """The sensor check's gain judged across points by frequency (``transfer_check``), where the per-bin
-rule has no reference for the window's speed (README "The sensor check away from one operating
+rule has no reference for the window's speed (docs/sensor_check.md "The sensor check away from one operating
 point"; bench_sensors ``transfer``, ``transfer-drive``).
 
 References: a known linear filter between two signals (its frequency response by scipy.signal.freqz,

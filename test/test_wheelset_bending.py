@@ -4,7 +4,7 @@ Reference: the exact Timoshenko transfer-matrix method of ``beam_tmm`` (field ma
 point matrices for the rigid wheels, gear and axle boxes), itself checked here against closed forms. It
 shares nothing with loco_vib.model but the input values (the paper's axle, the config's bodies).
 
-What it establishes (README, "The paper"): the paper's axle (2.1 m, 200/65 mm) with its 305 kg wheels bends
+What it establishes (README, "The paper"; docs/table1.md): the paper's axle (2.1 m, 200/65 mm) with its 305 kg wheels bends
 freely (free-free, the wheelset on a soft primary suspension) at 118.7 Hz; held rigidly at the axle boxes
 (a rotor supported at its bearings) it bends at 77.6 Hz. Table 1's 85.94 Hz is a supported-rotor value; the
 default model, whose boxes sit on the primary suspension, has this mode at 125 Hz.
