@@ -164,10 +164,14 @@ def summary(doc):
              'warn_delay_s': r['warn']['delay_s'], 'alarm_delay_s': r['alarm']['delay_s'],
              'severity_at_warn': r['warn']['severity_at_detection'],
              'severity_at_alarm': r['alarm']['severity_at_detection']} for r in chosen]
-    fa = doc['false_alarms']
+    from loco_vib.score.mapping import mechanical_fault_kinds
+    mechanical = set(mechanical_fault_kinds())
+    fa = [r for r in doc['false_alarms'] if r['fault'] in mechanical]
+    sensor_fa = [r for r in doc['false_alarms'] if r['fault'] not in mechanical]
     healthy_s = sum(r['healthy_s'] for r in fa)
+    sensor_healthy_s = sum(r['healthy_s'] for r in sensor_fa)
     by_kind = {}
-    for r in fa:
+    for r in doc['false_alarms']:
         if r['count']:
             by_kind[r['fault']] = by_kind.get(r['fault'], 0) + r['count']
     return {'bag': doc['truth']['bag'], 'detections': dets,
@@ -175,6 +179,8 @@ def summary(doc):
             'false_warn_per_hour': sum(r['count'] for r in fa) / healthy_s * 3600 if healthy_s else None,
             'false_alarm_per_hour': sum(r['alarm_count'] for r in fa) / healthy_s * 3600 if healthy_s else None,
             'wrong_state_fraction': sum(r['wrong_state_s'] for r in fa) / healthy_s if healthy_s else None,
+            'sensor_false_warn_per_hour': (sum(r['count'] for r in sensor_fa) / sensor_healthy_s * 3600
+                                           if sensor_healthy_s else None),
             'false_warns_by_kind': by_kind}
 
 
@@ -184,11 +190,12 @@ def _f(v, fmt):
 
 def format_summaries(rows):
     lines = [f'{"bag":<14} {"fault @ point":<26} {"severity":>9} {"warn delay":>10} {"alarm delay":>11}  '
-             f'{"FA warn+/h":>10} {"FA alarm/h":>10} {"wrong %":>7}  false warns by kind']
+             f'{"FA warn+/h":>10} {"FA alarm/h":>10} {"wrong %":>7} {"sensor FA/h":>11}  false warns by kind']
     for s in rows:
         name = os.path.basename(str(s['bag']).rstrip('/'))
         fa = (f'{_f(s["false_warn_per_hour"], "{:.0f}"):>10} {_f(s["false_alarm_per_hour"], "{:.0f}"):>10} '
-              f'{_f(s["wrong_state_fraction"] and 100 * s["wrong_state_fraction"], "{:.1f}"):>7}  '
+              f'{_f(s["wrong_state_fraction"] and 100 * s["wrong_state_fraction"], "{:.1f}"):>7} '
+              f'{_f(s.get("sensor_false_warn_per_hour"), "{:.0f}"):>11}  '
               + (', '.join(f'{k} {n}' for k, n in sorted(s['false_warns_by_kind'].items())) or 'none'))
         if not s['detections']:
             lines.append(f'{name:<14} {"(no fault)":<26} {"":>9} {"":>10} {"":>11}  {fa}')

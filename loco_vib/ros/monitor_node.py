@@ -270,11 +270,15 @@ class MonitorNode(Node):
         return prev is None or prev.level != status.level or prev.message != status.message
 
     def _stale_status(self, point, rx, now):
-        """STALE, with a sensor dropout alarm: nothing received for stale_timeout_s of wall time."""
+        """STALE: nothing received for stale_timeout_s of wall time. A sensor dropout alarm while another
+        point's data flows (a dead channel, also one never heard from); with every point silent (no
+        stream yet, or the stream has stopped) the channel is not judged."""
         msg = 'no data received' if rx is None else f'no data for {now - rx:.1f} s'
-        return diagnostic_status(f'{NODE_NAME}: {point}', STALE, msg + '; sensor alarm: dropout', hardware_id=point,
-                                 values={'malformed_blocks': self.streams[point].malformed, 'sensor.state': 'alarm',
-                                         'sensor.fault': 'dropout'})
+        values = {'malformed_blocks': self.streams[point].malformed}
+        if any(r is not None and now - r <= self.stale_timeout_s for q, r in self.last_rx_wall.items() if q != point):
+            msg += '; sensor alarm: dropout'
+            values.update({'sensor.state': 'alarm', 'sensor.fault': 'dropout'})
+        return diagnostic_status(f'{NODE_NAME}: {point}', STALE, msg, hardware_id=point, values=values)
 
     def _analyse_ready_windows(self, point, mon, now):
         """Analyse every full grid window in order (a replay may deliver faster than real time) and take

@@ -15,7 +15,7 @@ settings table (``outer_race``, ``inner_race``, ``roller``, ``tooth_crack``, ``f
 import re
 from dataclasses import dataclass
 
-from loco_vib.sim.settings import FAULT_SEVERITY_SPECS, SETTING_SPECS, fault_kind
+from loco_vib.sim.settings import FAULT_SEVERITY_SPECS, SENSOR_FAULT_KINDS, fault_kind
 
 LEVEL_KEY = 'level'
 LEVEL_NAMES = {0: 'ok', 1: 'warn', 2: 'error', 3: 'stale'}
@@ -24,23 +24,44 @@ STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 
 def known_fault_kinds():
     """Every fault kind the simulator can inject (mechanical and sensor), from its settings table."""
-    kinds = [fault_kind(s.name) for s in FAULT_SEVERITY_SPECS]
-    kinds += [fault_kind(s.name) for s in SETTING_SPECS if s.name.startswith('sensor.')]
+    kinds = [fault_kind(s.name) for s in FAULT_SEVERITY_SPECS] + list(SENSOR_FAULT_KINDS.values())
     return tuple(dict.fromkeys(kinds))
+
+
+def mechanical_fault_kinds():
+    """The fault kinds of the machine (bearings, gear, wheels), without the sensor and data faults."""
+    return tuple(dict.fromkeys(fault_kind(s.name) for s in FAULT_SEVERITY_SPECS))
 
 
 class MappingError(ValueError):
     """A mapping file that cannot be used; the message names the file and the field."""
 
 
+def listed_items(value):
+    """The items of a status value that lists several ('gain,noise', 'gain, noise' -> {'gain', 'noise'})."""
+    return {item.strip().lower() for item in str(value).split(',') if item.strip()}
+
+
 @dataclass(frozen=True)
 class FaultKey:
+    """Where a pipeline's status says one fault kind: the value ``key`` (or the status level), read as
+    warn or alarm by the ``warn``/``alarm`` values. With ``listed_in``, the state counts only while the
+    status value ``listed_in`` lists ``item`` (a pipeline that reports one sensor state and a list of
+    sensor findings, as the reference monitor's ``sensor.state`` and ``sensor.fault`` do)."""
     key: str
     warn: tuple = ('warn',)
     alarm: tuple = ('alarm',)
+    listed_in: str = None
+    item: str = None
 
     def state(self, status):
         """'ok' | 'warn' | 'alarm' from a status dict, or None when the status does not carry the key."""
+        if self.listed_in is not None:
+            listed = status.get('values', {}).get(self.listed_in)
+            if listed is None:
+                return None
+            if self.item not in listed_items(listed):
+                return 'ok'
         if self.key == LEVEL_KEY:
             level = status.get('level', 0)
             value = LEVEL_NAMES.get(level, str(level))
@@ -86,8 +107,26 @@ REFERENCE_BANDS = {
     'tooth_crack': 'gear_sidebands',         # a cracked pinion tooth modulates the mesh at the pinion rate
     'flat': 'wheel_flat',
 }
+# Its sensor check: one sensor.state per point and the findings in sensor.fault; each injected
+# sensor fault is scored by the finding it should produce (sensor_check.EXPECTED_FINDING).
+REFERENCE_SENSOR_KEY, REFERENCE_FINDINGS_KEY = 'sensor.state', 'sensor.fault'
+
+
+# Two faults share the `dropout` finding: a silent channel is its alarm, lost blocks its warn. So the
+# `dropout` fault counts the alarm alone (lost blocks are no dropout), `block_loss` both.
+_WARN_IS_NOT = {'dropout'}
+
+
+def _reference_sensor_keys():
+    from loco_vib.monitor.sensor_check import EXPECTED_FINDING
+    return {SENSOR_FAULT_KINDS[param]: FaultKey(REFERENCE_SENSOR_KEY, () if SENSOR_FAULT_KINDS[param] in _WARN_IS_NOT
+                                                else ('warn',), ('alarm',), REFERENCE_FINDINGS_KEY, finding)
+            for param, finding in EXPECTED_FINDING.items()}
+
+
 REFERENCE_MAPPING = PipelineMapping('loco_vib_monitor: {point}',
-                                    {k: FaultKey(f'{band}.state') for k, band in REFERENCE_BANDS.items()})
+                                    {**{k: FaultKey(f'{band}.state') for k, band in REFERENCE_BANDS.items()},
+                                     **_reference_sensor_keys()})
 
 
 def _strings(value, where):
@@ -96,6 +135,16 @@ def _strings(value, where):
     if not isinstance(value, (list, tuple)) or not all(isinstance(v, (str, int, float)) for v in value):
         raise MappingError(f'{where}: must be a list of values, got {value!r}')
     return tuple(str(v).strip().lower() for v in value)
+
+
+def _only_if(spec, where):
+    """(listed_in, item) of a mapping entry's ``only_if: {key: K, lists: ITEM}`` (None: (None, None))."""
+    if spec is None:
+        return None, None
+    if (not isinstance(spec, dict) or set(spec) != {'key', 'lists'} or not isinstance(spec['key'], str)
+            or not spec['key'] or not isinstance(spec['lists'], (str, int, float)) or isinstance(spec['lists'], bool)):
+        raise MappingError(f'{where}: must be {{key: <status value>, lists: <item>}}, got {spec!r}')
+    return spec['key'], str(spec['lists']).strip().lower()
 
 
 def mapping_from_dict(doc, source='mapping'):
@@ -116,14 +165,14 @@ def mapping_from_dict(doc, source='mapping'):
             raise MappingError(f'{where}: unknown fault kind (one of {", ".join(kinds)})')
         if not isinstance(spec, dict) or not isinstance(spec.get('key'), str) or not spec['key']:
             raise MappingError(f'{where}.key: missing (the status value that holds the verdict)')
-        unknown = set(spec) - {'key', 'warn', 'alarm'}
+        unknown = set(spec) - {'key', 'warn', 'alarm', 'only_if'}
         if unknown:
-            raise MappingError(f'{where}: unknown field {sorted(unknown)[0]!r} (key, warn, alarm)')
+            raise MappingError(f'{where}: unknown field {sorted(unknown)[0]!r} (key, warn, alarm, only_if)')
         warn = _strings(spec.get('warn', ['warn']), f'{where}.warn')
         alarm = _strings(spec.get('alarm', ['alarm']), f'{where}.alarm')
         if set(warn) & set(alarm):
             raise MappingError(f'{where}: {sorted(set(warn) & set(alarm))[0]!r} is both warn and alarm')
-        out[kind] = FaultKey(spec['key'], warn, alarm)
+        out[kind] = FaultKey(spec['key'], warn, alarm, *_only_if(spec.get('only_if'), f'{where}.only_if'))
     try:
         return PipelineMapping(name, out)
     except MappingError as exc:

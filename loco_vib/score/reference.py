@@ -11,7 +11,7 @@ import os
 import tempfile
 
 from loco_vib.monitor.sensor_check import speed_bin
-from loco_vib.score.mapping import REFERENCE_MAPPING
+from loco_vib.score.mapping import REFERENCE_FINDINGS_KEY, REFERENCE_MAPPING, REFERENCE_SENSOR_KEY
 from loco_vib.score.verdicts import Verdicts, timelines_from_statuses
 
 REFERENCE_DEMOD_BAND = 'resonance'
@@ -20,13 +20,27 @@ TWIN_SEED = 104729          # any seed the scored runs do not use: the baseline 
 MAX_TWINS = 8
 MIN_TWIN_RPM = 100.0        # standstill and crawling: no baseline to learn
 SPEED_STEP = 0.05           # the baseline's speed bins (MonitorSettings.baseline_speed_step)
+STATE_LEVEL = {'ok': 0, 'warn': 1, 'alarm': 2}
 TWIN_SETTINGS = ('speed_rpm', 'torque_nm', 'excitation.random_force_n', 'excitation.track_irregularity',
                  'excitation.mesh_stiffness_variation')
 
 
+REFERENCE_SENSOR_WINDOWS = 4  # the sensor check's reference: the scored run's first windows (as bench_sensors)
+
+
 def reference_settings(**overrides):
+    """The reference monitor's MonitorSettings: ``demod_band='resonance'``, and a sensor check that learns
+    its gain/noise/polarity reference over the scored run's first REFERENCE_SENSOR_WINDOWS windows
+    (unless ``sensor.reference_windows`` is set). The bands' baseline comes from a separate healthy run,
+    but a sensor's reference must be its own: its sensitivity and mounting are the installed ones."""
+    from dataclasses import replace
+
     from loco_vib.monitor import MonitorSettings
-    return MonitorSettings(demod_band=overrides.pop('demod_band', REFERENCE_DEMOD_BAND), **overrides)
+    from loco_vib.monitor.sensor_check import SensorCheckSettings
+    sensor = overrides.pop('sensor', None) or SensorCheckSettings()
+    if not sensor.reference_windows:
+        sensor = replace(sensor, reference_windows=REFERENCE_SENSOR_WINDOWS)
+    return MonitorSettings(demod_band=overrides.pop('demod_band', REFERENCE_DEMOD_BAND), sensor=sensor, **overrides)
 
 
 def _analyze(path, settings, config=None, baselines=None, points=None):
@@ -95,11 +109,29 @@ def reference_verdicts(truth, baselines, settings=None, config=None, points=None
     items = []
     for point, entry in result.items():
         t0 = (entry['t_ref_ns'] - truth.origin_ns) * 1e-9
-        for s in entry['summaries']:
-            values = {f'{band}.state': b['state'] for band, b in s['bands'].items()}
-            level = {'ok': 0, 'warn': 1, 'alarm': 2}[s['level']]
-            items.append((t0 + s['t_s'], {'name': REFERENCE_MAPPING.status_name.format(point=point), 'level': level,
-                                          'values': values}))
+        items += [(t0 + t_s, status) for t_s, status in _point_statuses(point, entry)]
+    items.sort(key=lambda item: item[0])
     timelines, count = timelines_from_statuses(items, REFERENCE_MAPPING)
     return Verdicts(source=str(truth.path), timelines=timelines,
                     alignment='window end times', statuses=count)
+
+
+def _status(point, level, values):
+    return {'name': REFERENCE_MAPPING.status_name.format(point=point), 'level': STATE_LEVEL[level], 'values': values}
+
+
+def _point_statuses(point, entry):
+    """[(t_s, status)] a monitor node would publish for one point of analyze_bag's result: one per window
+    (band states, sensor.state and sensor.fault), and, where the point has no window (a dead channel),
+    its sensor status on the update grid (sensor values only: the bands say nothing there)."""
+    out, window_times = [], set()
+    for s in entry['summaries']:
+        values = {f'{band}.state': b['state'] for band, b in s['bands'].items()}
+        values.update({REFERENCE_SENSOR_KEY: s['sensor']['state'], REFERENCE_FINDINGS_KEY: s['sensor']['fault']})
+        out.append((s['t_s'], _status(point, s['level'], values)))
+        window_times.add(round(s['t_s'], 6))
+    for t_s, sensor in entry.get('sensor', ()):
+        if round(t_s, 6) not in window_times:
+            out.append((t_s, _status(point, sensor.state, {REFERENCE_SENSOR_KEY: sensor.state,
+                                                           REFERENCE_FINDINGS_KEY: sensor.fault_text})))
+    return out

@@ -171,7 +171,7 @@ def format_table(doc):
                   f'  {"point":<15} {"fault":<12} {"onset":>7}  {"warn (delay)":>15}  {"alarm (delay)":>15}  '
                   f'{"severity at warn":>17}  {"at alarm":>10}']
         for r in doc['detections']:
-            unit = r['unit']
+            unit = '' if r['unit'] == '1' else r['unit']      # a dimensionless severity (a gain, a loss fraction)
             sev = lambda d: '-' if not d or d['severity_at_detection'] is None else \
                 f'{d["severity_at_detection"]:.4g} {unit}'.strip()  # noqa: E731
             name = r['point'] + ('*' if r['at_location'] else '')

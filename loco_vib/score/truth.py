@@ -2,7 +2,7 @@
 
 The simulator (live node and ``loco-vib simulate``) publishes a ``loco_vib_simulator: faults`` status
 once a second on ``/diagnostics``. Its values hold every fault parameter (``fault.<location>.<name>``,
-and later ``sensor.<point>.<name>``) and, for each active fault, ``<location>.<name>.onset_s``: the
+and ``sensor.<point>.<name>``) and, for each active fault, ``<location>.<name>.onset_s``: the
 simulation time at which it was injected. Severities may change from one status to the next (a
 growing spall), so each fault carries its severity samples, not one number.
 
@@ -18,7 +18,7 @@ import numpy as np
 from loco_vib.bag import open_bag
 from loco_vib.topics import cdr
 from loco_vib.sim.run import origin_ns_from_realtime
-from loco_vib.sim.settings import GROUND_TRUTH_SETTINGS, SPECS_BY_NAME, fault_kind
+from loco_vib.sim.settings import GROUND_TRUTH_SETTINGS, SPECS_BY_NAME, fault_kind, fault_location
 
 FAULTS_STATUS_SUFFIX = ': faults'
 REALTIME_STATUS_SUFFIX = ': realtime'
@@ -130,7 +130,10 @@ def _number(text):
 
 
 def _severity_key(values, label):
-    """The value key holding the severity of the fault labelled '<location>.<name>' (any group prefix)."""
+    """The value key holding the severity of the fault labelled '<location>.<name>' (any group prefix:
+    'fault.bearing_left.outer_race_depth_mm'), or the label itself ('sensor.bearing_left.gain')."""
+    if label in values:
+        return label
     for key in values:
         if key.endswith('.' + label) and not key.endswith(ONSET_SUFFIX) and key.count('.') == label.count('.') + 1:
             return key
@@ -260,8 +263,8 @@ def _episodes(statuses, clock):
                 done.append(open_eps.pop(label))
                 ep = None
             if ep is None:
-                location, name = label.split('.', 1) if '.' in label else ('', label)
-                ep = FaultEpisode(location=location, kind=fault_kind(name), parameter=key or label, onset_s=onset,
+                ep = FaultEpisode(location=fault_location(label), kind=fault_kind(label), parameter=key or label,
+                                  onset_s=onset,
                                   unit=_unit(st['message'], label))
                 open_eps[label] = ep
             if sev is not None:

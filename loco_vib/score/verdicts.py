@@ -97,7 +97,10 @@ def read_verdicts(path, mapping, truth, warn=None):
         alignment = f'{len(pairs_log)} replayed messages of the truth bag'
     else:
         clock, alignment = truth.clock, 'none found: assumed the clock of the truth bag'
-    timelines, count = timelines_from_statuses([(clock.data_s(log), st) for log, st in items], mapping)
+    # a status published before the truth's data starts says nothing about the run (a monitor waiting
+    # for its first block reports a stale channel); the ones after it ends fall outside every span
+    timed = [(clock.data_s(log), st) for log, st in items]
+    timelines, count = timelines_from_statuses([(t, st) for t, st in timed if t >= truth.start_s - 1e-6], mapping)
     if not count:
         raise VerdictError(f'{path}: no status named {mapping.status_name!r} '
                            f'(statuses seen: {_statuses_seen(names - {""})})')

@@ -64,11 +64,35 @@ FAULT_SEVERITY_SPECS = tuple(s for s in FAULT_SPECS if not s.name.endswith('defe
 _FAULT_MEASURE = re.compile(r'_(depth|length|loss)(_[a-z0-9]+)?$')
 
 
+# Sensor and data faults as the scorer and the labels name them: the parameter's last part -> kind
+# (no unit; ``spike_amplitude_m_s2`` only shapes the spike train and is no fault of its own).
+SENSOR_FAULT_KINDS = {'dropout': 'dropout', 'stuck': 'stuck', 'spike_rate_hz': 'spikes', 'gain': 'gain',
+                      'bias_m_s2': 'bias', 'extra_noise_m_s2': 'extra_noise',
+                      'block_loss_probability': 'block_loss', 'time_offset_ms': 'time_offset',
+                      'sign_flip': 'sign_flip'}
+
+
 def fault_kind(parameter):
-    """Fault kind of a fault parameter, as the CLI and the scorer name it: the last part of the name
-    without its measure and unit ('fault.bearing_left.outer_race_depth_mm' -> 'outer_race',
-    'fault.gear.tooth_crack_loss' -> 'tooth_crack'); a name without such an ending is its own kind."""
-    return _FAULT_MEASURE.sub('', parameter.rsplit('.', 1)[-1])
+    """Fault kind of a fault parameter or ground-truth label, as the CLI and the scorer name it.
+
+    Mechanical: the last part of the name without its measure and unit
+    ('fault.bearing_left.outer_race_depth_mm' -> 'outer_race', 'gear.tooth_crack_loss' -> 'tooth_crack').
+    Sensor: ``SENSOR_FAULT_KINDS`` ('sensor.wheel_right.block_loss_probability' -> 'block_loss').
+    A name without such an ending is its own kind."""
+    last = parameter.rsplit('.', 1)[-1]
+    if last in SENSOR_FAULT_KINDS:
+        return SENSOR_FAULT_KINDS[last]
+    return _FAULT_MEASURE.sub('', last)
+
+
+def fault_location(label):
+    """The component or measurement point a fault parameter or ground-truth label belongs to:
+    'fault.bearing_left.outer_race_depth_mm' and 'bearing_left.outer_race_depth_mm' -> 'bearing_left',
+    'sensor.wheel_right.gain' -> 'wheel_right'; '' for a bare name."""
+    parts = label.split('.')
+    if parts[0] in ('fault', 'sensor') and len(parts) > 2:
+        parts = parts[1:]
+    return parts[0] if len(parts) > 1 else ''
 
 
 # Sensor and data faults: sensor.<point>.<kind>, applied by the sensor chain (loco_vib.sim.sensors)

@@ -1,0 +1,98 @@
+"""`loco-vib score` on sensor and data faults: the ground truth names them by point and kind, the
+reference monitor's sensor check is scored on them (its `sensor.state`, counted only while
+`sensor.fault` lists the finding the fault should produce, `sensor_check.EXPECTED_FINDING`), and a
+mapping file can read another pipeline the same way (`only_if`).
+
+The expectations are the documented rules, not captured scores: a halved sensitivity is a `gain`
+finding once the sensor check has its reference (learnt over the scored run's first 4 windows,
+2.5 s here, before the onset), lost blocks are a `dropout` warn from the first lost block on, and a
+fault on one point is that point's (`*`), named in the truth as the simulator's parameter says."""
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from cli_process import run_cli
+from loco_vib.score.mapping import FaultKey, MappingError, REFERENCE_MAPPING, known_fault_kinds, mapping_from_dict
+from loco_vib.sim.settings import SENSOR_FAULT_KINDS, SENSOR_SPECS, fault_kind, fault_location
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = dict(os.environ, PYTHONPATH=str(ROOT))
+
+
+def test_every_sensor_fault_has_a_kind_and_its_point():
+    for spec in SENSOR_SPECS:
+        _, point, param = spec.name.split('.')
+        assert fault_location(spec.name) == point
+        if param == 'spike_amplitude_m_s2':             # shapes the spike train, no fault of its own
+            assert fault_kind(spec.name) not in known_fault_kinds()
+            continue
+        assert fault_kind(spec.name) == SENSOR_FAULT_KINDS[param] in known_fault_kinds()
+        assert fault_kind(spec.name) in REFERENCE_MAPPING.faults       # the reference monitor is scored on it
+    # mechanical names as before: the measure and unit stripped, the component before them
+    assert (fault_kind('fault.bearing_left.outer_race_depth_mm'), fault_location('bearing_left.outer_race_depth_mm'),
+            fault_location('fault.gear.tooth_crack_loss')) == ('outer_race', 'bearing_left', 'gear')
+
+
+def test_a_listed_finding_counts_only_while_it_is_listed():
+    key = FaultKey('sensor.state', listed_in='sensor.fault', item='gain')
+    status = lambda state, fault: {'values': {'sensor.state': state, 'sensor.fault': fault}}   # noqa: E731
+    assert key.state(status('warn', 'gain')) == 'warn'
+    assert key.state(status('warn', 'spikes,gain')) == 'warn'     # the monitor's comma list
+    assert key.state(status('warn', 'spikes')) == 'ok'            # another finding: not this fault's verdict
+    assert key.state(status('ok', 'none')) == 'ok'
+    assert key.state({'values': {'bearing_outer_race.state': 'ok'}}) is None    # says nothing about it
+
+
+def test_a_mapping_file_reads_only_if_and_refuses_a_broken_one():
+    m = mapping_from_dict({'status_name': 'p: {point}', 'faults': {
+        'gain': {'key': 'chan.state', 'warn': ['suspect'], 'alarm': ['bad'], 'only_if': {'key': 'chan.why', 'lists': 'Gain'}}}})
+    fk = m.faults['gain']
+    assert fk.state({'values': {'chan.state': 'bad', 'chan.why': 'offset, gain'}}) == 'alarm'
+    assert fk.state({'values': {'chan.state': 'bad', 'chan.why': 'offset'}}) == 'ok'
+    with pytest.raises(MappingError, match=r"^map: faults.gain.only_if: must be \{key: <status value>, lists: <item>\}"):
+        mapping_from_dict({'status_name': 'p: {point}', 'faults': {'gain': {'key': 'k', 'only_if': {'key': 'w'}}}},
+                          source='map')
+
+
+@pytest.fixture(scope='module')
+def scored(tmp_path_factory):
+    d = tmp_path_factory.mktemp('score_sensor_faults')
+    truth = str(d / 'truth')
+    r = run_cli('simulate', '--quiet', '--duration', '7', '--seed', '4', '--set', 'sensor.bearing_left.gain=0.5@4',
+                '--set', 'sensor.wheel_right.block_loss_probability=0.2@4', '--set', 'sensor.wheel_left.dropout=true@5',
+                '--out', truth, env=ENV)
+    assert r.returncode == 0, r.stderr
+    r = run_cli('score', truth, '--reference', '--json', env=ENV)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def _row(doc, point, fault):
+    (row,) = [r for r in doc['detections'] if r['point'] == point and r['fault'] == fault]
+    return row
+
+
+def test_the_truth_names_sensor_faults_by_point_and_kind(scored):
+    faults = {(f['location'], f['fault']): f for f in scored['truth']['faults']}
+    assert set(faults) == {('bearing_left', 'gain'), ('wheel_right', 'block_loss'), ('wheel_left', 'dropout')}
+    assert faults['bearing_left', 'gain']['onset_s'] == pytest.approx(4.0)
+
+
+def test_the_reference_monitor_is_scored_on_sensor_faults(scored):
+    gain = _row(scored, 'bearing_left', 'gain')
+    assert gain['at_location'] and gain['mapped'] and gain['detected']
+    assert 0.0 < gain['delay_s'] <= 2.0                      # the 3200 rpm bench: 1.0 s (median)
+    assert gain['severity_at_detection'] == pytest.approx(0.5)
+    loss = _row(scored, 'wheel_right', 'block_loss')
+    assert loss['at_location'] and loss['detected'] and loss['delay_s'] <= 2.5
+    # a silent channel is the dropout alarm after the 1 s silence timeout; lost blocks (the same finding's
+    # warn) are no dropout: wheel_right's raise no false dropout
+    dead = _row(scored, 'wheel_left', 'dropout')
+    assert dead['at_location'] and dead['alarm']['detected'] and 0.9 <= dead['alarm']['delay_s'] <= 1.6
+    # the other points' sensors are fine, and no false sensor warn anywhere
+    assert not _row(scored, 'bearing_right', 'gain')['detected']
+    assert not _row(scored, 'bearing_right', 'block_loss')['detected']
+    sensor_kinds = set(SENSOR_FAULT_KINDS.values())
+    assert sum(r['count'] for r in scored['false_alarms'] if r['fault'] in sensor_kinds) == 0
