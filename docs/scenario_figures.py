@@ -1,12 +1,13 @@
 """README figures of the shipped scenarios, from bags written by `loco-vib simulate --scenario`.
 
-    python docs/scenario_figures.py ACCELERATION_RUN_BAG OUTER_RACE_SPALL_GROWTH_BAG [OUT_DIR]
+    python docs/scenario_figures.py ACCELERATION_RUN_BAG OUTER_RACE_SPALL_GROWTH_BAG HEALTHY_TWIN_BAG [OUT_DIR]
 
 - scenario_acceleration_run_spectrogram.png: scipy.signal.spectrogram of the left axle box's vertical
   acceleration over the whole run, with the gear-mesh orders z1·n/60 (1x-3x) from the bag's JointState.
-- scenario_spall_growth_verdicts.png: the monitor (`loco-vib analyze` core, node defaults) over the
-  growth run: the left box's per-band states per window, under the ground-truth depth read from the
-  bag's faults status and the motor speed.
+- scenario_spall_growth_verdicts.png: the reference monitor (`loco-vib score --reference --healthy
+  TWIN`'s core: demod_band=resonance, the bands' baseline from the healthy twin) over the growth run:
+  the left box's per-band states per window, under the ground-truth depth read from the bag's faults
+  status and the motor speed; it prints each band's warn and alarm windows.
 Reads the bags with rosbags (the ecosystem's reader), not loco_vib's own.
 """
 import sys
@@ -61,15 +62,41 @@ def spectrogram(bag, out, z1=14, fs=20000.0):
     fig.savefig(out, dpi=110)
 
 
-def verdicts(bag, out, point='bearing_left'):
+def reference_summaries(bag, healthy, point):
+    """The reference monitor's window summaries at ``point`` (as `loco-vib score --reference --healthy`):
+    demod_band=resonance, the bands judged against a baseline learnt from the healthy twin bag."""
     from loco_vib.monitor import analyze_bag
+    from loco_vib.score.reference import baseline_from_bag, reference_settings
+    settings = reference_settings()
+    baselines = baseline_from_bag(str(healthy), settings)
+    res = analyze_bag(str(bag), points={point}, settings=settings, baselines=baselines)[point]
+    return res['summaries'], res['t_ref_ns'] * 1e-9
+
+
+def describe(rows, tw, truth_t, depth):
+    """Per band: windows in warn and alarm, and from when the band stays at alarm to the end (the
+    figures the README quotes)."""
+    from loco_vib.monitor import BAND_NAMES
+    for b in BAND_NAMES:
+        st = [s['bands'][b]['state'] for s in rows]
+        warn, alarm = st.count('warn'), st.count('alarm')
+        if not (warn or alarm):
+            continue
+        k = len(st)
+        while k > 0 and st[k - 1] == 'alarm':
+            k -= 1
+        held = f'alarm from {tw[k]:.1f} s to the end (depth {np.interp(tw[k], truth_t, depth):.4f} mm)' \
+            if k < len(st) else 'not at alarm at the end'
+        print(f'{b}: {warn} warn, {alarm} alarm windows of {len(st)}; {held}')
+
+
+def verdicts(bag, out, point='bearing_left', healthy=None):
     from loco_vib.monitor import BAND_NAMES
     _, speed, truth = read_bag(bag, point)
-    res = analyze_bag(str(bag), points={point})[point]
-    rows = [s for s in res['summaries'] if s['evaluated']]
+    summaries, t_ref = reference_summaries(bag, healthy, point)
+    rows = [s for s in summaries if s['evaluated']]
     t0 = speed[0, 0]
-    tw = np.array([s['t_s'] for s in rows])
-    tw = tw - tw[0] + (rows[0]['window_s'] if rows else 0)
+    tw = np.array([s['t_s'] for s in rows]) + (t_ref - t0)     # window ends, s from the first block
     code = {'ok': 0, 'warn': 1, 'alarm': 2}
     bands = [b for b in BAND_NAMES if any(s['bands'][b]['evaluated'] for s in rows)]
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, layout='constrained',
@@ -81,6 +108,7 @@ def verdicts(bag, out, point='bearing_left'):
     ax1b.plot(speed[:, 0] - t0, speed[:, 1], color='tab:gray', lw=0.8, label='motor speed')
     ax1b.set_ylabel('motor speed (rpm)', color='tab:gray')
     ax1.legend(loc='upper left')
+    describe(rows, tw, td, np.array([float(v.get(DEPTH, 0)) for _, v in truth]))
     colors = np.array(['#4caf50', '#ffb300', '#e53935'])
     for i, b in enumerate(bands):
         st = np.array([code[s['bands'][b]['state']] if s['bands'][b]['evaluated'] else -1 for s in rows])
@@ -93,7 +121,7 @@ def verdicts(bag, out, point='bearing_left'):
 
 
 if __name__ == '__main__':
-    acc_bag, spall_bag = sys.argv[1], sys.argv[2]
-    out = Path(sys.argv[3] if len(sys.argv) > 3 else 'docs/img')
+    acc_bag, spall_bag, healthy_bag = sys.argv[1], sys.argv[2], sys.argv[3]
+    out = Path(sys.argv[4] if len(sys.argv) > 4 else 'docs/img')
     spectrogram(acc_bag, out / 'scenario_acceleration_run_spectrogram.png')
-    verdicts(spall_bag, out / 'scenario_spall_growth_verdicts.png')
+    verdicts(spall_bag, out / 'scenario_spall_growth_verdicts.png', healthy=healthy_bag)
