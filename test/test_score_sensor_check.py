@@ -1,5 +1,5 @@
 """`loco-vib score --reference --sensor-check LIMIT=VALUE`: the reference monitor's sensor-check limits
-from the command line, through the one parser analyze uses (loco_vib.commands.sensor_check_option),
+from the command line, through the one parser analyze uses (loco_vib.commands.limits_option),
 run as the console script runs (separate processes).
 
 The reference: a spall on bearing_left under a spike train on the same channel. Withheld bands

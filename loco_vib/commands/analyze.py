@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 
-from loco_vib.commands.sensor_check_option import add_sensor_check_option, sensor_check_from_args
+from loco_vib.commands.limits_option import add_monitor_limit_options, monitor_limits_from_args
 
 HELP = 'Run the condition monitor over a recorded bag and print a per-point, per-band table'
 
@@ -38,7 +38,7 @@ def register(parser):
                         help='healthy baseline (JSON from --save-baseline): band states relative to it')
     parser.add_argument('--save-baseline', metavar='FILE',
                         help='write the band levels of this (healthy) bag as a baseline JSON per point')
-    add_sensor_check_option(parser)
+    add_monitor_limit_options(parser)
 
 
 def summarize_sensor(samples):
@@ -132,11 +132,11 @@ def _settings_from_args(args):
         demod = parse_demod_band(args.demod_band)
     except ValueError as exc:
         raise CommandError(f'--demod-band {exc}') from None
-    sensor = sensor_check_from_args(args.sensor_check)
+    limits = monitor_limits_from_args(args)
     try:
         return MonitorSettings(window_s=args.window, update_period_s=args.update_period,
                                false_alarm_probability=args.pfa, axis=args.axis, demod_band=demod,
-                               baseline_windows=args.baseline_windows, sensor=sensor)
+                               baseline_windows=args.baseline_windows, **limits)
     except ValueError as exc:
         raise CommandError(str(exc)) from None
 

@@ -1,4 +1,4 @@
-"""`loco-vib score TRUTH_BAG [--verdicts BAG] [--pipeline MAP.yaml | --reference [--sensor-check LIMIT=VALUE …]] [--json] [--plot PNG]`.
+"""`loco-vib score TRUTH_BAG [--verdicts BAG] [--pipeline MAP.yaml | --reference [--sensor-check LIMIT=VALUE …] [--long-record LIMIT=VALUE …]] [--json] [--plot PNG]`.
 
 Scores a monitoring pipeline against the ground truth in a simulator bag (loco_vib.score): per point
 and fault kind the detection (warn and alarm), its delay and the severity at detection, and the false
@@ -8,7 +8,7 @@ import json
 import os
 
 from loco_vib.cli import CommandError
-from loco_vib.commands.sensor_check_option import add_sensor_check_option, sensor_check_from_args
+from loco_vib.commands.limits_option import MONITOR_LIMITS, add_monitor_limit_options, monitor_limits_from_args
 
 HELP = 'Score a monitoring pipeline\'s /diagnostics verdicts against the ground truth in a simulator bag'
 
@@ -29,8 +29,8 @@ def register(parser):
     parser.add_argument('--healthy', metavar='BAG', help='with --reference: learn the baseline from this healthy bag '
                         '(default: simulate a healthy twin at the truth\'s speeds, another seed)')
     parser.add_argument('--config', help='with --reference: machine config YAML (default: the package default)')
-    add_sensor_check_option(parser, note='; with --reference: the reference monitor\'s, also for its healthy '
-                                         'baseline')
+    add_monitor_limit_options(parser, note='; with --reference: the reference monitor\'s, also for its healthy '
+                                           'baseline')
     parser.add_argument('--json', action='store_true', help='print the score as JSON')
     parser.add_argument('--plot', metavar='PNG', help='write a timeline per point: true severity vs the state')
 
@@ -55,15 +55,16 @@ def run(args):
     from loco_vib.score.reference import reference_settings, reference_verdicts
     if not args.reference and (args.baseline or args.healthy):
         raise CommandError('--baseline/--healthy: only with --reference')
-    if not args.reference and args.sensor_check:
-        raise CommandError('--sensor-check: only with --reference (another pipeline\'s sensor check is its own)')
+    for option in MONITOR_LIMITS:
+        if not args.reference and getattr(args, option.dest):
+            raise CommandError(f'{option.flag}: only with --reference (another pipeline\'s limits are its own)')
     if args.reference and args.verdicts:
         raise CommandError('--reference runs the monitor over TRUTH_BAG: no --verdicts bag with it')
     for name in ('truth', 'verdicts', 'healthy'):
         path = getattr(args, name)
         if path and not os.path.exists(path):
             raise CommandError(f'{path}: no such bag')
-    settings = reference_settings(sensor=sensor_check_from_args(args.sensor_check)) if args.reference else None
+    settings = reference_settings(**monitor_limits_from_args(args)) if args.reference else None
     warnings = []
     try:
         mapping = load_mapping(args.pipeline) if args.pipeline else REFERENCE_MAPPING
