@@ -39,6 +39,10 @@ from loco_vib.sim.settings import SettingSpec, SpecLimits
 LONG_RECORD_PREFIX = 'long_record.'
 EXPLAINING_BAND = 'bearing_outer_race'
 GATED_BANDS = ('bearing_inner_race', 'bearing_roller')
+# the load zone's modulation rate of a band's impacts in axle orders, where it does not slip: an inner-race
+# spall turns with the axle through the load zone, so its envelope carries lines at exactly k × the axle
+# rate (a roller's is the cage rate, which slips, and the outer race's own cage harmonics lie there)
+LOAD_ZONE_ORDER = {'bearing_inner_race': 1.0}
 
 
 def _limit(field_name, default, description, unit='', lo=None, hi=None):
@@ -53,6 +57,8 @@ LONG_RECORD_SPECS = (
            0, 64),
     _limit('speed_tolerance', 0.02, 'windows enter one average only while the axle speed stays within this '
            'fraction of the first one\'s', '1', 0.001, 0.2),
+    _limit('shaft_lines', 2, 'axle-rate lines k x f_axle (k = 1..this) of the inner race\'s load-zone modulation '
+           'added to its long-record evidence (0: its catalogue lines alone)', '', 0, 8),
 )
 
 _DEFAULT = {s.name[len(LONG_RECORD_PREFIX):]: s.default for s in LONG_RECORD_SPECS}
@@ -67,6 +73,7 @@ class LongRecordSettings(SpecLimits):
 
     windows: int = _DEFAULT['windows']
     speed_tolerance: float = _DEFAULT['speed_tolerance']
+    shaft_lines: int = _DEFAULT['shaft_lines']
 
 
 @dataclass(frozen=True)
@@ -136,22 +143,27 @@ class LongRecordEvidence:
         seen = self._envelope_t.get(name)
         envelope = seen is not None and seen >= self._held[0][0]
         measured = [o for _, _, o in self._held if o]
-        groups = self.analyzer.own_line_bins(name, n_ses, size - 1, EXPLAINING_BAND,
-                                             float(np.median(measured)) if measured else None)
-        if not groups:
+        free = self.analyzer.free_of(EXPLAINING_BAND, n_ses, size - 1,
+                                     float(np.median(measured)) if measured else None)
+        sets = self.analyzer.common_slip_lines(name, n_ses, size - 1, free, self._locked_lines(name))
+        if not sets:
             return None
-        ns = [g.size for g in groups]
-        pfa = self.pfa / self.settings.windows
+        pfa = self.pfa / (self.settings.windows * len(sets))
         best = None
         total = np.zeros(size)
         for n, (_, z, _) in enumerate(reversed(self._held), start=1):
             total += np.nan_to_num(z)
-            mean = total / n
-            stat = sum(float(np.max(mean[g])) for g in groups)
-            ev = Evidence(n, stat, detection.max_sum_threshold(ns, pfa, n_avg=n), envelope)
-            if best is None or ev.statistic / ev.threshold > best.statistic / best.threshold:
-                best = ev
+            for k in sets:
+                ev = Evidence(n, float(total[k].sum()) / n, detection.gamma_threshold(n * k.size, pfa) / n, envelope)
+                if best is None or ev.statistic / ev.threshold > best.statistic / best.threshold:
+                    best = ev
         return best
+
+    def _locked_lines(self, name):
+        """The band's load-zone lines that do not slip (axle orders): k × the axle rate, k = 1..shaft_lines,
+        for the inner race, which turns with the axle through the load zone."""
+        rate = LOAD_ZONE_ORDER.get(name)
+        return () if rate is None else tuple(k * rate for k in range(1, self.settings.shaft_lines + 1))
 
     def judge(self, t_end_s, bands, comb_only, outer_active):
         """Explain away the comb-only inner-race and roller detections of this window (``comb_only``: the

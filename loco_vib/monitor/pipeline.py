@@ -518,25 +518,49 @@ class WindowAnalyzer:
     def own_line_bins(self, name, n_ses, k_max, other, other_order=None):
         """[bin indices]: one group per merged SES window (``n_ses`` bins per axle order, bins 1..k_max)
         of bearing band ``name``'s lines (harmonics and sidebands within the slip tolerance), without
-        the bins that a line of band ``other``'s family (``_line_family``) reaches. What is left holds
+        the bins that a line of band ``other``'s family reaches (``free_of``). What is left holds
         lines only ``name`` itself makes: beside an outer-race spall, 3×BPFI's window holds 4×BPFO
-        (1.2 % away), and the window of the roller's 2×BSF + FTF sideband reaches BPFO. With
-        ``other_order``, the measured fundamental of ``other`` (axle orders), a line reaches 1.5 bins
-        of leakage plus the measurement's half bin times its harmonic number; without, the slip
-        tolerance and 1.5 bins. Empty groups are dropped."""
+        (1.2 % away), and the window of the roller's 2×BSF + FTF sideband reaches BPFO. Empty groups
+        are dropped."""
         spec = self.specs[name]
+        wins = _term_windows(spec.terms, spec.order, n_ses, self.settings.slip_tolerance, 1, k_max)
+        free = self.free_of(other, n_ses, k_max, other_order)
+        groups = [np.arange(a, b + 1) for a, b in detection.merge_windows([(a, b) for a, b, _ in wins])]
+        return [g[free[g]] for g in groups if free[g].any()]
+
+    def free_of(self, other, n_ses, k_max, other_order=None):
+        """(k_max + 1,) bool over SES bins 0..k_max (``n_ses`` bins per axle order): True where no line of
+        band ``other``'s family (``_line_family``) reaches. With ``other_order``, the measured
+        fundamental of ``other`` (axle orders), a line reaches 1.5 bins of leakage plus the
+        measurement's half bin times its harmonic number; without, the slip tolerance and 1.5 bins."""
         tol = self.settings.slip_tolerance
-        wins = _term_windows(spec.terms, spec.order, n_ses, tol, 1, k_max)
         k = np.arange(k_max + 1)
         free = np.ones(k_max + 1, bool)
         for line in self._line_family(other, 0, n_ses, o_max=k_max / n_ses, measured_carrier=other_order):
-            if other_order:
-                reach = 1.5 + 0.5 * line / other_order
-            else:
-                reach = tol * line * n_ses + 1.5
+            reach = 1.5 + 0.5 * line / other_order if other_order else tol * line * n_ses + 1.5
             free &= np.abs(k - line * n_ses) > reach
-        groups = [np.arange(a, b + 1) for a, b in detection.merge_windows([(a, b) for a, b, _ in wins])]
-        return [g[free[g]] for g in groups if free[g].any()]
+        return free
+
+    def common_slip_lines(self, name, n_ses, k_max, free, locked=()):
+        """[bin indices]: one set per common slip of bearing band ``name``'s lines, on a grid of slip
+        factors ρ over 1 ± the slip tolerance in steps that move its highest slipping line by one bin.
+        A bearing's lines slip together: every term's h × order is scaled by the same ρ, its shift
+        (sideband spacing) is not. ``locked``: lines that do not slip (axle orders), added to every set.
+        Bins outside 1..k_max or not ``free`` ((k_max + 1,) bool) are left out; empty sets dropped."""
+        spec = self.specs[name]
+        carriers = [t.h * spec.order * n_ses for t in spec.terms if t.slips and t.h > 0]
+        tol = self.settings.slip_tolerance
+        steps = int(math.ceil(tol * max(carriers, default=0.0)))
+        out = []
+        for rho in 1.0 + tol * np.linspace(-1.0, 1.0, 2 * steps + 1):
+            pos = [(t.h * spec.order * (rho if t.slips else 1.0) + t.shift) * n_ses for t in spec.terms]
+            pos += [o * n_ses for o in locked]
+            k = np.unique(np.rint(pos).astype(int))
+            k = k[(k >= 1) & (k <= k_max)]
+            k = k[free[k]]
+            if k.size:
+                out.append(k)
+        return out
 
     def _covered(self, name, orders, n_rev, o_max):
         """Every order of ``orders`` lies within max(1.5 bins, slip tolerance) of a line of band
