@@ -1,8 +1,10 @@
 """The long-record evidence for a second bearing fault beside an outer-race one (loco_vib.monitor.long_record):
 its false-alarm rate on noise against the set P_fa (binomial bound), a genuine second signature found
-over several windows that no single window shows, cross-talk at the outer race's lines left out, the
-gate in the streaming monitor (a test that fails on the code before it), and its settings as
-parameters with ranges (one table)."""
+over several windows that no single window shows, cross-talk at the outer race's lines and at the
+cage harmonics left out, the axle-rate lines of an amplitude-modulated envelope against the closed
+form, the outer + inner compound of bench_scores recovered (fails on the code before it), the gate in
+the streaming monitor (a test that fails on the code before it), and its settings as parameters
+with ranges (one table)."""
 import dataclasses
 
 import numpy as np
@@ -11,8 +13,8 @@ import pytest
 from loco_vib.monitor import MonitorSettings, PointMonitor
 from loco_vib.monitor.long_record import (LONG_RECORD_SPECS, EXPLAINING_BAND, LongRecordEvidence,
                                           LongRecordSettings)
-from loco_vib.monitor.detection import merge_windows
-from loco_vib.monitor.pipeline import WindowAnalyzer, _term_windows
+from loco_vib.monitor import detection, envelope
+from loco_vib.monitor.pipeline import WindowAnalyzer
 from loco_vib.sim.settings import SettingError
 
 N_SES = 10            # SES bins per axle order (10 axle revolutions in a 1 s window at 3200 rpm)
@@ -55,8 +57,10 @@ def fill(ev, zs, first=0):
         assert ev.add(float(i), i + 1.0 - 1e-3, AXLE_HZ, z, N_SES)
 
 
-def test_false_alarm_rate_on_noise_is_within_the_set_probability():
-    """Noise only: over the scan of n = 1..N windows (Bonferroni) the evidence stands at most at P_fa."""
+@pytest.mark.parametrize('band', ['bearing_inner_race', 'bearing_roller'])
+def test_false_alarm_rate_on_noise_is_within_the_set_probability(band):
+    """Noise only: over the scan of n = 1..N windows and of the common slips (Bonferroni) the evidence
+    stands at most at P_fa, and not far below it (the Gamma threshold of each set is exact)."""
     pfa = 0.05
     settings = MonitorSettings(false_alarm_probability=pfa, long_record=LongRecordSettings(windows=8))
     rng = np.random.default_rng(3)
@@ -64,19 +68,29 @@ def test_false_alarm_rate_on_noise_is_within_the_set_probability():
     for _ in range(trials):
         ev = evidence_of(settings)
         fill(ev, noise_windows(rng, 8))
-        hits += ev.evidence('bearing_inner_race').stands
+        hits += ev.evidence(band).stands
     # binomial: the rate is at most pfa (4 σ above it would fail); Bonferroni makes it lower
-    assert hits / trials < pfa + 4 * np.sqrt(pfa * (1 - pfa) / trials)
+    assert pfa / 10 < hits / trials < pfa + 4 * np.sqrt(pfa * (1 - pfa) / trials)
+
+
+def test_one_set_of_averaged_bins_has_the_gamma_law():
+    """The threshold of one set of L bins averaged over n windows: n × the sum is Gamma(n·L, 1), so the
+    rate above it matches P_fa in Monte Carlo (the per-set law the Bonferroni split rests on)."""
+    rng = np.random.default_rng(13)
+    n, L, pfa, trials = 6, 8, 0.01, 200_000
+    s = rng.exponential(size=(trials, n, L)).mean(axis=1).sum(axis=1)
+    rate = float(np.mean(s > detection.gamma_threshold(n * L, pfa) / n))
+    assert abs(rate - pfa) < 4 * np.sqrt(pfa * (1 - pfa) / trials)
 
 
 def test_a_second_signature_too_weak_for_one_window_stands_over_the_record():
-    """Inner-race lines at 3× the floor: no single window shows them; 8 windows averaged do."""
+    """Inner-race lines at 2.5× the floor: no single window shows them; 8 windows averaged do."""
     settings = MonitorSettings(long_record=LongRecordSettings(windows=8))
     rng = np.random.default_rng(5)
     one, eight = 0, 0
     for _ in range(40):
         ev = evidence_of(settings)
-        zs = noise_windows(rng, 8, inner_race_bins(ev.analyzer), power=3.0)
+        zs = noise_windows(rng, 8, inner_race_bins(ev.analyzer), power=2.5)
         fill(ev, zs[:1])
         one += ev.evidence('bearing_inner_race').stands
         fill(ev, zs[1:], first=1)
@@ -96,12 +110,76 @@ def test_lines_of_the_outer_race_are_not_evidence_for_the_inner_race():
     fill(ev, noise_windows(rng, 8, outer, power=40.0))
     got = ev.evidence('bearing_inner_race')
     assert not got.stands
-    # the same record with every slip window of the inner race's lines searched (nothing left out)
-    spec, wa = ev.analyzer.specs['bearing_inner_race'], ev.analyzer
-    windows = _term_windows(spec.terms, spec.order, N_SES, wa.settings.slip_tolerance, 1, K_MAX)
-    mean = np.array(ev.spectra).mean(axis=0)
-    assert sum(float(np.max(mean[a:b + 1])) for a, b in merge_windows([(a, b) for a, b, _ in windows])) \
-        > 2 * got.threshold
+    # the same record with no bin left out
+    sets = ev.analyzer.common_slip_lines('bearing_inner_race', N_SES, K_MAX, np.ones(K_MAX + 1, bool))
+    mean = np.nan_to_num(np.array(ev.spectra)).mean(axis=0)
+    assert max(mean[k].sum() / (detection.gamma_threshold(8 * k.size, 1e-3 / (8 * len(sets))) / 8)
+               for k in sets) > 2
+
+
+def cage_harmonic_bins(analyzer, k_max=K_MAX):
+    """Bins of every cage harmonic k·FTF: the outer-race spall's pocket-play and jitter cross-talk."""
+    f = analyzer.inputs.bearing.ftf_order
+    return [bin_of(h * f) for h in range(1, int(k_max / N_SES / f) + 1)]
+
+
+def inner_race_signature_bins(analyzer, slip):
+    """The inner race's lines at one common slip: h × BPFI × slip (h = 1, 2) and their sidebands at exactly
+    ±1 axle order, and the axle-rate lines 1 and 2 (which do not slip)."""
+    f = analyzer.inputs.bearing.bpfi_order * slip
+    return [bin_of(h * f + s) for h in (1, 2) for s in (-1, 0, 1)] + [bin_of(1.0), bin_of(2.0)]
+
+
+def test_a_signature_at_one_slip_outweighs_a_cage_comb_of_the_same_power():
+    """The same mean power (2.5× the floor) on every cage harmonic k·FTF (the outer race's cross-talk; 23·FTF
+    is 0.24 % from BPFI, and a quarter of all bins is a cage harmonic) and on an inner-race signature
+    slipped by 1.5 %. The signature's lines lie at one slip with exact ±1-order sidebands and axle-rate
+    lines, the comb's only by chance (BPFI ± 1 are 20.6 and 25.3·FTF): over 8 windows every signature
+    stands, and the comb's evidence is well below the signature's (median S/T 1.0 against 1.4)."""
+    settings = MonitorSettings(long_record=LongRecordSettings(windows=8))
+    rng = np.random.default_rng(21)
+    signature, comb = [], []
+    for _ in range(30):
+        ev = evidence_of(settings)
+        fill(ev, noise_windows(rng, 8, inner_race_signature_bins(ev.analyzer, 1.015), power=2.5))
+        signature.append(ev.evidence('bearing_inner_race'))
+        ev = evidence_of(settings)
+        fill(ev, noise_windows(rng, 8, cage_harmonic_bins(ev.analyzer), power=2.5))
+        comb.append(ev.evidence('bearing_inner_race'))
+    assert all(e.stands for e in signature)
+    margin = [np.median([e.statistic / e.threshold for e in es]) for es in (signature, comb)]
+    assert margin[1] < 0.8 * margin[0]
+
+
+def _modulated_band_ses(rng, m, n_rev=N_SES, size=2 ** 14):
+    """The SES (S, F) of white noise whose amplitude is modulated at the axle rate, a(θ) = 1 + m·cos θ over
+    n_rev axle revolutions, in a demodulation band of 2·K_MAX bins."""
+    theta = 2 * np.pi * n_rev * np.arange(size) / size
+    x = (1 + m * np.cos(theta)) * rng.standard_normal(size)
+    S, F, _ = envelope.ses(np.fft.rfft(x)[size // 8:size // 8 + 2 * K_MAX])
+    return S, F
+
+
+def test_axle_rate_lines_of_a_load_zone_modulation_match_the_closed_form():
+    """The load zone modulating a band's amplitude at the axle rate, a(θ) = 1 + m·cos θ: its squared
+    envelope a² = 1 + m²/2 + 2m·cos θ + (m²/2)·cos 2θ has lines at axle orders 1 and 2 only, with
+    modulation indices 2m/(1 + m²/2) and (m²/2)/(1 + m²/2). Through the monitor's SES they sit on bins
+    n_ses and 2·n_ses with those indices (2|SES(k)|/SES(0), the complex SES averaged over 32 windows of
+    the same phase; m = 1: 4/3 and 1/3, within 10 %), and none at order 3. A weak one (m = 0.1) makes
+    the inner race's evidence stand with the axle-rate lines counted (long_record.shaft_lines 2) and
+    not without them (0)."""
+    rng = np.random.default_rng(4)
+    mean_ses = np.mean([_modulated_band_ses(rng, 1.0)[0] for _ in range(32)], axis=0)
+    index = 2 * np.abs(mean_ses[[N_SES, 2 * N_SES, 3 * N_SES]]) / mean_ses[0].real
+    np.testing.assert_allclose(index[:2], [4 / 3, 1 / 3], rtol=0.1)
+    assert index[2] < 0.05
+    ev = {k: evidence_of(MonitorSettings(long_record=LongRecordSettings(windows=8, shaft_lines=k))) for k in (0, 2)}
+    for i in range(8):
+        S, F = _modulated_band_ses(rng, 0.1)
+        z, _c = envelope.normalized_ses(S, F, 1, K_MAX)
+        for e in ev.values():
+            assert e.add(float(i), i + 0.999, AXLE_HZ, z[:K_MAX + 1], N_SES)
+    assert ev[2].evidence('bearing_inner_race').stands and not ev[0].evidence('bearing_inner_race').stands
 
 
 def test_the_measured_bpfo_places_the_mask():
@@ -109,11 +187,12 @@ def test_the_measured_bpfo_places_the_mask():
     leakage and half a bin per harmonic number), not its whole slip window."""
     wa = WindowAnalyzer()
     f = wa.inputs.bearing.bpfo_order
-    free = np.concatenate(wa.own_line_bins('bearing_roller', N_SES, K_MAX, EXPLAINING_BAND, f))
-    near = free[np.abs(free - f * N_SES) < 2.0]
-    assert near.size == 0
-    slip = np.concatenate(wa.own_line_bins('bearing_roller', N_SES, K_MAX, EXPLAINING_BAND))
-    assert set(slip) < set(free)                 # the slip window leaves out more
+    free = wa.free_of(EXPLAINING_BAND, N_SES, K_MAX, f)
+    k = np.arange(K_MAX + 1)
+    assert not free[np.abs(k - f * N_SES) < 2.0].any()
+    assert free[np.abs(k - f * N_SES) > 2.5 + 1e-9][:60].all()
+    slip = wa.free_of(EXPLAINING_BAND, N_SES, K_MAX)
+    assert set(np.flatnonzero(slip)) < set(np.flatnonzero(free))       # the slip window leaves out more
 
 
 def test_speed_change_and_overlap_start_or_skip():
@@ -128,6 +207,48 @@ def test_speed_change_and_overlap_start_or_skip():
     assert len(ev.spectra) == 1
     assert ev.add(3.0 + 5e-5, 4.0, AXLE_HZ * 1.05, z[:400], N_SES)   # another SES length: a new record
     assert len(ev.spectra) == 1
+
+
+# -- the bench's compound on the simulator ----------------------------------------------------
+
+ONSET_S = 4.0
+
+
+def _evidence_after_onset(tmp_path, seed, faults, monkeypatch):
+    """Simulate bench_scores' constant-speed run (12 s, 3200 rpm, ``faults`` on bearing_left from 4 s) and
+    return the inner race's long-record S/T on bearing_left at every window from 1 s after the onset."""
+    from loco_vib.cli import main as cli_main
+    from loco_vib.monitor import analyze_bag
+    from loco_vib.monitor.long_record import LongRecordEvidence
+    from loco_vib.score.reference import reference_settings
+    argv = ['simulate', '--duration', '12', '--seed', str(seed), '--quiet', '--out', str(tmp_path / 'run'),
+            '--start-time-ns', '1700000000000000000']
+    for fault in faults:
+        argv += ['--fault', f'{fault}@bearing_left:0.1@{ONSET_S:g}']
+    assert cli_main(argv) == 0
+    margins, add = [], LongRecordEvidence.add
+
+    def spy(self, t_start_s, *args):
+        took = add(self, t_start_s, *args)
+        if took and t_start_s >= ONSET_S + 1.0:
+            ev = self.evidence('bearing_inner_race')
+            margins.append(ev.statistic / ev.threshold)
+        return took
+    monkeypatch.setattr(LongRecordEvidence, 'add', spy)
+    analyze_bag(str(tmp_path / 'run'), points=['bearing_left'], settings=reference_settings())
+    return np.array(margins)
+
+
+def test_the_compounds_inner_race_stands_and_the_outer_races_cross_talk_does_not(tmp_path, monkeypatch):
+    """bench_scores' outer + inner compound at its default seed (27): before the common slip and the axle-rate
+    lines its inner-race evidence peaked at 0.99 of the threshold and the inner race was missed; now it
+    stands. Beside the outer-race spall alone (seed 22) the cross-talk stays well below (measured 0.70)."""
+    compound = _evidence_after_onset(tmp_path / 'compound', 27, ('outer_race', 'inner_race'), monkeypatch)
+    monkeypatch.undo()
+    outer = _evidence_after_onset(tmp_path / 'outer', 22, ('outer_race',), monkeypatch)
+    assert compound.size >= 5 and outer.size >= 5
+    assert compound.max() > 1.1 and np.median(compound) > 1.0
+    assert outer.max() < 0.85
 
 
 # -- the gate in the streaming monitor ---------------------------------------------------------

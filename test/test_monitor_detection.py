@@ -28,29 +28,6 @@ def test_sum_of_maxima_threshold_matches_monte_carlo(ns):
         assert abs(rate - pfa) < 4 * sigma
 
 
-@pytest.mark.parametrize('ns, n_avg', [((6, 10, 6, 3), 6), ((4, 12, 8), 2), ((5,), 8)])
-def test_sum_of_maxima_of_averaged_bins_matches_monte_carlo(ns, n_avg):
-    """Bins averaged over n_avg non-overlapping windows (the long-record evidence): each bin the mean of
-    n_avg Exp(1), i.e. Gamma(n_avg, 1/n_avg); the sum over windows of their maxima, simulated."""
-    rng = np.random.default_rng(11)
-    n_mc = 200_000
-    s = sum(rng.exponential(size=(n_mc, n, n_avg)).mean(axis=2).max(axis=1) for n in ns)
-    for pfa in (0.05, 2e-3):
-        T = detection.max_sum_threshold(ns, pfa, n_avg=n_avg)
-        rate = float(np.mean(s > T))
-        assert abs(rate - pfa) < 4 * math.sqrt(pfa * (1 - pfa) / n_mc)
-
-
-def test_averaged_single_bin_threshold_is_the_gamma_quantile():
-    # one bin, mean of n Exp(1): 2n × mean ~ χ²(2n), so T = χ²_isf(pfa, 2n) / 2n
-    for n_avg in (2, 7, 30):
-        T = detection.max_sum_threshold([1], 1e-3, n_avg=n_avg)
-        assert T == pytest.approx(stats.chi2.isf(1e-3, 2 * n_avg) / (2 * n_avg), rel=1e-9)
-    assert detection.max_sum_threshold([3, 4], 1e-3, n_avg=1) == detection.max_sum_threshold([3, 4], 1e-3)
-    with pytest.raises(ValueError, match='n_avg >= 1'):
-        detection.max_sum_threshold([3], 1e-3, n_avg=0)
-
-
 def test_gamma_and_f_thresholds():
     assert stats.gamma.sf(detection.gamma_threshold(18, 1e-3), 18) == pytest.approx(1e-3)
     rng = np.random.default_rng(3)

@@ -7,8 +7,6 @@ null hypothesis (noise only). Several lines of a band are combined:
   statistic is S = Σ_h max_h. Its null law is the convolution of the laws of the maxima
   (CDF (1 − e^{−x})^{n_h}), computed numerically; the threshold T solves P(S > T) = P_fa, so the
   per-band, per-window false-alarm probability is P_fa whatever the number of bins searched.
-  The same for bins averaged over n non-overlapping windows (each bin Gamma(n, 1/n); the
-  long-record evidence of ``long_record``).
 * exact lines (shaft-locked, no slip) → S = Σ z ~ Gamma(n, 1).
 * coherent comb against the surrounding bins → F-test.
 """
@@ -22,38 +20,25 @@ from scipy import stats
 STATES = ('ok', 'warn', 'alarm')
 
 
-def _max_cdf(x, n, n_avg):
-    """CDF of the maximum of n iid bins, each the mean of n_avg iid Exp(1) (Gamma(n_avg, 1/n_avg)), at x ≥ 0."""
-    if n_avg == 1:
-        return np.where(x > 0, 1.0 + np.expm1(n * np.log(-np.expm1(-np.maximum(x, 1e-300)))), 0.0)
-    with np.errstate(divide='ignore'):
-        return np.exp(n * stats.gamma.logcdf(x, n_avg, scale=1.0 / n_avg))
-
-
 @lru_cache(maxsize=4096)
-def _max_sum_threshold(ns, pfa, n_avg=1):
+def _max_sum_threshold(ns, pfa):
     ns = tuple(int(n) for n in ns if n > 0)
     if not ns:
         return float('inf')
     if len(ns) == 1:
         n = ns[0]
-        # P(max > T) = 1 - F(T)^n = pfa, F the CDF of one bin
-        q = -math.expm1(math.log1p(-pfa) / n)
-        if n_avg == 1:
-            return float(-math.log(q))
-        return float(stats.gamma.isf(q, n_avg, scale=1.0 / n_avg))
+        # P(max > T) = 1 - (1 - e^-T)^n = pfa
+        return float(-math.log(-math.expm1(math.log1p(-pfa) / n)))
     # grid wide enough for the tail: the sum of maxima is below H·(ln n_max + 30)
     xmax = len(ns) * (math.log(max(ns)) + 2.0) - math.log(pfa) + 25.0
     dx = 0.01
     x = np.arange(0.0, xmax, dx)
-    # averaged bins have a narrow law: their masses are centred on the grid points (a mass at the
-    # upper end of its cell would bias the sum of len(ns) maxima by len(ns)·dx/2, several per cent
-    # of the false-alarm rate at T; checked against Monte Carlo in test_monitor_detection.py)
-    edge = x if n_avg == 1 else x + 0.5 * dx
     pdf = None
     for n in ns:
-        # pdf of the maximum of n bins, as probability masses on the grid
-        mass = np.diff(np.concatenate(([0.0], _max_cdf(edge, n, n_avg))))
+        # pdf of the maximum of n exponentials, as probability masses on the grid
+        cdf = -np.expm1(n * np.log(-np.expm1(-np.maximum(x, 1e-300))))
+        cdf = np.where(x > 0, 1.0 - cdf, 0.0)
+        mass = np.diff(np.concatenate(([0.0], cdf)))
         mass = np.clip(mass, 0.0, None)
         if pdf is None:
             pdf = mass
@@ -75,14 +60,9 @@ def _max_sum_threshold(ns, pfa, n_avg=1):
     return float(x[i - 1] + frac * dx)
 
 
-def max_sum_threshold(ns, pfa, n_avg=1):
-    """Threshold for S = Σ_h max over n_h iid bins such that P(S > T) = pfa; each bin Exp(1), or with
-    n_avg > 1 the mean of n_avg independent Exp(1) (a normalised power averaged over n_avg
-    non-overlapping windows: Gamma(n_avg, 1/n_avg))."""
-    n_avg = int(n_avg)
-    if n_avg < 1:
-        raise ValueError(f'max_sum_threshold needs n_avg >= 1, got {n_avg!r}')
-    return _max_sum_threshold(tuple(sorted(int(n) for n in ns)), float(pfa), n_avg)
+def max_sum_threshold(ns, pfa):
+    """Threshold for S = Σ_h max over n_h iid Exp(1) bins such that P(S > T) = pfa."""
+    return _max_sum_threshold(tuple(sorted(int(n) for n in ns)), float(pfa))
 
 
 @lru_cache(maxsize=4096)

@@ -9,14 +9,30 @@ normalised squared-envelope powers at BPFI, 2×BPFI and their ±1-order sideband
 their null mean in an outer + inner compound and not beside the outer race alone.
 
 ``LongRecordEvidence`` keeps the normalised SES z (``WindowAnalyzer.analyze``'s ``ses_z``) of the
-last N non-overlapping windows at a near-constant speed. The evidence for band B is, for each of
-the n = 1..N most recent windows, S_n = Σ over B's lines of the maximum, within the slip tolerance,
-of z averaged over the n windows; the bins an outer-race line reaches are left out
-(``WindowAnalyzer.own_line_bins``; around the BPFO harmonics measured in the windows held, else
-their slip windows). Under the null each averaged bin is Gamma(n, 1/n), so S_n
-is a sum of maxima with the threshold of ``detection.max_sum_threshold(..., n_avg=n)``; the N
-values of n share the monitor's P_fa (Bonferroni). The evidence stands when one S_n is above its
-threshold: a strong second spall is confirmed within a window or two, a weak one after more.
+last N non-overlapping windows at a near-constant speed. A bearing's lines slip together: the
+evidence for band B tries each common slip factor ρ on a grid over 1 ± the slip tolerance
+(``WindowAnalyzer.common_slip_lines``: every line's h × fault order scaled by ρ, its sideband
+shift exact), and for the inner race adds the lines at exactly k × the axle rate, k = 1..
+``long_record.shaft_lines``: the spall turns with the axle through the load zone, which modulates
+its impacts at the shaft rate, slip or no slip. The bins an outer-race line reaches are left out
+(``WindowAnalyzer.free_of``; around the BPFO harmonics measured in the windows held, else their
+slip windows). For each of the n = 1..N most recent windows and each ρ, S = Σ over that set's L
+bins of z averaged over the n windows; under the null n·S is Gamma(n·L, 1), threshold
+``detection.gamma_threshold(n·L, P_fa / (N·m)) / n`` for the m slip factors and the N values of n
+(Bonferroni). The evidence stands when one S is above its threshold: a strong second spall is
+confirmed within a window or two, a weak one after more.
+
+Measured on bench_scores' runs (bearing_left, windows from 1 s after the onset, averaged): the
+lines at exactly 1 and 2 axle orders carry 2.8 and 2.1 times the floor in the outer + inner
+compound (tuning seeds; 2.4 and 1.7 on the default ones), 5.2 and 4.5 with the inner race alone,
+and 0.5–1.1 beside the outer race alone and on the healthy run: the outer race's cross-talk, cage
+harmonics k·FTF spread by the jitter, carries no shaft-rate modulation. Its envelope lines
+near BPFI are not at one slip with ±1-order sidebands either. Searched at one common slip instead
+of each line's own slip window, the compound's inner-race lines stand where the sum of
+independent maxima did not (its best S/T on the default seeds 0.99 → 1.3), while the cross-talk
+stays at 0.7 at most. The roller's lines at one slip leave the cross-talk as it was (0.6–0.7), but
+beside the outer race they give the outer + roller compound no more evidence than the outer race
+alone: its envelope shows none of the roller spall's lines (README, Known limits).
 
 In a window in which the outer race is flagged (warn or alarm, or at warn or above in this
 window), an inner-race or roller detection by the comb test alone stands only with its own

@@ -515,24 +515,13 @@ class WindowAnalyzer:
                     bands[nb_].explained_by = na
                     break
 
-    def own_line_bins(self, name, n_ses, k_max, other, other_order=None):
-        """[bin indices]: one group per merged SES window (``n_ses`` bins per axle order, bins 1..k_max)
-        of bearing band ``name``'s lines (harmonics and sidebands within the slip tolerance), without
-        the bins that a line of band ``other``'s family reaches (``free_of``). What is left holds
-        lines only ``name`` itself makes: beside an outer-race spall, 3×BPFI's window holds 4×BPFO
-        (1.2 % away), and the window of the roller's 2×BSF + FTF sideband reaches BPFO. Empty groups
-        are dropped."""
-        spec = self.specs[name]
-        wins = _term_windows(spec.terms, spec.order, n_ses, self.settings.slip_tolerance, 1, k_max)
-        free = self.free_of(other, n_ses, k_max, other_order)
-        groups = [np.arange(a, b + 1) for a, b in detection.merge_windows([(a, b) for a, b, _ in wins])]
-        return [g[free[g]] for g in groups if free[g].any()]
-
     def free_of(self, other, n_ses, k_max, other_order=None):
         """(k_max + 1,) bool over SES bins 0..k_max (``n_ses`` bins per axle order): True where no line of
-        band ``other``'s family (``_line_family``) reaches. With ``other_order``, the measured
-        fundamental of ``other`` (axle orders), a line reaches 1.5 bins of leakage plus the
-        measurement's half bin times its harmonic number; without, the slip tolerance and 1.5 bins."""
+        band ``other``'s family (``_line_family``) reaches: what is left holds lines only another band
+        makes (beside an outer-race spall, 3×BPFI lies 1.2 % from 4×BPFO, and the roller's 2×BSF + FTF
+        sideband 0.32 orders from BPFO). With ``other_order``, the measured fundamental of ``other``
+        (axle orders), a line reaches 1.5 bins of leakage plus the measurement's half bin times its
+        harmonic number; without, the slip tolerance and 1.5 bins."""
         tol = self.settings.slip_tolerance
         k = np.arange(k_max + 1)
         free = np.ones(k_max + 1, bool)
