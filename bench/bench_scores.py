@@ -3,6 +3,7 @@
     python -m bench.bench_scores [BAG ...] [--json FILE] [--out DIR] [--duration S] [--healthy-duration S]
     python -m bench.bench_scores --scenarios [NAME ...] --out DIR [--seed-offset N] [--json FILE]
     ... [--long-record-windows N]    the monitor's long_record.windows (0: off; a before/after on the same bags)
+    ... [--long-record-shaft-lines K]    its long_record.shaft_lines (0: the inner race's catalogue lines alone)
 
 With bags (any truth bags: scenario runs, recordings), each is scored. Without, it first simulates
 the constant-speed fault runs (motor 3200 rpm, 2000 N·m, default excitation): one per fault kind,
@@ -200,13 +201,15 @@ def format_summaries(rows):
 
 
 def run(bags=None, out_dir=None, json_path=None, duration_s=DURATION_S, healthy_s=HEALTHY_DURATION_S,
-        scenarios=None, seed_offset=0, long_record_windows=None):
+        scenarios=None, seed_offset=0, long_record_windows=None, long_record_shaft_lines=None):
     """Score the bags given, or the constant-speed runs, or (scenarios: a list, [] = all) the scenario runs.
-    long_record_windows: the monitor's long_record.windows (None: its default; 0: off, the 1 s windows alone)."""
+    long_record_windows, long_record_shaft_lines: the monitor's long_record.windows (0: off, the 1 s
+    windows alone) and long_record.shaft_lines (None: their defaults)."""
     from loco_vib.monitor.long_record import LongRecordSettings
     from loco_vib.score.reference import reference_settings
-    settings = None if long_record_windows is None else reference_settings(
-        long_record=LongRecordSettings(windows=long_record_windows))
+    chosen = {k: v for k, v in (('windows', long_record_windows), ('shaft_lines', long_record_shaft_lines))
+              if v is not None}
+    settings = reference_settings(long_record=LongRecordSettings(**chosen)) if chosen else None
     t0 = time.perf_counter()
     tmp = None
     if not bags and out_dir is None:
@@ -244,10 +247,13 @@ def main(argv=None):
     p.add_argument('--healthy-duration', type=float, default=HEALTHY_DURATION_S, help='healthy run length, s')
     p.add_argument('--long-record-windows', type=int, metavar='N',
                    help="the monitor's long_record.windows (default: its default; 0: off, for a before/after)")
+    p.add_argument('--long-record-shaft-lines', type=int, metavar='K',
+                   help="the monitor's long_record.shaft_lines (default: its default; 0: none)")
     a = p.parse_args(argv)
     if a.scenarios is not None and a.bags:
         p.error('--scenarios simulates its own runs: no BAG with it')
-    run(a.bags, a.out, a.json, a.duration, a.healthy_duration, a.scenarios, a.seed_offset, a.long_record_windows)
+    run(a.bags, a.out, a.json, a.duration, a.healthy_duration, a.scenarios, a.seed_offset, a.long_record_windows,
+        a.long_record_shaft_lines)
     return 0
 
 
