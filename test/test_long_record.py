@@ -323,6 +323,10 @@ def test_settings_come_from_the_specs_and_are_refused_outside_their_range():
         LongRecordSettings(windows=65)
     with pytest.raises(SettingError, match=r'^long_record.speed_tolerance: 0.5 is above the maximum 0.2$'):
         LongRecordSettings(speed_tolerance=0.5)
+    with pytest.raises(SettingError, match=r'^long_record.shaft_lines: 9 is above the maximum 8$'):
+        LongRecordSettings(shaft_lines=9)
+    with pytest.raises(SettingError, match=r'^long_record.shaft_lines: -1 is below the minimum 0$'):
+        LongRecordSettings(shaft_lines=-1)
     with pytest.raises(SettingError, match=r'^long_record.windows: must be an integer, got 2.5$'):
         LongRecordSettings(windows=2.5)
     assert LongRecordSettings.from_parameters({'long_record.windows': 3, 'other': 1}).windows == 3
@@ -343,8 +347,9 @@ def test_monitor_node_takes_and_refuses_long_record_parameters():
     with RosGraph(domain_id=71) as g:
         node = g.start(['monitor', '--ros-args', '-p', 'long_record.windows:=4'])
         g.wait_for_node('/loco_vib_monitor', timeout=30, process=node)
-        got = g.get_parameters('/loco_vib_monitor', ['long_record.windows', 'long_record.speed_tolerance'])
-        assert got == {'long_record.windows': 4, 'long_record.speed_tolerance': 0.02}
+        got = g.get_parameters('/loco_vib_monitor', ['long_record.windows', 'long_record.speed_tolerance',
+                                                     'long_record.shaft_lines'])
+        assert got == {'long_record.windows': 4, 'long_record.speed_tolerance': 0.02, 'long_record.shaft_lines': 2}
         (d,) = g.describe_parameters('/loco_vib_monitor', ['long_record.windows'])
         (r,) = d.integer_range
         assert (d.type, d.read_only, r.from_value, r.to_value) == (ParameterType.PARAMETER_INTEGER, True, 0, 64)
