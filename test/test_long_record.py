@@ -239,6 +239,7 @@ def _evidence_after_onset(tmp_path, seed, faults, monkeypatch):
     return np.array(margins)
 
 
+@pytest.mark.slow
 def test_the_compounds_inner_race_stands_and_the_outer_races_cross_talk_does_not(tmp_path, monkeypatch):
     """bench_scores' outer + inner compound at its default seed (27): before the common slip and the axle-rate
     lines its inner-race evidence peaked at 0.99 of the threshold and the inner race was missed; now it

@@ -518,7 +518,7 @@ class WindowAnalyzer:
     def free_of(self, other, n_ses, k_max, other_order=None):
         """(k_max + 1,) bool over SES bins 0..k_max (``n_ses`` bins per axle order): True where no line of
         band ``other``'s family (``_line_family``) reaches: what is left holds lines only another band
-        makes (beside an outer-race spall, 3×BPFI lies 1.2 % from 4×BPFO, and the roller's 2×BSF + FTF
+        makes (beside an outer-race spall, 3×BPFI lies 1.7 % above 4×BPFO, and the roller's 2×BSF + FTF
         sideband 0.32 orders from BPFO). With ``other_order``, the measured fundamental of ``other``
         (axle orders), a line reaches 1.5 bins of leakage plus the measurement's half bin times its
         harmonic number; without, the slip tolerance and 1.5 bins."""
