@@ -66,9 +66,11 @@ def quantized_bandwidth(bw_hz, base_hz=100.0):
     return base_hz * 2 ** (n / 2)
 
 
+@lru_cache(maxsize=256)
 def candidate_grid(lo_hz, hi_hz, min_bandwidth_hz, levels=(1.0, 2 ** 0.5, 2.0, 2 ** 1.5, 4.0), overlap=0.5):
-    """Candidate bands [(lo, hi)] in Hz: bandwidths min_bandwidth × levels, stepped by (1 − overlap)·B
-    on a grid anchored at 0 Hz (so grids of different windows share their bands)."""
+    """Candidate bands ((lo, hi), ...) in Hz: bandwidths min_bandwidth × levels, stepped by
+    (1 − overlap)·B on a grid anchored at 0 Hz (so grids of different windows share their bands).
+    Cached: the bandwidth is quantised (``quantized_bandwidth``), so a drive cycle asks for a few grids."""
     out = []
     for lev in levels:
         bw = min_bandwidth_hz * lev
@@ -78,23 +80,23 @@ def candidate_grid(lo_hz, hi_hz, min_bandwidth_hz, levels=(1.0, 2 ** 0.5, 2.0, 2
         while k * step + bw <= hi_hz + 1e-9:
             out.append((round(k * step, 6), round(k * step + bw, 6)))
             k += 1
-    return out
+    return tuple(out)
 
 
 def sk_map(X, hz_per_bin, grid):
-    """Spectral kurtosis of every candidate band of ``grid`` (Hz) on the order spectrum X."""
-    by_width = {}
-    for lo, hi in grid:
-        j0 = int(round(lo / hz_per_bin))
-        w = int(round((hi - lo) / hz_per_bin))
-        if j0 < 1 or w < 8 or j0 + w > X.size:
-            continue
-        by_width.setdefault(w, []).append((j0, (lo, hi)))
+    """Spectral kurtosis of every candidate band of ``grid`` (Hz, a sequence of (lo, hi)) on the order
+    spectrum X: {(lo, hi): sk}. The bands' bins: start round(lo / hz_per_bin), width
+    round((hi − lo) / hz_per_bin); bands narrower than 8 bins or outside 1..X.size are left out."""
+    edges = np.asarray(grid, dtype=float).reshape(-1, 2)
+    j0 = np.rint(edges[:, 0] / hz_per_bin).astype(np.intp)
+    w = np.rint((edges[:, 1] - edges[:, 0]) / hz_per_bin).astype(np.intp)
+    ok = (j0 >= 1) & (w >= 8) & (j0 + w <= X.size)
     out = {}
-    for w, items in by_width.items():
-        sk = batched_sk(X, [j for j, _ in items], w)
-        for (j, key), v in zip(items, sk):
-            out[key] = float(v)
+    for width in dict.fromkeys(w[ok].tolist()):          # the widths in the grid's order
+        sel = np.flatnonzero(ok & (w == width))
+        sk = batched_sk(X, j0[sel], width)
+        for i, v in zip(sel.tolist(), sk.tolist()):
+            out[grid[i]] = v
     return out
 
 

@@ -35,6 +35,7 @@ thresholds or a learned healthy baseline. Settings and result types: ``report``.
 """
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import fft as sfft
@@ -79,6 +80,12 @@ def _term_windows(terms, fundamental, n_rev, tol, k_min, k_max):
     return out
 
 
+@lru_cache(maxsize=4096)
+def _harmonic(n):
+    """The n-th harmonic number Σ_{j=1..n} 1/j: the null mean of the maximum of n Exp(1) bins."""
+    return sum(1.0 / j for j in range(1, n + 1))
+
+
 def _sum_of_maxima(z, windows, pfa):
     """Statistic Σ max z over merged windows, its threshold, its null mean, and the argmax bins."""
     merged = detection.merge_windows([(a, b) for a, b, _ in windows])
@@ -95,7 +102,7 @@ def _sum_of_maxima(z, windows, pfa):
         arg.append(a + i)
         n = b - a + 1
         ns.append(n)
-        null_mean += sum(1.0 / j for j in range(1, n + 1))
+        null_mean += _harmonic(n)
     thr = detection.max_sum_threshold(ns, pfa)
     return stat, thr, null_mean, arg
 
@@ -432,8 +439,9 @@ class WindowAnalyzer:
         the comb test (Bonferroni). ``ses_margins``: {band: statistic / threshold} of the envelope
         detections that stand (``_explain_away``). Returns the bands detected by their comb alone."""
         comb_hits = {}
+        zc = np.where(o.sync_dil, 0.0, o.z)          # the searched bins' z (synchronous bins excluded)
         for name in COMB_BANDS:
-            hit = self._comb_test(o, name, d0, dw, bands[name])
+            hit = self._comb_test(o, zc, name, d0, dw, bands[name])
             if hit is not None:
                 comb_hits[name] = hit
         self._explain_combs(o, d0, dw, bands, comb_hits, ses_margins)
@@ -445,11 +453,11 @@ class WindowAnalyzer:
                     comb_only.add(name)
         return comb_only
 
-    def _comb_test(self, o, name, d0, dw, br):
-        """The comb test of one bearing band; (margin, significant line bins) when it fires."""
+    def _comb_test(self, o, zc, name, d0, dw, br):
+        """The comb test of one bearing band on zc, the order spectrum's z with its synchronous bins
+        (dilated) zeroed; (margin, significant line bins) when it fires."""
         st = self.settings
         pfa, n_rev, sync_dil = o.pfa, o.n_rev, o.sync_dil
-        zc = np.where(sync_dil, 0.0, o.z)
         order = self.specs[name].order
         h0 = int(math.ceil(d0 / (order * n_rev)))
         h1 = int(math.floor((d0 + dw) / (order * n_rev)))
@@ -470,7 +478,7 @@ class WindowAnalyzer:
             stat_c += float(zc[a_ + i])
             arg_c.append(a_ + i)
             ns.append(nv)
-            null_c += sum(1.0 / j for j in range(1, nv + 1))
+            null_c += _harmonic(nv)
         if len(ns) < 2:
             return None
         thr_c = detection.max_sum_threshold(ns, pfa * COMB_SHARE)

@@ -60,19 +60,22 @@ def coherent_phasors(x, fs, band_hz, coherence):
     """x (C, n) channels (m/s²) at fs Hz → (C, C, nf) unit cross-spectral phasors S_cd/|S_cd| over the
     bins of band_hz (at most 0.45·fs), 0 where the coherence |S_cd|²/(S_cc·S_dd) is below
     ``coherence``; and the bins' frequencies (nf,) Hz. The estimate is scipy.signal.csd's (Welch,
-    segment length ``segment_length``) from ``welch.segment_spectra``: one transform per channel
-    instead of two per pair (66 pairs for 4 points × 3 axes; test_sensor_check_polarity checks it
-    against scipy.signal.csd and coherence)."""
-    from loco_vib.monitor.welch import segment_spectra
+    segment length ``segment_length``) from ``welch.segment_spectra`` and
+    ``welch.cross_spectral_matrix``: one transform per channel instead of two per pair (66 pairs for
+    4 points × 3 axes) and one matrix product per bin (test_sensor_check_polarity checks it against
+    scipy.signal.csd and coherence)."""
+    from loco_vib.monitor import welch
     x = np.asarray(x, dtype=float)
-    f, z = segment_spectra(x, fs, segment_length(fs, x.shape[1]))            # (C, F, K)
-    keep = (f >= band_hz[0]) & (f <= min(band_hz[1], 0.45 * fs))
-    z = z[:, keep]
-    s = np.einsum('ifk,jfk->ijf', z.conj(), z) / z.shape[-1]                  # csd(x_i, x_j) = conj(X_i)·X_j
-    auto = np.real(np.einsum('iif->if', s))
+    nperseg = segment_length(fs, x.shape[1])
+    f = np.fft.rfftfreq(nperseg, 1.0 / fs)
+    keep = np.flatnonzero((f >= band_hz[0]) & (f <= min(band_hz[1], 0.45 * fs)))
+    band = slice(keep[0], keep[-1] + 1) if keep.size else slice(0, 0)
+    f, s = welch.cross_spectral_matrix(x, fs, nperseg, band)                  # (nf, C, C): csd(x_c, x_d)
+    auto = np.diagonal(s, axis1=-2, axis2=-1).real                            # (nf, C)
     mag = np.abs(s)
-    g2 = mag ** 2 / np.maximum(auto[:, None] * auto[None, :], 1e-300)
-    return np.where(g2 >= coherence, s / np.maximum(mag, 1e-300), 0), f[keep]
+    g2 = mag ** 2 / np.maximum(auto[:, :, None] * auto[:, None, :], 1e-300)
+    unit = np.where(g2 >= coherence, s / np.maximum(mag, 1e-300), 0)
+    return np.moveaxis(unit, 0, -1), f
 
 
 def reference_phasors(phasors):
@@ -87,13 +90,17 @@ def reference_phasors(phasors):
     return np.where(ok, mean / np.maximum(length, 1e-300), 0)
 
 
-def axis_agreement(now, ref, i, others):
-    """Agreement of channel i with the channels ``others`` (indices of one other point's axes):
-    (mean cos(φ_now − φ_ref) over the bins coherent in both, number of such bins); (nan, 0) without any."""
-    u, r = now[i, others], ref[i, others]
-    both = (u != 0) & (r != 0)
-    n = int(np.count_nonzero(both))
-    return (float(np.mean(np.real(u[both] * np.conj(r[both])))) if n else float('nan')), n
+def point_agreement(now, ref, points):
+    """Agreement of every channel with each point's axes, for ``points`` points of 3 axes each (now and
+    ref (3·points, 3·points, nf) from ``coherent_phasors`` / ``reference_phasors``): (agreement, bins),
+    each (3·points, points): mean cos(φ_now − φ_ref) over the bins coherent in both (where either
+    phasor is 0 the product is 0, so summing all bins sums the coherent ones), and their number;
+    agreement nan without any."""
+    c = 3 * points
+    both = ((now != 0) & (ref != 0)).reshape(c, points, -1).sum(axis=-1)
+    total = np.real(now * np.conj(ref)).reshape(c, points, -1).sum(axis=-1)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        return np.where(both > 0, total / both, np.nan), both
 
 
 class PolarityCheck:
@@ -139,17 +146,15 @@ class PolarityCheck:
     def _judge(self, now):
         st = self.settings
         names = self._names
-        self.last_agreement = {}
+        agreement, bins = point_agreement(now, self._reference, len(names))
+        self.last_agreement = {(p, a): {q: (float(agreement[3 * ip + a, iq]), int(bins[3 * ip + a, iq]))
+                                        for iq, q in enumerate(names) if iq != ip}
+                               for ip, p in enumerate(names) for a in range(3)}
         out = {}
         for ip, p in enumerate(names):
             turned = []
             for a in range(3):
-                per_point = {}
-                for iq, q in enumerate(names):
-                    if iq != ip:
-                        per_point[q] = axis_agreement(now, self._reference, 3 * ip + a, slice(3 * iq, 3 * iq + 3))
-                self.last_agreement[(p, a)] = per_point
-                judged = [s for s, n in per_point.values() if n >= POLARITY_MIN_BINS]
+                judged = [s for s, n in self.last_agreement[(p, a)].values() if n >= POLARITY_MIN_BINS]
                 if len(judged) >= 2 and max(judged) < st.polarity_agreement:
                     turned.append((a, max(judged)))
             if turned:

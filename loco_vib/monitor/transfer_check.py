@@ -37,27 +37,38 @@ CROSS_GAIN_OTHERS_FRACTION = 0.5  # the pairs without the point may move by at m
 CROSS_GAIN_CELL_TOLERANCE_DB = 3.0  # a cell agrees with its pair's shift within this (the gain rule's ±3 dB)
 
 
-def transfer_spectra(windows, fs, nperseg=TRANSFER_NPERSEG):
+def transfer_spectra(windows, fs, nperseg=TRANSFER_NPERSEG, cells=None):
     """The transmissibility quantities of one window set: ``windows`` {point: (3, n) m/s²} of equal
     length, fs Hz. Returns (points sorted, pairs [(i, j)] indices into points with i < j, T (pairs, 3,
     F) dB = 10·log10(P_ii / P_jj), coherence (pairs, 3, F) in [0, 1], f (F,) Hz). The spectra are
     Welch's (Hann, ``nperseg`` samples, 50 % overlap, de-meaned segments: what scipy.signal.welch and
-    csd average), from one scipy.signal.stft per channel: welch and csd would transform each channel
-    once per pair it is in (4 × the FFTs for 4 points); the scaling cancels in T and the coherence."""
-    from loco_vib.monitor.welch import segment_spectra
+    csd average), from one transform per channel and one matrix product per axis and frequency for
+    every pair (``welch.cross_spectral_matrix``; welch and csd would transform each channel once per
+    pair it is in, 4 × the FFTs for 4 points); the scaling cancels in T and the coherence.
+    ``cells`` (3, F) bool: compute the pairs' spectra only on those (axis, frequency) cells (the
+    others: T nan, coherence 0), e.g. where a reference was coherent (``pair_shifts`` judges no
+    other cell); None: every cell."""
+    from loco_vib.monitor.welch import cross_spectral_matrix
     names = sorted(windows)
     x = np.array([np.asarray(windows[p], dtype=float) for p in names])         # (P, 3, n)
     seg = min(nperseg, x.shape[-1])
-    f, z = segment_spectra(x, fs, seg)                                          # (P, 3, F, segments)
-    pxx = np.maximum(np.mean(np.abs(z) ** 2, axis=-1), 1e-300)
+    n_f = seg // 2 + 1
+    f = np.fft.rfftfreq(seg, 1.0 / fs)
     pairs = list(combinations(range(len(names)), 2))
+    T, coherence = np.full((len(pairs), 3, n_f), np.nan), np.zeros((len(pairs), 3, n_f))
     if not pairs:
-        return names, pairs, np.zeros((0, 3, f.size)), np.zeros((0, 3, f.size)), f
+        return names, pairs, T, coherence, f
     first, second = [i for i, _ in pairs], [j for _, j in pairs]
-    pxy = np.mean(z[first] * np.conj(z[second]), axis=-1)
-    pi, pj = pxx[first], pxx[second]
-    coherence = np.clip(np.abs(pxy) ** 2 / (pi * pj), 0.0, 1.0)
-    return names, pairs, 10.0 * np.log10(pi / pj), coherence, f
+    for axis in range(3):
+        bins = slice(None) if cells is None else np.flatnonzero(cells[axis])
+        if cells is not None and not bins.size:
+            continue
+        _, s = cross_spectral_matrix(x[:, axis], fs, seg, bins)                 # (bins, P, P)
+        pxx = np.maximum(np.diagonal(s, axis1=-2, axis2=-1).real.T, 1e-300)     # (P, bins)
+        pi, pj = pxx[first], pxx[second]
+        T[:, axis, bins] = 10.0 * np.log10(pi / pj)
+        coherence[:, axis, bins] = np.clip(np.abs(s[:, first, second].T) ** 2 / (pi * pj), 0.0, 1.0)
+    return names, pairs, T, coherence, f
 
 
 def transfer_reference(sets):
@@ -70,6 +81,12 @@ def transfer_reference(sets):
         out[(names[i], names[j])] = (np.median([s[2][k] for s in sets], axis=0),
                                      np.median([s[3][k] for s in sets], axis=0))
     return out
+
+
+def coherent_cells(reference, min_coherence):
+    """(3, F) bool: the (axis, frequency) cells on which at least one pair of ``reference``
+    (``transfer_reference``) has a coherence ≥ min_coherence; ``pair_shifts`` judges no other cell."""
+    return np.any([c >= min_coherence for _t, c in reference.values()], axis=0)
 
 
 def pair_shifts(spectra, reference, min_coherence, min_cells, tolerance_db=CROSS_GAIN_CELL_TOLERANCE_DB):
@@ -139,6 +156,7 @@ class TransferGainCheck:
         self.fs = fs
         self._learnt = []            # transfer_spectra of the learnt window sets
         self._reference = None
+        self._reference_cells = None  # (3, F): the cells some pair's reference is coherent on
 
     @property
     def learning(self):
@@ -158,11 +176,12 @@ class TransferGainCheck:
             self._learnt.append(spectra)
             if len(self._learnt) >= st.reference_windows:
                 self._reference, self._learnt = transfer_reference(self._learnt), []
+                self._reference_cells = coherent_cells(self._reference, st.cross_gain_min_coherence)
             return {}
         if not any(checks[p].unreferenced for p in usable):
             return {}
-        shifts = pair_shifts(transfer_spectra(usable, self.fs), self._reference, st.cross_gain_min_coherence,
-                             st.cross_gain_min_cells)
+        spectra = transfer_spectra(usable, self.fs, cells=self._reference_cells)
+        shifts = pair_shifts(spectra, self._reference, st.cross_gain_min_coherence, st.cross_gain_min_cells)
         out = {}
         for p, (own, others, agreeing, n) in gain_verdicts(shifts, st).items():
             if checks[p].unreferenced:
