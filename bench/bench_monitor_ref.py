@@ -4,7 +4,8 @@ that the verdicts did not change (`python -m bench bench_monitor_ref`).
 For a change that makes the monitor cheaper (issue: the monitor at its 10 % of one core on drive cycles
 with the sensor check on) and must leave every decision as it was. The revision BENCH_MONITOR_REF (default:
 where this branch left main, ``git merge-base HEAD main``) is exported with ``git archive`` (loco_vib and
-config) into a temporary directory. Child processes of this tree and of that one then run ``analyze_bag``
+config) into a temporary directory (and BENCH_MONITOR_THIS, when given, instead of the work tree, e.g. HEAD while
+the work tree is being edited). Child processes of this tree and of that one then run ``analyze_bag``
 (the path of ``loco-vib analyze`` and of the node's session: bag reading and CDR decoding included) over
 the same bags, alternately, BENCH_MONITOR_ROUNDS rounds (default 2), with the drive-cycle settings
 (``baseline_windows`` 4, the learning period of bench_sensors' drive-cycle rows) and the sensor check on and
@@ -163,8 +164,12 @@ def run():
         tmp = Path(tmp)
         (tmp / 'ref').mkdir()
         _export(ref, tmp / 'ref')
+        this = os.environ.get('BENCH_MONITOR_THIS')
+        if this:
+            (tmp / 'this').mkdir()
+            _export(this, tmp / 'this')
         bags = _bags(tmp)
-        trees = {'this': ROOT, 'ref': tmp / 'ref'}
+        trees = {'this': tmp / 'this' if this else ROOT, 'ref': tmp / 'ref'}
         pct = {(t, c): [] for t in trees for c in ('on', 'off')}
         loads = []
         for name, bag in bags.items():                     # the verdict streams (the faulted bag untimed)

@@ -56,14 +56,15 @@ def segment_length(fs, n):
     return nfft
 
 
-def coherent_phasors(x, fs, band_hz, coherence):
+def coherent_phasors(x, fs, band_hz, coherence, judged=None):
     """x (C, n) channels (m/s²) at fs Hz → (C, C, nf) unit cross-spectral phasors S_cd/|S_cd| over the
     bins of band_hz (at most 0.45·fs), 0 where the coherence |S_cd|²/(S_cc·S_dd) is below
     ``coherence``; and the bins' frequencies (nf,) Hz. The estimate is scipy.signal.csd's (Welch,
-    segment length ``segment_length``) from ``welch.segment_spectra`` and
-    ``welch.cross_spectral_matrix``: one transform per channel instead of two per pair (66 pairs for
-    4 points × 3 axes) and one matrix product per bin (test_sensor_check_polarity checks it against
-    scipy.signal.csd and coherence)."""
+    segment length ``segment_length``) from ``welch.cross_spectral_matrix``: one transform per channel
+    instead of two per pair (66 pairs for 4 points × 3 axes) and one matrix product per bin
+    (test_sensor_check_polarity checks it against scipy.signal.csd and coherence). ``judged`` (C, C,
+    nf) bool: the phasors only there, 0 elsewhere (the entries a reference holds: ``point_agreement``
+    reads no other); None: everywhere."""
     from loco_vib.monitor import welch
     x = np.asarray(x, dtype=float)
     nperseg = segment_length(fs, x.shape[1])
@@ -72,9 +73,12 @@ def coherent_phasors(x, fs, band_hz, coherence):
     band = slice(keep[0], keep[-1] + 1) if keep.size else slice(0, 0)
     f, s = welch.cross_spectral_matrix(x, fs, nperseg, band)                  # (nf, C, C): csd(x_c, x_d)
     auto = np.diagonal(s, axis1=-2, axis2=-1).real                            # (nf, C)
-    mag = np.abs(s)
-    g2 = mag ** 2 / np.maximum(auto[:, :, None] * auto[:, None, :], 1e-300)
-    unit = np.where(g2 >= coherence, s / np.maximum(mag, 1e-300), 0)
+    at = np.nonzero(np.moveaxis(judged, -1, 0)) if judged is not None else (slice(None),) * 3
+    sel = s[at]
+    mag = np.abs(sel)
+    g2 = mag ** 2 / np.maximum((auto[:, :, None] * auto[:, None, :])[at], 1e-300)
+    unit = np.zeros_like(s)
+    unit[at] = np.where(g2 >= coherence, sel / np.maximum(mag, 1e-300), 0)
     return np.moveaxis(unit, 0, -1), f
 
 
@@ -116,9 +120,10 @@ class PolarityCheck:
         self._reference = None
         self.last_agreement = {}     # {(point, axis): {other point: (agreement, bins)}} of the latest judged set
 
-    def _phasors(self, windows):
+    def _phasors(self, windows, judged=None):
         x = np.concatenate([np.asarray(windows[p], dtype=float) for p in self._names])
-        return coherent_phasors(x, self.fs, self.settings.polarity_band_hz, self.settings.polarity_coherence)[0]
+        return coherent_phasors(x, self.fs, self.settings.polarity_band_hz, self.settings.polarity_coherence,
+                                judged)[0]
 
     def check(self, windows, rpm):
         """windows: point -> (3, n) m/s² ending at the same time; rpm: motor speed (learning needs one).
@@ -141,7 +146,7 @@ class PolarityCheck:
             return {}
         if sorted(windows) != self._names:
             return {}
-        return self._judge(self._phasors(windows))
+        return self._judge(self._phasors(windows, judged=self._reference != 0))
 
     def _judge(self, now):
         st = self.settings

@@ -302,22 +302,27 @@ def window_findings(a, fs, st: SensorCheckSettings):
     spikes, bias (gain and noise need a reference: ``SensorCheck``)."""
     found = {}
     min_run = max(2, int(round(st.flatline_min_s * fs)))
-    for axis, x in enumerate(a):
-        run = _longest_constant_run(x)
+    repeating = np.flatnonzero(np.any(a[:, 1:] == a[:, :-1], axis=1))   # other axes: runs of 1 sample
+    for axis in repeating.tolist():
+        run = _longest_constant_run(a[axis])
         if run >= min_run:
-            found['flatline'] = f'axis {axis} constant at {x[-1]:.4g} m/s² for {run / fs:.2f} s'
+            found['flatline'] = f'axis {axis} constant at {a[axis, -1]:.4g} m/s² for {run / fs:.2f} s'
     if found:
         return found         # a stuck channel's other statistics mean nothing
+    top, bottom = a.max(axis=1), a.min(axis=1)
+    at_max = np.count_nonzero(a == top[:, None], axis=1)
+    at_min = np.count_nonzero(a == bottom[:, None], axis=1)
+    means, stds = a.mean(axis=1), a.std(axis=1)
     for axis, x in enumerate(a):
-        at_max, at_min = int(np.count_nonzero(x == x.max())), int(np.count_nonzero(x == x.min()))
-        if max(at_max, at_min) >= st.clip_samples:
-            level = x.max() if at_max >= at_min else x.min()
-            found.setdefault('clipping', f'axis {axis}: {max(at_max, at_min)} samples at {level:.4g} m/s²')
+        n_top, n_bottom = int(at_max[axis]), int(at_min[axis])
+        if max(n_top, n_bottom) >= st.clip_samples:
+            level = top[axis] if n_top >= n_bottom else bottom[axis]
+            found.setdefault('clipping', f'axis {axis}: {max(n_top, n_bottom)} samples at {level:.4g} m/s²')
         n_sp, _ = spike_count(x, st.spike_k, st.spike_neighbour_tolerance)
         if n_sp >= st.spike_count:
             found.setdefault('spikes', f'axis {axis}: {n_sp} single-sample spikes in {x.size / fs:.2g} s')
-        mean = float(np.mean(x))
-        limit = max(st.bias_limit_m_s2, st.bias_rms_fraction * float(np.std(x)))
+        mean = float(means[axis])
+        limit = max(st.bias_limit_m_s2, st.bias_rms_fraction * float(stds[axis]))
         if abs(mean) > limit:
             found.setdefault('bias', f'axis {axis} mean {mean:+.3g} m/s² (limit ±{limit:.3g})')
     return found

@@ -23,6 +23,7 @@ a held block that was never confirmed, and the blocks accepted under a lock that
 blocks and the speed samples (a float of epoch seconds would lose the µs).
 """
 import math
+import statistics
 from collections import deque
 
 import numpy as np
@@ -242,7 +243,7 @@ class PointStream:
         for r in self._votes:
             agree = [v for v in self._votes if same_rate(v, r, self.tolerance)]
             if len(agree) >= need:
-                return float(round(float(np.median(agree)), 3))
+                return float(round(statistics.median(agree), 3))   # np.median's value, 10× cheaper for 5
         return None
 
     def _expire_held(self):
