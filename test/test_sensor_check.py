@@ -40,13 +40,13 @@ def test_spikes_are_counted_one_per_isolated_sample():
     where = np.arange(500, 20000, 1500)
     y = x.copy()
     y[where] += 40.0 * np.where(np.arange(where.size) % 2, 1, -1)
-    assert spike_count(x, ST.spike_k)[0] == 0
-    assert spike_count(y, ST.spike_k)[0] == where.size
+    assert spike_count(x, ST.spike_k) == 0
+    assert spike_count(y, ST.spike_k) == where.size
     # a ringing burst (a structural response) of the same height is not a spike
     t = np.arange(400) / FS
     burst = x.copy()
     burst[1000:1400] += 40.0 * np.exp(-t / 0.003) * np.sin(2 * np.pi * 3000 * t)
-    assert spike_count(burst, ST.spike_k)[0] == 0
+    assert spike_count(burst, ST.spike_k) == 0
 
 
 def test_flatline_clipping_bias():

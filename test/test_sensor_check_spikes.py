@@ -27,8 +27,8 @@ def test_one_displaced_sample_is_a_spike_a_slope_break_is_not():
     at = np.arange(700, N - 700, 1900)
     displaced = x.copy()
     displaced[at] += 30.0 * np.where(np.arange(at.size) % 2, 1.0, -1.0)      # r = (−A/2, A, −A/2)
-    assert spike_count(x, ST.spike_k)[0] == 0
-    assert spike_count(displaced, ST.spike_k)[0] == at.size
+    assert spike_count(x, ST.spike_k) == 0
+    assert spike_count(displaced, ST.spike_k) == at.size
     # an impact's onset: the acceleration's slope breaks at one sample and the response decays
     # smoothly (r = (0, c, small)), as big in r as the spikes above
     impact = x.copy()
@@ -38,7 +38,7 @@ def test_one_displaced_sample_is_a_spike_a_slope_break_is_not():
     r = impact[1:-1] - 0.5 * (impact[:-2] + impact[2:])
     sigma = 1.4826 * np.median(np.abs(r - np.median(r)))
     assert np.all(np.abs(r[at - 1]) > 12 * sigma)         # each onset is a 12-σ outlier of r ...
-    assert spike_count(impact, ST.spike_k)[0] == 0        # ... but no displaced sample
+    assert spike_count(impact, ST.spike_k) == 0        # ... but no displaced sample
 
 
 def test_spike_neighbour_tolerance_is_validated():
@@ -92,7 +92,7 @@ def test_electrical_spikes_from_the_chain_are_found(fe_records, record):
         inside = injected[(injected >= end - N + 7) & (injected < end - 7)]
         isolated = inside[(np.abs(inside[:, None] - injected[None, :]) <= 7).sum(axis=1) == 1]
         for axis in range(3):
-            assert spike_count(w[axis], ST.spike_k)[0] == isolated.size
+            assert spike_count(w[axis], ST.spike_k) == isolated.size
         assert ('spikes' in window_findings(w, FS, ST)) == (isolated.size >= ST.spike_count)
 
 
@@ -117,7 +117,7 @@ def test_wheel_flat_impacts_are_not_spikes(fe_records):
     for x in (true, _measured(cfg, sim, blocks, 7)['bearing_right']):
         for w in _windows(x):
             assert 'spikes' not in window_findings(w, FS, ST)
-            assert all(spike_count(w[axis], ST.spike_k)[0] == 0 for axis in range(3))
+            assert all(spike_count(w[axis], ST.spike_k) == 0 for axis in range(3))
 
 
 def test_inner_race_impacts_are_not_spikes(fe_records):
@@ -178,7 +178,7 @@ def test_noise_switched_on_within_the_window_is_not_spikes(fe_records):
         for end in (2 * N, 2 * N + N // 4):            # windows 1.0-2.0 s and 1.25-2.25 s: half noisy
             w = x[end - N:end].T
             chance = max(chance, max(_pattern_count(w[axis], ST.spike_k, ST.spike_neighbour_tolerance) for axis in range(3)))
-            assert all(spike_count(w[axis], ST.spike_k, ST.spike_neighbour_tolerance)[0] == 0 for axis in range(3))
+            assert all(spike_count(w[axis], ST.spike_k, ST.spike_neighbour_tolerance) == 0 for axis in range(3))
             assert 'spikes' not in window_findings(w, FS, ST)
     assert chance >= ST.spike_count
     fault = {'sensor.bearing_left.extra_noise_m_s2': 1.0, 'sensor.bearing_left.spike_rate_hz': 10.0,
@@ -191,4 +191,19 @@ def test_noise_switched_on_within_the_window_is_not_spikes(fe_records):
     inside = injected[(injected >= N + 7) & (injected < 2 * N - 7)]
     isolated = inside[(np.abs(inside[:, None] - injected[None, :]) <= 7).sum(axis=1) == 1]
     assert isolated.size >= 3
-    assert all(spike_count(w[axis], ST.spike_k)[0] == isolated.size for axis in range(3))
+    assert all(spike_count(w[axis], ST.spike_k) == isolated.size for axis in range(3))
+
+
+def test_spike_count_is_the_rule_in_any_order_of_its_conditions():
+    """spike_count tests its conditions cheapest first (the pattern, the local σ, then the window's σ);
+    the count is the rule written in its documented order: the window-σ outliers of
+    second_difference_outliers, then the displaced-sample pattern, then the local σ."""
+    from loco_vib.monitor.sensor_check import displaced_sample, local_sigma, second_difference_outliers
+    rng = np.random.default_rng(11)
+    for seed in range(6):
+        x = _vibration(seed) * rng.uniform(0.5, 5.0)
+        at = rng.choice(np.arange(20, N - 20), size=seed * 3, replace=False)
+        x[at] += rng.choice([-1.0, 1.0], at.size) * rng.uniform(0.05, 30.0, at.size)   # some below 12 σ
+        r, sigma, cand = second_difference_outliers(x, ST.spike_k)
+        want = sum(1 for i in cand if displaced_sample(r, i) and abs(r[i]) > ST.spike_k * local_sigma(r, i, 100))
+        assert spike_count(x, ST.spike_k) == want

@@ -227,22 +227,32 @@ def speed_bin(rpm, step):
     return int(round(math.log(rpm) / math.log1p(step)))
 
 
-def second_difference_outliers(x, k):
-    """The candidates of the spikes rule in x (n,): (r, σ, indices). r (n,) = x[n] − (x[n−1] + x[n+1])/2
-    (0 at the ends), σ = 1.4826·MAD of r (its standard deviation when the MAD is 0), indices the
-    samples at least 7 from either end with |r| > k·σ (none when x has fewer than 16 samples or σ = 0)."""
+def second_difference(x):
+    """r (n,) = x[n] − (x[n−1] + x[n+1])/2 of x (n,), 0 at the ends: a displaced sample's pattern."""
     x = np.asarray(x, dtype=float)
     r = np.zeros_like(x)
-    if x.size < 16:
-        return r, 0.0, np.zeros(0, dtype=int)
     r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    return r
+
+
+def robust_sigma(r):
+    """σ of r (n,) = 1.4826·MAD (its standard deviation when the MAD is 0)."""
     sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-    if not sigma > 0:
-        sigma = float(np.std(r))
+    return sigma if sigma > 0 else float(np.std(r))
+
+
+def second_difference_outliers(x, k):
+    """The candidates of the spikes rule in x (n,): (r, σ, indices). r (n,) = ``second_difference``,
+    σ = ``robust_sigma`` of r, indices the samples at least 7 from either end with |r| > k·σ (none when
+    x has fewer than 16 samples or σ = 0)."""
+    r = second_difference(x)
+    if r.size < 16:
+        return r, 0.0, np.zeros(0, dtype=int)
+    sigma = robust_sigma(r)
     if not sigma > 0:
         return r, sigma, np.zeros(0, dtype=int)
     cand = np.flatnonzero(np.abs(r) > k * sigma)
-    return r, sigma, cand[(cand >= 7) & (cand < x.size - 7)]
+    return r, sigma, cand[(cand >= 7) & (cand < r.size - 7)]
 
 
 def local_sigma(r, i, half_width):
@@ -272,20 +282,38 @@ def spike_count(x, k, tolerance=SPIKE_NEIGHBOUR_TOLERANCE, local_half_width=SPIK
     bands); against the signal around them they are ordinary: 1.7–4.3 local σ (28 samples,
     bench_sensors), the chain's 200 m/s² spikes 935–11260 local σ (984 samples). k = 12 lies 2.8×
     above the first; on that loud noise itself a 200 m/s² spike is still about 170 σ.
-    Returns (count, σ)."""
-    r, sigma, cand = second_difference_outliers(x, k)
-    count = sum(1 for i in cand if displaced_sample(r, i, tolerance)
-                and abs(r[i]) > k * local_sigma(r, i, local_half_width))
-    return count, sigma
+    Returns the count. The conditions are tested cheapest first (the same samples pass them in any
+    order): the neighbour pattern over the whole window at once, the local σ at the few samples with
+    it, the window's σ (two medians of the whole window) only when one of them is left."""
+    r = second_difference(x)
+    if r.size < 16:
+        return 0
+    hits = [i for i in displaced_samples(r, tolerance).tolist() if abs(r[i]) > k * local_sigma(r, i, local_half_width)]
+    if not hits:
+        return 0
+    sigma = robust_sigma(r)
+    return sum(1 for i in hits if sigma > 0 and abs(r[i]) > k * sigma)
+
+
+_AROUND = np.array([-6, -5, -4, -3, -2, 2, 3, 4, 5, 6])     # the samples a displaced one's |r| dominates
+
+
+def displaced_samples(r, tolerance=SPIKE_NEIGHBOUR_TOLERANCE, at=None):
+    """The indices of ``at`` (default: every i with 7 ≤ i < n − 7) at which the second difference
+    r (n,) has one displaced sample's pattern: both neighbours within ±tolerance·|r[i]| of −r[i]/2,
+    and every |r| 2 … 6 samples away at most |r[i]|/3 (``spike_count`` without its k σ conditions),
+    for all of them at once."""
+    i = np.arange(7, r.size - 7) if at is None else np.asarray(at, dtype=np.intp).reshape(-1)
+    v, a = r[i], np.abs(r[i])
+    i = i[(np.abs(r[i - 1] + 0.5 * v) <= tolerance * a) & (np.abs(r[i + 1] + 0.5 * v) <= tolerance * a)]
+    alone = np.abs(r[i[:, None] + _AROUND]).max(axis=1, initial=0.0) <= np.abs(r[i]) / 3
+    return i[alone]
 
 
 def displaced_sample(r, i, tolerance=SPIKE_NEIGHBOUR_TOLERANCE):
     """Whether the second difference r (n,) has one displaced sample's pattern at i (6 < i < n − 7):
-    both neighbours within ±tolerance·|r[i]| of −r[i]/2, and every |r| 2 … 6 samples away at most
-    |r[i]|/3 (``spike_count`` without its k σ conditions)."""
-    v, a = r[i], abs(r[i])
-    halves = abs(r[i - 1] + 0.5 * v) <= tolerance * a and abs(r[i + 1] + 0.5 * v) <= tolerance * a
-    return bool(halves and max(np.abs(r[i - 6:i - 1]).max(), np.abs(r[i + 2:i + 7]).max()) <= a / 3)
+    ``displaced_samples`` at that one index."""
+    return bool(displaced_samples(r, tolerance, at=[i]).size)
 
 
 def _longest_constant_run(x):
@@ -318,7 +346,7 @@ def window_findings(a, fs, st: SensorCheckSettings):
         if max(n_top, n_bottom) >= st.clip_samples:
             level = top[axis] if n_top >= n_bottom else bottom[axis]
             found.setdefault('clipping', f'axis {axis}: {max(n_top, n_bottom)} samples at {level:.4g} m/s²')
-        n_sp, _ = spike_count(x, st.spike_k, st.spike_neighbour_tolerance)
+        n_sp = spike_count(x, st.spike_k, st.spike_neighbour_tolerance)
         if n_sp >= st.spike_count:
             found.setdefault('spikes', f'axis {axis}: {n_sp} single-sample spikes in {x.size / fs:.2g} s')
         mean = float(means[axis])
