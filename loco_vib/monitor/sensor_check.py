@@ -303,9 +303,13 @@ def displaced_samples(r, tolerance=SPIKE_NEIGHBOUR_TOLERANCE, at=None):
     r (n,) has one displaced sample's pattern: both neighbours within ±tolerance·|r[i]| of −r[i]/2,
     and every |r| 2 … 6 samples away at most |r[i]|/3 (``spike_count`` without its k σ conditions),
     for all of them at once."""
-    i = np.arange(7, r.size - 7) if at is None else np.asarray(at, dtype=np.intp).reshape(-1)
-    v, a = r[i], np.abs(r[i])
-    i = i[(np.abs(r[i - 1] + 0.5 * v) <= tolerance * a) & (np.abs(r[i + 1] + 0.5 * v) <= tolerance * a)]
+    if at is None:                                   # slices: no gathers over the whole window
+        i, before, v, after = np.arange(7, r.size - 7), r[6:-8], r[7:-7], r[8:-6]
+    else:
+        i = np.asarray(at, dtype=np.intp).reshape(-1)
+        before, v, after = r[i - 1], r[i], r[i + 1]
+    limit = tolerance * np.abs(v)
+    i = i[(np.abs(before + 0.5 * v) <= limit) & (np.abs(after + 0.5 * v) <= limit)]
     alone = np.abs(r[i[:, None] + _AROUND]).max(axis=1, initial=0.0) <= np.abs(r[i]) / 3
     return i[alone]
 
