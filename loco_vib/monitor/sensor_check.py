@@ -468,9 +468,12 @@ class SensorCheck:
     def on_window(self, t_end_s, a, fs, rpm):
         """Findings of the window ending at t_end_s (s): a (3, n) m/s², fs Hz, motor rpm (nan: unknown)."""
         st = self.settings
-        found = window_findings(a, fs, st)
         self._gap_memory_s = a.shape[1] / fs
         self.last_levels, self.unreferenced = None, False
+        if not st.enabled:
+            self._window = {}        # status() is ok whatever a window shows: nothing to compute
+            return
+        found = window_findings(a, fs, st)
         if st.reference_windows and not (set(found) & set(WITHHOLDING)):
             self._compare_reference(a, fs, rpm, found)
         self._window = found
