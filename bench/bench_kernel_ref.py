@@ -48,10 +48,12 @@ print(json.dumps(res))
 
 
 def _export(ref, into):
-    """loco_vib and config of git revision ``ref`` into the directory ``into``."""
+    """loco_vib and config of git revision ``ref`` into the directory ``into`` (created); returns it."""
+    into.mkdir()
     archive = subprocess.run(['git', '-C', str(ROOT), 'archive', ref, 'loco_vib', 'config'], capture_output=True,
                              check=True).stdout
     subprocess.run(['tar', '-x', '-C', str(into)], input=archive, check=True)
+    return into
 
 
 def _child(tree, cache):
@@ -69,14 +71,19 @@ def _load():
         return float(f.read().split()[0])
 
 
-def run():
-    ref = os.environ.get('BENCH_KERNEL_REF') or subprocess.run(
+def ref_revision(variable):
+    """The revision to compare with: the environment variable ``variable``, else where this branch left
+    main (``git merge-base HEAD main``, so main's later merges do not enter the ratio)."""
+    return os.environ.get(variable) or subprocess.run(
         ['git', '-C', str(ROOT), 'merge-base', 'HEAD', 'main'], capture_output=True, text=True,
         check=True).stdout.strip()[:12]
+
+
+def run():
+    ref = ref_revision('BENCH_KERNEL_REF')
     rounds = int(os.environ.get('BENCH_KERNEL_ROUNDS', '4'))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        (tmp / 'ref').mkdir()
         _export(ref, tmp / 'ref')
         trees = {'this tree': (ROOT, tmp / 'cache_this'), ref: (tmp / 'ref', tmp / 'cache_ref')}
         for tree, cache in trees.values():

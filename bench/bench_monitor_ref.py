@@ -32,6 +32,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from bench.bench_kernel_ref import _export, _load, ref_revision
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = 'config/scenarios/acceleration_run.yaml'
 FAULTS = ((40, {'sensor.bearing_left.gain': 0.5}), (70, {'sensor.wheel_right.sign_flip': True}),
@@ -60,13 +62,6 @@ with open(out, 'w') as f:
                for p, e in sorted(res.items())}, f)
 print(json.dumps({'cpu_s': cpu, 'data_s': data_s}))
 '''
-
-
-def _export(ref, into):
-    """loco_vib and config of git revision ``ref`` into the directory ``into``."""
-    archive = subprocess.run(['git', '-C', str(ROOT), 'archive', ref, 'loco_vib', 'config'], capture_output=True,
-                             check=True).stdout
-    subprocess.run(['tar', '-x', '-C', str(into)], input=archive, check=True)
 
 
 def _bags(tmp):
@@ -134,11 +129,6 @@ def differences(a, b, where=''):
     return [] if a == b else [(where, a, b)]
 
 
-def _load():
-    with open('/proc/loadavg') as f:
-        return float(f.read().split()[0])
-
-
 def _compare(tmp, ref, bags):
     """{bag/check: [differences]} between the two trees' verdict streams of the last round."""
     out = {}
@@ -165,20 +155,13 @@ def _findings(tmp, name):
 
 
 def run():
-    ref = os.environ.get('BENCH_MONITOR_REF') or subprocess.run(
-        ['git', '-C', str(ROOT), 'merge-base', 'HEAD', 'main'], capture_output=True, text=True,
-        check=True).stdout.strip()[:12]
+    ref = ref_revision('BENCH_MONITOR_REF')
     rounds = int(os.environ.get('BENCH_MONITOR_ROUNDS', '2'))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        (tmp / 'ref').mkdir()
-        _export(ref, tmp / 'ref')
         this = os.environ.get('BENCH_MONITOR_THIS')
-        if this:
-            (tmp / 'this').mkdir()
-            _export(this, tmp / 'this')
+        trees = {'this': _export(this, tmp / 'this') if this else ROOT, 'ref': _export(ref, tmp / 'ref')}
         bags = _bags(tmp)
-        trees = {'this': tmp / 'this' if this else ROOT, 'ref': tmp / 'ref'}
         pct = {(t, c): [] for t in trees for c in ('on', 'off')}
         loads = []
         for name, bag in bags.items():                     # the verdict streams (the faulted bag untimed)
