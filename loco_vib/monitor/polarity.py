@@ -73,13 +73,11 @@ def coherent_phasors(x, fs, band_hz, coherence, judged=None):
     band = slice(keep[0], keep[-1] + 1) if keep.size else slice(0, 0)
     f, s = welch.cross_spectral_matrix(x, fs, nperseg, band)                  # (nf, C, C): csd(x_c, x_d)
     auto = np.diagonal(s, axis1=-2, axis2=-1).real                            # (nf, C)
-    at = np.nonzero(np.moveaxis(judged, -1, 0)) if judged is not None else (slice(None),) * 3
-    sel = s[at]
-    mag = np.abs(sel)
-    g2 = mag ** 2 / np.maximum((auto[:, :, None] * auto[:, None, :])[at], 1e-300)
-    unit = np.zeros_like(s)
-    unit[at] = np.where(g2 >= coherence, sel / np.maximum(mag, 1e-300), 0)
-    return np.moveaxis(unit, 0, -1), f
+    mag = np.abs(s)
+    g2 = mag ** 2 / np.maximum(auto[:, :, None] * auto[:, None, :], 1e-300)
+    if judged is not None:
+        g2[~np.moveaxis(judged, -1, 0)] = -1.0                                # below any coherence limit
+    return np.moveaxis(np.where(g2 >= coherence, s / np.maximum(mag, 1e-300), 0), 0, -1), f
 
 
 def reference_phasors(phasors):
