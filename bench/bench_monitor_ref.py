@@ -9,8 +9,7 @@ the work tree is being edited). Child processes of this tree and of that one the
 (the path of ``loco-vib analyze`` and of the node's session: bag reading and CDR decoding included) over
 the same bags, alternately, BENCH_MONITOR_ROUNDS rounds (default 2), with the drive-cycle settings
 (``baseline_windows`` 4, the learning period of bench_sensors' drive-cycle rows) and the sensor check on and
-off (this tree's children keep their freed memory as ``loco-vib analyze`` does, ``monitor.allocator``; the
-same code with glibc's default allocator settings is timed too, interleaved). Each child reports its CPU time (``time.process_time``) in % of one core per second of data, and writes
+off. Each child reports its CPU time (``time.process_time``) in % of one core per second of data, and writes
 every report summary (band states, statistics, thresholds, levels, messages) and every sensor status on the
 update grid (state, findings and their detail lines) to a JSON file. The two trees' verdict streams are
 then compared: every string, state, flag and count equal, every number within a relative 1e-9 (absolute
@@ -43,15 +42,9 @@ ABS_TOL = 1e-12
 
 CHILD = r'''
 import json, sys, time
-bag, enabled, out, malloc = sys.argv[1], sys.argv[2] == 'on', sys.argv[3], sys.argv[4]
-try:
-    from loco_vib.monitor.allocator import keep_freed_memory     # what `loco-vib analyze` sets (absent in older trees)
-    if malloc == 'keep':
-        keep_freed_memory()
-except ImportError:
-    pass
 from loco_vib.monitor import MonitorSettings, SensorCheckSettings
 from loco_vib.monitor.bag_analysis import analyze_bag
+bag, enabled, out = sys.argv[1], sys.argv[2] == 'on', sys.argv[3]
 settings = MonitorSettings(baseline_windows=4, sensor=SensorCheckSettings(enabled=enabled))
 c0 = time.process_time()
 res = analyze_bag(bag, settings=settings)
@@ -98,12 +91,10 @@ def _env(tree):
     return env
 
 
-def _child(tree, bag, check, out, malloc='keep'):
-    """One analyze_bag run of ``tree``'s code: {'cpu_s', 'data_s'}; its verdict stream written to ``out``.
-    malloc 'keep': the process keeps its freed memory as ``loco-vib analyze`` sets it (trees that have
-    ``monitor.allocator``), 'default': glibc's defaults."""
-    res = subprocess.run([sys.executable, '-c', CHILD, str(bag), check, str(out), malloc], capture_output=True,
-                         text=True, env=_env(tree), cwd=str(tree))
+def _child(tree, bag, check, out):
+    """One analyze_bag run of ``tree``'s code: {'cpu_s', 'data_s'}; its verdict stream written to ``out``."""
+    res = subprocess.run([sys.executable, '-c', CHILD, str(bag), check, str(out)], capture_output=True, text=True,
+                         env=_env(tree), cwd=str(tree))
     if res.returncode:
         raise RuntimeError(f'benchmark child in {tree} failed: {res.stderr.strip().splitlines()[-3:]}')
     return json.loads(res.stdout.strip().splitlines()[-1])
@@ -170,23 +161,16 @@ def run():
                     r = _child(path, bag, check, tmp / f'{tree}_{name}_{check}.json')
                     if name == 'accel_run':
                         pct[(tree, check)].append(100.0 * r['cpu_s'] / r['data_s'])
-        pct[('this', 'on, default malloc')] = []
-        for k in range(rounds):                            # timed rounds, alternating (the first ran above)
-            for check in ('on', 'off') if k else ():
+        for _ in range(rounds - 1):                        # further timed rounds, alternating
+            for check in ('on', 'off'):
                 for tree, path in trees.items():
                     loads.append(_load())
                     r = _child(path, bags['accel_run'], check, tmp / 'scratch.json')
                     pct[(tree, check)].append(100.0 * r['cpu_s'] / r['data_s'])
-            loads.append(_load())                          # the code alone, glibc's default allocator settings
-            r = _child(trees['this'], bags['accel_run'], 'on', tmp / 'scratch.json', 'default')
-            pct[('this', 'on, default malloc')].append(100.0 * r['cpu_s'] / r['data_s'])
         loads.append(_load())
         diffs = _compare(tmp, ref, bags)
         findings = _findings(tmp, 'accel_faults')
     mean = {k: sum(v) / len(v) for k, v in pct.items()}
-    print(f'   this tree with glibc\'s default allocator settings, sensor check on: '
-          f'{mean[("this", "on, default malloc")]:.2f} % (runs '
-          + ', '.join(f'{v:.2f}' for v in pct[('this', 'on, default malloc')]) + ')')
     for check in ('on', 'off'):
         runs = ', '.join(f'{v:.2f}' for v in pct[('this', check)])
         runs_ref = ', '.join(f'{v:.2f}' for v in pct[('ref', check)])

@@ -200,8 +200,6 @@ def run(args):
     points = set(p.strip() for p in args.points.split(',')) if args.points else None
     warnings = []
     baselines = read_baseline_option(args.baseline) if args.baseline else None
-    from loco_vib.monitor.allocator import keep_freed_memory
-    keep_freed_memory()              # the monitor's process: freed window arrays stay mapped
     try:
         result = analyze_bag(args.bag, points=points, config=args.config, speed_rpm=args.speed_rpm, settings=settings,
                              keep_reports=bool(args.plot), warn=warnings.append, baselines=baselines)

@@ -350,8 +350,6 @@ class MonitorNode(Node):
 
 def main(argv=None):
     """Console script `monitor` (and `loco-vib monitor`): argv with --ros-args goes to rclpy."""
-    from loco_vib.monitor.allocator import keep_freed_memory
-    keep_freed_memory()              # freed window arrays stay mapped (loco_vib.monitor.allocator)
     return spin_until_shutdown(list(sys.argv if argv is None else argv), 'monitor', MonitorNode)
 
 
