@@ -4,7 +4,7 @@ cross-spectral phase of every pair of axes). scipy.signal.welch and csd would tr
 once per pair it is in; these are the same segments (what they average), transformed once, and the
 cross-spectral matrix of all channels is one batched matrix product over the segments.
 
-Why not scipy.signal.stft itself: it gives the same numbers (test_monitor_welch checks them bit for bit)
+Why not scipy.signal.stft itself: it gives the same numbers (bit for bit in a probe; test_monitor_welch checks them to 1e-12)
 at 2.5 times the CPU for a window set of 4 points × 3 axes × 1 s at 20 kHz (5.1 against 2.0 ms, load
 3-5), its detrend and window passes each allocating a new copy of every segment; here the segments are
 views of the input (numpy's sliding_window_view), de-meaned into one array that is windowed in place and
