@@ -227,22 +227,32 @@ def speed_bin(rpm, step):
     return int(round(math.log(rpm) / math.log1p(step)))
 
 
-def second_difference_outliers(x, k):
-    """The candidates of the spikes rule in x (n,): (r, σ, indices). r (n,) = x[n] − (x[n−1] + x[n+1])/2
-    (0 at the ends), σ = 1.4826·MAD of r (its standard deviation when the MAD is 0), indices the
-    samples at least 7 from either end with |r| > k·σ (none when x has fewer than 16 samples or σ = 0)."""
+def second_difference(x):
+    """r (n,) = x[n] − (x[n−1] + x[n+1])/2 of x (n,), 0 at the ends: a displaced sample's pattern."""
     x = np.asarray(x, dtype=float)
     r = np.zeros_like(x)
-    if x.size < 16:
-        return r, 0.0, np.zeros(0, dtype=int)
     r[1:-1] = x[1:-1] - 0.5 * (x[:-2] + x[2:])
+    return r
+
+
+def robust_sigma(r):
+    """σ of r (n,) = 1.4826·MAD (its standard deviation when the MAD is 0)."""
     sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
-    if not sigma > 0:
-        sigma = float(np.std(r))
+    return sigma if sigma > 0 else float(np.std(r))
+
+
+def second_difference_outliers(x, k):
+    """The candidates of the spikes rule in x (n,): (r, σ, indices). r (n,) = ``second_difference``,
+    σ = ``robust_sigma`` of r, indices the samples at least 7 from either end with |r| > k·σ (none when
+    x has fewer than 16 samples or σ = 0)."""
+    r = second_difference(x)
+    if r.size < 16:
+        return r, 0.0, np.zeros(0, dtype=int)
+    sigma = robust_sigma(r)
     if not sigma > 0:
         return r, sigma, np.zeros(0, dtype=int)
     cand = np.flatnonzero(np.abs(r) > k * sigma)
-    return r, sigma, cand[(cand >= 7) & (cand < x.size - 7)]
+    return r, sigma, cand[(cand >= 7) & (cand < r.size - 7)]
 
 
 def local_sigma(r, i, half_width):
@@ -272,20 +282,42 @@ def spike_count(x, k, tolerance=SPIKE_NEIGHBOUR_TOLERANCE, local_half_width=SPIK
     bands); against the signal around them they are ordinary: 1.7–4.3 local σ (28 samples,
     bench_sensors), the chain's 200 m/s² spikes 935–11260 local σ (984 samples). k = 12 lies 2.8×
     above the first; on that loud noise itself a 200 m/s² spike is still about 170 σ.
-    Returns (count, σ)."""
-    r, sigma, cand = second_difference_outliers(x, k)
-    count = sum(1 for i in cand if displaced_sample(r, i, tolerance)
-                and abs(r[i]) > k * local_sigma(r, i, local_half_width))
-    return count, sigma
+    Returns the count. The conditions are tested cheapest first (the same samples pass them in any
+    order): the neighbour pattern over the whole window at once, the local σ at the few samples with
+    it, the window's σ (two medians of the whole window) only when one of them is left."""
+    r = second_difference(x)
+    if r.size < 16:
+        return 0
+    hits = [i for i in displaced_samples(r, tolerance).tolist() if abs(r[i]) > k * local_sigma(r, i, local_half_width)]
+    if not hits:
+        return 0
+    sigma = robust_sigma(r)
+    return sum(1 for i in hits if sigma > 0 and abs(r[i]) > k * sigma)
+
+
+_AROUND = np.array([-6, -5, -4, -3, -2, 2, 3, 4, 5, 6])     # the samples a displaced one's |r| dominates
+
+
+def displaced_samples(r, tolerance=SPIKE_NEIGHBOUR_TOLERANCE, at=None):
+    """The indices of ``at`` (default: every i with 7 ≤ i < n − 7) at which the second difference
+    r (n,) has one displaced sample's pattern: both neighbours within ±tolerance·|r[i]| of −r[i]/2,
+    and every |r| 2 … 6 samples away at most |r[i]|/3 (``spike_count`` without its k σ conditions),
+    for all of them at once."""
+    if at is None:                                   # slices: no gathers over the whole window
+        i, before, v, after = np.arange(7, r.size - 7), r[6:-8], r[7:-7], r[8:-6]
+    else:
+        i = np.asarray(at, dtype=np.intp).reshape(-1)
+        before, v, after = r[i - 1], r[i], r[i + 1]
+    limit = tolerance * np.abs(v)
+    i = i[(np.abs(before + 0.5 * v) <= limit) & (np.abs(after + 0.5 * v) <= limit)]
+    alone = np.abs(r[i[:, None] + _AROUND]).max(axis=1, initial=0.0) <= np.abs(r[i]) / 3
+    return i[alone]
 
 
 def displaced_sample(r, i, tolerance=SPIKE_NEIGHBOUR_TOLERANCE):
     """Whether the second difference r (n,) has one displaced sample's pattern at i (6 < i < n − 7):
-    both neighbours within ±tolerance·|r[i]| of −r[i]/2, and every |r| 2 … 6 samples away at most
-    |r[i]|/3 (``spike_count`` without its k σ conditions)."""
-    v, a = r[i], abs(r[i])
-    halves = abs(r[i - 1] + 0.5 * v) <= tolerance * a and abs(r[i + 1] + 0.5 * v) <= tolerance * a
-    return bool(halves and max(np.abs(r[i - 6:i - 1]).max(), np.abs(r[i + 2:i + 7]).max()) <= a / 3)
+    ``displaced_samples`` at that one index."""
+    return bool(displaced_samples(r, tolerance, at=[i]).size)
 
 
 def _longest_constant_run(x):
@@ -302,22 +334,27 @@ def window_findings(a, fs, st: SensorCheckSettings):
     spikes, bias (gain and noise need a reference: ``SensorCheck``)."""
     found = {}
     min_run = max(2, int(round(st.flatline_min_s * fs)))
-    for axis, x in enumerate(a):
-        run = _longest_constant_run(x)
+    repeating = np.flatnonzero(np.any(a[:, 1:] == a[:, :-1], axis=1))   # other axes: runs of 1 sample
+    for axis in repeating.tolist():
+        run = _longest_constant_run(a[axis])
         if run >= min_run:
-            found['flatline'] = f'axis {axis} constant at {x[-1]:.4g} m/s² for {run / fs:.2f} s'
+            found['flatline'] = f'axis {axis} constant at {a[axis, -1]:.4g} m/s² for {run / fs:.2f} s'
     if found:
         return found         # a stuck channel's other statistics mean nothing
+    top, bottom = a.max(axis=1), a.min(axis=1)
+    at_max = np.count_nonzero(a == top[:, None], axis=1)
+    at_min = np.count_nonzero(a == bottom[:, None], axis=1)
+    means, stds = a.mean(axis=1), a.std(axis=1)
     for axis, x in enumerate(a):
-        at_max, at_min = int(np.count_nonzero(x == x.max())), int(np.count_nonzero(x == x.min()))
-        if max(at_max, at_min) >= st.clip_samples:
-            level = x.max() if at_max >= at_min else x.min()
-            found.setdefault('clipping', f'axis {axis}: {max(at_max, at_min)} samples at {level:.4g} m/s²')
-        n_sp, _ = spike_count(x, st.spike_k, st.spike_neighbour_tolerance)
+        n_top, n_bottom = int(at_max[axis]), int(at_min[axis])
+        if max(n_top, n_bottom) >= st.clip_samples:
+            level = top[axis] if n_top >= n_bottom else bottom[axis]
+            found.setdefault('clipping', f'axis {axis}: {max(n_top, n_bottom)} samples at {level:.4g} m/s²')
+        n_sp = spike_count(x, st.spike_k, st.spike_neighbour_tolerance)
         if n_sp >= st.spike_count:
             found.setdefault('spikes', f'axis {axis}: {n_sp} single-sample spikes in {x.size / fs:.2g} s')
-        mean = float(np.mean(x))
-        limit = max(st.bias_limit_m_s2, st.bias_rms_fraction * float(np.std(x)))
+        mean = float(means[axis])
+        limit = max(st.bias_limit_m_s2, st.bias_rms_fraction * float(stds[axis]))
         if abs(mean) > limit:
             found.setdefault('bias', f'axis {axis} mean {mean:+.3g} m/s² (limit ±{limit:.3g})')
     return found
@@ -431,9 +468,12 @@ class SensorCheck:
     def on_window(self, t_end_s, a, fs, rpm):
         """Findings of the window ending at t_end_s (s): a (3, n) m/s², fs Hz, motor rpm (nan: unknown)."""
         st = self.settings
-        found = window_findings(a, fs, st)
         self._gap_memory_s = a.shape[1] / fs
         self.last_levels, self.unreferenced = None, False
+        if not st.enabled:
+            self._window = {}        # status() is ok whatever a window shows: nothing to compute
+            return
+        found = window_findings(a, fs, st)
         if st.reference_windows and not (set(found) & set(WITHHOLDING)):
             self._compare_reference(a, fs, rpm, found)
         self._window = found
