@@ -28,6 +28,7 @@ COMMANDS = {
 
 
 from loco_vib.config.limits import LimitError  # noqa: E402 - ROS-free and light
+from loco_vib.outputs import OutputError  # noqa: E402 - ROS-free and light
 
 
 class CommandError(Exception):
@@ -79,6 +80,9 @@ def main(argv=None):
         print(f'loco-vib {args.command}: {exc}', file=sys.stderr)
         return 2
     except LimitError as exc:            # a size option out of its range (loco_vib.config.limits)
+        print(f'loco-vib {args.command}: {exc}', file=sys.stderr)
+        return 2
+    except OutputError as exc:           # an output path that cannot be written (loco_vib.outputs)
         print(f'loco-vib {args.command}: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

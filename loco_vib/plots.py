@@ -3,6 +3,8 @@
 Figures are built on matplotlib.figure.Figure directly (no pyplot state), so they are safe in
 threads and never need a display.
 """
+import os
+
 import numpy as np
 
 
@@ -12,10 +14,19 @@ def _figure(**kw):
 
 
 def save_figure(fig, path, dpi=120):
-    """Write a figure as PNG (or any format matplotlib infers from the suffix)."""
+    """Write a figure as PNG (or the format its suffix names, as matplotlib reads it) at ``path``;
+    returns ``path``. OutputError (one line naming the path) when it cannot be written."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from loco_vib.outputs import OutputError, output_file
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=dpi)
+    fmt = os.path.splitext(path)[1][1:].lower() or 'png'
+    try:
+        with output_file(path) as tmp:      # the suffix of tmp is not the format: name it
+            fig.savefig(tmp, dpi=dpi, format=fmt)
+    except ValueError as exc:               # matplotlib: an unsupported format
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f'{path}: cannot write: {exc}') from None
     return path
 
 

@@ -126,12 +126,32 @@ class McapFile(Writer):
             self.stream.close()
 
 
+def check_new_bag_directory(path):
+    """BagError when ``path`` cannot be a new bag's directory: it is a file or a directory that is not
+    empty (a missing or empty directory is fine). Returns ``path``."""
+    if os.path.exists(path) and (not os.path.isdir(path) or os.listdir(path)):
+        raise BagError(f'{path}: exists and is a file or a bag directory that is not empty')
+    return path
+
+
+def create_bag_directory(path):
+    """Create the directory of a new bag at ``path`` (check_new_bag_directory first); BagError when it
+    cannot be created. Returns ``path``."""
+    check_new_bag_directory(path)
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise BagError(f'{path}: cannot create bag directory ({exc.strerror})') from None
+    return path
+
+
 class BagWriter(contextlib.AbstractContextManager):
     """Write a rosbag2 bag directory; use as a context manager or call ``close()``.
 
     out_dir: the bag directory (created; must not exist or be empty); files ``<basename>_<i>.mcap``.
     split_max_bytes / split_max_duration_s: start a new file beyond this size (bytes, exceeded by at
-        most one chunk) / log-time span (s); None = off. chunk_size: uncompressed bytes per chunk.
+        most one chunk) / log-time span (s); None = off. Each file holds at least one chunk.
+        chunk_size: uncompressed bytes per chunk.
     chunk_max_duration_s: a chunk is also closed once its messages span this log time, s.
     compression: 'zstd' or 'none'. custom_data: metadata.yaml's custom_data mapping.
     """
@@ -146,12 +166,7 @@ class BagWriter(contextlib.AbstractContextManager):
                 raise ValueError(f'{name}: must be > 0 {unit}, got {value}')
         if compression not in ('zstd', 'none', ''):
             raise ValueError(f'compression: must be zstd|none, got {compression!r}')
-        if os.path.exists(self.out_dir) and (not os.path.isdir(self.out_dir) or os.listdir(self.out_dir)):
-            raise BagError(f'{self.out_dir}: exists and is a file or a bag directory that is not empty')
-        try:
-            os.makedirs(self.out_dir, exist_ok=True)
-        except OSError as exc:
-            raise BagError(f'{self.out_dir}: cannot create bag directory ({exc.strerror})') from None
+        create_bag_directory(self.out_dir)
         self.name = os.path.basename(self.out_dir.rstrip(os.sep)) or 'bag'
         self._splitting = split_max_bytes is not None or split_max_duration_s is not None
         self._split_bytes = math.inf if split_max_bytes is None else split_max_bytes
@@ -209,8 +224,11 @@ class BagWriter(contextlib.AbstractContextManager):
             self._check_open()
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
-        if self._splitting and f.message_count and (log_time_ns - f.first >= self._split_ns
-                                                    or f.stream.tell() >= self._split_bytes):
+        # a file holds at least one written chunk (f.on_disk): a split below a file's header (its
+        # schemas and channels, ~1 kB a topic) or below one message's span would start a file per
+        # message, each split rewriting metadata.yaml, and a recorder stopped then took minutes
+        if self._splitting and f.on_disk and (log_time_ns - f.first >= self._split_ns
+                                              or f.stream.tell() >= self._split_bytes):
             self._finish_file()   # and go on in the next file
             f = self._open_file()
         f.add_message(f.channel_ids[topic], log_time_ns, data,

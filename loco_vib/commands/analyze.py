@@ -11,6 +11,7 @@ import sys
 import numpy as np
 
 from loco_vib.commands.sensor_check_option import add_sensor_check_option, sensor_check_from_args
+from loco_vib.outputs import for_option, output_directory
 
 HELP = 'Run the condition monitor over a recorded bag and print a per-point, per-band table'
 
@@ -174,7 +175,6 @@ def _json_report(args, result, summary, warnings):
 def _write_plots(directory, result):
     """Spectrum, envelope and spectrogram PNGs of every point with an evaluated window; returns the paths."""
     from loco_vib import plots_monitor as pm
-    os.makedirs(directory, exist_ok=True)
     written = []
     for point, e in result.items():
         reps = [r for r in e['reports'] if r.evaluated]
@@ -184,7 +184,8 @@ def _write_plots(directory, result):
         for kind, fig in (('spectrum', pm.spectrum_figure(point, reps, e['inputs'], fmax_hz=3000.0)),
                           ('envelope', pm.envelope_figure(point, reps, e['inputs'])),
                           ('spectrogram', pm.spectrogram_figure(point, reps, fmax_hz=3000.0))):
-            written.append(pm.save_figure(fig, os.path.join(directory, f'{safe}_{kind}.png')))
+            with for_option('--plot'):
+                written.append(pm.save_figure(fig, os.path.join(directory, f'{safe}_{kind}.png')))
     return written
 
 
@@ -200,6 +201,9 @@ def run(args):
     points = set(p.strip() for p in args.points.split(',')) if args.points else None
     warnings = []
     baselines = read_baseline_option(args.baseline) if args.baseline else None
+    if args.plot:                     # before the analysis, which may take minutes
+        with for_option('--plot'):
+            output_directory(args.plot)
     try:
         result = analyze_bag(args.bag, points=points, config=args.config, speed_rpm=args.speed_rpm, settings=settings,
                              keep_reports=bool(args.plot), warn=warnings.append, baselines=baselines)

@@ -60,10 +60,9 @@ def run(args):
                           family=None if args.family == 'all' else args.family)
     if args.plot:
         from loco_vib.plots import campbell_figure, save_figure
-        try:
+        from loco_vib.outputs import for_option
+        with for_option('--plot'):
             save_figure(campbell_figure(cd), args.plot)
-        except OSError as exc:
-            raise CommandError(f'--plot: cannot write {args.plot}: {exc.strerror or exc}') from None
     if args.json:
         print(json.dumps(diagram_record(cd), indent=2))
         return 0

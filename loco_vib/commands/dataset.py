@@ -24,8 +24,11 @@ def run(args):
         spec = load_spec(args.spec)
     except SpecError as exc:
         raise CommandError(f'{args.spec}: {exc}') from None
+    from loco_vib.outputs import for_option
     try:
-        result = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet)
+        with for_option('--out'):
+            result = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                               progress=not args.quiet)
     except SweepError as exc:
         raise CommandError(str(exc)) from None
     print(f'{args.out}: {result["total"]} runs: {result["skipped"]} already done, {result["done"]} ran, '

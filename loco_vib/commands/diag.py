@@ -52,44 +52,45 @@ def run(args):
 
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    rclpy.init(args=['loco-vib', *args.ros_args])
+    from loco_vib.ros.node_main import signal_stopped_context
+
     printed = 0
-    try:
-        node = rclpy.create_node(f'loco_vib_diag_{os.getpid()}')
-        last = [time.monotonic()]
+    # SIGINT and SIGTERM end the watch like --count does (rclpy's own handlers made SIGTERM a traceback)
+    with signal_stopped_context(['loco-vib', *args.ros_args]) as (context, stop):
+        node = rclpy.create_node(f'loco_vib_diag_{os.getpid()}', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        start = last = time.monotonic()      # last: when a status of the chosen --name last came
 
         def on_diag(msg):
-            nonlocal printed
-            last[0] = time.monotonic()
+            nonlocal printed, last
             for st in msg.status:
-                if (args.name in st.name or args.name in st.hardware_id) and \
-                        (not args.count or printed < args.count):
-                    print(format_status(st, keys, args.all_keys), flush=True)
-                    printed += 1
+                if args.name in st.name or args.name in st.hardware_id:
+                    last = time.monotonic()
+                    if not args.count or printed < args.count:
+                        print(format_status(st, keys, args.all_keys), flush=True)
+                        printed += 1
 
         # reliable, as the nodes publish it; a best-effort publisher would not match, none here does
         node.create_subscription(DiagnosticArray, '/diagnostics', on_diag,
                                  QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
-        start = time.monotonic()
+
+        def done():
+            now = time.monotonic()
+            return (args.count and printed >= args.count) or (args.duration and now - start >= args.duration) \
+                or (args.timeout and now - last > args.timeout)
+
         try:
-            while rclpy.ok():
-                rclpy.spin_once(node, timeout_sec=0.1)
-                now = time.monotonic()
-                if args.count and printed >= args.count:
-                    break
-                if args.duration and now - start >= args.duration:
-                    break
-                if args.timeout and now - last[0] > args.timeout:
-                    if printed == 0:
-                        raise CommandError(f'no /diagnostics within {args.timeout:g} s (is a node running, on '
-                                           f'ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "0")}?)')
-                    break
-        except KeyboardInterrupt:
+            while not stop.is_set() and context.ok() and not done():
+                executor.spin_once(timeout_sec=0.1)
+        except ExternalShutdownException:
             pass
         node.destroy_node()
-    finally:
-        if rclpy.ok():
-            rclpy.shutdown()
+    if printed == 0 and args.timeout and not stop.is_set() and time.monotonic() - last > args.timeout:
+        what = f' status matching {args.name!r}' if args.name else ''
+        raise CommandError(f'no /diagnostics{what} within {args.timeout:g} s (is a node running, on '
+                           f'ROS_DOMAIN_ID={os.environ.get("ROS_DOMAIN_ID", "0")}?)')
     return 0

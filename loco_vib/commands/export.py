@@ -12,13 +12,17 @@ def register(p):
 
 
 def run(args):
+    import sys
     from loco_vib.bag import BagError
     from loco_vib.dataset.windows import ExportError, bag_windows, write_windows
+    from loco_vib.outputs import for_option
     if not args.out.endswith(('.npz', '.parquet')):
         raise CommandError(f'--out {args.out}: must end in .npz or .parquet')
     try:
-        windows = bag_windows(args.bag, args.window_s, args.hop_s)
-        write_windows(windows, args.out)
+        windows = bag_windows(args.bag, args.window_s, args.hop_s,
+                              warn=lambda text: print(f'warning: {text}', file=sys.stderr))
+        with for_option('--out'):
+            write_windows(windows, args.out)
     except (BagError, ExportError) as exc:
         raise CommandError(str(exc)) from None
     w, p, n, _ = windows['accel'].shape

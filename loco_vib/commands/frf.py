@@ -55,10 +55,9 @@ def run(args):
         raise CommandError(str(exc.args[0]) if exc.args else str(exc)) from None
     if args.plot:
         from loco_vib.plots import frf_figure, save_figure
-        try:
+        from loco_vib.outputs import for_option
+        with for_option('--plot'):
             save_figure(frf_figure(r), args.plot)
-        except OSError as exc:
-            raise CommandError(f'--plot: cannot write {args.plot}: {exc.strerror or exc}') from None
     diff = r.max_relative_difference()
     if args.json:
         print(json.dumps({'speed_rad_s': args.speed, 'input': r.input_label, 'output': r.output_label,

@@ -35,7 +35,7 @@ def register(parser):
     parser.add_argument('--plot', metavar='PNG', help='write a timeline per point: true severity vs the state')
 
 
-def _baselines(args, truth, settings):
+def _baselines(args, truth, settings, warn):
     from loco_vib.score import reference
     if args.baseline and args.healthy:
         raise CommandError('--baseline and --healthy: give one')
@@ -43,7 +43,7 @@ def _baselines(args, truth, settings):
         from loco_vib.commands.analyze import read_baseline_option
         return read_baseline_option(args.baseline)
     if args.healthy:
-        return reference.baseline_from_bag(args.healthy, settings, config=args.config)
+        return reference.baseline_from_bag(args.healthy, settings, config=args.config, warn=warn)
     return reference.twin_baseline(truth, settings, config=args.config)
 
 
@@ -65,18 +65,23 @@ def run(args):
             raise CommandError(f'{path}: no such bag')
     settings = reference_settings(sensor=sensor_check_from_args(args.sensor_check)) if args.reference else None
     warnings = []
+
+    def warn(text):                   # each bag is read more than once (truth, verdicts): say it once
+        if text not in warnings:
+            warnings.append(text)
     try:
         mapping = load_mapping(args.pipeline) if args.pipeline else REFERENCE_MAPPING
-        truth = read_truth(args.truth, warn=warnings.append)
+        truth = read_truth(args.truth, warn=warn)
         if args.reference:
             try:
-                verdicts = reference_verdicts(truth, _baselines(args, truth, settings), settings, config=args.config)
+                verdicts = reference_verdicts(truth, _baselines(args, truth, settings, warn), settings,
+                                              config=args.config, warn=warn)
             except ConfigCatalogueError as exc:
                 raise CommandError(f'--config {exc}') from None
             except ValueError as exc:          # no acceleration topics, a config the twin cannot load
                 raise CommandError(str(exc)) from None
         else:
-            verdicts = read_verdicts(args.verdicts or args.truth, mapping, truth, warn=warnings.append)
+            verdicts = read_verdicts(args.verdicts or args.truth, mapping, truth, warn=warn)
     except (BagError, TruthError, VerdictError, MappingError) as exc:
         raise CommandError(str(exc)) from None
     doc = score(truth, verdicts, pipeline='reference monitor core' if args.reference else mapping.status_name)
@@ -88,8 +93,10 @@ def run(args):
         for w in warnings:
             print(f'warning: {w}')
     if args.plot:
+        from loco_vib.outputs import for_option
         from loco_vib.plots_score import save_figure, score_timeline_figure
-        save_figure(score_timeline_figure(truth, verdicts), args.plot)
+        with for_option('--plot'):
+            save_figure(score_timeline_figure(truth, verdicts), args.plot)
         if not args.json:
             print(f'\nplot: {args.plot}')
     return 0

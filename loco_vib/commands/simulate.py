@@ -117,9 +117,9 @@ def _scenario(args, sim):
     try:
         check_fault_components(sim.model, [name for name, _, _ in faults])
         sim.settings.updated(**{**initial, **{name: value for name, value, _ in faults}})
-    except SettingError as exc:
+        return fault_schedule_scenario(args.duration, initial, faults), args.seed or 0, False
+    except (SettingError, ScenarioError) as exc:
         raise CommandError(str(exc)) from None
-    return fault_schedule_scenario(args.duration, initial, faults), args.seed or 0, False
 
 
 def run(args):
@@ -134,8 +134,16 @@ def run(args):
     from ..config import limits
     limits.BLOCK_SIZE.check('--block-size', args.block_size)
     limits.SAMPLE_RATE_HZ.check('--sample-rate', args.sample_rate)
-    if os.path.exists(args.out) and os.listdir(args.out):
-        raise CommandError(f'--out {args.out}: exists and is not empty')
+    if args.seed is not None:
+        limits.SEED.check('--seed', args.seed)
+    if args.start_time_ns is not None:
+        limits.START_TIME_NS.check('--start-time-ns', args.start_time_ns)
+    from ..bag import BagError
+    from ..bag.writer import check_new_bag_directory
+    try:                                   # before the model is built (seconds)
+        check_new_bag_directory(args.out)
+    except BagError as exc:
+        raise CommandError(f'--out {exc}') from None
     limit_blas_threads()
     try:
         cfg = load_config(args.config or default_config_path())
@@ -151,6 +159,8 @@ def run(args):
                                block_size=args.block_size, start_time_ns=start, sim=sim, scenario_status=from_file,
                                progress=None if args.quiet else _progress)
     except (ScenarioError, SettingError) as exc:   # a ramp's rate checked against the config's own defaults
+        raise CommandError(str(exc)) from None
+    except BagError as exc:                        # a write failed (disk full)
         raise CommandError(str(exc)) from None
     if not args.quiet:
         sys.stderr.write('\n')

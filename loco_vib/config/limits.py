@@ -124,6 +124,10 @@ SAMPLE_RATE_HZ = SizeLimit('output sample rate', 100.0, 1.0e6, 'Hz', integer=Fal
 BLOCK_SIZE = SizeLimit('samples per block', 1, 100_000)
 SIMULATE_DURATION_S = SizeLimit('simulated time of one offline run; 20 kHz fills ~1.3 MB/s of bag',
                                 1e-3, 3600.0, 's', integer=False)
+# builtin_interfaces/Time holds int32 seconds: a first stamp beyond 2038-01-19 cannot be encoded
+START_TIME_NS = SizeLimit('stamp of the first sample, ns since the epoch (builtin_interfaces/Time: int32 s)',
+                          0, (2 ** 31 - 1) * 10 ** 9, 'ns')
+SEED = SizeLimit('random seed', 0, 2 ** 31 - 1)          # the simulator node's seed parameter, scenarios, simulate
 DEMO_DURATION_S = SizeLimit('run time of the demo graph', 1.0, 3600.0, 's', integer=False)
 
 # --- the monitor (node parameters and MonitorSettings: the node, analyze and score) ---------------------

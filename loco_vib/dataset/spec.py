@@ -74,7 +74,8 @@ RUN_OPTIONS = {
     'sample_rate_hz': _limited(limits.SAMPLE_RATE_HZ),
     'block_size': _limited(limits.BLOCK_SIZE),
     'fault_onset_s': lambda w, v: float(_number(w, v, minimum=0)),
-    'start_time_ns': lambda w, v: _number(w, v, minimum=0, integer=True),
+    'start_time_ns': lambda w, v: _number(w, v, minimum=limits.START_TIME_NS.lo, maximum=limits.START_TIME_NS.hi,
+                                          integer=True),
     'config': lambda w, v: v if isinstance(v, str) and v else _raise(f'{w}: must be a path to a machine YAML'),
 }
 RUN_DEFAULTS = {'sample_rate_hz': 20000.0, 'block_size': 1000, 'fault_onset_s': 0.0,
@@ -287,7 +288,8 @@ def parse_spec(data, path='SPEC'):
     axes = [(name, _axis_values(name, values)) for name, values in sweep.items()]
     seeds = data.get('seeds', 1)
     if isinstance(seeds, list):
-        seeds = [_number(f'seeds[{i}]', s, minimum=0, integer=True) for i, s in enumerate(seeds)]
+        seeds = [_number(f'seeds[{i}]', s, minimum=limits.SEED.lo, maximum=limits.SEED.hi, integer=True)
+                 for i, s in enumerate(seeds)]
         if len(set(seeds)) != len(seeds) or not seeds:
             raise SpecError('seeds: a list of distinct integers >= 0')
     else:

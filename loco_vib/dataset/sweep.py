@@ -13,6 +13,7 @@ import shutil
 import sys
 import time
 
+from ..outputs import output_directory
 from . import manifest as mf
 from .runner import TMP_DIR, RunError, check_done, run_task
 
@@ -88,7 +89,7 @@ def _client(workers, scheduler):
 def run_sweep(spec, out_dir, *, workers=2, scheduler=None, progress=True):
     """Run every not-yet-done run of ``spec`` into ``out_dir``; returns {'done', 'failed', 'skipped', 'total'}."""
     out_dir = os.path.abspath(out_dir)
-    os.makedirs(os.path.join(out_dir, 'runs'), exist_ok=True)
+    output_directory(os.path.join(out_dir, 'runs'))      # OutputError (one line) on a file or a read-only parent
     lock = _lock(out_dir)
     scratch = os.path.join(out_dir, 'runs', TMP_DIR)   # left by killed workers; ours while we hold the lock
     try:

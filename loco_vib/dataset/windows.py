@@ -18,6 +18,7 @@ import numpy as np
 
 from ..bag import open_bag
 from ..config.limits import EXPORT_BYTES, at_least_one_sample, number_in_range
+from ..outputs import output_file
 from ..topics import cdr
 from ..topics.recorded import NoAccelerationTopics, recorded_streams
 from ..score.truth import TruthError, read_truth
@@ -35,10 +36,11 @@ def fault_parameters():
     return [s.name for s in FAULT_SEVERITY_SPECS]
 
 
-def _read(path):
-    """Accel blocks per point and the (stamp ns, {shaft: rad/s}) speed samples of the bag."""
+def _read(path, warn=None):
+    """Accel blocks per point and the (stamp ns, {shaft: rad/s}) speed samples of the bag; ``warn(text)``
+    gets the bag reader's warnings (truncated file, damaged chunk), default ``warnings.warn``."""
     blocks, speeds = {}, []
-    with open_bag(path) as bag:
+    with open_bag(path, warn=warn) as bag:
         try:
             accel_topics, speed_topics = recorded_streams(bag.topics, path)
         except NoAccelerationTopics as exc:
@@ -50,30 +52,48 @@ def _read(path):
             kinds[name] = point
             blocks[point] = []
         kinds.update(dict.fromkeys(speed_topics))
-        for topic, _type, _log, raw in bag.messages(topics=list(kinds)):
+        for topic, _type, log_ns, raw in bag.messages(topics=list(kinds)):
             point = kinds[topic]
+            try:
+                decoded = cdr.decode_accel_block(raw) if point is not None else cdr.decode_joint_state(raw)
+            except ValueError as exc:
+                raise ExportError(f'{path}: {topic}: message logged at {log_ns} ns: {exc}') from None
             if point is not None:
-                stamp, _frame, t_rel, accel = cdr.decode_accel_block(raw)
+                stamp, _frame, t_rel, accel = decoded
                 blocks[point].append((stamp, t_rel, accel))
-            else:
-                js = cdr.decode_joint_state(raw)
-                if len(js['velocity']) == len(js['name']):
-                    speeds.append((js['stamp_ns'], dict(zip(js['name'], js['velocity']))))
+            elif len(decoded['velocity']) == len(decoded['name']):
+                speeds.append((decoded['stamp_ns'], dict(zip(decoded['name'], decoded['velocity']))))
     return blocks, speeds
 
 
 def _sample_rate(blocks):
-    """Hz, from the block stamps (integer ns; float32 sample times are too coarse), else the sample times."""
-    rates = set()
+    """Hz: the rate the blocks' own sample times give (``monitor.stream.block_rate_hz``, the monitor's
+    and analyze's rule), one for every block; for 1-sample blocks, the median of samples over stamp
+    step between consecutive blocks. Not the stamps' overall span: a lost block (a gap, which the
+    windows skip) lowers that."""
+    from ..monitor.stream import MalformedBlock, block_rate_hz, same_rate
+    rates = []
     for point, bl in blocks.items():
-        if len(bl) >= 2:
-            samples = sum(a.shape[0] for _, _, a in bl[:-1])
-            rates.add(round(samples * NS / (bl[-1][0] - bl[0][0]), 3))
-        elif bl and bl[0][1].size >= 2:
-            rates.add(round(1.0 / float(np.median(np.diff(bl[0][1]))), 3))
-    if len(rates) != 1:
-        raise ExportError(f'sample rate: expected one rate over all accel blocks, found {sorted(rates)} Hz')
-    return rates.pop()
+        for stamp, t_rel, _accel in bl:
+            try:
+                rate = block_rate_hz(t_rel)
+            except MalformedBlock as exc:
+                raise ExportError(f'{point}: block stamped {stamp} ns: {exc}') from None
+            if rate is not None:
+                rates.append(rate)
+    if not rates:      # 1-sample blocks: the step between consecutive stamps, gaps being the exception
+        steps = [(b[0] - a[0]) / a[2].shape[0] for bl in blocks.values() for a, b in zip(bl, bl[1:])]
+        steps = [s for s in steps if s > 0]
+        if not steps:
+            raise ExportError('sample rate: cannot tell it from single-sample blocks without two stamps')
+        rates = [round(NS / float(np.median(steps)), 3)]
+    distinct = []
+    for r in rates:
+        if not any(same_rate(r, d) for d in distinct):
+            distinct.append(r)
+    if len(distinct) != 1:
+        raise ExportError(f'sample rate: expected one rate over all accel blocks, found {sorted(distinct)} Hz')
+    return distinct[0]
 
 
 def _signals(blocks, fs):
@@ -138,12 +158,13 @@ def _labels(path, ts, te):
     return params, severity, active
 
 
-def bag_windows(path, window_s=1.0, hop_s=None):
-    """Windows of the bag at ``path`` (see the module docstring); returns a dict of numpy arrays."""
+def bag_windows(path, window_s=1.0, hop_s=None, warn=None):
+    """Windows of the bag at ``path`` (see the module docstring); returns a dict of numpy arrays.
+    ``warn(text)``: receives the bag reader's warnings (default ``warnings.warn``)."""
     window_s = number_in_range('window_s', window_s, lo=0, lo_open=True, unit='s', error=ExportError)
     hop_s = window_s if hop_s is None else number_in_range('hop_s', hop_s, lo=0, lo_open=True, unit='s',
                                                            error=ExportError)
-    blocks, speeds = _read(path)
+    blocks, speeds = _read(path, warn)
     fs = _sample_rate(blocks)
     t0, signals = _signals(blocks, fs)
     points = sorted(signals)
@@ -191,13 +212,16 @@ def parquet_available():
 
 
 def write_windows(windows, out_path):
-    """Write ``bag_windows`` output to ``out_path``: .npz (numpy) or .parquet (pyarrow, one row per window)."""
-    if out_path.endswith('.npz'):
-        np.savez_compressed(out_path, **windows)
-    elif out_path.endswith('.parquet'):
-        _write_parquet(windows, out_path)
-    else:
+    """Write ``bag_windows`` output to ``out_path``: .npz (numpy) or .parquet (pyarrow, one row per window).
+    Written under a temporary name and renamed: OutputError (one line) when the path cannot be written."""
+    if not out_path.endswith(('.npz', '.parquet')):
         raise ExportError(f'--out {out_path}: must end in .npz or .parquet')
+    with output_file(out_path) as tmp:
+        if out_path.endswith('.npz'):
+            with open(tmp, 'wb') as f:          # a file object: numpy would append .npz to the name
+                np.savez_compressed(f, **windows)
+        else:
+            _write_parquet(windows, tmp)
 
 
 def _write_parquet(windows, out_path):

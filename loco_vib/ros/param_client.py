@@ -6,7 +6,8 @@
     client.get(['speed_rpm'])                               # -> {'speed_rpm': 2000.0}
 
 Values typed on a command line are parsed like `ros2 param set` does (YAML scalar -> bool / int /
-float / string, YAML lists -> arrays); ``coerce_to_type`` additionally turns an integer into a float
+float / string, YAML lists -> arrays), in the YAML of loco_vib's files (``config.loader.yaml_load``:
+``1e5`` is a float there, a string to plain PyYAML); ``coerce_to_type`` additionally turns an integer into a float
 when the remote parameter is a double, so `set NODE speed_rpm 3000` works.
 """
 import time
@@ -15,6 +16,8 @@ import yaml
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
+
+from loco_vib.config.loader import yaml_load
 
 TYPE_NAMES = {
     ParameterType.PARAMETER_NOT_SET: 'not set',
@@ -37,7 +40,7 @@ class ParamClientError(RuntimeError):
 def parse_value(text):
     """A command-line value as `ros2 param set` reads it: YAML scalar/list -> Python value, else the string."""
     try:
-        value = yaml.safe_load(text)
+        value = yaml_load(text)     # the loaders' YAML: 1e5 is a number, as in a params or config file
     except yaml.YAMLError:
         return text
     if value is None:
@@ -134,7 +137,12 @@ class ParamClient:
 
     def get(self, names):
         """{name: Python value}; an undeclared name maps to None."""
-        result = self._result(self._client.get_parameters(list(names)), 'get_parameters')
+        names = list(names)
+        result = self._result(self._client.get_parameters(names), 'get_parameters')
+        if len(result.values) != len(names):   # rclpy answers [] when any name is undeclared
+            declared = [n for n, t in self.types(names).items() if t != ParameterType.PARAMETER_NOT_SET]
+            values = self.get(declared) if 0 < len(declared) < len(names) else {}
+            return {n: values.get(n) for n in names}
         return {n: (None if v.type == ParameterType.PARAMETER_NOT_SET else parameter_value_to_python(v))
                 for n, v in zip(names, result.values)}
 

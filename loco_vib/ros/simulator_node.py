@@ -57,7 +57,7 @@ from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.sim.blas import limit_blas_threads
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
-from loco_vib.config.limits import BLOCK_SIZE, SAMPLE_RATE_HZ
+from loco_vib.config.limits import BLOCK_SIZE, SAMPLE_RATE_HZ, SEED
 from loco_vib.sim.run import block_stamp_ns, level_values, start_run, truth_statuses
 from loco_vib.sim.scenario import ScenarioError, ScenarioPlayer, load_scenario
 from loco_vib.sim.sensors import SensorChain
@@ -91,7 +91,7 @@ def node_specs(config_default, seed_default=0):
         SettingSpec('block_size', 1000, 'Samples per published block (start-up only)', 'samples', BLOCK_SIZE.lo,
                     BLOCK_SIZE.hi, read_only=True),
         SettingSpec('seed', seed_default, 'Seed of the random excitation, used at start-up and by ~/reset', '',
-                    0, 2**31 - 1),
+                    SEED.lo, SEED.hi),
         SettingSpec('publish_clock', False, 'Publish the simulation time on /clock', ''),
         SettingSpec('reliable_streams', False,
                     'Stream QoS: false = sensor data (best effort, depth 5), true = reliable depth '

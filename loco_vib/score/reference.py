@@ -29,15 +29,16 @@ def reference_settings(**overrides):
     return MonitorSettings(demod_band=overrides.pop('demod_band', REFERENCE_DEMOD_BAND), **overrides)
 
 
-def _analyze(path, settings, config=None, baselines=None, points=None):
+def _analyze(path, settings, config=None, baselines=None, points=None, warn=None):
     from loco_vib.monitor import analyze_bag
-    return analyze_bag(path, points=points, config=config, settings=settings, baselines=baselines)
+    return analyze_bag(path, points=points, config=config, settings=settings, baselines=baselines, warn=warn)
 
 
-def baseline_from_bag(path, settings=None, config=None, points=None):
-    """{point: baseline dict} learnt from every evaluated window of a healthy bag (as --save-baseline)."""
+def baseline_from_bag(path, settings=None, config=None, points=None, warn=None):
+    """{point: baseline dict} learnt from every evaluated window of a healthy bag (as --save-baseline);
+    ``warn(text)`` gets the bag reader's warnings (default ``warnings.warn``)."""
     from loco_vib.monitor import frozen_baselines
-    result = _analyze(path, settings or reference_settings(), config, points=points)
+    result = _analyze(path, settings or reference_settings(), config, points=points, warn=warn)
     return frozen_baselines({point: entry['baseline'] for point, entry in result.items()})
 
 
@@ -89,9 +90,11 @@ def twin_baseline(truth, settings=None, config=None, duration_s=TWIN_DURATION_S,
         return merge_baselines([baseline_from_bag(p, settings, config) for p in paths])
 
 
-def reference_verdicts(truth, baselines, settings=None, config=None, points=None):
-    """Verdicts of the reference monitor's core over the truth bag, judged against ``baselines``."""
-    result = _analyze(truth.path, settings or reference_settings(), config, baselines=baselines, points=points)
+def reference_verdicts(truth, baselines, settings=None, config=None, points=None, warn=None):
+    """Verdicts of the reference monitor's core over the truth bag, judged against ``baselines``;
+    ``warn(text)`` gets the bag reader's warnings (default ``warnings.warn``)."""
+    result = _analyze(truth.path, settings or reference_settings(), config, baselines=baselines, points=points,
+                      warn=warn)
     items = []
     for point, entry in result.items():
         t0 = (entry['t_ref_ns'] - truth.origin_ns) * 1e-9

@@ -69,8 +69,13 @@ def check_fault_components(model, setting_names):
 
 
 def fault_schedule_scenario(duration_s, initial, faults, name='command line'):
-    """A Scenario from constant settings and (setting, value, onset_s) faults: the legacy options' run."""
-    from .scenario import parse_scenario
+    """A Scenario from constant settings and (setting, value, onset_s) faults: the legacy options' run.
+    ScenarioError naming the setting when an onset (s) is not within [0, duration_s]."""
+    from ..config.limits import number_in_range
+    from .scenario import ScenarioError, parse_scenario
+    for setting, _value, onset in faults:
+        number_in_range(f'{setting}: onset', onset, lo=0, hi=duration_s, unit='s', note=' (within the run)',
+                        error=ScenarioError)
     events = [{'at_s': onset, 'set': {setting: value}} for setting, value, onset in sorted(faults, key=lambda f: f[2])]
     return parse_scenario({'name': name, 'duration_s': duration_s, 'initial': initial, 'events': events})
 

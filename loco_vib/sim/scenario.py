@@ -26,7 +26,7 @@ continuously sample by sample and the integrator re-bases along the ramp.
 import math
 from dataclasses import dataclass, replace
 
-from ..config.limits import finite_number
+from ..config.limits import SEED, finite_number
 from ..config.loader import field_name, read_yaml_file
 from . import settings as settings_table
 
@@ -177,8 +177,9 @@ def parse_scenario(data, source=''):
         raise ScenarioError('duration_s: required (simulated time, s)')
     duration = _number('duration_s', data['duration_s'], 0.0, strict=True)
     seed = data.get('seed')
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2 ** 31):
-        raise ScenarioError(f'seed: must be an integer in 0..{2 ** 31 - 1}, got {seed!r}')
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or
+                             not SEED.lo <= seed <= SEED.hi):
+        raise ScenarioError(f'seed: must be an integer in {SEED.lo}..{SEED.hi}, got {seed!r}')
     initial = {k: _setting('initial', k, v) for k, v in _mapping('initial', data.get('initial')).items()}
     raw_events = data.get('events') or []
     if not isinstance(raw_events, list):
