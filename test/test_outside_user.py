@@ -8,7 +8,8 @@ its fix.
   `simulate --out`, `dataset --out`) was a traceback; now one line naming the option, exit 2, and
   no half-written file.
 - `simulate --fault ...@ONSET` outside the run, `--seed -1`, `--start-time-ns` beyond int32 seconds:
-  tracebacks; now one line naming the option and the limit.
+  tracebacks; now one line naming the option and the limit. So were `sim --axles N --namespace` with an
+  invalid name, and a `--seed` whose last axle's seed (SEED + N - 1) is out of range named no option.
 - A bag writer split below one chunk wrote one file per message (a recorder so configured could not
   stop for minutes); now every file holds at least one chunk. Read back with rosbags.
 - `loco-vib param get NODE UNDECLARED` was a KeyError traceback; `param set NODE X 1e2` sent the
@@ -144,6 +145,15 @@ def test_simulate_onsets_seed_and_start_stamp_out_of_range_are_one_line(tmp_path
     r = cli_process.run_cli('simulate', '--duration', '0.2', '--quiet', '--out', tmp_path / 'bag', *argv, timeout=300)
     assert message in one_line(r, 'simulate')
     assert not (tmp_path / 'bag').exists()
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--namespace', 'bad//ns'], "--namespace 'bad//ns': Invalid namespace: namespace must not contain repeated '/'"),
+    (['--seed', str(2 ** 31 - 1)], '--seed 2147483647: must be 0..2147483646 with 2 axles'),
+])
+def test_sim_axles_namespace_and_seed_are_one_line(argv, message):
+    r = cli_process.run_cli('sim', '--axles', '2', *argv, timeout=120)
+    assert message in one_line(r, 'sim')
 
 
 def test_a_split_below_one_chunk_still_writes_whole_chunks(tmp_path):

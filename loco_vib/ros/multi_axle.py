@@ -17,8 +17,11 @@ All axles must use the same ``config`` and ``sample_rate_hz`` (one machine).
 """
 import sys
 
+from rclpy.exceptions import InvalidNamespaceException
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.validate_namespace import validate_namespace
 
+from loco_vib.config.limits import SEED
 from loco_vib.ros.node_main import (StartupError, construct_node, signal_stopped_context,
                                     spin_until_stopped)
 from loco_vib.sim.blas import limit_blas_threads
@@ -53,6 +56,15 @@ def main(argv, axles, seed=0, namespace='', prog='loco-vib sim', node_class=None
     process into that one namespace, so the prefix is an argument of its own.)"""
     if not 1 <= axles <= MAX_AXLES:
         print(f'{prog}: --axles {axles}: must be 1..{MAX_AXLES}', file=sys.stderr)
+        return 2
+    if not SEED.lo <= seed <= SEED.hi - (axles - 1):    # axle i gets seed + i - 1
+        print(f'{prog}: --seed {seed}: must be {SEED.lo}..{SEED.hi - (axles - 1)} with {axles} axles '
+              f'(axle i gets SEED + i - 1, a {SEED.what} of at most {SEED.hi})', file=sys.stderr)
+        return 2
+    try:
+        validate_namespace(axle_namespace(axles, namespace))
+    except InvalidNamespaceException as exc:
+        print(f'{prog}: --namespace {namespace!r}: {" ".join(str(exc).split())}', file=sys.stderr)
         return 2
     if node_class is None:
         from loco_vib.ros.simulator_node import SimulatorNode as node_class
