@@ -70,7 +70,7 @@ def _rosbags_accel(path):
     """{point: (stamp ns of each block, (n, 3) samples of each block)}, decoded by rosbags."""
     ts = get_typestore(Stores.ROS2_JAZZY)
     out = {}
-    with Reader(SAMPLE) as reader:
+    with Reader(path) as reader:
         for conn, _t, raw in reader.messages():
             if conn.topic.startswith('/loco_vib/accel/'):
                 msg = ts.deserialize_cdr(raw, conn.msgtype)
@@ -210,3 +210,49 @@ def test_diag_stops_cleanly_on_sigterm_and_times_out_on_an_unmatched_name(graph)
     r = graph.run(['loco-vib', 'diag', '--name', 'no_such_node', '--timeout', '3'], timeout=60)
     assert r.returncode == 2 and r.stdout == '', r.stdout
     assert r.stderr.strip().startswith("loco-vib diag: no /diagnostics status matching 'no_such_node' within 3 s")
+
+
+def test_monitor_keeps_a_burst_of_blocks(graph):
+    """A burst of 30 blocks (1.5 s) arriving at once, as after a stall of the monitor's executor on a
+    busy machine: with the stream's depth of 5 the monitor lost 25 and reported a gap (and so withheld
+    every band, as `make demo` did at the fault); it queues 40 blocks now."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import PointCloud2
+    from ros_harness import SENSOR_QOS
+    from loco_vib.ros.messages import accel_block_to_pointcloud2
+    mon = graph.start(['monitor', '--ros-args', '-r', '__ns:=/burst', '-p', 'points:=[bearing_left]',
+                       '-p', 'speed_rpm:=3000.0'])
+    graph.wait_for_node('/burst/loco_vib_monitor', timeout=60, process=mon)
+    pub = graph.node.create_publisher(PointCloud2, '/burst/loco_vib/accel/bearing_left', SENSOR_QOS)
+    graph.wait_until(lambda: pub.get_subscription_count() > 0, 30, 'the monitor subscribes', process=mon)
+    diag = graph.subscribe('/diagnostics', DiagnosticArray)
+    rng = np.random.default_rng(1)
+    t0 = 1_700_000_000_000_000_000
+
+    def send(k):
+        pub.publish(accel_block_to_pointcloud2('bearing_left', t0 + k * 50_000_000, 20000.0,
+                                               rng.normal(size=(1000, 3)).astype(np.float32)))
+    k = 0
+    for _ in range(40):                 # 2 s at the stream's pace
+        send(k)
+        k += 1
+        time.sleep(0.05)
+    for _ in range(30):                 # the burst
+        send(k)
+        k += 1
+    for _ in range(40):
+        send(k)
+        k += 1
+        time.sleep(0.05)
+
+    def last_status():
+        for msg in reversed(diag.messages):
+            for st in msg.status:
+                if st.name == 'loco_vib_monitor: bearing_left':        # the only monitor on this domain
+                    v = {kv.key: kv.value for kv in st.values}
+                    if float(v.get('window_end_s') or 0) >= (t0 * 1e-9 + (k - 2) * 0.05 - 1.0):
+                        return v
+        return None
+    graph.wait_until(lambda: last_status() is not None, 30, 'a status after the burst', process=mon)
+    assert last_status()['gaps'] == '0', last_status()
+    assert mon.alive

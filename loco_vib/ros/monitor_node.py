@@ -53,6 +53,11 @@ from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, dia
                                    pointcloud2_to_accel)
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.ros.topic_qos import rclpy_qos
+
+# Blocks queued per point while the executor is busy (an analysis of four points, a loaded machine):
+# the stream's own depth, 5 (250 ms of 50 ms blocks), lost blocks at the demo's fault on a busy
+# machine, a gap that withholds every band; 40 blocks are 2 s, still best effort (sensor data).
+ACCEL_QUEUE_BLOCKS = 40
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
@@ -189,7 +194,8 @@ class MonitorNode(Node):
         """Subscriptions (per-point acceleration blocks, shaft speeds; sensor QoS), /diagnostics, and the
         spectrum publishers when publish_spectra is set."""
         self._subs = [self.create_subscription(PointCloud2, topics.ACCEL.format(p),
-                                               lambda msg, p=p: self._on_accel(p, msg), rclpy_qos(topics.ACCEL))
+                                               lambda msg, p=p: self._on_accel(p, msg),
+                                               rclpy_qos(topics.ACCEL, depth=ACCEL_QUEUE_BLOCKS))
                       for p in self.points]
         self._speed_sub = self.create_subscription(JointState, topics.SHAFT_SPEEDS.name, self._on_speeds,
                                                    rclpy_qos(topics.SHAFT_SPEEDS))
