@@ -53,14 +53,14 @@ from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, dia
                                    pointcloud2_to_accel)
 from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.ros.topic_qos import rclpy_qos
-
-# Blocks queued per point while the executor is busy (an analysis of four points, a loaded machine):
-# the stream's own depth, 5 (250 ms of 50 ms blocks), lost blocks at the demo's fault on a busy
-# machine, a gap that withholds every band; 40 blocks are 2 s, still best effort (sensor data).
-ACCEL_QUEUE_BLOCKS = 40
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
+
+# Blocks (and shaft-speed messages, one a block) queued per point while the executor is busy (the
+# analysis of four points on a loaded machine): the stream's own depth, 5 (250 ms of 50 ms blocks),
+# lost blocks at the demo's fault, a gap that withholds every band; 40 are 2 s, still best effort.
+STREAM_QUEUE_BLOCKS = 40
 
 NODE_NAME = 'loco_vib_monitor'
 DEFAULT_POINTS = ['bearing_left', 'bearing_right', 'wheel_left', 'wheel_right']
@@ -195,10 +195,10 @@ class MonitorNode(Node):
         spectrum publishers when publish_spectra is set."""
         self._subs = [self.create_subscription(PointCloud2, topics.ACCEL.format(p),
                                                lambda msg, p=p: self._on_accel(p, msg),
-                                               rclpy_qos(topics.ACCEL, depth=ACCEL_QUEUE_BLOCKS))
+                                               rclpy_qos(topics.ACCEL, depth=STREAM_QUEUE_BLOCKS))
                       for p in self.points]
         self._speed_sub = self.create_subscription(JointState, topics.SHAFT_SPEEDS.name, self._on_speeds,
-                                                   rclpy_qos(topics.SHAFT_SPEEDS))
+                                                   rclpy_qos(topics.SHAFT_SPEEDS, depth=STREAM_QUEUE_BLOCKS))
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS.name, rclpy_qos(topics.DIAGNOSTICS))
         self._spec_pubs = {}
         if self.publish_spectra:
