@@ -15,6 +15,7 @@ its fix.
 - `loco-vib param get NODE UNDECLARED` was a KeyError traceback; `param set NODE X 1e2` sent the
   string '1e2'. `loco-vib diag` on SIGTERM was a traceback, and with `--name` it never timed out while
   other nodes published.
+- `loco-vib record` (and the demo's recorder) outside make died without AMENT_PREFIX_PATH.
 """
 import os
 import signal
@@ -256,3 +257,16 @@ def test_monitor_keeps_a_burst_of_blocks(graph):
     graph.wait_until(lambda: last_status() is not None, 30, 'a status after the burst', process=mon)
     assert last_status()['gaps'] == '0', last_status()
     assert mon.alive
+
+
+def test_record_needs_no_ament_prefix_path(graph, tmp_path):
+    """`loco-vib record` in a plain shell (the venv's console script, nothing sourced: AMENT_PREFIX_PATH
+    is set only by the Makefile and the test harness) died in ament_index_python with a traceback, and
+    so did the recorder of `loco-vib demo` run outside make."""
+    out = tmp_path / 'rec'
+    r = graph.run(['loco-vib', 'record', '--out', str(out), '--duration', '3',
+                   '--topics', '/loco_vib/accel/bearing_left'], env={'AMENT_PREFIX_PATH': ''}, timeout=120)
+    assert r.returncode == 0 and 'Traceback' not in r.stderr, r.stderr
+    with Reader(out) as reader:
+        assert [c.topic for c in reader.connections] == ['/loco_vib/accel/bearing_left']
+        assert reader.message_count > 0

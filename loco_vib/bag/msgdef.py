@@ -46,10 +46,28 @@ def msg_dependencies(msg_text, package):
     return sorted({name if '/' in name else f'{package}/{name}' for name in names})
 
 
+def install_prefixes():
+    """The install prefixes to search for ROS packages' share files: AMENT_PREFIX_PATH's entries, then
+    sys.prefix (where the PyPI wheels of a venv put them; a venv sets no AMENT_PREFIX_PATH)."""
+    return [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
+
+
+def ament_resource(resource_type, name):
+    """Content of the ament index resource ``resource_type``/``name`` in the first install prefix that
+    has it, else LookupError. ament_index_python.get_resource does the same over AMENT_PREFIX_PATH
+    alone, and raises OSError when it is not set (a venv of PyPI wheels, no sourced setup file)."""
+    for prefix in install_prefixes():
+        path = os.path.join(prefix, 'share', 'ament_index', 'resource_index', resource_type, name)
+        if os.path.isfile(path):
+            with open(path, encoding='utf-8') as f:
+                return f.read()
+    raise LookupError(f'{resource_type}/{name}: not in the ament index of {os.pathsep.join(install_prefixes())}')
+
+
 def _msg_file(msg_type):
     """Text of ``<prefix>/share/<pkg>/msg/<Type>.msg`` in the first prefix holding it."""
     pkg, kind, name = split_type_name(msg_type)
-    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
+    prefixes = install_prefixes()
     for prefix in prefixes:
         if os.path.isfile(path := os.path.join(prefix, 'share', pkg, kind, f'{name}.msg')):
             with open(path, encoding='utf-8') as f:

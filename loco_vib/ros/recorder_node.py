@@ -44,11 +44,10 @@ from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
-from ament_index_python.packages import get_resource
 
 from loco_vib.bag import BagError, BagWriter
 from loco_vib.bag import msgdef
-from loco_vib.bag.msgdef import MessageDefinitionError, split_type_name
+from loco_vib.bag.msgdef import MessageDefinitionError, ament_resource, split_type_name
 from loco_vib.bag.qos import qos_profile
 from loco_vib.topics import CATALOGUE, is_catalogue_topic
 
@@ -79,7 +78,7 @@ def import_message_type(msg_type):
     if kind != 'msg':
         raise LookupError(f'{msg_type}: not a message type')
     try:
-        interfaces, _ = get_resource('rosidl_interfaces', pkg)
+        interfaces = ament_resource('rosidl_interfaces', pkg)
     except LookupError:
         raise LookupError(f'{msg_type}: {pkg} is not an installed interface package') from None
     if f'msg/{name}.msg' not in interfaces.split() and f'msg/{name}.idl' not in interfaces.split():
