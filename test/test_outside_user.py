@@ -16,6 +16,7 @@ its fix.
   string '1e2'. `loco-vib diag` on SIGTERM was a traceback, and with `--name` it never timed out while
   other nodes published.
 - `loco-vib record` (and the demo's recorder) outside make died without AMENT_PREFIX_PATH.
+- `loco-vib demo --out DIR` removed DIR whatever it held.
 """
 import os
 import signal
@@ -270,3 +271,26 @@ def test_record_needs_no_ament_prefix_path(graph, tmp_path):
     with Reader(out) as reader:
         assert [c.topic for c in reader.connections] == ['/loco_vib/accel/bearing_left']
         assert reader.message_count > 0
+
+
+def test_demo_out_never_removes_a_directory_that_is_not_a_bag(tmp_path):
+    """`loco-vib demo --out DIR` re-creates the bag directory: it removed DIR whatever it held
+    (`--out .` took the working directory with it), and `--out FILE` was a traceback."""
+    keep = tmp_path / 'work'
+    keep.mkdir()
+    (keep / 'thesis.txt').write_text('precious')
+    domain = str(58 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0')))   # were it to start at all
+    line = one_line(cli_process.run_cli('demo', '--domain-id', domain, '--out', keep, timeout=120), 'demo')
+    assert line == f'loco-vib demo: --out {keep}: not a bag directory (holds thesis.txt): not removed'
+    assert (keep / 'thesis.txt').read_text() == 'precious'
+    a_file = tmp_path / 'a_file'
+    a_file.write_text('x')
+    line = one_line(cli_process.run_cli('demo', '--domain-id', domain, '--out', a_file, timeout=120), 'demo')
+    assert line == f'loco-vib demo: --out {a_file}: exists and is not a bag directory: not removed'
+    from loco_vib.bag.writer import remove_bag_directory
+    with BagWriter(tmp_path / 'old_demo') as w:          # a bag, and a repair backup beside it: removed
+        w.add_topic('/x', 'std_msgs/msg/Float32MultiArray')
+        w.write('/x', bytes(8), 1)
+    (tmp_path / 'old_demo' / 'old_demo_0.mcap.orig').write_bytes(b'')
+    remove_bag_directory(tmp_path / 'old_demo')
+    assert not (tmp_path / 'old_demo').exists()

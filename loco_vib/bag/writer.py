@@ -11,6 +11,7 @@ a channel from ``bag repair``; splitting; metadata.yaml.
 import contextlib
 import math
 import os
+import shutil
 import threading
 import types
 
@@ -21,7 +22,7 @@ from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from . import msgdef
-from .metadata import BagError, FileStats, TopicInfo, bag_info_dict, write_metadata_yaml
+from .metadata import METADATA_FILE, BagError, FileStats, TopicInfo, bag_info_dict, write_metadata_yaml
 from .qos import dump_qos_profiles, dump_yaml, qos_profile
 
 # mcap 1.6 compresses chunks with zstandard.compress at level 3 (a new context per chunk) and has no
@@ -132,6 +133,22 @@ def check_new_bag_directory(path):
     if os.path.exists(path) and (not os.path.isdir(path) or os.listdir(path)):
         raise BagError(f'{path}: exists and is a file or a bag directory that is not empty')
     return path
+
+
+def remove_bag_directory(path):
+    """Remove the bag directory ``path`` (to write a new bag there); BagError, nothing removed, when it
+    is not one: a file, or a directory holding anything but ``*.mcap``, ``*.mcap.orig`` (``bag repair``'s
+    backups) and ``metadata.yaml``. A missing path is fine."""
+    if not os.path.lexists(path):
+        return
+    if os.path.islink(path) or not os.path.isdir(path):
+        raise BagError(f'{path}: exists and is not a bag directory: not removed')
+    other = sorted(e for e in os.listdir(path) if not (e.endswith(('.mcap', '.mcap.orig')) or e == METADATA_FILE)
+                   or not os.path.isfile(os.path.join(path, e)))
+    if other:
+        raise BagError(f'{path}: not a bag directory (holds {", ".join(other[:3])}{", ..." if len(other) > 3 else ""})'
+                       ': not removed')
+    shutil.rmtree(path)
 
 
 def create_bag_directory(path):

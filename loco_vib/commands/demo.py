@@ -273,9 +273,15 @@ def run(args):
     DEMO_DURATION_S.check('--duration', args.duration)
     name, fault_value = _parse_fault(args.fault)
     domain, env = _join_domain(args.domain_id)
-    if os.path.exists(args.out):
-        shutil.rmtree(args.out)
-    os.makedirs(log_dir(args.out), exist_ok=True)
+    from ..bag import BagError
+    from ..bag.writer import remove_bag_directory
+    from ..outputs import for_option, output_directory
+    try:                     # the bag of an earlier demo only: never a directory that holds anything else
+        remove_bag_directory(args.out)
+    except BagError as exc:
+        raise CommandError(f'--out {exc}') from None
+    with for_option('--out'):
+        output_directory(log_dir(args.out))
     print(f'loco_vib demo on ROS_DOMAIN_ID={domain} ({env["ROS_AUTOMATIC_DISCOVERY_RANGE"]}); '
           f'fault {name}={fault_value:g} at t={args.fault_at:g} s; {args.duration:g} s in all '
           '(t: simulation time)')
