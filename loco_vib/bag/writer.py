@@ -11,6 +11,7 @@ a channel from ``bag repair``; splitting; metadata.yaml.
 import contextlib
 import math
 import os
+import shutil
 import threading
 import types
 
@@ -21,7 +22,7 @@ from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from . import msgdef
-from .metadata import BagError, FileStats, TopicInfo, bag_info_dict, write_metadata_yaml
+from .metadata import METADATA_FILE, BagError, FileStats, TopicInfo, bag_info_dict, write_metadata_yaml
 from .qos import dump_qos_profiles, dump_yaml, qos_profile
 
 # mcap 1.6 compresses chunks with zstandard.compress at level 3 (a new context per chunk) and has no
@@ -126,12 +127,48 @@ class McapFile(Writer):
             self.stream.close()
 
 
+def check_new_bag_directory(path):
+    """BagError when ``path`` cannot be a new bag's directory: it is a file or a directory that is not
+    empty (a missing or empty directory is fine). Returns ``path``."""
+    if os.path.exists(path) and (not os.path.isdir(path) or os.listdir(path)):
+        raise BagError(f'{path}: exists and is a file or a bag directory that is not empty')
+    return path
+
+
+def remove_bag_directory(path):
+    """Remove the bag directory ``path`` (to write a new bag there); BagError, nothing removed, when it
+    is not one: a file, or a directory holding anything but ``*.mcap``, ``*.mcap.orig`` (``bag repair``'s
+    backups) and ``metadata.yaml``. A missing path is fine."""
+    if not os.path.lexists(path):
+        return
+    if os.path.islink(path) or not os.path.isdir(path):
+        raise BagError(f'{path}: exists and is not a bag directory: not removed')
+    other = sorted(e for e in os.listdir(path) if not (e.endswith(('.mcap', '.mcap.orig')) or e == METADATA_FILE)
+                   or not os.path.isfile(os.path.join(path, e)))
+    if other:
+        raise BagError(f'{path}: not a bag directory (holds {", ".join(other[:3])}{", ..." if len(other) > 3 else ""})'
+                       ': not removed')
+    shutil.rmtree(path)
+
+
+def create_bag_directory(path):
+    """Create the directory of a new bag at ``path`` (check_new_bag_directory first); BagError when it
+    cannot be created. Returns ``path``."""
+    check_new_bag_directory(path)
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise BagError(f'{path}: cannot create bag directory ({exc.strerror})') from None
+    return path
+
+
 class BagWriter(contextlib.AbstractContextManager):
     """Write a rosbag2 bag directory; use as a context manager or call ``close()``.
 
     out_dir: the bag directory (created; must not exist or be empty); files ``<basename>_<i>.mcap``.
     split_max_bytes / split_max_duration_s: start a new file beyond this size (bytes, exceeded by at
-        most one chunk) / log-time span (s); None = off. chunk_size: uncompressed bytes per chunk.
+        most one chunk) / log-time span (s); None = off. Each file holds at least one chunk.
+        chunk_size: uncompressed bytes per chunk.
     chunk_max_duration_s: a chunk is also closed once its messages span this log time, s.
     compression: 'zstd' or 'none'. custom_data: metadata.yaml's custom_data mapping.
     """
@@ -146,12 +183,7 @@ class BagWriter(contextlib.AbstractContextManager):
                 raise ValueError(f'{name}: must be > 0 {unit}, got {value}')
         if compression not in ('zstd', 'none', ''):
             raise ValueError(f'compression: must be zstd|none, got {compression!r}')
-        if os.path.exists(self.out_dir) and (not os.path.isdir(self.out_dir) or os.listdir(self.out_dir)):
-            raise BagError(f'{self.out_dir}: exists and is a file or a bag directory that is not empty')
-        try:
-            os.makedirs(self.out_dir, exist_ok=True)
-        except OSError as exc:
-            raise BagError(f'{self.out_dir}: cannot create bag directory ({exc.strerror})') from None
+        create_bag_directory(self.out_dir)
         self.name = os.path.basename(self.out_dir.rstrip(os.sep)) or 'bag'
         self._splitting = split_max_bytes is not None or split_max_duration_s is not None
         self._split_bytes = math.inf if split_max_bytes is None else split_max_bytes
@@ -209,8 +241,11 @@ class BagWriter(contextlib.AbstractContextManager):
             self._check_open()
             raise BagError(f'topic {topic}: not added to the bag (call add_topic first)')
         log_time_ns, f = int(log_time_ns), self._file
-        if self._splitting and f.message_count and (log_time_ns - f.first >= self._split_ns
-                                                    or f.stream.tell() >= self._split_bytes):
+        # a file holds at least one written chunk (f.on_disk): a split below a file's header (its
+        # schemas and channels, ~1 kB a topic) or below one message's span would start a file per
+        # message, each split rewriting metadata.yaml, and a recorder stopped then took minutes
+        if self._splitting and f.on_disk and (log_time_ns - f.first >= self._split_ns
+                                              or f.stream.tell() >= self._split_bytes):
             self._finish_file()   # and go on in the next file
             f = self._open_file()
         f.add_message(f.channel_ids[topic], log_time_ns, data,
