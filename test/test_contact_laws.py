@@ -1,7 +1,7 @@
 """The kernel's compiled contact laws (sim/kernel.py) equal the model's definitions (loco_vib/model).
 
 At many random states — rollers of defected bearings (outer race, inner race and roller spalls), wheels
-with a flat and off the rail, the mesh in its backlash and on the back flank with a cracked tooth —
+with a flat, a polygon (out-of-round tread) or both and off the rail, the mesh in its backlash and on the back flank with a cracked tooth —
 the forces the integrator's residual adds up must agree with BearingContact, WheelRailContact and
 gear_mesh.Mesh.force (mesh_force) to 1e-10 relative. The kernel's parameters come from the simulator's own packing
 (_kernel_params), so the test covers the packing as well as the law.
@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from loco_vib.config import default_config_path, load_config
+from loco_vib.model.wheel_rail import TreadProfile
 from loco_vib.sim.integrator import BEARING_CHANNEL_DOFS, TransmissionSimulator
 from loco_vib.sim.kernel import residual
 
@@ -31,7 +32,9 @@ def faulty():
         'fault.bearing_left.outer_race_depth_mm': 0.05, 'fault.bearing_left.defect_width_mm': 12.0,
         'fault.bearing_right.inner_race_depth_mm': 0.04, 'fault.bearing_right.defect_width_mm': 12.0,
         'fault.bearing_left.roller_depth_mm': 0.03,
-        'fault.wheel_left.flat_length_mm': 60.0, 'fault.gear.tooth_crack_loss': 0.6}))
+        'fault.wheel_left.flat_length_mm': 60.0, 'fault.gear.tooth_crack_loss': 0.6,
+        'fault.wheel_left.polygon_amplitude_mm': 0.02, 'fault.wheel_left.polygon_order': 7,
+        'fault.wheel_right.polygon_amplitude_mm': 0.05, 'fault.wheel_right.polygon_order': 23}))
     sim.reset()
     return sim
 
@@ -103,24 +106,50 @@ def test_bearing_law_kernel_equals_model_at_random_states_with_defects(faulty):
     assert hits > 50 and unloaded > 50          # the defects and the unloaded rollers were exercised
 
 
-def test_wheel_rail_law_kernel_equals_model_with_flat_and_loss_of_contact(faulty):
+def _tread(sim, wheel):
+    """The model's TreadProfile of ``wheel`` for the simulator's fault settings (mm → m)."""
+    st = sim.settings.values
+    return TreadProfile(flat_length=st[f'fault.{wheel}.flat_length_mm'] * 1e-3,
+                        polygon_amplitude=st[f'fault.{wheel}.polygon_amplitude_mm'] * 1e-3,
+                        polygon_order=st[f'fault.{wheel}.polygon_order'])
+
+
+def test_wheel_rail_law_kernel_equals_model_with_flat_polygon_and_loss_of_contact(faulty):
     sim = faulty
     m, q = sim.model, sim._op.q
     nb = len(m.bearings)
-    flat_len = sim.settings.values['fault.wheel_left.flat_length_mm'] * 1e-3
+    treads = {wr.name: _tread(sim, wr.name) for wr in m.wheel_rail}
+    assert treads['wheel_left'].flat_length > 0 and treads['wheel_right'].polygon_order == 23
     rng = np.random.default_rng(2)
     lost = on_flat = 0
+    gaps = {wr.name: [] for wr in m.wheel_rail}
     for y, theta in _random_states(sim, rng):
         rail = rng.uniform(-2e-5, 2e-5, (len(m.wheel_rail), 1))
         _, fo = _kernel(sim, y, theta, rail)
         for w, wr in enumerate(m.wheel_rail):
             uz = q[wr.wheel_dofs[2]] + y[sim._wheel_ch[w]]
-            flat = wr.flat_depth(theta[1, 0], flat_len if wr.name == 'wheel_left' else 0.0)
-            F, _ = wr.force_and_tangent(uz, rail_z=rail[w, 0], flat_depth=flat)
+            gap = wr.tread_gap(theta[1, 0], treads[wr.name])
+            F, _ = wr.force_and_tangent(uz, rail_z=rail[w, 0], tread_gap=gap)
             assert fo[nb + w] == pytest.approx(F, rel=REL, abs=REL * 1e5)
             lost += F == 0.0
-            on_flat += flat > 0
+            on_flat += wr.flat_depth(theta[1, 0], treads[wr.name].flat_length) > 0
+            gaps[wr.name].append(gap)
     assert lost > 20 and on_flat > 5
+    # the polygon's gap covered its whole range −A..A on the polygon-only wheel
+    right = np.array(gaps['wheel_right'])
+    assert right.min() < -0.9 * 5e-5 and right.max() > 0.9 * 5e-5
+
+
+def test_polygon_gap_is_the_radius_deviation_at_the_contact():
+    """−A·cos(N·θ + φ), also after many revolutions (θ wrapped), and 0 on a round tread."""
+    from loco_vib.model.wheel_rail import WheelRailContact
+    wr = WheelRailContact('w', np.arange(6), 0.46, 5e-8, 0.0)
+    A, N, phi = 3e-5, 21, 0.4
+    for theta in (0.0, 1.234, -7.5, 2 * math.pi * 1e5 + 0.3):
+        assert wr.polygon_gap(theta, A, N, phi) == pytest.approx(-A * math.cos(N * theta + phi), abs=1e-9 * A * N)
+    assert wr.polygon_gap(1.0, 0.0, N) == 0.0
+    tread = TreadProfile(flat_length=0.05, polygon_amplitude=A, polygon_order=N)
+    assert wr.tread_gap(0.0, tread) == pytest.approx(0.05 ** 2 / (16 * 0.46) - A)
 
 
 def test_mesh_law_kernel_equals_model_with_backlash_and_cracked_tooth(faulty):

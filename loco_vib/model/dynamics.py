@@ -4,7 +4,7 @@
 
 with K the shafts and suspension (no contacts, no mesh), C the linear damping, the bearing laws of
 BearingContact (defects, roller offsets, cage angle incl. slip phase), the wheel-rail law of
-WheelRailContact (flat, rail height, loss of contact) and the mesh law of gear_mesh.Mesh.force
+WheelRailContact (flat, polygon, rail height, loss of contact) and the mesh law of gear_mesh.Mesh.force
 (k_m(t), transmission error, backlash, cracked tooth). Nothing here calls the integrator's kernel,
 so a solve_ivp run of these equations is an independent check of the whole simulation chain
 (sim/reference.py). The motor speed Ω(t) is constant or ramps linearly to a set-point (``Inputs``); the
@@ -30,7 +30,7 @@ class Inputs:
     random_force: object = None                       # t -> (n_wheels,) upward wheel forces, N
     cage_phase: object = None                         # t -> (n_bearings,) cage slip phase, rad
     defects: dict = field(default_factory=dict)       # bearing name -> BearingDefects
-    flats: dict = field(default_factory=dict)         # wheel name -> flat length, m
+    treads: dict = field(default_factory=dict)        # wheel name -> wheel_rail.TreadProfile (none: round)
     crack_loss: float = 0.0
     mesh_variation: bool = True                       # k_m(t) and transmission error on
     target_speed: float = None                        # rad/s (None: the speed stays constant)
@@ -124,8 +124,9 @@ class Equations:
         rand = inp.random_force(t) if inp.random_force is not None else np.zeros(len(m.wheel_rail))
         for w, wr in enumerate(m.wheel_rail):
             dz = wr.wheel_dofs[2]
-            flat = wr.flat_depth(theta[1], inp.flats.get(wr.name, 0.0))
-            fw, kw = wr.force_and_tangent(q[dz], flat_depth=flat)
+            tread = inp.treads.get(wr.name)
+            gap = wr.tread_gap(theta[1], tread) if tread is not None else 0.0
+            fw, kw = wr.force_and_tangent(q[dz], tread_gap=gap)
             f[dz] += fw + rand[w]
             if tangent:
                 Kt[dz, dz] += kw

@@ -43,6 +43,7 @@ import numpy as np
 from ..config import load_config
 from ..model.assembly import build_model
 from ..model.static import solve_static
+from ..model.wheel_rail import TreadProfile
 from .bases import BasisCache
 from .modal_basis import REDUCTION_SPAN, PseudoModalReduction, complex_modal_basis
 from .block import IntegratorDiverged, SampleBlock
@@ -359,16 +360,23 @@ class TransmissionSimulator:
                        dfx.roller_spin_ratio]
         return bp, bdef, Kt
 
+    def wheel_tread(self, wr):
+        """The model's TreadProfile of wheel ``wr`` at the current settings: its flat and its polygon (mm → m)."""
+        key, st = f'fault.{wr.name}.', self.settings.values
+        return TreadProfile(flat_length=st.get(key + 'flat_length_mm', 0.0) * 1e-3,
+                            polygon_amplitude=st.get(key + 'polygon_amplitude_mm', 0.0) * 1e-3,
+                            polygon_order=st.get(key + 'polygon_order', 0))
+
     def _wheel_params(self):
-        """wp (nw, 9) of the wheel-rail contacts at the static point, with the wheel flats of the current settings
-        (depth l²/16R for a flat of length l on a wheel of radius R); row layout in kernel.residual_into."""
-        wp = np.zeros((len(self.model.wheel_rail), 9))
+        """wp (nw, 12) of the wheel-rail contacts at the static point, with the treads of the current settings
+        (wheel_tread; a flat of length l on a wheel of radius R is l²/16R deep); row layout in kernel.residual_into."""
+        wp = np.zeros((len(self.model.wheel_rail), 12))
         for w, wr in enumerate(self.model.wheel_rail):
             uz = self._op.q[wr.wheel_dofs[2]]
             F, k = wr.force_and_tangent(uz)
-            flat_len = self.settings.values.get(f'fault.{wr.name}.flat_length_mm', 0.0) * 1e-3
-            wp[w] = [self._wheel_ch[w], wr.hertz_G, uz, F, k, wr.radius, flat_len ** 2 / (16 * wr.radius), flat_len,
-                     0.0]
+            t = self.wheel_tread(wr)
+            wp[w] = [self._wheel_ch[w], wr.hertz_G, uz, F, k, wr.radius, t.flat_length ** 2 / (16 * wr.radius),
+                     t.flat_length, t.flat_angle, t.polygon_amplitude, t.polygon_order, t.polygon_phase]
         return wp
 
     def _mesh_params(self):

@@ -240,16 +240,19 @@ def _bearings_into(y, k, theta, bp, bdef, Kt, btab, r, forces_out, delta, root):
 def _wheels_into(y, k, theta, rail, frand, wp, r, forces_out, first):
     """The wheel-rail Hertz residual F(δ) − F_s + k_t·y plus the random force (N) of each wheel into r, its
     contact force into forces_out[first + w]; returns 1 when a wheel is off the rail or in a hard impact
-    (force outside 0.7-1.3 of static). δ = rail height − wheel height − flat depth (m); wp: see residual_into."""
+    (force outside 0.7-1.3 of static). δ = rail height − wheel height − tread gap (m): a flat's dip, and a
+    polygon's −A·cos(N·θ + φ) (θ wrapped first, as wheel_rail.polygon_gap); wp: see residual_into."""
     lost = 0
     for w in range(wp.shape[0]):
         ch = int(wp[w, 0])
         G = wp[w, 1]
         uz = wp[w, 2] + y[ch]
-        flat = 0.0
+        gap = 0.0
         if wp[w, 6] > 0.0:
-            flat = _cosine_dent(wp[w, 5] * _wrap(theta[1, k] - wp[w, 8]), wp[w, 6], 0.5 * wp[w, 7])
-        dw = rail[w, k] - uz - flat
+            gap = _cosine_dent(wp[w, 5] * _wrap(theta[1, k] - wp[w, 8]), wp[w, 6], 0.5 * wp[w, 7])
+        if wp[w, 9] > 0.0:
+            gap -= wp[w, 9] * math.cos(wp[w, 10] * _wrap(theta[1, k]) + wp[w, 11])
+        dw = rail[w, k] - uz - gap
         F = 0.0
         if dw > 0.0:
             x = dw / G
@@ -285,7 +288,8 @@ def residual_into(y, k, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, bta
 
     theta/omega: (2, n) angles/speeds of (motor shaft, axle); theta rows 2 + b (when present): the cage slip
     phase of bearing b (rad, added to its kinematic cage angle); rail/frand: (2, n) per wheel.
-    wp rows: [ch, G, u_s, F_s, k_t, radius, flat_depth, flat_length, flat_angle]
+    wp rows: [ch, G, u_s, F_s, k_t, radius, flat_depth, flat_length, flat_angle, polygon_amplitude, polygon_order,
+             polygon_phase]  (m, rad; TreadProfile)
     mp: [ch, k_mean, Aq_s, z1, crack_loss, crack_angle, crack_halfwidth, te_amp, n_harm, a_1..a_H, b_1..b_H,
         backlash]  (mesh force −k_m(t)·g(δ), δ = A q − e(t); g(δ) = δ, 0 in the backlash, δ + b on the back flank)
     ep rows: [ch_y, ch_z, m·e, shaft, phase]

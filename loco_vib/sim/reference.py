@@ -2,7 +2,7 @@
 
 The reference does not call the kernel: it integrates the full (untruncated) physical equations with
 the contact and mesh laws of loco_vib/model, from the simulator's static point, with the same inputs
-(the random force from the same spline knots, the same faults, roller offsets and cage slip). Its
+(the random force from the same spline knots, the same faults (bearing defects, wheel treads), roller offsets and cage slip). Its
 agreement with the simulator therefore checks the whole chain (modal truncation, static correction,
 exponential multistep stepping, the kernel's compiled laws and their parameter packing). On a speed ramp
 it integrates the damping of the true speed of each moment (creep and gyroscopic terms), not of the
@@ -52,7 +52,7 @@ def equations_of(sim, horizon_s, target_rpm=None, ramp_rpm_per_s=0.0):
         random_force=FrozenSpline(sim._random, horizon_s) if sim._random.amplitude > 0 else None,
         cage_phase=sim.cage_slip_reference(horizon_s),
         defects={bc.name: sim.bearing_defects(bc, sim._op.bearing_loads[bc.name]) for bc in sim.model.bearings},
-        flats={w.name: st.values.get(f'fault.{w.name}.flat_length_mm', 0.0) * 1e-3 for w in sim.model.wheel_rail},
+        treads={w.name: sim.wheel_tread(w) for w in sim.model.wheel_rail},
         crack_loss=st['fault.gear.tooth_crack_loss'], mesh_variation=st['excitation.mesh_stiffness_variation'])
     return Equations(sim.model, sim._basis['reduction'].fixed_damping, inputs, sim._op.q)
 

@@ -30,6 +30,32 @@ class SettingSpec:
         return '' if self.unit in ('', '1') else self.unit
 
 
+# Wheel polygonisation (periodic out-of-roundness): the tread radius deviates by A·cos(N·θ) at axle angle θ
+# (loco_vib/model/wheel_rail.py, tread_gap). Chinese high-speed wheels show dominant orders 10-30 (wavelengths
+# 90-288 mm, 100-178 mm the most severe) in a survey of 30 500 wheels ("Analysis of Polygonal Wear
+# Characteristics of Chinese High-Speed Train Wheels", J. Southwest Jiaotong Univ., 2022,
+# doi:10.3969/j.issn.0258-2724.20210777; review: Tao, Wen, Jin, Yang, "Polygonisation of railway wheels: a
+# critical review", Railway Engineering Science 28 (2020) 317-345). The default order 20 is from that range;
+# the order limit 40 (wavelength 72 mm on the 920 mm wheel, ~5 contact-patch lengths: the point contact
+# here has no contact filter) and the amplitude limit 0.3 mm (beyond the ~0.1 mm roughness of severe
+# polygons) are assumed.
+POLYGON_ORDER_RANGE = (1, 40)
+POLYGON_AMPLITUDE_MAX_MM = 0.3
+
+
+def _polygon_specs(wheel):
+    """The polygon amplitude (a severity) and order (the worn wheel's shape) of ``wheel``."""
+    side = wheel.split('_', 1)[1]
+    return (
+        SettingSpec(f'fault.{wheel}.polygon_amplitude_mm', 0.0,
+                    f'Radius amplitude A of a polygonal (out-of-round) {side} wheel tread, A·cos(N·θ) (0 = round)',
+                    'mm', 0.0, POLYGON_AMPLITUDE_MAX_MM),
+        SettingSpec(f'fault.{wheel}.polygon_order', 20,
+                    f'Order N of the {side} wheel\'s polygon: waves round the tread, excites N × wheel speed',
+                    '1', *POLYGON_ORDER_RANGE),
+    )
+
+
 # Fault parameters: fault.<point>.<kind>; severity in physical units, 0 = no fault.
 FAULT_SPECS = (
     SettingSpec('fault.bearing_left.outer_race_depth_mm', 0.0,
@@ -55,13 +81,15 @@ FAULT_SPECS = (
                 'mm', 0.0, 100.0),
     SettingSpec('fault.wheel_right.flat_length_mm', 0.0, 'Length of a flat on the right wheel tread (0 = none)',
                 'mm', 0.0, 100.0),
-)
+) + tuple(spec for side in ('left', 'right') for spec in _polygon_specs(f'wheel_{side}'))
 
-# The fault parameters that are a severity (0 = healthy); the others shape a fault (a spall's width).
-FAULT_SEVERITY_SPECS = tuple(s for s in FAULT_SPECS if not s.name.endswith('defect_width_mm'))
+# The fault parameters that shape a fault (a spall's width, a polygon's order); the others are a severity
+# (0 = healthy).
+FAULT_SHAPE_SUFFIXES = ('defect_width_mm', 'polygon_order')
+FAULT_SEVERITY_SPECS = tuple(s for s in FAULT_SPECS if not s.name.endswith(FAULT_SHAPE_SUFFIXES))
 
 # The measure and unit that end a fault parameter's name; what is left is the fault kind.
-_FAULT_MEASURE = re.compile(r'_(depth|length|loss)(_[a-z0-9]+)?$')
+_FAULT_MEASURE = re.compile(r'_(depth|length|loss|amplitude)(_[a-z0-9]+)?$')
 
 
 def fault_kind(parameter):
