@@ -35,8 +35,12 @@
         tooth_crack_loss: 0.0
       wheel_left:
         flat_length_mm: 0.0
+        polygon_amplitude_mm: 0.0
+        polygon_order: 20
       wheel_right:
         flat_length_mm: 0.0
+        polygon_amplitude_mm: 0.0
+        polygon_order: 20
     sensor:   # sensor and data faults (nominal values = no fault)
       bearing_left:
         dropout: false

@@ -15,7 +15,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from loco_vib.dataset.spec import SpecError, parse_spec
-from loco_vib.sim.settings import FAULT_SPECS, fault_kind
+from loco_vib.sim.settings import FAULT_SHAPE_SUFFIXES, FAULT_SPECS, fault_kind
 from cli_process import CLI
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -272,12 +272,12 @@ def test_spec_expansion_ranges_seeds_and_content_ids(tmp_path):
     ids = [parse_spec({'base': {'duration_s': 1, 'config': n}}, str(tmp_path / 's.yaml')).runs[0].id
            for n in ('a.yaml', 'b.yaml', 'c.yaml')]
     assert ids[0] == ids[1] != ids[2]
-    # every fault-severity parameter of the settings table is a label; a defect width is not
+    # every fault-severity parameter of the settings table is a label; a defect width or a polygon order is not
     for s in FAULT_SPECS:
         (run,) = parse_spec({'base': {'duration_s': 1, s.name: s.max}}, str(tmp_path / 's.yaml')).runs
         _, location, _ = s.name.split('.', 2)
         kind = fault_kind(s.name)
-        if s.name.endswith('defect_width_mm'):
+        if s.name.endswith(FAULT_SHAPE_SUFFIXES):
             assert run.labels['fault_kind'] == 'none'
         else:
             assert (run.labels['fault_kind'], run.labels['fault_location'], run.labels['fault_severity']) == \

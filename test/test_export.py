@@ -9,7 +9,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from loco_vib.dataset.windows import ExportError, bag_windows
-from loco_vib.sim.settings import FAULT_SPECS
+from loco_vib.sim.settings import FAULT_SHAPE_SUFFIXES, FAULT_SPECS
 from cli_process import CLI
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,7 +54,7 @@ def test_npz_windows_match_rosbags_and_carry_labels(tmp_path, reference):
     j = list(w['fault_parameters']).index(FAULT)
     assert list(w['severity'][:, j]) == [0.0] * 4 + [0.1] * 4
     assert list(w['active_fraction'][:, j]) == [0.0] * 4 + [1.0] * 4
-    assert set(w['fault_parameters']) == {s.name for s in FAULT_SPECS if not s.name.endswith('defect_width_mm')}
+    assert set(w['fault_parameters']) == {s.name for s in FAULT_SPECS if not s.name.endswith(FAULT_SHAPE_SUFFIXES)}
     others = np.delete(w['severity'], j, axis=1)
     assert not others.any()
     assert list(w['fault_kind']) == ['none'] * 4 + ['outer_race'] * 4

@@ -74,7 +74,9 @@ def test_issue_example_is_valid_and_its_values_are_converted():
     (('events', 1, 'over_s'), 3, 'events[1].over_s: only for ramp events'),
     (('events', 3, 'law'), 'cubic', "events[3].law: must be one of linear|exponential, got 'cubic'"),
     (('events', 4), {'at_s': 300, 'ramp': {'excitation.track_irregularity': 'german_high'}, 'over_s': 10},
-     'events[4].ramp.excitation.track_irregularity: only numeric settings can ramp'),
+     'events[4].ramp.excitation.track_irregularity: only real-valued settings can ramp (not a number); use set'),
+    (('events', 4), {'at_s': 300, 'ramp': {'fault.wheel_left.polygon_order': 24}, 'over_s': 10},
+     'events[4].ramp.fault.wheel_left.polygon_order: only real-valued settings can ramp (an integer); use set'),
     (('events', 2, 'at_s'), 10, 'events[2].set.torque_nm'),            # placeholder: replaced below
     (('events', 0, 'ramp', 'speed_rpm'), True, 'events[0].ramp.speed_rpm: must be a number in rpm, got True'),
     (('duration_s',), 0, 'duration_s: must be > 0, got 0'),

@@ -73,9 +73,13 @@ def test_fault_kinds_come_from_the_settings_table():
     from loco_vib.score.mapping import known_fault_kinds
     from loco_vib.sim.settings import fault_kind
     assert FAULT_KINDS == {'outer_race': 'outer_race_depth_mm', 'inner_race': 'inner_race_depth_mm',
-                           'roller': 'roller_depth_mm', 'tooth_crack': 'tooth_crack_loss', 'flat': 'flat_length_mm'}
+                           'roller': 'roller_depth_mm', 'tooth_crack': 'tooth_crack_loss', 'flat': 'flat_length_mm',
+                           'polygon': 'polygon_amplitude_mm'}
     assert set(FAULT_KINDS) <= set(known_fault_kinds())
     assert fault_kind('sensor.bearing_left.dropout') == 'dropout'      # a name without a measure is its own kind
+    # a polygon's order shapes the fault, it is no kind of its own; a sensor's spike amplitude keeps its name
+    assert 'polygon_order' not in known_fault_kinds()
+    assert fault_kind('sensor.bearing_left.spike_amplitude_m_s2') == 'spike_amplitude_m_s2'
 
 
 def test_truth_of_the_sample_bag():

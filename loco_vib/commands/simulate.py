@@ -4,7 +4,7 @@ import sys
 import time
 
 from ..cli import CommandError
-from ..sim.settings import FAULT_SEVERITY_SPECS, fault_kind
+from ..sim.settings import FAULT_SEVERITY_SPECS, SPECS_BY_NAME, fault_kind
 
 HELP = 'simulate offline and write a rosbag2 MCAP bag with the live node\'s topics'
 
@@ -24,7 +24,8 @@ def register(p):
     p.add_argument('--track', choices=('none', 'german_low', 'german_high'), help='vertical track irregularity')
     p.add_argument('--fault', action='append', default=[], metavar='KIND@POINT:SEVERITY[@ONSET_S]',
                    help='inject a fault, e.g. outer_race@bearing_left:0.1 (mm), tooth_crack@gear:0.5, '
-                        'flat@wheel_left:40 (mm); optional onset time in s. Kinds: ' + ', '.join(FAULT_KINDS))
+                        'flat@wheel_left:40 (mm), polygon@wheel_left:0.03 (mm; order N: '
+                        '--set fault.wheel_left.polygon_order=N); optional onset time in s. Kinds: ' + ', '.join(FAULT_KINDS))
     p.add_argument('--set', action='append', default=[], metavar='NAME=VALUE[@ONSET_S]', dest='settings',
                    help='any run-time setting of the simulator node, e.g. sensor.bearing_left.spike_rate_hz=50@1 '
                         '(sensor/data faults: sensor.<point>.<kind>); optional time in s from which it holds')
@@ -54,7 +55,8 @@ def parse_fault(text):
 
 
 def parse_set(text):
-    """'NAME=VALUE[@ONSET]' → (setting name, value, onset_s); true/false → bool, numbers → float."""
+    """'NAME=VALUE[@ONSET]' → (setting name, value, onset_s); true/false → bool, numbers → float, or int for an
+    integer setting of the table (``fault.wheel_left.polygon_order=22``)."""
     name, sep, rest = text.partition('=')
     if not sep or not name:
         raise CommandError(f'--set {text!r}: expected NAME=VALUE[@ONSET_S], e.g. sensor.wheel_left.dropout=true@2')
@@ -65,10 +67,21 @@ def parse_set(text):
         raise CommandError(f'--set {text!r}: onset {onset!r} is not a number of seconds') from None
     if value.lower() in ('true', 'false'):
         return name, value.lower() == 'true', onset_s
+    if _is_integer_setting(name):
+        try:
+            return name, int(value), onset_s
+        except ValueError:
+            raise CommandError(f'--set {text!r}: {name} is an integer, got {value!r}') from None
     try:
         return name, float(value), onset_s
     except ValueError:
         return name, value, onset_s
+
+
+def _is_integer_setting(name):
+    """Whether ``name`` is a setting of the table whose values are integers (not bool)."""
+    spec = SPECS_BY_NAME.get(name)
+    return spec is not None and type(spec.default) is int
 
 
 def _progress(done, total, wall):

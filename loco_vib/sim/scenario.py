@@ -144,8 +144,9 @@ def _setting(where, name, value, ramp=False):
                             'loco_vib/sim/settings.py)')
     if spec.read_only:
         raise ScenarioError(f'{where}.{name}: read-only (start-up) setting, cannot be scripted')
-    if ramp and (isinstance(spec.default, bool) or not isinstance(spec.default, (int, float))):
-        raise ScenarioError(f'{where}.{name}: only numeric settings can ramp; use set')
+    if ramp and not isinstance(spec.default, float):
+        kind = 'an integer' if type(spec.default) is int else 'not a number'
+        raise ScenarioError(f'{where}.{name}: only real-valued settings can ramp ({kind}); use set')
     try:
         return settings_table.validate_setting(name, value)
     except settings_table.SettingError as exc:
