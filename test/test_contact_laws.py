@@ -1,7 +1,8 @@
 """The kernel's compiled contact laws (sim/kernel.py) equal the model's definitions (loco_vib/model).
 
 At many random states — rollers of defected bearings (outer race, inner race and roller spalls), wheels
-with a flat, a polygon (out-of-round tread) or both and off the rail, the mesh in its backlash and on the back flank with a cracked tooth —
+with a flat, a polygon (out-of-round tread) or both and off the rail, the mesh in its backlash and on the
+back flank with a cracked tooth —
 the forces the integrator's residual adds up must agree with BearingContact, WheelRailContact and
 gear_mesh.Mesh.force (mesh_force) to 1e-10 relative. The kernel's parameters come from the simulator's own packing
 (_kernel_params), so the test covers the packing as well as the law.

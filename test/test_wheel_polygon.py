@@ -58,7 +58,8 @@ def _phasor(x, theta, order):
 def test_response_at_order_times_wheel_speed_is_the_linear_receptance(cfg, healthy, order):
     """Closed form at constant speed on the linearised contact: the tread gap −A·cos(N·θ) drives the structure
     (its Hertz tangent k_t to the rigid rail included) with the force k_t·A·cos(N·θ) at the wheel, so at
-    f = N·f_axle each vertical acceleration is −ω²·H(f)·k_t·A and the contact force k_t·A·(1 − k_t·H_ww(f)),
+    f = N·f_axle each vertical acceleration is −ω²·H(f)·k_t·A and the contact force
+    k_t·A·(1 − k_t·H_ww(f)),
     H the direct FRF of the full (untruncated) linearised model from the wheel. The difference to the healthy
     run of the same seed leaves the polygon's part. 10, 20, 40: below, near (×3.3 on k_t·A) and above the
     wheel-on-contact resonance. Complex ratios within 1 % (vertical accelerations of the faulted side, measured
@@ -84,6 +85,42 @@ def test_response_at_order_times_wheel_speed_is_the_linear_receptance(cfg, healt
     H_ww = frf_direct(lin, dz, dz, [f])[0]
     got = _phasor(force[skip:-1] - force0[skip:-1], theta[skip + 1:], order)
     assert abs(got / (k_t * AMPLITUDE_M * (1 - k_t * H_ww)) - 1) < 0.02
+
+
+
+@pytest.mark.slow
+def test_polygon_against_the_reference(cfg):
+    """The whole chain with polygons on both wheels (10 µm order 20 left, 5 µm order 23 right, at 3200 rpm
+    with the default random force and mesh variation) against LSODA on loco_vib/model/dynamics.py (the model's
+    tread law, no kernel code, no modal truncation). Reduced mesh (3 + 6 shaft elements, as the rattle test),
+    15 ms. The left contact force swings 55-145 % of static (beyond the linearisation: fine steps, order 2);
+    the polygons carry 56-100 % of each output's RMS. Bound 2 % on every output's relative RMS error
+    (measured 0.36 % at most over 20 ms)."""
+    import copy
+    from loco_vib.sim.reference import reference_accelerations, relative_rms_error
+    small = copy.deepcopy(cfg)
+    small.shafts[0].segments[0].elements = 3
+    small.shafts[1].segments[0].elements = 6
+    duration = 0.015
+    changes = {AMP: 0.01, ORDER: 20, 'fault.wheel_right.polygon_amplitude_mm': 0.005,
+               'fault.wheel_right.polygon_order': 23}
+    sims = []
+    for c in (changes, changes, {}):
+        s = TransmissionSimulator(small, seed=5)
+        s.apply_settings(s.settings.updated(**c))
+        s.reset()
+        sims.append(s)
+    ref, _ = reference_accelerations(sims[0], duration, method='LSODA', rtol=1e-6, atol_disp=1e-11, atol_vel=1e-8)
+    blk = sims[1].step_block(int(duration * FS))
+    acc = np.hstack([blk.accel[p] for p in sims[1].points])
+    healthy = sims[2].step_block(int(duration * FS))
+    acc0 = np.hstack([healthy.accel[p] for p in sims[2].points])
+    skip = int(0.005 * FS)
+    assert relative_rms_error(acc0, acc, skip=skip).min() > 0.5          # the polygons dominate every output
+    F = blk.contact_forces['wheel_left.normal']
+    assert F.min() < 0.7 * sims[1]._params[3][0, 3] and F.max() > 1.3 * sims[1]._params[3][0, 3]
+    err = relative_rms_error(acc, ref, skip=skip)
+    assert err.max() <= 0.02, f'relative RMS errors {np.round(100 * err, 2)} %'
 
 
 def test_a_round_wheel_and_the_order_alone_change_nothing(cfg, healthy):
@@ -153,3 +190,50 @@ def test_a_dataset_sweep_over_orders_labels_each_run_a_polygon(tmp_path):
     assert {(r.labels['fault_kind'], r.labels['fault_location'], r.labels['fault_severity'], r.labels['fault_unit'])
             for r in spec.runs} == {('polygon', 'wheel_left', 0.05, 'mm')}
     assert len({r.id for r in spec.runs}) == 4
+
+
+ORIGIN_NS = 1_700_000_000_000_000_000
+
+
+def _verdicts_bag(path, alarm_from_s, t1_s):
+    """A made-up pipeline's statuses every 0.1 s on both wheels: polygon 'alarm' from ``alarm_from_s``."""
+    from loco_vib.bag import BagWriter
+    from loco_vib.topics import cdr
+    with BagWriter(str(path)) as bag:
+        bag.add_topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')
+        for i in range(int(round(t1_s / 0.1)) + 1):
+            t = 0.1 * i
+            ns = ORIGIN_NS + int(round(t * 1e9))
+            state = 'alarm' if t >= alarm_from_s - 1e-9 else 'ok'
+            sts = [{'level': 0, 'name': f'pipe: {p}', 'hardware_id': p, 'values': {'order.state': state}}
+                   for p in ('wheel_left', 'wheel_right')]
+            bag.write('/diagnostics', cdr.encode_diagnostic_array(ns, sts), ns, ns)
+    return str(path)
+
+
+def test_simulate_writes_the_polygon_truth_and_score_scores_it(tmp_path):
+    """The real commands: `loco-vib simulate --fault polygon@...` with its order by --set puts the polygon in
+    the bag's ground truth (a non-integer order is refused naming the setting), and `loco-vib score` scores a
+    pipeline that maps the kind 'polygon' (alarm 0.2 s after the onset)."""
+    import json
+    from cli_process import run_cli
+    from loco_vib.score import read_truth
+    bag = tmp_path / 'poly'
+    res = run_cli('simulate', '--duration', '1.0', '--seed', '2', '--fault', 'polygon@wheel_left:0.02@0.5',
+                  '--set', 'fault.wheel_left.polygon_order=22', '--start-time-ns', str(ORIGIN_NS), '--quiet',
+                  '--out', str(bag), timeout=300)
+    assert res.returncode == 0, res.stderr
+    (ep,) = read_truth(str(bag)).episodes
+    assert (ep.location, ep.kind, ep.parameter, ep.unit) == ('wheel_left', 'polygon', AMP, 'mm')
+    assert ep.onset_s == pytest.approx(0.5) and ep.severity_at(0.9) == pytest.approx(0.02)
+    bad = run_cli('simulate', '--duration', '0.1', '--set', 'fault.wheel_left.polygon_order=22.5', '--quiet',
+                  '--out', str(tmp_path / 'x'), timeout=120)
+    assert bad.returncode != 0 and 'fault.wheel_left.polygon_order is an integer' in bad.stderr
+    mapping = tmp_path / 'map.yaml'
+    mapping.write_text('status_name: "pipe: {point}"\nfaults:\n  polygon: {key: order.state}\n')
+    verdicts = _verdicts_bag(tmp_path / 'verdicts', 0.7, 1.0)
+    res = run_cli('score', str(bag), '--verdicts', verdicts, '--pipeline', str(mapping), '--json', timeout=120)
+    assert res.returncode == 0, res.stderr
+    rows = [r for r in json.loads(res.stdout)['detections'] if r['point'] == 'wheel_left']
+    (row,) = rows
+    assert row['fault'] == 'polygon' and row['at_location'] and row['delay_s'] == pytest.approx(0.2)

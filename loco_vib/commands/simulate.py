@@ -25,7 +25,8 @@ def register(p):
     p.add_argument('--fault', action='append', default=[], metavar='KIND@POINT:SEVERITY[@ONSET_S]',
                    help='inject a fault, e.g. outer_race@bearing_left:0.1 (mm), tooth_crack@gear:0.5, '
                         'flat@wheel_left:40 (mm), polygon@wheel_left:0.03 (mm; order N: '
-                        '--set fault.wheel_left.polygon_order=N); optional onset time in s. Kinds: ' + ', '.join(FAULT_KINDS))
+                        '--set fault.wheel_left.polygon_order=N); optional onset time in s. Kinds: '
+                        + ', '.join(FAULT_KINDS))
     p.add_argument('--set', action='append', default=[], metavar='NAME=VALUE[@ONSET_S]', dest='settings',
                    help='any run-time setting of the simulator node, e.g. sensor.bearing_left.spike_rate_hz=50@1 '
                         '(sensor/data faults: sensor.<point>.<kind>); optional time in s from which it holds')
