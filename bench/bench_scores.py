@@ -43,6 +43,7 @@ FAULT_RUNS = (            # (name, --fault): moderate severities, each kind on i
     # compounds: a second spall in the box of an outer-race spall, both from the onset
     ('outer_inner', ('outer_race@bearing_left:0.1', 'inner_race@bearing_left:0.1')),
     ('outer_roller', ('outer_race@bearing_left:0.1', 'roller@bearing_left:0.1')),
+    ('polygon', 'polygon@wheel_left:0.01'),        # order 20 (the default): 10 µm, a moderate polygon (seed 29)
 )
 
 

@@ -23,7 +23,8 @@ HELP = 'run the live demo: simulator, monitor and recorder; inject a bearing fau
 
 SHORT = {'gear_mesh': 'GM', 'gear_mesh_2x': 'GM2', 'gear_mesh_3x': 'GM3', 'gear_sidebands': 'SB',
          'bearing_outer_race': 'BPFO', 'bearing_inner_race': 'BPFI', 'bearing_roller': 'BSF',
-         'bearing_cage': 'FTF', 'bearing_resonance': 'RES', 'wheel_flat': 'FLAT'}
+         'bearing_cage': 'FTF', 'bearing_resonance': 'RES', 'wheel_flat': 'FLAT',
+         'wheel_polygon': 'POLY'}
 MARK = {'ok': '.', 'warn': 'w', 'alarm': 'A'}
 SIMULATOR_TIMEOUT_S = 60.0
 # the run may take this many times --duration of wall time (a slow, loaded machine) before it gives up

@@ -11,7 +11,8 @@ Bearing kinematics (outer ring stationary in the axle box, inner ring on the axl
     BPFI = N f_r/2 · (1 + d/D·cos α)       inner race
     BSF  = D f_r/(2d) · (1 − (d/D·cos α)²) roller spin; a roller defect hits both races → 2×BSF
 Gears: mesh GMF = z1·f_pinion = z2·f_axle; sidebands at m·GMF ± k·f_pinion (pinion faults) and
-± k·f_axle (gear faults). Wheel flat: one impact per wheel (= axle) revolution.
+± k·f_axle (gear faults). Wheel flat: one impact per wheel (= axle) revolution. Wheel polygon (periodic
+out-of-roundness of order N): a line at N axle orders, N searched over ``polygon_orders``.
 """
 import math
 from dataclasses import dataclass, field
@@ -21,9 +22,13 @@ from loco_vib.config.limits import GEAR_TEETH, ROLLERS
 BAND_NAMES = (
     'gear_mesh', 'gear_mesh_2x', 'gear_mesh_3x', 'gear_sidebands',
     'bearing_outer_race', 'bearing_inner_race', 'bearing_roller', 'bearing_cage',
-    'bearing_resonance', 'wheel_flat',
+    'bearing_resonance', 'wheel_flat', 'wheel_polygon',
 )
 DETERMINISTIC_BANDS = ('gear_mesh', 'gear_mesh_2x', 'gear_mesh_3x')
+# Bands whose lines a healthy machine holds too, judged only against thresholds or a healthy baseline: the
+# mesh harmonics, and the integer axle orders a polygon is searched on (a healthy run carries synchronous
+# lines there, z up to ~100 over the floor at 3200 rpm).
+BASELINE_ONLY_BANDS = DETERMINISTIC_BANDS + ('wheel_polygon',)
 ENVELOPE_BANDS = ('bearing_outer_race', 'bearing_inner_race', 'bearing_roller', 'bearing_cage')
 
 
@@ -110,6 +115,8 @@ class CatalogueInputs:
     bearing_resonance_hz / resonance_bandwidth_hz: the structural resonance excited by bearing impacts
     (paper: ω_n = 7717 rad/s = 1228 Hz) and the demodulation bandwidth used around it.
     wheel_impacts_per_rev: impacts per wheel revolution for the wheel-flat band (1 = one flat).
+    polygon_orders: (lowest, highest) polygon order searched by the wheel-polygon band (integers; 10-40 by
+    default: dominant orders of high-speed wheels are 10-30, lower ones sit among the gear's own lines).
     motor_to_axle_ratio: axle speed / motor speed; default z1/z2 (a direct drive).
     """
 
@@ -118,6 +125,7 @@ class CatalogueInputs:
     bearing_resonance_hz: float = 7717.0 / (2 * math.pi)
     resonance_bandwidth_hz: float = 800.0
     wheel_impacts_per_rev: int = 1
+    polygon_orders: tuple = (10, 40)
     motor_to_axle_ratio: float = None
 
     def __post_init__(self):
@@ -125,6 +133,9 @@ class CatalogueInputs:
             raise ValueError(f'bearing_resonance_hz must be > 0, got {self.bearing_resonance_hz!r}')
         if not self.resonance_bandwidth_hz > 0:
             raise ValueError(f'resonance_bandwidth_hz must be > 0, got {self.resonance_bandwidth_hz!r}')
+        lo, hi = self.polygon_orders
+        if not (isinstance(lo, int) and isinstance(hi, int) and 2 <= lo < hi):
+            raise ValueError(f'polygon_orders must be integers 2 <= lo < hi, got {self.polygon_orders!r}')
         if self.motor_to_axle_ratio is not None and not self.motor_to_axle_ratio > 0:
             raise ValueError(f'motor_to_axle_ratio must be > 0, got {self.motor_to_axle_ratio!r}')
 
@@ -184,6 +195,9 @@ def band_specs(inputs: CatalogueInputs, harmonics=3):
             Term(h) for h in range(1, harmonics + 1))),
         'bearing_resonance': BandSpec('bearing_resonance', 'band', 0.0),
         'wheel_flat': BandSpec('wheel_flat', 'comb', float(inputs.wheel_impacts_per_rev)),
+        # the orders polygon_orders are searched (pipeline); a window reports the strongest one's frequency,
+        # the catalogue the lowest one's
+        'wheel_polygon': BandSpec('wheel_polygon', 'spectrum', float(inputs.polygon_orders[0])),
     }
 
 

@@ -12,6 +12,9 @@ Per window (Randall & Antoni 2011, with calibrated decisions):
    integer axle orders against the surrounding non-synchronous bins, F law; the strongest order is
    left out, as a flat raises every order alike and one line of other origin, such as an
    outer-race spall's pocket-play cage harmonic on an integer order, must not carry the test);
+   wheel polygon (the strongest integer axle order of the searched range, max-of-M test; beside a
+   detected flat, which raises every order, the line must also stand out of the other orders; after
+   step 8 a line that belongs to a detected spall's or cracked tooth's signal model is explained by it);
 5. removal of the deterministic content: all bins at synchronous orders are zeroed (this is the
    DFT form of subtracting the time-synchronous average of both shafts), plus their neighbours
    where significantly above the floor (leakage of imperfectly tracked lines);
@@ -46,6 +49,13 @@ from loco_vib.monitor.report import BandResult, MonitorSettings
 
 COMB_BANDS = ('bearing_outer_race', 'bearing_inner_race', 'bearing_roller')
 COMB_SHARE = 0.25
+# A polygon's line is order-tracked onto its integer-order bin, whose neighbours hold only the floor; a line of
+# other origin near the order (a cage harmonic 0.08 orders off) peaks on a neighbour and leaks into it. A line
+# within 0.2 bins of the bin has its neighbours at least 16 times weaker (sinc²); below 4 times: not on the order.
+POLYGON_LEAK_RATIO = 4.0
+# Beside a detected flat, whose comb of integer orders follows the structure's response (smooth from one order to
+# the next), a polygon's line must stand this far (10 dB, assumed) above both adjacent integer orders.
+POLYGON_COMB_RATIO = 10.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -182,6 +192,7 @@ class WindowAnalyzer:
         self._mesh_bands(o, bands)                                    # 4a
         self._wheel_flat(bands['wheel_flat'], o.z, o.P, o.floor, o.sync_dil, o.n_rev, o.axle_hz, o.L, o.nb,
                          o.pfa)                                       # 4b
+        self._wheel_polygon(bands['wheel_polygon'], o, bands['wheel_flat'])   # 4b
         self._sideband_band(o, bands)                                 # 4c
         Xr = self._residual(o)                                        # 5
         self._resonance_band(o, Xr, bands)                            # 6
@@ -193,6 +204,7 @@ class WindowAnalyzer:
         env, ses_margins = self._envelope_bands(o, Xr, d0, dw, bands)    # 8
         res['ses_z'], res['ses_bins_per_order'] = env[3], o.n_rev     # for the long-record evidence
         res['comb_only'] = self._impact_combs(o, d0, dw, bands, ses_margins)   # 8b
+        self._explain_polygon(o, bands)                               # 8c
         if want_spectra:
             self._plot_spectra(o, env, res)
         return res
@@ -599,6 +611,59 @@ class WindowAnalyzer:
                     bands[nb_].explained_by = na
                     break
         return {n: m for n, m in margin.items() if bands[n].detected}
+
+    def _wheel_polygon(self, br, o, flat):
+        """4b: a polygon of order N is one line at N axle orders (exactly on bin N·n_rev): the strongest of the
+        searched orders that peak on their bin (POLYGON_LEAK_RATIO over both neighbours) against the local
+        floor, max-of-M exponential law (conservative: the peak condition only lowers the rate under noise,
+        to (1 − e^{−T/4})² of it per order). Beside a detected flat, whose impacts raise every integer order,
+        the line must also stand POLYGON_COMB_RATIO above both adjacent orders, else it is the flat's.
+        level: the line's amplitude (m/s²) over the floor; freq_hz: its frequency."""
+        lo, hi = self.inputs.polygon_orders
+        ks = np.arange(lo, min(hi, (o.nb - 2) // o.n_rev) + 1)
+        if ks.size < 2:
+            return
+        bins = ks * o.n_rev
+        z_orders = o.z[bins]
+        on_order = z_orders >= POLYGON_LEAK_RATIO * np.maximum(o.z[bins - 1], o.z[bins + 1])
+        zk = np.where(on_order, z_orders, 0.0)
+        i = int(np.argmax(zk))
+        j = int(ks[i] * o.n_rev)
+        br.evaluated = True
+        br.statistic = float(zk[i])
+        br.threshold = detection.max_sum_threshold([ks.size], o.pfa)
+        br.detected = bool(zk[i] > br.threshold)
+        br.level = float(2.0 * math.sqrt(max(o.P[j] - o.floor[j], 0.0)) / o.L)
+        br.snr_db = _snr_db(zk[i], 1.0)
+        br.freq_hz = float(ks[i] * o.axle_hz)
+        if br.detected and flat.detected:
+            adjacent = max(float(o.z[j - o.n_rev]), float(o.z[j + o.n_rev]))
+            if zk[i] <= POLYGON_COMB_RATIO * adjacent:
+                br.detected = False
+                br.explained_by = 'wheel_flat'
+
+    def _explain_polygon(self, o, bands):
+        """8c: a polygon line that is also a line of another detected fault is explained by it: a pinion
+        harmonic beside detected gear sidebands (a cracked tooth's impulse once per pinion revolution raises
+        them all), or a line of a detected spall's family (carrier as measured in this window) within 1.5
+        bins (beside an outer-race spall at 3200 rpm: 4 × BPFO on order 29, and a roller spall's on 28)."""
+        br = bands['wheel_polygon']
+        if not br.detected:
+            return
+        order = br.freq_hz / o.axle_hz
+        g = self.inputs.gear
+        pinion_harmonic = abs(order / g.pinion_order - round(order / g.pinion_order)) < 1e-6
+        if pinion_harmonic and bands['gear_sidebands'].detected:
+            br.detected, br.explained_by = False, 'gear_sidebands'
+            return
+        for name in COMB_BANDS:
+            spall = bands[name]
+            if not spall.detected:
+                continue
+            fam = self._line_family(name, 0, o.n_rev, o_max=order + 1.0, measured_carrier=spall.freq_hz / o.axle_hz)
+            if fam.size and float(np.min(np.abs(fam - order))) <= 1.5 / o.n_rev:
+                br.detected, br.explained_by = False, name
+                return
 
     def _wheel_flat(self, br, z, P, floor, sync_dil, n_rev, axle_hz, L, nb, pfa):
         st = self.settings

@@ -12,7 +12,7 @@ import numpy as np
 
 from loco_vib.config.limits import finite_number, shown
 from loco_vib.monitor import detection, order_tracking, spectra
-from loco_vib.monitor.bands import BAND_NAMES, DETERMINISTIC_BANDS, CatalogueInputs
+from loco_vib.monitor.bands import BAND_NAMES, BASELINE_ONLY_BANDS, CatalogueInputs
 from loco_vib.monitor.long_record import EXPLAINING_BAND, LongRecordEvidence
 from loco_vib.monitor.pipeline import WindowAnalyzer
 from loco_vib.monitor.report import STATE_LEVEL, MonitorSettings, PointReport
@@ -484,7 +484,7 @@ class PointMonitor:
         # line stays at its healthy 5-7 mm/s², and gear_mesh_3x alarmed on noise in the demo (README).
         if not r.detected:
             return 0
-        deterministic = name in DETERMINISTIC_BANDS
+        deterministic = name in BASELINE_ONLY_BANDS
         th = st.thresholds.get(name)
         if th:
             return _level_severity(r.level, th[0], th[1])

@@ -85,6 +85,7 @@ REFERENCE_BANDS = {
     'roller': 'bearing_roller',
     'tooth_crack': 'gear_sidebands',         # a cracked pinion tooth modulates the mesh at the pinion rate
     'flat': 'wheel_flat',
+    'polygon': 'wheel_polygon',
 }
 REFERENCE_MAPPING = PipelineMapping('loco_vib_monitor: {point}',
                                     {k: FaultKey(f'{band}.state') for k, band in REFERENCE_BANDS.items()})

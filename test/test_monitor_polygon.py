@@ -1,0 +1,99 @@
+"""The reference monitor's wheel-polygon band on independent synthetic signals (loco_vib.monitor.synthetic plus a
+line at a fixed axle order, not the simulator): the line found at its order through a speed ramp, the max-of-M
+test's false-alarm rate on noise, a flat's comb not taken for a polygon, and states only against a baseline."""
+import math
+
+import numpy as np
+import pytest
+
+from loco_vib.monitor import CatalogueInputs, PointMonitor
+from loco_vib.monitor.bands import band_specs
+from loco_vib.monitor.pipeline import WindowAnalyzer
+from loco_vib.monitor.synthetic import Fault, synthesize
+
+FS = 20000.0
+
+
+def _with_polygon(sig, order, amplitude):
+    """sig with amplitude·cos(order·θ) (m/s²) on every axis, θ the axle angle (interpolated from the speed
+    samples: exact for a constant speed, within 1e-3 rad of phase on the ramps here)."""
+    theta = np.interp(sig.t, sig.speeds['t'], sig.speeds['axle_angle'])
+    sig.accel = sig.accel + amplitude * np.cos(order * theta)[:, None]
+    return sig
+
+
+def _reports(mon, *signals):
+    out = []
+    for sig in signals:
+        for t0, blk, sp in sig.blocks(1000):
+            mon.push(t0, blk, sp)
+            if mon.ready:
+                out.append(mon.update(want_spectra=False))
+    return out
+
+
+def test_the_catalogue_searches_integer_orders_of_the_polygon_range():
+    assert band_specs(CatalogueInputs())['wheel_polygon'].order == 10.0
+    for bad in ((10, 10), (1, 20), (10.0, 40)):
+        with pytest.raises(ValueError, match='polygon_orders'):
+            CatalogueInputs(polygon_orders=bad)
+
+
+@pytest.mark.parametrize('order', [12, 22, 37])
+def test_a_polygon_line_is_found_at_its_order_through_a_speed_ramp(order):
+    sig = _with_polygon(synthesize(6.0, FS, lambda t: 2400.0 + 150.0 * t, seed=3), order, 0.2)
+    reports = _reports(PointMonitor(CatalogueInputs(), FS), sig)
+    assert len(reports) >= 8
+    for r in reports:
+        b = r.bands['wheel_polygon']
+        assert b.detected and b.freq_hz == pytest.approx(order * r.axle_hz, rel=1e-6)
+        assert b.level == pytest.approx(0.2, rel=0.1)                # the line's amplitude, m/s² (noise ±0.01)
+
+
+def test_false_alarm_rate_of_the_polygon_test_on_noise_is_the_set_probability():
+    """White noise and the gear's own lines (mesh at 63 orders, shafts at 1 and 4.5: outside 10-40): the max of
+    the 31 searched orders that peak on their bin exceeds the max-of-31 threshold T (P_fa = 0.05: T = 6.41)
+    with probability 1 − (1 − e^{−T}·(1 − e^{−T/4})²)^31 = 0.032 per window (each order: above T, both
+    neighbours below T/4). 400 independent windows: expected 12.9 (binomial sd 3.5); 4-23 accepted."""
+    wa = WindowAnalyzer(CatalogueInputs())
+    wa.settings.false_alarm_probability = 0.05
+    hits = 0
+    for seed in range(400):
+        sig = synthesize(1.05, FS, 3200.0, seed=seed)          # the speed samples reach past the window's end
+        theta = np.interp(sig.t, sig.speeds['t'], sig.speeds['axle_angle'])[:int(FS)]
+        band = wa.analyze(sig.accel[:int(FS), 2], FS, theta, want_spectra=False)['bands']['wheel_polygon']
+        assert band.evaluated
+        hits += band.detected
+    assert 4 <= hits <= 23, hits
+
+
+def test_a_flats_comb_is_not_a_polygon_but_does_not_hide_one():
+    flat = synthesize(4.0, FS, 3200, faults=[Fault('wheel_flat', 0.3)], snr_db=-12.0, seed=12)
+    reports = _reports(PointMonitor(CatalogueInputs(), FS), flat)
+    assert all(r.bands['wheel_flat'].detected for r in reports)
+    assert not any(r.bands['wheel_polygon'].detected for r in reports)
+    assert all(r.bands['wheel_polygon'].explained_by == 'wheel_flat' for r in reports)
+    flat = synthesize(4.0, FS, 3200, faults=[Fault('wheel_flat', 0.3)], snr_db=-12.0, seed=12)
+    comb = max(r.bands['wheel_polygon'].level for r in reports)
+    both = _reports(PointMonitor(CatalogueInputs(), FS), _with_polygon(flat, 22, 3 * comb))
+    assert all(r.bands['wheel_polygon'].detected for r in both)
+    assert all(r.bands['wheel_polygon'].freq_hz == pytest.approx(22 * r.axle_hz) for r in both)
+
+
+def test_polygon_states_come_only_from_a_baseline():
+    """A healthy machine holds lines on integer axle orders (the simulator: z up to ~100 over the floor at
+    3200 rpm), so the band is judged against a healthy baseline (or thresholds) only: a healthy line at
+    order 19 warns nothing without a baseline and after one; a polygon at 22 ten times stronger alarms."""
+    def signal(t0, seed, polygon):
+        sig = _with_polygon(synthesize(6.0, FS, 3200.0, seed=seed, t0=t0), 19, 0.06)
+        return _with_polygon(sig, 22, 0.6) if polygon else sig
+    plain = _reports(PointMonitor(CatalogueInputs(), FS), signal(0.0, 1, False), signal(6.0, 2, True))
+    assert all(r.bands['wheel_polygon'].detected for r in plain)
+    assert all(r.bands['wheel_polygon'].state == 'ok' for r in plain)
+    mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=8)
+    reports = _reports(mon, signal(0.0, 1, False), signal(6.0, 2, False), signal(12.0, 3, True))
+    healthy = [r for r in reports if r.t_s <= 12.0]
+    faulty = [r for r in reports if r.t_s > 14.0]
+    assert all(r.bands['wheel_polygon'].state == 'ok' for r in healthy)
+    assert faulty and all(r.bands['wheel_polygon'].state == 'alarm' for r in faulty)
+    assert all(r.bands['wheel_polygon'].freq_hz == pytest.approx(22 * r.axle_hz) for r in faulty)
