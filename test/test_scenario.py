@@ -20,7 +20,7 @@ from cli_process import run_cli
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / 'config' / 'scenarios'
 SHIPPED = ('acceleration_run', 'outer_race_spall_growth', 'braking_wheel_flat', 'rough_track_section',
-           'tooth_crack_growth')
+           'tooth_crack_growth', 'wheel_polygon_growth')
 FS, BLOCK = 20000.0, 1000
 
 ISSUE_EXAMPLE = {
@@ -256,7 +256,8 @@ def test_shortened_copy_of_each_shipped_scenario_plays_its_script(name):
     scen = [_status_values(s, ': scenario') for _, s in sink.statuses]
     assert len(truth) == 4 and scen[-1]['state'] == 'finished' and scen[0]['name'] == name
     growth = {'outer_race_spall_growth': 'fault.bearing_left.outer_race_depth_mm',
-              'tooth_crack_growth': 'fault.gear.tooth_crack_loss'}.get(name)
+              'tooth_crack_growth': 'fault.gear.tooth_crack_loss',
+              'wheel_polygon_growth': 'fault.wheel_left.polygon_amplitude_mm'}.get(name)
     if growth:
         sev = [float(v[growth]) for v in truth]
         assert sev[0] == 0.0 < sev[1] < sev[2] < sev[3] and sev[3] == pytest.approx(final[growth])

@@ -92,21 +92,17 @@ def test_response_at_order_times_wheel_speed_is_the_linear_receptance(cfg, healt
 def test_polygon_against_the_reference(cfg):
     """The whole chain with polygons on both wheels (10 µm order 20 left, 5 µm order 23 right, at 3200 rpm
     with the default random force and mesh variation) against LSODA on loco_vib/model/dynamics.py (the model's
-    tread law, no kernel code, no modal truncation). Reduced mesh (3 + 6 shaft elements, as the rattle test),
-    15 ms. The left contact force swings 55-145 % of static (beyond the linearisation: fine steps, order 2);
-    the polygons carry 56-100 % of each output's RMS. Bound 2 % on every output's relative RMS error
-    (measured 0.36 % at most over 20 ms)."""
-    import copy
+    tread law, no kernel code, no modal truncation), on the full model, 20 ms (the reference: 32 s wall with
+    one BLAS thread). The left contact force swings 55-146 % of static (beyond the linearisation: fine steps,
+    order 2); the polygons carry 57-100 % of each output's RMS. Bound 2 % on every output's relative RMS error
+    after 5 ms (measured 0.44 % at most; 0.40 % on the reduced mesh of the rattle test over 15 ms)."""
     from loco_vib.sim.reference import reference_accelerations, relative_rms_error
-    small = copy.deepcopy(cfg)
-    small.shafts[0].segments[0].elements = 3
-    small.shafts[1].segments[0].elements = 6
-    duration = 0.015
+    duration = 0.02
     changes = {AMP: 0.01, ORDER: 20, 'fault.wheel_right.polygon_amplitude_mm': 0.005,
                'fault.wheel_right.polygon_order': 23}
     sims = []
     for c in (changes, changes, {}):
-        s = TransmissionSimulator(small, seed=5)
+        s = TransmissionSimulator(cfg, seed=5)
         s.apply_settings(s.settings.updated(**c))
         s.reset()
         sims.append(s)

@@ -190,9 +190,10 @@ class WindowAnalyzer:
             if name != 'bearing_resonance':
                 b.freq_hz = float(self.specs[name].order * o.axle_hz)
         self._mesh_bands(o, bands)                                    # 4a
+        polygon = self._wheel_polygon(bands['wheel_polygon'], o)      # 4b
         self._wheel_flat(bands['wheel_flat'], o.z, o.P, o.floor, o.sync_dil, o.n_rev, o.axle_hz, o.L, o.nb,
-                         o.pfa)                                       # 4b
-        self._wheel_polygon(bands['wheel_polygon'], o, bands['wheel_flat'])   # 4b
+                         o.pfa, polygon)
+        self._polygon_beside_flat(bands['wheel_polygon'], o, bands['wheel_flat'])
         self._sideband_band(o, bands)                                 # 4c
         Xr = self._residual(o)                                        # 5
         self._resonance_band(o, Xr, bands)                            # 6
@@ -612,13 +613,14 @@ class WindowAnalyzer:
                     break
         return {n: m for n, m in margin.items() if bands[n].detected}
 
-    def _wheel_polygon(self, br, o, flat):
+    def _wheel_polygon(self, br, o):
         """4b: a polygon of order N is one line at N axle orders (exactly on bin N·n_rev): the strongest of the
         searched orders that peak on their bin (POLYGON_LEAK_RATIO over both neighbours) against the local
         floor, max-of-M exponential law (conservative: the peak condition only lowers the rate under noise,
         to (1 − e^{−T/4})² of it per order). Beside a detected flat, whose impacts raise every integer order,
-        the line must also stand POLYGON_COMB_RATIO above both adjacent orders, else it is the flat's.
-        level: the line's amplitude (m/s²) over the floor; freq_hz: its frequency."""
+        the line must also stand POLYGON_COMB_RATIO above both adjacent orders (_polygon_beside_flat).
+        level: the line's amplitude (m/s²) over the floor; freq_hz: its frequency. Returns the detected order
+        or None."""
         lo, hi = self.inputs.polygon_orders
         ks = np.arange(lo, min(hi, (o.nb - 2) // o.n_rev) + 1)
         if ks.size < 2:
@@ -636,11 +638,27 @@ class WindowAnalyzer:
         br.level = float(2.0 * math.sqrt(max(o.P[j] - o.floor[j], 0.0)) / o.L)
         br.snr_db = _snr_db(zk[i], 1.0)
         br.freq_hz = float(ks[i] * o.axle_hz)
-        if br.detected and flat.detected:
-            adjacent = max(float(o.z[j - o.n_rev]), float(o.z[j + o.n_rev]))
-            if zk[i] <= POLYGON_COMB_RATIO * adjacent:
-                br.detected = False
-                br.explained_by = 'wheel_flat'
+        return int(ks[i]) if br.detected else None
+
+    def _polygon_family(self, ks, polygon):
+        """Which integer orders ``ks`` are lines of a polygon of order ``polygon`` (None: none): h·N, m·z2 ± h·N."""
+        if polygon is None:
+            return np.zeros(ks.shape, bool)
+        fam = ks % polygon == 0
+        for m in range(1, int(ks.max()) // self._z2 + 2):
+            fam |= np.abs(ks - m * self._z2) % polygon == 0
+        return fam
+
+    def _polygon_beside_flat(self, br, o, flat):
+        """4b: beside a detected flat the polygon's line must stand POLYGON_COMB_RATIO above both adjacent integer
+        orders (the flat's comb is smooth from order to order), else it is explained by the flat."""
+        if not (br.detected and flat.detected):
+            return
+        j = int(round(br.freq_hz / o.axle_hz)) * o.n_rev
+        adjacent = max(float(o.z[j - o.n_rev]), float(o.z[min(j + o.n_rev, o.nb - 1)]))
+        if o.z[j] <= POLYGON_COMB_RATIO * adjacent:
+            br.detected = False
+            br.explained_by = 'wheel_flat'
 
     def _explain_polygon(self, o, bands):
         """8c: a polygon line that is also a line of another detected fault is explained by it: a pinion
@@ -665,7 +683,9 @@ class WindowAnalyzer:
                 br.detected, br.explained_by = False, name
                 return
 
-    def _wheel_flat(self, br, z, P, floor, sync_dil, n_rev, axle_hz, L, nb, pfa):
+    def _wheel_flat(self, br, z, P, floor, sync_dil, n_rev, axle_hz, L, nb, pfa, polygon=None):
+        """4b: the flat's comb test (see the module docstring); ``polygon``: a detected polygon's order, whose lines
+        (its harmonics, and their intermodulation with the mesh harmonics, m·z2 ± h·N) are left out of the comb."""
         st = self.settings
         lo_hz, hi_hz = st.flat_band_hz
         k_lo = max(2, int(math.ceil(lo_hz / axle_hz)))
@@ -677,7 +697,7 @@ class WindowAnalyzer:
         gmf = self._z2
         near_mesh = np.abs(ks - gmf * np.round(ks / gmf)) <= 3
         pinion_line = (ks * self._z1) % self._z2 == 0
-        ks = ks[~near_mesh & ~pinion_line]
+        ks = ks[~near_mesh & ~pinion_line & ~self._polygon_family(ks, polygon)]
         if ks.size < 4:
             return
         num_bins = ks * n_rev
