@@ -10,6 +10,7 @@ from loco_vib.monitor import CatalogueInputs, PointMonitor
 from loco_vib.monitor.bands import band_specs
 from loco_vib.monitor.pipeline import WindowAnalyzer
 from loco_vib.monitor.synthetic import Fault, synthesize
+from test_monitor_pipeline import _reports
 
 FS = 20000.0
 
@@ -20,16 +21,6 @@ def _with_polygon(sig, order, amplitude):
     theta = np.interp(sig.t, sig.speeds['t'], sig.speeds['axle_angle'])
     sig.accel = sig.accel + amplitude * np.cos(order * theta)[:, None]
     return sig
-
-
-def _reports(mon, *signals):
-    out = []
-    for sig in signals:
-        for t0, blk, sp in sig.blocks(1000):
-            mon.push(t0, blk, sp)
-            if mon.ready:
-                out.append(mon.update(want_spectra=False))
-    return out
 
 
 def test_the_catalogue_searches_integer_orders_of_the_polygon_range():

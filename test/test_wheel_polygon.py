@@ -63,9 +63,10 @@ def test_response_at_order_times_wheel_speed_is_the_linear_receptance(cfg, healt
     H the direct FRF of the full (untruncated) linearised model from the wheel. The difference to the healthy
     run of the same seed leaves the polygon's part. 10, 20, 40: below, near (×3.3 on k_t·A) and above the
     wheel-on-contact resonance. Complex ratios within 1 % (vertical accelerations of the faulted side, measured
-    0.02-0.14 %) and 2 % (force). The lateral and axial axes and the far side's bearing differ from this FRF by
-    1-26 % at 0.5 and 2 µm alike (so not the contact's nonlinearity): the FRF holds the bearings at their static
-    roller positions, the simulation turns them; the reference test covers those axes."""
+    0.01-0.14 %; the force 0.00-0.10 %). The lateral and axial axes and the far side's bearing differ from this
+    FRF by 1-26 %, at 0.5 and 2 µm alike (so not the contact's nonlinearity); not located (likely: the FRF holds
+    the bearings at the static point's roller positions, the simulation turns them). The reference test, on
+    the full nonlinear model, covers those axes (0.44 % at most)."""
     _, acc0, force0, _ = healthy
     sim, acc, force, theta = _run(cfg, 0.6, **{AMP: AMPLITUDE_M * 1e3, ORDER: order})
     m, wr = sim.model, sim.model.wheel_rail[0]
@@ -84,7 +85,7 @@ def test_response_at_order_times_wheel_speed_is_the_linear_receptance(cfg, healt
     # the block's contact forces are those of each sample's last internal step: at the next sample's angle
     H_ww = frf_direct(lin, dz, dz, [f])[0]
     got = _phasor(force[skip:-1] - force0[skip:-1], theta[skip + 1:], order)
-    assert abs(got / (k_t * AMPLITUDE_M * (1 - k_t * H_ww)) - 1) < 0.02
+    assert abs(got / (k_t * AMPLITUDE_M * (1 - k_t * H_ww)) - 1) < 0.01
 
 
 
@@ -233,3 +234,23 @@ def test_simulate_writes_the_polygon_truth_and_score_scores_it(tmp_path):
     rows = [r for r in json.loads(res.stdout)['detections'] if r['point'] == 'wheel_left']
     (row,) = rows
     assert row['fault'] == 'polygon' and row['at_location'] and row['delay_s'] == pytest.approx(0.2)
+
+
+def test_the_reference_monitor_detects_a_polygon_and_no_other_fault(tmp_path):
+    """`loco-vib score --reference` (the monitor's wheel_polygon band, baseline from a separate healthy run) on a
+    10 µm 22nd-order polygon from 3 s at 3200 rpm: alarm on the faulted wheel within 2.5 s (1 s windows on a
+    0.5 s grid, 3 of 5 flagged), and no false warn of any kind, on any point, before or after the onset."""
+    import json
+    from cli_process import run_cli
+    healthy, bag = tmp_path / 'healthy', tmp_path / 'poly'
+    for out, extra in ((healthy, ['--seed', '11']),
+                       (bag, ['--seed', '12', '--fault', 'polygon@wheel_left:0.01@3',
+                              '--set', 'fault.wheel_left.polygon_order=22'])):
+        res = run_cli('simulate', '--duration', '7', '--quiet', '--out', str(out), *extra, timeout=600)
+        assert res.returncode == 0, res.stderr
+    res = run_cli('score', str(bag), '--reference', '--healthy', str(healthy), '--json', timeout=600)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    (row,) = [r for r in doc['detections'] if r['point'] == 'wheel_left' and r['fault'] == 'polygon']
+    assert row['mapped'] and row['alarm']['detected'] and row['alarm']['delay_s'] <= 2.5
+    assert sum(r['count'] for r in doc['false_alarms']) == 0, [r for r in doc['false_alarms'] if r['count']]

@@ -2,7 +2,8 @@
 
 The reference does not call the kernel: it integrates the full (untruncated) physical equations with
 the contact and mesh laws of loco_vib/model, from the simulator's static point, with the same inputs
-(the random force from the same spline knots, the same faults (bearing defects, wheel treads), roller offsets and cage slip). Its
+(the random force from the same spline knots, the same faults: bearing defects and wheel treads, the same
+roller offsets and cage slip). Its
 agreement with the simulator therefore checks the whole chain (modal truncation, static correction,
 exponential multistep stepping, the kernel's compiled laws and their parameter packing). On a speed ramp
 it integrates the damping of the true speed of each moment (creep and gyroscopic terms), not of the

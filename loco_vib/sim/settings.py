@@ -33,12 +33,12 @@ class SettingSpec:
 # Wheel polygonisation (periodic out-of-roundness): the tread radius deviates by A·cos(N·θ) at axle angle θ
 # (loco_vib/model/wheel_rail.py, tread_gap). Chinese high-speed wheels show dominant orders 10-30 (wavelengths
 # 90-288 mm, 100-178 mm the most severe) in a survey of 30 500 wheels ("Analysis of Polygonal Wear
-# Characteristics of Chinese High-Speed Train Wheels", J. Southwest Jiaotong Univ., 2022,
+# Characteristics of Chinese High-Speed Train Wheels", J. Southwest Jiaotong Univ.,
 # doi:10.3969/j.issn.0258-2724.20210777; review: Tao, Wen, Jin, Yang, "Polygonisation of railway wheels: a
-# critical review", Railway Engineering Science 28 (2020) 317-345). The default order 20 is from that range;
-# the order limit 40 (wavelength 72 mm on the 920 mm wheel, ~5 contact-patch lengths: the point contact
-# here has no contact filter) and the amplitude limit 0.3 mm (beyond the ~0.1 mm roughness of severe
-# polygons) are assumed.
+# critical review", Railway Engineering Science 28(4), 2020, doi:10.1007/s40534-020-00222-x). The default
+# order 20 is from that range; the order limit 40 (wavelength 72 mm on the 920 mm wheel, ~5 contact-patch
+# lengths: the point contact here has no contact filter) and the amplitude limit 0.3 mm (beyond the ~0.1 mm
+# roughness of severe polygons) are assumed.
 POLYGON_ORDER_RANGE = (1, 40)
 POLYGON_AMPLITUDE_MAX_MM = 0.3
 
