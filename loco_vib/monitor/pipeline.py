@@ -12,9 +12,9 @@ Per window (Randall & Antoni 2011, with calibrated decisions):
    integer axle orders against the surrounding non-synchronous bins, F law; the strongest order is
    left out, as a flat raises every order alike and one line of other origin, such as an
    outer-race spall's pocket-play cage harmonic on an integer order, must not carry the test);
-   wheel polygon (the strongest integer axle order of the searched range, max-of-M test; beside a
-   detected flat, which raises every order, the line must also stand out of the other orders; after
-   step 8 a line that belongs to a detected spall's or cracked tooth's signal model is explained by it);
+   wheel polygon (the strongest integer axle order of the searched range that peaks on its bin and
+   stands 10 dB above its adjacent orders (a flat raises every order alike), max-of-M test; after step 8
+   a line that belongs to a detected spall's or cracked tooth's signal model is explained by it);
 5. removal of the deterministic content: all bins at synchronous orders are zeroed (this is the
    DFT form of subtracting the time-synchronous average of both shafts), plus their neighbours
    where significantly above the floor (leakage of imperfectly tracked lines);
@@ -53,8 +53,10 @@ COMB_SHARE = 0.25
 # other origin near the order (a cage harmonic 0.08 orders off) peaks on a neighbour and leaks into it. A line
 # within 0.2 bins of the bin has its neighbours at least 16 times weaker (sinc²); below 4 times: not on the order.
 POLYGON_LEAK_RATIO = 4.0
-# Beside a detected flat, whose comb of integer orders follows the structure's response (smooth from one order to
-# the next), a polygon's line must stand this far (10 dB, assumed) above both adjacent integer orders.
+# A polygon is one order; a comb of integer orders (a flat's impacts, before or after the flat band detects it:
+# 11 polygon alarms beside braking_wheel_flat's flat while the flat band did not yet) follows the structure's
+# response, smooth from one order to the next. A polygon's line stands this far (10 dB, assumed) above both
+# adjacent integer orders.
 POLYGON_COMB_RATIO = 10.0
 
 
@@ -193,7 +195,6 @@ class WindowAnalyzer:
         polygon = self._wheel_polygon(bands['wheel_polygon'], o)      # 4b
         self._wheel_flat(bands['wheel_flat'], o.z, o.P, o.floor, o.sync_dil, o.n_rev, o.axle_hz, o.L, o.nb,
                          o.pfa, polygon)
-        self._polygon_beside_flat(bands['wheel_polygon'], o, bands['wheel_flat'])
         self._sideband_band(o, bands)                                 # 4c
         Xr = self._residual(o)                                        # 5
         self._resonance_band(o, Xr, bands)                            # 6
@@ -615,10 +616,9 @@ class WindowAnalyzer:
 
     def _wheel_polygon(self, br, o):
         """4b: a polygon of order N is one line at N axle orders (exactly on bin N·n_rev): the strongest of the
-        searched orders that peak on their bin (POLYGON_LEAK_RATIO over both neighbours) against the local
-        floor, max-of-M exponential law (conservative: the peak condition only lowers the rate under noise,
-        to (1 − e^{−T/4})² of it per order). Beside a detected flat, whose impacts raise every integer order,
-        the line must also stand POLYGON_COMB_RATIO above both adjacent orders (_polygon_beside_flat).
+        searched orders that peak on their bin (POLYGON_LEAK_RATIO over both neighbouring bins) and stand alone
+        (POLYGON_COMB_RATIO over both adjacent integer orders: not a flat's comb), against the local floor,
+        max-of-M exponential law (conservative: under noise the two conditions only lower the rate).
         level: the line's amplitude (m/s²) over the floor; freq_hz: its frequency. Returns the detected order
         or None."""
         lo, hi = self.inputs.polygon_orders
@@ -628,7 +628,9 @@ class WindowAnalyzer:
         bins = ks * o.n_rev
         z_orders = o.z[bins]
         on_order = z_orders >= POLYGON_LEAK_RATIO * np.maximum(o.z[bins - 1], o.z[bins + 1])
-        zk = np.where(on_order, z_orders, 0.0)
+        adjacent = np.maximum(o.z[bins - o.n_rev], o.z[np.minimum(bins + o.n_rev, o.nb - 1)])
+        single = z_orders > POLYGON_COMB_RATIO * adjacent
+        zk = np.where(on_order & single, z_orders, 0.0)
         i = int(np.argmax(zk))
         j = int(ks[i] * o.n_rev)
         br.evaluated = True
@@ -648,17 +650,6 @@ class WindowAnalyzer:
         for m in range(1, int(ks.max()) // self._z2 + 2):
             fam |= np.abs(ks - m * self._z2) % polygon == 0
         return fam
-
-    def _polygon_beside_flat(self, br, o, flat):
-        """4b: beside a detected flat the polygon's line must stand POLYGON_COMB_RATIO above both adjacent integer
-        orders (the flat's comb is smooth from order to order), else it is explained by the flat."""
-        if not (br.detected and flat.detected):
-            return
-        j = int(round(br.freq_hz / o.axle_hz)) * o.n_rev
-        adjacent = max(float(o.z[j - o.n_rev]), float(o.z[min(j + o.n_rev, o.nb - 1)]))
-        if o.z[j] <= POLYGON_COMB_RATIO * adjacent:
-            br.detected = False
-            br.explained_by = 'wheel_flat'
 
     def _explain_polygon(self, o, bands):
         """8c: a polygon line that is also a line of another detected fault is explained by it: a pinion
