@@ -79,17 +79,22 @@ def test_a_flats_comb_is_not_a_polygon_but_does_not_hide_one():
 def test_polygon_states_come_only_from_a_baseline():
     """A healthy machine holds lines on integer axle orders (the simulator: z up to ~100 over the floor at
     3200 rpm), so the band is judged against a healthy baseline (or thresholds) only: a healthy line at
-    order 19 warns nothing without a baseline and after one; a polygon at 22 ten times stronger alarms."""
-    def signal(t0, seed, polygon):
-        sig = _with_polygon(synthesize(6.0, FS, 3200.0, seed=seed, t0=t0), 19, 0.06)
+    order 19 warns nothing without a baseline and after one; a polygon at 22 ten times stronger alarms. A
+    baseline learnt where no order qualifies (noise alone) has the strongest order's level, not 0 (which
+    would leave the band unjudged)."""
+    def signal(t0, seed, polygon, healthy_line=0.06):
+        sig = _with_polygon(synthesize(6.0, FS, 3200.0, seed=seed, t0=t0), 19, healthy_line)
         return _with_polygon(sig, 22, 0.6) if polygon else sig
     plain = _reports(PointMonitor(CatalogueInputs(), FS), signal(0.0, 1, False), signal(6.0, 2, True))
     assert all(r.bands['wheel_polygon'].detected for r in plain)
     assert all(r.bands['wheel_polygon'].state == 'ok' for r in plain)
-    mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=8)
-    reports = _reports(mon, signal(0.0, 1, False), signal(6.0, 2, False), signal(12.0, 3, True))
-    healthy = [r for r in reports if r.t_s <= 12.0]
-    faulty = [r for r in reports if r.t_s > 14.0]
-    assert all(r.bands['wheel_polygon'].state == 'ok' for r in healthy)
-    assert faulty and all(r.bands['wheel_polygon'].state == 'alarm' for r in faulty)
-    assert all(r.bands['wheel_polygon'].freq_hz == pytest.approx(22 * r.axle_hz) for r in faulty)
+    for line in (0.06, 0.0):
+        mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=8)
+        reports = _reports(mon, signal(0.0, 1, False, line), signal(6.0, 2, False, line),
+                           signal(12.0, 3, True, line))
+        assert mon.baseline.lookup(3200.0, 'wheel_polygon')['level'] > 0
+        healthy = [r for r in reports if r.t_s <= 12.0]
+        faulty = [r for r in reports if r.t_s > 14.0]
+        assert all(r.bands['wheel_polygon'].state == 'ok' for r in healthy), line
+        assert faulty and all(r.bands['wheel_polygon'].state == 'alarm' for r in faulty), line
+        assert all(r.bands['wheel_polygon'].freq_hz == pytest.approx(22 * r.axle_hz) for r in faulty)

@@ -631,7 +631,8 @@ class WindowAnalyzer:
         adjacent = np.maximum(o.z[bins - o.n_rev], o.z[np.minimum(bins + o.n_rev, o.nb - 1)])
         single = z_orders > POLYGON_COMB_RATIO * adjacent
         zk = np.where(on_order & single, z_orders, 0.0)
-        i = int(np.argmax(zk))
+        # no order qualifies (healthy): the level is the strongest order's, so a baseline has a level to judge by
+        i = int(np.argmax(zk)) if zk.max() > 0 else int(np.argmax(z_orders))
         j = int(ks[i] * o.n_rev)
         br.evaluated = True
         br.statistic = float(zk[i])
