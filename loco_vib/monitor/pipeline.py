@@ -676,8 +676,9 @@ class WindowAnalyzer:
                 return
 
     def _wheel_flat(self, br, z, P, floor, sync_dil, n_rev, axle_hz, L, nb, pfa, polygon=None):
-        """4b: the flat's comb test (see the module docstring); ``polygon``: a detected polygon's order, whose lines
-        (its harmonics, and their intermodulation with the mesh harmonics, m·z2 ± h·N) are left out of the comb."""
+        """4b: the flat's comb test (see the module docstring). ``polygon``: a detected polygon's order; a flat
+        detected with it is explained by it when the test fails without the polygon's lines (its harmonics and
+        their intermodulation with the mesh, m·z2 ± h·N; a 10 µm 20th-order polygon carried the test)."""
         st = self.settings
         lo_hz, hi_hz = st.flat_band_hz
         k_lo = max(2, int(math.ceil(lo_hz / axle_hz)))
@@ -689,7 +690,7 @@ class WindowAnalyzer:
         gmf = self._z2
         near_mesh = np.abs(ks - gmf * np.round(ks / gmf)) <= 3
         pinion_line = (ks * self._z1) % self._z2 == 0
-        ks = ks[~near_mesh & ~pinion_line & ~self._polygon_family(ks, polygon)]
+        ks = ks[~near_mesh & ~pinion_line]
         if ks.size < 4:
             return
         num_bins = ks * n_rev
@@ -705,13 +706,9 @@ class WindowAnalyzer:
         # left out, so that one line of other origin sitting on an integer order cannot carry the
         # test alone (beside an outer-race spall: the pocket-play cage harmonic 181·FTF, 0.03
         # orders from order 77, on the 914 Hz bending mode at 3200 rpm; README Known limits).
-        n_orders = num_bins.size
-        num_bins = np.delete(num_bins, int(np.argmax(z[num_bins])))
-        zn = z[num_bins]
         zd = z[den_bins]
         cden = float(zd.mean())
-        stat = float(zn.mean() / cden)
-        thr = detection.trimmed_f_threshold(n_orders, zd.size, pfa)
+        stat, thr, num_bins = self._trimmed_comb(z, num_bins, cden, zd.size, pfa)
         br.evaluated = True
         br.statistic, br.threshold = stat, thr
         br.detected = bool(stat > thr)
@@ -719,3 +716,15 @@ class WindowAnalyzer:
         excess = np.maximum(P[num_bins] - cden * floor[num_bins], 0.0)
         br.level = float(math.sqrt(2.0 * float(excess.sum())) / L)
         br.freq_hz = float(axle_hz * self.inputs.wheel_impacts_per_rev)
+        if br.detected and polygon is not None:
+            rest = ks[~self._polygon_family(ks, polygon)]
+            stat2, thr2, _ = self._trimmed_comb(z, rest * n_rev, cden, zd.size, pfa) if rest.size >= 4 else (0, 1, 0)
+            if stat2 <= thr2:
+                br.detected, br.explained_by = False, 'wheel_polygon'
+
+    @staticmethod
+    def _trimmed_comb(z, num_bins, cden, n_den, pfa):
+        """(statistic, threshold, bins used) of the comb test over ``num_bins`` without its strongest bin, against
+        the mean ``cden`` of n_den non-synchronous bins (trimmed F law)."""
+        kept = np.delete(num_bins, int(np.argmax(z[num_bins])))
+        return float(z[kept].mean() / cden), detection.trimmed_f_threshold(num_bins.size, n_den, pfa), kept
