@@ -12,6 +12,9 @@ Per window (Randall & Antoni 2011, with calibrated decisions):
    integer axle orders against the surrounding non-synchronous bins, F law; the strongest order is
    left out, as a flat raises every order alike and one line of other origin, such as an
    outer-race spall's pocket-play cage harmonic on an integer order, must not carry the test);
+   wheel polygon (the strongest integer axle order of the searched range that peaks on its bin and
+   stands 10 dB above its adjacent orders (a flat raises every order alike), max-of-M test; after step 8
+   a line that belongs to a detected spall's or cracked tooth's signal model is explained by it);
 5. removal of the deterministic content: all bins at synchronous orders are zeroed (this is the
    DFT form of subtracting the time-synchronous average of both shafts), plus their neighbours
    where significantly above the floor (leakage of imperfectly tracked lines);
@@ -47,6 +50,15 @@ from loco_vib.monitor.report import BandResult, MonitorSettings
 
 COMB_BANDS = ('bearing_outer_race', 'bearing_inner_race', 'bearing_roller')
 COMB_SHARE = 0.25
+# A polygon's line is order-tracked onto its integer-order bin, whose neighbours hold only the floor; a line of
+# other origin near the order (a cage harmonic 0.08 orders off) peaks on a neighbour and leaks into it. A line
+# within 0.2 bins of the bin has its neighbours at least 16 times weaker (sinc²); below 4 times: not on the order.
+POLYGON_LEAK_RATIO = 4.0
+# A polygon is one order; a comb of integer orders (a flat's impacts, before or after the flat band detects it:
+# 11 polygon alarms beside braking_wheel_flat's flat while the flat band did not yet) follows the structure's
+# response, smooth from one order to the next. A polygon's line stands this far (10 dB, assumed) above both
+# adjacent integer orders.
+POLYGON_COMB_RATIO = 10.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -187,8 +199,9 @@ class WindowAnalyzer:
             if name != 'bearing_resonance':
                 b.freq_hz = float(self.specs[name].order * o.axle_hz)
         self._mesh_bands(o, bands)                                    # 4a
+        polygon = self._wheel_polygon(bands['wheel_polygon'], o)      # 4b
         self._wheel_flat(bands['wheel_flat'], o.z, o.P, o.floor, o.sync_dil, o.n_rev, o.axle_hz, o.L, o.nb,
-                         o.pfa)                                       # 4b
+                         o.pfa, polygon)
         self._sideband_band(o, bands)                                 # 4c
         Xr = self._residual(o)                                        # 5
         self._resonance_band(o, Xr, bands)                            # 6
@@ -200,6 +213,7 @@ class WindowAnalyzer:
         env, ses_margins = self._envelope_bands(o, Xr, d0, dw, bands)    # 8
         res['ses_z'], res['ses_bins_per_order'] = env[3], o.n_rev     # for the long-record evidence
         res['comb_only'] = self._impact_combs(o, d0, dw, bands, ses_margins)   # 8b
+        self._explain_polygon(o, bands)                               # 8c
         if want_spectra:
             self._plot_spectra(o, env, res)
         return res
@@ -621,7 +635,71 @@ class WindowAnalyzer:
                     break
         return {n: m for n, m in margin.items() if bands[n].detected}
 
-    def _wheel_flat(self, br, z, P, floor, sync_dil, n_rev, axle_hz, L, nb, pfa):
+    def _wheel_polygon(self, br, o):
+        """4b: a polygon of order N is one line at N axle orders (exactly on bin N·n_rev): the strongest of the
+        searched orders that peak on their bin (POLYGON_LEAK_RATIO over both neighbouring bins) and stand alone
+        (POLYGON_COMB_RATIO over both adjacent integer orders: not a flat's comb), against the local floor,
+        max-of-M exponential law (conservative: under noise the two conditions only lower the rate).
+        level: the line's amplitude (m/s²) over the floor; freq_hz: its frequency. Returns the detected order
+        or None."""
+        lo, hi = self.inputs.polygon_orders
+        ks = np.arange(lo, min(hi, (o.nb - 2) // o.n_rev) + 1)
+        if ks.size < 2:
+            return
+        bins = ks * o.n_rev
+        z_orders = o.z[bins]
+        on_order = z_orders >= POLYGON_LEAK_RATIO * np.maximum(o.z[bins - 1], o.z[bins + 1])
+        adjacent = np.maximum(o.z[bins - o.n_rev], o.z[np.minimum(bins + o.n_rev, o.nb - 1)])
+        single = z_orders > POLYGON_COMB_RATIO * adjacent
+        zk = np.where(on_order & single, z_orders, 0.0)
+        # no order qualifies (healthy): the level is the strongest order's, so a baseline has a level to judge by
+        i = int(np.argmax(zk)) if zk.max() > 0 else int(np.argmax(z_orders))
+        j = int(ks[i] * o.n_rev)
+        br.evaluated = True
+        br.statistic = float(zk[i])
+        br.threshold = detection.max_sum_threshold([ks.size], o.pfa)
+        br.detected = bool(zk[i] > br.threshold)
+        br.level = float(2.0 * math.sqrt(max(o.P[j] - o.floor[j], 0.0)) / o.L)
+        br.snr_db = _snr_db(zk[i], 1.0)
+        br.freq_hz = float(ks[i] * o.axle_hz)
+        return int(ks[i]) if br.detected else None
+
+    def _polygon_family(self, ks, polygon):
+        """Which integer orders ``ks`` are lines of a polygon of order ``polygon`` (None: none): h·N, m·z2 ± h·N."""
+        if polygon is None:
+            return np.zeros(ks.shape, bool)
+        fam = ks % polygon == 0
+        for m in range(1, int(ks.max()) // self._z2 + 2):
+            fam |= np.abs(ks - m * self._z2) % polygon == 0
+        return fam
+
+    def _explain_polygon(self, o, bands):
+        """8c: a polygon line that is also a line of another detected fault is explained by it: a pinion
+        harmonic beside detected gear sidebands (a cracked tooth's impulse once per pinion revolution raises
+        them all), or a line of a detected spall's family (carrier as measured in this window) within 1.5
+        bins (beside an outer-race spall at 3200 rpm: 4 × BPFO on order 29, and a roller spall's on 28)."""
+        br = bands['wheel_polygon']
+        if not br.detected:
+            return
+        order = br.freq_hz / o.axle_hz
+        g = self.inputs.gear
+        pinion_harmonic = abs(order / g.pinion_order - round(order / g.pinion_order)) < 1e-6
+        if pinion_harmonic and bands['gear_sidebands'].detected:
+            br.detected, br.explained_by = False, 'gear_sidebands'
+            return
+        for name in COMB_BANDS:
+            spall = bands[name]
+            if not spall.detected:
+                continue
+            fam = self._line_family(name, 0, o.n_rev, o_max=order + 1.0, measured_carrier=spall.freq_hz / o.axle_hz)
+            if fam.size and float(np.min(np.abs(fam - order))) <= 1.5 / o.n_rev:
+                br.detected, br.explained_by = False, name
+                return
+
+    def _wheel_flat(self, br, z, P, floor, sync_dil, n_rev, axle_hz, L, nb, pfa, polygon=None):
+        """4b: the flat's comb test (see the module docstring). ``polygon``: a detected polygon's order; a flat
+        detected with it is explained by it when the test fails without the polygon's lines (its harmonics and
+        their intermodulation with the mesh, m·z2 ± h·N; a 10 µm 20th-order polygon carried the test)."""
         st = self.settings
         lo_hz, hi_hz = st.flat_band_hz
         k_lo = max(2, int(math.ceil(lo_hz / axle_hz)))
@@ -649,13 +727,9 @@ class WindowAnalyzer:
         # left out, so that one line of other origin sitting on an integer order cannot carry the
         # test alone (beside an outer-race spall: the pocket-play cage harmonic 181·FTF, 0.03
         # orders from order 77, on the 914 Hz bending mode at 3200 rpm; README Known limits).
-        n_orders = num_bins.size
-        num_bins = np.delete(num_bins, int(np.argmax(z[num_bins])))
-        zn = z[num_bins]
         zd = z[den_bins]
         cden = float(zd.mean())
-        stat = float(zn.mean() / cden)
-        thr = detection.trimmed_f_threshold(n_orders, zd.size, pfa)
+        stat, thr, num_bins = self._trimmed_comb(z, num_bins, cden, zd.size, pfa)
         br.evaluated = True
         br.statistic, br.threshold = stat, thr
         br.detected = bool(stat > thr)
@@ -663,3 +737,15 @@ class WindowAnalyzer:
         excess = np.maximum(P[num_bins] - cden * floor[num_bins], 0.0)
         br.level = float(math.sqrt(2.0 * float(excess.sum())) / L)
         br.freq_hz = float(axle_hz * self.inputs.wheel_impacts_per_rev)
+        if br.detected and polygon is not None:
+            rest = ks[~self._polygon_family(ks, polygon)]
+            stat2, thr2, _ = self._trimmed_comb(z, rest * n_rev, cden, zd.size, pfa) if rest.size >= 4 else (0, 1, 0)
+            if stat2 <= thr2:
+                br.detected, br.explained_by = False, 'wheel_polygon'
+
+    @staticmethod
+    def _trimmed_comb(z, num_bins, cden, n_den, pfa):
+        """(statistic, threshold, bins used) of the comb test over ``num_bins`` without its strongest bin, against
+        the mean ``cden`` of n_den non-synchronous bins (trimmed F law)."""
+        kept = np.delete(num_bins, int(np.argmax(z[num_bins])))
+        return float(z[kept].mean() / cden), detection.trimmed_f_threshold(num_bins.size, n_den, pfa), kept

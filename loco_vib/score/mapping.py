@@ -106,6 +106,7 @@ REFERENCE_BANDS = {
     'roller': 'bearing_roller',
     'tooth_crack': 'gear_sidebands',         # a cracked pinion tooth modulates the mesh at the pinion rate
     'flat': 'wheel_flat',
+    'polygon': 'wheel_polygon',
 }
 # Its sensor check: one sensor.state per point and the findings in sensor.fault; each injected
 # sensor fault is scored by the finding it should produce (sensor_check.EXPECTED_FINDING).
