@@ -30,6 +30,16 @@ def test_the_catalogue_searches_integer_orders_of_the_polygon_range():
             CatalogueInputs(polygon_orders=bad)
 
 
+def test_a_line_on_a_pinion_harmonic_is_the_gears_not_a_polygon():
+    """With z2/z1 = 63/14 = 4.5 the pinion's 4th harmonic sits on axle order 18: a cracked tooth raises it
+    (once per pinion revolution) before its sidebands are detected, so order 18 is not searched; the
+    orders beside it are."""
+    for order, found in ((18, False), (19, True)):
+        sig = _with_polygon(synthesize(4.0, FS, lambda t: 2800.0, seed=5), order, 0.2)
+        reports = _reports(PointMonitor(CatalogueInputs(), FS), sig)
+        assert reports and all(r.bands['wheel_polygon'].detected == found for r in reports), order
+
+
 @pytest.mark.parametrize('order', [12, 22, 37])
 def test_a_polygon_line_is_found_at_its_order_through_a_speed_ramp(order):
     sig = _with_polygon(synthesize(6.0, FS, lambda t: 2400.0 + 150.0 * t, seed=3), order, 0.2)

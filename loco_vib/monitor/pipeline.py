@@ -644,6 +644,10 @@ class WindowAnalyzer:
         or None."""
         lo, hi = self.inputs.polygon_orders
         ks = np.arange(lo, min(hi, (o.nb - 2) // o.n_rev) + 1)
+        # a pinion harmonic on an integer order (9, 18, 27, 36 axle orders with z2/z1 = 4.5) is the gear's
+        # too: a cracked tooth raises it long before its sidebands are detected (tooth_crack_growth), so
+        # a polygon of that order cannot be told from the gear and is not searched
+        ks = ks[~self._pinion_orders(ks)]
         if ks.size < 2:
             return
         bins = ks * o.n_rev
@@ -663,6 +667,10 @@ class WindowAnalyzer:
         br.snr_db = _snr_db(zk[i], 1.0)
         br.freq_hz = float(ks[i] * o.axle_hz)
         return int(ks[i]) if br.detected else None
+
+    def _pinion_orders(self, ks):
+        """Which integer axle orders ``ks`` are harmonics of the pinion's rotation (k·z2/z1 integer)."""
+        return (ks * self._z1) % self._z2 == 0
 
     def _polygon_family(self, ks, polygon):
         """Which integer orders ``ks`` are lines of a polygon of order ``polygon`` (None: none): h·N, m·z2 ± h·N."""
@@ -710,8 +718,7 @@ class WindowAnalyzer:
         ks = np.arange(k_lo, k_hi + 1)
         gmf = self._z2
         near_mesh = np.abs(ks - gmf * np.round(ks / gmf)) <= 3
-        pinion_line = (ks * self._z1) % self._z2 == 0
-        ks = ks[~near_mesh & ~pinion_line]
+        ks = ks[~near_mesh & ~self._pinion_orders(ks)]
         if ks.size < 4:
             return
         num_bins = ks * n_rev
