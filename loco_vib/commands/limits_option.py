@@ -6,6 +6,9 @@ every table of the monitor's limits. Each table is a ``SpecLimits`` class whose 
 and errors."""
 from dataclasses import dataclass
 
+from loco_vib.monitor.long_record import LongRecordSettings
+from loco_vib.monitor.sensor_check import SensorCheckSettings
+
 
 @dataclass(frozen=True)
 class LimitsOption:
@@ -51,14 +54,8 @@ class LimitsOption:
             raise CommandError(f'{self.flag} {exc}') from None
 
 
-def _options():
-    from loco_vib.monitor.long_record import LongRecordSettings
-    from loco_vib.monitor.sensor_check import SensorCheckSettings
-    return (LimitsOption('--sensor-check', SensorCheckSettings, 'spike_k=20, enabled=false'),
-            LimitsOption('--long-record', LongRecordSettings, 'windows=0'))
-
-
-SENSOR_CHECK, LONG_RECORD = _options()
+SENSOR_CHECK = LimitsOption('--sensor-check', SensorCheckSettings, 'spike_k=20, enabled=false')
+LONG_RECORD = LimitsOption('--long-record', LongRecordSettings, 'windows=0')
 MONITOR_LIMITS = (SENSOR_CHECK, LONG_RECORD)
 
 

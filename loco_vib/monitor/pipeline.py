@@ -682,19 +682,14 @@ class WindowAnalyzer:
         return fam
 
     def _explain_polygon(self, o, bands):
-        """8c: a polygon line that is also a line of another detected fault is explained by it: a pinion
-        harmonic beside detected gear sidebands (a cracked tooth's impulse once per pinion revolution raises
-        them all), or a line of a detected spall's family (carrier as measured in this window) within 1.5
-        bins (beside an outer-race spall at 3200 rpm: 4 × BPFO on order 29, and a roller spall's on 28)."""
+        """8c: a polygon line that is also a line of a detected spall's family (carrier as measured in this
+        window) within 1.5 bins is explained by it (beside an outer-race spall at 3200 rpm: 4 × BPFO on
+        order 29, and a roller spall's on 28). The pinion's harmonics, a cracked tooth's lines, are not
+        searched at all (_wheel_polygon)."""
         br = bands['wheel_polygon']
         if not br.detected:
             return
         order = br.freq_hz / o.axle_hz
-        g = self.inputs.gear
-        pinion_harmonic = abs(order / g.pinion_order - round(order / g.pinion_order)) < 1e-6
-        if pinion_harmonic and bands['gear_sidebands'].detected:
-            br.detected, br.explained_by = False, 'gear_sidebands'
-            return
         for name in COMB_BANDS:
             spall = bands[name]
             if not spall.detected:

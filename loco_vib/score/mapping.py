@@ -22,15 +22,14 @@ LEVEL_NAMES = {0: 'ok', 1: 'warn', 2: 'error', 3: 'stale'}
 STATE_RANK = {'ok': 0, 'warn': 1, 'alarm': 2}
 
 
-def known_fault_kinds():
-    """Every fault kind the simulator can inject (mechanical and sensor), from its settings table."""
-    kinds = [fault_kind(s.name) for s in FAULT_SEVERITY_SPECS] + list(SENSOR_FAULT_KINDS.values())
-    return tuple(dict.fromkeys(kinds))
-
-
 def mechanical_fault_kinds():
     """The fault kinds of the machine (bearings, gear, wheels), without the sensor and data faults."""
     return tuple(dict.fromkeys(fault_kind(s.name) for s in FAULT_SEVERITY_SPECS))
+
+
+def known_fault_kinds():
+    """Every fault kind the simulator can inject (mechanical and sensor), from its settings table."""
+    return mechanical_fault_kinds() + tuple(dict.fromkeys(SENSOR_FAULT_KINDS.values()))
 
 
 class MappingError(ValueError):

@@ -11,7 +11,7 @@ import os
 import tempfile
 
 from loco_vib.monitor.sensor_check import speed_bin
-from loco_vib.score.mapping import REFERENCE_FINDINGS_KEY, REFERENCE_MAPPING, REFERENCE_SENSOR_KEY
+from loco_vib.score.mapping import REFERENCE_FINDINGS_KEY, REFERENCE_MAPPING, REFERENCE_SENSOR_KEY, STATE_RANK
 from loco_vib.score.verdicts import Verdicts, timelines_from_statuses
 
 REFERENCE_DEMOD_BAND = 'resonance'
@@ -20,7 +20,6 @@ TWIN_SEED = 104729          # any seed the scored runs do not use: the baseline 
 MAX_TWINS = 8
 MIN_TWIN_RPM = 100.0        # standstill and crawling: no baseline to learn
 SPEED_STEP = 0.05           # the baseline's speed bins (MonitorSettings.baseline_speed_step)
-STATE_LEVEL = {'ok': 0, 'warn': 1, 'alarm': 2}
 TWIN_SETTINGS = ('speed_rpm', 'torque_nm', 'excitation.random_force_n', 'excitation.track_irregularity',
                  'excitation.mesh_stiffness_variation')
 
@@ -113,14 +112,13 @@ def reference_verdicts(truth, baselines, settings=None, config=None, points=None
     for point, entry in result.items():
         t0 = (entry['t_ref_ns'] - truth.origin_ns) * 1e-9
         items += [(t0 + t_s, status) for t_s, status in _point_statuses(point, entry)]
-    items.sort(key=lambda item: item[0])
     timelines, count = timelines_from_statuses(items, REFERENCE_MAPPING)
     return Verdicts(source=str(truth.path), timelines=timelines,
                     alignment='window end times', statuses=count)
 
 
 def _status(point, level, values):
-    return {'name': REFERENCE_MAPPING.status_name.format(point=point), 'level': STATE_LEVEL[level], 'values': values}
+    return {'name': REFERENCE_MAPPING.status_name.format(point=point), 'level': STATE_RANK[level], 'values': values}
 
 
 def _point_statuses(point, entry):
