@@ -162,3 +162,14 @@ def test_with_the_simulator_node():
             assert float(v['gear_mesh.level']) == pytest.approx(5.0 * (1 + 0.1 * i), rel=0.03)
             assert v['gear_mesh.state'] == 'ok'
         assert mon.alive
+
+
+def test_a_point_the_machine_does_not_measure_is_refused():
+    """points:=[nope] used to start a monitor that waited on a topic nobody publishes, with the
+    catalogue of the axle's first bearing: it is refused at start-up, naming the config's points."""
+    with ros_harness.RosGraph(domain_id=62) as g:
+        r = g.run(['monitor', '--ros-args', '-p', 'points:=[bearing_left,nope]'], timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        'monitor: points: nope not a measurement point of the machine config (package default) '
+        '(it has ' + ', '.join(POINTS) + ')']

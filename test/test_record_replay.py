@@ -346,6 +346,13 @@ def test_replay_bad_bags(graph, tmp_path):
     assert 'cut off' in res.stderr and 'published' in res.stderr
     res = graph.run(['loco-vib', 'replay', str(bag), '--topics', '/nope'], timeout=60)
     assert res.returncode == 2 and 'not in the bag' in res.stderr
+    # an offset past the last message published nothing and exited 0, as if the bag had been played
+    whole = tmp_path / 'whole'
+    _synthetic_bag(whole, n=40)
+    res = graph.run(['loco-vib', 'replay', str(whole), '--start-offset', '5'], timeout=60)
+    span_s = 39 * 0.020                                  # 40 messages 20 ms apart
+    assert res.returncode == 2 and res.stderr.strip().splitlines() == [
+        f"loco-vib replay: start_offset_s: 5 s is past the bag's end (its messages span {span_s:.3f} s)"], res.stderr
 
 
 def test_cli_record_duration_and_split(graph, tmp_path):

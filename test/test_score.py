@@ -119,6 +119,19 @@ def test_never_alarm_pipeline_misses(tmp_path, mapping, capsys):
     assert code == 0 and 'missed' in capsys.readouterr().out
 
 
+def test_warnings_go_to_stderr_and_the_table_stays_on_stdout(tmp_path, mapping, capsys):
+    """A verdict bag cut off at the end is scored up to the cut with a warning; the warning used to
+    be printed into the table on stdout, while analyze prints its own on stderr."""
+    verdicts = _write_statuses(tmp_path / 'cut', _pipeline_arrays(lambda t: 'ok'))
+    mcap = tmp_path / 'cut' / 'cut_0.mcap'
+    os.truncate(mcap, os.path.getsize(mcap) * 2 // 3)      # no summary, the last chunk cut
+    code = cli_main(['score', SAMPLE, '--verdicts', verdicts, '--pipeline', mapping])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert 'missed' in out.out and 'warning: ' not in out.out
+    assert 'warning: ' in out.err and 'no summary' in out.err
+
+
 def test_other_status_names_through_a_mapping_on_a_replay_clock(tmp_path, capsys):
     """Status names, keys and values of another pipeline; its bag was recorded 1000 s later while the
     truth bag was replayed, so it also holds the replayed faults statuses (original header stamps)."""

@@ -4,8 +4,8 @@ import json
 import numpy as np
 
 from loco_vib.cli import CommandError
-from loco_vib.config.limits import CAMPBELL_SPEEDS, MODE_COUNT, number_in_range
-from loco_vib.commands.modal import add_config_argument, load_model
+from loco_vib.config.limits import CAMPBELL_SPEEDS, MODE_COUNT
+from loco_vib.commands.modal import add_config_argument, check_speed, load_model
 
 HELP = 'Campbell diagram: tracked natural frequencies vs motor speed, 1x and mesh lines, critical speeds'
 
@@ -19,8 +19,8 @@ def parse_speeds(text):
         a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
         raise CommandError(f'--speeds: expected A:B:N (rad/s, rad/s, count), e.g. 0:400:21, got {text!r}') from None
-    number_in_range('--speeds A', a, lo=0, unit='rad/s', note=' (first motor speed)', error=CommandError)
-    number_in_range('--speeds B', b, lo=a, lo_open=True, unit='rad/s', note=' (above A)', error=CommandError)
+    check_speed(a, '--speeds A', note=' (first motor speed)')
+    check_speed(b, '--speeds B', lo=a, lo_open=True, note=' (above A)')
     CAMPBELL_SPEEDS.check('--speeds N', n)
     return np.linspace(a, b, n)
 

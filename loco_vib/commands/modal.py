@@ -27,9 +27,19 @@ def load_model(config_path):
     return model, op
 
 
-def check_speed(value, name='--speed'):
-    """A motor speed option (rad/s): finite and >= 0, else a CommandError naming ``name``."""
-    return number_in_range(name, value, lo=0, unit='rad/s', note=' (motor shaft speed)', error=CommandError)
+def max_analysis_speed():
+    """Top motor speed of a linear analysis, rad/s: twice the top of the simulator's ``speed_rpm``
+    range (4500 rpm: 942.5 rad/s), room for overspeed and a Campbell diagram's margin, so that a
+    typo (``--speed 1e9``) is refused instead of solved."""
+    from loco_vib.sim.settings import SPECS_BY_NAME
+    return 2.0 * SPECS_BY_NAME['speed_rpm'].max * 2.0 * math.pi / 60.0
+
+
+def check_speed(value, name='--speed', lo=0.0, lo_open=False, note=' (motor shaft speed)'):
+    """A motor speed option (rad/s): finite, >= ``lo`` (> with ``lo_open``) and at most
+    max_analysis_speed(), else a CommandError naming ``name``."""
+    return number_in_range(name, value, lo=lo, hi=max_analysis_speed(), lo_open=lo_open, unit='rad/s',
+                           note=note, error=CommandError)
 
 
 def register(parser):

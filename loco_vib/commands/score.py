@@ -6,6 +6,7 @@ alarms per hour of healthy running.
 """
 import json
 import os
+import sys
 
 from loco_vib.cli import CommandError
 from loco_vib.commands.limits_option import MONITOR_LIMITS, add_monitor_limit_options, monitor_limits_from_args
@@ -91,8 +92,8 @@ def run(args):
         print(json.dumps(json_safe(doc), indent=1))
     else:
         print(format_table(doc))
-        for w in warnings:
-            print(f'warning: {w}')
+        for w in warnings:         # stderr, as analyze does: the table on stdout stays clean to pipe
+            print(f'warning: {w}', file=sys.stderr)
     if args.plot:
         from loco_vib.outputs import for_option
         from loco_vib.plots_score import save_figure, score_timeline_figure

@@ -57,6 +57,23 @@ def catalogue_for(config_path, point, bearing=None, pinion_teeth=0, gear_teeth=0
                            resonance_bandwidth_hz=kw.get('resonance_bandwidth_hz', base.resonance_bandwidth_hz))
 
 
+def config_point_names(config_path):
+    """The measurement points of the machine config at ``config_path`` ('' or None: the package
+    default), in file order; None when the package default cannot be read (the monitor then runs on
+    the built-in catalogue and has no list to check a point against). A failing explicit path raises
+    ValueError naming it, as catalogue_for does."""
+    from loco_vib.config.loader import default_config_path, load_config
+    from loco_vib.model.assembly import dof_layout, measurement_points
+    path = config_path or default_config_path()
+    try:
+        cfg = load_config(path)
+    except (OSError, ValueError) as exc:
+        if config_path:
+            raise ValueError(f'config {path}: {exc}') from exc
+        return None
+    return tuple(measurement_points(cfg, dof_layout(cfg)))
+
+
 def speed_sample(names, velocity, position):
     """(motor rad/s | None, axle rad/s | None, axle angle rad | None) from JointState lists, or None
     when the message carries no usable speed (no velocity per name, neither shaft, non-finite)."""

@@ -47,7 +47,7 @@ from loco_vib.config.limits import GEAR_TEETH, MONITOR_UPDATE_PERIOD_S, MONITOR_
 from loco_vib.monitor import BAND_NAMES, BaselineFileError, MonitorSettings, parse_demod_band, read_baselines
 from loco_vib.monitor.long_record import LONG_RECORD_SPECS, LongRecordSettings
 from loco_vib.monitor.sensor_check import SENSOR_CHECK_SPECS, SensorCheckSettings
-from loco_vib.monitor.session import MonitorSession, catalogue_for
+from loco_vib.monitor.session import MonitorSession, catalogue_for, config_point_names
 from loco_vib.monitor.stream import MalformedBlock
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
                                    pointcloud2_to_accel)
@@ -143,6 +143,16 @@ def _catalogue_inputs(v, point):
                          resonance_bandwidth_hz=v['resonance_bandwidth_hz'])
 
 
+def _check_points(points, config_path):
+    """ValueError naming the points the machine config does not measure: the monitor would wait on a
+    topic nobody publishes, with the catalogue of another point."""
+    known = config_point_names(config_path)
+    unknown = [p for p in points if known is not None and p not in known]
+    if unknown:
+        raise ValueError(f'points: {", ".join(unknown)} not a measurement point of the machine config '
+                         f'{config_path or "(package default)"} (it has {", ".join(known)})')
+
+
 def _baselines(path):
     """The learnt baselines of ``baseline_file`` ({} when not set); a bad file is a StartupError."""
     if not path:
@@ -167,6 +177,7 @@ class MonitorNode(Node):
             raise StartupError(f'speed_rpm must be >= 0, got {self.speed_rpm}')
         self.stale_timeout_s, self.publish_spectra = v['stale_timeout_s'], v['publish_spectra']
         try:
+            _check_points(self.points, v['config'])
             self.settings = _monitor_settings(v)
             self.inputs = {p: _catalogue_inputs(v, p) for p in self.points}
         except (ValueError, OSError, KeyError, TypeError) as exc:

@@ -134,6 +134,9 @@ class ReplayNode(Node):
         self.report_file = v['report_file']
         self.bag_warnings = []
         self.bag = self._open_bag(v['bag'])
+        if self.start_offset_ns > self.bag.duration_ns:
+            raise StartupError(f"start_offset_s: {v['start_offset_s']:g} s is past the bag's end (its messages "
+                               f'span {self.bag.duration_ns / NS_PER_S:.3f} s)')
         topics = [t if t.startswith('/') else '/' + t for t in _string_array(self, 'topics') if t]
         self._pubs = self._make_topic_publishers(v['bag'], self._selected_topics(topics), v['queue_depth'])
         self._clock_pub = None
