@@ -124,8 +124,9 @@ def test_committed_sample_bag_is_what_make_sample_bag_makes_now(tmp_path):
         assert np.array_equal(xa[:, 0], xb[:, 0]), topic
         diff = np.abs(xa[:, 1:] - xb[:, 1:])
         moved = np.count_nonzero(diff) / diff.size
-        # one ADC step, plus the float32 rounding of the two stored values
-        bound = step + 2.0 * np.spacing(np.abs(xb[:, 1:]).astype(np.float32)).astype(np.float64)
+        # one ADC step, plus the float32 rounding of each of the two stored values (each at its own
+        # magnitude: a step from 0 to -q rounds -q, where the spacing at 0 is no bound)
+        bound = step + sum(np.spacing(np.abs(x[:, 1:]).astype(np.float32)).astype(np.float64) for x in (xa, xb))
         assert np.all(diff <= bound) and moved < 0.02, \
             f'{topic}: bags/sample is stale (max |diff| {diff.max():.3g} m/s², {100 * moved:.2f} % of the ' \
             f'samples differ; one ADC step is {step:.3g} m/s²): run `make sample-bag`'
