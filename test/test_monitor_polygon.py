@@ -108,3 +108,97 @@ def test_polygon_states_come_only_from_a_baseline():
         assert all(r.bands['wheel_polygon'].state == 'ok' for r in healthy), line
         assert faulty and all(r.bands['wheel_polygon'].state == 'alarm' for r in faulty), line
         assert all(r.bands['wheel_polygon'].freq_hz == pytest.approx(22 * r.axle_hz) for r in faulty)
+
+
+def test_without_non_synchronous_bins_the_polygon_band_is_not_evaluated():
+    """At 1900 motor rpm a 1 s window holds 7.04 axle revolutions and is cut to 6 (a multiple of the 2-revolution
+    common period): bins of 1/6 order, synchronous every 3 bins, ±1 bin dilated: no bin is left for the floor,
+    which would be the median of the lines themselves (outer_race_spall_growth, coasting at 1575-1994 rpm: a
+    spall's harmonic beside order 29 stood 10^6 over it and warned on three points). Like the flat and the
+    sidebands the band is not evaluated there; with 2 s windows (14 revolutions) the line is found."""
+    sig = _with_polygon(synthesize(4.0, FS, 1900.0, seed=7), 29, 0.2)
+    reports = _reports(PointMonitor(CatalogueInputs(), FS), sig)
+    assert reports and all(r.evaluated and not r.bands['wheel_polygon'].evaluated for r in reports)
+    assert not any(r.bands['wheel_polygon'].detected for r in reports)
+    sig = _with_polygon(synthesize(6.0, FS, 1900.0, seed=7), 29, 0.2)
+    reports = _reports(PointMonitor(CatalogueInputs(), FS, window_s=2.0), sig)
+    assert reports and all(r.bands['wheel_polygon'].detected for r in reports)
+    assert all(r.bands['wheel_polygon'].freq_hz == pytest.approx(29 * r.axle_hz, rel=1e-6) for r in reports)
+
+
+def _polygon_run(extra, polygon=0.6, seed=40):
+    """A PointMonitor learnt on 6 s of the healthy synthetic machine at 3200 rpm (12 windows), then 6 s with a
+    22nd-order polygon line of ``polygon`` m/s² plus ``extra(sig)`` (the faulty windows' reports)."""
+    mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=12)
+    healthy = synthesize(6.0, FS, 3200.0, seed=seed)
+    faulty = extra(_with_polygon(synthesize(6.0, FS, 3200.0, seed=seed + 1, t0=6.0), 22, polygon))
+    reports = _reports(mon, healthy, faulty)
+    return [r for r in reports if r.t_s > 8.0]
+
+
+def test_a_sideband_that_is_a_polygon_harmonic_is_explained_by_the_flagged_polygon():
+    """63 + 3 = 66 = 3 × 22: the third harmonic of a 22nd-order polygon sits on a gear-family sideband of the
+    mesh (wheel_polygon_growth: a warn each on three points at 3200 rpm). Beside the flagged polygon the
+    sideband detection it carries is the polygon's; a sideband that is no polygon line (63 + 2) stands."""
+    faulty = _polygon_run(lambda s: _with_polygon(s, 66, 0.3))
+    assert faulty and all(r.bands['wheel_polygon'].state == 'alarm' for r in faulty)
+    assert all(not r.bands['gear_sidebands'].detected and r.bands['gear_sidebands'].explained_by == 'wheel_polygon'
+               for r in faulty)
+    assert all(r.bands['gear_sidebands'].state == 'ok' for r in faulty)
+    real = _polygon_run(lambda s: _with_polygon(_with_polygon(s, 66, 0.3), 65, 0.3))
+    assert all(r.bands['gear_sidebands'].detected and r.bands['gear_sidebands'].state != 'ok' for r in real[4:])
+
+
+def test_without_a_flagged_polygon_the_same_sideband_stands():
+    """The line on 66 alone, the polygon's own line too weak to flag: the sideband is judged as before."""
+    faulty = _polygon_run(lambda s: _with_polygon(s, 66, 0.3), polygon=0.0)
+    assert all(r.bands['gear_sidebands'].detected and not r.bands['gear_sidebands'].explained_by for r in faulty)
+
+
+def _bouncing(sig, amplitude=0.3):
+    """The subharmonic comb of a bouncing contact under a 22nd-order polygon: lines at k × 5.5 axle orders up to
+    110 (22/4: the contact opens every 4th wave), each ``amplitude`` m/s²."""
+    for k in range(1, 21):
+        if k % 4:
+            sig = _with_polygon(sig, k * 5.5, amplitude)
+    return sig
+
+
+def test_a_bouncing_polygons_subharmonic_comb_is_its_own_not_a_flat():
+    """A severe polygon's contact opens on every 2nd or 4th wave (wheel_polygon_growth at 2400 rpm: orders 11 and
+    16.5 beside 22). Its comb of k × 11 integer orders carried the flat's comb test, which left out only the
+    polygon's own harmonics (k × 22 and their mesh intermodulation): the flat band alarmed. The lines share the
+    subharmonic 5.5 found in the window, so the flat is explained by the polygon; a real flat beside it is not."""
+    faulty = _polygon_run(_bouncing)
+    assert faulty and all(r.bands['wheel_polygon'].detected for r in faulty)
+    assert all(not r.bands['wheel_flat'].detected and r.bands['wheel_flat'].explained_by == 'wheel_polygon'
+               for r in faulty)
+    flat = _polygon_run(lambda s: _bouncing(_add(s, synthesize(6.0, FS, 3200, faults=[Fault('wheel_flat', 0.3)],
+                                                               snr_db=-12.0, seed=12, t0=6.0))))
+    assert all(r.bands['wheel_flat'].detected for r in flat)
+
+
+def _add(sig, other):
+    sig.accel = sig.accel + other.accel
+    return sig
+
+
+def test_a_bouncing_polygons_spread_harmonics_are_its_own_not_a_bearings():
+    """Beside the rotor's bending modes a bouncing polygon's harmonics are not sharp (wheel_polygon_growth at
+    2400 rpm: lines ±0.75 orders from 99 and 110 axle orders) and fall into the bearings' comb windows
+    (± the 2 % slip tolerance round h × BPFO): the outer-race, inner-race and roller combs warned. Lines
+    within the slip tolerance of the subharmonic comb (k × 11 + 0.3 orders here) are the flagged polygon's;
+    a real outer-race spall beside it is still found."""
+    def spread(sig):
+        for k in range(8, 15):
+            sig = _with_polygon(sig, 11 * k + 0.3, 0.1)
+        return _bouncing(sig)
+    faulty = _polygon_run(spread)
+    assert faulty and all(r.bands['wheel_polygon'].state == 'alarm' for r in faulty)
+    for name in ('bearing_outer_race', 'bearing_inner_race', 'bearing_roller'):
+        assert all(not r.bands[name].detected for r in faulty), name
+        assert all(r.bands[name].state == 'ok' for r in faulty), name
+    assert any(r.bands['bearing_outer_race'].explained_by == 'wheel_polygon' for r in faulty)
+    spall = _polygon_run(lambda s: spread(_add(s, synthesize(6.0, FS, 3200, faults=[Fault('outer_race', 0.3)],
+                                                             snr_db=-10.0, seed=13, t0=6.0))))
+    assert all(r.bands['bearing_outer_race'].detected for r in spall)

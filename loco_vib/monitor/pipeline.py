@@ -59,6 +59,13 @@ POLYGON_LEAK_RATIO = 4.0
 # response, smooth from one order to the next. A polygon's line stands this far (10 dB, assumed) above both
 # adjacent integer orders.
 POLYGON_COMB_RATIO = 10.0
+# Non-synchronous bins among the searched orders the polygon test needs for its floor (the sidebands' test needs 20).
+POLYGON_MIN_FLOOR_BINS = 20
+# A severe polygon lifts the wheel off the rail on its crests and the contact bounces: it opens on every 2nd or 4th
+# wave (period doubling), so the response holds the subharmonics N/2 and N/4 and their harmonics
+# (wheel_polygon_growth at 2400 rpm, 47 µm: z 7840 at order 11 and 13948 at 16.5 beside the 22nd-order polygon).
+# The divisors tried, in turn, on the polygon's order (_polygon_fundamental).
+POLYGON_SUBHARMONICS = (2, 3)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -200,9 +207,11 @@ class WindowAnalyzer:
                 b.freq_hz = float(self.specs[name].order * o.axle_hz)
         self._mesh_bands(o, bands)                                    # 4a
         polygon = self._wheel_polygon(bands['wheel_polygon'], o)      # 4b
+        fund = self._polygon_fundamental(o, polygon)
         self._wheel_flat(bands['wheel_flat'], o.z, o.P, o.floor, o.sync_dil, o.n_rev, o.axle_hz, o.L, o.nb,
-                         o.pfa, polygon)
-        self._sideband_band(o, bands)                                 # 4c
+                         o.pfa, fund)
+        explains = set()                                              # what a flagged polygon explains (8d)
+        self._sideband_band(o, bands, fund, explains)                 # 4c
         Xr = self._residual(o)                                        # 5
         self._resonance_band(o, Xr, bands)                            # 6
         d0, dw = self._demod_band(o, Xr, fs, res, sk_prior)           # 7
@@ -210,10 +219,14 @@ class WindowAnalyzer:
         if dw < 16:
             res['note'] = 'demodulation band too narrow at this speed'
             return res
-        env, ses_margins = self._envelope_bands(o, Xr, d0, dw, bands)    # 8
+        lines = {}                                                    # detected bearing bands' significant lines
+        env, ses_margins = self._envelope_bands(o, Xr, d0, dw, bands, lines)    # 8
         res['ses_z'], res['ses_bins_per_order'] = env[3], o.n_rev     # for the long-record evidence
-        res['comb_only'] = self._impact_combs(o, d0, dw, bands, ses_margins)   # 8b
+        res['comb_only'] = self._impact_combs(o, d0, dw, bands, ses_margins, lines)   # 8b
         self._explain_polygon(o, bands)                               # 8c
+        if bands['wheel_polygon'].detected:                           # 8d
+            explains |= {n for n, orders in lines.items() if bands[n].detected and self._on_polygon(orders, fund)}
+        res['polygon_explains'] = tuple(sorted(explains)) if bands['wheel_polygon'].detected else ()
         if want_spectra:
             self._plot_spectra(o, env, res)
         return res
@@ -267,10 +280,13 @@ class WindowAnalyzer:
             br.snr_db = _snr_db(o.z[i], 1.0)
             br.freq_hz = float(i * o.hz_per_bin)
 
-    def _sideband_band(self, o, bands):
+    def _sideband_band(self, o, bands, polygon_fund=None, explains=None):
         """4c: sidebands, pinion and gear families (Bonferroni over the two), F test against the
         non-synchronous bins around the mesh harmonics. A detected wheel flat raises every integer
-        axle order, so the gear family is judged relative to that comb ("explained away")."""
+        axle order, so the gear family is judged relative to that comb ("explained away"). With a detected
+        polygon (``polygon_fund``: its fundamental, _polygon_fundamental), a detection whose family fails
+        its test without the sidebands that are the polygon's lines (m·z2 ± h·N: 63 + 3 = 66 = 3 × 22)
+        goes into ``explains``, for the streaming monitor to explain by a flagged polygon."""
         flat = bands['wheel_flat']
         z, n_rev, nb = o.z, o.n_rev, o.nb
         best = None
@@ -299,13 +315,19 @@ class WindowAnalyzer:
             if fam == 'gear' and flat.detected and flat.statistic > 1:
                 stat /= flat.statistic
             thr = detection.f_threshold(num.size, ref.size, o.pfa / len(self._sideband_specs))
+            rest_margin = 0.0                # the test without the sidebands that are a polygon's lines
+            if polygon_fund is not None:
+                rest = num[~self._polygon_family(num / n_rev, polygon_fund)]
+                if rest.size:
+                    stat_r = stat * float(z[rest].mean() / z[num].mean())      # the same flat scaling
+                    rest_margin = stat_r / detection.f_threshold(rest.size, ref.size, o.pfa / len(self._sideband_specs))
             excess = np.maximum(o.P[num] - cref * o.floor[num], 0.0)
             lvl = math.sqrt(2.0 * float(excess.sum())) / o.L
-            cand = (stat / thr, spacing, stat, thr, lvl)
+            cand = (stat / thr, spacing, stat, thr, lvl, rest_margin)
             if best is None or cand[0] > best[0]:
                 best = cand
         if best is not None:
-            _, spacing, stat, thr, lvl = best
+            _, spacing, stat, thr, lvl, rest_margin = best
             br = bands['gear_sidebands']
             br.evaluated = True
             br.statistic, br.threshold = stat, thr
@@ -313,6 +335,8 @@ class WindowAnalyzer:
             br.level = float(lvl)
             br.snr_db = 10 * math.log10(max(stat, 1e-12))
             br.freq_hz = float(spacing * o.axle_hz)
+            if br.detected and polygon_fund is not None and explains is not None and rest_margin <= 1.0:
+                explains.add('gear_sidebands')
 
     def _residual(self, o):
         """5: the order spectrum without the deterministic content (synchronous bins zeroed), and the
@@ -397,11 +421,12 @@ class WindowAnalyzer:
             res['demod_sk'] = float(kurtogram.band_sk(Xr[d0:d0 + dw]))
         return d0, dw
 
-    def _envelope_bands(self, o, Xr, d0, dw, bands):
+    def _envelope_bands(self, o, Xr, d0, dw, bands, lines=None):
         """8: squared-envelope spectrum of the demodulation band and every bearing band on it (sum of
         the maximum normalised powers within the slip tolerance of its lines), then "explained away".
         Returns the SES pieces the plots need, (S, band mean square, k_max, normalised SES z of
-        bins 0..k_max: NaN outside 1..k_max), and the margins of the detections that stand."""
+        bins 0..k_max: NaN outside 1..k_max), and the margins of the detections that stand; ``lines``
+        gets {band: the orders of its significant SES lines} of every detected band."""
         st = self.settings
         pfa = o.pfa
         env_lines = {}
@@ -430,7 +455,19 @@ class WindowAnalyzer:
             if br.detected:
                 self._measured_frequency(br, wins, zs, n_ses, o.axle_hz)
         margins = self._explain_away(bands, env_lines, zs, n_ses, k_max, pfa)
+        if lines is not None:
+            lines.update({n: [k / n_ses for k in self._significant(env_lines[n], zs, pfa)]
+                          for n in env_lines if bands[n].detected})
         return (S_, band_ms, k_max, zs[:k_max + 1]), margins
+
+    @staticmethod
+    def _significant(env_line, zs, pfa):
+        """The SES bins of a band's lines (``env_lines`` entry: windows, argmax bins) that stand alone at the
+        single-window threshold; the strongest when none does."""
+        wins, arg = env_line
+        merged = detection.merge_windows([(a, b) for a, b, _ in wins])
+        sig = [k for (a, b), k in zip(merged, arg) if zs[k] > detection.max_sum_threshold([b - a + 1], pfa)]
+        return sig or [arg[int(np.argmax([zs[k] for k in arg]))]]
 
     @staticmethod
     def _measured_frequency(br, wins, zs, n_ses, axle_hz):
@@ -444,14 +481,15 @@ class WindowAnalyzer:
         if best_t is not None:
             br.freq_hz = float((best_k / n_ses - best_t.shift) / best_t.h * axle_hz)
 
-    def _impact_combs(self, o, d0, dw, bands, ses_margins):
+    def _impact_combs(self, o, d0, dw, bands, ses_margins, lines=None):
         """8b: slip-free impact combs. Impacts at a strictly periodic angle (no slip, as in a
         deterministic simulation) make a handful of sharp lines at h × (fault order) across the
         demodulation band; the random-phase SES floor is built from those same lines and cannot see
         them. Test the lines themselves in the order spectrum (before the removal of the synchronous
         content, synchronous bins excluded). The band's P_fa is split: 3/4 for the SES test, 1/4 for
         the comb test (Bonferroni). ``ses_margins``: {band: statistic / threshold} of the envelope
-        detections that stand (``_explain_away``). Returns the bands detected by their comb alone."""
+        detections that stand (``_explain_away``). Returns the bands detected by their comb alone; their
+        significant lines (orders) go into ``lines``."""
         comb_hits = {}
         zc = np.where(o.sync_dil, 0.0, o.z)          # the searched bins' z (synchronous bins excluded)
         for name in COMB_BANDS:
@@ -465,6 +503,8 @@ class WindowAnalyzer:
                 bands[name].severity = 0
                 if bands[name].detected:
                     comb_only.add(name)
+                    if lines is not None:
+                        lines[name] = [j / o.n_rev for j in comb_hits[name][1]]
         return comb_only
 
     def _comb_test(self, o, zc, name, d0, dw, br):
@@ -622,10 +662,7 @@ class WindowAnalyzer:
         det = [n for n in ENVELOPE_BANDS if bands[n].detected and n in env_lines]
         margin = {n: bands[n].statistic / bands[n].threshold for n in det}
         for nb_ in sorted(det, key=lambda n: margin[n]) if len(det) > 1 else ():
-            wins, arg = env_lines[nb_]
-            merged = detection.merge_windows([(a, b) for a, b, _ in wins])
-            sig = [k for (a, b), k in zip(merged, arg) if zs[k] > detection.max_sum_threshold([b - a + 1], pfa)]
-            sig = sig or [arg[int(np.argmax([zs[k] for k in arg]))]]
+            sig = self._significant(env_lines[nb_], zs, pfa)
             for na in det:
                 if na == nb_ or margin[na] < margin[nb_] or not bands[na].detected:
                     continue
@@ -650,6 +687,13 @@ class WindowAnalyzer:
         ks = ks[~self._pinion_orders(ks)]
         if ks.size < 2:
             return
+        # the floor must be the noise's: with no non-synchronous bins among the searched orders (a 1 s window
+        # below about 2100 motor rpm here: 6 revolutions, the 1/2-order synchronous grid ±1 bin covers every
+        # bin) it is the median of the synchronous lines themselves, and a spall's slipping harmonic near an
+        # integer order (4 × BPFO = 28.86 beside order 29 while coasting in outer_race_spall_growth) stood 10^6
+        # over it; like the flat's and the sidebands' tests, the band is then not evaluated
+        if np.count_nonzero(~o.sync_dil[(ks[0] - 1) * o.n_rev:(ks[-1] + 1) * o.n_rev + 1]) < POLYGON_MIN_FLOOR_BINS:
+            return
         bins = ks * o.n_rev
         z_orders = o.z[bins]
         on_order = z_orders >= POLYGON_LEAK_RATIO * np.maximum(o.z[bins - 1], o.z[bins + 1])
@@ -672,14 +716,64 @@ class WindowAnalyzer:
         """Which integer axle orders ``ks`` are harmonics of the pinion's rotation (k·z2/z1 integer)."""
         return (ks * self._z1) % self._z2 == 0
 
-    def _polygon_family(self, ks, polygon):
-        """Which integer orders ``ks`` are lines of a polygon of order ``polygon`` (None: none): h·N, m·z2 ± h·N."""
+    def _polygon_fundamental(self, o, polygon):
+        """The fundamental (axle orders) of a detected polygon's lines: its order N, or a subharmonic when the
+        contact bounces. From f = N: while a line at k·f/q (q = 2 or 3, k < 2q not a multiple of q, f/q at
+        least 2 orders) stands as a polygon's line must (on its bin, alone among the integer orders, over the
+        single-line threshold), f becomes f/q (22 → 11 → 5.5 in wheel_polygon_growth at 2400 rpm, also from a
+        window whose strongest qualifying line was 33). None without a polygon."""
         if polygon is None:
-            return np.zeros(ks.shape, bool)
-        fam = ks % polygon == 0
-        for m in range(1, int(ks.max()) // self._z2 + 2):
-            fam |= np.abs(ks - m * self._z2) % polygon == 0
-        return fam
+            return None
+        t1 = detection.max_sum_threshold([1], o.pfa)
+
+        def stands(order):
+            pos = order * o.n_rev
+            j = int(round(pos))
+            if abs(pos - j) > 1e-6 or j - o.n_rev < 1 or j + o.n_rev >= o.nb:
+                return False
+            zj = o.z[j]
+            return bool(zj > t1 and zj >= POLYGON_LEAK_RATIO * max(o.z[j - 1], o.z[j + 1])
+                        and zj > POLYGON_COMB_RATIO * max(o.z[j - o.n_rev], o.z[j + o.n_rev]))
+        f = float(polygon)
+        while True:
+            for q in POLYGON_SUBHARMONICS:
+                if f / q >= 2.0 and any(stands(k * f / q) for k in range(1, 2 * q) if k % q):
+                    f /= q
+                    break
+            else:
+                return f
+
+    def _polygon_lines(self, fund, o_max):
+        """The orders (array) of a polygon's lines up to o_max, their fundamental ``fund`` (_polygon_fundamental):
+        h·fund and their intermodulation with the mesh, m·z2 ± h·fund."""
+        h = np.arange(1, int(o_max / fund) + 2) * fund
+        lines = np.concatenate([h] + [m * self._z2 + s * h for m in range(1, int(o_max) // self._z2 + 2)
+                                      for s in (-1, 1)])
+        return np.unique(lines[(lines > 0) & (lines <= o_max + 1e-6)])
+
+    def _polygon_distance(self, orders, fund):
+        """Distance (axle orders, array) of each of ``orders`` to the nearest line of the polygon family."""
+        orders = np.asarray(orders, dtype=float)
+        lines = self._polygon_lines(fund, float(orders.max()) + fund)
+        return np.min(np.abs(orders[:, None] - lines[None, :]), axis=1)
+
+    def _polygon_family(self, orders, fund):
+        """Which ``orders`` (axle orders, array) are lines of the polygon family of fundamental ``fund`` (None: none)."""
+        orders = np.asarray(orders, dtype=float)
+        if fund is None or orders.size == 0:
+            return np.zeros(orders.shape, bool)
+        return self._polygon_distance(orders, fund) < 1e-6
+
+    def _on_polygon(self, orders, fund):
+        """Every order of ``orders`` (a bearing band's significant lines) lies within the slip tolerance (at least
+        0.1 orders) of a line of the polygon family of fundamental ``fund``: a severe polygon's high harmonics
+        are not sharp (the contact opens and recloses irregularly), and beside the rotor's bending modes they
+        spread as far as a bearing line is searched for (wheel_polygon_growth at 2400 rpm: ±0.75 orders round
+        99 and 110 axle orders, within 2 % of them)."""
+        if fund is None or not len(orders):
+            return False
+        x = np.asarray(orders, dtype=float)
+        return bool(np.all(self._polygon_distance(x, fund) <= np.maximum(0.1, self.settings.slip_tolerance * x)))
 
     def _explain_polygon(self, o, bands):
         """8c: a polygon line that is also a line of a detected spall's family (carrier as measured in this

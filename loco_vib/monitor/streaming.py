@@ -383,6 +383,7 @@ class PointMonitor:
                 rpm = res['axle_hz'] / self.inputs.axle_per_motor * 60.0
         bands = res['bands']
         if res['evaluated']:
+            self._judge_polygon(res, rpm)
             self._judge_long_record(t, res, rpm)
             self._apply_states(bands, rpm)
         else:   # not evaluated (or withheld): the states stay what they were on trusted data
@@ -442,6 +443,20 @@ class PointMonitor:
                 self._sk_avg[k] = v if old is None else (1 - lam) * old + lam * v
         if len(self._sk_avg) > 5000:
             self._sk_avg.clear()
+
+    def _judge_polygon(self, res, rpm):
+        """Beside a flagged wheel polygon (in warn or alarm, or at warn or above in this window), the detections
+        the window's analysis found to be the polygon's lines (``polygon_explains``: its harmonics and their
+        mesh intermodulation, with the subharmonics of a bouncing contact) are explained by it. Not beside a
+        mere polygon detection: healthy bearings hold lines on integer orders that the polygon test detects
+        in most windows, judged ok by their level."""
+        names = res.get('polygon_explains', ())
+        polygon = res['bands']['wheel_polygon']
+        if not names or not (self.persistence['wheel_polygon'].state != 'ok' or (
+                polygon.evaluated and self._raw_severity('wheel_polygon', polygon, rpm) > 0)):
+            return
+        for name in names:
+            res['bands'][name].detected, res['bands'][name].explained_by = False, 'wheel_polygon'
 
     def _judge_long_record(self, t, res, rpm):
         """The window's envelope spectrum into the long-record evidence; then, beside a flagged outer
