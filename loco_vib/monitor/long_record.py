@@ -181,10 +181,11 @@ class LongRecordEvidence:
         rate = LOAD_ZONE_ORDER.get(name)
         return () if rate is None else tuple(k * rate for k in range(1, self.settings.shaft_lines + 1))
 
-    def judge(self, t_end_s, bands, comb_only, outer_active):
+    def judge(self, t_end_s, bands, comb_only, outer_active, by=EXPLAINING_BAND):
         """Explain away the comb-only inner-race and roller detections of this window (``comb_only``: the
         bands their comb test alone detected) that lack their own evidence over the record, when the
-        outer race is flagged (``outer_active``). An envelope detection that stands beside the outer
+        outer race is flagged (``outer_active``), or another flagged impact source ``by`` rings the
+        bending modes the same way (a bouncing wheel polygon). An envelope detection that stands beside the outer
         race is kept: its significant lines are not all the outer race's (``WindowAnalyzer._explain_away``),
         and it counts as the band's own evidence for the record's span. Returns {band: Evidence or
         None} of the bands judged."""
@@ -202,5 +203,5 @@ class LongRecordEvidence:
             out[name] = ev
             if ev is None or not ev.stands:
                 br.detected = False
-                br.explained_by = EXPLAINING_BAND
+                br.explained_by = by
         return out

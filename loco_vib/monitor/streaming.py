@@ -450,13 +450,15 @@ class PointMonitor:
         mesh intermodulation, with the subharmonics of a bouncing contact) are explained by it. Not beside a
         mere polygon detection: healthy bearings hold lines on integer orders that the polygon test detects
         in most windows, judged ok by their level."""
-        names = res.get('polygon_explains', ())
-        polygon = res['bands']['wheel_polygon']
-        if not names or not (self.persistence['wheel_polygon'].state != 'ok' or (
-                polygon.evaluated and self._raw_severity('wheel_polygon', polygon, rpm) > 0)):
+        if not self._flagged('wheel_polygon', res['bands'], rpm):
             return
-        for name in names:
+        for name in res.get('polygon_explains', ()):
             res['bands'][name].detected, res['bands'][name].explained_by = False, 'wheel_polygon'
+
+    def _flagged(self, name, bands, rpm):
+        """Band ``name`` in warn or alarm, or at warn or above in this window."""
+        return self.persistence[name].state != 'ok' or (
+            bands[name].evaluated and self._raw_severity(name, bands[name], rpm) > 0)
 
     def _judge_long_record(self, t, res, rpm):
         """The window's envelope spectrum into the long-record evidence; then, beside a flagged outer
@@ -470,9 +472,13 @@ class PointMonitor:
             self.long_record.add(float(t[0]), float(t[-1]), res['axle_hz'], res.get('ses_z'),
                                  res.get('ses_bins_per_order', 0),
                                  outer.freq_hz / res['axle_hz'] if outer.detected else None)
-        flagged = self.persistence[EXPLAINING_BAND].state != 'ok' or (
-            outer.evaluated and self._raw_severity(EXPLAINING_BAND, outer, rpm) > 0)
-        self.long_record.judge(float(t[-1]), bands, res.get('comb_only', ()), flagged)
+        # a flagged polygon's bouncing contact rings the rotor's bending modes as the spall's impacts do: its
+        # comb-only inner-race and roller detections need the same evidence (wheel_polygon_growth's ramp to
+        # 2400 rpm: roller combs on 95-110 axle orders, 886-1030 Hz, warned on every point)
+        outer_flagged = self._flagged(EXPLAINING_BAND, bands, rpm)
+        polygon_flagged = not outer_flagged and self._flagged('wheel_polygon', bands, rpm)
+        self.long_record.judge(float(t[-1]), bands, res.get('comb_only', ()), outer_flagged or polygon_flagged,
+                               'wheel_polygon' if polygon_flagged else EXPLAINING_BAND)
 
     def _apply_states(self, bands, rpm):
         st = self.settings
