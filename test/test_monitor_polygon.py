@@ -128,8 +128,9 @@ def test_without_non_synchronous_bins_the_polygon_band_is_not_evaluated():
 
 def _polygon_run(extra, polygon=0.6, seed=40):
     """A PointMonitor learnt on 6 s of the healthy synthetic machine at 3200 rpm (12 windows), then 6 s with a
-    22nd-order polygon line of ``polygon`` m/s² plus ``extra(sig)`` (the faulty windows' reports)."""
-    mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=12)
+    22nd-order polygon line of ``polygon`` m/s² plus ``extra(sig)`` (the faulty windows' reports); the demodulation
+    band is the resonance band, as on simulator data."""
+    mon = PointMonitor(CatalogueInputs(), FS, baseline_windows=12, demod_band='resonance')
     healthy = synthesize(6.0, FS, 3200.0, seed=seed)
     faulty = extra(_with_polygon(synthesize(6.0, FS, 3200.0, seed=seed + 1, t0=6.0), 22, polygon))
     reports = _reports(mon, healthy, faulty)
@@ -202,3 +203,29 @@ def test_a_bouncing_polygons_spread_harmonics_are_its_own_not_a_bearings():
     spall = _polygon_run(lambda s: spread(_add(s, synthesize(6.0, FS, 3200, faults=[Fault('outer_race', 0.3)],
                                                              snr_db=-10.0, seed=13, t0=6.0))))
     assert all(r.bands['bearing_outer_race'].detected for r in spall)
+
+
+RINGING_ORDERS = (90.23, 97.43, 103.2, 110.33, 116.2, 123.33, 128.77)   # in the roller's comb windows (±2 %)
+
+
+def _ringing(sig, amplitude=0.1):
+    """Lines in the roller's comb windows h × 2·BSF ± 2 % (h = 14..20) at uneven offsets, off the synchronous
+    grid and not all near a polygon line: the bending modes ringing under impacts, which carry no envelope
+    line of the roller's own."""
+    for order in RINGING_ORDERS:
+        sig = _with_polygon(sig, order, amplitude)
+    return sig
+
+
+def test_comb_only_bearing_lines_beside_a_flagged_polygon_need_their_own_long_record_evidence():
+    """A bouncing polygon's contact rings the rotor's bending modes as an outer-race spall's impacts do
+    (wheel_polygon_growth, the ramp to 2400 rpm: roller combs on 95-110 axle orders warned on every point).
+    Beside a flagged polygon a comb-only roller detection stands only on its own long-record evidence, as
+    beside a flagged outer race; without the polygon the same lines are the roller's."""
+    faulty = _polygon_run(_ringing)
+    assert faulty and all(r.bands['wheel_polygon'].state == 'alarm' for r in faulty)
+    assert all(not r.bands['bearing_roller'].detected for r in faulty)
+    assert all(r.bands['bearing_roller'].state == 'ok' for r in faulty)
+    assert any(r.bands['bearing_roller'].explained_by == 'wheel_polygon' for r in faulty)
+    alone = _polygon_run(_ringing, polygon=0.0)
+    assert all(r.bands['bearing_roller'].detected for r in alone)
