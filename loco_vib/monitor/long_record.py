@@ -38,7 +38,8 @@ In a window in which the outer race is flagged (warn or alarm, or at warn or abo
 window), an inner-race or roller detection by the comb test alone stands only with its own
 evidence over the record: the averaged-SES test above, or an envelope detection of the band that
 stood (after ``_explain_away``) in a window of the record. Otherwise it is explained away by the
-outer race (``BandResult.explained_by``). The cross-talk is comb-only: beside the outer-race spall
+outer race (``BandResult.explained_by``). Beside a flagged wheel polygon the same holds, explained by
+the polygon: a severe polygon's bouncing contact rings the bending modes as the spall's impacts do. The cross-talk is comb-only: beside the outer-race spall
 alone every inner-race and roller detection on bearing_left was (bench_scores, tuning seeds), while
 a roller spall's first detections were envelope detections; those are kept, and gating its comb
 detections without them put the roller's warn at 5.0 s instead of 2.0 s. Elsewhere the bands are

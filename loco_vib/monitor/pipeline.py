@@ -13,8 +13,9 @@ Per window (Randall & Antoni 2011, with calibrated decisions):
    left out, as a flat raises every order alike and one line of other origin, such as an
    outer-race spall's pocket-play cage harmonic on an integer order, must not carry the test);
    wheel polygon (the strongest integer axle order of the searched range that peaks on its bin and
-   stands 10 dB above its adjacent orders (a flat raises every order alike), max-of-M test; after step 8
-   a line that belongs to a detected spall's or cracked tooth's signal model is explained by it);
+   stands 10 dB above its adjacent orders (a flat raises every order alike), max-of-M test, not evaluated
+   without non-synchronous bins for its floor; after step 8 a line that belongs to a detected spall's
+   signal model is explained by it);
 5. removal of the deterministic content: all bins at synchronous orders are zeroed (this is the
    DFT form of subtracting the time-synchronous average of both shafts), plus their neighbours
    where significantly above the floor (leakage of imperfectly tracked lines);
@@ -30,7 +31,11 @@ Per window (Randall & Antoni 2011, with calibrated decisions):
 9. slip-free impact combs (deterministic simulations): the lines h × fault order across the
    demodulation band in the order spectrum, at 1/4 of the band's P_fa (3/4 for the SES test); a
    comb detection is explained away by the same rule, by a band detected (envelope or comb) with
-   at least its margin over the threshold.
+   at least its margin over the threshold;
+10. beside a detected polygon, the detections that are its lines (``polygon_explains``: sidebands that
+   fail without the polygon's lines, bearing bands whose significant lines all lie within the slip
+   tolerance of them; its fundamental the order or a bouncing contact's subharmonic), which the
+   streaming monitor explains by the polygon when the polygon is flagged.
 
 Streaming (``loco_vib.monitor.streaming.PointMonitor``) buffers blocks and speed samples, runs the
 sensor check (``sensor_check``) and turns window results into states with k-of-n persistence,
@@ -180,7 +185,8 @@ class WindowAnalyzer:
         """x: (n,) samples of the analysed axis; theta: axle angle (rad) at each sample; sk_prior: an
         averaged SK map {(lo_hz, hi_hz): sk} of earlier windows (kurtogram mode).
 
-        Returns dict(evaluated, note, axle_hz, bands, demod_band_hz, demod_sk, spectra...).
+        Returns dict(evaluated, note, axle_hz, bands, demod_band_hz, demod_sk, comb_only, polygon_explains
+        (the bands a flagged polygon explains), spectra...).
         """
         st = self.settings
         fs = float(sample_rate_hz)
@@ -210,7 +216,7 @@ class WindowAnalyzer:
         fund = self._polygon_fundamental(o, polygon)
         self._wheel_flat(bands['wheel_flat'], o.z, o.P, o.floor, o.sync_dil, o.n_rev, o.axle_hz, o.L, o.nb,
                          o.pfa, fund)
-        explains = set()                                              # what a flagged polygon explains (8d)
+        explains = set()                                              # what a flagged polygon explains (10)
         self._sideband_band(o, bands, fund, explains)                 # 4c
         Xr = self._residual(o)                                        # 5
         self._resonance_band(o, Xr, bands)                            # 6
@@ -224,7 +230,7 @@ class WindowAnalyzer:
         res['ses_z'], res['ses_bins_per_order'] = env[3], o.n_rev     # for the long-record evidence
         res['comb_only'] = self._impact_combs(o, d0, dw, bands, ses_margins, lines)   # 8b
         self._explain_polygon(o, bands)                               # 8c
-        if bands['wheel_polygon'].detected:                           # 8d
+        if bands['wheel_polygon'].detected:                           # 10
             explains |= {n for n, orders in lines.items() if bands[n].detected and self._on_polygon(orders, fund)}
         res['polygon_explains'] = tuple(sorted(explains)) if bands['wheel_polygon'].detected else ()
         if want_spectra:
@@ -687,9 +693,9 @@ class WindowAnalyzer:
         ks = ks[~self._pinion_orders(ks)]
         if ks.size < 2:
             return
-        # the floor must be the noise's: with no non-synchronous bins among the searched orders (a 1 s window
-        # below about 2100 motor rpm here: 6 revolutions, the 1/2-order synchronous grid ±1 bin covers every
-        # bin) it is the median of the synchronous lines themselves, and a spall's slipping harmonic near an
+        # the floor must be the noise's: with no non-synchronous bins among the searched orders (fewer than 8
+        # axle revolutions, a 1 s window below 2160 motor rpm here: the 1/2-order synchronous grid ±1 bin covers
+        # every bin) it is the median of the synchronous lines themselves, and a spall's slipping harmonic near an
         # integer order (4 × BPFO = 28.86 beside order 29 while coasting in outer_race_spall_growth) stood 10^6
         # over it; like the flat's and the sidebands' tests, the band is then not evaluated
         if np.count_nonzero(~o.sync_dil[(ks[0] - 1) * o.n_rev:(ks[-1] + 1) * o.n_rev + 1]) < POLYGON_MIN_FLOOR_BINS:
