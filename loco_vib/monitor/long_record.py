@@ -38,7 +38,8 @@ In a window in which the outer race is flagged (warn or alarm, or at warn or abo
 window), an inner-race or roller detection by the comb test alone stands only with its own
 evidence over the record: the averaged-SES test above, or an envelope detection of the band that
 stood (after ``_explain_away``) in a window of the record. Otherwise it is explained away by the
-outer race (``BandResult.explained_by``). The cross-talk is comb-only: beside the outer-race spall
+outer race (``BandResult.explained_by``). Beside a flagged wheel polygon the same holds, explained by
+the polygon: a severe polygon's bouncing contact rings the bending modes as the spall's impacts do. The cross-talk is comb-only: beside the outer-race spall
 alone every inner-race and roller detection on bearing_left was (bench_scores, tuning seeds), while
 a roller spall's first detections were envelope detections; those are kept, and gating its comb
 detections without them put the roller's warn at 5.0 s instead of 2.0 s. Elsewhere the bands are
@@ -181,10 +182,11 @@ class LongRecordEvidence:
         rate = LOAD_ZONE_ORDER.get(name)
         return () if rate is None else tuple(k * rate for k in range(1, self.settings.shaft_lines + 1))
 
-    def judge(self, t_end_s, bands, comb_only, outer_active):
+    def judge(self, t_end_s, bands, comb_only, outer_active, by=EXPLAINING_BAND):
         """Explain away the comb-only inner-race and roller detections of this window (``comb_only``: the
         bands their comb test alone detected) that lack their own evidence over the record, when the
-        outer race is flagged (``outer_active``). An envelope detection that stands beside the outer
+        outer race is flagged (``outer_active``), or another flagged impact source ``by`` rings the
+        bending modes the same way (a bouncing wheel polygon). An envelope detection that stands beside the outer
         race is kept: its significant lines are not all the outer race's (``WindowAnalyzer._explain_away``),
         and it counts as the band's own evidence for the record's span. Returns {band: Evidence or
         None} of the bands judged."""
@@ -202,5 +204,5 @@ class LongRecordEvidence:
             out[name] = ev
             if ev is None or not ev.stands:
                 br.detected = False
-                br.explained_by = EXPLAINING_BAND
+                br.explained_by = by
         return out
