@@ -82,9 +82,9 @@ def test_response_at_order_times_wheel_speed_is_the_linear_receptance(cfg, healt
         H = frf_direct(lin, dz, m.measurement_points[point][2], [f])[0]
         got = _phasor(acc[point][skip:, 2] - acc0[point][skip:, 2], theta[skip:], order)
         assert abs(got / (-w ** 2 * H * k_t * AMPLITUDE_M) - 1) < 0.01, point
-    # the block's contact forces are those of each sample's last internal step: at the next sample's angle
+    # the contact force at each sample's own angle: the instant of its accelerations
     H_ww = frf_direct(lin, dz, dz, [f])[0]
-    got = _phasor(force[skip:-1] - force0[skip:-1], theta[skip + 1:], order)
+    got = _phasor(force[skip:] - force0[skip:], theta[skip:], order)
     assert abs(got / (k_t * AMPLITUDE_M * (1 - k_t * H_ww)) - 1) < 0.01
 
 
@@ -96,8 +96,12 @@ def test_polygon_against_the_reference(cfg):
     tread law, no kernel code, no modal truncation), on the full model, 20 ms (the reference: 32 s wall with
     one BLAS thread). The left contact force swings 55-146 % of static (beyond the linearisation: fine steps,
     order 2); the polygons carry 57-100 % of each output's RMS. Bound 2 % on every output's relative RMS error
-    after 5 ms (measured 0.44 % at most; 0.40 % on the reduced mesh of the rattle test over 15 ms)."""
-    from loco_vib.sim.reference import reference_accelerations, relative_rms_error
+    after 5 ms (measured 0.44 % at most; 0.40 % on the reduced mesh of the rattle test over 15 ms).
+    The block's contact forces belong to the samples' instants, as the accelerations do: against the model's
+    laws on the reference's state at each sample (Equations.contact_forces), the relative RMS error of every
+    bearing's, wheel's and the mesh's dynamic force (less its static value) is within 2 % (measured 0.26 % at
+    most, the mesh); the force of the next sample instead would be 6-15 % off."""
+    from loco_vib.sim.reference import reference_contact_forces, reference_solution, relative_rms_error
     duration = 0.02
     changes = {AMP: 0.01, ORDER: 20, 'fault.wheel_right.polygon_amplitude_mm': 0.005,
                'fault.wheel_right.polygon_order': 23}
@@ -107,7 +111,9 @@ def test_polygon_against_the_reference(cfg):
         s.apply_settings(s.settings.updated(**c))
         s.reset()
         sims.append(s)
-    ref, _ = reference_accelerations(sims[0], duration, method='LSODA', rtol=1e-6, atol_disp=1e-11, atol_vel=1e-8)
+    eq, sol, _ = reference_solution(sims[0], duration, method='LSODA', rtol=1e-6, atol_disp=1e-11, atol_vel=1e-8)
+    n = sims[0].model.ndof
+    ref = np.array([eq.rhs(t, sol.y[:, i])[n + sims[0]._out_dofs] for i, t in enumerate(sol.t)])
     blk = sims[1].step_block(int(duration * FS))
     acc = np.hstack([blk.accel[p] for p in sims[1].points])
     healthy = sims[2].step_block(int(duration * FS))
@@ -118,6 +124,12 @@ def test_polygon_against_the_reference(cfg):
     assert F.min() < 0.7 * sims[1]._params[3][0, 3] and F.max() > 1.3 * sims[1]._params[3][0, 3]
     err = relative_rms_error(acc, ref, skip=skip)
     assert err.max() <= 0.02, f'relative RMS errors {np.round(100 * err, 2)} %'
+    ref_forces = reference_contact_forces(eq, sol)
+    assert set(ref_forces) == set(blk.contact_forces)
+    for name, F_ref in ref_forces.items():           # sample 0 is the static state: its force is the static one
+        dyn = np.stack([blk.contact_forces[name] - F_ref[0], F_ref - F_ref[0]], axis=1)
+        e = relative_rms_error(dyn[:, :1], dyn[:, 1:], skip=skip)[0]
+        assert e <= 0.02, f'{name}: contact force {100 * e:.2f} % off the model at the samples\' state'
 
 
 def test_a_round_wheel_and_the_order_alone_change_nothing(cfg, healthy):

@@ -105,39 +105,71 @@ class Equations:
         w = self.inp.motor_speed(t)
         return self.MinvC0 + self.MinvCu / float(self.model.rolling_speed(w)) + w * self.MinvG
 
+    def _bearing(self, b, bc, theta, slip, q):
+        """Bearing b's law at q: (forces on its dofs N, N·m; their tangent) at shaft angles theta and cage slips."""
+        sh = self.shaft_index[bc.name]
+        cage = bc.cage_ratio() * theta[sh] + slip[b]
+        dfx = self.inp.defects.get(bc.name)
+        gap = bc.defect_clearance(dfx, cage, theta[sh]) if dfx is not None and dfx.any() else None
+        fb, kt, _, _ = bc.nodal_force_and_tangent(q, cage, extra_clearance=gap)
+        return fb, kt
+
+    def _wheel(self, wr, theta, q):
+        """The wheel-rail law at q: (upward force on the wheel N, tangent N/m) at shaft angles theta."""
+        tread = self.inp.treads.get(wr.name)
+        gap = wr.tread_gap(theta[1], tread) if tread is not None else 0.0
+        return wr.force_and_tangent(q[wr.wheel_dofs[2]], tread_gap=gap)
+
+    def _mesh_force(self, Aq, theta):
+        """Mesh force (N, along A) at mesh deflection Aq (m) and shaft angles theta."""
+        return self.mesh.force(Aq, theta[0], self.inp.crack_loss, variation=self.inp.mesh_variation)
+
+    def _slip_and_random(self, t):
+        m, inp = self.model, self.inp
+        slip = inp.cage_phase(t) if inp.cage_phase is not None else np.zeros(len(m.bearings))
+        rand = inp.random_force(t) if inp.random_force is not None else np.zeros(len(m.wheel_rail))
+        return slip, rand
+
+    def contact_forces(self, t, q):
+        """The contact forces (N) at time t and displacement q, named as the simulator's
+        SampleBlock.contact_forces: '<bearing>.vertical' the rollers' upward load on the housing (the
+        negative of the law's vertical force on the inner ring), '<wheel>.normal' the rail's force on the
+        wheel with the random force, 'mesh' the mesh force."""
+        m = self.model
+        theta = self.angles(t)
+        slip, rand = self._slip_and_random(t)
+        out = {f'{bc.name}.vertical': -self._bearing(b, bc, theta, slip, q)[0][2] for b, bc in enumerate(m.bearings)}
+        out.update({f'{wr.name}.normal': self._wheel(wr, theta, q)[0] + rand[w] for w, wr in enumerate(m.wheel_rail)})
+        if self.mesh is not None:
+            out['mesh'] = self._mesh_force(float(self.mesh.A @ q), theta)
+        return out
+
     def forces(self, t, q, tangent=False):
         """Nonlinear forces f_nl(q, t) (N) and, if asked, their tangent −∂f_nl/∂q."""
         m, inp = self.model, self.inp
         f = np.zeros(self.n)
         Kt = np.zeros((self.n, self.n)) if tangent else None
         theta = self.angles(t)
-        slip = inp.cage_phase(t) if inp.cage_phase is not None else np.zeros(len(m.bearings))
+        slip, rand = self._slip_and_random(t)
         for b, bc in enumerate(m.bearings):
-            sh = self.shaft_index[bc.name]
-            cage = bc.cage_ratio() * theta[sh] + slip[b]
-            dfx = inp.defects.get(bc.name)
-            gap = bc.defect_clearance(dfx, cage, theta[sh]) if dfx is not None and dfx.any() else None
-            fb, kt, _, _ = bc.nodal_force_and_tangent(q, cage, extra_clearance=gap)
+            fb, kt = self._bearing(b, bc, theta, slip, q)
             f[bc.dofs] += fb
             if tangent:
                 Kt[np.ix_(bc.dofs, bc.dofs)] += kt
-        rand = inp.random_force(t) if inp.random_force is not None else np.zeros(len(m.wheel_rail))
         for w, wr in enumerate(m.wheel_rail):
             dz = wr.wheel_dofs[2]
-            tread = inp.treads.get(wr.name)
-            gap = wr.tread_gap(theta[1], tread) if tread is not None else 0.0
-            fw, kw = wr.force_and_tangent(q[dz], tread_gap=gap)
+            fw, kw = self._wheel(wr, theta, q)
             f[dz] += fw + rand[w]
             if tangent:
                 Kt[dz, dz] += kw
         if self.mesh is not None:
             mesh = self.mesh
             Aq = float(mesh.A @ q)
-            F = mesh.force(Aq, theta[0], inp.crack_loss, variation=inp.mesh_variation)
+            F = self._mesh_force(Aq, theta)
             f += F * mesh.A
             if tangent:
                 h = 1e-9 * max(abs(Aq), 1e-9)
-                dF = (mesh.force(Aq + h, theta[0], inp.crack_loss, variation=inp.mesh_variation) - F) / h
+                dF = (self._mesh_force(Aq + h, theta) - F) / h
                 Kt -= dF * np.outer(mesh.A, mesh.A)
         for dofs, me, sh in self.ecc:
             w = inp.motor_speed(t) * (1.0 if sh == 0 else inp.axle_ratio)

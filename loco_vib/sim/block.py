@@ -17,7 +17,9 @@ class SampleBlock:
     accel: measurement point name -> (n, 3) float array of (axial, lateral, vertical) acceleration, m/s².
     shaft_angle_rad / shaft_speed_rad_s / shaft_torque_nm: shaft name ('motor_shaft', 'axle') -> (n,)
         arrays: angle (rad, unwrapped), spin speed (rad/s), applied torque (N·m).
-    contact_forces: name -> (n,) arrays of contact forces in N (for tests and diagnostics).
+    contact_forces: name -> (n,) arrays of contact forces in N at the samples' instants (those of ``accel``):
+        '<bearing>.vertical' the rollers' vertical load, '<wheel>.normal' the rail's force on the wheel (with
+        the random force), 'mesh' the mesh force (for tests and diagnostics).
     faults: the active faults as ground truth: list of dicts {kind, point, severity..., onset_s}.
     excitation: the active excitation settings (random force, track irregularity, ...).
     published: point -> False when the sensor chain drops that point's message (dropout, lost block);

@@ -440,19 +440,22 @@ class TransmissionSimulator:
         self._z = np.zeros(nm, complex)
         theta, omega, rail, frand = self._grid(1)
         r = np.zeros(nc)
-        residual(np.zeros(nc), 0, theta, omega, rail, frand, *self._params, r, np.zeros(self._n_forces))
+        fo = np.zeros(self._n_forces)
+        residual(np.zeros(nc), 0, theta, omega, rail, frand, *self._params, r, fo)
         self._order_state = np.zeros(2, dtype=np.int64)   # low-order steps left, contact-loss steps seen
-        self._hold_history(r)
+        self._hold_history(r, fo)
 
     @property
     def _n_forces(self):
         """Contact-force outputs of the kernel: one per bearing and wheel, and the mesh."""
         return len(self.model.bearings) + len(self.model.wheel_rail) + 1
 
-    def _hold_history(self, r, y_mesh=0.0, v_creep=None):
+    def _hold_history(self, r, forces, y_mesh=0.0, v_creep=None):
         """Input history with the channel residual ``r``, mesh deflection channel ``y_mesh`` (m) and creep
-        channel velocities ``v_creep`` (default 0) at every node (a multistep start)."""
+        channel velocities ``v_creep`` (default 0) at every node (a multistep start); ``forces`` the contact
+        forces (N) of the same evaluation as ``r``: the next sample's (advance_block's out_forces row 0)."""
         self._rh = np.ascontiguousarray(np.repeat(r[None, :], self.order, axis=0))
+        self._forces = np.array(forces, float)
         self._yh = np.full(self.order, float(y_mesh))
         nv = len(self._creep_params)
         v = np.zeros(nv) if v_creep is None else np.asarray(v_creep, float)
@@ -605,7 +608,7 @@ class TransmissionSimulator:
             residual(y, 0, theta, omega, rail, frand, *self._params, r, fo)
             r[ch] = creep
         self._order_state[0] = self.order + 1
-        self._hold_history(r, y[self._mesh_ch], v)
+        self._hold_history(r, fo, y[self._mesh_ch], v)
 
     def _lag_limit(self, ref):
         """Largest speed difference (rad/s) between the true and the basis speed near basis speed ``ref``."""
@@ -735,7 +738,8 @@ class TransmissionSimulator:
         ns = self.substeps * (FINE_STEP_DIVISOR if self._fine else 1)
         grid = self._grid(n, ns)
         acc = np.zeros((n, len(self._out_dofs)))
-        forces = np.zeros((n, self._n_forces))
+        forces = np.empty((n + 1, self._n_forces))
+        forces[0] = self._forces           # the first sample's: the last evaluation before the block
         kernel = self._basis['kernel_fine' if self._fine else 'kernel']
         w_motor = grid[1][0]
         creep = self._creep_offsets(w_motor)
@@ -765,6 +769,7 @@ class TransmissionSimulator:
                 f'(|a| = {np.nanmax(np.abs(acc)):.3g} m/s², limit {MAX_ACCELERATION:.0e}); reset() to recover')
         if self._fine and calm:
             self._set_fine(False)                 # a calm block on the fine step: back to the normal one
+        self._forces = forces[n].copy()           # the next block's first sample's
         theta, omega = grid[0], grid[1]
         out = slice(0, n * ns, ns)
         blk = SampleBlock(
@@ -774,7 +779,7 @@ class TransmissionSimulator:
             shaft_speed_rad_s={'motor_shaft': omega[0, out].copy(), 'axle': omega[1, out].copy()},
             shaft_torque_nm={'motor_shaft': np.full(n, self._torque),
                              'axle': np.full(n, self._torque * self.model.torque_ratio)},
-            contact_forces=self._force_dict(forces),
+            contact_forces=self._force_dict(forces[:n]),
             faults=[dict(f, onset_s=self._fault_onsets.get(f['parameter'], 0.0))
                     for f in self.settings.active_faults()],
             excitation={'random_force_n': self.settings['excitation.random_force_n'],

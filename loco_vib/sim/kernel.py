@@ -443,8 +443,11 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
     (extrapolated for the static correction Dy). All updated in place. Weights are stored (q, nm).
     W*2: second-order weights (padded with zeros to q rows), used while a contact is lost and for
     q steps after (a non-smooth residual defeats high-order extrapolation); state[0] counts them down.
-    out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps); out_forces
-    (nout, nb + nw + 1) the contact forces of its last step (residual_into).
+    out_acc (nout, n_out) gets Re(Ca z) + Da r at each output sample (before its steps). out_forces
+    (nout + 1, nb + nw + 1): the contact forces (residual_into) at each sample's instant, the same as its
+    accelerations: row 0 the caller's, those of the last evaluation before the block (at the block's first
+    sample), and row n + 1 those of sample n's last step, which lands on sample n + 1's instant (their
+    residual is the r of that sample's Da·r). Row nout carries over to the next block.
 
     Mesh split (Wm of M + 1 > 1 rows): the mesh channel's residual −(k_m(t) − k_mean)(A q) + k_m e varies
     with the mesh harmonics much faster than the other inputs, so it is left out of L (its column is zero
@@ -499,7 +502,7 @@ def advance_block(zr, zi, ghr, ghi, rh, Er, Ei, Wpr, Wpi, Wcr, Wci, Wpr2, Wpi2, 
             # the residual channel forces at the predicted state (channel displacements y with static correction)
             _project_out(Cyr, Cyi, zpr, zpi, Dy, rp, y[:Cyr.shape[0]])
             lost = residual_into(y, k + 1, theta, omega, rail, frand, bp, bdef, Kt, wp, mp, ep, btab, cin, rn,
-                                 out_forces[n], scratch, root)
+                                 out_forces[n + 1], scratch, root)
             _creep_into(creep[k + 1], cvp, Cvr, Cvi, zpr, zpi, no_feed, rp[:0], velocities, vel, rn)
             for i in range(rn.shape[0]):
                 rn_modal[i] = rn[i]

@@ -58,13 +58,13 @@ def equations_of(sim, horizon_s, target_rpm=None, ramp_rpm_per_s=0.0):
     return Equations(sim.model, sim._basis['reduction'].fixed_damping, inputs, sim._op.q)
 
 
-def reference_accelerations(sim, duration_s, method='LSODA', rtol=1e-9, atol_disp=1e-14, atol_vel=1e-11,
-                            target_rpm=None, ramp_rpm_per_s=0.0):
-    """Accelerations (n_samples, n_outputs) at the output grid from solve_ivp, from the static state.
+def reference_solution(sim, duration_s, method='LSODA', rtol=1e-9, atol_disp=1e-14, atol_vel=1e-11,
+                       target_rpm=None, ramp_rpm_per_s=0.0):
+    """solve_ivp from the static state at the output grid: (Equations, its OdeResult, wall s). The state
+    sol.y[:, i] = (q − q_s, q̇) (m, m/s, rad, rad/s) at sample i's time sol.t[i] (s).
 
     ``sim`` must be freshly reset (time 0, static state) and is not advanced. target_rpm, ramp_rpm_per_s: a
-    speed ramp from the simulator's speed (equations_of). Returns (acc, wall_s).
-    """
+    speed ramp from the simulator's speed (equations_of)."""
     eq = equations_of(sim, duration_s + 0.01, target_rpm, ramp_rpm_per_s)
     n = sim.model.ndof
     fs = sim.sample_rate_hz
@@ -76,9 +76,24 @@ def reference_accelerations(sim, duration_s, method='LSODA', rtol=1e-9, atol_dis
     wall = time.perf_counter() - t0
     if not sol.success:
         raise RuntimeError(f'reference solver failed: {sol.message}')
+    return eq, sol, wall
+
+
+def reference_accelerations(sim, duration_s, **options):
+    """Accelerations (n_samples, n_outputs) at the output grid from solve_ivp, from the static state
+    (reference_solution, its options). Returns (acc, wall_s)."""
+    eq, sol, wall = reference_solution(sim, duration_s, **options)
+    n = sim.model.ndof
     out = sim._out_dofs
     acc = np.array([eq.rhs(t, sol.y[:, i])[n + out] for i, t in enumerate(sol.t)])
     return acc, wall
+
+
+def reference_contact_forces(eq, sol):
+    """The model's contact forces (N) on the reference_solution's states: name -> (n_samples,), named and
+    signed as SampleBlock.contact_forces (Equations.contact_forces)."""
+    rows = [eq.contact_forces(t, eq.q_ref + sol.y[:eq.n, i]) for i, t in enumerate(sol.t)]
+    return {name: np.array([r[name] for r in rows]) for name in rows[0]}
 
 
 def relative_rms_error(test, ref, skip=0):
