@@ -107,6 +107,36 @@ def test_bearing_law_kernel_equals_model_at_random_states_with_defects(faulty):
     assert hits > 50 and unloaded > 50          # the defects and the unloaded rollers were exercised
 
 
+def _events_per_turn(gap, turns):
+    """Separate contacts with a defect (runs of gap > 0 on a fine angle grid, wrapped) per inner-ring turn."""
+    on = np.asarray(gap) > 0
+    return np.count_nonzero(on & ~np.roll(on, 1)) / turns
+
+
+def test_roller_spall_meets_the_races_at_2_bsf_and_the_outer_spall_at_bpfo():
+    """Kinematics of the defect law against the textbook frequencies (docs/condition_monitoring: an outer-race
+    spall is struck BPFO = N·½(1 − d/D·cos α) times and a roller spall 2×BSF = D/d·(1 − (d/D·cos α)²) times
+    per inner-ring turn, the roller meeting both races once per spin), from the geometry alone: the model's
+    defect_clearance on a grid of the shaft angle (1000 points a turn, ~10 in each contact) over 40 turns at a
+    constant speed, the separate contacts counted, for an axle box and a gearbox bearing. The roller spall was struck 2×BSF·(1 + d/D·cos α) times (7.43 instead of 6.47 per turn
+    here: the spin ratio had (1 − g²) for the cage-frame (1 − g))."""
+    cfg = load_config(default_config_path())
+    sim = TransmissionSimulator(cfg, seed=2)
+    turns = 40
+    theta = np.linspace(0.0, 2 * math.pi * turns, 1000 * turns, endpoint=False)
+    names = {'bearing_left', 'gearbox_bearing_motor_side'}
+    for bc in (b for b in sim.model.bearings if b.name in names):
+        g = bc.roller_diameter / (2 * bc.pitch_radius) * math.cos(bc.contact_angle)
+        bsf = bc.pitch_radius / bc.roller_diameter * (1 - g * g)
+        roller = bc.defects(4e-3, roller_depth=5e-5)
+        outer = bc.defects(4e-3, outer_depth=5e-5)
+        cage = 0.5 * (1 - g) * theta
+        gap_roller = [bc.defect_clearance(roller, c, t)[0] for c, t in zip(cage, theta)]
+        gap_outer = [bc.defect_clearance(outer, c, t)[:bc.rollers].max() for c, t in zip(cage, theta)]
+        assert _events_per_turn(gap_roller, turns) == pytest.approx(2 * bsf, abs=2.5 / turns), bc.name
+        assert _events_per_turn(gap_outer, turns) == pytest.approx(bc.rollers * 0.5 * (1 - g), abs=2.5 / turns), bc.name
+
+
 def _tread(sim, wheel):
     """The model's TreadProfile of ``wheel`` for the simulator's fault settings (mm → m)."""
     st = sim.settings.values

@@ -384,6 +384,21 @@ def test_inner_race_defect_gives_bpfi_in_envelope(cfg):
     assert _line_over_floor(f, E, bpfi) > 10
 
 
+def test_roller_defect_gives_2bsf_in_envelope(cfg):
+    """A roller spall meets both races once per spin: an envelope line at 2×BSF (the textbook frequency from the
+    geometry, docs/condition_monitoring), the FTF sidebands of the load zone beside it. Before the spin ratio was
+    corrected the strikes came at 2×BSF·(1 + d/D·cos α) (88.1 Hz instead of 76.7 Hz at 3200 rpm), whose FTF
+    comb passes 1.4 Hz from 2×BSF: 3 s resolve it (0.34 Hz bins)."""
+    sim, _, acc = _run(cfg, 3.0, **{'excitation.random_force_n': 0.0, 'fault.bearing_left.roller_depth_mm': 0.1})
+    bc = next(b for b in sim.model.bearings if b.name == 'bearing_left')
+    f_axle = 3200 / 60 * 14 / 63
+    g = bc.roller_diameter / (2 * bc.pitch_radius) * math.cos(bc.contact_angle)
+    bsf = bc.pitch_radius / bc.roller_diameter * (1 - g * g) * f_axle
+    f, E = _envelope_spectrum(acc['bearing_left'][2000:, 2])
+    assert _line_over_floor(f, E, 2 * bsf) > 10
+    assert _line_over_floor(f, E, 2 * bsf * (1 + g)) < 3          # no line where the strikes used to come
+
+
 def test_tooth_crack_raises_pinion_sidebands_around_mesh(cfg, run_3200):
     _, _, healthy = run_3200
     _, _, cracked = _run(cfg, 1.0, **{'excitation.random_force_n': 0.0, 'fault.gear.tooth_crack_loss': 0.6})

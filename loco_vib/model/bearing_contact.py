@@ -124,9 +124,12 @@ class BearingContact(Element):
         return force, tangent, Q
 
     def spin_ratio(self):
-        """Roller spin speed / (inner-ring − cage) speed: (D/d)(1 − (d/D·cos α)²)."""
+        """Roller spin speed / (inner-ring − cage) speed: (D/d)(1 − d/D·cos α), the inner raceway's radius
+        R − (d/2)·cos α over the roller's (rolling without slip, in the cage's frame). With the cage ratio
+        ½(1 − d/D·cos α) the roller turns BSF = D/(2d)·(1 − (d/D·cos α)²) times per inner-ring turn, and a
+        spall on it meets a race 2×BSF times."""
         g = self.roller_diameter / (2.0 * self.pitch_radius) * math.cos(self.contact_angle)
-        return self.pitch_radius / (self.roller_diameter / 2.0) * (1.0 - g * g)
+        return self.pitch_radius / (self.roller_diameter / 2.0) * (1.0 - g)
 
     def defects(self, width, outer_depth=0.0, inner_depth=0.0, roller_depth=0.0, load_angle=math.pi / 2):
         """BearingDefects of spalls ``width`` (m) wide and the given depths (m), the race spalls centred at
