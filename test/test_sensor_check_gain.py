@@ -261,3 +261,69 @@ def test_band_powers_are_scipys_periodogram_summed_over_each_octave(healthy):
     want = np.array([[p[a, (f >= lo) & (f < hi)].sum() * (f[1] - f[0]) for lo, hi in zip(edges[:-1], edges[1:])]
                      for a in range(3)])
     assert _levels(w, FS, st)[2] == pytest.approx(want, rel=1e-5)
+
+
+def _cross_checked(record, settings=None):
+    """The four points' SensorChecks and the session's TransferGainCheck, learnt on the record's
+    first REFERENCE_WINDOWS window sets (the same learning period, as MonitorSession runs them)."""
+    from loco_vib.monitor.transfer_check import TransferGainCheck
+    st = settings or SensorCheckSettings(reference_windows=REFERENCE_WINDOWS)
+    checks = {p: SensorCheck(st) for p in sorted(record)}
+    transfer = TransferGainCheck(st, FS)
+    for end in 1.0 + 0.5 * np.arange(REFERENCE_WINDOWS):
+        windows = {p: _windows(x, (end,))[0] for p, x in record.items()}
+        for p, chk in checks.items():
+            chk.on_window(end, windows[p], FS, RPM)
+        assert transfer.check(checks, windows, RPM) == {}
+    assert not any(c.learning for c in checks.values()) and not transfer.learning
+    return checks, transfer
+
+
+def _judged_set(checks, transfer, end, windows):
+    """One window set ending at ``end`` s through the per-point checks, then the transmissibility
+    (as MonitorSession does, which reports its verdict with the next window): {point: SensorStatus}."""
+    for p, chk in checks.items():
+        chk.on_window(end, windows[p], FS, RPM)
+    found = transfer.check(checks, windows, RPM)
+    for p, chk in checks.items():
+        chk.set_cross_gain(found.get(p))
+    return {p: chk.status() for p, chk in checks.items()}
+
+
+def test_a_machine_that_vibrates_more_in_every_band_is_no_gain_a_sensor_gain_is(healthy):
+    """A broadband change of the machine: every point's signal ×1.6 in every octave (a source that grows,
+    e.g. a rougher track: a linear structure scales every response by the source's factor). Each
+    point's octave bands move by one factor beyond ±3 dB, which the octave-band rule alone (a
+    SensorCheck without the session, the rule of 0721ff6 for every point) calls a gain; the
+    transmissibility between the points (ratios of their spectra) does not move, so with it no
+    point is a gain finding. A sensitivity ×1.6 (or ×0.5) on bearing_left alone moves that channel's
+    transmissibility to every other point by the same factor: found, on that point only, with the
+    factor."""
+    checks, transfer = _cross_checked(healthy)
+    alone = _learned(healthy['bearing_left'])
+    for end in (3.0, 3.5, 4.0):
+        w = {p: _windows(x, (end,))[0] for p, x in healthy.items()}
+        louder = {p: 1.6 * v for p, v in w.items()}
+        alone.on_window(end, louder['bearing_left'], FS, RPM)
+        assert alone.status().faults == ('gain',)          # the octave-band rule alone: a gain
+        status = _judged_set(checks, transfer, end, louder)
+        assert all(s.faults == () for s in status.values()), {p: s.message for p, s in status.items()}
+        for g in (1.6, 0.5):
+            status = _judged_set(checks, transfer, end, dict(w, bearing_left=g * w['bearing_left']))
+            assert status['bearing_left'].faults == ('gain',), status['bearing_left'].message
+            assert _factor(status['bearing_left'].details['gain']) == pytest.approx(g, rel=0.1)
+            assert 'transmissibility' in status['bearing_left'].details['gain']
+            assert all(s.faults == () for p, s in status.items() if p != 'bearing_left'), status
+
+
+def test_without_a_third_point_the_octave_band_rule_judges_alone(healthy):
+    """With fewer than 3 points there is no transmissibility to judge a candidate by: the octave-band
+    rule's gain is reported as before (the per-point check without a session)."""
+    from loco_vib.monitor.transfer_check import TransferGainCheck
+    two = {p: healthy[p] for p in ('bearing_left', 'wheel_left')}
+    st = SensorCheckSettings(reference_windows=REFERENCE_WINDOWS)
+    checks, transfer = {p: _learned(x) for p, x in two.items()}, TransferGainCheck(st, FS)
+    (w,) = _windows(two['bearing_left'], (3.0,))
+    checks['bearing_left'].on_window(3.0, 0.5 * w, FS, RPM)
+    assert transfer.check(checks, {p: w for p in two}, RPM) == {}
+    assert checks['bearing_left'].status().faults == ('gain',)

@@ -78,13 +78,36 @@ def test_verdicts_need_one_point_one_factor_and_the_other_pairs_still():
         return {k: (v, 40, int(round(40 * (agree if 'a' in k else 1.0)))) for k, v in d.items()}
     gain_on_a = {('a', 'b'): 6.0, ('a', 'c'): 6.0, ('a', 'd'): 6.0, ('b', 'c'): 0.1, ('b', 'd'): -0.2, ('c', 'd'): 0.0}
     assert list(gain_verdicts(shifts(gain_on_a), ST)) == ['a']
-    own, others, agreeing, n = point_shifts(shifts(gain_on_a))['a']
-    assert (own, others, agreeing, n) == (6.0, 0.1, 1.0, 3)
+    assert point_shifts(shifts(gain_on_a))['a'] == (6.0, 0.1, 1.0, 3, 0.0)   # own, others, agreeing, pairs, deviation
     assert point_shifts(shifts(gain_on_a))['b'][0] == pytest.approx(-0.2)   # median of −6, +0.1, −0.2
     assert gain_verdicts(shifts(gain_on_a, agree=ST.cross_gain_min_agreement - 0.05), ST) == {}
     sides = {('a', 'b'): 6.0, ('a', 'c'): 0.0, ('a', 'd'): 6.0, ('b', 'c'): -6.0, ('b', 'd'): 0.0, ('c', 'd'): 6.0}
     assert gain_verdicts(shifts(sides), ST) == {}
     assert gain_verdicts(shifts({k: 2.0 * (v > 0) for k, v in gain_on_a.items()}), ST) == {}   # below ±3 dB
+
+
+def test_a_point_whose_pairs_moved_by_different_amounts_is_no_gain():
+    """The pair shifts (dB, judged cells, agreeing cells) of one window set recorded on
+    outer_race_spall_growth (seed 11) at 131 s, 2400 rpm, no reference at that speed, every sensor
+    fine, the spall growing on bearing_left: bearing_right's pairs moved by −3.65 (to bearing_left),
+    −3.2 (to wheel_left) and −0.33 dB (to wheel_right), median −3.2 dB beyond ±3 dB, the pairs without
+    it by 0.5–1.6 dB (median 1.42, within half of 3.2), 57 % of its cells within ±3 dB of their pair:
+    the rule of 0721ff6 called it a gain ×0.69. A sensitivity moves every pair of its point alike
+    (pair_shifts' closed form above); these moved by amounts 3 dB apart (the left side's levels rose
+    under the spall): no finding. The same point with every pair at −3.2 dB is one."""
+    recorded = {('bearing_left', 'bearing_right'): (3.65, 24, 10), ('bearing_left', 'wheel_left'): (1.42, 58, 19),
+                ('bearing_left', 'wheel_right'): (1.61, 26, 12), ('bearing_right', 'wheel_left'): (-3.2, 23, 13),
+                ('bearing_right', 'wheel_right'): (-0.33, 50, 37), ('wheel_left', 'wheel_right'): (0.46, 26, 24)}
+    own, others, agreeing, n = point_shifts(recorded)['bearing_right'][:4]
+    assert own == pytest.approx(-3.2) and abs(own) > ST.cross_gain_db and others == pytest.approx(1.42)
+    assert others <= 0.5 * abs(own) and agreeing >= ST.cross_gain_min_agreement and n == 3   # the former conditions
+    mine = [-3.65, -3.2, -0.33]                                   # its pairs, oriented towards it
+    assert max(abs(d - own) for d in mine) == pytest.approx(2.87)  # one pair 0.9 of the shift away
+    assert gain_verdicts(recorded, ST) == {}
+    one_factor = {**recorded, ('bearing_left', 'bearing_right'): (3.2, 24, 10), ('bearing_right', 'wheel_right'): (-3.2, 50, 37),
+                  ('bearing_left', 'wheel_left'): (0.0, 58, 19), ('bearing_left', 'wheel_right'): (0.0, 26, 12),
+                  ('wheel_left', 'wheel_right'): (0.0, 26, 24)}
+    assert list(gain_verdicts(one_factor, ST)) == ['bearing_right']
 
 
 def _checks_through_learning(x, rpm):
@@ -139,7 +162,7 @@ def test_a_source_added_at_one_point_in_one_band_is_no_gain(ramp):  # noqa: F811
     ref = transfer._reference
     added = dict(w, bearing_left=w['bearing_left'] + 10.0 * signal.sosfiltfilt(sos, w['wheel_left'], axis=1))
     shifts = pair_shifts(transfer_spectra(added, FS), ref, ST.cross_gain_min_coherence, ST.cross_gain_min_cells)
-    own, _, agreeing, _ = point_shifts(shifts)['bearing_left']
+    own, _, agreeing, _, _ = point_shifts(shifts)['bearing_left']
     for p, chk in checks.items():
         chk.on_window(6.0, added[p], FS, speed)
     found = transfer.check(checks, added, speed)

@@ -37,7 +37,13 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   spread), and on the mechanical faults wherever their median had moved beyond ±3 dB at least
   6.1 dB at 3200 rpm but 3.95 dB for a cracked tooth at 4500 rpm (the former 4 dB called that a
   gain in 2 of 16 windows). 3.3 dB lies midway between 2.66 and 3.95: a margin of only 0.65 dB
-  either side. Noise: the
+  either side. That rule sees one channel only, so a machine that vibrates more broadband (a rougher
+  track, a growing fault) can pass it as one factor (axial ×1.43–1.47 on the shipped scenarios); in
+  a session with ≥ 3 points its finding is therefore a candidate (``gain_candidates``) that the
+  transmissibility of the same window set confirms or rejects
+  (``transfer_check.gain_confirmations``: a sensitivity moves that channel's transmissibility to
+  every other point by its factor, a change of the source does not), reported one window later.
+  Noise: the
   high-frequency floor (median bin power in ``hf_band_fraction`` of fs) up by more than
   ``noise_ratio`` beyond the broadband RMS ratio AND the signal in that band Gaussian (kurtosis ≤
   ``noise_max_kurtosis``): added loose-mount noise is Gaussian there (kurtosis ≤ 3.2 in
@@ -443,6 +449,10 @@ class SensorCheck:
         self._cross_gain = None
         self.last_levels = None         # ``_levels`` of the latest window, when it was computed
         self.unreferenced = False       # the latest window: learnt out, speed known, no reference for it
+        # True while a session judges this point's transmissibility (``TransferGainCheck``): the
+        # octave-band rule's gain is then a candidate it confirms or rejects, not a finding
+        self.gain_cross_checked = False
+        self.gain_candidates = {}       # the latest window's: axis -> (factor, spread dB, bands, detail)
 
     def _gap_finding(self):
         if not self._gaps:
@@ -469,7 +479,7 @@ class SensorCheck:
         """Findings of the window ending at t_end_s (s): a (3, n) m/s², fs Hz, motor rpm (nan: unknown)."""
         st = self.settings
         self._gap_memory_s = a.shape[1] / fs
-        self.last_levels, self.unreferenced = None, False
+        self.last_levels, self.unreferenced, self.gain_candidates = None, False, {}
         if not st.enabled:
             self._window = {}        # status() is ok whatever a window shows: nothing to compute
             return
@@ -528,8 +538,12 @@ class SensorCheck:
             factor, spread_db, n = common
             # one factor in every band: the sensitivity; a changed shape: the machine (no finding)
             if not 1.0 / st.gain_ratio <= factor <= st.gain_ratio and spread_db <= st.gain_spread_db:
-                found.setdefault('gain', f'axis {axis}: level ×{factor:.2f} of the reference in all {n} judged '
-                                         f'octave bands (within ±{spread_db:.1f} dB)')
+                detail = (f'axis {axis}: level ×{factor:.2f} of the reference in all {n} judged octave bands '
+                          f'(within ±{spread_db:.1f} dB)')
+                if self.gain_cross_checked:     # the session's transmissibility decides (gain_confirmations)
+                    self.gain_candidates[axis] = (factor, spread_db, n, detail)
+                else:
+                    found.setdefault('gain', detail)
 
     def set_silence(self, silent_s):
         """Time without data (s), from the owner's clock; None or below the timeout clears it."""
@@ -551,7 +565,8 @@ class SensorCheck:
         self._cross_noise = detail
 
     def set_cross_gain(self, detail):
-        """The cross-point gain finding (text, ``transfer_check.TransferGainCheck``), or None."""
+        """The cross-point gain finding (text, ``transfer_check.TransferGainCheck``: the transmissibility
+        rule where no reference exists, or an octave-band candidate it confirmed), or None."""
         self._cross_gain = detail
 
     def status(self):

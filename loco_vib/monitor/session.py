@@ -157,12 +157,16 @@ class MonitorSession:
         """Run the cross-point checks (polarity; noise and gain where a point has no reference at the speed) on
         the newest grid window all live points share."""
         wins = {p: m.last_window for p, m in self.monitors.items() if m.last_window is not None}
-        if len(wins) < 3:
+        k = max((w[0] for w in wins.values()), default=None)
+        if sum(w[0] >= k - 1 for w in wins.values()) < 3:
+            # fewer than 3 points keep up (at most one window behind): no transmissibility to confirm an
+            # octave-band gain with, so that rule reports alone again
+            for m in self.monitors.values():
+                m.sensor.gain_cross_checked = False
             return
         mon = next(iter(self.monitors.values()))
         if not mon.sensor.settings.enabled:
             return        # disabled: every point ok whatever they find, so nothing to compute
-        k = max(w[0] for w in wins.values())
         same = {p: w for p, w in wins.items() if w[0] == k}
         if len(same) < 3 or k == self._cross_point_k:
             return

@@ -16,12 +16,22 @@ The rule (``TransferGainCheck``) learns the reference T_ij(f) and γ²(f) (media
 and judges a later set on the (axis, frequency) cells coherent (γ² ≥ ``cross_gain_min_coherence``)
 in both the reference and the window: per pair the median shift d_ij of T_ij against the reference
 over those cells (``pair_shifts``; a pair needs ``cross_gain_min_cells`` of them). Point i is a gain
-finding (``gain_verdicts``) when the median of its pairs' shifts, oriented towards it, lies beyond
-±``cross_gain_db``, the median |shift| of the pairs without it is at most CROSS_GAIN_OTHERS_FRACTION
-of that (a gain on one point moves only its own pairs), and at least ``cross_gain_min_agreement`` of
-its cells lie within ±CROSS_GAIN_CELL_TOLERANCE_DB of their pair's shift. Only points whose per-bin
-rule had no reference for the window's speed (``SensorCheck.unreferenced``) are reported, so
-constant-speed behaviour is the per-bin rule's. The numbers behind the limits (bench_sensors ``transfer``,
+finding (``gain_verdicts``, ``one_point_moved``) when the median of its pairs' shifts, oriented
+towards it, lies beyond ±``cross_gain_db``, every one of its pairs lies within
+±CROSS_GAIN_PAIR_FRACTION of that median, the median |shift| of the pairs without it is at most
+CROSS_GAIN_OTHERS_FRACTION of it (a gain on one point moves only its own pairs, all alike), and at
+least ``cross_gain_min_agreement`` of its cells lie within ±CROSS_GAIN_CELL_TOLERANCE_DB of their
+pair's shift. Only points whose per-bin rule had no reference for the window's speed
+(``SensorCheck.unreferenced``) are reported this way; where the per-bin rule has a reference its
+octave-band candidates are judged by the same conditions on the candidate's axis, with the octave
+factor in place of the ±``cross_gain_db`` (``gain_confirmations``). Why every pair: on
+outer_race_spall_growth (bench_scores, seed 11) the growing spall on bearing_left moved
+bearing_right's pairs at 2400 rpm by −3.2 … −4.6 dB to bearing_left and wheel_left but −0.2 …
+−0.6 dB to wheel_right (median −3.0 … −3.8 dB, the other pairs 1.0 … 1.9 dB): a gain ×0.65–0.71 to
+the former rule in 15 windows; its largest pair deviation was 0.83–0.88 of the median, against at
+most 0.30 for a gain 0.5 on bearing_left over acceleration_run (1.91 dB of 6.3; the healthy drift of
+the pairs, which a gain does not change): 0.5 lies between (the same half as the other pairs').
+The numbers behind the other limits (bench_sensors ``transfer``,
 ``transfer-drive``; README, "The sensor check away from one operating point"): a healthy point's
 shift was at most 2.02 dB over acceleration_run (learnt at 3–79 rpm, judged up to 4500 rpm and
 back) and 0.46 dB on the ramps, against 6.02 dB for a gain 0.5 or 2; the one mechanical fault that
@@ -35,6 +45,8 @@ import numpy as np
 TRANSFER_NPERSEG = 1024          # Welch segment (samples): 19.5 Hz at 20 kHz, 38 segments (50 % overlap) in 1 s
 CROSS_GAIN_OTHERS_FRACTION = 0.5  # the pairs without the point may move by at most this share of its shift
 CROSS_GAIN_CELL_TOLERANCE_DB = 3.0  # a cell agrees with its pair's shift within this (the gain rule's ±3 dB)
+CROSS_GAIN_PAIR_FRACTION = 0.5    # each of the point's pairs within ± this share of its shift (module docstring)
+CROSS_GAIN_CONFIRM_FRACTION = 0.5  # an octave-band candidate's transmissibility within ± this share of its factor
 
 
 def transfer_spectra(windows, fs, nperseg=TRANSFER_NPERSEG, cells=None):
@@ -89,14 +101,15 @@ def coherent_cells(reference, min_coherence):
     return np.any([c >= min_coherence for _t, c in reference.values()], axis=0)
 
 
-def pair_shifts(spectra, reference, min_coherence, min_cells, tolerance_db=CROSS_GAIN_CELL_TOLERANCE_DB):
+def pair_shifts(spectra, reference, min_coherence, min_cells, tolerance_db=CROSS_GAIN_CELL_TOLERANCE_DB, axis=None):
     """How each pair's transmissibility moved against the reference: ``spectra`` one window set's
     ``transfer_spectra``, ``reference`` a ``transfer_reference``. The judged cells of a pair are the
     (axis, frequency) cells with coherence ≥ min_coherence in the reference AND in the window (a
     scale changes no coherence; a source added at one point, e.g. a bearing's impacts, lowers it where
-    that source dominates). Returns {(p, q): (shift dB, judged cells, agreeing cells)}: the median over
-    the judged cells of T − T_ref, for pairs with at least min_cells of them, and how many cells lie
-    within ±tolerance_db of it (a gain moves every cell alike; a new source only where it dominates)."""
+    that source dominates); ``axis`` 0–2: that axis's cells only (one channel of each point). Returns
+    {(p, q): (shift dB, judged cells, agreeing cells)}: the median over the judged cells of T − T_ref,
+    for pairs with at least min_cells of them, and how many cells lie within ±tolerance_db of it (a
+    gain moves every cell alike; a new source only where it dominates)."""
     names, pairs, T, coherence, _ = spectra
     out = {}
     for k, (i, j) in enumerate(pairs):
@@ -105,6 +118,8 @@ def pair_shifts(spectra, reference, min_coherence, min_cells, tolerance_db=CROSS
             continue
         ref_t, ref_c = reference[key]
         cells = (ref_c >= min_coherence) & (coherence[k] >= min_coherence)
+        if axis is not None:
+            cells = cells & (np.arange(3) == axis)[:, None]
         n = int(np.count_nonzero(cells))
         if n >= min_cells:
             delta = (T[k] - ref_t)[cells]
@@ -117,30 +132,84 @@ def point_shifts(shifts):
     """Per point, from ``pair_shifts``: the median of its judged pairs' shifts oriented towards it (a
     gain g on point p adds 20·log10 g to every (p, q) and subtracts it from every (q, p)), the median
     |shift| of the judged pairs without it, the share of its pairs' judged cells that agree with their
-    pair's shift, and the number of its pairs: {point: (own dB, others dB or nan, agreeing share,
-    pairs)}, for points in at least 2 judged pairs."""
+    pair's shift, the number of its pairs, and the largest deviation of one of its pairs' shifts from
+    that median: {point: (own dB, others dB or nan, agreeing share, pairs, pair deviation dB)}, for
+    points in at least 2 judged pairs."""
     points = sorted({p for k in shifts for p in k})
     out = {}
     for p in points:
         mine = [(d if k[0] == p else -d, n, a) for k, (d, n, a) in shifts.items() if p in k]
         others = [abs(d) for k, (d, _, _) in shifts.items() if p not in k]
         if len(mine) >= 2:
-            out[p] = (float(np.median([d for d, _, _ in mine])), float(np.median(others)) if others else float('nan'),
-                      sum(a for _, _, a in mine) / sum(n for _, n, _ in mine), len(mine))
+            own = float(np.median([d for d, _, _ in mine]))
+            out[p] = (own, float(np.median(others)) if others else float('nan'),
+                      sum(a for _, _, a in mine) / sum(n for _, n, _ in mine), len(mine),
+                      max(abs(d - own) for d, _, _ in mine))
     return out
 
 
+def one_point_moved(v, settings, expected_db=None):
+    """Whether a ``point_shifts`` entry v is one point's sensitivity: its own shift beyond
+    ±``cross_gain_db`` (or, given ``expected_db``, the octave-band rule's factor in dB: on that side and
+    within ±CROSS_GAIN_CONFIRM_FRACTION of it), EVERY one of its pairs within ±CROSS_GAIN_PAIR_FRACTION
+    of that shift and the pairs without it at most CROSS_GAIN_OTHERS_FRACTION of it (a sensitivity
+    moves its own pairs alike and no other; a change of the structure or of the sources moves several
+    points, so the point's pairs by different amounts and the other pairs too), and at least
+    ``cross_gain_min_agreement`` of its cells within ±CROSS_GAIN_CELL_TOLERANCE_DB of their pair's
+    shift (a gain moves every frequency alike, a spall's impacts only the cells they dominate)."""
+    own, others, agreeing, _n, deviation = v
+    if expected_db is None:
+        sized = abs(own) > settings.cross_gain_db
+    else:
+        sized = own * expected_db > 0 and abs(own - expected_db) <= CROSS_GAIN_CONFIRM_FRACTION * abs(expected_db)
+    return (sized and deviation <= CROSS_GAIN_PAIR_FRACTION * abs(own)
+            and not others > CROSS_GAIN_OTHERS_FRACTION * abs(own) and agreeing >= settings.cross_gain_min_agreement)
+
+
 def gain_verdicts(shifts, settings):
-    """The points of one window set's ``pair_shifts`` that are a gain finding, with their
-    ``point_shifts`` entry: the point's own shift beyond ±``cross_gain_db`` (one point's sensitivity
-    moves its own pairs), the pairs without it at most CROSS_GAIN_OTHERS_FRACTION of that (a change
-    of the structure or of the sources moves them too), and at least ``cross_gain_min_agreement`` of
-    its cells within ±CROSS_GAIN_CELL_TOLERANCE_DB of their pair's shift (a gain moves every
-    frequency alike, a spall's impacts only the cells they dominate)."""
+    """The points of one window set's ``pair_shifts`` that are a gain finding (``one_point_moved``),
+    with their ``point_shifts`` entry."""
+    return {p: v for p, v in point_shifts(shifts).items() if one_point_moved(v, settings)}
+
+
+def gain_confirmations(spectra, reference, candidates, settings):
+    """The octave-band rule's gain candidates judged by the transmissibility of the same window set:
+    ``candidates`` {point: {axis: (factor, spread dB, bands, detail)}} (``SensorCheck.gain_candidates``),
+    ``spectra`` the set's ``transfer_spectra``, ``reference`` a ``transfer_reference``. A candidate is
+    a finding when that axis's pairs (``pair_shifts`` on that axis alone; on every axis where fewer than
+    2 of its pairs hold ``cross_gain_min_cells`` coherent cells on it) moved with the factor
+    (``one_point_moved`` with expected_db = 20·log10 factor): a sensitivity scales the channel's
+    transmissibility to every other point by exactly its factor; a machine that vibrates more
+    broadband (a rough track, a growing fault) moves the source, not the transfer functions, so the
+    transmissibility at coherent frequencies stays, or moves several points. Returns {point: detail}:
+    the confirmed candidate's detail with the transmissibility's, or, where no pair can be judged on
+    any axis, the detail alone (the octave-band rule decides); rejected candidates are absent."""
     st = settings
-    return {p: v for p, v in point_shifts(shifts).items()
-            if abs(v[0]) > st.cross_gain_db and not v[1] > CROSS_GAIN_OTHERS_FRACTION * abs(v[0])
-            and v[2] >= st.cross_gain_min_agreement}
+    shifts = {}
+
+    def judged(axis):
+        if axis not in shifts:
+            shifts[axis] = point_shifts(pair_shifts(spectra, reference, st.cross_gain_min_coherence,
+                                                    st.cross_gain_min_cells, axis=axis))
+        return shifts[axis]
+
+    out = {}
+    for p, cands in candidates.items():
+        unjudged = None
+        for axis, (factor, _spread, _bands, detail) in sorted(cands.items()):
+            v, where = judged(axis).get(p), 'that axis'
+            if v is None:
+                v, where = judged(None).get(p), 'all axes'
+            if v is None:
+                unjudged = unjudged or f'{detail}; transmissibility not judged (too few coherent frequencies)'
+            elif one_point_moved(v, st, 20.0 * np.log10(factor)):
+                out[p] = (f'{detail}; transmissibility to {v[3]} other points {v[0]:+.1f} dB on {where}, '
+                          f'every pair within ±{v[4]:.1f} dB of it')
+                break
+        else:
+            if unjudged:
+                out[p] = unjudged
+    return out
 
 
 class TransferGainCheck:
@@ -157,6 +226,7 @@ class TransferGainCheck:
         self._learnt = []            # transfer_spectra of the learnt window sets
         self._reference = None
         self._reference_cells = None  # (3, F): the cells some pair's reference is coherent on
+        self._reference_points = set()  # the points of the learnt sets
 
     @property
     def learning(self):
@@ -164,11 +234,16 @@ class TransferGainCheck:
 
     def check(self, checks, windows, rpm):
         """checks {point: SensorCheck}, windows {point: (3, n) m/s²} ending at the same grid time,
-        rpm: the motor speed. Returns {point: detail} (empty while learning)."""
+        rpm: the motor speed. Returns {point: detail} (empty while learning): the transmissibility
+        rule's findings on the unreferenced points, and the octave-band candidates it confirmed
+        (``gain_confirmations``). Once learnt, the points of the reference are ``gain_cross_checked``
+        (their octave-band gain is a candidate for this check); a set it cannot judge (fewer than 3
+        usable points, no speed) leaves the candidates to the octave-band rule alone."""
         st = self.settings
         usable = {p: windows[p] for p in sorted(checks) if checks[p].last_levels is not None and p in windows}
+        candidates = {p: checks[p].gain_candidates for p in usable if checks[p].gain_candidates}
         if len(usable) < 3 or not st.reference_windows or not (rpm and np.isfinite(rpm) and rpm > 0):
-            return {}
+            return {p: next(iter(c.values()))[3] for p, c in sorted(candidates.items())}
         if self.learning:
             spectra = transfer_spectra(usable, self.fs)
             if self._learnt and spectra[0] != self._learnt[0][0]:
@@ -177,16 +252,23 @@ class TransferGainCheck:
             if len(self._learnt) >= st.reference_windows:
                 self._reference, self._learnt = transfer_reference(self._learnt), []
                 self._reference_cells = coherent_cells(self._reference, st.cross_gain_min_coherence)
+                self._reference_points = set(spectra[0])
+                for p, chk in checks.items():
+                    chk.gain_cross_checked = p in self._reference_points
             return {}
-        if not any(checks[p].unreferenced for p in usable):
+        for p, chk in checks.items():
+            chk.gain_cross_checked = p in self._reference_points
+        if not candidates and not any(checks[p].unreferenced for p in usable):
             return {}
         spectra = transfer_spectra(usable, self.fs, cells=self._reference_cells)
+        out = gain_confirmations(spectra, self._reference, candidates, st) if candidates else {}
+        if not any(checks[p].unreferenced for p in usable):
+            return out
         shifts = pair_shifts(spectra, self._reference, st.cross_gain_min_coherence, st.cross_gain_min_cells)
-        out = {}
-        for p, (own, others, agreeing, n) in gain_verdicts(shifts, st).items():
+        for p, (own, others, agreeing, n, deviation) in gain_verdicts(shifts, st).items():
             if checks[p].unreferenced:
                 out[p] = (f'transmissibility to {n} other points {own:+.1f} dB against the reference (median over '
                           f'their coherent frequencies, {100 * agreeing:.0f} % of them within '
-                          f'±{CROSS_GAIN_CELL_TOLERANCE_DB:g} dB; the pairs without it {others:.1f} dB; no reference '
-                          f'at this speed), ×{10 ** (own / 20):.2f}')
+                          f'±{CROSS_GAIN_CELL_TOLERANCE_DB:g} dB; every pair within ±{deviation:.1f} dB of it; the '
+                          f'pairs without it {others:.1f} dB; no reference at this speed), ×{10 ** (own / 20):.2f}')
         return out
