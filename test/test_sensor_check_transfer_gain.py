@@ -126,7 +126,8 @@ def test_a_gain_beyond_the_learnt_speeds_is_found_on_that_point_only(ramp):  # n
     """Where the ramp has left the learnt bins (5.5 and 6.0 s: bin 159, no reference: the per-bin rule
     judges nothing), a gain 0.5 or 2.0 applied to one point's recorded window is a gain finding on
     that point alone, its shift within 1 dB of 20·log10 g; the healthy windows give none; where a bin
-    reference exists (3.0 s) the rule leaves the window to the per-bin rule."""
+    reference exists (3.0 s) the rule leaves the window to the per-bin rule (whose candidates it only
+    confirms, on that point)."""
     x, rpm = ramp
     checks, transfer = _checks_through_learning(x, rpm)
     learnt = set(checks['bearing_left']._reference)
@@ -139,8 +140,11 @@ def test_a_gain_beyond_the_learnt_speeds_is_found_on_that_point_only(ramp):  # n
             for p, chk in checks.items():
                 chk.on_window(end, windows[p], FS, speed)
             found = transfer.check(checks, windows, speed)
-            if end == 3.0 or point is None:
+            if point is None:
                 assert found == {}, (end, point, found)
+                continue
+            if end == 3.0:     # the per-bin rule's window: only its octave-band candidates, confirmed here
+                assert set(found) <= {point} and all('octave bands' in d for d in found.values()), found
                 continue
             assert list(found) == [point], (end, point, g, found)
             db = float(found[point].split(' dB')[0].split()[-1])
