@@ -154,8 +154,8 @@ class MonitorSession:
         return verdict
 
     def _cross_point_checks(self):
-        """Run the cross-point checks (polarity; noise and gain where a point has no reference at the speed) on
-        the newest grid window all live points share."""
+        """Run the cross-point checks (polarity; noise and gain where a point has no reference at the speed;
+        the confirmation of the octave-band gain candidates) on the newest grid window all live points share."""
         wins = {p: m.last_window for p, m in self.monitors.items() if m.last_window is not None}
         k = max((w[0] for w in wins.values()), default=None)
         if sum(w[0] >= k - 1 for w in wins.values()) < 3:

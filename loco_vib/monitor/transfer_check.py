@@ -1,5 +1,6 @@
-"""The sensor check's gain judged across points by frequency (transmissibility), where the per-bin
-rule has no reference for the window's speed.
+"""The sensor check's gain judged across points by frequency (transmissibility): alone where the
+per-bin rule has no reference for the window's speed, and as the confirmation of that rule's
+octave-band findings where it has one.
 
 A window set is the windows of the axle's points that end at the same grid time. Per pair of points
 (i, j) and axis, Welch's auto-spectra P_ii, P_jj and cross-spectrum P_ij give the coherence
@@ -23,8 +24,13 @@ CROSS_GAIN_OTHERS_FRACTION of it (a gain on one point moves only its own pairs, 
 least ``cross_gain_min_agreement`` of its cells lie within ±CROSS_GAIN_CELL_TOLERANCE_DB of their
 pair's shift. Only points whose per-bin rule had no reference for the window's speed
 (``SensorCheck.unreferenced``) are reported this way; where the per-bin rule has a reference its
-octave-band candidates are judged by the same conditions on the candidate's axis, with the octave
-factor in place of the ±``cross_gain_db`` (``gain_confirmations``). Why every pair: on
+octave-band candidates are judged by the same conditions on the candidate's axis, the shift on the
+octave factor's side and within ±CROSS_GAIN_CONFIRM_FRACTION of its dB in place of the
+±``cross_gain_db`` (``gain_confirmations``). Why half: a pure gain carried the factor within 0.13 dB
+(0.7 dB in the window across its onset) on a healthy 3200 rpm bag (a factor 0.5 and 1.45 on one
+point's samples, ``bench/bench_gain_evidence.py``), while on the false candidates of rough_track_section (the
+octaves ×1.43–1.47 after a change of track) the transmissibility on that axis had moved by −0.05
+and +0.01 dB. Why every pair: on
 outer_race_spall_growth (bench_scores, seed 11) the growing spall on bearing_left moved
 bearing_right's pairs at 2400 rpm by −3.2 … −4.6 dB to bearing_left and wheel_left but −0.2 …
 −0.6 dB to wheel_right (median −3.0 … −3.8 dB, the other pairs 1.0 … 1.9 dB): a gain ×0.65–0.71 to
