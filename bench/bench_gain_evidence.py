@@ -35,7 +35,8 @@ def _evidence(session, rows):
     st = next(iter(session.monitors.values())).sensor.settings
     spectra = transfer_spectra(usable, next(iter(session.monitors.values())).fs, cells=tg._reference_cells)
     shifts = {axis: point_shifts(pair_shifts(spectra, tg._reference, st.cross_gain_min_coherence,
-                                             st.cross_gain_min_cells, axis=axis)) for axis in (None, 0, 1, 2)}
+                                             st.cross_gain_min_cells, axis=axis))
+              for axis in (None, 0, 1, 2)}
     for p in usable:
         chk, rpm = session.monitors[p].sensor, same[p][2]
         b = chk._speed_bin(rpm)
@@ -43,7 +44,8 @@ def _evidence(session, rows):
         status = chk.status()
         for axis in range(3):
             row = {'k': int(k), 'point': p, 'axis': axis, 'rpm': float(rpm), 'faults': list(status.faults),
-                   'gain': status.details.get('gain'), 'all_axes': shifts[None].get(p), 'this_axis': shifts[axis].get(p)}
+                   'gain': status.details.get('gain'), 'all_axes': shifts[None].get(p),
+                   'this_axis': shifts[axis].get(p)}
             c = ref is not None and common_band_factor(chk.last_levels[2][axis], ref[2][axis], st.gain_band_min_share,
                                                        st.gain_min_bands)
             if c:
@@ -88,12 +90,14 @@ def main(argv=None):
     a = p.parse_args(argv)
     gain = (a.gain[0], float(a.gain[1]), float(a.gain[2])) if a.gain else None
     rows = run(a.bag, gain)
+    from loco_vib.monitor.sensor_check import SensorCheckSettings
+    limit_db = 20 * np.log10(SensorCheckSettings().gain_ratio)
     for r in rows:
-        if abs(r.get('factor_db', 0.0)) > 20 * np.log10(1.41) or (r['gain'] and r['axis'] == 0):
-            print(f"set {r['k']} {r['point']} axis {r['axis']} {r['rpm']:.0f} rpm: octaves "
-                  + (f"{r['factor_db']:+.2f} dB (spread {r['spread_db']:.2f}, {r['bands']} bands)" if 'factor_db' in r
-                     else '-') + f"; transmissibility this axis {_text(r['this_axis'])}, all axes {_text(r['all_axes'])}"
-                  + f"; found: {r['gain'] or 'no gain'}")
+        if abs(r.get('factor_db', 0.0)) > limit_db or (r['gain'] and r['axis'] == 0):
+            octaves = (f"{r['factor_db']:+.2f} dB (spread {r['spread_db']:.2f}, {r['bands']} bands)"
+                       if 'factor_db' in r else '-')
+            print(f"set {r['k']} {r['point']} axis {r['axis']} {r['rpm']:.0f} rpm: octaves {octaves}; "
+                  f"transmissibility this axis {_text(r['this_axis'])}, all axes {_text(r['all_axes'])}; found: {r['gain'] or 'no gain'}")
     own = [abs(r['this_axis'][0]) for r in rows if r['this_axis'] and not r['faults']]
     dev = [r['all_axes'][4] / abs(r['all_axes'][0]) for r in rows if r['all_axes'] and 'gain' in r['faults']]
     print(f'{len({r["k"] for r in rows})} window sets; per-axis |shift| on points without a finding: largest '

@@ -104,9 +104,9 @@ def test_a_point_whose_pairs_moved_by_different_amounts_is_no_gain():
     mine = [-3.65, -3.2, -0.33]                                   # its pairs, oriented towards it
     assert max(abs(d - own) for d in mine) == pytest.approx(2.87)  # one pair 0.9 of the shift away
     assert gain_verdicts(recorded, ST) == {}
-    one_factor = {**recorded, ('bearing_left', 'bearing_right'): (3.2, 24, 10), ('bearing_right', 'wheel_right'): (-3.2, 50, 37),
-                  ('bearing_left', 'wheel_left'): (0.0, 58, 19), ('bearing_left', 'wheel_right'): (0.0, 26, 12),
-                  ('wheel_left', 'wheel_right'): (0.0, 26, 24)}
+    one_factor = {**recorded, ('bearing_left', 'bearing_right'): (3.2, 24, 10),
+                  ('bearing_right', 'wheel_right'): (-3.2, 50, 37), ('bearing_left', 'wheel_left'): (0.0, 58, 19),
+                  ('bearing_left', 'wheel_right'): (0.0, 26, 12), ('wheel_left', 'wheel_right'): (0.0, 26, 24)}
     assert list(gain_verdicts(one_factor, ST)) == ['bearing_right']
 
 
