@@ -97,7 +97,8 @@ def main(argv=None):
             octaves = (f"{r['factor_db']:+.2f} dB (spread {r['spread_db']:.2f}, {r['bands']} bands)"
                        if 'factor_db' in r else '-')
             print(f"set {r['k']} {r['point']} axis {r['axis']} {r['rpm']:.0f} rpm: octaves {octaves}; "
-                  f"transmissibility this axis {_text(r['this_axis'])}, all axes {_text(r['all_axes'])}; found: {r['gain'] or 'no gain'}")
+                  f"transmissibility this axis {_text(r['this_axis'])}, all axes {_text(r['all_axes'])}; "
+                  f"found: {r['gain'] or 'no gain'}")
     own = [abs(r['this_axis'][0]) for r in rows if r['this_axis'] and not r['faults']]
     dev = [r['all_axes'][4] / abs(r['all_axes'][0]) for r in rows if r['all_axes'] and 'gain' in r['faults']]
     print(f'{len({r["k"] for r in rows})} window sets; per-axis |shift| on points without a finding: largest '
