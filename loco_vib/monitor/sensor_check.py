@@ -38,7 +38,7 @@ Per point, from the data alone (no ground truth), each finding with the rule tha
   6.1 dB at 3200 rpm but 3.95 dB for a cracked tooth at 4500 rpm (the former 4 dB called that a
   gain in 2 of 16 windows). 3.3 dB lies midway between 2.66 and 3.95: a margin of only 0.65 dB
   either side. That rule sees one channel only, so a machine that vibrates more broadband (a rougher
-  track, a growing fault) can pass it as one factor (axial ×1.43–1.47 on the shipped scenarios); in
+  track, a growing fault) can pass it as one factor (×1.41–1.72 on three shipped scenarios); in
   a session with ≥ 3 points its finding is therefore a candidate (``gain_candidates``) that the
   transmissibility of the same window set confirms or rejects
   (``transfer_check.gain_confirmations``: a sensitivity moves that channel's transmissibility to
