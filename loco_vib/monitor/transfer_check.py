@@ -27,14 +27,14 @@ pair's shift. Only points whose per-bin rule had no reference for the window's s
 octave-band candidates are judged by the same conditions on the candidate's axis, the shift on the
 octave factor's side and within ±CROSS_GAIN_CONFIRM_FRACTION of its dB in place of the
 ±``cross_gain_db`` (``gain_confirmations``). Why half: a pure gain carried the factor within
-0.13 dB (0.7 dB in the window across its onset) on a healthy 3200 rpm bag (a factor 0.5 and 1.45 on
+−0.13 … +0.67 dB (median +0.01 dB) on a healthy 3200 rpm bag (a factor 0.5 and 1.45 on
 one point's samples, ``bench/bench_gain_evidence.py``), while on the false candidates of
 rough_track_section (the octaves ×1.43–1.47 after a change of track) the transmissibility on that
 axis had moved by −0.05 and +0.01 dB. Why every pair: on
 outer_race_spall_growth (bench_scores, seed 11) the growing spall on bearing_left moved
-bearing_right's pairs at 2400 rpm by −3.2 … −4.6 dB to bearing_left and wheel_left but −0.2 …
+bearing_right's pairs at 2400 rpm by −3.0 … −6.5 dB to bearing_left and wheel_left but −0.2 …
 −0.6 dB to wheel_right (median −3.0 … −3.8 dB, the other pairs 1.0 … 1.9 dB): a gain ×0.65–0.71 to
-the former rule in 15 windows; its largest pair deviation was 0.83–0.88 of the median, against at
+the former rule in 15 windows; its largest pair deviation was 0.80–0.95 of the median, against at
 most 0.30 for a gain 0.5 on bearing_left over acceleration_run (1.91 dB of 6.3; the healthy drift of
 the pairs, which a gain does not change): 0.5 lies between (the same half as the other pairs').
 The numbers behind the other limits (bench_sensors ``transfer``,
