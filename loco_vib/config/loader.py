@@ -9,7 +9,23 @@ from . import schema as S
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads 2.1e11 as a float (YAML 1.1 would need 2.1e+11)."""
+    """SafeLoader that reads 2.1e11 as a float (YAML 1.1 would need 2.1e+11) and refuses a key given
+    twice in one mapping (PyYAML keeps the last one silently: `duration_s: 2 ... duration_s: 3`)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == 'tag:yaml.org,2002:merge':      # `<<:` merges may be overridden, by design
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                duplicate = key in seen
+            except TypeError:                                   # unhashable: the base class says so
+                continue
+            if duplicate:
+                raise yaml.constructor.ConstructorError(None, None, f'duplicate key {key!r}', key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(

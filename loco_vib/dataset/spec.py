@@ -124,7 +124,14 @@ def _axis_values(name, value):
                 count = 0 if span < 0 else f'more than {MAX_RUNS}'
                 raise SpecError(f'{where}: range gives {count} values (need 1..{MAX_RUNS})')
             values = [start + k * step for k in range(math.floor(span) + 1)]
-        if all(isinstance(x, int) for x in (value['start'], value['stop'], value.get('step', 1))) and \
+        spec = SPECS_BY_NAME.get(name)
+        if spec is not None and type(spec.default) is int:      # an integer setting (a polygon's order)
+            odd = next((v for v in values if not float(v).is_integer()), None)
+            if odd is not None:
+                raise SpecError(f'{where}: the range gives {odd:g}, not an integer ({name} is an integer '
+                                'setting: give integer start, stop and step)')
+            values = [int(v) for v in values]
+        elif all(isinstance(x, int) for x in (value['start'], value['stop'], value.get('step', 1))) and \
                 all(float(v).is_integer() for v in values):
             values = [int(v) for v in values]
     elif isinstance(value, list):

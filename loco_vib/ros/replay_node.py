@@ -41,6 +41,7 @@ from std_srvs.srv import Trigger
 
 from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_context
 from loco_vib.ros.params import declare_specs
+from loco_vib.ros.topic_qos import rclpy_qos
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
 from loco_vib.bag import BagError, open_bag
@@ -139,8 +140,9 @@ class ReplayNode(Node):
         self._clock_pub = None
         if self.publish_clock:
             from rosgraph_msgs.msg import Clock
-            self._clock_pub = self.create_publisher(Clock, CLOCK.name, QoSProfile(
-                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE))
+            # the catalogue's offer, as the simulator's /clock (transient local): a subscriber written
+            # for the live simulator's clock gets the replay's too
+            self._clock_pub = self.create_publisher(Clock, CLOCK.name, rclpy_qos(CLOCK))
             self._clock_period_s = 1.0 / v['clock_rate_hz']
             encode_clock(0)  # builds rosbags' typestore now, not at the first /clock of the playback
         gc.freeze()  # start-up objects stay: no full collector passes over them during playback

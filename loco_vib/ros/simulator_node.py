@@ -10,7 +10,7 @@ Topics (relative; with no namespace they resolve to ``/loco_vib/...``):
                            '<node>: faults' (ground truth, current values) and, with a scenario,
                            '<node>: scenario' once per second of simulation time, stamped with it
 Services: ~/pause (std_srvs/SetBool), ~/reset (std_srvs/Trigger).
-Parameters: every entry of loco_vib.sim.settings.SETTING_SPECS plus NODE_SPECS below.
+Parameters: every entry of loco_vib.sim.settings.SETTING_SPECS plus loco_vib.sim.settings.node_specs (the node's own parameters).
 Every block goes through the config's sensor chain (loco_vib.sim.sensors) after the integrator:
 the published accelerations are what the accelerometer and DAQ deliver; a point's message is left
 out while its sensor drops out or loses the block, and its stamps carry the channel's time offset.
@@ -57,18 +57,16 @@ from loco_vib.ros.node_main import StartupError, spin_until_shutdown
 from loco_vib.sim.blas import limit_blas_threads
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
-from loco_vib.config.limits import BLOCK_SIZE, SAMPLE_RATE_HZ, SEED
 from loco_vib.sim.run import block_stamp_ns, level_values, start_run, truth_statuses
 from loco_vib.sim.scenario import ScenarioError, ScenarioPlayer, load_scenario
 from loco_vib.sim.sensors import SensorChain
-from loco_vib.sim.settings import SETTING_SPECS, SettingSpec
+from loco_vib.sim.settings import RELIABLE_DEPTH, SETTING_SPECS, node_specs
 
 NODE_NAME = 'loco_vib_simulator'
 QUEUE_BLOCKS = 2
 OVERRUN_FRACTION = 0.5      # a block later than this fraction of its period counts as an overrun
 DIAGNOSTICS_PERIOD_S = 1.0
 ERROR_HOLD_S = 5.0          # how long a divergence keeps the realtime status at ERROR
-RELIABLE_DEPTH = 50
 NS_PER_S = 1_000_000_000
 
 
@@ -79,30 +77,6 @@ def default_config_path():
         return core_default()
     except ConfigError:
         return str(Path(__file__).resolve().parents[2] / 'config' / 'crh_default.yaml')
-
-
-def node_specs(config_default, seed_default=0):
-    """Parameters of the node itself (not simulation settings)."""
-    return (
-        SettingSpec('real_time_factor', 1.0,
-                    'Simulation time per wall-clock time; 0 = as fast as possible', '1', 0.0, 1000.0),
-        SettingSpec('sample_rate_hz', 20000.0, 'Output sample rate (start-up only)', 'Hz', SAMPLE_RATE_HZ.lo,
-                    SAMPLE_RATE_HZ.hi, read_only=True),
-        SettingSpec('block_size', 1000, 'Samples per published block (start-up only)', 'samples', BLOCK_SIZE.lo,
-                    BLOCK_SIZE.hi, read_only=True),
-        SettingSpec('seed', seed_default, 'Seed of the random excitation, used at start-up and by ~/reset', '',
-                    SEED.lo, SEED.hi),
-        SettingSpec('publish_clock', False, 'Publish the simulation time on /clock', ''),
-        SettingSpec('reliable_streams', False,
-                    'Stream QoS: false = sensor data (best effort, depth 5), true = reliable depth '
-                    f'{RELIABLE_DEPTH} (start-up only)', '', read_only=True),
-        SettingSpec('config', config_default, 'Model configuration file (YAML), start-up only', '',
-                    read_only=True),
-        SettingSpec('scenario', '', 'Scenario file (YAML) played from the first block; empty = none '
-                    '(start-up only)', '', read_only=True),
-        SettingSpec('scenario_loop', False, 'At the end of the scenario start it again (seed + pass) '
-                    'instead of holding its final state', ''),
-    )
 
 
 def load_simulator_class():

@@ -151,9 +151,11 @@ def mapping_from_dict(doc, source='mapping'):
     """PipelineMapping from the parsed YAML document; MappingError names the field."""
     if not isinstance(doc, dict):
         raise MappingError(f'{source}: must be a mapping with status_name and faults')
-    name = doc.get('status_name')
-    if not isinstance(name, str) or not name:
+    if 'status_name' not in doc:
         raise MappingError(f'{source}: status_name: missing (a string with {{point}})')
+    name = doc['status_name']
+    if not isinstance(name, str) or not name:
+        raise MappingError(f'{source}: status_name: must be a string with {{point}}, got {name!r}')
     faults = doc.get('faults')
     if not isinstance(faults, dict) or not faults:
         raise MappingError(f'{source}: faults: missing (fault kind -> {{key, warn, alarm}})')
@@ -170,6 +172,12 @@ def mapping_from_dict(doc, source='mapping'):
             raise MappingError(f'{where}: unknown field {sorted(unknown)[0]!r} (key, warn, alarm, only_if)')
         warn = _strings(spec.get('warn', ['warn']), f'{where}.warn')
         alarm = _strings(spec.get('alarm', ['alarm']), f'{where}.alarm')
+        if spec['key'] == LEVEL_KEY:        # the level takes only these values: another one would never match
+            for field, values in (('warn', warn), ('alarm', alarm)):
+                wrong = [v for v in values if v not in LEVEL_NAMES.values()]
+                if wrong:
+                    raise MappingError(f'{where}.{field}: {wrong[0]!r} is no status level (key {LEVEL_KEY} is one '
+                                       f'of {", ".join(LEVEL_NAMES.values())})')
         if set(warn) & set(alarm):
             raise MappingError(f'{where}: {sorted(set(warn) & set(alarm))[0]!r} is both warn and alarm')
         out[kind] = FaultKey(spec['key'], warn, alarm, *_only_if(spec.get('only_if'), f'{where}.only_if'))
@@ -181,14 +189,5 @@ def mapping_from_dict(doc, source='mapping'):
 
 def load_mapping(path):
     """PipelineMapping from a YAML file; MappingError (one line) for a missing or broken file."""
-    import yaml
-    try:
-        with open(path, encoding='utf-8') as f:
-            doc = yaml.safe_load(f)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MappingError(f'{path}: cannot read ({getattr(exc, "strerror", None) or exc})') from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        where = f' line {mark.line + 1}' if mark else ''
-        raise MappingError(f'{path}:{where} not valid YAML ({getattr(exc, "problem", exc)})') from None
-    return mapping_from_dict(doc, str(path))
+    from loco_vib.config.loader import read_yaml_file
+    return mapping_from_dict(read_yaml_file(path, MappingError), str(path))   # the loaders' one YAML reader

@@ -7,7 +7,7 @@ turns them into options; the integrator reads the validated ``SimulationSettings
 import re
 from dataclasses import dataclass, field, replace
 
-from ..config.limits import finite_number
+from ..config.limits import BLOCK_SIZE, SAMPLE_RATE_HZ, SEED, finite_number
 
 TRACK_IRREGULARITY_LEVELS = ('none', 'german_low', 'german_high')
 
@@ -239,6 +239,34 @@ class SpecLimits:
         names = {f.name for f in fields(cls)}
         n = len(cls.PREFIX)
         return cls(**{k[n:]: v for k, v in values.items() if k.startswith(cls.PREFIX) and k[n:] in names})
+
+
+RELIABLE_DEPTH = 50          # history depth of the node's streams with reliable_streams
+
+
+def node_specs(config_default, seed_default=0):
+    """Parameters of the simulator node itself, not simulation settings (so not scriptable in a
+    scenario); here, without ROS, so that the scenario loader can say so."""
+    return (
+        SettingSpec('real_time_factor', 1.0,
+                    'Simulation time per wall-clock time; 0 = as fast as possible', '1', 0.0, 1000.0),
+        SettingSpec('sample_rate_hz', 20000.0, 'Output sample rate (start-up only)', 'Hz', SAMPLE_RATE_HZ.lo,
+                    SAMPLE_RATE_HZ.hi, read_only=True),
+        SettingSpec('block_size', 1000, 'Samples per published block (start-up only)', 'samples', BLOCK_SIZE.lo,
+                    BLOCK_SIZE.hi, read_only=True),
+        SettingSpec('seed', seed_default, 'Seed of the random excitation, used at start-up and by ~/reset', '',
+                    SEED.lo, SEED.hi),
+        SettingSpec('publish_clock', False, 'Publish the simulation time on /clock', ''),
+        SettingSpec('reliable_streams', False,
+                    'Stream QoS: false = sensor data (best effort, depth 5), true = reliable depth '
+                    f'{RELIABLE_DEPTH} (start-up only)', '', read_only=True),
+        SettingSpec('config', config_default, 'Model configuration file (YAML), start-up only', '',
+                    read_only=True),
+        SettingSpec('scenario', '', 'Scenario file (YAML) played from the first block; empty = none '
+                    '(start-up only)', '', read_only=True),
+        SettingSpec('scenario_loop', False, 'At the end of the scenario start it again (seed + pass) '
+                    'instead of holding its final state', ''),
+    )
 
 
 def validate_setting(name, value):
