@@ -37,8 +37,10 @@ def generate_launch_description():
         Node(package='loco_vib', executable='loco-vib',      # axle namespaces: <namespace>/axle<i>
              arguments=['sim', '--axles', LaunchConfiguration('axles'), '--namespace', namespace],
              parameters=[params_file], output='screen', condition=IfCondition(multi_axle)),
+        # the settings for simulator data (README, Monitor): without a baseline a healthy simulated
+        # bearing shows its N*f_cage lines as outer-race alarms
         Node(package='loco_vib', executable='monitor', name='loco_vib_monitor', namespace=namespace,
-             output='screen'),
+             parameters=[{'demod_band': 'resonance', 'baseline_windows': 10}], output='screen'),
         Node(package='loco_vib', executable='recorder', name='loco_vib_recorder', namespace=namespace,
              parameters=[{'output': LaunchConfiguration('bag_dir')}], output='screen',
              condition=IfCondition(LaunchConfiguration('record'))),

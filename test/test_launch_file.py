@@ -59,3 +59,22 @@ def test_launch_file_names_only_what_the_package_provides():
     # checks the installed copies)
     assert "os.path.join(share, 'config', 'simulator.yaml')" in LAUNCH.read_text()
     assert (REPO / 'config' / 'simulator.yaml').exists()
+
+
+def test_launch_monitor_uses_the_settings_for_simulator_data():
+    """The launch file's monitor sees only the simulator: it must run as the README says to on
+    simulator data (demod_band resonance and a healthy baseline), as `make demo` does; it ran with the
+    defaults (kurtogram, no baseline), and a healthy simulator then shows outer-race alarms (n43)."""
+    from loco_vib.ros.monitor_node import MONITOR_SPECS
+    from loco_vib.monitor.report import parse_demod_band
+    tree = ast.parse(LAUNCH.read_text())
+    mon = next(n for n in _calls(tree, 'Node') if _kw(n, 'executable').value == 'monitor')
+    params = _kw(mon, 'parameters')
+    assert params is not None, 'the monitor gets no parameters'
+    values = {k.value: v.value for k, v in zip(params.elts[0].keys, params.elts[0].values)}
+    assert values['demod_band'] == 'resonance' and parse_demod_band(values['demod_band']) == 'resonance'
+    specs = {s.name: s for s in MONITOR_SPECS}
+    assert set(values) <= set(specs)
+    for name, value in values.items():         # each a valid start-up value of the node's own parameter
+        assert type(value) is type(specs[name].default), name
+    assert 0 < values['baseline_windows'] <= specs['baseline_windows'].max
