@@ -7,6 +7,12 @@
   winning, in scenario files, machine files, dataset SPECs and score mapping files.
 - The score mapping file was read by a second YAML reader; `status_name: 5` said "missing", and a
   `key: level` entry with a value the level never takes (`alarm: [erorr]`) was accepted and never matched.
+- A scenario naming a parameter of the simulator node (`sample_rate_hz`, `real_time_factor`, `seed`)
+  was told "unknown setting (see `loco-vib param list`)", which lists them.
+- A dataset range on an integer setting with a fractional step named its integer start as the culprit.
+- `ros2 param set NODE speed_rpm 3000` (an INTEGER) was refused without naming the parameter.
+- `simulator -p config:=FILE` with a broken file printed the exception's class name.
+- `dataset --quiet` printed Dask's four-line port warning when another cluster held port 8787.
 """
 import time
 from pathlib import Path
@@ -142,3 +148,64 @@ def test_dataset_range_of_an_integer_setting():
                                     'integer setting: give integer start, stop and step)'), info.value
     spec = parse_spec({'base': {'duration_s': 1}, 'sweep': {order: {'start': 18.0, 'stop': 24.0, 'step': 2.0}}})
     assert sorted(r.swept[order] for r in spec.runs) == [18, 20, 22, 24]
+
+
+# --- `ros2 param set NODE speed_rpm 3000` --------------------------------------------------------------
+
+def test_an_integer_for_a_double_parameter_is_taken_as_the_number(graph):
+    """`ros2 param set /loco_vib_simulator speed_rpm 3000` sends an INTEGER; rclpy refused it with
+    "Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'" (naming no parameter). The
+    number is meant; ranges still hold, and an integer parameter still refuses a double."""
+    sim = graph.start(['simulator'], env={'LOCO_VIB_FAKE_SIM': '1'}, name='sim_int')
+    graph.wait_for_service('/loco_vib_simulator/set_parameters', timeout=60, process=sim)
+    (ok,) = graph.set_parameters('/loco_vib_simulator', {'speed_rpm': 3000})
+    assert ok.successful, ok.reason
+    value = graph.get_parameters('/loco_vib_simulator', ['speed_rpm'])['speed_rpm']
+    assert value == 3000.0 and isinstance(value, float)
+    (high,) = graph.set_parameters('/loco_vib_simulator', {'speed_rpm': 9000})
+    assert not high.successful and 'speed_rpm' in high.reason and '4500' in high.reason, high.reason
+    (order,) = graph.set_parameters('/loco_vib_simulator', {'fault.wheel_left.polygon_order': 22.5})
+    assert not order.successful
+    assert sim.alive
+    sim.stop()
+
+
+def test_simulator_with_a_broken_config_is_one_line(tmp_path):
+    """`simulator --ros-args -p config:=FILE` with a broken file said `config FILE: ConfigError: FILE: ...`."""
+    import os
+    import subprocess
+    import sys
+    domain = DOMAIN + 1 + int(os.environ.get('LOCO_VIB_TEST_DOMAIN_OFFSET', '0'))
+    text = (ROOT / 'config' / 'crh_default.yaml').read_text()
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text(text.replace('materials:', 'materials:\n  extra_key: 1', 1))
+    missing = tmp_path / 'missing.yaml'
+    for path in (broken, missing):
+        r = subprocess.run([str(Path(sys.prefix) / 'bin' / 'simulator'), '--ros-args', '-p', f'config:={path}'],
+                           capture_output=True, text=True, timeout=300,
+                           env={**os.environ, 'ROS_DOMAIN_ID': str(domain)})
+        assert r.returncode == 2 and 'Traceback' not in r.stderr, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and 'ConfigError' not in lines[0], r.stderr
+        assert lines[0] == f'simulator: config {path}: ' + ('materials.extra_key: must be a mapping, got int'
+                                                            if path == broken else 'file not found')
+
+
+def test_dataset_quiet_is_quiet_when_another_dask_cluster_holds_its_port(tmp_path):
+    """With port 8787 taken (another Dask cluster, a second sweep), `dataset --quiet` printed Dask's
+    four-line "UserWarning: Port 8787 is already in use ..." on stderr."""
+    import socket
+    holder = socket.socket()
+    try:
+        holder.bind(('', 8787))
+        holder.listen()
+    except OSError:
+        pass                                  # someone holds it already: the same situation
+    try:
+        spec = tmp_path / 'spec.yaml'
+        spec.write_text('base: {duration_s: 0.1}\nseeds: 1\noutputs: [bag]\n')
+        r = cli_process.run_cli('dataset', spec, '--out', tmp_path / 'ds', '--workers', '1', '--quiet', timeout=600)
+    finally:
+        holder.close()
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == '', r.stderr

@@ -16,6 +16,7 @@ def _node_spec(name):
     (SPECS_BY_NAME['fault.gear.tooth_crack_loss'], '0 to 0.9'),
     (SPECS_BY_NAME['sensor.bearing_left.gain'], '0 to 10'),
     (SPECS_BY_NAME['excitation.track_irregularity'], 'one of: none|german_low|german_high'),
+    (_node_spec('seed'), '0 to 2147483647'),                             # an integer's limits whole (was 2.14748e+09)
 ])
 def test_constraints_text_names_the_limits_and_a_real_unit(spec, text):
     assert descriptor_for(spec).additional_constraints == text

@@ -12,6 +12,7 @@ import os
 import shutil
 import sys
 import time
+import warnings
 
 from ..outputs import output_directory
 from . import manifest as mf
@@ -81,8 +82,12 @@ def _client(workers, scheduler):
             return Client(scheduler, timeout='10s'), None
         except (OSError, TimeoutError) as exc:
             raise SweepError(f'--scheduler {scheduler}: cannot connect ({exc})') from None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR, env=WORKER_ENV)
+    with warnings.catch_warnings():
+        # no dashboard, but the scheduler's HTTP routes still try port 8787 and warn in four lines when
+        # another Dask cluster holds it (then take a free port): noise on a --quiet run
+        warnings.filterwarnings('ignore', message='Port 8787 is already in use', category=UserWarning)
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR, env=WORKER_ENV)
     return Client(cluster), cluster
 
 

@@ -11,6 +11,7 @@ The validation callback is registered *before* the parameters are declared, so s
 refused value comes back with a reason naming the parameter and the violated limit.
 """
 
+from rclpy.parameter import Parameter
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 
@@ -54,7 +55,8 @@ def descriptor_for(spec):
     if spec.max is not None and spec.min is None:
         constraints.append(f'<= {spec.max:g} {unit}'.strip())
     if spec.min is not None and spec.max is not None:
-        constraints.append(f'{spec.min:g} to {spec.max:g} {unit}'.strip())
+        lo, hi = (str(v) if ptype is int else f'{v:g}' for v in (spec.min, spec.max))   # a seed's 2147483647 whole
+        constraints.append(f'{lo} to {hi} {unit}'.strip())
     if spec.choices:
         constraints.append('one of: ' + '|'.join(spec.choices))
     d.additional_constraints = '; '.join(constraints)
@@ -66,6 +68,27 @@ def check_flag(flag, spec, value, *, lo_open=False, error=SettingError):
     range before the node starts, the message naming the flag (``--rate: must be <= 1000, got 5000``).
     lo_open: refuse spec.min itself (a flag given as 0 where the parameter's 0 means "off")."""
     return number_in_range(flag, value, spec.min, spec.max, lo_open=lo_open, unit=spec.shown_unit, error=error)
+
+
+def _accept_integers_for_doubles(node):
+    """`ros2 param set NODE speed_rpm 3000` sends an INTEGER, which rclpy refuses for a DOUBLE
+    parameter without naming it ("Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'"):
+    the number is meant, and exact as a double below 2**53. One pre-set callback per node (rclpy
+    concatenates the lists that several of them return)."""
+    if getattr(node, '_loco_vib_integers_as_doubles', False):
+        return
+
+    def integers_as_doubles(parameters):
+        out = []
+        for p in parameters:
+            if p.type_ == Parameter.Type.INTEGER and abs(p.value) < 2 ** 53 and node.has_parameter(p.name) \
+                    and node.describe_parameter(p.name).type == ParameterType.PARAMETER_DOUBLE:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            out.append(p)
+        return out
+
+    node.add_pre_set_parameters_callback(integers_as_doubles)
+    node._loco_vib_integers_as_doubles = True
 
 
 def declare_specs(node, specs, on_change=None):
@@ -89,6 +112,7 @@ def declare_specs(node, specs, on_change=None):
                 return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
+    _accept_integers_for_doubles(node)
     node.add_on_set_parameters_callback(validate)
     for spec in specs:
         node.declare_parameter(spec.name, spec.default, descriptor_for(spec))

@@ -50,6 +50,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import SetBool, Trigger
 
 from loco_vib import topics
+from loco_vib.config import ConfigError
 from loco_vib.ros import messages
 from loco_vib.topics.cdr import AccelBlockEncoder
 from loco_vib.ros.topic_qos import rclpy_qos
@@ -185,6 +186,9 @@ class SimulatorNode(Node):
             shared = {'bases': bases} if bases is not None else {}
             return cls.from_config_file(self.config_path, sample_rate_hz=self.sample_rate_hz, seed=self._seed,
                                         **shared)
+        except ConfigError as exc:          # one line naming the field (and the file when it is unreadable)
+            text = str(exc).removeprefix(f'{self.config_path}: ')
+            raise StartupError(f'config {self.config_path}: {text}') from None
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise StartupError(f'config {self.config_path}: {type(exc).__name__}: {exc}') from exc
 
