@@ -209,3 +209,51 @@ def test_dataset_quiet_is_quiet_when_another_dask_cluster_holds_its_port(tmp_pat
         holder.close()
     assert r.returncode == 0, r.stderr
     assert r.stderr == '', r.stderr
+
+
+# --- the monitor at a stream's start -------------------------------------------------------------------
+
+def test_monitor_names_no_dropout_on_a_point_whose_first_block_is_still_coming(graph):
+    """Replaying a bag into the monitor (`replay --clock`, monitor with use_sim_time) gave
+    "STALE no data received; sensor alarm: dropout" on three points at the first status: one point's
+    first block had arrived a tick before theirs. A point never heard from is a dropout once the others'
+    data has flowed for stale_timeout_s (as a point that went silent), not at the first tick."""
+    import numpy as np
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import PointCloud2
+    from ros_harness import SENSOR_QOS
+    from loco_vib.ros.messages import accel_block_to_pointcloud2
+    points = ['bearing_left', 'bearing_right', 'wheel_left']
+    mon = graph.start(['monitor', '--ros-args', '-r', '__ns:=/start', '-p', f'points:=[{",".join(points)}]',
+                       '-p', 'speed_rpm:=3000.0', '-p', 'stale_timeout_s:=2.0'], name='mon_start')
+    graph.wait_for_node('/start/loco_vib_monitor', timeout=60, process=mon)
+    pubs = {p: graph.node.create_publisher(PointCloud2, f'/start/loco_vib/accel/{p}', SENSOR_QOS) for p in points[:2]}
+    graph.wait_until(lambda: all(pub.get_subscription_count() > 0 for pub in pubs.values()), 30,
+                     'the monitor subscribes', process=mon)
+    diag = graph.subscribe('/diagnostics', DiagnosticArray)
+    rng = np.random.default_rng(2)
+    t0 = 1_700_000_000_000_000_000
+
+    def send(point, k):
+        pubs[point].publish(accel_block_to_pointcloud2(point, t0 + k * 50_000_000, 20000.0,
+                                                       rng.normal(size=(1000, 3)).astype(np.float32)))
+    for k in range(12):                  # 0.6 s: bearing_right's first block is late, wheel_left never comes
+        send('bearing_left', k)
+        time.sleep(0.05)
+    for k in range(12, 72):              # 3 s of both
+        send('bearing_left', k)
+        send('bearing_right', k)
+        time.sleep(0.05)
+
+    def faults(point):
+        out = []
+        for msg in diag.messages:
+            for st in msg.status:
+                if st.name == f'loco_vib_monitor: {point}':
+                    out.append({kv.key: kv.value for kv in st.values}.get('sensor.fault'))
+        return out
+    graph.wait_until(lambda: 'dropout' in faults('wheel_left'), 30, 'wheel_left named a dropout', process=mon)
+    assert 'dropout' not in faults('bearing_right'), faults('bearing_right')
+    assert mon.alive
+    mon.stop()
+    diag.destroy()

@@ -179,6 +179,7 @@ class MonitorNode(Node):
         self.errors = {p: 0 for p in self.points}
         self.malformed_reported = {p: 0 for p in self.points}
         self.last_rx_wall = {p: None for p in self.points}
+        self._first_rx_wall = None     # wall time of the first block on any point
         self.last_status = {}
         self._last_report = {}         # point -> wall time of its last window report
         self._speed_msgs = 0
@@ -215,6 +216,8 @@ class MonitorNode(Node):
 
     def _on_accel(self, point, msg):
         self.last_rx_wall[point] = time.monotonic()
+        if self._first_rx_wall is None:
+            self._first_rx_wall = self.last_rx_wall[point]
         stream = self.streams[point]
         try:
             try:
@@ -277,11 +280,14 @@ class MonitorNode(Node):
 
     def _stale_status(self, point, rx, now):
         """STALE: nothing received for stale_timeout_s of wall time. A sensor dropout alarm while another
-        point's data flows (a dead channel, also one never heard from); with every point silent (no
-        stream yet, or the stream has stopped) the channel is not judged."""
+        point's data flows (a dead channel, also one never heard from once the others' data has flowed
+        for stale_timeout_s: at a stream's start one point's first block comes a tick before another's);
+        with every point silent (no stream yet, or the stream has stopped) the channel is not judged."""
         msg = 'no data received' if rx is None else f'no data for {now - rx:.1f} s'
         values = {'malformed_blocks': self.streams[point].malformed}
-        if any(r is not None and now - r <= self.stale_timeout_s for q, r in self.last_rx_wall.items() if q != point):
+        silent_since = rx if rx is not None else self._first_rx_wall
+        if silent_since is not None and now - silent_since > self.stale_timeout_s and \
+                any(r is not None and now - r <= self.stale_timeout_s for q, r in self.last_rx_wall.items() if q != point):
             msg += '; sensor alarm: dropout'
             values.update({'sensor.state': 'alarm', 'sensor.fault': 'dropout'})
         return diagnostic_status(f'{NODE_NAME}: {point}', STALE, msg, hardware_id=point, values=values)
