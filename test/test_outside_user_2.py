@@ -13,6 +13,8 @@
 - `ros2 param set NODE speed_rpm 3000` (an INTEGER) was refused without naming the parameter.
 - `simulator -p config:=FILE` with a broken file printed the exception's class name.
 - `dataset --quiet` printed Dask's four-line port warning when another cluster held port 8787.
+- The monitor named a dropout on a point whose first block came a tick after another point's.
+- `analyze`/`score --sensor-check` took four internal limits the node has no parameter for.
 """
 import time
 from pathlib import Path
@@ -257,3 +259,15 @@ def test_monitor_names_no_dropout_on_a_point_whose_first_block_is_still_coming(g
     assert mon.alive
     mon.stop()
     diag.destroy()
+
+
+def test_sensor_check_options_are_the_nodes_parameters():
+    """`analyze --sensor-check gain_min_bands=5` was taken (an internal limit of the check), while the
+    node has no `sensor_check.gain_min_bands` parameter (a `-p` of it is ignored by rclpy): the option
+    and the parameter must name the same limits (README: "as the node's sensor_check.<LIMIT> parameter")."""
+    from loco_vib.ros.monitor_node import MONITOR_SPECS
+    declared = sorted(s.name[len('sensor_check.'):] for s in MONITOR_SPECS if s.name.startswith('sensor_check.'))
+    r = cli_process.run_cli('analyze', SAMPLE, '--sensor-check', 'gain_min_bands=5', timeout=300)
+    line = one_line(r, 'analyze')
+    assert line == ("loco-vib analyze: --sensor-check 'gain_min_bands=5': need LIMIT=VALUE, LIMIT one of "
+                    + ', '.join(declared))

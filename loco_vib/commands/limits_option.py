@@ -1,21 +1,23 @@
 """The ``--sensor-check LIMIT=VALUE`` and ``--long-record LIMIT=VALUE`` options of the commands that
 run the monitor's core offline (``loco-vib analyze``, ``loco-vib score --reference``): one parser for
-every table of the monitor's limits. Each table is a ``SpecLimits`` class whose ``PREFIX`` and
-``SPECS`` are also the monitor node's parameters (``sensor_check.*``: ``SENSOR_CHECK_SPECS``,
-``long_record.*``: ``LONG_RECORD_SPECS``), so an option and a parameter take the same names, ranges
-and errors."""
+every table of the monitor's limits. Each table is a ``SpecLimits`` class (``PREFIX``, ``SPECS``);
+an option takes exactly the monitor node's parameters of it (``sensor_check.*``:
+``SENSOR_CHECK_SPECS``, ``long_record.*``: ``LONG_RECORD_SPECS``), so an option and a parameter take
+the same names, ranges and errors."""
 from dataclasses import dataclass
 
-from loco_vib.monitor.long_record import LongRecordSettings
-from loco_vib.monitor.sensor_check import SensorCheckSettings
+from loco_vib.monitor.long_record import LONG_RECORD_SPECS, LongRecordSettings
+from loco_vib.monitor.sensor_check import SENSOR_CHECK_SPECS, SensorCheckSettings
 
 
 @dataclass(frozen=True)
 class LimitsOption:
     """One repeatable ``FLAG LIMIT=VALUE`` option; ``settings_class``: a SpecLimits subclass;
-    ``example``: shown in the help."""
+    ``parameters``: the monitor node's parameters of that table (its internal limits are not options:
+    the node does not declare them); ``example``: shown in the help."""
     flag: str
     settings_class: type
+    parameters: tuple
     example: str
 
     @property
@@ -38,7 +40,7 @@ class LimitsOption:
         from loco_vib.cli import CommandError
         from loco_vib.config.loader import yaml_load
         prefix = self.settings_class.PREFIX
-        known = {s.name[len(prefix):] for s in self.settings_class.SPECS}
+        known = {s.name[len(prefix):] for s in self.parameters}
         values = {}
         for item in items:
             name, sep, text = item.partition('=')
@@ -54,8 +56,8 @@ class LimitsOption:
             raise CommandError(f'{self.flag} {exc}') from None
 
 
-SENSOR_CHECK = LimitsOption('--sensor-check', SensorCheckSettings, 'spike_k=20, enabled=false')
-LONG_RECORD = LimitsOption('--long-record', LongRecordSettings, 'windows=0')
+SENSOR_CHECK = LimitsOption('--sensor-check', SensorCheckSettings, SENSOR_CHECK_SPECS, 'spike_k=20, enabled=false')
+LONG_RECORD = LimitsOption('--long-record', LongRecordSettings, LONG_RECORD_SPECS, 'windows=0')
 MONITOR_LIMITS = (SENSOR_CHECK, LONG_RECORD)
 
 
