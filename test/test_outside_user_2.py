@@ -121,7 +121,7 @@ def test_mapping_file_level_values_are_read_as_the_level():
 
 @pytest.mark.parametrize('name, value, message', [
     ('sample_rate_hz', 10000.0, 'initial.sample_rate_hz: read-only (start-up) parameter of the simulator, '
-                                'cannot be scripted'),
+                                'not a run-time setting; cannot be scripted'),
     ('real_time_factor', 0.0, 'initial.real_time_factor: a parameter of the simulator node, not a simulation '
                               'setting; cannot be scripted'),
     ('seed', 3, "(the file's top-level seed sets the seed)"),
@@ -271,3 +271,11 @@ def test_sensor_check_options_are_the_nodes_parameters():
     line = one_line(r, 'analyze')
     assert line == ("loco-vib analyze: --sensor-check 'gain_min_bands=5': need LIMIT=VALUE, LIMIT one of "
                     + ', '.join(declared))
+
+
+def test_simulate_set_of_a_start_up_parameter_says_so(tmp_path):
+    """`simulate --set sample_rate_hz=100` said "unknown setting" (the option is --sample-rate)."""
+    r = cli_process.run_cli('simulate', '--duration', '0.1', '--quiet', '--set', 'sample_rate_hz=100',
+                            '--out', tmp_path / 'bag', timeout=300)
+    assert one_line(r, 'simulate') == ('loco-vib simulate: sample_rate_hz: read-only (start-up) parameter of '
+                                       'the simulator, not a run-time setting')

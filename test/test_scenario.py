@@ -90,7 +90,8 @@ def test_issue_example_is_valid_and_its_values_are_converted():
     (('repeat',), 3, 'repeat: unknown key'),
     (('events', 0, 'over_s'), 0.1, 'events[0].ramp.speed_rpm: 0 -> 3200 rpm over 0.1 s needs 32000 rpm/s, '
                                     'above the maximum speed_ramp_rpm_per_s 20000 rpm/s'),
-    (('events', 0, 'ramp', 'config'), 'x.yaml', 'events[0].ramp.config: unknown setting'),
+    (('events', 0, 'ramp', 'config'), 'x.yaml',
+     'events[0].ramp.config: read-only (start-up) parameter of the simulator'),
 ])
 def test_broken_scenarios_fail_with_one_line_naming_the_place(path, value, needle):
     data = broken(path, value)

@@ -286,8 +286,9 @@ class MonitorNode(Node):
         msg = 'no data received' if rx is None else f'no data for {now - rx:.1f} s'
         values = {'malformed_blocks': self.streams[point].malformed}
         silent_since = rx if rx is not None else self._first_rx_wall
-        if silent_since is not None and now - silent_since > self.stale_timeout_s and \
-                any(r is not None and now - r <= self.stale_timeout_s for q, r in self.last_rx_wall.items() if q != point):
+        others_flow = any(r is not None and now - r <= self.stale_timeout_s
+                          for q, r in self.last_rx_wall.items() if q != point)
+        if silent_since is not None and now - silent_since > self.stale_timeout_s and others_flow:
             msg += '; sensor alarm: dropout'
             values.update({'sensor.state': 'alarm', 'sensor.fault': 'dropout'})
         return diagnostic_status(f'{NODE_NAME}: {point}', STALE, msg, hardware_id=point, values=values)

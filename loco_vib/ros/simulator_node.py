@@ -10,7 +10,8 @@ Topics (relative; with no namespace they resolve to ``/loco_vib/...``):
                            '<node>: faults' (ground truth, current values) and, with a scenario,
                            '<node>: scenario' once per second of simulation time, stamped with it
 Services: ~/pause (std_srvs/SetBool), ~/reset (std_srvs/Trigger).
-Parameters: every entry of loco_vib.sim.settings.SETTING_SPECS plus loco_vib.sim.settings.node_specs (the node's own parameters).
+Parameters: every entry of loco_vib.sim.settings.SETTING_SPECS plus loco_vib.sim.settings.node_specs
+(the node's own parameters).
 Every block goes through the config's sensor chain (loco_vib.sim.sensors) after the integrator:
 the published accelerations are what the accelerometer and DAQ deliver; a point's message is left
 out while its sensor drops out or loses the block, and its stamps carry the channel's time offset.

@@ -140,14 +140,10 @@ def _setting(where, name, value, ramp=False):
         raise ScenarioError(f'{where}: setting names are strings, got {name!r}')
     spec = settings_table.SPECS_BY_NAME.get(name)
     if spec is None:
-        node_spec = {s.name: s for s in settings_table.node_specs('')}.get(name)
-        if node_spec is not None and node_spec.read_only:
-            raise ScenarioError(f'{where}.{name}: read-only (start-up) parameter of the simulator, cannot be '
-                                'scripted')
-        if node_spec is not None:        # `loco-vib param list` shows it beside the settings
-            raise ScenarioError(f'{where}.{name}: a parameter of the simulator node, not a simulation setting; '
-                                'cannot be scripted' + (' (the file\'s top-level seed sets the seed)'
-                                                        if name == 'seed' else ''))
+        why = settings_table.unknown_setting(name)
+        if why != 'unknown setting':      # the node's own parameter, which `loco-vib param list` shows too
+            raise ScenarioError(f'{where}.{name}: {why}; cannot be scripted'
+                                + (" (the file's top-level seed sets the seed)" if name == 'seed' else ''))
         raise ScenarioError(f'{where}.{field_name(name)}: unknown setting (see `loco-vib param list` or '
                             'loco_vib/sim/settings.py)')
     if spec.read_only:

@@ -269,11 +269,22 @@ def node_specs(config_default, seed_default=0):
     )
 
 
+def unknown_setting(name):
+    """Why ``name`` is not in the settings table: one text for scenarios, `simulate --set` and dataset
+    SPECs (`loco-vib param list` shows the node's own parameters beside the settings)."""
+    spec = {s.name: s for s in node_specs('')}.get(name)
+    if spec is None:
+        return 'unknown setting'
+    if spec.read_only:
+        return 'read-only (start-up) parameter of the simulator, not a run-time setting'
+    return 'a parameter of the simulator node, not a simulation setting'
+
+
 def validate_setting(name, value):
     """Return the value converted to the spec's type, or raise SettingError naming the limit."""
     spec = SPECS_BY_NAME.get(name)
     if spec is None:
-        raise SettingError(f'{name}: unknown setting')
+        raise SettingError(f'{name}: {unknown_setting(name)}')
     return check_spec_value(spec, value)
 
 
