@@ -15,3 +15,12 @@ def run_cli(*args, timeout=600, env=None, **kw):
     env = dict(os.environ if env is None else env)
     env.setdefault('MPLBACKEND', 'Agg')
     return subprocess.run([*CLI, *map(str, args)], capture_output=True, text=True, timeout=timeout, env=env, **kw)
+
+
+def one_line(r, command):
+    """The single stderr line of a refused ``loco-vib COMMAND`` run (exit 2, no traceback)."""
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    assert 'Traceback' not in r.stderr, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f'loco-vib {command}: '), r.stderr
+    return lines[0]

@@ -32,19 +32,12 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 import cli_process
+from cli_process import one_line
 from loco_vib.bag import BagWriter
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / 'bags' / 'sample'      # 4 s at 20 kHz, 1000-sample blocks
 LOST = 10                              # the bearing_left block lost: samples 10000..10999 (0.50-0.55 s)
-
-
-def one_line(r, command):
-    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
-    assert 'Traceback' not in r.stderr, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f'loco-vib {command}: '), r.stderr
-    return lines[0]
 
 
 def _copy_without_block(out):

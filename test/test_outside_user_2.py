@@ -22,18 +22,11 @@ from pathlib import Path
 import pytest
 
 import cli_process
+from cli_process import one_line
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / 'bags' / 'sample'
 DOMAIN = 61
-
-
-def one_line(r, command):
-    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
-    assert 'Traceback' not in r.stderr, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f'loco-vib {command}: '), r.stderr
-    return lines[0]
 
 
 # --- the replay's /clock ------------------------------------------------------------------------------
