@@ -57,6 +57,12 @@ def test_replay_clock_is_offered_as_the_simulators(graph):
     assert all(t0 <= c.clock.sec <= t0 + 5 for c in ticks)
     proc.stop()
     clock.destroy()
+    # its start line counts the messages it plays (it gave the whole bag's 485 for the one topic)
+    from rosbags.rosbag2 import Reader
+    with Reader(SAMPLE) as reader:
+        n = sum(c.msgcount for c in reader.connections if c.topic == '/loco_vib/shaft_speeds')
+        topics = len({c.topic for c in reader.connections})
+    assert f'playing {SAMPLE}: 1 of {topics} topics, {n} messages' in proc.stderr, proc.stderr
 
 
 # --- duplicate keys -----------------------------------------------------------------------------------

@@ -160,8 +160,9 @@ class ReplayNode(Node):
         self.loops = 0
         self.error = None
         self._thread = threading.Thread(target=self._play, name='player', daemon=True)
-        self.get_logger().info(f'playing {self.bag.path}: {len(self._pubs)} topics, {self.bag.message_count} '
-                               f'messages, {self.bag.duration_ns / NS_PER_S:.3f} s at rate {self.rate:g}'
+        played = sum(self.bag.topics[t].message_count for t in self._pubs)      # of the topics played
+        self.get_logger().info(f'playing {self.bag.path}: {len(self._pubs)} of {len(self.bag.topics)} topics, '
+                               f'{played} messages, {self.bag.duration_ns / NS_PER_S:.3f} s at rate {self.rate:g}'
                                + (' (loop)' if self.loop else ''))
 
     def _open_bag(self, path):
