@@ -151,9 +151,10 @@ class LongRecordEvidence:
         self._last_end = float(t_end_s)
         return True
 
-    def evidence(self, name):
+    def evidence(self, name, terms=None):
         """The long-record test of bearing band ``name`` on the windows held (None: none held or no line
-        of its own in the SES): the n of the best margin, S_n and its threshold at P_fa / N."""
+        of its own in the SES): the n of the best margin, S_n and its threshold at P_fa / N. ``terms``: the
+        band's lines to test (``common_slip_lines``; default its catalogue terms)."""
         if not self._held:
             return None
         n_ses, size = self._key
@@ -162,7 +163,7 @@ class LongRecordEvidence:
         measured = [o for _, _, o in self._held if o]
         free = self.analyzer.free_of(EXPLAINING_BAND, n_ses, size - 1,
                                      float(np.median(measured)) if measured else None)
-        sets = self.analyzer.common_slip_lines(name, n_ses, size - 1, free, self._locked_lines(name))
+        sets = self.analyzer.common_slip_lines(name, n_ses, size - 1, free, self._locked_lines(name), terms)
         if not sets:
             return None
         pfa = self.pfa / (self.settings.windows * len(sets))
@@ -181,6 +182,24 @@ class LongRecordEvidence:
         for the inner race, which turns with the axle through the load zone."""
         rate = LOAD_ZONE_ORDER.get(name)
         return () if rate is None else tuple(k * rate for k in range(1, self.settings.shaft_lines + 1))
+
+    def roller_explains_inner(self):
+        """Whether the record holds a roller spall's own evidence and none of an inner race's: the roller band's
+        long-record test stands (its envelope detection stood in a window of the record, or its averaged SES
+        lines at one common slip, ``evidence``) and no envelope detection of the inner race stood in the
+        record. The roller's lines tested are those an inner race does not make (``roller_own_terms``: the
+        2×BSF harmonics away from every BPFI harmonic, with their ± FTF sidebands). Asked by the streaming
+        monitor when a window's inner-race detection is by its comb alone on lines of the roller's family
+        (``WindowAnalyzer._roller_or_inner``): the comb cannot tell the two apart, the envelope at low orders
+        can. False with the long record off or empty."""
+        if self.settings.windows == 0 or not self._held:
+            return False
+        seen = self._envelope_t.get('bearing_inner_race')
+        if seen is not None and seen >= self._held[0][0]:
+            return False
+        n_ses, size = self._key
+        ev = self.evidence('bearing_roller', self.analyzer.roller_own_terms((size - 1) / n_ses))
+        return ev is not None and ev.stands
 
     def judge(self, t_end_s, bands, comb_only, outer_active, by=EXPLAINING_BAND):
         """Explain away the comb-only inner-race and roller detections of this window (``comb_only``: the

@@ -49,7 +49,7 @@ import numpy as np
 from scipy import fft as sfft
 
 from loco_vib.monitor import detection, envelope, kurtogram, order_tracking, spectra
-from loco_vib.monitor.bands import (BAND_NAMES, DETERMINISTIC_BANDS, ENVELOPE_BANDS, CatalogueInputs, band_specs,
+from loco_vib.monitor.bands import (BAND_NAMES, DETERMINISTIC_BANDS, ENVELOPE_BANDS, CatalogueInputs, Term, band_specs,
                                     sideband_families, sideband_terms)
 from loco_vib.monitor.report import BandResult, MonitorSettings
 
@@ -228,7 +228,7 @@ class WindowAnalyzer:
         lines = {}                                                    # detected bearing bands' significant lines
         env, ses_margins = self._envelope_bands(o, Xr, d0, dw, bands, lines)    # 8
         res['ses_z'], res['ses_bins_per_order'] = env[3], o.n_rev     # for the long-record evidence
-        res['comb_only'] = self._impact_combs(o, d0, dw, bands, ses_margins, lines)   # 8b
+        res['comb_only'], res['roller_or_inner'] = self._impact_combs(o, d0, dw, bands, ses_margins, lines)   # 8b
         self._explain_polygon(o, bands)                               # 8c
         if bands['wheel_polygon'].detected:                           # 10
             explains |= {n for n, orders in lines.items() if bands[n].detected and self._on_polygon(orders, fund)}
@@ -494,8 +494,8 @@ class WindowAnalyzer:
         them. Test the lines themselves in the order spectrum (before the removal of the synchronous
         content, synchronous bins excluded). The band's P_fa is split: 3/4 for the SES test, 1/4 for
         the comb test (Bonferroni). ``ses_margins``: {band: statistic / threshold} of the envelope
-        detections that stand (``_explain_away``). Returns the bands detected by their comb alone; their
-        significant lines (orders) go into ``lines``."""
+        detections that stand (``_explain_away``). Returns the bands detected by their comb alone (their
+        significant lines, orders, go into ``lines``) and ``_roller_or_inner``'s finding."""
         comb_hits = {}
         zc = np.where(o.sync_dil, 0.0, o.z)          # the searched bins' z (synchronous bins excluded)
         for name in COMB_BANDS:
@@ -503,6 +503,7 @@ class WindowAnalyzer:
             if hit is not None:
                 comb_hits[name] = hit
         self._explain_combs(o, d0, dw, bands, comb_hits, ses_margins)
+        roller_comb = bands['bearing_roller'].severity == -1
         comb_only = set()
         for name in COMB_BANDS:
             if bands[name].severity == -1:
@@ -511,7 +512,29 @@ class WindowAnalyzer:
                     comb_only.add(name)
                     if lines is not None:
                         lines[name] = [j / o.n_rev for j in comb_hits[name][1]]
-        return comb_only
+        return comb_only, self._roller_or_inner(o, d0, dw, bands, comb_hits, comb_only, roller_comb)
+
+    def _roller_or_inner(self, o, d0, dw, bands, comb_hits, comb_only, roller_comb):
+        """Whether this window's inner-race detection may be a roller spall's (None, or {'roller_comb_only': whether
+        the roller's detection is by its comb alone}), for the streaming monitor to decide on the roller's
+        evidence over the record (``LongRecordEvidence.roller_explains_inner``). So when the inner race is
+        detected by its comb alone, its significant lines all lie within the slip tolerance of the roller's
+        line family, and the roller is detected (envelope or comb) or its comb was explained by the inner race.
+        A roller spall strikes the two races in turn, so its impacts repeat once a spin turn and its comb holds
+        every BSF multiple, the odd ones too; 3×BSF lies 0.6 % from BPFI on the default bearing, and across the
+        demodulation band (70-137 axle orders at 3200 rpm) both families, with their sidebands (± k axle
+        orders, ± k·FTF), are denser than the slip tolerance: the order spectrum alone cannot tell them apart,
+        and the inner race's comb (every third BSF multiple) was the stronger in the roller runs of bench_scores
+        (margins 57-87 against 49-72), explaining the roller away."""
+        inner, roller = bands['bearing_inner_race'], bands['bearing_roller']
+        if 'bearing_inner_race' not in comb_only or 'bearing_inner_race' not in comb_hits:
+            return None
+        if not (roller.detected or (roller_comb and roller.explained_by == 'bearing_inner_race')):
+            return None
+        if not self._covered('bearing_roller', [j / o.n_rev for j in comb_hits['bearing_inner_race'][1]], o.n_rev,
+                             (d0 + dw) / o.n_rev):
+            return None
+        return {'roller_comb_only': bool(roller_comb)}
 
     def _comb_test(self, o, zc, name, d0, dw, br):
         """The comb test of one bearing band on zc, the order spectrum's z with its synchronous bins
@@ -598,19 +621,21 @@ class WindowAnalyzer:
             free &= np.abs(k - line * n_ses) > reach
         return free
 
-    def common_slip_lines(self, name, n_ses, k_max, free, locked=()):
-        """[bin indices]: one set per common slip of bearing band ``name``'s lines, on a grid of slip
-        factors ρ over 1 ± the slip tolerance in steps that move its highest slipping line by one bin.
+    def common_slip_lines(self, name, n_ses, k_max, free, locked=(), terms=None):
+        """[bin indices]: one set per common slip of bearing band ``name``'s lines (``terms``, in units of its
+        order; default its catalogue terms), on a grid of slip factors ρ over 1 ± the slip tolerance in steps
+        that move its highest slipping line by one bin.
         A bearing's lines slip together: every term's h × order is scaled by the same ρ, its shift
         (sideband spacing) is not. ``locked``: lines that do not slip (axle orders), added to every set.
         Bins outside 1..k_max or not ``free`` ((k_max + 1,) bool) are left out; empty sets dropped."""
         spec = self.specs[name]
-        carriers = [t.h * spec.order * n_ses for t in spec.terms if t.slips and t.h > 0]
+        terms = spec.terms if terms is None else terms
+        carriers = [t.h * spec.order * n_ses for t in terms if t.slips and t.h > 0]
         tol = self.settings.slip_tolerance
         steps = int(math.ceil(tol * max(carriers, default=0.0)))
         out = []
         for rho in 1.0 + tol * np.linspace(-1.0, 1.0, 2 * steps + 1):
-            pos = [(t.h * spec.order * (rho if t.slips else 1.0) + t.shift) * n_ses for t in spec.terms]
+            pos = [(t.h * spec.order * (rho if t.slips else 1.0) + t.shift) * n_ses for t in terms]
             pos += [o * n_ses for o in locked]
             k = np.unique(np.rint(pos).astype(int))
             k = k[(k >= 1) & (k <= k_max)]
@@ -618,6 +643,21 @@ class WindowAnalyzer:
             if k.size:
                 out.append(k)
         return out
+
+    def roller_own_terms(self, max_order):
+        """The roller spall's envelope lines an inner-race spall does not make, as Terms of the roller band
+        (units of 2×BSF): the 2×BSF harmonics up to ``max_order`` (axle orders) farther than the slip
+        tolerance from every BPFI harmonic, each with its ± FTF sidebands (the load zone at the cage rate).
+        On the default bearing 6×BSF and 12×BSF are left out (0.6 % from 2×BPFI and 4×BPFI): 2, 4, 8, 10×BSF."""
+        b, tol = self.inputs.bearing, self.settings.slip_tolerance
+        carrier, bpfi, ftf = 2 * b.bsf_order, b.bpfi_order, b.ftf_order
+        out = []
+        for h in range(1, int(max_order / carrier) + 1):
+            x = h * carrier
+            if abs(x - bpfi * max(round(x / bpfi), 1)) <= tol * x:
+                continue
+            out += [Term(h), Term(h, -ftf), Term(h, ftf)]
+        return tuple(out)
 
     def _covered(self, name, orders, n_rev, o_max):
         """Every order of ``orders`` lies within max(1.5 bins, slip tolerance) of a line of band

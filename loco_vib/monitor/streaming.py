@@ -475,10 +475,30 @@ class PointMonitor:
         # a flagged polygon's bouncing contact rings the rotor's bending modes as the spall's impacts do: its
         # comb-only inner-race and roller detections need the same evidence (wheel_polygon_growth's ramp to
         # 2400 rpm: roller combs on 95-110 axle orders, 886-1030 Hz, warned on every point)
+        comb_only = set(res.get('comb_only', ()))
+        self._judge_roller(res, comb_only)
         outer_flagged = self._flagged(EXPLAINING_BAND, bands, rpm)
         polygon_flagged = not outer_flagged and self._flagged('wheel_polygon', bands, rpm)
-        self.long_record.judge(float(t[-1]), bands, res.get('comb_only', ()), outer_flagged or polygon_flagged,
+        self.long_record.judge(float(t[-1]), bands, comb_only, outer_flagged or polygon_flagged,
                                'wheel_polygon' if polygon_flagged else EXPLAINING_BAND)
+
+    def _judge_roller(self, res, comb_only):
+        """A comb-only inner-race detection that may be a roller spall's (``roller_or_inner``, from the window's
+        analysis) is the roller's when the record holds the roller's own evidence and none of an inner race's
+        (``LongRecordEvidence.roller_explains_inner``): the inner race is explained by the roller, and a roller
+        comb the inner race had explained stands again (as a comb-only detection, for the outer-race gate that
+        follows). Otherwise the window's analysis stands."""
+        cand = res.get('roller_or_inner')
+        if not cand or not self.long_record.roller_explains_inner():
+            return
+        bands = res['bands']
+        inner, roller = bands['bearing_inner_race'], bands['bearing_roller']
+        inner.detected, inner.explained_by = False, 'bearing_roller'
+        comb_only.discard('bearing_inner_race')
+        if not roller.detected:
+            roller.detected, roller.explained_by = True, ''
+        if cand['roller_comb_only']:
+            comb_only.add('bearing_roller')
 
     def _apply_states(self, bands, rpm):
         st = self.settings
