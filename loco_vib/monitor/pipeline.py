@@ -31,7 +31,9 @@ Per window (Randall & Antoni 2011, with calibrated decisions):
 9. slip-free impact combs (deterministic simulations): the lines h × fault order across the
    demodulation band in the order spectrum, at 1/4 of the band's P_fa (3/4 for the SES test); a
    comb detection is explained away by the same rule, by a band detected (envelope or comb) with
-   at least its margin over the threshold;
+   at least its margin over the threshold; a comb-only inner-race detection on lines of the roller's
+   family is flagged (``roller_or_inner``) for the streaming monitor to give to the roller on the
+   roller's envelope lines over the record (the two combs cannot be told apart);
 10. beside a detected polygon, the detections that are its lines (``polygon_explains``: sidebands that
    fail without the polygon's lines, bearing bands whose significant lines all lie within the slip
    tolerance of them; its fundamental the order or a bouncing contact's subharmonic), which the
@@ -185,8 +187,8 @@ class WindowAnalyzer:
         """x: (n,) samples of the analysed axis; theta: axle angle (rad) at each sample; sk_prior: an
         averaged SK map {(lo_hz, hi_hz): sk} of earlier windows (kurtogram mode).
 
-        Returns dict(evaluated, note, axle_hz, bands, demod_band_hz, demod_sk, comb_only, polygon_explains
-        (the bands a flagged polygon explains), spectra...).
+        Returns dict(evaluated, note, axle_hz, bands, demod_band_hz, demod_sk, comb_only, roller_or_inner (an
+        inner-race comb the roller may explain), polygon_explains (the bands a flagged polygon explains), spectra...).
         """
         st = self.settings
         fs = float(sample_rate_hz)
