@@ -44,6 +44,12 @@ alone every inner-race and roller detection on bearing_left was (bench_scores, t
 a roller spall's first detections were envelope detections; those are kept, and gating its comb
 detections without them put the roller's warn at 5.0 s instead of 2.0 s. Elsewhere the bands are
 judged as before.
+
+The record also tells a roller spall from an inner race (``roller_explains_inner``): a roller spall's comb
+holds every BSF multiple and 3×BSF lies 0.6 % from BPFI, so the inner race's comb test fires on it; a
+comb-only inner-race detection on lines of the roller's family is the roller's when the roller's own
+envelope lines (2×BSF harmonics away from every BPFI harmonic, ± FTF) stand over the record and no
+inner-race envelope detection stood in it (bench_scores' roller runs: found after 2.0 s, missed before).
 """
 from collections import deque
 from dataclasses import dataclass

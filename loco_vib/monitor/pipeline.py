@@ -519,7 +519,7 @@ class WindowAnalyzer:
     def _roller_or_inner(self, o, d0, dw, bands, comb_hits, comb_only, roller_comb):
         """Whether this window's inner-race detection may be a roller spall's (None, or {'roller_comb_only': whether
         the roller's detection is by its comb alone}), for the streaming monitor to decide on the roller's
-        evidence over the record (``LongRecordEvidence.roller_explains_inner``). So when the inner race is
+        evidence over the record (``LongRecordEvidence.roller_explains_inner``). Flagged when the inner race is
         detected by its comb alone, its significant lines all lie within the slip tolerance of the roller's
         line family, and the roller is detected (envelope or comb) or its comb was explained by the inner race.
         A roller spall strikes the two races in turn, so its impacts repeat once a spin turn and its comb holds
@@ -527,7 +527,7 @@ class WindowAnalyzer:
         demodulation band (70-137 axle orders at 3200 rpm) both families, with their sidebands (± k axle
         orders, ± k·FTF), are denser than the slip tolerance: the order spectrum alone cannot tell them apart,
         and the inner race's comb (every third BSF multiple) was the stronger in the roller runs of bench_scores
-        (margins 57-87 against 49-72), explaining the roller away."""
+        (margins 27-88 against 23-72), explaining the roller away."""
         inner, roller = bands['bearing_inner_race'], bands['bearing_roller']
         if 'bearing_inner_race' not in comb_only or 'bearing_inner_race' not in comb_hits:
             return None
@@ -650,7 +650,8 @@ class WindowAnalyzer:
         """The roller spall's envelope lines an inner-race spall does not make, as Terms of the roller band
         (units of 2×BSF): the 2×BSF harmonics up to ``max_order`` (axle orders) farther than the slip
         tolerance from every BPFI harmonic, each with its ± FTF sidebands (the load zone at the cage rate).
-        On the default bearing 6×BSF and 12×BSF are left out (0.6 % from 2×BPFI and 4×BPFI): 2, 4, 8, 10×BSF."""
+        On the default machine's axle bearing 6×BSF and 12×BSF are left out (0.6 % from 2×BPFI and 4×BPFI):
+        2, 4, 8, 10×BSF."""
         b, tol = self.inputs.bearing, self.settings.slip_tolerance
         carrier, bpfi, ftf = 2 * b.bsf_order, b.bpfi_order, b.ftf_order
         out = []
