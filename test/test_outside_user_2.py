@@ -43,8 +43,12 @@ def test_replay_clock_is_offered_as_the_simulators(graph):
     receives the replay's clock, and the offer is that QoS."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
     clock = graph.subscribe('/clock', Clock, qos=QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                                                             durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    # a subscriber on the played topic too, so that wait_for_subscribers_s ends at discovery, not after 20 s
+    speeds = graph.subscribe('/loco_vib/shaft_speeds', JointState, qos=qos_profile_sensor_data)
     proc = graph.start(['replay', '--ros-args', '-p', f'bag:={SAMPLE}', '-p', 'publish_clock:=true',
                         '-p', 'topics:=[/loco_vib/shaft_speeds]', '-p', 'wait_for_subscribers_s:=20.0'],
                        name='replay_clock')
@@ -57,6 +61,7 @@ def test_replay_clock_is_offered_as_the_simulators(graph):
     assert all(t0 <= c.clock.sec <= t0 + 5 for c in ticks)
     proc.stop()
     clock.destroy()
+    speeds.destroy()
     # its start line counts the messages it plays (it gave the whole bag's 485 for the one topic)
     from rosbags.rosbag2 import Reader
     with Reader(SAMPLE) as reader:

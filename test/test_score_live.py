@@ -37,6 +37,8 @@ def test_live_replay_verdicts_score_as_the_reference(tmp_path, capsys):
         rec = g.start(['recorder', '--ros-args', '-p', f'output:={verdicts}', '-p', 'discovery_period_s:=0.1',
                        '-p', 'topics:=[/diagnostics,/loco_vib/accel/bearing_left]'], name='recorder')
         g.wait_for_node('/loco_vib_recorder', timeout=30, process=rec)
+        from rosgraph_msgs.msg import Clock
+        clock = g.subscribe('/clock', Clock)     # the one played topic nobody else takes: the wait ends at discovery
         rep = g.start(['replay', '--ros-args', '-p', f'bag:={SAMPLE}', '-p', 'wait_for_subscribers_s:=10.0'],
                       name='replay')
         g.wait_until(lambda: not rep.alive, 60, 'replay to finish')
@@ -44,6 +46,8 @@ def test_live_replay_verdicts_score_as_the_reference(tmp_path, capsys):
         time.sleep(2.0)
         mon.stop()
         assert rec.stop() == 0, rec.stderr
+        assert 'starting without subscribers' not in rep.stderr, rep.stderr
+        clock.destroy()
     live = _score([SAMPLE, '--verdicts', str(verdicts)], capsys)
     ref = _score([SAMPLE, '--reference', '--baseline', str(baseline)], capsys)
     assert 'replayed messages' in live['verdicts']['alignment']
