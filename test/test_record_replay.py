@@ -377,6 +377,27 @@ def test_cli_record_duration_and_split(graph, tmp_path):
     assert res.returncode == 2 and 'not empty' in res.stderr and res.stderr.count('\n') == 1
 
 
+def test_record_duration_counts_from_the_first_subscription(graph, tmp_path):
+    """`record --duration 1` started before any publisher: it counted from start-up and ended with an
+    empty bag when discovery (0.03 s to over 3 s here) or the publisher came late. It now waits for the
+    first message, then records 1 s."""
+    out = tmp_path / 'late'
+    rec = graph.start(['loco-vib', 'record', '--out', str(out), '--topics', TOPIC_REL, '--duration', '1',
+                       '--ros-args', '-p', 'discovery_period_s:=0.1'], name='late_record')
+    time.sleep(2.5)                                     # longer than --duration, nothing published yet
+    assert rec.alive, rec.stderr
+    pub = _publisher(graph, 0, period=0.01, forever=True, name='pub_late')
+    code = _wait_exit(rec, 30)
+    pub.stop()
+    assert code == 0, rec.stderr
+    with RosbagsReader(out) as r:
+        assert [c.topic for c in r.connections] == [TOPIC_REL]
+        stamps = [t for _, t, _ in r.messages()]
+    # 100 blocks/s for 1 s from the first one; the spin loop checks every 0.1 s
+    assert 80 <= len(stamps) <= 125, len(stamps)
+    assert (stamps[-1] - stamps[0]) * 1e-9 <= 1.2
+
+
 def test_replay_timing_stats_are_exact_and_bounded_in_memory():
     """Count, mean, min and max over every message; percentiles over the recent window (numpy as reference)."""
     from loco_vib.ros.replay_node import TimingStats

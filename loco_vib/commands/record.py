@@ -9,7 +9,7 @@ def register(parser):
     parser.add_argument('--topics', nargs='+', metavar='T',
                         help='topics to record (default: the topics and types of the loco_vib simulator and monitor, '
                              '/diagnostics, /clock, /parameter_events)')
-    parser.add_argument('--duration', type=float, metavar='S', help='stop after S seconds (default: until Ctrl-C)')
+    parser.add_argument('--duration', type=float, metavar='S', help='stop S seconds after the first message arrives (default: until Ctrl-C)')
     parser.add_argument('--split-size', type=int, metavar='BYTES', help='start a new file after BYTES bytes')
     parser.add_argument('--split-duration', type=float, metavar='S', help='start a new file after S seconds')
     parser.add_argument('--max-size', type=int, metavar='BYTES', help='stop once the bag holds BYTES bytes')

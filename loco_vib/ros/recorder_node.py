@@ -5,7 +5,9 @@ Parameters:
   topics (string[])               topics to record; empty = the catalogue's topics (loco_vib.topics:
                                   what the simulator and the monitor publish, in any namespace, with
                                   their types, plus /diagnostics, /clock and /parameter_events)
-  duration_s (double, 0 = until stopped)   stop by itself after this wall time, s
+  duration_s (double, 0 = until stopped)   stop by itself this wall time after the first message
+                                  arrives, s (DDS discovery of a publisher takes 0.03 s to over 3 s: a
+                                  duration counted from start-up could end before anything arrived)
   max_bag_bytes (int, 0 = off)    stop once the bag's files hold this many bytes
   max_rate_hz (double, 0 = off)   per-topic rate limit: messages beyond it are dropped and counted
   min_free_bytes (int, 256 MiB)   stop cleanly (bag finished) when the disk has less free space
@@ -133,7 +135,8 @@ def adapted_subscription_qos(offers, depth):
 
 RECORDER_SPECS = (
     SettingSpec('output', '', 'bag directory to create (must not exist or be empty), start-up only', read_only=True),
-    SettingSpec('duration_s', 0.0, 'stop after this wall time (0 = until stopped), start-up only', 's', 0.0, 1e7,
+    SettingSpec('duration_s', 0.0, 'stop this wall time after the first message arrives (0 = until stopped), '
+                'start-up only', 's', 0.0, 1e7,
                 read_only=True),
     SettingSpec('max_bag_bytes', 0, 'stop recording once the bag holds this many bytes (0 = off), start-up only',
                 'bytes', 0, 2 ** 62, read_only=True),
@@ -187,11 +190,11 @@ class RecorderNode(Node):
         self.write_error = None
         self.stop_reason = None
         self._stopped = False
-        msgdef.typestore()  # built once, before any subscription exists and before duration_s counts
+        msgdef.typestore()  # built once, before any subscription exists (and so before duration_s counts)
         # The start-up objects (rclpy, mcap, rosbags' typestore) never die: keep them out of the cyclic
         # collector, whose full passes over them otherwise pause the executor while streams arrive.
         gc.freeze()
-        self._start_wall = time.monotonic()
+        self.first_message_at = None        # time.monotonic() of the first message: duration_s counts from it
         self.done = threading.Event()
         self._writer_thread = threading.Thread(target=self._writer_loop, name='bag_writer', daemon=True)
         self._writer_thread.start()
@@ -210,9 +213,6 @@ class RecorderNode(Node):
         return name in self.topics_wanted if self.topics_wanted else is_catalogue_topic(name, msg_type)
 
     def _discover(self):
-        if self.duration_s and time.monotonic() - self._start_wall >= self.duration_s:
-            self.done.set()
-            return
         for name, types in self.get_topic_names_and_types():
             if name in self._subs or not types or not self._wanted(name, types[0]):
                 continue
@@ -252,6 +252,8 @@ class RecorderNode(Node):
 
         def callback(raw, info):
             t = clock()
+            if self.first_message_at is None:
+                self.first_message_at = time.monotonic()
             self.received[name] += 1
             if interval:
                 if bucket['last'] is not None:
@@ -267,6 +269,11 @@ class RecorderNode(Node):
             except queue.Full:
                 self.dropped[name] += 1
         return callback
+
+    def duration_elapsed(self):
+        """True once duration_s (if set) has passed since the first message arrived."""
+        return bool(self.duration_s) and self.first_message_at is not None \
+            and time.monotonic() - self.first_message_at >= self.duration_s
 
     def _put(self, item):
         """Blocking put for control items, giving up if the writer thread has died."""
@@ -366,7 +373,8 @@ class RecorderNode(Node):
 
 
 def run(argv, parameter_overrides=None, prog=NODE_NAME):
-    """Run the recorder until SIGINT/SIGTERM or duration_s; returns the exit code (2 = bad input)."""
+    """Run the recorder until SIGINT/SIGTERM or duration_s after the first message; returns the exit
+    code (2 = bad input)."""
     with signal_stopped_context(argv) as (context, stop):
         node = construct_node(prog, lambda: RecorderNode(parameter_overrides=parameter_overrides, context=context))
         if node is None:
@@ -376,7 +384,7 @@ def run(argv, parameter_overrides=None, prog=NODE_NAME):
             executor.add_node(node)
             crash = None
             try:
-                while not stop.is_set() and not node.done.is_set() and context.ok():
+                while not (stop.is_set() or node.done.is_set() or node.duration_elapsed()) and context.ok():
                     executor.spin_once(timeout_sec=0.1)
             except Exception as exc:  # noqa: BLE001 - whatever happens, finish the bag first
                 crash = f'{type(exc).__name__}: {exc}'
