@@ -479,3 +479,19 @@ def test_monitor_window_range_is_one_definition():
         for bad in (spec.min * 0.99, spec.max * 1.01):
             with pytest.raises(ValueError, match=rf'^{name}: must be '):
                 MonitorSettings(**{name: bad}, **other)
+
+
+def test_an_explicit_demod_band_is_used_as_given_and_refused_past_nyquist():
+    """`analyze --demod-band lo,hi` demodulates that band (bags/sample: 20 kHz); one reaching past the
+    Nyquist frequency (10 kHz) used to be cut there without a word and is now refused in one line."""
+    from loco_vib.monitor import DemodBandError, MonitorSettings, analyze_bag
+    sample = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'bags', 'sample')
+    result = analyze_bag(sample, points={'bearing_left'}, settings=MonitorSettings(demod_band=(6000.0, 9000.0)))
+    bands = [tuple(s['demod_band_hz']) for s in result['bearing_left']['summaries'] if s['evaluated']]
+    # the band in bins of the order-tracked window (about 1 Hz at a 1 s window)
+    assert bands and all(b == pytest.approx((6000.0, 9000.0), abs=1.5) for b in bands), bands
+    with pytest.raises(DemodBandError):
+        analyze_bag(sample, points={'bearing_left'}, settings=MonitorSettings(demod_band=(9000.0, 30000.0)))
+    line = one_line_error(run_cli('analyze', sample, '--demod-band', '9000,30000', timeout=60), 'analyze')
+    assert line == ('loco-vib analyze: --demod-band: 9000-30000 Hz: the top must be <= the Nyquist frequency, '
+                    '10000 Hz for a 20000 Hz stream')

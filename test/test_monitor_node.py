@@ -173,3 +173,25 @@ def test_a_point_the_machine_does_not_measure_is_refused():
     assert r.stderr.strip().splitlines() == [
         'monitor: points: nope not a measurement point of the machine config (package default) '
         '(it has ' + ', '.join(POINTS) + ')']
+
+
+def test_a_demod_band_past_the_nyquist_frequency_is_refused_not_cut():
+    """demod_band:=9000,30000 on 20 kHz streams used to be cut at 10 kHz without a word. With
+    sample_rate_hz set it is refused at start-up; with the rate taken from the stream, the node stays
+    up and reports each point ERROR 'not monitored', naming the limit."""
+    expected = ('demod_band: 9000-30000 Hz: the top must be <= the Nyquist frequency, 10000 Hz for a 20000 Hz '
+                'stream')
+    with ros_harness.RosGraph(domain_id=62) as g:
+        r = g.run(['monitor', '--ros-args', '-p', 'demod_band:=9000,30000', '-p', 'sample_rate_hz:=20000.0'],
+                  timeout=60)
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.strip().splitlines() == [f'monitor: {expected}']
+        sim = g.start(['simulator'], env={'LOCO_VIB_FAKE_SIM': '1'}, name='sim')
+        mon = g.start(['monitor', '--ros-args', '-p', 'demod_band:=9000,30000'], name='mon')
+        diag = g.subscribe('/diagnostics', DiagnosticArray)
+        g.wait_until(lambda: all(_last(diag.messages, p) is not None and _last(diag.messages, p).message
+                                 == f'not monitored: {expected}' for p in POINTS), 40,
+                     'every point reported not monitored', process=mon)
+        assert all(diagnostic_level(_last(diag.messages, p)) == 2 for p in POINTS)
+        sim.check_alive()
+        assert mon.alive and f'bearing_left: not monitored: {expected}' in mon.stderr

@@ -83,7 +83,10 @@ def test_the_truth_names_sensor_faults_by_point_and_kind(scored):
 def test_the_reference_monitor_is_scored_on_sensor_faults(scored):
     gain = _row(scored, 'bearing_left', 'gain')
     assert gain['at_location'] and gain['mapped'] and gain['detected']
-    assert 0.0 < gain['delay_s'] <= 2.0                      # the 3200 rpm bench: 1.0 s (median)
+    # The windows end on a 0.5 s grid counted from the first stamp's whole second, and the start is the
+    # wall clock's: over the grid's phase this run's delay is 1.2-2.1 s (start 0, 0.1 ... 0.45 s past a
+    # second: 2.0, 1.4, 1.3, 1.2, 2.1, 2.05 s), a window more when the onset falls late in one
+    assert 0.0 < gain['delay_s'] <= 2.5
     assert gain['severity_at_detection'] == pytest.approx(0.5)
     loss = _row(scored, 'wheel_right', 'block_loss')
     assert loss['at_location'] and loss['detected'] and loss['delay_s'] <= 2.5

@@ -192,7 +192,7 @@ def _write_plots(directory, result):
 def run(args):
     from loco_vib.bag import BagError
     from loco_vib.cli import CommandError
-    from loco_vib.monitor import ConfigCatalogueError, analyze_bag, json_safe
+    from loco_vib.monitor import ConfigCatalogueError, DemodBandError, analyze_bag, json_safe
     if not os.path.exists(args.bag):
         raise CommandError(f'{args.bag}: no such bag')
     settings = _settings_from_args(args)
@@ -209,6 +209,8 @@ def run(args):
                              keep_reports=bool(args.plot), warn=warnings.append, baselines=baselines)
     except ConfigCatalogueError as exc:
         raise CommandError(f'--config {exc}') from None
+    except DemodBandError as exc:
+        raise CommandError(f'--demod-band: {exc.detail}') from None
     except (BagError, ValueError) as exc:
         raise CommandError(str(exc)) from None
     if args.save_baseline:

@@ -24,6 +24,16 @@ def parse_demod_band(text):
         raise ValueError(f"must be 'kurtogram', 'resonance' or 'lo_hz,hi_hz', got {text!r}") from None
 
 
+class DemodBandError(Exception):
+    """An explicit demod_band that reaches past the Nyquist frequency of the stream it is to demodulate:
+    ``demod_band: <lo>-<hi> Hz: ...``. Not a ValueError: it is raised while a block is pushed (when a
+    stream's rate becomes known), where a ValueError means a malformed block."""
+
+    def __init__(self, detail):
+        super().__init__(f'demod_band: {detail}')
+        self.detail = detail              # the message without the setting's name, for a flag's own
+
+
 @dataclass
 class MonitorSettings:
     """Tunable parameters of the pipeline (SI; thresholds in m/s²)."""
@@ -80,6 +90,17 @@ class MonitorSettings:
             if not (0 < warn <= alarm):
                 raise ValueError(f'thresholds.{name}: need 0 < warn <= alarm, got {th!r}')
         detection.Persistence(self.persistence_k, self.persistence_n)
+
+    def check_sample_rate(self, sample_rate_hz):
+        """Raise DemodBandError when an explicit demod_band's top is past the Nyquist frequency of a
+        ``sample_rate_hz`` (Hz) stream: the band would be cut there without a word."""
+        if isinstance(self.demod_band, str):
+            return
+        lo, hi = self.demod_band
+        nyquist = 0.5 * float(sample_rate_hz)
+        if hi > nyquist:
+            raise DemodBandError(f'{lo:g}-{hi:g} Hz: the top must be <= the Nyquist frequency, '
+                                 f'{nyquist:g} Hz for a {float(sample_rate_hz):g} Hz stream')
 
 
 @dataclass

@@ -145,6 +145,7 @@ class PointMonitor:
             raise ValueError('give either settings or keyword settings, not both')
         if not (sample_rate_hz and sample_rate_hz > 0 and math.isfinite(sample_rate_hz)):
             raise ValueError(f'sample_rate_hz must be a positive number, got {sample_rate_hz!r}')
+        settings.check_sample_rate(sample_rate_hz)
         self.settings = settings
         self.inputs = catalogue_inputs or CatalogueInputs()
         self.point = point

@@ -20,6 +20,9 @@ loco_vib.monitor.sensor_check.SENSOR_CHECK_SPECS (the table that also validates 
 the long-record test's (a second bearing fault beside an outer-race one) the ``long_record.<field>``
 parameters, from loco_vib.monitor.long_record.LONG_RECORD_SPECS.
 A malformed block is counted, skipped and reported with (at least) WARN on the next status.
+An explicit ``demod_band`` whose top is past a stream's Nyquist frequency is refused at start-up
+when ``sample_rate_hz`` is set; otherwise, once the stream's rate is known, the point is reported
+ERROR "not monitored: demod_band: ..." (never cut at the Nyquist frequency without a word).
 The sample rate is the ``sample_rate_hz`` parameter's, or (0, the default) the majority rate of the
 recent blocks (loco_vib.monitor.stream.PointStream): one bad block cannot lock a point out of its
 stream; a re-lock onto a new majority rate is counted in ``rate_relocks``, a restart on a timeline
@@ -44,7 +47,8 @@ from std_msgs.msg import Float32MultiArray, MultiArrayDimension
 
 from loco_vib import topics
 from loco_vib.config.limits import GEAR_TEETH, MONITOR_UPDATE_PERIOD_S, MONITOR_WINDOW_S, ROLLERS, SAMPLE_RATE_HZ
-from loco_vib.monitor import BAND_NAMES, BaselineFileError, MonitorSettings, parse_demod_band, read_baselines
+from loco_vib.monitor import (BAND_NAMES, BaselineFileError, DemodBandError, MonitorSettings, parse_demod_band,
+                              read_baselines)
 from loco_vib.monitor.long_record import LONG_RECORD_SPECS, LongRecordSettings
 from loco_vib.monitor.sensor_check import SENSOR_CHECK_SPECS, SensorCheckSettings
 from loco_vib.monitor.session import MonitorSession, catalogue_for, config_point_names
@@ -179,8 +183,10 @@ class MonitorNode(Node):
         try:
             _check_points(self.points, v['config'])
             self.settings = _monitor_settings(v)
+            if v['sample_rate_hz']:
+                self.settings.check_sample_rate(v['sample_rate_hz'])
             self.inputs = {p: _catalogue_inputs(v, p) for p in self.points}
-        except (ValueError, OSError, KeyError, TypeError) as exc:
+        except (ValueError, OSError, KeyError, TypeError, DemodBandError) as exc:
             raise StartupError(str(exc)) from exc
         self.baselines = _baselines(v['baseline_file'])
         self.session = MonitorSession(self.settings, self.inputs.__getitem__, fixed_speed_rpm=self.speed_rpm,
@@ -189,6 +195,7 @@ class MonitorNode(Node):
         self.streams = {p: self.session.stream(p) for p in self.points}   # rate lock per point
         self.errors = {p: 0 for p in self.points}
         self.malformed_reported = {p: 0 for p in self.points}
+        self.unmonitorable = {}        # point -> why its stream's rate cannot be monitored (settings vs rate)
         self.last_rx_wall = {p: None for p in self.points}
         self._first_rx_wall = None     # wall time of the first block on any point
         self.last_status = {}
@@ -249,6 +256,10 @@ class MonitorNode(Node):
                                           'new timeline', throttle_duration_sec=5.0)
         except MalformedBlock as exc:
             self._bad_block(point, exc)
+        except DemodBandError as exc:          # the stream's rate, now known, cannot carry the band
+            stream.reject(exc)
+            self.unmonitorable[point] = str(exc)
+            self.get_logger().error(f'{point}: not monitored: {exc}', throttle_duration_sec=5.0)
         except Exception as exc:  # noqa: BLE001 - a bad block must never stop the node
             stream.reject(exc)
             self._bad_block(point, f'{type(exc).__name__}: {exc}')
@@ -334,6 +345,8 @@ class MonitorNode(Node):
         n = self.streams[point].malformed
         level = WARN if n != self.malformed_reported[point] else OK
         text = f'{n} malformed block(s) skipped' if n else 'waiting for a full window'
+        if point in self.unmonitorable and self.streams[point].monitor is None:
+            level, text = ERROR, f'not monitored: {self.unmonitorable[point]}'
         values = {'malformed_blocks': n}
         if sensor is not None:
             values.update({'sensor.state': sensor.state, 'sensor.fault': sensor.fault_text})
