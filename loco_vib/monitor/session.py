@@ -21,24 +21,32 @@ from loco_vib.monitor.transfer_check import TransferGainCheck
 SPEED_HISTORY = 2000
 
 
+def _from_machine_config(config_path, read, fallback):
+    """``read(config)`` of the machine config at ``config_path`` ('' or None: the package default). A
+    failing explicit path raises ValueError naming it; a failing package default gives ``fallback()``
+    (the monitor then runs on its built-in catalogue). ``read``'s own ValueError counts as failing."""
+    from loco_vib.config.loader import default_config_path, load_config
+    path = config_path or default_config_path()
+    try:
+        return read(load_config(path))
+    except (OSError, ValueError) as exc:
+        if config_path:
+            raise ValueError(f'config {path}: {exc}') from exc
+        return fallback()
+
+
 def catalogue_for(config_path, point, bearing=None, pinion_teeth=0, gear_teeth=0, **resonance):
     """CatalogueInputs of ``point`` from the machine config at ``config_path`` ('' or None: the
     package default; a failing default gives the built-in catalogue, a failing explicit path raises
     ValueError naming it). A wheel point gets its axle's bearing. Overrides: ``bearing`` {rollers,
     roller_diameter, pitch_diameter, contact_angle_deg} (0 = keep), teeth (0 = keep), and
     ``resonance`` = bearing_resonance_hz / resonance_bandwidth_hz."""
-    from loco_vib.config.loader import default_config_path, load_config
-    path = config_path or default_config_path()
-    try:
-        cfg = load_config(path)
+    def catalogue(cfg):
         try:
-            base = catalogue_inputs_from_config(cfg, point)
+            return catalogue_inputs_from_config(cfg, point)
         except ValueError:
-            base = catalogue_inputs_from_config(cfg)       # a wheel point: the axle's bearing
-    except (OSError, ValueError) as exc:
-        if config_path:
-            raise ValueError(f'config {path}: {exc}') from exc
-        base = CatalogueInputs()
+            return catalogue_inputs_from_config(cfg)       # a wheel point: the axle's bearing
+    base = _from_machine_config(config_path, catalogue, CatalogueInputs)
     geo = bearing or {}
     b = base.bearing
     if any(geo.values()):
@@ -62,16 +70,9 @@ def config_point_names(config_path):
     default), in file order; None when the package default cannot be read (the monitor then runs on
     the built-in catalogue and has no list to check a point against). A failing explicit path raises
     ValueError naming it, as catalogue_for does."""
-    from loco_vib.config.loader import default_config_path, load_config
     from loco_vib.model.assembly import dof_layout, measurement_points
-    path = config_path or default_config_path()
-    try:
-        cfg = load_config(path)
-    except (OSError, ValueError) as exc:
-        if config_path:
-            raise ValueError(f'config {path}: {exc}') from exc
-        return None
-    return tuple(measurement_points(cfg, dof_layout(cfg)))
+    return _from_machine_config(config_path, lambda cfg: tuple(measurement_points(cfg, dof_layout(cfg))),
+                                lambda: None)
 
 
 def speed_sample(names, velocity, position):
