@@ -393,9 +393,9 @@ def test_record_duration_counts_from_the_first_subscription(graph, tmp_path):
     with RosbagsReader(out) as r:
         assert [c.topic for c in r.connections] == [TOPIC_REL]
         stamps = [t for _, t, _ in r.messages()]
-    # 100 blocks/s for 1 s from the first one; the spin loop checks every 0.1 s
-    assert 80 <= len(stamps) <= 125, len(stamps)
-    assert (stamps[-1] - stamps[0]) * 1e-9 <= 1.2
+    # 1 s from the first message (the spin loop checks every 0.1 s) of 100 blocks/s (fewer on a busy machine)
+    assert 0.8 <= (stamps[-1] - stamps[0]) * 1e-9 <= 1.2, stamps
+    assert 50 <= len(stamps) <= 125, len(stamps)
 
 
 def test_replay_timing_stats_are_exact_and_bounded_in_memory():
