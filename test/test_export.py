@@ -118,3 +118,23 @@ def test_export_larger_than_the_size_limit_is_refused_before_it_is_built(tmp_pat
     assert f'{windows} windows' in res.stderr
     assert f'{windows * 4 * 20000 * 12 / 1e9:.3g} GB' in res.stderr and '<= 4 GB' in res.stderr
     assert not (tmp_path / 'w.npz').exists()
+
+
+def test_sensor_faults_below_or_at_zero_are_labelled(tmp_path):
+    """A negative bias and a dead channel (gain 0) are faults: the windows from their onsets name them, and
+    the severity is their value (signed), not the 0 of a healthy window. Both were labelled 'none'."""
+    from truth_bags import write_truth_bag
+    bag = write_truth_bag(tmp_path / 'neg', 4.0, faults=[('sensor.bearing_right.bias_m_s2', -5.0, 1.0, None),
+                                                         ('sensor.bearing_left.gain', 0.0, 2.0, None)])
+    w = bag_windows(bag, 1.0)
+    params = list(w['fault_parameters'])
+    bias, gain = params.index('sensor.bearing_right.bias_m_s2'), params.index('sensor.bearing_left.gain')
+    assert list(w['fault_kind']) == ['none', 'bias', 'gain+bias', 'gain+bias']
+    assert list(w['fault_location']) == ['', 'bearing_right', 'bearing_left+bearing_right',
+                                         'bearing_left+bearing_right']
+    assert list(w['severity'][:, bias]) == [0.0, -5.0, -5.0, -5.0]
+    assert list(w['active_fraction'][:, bias]) == [0.0, 1.0, 1.0, 1.0]
+    assert list(w['severity'][:, gain]) == [0.0] * 4 and list(w['active_fraction'][:, gain]) == [0.0, 0.0, 1.0, 1.0]
+    w = bag_windows(bag, 0.8)          # [0.8, 1.6) straddles the bias onset at 1.0 s
+    assert w['fault_kind'][1] == 'bias' and w['severity'][1, bias] == -5.0
+    assert w['active_fraction'][1, bias] == pytest.approx(0.75)

@@ -6,9 +6,11 @@ Each window carries:
   accel            (W, P, n, 3) float32, m/s² (axial, lateral, vertical) per point
   t_start_ns/t_end_ns (W,) int64, stamps of its first sample and of the sample after its last
   shaft_speed_rad_s (W, S), mean of the JointState speeds stamped inside the window (else interpolated)
-  severity         (W, F), the largest severity of each fault parameter over the window (0 = healthy)
+  severity         (W, F), each fault parameter's value over the window farthest from 0 (the largest for
+                   a growing fault; signed: a bias or time offset may be negative), 0 while healthy
   active_fraction  (W, F), the share of the window during which that fault was present
-  fault_kind / fault_location (W,), '+'-joined over the faults present ('none' / '' when healthy)
+  fault_kind / fault_location (W,), '+'-joined over the faults present (active_fraction > 0; 'none' / ''
+                   when healthy), so a fault whose value is 0 (a dead channel's gain) is named too
 The fault parameters F are the severity parameters of the settings table (fault.<location>.<kind>),
 plus any other fault the bag's ground truth names; the ground truth is ``loco_vib.score.truth``'s
 reading of the bag (onsets exact, severities between its 1 Hz samples interpolated, an end at the
@@ -127,14 +129,19 @@ def _check_export_size(windows, points, samples):
                           f'({EXPORT_BYTES.what}): raise hop_s or shorten window_s')
 
 
+def _farthest_from_zero(values):
+    """The value of largest magnitude (signed: a negative bias or time offset is a fault too)."""
+    return max(values, key=abs)
+
+
 def _episode_labels(episode, t0_s, t1_s, bag_end_s):
-    """(largest severity, fraction of [t0_s, t1_s) with the fault present) of one FaultEpisode."""
+    """(severity farthest from 0, fraction of [t0_s, t1_s) with the fault present) of one FaultEpisode."""
     lo, hi = max(episode.onset_s, t0_s), min(bag_end_s if episode.end_s is None else episode.end_s, t1_s)
     if hi <= lo:
         return 0.0, 0.0
     inside = [episode.severity_at(t) for t in (lo, hi - 1e-12)]
     inside += [v for t, v in zip(episode.times_s, episode.severities) if lo <= t < hi]
-    return max(inside), (hi - lo) / (t1_s - t0_s)
+    return _farthest_from_zero(inside), (hi - lo) / (t1_s - t0_s)
 
 
 def _labels(path, ts, te):
@@ -153,7 +160,7 @@ def _labels(path, ts, te):
         for w in range(len(ts)):
             sev, frac = _episode_labels(e, (ts[w] - truth.origin_ns) * 1e-9, (te[w] - truth.origin_ns) * 1e-9,
                                         truth.end_s)
-            severity[w, j] = max(severity[w, j], sev)
+            severity[w, j] = _farthest_from_zero((severity[w, j], sev))
             active[w, j] = min(1.0, active[w, j] + frac)
     return params, severity, active
 
@@ -192,7 +199,9 @@ def bag_windows(path, window_s=1.0, hop_s=None, warn=None):
     params, severity, active = _labels(path, ts, te)
     kind, location = [], []
     for w in range(len(starts)):
-        present = [params[j].split('.', 2) for j in range(len(params)) if severity[w, j] > 0]
+        # present: by the time it was in force, not by its severity, which may be 0 or below (a dead
+        # channel's gain 0, a negative bias or clock offset)
+        present = [params[j].split('.', 2) for j in range(len(params)) if active[w, j] > 0]
         unknown = np.isnan(severity[w]).all()
         kind.append('unknown' if unknown else '+'.join(fault_kind(k) for _, _, k in present) or 'none')
         location.append('+'.join(loc for _, loc, _ in present))
