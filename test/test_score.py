@@ -261,3 +261,35 @@ def test_healthy_twin_is_a_healthy_run_at_the_truths_operating_point(tmp_path):
     twin = read_truth(path)
     assert twin.episodes == []
     assert twin.operating_points() == [op]
+
+
+def test_a_time_offset_on_the_first_point_leaves_the_clock_alone(tmp_path, mapping, capsys):
+    """A 300 ms time_offset fault on bearing_left (the first accel topic by name) from 1 s shifts only
+    that point's stamps. The clock used to follow them: the bag 'ended' at 4.3 s and a verdict received
+    at 2.5 s was read at 2.8 s (delay 0.8 s). By hand: 4 s of data, warn 0.5 s after the 2 s onset."""
+    from truth_bags import ORIGIN_NS as T0, write_truth_bag
+    state = lambda t: 'warn' if t >= 2.5 else 'ok'  # noqa: E731
+    pipe = [(0.5 * k, [{'level': 0, 'name': f'my_pipe: {p}', 'hardware_id': p, 'values': {'bpfo.state': state(0.5 * k)}}
+                       for p in POINTS]) for k in range(1, 9)]
+    faults = [('sensor.bearing_left.time_offset_ms', 300.0, 1.0, None),
+              ('fault.bearing_left.outer_race_depth_mm', 0.1, 2.0, None)]
+    bag = write_truth_bag(tmp_path / 'skew', 4.0, faults=faults, stamp_shift_ms={'bearing_left': (300.0, 1.0)},
+                          statuses=pipe)
+    doc = _score([bag, '--pipeline', mapping], capsys)          # verdicts in the truth bag itself
+    assert doc['truth']['start_s'] == 0.0 and doc['truth']['end_s'] == pytest.approx(4.0)
+    d = _row(doc['detections'], 'bearing_left', 'outer_race')
+    assert d['onset_s'] == 2.0 and d['warn']['delay_s'] == pytest.approx(0.5)
+    fa = _row(doc['false_alarms'], 'bearing_left', 'outer_race')
+    assert fa['healthy_s'] == pytest.approx(1.5)                # verdicts from 0.5 s to the onset
+    # the same statuses recorded 1000 s later while the truth bag was replayed: aligned on a true clock
+    from loco_vib.bag import open_bag
+    verdicts = str(tmp_path / 'replayed')
+    with open_bag(bag) as b, BagWriter(verdicts) as out:
+        for topic in b.topics:
+            out.add_topic(topic, b.topics[topic].msg_type)
+        for topic, _type, log_ns, raw in b.messages():       # the replayed blocks and faults statuses, as recorded
+            out.write(topic, raw, log_ns + 1000 * S, log_ns + 1000 * S)
+    doc = _score([bag, '--verdicts', verdicts, '--pipeline', mapping], capsys)
+    assert 'replayed messages' in doc['verdicts']['alignment']
+    assert _row(doc['detections'], 'bearing_left', 'outer_race')['warn']['delay_s'] == pytest.approx(0.5)
+    assert T0 == doc['truth']['origin_ns']

@@ -26,6 +26,7 @@ SIMULATOR_NODE = 'loco_vib_simulator'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 ACCEL_TYPE = 'sensor_msgs/msg/PointCloud2'
 ONSET_SUFFIX = '.onset_s'
+TIME_OFFSET_KIND = 'time_offset_ms'     # the sensor fault that shifts a point's stamps
 
 
 class TruthError(ValueError):
@@ -70,7 +71,7 @@ class Truth:
     episodes: list
     clock: 'LogClock'
     simulator: str = ''
-    clock_topics: tuple = ()      # the acceleration topic the clock was built from
+    clock_topics: tuple = ()      # acceleration topics with true stamps; the clock was built from the first
     block_ns: int = 0             # duration of one block (its stamp is its first sample)
     status_log_ns: dict = field(default_factory=dict)   # header stamp -> log time of the faults statuses
     operating: list = field(default_factory=list)       # per faults status: {setting: value} (speed, load, excitation)
@@ -144,55 +145,57 @@ def read_truth(path, warn=None):
     """Read the ground truth of a bag (directory or .mcap). Raises TruthError or BagError."""
     with open_bag(path, warn=warn) as bag:
         scan = _scan_bag(bag)
-    statuses, accel_stamp = scan.statuses, scan.accel_stamp
+    statuses = scan.statuses
     if not statuses:
         raise TruthError(f'{path}: no ground truth (no "{SIMULATOR_NODE}: faults" status on a /diagnostics topic)')
+    clock_topics = _clock_topics(scan, warn)
+    accel_log, accel_stamp = scan.accel.get(clock_topics[0], ([], [])) if clock_topics else ([], [])
     sims = sorted({st['hardware_id'] or st['name'] for _, st in statuses})
     if len(sims) > 1:
         raise TruthError(f'{path}: ground truth of {len(sims)} simulators ({", ".join(sims)}); '
                          'score one axle at a time')
     block_ns = int(np.median(np.diff(accel_stamp))) if len(accel_stamp) > 1 else 0
     end_stamps = [s + block_ns for s in accel_stamp]
-    origin = _origin_ns(scan)
-    clock = LogClock(scan.accel_log, end_stamps, origin)
+    origin = _origin_ns(scan, accel_stamp)
+    clock = LogClock(accel_log, end_stamps, origin)
     if accel_stamp:
         start_s, end_s = (min(accel_stamp) - origin) * 1e-9, (max(end_stamps) - origin) * 1e-9
     else:
         start_s, end_s = clock.data_s(statuses[0][0]), clock.data_s(statuses[-1][0])
     return Truth(path=str(path), origin_ns=origin, start_s=start_s, end_s=end_s,
                  episodes=_episodes(statuses, clock), clock=clock, simulator=sims[0],
-                 clock_topics=tuple(scan.clock_topic), block_ns=block_ns, status_log_ns=scan.status_log_ns,
+                 clock_topics=clock_topics, block_ns=block_ns, status_log_ns=scan.status_log_ns,
                  operating=[_operating(st['values']) for _, st in statuses])
 
 
 @dataclass
 class _BagScan:
     """What read_truth takes from a bag: the faults statuses (log time ns, status dict) and the
-    simulator's status stamp → log time; the origins the realtime statuses report (ns); the log times and
-    header stamps (ns) of the first acceleration topic, the clock that maps log time to data time."""
+    simulator's status stamp → log time; the origins the realtime statuses report (ns); per acceleration
+    topic (sorted by name) the log times and header stamps (ns) of its blocks, from which the clock that
+    maps log time to data time is built."""
 
     statuses: list = field(default_factory=list)
     status_log_ns: dict = field(default_factory=dict)
     origins: list = field(default_factory=list)
-    accel_log: list = field(default_factory=list)
-    accel_stamp: list = field(default_factory=list)
-    clock_topic: list = field(default_factory=list)
+    accel: dict = field(default_factory=dict)          # topic -> ([log ns], [stamp ns])
 
 
 def _scan_bag(bag):
-    """One pass over the bag's /diagnostics and its first acceleration topic (undecodable messages are
+    """One pass over the bag's /diagnostics and its acceleration topics (undecodable messages are
     skipped: the bag layer has reported them)."""
     scan = _BagScan()
     diag_topics = [n for n, t in bag.topics.items() if t.msg_type == DIAGNOSTICS_TYPE]
     accel_topics = sorted(n for n, t in bag.topics.items() if t.msg_type == ACCEL_TYPE and '/accel/' in n)
-    scan.clock_topic = accel_topics[:1]
-    for topic, _type, log_ns, raw in bag.messages(topics=diag_topics + scan.clock_topic):
-        if topic in scan.clock_topic:
+    scan.accel = {n: ([], []) for n in accel_topics}
+    for topic, _type, log_ns, raw in bag.messages(topics=diag_topics + accel_topics):
+        if topic in scan.accel:
             try:
-                scan.accel_stamp.append(cdr.decode_header(raw)[0])
-                scan.accel_log.append(log_ns)
+                stamp = cdr.decode_header(raw)[0]
             except ValueError:
-                pass
+                continue
+            scan.accel[topic][0].append(log_ns)
+            scan.accel[topic][1].append(stamp)
             continue
         try:
             stamp, sts = cdr.decode_diagnostic_array(raw)
@@ -209,14 +212,29 @@ def _scan_bag(bag):
     return scan
 
 
-def _origin_ns(scan):
+def _clock_topics(scan, warn):
+    """The acceleration topics whose stamps the clock may follow, in name order: those of points that no
+    faults status shows with a ``sensor.<point>.time_offset_ms`` fault. Such a fault shifts that point's
+    stamps (a skewed DAQ clock), and a clock built on them would move every later time by the offset. When
+    every point had one, all topics, with a warning."""
+    shifted = {key.split('.')[1] for _, st in scan.statuses for key, value in st['values'].items()
+               if key.startswith('sensor.') and key.endswith('.' + TIME_OFFSET_KIND) and _number(value)}
+    topics = [n for n in scan.accel if scan.accel[n][0]]
+    clean = [n for n in topics if n.rsplit('/', 1)[-1] not in shifted]
+    if topics and not clean and warn is not None:
+        warn(f'every acceleration topic had a {TIME_OFFSET_KIND} fault: the clock follows the shifted stamps '
+             f'of {topics[0]}')
+    return tuple(clean or topics)
+
+
+def _origin_ns(scan, accel_stamp):
     """Data time 0 (ns of header stamp). A live node reports its origin (the race between its counters
     only ever makes it look later: take the earliest); an offline bag starts at simulation time 0 (its
     first block's stamp), and a bag without acceleration at its first faults status."""
     if scan.origins:
         return min(scan.origins)
-    if scan.accel_stamp:
-        return min(scan.accel_stamp)
+    if accel_stamp:
+        return min(accel_stamp)
     return min(log for log, _ in scan.statuses)
 
 

@@ -66,10 +66,10 @@ def read_verdicts(path, mapping, truth, warn=None):
     same_bag = str(path) == str(truth.path)
     items, names = [], set()
     pairs_log, pairs_stamp = [], []        # this bag's log time -> truth data stamp (ns)
-    clock_topics = set(truth.clock_topics)
     with open_bag(path, warn=warn) as bag:
         diag = [n for n, t in bag.topics.items() if t.msg_type == DIAGNOSTICS_TYPE]
-        accel = [n for n, t in bag.topics.items() if t.msg_type == ACCEL_TYPE and n in clock_topics]
+        # the first of the truth's clock topics (true stamps: no time_offset fault) that this bag holds
+        accel = [n for n in truth.clock_topics if n in bag.topics and bag.topics[n].msg_type == ACCEL_TYPE]
         for topic, _type, log_ns, raw in bag.messages(topics=diag + ([] if same_bag else accel[:1])):
             if topic not in diag:
                 try:
