@@ -293,3 +293,25 @@ def test_a_time_offset_on_the_first_point_leaves_the_clock_alone(tmp_path, mappi
     assert 'replayed messages' in doc['verdicts']['alignment']
     assert _row(doc['detections'], 'bearing_left', 'outer_race')['warn']['delay_s'] == pytest.approx(0.5)
     assert T0 == doc['truth']['origin_ns']
+
+
+def test_a_key_no_status_holds_is_not_read_and_named(tmp_path, capsys):
+    """A mapping whose key the pipeline never publishes (a typo: bpfo_sate) scored the fault 'missed', as if
+    the pipeline had judged it and kept quiet. It is 'not read', with a warning naming the key and the keys
+    the statuses hold; the correctly spelt kind beside it is scored as before."""
+    m = tmp_path / 'typo.yaml'
+    m.write_text('status_name: "my_pipe: {point}"\nfaults:\n  outer_race: {key: bpfo_sate}\n'
+                 '  inner_race: {key: bpfo.state}\n')
+    verdicts = _write_statuses(tmp_path / 'always', _pipeline_arrays(lambda t: 'alarm'))
+    doc = _score([SAMPLE, '--verdicts', verdicts, '--pipeline', str(m)], capsys)
+    for p in POINTS:
+        d = _row(doc['detections'], p, 'outer_race')
+        assert d['detected'] is None and d['warn'] is None and d['alarm'] is None and not d['mapped']
+    assert not any(r['fault'] == 'outer_race' for r in doc['false_alarms'])
+    assert _row(doc['false_alarms'], 'bearing_left', 'inner_race')['count'] == 1     # alarm from 0.5 s on
+    (w,) = doc['warnings']
+    assert "faults.outer_race.key: no status named 'my_pipe: {point}' holds bpfo_sate" in w
+    assert 'keys seen: bpfo.state' in w
+    code = cli_main(['score', SAMPLE, '--verdicts', verdicts, '--pipeline', str(m)])
+    out = capsys.readouterr()
+    assert code == 0 and 'missed' not in out.out and 'not read' in out.out and 'bpfo_sate' in out.err

@@ -59,9 +59,9 @@ def detection_rows(truth, verdicts):
                     'parameter': ep.parameter, 'unit': ep.unit, 'onset_s': ep.onset_s, 'end_s': ep.end_s,
                     'severity_at_onset': ep.severity_at(ep.onset_s)}
             line = lines.get(ep.kind)
-            if line is None:
-                rows.append(dict(base, mapped=False, detected=None, delay_s=None, severity_at_detection=None,
-                                 warn=None, alarm=None))
+            if line is None or not line.times_s:      # not mapped, or no status of the point held its key: not read
+                rows.append(dict(base, mapped=False, detected=None, delay_s=None,
+                                 severity_at_detection=None, warn=None, alarm=None))
                 continue
             warn, alarm = _detection(ep, line, truth.end_s, WARN), _detection(ep, line, truth.end_s, ALARM)
             rows.append(dict(base, mapped=True, detected=warn['detected'], delay_s=warn['delay_s'],

@@ -54,6 +54,22 @@ def timelines_from_statuses(items, mapping):
     return out, count
 
 
+def unread_kinds(timelines, mapping, kinds, statuses):
+    """A warning per injected fault kind that the mapping names but no status of the pipeline answered
+    (its key, or its only_if key, in none of them: a misspelt key reads as 'not read', and says so)."""
+    keys = sorted({k for st in statuses if mapping.point_of(st.get('name', '')) is not None
+                   for k in st.get('values', {})})
+    out = []
+    for kind in sorted(kinds & set(mapping.faults)):
+        if not any(lines[kind].times_s for lines in timelines.values()):
+            fk = mapping.faults[kind]
+            key = fk.key if fk.listed_in is None else f'{fk.key} (only_if {fk.listed_in})'
+            shown = ', '.join(keys[:12]) + (' ...' if len(keys) > 12 else '') if keys else 'none'
+            out.append(f'faults.{kind}.key: no status named {mapping.status_name!r} holds {key}, so the '
+                       f'{kind} fault is not read (keys seen: {shown})')
+    return out
+
+
 def _statuses_seen(names):
     shown = sorted(names)[:6]
     return ', '.join(repr(n) for n in shown) + (' ...' if len(names) > 6 else '') if shown else 'none'
@@ -104,4 +120,7 @@ def read_verdicts(path, mapping, truth, warn=None):
     if not count:
         raise VerdictError(f'{path}: no status named {mapping.status_name!r} '
                            f'(statuses seen: {_statuses_seen(names - {""})})')
+    if warn is not None:
+        for text in unread_kinds(timelines, mapping, {e.kind for e in truth.episodes}, [st for _, st in timed]):
+            warn(text)
     return Verdicts(source=str(path), timelines=timelines, alignment=alignment, statuses=count)
