@@ -56,6 +56,19 @@ def test_a_mapping_file_reads_only_if_and_refuses_a_broken_one():
                           source='map')
 
 
+def test_the_level_key_defaults_to_its_own_words():
+    """`{key: level}` alone used to be refused ("faults.flat.alarm: 'alarm' is no status level"), for a value
+    the user never wrote: the default alarm word was the values' 'alarm', which no level is. The level's
+    defaults are warn and error, the DiagnosticStatus levels 1 and 2."""
+    fk = mapping_from_dict({'status_name': 'p: {point}', 'faults': {'flat': {'key': 'level'}}}).faults['flat']
+    assert [fk.state({'level': lv, 'values': {}}) for lv in (0, 1, 2, 3)] == ['ok', 'warn', 'alarm', 'ok']
+    fk = mapping_from_dict({'status_name': 'p: {point}', 'faults': {'flat': {'key': 'wheel'}}}).faults['flat']
+    assert (fk.warn, fk.alarm) == (('warn',), ('alarm',))          # a value's defaults are unchanged
+    with pytest.raises(MappingError, match=r"^map: faults.flat.alarm: 'alarm' is no status level"):
+        mapping_from_dict({'status_name': 'p: {point}', 'faults': {'flat': {'key': 'level', 'alarm': ['alarm']}}},
+                          source='map')
+
+
 @pytest.fixture(scope='module')
 def scored(tmp_path_factory):
     d = tmp_path_factory.mktemp('score_sensor_faults')

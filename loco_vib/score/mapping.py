@@ -8,7 +8,8 @@ faults:                                   # fault kind -> where the pipeline say
 ```
 
 ``key`` names a value of the status (``level`` = the status level itself, read as ok|warn|error|stale);
-a value listed under ``alarm`` is an alarm, under ``warn`` a warning, anything else ok; a status
+a value listed under ``alarm`` is an alarm, under ``warn`` a warning, anything else ok (defaults: warn,
+and alarm, or error for ``level``); a status
 without the key says nothing about that kind. Fault kinds are the simulator's, derived from its
 settings table (``outer_race``, ``inner_race``, ``roller``, ``tooth_crack``, ``flat``, ...).
 """
@@ -170,8 +171,10 @@ def mapping_from_dict(doc, source='mapping'):
         unknown = set(spec) - {'key', 'warn', 'alarm', 'only_if'}
         if unknown:
             raise MappingError(f'{where}: unknown field {sorted(unknown)[0]!r} (key, warn, alarm, only_if)')
+        # the defaults are words of the values; the level's alarm word is 'error' (a default 'alarm' would be
+        # refused below, for a value the user never wrote)
         warn = _strings(spec.get('warn', ['warn']), f'{where}.warn')
-        alarm = _strings(spec.get('alarm', ['alarm']), f'{where}.alarm')
+        alarm = _strings(spec.get('alarm', [LEVEL_NAMES[2] if spec['key'] == LEVEL_KEY else 'alarm']), f'{where}.alarm')
         if spec['key'] == LEVEL_KEY:        # the level takes only these values: another one would never match
             for field, values in (('warn', warn), ('alarm', alarm)):
                 wrong = [v for v in values if v not in LEVEL_NAMES.values()]
