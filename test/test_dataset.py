@@ -338,3 +338,30 @@ def test_scenario_base_plays_the_file_with_swept_initial_values_and_labels_its_f
     depths = [float({kv.key: kv.value for kv in s.values}[FAULT]) for d in msgs['/diagnostics'] for s in d.status
               if s.name.endswith(': faults')]
     assert depths[0] == 0.0 and abs(depths[-1] - 0.1) < 1e-9, depths
+
+
+def test_a_swept_sensor_fault_is_labelled_and_switches_on_at_fault_onset_s(tmp_path):
+    """A sweep of sensor.bearing_left.gain used to label every run 'none' (no onset) and to apply the gain
+    from 0 s, fault_onset_s notwithstanding. Its runs are labelled like a mechanical fault's, the nominal
+    gain 1 alone being healthy and a dead channel's 0 a fault, and the bag's truth has the onset asked for."""
+    from loco_vib.dataset.runner import _simulate
+    from loco_vib.score import read_truth
+    spec = parse_spec({'base': {'duration_s': 1.0, 'fault_onset_s': 0.5, 'sensor.wheel_left.bias_m_s2': 0.0},
+                       'sweep': {'sensor.bearing_left.gain': [1.0, 0.0, 2.0]}}, str(tmp_path / 's.yaml'))
+    labels = {r.swept['sensor.bearing_left.gain']: r.labels for r in spec.runs}
+    assert labels[1.0] == {'fault_kind': 'none', 'fault_location': '', 'fault_severity': 0.0, 'fault_unit': '',
+                           'fault_onset_s': None}
+    for gain in (0.0, 2.0):
+        assert labels[gain] == {'fault_kind': 'gain', 'fault_location': 'bearing_left', 'fault_severity': gain,
+                                'fault_unit': '1', 'fault_onset_s': 0.5}
+    (run,) = [r for r in spec.runs if r.swept['sensor.bearing_left.gain'] == 2.0]
+    _simulate(run.task, str(tmp_path / 'bag'))
+    (ep,) = read_truth(str(tmp_path / 'bag')).episodes
+    assert (ep.location, ep.kind, ep.onset_s, ep.severities[-1]) == ('bearing_left', 'gain', 0.5, 2.0)
+    # in a scenario base, a sensor event is a fault event: its time is the onset
+    (tmp_path / 'sc.yaml').write_text('name: s\nduration_s: 1.0\nevents:\n'
+                                      '  - {at_s: 0.2, set: {sensor.bearing_left.gain: 1.0}}\n'
+                                      '  - {at_s: 0.6, set: {sensor.wheel_right.bias_m_s2: -2.0}}\n')
+    (run,) = parse_spec({'base': {'scenario': 'sc.yaml'}}, str(tmp_path / 's.yaml')).runs
+    assert (run.labels['fault_kind'], run.labels['fault_location'], run.labels['fault_severity'],
+            run.labels['fault_onset_s']) == ('bias', 'wheel_right', -2.0, 0.6)

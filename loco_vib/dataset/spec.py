@@ -30,7 +30,7 @@ from ..config import limits
 from ..config.limits import LimitError, at_least_one_sample, finite_number, shown
 from ..config.loader import field_name, read_yaml_file
 from ..sim.integrator import config_settings
-from ..sim.settings import SPECS_BY_NAME, SettingError, fault_kind, validate_setting
+from ..sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, fault_kind, validate_setting
 
 ID_LENGTH = 16
 MAX_RUNS = 1_000_000
@@ -187,15 +187,21 @@ def run_id(key):
     return hashlib.sha256(text.encode()).hexdigest()[:ID_LENGTH]
 
 
+def run_faults(settings):
+    """The faults a run injects: the mechanical ones (fault.<location>.<kind>) and the sensor and data
+    faults (sensor.<point>.<kind> away from nominal), as the settings table's active_* lists them."""
+    return settings.active_faults() + settings.active_sensor_faults()
+
+
 def labels_of(settings, onset_s):
-    """Labels of a run from its settings' active faults (fault.<location>.<kind> of the settings table)."""
-    faults = settings.active_faults()
+    """Labels of a run from its settings' active faults, mechanical and sensor (``run_faults``)."""
+    faults = run_faults(settings)
     if not faults:
         return {'fault_kind': 'none', 'fault_location': '', 'fault_severity': 0.0, 'fault_unit': '',
                 'fault_onset_s': None}
     join = '+'.join
     return {'fault_kind': join(fault_kind(f['parameter']) for f in faults), 'fault_location': join(f['point'] for f in faults),
-            'fault_severity': faults[0]['value'] if len(faults) == 1 else join(f'{f["value"]:g}' for f in faults),
+            'fault_severity': float(faults[0]['value']) if len(faults) == 1 else join(f'{f["value"]:g}' for f in faults),
             'fault_unit': join(f['unit'] for f in faults), 'fault_onset_s': onset_s}
 
 
@@ -229,10 +235,14 @@ def _scenario_run(path, overrides, spec_dir, cache, where):
     except ScenarioError as exc:
         raise SpecError(f'base.scenario: {exc} (run {where})') from None
     final = dict(scenario.initial)
-    onsets = [0.0 for name, v in scenario.initial.items() if name.startswith('fault.') and v]
+    def injects(values):            # settings that put a fault in (a sensor's gain 1 is none, its 0 one)
+        faulty = {f['parameter'] for f in run_faults(SimulationSettings().updated(**values))}
+        return any(name in faulty for name in values)
+    onsets = [0.0] if injects(scenario.initial) else []
     for ev in scenario.events:
         final.update(ev.values)
-        onsets += [ev.at_s for name, v in ev.values.items() if name.startswith('fault.') and v]
+        if injects(ev.values):
+            onsets.append(ev.at_s)
     return data, scenario, (min(onsets) if onsets else None), final
 
 
@@ -263,12 +273,15 @@ def _make_run(values, swept, seed, configs, spec_path, outputs, window_s, window
         at_least_one_sample('window_s', window_s, options['sample_rate_hz'], error=SpecError)
     settings = config_settings(parse_config(data, source=config_name)).updated(**overrides)
     if scenario_data is None:
-        faults = [(f['parameter'], f['value'], options['fault_onset_s']) for f in settings.active_faults()]
+        # sensor faults switch on at fault_onset_s too (they were set from 0 s and labelled 'none')
+        faults = [(f['parameter'], f['value'], options['fault_onset_s']) for f in run_faults(settings)]
         changes = {k: v for k, v in overrides.items() if k not in {name for name, _, _ in faults}}
         onset = options['fault_onset_s'] if faults else None
     else:
         faults, changes = [], {}          # the scenario carries them (settings: its final state)
     key = {'config': data, 'settings': settings.values, 'run': options, 'seed': seed}
+    if any(name.startswith('sensor.') for name, _, _ in faults) and options['fault_onset_s'] > 0:
+        key['sensor_faults_from_onset'] = True     # unlike runs before this rule: not the same output
     if scenario_data is not None:
         key['scenario'] = scenario_data
     rid = run_id(key)
