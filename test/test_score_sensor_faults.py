@@ -87,6 +87,11 @@ def _row(doc, point, fault):
     return row
 
 
+def _row_fa(doc, point, fault):
+    (row,) = [r for r in doc['false_alarms'] if r['point'] == point and r['fault'] == fault]
+    return row
+
+
 def test_the_truth_names_sensor_faults_by_point_and_kind(scored):
     faults = {(f['location'], f['fault']): f for f in scored['truth']['faults']}
     assert set(faults) == {('bearing_left', 'gain'), ('wheel_right', 'block_loss'), ('wheel_left', 'dropout')}
@@ -107,8 +112,36 @@ def test_the_reference_monitor_is_scored_on_sensor_faults(scored):
     # warn) are no dropout: wheel_right's raise no false dropout
     dead = _row(scored, 'wheel_left', 'dropout')
     assert dead['at_location'] and dead['alarm']['detected'] and 0.9 <= dead['alarm']['delay_s'] <= 1.6
-    # the other points' sensors are fine, and no false sensor warn anywhere
-    assert not _row(scored, 'bearing_right', 'gain')['detected']
-    assert not _row(scored, 'bearing_right', 'block_loss')['detected']
+    # a sensor fault is scored on its own point; the other points' sensors are fine: no false sensor warn
+    # anywhere, over their healthy running through the other points' faults too
+    assert [r['point'] for r in scored['detections'] if r['fault'] == 'gain'] == ['bearing_left']
+    assert _row_fa(scored, 'bearing_right', 'gain')['healthy_s'] > 5.0
     sensor_kinds = set(SENSOR_FAULT_KINDS.values())
     assert sum(r['count'] for r in scored['false_alarms'] if r['fault'] in sensor_kinds) == 0
+
+
+def test_a_sensor_finding_on_another_point_is_a_false_alarm(tmp_path):
+    """A gain fault on bearing_right from 2 s; the pipeline flags bearing_right from 2.5 s and, wrongly,
+    bearing_left's sensor over 3.0-3.5 s. A sensor fault is in one channel: bearing_left's sensor stayed
+    healthy, so that is one false warn over its 3.5 s of healthy running (0.5 s to 4 s), 0.5 s in a wrong
+    state. It used to be no false alarm at all (its healthy time ended at the other point's onset) and a
+    'detection' of the gain fault on bearing_left."""
+    from truth_bags import write_truth_bag
+    state = {'bearing_left': lambda t: 'warn' if 3.0 <= t < 3.5 else 'ok',
+             'bearing_right': lambda t: 'warn' if t >= 2.5 else 'ok'}
+    pipe = [(0.5 * k, [{'level': 0, 'name': f'p: {p}', 'hardware_id': p, 'values': {'chan': f(0.5 * k)}}
+                       for p, f in state.items()]) for k in range(1, 9)]
+    bag = write_truth_bag(tmp_path / 'truth', 4.0, faults=[('sensor.bearing_right.gain', 2.0, 2.0, None)],
+                          statuses=pipe)
+    (tmp_path / 'map.yaml').write_text('status_name: "p: {point}"\nfaults:\n  gain: {key: chan}\n')
+    r = run_cli('score', bag, '--pipeline', str(tmp_path / 'map.yaml'), '--json', env=ENV)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    (det,) = doc['detections']
+    assert (det['point'], det['fault'], det['at_location']) == ('bearing_right', 'gain', True)
+    assert det['delay_s'] == pytest.approx(0.5) and det['severity_at_detection'] == 2.0
+    fa = {r['point']: r for r in doc['false_alarms']}
+    assert fa['bearing_left']['healthy_s'] == pytest.approx(3.5) and fa['bearing_left']['count'] == 1
+    assert fa['bearing_left']['per_hour'] == pytest.approx(3600 / 3.5)
+    assert fa['bearing_left']['wrong_state_s'] == pytest.approx(0.5)
+    assert fa['bearing_right']['healthy_s'] == pytest.approx(1.5) and fa['bearing_right']['count'] == 0

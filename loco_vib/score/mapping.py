@@ -114,14 +114,18 @@ REFERENCE_SENSOR_KEY, REFERENCE_FINDINGS_KEY = 'sensor.state', 'sensor.fault'
 
 
 # Two faults share the `dropout` finding: a silent channel is its alarm, lost blocks its warn. So the
-# `dropout` fault counts the alarm alone (lost blocks are no dropout), `block_loss` both.
+# `dropout` fault counts the alarm alone (lost blocks are no dropout), `block_loss` the warn alone (a dead
+# channel's alarm is no block loss: it was one false block_loss alarm on a point with a dropout).
 _WARN_IS_NOT = {'dropout'}
+_ALARM_IS_NOT = {'block_loss'}
 
 
 def _reference_sensor_keys():
     from loco_vib.monitor.sensor_check import EXPECTED_FINDING
-    return {SENSOR_FAULT_KINDS[param]: FaultKey(REFERENCE_SENSOR_KEY, () if SENSOR_FAULT_KINDS[param] in _WARN_IS_NOT
-                                                else ('warn',), ('alarm',), REFERENCE_FINDINGS_KEY, finding)
+    return {SENSOR_FAULT_KINDS[param]: FaultKey(REFERENCE_SENSOR_KEY,
+                                                () if SENSOR_FAULT_KINDS[param] in _WARN_IS_NOT else ('warn',),
+                                                () if SENSOR_FAULT_KINDS[param] in _ALARM_IS_NOT else ('alarm',),
+                                                REFERENCE_FINDINGS_KEY, finding)
             for param, finding in EXPECTED_FINDING.items()}
 
 

@@ -1,14 +1,16 @@
 """Score a pipeline's verdicts against the ground truth: detections and false alarms.
 
 Detections, per measurement point and injected fault (one spall's impacts reach every point of the
-axle, so a fault is scored on each point; ``at_location`` marks the point at the fault itself):
+axle, so a machine fault is scored on each point; ``at_location`` marks the point at the fault itself;
+a sensor fault is in its own point's channel, and scored there alone):
 the first time at or after the onset at which the pipeline's state for that fault kind is warn or
 worse, and separately alarm; the delay from the onset; the true severity at that time. A pipeline
 already warning at the onset detects with zero delay.
 
 False alarms, per point and fault kind: over the time the pipeline has spoken for that point, the
-running that is healthy *for that kind* (no fault of that kind injected anywhere, so a warn on one
-band beside another band's fault counts against it); the number of entries into warn-or-worse
+running that is healthy *for that kind* (no machine fault of that kind injected anywhere, no sensor
+fault of that kind on that point, so a warn on one band beside another band's fault, or a sensor
+finding on a point beside the faulty sensor, counts against it); the number of entries into warn-or-worse
 (``count``) and into alarm (``alarm_count``), both per hour of that healthy running, and the time
 spent in a wrong state.
 """
@@ -55,6 +57,8 @@ def detection_rows(truth, verdicts):
     rows = []
     for ep in truth.episodes:
         for point, lines in sorted(verdicts.timelines.items()):
+            if not ep.concerns(point):        # a sensor fault is scored on its own point only
+                continue
             base = {'point': point, 'fault': ep.kind, 'location': ep.location, 'at_location': point == ep.location,
                     'parameter': ep.parameter, 'unit': ep.unit, 'onset_s': ep.onset_s, 'end_s': ep.end_s,
                     'severity_at_onset': ep.severity_at(ep.onset_s)}
@@ -117,7 +121,7 @@ def false_alarm_rows(truth, verdicts):
             if not line.times_s:
                 continue
             span = (max(line.times_s[0], truth.start_s), truth.end_s)
-            healthy = _healthy(span, truth.unhealthy_intervals(kind)) if span[1] > span[0] else []
+            healthy = _healthy(span, truth.unhealthy_intervals(kind, point)) if span[1] > span[0] else []
             pieces = _pieces(line, healthy, truth.end_s)
             healthy_s = sum(b - a for a, b in healthy)
             count, alarms = _entries(pieces, WARN), _entries(pieces, ALARM)

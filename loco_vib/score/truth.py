@@ -59,6 +59,16 @@ class FaultEpisode:
     def active_at(self, t_s):
         return self.onset_s <= t_s and (self.end_s is None or t_s < self.end_s)
 
+    @property
+    def of_sensor(self):
+        """A sensor or data fault (sensor.<point>.<kind>): it is in that point's channel alone, unlike a
+        machine fault, whose vibration reaches every point."""
+        return self.parameter.startswith('sensor.')
+
+    def concerns(self, point):
+        """Whether a pipeline's verdicts for ``point`` are judged against this fault."""
+        return not self.of_sensor or point == self.location
+
 
 @dataclass
 class Truth:
@@ -87,9 +97,11 @@ class Truth:
     def episodes_of(self, kind):
         return [e for e in self.episodes if e.kind == kind]
 
-    def unhealthy_intervals(self, kind):
-        """[(t0, t1)] s during which a fault of this kind is injected anywhere."""
-        return [(e.onset_s, self.end_s if e.end_s is None else e.end_s) for e in self.episodes_of(kind)]
+    def unhealthy_intervals(self, kind, point=None):
+        """[(t0, t1)] s during which a fault of this kind is injected anywhere, or for ``point``: a machine
+        fault anywhere, a sensor fault on that point's own channel."""
+        return [(e.onset_s, self.end_s if e.end_s is None else e.end_s) for e in self.episodes_of(kind)
+                if point is None or e.concerns(point)]
 
 
 class LogClock:
