@@ -54,6 +54,23 @@ def timelines_from_statuses(items, mapping):
     return out, count
 
 
+LOOP_STEP_BACK_NS = 500_000_000    # a replayed stamp this far below an earlier one: the replay started again
+
+
+def _one_pass(path, pairs_log, pairs_stamp, origin_ns):
+    """VerdictError when the replayed truth goes back in data time (``replay --loop``): every pass would be
+    laid onto the one run, their verdicts interleaved. A few ms of reordering (best-effort blocks against
+    reliable statuses) is not a pass."""
+    order = sorted(range(len(pairs_log)), key=pairs_log.__getitem__)
+    latest = None
+    for i in order:
+        if latest is not None and pairs_stamp[i] < latest - LOOP_STEP_BACK_NS:
+            raise VerdictError(f'{path}: the replayed truth goes back from {(latest - origin_ns) * 1e-9:.2f} s to '
+                               f'{(pairs_stamp[i] - origin_ns) * 1e-9:.2f} s of data time (a looped replay?); '
+                               'record one pass of the truth bag per verdicts bag')
+        latest = pairs_stamp[i] if latest is None else max(latest, pairs_stamp[i])
+
+
 def unread_kinds(timelines, mapping, kinds, statuses):
     """A warning per injected fault kind that the mapping names but no status of the pipeline answered
     (its key, or its only_if key, in none of them: a misspelt key reads as 'not read', and says so)."""
@@ -109,6 +126,7 @@ def read_verdicts(path, mapping, truth, warn=None):
     if same_bag:
         clock, alignment = truth.clock, 'the truth bag itself'
     elif pairs_log:
+        _one_pass(path, pairs_log, pairs_stamp, truth.origin_ns)
         clock = LogClock(pairs_log, pairs_stamp, truth.origin_ns)
         alignment = f'{len(pairs_log)} replayed messages of the truth bag'
     else:
