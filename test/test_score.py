@@ -317,20 +317,18 @@ def test_a_key_no_status_holds_is_not_read_and_named(tmp_path, capsys):
     assert code == 0 and 'missed' not in out.out and 'not read' in out.out and 'bpfo_sate' in out.err
 
 
-def test_a_looped_replay_is_refused_in_one_line(tmp_path, mapping):
+def test_a_looped_replay_is_refused_in_one_line(tmp_path, mapping, capsys):
     """A verdicts bag recorded over two passes of `replay --loop` (the same stamps again, 4 s later) laid
     both passes onto the one run: the second pass's verdicts were read between the first's. Refused."""
     truth = [(log, stamp, sts) for log, stamp, sts in _truth_arrays(SAMPLE)]
     pipe = _pipeline_arrays(lambda t: 'ok') + _pipeline_arrays(lambda t: 'alarm', shift_ns=4 * S)
     looped = [(log + k * 4 * S, stamp, sts) for k in (0, 1) for log, stamp, sts in truth]
     verdicts = _write_statuses(tmp_path / 'looped', sorted(looped + pipe, key=lambda a: a[0]))
-    r = run_cli('score', SAMPLE, '--verdicts', verdicts, '--pipeline', mapping, env=dict(os.environ, PYTHONPATH=str(ROOT)),
-                timeout=120)
-    assert r.returncode == 2 and r.stderr.count('\n') == 1
-    assert 'goes back from 4.00 s to 0.05 s of data time (a looped replay?)' in r.stderr, r.stderr
+    assert cli_main(['score', SAMPLE, '--verdicts', verdicts, '--pipeline', mapping]) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'goes back from 4.00 s to 0.05 s of data time (a looped replay?)' in err, err
     one = _write_statuses(tmp_path / 'one', sorted(truth + _pipeline_arrays(lambda t: 'ok'), key=lambda a: a[0]))
-    assert run_cli('score', SAMPLE, '--verdicts', one, '--pipeline', mapping,
-                   env=dict(os.environ, PYTHONPATH=str(ROOT)), timeout=120).returncode == 0
+    assert cli_main(['score', SAMPLE, '--verdicts', one, '--pipeline', mapping]) == 0
 
 
 def _truth_arrays(bag_path):

@@ -120,7 +120,7 @@ def test_the_reference_monitor_is_scored_on_sensor_faults(scored):
     assert sum(r['count'] for r in scored['false_alarms'] if r['fault'] in sensor_kinds) == 0
 
 
-def test_a_sensor_finding_on_another_point_is_a_false_alarm(tmp_path):
+def test_a_sensor_finding_on_another_point_is_a_false_alarm(tmp_path, capsys):
     """A gain fault on bearing_right from 2 s; the pipeline flags bearing_right from 2.5 s and, wrongly,
     bearing_left's sensor over 3.0-3.5 s. A sensor fault is in one channel: bearing_left's sensor stayed
     healthy, so that is one false warn over its 3.5 s of healthy running (0.5 s to 4 s), 0.5 s in a wrong
@@ -134,9 +134,9 @@ def test_a_sensor_finding_on_another_point_is_a_false_alarm(tmp_path):
     bag = write_truth_bag(tmp_path / 'truth', 4.0, faults=[('sensor.bearing_right.gain', 2.0, 2.0, None)],
                           statuses=pipe)
     (tmp_path / 'map.yaml').write_text('status_name: "p: {point}"\nfaults:\n  gain: {key: chan}\n')
-    r = run_cli('score', bag, '--pipeline', str(tmp_path / 'map.yaml'), '--json', env=ENV)
-    assert r.returncode == 0, r.stderr
-    doc = json.loads(r.stdout)
+    from loco_vib.cli import main as cli_main
+    assert cli_main(['score', bag, '--pipeline', str(tmp_path / 'map.yaml'), '--json']) == 0
+    doc = json.loads(capsys.readouterr().out)
     (det,) = doc['detections']
     assert (det['point'], det['fault'], det['at_location']) == ('bearing_right', 'gain', True)
     assert det['delay_s'] == pytest.approx(0.5) and det['severity_at_detection'] == 2.0
