@@ -138,3 +138,19 @@ def test_sensor_faults_below_or_at_zero_are_labelled(tmp_path):
     w = bag_windows(bag, 0.8)          # [0.8, 1.6) straddles the bias onset at 1.0 s
     assert w['fault_kind'][1] == 'bias' and w['severity'][1, bias] == -5.0
     assert w['active_fraction'][1, bias] == pytest.approx(0.75)
+
+
+def test_a_live_recording_window_before_the_onset_is_healthy(tmp_path):
+    """A live node's origin comes from its realtime status: sim_time_s printed to the µs and read as a
+    float of 1.8e9 s, here 210 ns before the first sample. Windows are cut from the samples' stamps, so the
+    1 s window ending at the 2 s onset held 210 ns of the fault and was labelled outer_race
+    (active_fraction 2.1e-7) without a faulty sample in it."""
+    from truth_bags import write_truth_bag
+    origin = 1797486216468276178
+    bag = write_truth_bag(tmp_path / 'live', 4.0, faults=[(FAULT, 0.1, 2.0, None)], origin_ns=origin, live=True)
+    w = bag_windows(bag, 1.0)
+    j = list(w['fault_parameters']).index(FAULT)
+    assert w['t_start_ns'][0] == origin
+    assert list(w['fault_kind']) == ['none', 'none', 'outer_race', 'outer_race']
+    assert list(w['active_fraction'][:, j]) == [0.0, 0.0, 1.0, 1.0]
+    assert list(w['severity'][:, j]) == [0.0, 0.0, 0.1, 0.1]

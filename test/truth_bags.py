@@ -19,10 +19,13 @@ def _label(param):
 
 
 def write_truth_bag(path, duration_s, faults=(), points=('bearing_left', 'bearing_right'), stamp_shift_ms=None,
-                    statuses=()):
+                    statuses=(), origin_ns=ORIGIN_NS, live=False):
     """faults: [(parameter, value, onset_s, end_s or None)], each switched on at a block start. stamp_shift_ms:
     {point: (ms, from_s)}, that point's block stamps shifted from the block at from_s on (a time_offset fault's
-    effect). statuses: extra [(data time s, [status dicts])] on /diagnostics (a pipeline's verdicts)."""
+    effect). statuses: extra [(data time s, [status dicts])] on /diagnostics (a pipeline's verdicts).
+    origin_ns: the first sample's stamp. live: add the live node's realtime status beside each faults
+    status (the end stamp of the last block printed to the µs, as the node does, and the block count)."""
+    ORIGIN_NS = origin_ns      # noqa: N806 - the module's default, for this bag
     shift = dict(stamp_shift_ms or {})
     n_blocks = int(round(duration_s * FS_HZ / BLOCK))
     block_ns = int(BLOCK / FS_HZ * S)
@@ -49,7 +52,14 @@ def write_truth_bag(path, duration_s, faults=(), points=('bearing_left', 'bearin
                     parts.append(f'{_label(param)}={value:g}')
             st = {'level': 0, 'name': 'loco_vib_simulator: faults', 'hardware_id': '/loco_vib_simulator',
                   'message': 'active: ' + ', '.join(parts) if parts else 'no faults', 'values': values}
-            msgs.append((ORIGIN_NS + k * S, '/diagnostics', cdr.encode_diagnostic_array(ORIGIN_NS + k * S, [st])))
+            sts = [st]
+            if live:
+                end = ORIGIN_NS + k * S
+                sts.insert(0, {'level': 0, 'name': 'loco_vib_simulator: realtime', 'hardware_id': '/loco_vib_simulator',
+                               'message': '', 'values': {'sim_time_s': f'{end / S:.6f}', 'block_size': str(BLOCK),
+                                                         'blocks_published': str(int(k * FS_HZ / BLOCK)),
+                                                         'sample_rate_hz': f'{FS_HZ:g}'}})
+            msgs.append((ORIGIN_NS + k * S, '/diagnostics', cdr.encode_diagnostic_array(ORIGIN_NS + k * S, sts)))
         for t_s, sts in statuses:
             ns = ORIGIN_NS + int(round(t_s * S))
             msgs.append((ns, '/diagnostics', cdr.encode_diagnostic_array(ns, sts)))

@@ -17,7 +17,7 @@ import numpy as np
 
 from loco_vib.bag import open_bag
 from loco_vib.topics import cdr
-from loco_vib.sim.run import origin_ns_from_realtime
+from loco_vib.sim.run import origin_ns_from_realtime, origin_on_block_grid
 from loco_vib.sim.settings import GROUND_TRUTH_SETTINGS, SPECS_BY_NAME, fault_kind, fault_location
 
 FAULTS_STATUS_SUFFIX = ': faults'
@@ -190,6 +190,7 @@ class _BagScan:
     statuses: list = field(default_factory=list)
     status_log_ns: dict = field(default_factory=dict)
     origins: list = field(default_factory=list)
+    grid: tuple = ()                                   # (block_size, sample_rate_hz) the realtime status gives
     accel: dict = field(default_factory=dict)          # topic -> ([log ns], [stamp ns])
 
 
@@ -221,6 +222,7 @@ def _scan_bag(bag):
                 o = origin_ns_from_realtime(st['values'])
                 if o is not None:
                     scan.origins.append(o)
+                    scan.grid = (int(st['values']['block_size']), float(st['values']['sample_rate_hz']))
     return scan
 
 
@@ -241,10 +243,13 @@ def _clock_topics(scan, warn):
 
 def _origin_ns(scan, accel_stamp):
     """Data time 0 (ns of header stamp). A live node reports its origin (the race between its counters
-    only ever makes it look later: take the earliest); an offline bag starts at simulation time 0 (its
-    first block's stamp), and a bag without acceleration at its first faults status."""
+    only ever makes it look later: take the earliest), to a few hundred ns, which a block's stamp puts
+    exactly on the block grid (off it, a 1 s window ending at a 2 s onset held 44 ns of the fault and was
+    labelled with it); an offline bag starts at simulation time 0 (its first block's stamp), and a bag
+    without acceleration at its first faults status."""
     if scan.origins:
-        return min(scan.origins)
+        origin = min(scan.origins)
+        return origin_on_block_grid(origin, min(accel_stamp), *scan.grid) if accel_stamp else origin
     if accel_stamp:
         return min(accel_stamp)
     return min(log for log, _ in scan.statuses)

@@ -38,6 +38,22 @@ def origin_ns_from_realtime(values):
         return None
 
 
+ORIGIN_PRINT_NS = 2_000      # how far the realtime status's origin can be off: sim_time_s to the µs, read as a float
+
+
+def origin_on_block_grid(origin_ns, stamp_ns, block_size, sample_rate_hz):
+    """The exact origin (ns) of a live run from ``origin_ns`` (``origin_ns_from_realtime``: off by up to
+    ``ORIGIN_PRINT_NS``, the µs print and a float of some 1.8e9 s, 240 ns apart) and the stamp of one of
+    its blocks, ``stamp_ns``: that block's stamp less its block offset, when the two agree within
+    ``ORIGIN_PRINT_NS``; else ``origin_ns``."""
+    block_ns = block_size * NS_PER_S / sample_rate_hz
+    k = round((stamp_ns - origin_ns) / block_ns)
+    if k < 0:
+        return origin_ns
+    exact = stamp_ns - block_stamp_ns(0, k, block_size, sample_rate_hz)
+    return exact if abs(exact - origin_ns) <= ORIGIN_PRINT_NS else origin_ns
+
+
 def start_run(sim, player, seed, base=None, sensors=None):
     """Reset ``sim`` (and its SensorChain ``sensors``, if given) with ``seed`` to the static state where the
     scenario starts (over ``base``, default the simulator's settings), then set block 0's settings (a speed
