@@ -337,3 +337,18 @@ def _truth_arrays(bag_path):
     with open_bag(bag_path) as bag:
         return [(log_ns, *cdr.decode_diagnostic_array(raw)) for _t, _ty, log_ns, raw in
                 bag.messages(topics=['/diagnostics'])]
+
+
+def test_point_names_that_are_no_measurement_point_are_a_warning(tmp_path, mapping, capsys):
+    """A pipeline naming its channels its own way ('my_pipe: left_box') is scored, but no row can be at the
+    fault's point: that used to pass without a word."""
+    arrays = [(ns, st, [dict(s, name=s['name'].replace('bearing_left', 'left_box').replace('bearing_right', 'right_box'))
+                        for s in sts]) for ns, st, sts in _pipeline_arrays(lambda t: 'ok')]
+    verdicts = _write_statuses(tmp_path / 'names', arrays)
+    doc = _score([SAMPLE, '--verdicts', verdicts, '--pipeline', mapping], capsys)
+    assert not any(r['at_location'] for r in doc['detections'])
+    assert doc['warnings'] == ["no point of 'my_pipe: {point}' is a measurement point of the truth (bearing_left, "
+                               "bearing_right, wheel_left, wheel_right; the statuses name left_box, right_box): "
+                               "no detection is at its fault's point"]
+    verdicts = _write_statuses(tmp_path / 'right', _pipeline_arrays(lambda t: 'ok'))
+    assert _score([SAMPLE, '--verdicts', verdicts, '--pipeline', mapping], capsys)['warnings'] == []

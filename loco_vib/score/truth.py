@@ -85,6 +85,7 @@ class Truth:
     block_ns: int = 0             # duration of one block (its stamp is its first sample)
     status_log_ns: dict = field(default_factory=dict)   # header stamp -> log time of the faults statuses
     operating: list = field(default_factory=list)       # per faults status: {setting: value} (speed, load, excitation)
+    points: tuple = ()            # the measurement points of the bag's acceleration topics
 
     def operating_points(self):
         """The distinct operating settings of the run (speed, torque, excitation), in order of appearance."""
@@ -177,7 +178,8 @@ def read_truth(path, warn=None):
     return Truth(path=str(path), origin_ns=origin, start_s=start_s, end_s=end_s,
                  episodes=_episodes(statuses, clock), clock=clock, simulator=sims[0],
                  clock_topics=clock_topics, block_ns=block_ns, status_log_ns=scan.status_log_ns,
-                 operating=[_operating(st['values']) for _, st in statuses])
+                 operating=[_operating(st['values']) for _, st in statuses],
+                 points=tuple(sorted(n.rsplit('/', 1)[-1] for n in scan.accel)))
 
 
 @dataclass

@@ -138,6 +138,9 @@ def read_verdicts(path, mapping, truth, warn=None):
     if not count:
         raise VerdictError(f'{path}: no status named {mapping.status_name!r} '
                            f'(statuses seen: {_statuses_seen(names - {""})})')
+    if warn is not None and truth.points and not set(timelines) & set(truth.points):
+        warn(f'no point of {mapping.status_name!r} is a measurement point of the truth ({", ".join(truth.points)}; '
+             f'the statuses name {", ".join(sorted(timelines)[:6])}): no detection is at its fault\'s point')
     if warn is not None:
         for text in unread_kinds(timelines, mapping, {e.kind for e in truth.episodes}, [st for _, st in timed]):
             warn(text)
