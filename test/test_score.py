@@ -261,3 +261,94 @@ def test_healthy_twin_is_a_healthy_run_at_the_truths_operating_point(tmp_path):
     twin = read_truth(path)
     assert twin.episodes == []
     assert twin.operating_points() == [op]
+
+
+def test_a_time_offset_on_the_first_point_leaves_the_clock_alone(tmp_path, mapping, capsys):
+    """A 300 ms time_offset fault on bearing_left (the first accel topic by name) from 1 s shifts only
+    that point's stamps. The clock used to follow them: the bag 'ended' at 4.3 s and a verdict received
+    at 2.5 s was read at 2.8 s (delay 0.8 s). By hand: 4 s of data, warn 0.5 s after the 2 s onset."""
+    from truth_bags import ORIGIN_NS as T0, write_truth_bag
+    state = lambda t: 'warn' if t >= 2.5 else 'ok'  # noqa: E731
+    pipe = [(0.5 * k, [{'level': 0, 'name': f'my_pipe: {p}', 'hardware_id': p, 'values': {'bpfo.state': state(0.5 * k)}}
+                       for p in POINTS]) for k in range(1, 9)]
+    faults = [('sensor.bearing_left.time_offset_ms', 300.0, 1.0, None),
+              ('fault.bearing_left.outer_race_depth_mm', 0.1, 2.0, None)]
+    bag = write_truth_bag(tmp_path / 'skew', 4.0, faults=faults, stamp_shift_ms={'bearing_left': (300.0, 1.0)},
+                          statuses=pipe)
+    doc = _score([bag, '--pipeline', mapping], capsys)          # verdicts in the truth bag itself
+    assert doc['truth']['start_s'] == 0.0 and doc['truth']['end_s'] == pytest.approx(4.0)
+    d = _row(doc['detections'], 'bearing_left', 'outer_race')
+    assert d['onset_s'] == 2.0 and d['warn']['delay_s'] == pytest.approx(0.5)
+    fa = _row(doc['false_alarms'], 'bearing_left', 'outer_race')
+    assert fa['healthy_s'] == pytest.approx(1.5)                # verdicts from 0.5 s to the onset
+    # the same statuses recorded 1000 s later while the truth bag was replayed: aligned on a true clock
+    from loco_vib.bag import open_bag
+    verdicts = str(tmp_path / 'replayed')
+    with open_bag(bag) as b, BagWriter(verdicts) as out:
+        for topic in b.topics:
+            out.add_topic(topic, b.topics[topic].msg_type)
+        for topic, _type, log_ns, raw in b.messages():       # the replayed blocks and faults statuses, as recorded
+            out.write(topic, raw, log_ns + 1000 * S, log_ns + 1000 * S)
+    doc = _score([bag, '--verdicts', verdicts, '--pipeline', mapping], capsys)
+    assert 'replayed messages' in doc['verdicts']['alignment']
+    assert _row(doc['detections'], 'bearing_left', 'outer_race')['warn']['delay_s'] == pytest.approx(0.5)
+    assert T0 == doc['truth']['origin_ns']
+
+
+def test_a_key_no_status_holds_is_not_read_and_named(tmp_path, capsys):
+    """A mapping whose key the pipeline never publishes (a typo: bpfo_sate) scored the fault 'missed', as if
+    the pipeline had judged it and kept quiet. It is 'not read', with a warning naming the key and the keys
+    the statuses hold; the correctly spelt kind beside it is scored as before."""
+    m = tmp_path / 'typo.yaml'
+    m.write_text('status_name: "my_pipe: {point}"\nfaults:\n  outer_race: {key: bpfo_sate}\n'
+                 '  inner_race: {key: bpfo.state}\n')
+    verdicts = _write_statuses(tmp_path / 'always', _pipeline_arrays(lambda t: 'alarm'))
+    doc = _score([SAMPLE, '--verdicts', verdicts, '--pipeline', str(m)], capsys)
+    for p in POINTS:
+        d = _row(doc['detections'], p, 'outer_race')
+        assert d['detected'] is None and d['warn'] is None and d['alarm'] is None and not d['mapped']
+    assert not any(r['fault'] == 'outer_race' for r in doc['false_alarms'])
+    assert _row(doc['false_alarms'], 'bearing_left', 'inner_race')['count'] == 1     # alarm from 0.5 s on
+    (w,) = doc['warnings']
+    assert "faults.outer_race.key: no status named 'my_pipe: {point}' holds bpfo_sate" in w
+    assert 'keys seen: bpfo.state' in w
+    code = cli_main(['score', SAMPLE, '--verdicts', verdicts, '--pipeline', str(m)])
+    out = capsys.readouterr()
+    assert code == 0 and 'missed' not in out.out and 'not read' in out.out and 'bpfo_sate' in out.err
+
+
+def test_a_looped_replay_is_refused_in_one_line(tmp_path, mapping, capsys):
+    """A verdicts bag recorded over two passes of `replay --loop` (the same stamps again, 4 s later) laid
+    both passes onto the one run: the second pass's verdicts were read between the first's. Refused."""
+    truth = [(log, stamp, sts) for log, stamp, sts in _truth_arrays(SAMPLE)]
+    pipe = _pipeline_arrays(lambda t: 'ok') + _pipeline_arrays(lambda t: 'alarm', shift_ns=4 * S)
+    looped = [(log + k * 4 * S, stamp, sts) for k in (0, 1) for log, stamp, sts in truth]
+    verdicts = _write_statuses(tmp_path / 'looped', sorted(looped + pipe, key=lambda a: a[0]))
+    assert cli_main(['score', SAMPLE, '--verdicts', verdicts, '--pipeline', mapping]) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and 'goes back from 4.00 s to 0.05 s of data time (a looped replay?)' in err, err
+    one = _write_statuses(tmp_path / 'one', sorted(truth + _pipeline_arrays(lambda t: 'ok'), key=lambda a: a[0]))
+    assert cli_main(['score', SAMPLE, '--verdicts', one, '--pipeline', mapping]) == 0
+
+
+def _truth_arrays(bag_path):
+    """The /diagnostics arrays of a bag as (log ns, stamp ns, statuses)."""
+    from loco_vib.bag import open_bag
+    with open_bag(bag_path) as bag:
+        return [(log_ns, *cdr.decode_diagnostic_array(raw)) for _t, _ty, log_ns, raw in
+                bag.messages(topics=['/diagnostics'])]
+
+
+def test_point_names_that_are_no_measurement_point_are_a_warning(tmp_path, mapping, capsys):
+    """A pipeline naming its channels its own way ('my_pipe: left_box') is scored, but no row can be at the
+    fault's point: that used to pass without a word."""
+    arrays = [(ns, st, [dict(s, name=s['name'].replace('bearing_left', 'left_box').replace('bearing_right', 'right_box'))
+                        for s in sts]) for ns, st, sts in _pipeline_arrays(lambda t: 'ok')]
+    verdicts = _write_statuses(tmp_path / 'names', arrays)
+    doc = _score([SAMPLE, '--verdicts', verdicts, '--pipeline', mapping], capsys)
+    assert not any(r['at_location'] for r in doc['detections'])
+    assert doc['warnings'] == ["no point of 'my_pipe: {point}' is a measurement point of the truth (bearing_left, "
+                               "bearing_right, wheel_left, wheel_right; the statuses name left_box, right_box): "
+                               "no detection is at its fault's point"]
+    verdicts = _write_statuses(tmp_path / 'right', _pipeline_arrays(lambda t: 'ok'))
+    assert _score([SAMPLE, '--verdicts', verdicts, '--pipeline', mapping], capsys)['warnings'] == []

@@ -8,7 +8,8 @@ faults:                                   # fault kind -> where the pipeline say
 ```
 
 ``key`` names a value of the status (``level`` = the status level itself, read as ok|warn|error|stale);
-a value listed under ``alarm`` is an alarm, under ``warn`` a warning, anything else ok; a status
+a value listed under ``alarm`` is an alarm, under ``warn`` a warning, anything else ok (defaults: warn,
+and alarm, or error for ``level``); a status
 without the key says nothing about that kind. Fault kinds are the simulator's, derived from its
 settings table (``outer_race``, ``inner_race``, ``roller``, ``tooth_crack``, ``flat``, ...).
 """
@@ -113,14 +114,18 @@ REFERENCE_SENSOR_KEY, REFERENCE_FINDINGS_KEY = 'sensor.state', 'sensor.fault'
 
 
 # Two faults share the `dropout` finding: a silent channel is its alarm, lost blocks its warn. So the
-# `dropout` fault counts the alarm alone (lost blocks are no dropout), `block_loss` both.
+# `dropout` fault counts the alarm alone (lost blocks are no dropout), `block_loss` the warn alone (a dead
+# channel's alarm is no block loss: it was one false block_loss alarm on a point with a dropout).
 _WARN_IS_NOT = {'dropout'}
+_ALARM_IS_NOT = {'block_loss'}
 
 
 def _reference_sensor_keys():
     from loco_vib.monitor.sensor_check import EXPECTED_FINDING
-    return {SENSOR_FAULT_KINDS[param]: FaultKey(REFERENCE_SENSOR_KEY, () if SENSOR_FAULT_KINDS[param] in _WARN_IS_NOT
-                                                else ('warn',), ('alarm',), REFERENCE_FINDINGS_KEY, finding)
+    return {SENSOR_FAULT_KINDS[param]: FaultKey(REFERENCE_SENSOR_KEY,
+                                                () if SENSOR_FAULT_KINDS[param] in _WARN_IS_NOT else ('warn',),
+                                                () if SENSOR_FAULT_KINDS[param] in _ALARM_IS_NOT else ('alarm',),
+                                                REFERENCE_FINDINGS_KEY, finding)
             for param, finding in EXPECTED_FINDING.items()}
 
 
@@ -170,8 +175,10 @@ def mapping_from_dict(doc, source='mapping'):
         unknown = set(spec) - {'key', 'warn', 'alarm', 'only_if'}
         if unknown:
             raise MappingError(f'{where}: unknown field {sorted(unknown)[0]!r} (key, warn, alarm, only_if)')
+        # the defaults are words of the values; the level's alarm word is 'error' (a default 'alarm' would be
+        # refused below, for a value the user never wrote)
         warn = _strings(spec.get('warn', ['warn']), f'{where}.warn')
-        alarm = _strings(spec.get('alarm', ['alarm']), f'{where}.alarm')
+        alarm = _strings(spec.get('alarm', [LEVEL_NAMES[2] if spec['key'] == LEVEL_KEY else 'alarm']), f'{where}.alarm')
         if spec['key'] == LEVEL_KEY:        # the level takes only these values: another one would never match
             for field, values in (('warn', warn), ('alarm', alarm)):
                 wrong = [v for v in values if v not in LEVEL_NAMES.values()]

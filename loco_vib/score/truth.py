@@ -17,7 +17,7 @@ import numpy as np
 
 from loco_vib.bag import open_bag
 from loco_vib.topics import cdr
-from loco_vib.sim.run import origin_ns_from_realtime
+from loco_vib.sim.run import origin_ns_from_realtime, origin_on_block_grid
 from loco_vib.sim.settings import GROUND_TRUTH_SETTINGS, SPECS_BY_NAME, fault_kind, fault_location
 
 FAULTS_STATUS_SUFFIX = ': faults'
@@ -26,6 +26,7 @@ SIMULATOR_NODE = 'loco_vib_simulator'
 DIAGNOSTICS_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 ACCEL_TYPE = 'sensor_msgs/msg/PointCloud2'
 ONSET_SUFFIX = '.onset_s'
+TIME_OFFSET_KIND = 'time_offset_ms'     # the sensor fault that shifts a point's stamps
 
 
 class TruthError(ValueError):
@@ -58,6 +59,16 @@ class FaultEpisode:
     def active_at(self, t_s):
         return self.onset_s <= t_s and (self.end_s is None or t_s < self.end_s)
 
+    @property
+    def of_sensor(self):
+        """A sensor or data fault (sensor.<point>.<kind>): it is in that point's channel alone, unlike a
+        machine fault, whose vibration reaches every point."""
+        return self.parameter.startswith('sensor.')
+
+    def concerns(self, point):
+        """Whether a pipeline's verdicts for ``point`` are judged against this fault."""
+        return not self.of_sensor or point == self.location
+
 
 @dataclass
 class Truth:
@@ -70,10 +81,11 @@ class Truth:
     episodes: list
     clock: 'LogClock'
     simulator: str = ''
-    clock_topics: tuple = ()      # the acceleration topic the clock was built from
+    clock_topics: tuple = ()      # acceleration topics with true stamps; the clock was built from the first
     block_ns: int = 0             # duration of one block (its stamp is its first sample)
     status_log_ns: dict = field(default_factory=dict)   # header stamp -> log time of the faults statuses
     operating: list = field(default_factory=list)       # per faults status: {setting: value} (speed, load, excitation)
+    points: tuple = ()            # the measurement points of the bag's acceleration topics
 
     def operating_points(self):
         """The distinct operating settings of the run (speed, torque, excitation), in order of appearance."""
@@ -86,9 +98,11 @@ class Truth:
     def episodes_of(self, kind):
         return [e for e in self.episodes if e.kind == kind]
 
-    def unhealthy_intervals(self, kind):
-        """[(t0, t1)] s during which a fault of this kind is injected anywhere."""
-        return [(e.onset_s, self.end_s if e.end_s is None else e.end_s) for e in self.episodes_of(kind)]
+    def unhealthy_intervals(self, kind, point=None):
+        """[(t0, t1)] s during which a fault of this kind is injected anywhere, or for ``point``: a machine
+        fault anywhere, a sensor fault on that point's own channel."""
+        return [(e.onset_s, self.end_s if e.end_s is None else e.end_s) for e in self.episodes_of(kind)
+                if point is None or e.concerns(point)]
 
 
 class LogClock:
@@ -144,55 +158,59 @@ def read_truth(path, warn=None):
     """Read the ground truth of a bag (directory or .mcap). Raises TruthError or BagError."""
     with open_bag(path, warn=warn) as bag:
         scan = _scan_bag(bag)
-    statuses, accel_stamp = scan.statuses, scan.accel_stamp
+    statuses = scan.statuses
     if not statuses:
         raise TruthError(f'{path}: no ground truth (no "{SIMULATOR_NODE}: faults" status on a /diagnostics topic)')
+    clock_topics = _clock_topics(scan, warn)
+    accel_log, accel_stamp = scan.accel.get(clock_topics[0], ([], [])) if clock_topics else ([], [])
     sims = sorted({st['hardware_id'] or st['name'] for _, st in statuses})
     if len(sims) > 1:
         raise TruthError(f'{path}: ground truth of {len(sims)} simulators ({", ".join(sims)}); '
                          'score one axle at a time')
     block_ns = int(np.median(np.diff(accel_stamp))) if len(accel_stamp) > 1 else 0
     end_stamps = [s + block_ns for s in accel_stamp]
-    origin = _origin_ns(scan)
-    clock = LogClock(scan.accel_log, end_stamps, origin)
+    origin = _origin_ns(scan, accel_stamp)
+    clock = LogClock(accel_log, end_stamps, origin)
     if accel_stamp:
         start_s, end_s = (min(accel_stamp) - origin) * 1e-9, (max(end_stamps) - origin) * 1e-9
     else:
         start_s, end_s = clock.data_s(statuses[0][0]), clock.data_s(statuses[-1][0])
     return Truth(path=str(path), origin_ns=origin, start_s=start_s, end_s=end_s,
                  episodes=_episodes(statuses, clock), clock=clock, simulator=sims[0],
-                 clock_topics=tuple(scan.clock_topic), block_ns=block_ns, status_log_ns=scan.status_log_ns,
-                 operating=[_operating(st['values']) for _, st in statuses])
+                 clock_topics=clock_topics, block_ns=block_ns, status_log_ns=scan.status_log_ns,
+                 operating=[_operating(st['values']) for _, st in statuses],
+                 points=tuple(sorted(n.rsplit('/', 1)[-1] for n in scan.accel)))
 
 
 @dataclass
 class _BagScan:
     """What read_truth takes from a bag: the faults statuses (log time ns, status dict) and the
-    simulator's status stamp → log time; the origins the realtime statuses report (ns); the log times and
-    header stamps (ns) of the first acceleration topic, the clock that maps log time to data time."""
+    simulator's status stamp → log time; the origins the realtime statuses report (ns); per acceleration
+    topic (sorted by name) the log times and header stamps (ns) of its blocks, from which the clock that
+    maps log time to data time is built."""
 
     statuses: list = field(default_factory=list)
     status_log_ns: dict = field(default_factory=dict)
     origins: list = field(default_factory=list)
-    accel_log: list = field(default_factory=list)
-    accel_stamp: list = field(default_factory=list)
-    clock_topic: list = field(default_factory=list)
+    grid: tuple = ()                                   # (block_size, sample_rate_hz) the realtime status gives
+    accel: dict = field(default_factory=dict)          # topic -> ([log ns], [stamp ns])
 
 
 def _scan_bag(bag):
-    """One pass over the bag's /diagnostics and its first acceleration topic (undecodable messages are
+    """One pass over the bag's /diagnostics and its acceleration topics (undecodable messages are
     skipped: the bag layer has reported them)."""
     scan = _BagScan()
     diag_topics = [n for n, t in bag.topics.items() if t.msg_type == DIAGNOSTICS_TYPE]
     accel_topics = sorted(n for n, t in bag.topics.items() if t.msg_type == ACCEL_TYPE and '/accel/' in n)
-    scan.clock_topic = accel_topics[:1]
-    for topic, _type, log_ns, raw in bag.messages(topics=diag_topics + scan.clock_topic):
-        if topic in scan.clock_topic:
+    scan.accel = {n: ([], []) for n in accel_topics}
+    for topic, _type, log_ns, raw in bag.messages(topics=diag_topics + accel_topics):
+        if topic in scan.accel:
             try:
-                scan.accel_stamp.append(cdr.decode_header(raw)[0])
-                scan.accel_log.append(log_ns)
+                stamp = cdr.decode_header(raw)[0]
             except ValueError:
-                pass
+                continue
+            scan.accel[topic][0].append(log_ns)
+            scan.accel[topic][1].append(stamp)
             continue
         try:
             stamp, sts = cdr.decode_diagnostic_array(raw)
@@ -206,17 +224,36 @@ def _scan_bag(bag):
                 o = origin_ns_from_realtime(st['values'])
                 if o is not None:
                     scan.origins.append(o)
+                    scan.grid = (int(st['values']['block_size']), float(st['values']['sample_rate_hz']))
     return scan
 
 
-def _origin_ns(scan):
+def _clock_topics(scan, warn):
+    """The acceleration topics whose stamps the clock may follow, in name order: those of points that no
+    faults status shows with a ``sensor.<point>.time_offset_ms`` fault. Such a fault shifts that point's
+    stamps (a skewed DAQ clock), and a clock built on them would move every later time by the offset. When
+    every point had one, all topics, with a warning."""
+    shifted = {key.split('.')[1] for _, st in scan.statuses for key, value in st['values'].items()
+               if key.startswith('sensor.') and key.endswith('.' + TIME_OFFSET_KIND) and _number(value)}
+    topics = [n for n in scan.accel if scan.accel[n][0]]
+    clean = [n for n in topics if n.rsplit('/', 1)[-1] not in shifted]
+    if topics and not clean and warn is not None:
+        warn(f'every acceleration topic had a {TIME_OFFSET_KIND} fault: the clock follows the shifted stamps '
+             f'of {topics[0]}')
+    return tuple(clean or topics)
+
+
+def _origin_ns(scan, accel_stamp):
     """Data time 0 (ns of header stamp). A live node reports its origin (the race between its counters
-    only ever makes it look later: take the earliest); an offline bag starts at simulation time 0 (its
-    first block's stamp), and a bag without acceleration at its first faults status."""
+    only ever makes it look later: take the earliest), to a few hundred ns, which a block's stamp puts
+    exactly on the block grid (off it, a 1 s window ending at a 2 s onset held 44 ns of the fault and was
+    labelled with it); an offline bag starts at simulation time 0 (its first block's stamp), and a bag
+    without acceleration at its first faults status."""
     if scan.origins:
-        return min(scan.origins)
-    if scan.accel_stamp:
-        return min(scan.accel_stamp)
+        origin = min(scan.origins)
+        return origin_on_block_grid(origin, min(accel_stamp), *scan.grid) if accel_stamp else origin
+    if accel_stamp:
+        return min(accel_stamp)
     return min(log for log, _ in scan.statuses)
 
 

@@ -54,6 +54,39 @@ def timelines_from_statuses(items, mapping):
     return out, count
 
 
+LOOP_STEP_BACK_NS = 500_000_000    # a replayed stamp this far below an earlier one: the replay started again
+
+
+def _one_pass(path, pairs_log, pairs_stamp, origin_ns):
+    """VerdictError when the replayed truth goes back in data time (``replay --loop``): every pass would be
+    laid onto the one run, their verdicts interleaved. A few ms of reordering (best-effort blocks against
+    reliable statuses) is not a pass."""
+    order = sorted(range(len(pairs_log)), key=pairs_log.__getitem__)
+    latest = None
+    for i in order:
+        if latest is not None and pairs_stamp[i] < latest - LOOP_STEP_BACK_NS:
+            raise VerdictError(f'{path}: the replayed truth goes back from {(latest - origin_ns) * 1e-9:.2f} s to '
+                               f'{(pairs_stamp[i] - origin_ns) * 1e-9:.2f} s of data time (a looped replay?); '
+                               'record one pass of the truth bag per verdicts bag')
+        latest = pairs_stamp[i] if latest is None else max(latest, pairs_stamp[i])
+
+
+def unread_kinds(timelines, mapping, kinds, statuses):
+    """A warning per injected fault kind that the mapping names but no status of the pipeline answered
+    (its key, or its only_if key, in none of them: a misspelt key reads as 'not read', and says so)."""
+    keys = sorted({k for st in statuses if mapping.point_of(st.get('name', '')) is not None
+                   for k in st.get('values', {})})
+    out = []
+    for kind in sorted(kinds & set(mapping.faults)):
+        if not any(lines[kind].times_s for lines in timelines.values()):
+            fk = mapping.faults[kind]
+            key = fk.key if fk.listed_in is None else f'{fk.key} (only_if {fk.listed_in})'
+            shown = ', '.join(keys[:12]) + (' ...' if len(keys) > 12 else '') if keys else 'none'
+            out.append(f'faults.{kind}.key: no status named {mapping.status_name!r} holds {key}, so the '
+                       f'{kind} fault is not read (keys seen: {shown})')
+    return out
+
+
 def _statuses_seen(names):
     shown = sorted(names)[:6]
     return ', '.join(repr(n) for n in shown) + (' ...' if len(names) > 6 else '') if shown else 'none'
@@ -66,10 +99,10 @@ def read_verdicts(path, mapping, truth, warn=None):
     same_bag = str(path) == str(truth.path)
     items, names = [], set()
     pairs_log, pairs_stamp = [], []        # this bag's log time -> truth data stamp (ns)
-    clock_topics = set(truth.clock_topics)
     with open_bag(path, warn=warn) as bag:
         diag = [n for n, t in bag.topics.items() if t.msg_type == DIAGNOSTICS_TYPE]
-        accel = [n for n, t in bag.topics.items() if t.msg_type == ACCEL_TYPE and n in clock_topics]
+        # the first of the truth's clock topics (true stamps: no time_offset fault) that this bag holds
+        accel = [n for n in truth.clock_topics if n in bag.topics and bag.topics[n].msg_type == ACCEL_TYPE]
         for topic, _type, log_ns, raw in bag.messages(topics=diag + ([] if same_bag else accel[:1])):
             if topic not in diag:
                 try:
@@ -93,6 +126,7 @@ def read_verdicts(path, mapping, truth, warn=None):
     if same_bag:
         clock, alignment = truth.clock, 'the truth bag itself'
     elif pairs_log:
+        _one_pass(path, pairs_log, pairs_stamp, truth.origin_ns)
         clock = LogClock(pairs_log, pairs_stamp, truth.origin_ns)
         alignment = f'{len(pairs_log)} replayed messages of the truth bag'
     else:
@@ -104,4 +138,10 @@ def read_verdicts(path, mapping, truth, warn=None):
     if not count:
         raise VerdictError(f'{path}: no status named {mapping.status_name!r} '
                            f'(statuses seen: {_statuses_seen(names - {""})})')
+    if warn is not None and truth.points and not set(timelines) & set(truth.points):
+        warn(f'no point of {mapping.status_name!r} is a measurement point of the truth ({", ".join(truth.points)}; '
+             f'the statuses name {", ".join(sorted(timelines)[:6])}): no detection is at its fault\'s point')
+    if warn is not None:
+        for text in unread_kinds(timelines, mapping, {e.kind for e in truth.episodes}, [st for _, st in timed]):
+            warn(text)
     return Verdicts(source=str(path), timelines=timelines, alignment=alignment, statuses=count)
