@@ -55,8 +55,9 @@ def time_span(files):
     return min((f.first_ns for f in held), default=0), max((f.last_ns for f in held), default=0)
 
 
-def bag_info_dict(topics, files, custom_data=None):
-    """The inner ``rosbag2_bagfile_information`` mapping for topics [TopicInfo], files [FileStats]."""
+def bag_info_dict(topics, files, custom_data=None, compression=('', '')):
+    """The inner ``rosbag2_bagfile_information`` mapping for topics [TopicInfo], files [FileStats];
+    compression: (compression_format, compression_mode) as rosbag2 writes them, e.g. ('zstd', 'file')."""
     start, end = time_span(files)
     return {
         'version': 9, 'storage_identifier': 'mcap', 'duration': {'nanoseconds': int(end - start)},
@@ -67,7 +68,7 @@ def bag_info_dict(topics, files, custom_data=None):
                                 'serialization_format': t.serialization_format,
                                 'offered_qos_profiles': t.qos_yaml, 'type_description_hash': t.type_hash},
              'message_count': int(t.message_count)} for t in topics],
-        'compression_format': '', 'compression_mode': '',
+        'compression_format': compression[0], 'compression_mode': compression[1],
         'relative_file_paths': [f.path for f in files],
         'files': [{'path': f.path,
                    'starting_time': {'nanoseconds_since_epoch': int(f.first_ns) if f.message_count else 0},

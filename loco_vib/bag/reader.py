@@ -1,5 +1,9 @@
 """Read rosbag2 MCAP bags (directory with or without metadata.yaml, or a bare .mcap) on the mcap library.
 
+rosbag2's compression is undone as rosbags' reader undoes it: a ``<name>.mcap.zstd`` file (compression
+mode file) is decompressed into an anonymous temporary file, and a message that is a zstd frame
+(compression mode message) is yielded decompressed. Other storage (sqlite3 ``.db3``) is a BagError.
+
 ``open_bag(path)`` -> ``Bag``: ``topics`` ({name: TopicInfo}), ``message_count``, ``start_time_ns`` /
 ``end_time_ns`` / ``duration_ns`` (log time, ns), ``messages()`` yielding ``(topic, msg_type,
 log_time_ns, raw_cdr_bytes)`` in log-time order across files, ``verify()`` (read every chunk).
@@ -12,6 +16,7 @@ Unusable paths raise ``BagError`` with a one-line message.
 """
 import collections
 import contextlib
+import dataclasses
 import glob
 import heapq
 import io
@@ -20,8 +25,11 @@ import mmap
 import os
 import re
 import struct
+import tempfile
 import warnings
 import zlib
+
+import zstandard
 
 from mcap.opcode import Opcode
 from mcap.reader import SeekingReader
@@ -32,6 +40,8 @@ from .metadata import (METADATA_FILE, BagError, BagWarning, FileStats, TopicInfo
                        read_metadata_yaml, time_span)
 
 MAGIC = b'\x89MCAP0\r\n'
+ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'   # a zstd frame; a CDR message starts with its encapsulation, 00 0x 00 00
+ZSTD_SUFFIX = '.zstd'             # rosbag2's file compression: <name>.mcap.zstd
 _ROS_NAME = re.compile(r'[A-Za-z0-9_/~{}]+')   # what a ROS 2 topic name may hold
 _COMPRESSIONS, _MAX_CHUNK = ('', 'zstd', 'lz4'), 1 << 31   # larger uncompressed chunks are taken for damage
 
@@ -44,10 +54,8 @@ class _File:
         self.path, self.warn = path, warn
         self.schemas, self.channels, self.chunks, self.loose = {}, {}, [], []
         self.statistics, self.damaged = None, set()    # damaged: offsets of the chunks warned as damaged
-        try:
-            self._fh = open(path, 'rb')
-        except OSError as exc:
-            raise BagError(f'{path}: cannot open ({exc.strerror})') from None
+        self.zstd_messages = 0   # messages that were zstd frames (rosbag2's compression mode message)
+        self._fh = _open_file(path)
         self.size = os.fstat(self._fh.fileno()).st_size
         if self._fh.read(8) != MAGIC:
             self._fh.close()
@@ -69,7 +77,11 @@ class _File:
         """Schemas, channels, statistics and chunk indexes from the summary; False if there is none usable."""
         tail = self._read(max(self.size - 37, 0), 37).rjust(37, b'\0')   # Footer record and magic
         summary_start, _, crc = struct.unpack_from('<QQI', tail, 9)
-        if tail[-8:] != MAGIC or tail[0] != Opcode.FOOTER or not 8 < summary_start <= self.size - 37:
+        if tail[-8:] != MAGIC or tail[0] != Opcode.FOOTER:
+            return False
+        if summary_start == 0:
+            return True   # closed with an empty summary section (valid MCAP): the data section is walked
+        if not 8 < summary_start <= self.size - 37:
             return False
         if crc and zlib.crc32(self._read(summary_start, self.size - 12 - summary_start)) != crc:
             self.warn(f'{self.path}: summary CRC mismatch; scanning the file instead')
@@ -155,7 +167,7 @@ class _File:
         """Message records of one chunk (ci None: the loose messages) in file order; [] with a warning
         (once) if the chunk is damaged. Schemas and channels inside it are learnt as CRC-checked."""
         if ci is None or ci.chunk_start_offset in self.damaged:
-            return self.loose if ci is None else []
+            return self._plain(self.loose) if ci is None else []
         raw = self._read(ci.chunk_start_offset, ci.chunk_length)
         try:
             records = _chunk_records(io.BytesIO(raw), ci.chunk_length)
@@ -168,7 +180,28 @@ class _File:
         for r in records:
             if not isinstance(r, Message):
                 self._learn(r, verified=True)
-        return [r for r in records if isinstance(r, Message)]
+        return self._plain([r for r in records if isinstance(r, Message)])
+
+    def _plain(self, messages):
+        """The messages with each zstd frame on a CDR channel decompressed (rosbag2's compression mode
+        message); a frame that does not decompress whole is warned and left out."""
+        out = []
+        for m in messages:
+            if m.data[:4] == ZSTD_MAGIC and (c := self.channels.get(m.channel_id)) is not None \
+                    and (c.message_encoding or 'cdr') == 'cdr':
+                obj = zstandard.ZstdDecompressor().decompressobj()
+                try:
+                    data = obj.decompress(m.data)
+                    if not obj.eof:
+                        raise zstandard.ZstdError('the frame is cut off')
+                except zstandard.ZstdError as exc:
+                    self.warn(f'{self.path}: message on {c.topic} logged at {m.log_time} ns is a damaged zstd '
+                              f'frame ({exc}); skipped')
+                    continue
+                self.zstd_messages += 1
+                m = dataclasses.replace(m, data=data)
+            out.append(m)
+        return out
 
     def count(self, check):
         """(FileStats, {channel id: messages}): from the Statistics, else (no summary, or check) from
@@ -195,8 +228,28 @@ def _chunk_records(stream, limit):
     return breakup_chunk(record, validate_crc=True)
 
 
+def _open_file(path):
+    """The file at ``path`` open for reading; a ``.mcap.zstd`` one decompressed into an anonymous temporary
+    file (removed when closed). BagError (one line) if it cannot be opened or decompressed."""
+    try:
+        fh = open(path, 'rb')
+    except OSError as exc:
+        raise BagError(f'{path}: cannot open ({exc.strerror})') from None
+    if not path.endswith(ZSTD_SUFFIX):
+        return fh
+    with fh:
+        out = tempfile.TemporaryFile()
+        try:
+            zstandard.ZstdDecompressor().copy_stream(fh, out)   # a cut-off file gives what it holds
+        except (zstandard.ZstdError, OSError) as exc:
+            out.close()
+            raise BagError(f'{path}: cannot decompress this zstd file ({exc})') from None
+    out.seek(0)
+    return out
+
+
 def _file_sort_key(path):
-    match = re.search(r'_(\d+)\.mcap$', path)
+    match = re.search(r'_(\d+)\.mcap(\.zstd)?$', path)
     return (int(match.group(1)) if match else -1, path)
 
 
@@ -222,17 +275,29 @@ class Bag(contextlib.AbstractContextManager):
         self.verify(check=False)
 
     def _bag_files(self, path):
-        """The .mcap files by index (also a killed recording's later ones); listed but missing: warned."""
-        files = sorted(glob.glob(os.path.join(self.path, '*.mcap')), key=_file_sort_key)
+        """The .mcap (and .mcap.zstd) files by index (also a killed recording's later ones); listed but
+        missing: warned. A storage or compression this reader cannot read is a BagError."""
+        files = sorted(glob.glob(os.path.join(self.path, '*.mcap'))
+                       + glob.glob(os.path.join(self.path, '*.mcap' + ZSTD_SUFFIX)), key=_file_sort_key)
         if os.path.isfile(meta_path := os.path.join(self.path, METADATA_FILE)):
             self.metadata = read_metadata_yaml(meta_path)
+            _check_storage(meta_path, self.metadata)
             listed = self.metadata.get('relative_file_paths')
             for rel in listed if isinstance(listed, list) else []:
                 if not os.path.isfile(full := os.path.join(self.path, str(rel))):
                     self._warn(f'{full}: listed in metadata.yaml but missing; skipped')
         if not files:
+            if db3 := sorted(glob.glob(os.path.join(self.path, '*.db3'))):
+                raise BagError(f'{path}: holds {os.path.basename(db3[0])} (rosbag2 sqlite3 storage) and no .mcap '
+                               'file: loco_vib reads MCAP bags only (ros2 bag convert rewrites it as MCAP)')
             raise BagError(f'{path}: no .mcap files in the bag directory')
         return files
+
+    @property
+    def message_compressed(self):
+        """True if the bag's messages are zstd frames (rosbag2's compression mode message)."""
+        mode = str((self.metadata or {}).get('compression_mode') or '').lower()
+        return mode == 'message' or any(f.zstd_messages for f in self.files)
 
     def _warn(self, text):
         self.warnings.append(text)
@@ -260,8 +325,12 @@ class Bag(contextlib.AbstractContextManager):
         return self.message_count
 
     def info(self):
-        """The ``rosbag2_bagfile_information`` dict of this bag, from the current counts."""
-        return bag_info_dict(self.topics.values(), self.file_stats, (self.metadata or {}).get('custom_data'))
+        """The ``rosbag2_bagfile_information`` dict of this bag, from the current counts; its compression keys
+        say how repair writes the files: zstd file compression where the files are .mcap.zstd, messages
+        uncompressed."""
+        file_mode = any(f.path.endswith(ZSTD_SUFFIX) for f in self.files)
+        return bag_info_dict(self.topics.values(), self.file_stats, (self.metadata or {}).get('custom_data'),
+                             compression=('zstd', 'FILE') if file_mode else ('', ''))
 
     def messages(self, topics=None, start_time_ns=None, end_time_ns=None, with_publish_time=False):
         """Yield (topic, msg_type, log_time_ns, raw bytes) in log-time order (ties: file order).
@@ -299,3 +368,16 @@ class Bag(contextlib.AbstractContextManager):
 
 
 open_bag = Bag
+
+
+def _check_storage(meta_path, meta):
+    """BagError (one line) for a metadata.yaml whose storage or compression this reader cannot read."""
+    storage = meta.get('storage_identifier')
+    if storage not in (None, '', 'mcap'):
+        raise BagError(f'{meta_path}: storage_identifier {storage!r}: loco_vib reads MCAP bags only '
+                       '(ros2 bag convert rewrites it as MCAP)')
+    mode = str(meta.get('compression_mode') or '').lower()
+    fmt = str(meta.get('compression_format') or '').lower()
+    if mode not in ('', 'none') and fmt != 'zstd':
+        raise BagError(f'{meta_path}: compression_format {fmt!r} (compression_mode {mode!r}): loco_vib '
+                       'decompresses zstd only')

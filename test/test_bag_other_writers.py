@@ -1,0 +1,131 @@
+"""Bags loco_vib did not write: rosbag2's compression modes and storage (written by rosbags), and a
+finished MCAP file without a summary section (written by the mcap library). The reference is the
+other tool's own reader."""
+import os
+import subprocess
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap.writer import IndexType
+from mcap.writer import Writer as McapWriter
+from rosbags.rosbag2 import Reader as RosbagsReader
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as RosbagsWriter
+from rosbags.rosbag2.writer import CompressionFormat, CompressionMode
+
+from cli_process import CLI
+from loco_vib.bag import BagError, msgdef, open_bag, repair_bag
+from loco_vib.monitor.bag_analysis import analyze_bag
+from test_bag import TS, _stream
+
+
+def _rosbags_bag(out, stream, mode=None, storage=StoragePlugin.MCAP):
+    writer = RosbagsWriter(out, version=9, storage_plugin=storage)
+    if mode is not None:
+        writer.set_compression(mode, CompressionFormat.ZSTD)
+    with writer as w:
+        conns = {}
+        for topic, msg_type, raw, t in stream:
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, msg_type, typestore=TS)
+            w.write(conns[topic], t, raw)
+
+
+def _rosbags_messages(path):
+    with RosbagsReader(path) as r:
+        return [(c.topic, t, bytes(raw)) for c, t, raw in r.messages()]
+
+
+def _ours(path, **kw):
+    with open_bag(path, **kw) as bag:
+        return [(tp, t, bytes(raw)) for tp, _, t, raw in bag.messages()], bag.message_count, bag.warnings
+
+
+@pytest.mark.parametrize('mode', [CompressionMode.FILE, CompressionMode.MESSAGE], ids=['file', 'message'])
+def test_rosbag2_compressed_bags_read_as_rosbags_reads_them(tmp_path, mode):
+    """rosbag2's --compression-mode file (<name>.mcap.zstd files) and message (each message a zstd frame):
+    loco_vib yields the CDR rosbags' reader yields, repair keeps the bag readable by rosbags, and the
+    monitor finds no malformed block."""
+    stream = _stream(n_blocks=12)
+    bag = tmp_path / 'b'
+    _rosbags_bag(bag, stream, mode)
+    expected = _rosbags_messages(bag)
+    assert len(expected) == len(stream)
+    got, count, warned = _ours(bag)
+    assert got == expected and count == len(stream) and warned == []
+    bare = next(p for p in bag.iterdir() if p.name != 'metadata.yaml')   # the file alone, no metadata.yaml
+    assert _ours(bare)[0] == expected
+    result = analyze_bag(bag, speed_rpm=3000.0)
+    assert {p: r['malformed'] for p, r in result.items()} == {'axlebox_left': 0, 'axlebox_right': 0}
+
+    report = repair_bag(bag, force=True)
+    assert report['message_count'] == len(stream)
+    assert _rosbags_messages(bag) == expected     # metadata.yaml's compression keys tell the truth
+    assert _ours(bag)[0] == expected
+
+
+def test_repair_of_a_killed_file_compressed_bag_stays_file_compressed(tmp_path):
+    """A .mcap.zstd file cut short: repair writes the readable messages back as .mcap.zstd."""
+    stream = _stream(n_blocks=100)   # rosbags closes a chunk past 1 MiB: 2 whole chunks before the cut
+    bag = tmp_path / 'b'
+    _rosbags_bag(bag, stream, CompressionMode.FILE)
+    expected = _rosbags_messages(bag)
+    (zst,) = bag.glob('*.mcap.zstd')
+    import zstandard
+    plain = zstandard.ZstdDecompressor().decompressobj().decompress(zst.read_bytes())
+    zst.write_bytes(zstandard.ZstdCompressor().compress(plain[:len(plain) * 3 // 4]))   # no summary
+    got, _, warned = _ours(bag, warn=lambda _t: None)
+    assert 0 < len(got) < len(expected) and set(got) <= set(expected) and warned
+    report = repair_bag(bag)
+    assert report['files_rewritten'] == [str(zst)] and os.path.exists(f'{zst}.orig')
+    assert _rosbags_messages(bag) == got
+    with open_bag(bag) as repaired:
+        assert repaired.complete and repaired.warnings == []
+
+
+def test_sqlite3_bag_is_refused_naming_its_storage(tmp_path):
+    _rosbags_bag(tmp_path / 'db', _stream(n_blocks=2), storage=StoragePlugin.SQLITE3)
+    with pytest.raises(BagError, match=r"storage_identifier 'sqlite3'.*MCAP") as exc:
+        open_bag(tmp_path / 'db')
+    assert '\n' not in str(exc.value)
+    meta = tmp_path / 'db' / 'metadata.yaml'
+    os.remove(meta)   # without metadata.yaml, the .db3 file tells
+    with pytest.raises(BagError, match=r'\.db3.*MCAP'):
+        open_bag(tmp_path / 'db')
+
+
+def test_compression_loco_vib_cannot_undo_is_one_line(tmp_path):
+    _rosbags_bag(tmp_path / 'b', _stream(n_blocks=2), CompressionMode.MESSAGE)
+    meta = tmp_path / 'b' / 'metadata.yaml'
+    data = yaml.safe_load(meta.read_text())
+    data['rosbag2_bagfile_information']['compression_format'] = 'lz4'
+    meta.write_text(yaml.safe_dump(data))
+    with pytest.raises(BagError, match=r"compression_format 'lz4'.*zstd"):
+        open_bag(tmp_path / 'b')
+
+
+def test_a_finished_mcap_without_summary_section_is_complete(tmp_path):
+    """A writer may close a file with an empty summary section (mcap: no indexes, statistics or repeated
+    records): it ends in DataEnd, Footer and magic, so it is complete, not a killed recording."""
+    stream = _stream(n_blocks=12)
+    path = tmp_path / 'b' / 'b_0.mcap'
+    path.parent.mkdir()
+    with open(path, 'wb') as f:
+        w = McapWriter(f, chunk_size=40_000, index_types=IndexType.NONE, repeat_channels=False,
+                       repeat_schemas=False, use_statistics=False, use_summary_offsets=False)
+        w.start(profile='ros2', library='test')
+        ids = {}
+        for topic, msg_type, raw, t in stream:
+            if topic not in ids:
+                sid = w.register_schema(msg_type, 'ros2msg', msgdef.message_definition(msg_type)[1].encode())
+                ids[topic] = w.register_channel(topic, 'cdr', sid)
+            w.add_message(ids[topic], log_time=t, data=raw, publish_time=t)
+        w.finish()
+    with open(path, 'rb') as f:
+        expected = sorted((ch.topic, m.log_time, m.data) for _, ch, m in make_reader(f).iter_messages())
+    got, count, warned = _ours(path.parent)
+    assert sorted(got) == expected and count == len(stream) and warned == []
+    res = subprocess.run([*CLI, 'bag', 'info', str(path.parent)], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and 'incomplete' not in res.stdout and res.stderr == '', res.stdout + res.stderr
+    assert repair_bag(path.parent)['files_rewritten'] == []
