@@ -129,3 +129,32 @@ def test_a_finished_mcap_without_summary_section_is_complete(tmp_path):
     res = subprocess.run([*CLI, 'bag', 'info', str(path.parent)], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0 and 'incomplete' not in res.stdout and res.stderr == '', res.stdout + res.stderr
     assert repair_bag(path.parent)['files_rewritten'] == []
+
+
+def test_accel_topics_without_messages_are_one_line(tmp_path):
+    """A recording stopped before its first block (rosbags' writer: connections, no messages): analyze
+    printed only the bag's name (exit 0) and export blamed 'single-sample blocks'."""
+    bag = tmp_path / 'b'
+    with RosbagsWriter(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        for point in ('axlebox_left', 'axlebox_right'):
+            w.add_connection(f'/loco_vib/accel/{point}', 'sensor_msgs/msg/PointCloud2', typestore=TS)
+    for cmd in (['analyze', str(bag)], ['export', str(bag), '--out', str(tmp_path / 'w.npz')]):
+        res = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=120)
+        assert res.returncode == 2, res.stdout + res.stderr
+        assert len(res.stderr.strip().splitlines()) == 1
+        assert 'no acceleration messages' in res.stderr and '/loco_vib/accel/axlebox_left' in res.stderr
+
+
+def test_a_decompressed_copy_beside_its_mcap_zstd_is_read_once(tmp_path):
+    """`zstd -d` run in a file-compressed bag leaves x.mcap beside x.mcap.zstd: one recording, not two."""
+    import zstandard
+    stream = _stream(n_blocks=6)
+    bag = tmp_path / 'b'
+    _rosbags_bag(bag, stream, CompressionMode.FILE)
+    expected = _rosbags_messages(bag)
+    (zst,) = bag.glob('*.mcap.zstd')
+    plain = zst.with_suffix('')
+    plain.write_bytes(zstandard.ZstdDecompressor().decompressobj().decompress(zst.read_bytes()))
+    got, count, warned = _ours(bag, warn=lambda _t: None)
+    assert got == expected and count == len(stream)
+    assert warned == [f'{plain}: the same recording as {zst.name}; skipped']   # metadata.yaml lists the .zstd

@@ -283,9 +283,19 @@ class Bag(contextlib.AbstractContextManager):
             self.metadata = read_metadata_yaml(meta_path)
             _check_storage(meta_path, self.metadata)
             listed = self.metadata.get('relative_file_paths')
-            for rel in listed if isinstance(listed, list) else []:
-                if not os.path.isfile(full := os.path.join(self.path, str(rel))):
+            listed = [str(rel) for rel in listed] if isinstance(listed, list) else []
+            for rel in listed:
+                if not os.path.isfile(full := os.path.join(self.path, rel)):
                     self._warn(f'{full}: listed in metadata.yaml but missing; skipped')
+        else:
+            listed = []
+        for packed in [f for f in files if f.endswith(ZSTD_SUFFIX)]:
+            # x.mcap beside x.mcap.zstd (decompressed by hand) is one file twice: read the listed one
+            if (plain := packed[:-len(ZSTD_SUFFIX)]) in files:
+                keep, drop = ((packed, plain) if os.path.basename(packed) in listed
+                              and os.path.basename(plain) not in listed else (plain, packed))
+                files.remove(drop)
+                self._warn(f'{drop}: the same recording as {os.path.basename(keep)}; skipped')
         if not files:
             if db3 := sorted(glob.glob(os.path.join(self.path, '*.db3'))):
                 raise BagError(f'{path}: holds {os.path.basename(db3[0])} (rosbag2 sqlite3 storage) and no .mcap '

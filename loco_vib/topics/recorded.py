@@ -13,7 +13,8 @@ class NoAccelerationTopics(ValueError):
 def recorded_streams(topics, path, points=None):
     """({accel topic: (namespace prefix, point)}, {shaft-speed topic: namespace prefix}) among a
     bag's ``topics`` ({name: info with .msg_type}), in the bag's topic order. points: the points to
-    keep (None: all). Raises NoAccelerationTopics naming ``path`` when no acceleration topic is left."""
+    keep (None: all). Raises NoAccelerationTopics naming ``path`` when no acceleration topic is left, or
+    when none of them holds a message (``info.message_count``: a recording stopped before its first block)."""
     accel_topics = {}
     speed_topics = {}
     for name, info in topics.items():
@@ -26,4 +27,7 @@ def recorded_streams(topics, path, points=None):
     if not accel_topics:
         raise NoAccelerationTopics(f'{path}: no acceleration topics (*/{ACCEL_MARK}<point>, PointCloud2)'
                                    + (f' for points {sorted(points)}' if points else ''))
+    if not any(topics[name].message_count for name in accel_topics):
+        raise NoAccelerationTopics(f'{path}: no acceleration messages ({", ".join(accel_topics)} '
+                                   f'recorded none)')
     return accel_topics, speed_topics
