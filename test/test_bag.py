@@ -248,6 +248,17 @@ QOS = {'/loco_vib/accel/axlebox_left': [qos_profile('best_effort', depth=5)],
        '/clock': [qos_profile('reliable', 'transient_local', depth=1)]}
 
 
+def mcap_write_stream(w, stream):
+    """Start the mcap library's Writer ``w`` and add the stream (a ros2msg schema and a channel per topic)."""
+    w.start(profile='ros2', library='test')
+    ids = {}
+    for topic, msg_type, raw, t in stream:
+        if topic not in ids:
+            sid = w.register_schema(msg_type, 'ros2msg', msgdef.message_definition(msg_type)[1].encode())
+            ids[topic] = w.register_channel(topic, 'cdr', sid)
+        w.add_message(ids[topic], log_time=t, data=raw, publish_time=t)
+
+
 def _write(out_dir, stream, **kw):
     with BagWriter(out_dir, **kw) as w:
         for topic, msg_type, raw, t in stream:
@@ -545,13 +556,7 @@ def test_reads_mcap_library_files_finished_or_not(tmp_path, chunked):
         path = tmp_path / f'lib_{finish}.mcap'
         with open(path, 'wb') as f:
             w = Writer(f, chunk_size=50_000, use_chunking=chunked)
-            w.start(profile='ros2', library='test')
-            ids = {}
-            for topic, msg_type, raw, t in stream:
-                if topic not in ids:
-                    sid = w.register_schema(msg_type, 'ros2msg', msgdef.message_definition(msg_type)[1].encode())
-                    ids[topic] = w.register_channel(topic, 'cdr', sid)
-                w.add_message(ids[topic], log_time=t, data=raw, publish_time=t)
+            mcap_write_stream(w, stream)
             if finish:
                 w.finish()
             else:

@@ -15,9 +15,10 @@ from rosbags.rosbag2 import Writer as RosbagsWriter
 from rosbags.rosbag2.writer import CompressionFormat, CompressionMode
 
 from cli_process import CLI
-from loco_vib.bag import BagError, msgdef, open_bag, repair_bag
+from loco_vib.bag import BagError, open_bag, repair_bag
+from loco_vib.dataset.windows import ExportError, bag_windows
 from loco_vib.monitor.bag_analysis import analyze_bag
-from test_bag import TS, _stream
+from test_bag import TS, _stream, mcap_write_stream
 
 
 def _rosbags_bag(out, stream, mode=None, storage=StoragePlugin.MCAP):
@@ -114,13 +115,7 @@ def test_a_finished_mcap_without_summary_section_is_complete(tmp_path):
     with open(path, 'wb') as f:
         w = McapWriter(f, chunk_size=40_000, index_types=IndexType.NONE, repeat_channels=False,
                        repeat_schemas=False, use_statistics=False, use_summary_offsets=False)
-        w.start(profile='ros2', library='test')
-        ids = {}
-        for topic, msg_type, raw, t in stream:
-            if topic not in ids:
-                sid = w.register_schema(msg_type, 'ros2msg', msgdef.message_definition(msg_type)[1].encode())
-                ids[topic] = w.register_channel(topic, 'cdr', sid)
-            w.add_message(ids[topic], log_time=t, data=raw, publish_time=t)
+        mcap_write_stream(w, stream)
         w.finish()
     with open(path, 'rb') as f:
         expected = sorted((ch.topic, m.log_time, m.data) for _, ch, m in make_reader(f).iter_messages())
@@ -138,11 +133,12 @@ def test_accel_topics_without_messages_are_one_line(tmp_path):
     with RosbagsWriter(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
         for point in ('axlebox_left', 'axlebox_right'):
             w.add_connection(f'/loco_vib/accel/{point}', 'sensor_msgs/msg/PointCloud2', typestore=TS)
-    for cmd in (['analyze', str(bag)], ['export', str(bag), '--out', str(tmp_path / 'w.npz')]):
-        res = subprocess.run([*CLI, *cmd], capture_output=True, text=True, timeout=120)
-        assert res.returncode == 2, res.stdout + res.stderr
-        assert len(res.stderr.strip().splitlines()) == 1
-        assert 'no acceleration messages' in res.stderr and '/loco_vib/accel/axlebox_left' in res.stderr
+    res = subprocess.run([*CLI, 'analyze', str(bag)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2, res.stdout + res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert 'no acceleration messages' in res.stderr and '/loco_vib/accel/axlebox_left' in res.stderr
+    with pytest.raises(ExportError, match=r'no acceleration messages \(/loco_vib/accel/axlebox_left, '):
+        bag_windows(bag)   # export's reader: the same one-line error
 
 
 def test_a_decompressed_copy_beside_its_mcap_zstd_is_read_once(tmp_path):
