@@ -154,3 +154,19 @@ def test_a_decompressed_copy_beside_its_mcap_zstd_is_read_once(tmp_path):
     got, count, warned = _ours(bag, warn=lambda _t: None)
     assert got == expected and count == len(stream)
     assert warned == [f'{plain}: the same recording as {zst.name}; skipped']   # metadata.yaml lists the .zstd
+
+
+def test_a_split_file_missing_without_metadata_yaml_is_warned(tmp_path):
+    """Split files copied without metadata.yaml and without the middle one: the gap is said, not silent."""
+    from mcap.writer import Writer as McapWriter
+    stream = _stream(n_blocks=9)
+    bag = tmp_path / 'b'
+    bag.mkdir()
+    for i in (0, 2):   # b_1.mcap was not copied
+        with open(bag / f'b_{i}.mcap', 'wb') as f:
+            w = McapWriter(f)
+            mcap_write_stream(w, stream[i * len(stream) // 3:(i + 1) * len(stream) // 3])
+            w.finish()
+    got, _, warned = _ours(bag, warn=lambda _t: None)
+    assert warned == [f'{bag / "b_1.mcap"}: missing between b_0.mcap and b_2.mcap; its messages are not in the bag']
+    assert 0 < len(got) < len(stream)

@@ -248,9 +248,12 @@ def _open_file(path):
     return out
 
 
+_SPLIT_NAME = re.compile(r'(.*)_(\d+)(\.mcap(?:\.zstd)?)$')   # rosbag2's split files: <name>_<index>.mcap
+
+
 def _file_sort_key(path):
-    match = re.search(r'_(\d+)\.mcap(\.zstd)?$', path)
-    return (int(match.group(1)) if match else -1, path)
+    match = _SPLIT_NAME.search(path)
+    return (int(match.group(2)) if match else -1, path)
 
 
 class Bag(contextlib.AbstractContextManager):
@@ -289,6 +292,7 @@ class Bag(contextlib.AbstractContextManager):
                     self._warn(f'{full}: listed in metadata.yaml but missing; skipped')
         else:
             listed = []
+        self._warn_index_gaps(files, listed)
         for packed in [f for f in files if f.endswith(ZSTD_SUFFIX)]:
             # x.mcap beside x.mcap.zstd (decompressed by hand) is one file twice: read the listed one
             if (plain := packed[:-len(ZSTD_SUFFIX)]) in files:
@@ -302,6 +306,19 @@ class Bag(contextlib.AbstractContextManager):
                                'file: loco_vib reads MCAP bags only (ros2 bag convert rewrites it as MCAP)')
             raise BagError(f'{path}: no .mcap files in the bag directory')
         return files
+
+    def _warn_index_gaps(self, files, listed):
+        """Warn of each split file missing between two present ones of the same name (<name>_<i>.mcap),
+        unless metadata.yaml lists it (warned as missing already)."""
+        present = collections.defaultdict(set)
+        for path in files:
+            if match := _SPLIT_NAME.fullmatch(os.path.basename(path)):
+                present[match.group(1), match.group(3)].add(int(match.group(2)))
+        for (name, ext), indexes in present.items():
+            for i in sorted(set(range(min(indexes), max(indexes))) - indexes):
+                if (gap := f'{name}_{i}{ext}') not in listed:
+                    self._warn(f'{os.path.join(self.path, gap)}: missing between {name}_{min(indexes)}{ext} and '
+                               f'{name}_{max(indexes)}{ext}; its messages are not in the bag')
 
     @property
     def message_compressed(self):
