@@ -1,6 +1,6 @@
-"""Bags loco_vib did not write: rosbag2's compression modes and storage (written by rosbags), and a
-finished MCAP file without a summary section (written by the mcap library). The reference is the
-other tool's own reader."""
+"""Bags loco_vib did not write: rosbag2's compression modes and storage, a recording without messages
+(written by rosbags), a finished MCAP file without a summary section and split files without
+metadata.yaml (written by the mcap library). The reference is the other tool's own reader."""
 import os
 import subprocess
 
@@ -12,7 +12,10 @@ from mcap.writer import Writer as McapWriter
 from rosbags.rosbag2 import Reader as RosbagsReader
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as RosbagsWriter
-from rosbags.rosbag2.writer import CompressionFormat, CompressionMode
+try:
+    from rosbags.rosbag2.writer import CompressionFormat, CompressionMode
+except ImportError:   # rosbags < 0.11 nests them in the Writer
+    CompressionFormat, CompressionMode = RosbagsWriter.CompressionFormat, RosbagsWriter.CompressionMode
 
 from cli_process import CLI
 from loco_vib.bag import BagError, open_bag, repair_bag
@@ -158,7 +161,6 @@ def test_a_decompressed_copy_beside_its_mcap_zstd_is_read_once(tmp_path):
 
 def test_a_split_file_missing_without_metadata_yaml_is_warned(tmp_path):
     """Split files copied without metadata.yaml and without the middle one: the gap is said, not silent."""
-    from mcap.writer import Writer as McapWriter
     stream = _stream(n_blocks=9)
     bag = tmp_path / 'b'
     bag.mkdir()
