@@ -59,7 +59,7 @@ def run(args):
 
     printed = 0
     # SIGINT and SIGTERM end the watch like --count does (rclpy's own handlers made SIGTERM a traceback)
-    with signal_stopped_context(['loco-vib', *args.ros_args]) as (context, stop):
+    with signal_stopped_context(['loco-vib', *args.ros_args], prog='loco-vib diag') as (context, stop):
         node = rclpy.create_node(f'loco_vib_diag_{os.getpid()}', context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)

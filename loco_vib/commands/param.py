@@ -28,10 +28,13 @@ def run(args):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
+    from loco_vib.ros.node_main import RosArgumentsError, init_rclpy
     from loco_vib.ros.param_client import (ParamClient, ParamClientError, format_descriptor, format_value,
                                            parse_value)
-
-    rclpy.init(args=['loco-vib', *args.ros_args])
+    try:
+        init_rclpy(['loco-vib', *args.ros_args])
+    except RosArgumentsError as exc:
+        raise CommandError(str(exc)) from None
     try:
         node = rclpy.create_node(f'loco_vib_param_{os.getpid()}')
         executor = SingleThreadedExecutor()

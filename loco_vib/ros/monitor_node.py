@@ -7,7 +7,8 @@ position = angle rad if given). Without speed messages the ``speed_rpm`` paramet
 used. Every point gets its own ``loco_vib.monitor.PointMonitor``.
 
 Publishes on ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) one status per point:
-name ``loco_vib_monitor: <point>``, hardware_id = the point, level OK / WARN / ERROR = the worst of
+name ``loco_vib_monitor: <point>`` (the node's name), hardware_id = the point (``/axle2/<point>`` in
+namespace /axle2), level OK / WARN / ERROR = the worst of
 the band states and the sensor check's state (ok / warn / alarm), STALE when the point's stream
 stopped (no block for ``stale_timeout_s``) or never started; message = the flagged bands
 ("bearing_outer_race alarm, ...") and the sensor findings, or "ok"; values (strings): sensor.state,
@@ -55,7 +56,7 @@ from loco_vib.monitor.session import MonitorSession, catalogue_for, config_point
 from loco_vib.monitor.stream import MalformedBlock
 from loco_vib.ros.messages import (ERROR, OK, STALE, WARN, diagnostic_array, diagnostic_status, ns_from_time,
                                    pointcloud2_to_accel)
-from loco_vib.ros.node_main import StartupError, spin_until_shutdown
+from loco_vib.ros.node_main import StartupError, spin_until_shutdown, wall_timer
 from loco_vib.ros.topic_qos import rclpy_qos
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
@@ -204,7 +205,8 @@ class MonitorNode(Node):
         self._make_interfaces()
         self._last_publish = 0.0
         update_period_s = self.settings.update_period_s
-        self._timer = self.create_timer(max(0.02, update_period_s / 5.0), self._on_timer)
+        # wall time, as stale_timeout_s: a stopped /clock (a paused simulator) must still turn the points STALE
+        self._timer = wall_timer(self, max(0.02, update_period_s / 5.0), self._on_timer)
         self.get_logger().info(f'monitoring {", ".join(self.points)}: window {self.settings.window_s:g} s, update '
                                f'{update_period_s:g} s, P_fa {self.settings.false_alarm_probability:g} per band '
                                f'and window')
@@ -313,7 +315,7 @@ class MonitorNode(Node):
         if silent_since is not None and now - silent_since > self.stale_timeout_s and others_flow:
             msg += '; sensor alarm: dropout'
             values.update({'sensor.state': 'alarm', 'sensor.fault': 'dropout'})
-        return diagnostic_status(f'{NODE_NAME}: {point}', STALE, msg, hardware_id=point, values=values)
+        return self._point_status(point, STALE, msg, values)
 
     def _analyse_ready_windows(self, point, mon, now):
         """Analyse every full grid window in order (a replay may deliver faster than real time) and take
@@ -353,7 +355,7 @@ class MonitorNode(Node):
             if sensor.faults:
                 level = max(level, LEVEL_OF_STATE[sensor.state])
                 text += f'; sensor {sensor.state}: {sensor.message}'
-        return diagnostic_status(f'{NODE_NAME}: {point}', level, text, hardware_id=point, values=values)
+        return self._point_status(point, level, text, values)
 
     def _status(self, point, report):
         level = LEVEL_OF_STATE[report.level]
@@ -381,7 +383,15 @@ class MonitorNode(Node):
             values['demod_band_hz'] = f'{report.demod_band_hz[0]:.0f}-{report.demod_band_hz[1]:.0f}'
         if report.learning:
             values['learning_baseline'] = True
-        return diagnostic_status(f'{NODE_NAME}: {point}', level, message, hardware_id=point, values=values)
+        return self._point_status(point, level, message, values)
+
+    def _point_status(self, point, level, message, values):
+        """A point's status: named '<node name>: <point>', hardware id the point, qualified by the node's
+        namespace when it has one (/axle2/bearing_left): two monitors side by side (one per axle) are told
+        apart, as the simulators are by their full names."""
+        ns = self.get_namespace().rstrip('/')
+        return diagnostic_status(f'{self.get_name()}: {point}', level, message,
+                                 hardware_id=f'{ns}/{point}' if ns else point, values=values)
 
     def _publish(self):
         statuses = [self.last_status[p] for p in self.points if p in self.last_status]

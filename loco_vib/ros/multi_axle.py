@@ -69,7 +69,7 @@ def main(argv, axles, seed=0, namespace='', prog='loco-vib sim', node_class=None
     if node_class is None:
         from loco_vib.ros.simulator_node import SimulatorNode as node_class
     limit_blas_threads()
-    with signal_stopped_context(list(argv), default=True) as (context, stop):
+    with signal_stopped_context(list(argv), default=True, prog=prog) as (context, stop):
         bases = BasisCache(speed_step_rad_s=SHARED_SPEED_STEP_RAD_S)
         nodes = construct_node(prog, lambda: _build_axles(axles, seed, node_class, bases, namespace))
         if nodes is None:

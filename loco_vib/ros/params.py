@@ -11,6 +11,7 @@ The validation callback is registered *before* the parameters are declared, so s
 refused value comes back with a reason naming the parameter and the violated limit.
 """
 
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.parameter import Parameter
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
@@ -73,12 +74,17 @@ def check_flag(flag, spec, value, *, lo_open=False, error=SettingError):
 def _accept_integers_for_doubles(node):
     """`ros2 param set NODE speed_rpm 3000` sends an INTEGER, which rclpy refuses for a DOUBLE
     parameter without naming it ("Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'"):
-    the number is meant, and exact as a double below 2**53. One pre-set callback per node (rclpy
+    the number is meant, and exact as a double below 2**53. A set of an undeclared name is refused
+    naming it: rclpy's own refusal lists none ("Invalid access to undeclared parameter(s): []", its
+    generator of names is used up by the any() that finds one). One pre-set callback per node (rclpy
     concatenates the lists that several of them return)."""
     if getattr(node, '_loco_vib_integers_as_doubles', False):
         return
 
     def integers_as_doubles(parameters):
+        undeclared = [p.name for p in parameters if not node.has_parameter(p.name)]
+        if undeclared:       # the parameter services answer this exception with its text as the reason
+            raise ParameterNotDeclaredException(undeclared)
         out = []
         for p in parameters:
             if p.type_ == Parameter.Type.INTEGER and abs(p.value) < 2 ** 53 and node.has_parameter(p.name) \

@@ -42,7 +42,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
-from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_context
+from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_context, wall_timer
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
@@ -198,8 +198,8 @@ class RecorderNode(Node):
         self.done = threading.Event()
         self._writer_thread = threading.Thread(target=self._writer_loop, name='bag_writer', daemon=True)
         self._writer_thread.start()
-        self._discovery_timer = self.create_timer(period, self._discover)
-        self._status_timer = self.create_timer(10.0, self._report_drops)
+        self._discovery_timer = wall_timer(self, period, self._discover)
+        self._status_timer = wall_timer(self, 10.0, self._report_drops)
         self._last_dropped = 0
         self.get_logger().info(
             f'recording to {self.output} ('
@@ -375,7 +375,7 @@ class RecorderNode(Node):
 def run(argv, parameter_overrides=None, prog=NODE_NAME):
     """Run the recorder until SIGINT/SIGTERM or duration_s after the first message; returns the exit
     code (2 = bad input)."""
-    with signal_stopped_context(argv) as (context, stop):
+    with signal_stopped_context(argv, prog=prog) as (context, stop):
         node = construct_node(prog, lambda: RecorderNode(parameter_overrides=parameter_overrides, context=context))
         if node is None:
             return 2

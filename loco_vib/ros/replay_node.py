@@ -377,7 +377,7 @@ class ReplayNode(Node):
 
 def run(argv, parameter_overrides=None, prog=NODE_NAME):
     """Run the player until the bag ends (unless loop), SIGINT or SIGTERM; returns the exit code."""
-    with signal_stopped_context(argv) as (context, stop):
+    with signal_stopped_context(argv, prog=prog) as (context, stop):
         node = construct_node(prog, lambda: ReplayNode(parameter_overrides=parameter_overrides, context=context))
         if node is None:
             return 2

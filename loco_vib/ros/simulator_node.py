@@ -55,7 +55,7 @@ from loco_vib.config import ConfigError
 from loco_vib.ros import messages
 from loco_vib.topics.cdr import AccelBlockEncoder
 from loco_vib.ros.topic_qos import rclpy_qos
-from loco_vib.ros.node_main import StartupError, spin_until_shutdown
+from loco_vib.ros.node_main import StartupError, spin_until_shutdown, wall_timer
 from loco_vib.sim.blas import limit_blas_threads
 from loco_vib.ros.params import declare_specs, settings_from_values
 from loco_vib.sim.block import IntegratorDiverged
@@ -166,7 +166,7 @@ class SimulatorNode(Node):
         self.shaft_names = list(self.sim.shaft_names)
         self._make_interfaces(bool(node_values['reliable_streams']))
         self._make_threads_state()
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        wall_timer(self, DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)   # 1 Hz of wall time, also paused
 
     # --- start-up steps -----------------------------------------------------------------------
     @staticmethod
