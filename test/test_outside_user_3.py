@@ -10,6 +10,8 @@ failing before its fix.
 - `--ros-args` that rcl refuses (a params file that does not open or parse, a bad remap rule) gave a
   20-line RCLError traceback and exit code 1 on every node and command.
 - A set of an undeclared parameter was refused with "Invalid access to undeclared parameter(s): []".
+- The recorder took a relative name of its `topics` as absolute: in /axle2, `loco_vib/accel/bearing_left`
+  waited for /loco_vib/accel/bearing_left and recorded nothing.
 """
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -65,11 +67,29 @@ def test_recorder_under_use_sim_time_finds_a_publisher_that_comes_after_it(graph
                      process=graph.recorder)
     graph.subscribe(topic, PointCloud2, qos=SENSOR_QOS).wait_for(10, timeout=20, process=graph.sim)
     assert graph.recorder.stop() == 0, graph.recorder.stderr
-    with open(next(graph.bag.glob('*.mcap')), 'rb') as f:    # counted by the mcap library's reader
-        counts = {}
+    counts = _counts(graph.bag)
+    assert counts.get(topic, 0) > 0, (counts, graph.recorder.stderr)
+
+
+def _counts(bag):
+    """Messages per topic of a recorded bag, counted by the mcap library's reader."""
+    counts = {}
+    with open(next(bag.glob('*.mcap')), 'rb') as f:
         for _, channel, _ in make_reader(f).iter_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
-    assert counts.get(topic, 0) > 0, (counts, graph.recorder.stderr)
+    return counts
+
+
+def test_recorder_topics_are_relative_to_its_namespace(graph, tmp_path):
+    """`record --topics loco_vib/accel/bearing_left --ros-args -r __ns:=/axle2` records the axle's stream."""
+    topic = f'{NS}/loco_vib/accel/bearing_left'
+    rec = graph.start(['recorder', '--ros-args', '-r', f'__ns:={NS}', '-p', f'output:={tmp_path / "bag"}',
+                       '-p', 'topics:=[loco_vib/accel/bearing_left]', '-p', 'discovery_period_s:=0.2'],
+                      name='recorder_ns')
+    graph.wait_until(lambda: f'recording {topic}' in rec.stderr, 20, 'the recorder subscribing', process=rec)
+    graph.subscribe(topic, PointCloud2, qos=SENSOR_QOS).wait_for(5, timeout=20, process=graph.sim)
+    assert rec.stop() == 0, rec.stderr
+    assert set(_counts(tmp_path / 'bag')) == {topic}, rec.stderr
 
 
 def test_an_undeclared_parameter_is_refused_naming_it(graph):

@@ -26,6 +26,14 @@ class RosArgumentsError(StartupError):
     """--ros-args that rcl refuses: a params file that does not open or parse, a bad remap rule."""
 
 
+RCLError = _rclpy.RCLError      # what rcl's refusals raise (arguments, names)
+
+
+def rcl_reason(exc):
+    """rcl's refusal in one line, without its C source locations (``, at /project/src/...c:415``)."""
+    return re.sub(r', at \S+:\d+', '', ' '.join(str(exc).split()))
+
+
 def init_rclpy(argv, context=None, **kwargs):
     """rclpy.init(args=argv, ...); --ros-args that rcl refuses raise RosArgumentsError with rcl's reason in
     one line (rcl's exception carries its C source locations and came out as a 20-line traceback; rcl's
@@ -34,8 +42,8 @@ def init_rclpy(argv, context=None, **kwargs):
     rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.FATAL)
     try:
         rclpy.init(args=argv, context=context, **kwargs)
-    except _rclpy.RCLError as exc:
-        text = re.sub(r', at \S+:\d+', '', ' '.join(str(exc).split())).removeprefix('failed to initialize rcl: ')
+    except RCLError as exc:
+        text = rcl_reason(exc).removeprefix('failed to initialize rcl: ')
         raise RosArgumentsError(f'bad ROS arguments: {text}') from None
     finally:
         if rclpy.logging.get_logger_level('rcl') == rclpy.logging.LoggingSeverity.FATAL:   # not set by --log-level

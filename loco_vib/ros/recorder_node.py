@@ -2,7 +2,8 @@
 
 Parameters:
   output (string, required)       bag directory to create (must not exist or be empty)
-  topics (string[])               topics to record; empty = the catalogue's topics (loco_vib.topics:
+  topics (string[])               topics to record (relative names in the recorder's namespace, through its
+                                  remap rules); empty = the catalogue's topics (loco_vib.topics:
                                   what the simulator and the monitor publish, in any namespace, with
                                   their types, plus /diagnostics, /clock and /parameter_events)
   duration_s (double, 0 = until stopped)   stop by itself this wall time after the first message
@@ -42,7 +43,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 
-from loco_vib.ros.node_main import StartupError, construct_node, signal_stopped_context, wall_timer
+from loco_vib.ros.node_main import (RCLError, StartupError, construct_node, rcl_reason, signal_stopped_context,
+                                   wall_timer)
 from loco_vib.ros.params import declare_specs
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
@@ -165,8 +167,7 @@ class RecorderNode(Node):
             description='topics to record (empty = the topics and types loco_vib\'s simulator and monitor '
                         'publish, plus /diagnostics, /clock, /parameter_events), start-up only', read_only=True))
         output = v['output']
-        topics = _string_array(self, 'topics')
-        self.topics_wanted = [t if t.startswith('/') else '/' + t for t in (topics or []) if t]
+        self.topics_wanted = self._resolved(_string_array(self, 'topics'))
         self.duration_s = v['duration_s']
         split_bytes, split_s = v['split_max_bytes'], v['split_max_duration_s']
         period = v['discovery_period_s']
@@ -206,6 +207,19 @@ class RecorderNode(Node):
             + ', '.join(self.topics_wanted or [t.name for t in CATALOGUE]) + ')')
         self._check_free_space()
         self._discover()
+
+    def _resolved(self, topics):
+        """The ``topics`` parameter's names as the graph knows them: a relative name in the recorder's
+        namespace (``loco_vib/accel/bearing_left`` in /axle2 is /axle2/loco_vib/...; it was taken as
+        /loco_vib/... and nothing was recorded), through the node's remap rules; a name ROS refuses is a
+        StartupError naming it."""
+        resolved = []
+        for t in (t for t in topics if t):
+            try:
+                resolved.append(self.resolve_topic_name(t))
+            except RCLError as exc:
+                raise StartupError(f'topics: {t!r}: {rcl_reason(exc)}') from None
+        return resolved
 
     # -- discovery ---------------------------------------------------------------------------------
 
