@@ -9,6 +9,7 @@ failing before its fix.
   ids on /diagnostics: nothing told the axles apart.
 - `--ros-args` that rcl refuses (a params file that does not open or parse, a bad remap rule) gave a
   20-line RCLError traceback and exit code 1 on every node and command.
+- `monitor -p 'points:=[]'` died with a TypeError traceback (rcl gives an empty list no type).
 - A set of an undeclared parameter was refused with "Invalid access to undeclared parameter(s): []".
 - The recorder took a relative name of its `topics` as absolute: in /axle2, `loco_vib/accel/bearing_left`
   waited for /loco_vib/accel/bearing_left and recorded nothing.
@@ -100,10 +101,13 @@ def test_an_undeclared_parameter_is_refused_naming_it(graph):
 
 
 @pytest.mark.parametrize('cmd, prog, args, needle', [
-    (['simulator'], 'simulator', ['--params-file', '{bad}'], "Couldn't parse params file: '--params-file {bad}'"),
-    (['recorder'], 'recorder', ['--params-file', '{missing}'], 'Error opening YAML file'),
+    (['simulator'], 'simulator: bad ROS arguments', ['--params-file', '{bad}'],
+     "Couldn't parse params file: '--params-file {bad}'"),
+    (['recorder'], 'recorder: bad ROS arguments', ['--params-file', '{missing}'], 'Error opening YAML file'),
     (['python', '-c', 'import sys; from loco_vib.cli import main; sys.exit(main(sys.argv[1:]))', 'param', 'get',
-      '/loco_vib_simulator', 'speed_rpm'], 'loco-vib param', ['-r', 'foo'], "Couldn't parse remap rule: '-r foo'"),
+      '/loco_vib_simulator', 'speed_rpm'], 'loco-vib param: bad ROS arguments', ['-r', 'foo'],
+     "Couldn't parse remap rule: '-r foo'"),
+    (['monitor'], 'monitor', ['-p', 'points:=[]'], 'points must be non-empty'),   # was a TypeError traceback
 ])
 def test_ros_arguments_rcl_refuses_are_one_line(graph, tmp_path, cmd, prog, args, needle):
     bad, missing = tmp_path / 'bad.yaml', tmp_path / 'missing.yaml'
@@ -113,5 +117,5 @@ def test_ros_arguments_rcl_refuses_are_one_line(graph, tmp_path, cmd, prog, args
                   timeout=60)
     assert r.returncode == 2, (r.returncode, r.stderr)
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f'{prog}: bad ROS arguments: '), r.stderr
+    assert len(lines) == 1 and lines[0].startswith(f'{prog}: '), r.stderr
     assert needle.format(**fill) in lines[0] and ', at /' not in lines[0], lines[0]

@@ -173,7 +173,8 @@ class MonitorNode(Node):
         super().__init__(NODE_NAME)
         points_desc = ParameterDescriptor(description='measurement points to monitor (topic loco_vib/accel/<point>), '
                                           'start-up only', read_only=True)
-        self.points = list(self.declare_parameter('points', DEFAULT_POINTS, points_desc).value)
+        # `-p points:=[]` comes as a value of no type (None): the empty list it is
+        self.points = list(self.declare_parameter('points', DEFAULT_POINTS, points_desc).value or [])
         if not self.points or any(not p or '/' in p for p in self.points):
             raise StartupError(f'points must be non-empty names without "/", got {self.points!r}')
         v = declare_specs(self, MONITOR_SPECS)
