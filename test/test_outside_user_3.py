@@ -10,7 +10,8 @@ failing before its fix.
 - `--ros-args` that rcl refuses (a params file that does not open or parse, a bad remap rule) gave a
   20-line RCLError traceback and exit code 1 on every node and command.
 - `monitor -p 'points:=[]'` died with a TypeError traceback (rcl gives an empty list no type).
-- A set of an undeclared parameter was refused with "Invalid access to undeclared parameter(s): []".
+- A set of an undeclared parameter was refused with "Invalid access to undeclared parameter(s): []",
+  one of the wrong type with "Wrong parameter type, expected 'Type.DOUBLE' got 'Type.STRING'".
 - The recorder took a relative name of its `topics` as absolute: in /axle2, `loco_vib/accel/bearing_left`
   waited for /loco_vib/accel/bearing_left and recorded nothing.
 """
@@ -98,6 +99,19 @@ def test_an_undeclared_parameter_is_refused_naming_it(graph):
     assert not result.successful and 'spead_rpm' in result.reason, result.reason
     ok, = graph.set_parameters(SIM, {'speed_rpm': 3000.0})       # the node is up and serves the next one
     assert ok.successful, ok.reason
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('speed_rpm', 'fast', "speed_rpm: must be a double (0 to 4500 rpm), got string 'fast'"),
+    ('fault.wheel_left.polygon_order', 5.0, 'fault.wheel_left.polygon_order: must be an integer (1 to 40), got double 5.0'),
+    ('use_sim_time', 'yes', "use_sim_time: must be a bool, got string 'yes'"),
+    ('sample_rate_hz', 'fast', 'Trying to set a read-only parameter: sample_rate_hz.'),     # read-only says so first
+])
+def test_a_value_of_the_wrong_type_is_refused_naming_the_parameter_and_its_type(graph, name, value, reason):
+    before = graph.get_parameters(SIM, [name])
+    result, = graph.set_parameters(SIM, {name: value})
+    assert (result.successful, result.reason) == (False, reason)
+    assert graph.get_parameters(SIM, [name]) == before
 
 
 @pytest.mark.parametrize('cmd, prog, args, needle', [

@@ -17,6 +17,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 
 from loco_vib.config.limits import number_in_range
+from loco_vib.ros.param_client import TYPE_NAMES
 from loco_vib.sim.settings import SPECS_BY_NAME, SettingError, SimulationSettings, check_spec_value
 
 _TYPE_OF = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
@@ -71,30 +72,57 @@ def check_flag(flag, spec, value, *, lo_open=False, error=SettingError):
     return number_in_range(flag, value, spec.min, spec.max, lo_open=lo_open, unit=spec.shown_unit, error=error)
 
 
-def _accept_integers_for_doubles(node):
-    """`ros2 param set NODE speed_rpm 3000` sends an INTEGER, which rclpy refuses for a DOUBLE
-    parameter without naming it ("Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'"):
-    the number is meant, and exact as a double below 2**53. A set of an undeclared name is refused
-    naming it: rclpy's own refusal lists none ("Invalid access to undeclared parameter(s): []", its
-    generator of names is used up by the any() that finds one). One pre-set callback per node (rclpy
-    concatenates the lists that several of them return)."""
-    if getattr(node, '_loco_vib_integers_as_doubles', False):
-        return
+def _check_set_requests(node):
+    """Set requests as a user means them, and refusals that name the parameter (rclpy's name none):
 
-    def integers_as_doubles(parameters):
+    - `ros2 param set NODE speed_rpm 3000` sends an INTEGER, which rclpy refuses for a DOUBLE parameter
+      ("Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'"): the number is meant, and
+      exact as a double below 2**53, so it is taken as that double;
+    - any other type mismatch is refused as ``speed_rpm: must be a double (0 to 4500 rpm), got string
+      'fast'``: the request goes on with a stand-in of the right type (the current value), which a
+      set callback refuses with that reason (a pre-set callback can only rewrite the list);
+    - an undeclared name is refused naming it: rclpy's refusal lists none ("Invalid access to
+      undeclared parameter(s): []", its generator of names is used up by the any() that finds one).
+
+    One pre-set callback per node (rclpy concatenates the lists that several of them return)."""
+    if getattr(node, '_loco_vib_set_checks', False):
+        return
+    refused = {}          # id(stand-in Parameter) -> (that Parameter, reason), of the request being set
+
+    def rewrite(parameters):
         undeclared = [p.name for p in parameters if not node.has_parameter(p.name)]
         if undeclared:       # the parameter services answer this exception with its text as the reason
             raise ParameterNotDeclaredException(undeclared)
+        refused.clear()
         out = []
         for p in parameters:
-            if p.type_ == Parameter.Type.INTEGER and abs(p.value) < 2 ** 53 and node.has_parameter(p.name) \
-                    and node.describe_parameter(p.name).type == ParameterType.PARAMETER_DOUBLE:
+            d = node.describe_parameter(p.name)
+            if p.type_ == Parameter.Type.INTEGER and abs(p.value) < 2 ** 53 and d.type == ParameterType.PARAMETER_DOUBLE:
                 p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            elif p.type_.value != d.type and p.type_ != Parameter.Type.NOT_SET and not d.dynamic_typing:
+                current = node.get_parameter(p.name)
+                limits = f' ({d.additional_constraints})' if d.additional_constraints else ''
+                reason = (f'{p.name}: must be {_a(TYPE_NAMES.get(d.type, d.type))}{limits}, got '
+                          f'{TYPE_NAMES.get(p.type_.value, p.type_.name)} {p.value!r}')
+                refused[id(current)] = (current, reason)
+                p = current
             out.append(p)
         return out
 
-    node.add_pre_set_parameters_callback(integers_as_doubles)
-    node._loco_vib_integers_as_doubles = True
+    def refuse(parameters):
+        for p in parameters:
+            stand_in, reason = refused.get(id(p), (None, ''))
+            if stand_in is p:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    node.add_pre_set_parameters_callback(rewrite)
+    node.add_on_set_parameters_callback(refuse)
+    node._loco_vib_set_checks = True
+
+
+def _a(noun):
+    return ('an ' if noun[:1] in 'aeiou' else 'a ') + noun
 
 
 def declare_specs(node, specs, on_change=None):
@@ -118,7 +146,7 @@ def declare_specs(node, specs, on_change=None):
                 return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
-    _accept_integers_for_doubles(node)
+    _check_set_requests(node)
     node.add_on_set_parameters_callback(validate)
     for spec in specs:
         node.declare_parameter(spec.name, spec.default, descriptor_for(spec))
