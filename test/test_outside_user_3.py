@@ -102,9 +102,10 @@ def test_an_undeclared_parameter_is_refused_naming_it(graph):
 
 
 @pytest.mark.parametrize('name, value, reason', [
-    ('speed_rpm', 'fast', "speed_rpm: must be a double (0 to 4500 rpm), got string 'fast'"),
-    ('fault.wheel_left.polygon_order', 5.0, 'fault.wheel_left.polygon_order: must be an integer (1 to 40), got double 5.0'),
-    ('use_sim_time', 'yes', "use_sim_time: must be a bool, got string 'yes'"),
+    ('speed_rpm', 'fast', "speed_rpm: must be of type double (0 to 4500 rpm), got string 'fast'"),
+    ('fault.wheel_left.polygon_order', 5.0,
+     'fault.wheel_left.polygon_order: must be of type integer (1 to 40), got double 5.0'),
+    ('use_sim_time', 'yes', "use_sim_time: must be of type bool, got string 'yes'"),
     ('sample_rate_hz', 'fast', 'Trying to set a read-only parameter: sample_rate_hz.'),     # read-only says so first
 ])
 def test_a_value_of_the_wrong_type_is_refused_naming_the_parameter_and_its_type(graph, name, value, reason):

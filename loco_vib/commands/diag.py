@@ -16,8 +16,9 @@ DEFAULT_KEYS = ('achieved_real_time_factor', 'overruns', 'cpu_percent_one_core',
 
 def register(parser):
     parser.add_argument('--name', default='',
-                        help='only statuses whose name or hardware id (the node\'s full name, e.g. '
-                             '/axle1/loco_vib_simulator) contains this text')
+                        help='only statuses whose name or hardware id (a simulator\'s full name, e.g. '
+                             '/axle1/loco_vib_simulator; a monitor\'s point in its namespace, /axle1/bearing_left) '
+                             'contains this text')
     parser.add_argument('--keys', default=','.join(DEFAULT_KEYS),
                         help='comma-separated value keys to show when present (default: a few of the '
                              'simulator and monitor figures)')

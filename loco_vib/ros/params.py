@@ -78,8 +78,8 @@ def _check_set_requests(node):
     - `ros2 param set NODE speed_rpm 3000` sends an INTEGER, which rclpy refuses for a DOUBLE parameter
       ("Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'"): the number is meant, and
       exact as a double below 2**53, so it is taken as that double;
-    - any other type mismatch is refused as ``speed_rpm: must be a double (0 to 4500 rpm), got string
-      'fast'``: the request goes on with a stand-in of the right type (the current value), which a
+    - any other type mismatch is refused as ``speed_rpm: must be of type double (0 to 4500 rpm), got
+      string 'fast'``: the request goes on with a stand-in of the right type (the current value), which a
       set callback refuses with that reason (a pre-set callback can only rewrite the list);
     - an undeclared name is refused naming it: rclpy's refusal lists none ("Invalid access to
       undeclared parameter(s): []", its generator of names is used up by the any() that finds one).
@@ -97,12 +97,13 @@ def _check_set_requests(node):
         out = []
         for p in parameters:
             d = node.describe_parameter(p.name)
-            if p.type_ == Parameter.Type.INTEGER and abs(p.value) < 2 ** 53 and d.type == ParameterType.PARAMETER_DOUBLE:
+            if p.type_ == Parameter.Type.INTEGER and abs(p.value) < 2 ** 53 \
+                    and d.type == ParameterType.PARAMETER_DOUBLE:
                 p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
             elif p.type_.value != d.type and p.type_ != Parameter.Type.NOT_SET and not d.dynamic_typing:
                 current = node.get_parameter(p.name)
                 limits = f' ({d.additional_constraints})' if d.additional_constraints else ''
-                reason = (f'{p.name}: must be {_a(TYPE_NAMES.get(d.type, d.type))}{limits}, got '
+                reason = (f'{p.name}: must be of type {TYPE_NAMES.get(d.type, d.type)}{limits}, got '
                           f'{TYPE_NAMES.get(p.type_.value, p.type_.name)} {p.value!r}')
                 refused[id(current)] = (current, reason)
                 p = current
@@ -119,10 +120,6 @@ def _check_set_requests(node):
     node.add_pre_set_parameters_callback(rewrite)
     node.add_on_set_parameters_callback(refuse)
     node._loco_vib_set_checks = True
-
-
-def _a(noun):
-    return ('an ' if noun[:1] in 'aeiou' else 'a ') + noun
 
 
 def declare_specs(node, specs, on_change=None):
