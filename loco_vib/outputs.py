@@ -30,12 +30,32 @@ def output_directory(path):
     return path
 
 
+def _temporary_beside(path):
+    return os.path.join(os.path.dirname(path) or '.', f'.{os.path.basename(path)}.tmp-{os.getpid()}')
+
+
+def check_writable(path):
+    """OutputError now when the file ``path`` cannot be written (its directory missing or read-only,
+    ``path`` a directory), for an output written only at the end of a long run; leaves nothing behind."""
+    if os.path.isdir(path):
+        raise OutputError(f'{path}: cannot write: Is a directory')
+    tmp = _temporary_beside(path)
+    try:
+        with open(tmp, 'w', encoding='utf-8'):
+            pass
+    except OSError as exc:
+        raise cannot_write(path, exc) from None
+    finally:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+
+
 @contextlib.contextmanager
 def output_file(path):
     """Yields a temporary path beside ``path`` to write to; renamed to ``path`` when the block ends
     without an error, removed otherwise. An OSError inside the block (or from the rename) becomes
     OutputError naming ``path``."""
-    tmp = os.path.join(os.path.dirname(path) or '.', f'.{os.path.basename(path)}.tmp-{os.getpid()}')
+    tmp = _temporary_beside(path)
     try:
         yield tmp
         os.replace(tmp, path)

@@ -10,11 +10,14 @@ failing before its fix.
 - `--ros-args` that rcl refuses (a params file that does not open or parse, a bad remap rule) gave a
   20-line RCLError traceback and exit code 1 on every node and command.
 - `monitor -p 'points:=[]'` died with a TypeError traceback (rcl gives an empty list no type).
+- `replay -p report_file:=` in a missing directory played the whole bag, then died with a traceback.
 - A set of an undeclared parameter was refused with "Invalid access to undeclared parameter(s): []",
   one of the wrong type with "Wrong parameter type, expected 'Type.DOUBLE' got 'Type.STRING'".
 - The recorder took a relative name of its `topics` as absolute: in /axle2, `loco_vib/accel/bearing_left`
   waited for /loco_vib/accel/bearing_left and recorded nothing.
 """
+from pathlib import Path
+
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from mcap.reader import make_reader
@@ -23,6 +26,7 @@ from sensor_msgs.msg import PointCloud2
 from ros_harness import RELIABLE_QOS, SENSOR_QOS, RosGraph
 
 NS = '/axle2'
+SAMPLE = Path(__file__).resolve().parents[1] / 'bags' / 'sample'
 SIM = f'{NS}/loco_vib_simulator'
 
 
@@ -123,6 +127,9 @@ def test_a_value_of_the_wrong_type_is_refused_naming_the_parameter_and_its_type(
       '/loco_vib_simulator', 'speed_rpm'], 'loco-vib param: bad ROS arguments', ['-r', 'foo'],
      "Couldn't parse remap rule: '-r foo'"),
     (['monitor'], 'monitor', ['-p', 'points:=[]'], 'points must be non-empty'),   # was a TypeError traceback
+    # was a FileNotFoundError traceback after the whole playback
+    (['replay'], 'replay', ['-p', f'bag:={SAMPLE}', '-p', 'report_file:={missing}/r.json'],
+     'report_file {missing}/r.json: cannot write: No such file or directory'),
 ])
 def test_ros_arguments_rcl_refuses_are_one_line(graph, tmp_path, cmd, prog, args, needle):
     bad, missing = tmp_path / 'bad.yaml', tmp_path / 'missing.yaml'

@@ -45,6 +45,7 @@ from loco_vib.ros.topic_qos import rclpy_qos
 from loco_vib.sim.settings import SettingSpec
 from rcl_interfaces.msg import ParameterDescriptor
 from loco_vib.bag import BagError, open_bag
+from loco_vib.outputs import OutputError, check_writable, output_file
 from loco_vib.topics import CLOCK
 from loco_vib.topics.cdr import encode_clock
 from loco_vib.ros.recorder_node import import_message_type
@@ -133,6 +134,11 @@ class ReplayNode(Node):
         self.publish_clock = v['publish_clock']
         self.wait_for_subscribers_s = v['wait_for_subscribers_s']
         self.report_file = v['report_file']
+        if self.report_file:      # written at the end: refused now, not after the whole (looping) playback
+            try:
+                check_writable(self.report_file)
+            except OutputError as exc:
+                raise StartupError(f'report_file {exc}') from None
         self.bag_warnings = []
         self.bag = self._open_bag(v['bag'])
         if self.start_offset_ns > self.bag.duration_ns:
@@ -397,8 +403,12 @@ def run(argv, parameter_overrides=None, prog=NODE_NAME):
                          f'p50 {t["p50_s"] * 1e3:.3f} ms, p99 {t["p99_s"] * 1e3:.3f} ms, max {t["max_s"] * 1e3:.3f} ms')
             print(line, file=sys.stderr)
             if node.report_file:
-                with open(node.report_file, 'w', encoding='utf-8') as f:
-                    json.dump(rep, f, indent=1)
+                try:
+                    with output_file(node.report_file) as tmp, open(tmp, 'w', encoding='utf-8') as f:
+                        json.dump(rep, f, indent=1)
+                except OutputError as exc:           # e.g. the disk filled during the playback
+                    print(f'{prog}: report_file {exc}', file=sys.stderr)
+                    return 1
             if rep['error']:
                 print(f'{prog}: playback stopped by an error: {rep["error"]}', file=sys.stderr)
                 return 1
