@@ -16,8 +16,9 @@ DEFAULT_KEYS = ('achieved_real_time_factor', 'overruns', 'cpu_percent_one_core',
 
 def register(parser):
     parser.add_argument('--name', default='',
-                        help='only statuses whose name or hardware id (the node\'s full name, e.g. '
-                             '/axle1/loco_vib_simulator) contains this text')
+                        help='only statuses whose name or hardware id (a simulator\'s full name, e.g. '
+                             '/axle1/loco_vib_simulator; a monitor\'s point in its namespace, /axle1/bearing_left) '
+                             'contains this text')
     parser.add_argument('--keys', default=','.join(DEFAULT_KEYS),
                         help='comma-separated value keys to show when present (default: a few of the '
                              'simulator and monitor figures)')
@@ -59,7 +60,7 @@ def run(args):
 
     printed = 0
     # SIGINT and SIGTERM end the watch like --count does (rclpy's own handlers made SIGTERM a traceback)
-    with signal_stopped_context(['loco-vib', *args.ros_args]) as (context, stop):
+    with signal_stopped_context(['loco-vib', *args.ros_args], prog='loco-vib diag') as (context, stop):
         node = rclpy.create_node(f'loco_vib_diag_{os.getpid()}', context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
