@@ -81,15 +81,16 @@ def unread_kinds(timelines, mapping, kinds, statuses):
         if not any(lines[kind].times_s for lines in timelines.values()):
             fk = mapping.faults[kind]
             key = fk.key if fk.listed_in is None else f'{fk.key} (only_if {fk.listed_in})'
-            shown = ', '.join(keys[:12]) + (' ...' if len(keys) > 12 else '') if keys else 'none'
+            shown = _first_few(keys, 12, str)
             out.append(f'faults.{kind}.key: no status named {mapping.status_name!r} holds {key}, so the '
                        f'{kind} fault is not read (keys seen: {shown})')
     return out
 
 
-def _statuses_seen(names):
-    shown = sorted(names)[:6]
-    return ', '.join(repr(n) for n in shown) + (' ...' if len(names) > 6 else '') if shown else 'none'
+def _first_few(items, n, show=repr):
+    """The first ``n`` of the sorted ``items`` for a message, ' ...' when there are more; 'none' if empty."""
+    items = sorted(items)
+    return ', '.join(show(v) for v in items[:n]) + (' ...' if len(items) > n else '') if items else 'none'
 
 
 def read_verdicts(path, mapping, truth, warn=None):
@@ -137,7 +138,7 @@ def read_verdicts(path, mapping, truth, warn=None):
     timelines, count = timelines_from_statuses([(t, st) for t, st in timed if t >= truth.start_s - 1e-6], mapping)
     if not count:
         raise VerdictError(f'{path}: no status named {mapping.status_name!r} '
-                           f'(statuses seen: {_statuses_seen(names - {""})})')
+                           f'(statuses seen: {_first_few(names - {""}, 6)})')
     if warn is not None and truth.points and not set(timelines) & set(truth.points):
         warn(f'no point of {mapping.status_name!r} is a measurement point of the truth ({", ".join(truth.points)}; '
              f'the statuses name {", ".join(sorted(timelines)[:6])}): no detection is at its fault\'s point')

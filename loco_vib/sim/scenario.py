@@ -140,8 +140,8 @@ def _setting(where, name, value, ramp=False):
         raise ScenarioError(f'{where}: setting names are strings, got {name!r}')
     spec = settings_table.SPECS_BY_NAME.get(name)
     if spec is None:
-        why = settings_table.unknown_setting(name)
-        if why != 'unknown setting':      # the node's own parameter, which `loco-vib param list` shows too
+        why = settings_table.node_parameter_note(name)
+        if why:                           # the node's own parameter, which `loco-vib param list` shows too
             raise ScenarioError(f'{where}.{name}: {why}; cannot be scripted'
                                 + (" (the file's top-level seed sets the seed)" if name == 'seed' else ''))
         raise ScenarioError(f'{where}.{field_name(name)}: unknown setting (see `loco-vib param list` or '

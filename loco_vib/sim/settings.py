@@ -269,15 +269,21 @@ def node_specs(config_default, seed_default=0):
     )
 
 
-def unknown_setting(name):
-    """Why ``name`` is not in the settings table: one text for scenarios, `simulate --set` and dataset
-    SPECs (`loco-vib param list` shows the node's own parameters beside the settings)."""
+def node_parameter_note(name):
+    """Why ``name``, a parameter of the simulator node itself, is no simulation setting; None when it
+    is none of the node's parameters (`loco-vib param list` shows them beside the settings)."""
     spec = {s.name: s for s in node_specs('')}.get(name)
     if spec is None:
-        return 'unknown setting'
+        return None
     if spec.read_only:
         return 'read-only (start-up) parameter of the simulator, not a run-time setting'
     return 'a parameter of the simulator node, not a simulation setting'
+
+
+def unknown_setting(name):
+    """Why ``name`` is not in the settings table: one text for scenarios, `simulate --set` and dataset
+    SPECs."""
+    return node_parameter_note(name) or 'unknown setting'
 
 
 def validate_setting(name, value):
