@@ -43,6 +43,7 @@ MAGIC = b'\x89MCAP0\r\n'
 ZSTD_MAGIC = b'\x28\xb5\x2f\xfd'   # a zstd frame; a CDR message starts with its encapsulation, 00 0x 00 00
 ZSTD_SUFFIX = '.zstd'             # rosbag2's file compression: <name>.mcap.zstd
 _ROS_NAME = re.compile(r'[A-Za-z0-9_/~{}]+')   # what a ROS 2 topic name may hold
+_MCAP_ONLY = 'loco_vib reads MCAP bags only (ros2 bag convert rewrites it as MCAP)'   # said of a sqlite3 bag
 _COMPRESSIONS, _MAX_CHUNK = ('', 'zstd', 'lz4'), 1 << 31   # larger uncompressed chunks are taken for damage
 
 
@@ -55,6 +56,7 @@ class _File:
         self.schemas, self.channels, self.chunks, self.loose = {}, {}, [], []
         self.statistics, self.damaged = None, set()    # damaged: offsets of the chunks warned as damaged
         self.zstd_messages = 0   # messages that were zstd frames (rosbag2's compression mode message)
+        self._zstd = zstandard.ZstdDecompressor()   # one per file (not thread-safe), a decompressobj per frame
         self._fh = _open_file(path)
         self.size = os.fstat(self._fh.fileno()).st_size
         if self._fh.read(8) != MAGIC:
@@ -189,7 +191,7 @@ class _File:
         for m in messages:
             if m.data[:4] == ZSTD_MAGIC and (c := self.channels.get(m.channel_id)) is not None \
                     and (c.message_encoding or 'cdr') == 'cdr':
-                obj = zstandard.ZstdDecompressor().decompressobj()
+                obj = self._zstd.decompressobj()
                 try:
                     data = obj.decompress(m.data)
                     if not obj.eof:
@@ -303,7 +305,7 @@ class Bag(contextlib.AbstractContextManager):
         if not files:
             if db3 := sorted(glob.glob(os.path.join(self.path, '*.db3'))):
                 raise BagError(f'{path}: holds {os.path.basename(db3[0])} (rosbag2 sqlite3 storage) and no .mcap '
-                               'file: loco_vib reads MCAP bags only (ros2 bag convert rewrites it as MCAP)')
+                               f'file: {_MCAP_ONLY}')
             raise BagError(f'{path}: no .mcap files in the bag directory')
         return files
 
@@ -401,8 +403,7 @@ def _check_storage(meta_path, meta):
     """BagError (one line) for a metadata.yaml whose storage or compression this reader cannot read."""
     storage = meta.get('storage_identifier')
     if storage not in (None, '', 'mcap'):
-        raise BagError(f'{meta_path}: storage_identifier {storage!r}: loco_vib reads MCAP bags only '
-                       '(ros2 bag convert rewrites it as MCAP)')
+        raise BagError(f'{meta_path}: storage_identifier {storage!r}: {_MCAP_ONLY}')
     mode = str(meta.get('compression_mode') or '').lower()
     fmt = str(meta.get('compression_format') or '').lower()
     if mode not in ('', 'none') and fmt != 'zstd':
